@@ -1,0 +1,346 @@
+"""Contours of lines and arcs with feed speeds: geometry, timing, and the command xc(t), yc(t).
+
+A contour is a chain of segments from a start point. The command moves along it at each
+segment's feed speed, starting at t = 0 at the start point; after the last segment it goes
+on along the last tangent (the lead-out), so every design can reach the end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Literal, Sequence
+
+import numpy as np
+
+from . import files
+from .errors import InputError
+
+__all__ = ["Segment", "PeakWindow", "Contour", "load_contour", "GEO"]
+
+# Columns of the numba geometry table (one row per segment), see ``Contour.geometry``.
+GEO = dict(KIND=0, SX=1, SY=2, EX=3, EY=4, CX=5, CY=6, R=7, ORIENT=8, A0=9, SWEEP=10,
+           LEN=11, T0=12, T1=13, SPEED=14, SIDE=15, TSX=16, TSY=17, TEX=18, TEY=19)
+GEO_COLUMNS = len(GEO)
+LINE, ARC = 0, 1
+
+# Largest distance between an arc and the chords of its command table (in).
+ARC_SAGITTA_TOLERANCE = 1e-9
+# Relative mismatch allowed between an arc's start and end radii.
+ARC_RADIUS_TOLERANCE = 1e-4
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One line or circular arc of a contour.
+
+    Attributes
+    ----------
+    kind : {"line", "arc"}
+    start, end : tuple of float
+        End points, in.
+    speed : float
+        Feed speed along the segment, in/s.
+    center : tuple of float, optional
+        Arc centre, in.
+    direction : {"cw", "ccw"}, optional
+        Arc direction of travel.
+    """
+
+    kind: Literal["line", "arc"]
+    start: tuple[float, float]
+    end: tuple[float, float]
+    speed: float
+    center: tuple[float, float] | None = None
+    direction: Literal["cw", "ccw"] | None = None
+
+    @property
+    def orient(self) -> float:
+        """+1 for a counter-clockwise arc, -1 for clockwise (0 for a line)."""
+        if self.kind == "line":
+            return 0.0
+        return 1.0 if self.direction == "ccw" else -1.0
+
+    @property
+    def radius(self) -> float:
+        """Arc radius (0 for a line)."""
+        if self.kind == "line":
+            return 0.0
+        return math.dist(self.start, self.center)
+
+    @property
+    def start_angle(self) -> float:
+        """Polar angle of the arc start about its centre."""
+        if self.kind == "line":
+            return 0.0
+        return math.atan2(self.start[1] - self.center[1], self.start[0] - self.center[0])
+
+    @property
+    def sweep(self) -> float:
+        """Angle swept by the arc (positive, up to 2 pi; a closed arc sweeps 2 pi)."""
+        if self.kind == "line":
+            return 0.0
+        end_angle = math.atan2(self.end[1] - self.center[1], self.end[0] - self.center[0])
+        sweep = ((end_angle - self.start_angle) * self.orient) % (2 * math.pi)
+        return sweep if sweep > 1e-12 else 2 * math.pi
+
+    @property
+    def length(self) -> float:
+        """Path length, in."""
+        if self.kind == "line":
+            return math.dist(self.start, self.end)
+        return self.radius * self.sweep
+
+    def tangent(self, at_end: bool) -> tuple[float, float]:
+        """Unit travel direction at the start or the end."""
+        if self.kind == "line":
+            dx, dy = self.end[0] - self.start[0], self.end[1] - self.start[1]
+            n = math.hypot(dx, dy)
+            return (dx / n, dy / n)
+        px, py = self.end if at_end else self.start
+        rx, ry = px - self.center[0], py - self.center[1]
+        r = math.hypot(rx, ry)
+        return (-self.orient * ry / r, self.orient * rx / r)
+
+    def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points at path distance ``s`` (array, 0..length) from the start."""
+        if self.kind == "line":
+            ux, uy = self.tangent(False)
+            return self.start[0] + ux * s, self.start[1] + uy * s
+        angle = self.start_angle + self.orient * s / self.radius
+        return (self.center[0] + self.radius * np.cos(angle),
+                self.center[1] + self.radius * np.sin(angle))
+
+
+@dataclass(frozen=True)
+class PeakWindow:
+    """A time window in which an error peak is reported (``end=None``: up to t_f)."""
+
+    start: float
+    end: float | None
+    kind: Literal["max", "min"]
+
+
+def _turn(t_in: tuple[float, float], t_out: tuple[float, float]) -> float:
+    """Cross product of two unit directions: > 0 for a left turn."""
+    return t_in[0] * t_out[1] - t_in[1] * t_out[0]
+
+
+@dataclass(frozen=True)
+class Contour:
+    """A chain of line and arc segments traversed at their feed speeds.
+
+    Attributes
+    ----------
+    segments : sequence of Segment
+    name : str
+    peaks : sequence of PeakWindow
+        Windows of the error peaks to report (the paper's Table 1 for its contour).
+    """
+
+    segments: Sequence[Segment]
+    name: str = "contour"
+    description: str = ""
+    peaks: Sequence[PeakWindow] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        if not self.segments:
+            raise InputError(f"contour {self.name}: no segments")
+        for i, seg in enumerate(self.segments):
+            if not seg.speed > 0 or not math.isfinite(seg.speed):
+                raise InputError(f"contour {self.name}: segment {i + 1}: feed must be > 0")
+            if seg.length <= 0:
+                raise InputError(f"contour {self.name}: segment {i + 1}: zero length")
+
+    @cached_property
+    def times(self) -> np.ndarray:
+        """Commanded start times of the segments, plus the end time (length n + 1)."""
+        durations = [seg.length / seg.speed for seg in self.segments]
+        return np.concatenate([[0.0], np.cumsum(durations)])
+
+    @property
+    def duration(self) -> float:
+        """Time the command takes to reach the end point, s."""
+        return float(self.times[-1])
+
+    @cached_property
+    def overshoot_sides(self) -> np.ndarray:
+        """Per segment, the sign s with e_os = s * e_p > 0 for an overshoot.
+
+        Overshoot is the outside of the turn that begins the segment (an arc: its own
+        turn): a left turn has its outside on the right, s = -1. A segment that begins with
+        no turn takes the side of the next segment that has one, else of the previous one.
+        """
+        sides = np.zeros(len(self.segments))
+        for i, seg in enumerate(self.segments):
+            if seg.kind == "arc":
+                sides[i] = -seg.orient
+            elif i > 0:
+                turn = _turn(self.segments[i - 1].tangent(True), seg.tangent(False))
+                if abs(turn) > 1e-9:
+                    sides[i] = -math.copysign(1.0, turn)
+        for i in range(len(sides) - 2, -1, -1):
+            if sides[i] == 0:
+                sides[i] = sides[i + 1]
+        for i in range(1, len(sides)):
+            if sides[i] == 0:
+                sides[i] = sides[i - 1]
+        sides[sides == 0] = -1.0
+        return sides
+
+    @cached_property
+    def geometry(self) -> np.ndarray:
+        """The segments as a float table for the compiled path-error code (columns GEO)."""
+        table = np.zeros((len(self.segments), GEO_COLUMNS))
+        for i, seg in enumerate(self.segments):
+            row = table[i]
+            row[GEO["KIND"]] = LINE if seg.kind == "line" else ARC
+            row[GEO["SX"]], row[GEO["SY"]] = seg.start
+            row[GEO["EX"]], row[GEO["EY"]] = seg.end
+            if seg.kind == "arc":
+                row[GEO["CX"]], row[GEO["CY"]] = seg.center
+            row[GEO["R"]] = seg.radius
+            row[GEO["ORIENT"]] = seg.orient
+            row[GEO["A0"]] = seg.start_angle
+            row[GEO["SWEEP"]] = seg.sweep
+            row[GEO["LEN"]] = seg.length
+            row[GEO["T0"]], row[GEO["T1"]] = self.times[i], self.times[i + 1]
+            row[GEO["SPEED"]] = seg.speed
+            row[GEO["SIDE"]] = self.overshoot_sides[i]
+            row[GEO["TSX"]], row[GEO["TSY"]] = seg.tangent(False)
+            row[GEO["TEX"]], row[GEO["TEY"]] = seg.tangent(True)
+        return table
+
+    @property
+    def start_velocity(self) -> tuple[float, float]:
+        """Commanded velocity at t = 0 (in/s)."""
+        first = self.segments[0]
+        tx, ty = first.tangent(False)
+        return (first.speed * tx, first.speed * ty)
+
+    @property
+    def finish_line(self) -> np.ndarray:
+        """End point and end tangent ``[px, py, ux, uy]``: the tool is done once past it."""
+        last = self.segments[-1]
+        return np.array([*last.end, *last.tangent(True)], dtype=np.float64)
+
+    @property
+    def corner_times(self) -> np.ndarray:
+        """Times at which the command's velocity jumps (segment joins), for step alignment."""
+        return np.asarray(self.times[1:], dtype=np.float64)
+
+    def command_table(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The command as a table (t, xc, yc) for linear interpolation, up to ``t_end``.
+
+        Lines are exact; arcs are sampled so that no chord strays more than
+        ``ARC_SAGITTA_TOLERANCE`` from the arc. Past the end, the last tangent is followed.
+        """
+        ts, xs, ys = [], [], []
+        for i, seg in enumerate(self.segments):
+            if seg.kind == "line":
+                n = 1
+            else:
+                max_angle = math.sqrt(8 * ARC_SAGITTA_TOLERANCE / seg.radius)
+                n = max(1, math.ceil(seg.sweep / max_angle))
+            s = np.linspace(0.0, seg.length, n + 1)[:-1]
+            px, py = seg.point_at(s)
+            ts.append(self.times[i] + s / seg.speed)
+            xs.append(px)
+            ys.append(py)
+        last = self.segments[-1]
+        tx, ty = last.tangent(True)
+        t_last = max(t_end, self.duration) + 1.0
+        lead = (t_last - self.duration) * last.speed
+        ts.append(np.array([self.duration, t_last]))
+        xs.append(np.array([last.end[0], last.end[0] + tx * lead]))
+        ys.append(np.array([last.end[1], last.end[1] + ty * lead]))
+        return np.concatenate(ts), np.concatenate(xs), np.concatenate(ys)
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any], source: str = "contour") -> "Contour":
+        """Build from the TOML layout of ``data/contours/paper.toml``."""
+        return _parse_contour(data, source)
+
+
+def _point(value: Any, where: str) -> tuple[float, float]:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value)):
+        raise InputError(f"{where}: must be a pair of finite numbers [x, y], got {value!r}")
+    return (float(value[0]), float(value[1]))
+
+
+def _positive(value: Any, where: str) -> float:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise InputError(f"{where}: must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _parse_contour(data: dict[str, Any], source: str) -> Contour:
+    known = {"name", "description", "units", "feed_in_per_min", "start", "segments", "peaks"}
+    for key in data:
+        if key not in known:
+            raise InputError(f"{source}: unknown key '{key}'")
+    if data.get("units", "inch") != "inch":
+        raise InputError(f"{source}: key 'units': only 'inch' is supported in contour files")
+    if "feed_in_per_min" not in data:
+        raise InputError(f"{source}: missing key 'feed_in_per_min'")
+    feed = _positive(data["feed_in_per_min"], f"{source}: key 'feed_in_per_min'") / 60.0
+    if "start" not in data:
+        raise InputError(f"{source}: missing key 'start'")
+    point = _point(data["start"], f"{source}: key 'start'")
+    raw_segments = data.get("segments")
+    if not isinstance(raw_segments, list) or not raw_segments:
+        raise InputError(f"{source}: key 'segments': needs at least one [[segments]] table")
+    segments = []
+    for i, raw in enumerate(raw_segments):
+        where = f"{source}: segments[{i + 1}]"
+        if not isinstance(raw, dict):
+            raise InputError(f"{where}: must be a table")
+        allowed = {"type", "end", "center", "direction", "feed_in_per_min"}
+        for key in raw:
+            if key not in allowed:
+                raise InputError(f"{where}: unknown key '{key}'")
+        kind = raw.get("type")
+        end = _point(raw.get("end"), f"{where} key 'end'")
+        speed = (_positive(raw["feed_in_per_min"], f"{where} key 'feed_in_per_min'") / 60.0
+                 if "feed_in_per_min" in raw else feed)
+        if kind == "line":
+            seg = Segment("line", point, end, speed)
+        elif kind == "arc":
+            center = _point(raw.get("center"), f"{where} key 'center'")
+            direction = raw.get("direction")
+            if direction not in ("cw", "ccw"):
+                raise InputError(f"{where} key 'direction': must be 'cw' or 'ccw', got {direction!r}")
+            r0, r1 = math.dist(point, center), math.dist(end, center)
+            if r0 == 0 or abs(r1 - r0) > ARC_RADIUS_TOLERANCE * r0:
+                raise InputError(f"{where}: arc radius does not fit its end points "
+                                 f"(start radius {r0:.6g}, end radius {r1:.6g})")
+            seg = Segment("arc", point, end, speed, center, direction)
+        else:
+            raise InputError(f"{where} key 'type': must be 'line' or 'arc', got {kind!r}")
+        if math.dist(point, end) == 0 and kind == "line":
+            raise InputError(f"{where}: zero-length line")
+        segments.append(seg)
+        point = end
+    peaks = []
+    for i, raw in enumerate(data.get("peaks", [])):
+        where = f"{source}: peaks[{i + 1}]"
+        window = raw.get("window") if isinstance(raw, dict) else None
+        if not isinstance(window, list) or len(window) != 2:
+            raise InputError(f"{where} key 'window': must be [start, end] (end may be \"t_f\")")
+        start = float(window[0])
+        end = None if window[1] == "t_f" else float(window[1])
+        kind = raw.get("kind", "max")
+        if kind not in ("max", "min"):
+            raise InputError(f"{where} key 'kind': must be 'max' or 'min'")
+        peaks.append(PeakWindow(start, end, kind))
+    return Contour(tuple(segments), name=str(data.get("name", Path(source).stem)),
+                   description=str(data.get("description", "")), peaks=tuple(peaks))
+
+
+def load_contour(name_or_path: str | Path = "paper") -> Contour:
+    """Load a contour file by shipped name (``"paper"``) or path."""
+    path = files.resolve(name_or_path, "contours")
+    return Contour.from_mapping(files.read_toml(path), source=str(path))

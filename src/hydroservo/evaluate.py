@@ -1,0 +1,273 @@
+"""Evaluate a servo design on a contour: simulate, measure the path error, score the index."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import kernel
+from .contour import Contour, load_contour
+from .design import Design, as_design
+from .errors import InputError
+from .index import TERM_NAMES, IndexWeights, integrate_index, load_index
+from .machine import Machine, axis_array, load_machine
+from .linear import fastest_rate
+from .path_error import path_errors
+from .peaks import window_peaks
+
+__all__ = ["Simulation", "Evaluation", "evaluate", "DEFAULT_DT"]
+
+DEFAULT_DT = 2e-4          # s; converged: see tests/test_convergence.py
+LEAD_OUT_TIME = 0.7        # s beyond the contour's duration before a run counts as incomplete
+MAX_DEVIATION = 1.0        # in between command and tool: beyond it the run has diverged
+
+
+@dataclass
+class Evaluation:
+    """The result of one evaluation: the index, its terms, and the traces.
+
+    Attributes
+    ----------
+    design : Design
+    index : float
+        The performance index I (``inf`` if the run did not complete).
+    terms : dict
+        The integrals of f1..f4 (up to t_f, or up to the end of an incomplete run).
+    t_f : float
+        Time at which the tool first passed the end of the contour (``nan`` if never).
+    completed : bool
+        False if the tool never reached the end in time or the simulation diverged.
+    reason : str
+        Why the run ended ("completed", "diverged", "time limit reached", ...).
+    t, x, y, xc, yc, path_error : ndarray
+        Samples: time (s), tool and command positions (in), e_p (in, > 0: tool left).
+    vx, vy, xd, yd, vxd, vyd : ndarray
+        Tool velocity, nearest path point and desired velocity there.
+    events : int
+        Number of friction (stick/slip) events located during the run.
+    """
+
+    design: Design
+    index: float
+    terms: dict[str, float]
+    t_f: float
+    completed: bool
+    reason: str
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    xc: np.ndarray
+    yc: np.ndarray
+    path_error: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    xd: np.ndarray
+    yd: np.ndarray
+    vxd: np.ndarray
+    vyd: np.ndarray
+    events: int
+    dt: float
+    contour: Contour = field(repr=False)
+
+    def peaks(self) -> list[tuple[float, float]]:
+        """The error peaks in the contour's peak windows, as ``(t, mils)``.
+
+        For the paper's contour these are the six peaks of Table 1: the largest e_p in
+        [0.10, 0.15) s, the most negative in [0.15, 0.20), and so on (MODEL.md section 6).
+        Peaks are located between samples (see :mod:`hydroservo.peaks`); a window the
+        run never reached gives ``(nan, nan)``.
+        """
+        end = self.t_f if self.completed else float(self.t[-1])
+        found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
+                             self.contour.geometry, self.contour.peaks, end)
+        return [(t, e * 1e3) for t, e in found]
+
+    @property
+    def max_abs_error(self) -> float:
+        """Largest |e_p| up to t_f, in."""
+        return float(np.max(np.abs(self.path_error)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary as plain JSON-ready values (``index`` is None if not completed)."""
+        def num(value: float) -> float | None:
+            return float(value) if math.isfinite(value) else None
+        return {
+            "design": self.design.as_dict(),
+            "index": num(self.index),
+            "terms": {k: num(v) for k, v in self.terms.items()},
+            "t_f": num(self.t_f),
+            "completed": self.completed,
+            "reason": self.reason,
+            "max_abs_error_mils": num(self.max_abs_error * 1e3),
+            "peaks": [{"t": num(t), "error_mils": num(e)} for t, e in self.peaks()],
+            "dt": self.dt,
+        }
+
+    def write_trace(self, path: str | Path) -> None:
+        """Write the samples t, x, y, xc, yc, e_p (s, in) as CSV."""
+        data = np.column_stack([self.t, self.x, self.y, self.xc, self.yc, self.path_error])
+        np.savetxt(path, data, delimiter=",", header="t,x,y,xc,yc,e_p", comments="",
+                   fmt="%.10g")
+
+    def plot(self, path: str | Path | None = None, **options: Any):
+        """Plot path error against time and the contour with the error magnified.
+
+        See :func:`hydroservo.plots.plot_evaluations`.
+        """
+        from .plots import plot_evaluations
+        return plot_evaluations([self], path=path, **options)
+
+
+class Simulation:
+    """A machine, a contour, index weights and a time step, prepared once for many designs.
+
+    Parameters
+    ----------
+    machine, contour, index : object or str or Path
+        A loaded object, a shipped name or a file path. Defaults: the paper's.
+    dt : float
+        Time step, s. The corners of the contour are also made step boundaries.
+    time_limit : float, optional
+        Longest simulated time, s (default: the contour's duration + 0.7 s).
+    """
+
+    def __init__(self, machine: Machine | str | Path = "paper",
+                 contour: Contour | str | Path = "paper",
+                 index: IndexWeights | str | Path = "paper",
+                 dt: float = DEFAULT_DT, time_limit: float | None = None):
+        self.machine = machine if isinstance(machine, Machine) else load_machine(machine)
+        self.contour = contour if isinstance(contour, Contour) else load_contour(contour)
+        self.index = index if isinstance(index, IndexWeights) else load_index(index)
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise InputError(f"time step dt must be a positive number, got {dt!r}")
+        self.dt = float(dt)
+        if time_limit is None:
+            time_limit = self.contour.duration + LEAD_OUT_TIME
+        if not (math.isfinite(time_limit) and time_limit > 0):
+            raise InputError(f"time_limit must be a positive number, got {time_limit!r}")
+        self.time_limit = float(time_limit)
+        ct, cx, cy = self.contour.command_table(self.time_limit)
+        self._command_t = ct
+        self._command_xy = np.ascontiguousarray(np.vstack([cx, cy]))
+        self._breaks = self.contour.corner_times
+        times = self.contour.times
+        last = len(self.contour.segments) - 1
+        self._finish = np.concatenate([self.contour.finish_line,
+                                       [times[last] + 0.5 * (times[last + 1] - times[last])]])
+        self._machine_arrays = [axis_array(axis) for axis in self.machine.axes]
+        self._geometry = self.contour.geometry
+        self._seg_t0 = np.ascontiguousarray(times[:-1])
+        self._sides = np.ascontiguousarray(self.contour.overshoot_sides)
+        self._weights = self.index.as_array()
+        self._n_max = int(math.ceil(self.time_limit / self.dt)) + 2
+        self._grid_command = kernel.grid_command(ct, self._command_xy, self.dt, self._n_max)
+
+    def parameters(self, design: Design) -> np.ndarray:
+        """The kernel's parameter table (2, NPAR) for a design on this machine."""
+        d = design.as_array()
+        return np.vstack([np.concatenate([d, m]) for m in self._machine_arrays])
+
+    def initial_state(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Steady-state start (MODEL.md section 1) of both axes: states and friction modes."""
+        velocity = self.contour.start_velocity
+        start = self.contour.segments[0].start
+        y0 = np.empty((2, kernel.NSTATE))
+        modes = np.empty(2, dtype=np.int64)
+        for a in range(2):
+            y0[a], modes[a] = kernel.steady_state(params[a], velocity[a], start[a])
+        return y0, modes
+
+    def run(self, design: Design | Mapping[str, float] | str | Path) -> Evaluation:
+        """Evaluate one design.
+
+        Raises
+        ------
+        InputError
+            If the design has a missing or unknown key or an invalid value.
+        """
+        design = as_design(design)
+        params = self.parameters(design)
+        y0, modes = self.initial_state(params)
+        n_max = self._n_max
+        out = np.empty((7, n_max))
+        final = np.empty((2, kernel.NSTATE))
+        rate = max(fastest_rate(axis, design) for axis in self.machine.axes)
+        substeps = kernel.stable_substeps(rate, self.dt)
+        n, status, events = kernel.simulate(
+            params, y0, modes, self._command_t, self._command_xy, self._grid_command,
+            self._breaks, self.dt, substeps,
+            self.time_limit, self._finish, MAX_DEVIATION, out[0], out[1], out[2], out[3],
+            out[4], out[5], out[6], final)
+        t, x, y, vx, vy, xc, yc = (row[:n] for row in out)
+        derived = np.empty((5, n))
+        seg = np.empty(n, dtype=np.int64)
+        err, xd, yd, vxd, vyd = derived
+        path_errors(x, y, self._geometry, err, xd, yd, vxd, vyd, seg)
+        completed = status == kernel.COMPLETED
+        if completed:
+            px, py, ux, uy = self._finish[:4]
+            g_prev = (x[n - 2] - px) * ux + (y[n - 2] - py) * uy
+            g_last = (x[n - 1] - px) * ux + (y[n - 1] - py) * uy
+            frac = 1.0 if g_last == g_prev else -g_prev / (g_last - g_prev)
+            t_f = float(t[n - 2] + min(max(frac, 0.0), 1.0) * (t[n - 1] - t[n - 2]))
+            t_end = t_f
+        else:
+            t_f = math.nan
+            t_end = float(t[n - 1])
+        terms = np.empty(4)
+        integrate_index(t, err, xd, vx, vy, vxd, vyd, n, t_end, self._seg_t0, self._sides,
+                        self._weights, terms)
+        index = float(terms.sum()) if completed else math.inf
+        return Evaluation(design=design, index=index,
+                          terms=dict(zip(TERM_NAMES, map(float, terms))), t_f=t_f,
+                          completed=completed, reason=kernel.STATUS[status], t=t, x=x, y=y,
+                          xc=xc, yc=yc, path_error=err, vx=vx, vy=vy, xd=xd, yd=yd, vxd=vxd,
+                          vyd=vyd, events=int(events), dt=self.dt, contour=self.contour)
+
+
+@lru_cache(maxsize=8)
+def _default_simulation(machine: str, contour: str, index: str, dt: float,
+                        time_limit: float | None) -> Simulation:
+    return Simulation(machine, contour, index, dt, time_limit)
+
+
+def evaluate(design: Design | Mapping[str, float] | str | Path, *,
+             machine: Machine | str | Path = "paper", contour: Contour | str | Path = "paper",
+             index: IndexWeights | str | Path = "paper", dt: float = DEFAULT_DT,
+             time_limit: float | None = None) -> Evaluation:
+    """Simulate a design on a contour and score it with the performance index.
+
+    Parameters
+    ----------
+    design : Design, mapping or str
+        The five parameters ``K1, T1, T2, K3, Lm`` (a dict, a Design, or a design file).
+    machine, contour, index : object, name or path, optional
+        Defaults: the paper's machine (Sec. V), test contour (Fig. 2) and weights.
+    dt : float, optional
+        Time step, s.
+    time_limit : float, optional
+        Longest simulated time, s.
+
+    Returns
+    -------
+    Evaluation
+
+    Examples
+    --------
+    >>> import hydroservo as hs
+    >>> ev = hs.evaluate("A")
+    >>> round(ev.index, 2)
+    1.37
+    """
+    design = as_design(design)
+    names = (machine, contour, index)
+    if all(isinstance(v, (str, Path)) for v in names):
+        sim = _default_simulation(*(str(v) for v in names), float(dt), time_limit)
+    else:
+        sim = Simulation(machine, contour, index, dt, time_limit)
+    return sim.run(design)

@@ -1,0 +1,153 @@
+"""The performance index (the paper's PINDX, eq. 3-9) and its weights.
+
+I = integral_0^t_f (f1 + f2 + f3 + f4) dt with
+f1 = phi1 e_p^2, f2 = phi2 |(s e_p - e0)/de|^(2 g2), f3 = phi3 |v - v_d|^2,
+f4 = phi4 |e_p/df|^(2 g4) while xa <= xd <= xb. The overshoot side s is that of the
+segment the command is on at time t (Table 2 for the paper's contour).
+
+The integral is the trapezoid rule on the simulation samples, with the pieces cut exactly
+at t_f and, for f4, where the nearest point crosses the window edges.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from numba import njit
+from pydantic import BaseModel, ConfigDict, Field
+
+from . import files
+
+__all__ = ["IndexWeights", "load_index", "integrate_index", "TERM_NAMES"]
+
+TERM_NAMES = ("f1", "f2", "f3", "f4")
+Number = Annotated[float, Field(allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
+class IndexWeights(BaseModel):
+    """Weights and shape parameters of the performance index (the paper's Sec. V names)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = "index"
+    description: str = ""
+    phi1: NonNegative
+    e0: Number
+    phi2: NonNegative
+    g2: Positive
+    de: Positive
+    phi3: NonNegative
+    phi4: NonNegative
+    g4: Positive
+    df: Positive
+    xa: Number
+    xb: Number
+
+    def as_array(self) -> np.ndarray:
+        """The values in the order the compiled integrator expects."""
+        return np.array([self.phi1, self.e0, self.phi2, self.g2, self.de, self.phi3,
+                         self.phi4, self.g4, self.df, self.xa, self.xb], dtype=np.float64)
+
+
+def load_index(name_or_path: str | Path = "paper") -> IndexWeights:
+    """Load index weights by shipped name (``"paper"``) or path."""
+    path = files.resolve(name_or_path, "indices")
+    data = files.read_toml(path)
+    data.setdefault("name", path.stem)
+    weights = files.validate(IndexWeights, data, str(path))
+    if weights.xb < weights.xa:
+        from .errors import InputError
+        raise InputError(f"{path}: key 'xb': must not be below xa ({weights.xb} < {weights.xa})")
+    return weights
+
+
+@njit(cache=True, inline="always")
+def _power(x, exponent):
+    """|x| ** exponent, by multiplication when the exponent is a small whole number."""
+    x = abs(x)
+    n = int(exponent)
+    if n == exponent and 0 <= n <= 16:
+        result = 1.0
+        for _ in range(n):
+            result *= x
+        return result
+    return x ** exponent
+
+
+@njit(cache=True)
+def _inside(xa, xb, lo, hi):
+    """Part [s0, s1] of the unit interval where lo + s (hi - lo) lies in [xa, xb]."""
+    if hi == lo:
+        return (0.0, 1.0) if xa <= lo <= xb else (1.0, 0.0)
+    s_a = (xa - lo) / (hi - lo)
+    s_b = (xb - lo) / (hi - lo)
+    s0 = max(0.0, min(s_a, s_b))
+    s1 = min(1.0, max(s_a, s_b))
+    return s0, s1
+
+
+@njit(cache=True)
+def integrate_index(t, e, xd, vx, vy, vxd, vyd, n, t_f, seg_t0, sides, w, terms):
+    """Integrate the four index terms over the first ``n`` samples up to ``t_f``.
+
+    Parameters
+    ----------
+    t, e, xd, vx, vy, vxd, vyd : ndarray
+        Sample times, path error, nearest-point x, tool and desired velocities.
+    n : int
+        Number of valid samples.
+    t_f : float
+        Upper limit of the integral.
+    seg_t0, sides : ndarray
+        Commanded start time and overshoot side of every segment.
+    w : ndarray
+        ``IndexWeights.as_array()``.
+    terms : ndarray, shape (4,)
+        Output: the integrals of f1..f4.
+    """
+    for j in range(4):
+        terms[j] = 0.0
+    nseg = seg_t0.shape[0]
+    seg = 0
+    phi1, e0, phi2, g2, de, phi3, phi4, g4, df, xa, xb = (w[0], w[1], w[2], w[3], w[4], w[5],
+                                                         w[6], w[7], w[8], w[9], w[10])
+    inv_de, inv_df = 1.0 / de, 1.0 / df
+    # Per sample: f1, f3, f4 (unwindowed), and e_p for f2, whose side depends on the interval.
+    f1a = phi1 * e[0] ** 2
+    f3a = phi3 * ((vx[0] - vxd[0]) ** 2 + (vy[0] - vyd[0]) ** 2)
+    f4a = phi4 * _power(e[0] * inv_df, 2.0 * g4)
+    for k in range(n - 1):
+        ta, tb = t[k], t[k + 1]
+        if ta >= t_f:
+            break
+        h = tb - ta
+        frac = min(1.0, (t_f - ta) / h)
+        tm = ta + 0.5 * frac * h
+        while seg < nseg - 1 and tm >= seg_t0[seg + 1]:
+            seg += 1
+        side = sides[seg]
+        f1b = phi1 * e[k + 1] ** 2
+        f3b = phi3 * ((vx[k + 1] - vxd[k + 1]) ** 2 + (vy[k + 1] - vyd[k + 1]) ** 2)
+        f4b = phi4 * _power(e[k + 1] * inv_df, 2.0 * g4)
+        eb = e[k] + frac * (e[k + 1] - e[k])
+        f2a = phi2 * _power((side * e[k] - e0) * inv_de, 2.0 * g2)
+        f2b = phi2 * _power((side * eb - e0) * inv_de, 2.0 * g2)
+        piece = frac * h
+        terms[0] += 0.5 * piece * (f1a + (f1a + frac * (f1b - f1a)))
+        terms[1] += 0.5 * piece * (f2a + f2b)
+        terms[2] += 0.5 * piece * (f3a + (f3a + frac * (f3b - f3a)))
+        # f4 only where the nearest point's x lies in the window.
+        xdb = xd[k] + frac * (xd[k + 1] - xd[k])
+        s0, s1 = _inside(xa, xb, xd[k], xdb)
+        if s1 > s0:
+            if s0 == 0.0 and s1 == 1.0 and frac == 1.0:
+                terms[3] += 0.5 * h * (f4a + f4b)
+            else:
+                g0 = phi4 * _power((e[k] + s0 * (eb - e[k])) * inv_df, 2.0 * g4)
+                g1 = phi4 * _power((e[k] + s1 * (eb - e[k])) * inv_df, 2.0 * g4)
+                terms[3] += 0.5 * (s1 - s0) * piece * (g0 + g1)
+        f1a, f3a, f4a = f1b, f3b, f4b

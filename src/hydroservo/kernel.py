@@ -1,0 +1,378 @@
+"""Numba-compiled simulation of the two servo axes (MODEL.md section 1); arrays in, arrays out.
+
+Each axis has 8 states ``[ef, z, iv, P, wM, thM, wL, thL]`` and a friction mode: 0 while
+the load is stuck, +1 or -1 while it slides in that direction. The axes are integrated
+with fixed-step classical Runge-Kutta on a common time grid. Coulomb friction makes the
+right-hand side jump, so a fixed step that only switches mode at step ends converges at
+first order; instead every stick/slip event is located inside its step (Illinois root
+finding on the sub-step length) and integration restarts from it in the new mode. The
+command's corners are step boundaries too (``breaks``), so RK4 never steps over a kink of
+the input. Nothing is allocated per step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .design import DESIGN_KEYS
+from .machine import MACHINE_KEYS
+
+__all__ = ["PARAMETER_NAMES", "simulate", "grid_command", "steady_state", "stable_substeps", "STATUS"]
+
+PARAMETER_NAMES = DESIGN_KEYS + MACHINE_KEYS + ("multiplier",)
+(K1, T1, T2, K3, LM, SQ, SH, K4, K5, KG, KH, KQ, KS, BULK, VOL, JM, JL, DM, ALPHA, ALPHAB,
+ THETAD, TF, TRF, TV, MULT) = range(25)
+NPAR = 25
+assert PARAMETER_NAMES.index("thetaD") == THETAD and PARAMETER_NAMES.index("TV") == TV
+assert len(PARAMETER_NAMES) == NPAR
+
+EF, Z, IV, P, WM, THM, WL, THL = range(8)
+NSTATE = 8
+
+STATUS = {0: "running", 1: "completed", 2: "diverged", 3: "time limit reached",
+          4: "friction events chattered (too many in one step)"}
+RUNNING, COMPLETED, DIVERGED, TIMEOUT, CHATTER = 0, 1, 2, 3, 4
+
+MAX_EVENTS_PER_STEP = 64
+EVENT_TIME_TOLERANCE = 1e-12   # s, bracket width at which an event time is taken as found
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _interp(t, ct, cv, cur):
+    """Linear interpolation of the command table at t; ``cur[0]`` caches the interval."""
+    n = ct.shape[0]
+    i = cur[0]
+    while i < n - 2 and t >= ct[i + 1]:
+        i += 1
+    while i > 0 and t < ct[i]:
+        i -= 1
+    cur[0] = i
+    if t <= ct[0]:
+        return cv[0]
+    if t >= ct[n - 1]:
+        return cv[n - 1]
+    w = (t - ct[i]) / (ct[i + 1] - ct[i])
+    return cv[i] + w * (cv[i + 1] - cv[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _load_torque(s, p):
+    """TD + TB: shaft spring through the backlash dead zone plus gearbox viscous torque."""
+    d = s[THM] - s[THL]
+    a = p[THETAD]
+    if d > a:
+        td = p[KS] * (d - a)
+    elif d < -a:
+        td = p[KS] * (d + a)
+    else:
+        td = 0.0
+    return td + p[ALPHAB] * (s[WM] - s[WL])
+
+
+# Derived coefficients of one axis, computed once per run so the hot path only multiplies.
+(C_INV_TRF, C_INV_T1, C_T2_T1, C_INV_TV, C_B_V, C_INV_JM, C_INV_JL, C_INV_SH) = range(NPAR, NPAR + 8)
+NCOEF = NPAR + 8
+
+
+@njit(cache=True, error_model="numpy")
+def coefficients(p):
+    """Parameters of one axis followed by the derived coefficients (C_* indices)."""
+    c = np.empty(NCOEF)
+    c[:NPAR] = p
+    c[C_INV_TRF] = 1.0 / p[TRF]
+    c[C_INV_T1] = 1.0 / p[T1]
+    c[C_T2_T1] = p[T2] / p[T1]
+    c[C_INV_TV] = 1.0 / p[TV]
+    c[C_B_V] = p[BULK] / p[VOL]
+    c[C_INV_JM] = 1.0 / p[JM]
+    c[C_INV_JL] = 1.0 / p[JL]
+    c[C_INV_SH] = 1.0 / p[SH]
+    return c
+
+
+# The state of an axis travels as an 8-tuple (kept in registers, no aliasing), the
+# parameters as the ``coefficients`` array.
+
+@njit(cache=True, error_model="numpy")
+def _rhs(xc, s, mode, p):
+    """State derivatives of one axis with command xc in friction mode ``mode``."""
+    ef, z, iv, pr, wm, thm, wl, thl = s
+    d_ef = ((xc - p[KG] * thl) - ef) * p[C_INV_TRF]
+    ve = p[K1] * ef - p[K5] * wm
+    d_z = (ve - z) * p[C_INV_T1]
+    ull = z + p[C_T2_T1] * (ve - z)
+    d_iv = (p[K3] * ull - iv) * p[C_INV_TV]
+    qv = min(max(p[K4] * iv, -p[SQ]), p[SQ])
+    if p[MULT] == 0.0:
+        q = p[KQ] * qv
+    else:
+        sgn = 1.0 if qv >= 0.0 else -1.0
+        q = p[KH] * qv * math.sqrt(max(0.0, 1.0 - sgn * pr * p[C_INV_SH]))
+    d_p = (q - p[DM] * wm - p[LM] * pr) * p[C_B_V]
+    if (pr >= p[SH] and d_p > 0.0) or (pr <= -p[SH] and d_p < 0.0):
+        d_p = 0.0
+    load = _load_torque(s, p)
+    d_wm = (p[DM] * pr - p[ALPHA] * wm - load) * p[C_INV_JM]
+    if mode == 0:
+        return (d_ef, d_z, d_iv, d_p, d_wm, wm, 0.0, 0.0)
+    return (d_ef, d_z, d_iv, d_p, d_wm, wm, (load - p[TF] * mode) * p[C_INV_JL], wl)
+
+
+@njit(cache=True, error_model="numpy")
+def _axpy(s, h, k):
+    """s + h*k for 8-tuples."""
+    return (s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3],
+            s[4] + h * k[4], s[5] + h * k[5], s[6] + h * k[6], s[7] + h * k[7])
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_table(t, h, s, mode, p, ct, cv, cur):
+    """One Runge-Kutta step of length h with the command interpolated from the table."""
+    return _rk4(h, s, mode, p, _interp(t, ct, cv, cur), _interp(t + 0.5 * h, ct, cv, cur),
+                _interp(t + h, ct, cv, cur))
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4(h, s, mode, p, xc0, xc1, xc2):
+    """One classical Runge-Kutta step of length h from s, given the command at the start,
+    middle and end of the step; the pressure stays within its bounds."""
+    k1 = _rhs(xc0, s, mode, p)
+    k2 = _rhs(xc1, _axpy(s, 0.5 * h, k1), mode, p)
+    k3 = _rhs(xc1, _axpy(s, 0.5 * h, k2), mode, p)
+    k4 = _rhs(xc2, _axpy(s, h, k3), mode, p)
+    w = h / 6.0
+    out = (s[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+           s[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+           s[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+           min(max(s[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]), -p[SH]), p[SH]),
+           s[4] + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+           s[5] + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+           s[6] + w * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+           s[7] + w * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]))
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _event(s, mode, p):
+    """> 0 once the friction mode must change: breakaway when stuck, wL through 0 when sliding."""
+    if mode == 0:
+        return abs(_load_torque(s, p)) - p[TF]
+    return -s[WL] * mode
+
+
+@njit(cache=True, error_model="numpy")
+def _new_mode(s, mode, p):
+    """State and friction mode after an event at s (wL = 0 where a sliding load stops)."""
+    if mode != 0:
+        s = (s[0], s[1], s[2], s[3], s[4], s[5], 0.0, s[7])
+    load = _load_torque(s, p)
+    if abs(load) <= p[TF]:
+        return s, 0
+    return s, (1 if load > 0.0 else -1)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max):
+    """Integrate one axis from t0 to t1 (grid step k), locating friction events.
+
+    ``grid_cmd[2k], grid_cmd[2k+1], grid_cmd[2k+2]`` hold the command at t0, the middle
+    and t1, used when the whole step is taken at once. No RK4 step is longer than
+    ``h_max`` (set by the fastest eigenvalue). Returns (state, mode, events); events = -1
+    if they chattered.
+    """
+    events = 0
+    t = t0
+    nb = breaks.shape[0]
+    while t1 - t > 1e-15:
+        t_end = t1
+        b = cur[1]
+        while b < nb and breaks[b] <= t + 1e-12:
+            b += 1
+        cur[1] = b
+        if b < nb and breaks[b] < t1 - 1e-12:
+            t_end = breaks[b]
+        if t_end - t > h_max:
+            t_end = t + h_max
+        h = t_end - t
+        if t == t0 and t_end == t1:
+            s_new = _rk4(h, s, mode, p, grid_cmd[2 * k], grid_cmd[2 * k + 1], grid_cmd[2 * k + 2])
+        else:
+            s_new = _rk4_table(t, h, s, mode, p, ct, cv, cur)
+        g_hi = _event(s_new, mode, p)
+        if g_hi > 0.0:
+            # Illinois (modified regula falsi) on the sub-step length.
+            lo, hi = 0.0, h
+            g_lo = min(_event(s, mode, p), 0.0)
+            side = 0
+            for _ in range(100):
+                if hi - lo < EVENT_TIME_TOLERANCE:
+                    break
+                hm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+                if not (lo < hm < hi):
+                    hm = 0.5 * (lo + hi)
+                gm = _event(_rk4_table(t, hm, s, mode, p, ct, cv, cur), mode, p)
+                if gm > 0.0:
+                    hi, g_hi = hm, gm
+                    if side == 1:
+                        g_lo *= 0.5
+                    side = 1
+                else:
+                    lo, g_lo = hm, gm
+                    if side == -1:
+                        g_hi *= 0.5
+                    side = -1
+            h = hi
+            s, mode = _new_mode(_rk4_table(t, h, s, mode, p, ct, cv, cur), mode, p)
+            events += 1
+            if events > MAX_EVENTS_PER_STEP:
+                return s, mode, -1
+            t = t + h
+        else:
+            s = s_new
+            t = t_end
+    return s, mode, events
+
+
+@njit(cache=True, error_model="numpy")
+def _finite(s):
+    ok = True
+    for j in range(NSTATE):
+        ok = ok and math.isfinite(s[j])
+    return ok
+
+
+@njit(cache=True, error_model="numpy")
+def simulate(params, y0, mode0, ct, cxy, grid_cmd, breaks, dt, substeps, t_max, finish,
+             max_deviation, out_t, out_x, out_y, out_vx, out_vy, out_xc, out_yc, final_state):
+    """Simulate both axes on the common grid t_k = k*dt until the tool passes the finish.
+
+    Parameters
+    ----------
+    params : ndarray, shape (2, NPAR)
+        Parameters of the x and y axes in ``PARAMETER_NAMES`` order.
+    y0 : ndarray, shape (2, 8)
+        Initial states; ``mode0`` (int64, shape (2,)) the initial friction modes.
+    ct, cxy : ndarray
+        Command table: times (m,) and positions (2, m), linearly interpolated.
+    grid_cmd : ndarray, shape (2, 2 n_max + 1)
+        The command sampled at every grid point and half step (``grid_command``).
+    breaks : ndarray
+        Times at which the command has corners (made sub-step boundaries).
+    dt, t_max : float
+        Time step and time limit, s.
+    substeps : int
+        RK4 steps per grid step (> 1 for stiff designs, see ``stable_substeps``).
+    finish : ndarray, shape (5,)
+        ``[px, py, ux, uy, t_check]``: done once (tool - p)·u >= 0 at t >= t_check.
+    max_deviation : float
+        A command-to-tool distance above this (in) counts as diverged.
+    out_t, out_x, out_y, out_vx, out_vy, out_xc, out_yc : ndarray
+        Samples written at every grid point (length >= t_max/dt + 2).
+    final_state : ndarray, shape (2, 8)
+        The states at the last sample.
+
+    Returns
+    -------
+    n : int
+        Number of samples written.
+    status : int
+        A key of ``STATUS``.
+    events : int
+        Number of friction events located.
+    """
+    cx = coefficients(params[0])
+    cy = coefficients(params[1])
+    cur_x = np.zeros(2, dtype=np.int64)      # [command-table cursor, corner cursor]
+    cur_y = np.zeros(2, dtype=np.int64)
+    sx = (y0[0, 0], y0[0, 1], y0[0, 2], y0[0, 3], y0[0, 4], y0[0, 5], y0[0, 6], y0[0, 7])
+    sy = (y0[1, 0], y0[1, 1], y0[1, 2], y0[1, 3], y0[1, 4], y0[1, 5], y0[1, 6], y0[1, 7])
+    mx, my = mode0[0], mode0[1]
+    h_max = dt / substeps * (1.0 + 1e-9)
+    cvx, cvy = cxy[0], cxy[1]
+    n_max = out_t.shape[0]
+    status = RUNNING
+    events = 0
+    k = 0
+    while True:
+        t = k * dt
+        out_t[k] = t
+        xc = grid_cmd[0, 2 * k]
+        yc = grid_cmd[1, 2 * k]
+        out_xc[k] = xc
+        out_yc[k] = yc
+        px = cx[KG] * sx[THL]
+        py = cy[KG] * sy[THL]
+        out_x[k] = px
+        out_y[k] = py
+        out_vx[k] = cx[KG] * sx[WL]
+        out_vy[k] = cy[KG] * sy[WL]
+        k += 1
+        if status != RUNNING:
+            break
+        if not (_finite(sx) and _finite(sy)) or math.hypot(xc - px, yc - py) > max_deviation:
+            status = DIVERGED
+            break
+        if t >= finish[4] and (px - finish[0]) * finish[2] + (py - finish[1]) * finish[3] >= 0.0:
+            status = COMPLETED
+            break
+        if t >= t_max or k >= n_max:
+            status = TIMEOUT
+            break
+        t_next = k * dt
+        sx, mx, ev_x = _advance(t, t_next, sx, mx, cx, ct, cvx, cur_x, breaks, grid_cmd[0], k - 1,
+                                h_max)
+        sy, my, ev_y = _advance(t, t_next, sy, my, cy, ct, cvy, cur_y, breaks, grid_cmd[1], k - 1,
+                                h_max)
+        if ev_x < 0 or ev_y < 0:
+            status = CHATTER
+        else:
+            events += ev_x + ev_y
+    for j in range(NSTATE):
+        final_state[0, j] = sx[j]
+        final_state[1, j] = sy[j]
+    return k, status, events
+
+
+# |lambda| h at most this in RK4 (its real-axis stability limit is 2.785).
+RK4_STABLE_RATE_STEP = 2.0
+
+
+def stable_substeps(rate: float, dt: float) -> int:
+    """RK4 steps per grid step so that the fastest rate times the step stays stable."""
+    return max(1, int(np.ceil(rate * dt / RK4_STABLE_RATE_STEP)))
+
+
+def grid_command(ct, cxy, dt, n_max):
+    """The command table sampled at t = j*dt/2, j = 0 .. 2 n_max (shape (2, 2 n_max + 1))."""
+    times = 0.5 * dt * np.arange(2 * n_max + 1)
+    return np.vstack([np.interp(times, ct, cxy[0]), np.interp(times, ct, cxy[1])])
+
+
+def steady_state(p: np.ndarray, velocity: float, position: float) -> tuple[np.ndarray, int]:
+    """State of one axis following a ramp at ``velocity`` with its command at ``position``.
+
+    MODEL.md section 1: motor and load turn at w = v/KG, the backlash is taken up in the
+    direction of motion, TD = TF*sign(w), the pressure holds friction and viscous torque,
+    the valve passes the motor flow plus the leakage, and the position lag e_ss follows.
+    An axis at rest starts centred and stuck.
+
+    Returns
+    -------
+    y : ndarray, shape (8,)
+    mode : int
+    """
+    y = np.zeros(NSTATE)
+    w = velocity / p[KG]
+    sgn = float(np.sign(w))
+    td = p[TF] * sgn
+    pressure = (p[ALPHA] * w + td) / p[DM]
+    iv = (p[DM] * w + p[LM] * pressure) / (p[K4] * p[KQ])
+    ve = iv / p[K3]
+    e_ss = (ve + p[K5] * w) / p[K1]
+    y[EF], y[Z], y[IV], y[P], y[WM], y[WL] = e_ss, ve, iv, pressure, w, w
+    y[THL] = (position - e_ss) / p[KG]
+    y[THM] = y[THL] + sgn * (p[THETAD] + p[TF] / p[KS])
+    return y, int(sgn)

@@ -1,0 +1,156 @@
+"""Path error e_p, nearest point and desired velocity (the paper's PEROR), compiled.
+
+e_p is the distance from the tool to the nearest point of the commanded path (its first
+segment extended backwards, its last forwards), positive when the tool lies to the left
+of the path seen along the direction of travel. Where the nearest point is a corner
+vertex, the distance is to the vertex and the travel direction there is perpendicular to
+(tool - vertex), oriented along the motion (MODEL.md section 3).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contour import GEO, LINE
+
+__all__ = ["nearest_point", "path_errors"]
+
+_KIND, _SX, _SY, _EX, _EY = GEO["KIND"], GEO["SX"], GEO["SY"], GEO["EX"], GEO["EY"]
+_CX, _CY, _R, _ORIENT = GEO["CX"], GEO["CY"], GEO["R"], GEO["ORIENT"]
+_A0, _SWEEP, _LEN, _SPEED = GEO["A0"], GEO["SWEEP"], GEO["LEN"], GEO["SPEED"]
+_TSX, _TSY, _TEX, _TEY = GEO["TSX"], GEO["TSY"], GEO["TEX"], GEO["TEY"]
+
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, inline="always")
+def _vertex(px, py, vx, vy, tix, tiy, tox, toy, dist):
+    """Signed error and travel direction for a tool whose nearest point is a vertex."""
+    wx, wy = px - vx, py - vy
+    # Outside of the turn: the side the sum of the two left normals points away from.
+    nx, ny = -tiy - toy, tix + tox
+    if nx * nx + ny * ny < 1e-24:
+        nx, ny = -tiy, tix
+    side = wx * nx + wy * ny
+    err = dist if side >= 0.0 else -dist
+    mx, my = tix + tox, tiy + toy
+    if dist > 1e-15:
+        dx, dy = -wy / dist, wx / dist
+        if dx * mx + dy * my < 0.0:
+            dx, dy = -dx, -dy
+    else:
+        norm = math.hypot(mx, my)
+        if norm > 1e-15:
+            dx, dy = mx / norm, my / norm
+        else:
+            dx, dy = tox, toy
+    return err, dx, dy
+
+
+@njit(cache=True, inline="always")
+def _within_sweep(rx, ry, g):
+    """Whether the direction (rx, ry) from an arc's centre lies within the arc's sweep."""
+    o = g[_ORIENT]
+    after_start = o * ((g[_SX] - g[_CX]) * ry - (g[_SY] - g[_CY]) * rx) >= 0.0
+    before_end = o * (rx * (g[_EY] - g[_CY]) - ry * (g[_EX] - g[_CX])) >= 0.0
+    if g[_SWEEP] >= TWO_PI - 1e-12:
+        return True
+    if g[_SWEEP] <= math.pi:
+        return after_start and before_end
+    return after_start or before_end
+
+
+@njit(cache=True)
+def nearest_point(px, py, geo):
+    """Nearest point of the path to the tool at (px, py).
+
+    Parameters
+    ----------
+    px, py : float
+        Tool position, in.
+    geo : ndarray
+        Contour geometry table (``Contour.geometry``).
+
+    Returns
+    -------
+    err : float
+        Signed path error e_p, in (> 0: tool left of the path).
+    qx, qy : float
+        Nearest point (xd, yd).
+    dx, dy : float
+        Unit travel direction there.
+    seg : int
+        Index of the segment that holds the nearest point (the later one at a vertex).
+    """
+    n = geo.shape[0]
+    best = math.inf
+    best_seg = 0
+    best_qx = best_qy = 0.0
+    best_vertex = -1          # -1: interior; k: vertex at the start of segment k (k = n: end)
+    best_err = best_dx = best_dy = 0.0
+    for i in range(n):
+        g = geo[i]
+        if g[_KIND] == LINE:
+            ux, uy = g[_TSX], g[_TSY]
+            lam = (px - g[_SX]) * ux + (py - g[_SY]) * uy
+            vertex = -1
+            if lam < 0.0 and i > 0:
+                lam, vertex = 0.0, i
+            elif lam > g[_LEN] and i < n - 1:
+                lam, vertex = g[_LEN], i + 1
+            qx, qy = g[_SX] + lam * ux, g[_SY] + lam * uy
+            dist = math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
+            if dist < best:
+                best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, vertex
+                best_err = ux * (py - qy) - uy * (px - qx)
+                best_dx, best_dy = ux, uy
+        else:
+            rx, ry = px - g[_CX], py - g[_CY]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r > 0.0 and _within_sweep(rx, ry, g):
+                qx, qy = g[_CX] + g[_R] * rx / r, g[_CY] + g[_R] * ry / r
+                dist = abs(r - g[_R])
+                if dist < best:
+                    best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, -1
+                    best_err = g[_ORIENT] * (g[_R] - r)
+                    best_dx = -g[_ORIENT] * (qy - g[_CY]) / g[_R]
+                    best_dy = g[_ORIENT] * (qx - g[_CX]) / g[_R]
+            else:
+                d_start = math.sqrt((px - g[_SX]) ** 2 + (py - g[_SY]) ** 2)
+                d_end = math.sqrt((px - g[_EX]) ** 2 + (py - g[_EY]) ** 2)
+                if d_start <= d_end:
+                    dist, qx, qy, vertex = d_start, g[_SX], g[_SY], i
+                else:
+                    dist, qx, qy, vertex = d_end, g[_EX], g[_EY], i + 1
+                if dist < best:
+                    best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, vertex
+    if best_vertex >= 0:
+        k = best_vertex
+        if k == 0:
+            tix, tiy = geo[0, _TSX], geo[0, _TSY]
+        else:
+            tix, tiy = geo[k - 1, _TEX], geo[k - 1, _TEY]
+        if k >= n:
+            tox, toy = geo[n - 1, _TEX], geo[n - 1, _TEY]
+        else:
+            tox, toy = geo[k, _TSX], geo[k, _TSY]
+        best_err, best_dx, best_dy = _vertex(px, py, best_qx, best_qy, tix, tiy, tox, toy, best)
+        best_seg = min(k, n - 1)
+    return best_err, best_qx, best_qy, best_dx, best_dy, best_seg
+
+
+@njit(cache=True)
+def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg):
+    """Fill e_p, nearest point, desired velocity and segment for every tool sample."""
+    for k in range(x.shape[0]):
+        e, qx, qy, dx, dy, s = nearest_point(x[k], y[k], geo)
+        speed = geo[s, _SPEED]
+        err[k] = e
+        xd[k] = qx
+        yd[k] = qy
+        vxd[k] = speed * dx
+        vyd[k] = speed * dy
+        seg[k] = s

@@ -1,0 +1,95 @@
+"""Error peaks in time windows (the paper's Table 1), located between samples.
+
+Peaks of e_p at corners are cusps (the nearest point switches segment), so the largest
+sample misses the peak by O(dt). Each peak is therefore refined by a golden-section
+search on the tool path interpolated by cubic Hermite polynomials through the sampled
+positions and velocities, which converges at the integrator's order.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+
+from .contour import PeakWindow
+from .path_error import nearest_point
+
+__all__ = ["window_peaks"]
+
+GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
+PEAK_TIME_TOLERANCE = 1e-9      # s
+
+
+@njit(cache=True)
+def _hermite(t0, t1, p0, p1, v0, v1, tau):
+    h = t1 - t0
+    s = (tau - t0) / h
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s * s * (3 - 2 * s)
+    h11 = s * s * (s - 1)
+    return h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
+
+
+@njit(cache=True)
+def _error_at(tau, t, x, y, vx, vy, geo):
+    n = t.shape[0]
+    j = min(max(int(np.searchsorted(t, tau)) - 1, 0), n - 2)
+    px = _hermite(t[j], t[j + 1], x[j], x[j + 1], vx[j], vx[j + 1], tau)
+    py = _hermite(t[j], t[j + 1], y[j], y[j + 1], vy[j], vy[j + 1], tau)
+    return nearest_point(px, py, geo)[0]
+
+
+@njit(cache=True)
+def refine_peak(t, x, y, vx, vy, geo, lo, hi, sign):
+    """Time and value of the extremum of sign*e_p on [lo, hi] (golden-section search)."""
+    a, b = lo, hi
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc = sign * _error_at(c, t, x, y, vx, vy, geo)
+    fd = sign * _error_at(d, t, x, y, vx, vy, geo)
+    while b - a > PEAK_TIME_TOLERANCE:
+        if fc > fd:
+            b, d, fd = d, c, fc
+            c = b - GOLDEN * (b - a)
+            fc = sign * _error_at(c, t, x, y, vx, vy, geo)
+        else:
+            a, c, fc = c, d, fd
+            d = a + GOLDEN * (b - a)
+            fd = sign * _error_at(d, t, x, y, vx, vy, geo)
+    tm = 0.5 * (a + b)
+    return tm, _error_at(tm, t, x, y, vx, vy, geo)
+
+
+def window_peaks(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
+                 vy: np.ndarray, err: np.ndarray, geo: np.ndarray,
+                 windows: Sequence[PeakWindow], t_end: float) -> list[tuple[float, float]]:
+    """The extreme e_p in each window as ``(t, e_p)`` in s and in (nan where never reached).
+
+    A window ``[start, end)`` takes the largest (``kind="max"``) or most negative e_p; a
+    window with ``end=None`` runs to ``t_end`` inclusive. Where the extreme value is held
+    (a stuck axis) the first time it is reached is reported.
+    """
+    result = []
+    for window in windows:
+        end = t_end if window.end is None else window.end
+        closed = window.end is None
+        mask = (t >= window.start) & ((t <= end) if closed else (t < end))
+        if not mask.any():
+            result.append((math.nan, math.nan))
+            continue
+        idx = np.flatnonzero(mask)
+        sign = 1.0 if window.kind == "max" else -1.0
+        k = idx[np.argmax(sign * err[idx])]
+        lo = max(t[max(k - 1, 0)], window.start)
+        hi = min(t[min(k + 1, len(t) - 1)], end)
+        best_t, best_e = float(t[k]), float(err[k])
+        if hi > lo:
+            tm, em = refine_peak(t, x, y, vx, vy, geo, lo, hi, sign)
+            if sign * em > sign * best_e:
+                best_t, best_e = float(tm), float(em)
+        result.append((best_t, best_e))
+    return result
