@@ -12,6 +12,7 @@ paper's performance index.
 
 from .contour import Contour, PeakWindow, Segment, load_contour
 from .design import DESIGN_KEYS, Design, load_design
+from . import files
 from .errors import InputError
 from .evaluate import DEFAULT_DT, Evaluation, Simulation, evaluate
 from .index import IndexWeights, load_index

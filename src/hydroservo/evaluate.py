@@ -11,7 +11,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import kernel
-from .contour import Contour, load_contour
+from .contour import Contour, PeakWindow, load_contour
 from .design import Design, as_design
 from .errors import InputError
 from .index import TERM_NAMES, IndexWeights, integrate_index, load_index
@@ -89,8 +89,13 @@ class Evaluation:
 
     @property
     def max_abs_error(self) -> float:
-        """Largest |e_p| up to t_f, in."""
-        return float(np.max(np.abs(self.path_error)))
+        """Largest |e_p| up to t_f (or the end of an incomplete run), in, located between
+        samples like the peaks."""
+        end = self.t_f if self.completed else float(self.t[-1])
+        windows = (PeakWindow(0.0, None, "max"), PeakWindow(0.0, None, "min"))
+        found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
+                             self.contour.geometry, windows, end)
+        return max(abs(e) for _, e in found)
 
     def to_dict(self) -> dict[str, Any]:
         """Summary as plain JSON-ready values (``index`` is None if not completed)."""
@@ -196,7 +201,8 @@ class Simulation:
         n_max = self._n_max
         out = np.empty((7, n_max))
         final = np.empty((2, kernel.NSTATE))
-        rate = max(fastest_rate(axis, design) for axis in self.machine.axes)
+        axes = self.machine.axes if self.machine.x != self.machine.y else (self.machine.x,)
+        rate = max(fastest_rate(axis, design) for axis in axes)
         substeps = kernel.stable_substeps(rate, self.dt)
         n, status, events = kernel.simulate(
             params, y0, modes, self._command_t, self._command_xy, self._grid_command,

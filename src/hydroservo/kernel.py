@@ -291,6 +291,8 @@ def simulate(params, y0, mode0, ct, cxy, grid_cmd, breaks, dt, substeps, t_max, 
     sy = (y0[1, 0], y0[1, 1], y0[1, 2], y0[1, 3], y0[1, 4], y0[1, 5], y0[1, 6], y0[1, 7])
     mx, my = mode0[0], mode0[1]
     h_max = dt / substeps * (1.0 + 1e-9)
+    nb = breaks.shape[0]
+    next_break = 0                           # first corner not yet passed
     cvx, cvy = cxy[0], cxy[1]
     n_max = out_t.shape[0]
     status = RUNNING
@@ -322,10 +324,21 @@ def simulate(params, y0, mode0, ct, cxy, grid_cmd, breaks, dt, substeps, t_max, 
             status = TIMEOUT
             break
         t_next = k * dt
+        j = 2 * (k - 1)
+        # Fast path: both axes in one step (two independent chains the CPU overlaps), when
+        # the step needs no sub-steps, holds no corner and no friction event.
+        if substeps == 1 and (next_break >= nb or breaks[next_break] >= t_next - 1e-12):
+            sx_new = _rk4(dt, sx, mx, cx, grid_cmd[0, j], grid_cmd[0, j + 1], grid_cmd[0, j + 2])
+            sy_new = _rk4(dt, sy, my, cy, grid_cmd[1, j], grid_cmd[1, j + 1], grid_cmd[1, j + 2])
+            if _event(sx_new, mx, cx) <= 0.0 and _event(sy_new, my, cy) <= 0.0:
+                sx, sy = sx_new, sy_new
+                continue
         sx, mx, ev_x = _advance(t, t_next, sx, mx, cx, ct, cvx, cur_x, breaks, grid_cmd[0], k - 1,
                                 h_max)
         sy, my, ev_y = _advance(t, t_next, sy, my, cy, ct, cvy, cur_y, breaks, grid_cmd[1], k - 1,
                                 h_max)
+        while next_break < nb and breaks[next_break] <= t_next + 1e-12:
+            next_break += 1
         if ev_x < 0 or ev_y < 0:
             status = CHATTER
         else:
@@ -340,9 +353,16 @@ def simulate(params, y0, mode0, ct, cxy, grid_cmd, breaks, dt, substeps, t_max, 
 RK4_STABLE_RATE_STEP = 2.0
 
 
+# More sub-steps than this are not taken: a design that stiff integrates unstably and is
+# reported as diverged instead of running for hours.
+MAX_SUBSTEPS = 64
+
+
 def stable_substeps(rate: float, dt: float) -> int:
     """RK4 steps per grid step so that the fastest rate times the step stays stable."""
-    return max(1, int(np.ceil(rate * dt / RK4_STABLE_RATE_STEP)))
+    if not np.isfinite(rate):
+        return MAX_SUBSTEPS
+    return int(min(MAX_SUBSTEPS, max(1, np.ceil(rate * dt / RK4_STABLE_RATE_STEP))))
 
 
 def grid_command(ct, cxy, dt, n_max):

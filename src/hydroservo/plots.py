@@ -1,0 +1,78 @@
+"""Matplotlib figures: path error against time (the paper's Fig. 9) and the magnified path.
+
+matplotlib is imported inside the functions, so importing hydroservo stays light.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["plot_evaluations"]
+
+
+def plot_evaluations(evaluations: Sequence, labels: Sequence[str] | None = None,
+                     path: str | Path | None = None, magnification: float = 40.0,
+                     reference_peaks: Sequence[tuple[float, float]] | None = None,
+                     reference_label: str = "paper Table 1", title: str | None = None):
+    """Draw e_p(t) in mils and the contour with each tool path's error magnified.
+
+    Parameters
+    ----------
+    evaluations : sequence of Evaluation
+    labels : sequence of str, optional
+        Legend entries (default: the index of each).
+    path : str or Path, optional
+        Write the figure there (PNG, SVG, PDF by suffix) and close it.
+    magnification : float
+        The tool is drawn at nearest point + magnification * (tool - nearest point).
+    reference_peaks : sequence of (t, mils), optional
+        Peaks to mark on the error plot (e.g. the paper's Table 1).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib
+    if path is not None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_err, ax_path) = plt.subplots(1, 2, figsize=(13, 4.6))
+    labels = labels or [f"design, I={ev.index:.4g}" for ev in evaluations]
+    contour = evaluations[0].contour
+    for ev, label in zip(evaluations, labels):
+        ax_err.plot(ev.t, ev.path_error * 1e3, label=label, lw=1.4)
+        gx = ev.xd + magnification * (ev.x - ev.xd)
+        gy = ev.yd + magnification * (ev.y - ev.yd)
+        ax_path.plot(gx, gy, lw=1.1, label=f"tool, {label.split(',')[0]}, error x{magnification:g}")
+    if reference_peaks:
+        t_ref, e_ref = zip(*reference_peaks)
+        ax_err.plot(t_ref, e_ref, "k^", ms=7, label=reference_label)
+    for t_corner in contour.times[1:-1]:
+        ax_err.axvline(t_corner, color="0.8", lw=0.8, zorder=0)
+    ax_err.axhline(0.0, color="0.6", lw=0.6)
+    ax_err.set_xlabel("t (s)")
+    ax_err.set_ylabel("path error e_p (mils), + = tool left")
+    ax_err.grid(alpha=0.3)
+    ax_err.legend(fontsize=8)
+    for seg in contour.segments:
+        s = np.linspace(0.0, seg.length, 2 if seg.kind == "line" else 200)
+        px, py = seg.point_at(s)
+        ax_path.plot(px, py, "k-", lw=1.0)
+    ax_path.plot([], [], "k-", lw=1.0, label="command")
+    ax_path.set_xlabel("x (in)")
+    ax_path.set_ylabel("y (in)")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.grid(alpha=0.3)
+    ax_path.legend(fontsize=8)
+    if title:
+        ax_err.set_title(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig

@@ -1,0 +1,86 @@
+"""Property tests of the path-error geometry (the paper's PEROR)."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hydroservo as hs
+from hydroservo.path_error import nearest_point
+
+PAPER = hs.load_contour("paper")
+GEO = PAPER.geometry
+LINES = [i for i, s in enumerate(PAPER.segments) if s.kind == "line"]
+ARCS = [i for i, s in enumerate(PAPER.segments) if s.kind == "arc"]
+offsets = st.floats(min_value=-0.003, max_value=0.003).filter(lambda d: abs(d) > 1e-7)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(LINES), st.floats(0.2, 0.8), offsets)
+def test_offset_along_left_normal_of_a_line(i, frac, d):
+    seg = PAPER.segments[i]
+    ux, uy = seg.tangent(False)
+    bx, by = seg.start[0] + frac * seg.length * ux, seg.start[1] + frac * seg.length * uy
+    err, qx, qy, dx, dy, _ = nearest_point(bx - d * uy, by + d * ux, GEO)
+    assert math.isclose(err, d, abs_tol=1e-12)
+    assert math.isclose(qx, bx, abs_tol=1e-12) and math.isclose(qy, by, abs_tol=1e-12)
+    assert math.isclose(dx, ux, abs_tol=1e-12) and math.isclose(dy, uy, abs_tol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(ARCS), st.floats(0.05, 0.95), offsets)
+def test_offset_along_left_normal_of_the_arc(i, frac, d):
+    seg = PAPER.segments[i]
+    bx, by = (float(v) for v in seg.point_at(np.array(frac * seg.length)))
+    cx, cy = seg.center
+    r = math.hypot(bx - cx, by - cy)
+    nx, ny = (bx - cx) / r, (by - cy) / r
+    left = -seg.orient          # a clockwise arc has its left on the outside
+    err, *_ = nearest_point(bx + left * d * nx, by + left * d * ny, GEO)
+    assert math.isclose(err, d, abs_tol=1e-12)
+
+
+def test_extended_ends():
+    first, last = PAPER.segments[0], PAPER.segments[-1]
+    ux, uy = first.tangent(False)
+    err, qx, qy, *_ = nearest_point(first.start[0] - 0.05 * ux - 0.001 * uy,
+                                    first.start[1] - 0.05 * uy + 0.001 * ux, GEO)
+    assert math.isclose(err, 0.001, abs_tol=1e-12)
+    err, *_ = nearest_point(last.end[0] + 0.05, last.end[1] - 0.002, GEO)
+    assert math.isclose(err, -0.002, abs_tol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(range(1, len(PAPER.segments))), st.floats(0.02, 0.98),
+       st.floats(1e-6, 0.003))
+def test_vertex_wedge_is_outside_the_turn(k, frac, d):
+    t_in = PAPER.segments[k - 1].tangent(True)
+    t_out = PAPER.segments[k].tangent(False)
+    turn = t_in[0] * t_out[1] - t_in[1] * t_out[0]
+    if abs(turn) < 1e-6:
+        return                                  # tangent join (point 3): no wedge
+    # The wedge outside the corner: directions w with w.t_in >= 0 and w.t_out <= 0, from
+    # the outward normal of the incoming segment, turning with the corner.
+    theta = math.atan2(turn, t_in[0] * t_out[0] + t_in[1] * t_out[1])
+    right = -1.0 if turn > 0 else 1.0
+    angle = math.atan2(t_in[1], t_in[0]) + right * math.pi / 2 + frac * theta
+    w = (math.cos(angle), math.sin(angle))
+    assert w[0] * t_in[0] + w[1] * t_in[1] >= -1e-9 and w[0] * t_out[0] + w[1] * t_out[1] <= 1e-9
+    vx, vy = PAPER.segments[k].start
+    err, qx, qy, dx, dy, _ = nearest_point(vx + d * w[0], vy + d * w[1], GEO)
+    assert math.isclose(abs(err), d, rel_tol=1e-9)
+    assert math.copysign(1.0, err) == (-1.0 if turn > 0 else 1.0)   # left turn: outside right
+    assert math.isclose(qx, vx, abs_tol=1e-12) and math.isclose(qy, vy, abs_tol=1e-12)
+    # Travel direction: perpendicular to (tool - vertex), along the motion.
+    assert abs(dx * w[0] + dy * w[1]) < 1e-9
+    assert dx * (t_in[0] + t_out[0]) + dy * (t_in[1] + t_out[1]) > 0
+
+
+def test_overshoot_sides_are_table_2():
+    # Table 2: tool right is overshoot before 0.2 s and from 0.75 s on, tool left between.
+    times = PAPER.times
+    sides = PAPER.overshoot_sides
+    for t, expected in [(0.05, -1), (0.15, -1), (0.3, 1), (0.65, 1), (0.77, -1)]:
+        seg = int(np.searchsorted(times, t, side="right")) - 1
+        assert sides[seg] == expected, t
