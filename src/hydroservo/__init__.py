@@ -17,8 +17,11 @@ from .errors import InputError
 from .evaluate import DEFAULT_DT, Evaluation, Simulation, evaluate
 from .index import IndexWeights, load_index
 from .machine import AxisMachine, Machine, load_machine
+from .optimize import OptimizationResult, optimize
+from .stability import StabilityRequirement, margins
 
 __all__ = ["evaluate", "Simulation", "Evaluation", "Design", "load_design", "DESIGN_KEYS",
            "Machine", "AxisMachine", "load_machine", "Contour", "Segment", "PeakWindow",
-           "load_contour", "IndexWeights", "load_index", "InputError", "DEFAULT_DT"]
+           "load_contour", "IndexWeights", "load_index", "InputError", "DEFAULT_DT", "optimize",
+           "OptimizationResult", "StabilityRequirement", "margins"]
 __version__ = "0.1.0"

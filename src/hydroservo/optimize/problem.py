@@ -1,0 +1,182 @@
+"""The optimization problem: objective, stability constraint, evaluation cache and history.
+
+Every evaluation (a *trial*) is recorded, appended to a JSON-lines file as it finishes,
+and cached by its exact coordinates. Resuming a run replays the (deterministic, seeded)
+optimizer from the start: trials already in the file are returned from the cache
+without simulating, so a resumed run ends exactly where an uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..evaluate import Evaluation, Simulation
+from ..stability import StabilityRequirement, margins
+from .space import ParameterSpace
+
+__all__ = ["Trial", "Problem", "index_objective"]
+
+
+def index_objective(ev: Evaluation) -> float:
+    """The performance index (inf if the run did not complete)."""
+    return ev.index
+
+
+@dataclass
+class Trial:
+    """One evaluation of the problem at scaled coordinates u."""
+
+    n: int
+    u: list[float]
+    design: dict[str, float]
+    value: float                   # objective (inf if the simulation did not complete)
+    index: float
+    completed: bool
+    reason: str
+    slack: list[float]             # normalised constraint values, >= 0 when met
+    feasible: bool                 # completed and (stability met or not required)
+    seconds: float
+    cached: bool = field(default=False, repr=False)
+
+    def to_json(self) -> str:
+        def clean(v):
+            return v if (not isinstance(v, float) or math.isfinite(v)) else None
+        data = {k: getattr(self, k) for k in ("n", "u", "design", "value", "index", "completed",
+                                              "reason", "slack", "feasible", "seconds")}
+        data = {k: ([clean(x) for x in v] if isinstance(v, list) else clean(v))
+                for k, v in data.items()}
+        return json.dumps(data)
+
+    @classmethod
+    def from_json(cls, line: str) -> "Trial":
+        data = json.loads(line)
+        inf = math.inf
+        data["value"] = inf if data["value"] is None else data["value"]
+        data["index"] = inf if data["index"] is None else data["index"]
+        data["slack"] = [(-inf if s is None else s) for s in data["slack"]]
+        return cls(**data, cached=True)
+
+
+class Problem:
+    """Minimise an objective of the evaluation over a parameter space.
+
+    Parameters
+    ----------
+    simulation : Simulation
+    space : ParameterSpace
+    objective : callable
+        Evaluation -> float to minimise (default: the index).
+    stability : StabilityRequirement
+        Margins required of every design reported as the optimum.
+    history_path : Path, optional
+        JSON-lines file each trial is appended to as it finishes.
+    resume : bool
+        Load the trials already in ``history_path`` into the cache first.
+    callback : callable, optional
+        Called with each Trial as it is recorded.
+    max_evals : int
+        Trials beyond this raise ``Budget`` (the optimizers stop on it).
+    """
+
+    class Budget(Exception):
+        """The evaluation budget is used up."""
+
+    def __init__(self, simulation: Simulation, space: ParameterSpace,
+                 objective: Callable[[Evaluation], float] = index_objective,
+                 stability: StabilityRequirement = StabilityRequirement(),
+                 history_path: Path | None = None, resume: bool = False,
+                 callback: Callable[[Trial], None] | None = None, max_evals: int = 2000):
+        self.simulation = simulation
+        self.space = space
+        self.objective = objective
+        self.stability = stability
+        self.callback = callback
+        self.max_evals = max_evals
+        self.history: list[Trial] = []
+        self._cache: dict[tuple, Trial] = {}
+        self._slack_cache: dict[tuple, np.ndarray] = {}
+        self._file = None
+        if history_path is not None:
+            history_path = Path(history_path)
+            if resume and history_path.exists():
+                for line in history_path.read_text().splitlines():
+                    try:
+                        trial = Trial.from_json(line)
+                    except (ValueError, TypeError, KeyError):
+                        continue          # a line cut short when the run was stopped
+                    self._cache[tuple(trial.u)] = trial
+                keep = "a"
+            else:
+                keep = "w"
+            self._file = open(history_path, keep)
+
+    def close(self) -> None:
+        """Close the history file."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    @staticmethod
+    def _key(u: np.ndarray) -> tuple:
+        return tuple(float(x) for x in u)
+
+    def slack(self, u: np.ndarray) -> np.ndarray:
+        """Normalised stability-constraint values at u (>= 0 when met); cheap, no simulation."""
+        key = self._key(u)
+        if key not in self._slack_cache:
+            if not self.stability.enabled:
+                self._slack_cache[key] = np.full(4, np.inf)
+            else:
+                axes = margins(self.space.design(u), self.simulation.machine)
+                self._slack_cache[key] = self.stability.slack(axes)
+        return self._slack_cache[key]
+
+    def trial(self, u: np.ndarray) -> Trial:
+        """Evaluate (or recall) the design at u and record it in the history."""
+        u = np.asarray(u, dtype=float)
+        key = self._key(u)
+        if len(self.history) >= self.max_evals:
+            raise Problem.Budget()
+        if key in self._cache:
+            cached = self._cache[key]
+            trial = Trial(**{**cached.__dict__, "n": len(self.history)})
+            trial.cached = True
+        else:
+            start = time.perf_counter()
+            slack = self.slack(u)
+            ev = self.simulation.run(self.space.design(u))
+            value = float(self.objective(ev)) if ev.completed else math.inf
+            met = bool(np.all(slack >= 0.0))
+            trial = Trial(n=len(self.history), u=list(key), design=ev.design.as_dict(),
+                          value=value, index=float(ev.index), completed=ev.completed,
+                          reason=ev.reason, slack=[float(s) for s in slack],
+                          feasible=ev.completed and met and math.isfinite(value),
+                          seconds=time.perf_counter() - start)
+            self._cache[key] = trial
+            if self._file is not None:
+                self._file.write(trial.to_json() + "\n")
+                self._file.flush()
+        self.history.append(trial)
+        if self.callback is not None:
+            self.callback(trial)
+        return trial
+
+    def best_feasible(self) -> list[Trial]:
+        """Feasible trials, best objective first."""
+        return sorted((t for t in self.history if t.feasible), key=lambda t: (t.value, t.n))
+
+    def penalized(self, u: np.ndarray, reference: float) -> float:
+        """Objective plus a quadratic penalty for violated margins (for the scipy and
+        CMA-ES methods); an incomplete run scores 100 x the reference."""
+        trial = self.trial(u)
+        violation = float(np.sum(np.minimum(np.asarray(trial.slack), 0.0) ** 2))
+        violation = min(violation, 1e6)
+        value = trial.value if math.isfinite(trial.value) else 100.0 * reference
+        return value + 100.0 * reference * violation

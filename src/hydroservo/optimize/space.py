@@ -1,0 +1,96 @@
+"""The search space: the five design parameters in log-scaled coordinates with bounds.
+
+u_i = ln(p_i / p_i,start): the parameters span six orders of magnitude, so steps are
+relative. Bounds default to a factor 10 either way of the start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from ..design import DESIGN_KEYS, Design
+from ..errors import InputError
+
+__all__ = ["ParameterSpace", "parse_bounds"]
+
+DEFAULT_FACTOR = 10.0
+
+
+def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
+    """``["K3=100:10000", ...]`` -> ``{"K3": (100.0, 10000.0)}`` (CLI ``--bound``)."""
+    bounds = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        low, colon, high = text.partition(":")
+        try:
+            if not sep or not colon:
+                raise ValueError
+            bounds[key.strip()] = (float(low), float(high))
+        except ValueError:
+            raise InputError(f"--bound {item!r}: expected KEY=LOW:HIGH, e.g. K3=100:10000") from None
+    return bounds
+
+
+@dataclass(frozen=True)
+class ParameterSpace:
+    """Log-scaled coordinates around a start design, with per-parameter bounds.
+
+    Parameters
+    ----------
+    start : Design
+    bounds : mapping, optional
+        ``{key: (low, high)}`` in the parameters' own units; a key left out gets
+        ``start / factor .. start * factor``.
+    factor : float
+        Default bound factor (10).
+    """
+
+    start: Design
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def around(cls, start: Design, bounds: Mapping[str, tuple[float, float]] | None = None,
+               factor: float = DEFAULT_FACTOR) -> "ParameterSpace":
+        """Build the space; bad bounds raise ``InputError`` naming the parameter."""
+        bounds = dict(bounds or {})
+        for key in bounds:
+            if key not in DESIGN_KEYS:
+                raise InputError(f"bounds: unknown parameter '{key}' (known: {', '.join(DESIGN_KEYS)})")
+        if not (math.isfinite(factor) and factor > 1.0):
+            raise InputError(f"bounds: factor must be > 1, got {factor}")
+        p0 = start.as_array()
+        lower, upper = np.empty(5), np.empty(5)
+        for i, key in enumerate(DESIGN_KEYS):
+            low, high = bounds.get(key, (p0[i] / factor, p0[i] * factor))
+            if not (math.isfinite(low) and math.isfinite(high) and low > 0 and high > 0):
+                raise InputError(f"bounds of '{key}': must be positive numbers, got {low}:{high}")
+            if low > high:
+                raise InputError(f"bounds of '{key}': lower {low:g} is above upper {high:g}")
+            if not (low <= p0[i] <= high):
+                raise InputError(f"start value {key} = {p0[i]:g} lies outside its bounds {low:g}:{high:g}")
+            lower[i], upper[i] = math.log(low / p0[i]), math.log(high / p0[i])
+        return cls(start, lower, upper)
+
+    def design(self, u: np.ndarray) -> Design:
+        """The design at scaled coordinates u."""
+        values = self.start.as_array() * np.exp(np.asarray(u, dtype=float))
+        return Design(**dict(zip(DESIGN_KEYS, map(float, values))))
+
+    def coordinates(self, design: Design) -> np.ndarray:
+        """Scaled coordinates of a design."""
+        return np.log(design.as_array() / self.start.as_array())
+
+    def clip(self, u: np.ndarray) -> np.ndarray:
+        """u moved into the bounds."""
+        return np.minimum(np.maximum(u, self.lower), self.upper)
+
+    def bounds_dict(self) -> dict[str, list[float]]:
+        """Bounds in the parameters' own units."""
+        p0 = self.start.as_array()
+        return {k: [float(p0[i] * math.exp(self.lower[i])), float(p0[i] * math.exp(self.upper[i]))]
+                for i, k in enumerate(DESIGN_KEYS)}
