@@ -134,6 +134,272 @@ def evaluate(
             console.print(f"plot written to {plot}")
 
 
+class TrialProgress:
+    """A rich progress bar fed by optimizer trials: evaluations and best value so far."""
+
+    def __init__(self, total: int, label: str = "best I", quiet: bool = False):
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+        self.best = math.inf
+        self.label = label
+        self.progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                                 MofNCompleteColumn(), TextColumn("{task.fields[best]}"),
+                                 TimeElapsedColumn(), console=err_console, disable=quiet,
+                                 transient=False)
+        self.task = self.progress.add_task("evaluations", total=total, best="")
+
+    def __enter__(self):
+        self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.progress.__exit__(*exc)
+
+    def __call__(self, trial) -> None:
+        if trial.feasible and trial.value < self.best:
+            self.best = trial.value
+        shown = f"{self.label} {self.best:.6g}" if math.isfinite(self.best) else ""
+        self.progress.update(self.task, advance=1, best=shown)
+
+
+def _stability_option(no_stability: bool, gm_min: float, pm_min: float):
+    from .stability import StabilityRequirement
+    if not (math.isfinite(gm_min) and math.isfinite(pm_min)):
+        raise InputError("--gm-min and --pm-min must be numbers")
+    return StabilityRequirement(gm_min, pm_min, enabled=not no_stability)
+
+
+def _write_result(out: Path, result, extra: dict) -> dict:
+    from .design import write_design, as_design
+    data = {"method": result.method, "x": result.x, "fun": result.fun, "nfev": result.nfev,
+            "nit": result.nit, "success": bool(result.success), "message": result.message,
+            "seconds": result.seconds, "margins": result.margins, "dt_check": result.dt_check,
+            **extra}
+    if result.x:
+        write_design(as_design(result.x), out / "best.toml", "optimum",
+                     f"{result.method}: I = {result.fun:.6g}")
+    (out / "result.json").write_text(json.dumps(_clean(data), indent=2))
+    return data
+
+
+def _clean(value):
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+@app.command()
+def optimize(
+    design: Optional[str] = DesignOption,
+    set_: Optional[list[str]] = SetOption,
+    method: str = typer.Option("hill-climb", help="hill-climb (the paper's), nelder-mead, "
+                               "powell, l-bfgs-b or cma-es."),
+    out: Optional[Path] = typer.Option(None, help="Folder for history.jsonl, best.toml, result.json."),
+    resume: Optional[Path] = typer.Option(None, help="Continue the stopped run in this folder."),
+    max_evals: int = typer.Option(2000, help="Simulation budget."),
+    seed: int = typer.Option(0, help="Seed of the stochastic methods."),
+    bound: Optional[list[str]] = typer.Option(None, help="Bounds of one parameter, KEY=LOW:HIGH "
+                                              "(repeatable; default a factor 10 either way)."),
+    bound_factor: float = typer.Option(10.0, help="Default bound factor around the start."),
+    no_stability: bool = typer.Option(False, "--no-stability", help="Switch the margin constraint off."),
+    gm_min: float = typer.Option(6.0, help="Required gain margin, dB."),
+    pm_min: float = typer.Option(45.0, help="Required phase margin, deg."),
+    machine: str = MachineOption, contour: str = ContourOption, index: str = IndexOption,
+    dt: Optional[float] = typer.Option(None, help="Time step, s."),
+    as_json: bool = typer.Option(False, "--json", help="Print result.json to standard output."),
+):
+    """Tune K1, T1, T2, K3, Lm to minimise the index under the stability constraint."""
+    from .evaluate import DEFAULT_DT
+    from .optimize import METHODS, optimize as run_optimize
+    from .optimize.space import parse_bounds
+
+    if resume is not None:
+        settings_path = resume / "run.json"
+        if not settings_path.is_file():
+            raise InputError(f"{resume}: not a run folder (no run.json)")
+        try:
+            settings = json.loads(settings_path.read_text())
+        except ValueError as exc:
+            raise InputError(f"{settings_path}: malformed: {exc}") from None
+        out = resume
+    else:
+        if out is None:
+            raise InputError("give --out DIR (or --resume DIR)")
+        if method not in METHODS:
+            raise InputError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
+        start = design_from_options(design, set_)
+        settings = {"start": start.as_dict(), "method": method, "max_evals": max_evals,
+                    "seed": seed, "bounds": parse_bounds(bound), "bound_factor": bound_factor,
+                    "stability": [not no_stability, gm_min, pm_min], "machine": machine,
+                    "contour": contour, "index": index, "dt": DEFAULT_DT if dt is None else dt}
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "run.json").write_text(json.dumps(settings, indent=2))
+    enabled, gm, pm = settings["stability"]
+    from .optimize.space import ParameterSpace
+    ParameterSpace.around(as_design(settings["start"]),
+                          {k: tuple(v) for k, v in settings["bounds"].items()},
+                          settings["bound_factor"])          # bad bounds fail before the run
+    with TrialProgress(settings["max_evals"], quiet=as_json) as progress:
+        result = run_optimize(
+            settings["start"], settings["method"], machine=settings["machine"],
+            contour=settings["contour"], index=settings["index"], dt=settings["dt"],
+            bounds={k: tuple(v) for k, v in settings["bounds"].items()},
+            bound_factor=settings["bound_factor"],
+            stability=_stability_option(not enabled, gm, pm), max_evals=settings["max_evals"],
+            seed=settings["seed"], history_path=out / "history.jsonl",
+            resume=resume is not None, callback=progress)
+    data = _write_result(out, result, {"start": settings["start"]})
+    if as_json:
+        print_json(_clean(data))
+        return
+    console.print(f"[bold]{result.method}[/]: {result.message}")
+    if result.x:
+        console.print(f"optimum I = {result.fun:.6g} after {result.nfev} evaluations "
+                      f"({result.seconds:.1f} s): " +
+                      "  ".join(f"{k}={v:.6g}" for k, v in result.x.items()))
+        console.print(f"written: {out / 'best.toml'}, {out / 'result.json'}, {out / 'history.jsonl'}")
+    else:
+        console.print("[red]no design met the stability requirement and the time-step check[/]")
+        raise typer.Exit(1)
+
+
+@app.command()
+def margins(
+    design: Optional[str] = DesignOption,
+    set_: Optional[list[str]] = SetOption,
+    machine: str = MachineOption,
+    bode: Optional[Path] = typer.Option(None, help="Draw the Bode plot of both loops here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the margins as JSON."),
+):
+    """Gain and phase margins, crossovers and closed-loop poles of the linearised loops."""
+    from .machine import load_machine
+    from .stability import StabilityRequirement, bode_plot, margins as loop_margins
+
+    chosen = design_from_options(design, set_)
+    m = load_machine(machine)
+    rigid = loop_margins(chosen, m)
+    spring = loop_margins(chosen, m, spring=True)
+    met = StabilityRequirement().met(rigid)
+    if bode is not None:
+        bode_plot(chosen, m, bode)
+    axes = ["x"] if len(rigid) == 1 else ["x", "y"]
+    if as_json:
+        print_json(_clean({"design": chosen.as_dict(), "meets_requirement": met,
+                           "axes": {a: {"rigid": r.to_dict(), "spring": s.to_dict()}
+                                    for a, r, s in zip(axes, rigid, spring)}}))
+        return
+    table = Table(title="Loop margins (rigid shaft; shaft spring for comparison)")
+    for col in ("axis", "loop", "GM dB", "PM deg", "w_gc rad/s", "w_pc rad/s", "closed loop",
+                "spring GM dB", "spring PM deg"):
+        table.add_column(col, justify="right")
+    for a, r, s in zip(axes, rigid, spring):
+        for loop in ("velocity", "position"):
+            lr, ls = getattr(r, loop), getattr(s, loop)
+            table.add_row(a, loop, f"{lr.gain_margin_db:.2f}", f"{lr.phase_margin_deg:.2f}",
+                          _fmt(lr.gain_crossover, ".1f"), _fmt(lr.phase_crossover, ".1f"),
+                          "stable" if lr.closed_loop_stable else "UNSTABLE",
+                          f"{ls.gain_margin_db:.2f}", f"{ls.phase_margin_deg:.2f}")
+    console.print(table)
+    console.print("meets 6 dB / 45 deg on both loops: " + ("yes" if met else "[red]no[/]"))
+    for a, r in zip(axes, rigid):
+        for loop in ("velocity", "position"):
+            poles = sorted(getattr(r, loop).poles, key=lambda p: -p.real)[:4]
+            console.print(f"{a} {loop} loop, slowest closed-loop poles: " +
+                          ", ".join(f"{p.real:.1f}{p.imag:+.1f}j" for p in poles))
+    if bode is not None:
+        console.print(f"Bode plot written to {bode}")
+
+
+@app.command()
+def calibrate(
+    target: str = typer.Option("table1-initial", help="Peak table file or shipped name."),
+    design: str = typer.Option("A", "--design", "-d", help="Start design."),
+    method: str = typer.Option("cma-es", help="Optimizer (polished by Nelder-Mead)."),
+    max_evals: int = typer.Option(3000, help="Simulation budget of the global search."),
+    seed: int = typer.Option(0),
+    out: Optional[Path] = typer.Option(None, help="Write history and the fitted design here."),
+    as_json: bool = typer.Option(False, "--json"),
+):
+    """Fit the five parameters so the six error peaks match a peak table (Table 1)."""
+    from .calibrate import calibrate as run_calibrate, load_peak_table
+    from .design import write_design
+    from .evaluate import evaluate as run_evaluate
+
+    table = load_peak_table(target)
+    start = as_design(design)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    with TrialProgress(max_evals, label="best mismatch", quiet=as_json) as progress:
+        fitted, fit, result = run_calibrate(
+            table, start, method=method, max_evals=max_evals, seed=seed, callback=progress,
+            history_path=None if out is None else out / "history.jsonl")
+    ev = run_evaluate(fitted)
+    if out is not None:
+        write_design(fitted, out / "calibrated.toml", "calibrated",
+                     f"Fitted to {table.name}: RMS {fit.rms_mils:.3f} mil")
+    if as_json:
+        print_json(_clean({"design": fitted.as_dict(), "fit": fit.to_dict(), "index": ev.index,
+                           "nfev": result.nfev,
+                           "peaks": [{"t": t, "error_mils": e} for t, e in ev.peaks()],
+                           "target": [list(p) for p in table.peaks]}))
+        return
+    console.print("fitted design: " + "  ".join(f"{k}={v:.6g}" for k, v in fitted.as_dict().items()))
+    pt = Table(title=f"Peaks: fit vs {table.name}")
+    for col in ("#", "t fit", "t target", "e_p fit (mils)", "e_p target", "difference"):
+        pt.add_column(col, justify="right")
+    for i, ((t, e), (tr, er)) in enumerate(zip(ev.peaks(), table.peaks), 1):
+        pt.add_row(str(i), f"{t:.4f}", f"{tr:.3f}", f"{e:+.3f}", f"{er:+.3f}", f"{e - er:+.3f}")
+    console.print(pt)
+    console.print(f"RMS peak difference {fit.rms_mils:.3f} mil; largest peak-time miss "
+                  f"{fit.max_time_miss:.4f} s; {result.nfev} evaluations")
+
+
+@app.command()
+def reproduce(
+    out: Path = typer.Option(Path("results"), help="Folder for the report, figures and data."),
+    start: str = typer.Option("A", help="Start design (name or file), or 'calibrated' to fit "
+                              "Table 1 first."),
+    method: str = typer.Option("hill-climb", help="Optimizer (default: the paper's)."),
+    max_evals: int = typer.Option(2000, help="Simulation budget."),
+    seed: int = typer.Option(0),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+):
+    """The paper's study: start design, hill climbing, the Table-1 comparison and a report."""
+    from .optimize import METHODS
+    from .study import reproduce as run_study
+
+    if method not in METHODS:
+        raise InputError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
+    if start != "calibrated":
+        as_design(start)
+    with TrialProgress(max_evals, quiet=as_json) as progress:
+        summary = run_study(out, start, method, max_evals, seed, callback=progress)
+    if as_json:
+        keep = {k: summary[k] for k in ("start", "optimum", "reduction_percent")}
+        keep["index_reduction_factor"] = summary.get("index_reduction_factor")
+        keep["paper_reduction_percent"] = summary["paper"]["reduction_percent"]
+        print_json(_clean(keep))
+        return
+    if summary["optimum"] is None:
+        console.print("[red]no design met the stability requirement[/]")
+        raise typer.Exit(1)
+    table = Table(title="Table 1: error peaks, start vs optimum (mils)")
+    for col in ("#", "start t", "start e_p", "optimum t", "optimum e_p", "reduction %",
+                "paper reduction %"):
+        table.add_column(col, justify="right")
+    for i, (p0, p1, r, pr) in enumerate(zip(summary["start"]["peaks"], summary["optimum"]["peaks"],
+                                            summary["reduction_percent"],
+                                            summary["paper"]["reduction_percent"]), 1):
+        table.add_row(str(i), f"{p0['t']:.4f}", f"{p0['error_mils']:+.3f}", f"{p1['t']:.4f}",
+                      f"{p1['error_mils']:+.3f}", f"{r:.1f}", f"{pr:.1f}")
+    console.print(table)
+    console.print(f"index {summary['start']['index']:.5g} -> {summary['optimum']['index']:.5g} "
+                  f"({summary['index_reduction_factor']:.1f}x lower); report: {out / 'report.md'}")
+
+
 def main() -> None:
     """Console entry point: run the app, turning bad input into one line and status 2."""
     try:

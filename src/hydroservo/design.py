@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from . import files
 
-__all__ = ["Design", "load_design", "DESIGN_KEYS", "as_design"]
+__all__ = ["Design", "load_design", "write_design", "DESIGN_KEYS", "as_design"]
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
@@ -68,3 +68,12 @@ def as_design(design: "Design | Mapping[str, Any] | str | Path") -> Design:
     if isinstance(design, Mapping):
         return Design.from_mapping(design)
     return load_design(design)
+
+
+def write_design(design: Design, path: str | Path, name: str = "design",
+                 description: str = "") -> None:
+    """Write a design file that every command can load (``--design PATH``)."""
+    import tomli_w
+
+    data = {"name": name, "description": description, **design.as_dict()}
+    Path(path).write_text(tomli_w.dumps(data))

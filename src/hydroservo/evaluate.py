@@ -18,7 +18,7 @@ from .index import TERM_NAMES, IndexWeights, integrate_index, load_index
 from .machine import Machine, axis_array, load_machine
 from .linear import fastest_rate
 from .path_error import path_errors
-from .peaks import window_peaks
+from .peaks import held_span, window_peaks
 
 __all__ = ["Simulation", "Evaluation", "evaluate", "DEFAULT_DT"]
 
@@ -86,6 +86,12 @@ class Evaluation:
         found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
                              self.contour.geometry, self.contour.peaks, end)
         return [(t, e * 1e3) for t, e in found]
+
+    def peak_spans(self) -> list[tuple[float, float]]:
+        """For each peak, the first and last time its value is held (an axis stuck by
+        friction holds e_p constant); ``(t, t)`` for an ordinary peak."""
+        end = self.t_f if self.completed else float(self.t[-1])
+        return [held_span(self.t, self.path_error, t, e * 1e-3, end) for t, e in self.peaks()]
 
     @property
     def max_abs_error(self) -> float:

@@ -17,7 +17,10 @@ from numba import njit
 from .contour import PeakWindow
 from .path_error import nearest_point
 
-__all__ = ["window_peaks"]
+__all__ = ["window_peaks", "held_span"]
+
+# e_p within this of a peak value (in) counts as the peak value being held.
+HOLD_TOLERANCE = 1e-9
 
 GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
 PEAK_TIME_TOLERANCE = 1e-9      # s
@@ -93,3 +96,24 @@ def window_peaks(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
                 best_t, best_e = float(tm), float(em)
         result.append((best_t, best_e))
     return result
+
+
+def held_span(t: np.ndarray, err: np.ndarray, t_peak: float, value: float,
+              t_end: float) -> tuple[float, float]:
+    """First and last time around ``t_peak`` over which e_p stays at the peak value.
+
+    A peak of an axis stuck by friction is held over an interval and has no single time;
+    elsewhere the span is ``(t_peak, t_peak)``.
+    """
+    if not np.isfinite(t_peak):
+        return (math.nan, math.nan)
+    held = np.abs(err - value) <= HOLD_TOLERANCE
+    k = int(np.argmin(np.abs(t - t_peak)))
+    if not held[k]:
+        return (t_peak, t_peak)
+    lo = hi = k
+    while lo > 0 and held[lo - 1]:
+        lo -= 1
+    while hi < len(held) - 1 and held[hi + 1] and t[hi + 1] <= t_end:
+        hi += 1
+    return (min(float(t[lo]), t_peak), max(float(t[hi]), t_peak))

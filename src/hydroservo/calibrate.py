@@ -1,0 +1,124 @@
+"""Fit the five design parameters so the error peaks match a peak table (e.g. Table 1).
+
+The paper gives its starting design only through its error peaks (Table 1, "initial"),
+so a paper-like start is found by fitting. The fit is multimodal (MODEL.md section 6:
+Nelder-Mead from starts a factor 2 away ends at 0.37-0.65 mil), so the default method is
+CMA-ES, polished by Nelder-Mead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import files
+from .design import Design, as_design
+from .errors import InputError
+from .evaluate import DEFAULT_DT, Evaluation, evaluate
+
+__all__ = ["PeakTable", "load_peak_table", "PeakFit", "peak_fit", "peak_mismatch", "calibrate"]
+
+TIME_TOLERANCE = 0.005       # s: peak-time misses below this cost nothing
+TIME_WEIGHT = 100.0          # mil of objective per second of time miss beyond the tolerance
+
+
+@dataclass(frozen=True)
+class PeakTable:
+    """Target error peaks: ``peaks[i] = (t s, e_p mils)``."""
+
+    name: str
+    peaks: tuple[tuple[float, float], ...]
+    reduction_percent: tuple[float, ...] | None = None
+
+
+def load_peak_table(name_or_path: str | Path = "table1-initial") -> PeakTable:
+    """Load a peak table by shipped name (``table1-initial``, ``table1-optimized``) or path."""
+    path = files.resolve(name_or_path, "peaks")
+    data = files.read_toml(path)
+    unknown = set(data) - {"name", "description", "peaks", "reduction_percent"}
+    if unknown:
+        raise InputError(f"{path}: unknown key '{sorted(unknown)[0]}'")
+    raw = data.get("peaks")
+    if (not isinstance(raw, list) or not raw or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(v, (int, float)) and
+                                                        math.isfinite(v) for v in p) for p in raw)):
+        raise InputError(f"{path}: key 'peaks': must be a list of [t, mils] pairs")
+    reduction = data.get("reduction_percent")
+    return PeakTable(str(data.get("name", path.stem)), tuple((float(t), float(e)) for t, e in raw),
+                     tuple(float(r) for r in reduction) if reduction else None)
+
+
+@dataclass(frozen=True)
+class PeakFit:
+    """How well an evaluation's peaks match a table."""
+
+    rms_mils: float
+    max_time_miss: float          # s, 0 where the target time lies in a held peak's span
+    errors_mils: tuple[float, ...]
+    time_misses: tuple[float, ...]
+
+    def to_dict(self) -> dict:
+        return {"rms_mils": self.rms_mils, "max_time_miss_s": self.max_time_miss,
+                "errors_mils": list(self.errors_mils), "time_misses_s": list(self.time_misses)}
+
+
+def peak_fit(ev: Evaluation, table: PeakTable) -> PeakFit:
+    """Compare the evaluation's peaks with the table."""
+    peaks = ev.peaks()
+    if len(peaks) != len(table.peaks):
+        raise InputError(f"peak table {table.name}: {len(table.peaks)} peaks, the contour "
+                         f"defines {len(peaks)}")
+    spans = ev.peak_spans()
+    errors, misses = [], []
+    for (t, e), (lo, hi), (t_ref, e_ref) in zip(peaks, spans, table.peaks):
+        errors.append(e - e_ref if math.isfinite(e) else math.inf)
+        misses.append(0.0 if lo <= t_ref <= hi else min(abs(t_ref - lo), abs(t_ref - hi))
+                      if math.isfinite(t) else math.inf)
+    rms = math.sqrt(float(np.mean(np.square(errors))))
+    return PeakFit(rms, max(misses), tuple(errors), tuple(misses))
+
+
+def peak_mismatch(table: PeakTable) -> Callable[[Evaluation], float]:
+    """Objective: RMS peak difference (mils) plus a penalty on time misses over 5 ms."""
+    def objective(ev: Evaluation) -> float:
+        fit = peak_fit(ev, table)
+        excess = np.maximum(np.asarray(fit.time_misses) - TIME_TOLERANCE, 0.0)
+        return fit.rms_mils + TIME_WEIGHT * math.sqrt(float(np.mean(excess ** 2)))
+    return objective
+
+
+def calibrate(target: PeakTable | str | Path = "table1-initial", start="A", *,
+              method: str = "cma-es", max_evals: int = 3000, polish_evals: int = 600,
+              seed: int | None = 0, machine="paper", contour="paper", index="paper",
+              dt: float = DEFAULT_DT, history_path=None, resume: bool = False,
+              callback=None, bounds=None):
+    """Fit the design to a peak table; returns ``(design, fit, result)``.
+
+    The stability constraint is off: the fitted design is a model of a classical start,
+    not a tuned one (its margins are reported by ``margins``).
+    """
+    from .optimize import StabilityRequirement, optimize
+
+    table = target if isinstance(target, PeakTable) else load_peak_table(target)
+    objective = peak_mismatch(table)
+    common = dict(machine=machine, contour=contour, index=index, dt=dt, seed=seed,
+                  objective=objective, stability=StabilityRequirement(enabled=False),
+                  callback=callback, bounds=bounds)
+    result = optimize(start, method, max_evals=max_evals, history_path=history_path,
+                      resume=resume, **common)
+    best = as_design(result.x) if result.x else as_design(start)
+    if polish_evals and method != "nelder-mead":
+        polish_path = None if history_path is None else Path(str(history_path) + ".polish")
+        polished = optimize(best, "nelder-mead", max_evals=polish_evals,
+                            history_path=polish_path, resume=resume, **common)
+        if polished.x and polished.fun < result.fun:
+            best = as_design(polished.x)
+            result.nfev += polished.nfev
+            result.fun = polished.fun
+            result.x = polished.x
+    ev = evaluate(best, machine=machine, contour=contour, index=index, dt=dt)
+    return best, peak_fit(ev, table), result

@@ -1,0 +1,81 @@
+"""A Markdown report of the paper's study (``reproduce``): tables and figures."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from .design import DESIGN_KEYS
+
+__all__ = ["write_report"]
+
+
+def _f(value, spec=".4g") -> str:
+    return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) \
+        else format(value, spec)
+
+
+def _margin_rows(name: str, m: dict) -> list[str]:
+    rows = []
+    for variant in ("rigid", "spring"):
+        for loop in ("velocity", "position"):
+            d = m[variant][loop]
+            rows.append(f"| {name} | {loop} | {variant} shaft | {_f(d['gain_margin_db'], '.2f')} | "
+                        f"{_f(d['phase_margin_deg'], '.2f')} | {_f(d['gain_crossover'], '.1f')} | "
+                        f"{_f(d['phase_crossover'], '.1f')} | {'yes' if d['closed_loop_stable'] else 'NO'} |")
+    return rows
+
+
+def write_report(summary: dict[str, Any], path: Path, start_name: str) -> None:
+    """Write report.md for a study summary (see ``study.reproduce``)."""
+    s0, s1 = summary["start"], summary["optimum"]
+    opt = summary["optimizer"]
+    lines = ["# hydroservo: the paper's study reproduced", "",
+             f"Start: design **{start_name}**; optimizer: **{summary['method']}** "
+             f"({opt['nfev']} evaluations, {opt['seconds']:.1f} s). Stability constraint: gain "
+             "margin >= 6 dB and phase margin >= 45 deg on the velocity and position loops "
+             "(rigid shaft, MODEL.md section 7).", "", f"Optimizer: {opt['message']}.", ""]
+    if s1 is None:
+        lines += ["**No design met the stability requirement and the time-step check.**", ""]
+        path.write_text("\n".join(lines))
+        return
+    lines += ["## Designs", "", "| | " + " | ".join(DESIGN_KEYS) + " | I | t_f (s) |",
+              "|---" * (len(DESIGN_KEYS) + 3) + "|"]
+    for label, s in (("start", s0), ("optimum", s1)):
+        lines.append(f"| {label} | " + " | ".join(_f(s["design"][k]) for k in DESIGN_KEYS)
+                     + f" | {_f(s['index'], '.5g')} | {_f(s['t_f'], '.4f')} |")
+    lines += ["", f"Index reduced {summary['index_reduction_factor']:.1f}x. Terms of the index:", "",
+              "| | f1 | f2 | f3 | f4 |", "|---|---|---|---|---|"]
+    for label, s in (("start", s0), ("optimum", s1)):
+        lines.append(f"| {label} | " + " | ".join(_f(s["terms"][k], ".4g") for k in ("f1", "f2", "f3", "f4")) + " |")
+    paper = summary["paper"]
+    lines += ["", "## Table 1: the six error peaks", "",
+              "| # | start t (s) | start e_p (mils) | optimum t (s) | optimum e_p (mils) | reduction % "
+              "| paper initial (t, mils) | paper optimized (t, mils) | paper reduction % |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for i, (p0, p1, red) in enumerate(zip(s0["peaks"], s1["peaks"], summary["reduction_percent"])):
+        pi, po, pr = paper["initial"][i], paper["optimized"][i], paper["reduction_percent"][i]
+        lines.append(f"| {i + 1} | {_f(p0['t'], '.4f')} | {_f(p0['error_mils'], '+.3f')} | "
+                     f"{_f(p1['t'], '.4f')} | {_f(p1['error_mils'], '+.3f')} | **{_f(red, '.1f')}** | "
+                     f"{pi[0]:.3f}, {pi[1]:+.3f} | {po[0]:.3f}, {po[1]:+.3f} | {pr:.1f} |")
+    verdict = "meets" if summary["meets_paper_reductions"] else "does NOT meet"
+    lines += ["", f"Every peak's reduction {verdict} the paper's reduction for it.", "",
+              "A peak whose value is held (an axis stuck by Coulomb friction, e.g. peak 5 of "
+              "design A while x waits at corner 5) is reported at the first time it is reached.",
+              "", "![path error](fig9-path-error.png)", "",
+              "## Stability margins", "",
+              "| design | loop | model | gain margin (dB) | phase margin (deg) | gain crossover (rad/s) "
+              "| phase crossover (rad/s) | closed loop stable |",
+              "|---|---|---|---|---|---|---|---|"]
+    lines += _margin_rows("start", s0["margins"]) + _margin_rows("optimum", s1["margins"])
+    dtc = opt["dt_check"]
+    lines += ["", "The constraint uses the rigid-shaft loops; the shaft-spring rows are for "
+              "comparison.", "",
+              f"Time-step check of the optimum: I = {_f(dtc.get('value'), '.6g')} at dt = "
+              f"{dtc.get('dt')} s and {_f(dtc.get('value_dt_over_4'), '.6g')} at dt/4 "
+              f"(relative difference {_f(dtc.get('relative_difference'), '.1e')}).", "",
+              "Bode plots: [start](bode-start.png), [optimum](bode-optimum.png).", "",
+              "Files: `history.jsonl` (every evaluation), `best.toml` (the optimum, loadable by "
+              "every command), `result.json` (this report's numbers).", ""]
+    path.write_text("\n".join(lines))

@@ -1,0 +1,116 @@
+"""The paper's study end to end (``hydroservo reproduce``): start, hill climbing, Table 1.
+
+The paper-like start (design A, or a design calibrated to Table 1's initial column) is
+optimized with the paper's hill climbing under the stability constraint; the six peaks
+of start and optimum are compared with each other and with the paper's own Table 1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+from .calibrate import load_peak_table
+from .design import Design, as_design, write_design
+from .evaluate import Evaluation, evaluate
+from .machine import load_machine
+from .optimize import optimize
+from .stability import margins
+
+__all__ = ["reproduce", "peak_reduction"]
+
+
+def peak_reduction(start: Evaluation, optimum: Evaluation) -> list[float]:
+    """Percent reduction of |peak| from start to optimum, per peak."""
+    return [100.0 * (abs(e0) - abs(e1)) / abs(e0) if e0 else math.nan
+            for (_, e0), (_, e1) in zip(start.peaks(), optimum.peaks())]
+
+
+def _margins_summary(design: Design, machine) -> dict[str, Any]:
+    rigid = margins(design, machine)[0]
+    spring = margins(design, machine, spring=True)[0]
+    return {"rigid": rigid.to_dict(), "spring": spring.to_dict()}
+
+
+def _design_summary(ev: Evaluation, machine) -> dict[str, Any]:
+    return {"design": ev.design.as_dict(), "index": ev.index, "terms": ev.terms, "t_f": ev.t_f,
+            "peaks": [{"t": t, "error_mils": e} for t, e in ev.peaks()],
+            "margins": _margins_summary(ev.design, machine)}
+
+
+def reproduce(out: str | Path, start: str = "A", method: str = "hill-climb",
+              max_evals: int = 2000, seed: int | None = 0,
+              callback: Callable | None = None) -> dict[str, Any]:
+    """Run the study and write its outputs into ``out``; returns the summary.
+
+    Parameters
+    ----------
+    out : path
+        Folder for history.jsonl, best.toml, result.json, the figures and report.md.
+    start : str
+        ``"A"`` (or any design name/path), or ``"calibrated"``: fit to Table 1 first.
+    method, max_evals, seed
+        The optimizer (default: the paper's hill climbing).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    machine = load_machine("paper")
+    if start == "calibrated":
+        from .calibrate import calibrate
+        start_design, fit, _ = calibrate("table1-initial", "A", history_path=out / "calibrate.jsonl",
+                                         callback=callback, seed=seed)
+        write_design(start_design, out / "start.toml", "calibrated",
+                     f"Fitted to Table 1 (initial): RMS {fit.rms_mils:.3f} mil")
+    else:
+        start_design = as_design(start)
+    result = optimize(start_design, method, max_evals=max_evals, seed=seed,
+                      history_path=out / "history.jsonl", callback=callback)
+    ev0 = evaluate(start_design)
+    summary: dict[str, Any] = {"start": _design_summary(ev0, machine), "method": method,
+                               "optimizer": {"nfev": result.nfev, "nit": result.nit,
+                                             "success": result.success, "message": result.message,
+                                             "seconds": result.seconds, "dt_check": result.dt_check}}
+    paper_initial = load_peak_table("table1-initial")
+    paper_optimized = load_peak_table("table1-optimized")
+    summary["paper"] = {"initial": [list(p) for p in paper_initial.peaks],
+                        "optimized": [list(p) for p in paper_optimized.peaks],
+                        "reduction_percent": list(paper_optimized.reduction_percent or [])}
+    if result.success:
+        optimum = as_design(result.x)
+        ev1 = evaluate(optimum)
+        write_design(optimum, out / "best.toml", "optimum",
+                     f"{method} from {start}: I = {ev1.index:.6g}")
+        summary["optimum"] = _design_summary(ev1, machine)
+        summary["reduction_percent"] = peak_reduction(ev0, ev1)
+        summary["index_reduction_factor"] = ev0.index / ev1.index
+        summary["meets_paper_reductions"] = all(
+            r >= p for r, p in zip(summary["reduction_percent"], summary["paper"]["reduction_percent"]))
+        from .plots import plot_evaluations
+        plot_evaluations([ev0, ev1], labels=[f"start ({start}), I={ev0.index:.4g}",
+                                             f"optimum ({method}), I={ev1.index:.4g}"],
+                         path=out / "fig9-path-error.png", reference_peaks=paper_initial.peaks,
+                         reference_label="paper Table 1, initial",
+                         title="Path error, start and optimum (cf. the paper's Fig. 9)")
+        from .stability import bode_plot
+        bode_plot(start_design, machine, out / "bode-start.png")
+        bode_plot(optimum, machine, out / "bode-optimum.png")
+    else:
+        summary["optimum"] = None
+        summary["reduction_percent"] = None
+    (out / "result.json").write_text(json.dumps(_clean(summary), indent=2))
+    from .report import write_report
+    write_report(summary, out / "report.md", start)
+    return summary
+
+
+def _clean(value):
+    """JSON-ready copy (non-finite floats as None)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
