@@ -22,6 +22,7 @@ from .evaluate import DEFAULT_DT, Evaluation, evaluate
 
 __all__ = ["PeakTable", "load_peak_table", "PeakFit", "peak_fit", "peak_mismatch", "calibrate"]
 
+CALIBRATE_EVALS = 3600        # default budget: global search plus polish
 TIME_TOLERANCE = 0.005       # s: peak-time misses below this cost nothing
 TIME_WEIGHT = 100.0          # mil of objective per second of time miss beyond the tolerance
 
@@ -95,18 +96,22 @@ def calibrate(target: PeakTable | str | Path = "table1-initial", start="A", *,
               method: str = "cma-es", max_evals: int = 3000, polish_evals: int = 600,
               seed: int | None = 0, machine="paper", contour="paper", index="paper",
               dt: float = DEFAULT_DT, history_path=None, resume: bool = False,
-              callback=None, bounds=None):
+              callback=None, bounds=None, stability=None):
     """Fit the design to a peak table; returns ``(design, fit, result)``.
 
-    The stability constraint is off: the fitted design is a model of a classical start,
-    not a tuned one (its margins are reported by ``margins``).
+    The fitted design must meet the stability requirement (default: 6 dB and 45 deg):
+    the paper's start came from a classical design, and without the margins the closest
+    fit is a limit cycle (RMS 0.14 mil from design A, position loop unstable).
+    ``stability=StabilityRequirement(enabled=False)`` fits without them.
     """
     from .optimize import StabilityRequirement, optimize
+
+    stability = StabilityRequirement() if stability is None else stability
 
     table = target if isinstance(target, PeakTable) else load_peak_table(target)
     objective = peak_mismatch(table)
     common = dict(machine=machine, contour=contour, index=index, dt=dt, seed=seed,
-                  objective=objective, stability=StabilityRequirement(enabled=False),
+                  objective=objective, stability=stability,
                   callback=callback, bounds=bounds)
     result = optimize(start, method, max_evals=max_evals, history_path=history_path,
                       resume=resume, **common)

@@ -320,6 +320,8 @@ def calibrate(
     method: str = typer.Option("cma-es", help="Optimizer (polished by Nelder-Mead)."),
     max_evals: int = typer.Option(3000, help="Simulation budget of the global search."),
     seed: int = typer.Option(0),
+    no_stability: bool = typer.Option(False, "--no-stability",
+                                      help="Fit without requiring the margins."),
     out: Optional[Path] = typer.Option(None, help="Write history and the fitted design here."),
     as_json: bool = typer.Option(False, "--json"),
 ):
@@ -335,7 +337,8 @@ def calibrate(
     with TrialProgress(max_evals, label="best mismatch", quiet=as_json) as progress:
         fitted, fit, result = run_calibrate(
             table, start, method=method, max_evals=max_evals, seed=seed, callback=progress,
-            history_path=None if out is None else out / "history.jsonl")
+            history_path=None if out is None else out / "history.jsonl",
+            stability=_stability_option(no_stability, 6.0, 45.0))
     ev = run_evaluate(fitted)
     if out is not None:
         write_design(fitted, out / "calibrated.toml", "calibrated",
@@ -375,7 +378,9 @@ def reproduce(
         raise InputError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
     if start != "calibrated":
         as_design(start)
-    with TrialProgress(max_evals, quiet=as_json) as progress:
+    from .calibrate import CALIBRATE_EVALS
+    total = max_evals + (CALIBRATE_EVALS if start == "calibrated" else 0)
+    with TrialProgress(total, label="best", quiet=as_json) as progress:
         summary = run_study(out, start, method, max_evals, seed, callback=progress)
     if as_json:
         keep = {k: summary[k] for k in ("start", "optimum", "reduction_percent")}

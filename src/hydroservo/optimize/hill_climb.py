@@ -97,6 +97,19 @@ def hill_climb(problem: Problem, settings: HillClimbSettings = HillClimbSettings
         return trial.value + 100.0 * reference * violation
 
     base = problem.trial(u)
+    if use_projection and not base.feasible:
+        # Move the start onto the margins first (constraint evaluations only).
+        J = np.zeros((4, 5))
+        c = problem.slack(u)
+        for i in range(5):
+            ui = u.copy()
+            ui[i] += math.log1p(s.perturbation)
+            J[:, i] = (problem.slack(ui) - c) / math.log1p(s.perturbation)
+        restored = _restore(problem, u, J, iterations=20)
+        if restored is None:
+            return "the start design breaks the margins and could not be moved onto them"
+        u = restored
+        base = problem.trial(u)
     if not base.completed:
         return "the start design does not complete the contour"
     reference = base.value
