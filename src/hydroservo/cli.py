@@ -113,13 +113,17 @@ def evaluate(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     trace: Optional[Path] = typer.Option(None, help="Write t, x, y, xc, yc, e_p as CSV here."),
     plot: Optional[Path] = typer.Option(None, help="Draw path error and contour into this PNG."),
+    command: Optional[Path] = typer.Option(None, help="Follow this command table (CSV t,xc,yc) "
+                                           "instead of the contour's own command."),
 ):
     """Simulate one design on a contour and print its index, terms, t_f and error peaks."""
+    from .command import load_command
     from .evaluate import DEFAULT_DT, evaluate as run_evaluate
 
     chosen = design_from_options(design, set_)
+    table = load_command(command) if command is not None else None
     ev = run_evaluate(chosen, machine=machine, contour=contour, index=index,
-                      dt=DEFAULT_DT if dt is None else dt)
+                      dt=DEFAULT_DT if dt is None else dt, command=table)
     if trace is not None:
         ev.write_trace(trace)
     if plot is not None:
@@ -403,6 +407,111 @@ def reproduce(
     console.print(table)
     console.print(f"index {summary['start']['index']:.5g} -> {summary['optimum']['index']:.5g} "
                   f"({summary['index_reduction_factor']:.1f}x lower); report: {out / 'report.md'}")
+
+
+@app.command()
+def anticipate(
+    design: Optional[str] = DesignOption,
+    set_: Optional[list[str]] = SetOption,
+    method: str = typer.Option("learning", help="learning (default), preshape, reversal or "
+                               "feedforward."),
+    out: Path = typer.Option(..., help="Folder for command.csv, result.json and the plots."),
+    joint: bool = typer.Option(False, help="feedforward: tune the gain jointly with the five "
+                               "servo parameters."),
+    iterations: int = typer.Option(40, help="learning: iterations at most."),
+    robust: bool = typer.Option(True, help="Evaluate the command on perturbed machines."),
+    machine: str = MachineOption, contour: str = ContourOption, index: str = IndexOption,
+    dt: Optional[float] = typer.Option(None, help="Time step, s."),
+    as_json: bool = typer.Option(False, "--json", help="Print result.json to standard output."),
+):
+    """Pre-compensate the command (anticipation) so the tool follows the contour closer."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from .anticipate import METHODS, anticipate as run_anticipate, robustness
+    from .command import load_command
+    from .design import write_design
+    from .evaluate import DEFAULT_DT, Simulation
+    from .plots import plot_command_change, plot_evaluations
+
+    if method not in METHODS:
+        raise InputError(f"unknown method '{method}' (known: {', '.join(METHODS)})")
+    chosen = design_from_options(design, set_)
+    dt = DEFAULT_DT if dt is None else dt
+    out.mkdir(parents=True, exist_ok=True)
+    counter = {"n": 0}
+    with Progress(SpinnerColumn(), TextColumn("[bold]{task.description}"),
+                  TextColumn("{task.completed} simulations"), TimeElapsedColumn(),
+                  console=err_console, disable=as_json) as bar:
+        task = bar.add_task(f"anticipate ({method})", total=None)
+
+        def progress(_):
+            counter["n"] += 1
+            bar.update(task, completed=counter["n"])
+        result = run_anticipate(chosen, method, machine=machine, contour=contour, index=index,
+                                dt=dt, iterations=iterations, joint=joint, progress=progress)
+        command_path = out / "command.csv"
+        result.command.write_csv(command_path)
+        # Report what the written file gives, so the CSV re-evaluates to the same numbers.
+        sim = Simulation(machine, contour, index, dt)
+        table = load_command(command_path)
+        result.after = sim.run(result.design, table)
+        summary = result.summary()
+        fine = Simulation(machine, contour, index, dt / 4).run(result.design, table)
+        summary["dt_check"] = {"index": result.after.index, "index_dt_over_4": fine.index,
+                               "relative_difference": abs(fine.index - result.after.index) /
+                               fine.index if fine.completed else None}
+        if robust:
+            bar.update(task, description="robustness")
+            summary["robustness"] = robustness(sim, result.design, table,
+                                               baseline_design=chosen)
+    if joint:
+        write_design(result.design, out / "design.toml", "feedforward-joint",
+                     f"retuned with Kff = {result.details['Kff']:.4g}")
+    plot_evaluations([result.before, result.after],
+                     labels=[f"without anticipation, I={result.before.index:.4g}",
+                             f"with {method}, I={result.after.index:.4g}"],
+                     path=out / "path-error.png", title=f"Anticipation ({method})")
+    plot_command_change(table, sim.contour, out / "command-change.png",
+                        t_end=sim.contour.duration + 0.05)
+    (out / "result.json").write_text(json.dumps(_clean(summary), indent=2))
+    if robust:
+        _write_robustness(out / "robustness.md", summary["robustness"], method)
+    if as_json:
+        print_json(_clean(summary))
+        return
+    w, a = summary["without"], summary["with"]
+    table_out = Table(title=f"Anticipation: {method}")
+    for col in ("", "without", "with"):
+        table_out.add_column(col, justify="right")
+    table_out.add_row("index", _fmt(w["index"]), _fmt(a["index"]))
+    table_out.add_row("max |e_p| (mils)", f"{w['max_abs_error_mils']:.3f}", f"{a['max_abs_error_mils']:.3f}")
+    for i, (p0, p1) in enumerate(zip(w["peaks"], a["peaks"]), 1):
+        table_out.add_row(f"peak {i} (mils)", f"{p0['error_mils']:+.3f}", f"{p1['error_mils']:+.3f}")
+    console.print(table_out)
+    console.print(f"max |e_p| cut {summary['max_error_cut_percent']:.1f} %, index "
+                  f"{summary['index_ratio']:.2f}x lower; command within the flow limit: "
+                  f"{'yes' if summary['details']['within_flow_limit'] else 'NO'}")
+    if robust:
+        worst = min(summary["robustness"], key=lambda r: r["max_error_cut_percent"])
+        console.print(f"robustness: beats no anticipation on "
+                      f"{sum(r['beats_no_anticipation'] for r in summary['robustness'])}/"
+                      f"{len(summary['robustness'])} perturbed machines (worst: "
+                      f"{worst['parameter']} x{worst['factor']}, cut {worst['max_error_cut_percent']:.1f} %)")
+    console.print(f"written: {command_path}, {out / 'result.json'}, {out / 'path-error.png'}, "
+                  f"{out / 'command-change.png'}")
+
+
+def _write_robustness(path: Path, rows: list[dict], method: str) -> None:
+    lines = [f"# Robustness of the anticipated command ({method})", "",
+             "The command tuned on the nominal machine, run on machines that differ from it.", "",
+             "| parameter | factor | max abs e_p without (mils) | with (mils) | cut % | index without | index with | beats no anticipation |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['parameter']} | {r['factor']:.2f} | {r['max_error_without_mils']:.3f} | "
+                     f"{r['max_error_with_mils']:.3f} | {r['max_error_cut_percent']:.1f} | "
+                     f"{_fmt(r['index_without'], '.4g')} | {_fmt(r['index_with'], '.4g')} | "
+                     f"{'yes' if r['beats_no_anticipation'] else 'NO'} |")
+    path.write_text("\n".join(lines) + "\n")
 
 
 def main() -> None:

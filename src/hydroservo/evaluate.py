@@ -11,6 +11,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import kernel
+from .command import CommandTable, load_command
 from .contour import Contour, PeakWindow, load_contour
 from .design import Design, as_design
 from .errors import InputError
@@ -183,18 +184,33 @@ class Simulation:
         d = design.as_array()
         return np.vstack([np.concatenate([d, m]) for m in self._machine_arrays])
 
-    def initial_state(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Steady-state start (MODEL.md section 1) of both axes: states and friction modes."""
-        velocity = self.contour.start_velocity
-        start = self.contour.segments[0].start
+    def initial_state(self, params: np.ndarray, velocity=None, start=None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Steady-state start (MODEL.md section 1) of both axes: states and friction modes.
+
+        By default the axes follow the contour's first segment from its start point.
+        """
+        velocity = self.contour.start_velocity if velocity is None else velocity
+        start = self.contour.segments[0].start if start is None else start
         y0 = np.empty((2, kernel.NSTATE))
         modes = np.empty(2, dtype=np.int64)
         for a in range(2):
             y0[a], modes[a] = kernel.steady_state(params[a], velocity[a], start[a])
         return y0, modes
 
-    def run(self, design: Design | Mapping[str, float] | str | Path) -> Evaluation:
+    def run(self, design: Design | Mapping[str, float] | str | Path,
+            command: "CommandTable | None" = None, run_until: float | None = None) -> Evaluation:
         """Evaluate one design.
+
+        Parameters
+        ----------
+        design : Design, mapping or str
+        command : CommandTable, optional
+            Command the servos follow instead of the contour's own; path error, desired
+            velocity, overshoot side and index still refer to the contour.
+        run_until : float, optional
+            Simulate to this time even after the tool has passed the end (t_f and the
+            index are still taken at the first pass); used by learning methods.
 
         Raises
         ------
@@ -203,7 +219,24 @@ class Simulation:
         """
         design = as_design(design)
         params = self.parameters(design)
-        y0, modes = self.initial_state(params)
+        if command is None:
+            ct, cxy, grid, breaks = self._command_t, self._command_xy, self._grid_command, self._breaks
+            velocity = self.contour.start_velocity
+            start = self.contour.segments[0].start
+        else:
+            ct = command.t
+            cxy = np.ascontiguousarray(np.vstack([command.xc, command.yc]))
+            grid = kernel.grid_command(ct, cxy, self.dt, self._n_max)
+            breaks = np.empty(0)
+            velocity = command.start_velocity()
+            start = (float(command.xc[0]), float(command.yc[0]))
+        y0, modes = self.initial_state(params, velocity, start)
+        t_max = self.time_limit
+        finish = self._finish
+        if run_until is not None:
+            t_max = min(float(run_until), self.time_limit)
+            finish = finish.copy()
+            finish[4] = math.inf
         n_max = self._n_max
         out = np.empty((7, n_max))
         final = np.empty((2, kernel.NSTATE))
@@ -211,35 +244,43 @@ class Simulation:
         rate = max(fastest_rate(axis, design) for axis in axes)
         substeps = kernel.stable_substeps(rate, self.dt)
         n, status, events = kernel.simulate(
-            params, y0, modes, self._command_t, self._command_xy, self._grid_command,
-            self._breaks, self.dt, substeps,
-            self.time_limit, self._finish, MAX_DEVIATION, out[0], out[1], out[2], out[3],
-            out[4], out[5], out[6], final)
+            params, y0, modes, ct, cxy, grid, breaks, self.dt, substeps, t_max, finish,
+            MAX_DEVIATION, out[0], out[1], out[2], out[3], out[4], out[5], out[6], final)
         t, x, y, vx, vy, xc, yc = (row[:n] for row in out)
         derived = np.empty((5, n))
         seg = np.empty(n, dtype=np.int64)
         err, xd, yd, vxd, vyd = derived
         path_errors(x, y, self._geometry, err, xd, yd, vxd, vyd, seg)
-        completed = status == kernel.COMPLETED
-        if completed:
-            px, py, ux, uy = self._finish[:4]
-            g_prev = (x[n - 2] - px) * ux + (y[n - 2] - py) * uy
-            g_last = (x[n - 1] - px) * ux + (y[n - 1] - py) * uy
-            frac = 1.0 if g_last == g_prev else -g_prev / (g_last - g_prev)
-            t_f = float(t[n - 2] + min(max(frac, 0.0), 1.0) * (t[n - 1] - t[n - 2]))
-            t_end = t_f
-        else:
-            t_f = math.nan
-            t_end = float(t[n - 1])
+        t_f = self._finish_time(t, x, y)
+        if run_until is not None and status == kernel.TIMEOUT and math.isfinite(t_f):
+            status = kernel.COMPLETED
+        completed = status == kernel.COMPLETED and math.isfinite(t_f)
+        t_end = t_f if completed else float(t[n - 1])
         terms = np.empty(4)
         integrate_index(t, err, xd, vx, vy, vxd, vyd, n, t_end, self._seg_t0, self._sides,
                         self._weights, terms)
         index = float(terms.sum()) if completed else math.inf
+        if not completed:
+            t_f = math.nan
         return Evaluation(design=design, index=index,
                           terms=dict(zip(TERM_NAMES, map(float, terms))), t_f=t_f,
                           completed=completed, reason=kernel.STATUS[status], t=t, x=x, y=y,
                           xc=xc, yc=yc, path_error=err, vx=vx, vy=vy, xd=xd, yd=yd, vxd=vxd,
                           vyd=vyd, events=int(events), dt=self.dt, contour=self.contour)
+
+    def _finish_time(self, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
+        """First time the tool passes the finish line after t_check (nan if never)."""
+        px, py, ux, uy, t_check = self._finish
+        progress = (x - px) * ux + (y - py) * uy
+        passed = np.flatnonzero((t >= t_check) & (progress >= 0.0))
+        if passed.size == 0:
+            return math.nan
+        k = int(passed[0])
+        if k == 0:
+            return float(t[0])
+        g0, g1 = progress[k - 1], progress[k]
+        frac = 1.0 if g1 == g0 else min(max(-g0 / (g1 - g0), 0.0), 1.0)
+        return float(t[k - 1] + frac * (t[k] - t[k - 1]))
 
 
 @lru_cache(maxsize=8)
@@ -251,7 +292,8 @@ def _default_simulation(machine: str, contour: str, index: str, dt: float,
 def evaluate(design: Design | Mapping[str, float] | str | Path, *,
              machine: Machine | str | Path = "paper", contour: Contour | str | Path = "paper",
              index: IndexWeights | str | Path = "paper", dt: float = DEFAULT_DT,
-             time_limit: float | None = None) -> Evaluation:
+             time_limit: float | None = None,
+             command: "CommandTable | str | Path | None" = None) -> Evaluation:
     """Simulate a design on a contour and score it with the performance index.
 
     Parameters
@@ -264,6 +306,9 @@ def evaluate(design: Design | Mapping[str, float] | str | Path, *,
         Time step, s.
     time_limit : float, optional
         Longest simulated time, s.
+    command : CommandTable or path, optional
+        A timed command table (CSV path or object) the servos follow instead of the
+        contour's own command; the path error and index still refer to the contour.
 
     Returns
     -------
@@ -277,9 +322,11 @@ def evaluate(design: Design | Mapping[str, float] | str | Path, *,
     1.37
     """
     design = as_design(design)
+    if command is not None and not isinstance(command, CommandTable):
+        command = load_command(command)
     names = (machine, contour, index)
     if all(isinstance(v, (str, Path)) for v in names):
         sim = _default_simulation(*(str(v) for v in names), float(dt), time_limit)
     else:
         sim = Simulation(machine, contour, index, dt, time_limit)
-    return sim.run(design)
+    return sim.run(design, command)

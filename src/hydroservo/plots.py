@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["plot_evaluations"]
+__all__ = ["plot_evaluations", "plot_command_change"]
 
 
 def plot_evaluations(evaluations: Sequence, labels: Sequence[str] | None = None,
@@ -71,6 +71,32 @@ def plot_evaluations(evaluations: Sequence, labels: Sequence[str] | None = None,
     ax_path.legend(fontsize=8)
     if title:
         ax_err.set_title(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig
+
+
+def plot_command_change(command, contour, path: str | Path | None = None, t_end: float | None = None):
+    """The anticipated command minus the contour's own command, per axis, in mils."""
+    import matplotlib
+    if path is not None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ct, cx, cy = contour.command_table(max(command.t[-1], contour.duration))
+    t = command.t if t_end is None else command.t[command.t <= t_end]
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    xc, yc = command.at(t)
+    ax.plot(t, (xc - np.interp(t, ct, cx)) * 1e3, label="x: xc* - xc")
+    ax.plot(t, (yc - np.interp(t, ct, cy)) * 1e3, label="y: yc* - yc")
+    for t_corner in contour.times[1:-1]:
+        ax.axvline(t_corner, color="0.8", lw=0.8, zorder=0)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("command change (mils)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)

@@ -33,11 +33,12 @@ VERIFY_CANDIDATES = 10           # best feasible trials tried in turn by the tim
 
 
 def verify_time_step(design: Design, simulation: Simulation,
-                     objective: Callable[[Evaluation], float] = index_objective) -> dict:
+                     objective: Callable[[Evaluation], float] = index_objective,
+                     command=None) -> dict:
     """Objective at the simulation's dt and at dt/4, and whether they agree within 1 %."""
     fine = Simulation(simulation.machine, simulation.contour, simulation.index,
                       simulation.dt / 4, simulation.time_limit)
-    coarse_ev, fine_ev = simulation.run(design), fine.run(design)
+    coarse_ev, fine_ev = simulation.run(design, command), fine.run(design, command)
     a = objective(coarse_ev) if coarse_ev.completed else math.inf
     b = objective(fine_ev) if fine_ev.completed else math.inf
     diff = abs(a - b) / abs(b) if math.isfinite(a) and math.isfinite(b) and b != 0 else math.inf
@@ -54,7 +55,9 @@ def optimize(start: Design | Mapping[str, float] | str | Path, method: str = "hi
              history_path: str | Path | None = None, resume: bool = False,
              callback: Callable[[Trial], None] | None = None,
              hill_climb_settings: HillClimbSettings = HillClimbSettings(),
-             cma_sigma0: float = 0.3) -> OptimizationResult:
+             cma_sigma0: float = 0.3,
+             extra_parameters: Mapping[str, tuple[float, float, float]] | None = None,
+             command_builder: Callable | None = None) -> OptimizationResult:
     """Tune K1, T1, T2, K3, Lm to minimise the index (or another objective).
 
     Parameters
@@ -80,6 +83,10 @@ def optimize(start: Design | Mapping[str, float] | str | Path, method: str = "hi
         Continue a stopped run from ``history_path`` without repeating its evaluations.
     callback : callable, optional
         Called with every Trial (progress display).
+    extra_parameters, command_builder : optional
+        Parameters beyond the design, ``{name: (start, low, high)}`` in linear
+        coordinates, and ``(design, values) -> CommandTable`` that turns them into the
+        command (e.g. a feedforward gain, see ``hydroservo.anticipate``).
 
     Returns
     -------
@@ -99,9 +106,10 @@ def optimize(start: Design | Mapping[str, float] | str | Path, method: str = "hi
     start_design = as_design(start)
     stability = stability or StabilityRequirement(enabled=False)
     simulation = Simulation(machine, contour, index, dt)
-    space = ParameterSpace.around(start_design, bounds, bound_factor)
+    space = ParameterSpace.around(start_design, bounds, bound_factor, extra_parameters)
     problem = Problem(simulation, space, objective, stability,
-                      Path(history_path) if history_path else None, resume, callback, max_evals)
+                      Path(history_path) if history_path else None, resume, callback, max_evals,
+                      command_builder)
     began = time.perf_counter()
     try:
         if method == "hill-climb":
@@ -124,7 +132,10 @@ def _result(problem: Problem, method: str, message: str, simulation: Simulation,
     accepted = None
     dt_check: dict[str, Any] = {}
     for trial in problem.best_feasible()[:VERIFY_CANDIDATES]:
-        dt_check = verify_time_step(problem.space.design(np.asarray(trial.u)), simulation, objective)
+        u = np.asarray(trial.u)
+        command = (problem.command_builder(problem.space.design(u), problem.space.extras(u))
+                   if problem.space.extra else None)
+        dt_check = verify_time_step(problem.space.design(u), simulation, objective, command)
         if dt_check["passed"]:
             accepted = trial
             break
@@ -136,7 +147,7 @@ def _result(problem: Problem, method: str, message: str, simulation: Simulation,
                                   margins=[], dt_check=dt_check, method=method, seconds=seconds)
     design = problem.space.design(np.asarray(accepted.u))
     axis_margins = [m.to_dict() for m in margins(design, simulation.machine)]
-    return OptimizationResult(x=design.as_dict(), fun=accepted.value, nfev=len(history),
+    return OptimizationResult(x=dict(accepted.design), fun=accepted.value, nfev=len(history),
                               nit=_iterations(history), success=True,
                               message=f"{message}; optimum is evaluation {accepted.n}, "
                                       f"margins met, I at dt and dt/4 within "

@@ -88,7 +88,8 @@ def hill_climb(problem: Problem, settings: HillClimbSettings = HillClimbSettings
     space = problem.space
     s = settings
     use_projection = s.constraints == "projection" and problem.stability.enabled
-    u = np.zeros(5)
+    n = space.dimension
+    u = np.zeros(n)
 
     def value(trial):
         if use_projection or not problem.stability.enabled:
@@ -99,9 +100,9 @@ def hill_climb(problem: Problem, settings: HillClimbSettings = HillClimbSettings
     base = problem.trial(u)
     if use_projection and not base.feasible:
         # Move the start onto the margins first (constraint evaluations only).
-        J = np.zeros((4, 5))
+        J = np.zeros((4, n))
         c = problem.slack(u)
-        for i in range(5):
+        for i in range(n):
             ui = u.copy()
             ui[i] += math.log1p(s.perturbation)
             J[:, i] = (problem.slack(ui) - c) / math.log1p(s.perturbation)
@@ -120,9 +121,9 @@ def hill_climb(problem: Problem, settings: HillClimbSettings = HillClimbSettings
     accepted: list[float] = [f0]
     while True:
         # Gradient of the objective and Jacobian of the margins, one coordinate at a time.
-        g = np.zeros(5)
-        J = np.zeros((4, 5))
-        for i in range(5):
+        g = np.zeros(n)
+        J = np.zeros((4, n))
+        for i in range(n):
             step = delta if u[i] + delta <= space.upper[i] else -delta
             ui = u.copy()
             ui[i] += step
@@ -135,11 +136,11 @@ def hill_climb(problem: Problem, settings: HillClimbSettings = HillClimbSettings
         normals = []
         if use_projection:
             normals += [J[j] for j in range(4) if c0[j] <= s.active_tolerance and np.any(J[j])]
-        for i in range(5):
+        for i in range(n):
             if u[i] >= space.upper[i] - 1e-9:
-                normals.append(-np.eye(5)[i])
+                normals.append(-np.eye(n)[i])
             elif u[i] <= space.lower[i] + 1e-9:
-                normals.append(np.eye(5)[i])
+                normals.append(np.eye(n)[i])
         d = _project(g, normals)
         if np.linalg.norm(d) < 1e-12 * max(1.0, np.linalg.norm(g)):
             return "converged: the projected gradient vanishes (a constrained stationary point)"

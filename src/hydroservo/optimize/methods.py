@@ -20,11 +20,12 @@ INITIAL_STEP = 0.1        # scaled-coordinate size of the first simplex / finite
 
 def run_scipy(problem: Problem, method: str, seed: int | None = None) -> str:
     """Run one scipy method from u = 0; returns scipy's message."""
-    reference = problem.trial(np.zeros(5)).value
+    n = problem.space.dimension
+    reference = problem.trial(np.zeros(n)).value
     bounds = list(zip(problem.space.lower, problem.space.upper))
     options: dict = {"maxfev": problem.max_evals} if method != "l-bfgs-b" else {}
     if method == "nelder-mead":
-        simplex = np.vstack([np.zeros(5), INITIAL_STEP * np.eye(5)])
+        simplex = np.vstack([np.zeros(n), INITIAL_STEP * np.eye(n)])
         options.update(initial_simplex=simplex, xatol=1e-4, fatol=1e-6 * reference)
     elif method == "l-bfgs-b":
         # The index is not smooth at the scale of rounding, so the finite-difference step
@@ -33,7 +34,7 @@ def run_scipy(problem: Problem, method: str, seed: int | None = None) -> str:
     elif method == "powell":
         options.update(xtol=1e-3, ftol=1e-6)
     try:
-        result = sciopt.minimize(problem.penalized, np.zeros(5), args=(reference,),
+        result = sciopt.minimize(problem.penalized, np.zeros(n), args=(reference,),
                                  method=SCIPY_METHODS[method], bounds=bounds, options=options)
     except Problem.Budget:
         return "evaluation budget used up"
@@ -45,13 +46,14 @@ def run_cma(problem: Problem, seed: int | None = None, sigma0: float = 0.3,
     """Run CMA-ES (the ``cma`` package) from u = 0 with bounds; returns its stop reason."""
     import cma
 
-    reference = problem.trial(np.zeros(5)).value
+    n = problem.space.dimension
+    reference = problem.trial(np.zeros(n)).value
     options = {"bounds": [list(problem.space.lower), list(problem.space.upper)],
                "seed": 1 if seed is None else int(seed) + 1, "verbose": -9,
                "maxfevals": problem.max_evals, "tolfun": 1e-6 * reference}
     if popsize:
         options["popsize"] = popsize
-    es = cma.CMAEvolutionStrategy(np.zeros(5), sigma0, options)
+    es = cma.CMAEvolutionStrategy(np.zeros(n), sigma0, options)
     try:
         while not es.stop():
             candidates = es.ask()

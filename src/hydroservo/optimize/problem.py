@@ -83,6 +83,8 @@ class Problem:
         Called with each Trial as it is recorded.
     max_evals : int
         Trials beyond this raise ``Budget`` (the optimizers stop on it).
+    command_builder : callable, optional
+        ``(design, extras) -> CommandTable`` for spaces with extra parameters.
     """
 
     class Budget(Exception):
@@ -92,13 +94,15 @@ class Problem:
                  objective: Callable[[Evaluation], float] = index_objective,
                  stability: StabilityRequirement = StabilityRequirement(),
                  history_path: Path | None = None, resume: bool = False,
-                 callback: Callable[[Trial], None] | None = None, max_evals: int = 2000):
+                 callback: Callable[[Trial], None] | None = None, max_evals: int = 2000,
+                 command_builder: Callable | None = None):
         self.simulation = simulation
         self.space = space
         self.objective = objective
         self.stability = stability
         self.callback = callback
         self.max_evals = max_evals
+        self.command_builder = command_builder
         self.history: list[Trial] = []
         self._cache: dict[tuple, Trial] = {}
         self._slack_cache: dict[tuple, np.ndarray] = {}
@@ -151,10 +155,15 @@ class Problem:
         else:
             start = time.perf_counter()
             slack = self.slack(u)
-            ev = self.simulation.run(self.space.design(u))
+            design = self.space.design(u)
+            command = None
+            if self.space.extra:
+                command = self.command_builder(design, self.space.extras(u))
+            ev = self.simulation.run(design, command)
             value = float(self.objective(ev)) if ev.completed else math.inf
             met = bool(np.all(slack >= 0.0))
-            trial = Trial(n=len(self.history), u=list(key), design=ev.design.as_dict(),
+            trial = Trial(n=len(self.history), u=list(key),
+                          design={**ev.design.as_dict(), **self.space.extras(u)},
                           value=value, index=float(ev.index), completed=ev.completed,
                           reason=ev.reason, slack=[float(s) for s in slack],
                           feasible=ev.completed and met and math.isfinite(value),

@@ -52,11 +52,26 @@ class ParameterSpace:
     start: Design
     lower: np.ndarray
     upper: np.ndarray
+    extra: tuple[tuple[str, float], ...] = ()     # (name, start value): linear coordinates
+
+    @property
+    def dimension(self) -> int:
+        """Number of coordinates (five design parameters plus any extra ones)."""
+        return 5 + len(self.extra)
+
+    def extras(self, u: np.ndarray) -> dict[str, float]:
+        """Values of the extra parameters at u (start value + coordinate)."""
+        return {name: float(start + u[5 + i]) for i, (name, start) in enumerate(self.extra)}
 
     @classmethod
     def around(cls, start: Design, bounds: Mapping[str, tuple[float, float]] | None = None,
-               factor: float = DEFAULT_FACTOR) -> "ParameterSpace":
-        """Build the space; bad bounds raise ``InputError`` naming the parameter."""
+               factor: float = DEFAULT_FACTOR,
+               extra: Mapping[str, tuple[float, float, float]] | None = None) -> "ParameterSpace":
+        """Build the space; bad bounds raise ``InputError`` naming the parameter.
+
+        ``extra`` adds parameters beyond the design, ``{name: (start, low, high)}``, in
+        linear coordinates (e.g. a feedforward gain that starts at 0).
+        """
         bounds = dict(bounds or {})
         for key in bounds:
             if key not in DESIGN_KEYS:
@@ -74,11 +89,18 @@ class ParameterSpace:
             if not (low <= p0[i] <= high):
                 raise InputError(f"start value {key} = {p0[i]:g} lies outside its bounds {low:g}:{high:g}")
             lower[i], upper[i] = math.log(low / p0[i]), math.log(high / p0[i])
-        return cls(start, lower, upper)
+        extras = []
+        for name, (value, low, high) in (extra or {}).items():
+            if not low <= value <= high:
+                raise InputError(f"extra parameter '{name}': start {value} outside {low}:{high}")
+            extras.append((name, float(value)))
+            lower = np.append(lower, low - value)
+            upper = np.append(upper, high - value)
+        return cls(start, lower, upper, tuple(extras))
 
     def design(self, u: np.ndarray) -> Design:
         """The design at scaled coordinates u."""
-        values = self.start.as_array() * np.exp(np.asarray(u, dtype=float))
+        values = self.start.as_array() * np.exp(np.asarray(u, dtype=float)[:5])
         return Design(**dict(zip(DESIGN_KEYS, map(float, values))))
 
     def coordinates(self, design: Design) -> np.ndarray:

@@ -1,0 +1,46 @@
+"""Robustness of an anticipated command: the same command on machines that differ from the
+model it was tuned on (+-10 % in JL, TF, thetaD, B and +-20 % backlash)."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from ..command import CommandTable
+from ..design import Design
+from ..evaluate import Simulation
+
+__all__ = ["PERTURBATIONS", "robustness"]
+
+PERTURBATIONS: tuple[tuple[str, float], ...] = (
+    ("JL", 0.9), ("JL", 1.1), ("TF", 0.9), ("TF", 1.1), ("thetaD", 0.9), ("thetaD", 1.1),
+    ("B", 0.9), ("B", 1.1), ("thetaD", 0.8), ("thetaD", 1.2))
+
+
+def robustness(simulation: Simulation, design: Design, command: CommandTable,
+               perturbations: Sequence[tuple[str, float]] = PERTURBATIONS,
+               baseline_design: Design | None = None) -> list[dict[str, Any]]:
+    """Max |e_p| and index without and with the command on each perturbed machine.
+
+    ``baseline_design`` is the servo without anticipation (default: ``design``).
+    """
+    rows = []
+    base_design = baseline_design or design
+    for key, factor in perturbations:
+        machine = simulation.machine
+        changed = machine.replace(**{key: getattr(machine.x, key) * factor}) \
+            if machine.x == machine.y else type(machine)(
+                name=machine.name, description=machine.description,
+                x=machine.x.replace(**{key: getattr(machine.x, key) * factor}),
+                y=machine.y.replace(**{key: getattr(machine.y, key) * factor}))
+        sim = Simulation(changed, simulation.contour, simulation.index, simulation.dt,
+                         simulation.time_limit)
+        without, with_ = sim.run(base_design), sim.run(design, command)
+        rows.append({"parameter": key, "factor": factor,
+                     "max_error_without_mils": without.max_abs_error * 1e3,
+                     "max_error_with_mils": with_.max_abs_error * 1e3,
+                     "index_without": without.index, "index_with": with_.index,
+                     "completed": with_.completed,
+                     "max_error_cut_percent": 100 * (1 - with_.max_abs_error / without.max_abs_error),
+                     "beats_no_anticipation": with_.completed and
+                     with_.max_abs_error < without.max_abs_error})
+    return rows

@@ -1,0 +1,130 @@
+"""Timed command tables (t, xc, yc): the servos' position commands as a first-class input.
+
+A table is interpolated linearly between its rows. Before its first row the command is
+its first row; after its last row the command holds its last row (the machine stops
+there), so a table that ends short of the contour leaves the run incomplete. Tables are
+read and written as CSV with the header ``t,xc,yc`` (seconds, inches).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["CommandTable", "load_command", "command_from_contour"]
+
+
+@dataclass(frozen=True)
+class CommandTable:
+    """Command positions of both axes at increasing times.
+
+    Attributes
+    ----------
+    t : ndarray
+        Times, s, strictly increasing.
+    xc, yc : ndarray
+        Commands of the x and y axis, in.
+    """
+
+    t: np.ndarray
+    xc: np.ndarray
+    yc: np.ndarray
+
+    def __post_init__(self):
+        t, xc, yc = (np.asarray(a, dtype=float) for a in (self.t, self.xc, self.yc))
+        if t.ndim != 1 or t.size < 2 or xc.shape != t.shape or yc.shape != t.shape:
+            raise InputError("command table: needs at least two rows of t, xc, yc")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xc)) and np.all(np.isfinite(yc))):
+            raise InputError("command table: values must be finite numbers")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+            raise InputError(f"command table: times must increase (row {k + 2}: {t[k + 1]} after {t[k]})")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "xc", xc)
+        object.__setattr__(self, "yc", yc)
+
+    def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Commands at the given times (held beyond the ends)."""
+        return np.interp(times, self.t, self.xc), np.interp(times, self.t, self.yc)
+
+    def start_velocity(self) -> tuple[float, float]:
+        """Velocity of the first interval (the steady-state start follows it)."""
+        h = self.t[1] - self.t[0]
+        return ((self.xc[1] - self.xc[0]) / h, (self.yc[1] - self.yc[0]) / h)
+
+    def max_axis_speed(self) -> tuple[float, float]:
+        """Largest |dxc/dt| and |dyc/dt| over the table, in/s."""
+        h = np.diff(self.t)
+        return (float(np.max(np.abs(np.diff(self.xc) / h))),
+                float(np.max(np.abs(np.diff(self.yc) / h))))
+
+    def servo_speed(self, ripple_time_constant: float) -> tuple[float, float]:
+        """Largest axis speeds of the command as the position loop sees it, after the
+        ripple filter 1/(1 + Trf s) (a command step becomes a finite-speed exponential)."""
+        from scipy.signal import lfilter
+        h = np.diff(self.t)
+        if np.ptp(h) > 1e-9 * h.mean():
+            grid = np.arange(self.t[0], self.t[-1], h.min())
+            xc, yc = self.at(grid)
+            h0 = h.min()
+        else:
+            grid, xc, yc, h0 = self.t, self.xc, self.yc, h.mean()
+        a = np.exp(-h0 / ripple_time_constant)
+        speeds = []
+        for values in (xc, yc):
+            filtered = lfilter([1 - a], [1, -a], values - values[0]) + values[0]
+            speeds.append(float(np.max(np.abs(np.diff(filtered))) / h0))
+        return tuple(speeds)
+
+    def write_csv(self, path: str | Path) -> None:
+        """Write the table as CSV (header ``t,xc,yc``)."""
+        np.savetxt(path, np.column_stack([self.t, self.xc, self.yc]), delimiter=",",
+                   header="t,xc,yc", comments="", fmt="%.12g")
+
+
+def load_command(path: str | Path) -> CommandTable:
+    """Read a command table CSV; errors name the file and line."""
+    path = Path(path)
+    try:
+        with open(path, newline="") as handle:
+            rows = list(csv.reader(handle))
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text (CSV) file") from None
+    if not rows or [c.strip() for c in rows[0]] != ["t", "xc", "yc"]:
+        raise InputError(f"{path}: line 1: expected the header t,xc,yc")
+    values = []
+    for number, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != 3:
+            raise InputError(f"{path}: line {number}: expected 3 values (t,xc,yc), got {len(row)}")
+        try:
+            numbers = [float(c) for c in row]
+        except ValueError:
+            raise InputError(f"{path}: line {number}: not a number in {','.join(row)!r}") from None
+        if not all(math.isfinite(v) for v in numbers):
+            raise InputError(f"{path}: line {number}: values must be finite numbers")
+        if values and numbers[0] <= values[-1][0]:
+            raise InputError(f"{path}: line {number}: time {numbers[0]} does not increase")
+        values.append(numbers)
+    if len(values) < 2:
+        raise InputError(f"{path}: needs at least two rows of t,xc,yc")
+    data = np.array(values)
+    return CommandTable(data[:, 0], data[:, 1], data[:, 2])
+
+
+def command_from_contour(contour, t_end: float, dt: float | None = None) -> CommandTable:
+    """The contour's own command as a table: its exact breakpoints, or a grid of step dt."""
+    ct, cx, cy = contour.command_table(t_end)
+    if dt is None:
+        return CommandTable(ct, cx, cy)
+    t = dt * np.arange(int(math.ceil(t_end / dt)) + 1)
+    return CommandTable(t, np.interp(t, ct, cx), np.interp(t, ct, cy))
