@@ -117,10 +117,10 @@ def evaluate_reference(design, sim: Simulation | None = None, rtol=1e-8, atol=1e
     x, yy = m0.KG * states[7], m1.KG * states[15]
     vx, vy = m0.KG * states[6], m1.KG * states[14]
     n = grid.size
-    err, xd, yd, vxd, vyd = np.empty((5, n))
+    err, xd, yd, vxd, vyd, sd = np.empty((6, n))
     seg = np.empty(n, dtype=np.int64)
-    path_errors(x, yy, sim._geometry, err, xd, yd, vxd, vyd, seg)
+    path_errors(x, yy, sim._geometry, err, xd, yd, vxd, vyd, seg, sd)
     terms = np.empty(4)
     integrate_index(grid, err, xd, vx, vy, vxd, vyd, n, t_f, sim._seg_t0, sim._sides,
-                    sim._weights, terms)
+                    sim._counted, sim._windows, sim._weights, terms)
     return float(terms.sum()), terms, t_f

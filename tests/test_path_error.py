@@ -22,7 +22,7 @@ def test_offset_along_left_normal_of_a_line(i, frac, d):
     seg = PAPER.segments[i]
     ux, uy = seg.tangent(False)
     bx, by = seg.start[0] + frac * seg.length * ux, seg.start[1] + frac * seg.length * uy
-    err, qx, qy, dx, dy, _ = nearest_point(bx - d * uy, by + d * ux, GEO)
+    err, qx, qy, dx, dy, _, _ = nearest_point(bx - d * uy, by + d * ux, GEO)
     assert math.isclose(err, d, abs_tol=1e-12)
     assert math.isclose(qx, bx, abs_tol=1e-12) and math.isclose(qy, by, abs_tol=1e-12)
     assert math.isclose(dx, ux, abs_tol=1e-12) and math.isclose(dy, uy, abs_tol=1e-12)
@@ -68,7 +68,7 @@ def test_vertex_wedge_is_outside_the_turn(k, frac, d):
     w = (math.cos(angle), math.sin(angle))
     assert w[0] * t_in[0] + w[1] * t_in[1] >= -1e-9 and w[0] * t_out[0] + w[1] * t_out[1] <= 1e-9
     vx, vy = PAPER.segments[k].start
-    err, qx, qy, dx, dy, _ = nearest_point(vx + d * w[0], vy + d * w[1], GEO)
+    err, qx, qy, dx, dy, _, _ = nearest_point(vx + d * w[0], vy + d * w[1], GEO)
     assert math.isclose(abs(err), d, rel_tol=1e-9)
     assert math.copysign(1.0, err) == (-1.0 if turn > 0 else 1.0)   # left turn: outside right
     assert math.isclose(qx, vx, abs_tol=1e-12) and math.isclose(qy, vy, abs_tol=1e-12)

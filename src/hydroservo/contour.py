@@ -22,7 +22,8 @@ __all__ = ["Segment", "PeakWindow", "Contour", "load_contour", "GEO"]
 
 # Columns of the numba geometry table (one row per segment), see ``Contour.geometry``.
 GEO = dict(KIND=0, SX=1, SY=2, EX=3, EY=4, CX=5, CY=6, R=7, ORIENT=8, A0=9, SWEEP=10,
-           LEN=11, T0=12, T1=13, SPEED=14, SIDE=15, TSX=16, TSY=17, TEX=18, TEY=19)
+           LEN=11, T0=12, T1=13, SPEED=14, SIDE=15, TSX=16, TSY=17, TEX=18, TEY=19, RAPID=20,
+           S0=21)
 GEO_COLUMNS = len(GEO)
 LINE, ARC = 0, 1
 
@@ -47,6 +48,8 @@ class Segment:
         Arc centre, in.
     direction : {"cw", "ccw"}, optional
         Arc direction of travel.
+    rapid : bool
+        A rapid (G0) line: commanded, but not contoured (no path error counted on it).
     """
 
     kind: Literal["line", "arc"]
@@ -55,6 +58,7 @@ class Segment:
     speed: float
     center: tuple[float, float] | None = None
     direction: Literal["cw", "ccw"] | None = None
+    rapid: bool = False
 
     @property
     def orient(self) -> float:
@@ -148,6 +152,8 @@ class Contour:
     def __post_init__(self):
         if not self.segments:
             raise InputError(f"contour {self.name}: no segments")
+        if self.segments[0].rapid or self.segments[-1].rapid:
+            raise InputError(f"contour {self.name}: must begin and end with a feed move")
         for i, seg in enumerate(self.segments):
             if not seg.speed > 0 or not math.isfinite(seg.speed):
                 raise InputError(f"contour {self.name}: segment {i + 1}: feed must be > 0")
@@ -175,18 +181,21 @@ class Contour:
         """
         sides = np.zeros(len(self.segments))
         for i, seg in enumerate(self.segments):
+            if seg.rapid:
+                continue
             if seg.kind == "arc":
                 sides[i] = -seg.orient
-            elif i > 0:
+            elif i > 0 and not self.segments[i - 1].rapid:
                 turn = _turn(self.segments[i - 1].tangent(True), seg.tangent(False))
                 if abs(turn) > 1e-9:
                     sides[i] = -math.copysign(1.0, turn)
-        for i in range(len(sides) - 2, -1, -1):
-            if sides[i] == 0:
-                sides[i] = sides[i + 1]
-        for i in range(1, len(sides)):
-            if sides[i] == 0:
-                sides[i] = sides[i - 1]
+        cut = [i for i, s in enumerate(self.segments) if not s.rapid]
+        for a, b in zip(cut[-2::-1], cut[:0:-1]):       # from the back: take the next's side
+            if sides[a] == 0:
+                sides[a] = sides[b]
+        for a, b in zip(cut[1:], cut[:-1]):              # then the previous one's
+            if sides[a] == 0:
+                sides[a] = sides[b]
         sides[sides == 0] = -1.0
         return sides
 
@@ -211,7 +220,37 @@ class Contour:
             row[GEO["SIDE"]] = self.overshoot_sides[i]
             row[GEO["TSX"]], row[GEO["TSY"]] = seg.tangent(False)
             row[GEO["TEX"]], row[GEO["TEY"]] = seg.tangent(True)
+            row[GEO["RAPID"]] = 1.0 if seg.rapid else 0.0
+            row[GEO["S0"]] = self.path_starts[i]
         return table
+
+    @cached_property
+    def path_starts(self) -> np.ndarray:
+        """Path length from the start to each segment's start, in."""
+        return np.concatenate([[0.0], np.cumsum([s.length for s in self.segments])[:-1]])
+
+    @property
+    def counted(self) -> np.ndarray:
+        """Per segment, 1 if its path error counts (a feed move), 0 for a rapid."""
+        return np.array([0.0 if s.rapid else 1.0 for s in self.segments])
+
+    def reversal_points(self) -> list[float]:
+        """Path positions (in) on arcs where an axis reverses (the tangent is parallel to
+        the other axis): where flat spots form."""
+        points = []
+        for i, seg in enumerate(self.segments):
+            if seg.kind != "arc" or seg.rapid:
+                continue
+            # tangent angle = position angle + orient*pi/2; an axis reverses where the
+            # position angle is a multiple of pi/2 (tangent along the other axis)
+            a0 = seg.start_angle
+            k0 = math.floor(a0 / (math.pi / 2)) if seg.orient > 0 else math.ceil(a0 / (math.pi / 2))
+            for step in range(0, 9):
+                angle = (k0 + seg.orient * step) * math.pi / 2
+                delta = (angle - a0) * seg.orient
+                if 1e-9 < delta < seg.sweep - 1e-9:
+                    points.append(float(self.path_starts[i] + seg.radius * delta))
+        return sorted(points)
 
     @property
     def start_velocity(self) -> tuple[float, float]:
@@ -306,8 +345,8 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
         end = _point(raw.get("end"), f"{where} key 'end'")
         speed = (_positive(raw["feed_in_per_min"], f"{where} key 'feed_in_per_min'") / 60.0
                  if "feed_in_per_min" in raw else feed)
-        if kind == "line":
-            seg = Segment("line", point, end, speed)
+        if kind in ("line", "rapid"):
+            seg = Segment("line", point, end, speed, rapid=kind == "rapid")
         elif kind == "arc":
             center = _point(raw.get("center"), f"{where} key 'center'")
             direction = raw.get("direction")
@@ -319,8 +358,8 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
                                  f"(start radius {r0:.6g}, end radius {r1:.6g})")
             seg = Segment("arc", point, end, speed, center, direction)
         else:
-            raise InputError(f"{where} key 'type': must be 'line' or 'arc', got {kind!r}")
-        if math.dist(point, end) == 0 and kind == "line":
+            raise InputError(f"{where} key 'type': must be 'line', 'arc' or 'rapid', got {kind!r}")
+        if math.dist(point, end) == 0 and kind != "arc":
             raise InputError(f"{where}: zero-length line")
         segments.append(seg)
         point = end
@@ -341,6 +380,10 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
 
 
 def load_contour(name_or_path: str | Path = "paper") -> Contour:
-    """Load a contour file by shipped name (``"paper"``) or path."""
+    """Load a contour by shipped name (``"paper"``) or path: a TOML contour file, or a
+    G-code program (``.nc``, ``.ngc``, ``.gcode``, ...; see :mod:`hydroservo.gcode`)."""
+    from .gcode import GCODE_SUFFIXES, read_gcode
+    if Path(name_or_path).suffix.lower() in GCODE_SUFFIXES:
+        return read_gcode(name_or_path)
     path = files.resolve(name_or_path, "contours")
     return Contour.from_mapping(files.read_toml(path), source=str(path))

@@ -49,6 +49,9 @@ class Evaluation:
         Samples: time (s), tool and command positions (in), e_p (in, > 0: tool left).
     vx, vy, xd, yd, vxd, vyd : ndarray
         Tool velocity, nearest path point and desired velocity there.
+    seg, path_position : ndarray
+        Segment and path position (in) of the nearest point. While the command is on a
+        rapid move the path error is not counted and reads 0.
     events : int
         Number of friction (stick/slip) events located during the run.
     """
@@ -71,6 +74,8 @@ class Evaluation:
     yd: np.ndarray
     vxd: np.ndarray
     vyd: np.ndarray
+    seg: np.ndarray
+    path_position: np.ndarray
     events: int
     dt: float
     contour: Contour = field(repr=False)
@@ -85,7 +90,7 @@ class Evaluation:
         """
         end = self.t_f if self.completed else float(self.t[-1])
         found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
-                             self.contour.geometry, self.contour.peaks, end)
+                             self.seg, self.contour.geometry, self.contour.peaks, end)
         return [(t, e * 1e3) for t, e in found]
 
     def peak_spans(self) -> list[tuple[float, float]]:
@@ -101,7 +106,7 @@ class Evaluation:
         end = self.t_f if self.completed else float(self.t[-1])
         windows = (PeakWindow(0.0, None, "max"), PeakWindow(0.0, None, "min"))
         found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
-                             self.contour.geometry, windows, end)
+                             self.seg, self.contour.geometry, windows, end)
         return max(abs(e) for _, e in found)
 
     def to_dict(self) -> dict[str, Any]:
@@ -175,6 +180,8 @@ class Simulation:
         self._geometry = self.contour.geometry
         self._seg_t0 = np.ascontiguousarray(times[:-1])
         self._sides = np.ascontiguousarray(self.contour.overshoot_sides)
+        self._counted = self.contour.counted
+        self._windows = self.index.windows(self.contour)
         self._weights = self.index.as_array()
         self._n_max = int(math.ceil(self.time_limit / self.dt)) + 2
         self._grid_command = kernel.grid_command(ct, self._command_xy, self.dt, self._n_max)
@@ -247,18 +254,22 @@ class Simulation:
             params, y0, modes, ct, cxy, grid, breaks, self.dt, substeps, t_max, finish,
             MAX_DEVIATION, out[0], out[1], out[2], out[3], out[4], out[5], out[6], final)
         t, x, y, vx, vy, xc, yc = (row[:n] for row in out)
-        derived = np.empty((5, n))
+        derived = np.empty((6, n))
         seg = np.empty(n, dtype=np.int64)
-        err, xd, yd, vxd, vyd = derived
-        path_errors(x, y, self._geometry, err, xd, yd, vxd, vyd, seg)
+        err, xd, yd, vxd, vyd, sd = derived
+        path_errors(x, y, self._geometry, err, xd, yd, vxd, vyd, seg, sd)
+        if not self._counted.all():
+            on_rapid = self._counted[np.searchsorted(self._seg_t0, t, side="right") - 1] == 0
+            err[on_rapid] = 0.0
         t_f = self._finish_time(t, x, y)
         if run_until is not None and status == kernel.TIMEOUT and math.isfinite(t_f):
             status = kernel.COMPLETED
         completed = status == kernel.COMPLETED and math.isfinite(t_f)
         t_end = t_f if completed else float(t[n - 1])
         terms = np.empty(4)
-        integrate_index(t, err, xd, vx, vy, vxd, vyd, n, t_end, self._seg_t0, self._sides,
-                        self._weights, terms)
+        q = xd if self.index.f4_window == "x" else sd
+        integrate_index(t, err, q, vx, vy, vxd, vyd, n, t_end, self._seg_t0, self._sides,
+                        self._counted, self._windows, self._weights, terms)
         index = float(terms.sum()) if completed else math.inf
         if not completed:
             t_f = math.nan
@@ -266,7 +277,8 @@ class Simulation:
                           terms=dict(zip(TERM_NAMES, map(float, terms))), t_f=t_f,
                           completed=completed, reason=kernel.STATUS[status], t=t, x=x, y=y,
                           xc=xc, yc=yc, path_error=err, vx=vx, vy=vy, xd=xd, yd=yd, vxd=vxd,
-                          vyd=vyd, events=int(events), dt=self.dt, contour=self.contour)
+                          vyd=vyd, seg=seg, path_position=sd, events=int(events), dt=self.dt,
+                          contour=self.contour)
 
     def _finish_time(self, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
         """First time the tool passes the finish line after t_check (nan if never)."""

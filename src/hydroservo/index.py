@@ -5,6 +5,10 @@ f1 = phi1 e_p^2, f2 = phi2 |(s e_p - e0)/de|^(2 g2), f3 = phi3 |v - v_d|^2,
 f4 = phi4 |e_p/df|^(2 g4) while xa <= xd <= xb. The overshoot side s is that of the
 segment the command is on at time t (Table 2 for the paper's contour).
 
+The f4 window is the paper's x-window (xa <= xd <= xb) by default; for any contour it can
+instead be a stretch of path of length ``f4_length`` after every axis reversal on an arc
+(``f4_window = "reversals"``), where flat spots form. Rapid moves are not counted.
+
 The integral is the trapezoid rule on the simulation samples, with the pieces cut exactly
 at t_f and, for f4, where the nearest point crosses the window edges.
 """
@@ -12,7 +16,7 @@ at t_f and, for f4, where the nearest point crosses the window edges.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from numba import njit
@@ -44,8 +48,18 @@ class IndexWeights(BaseModel):
     phi4: NonNegative
     g4: Positive
     df: Positive
-    xa: Number
-    xb: Number
+    xa: Number = 0.0
+    xb: Number = 0.0
+    f4_window: Literal["x", "reversals"] = "x"
+    f4_length: NonNegative = 0.056
+
+    def windows(self, contour) -> np.ndarray:
+        """The f4 windows as rows [low, high] of the window coordinate (xd, or path position)."""
+        if self.f4_window == "x":
+            return np.array([[self.xa, self.xb]], dtype=np.float64)
+        points = contour.reversal_points()
+        return np.array([[p, p + self.f4_length] for p in points] or [[1.0, 0.0]],
+                        dtype=np.float64)
 
     def as_array(self) -> np.ndarray:
         """The values in the order the compiled integrator expects."""
@@ -91,19 +105,23 @@ def _inside(xa, xb, lo, hi):
 
 
 @njit(cache=True)
-def integrate_index(t, e, xd, vx, vy, vxd, vyd, n, t_f, seg_t0, sides, w, terms):
+def integrate_index(t, e, q, vx, vy, vxd, vyd, n, t_f, seg_t0, sides, counted, windows, w,
+                    terms):
     """Integrate the four index terms over the first ``n`` samples up to ``t_f``.
 
     Parameters
     ----------
-    t, e, xd, vx, vy, vxd, vyd : ndarray
-        Sample times, path error, nearest-point x, tool and desired velocities.
+    t, e, q, vx, vy, vxd, vyd : ndarray
+        Sample times, path error, f4 window coordinate (nearest-point x or path position),
+        tool and desired velocities.
     n : int
         Number of valid samples.
     t_f : float
         Upper limit of the integral.
-    seg_t0, sides : ndarray
-        Commanded start time and overshoot side of every segment.
+    seg_t0, sides, counted : ndarray
+        Commanded start time, overshoot side and counted flag (0: rapid) of every segment.
+    windows : ndarray, shape (m, 2)
+        f4 windows [low, high] of the window coordinate.
     w : ndarray
         ``IndexWeights.as_array()``.
     terms : ndarray, shape (4,)
@@ -130,6 +148,11 @@ def integrate_index(t, e, xd, vx, vy, vxd, vyd, n, t_f, seg_t0, sides, w, terms)
         while seg < nseg - 1 and tm >= seg_t0[seg + 1]:
             seg += 1
         side = sides[seg]
+        if counted[seg] == 0.0:
+            f1a = phi1 * e[k + 1] ** 2
+            f3a = phi3 * ((vx[k + 1] - vxd[k + 1]) ** 2 + (vy[k + 1] - vyd[k + 1]) ** 2)
+            f4a = phi4 * _power(e[k + 1] * inv_df, 2.0 * g4)
+            continue
         f1b = phi1 * e[k + 1] ** 2
         f3b = phi3 * ((vx[k + 1] - vxd[k + 1]) ** 2 + (vy[k + 1] - vyd[k + 1]) ** 2)
         f4b = phi4 * _power(e[k + 1] * inv_df, 2.0 * g4)
@@ -141,13 +164,14 @@ def integrate_index(t, e, xd, vx, vy, vxd, vyd, n, t_f, seg_t0, sides, w, terms)
         terms[1] += 0.5 * piece * (f2a + f2b)
         terms[2] += 0.5 * piece * (f3a + (f3a + frac * (f3b - f3a)))
         # f4 only where the nearest point's x lies in the window.
-        xdb = xd[k] + frac * (xd[k + 1] - xd[k])
-        s0, s1 = _inside(xa, xb, xd[k], xdb)
-        if s1 > s0:
-            if s0 == 0.0 and s1 == 1.0 and frac == 1.0:
-                terms[3] += 0.5 * h * (f4a + f4b)
-            else:
-                g0 = phi4 * _power((e[k] + s0 * (eb - e[k])) * inv_df, 2.0 * g4)
-                g1 = phi4 * _power((e[k] + s1 * (eb - e[k])) * inv_df, 2.0 * g4)
-                terms[3] += 0.5 * (s1 - s0) * piece * (g0 + g1)
+        qb = q[k] + frac * (q[k + 1] - q[k])
+        for m in range(windows.shape[0]):
+            s0, s1 = _inside(windows[m, 0], windows[m, 1], q[k], qb)
+            if s1 > s0:
+                if s0 == 0.0 and s1 == 1.0 and frac == 1.0:
+                    terms[3] += 0.5 * h * (f4a + f4b)
+                else:
+                    g0 = phi4 * _power((e[k] + s0 * (eb - e[k])) * inv_df, 2.0 * g4)
+                    g1 = phi4 * _power((e[k] + s1 * (eb - e[k])) * inv_df, 2.0 * g4)
+                    terms[3] += 0.5 * (s1 - s0) * piece * (g0 + g1)
         f1a, f3a, f4a = f1b, f3b, f4b

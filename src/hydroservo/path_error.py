@@ -22,6 +22,7 @@ _KIND, _SX, _SY, _EX, _EY = GEO["KIND"], GEO["SX"], GEO["SY"], GEO["EX"], GEO["E
 _CX, _CY, _R, _ORIENT = GEO["CX"], GEO["CY"], GEO["R"], GEO["ORIENT"]
 _A0, _SWEEP, _LEN, _SPEED = GEO["A0"], GEO["SWEEP"], GEO["LEN"], GEO["SPEED"]
 _TSX, _TSY, _TEX, _TEY = GEO["TSX"], GEO["TSY"], GEO["TEX"], GEO["TEY"]
+_RAPID, _S0 = GEO["RAPID"], GEO["S0"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -63,8 +64,15 @@ def _within_sweep(rx, ry, g):
     return after_start or before_end
 
 
+# The nearest point is searched along the path within this distance of the previous one
+# (plus a multiple of the current error), so a contour that comes back close to itself
+# does not make the error jump to the other pass.
+REACH_MIN = 0.01          # in
+REACH_PER_ERROR = 10.0
+
+
 @njit(cache=True)
-def nearest_point(px, py, geo):
+def nearest_point(px, py, geo, hint=-1, reach=math.inf):
     """Nearest point of the path to the tool at (px, py).
 
     Parameters
@@ -73,6 +81,10 @@ def nearest_point(px, py, geo):
         Tool position, in.
     geo : ndarray
         Contour geometry table (``Contour.geometry``).
+    hint : int
+        Segment of the previous nearest point (-1: search the whole path).
+    reach : float
+        Path distance (in) around the hint segment that is searched.
 
     Returns
     -------
@@ -84,15 +96,29 @@ def nearest_point(px, py, geo):
         Unit travel direction there.
     seg : int
         Index of the segment that holds the nearest point (the later one at a vertex).
+    s : float
+        Path position of the nearest point, in.
     """
     n = geo.shape[0]
+    lo, hi = 0, n - 1
+    if hint >= 0:
+        s_lo = geo[hint, _S0] - reach
+        s_hi = geo[hint, _S0] + geo[hint, _LEN] + reach
+        lo = max(hint - 1, 0)
+        while lo > 0 and geo[lo - 1, _S0] + geo[lo - 1, _LEN] >= s_lo:
+            lo -= 1
+        hi = min(hint + 1, n - 1)
+        while hi < n - 1 and geo[hi + 1, _S0] <= s_hi:
+            hi += 1
     best = math.inf
-    best_seg = 0
-    best_qx = best_qy = 0.0
+    best_seg = lo
+    best_qx = best_qy = best_s = 0.0
     best_vertex = -1          # -1: interior; k: vertex at the start of segment k (k = n: end)
     best_err = best_dx = best_dy = 0.0
-    for i in range(n):
+    for i in range(lo, hi + 1):
         g = geo[i]
+        if g[_RAPID] != 0.0:
+            continue
         if g[_KIND] == LINE:
             ux, uy = g[_TSX], g[_TSY]
             lam = (px - g[_SX]) * ux + (py - g[_SY]) * uy
@@ -107,6 +133,7 @@ def nearest_point(px, py, geo):
                 best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, vertex
                 best_err = ux * (py - qy) - uy * (px - qx)
                 best_dx, best_dy = ux, uy
+                best_s = g[_S0] + lam
         else:
             rx, ry = px - g[_CX], py - g[_CY]
             r = math.sqrt(rx * rx + ry * ry)
@@ -118,35 +145,49 @@ def nearest_point(px, py, geo):
                     best_err = g[_ORIENT] * (g[_R] - r)
                     best_dx = -g[_ORIENT] * (qy - g[_CY]) / g[_R]
                     best_dy = g[_ORIENT] * (qx - g[_CX]) / g[_R]
+                    delta = ((math.atan2(ry, rx) - g[_A0]) * g[_ORIENT]) % TWO_PI
+                    best_s = g[_S0] + g[_R] * min(delta, g[_SWEEP])
             else:
                 d_start = math.sqrt((px - g[_SX]) ** 2 + (py - g[_SY]) ** 2)
                 d_end = math.sqrt((px - g[_EX]) ** 2 + (py - g[_EY]) ** 2)
                 if d_start <= d_end:
-                    dist, qx, qy, vertex = d_start, g[_SX], g[_SY], i
+                    dist, qx, qy, vertex, sv = d_start, g[_SX], g[_SY], i, g[_S0]
                 else:
-                    dist, qx, qy, vertex = d_end, g[_EX], g[_EY], i + 1
+                    dist, qx, qy, vertex, sv = d_end, g[_EX], g[_EY], i + 1, g[_S0] + g[_LEN]
                 if dist < best:
                     best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, vertex
+                    best_s = sv
     if best_vertex >= 0:
         k = best_vertex
-        if k == 0:
-            tix, tiy = geo[0, _TSX], geo[0, _TSY]
+        # A pass's end (the path's ends, or a join with a rapid) has no corner: its own tangent.
+        own_in = k == 0 or geo[k - 1, _RAPID] != 0.0
+        own_out = k >= n or geo[k, _RAPID] != 0.0
+        if own_in:
+            tix, tiy = geo[k, _TSX], geo[k, _TSY]
         else:
             tix, tiy = geo[k - 1, _TEX], geo[k - 1, _TEY]
-        if k >= n:
-            tox, toy = geo[n - 1, _TEX], geo[n - 1, _TEY]
+        if own_out:
+            tox, toy = geo[k - 1, _TEX], geo[k - 1, _TEY]
         else:
             tox, toy = geo[k, _TSX], geo[k, _TSY]
+        if own_in and own_out:
+            tix, tiy, tox, toy = geo[best_seg, _TSX], geo[best_seg, _TSY], geo[best_seg, _TEX], geo[best_seg, _TEY]
         best_err, best_dx, best_dy = _vertex(px, py, best_qx, best_qy, tix, tiy, tox, toy, best)
-        best_seg = min(k, n - 1)
-    return best_err, best_qx, best_qy, best_dx, best_dy, best_seg
+        best_seg = min(k, n - 1) if not own_out else k - 1
+    return best_err, best_qx, best_qy, best_dx, best_dy, best_seg, best_s
 
 
 @njit(cache=True)
-def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg):
-    """Fill e_p, nearest point, desired velocity and segment for every tool sample."""
+def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg, sd):
+    """Fill e_p, nearest point, desired velocity, segment and path position per sample.
+
+    The first sample is searched near the path's start, every later one near the
+    previous nearest point (``REACH_MIN``, ``REACH_PER_ERROR``).
+    """
+    hint = 0
+    reach = REACH_MIN
     for k in range(x.shape[0]):
-        e, qx, qy, dx, dy, s = nearest_point(x[k], y[k], geo)
+        e, qx, qy, dx, dy, s, pos = nearest_point(x[k], y[k], geo, hint, reach)
         speed = geo[s, _SPEED]
         err[k] = e
         xd[k] = qx
@@ -154,3 +195,6 @@ def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg):
         vxd[k] = speed * dx
         vyd[k] = speed * dy
         seg[k] = s
+        sd[k] = pos
+        hint = s
+        reach = REACH_MIN + REACH_PER_ERROR * abs(e)

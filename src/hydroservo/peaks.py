@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from .contour import PeakWindow
-from .path_error import nearest_point
+from .path_error import REACH_MIN, nearest_point
 
 __all__ = ["window_peaks", "held_span"]
 
@@ -38,37 +38,37 @@ def _hermite(t0, t1, p0, p1, v0, v1, tau):
 
 
 @njit(cache=True)
-def _error_at(tau, t, x, y, vx, vy, geo):
+def _error_at(tau, t, x, y, vx, vy, seg, geo):
     n = t.shape[0]
     j = min(max(int(np.searchsorted(t, tau)) - 1, 0), n - 2)
     px = _hermite(t[j], t[j + 1], x[j], x[j + 1], vx[j], vx[j + 1], tau)
     py = _hermite(t[j], t[j + 1], y[j], y[j + 1], vy[j], vy[j + 1], tau)
-    return nearest_point(px, py, geo)[0]
+    return nearest_point(px, py, geo, seg[j], REACH_MIN)[0]
 
 
 @njit(cache=True)
-def refine_peak(t, x, y, vx, vy, geo, lo, hi, sign):
+def refine_peak(t, x, y, vx, vy, seg, geo, lo, hi, sign):
     """Time and value of the extremum of sign*e_p on [lo, hi] (golden-section search)."""
     a, b = lo, hi
     c = b - GOLDEN * (b - a)
     d = a + GOLDEN * (b - a)
-    fc = sign * _error_at(c, t, x, y, vx, vy, geo)
-    fd = sign * _error_at(d, t, x, y, vx, vy, geo)
+    fc = sign * _error_at(c, t, x, y, vx, vy, seg, geo)
+    fd = sign * _error_at(d, t, x, y, vx, vy, seg, geo)
     while b - a > PEAK_TIME_TOLERANCE:
         if fc > fd:
             b, d, fd = d, c, fc
             c = b - GOLDEN * (b - a)
-            fc = sign * _error_at(c, t, x, y, vx, vy, geo)
+            fc = sign * _error_at(c, t, x, y, vx, vy, seg, geo)
         else:
             a, c, fc = c, d, fd
             d = a + GOLDEN * (b - a)
-            fd = sign * _error_at(d, t, x, y, vx, vy, geo)
+            fd = sign * _error_at(d, t, x, y, vx, vy, seg, geo)
     tm = 0.5 * (a + b)
-    return tm, _error_at(tm, t, x, y, vx, vy, geo)
+    return tm, _error_at(tm, t, x, y, vx, vy, seg, geo)
 
 
 def window_peaks(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
-                 vy: np.ndarray, err: np.ndarray, geo: np.ndarray,
+                 vy: np.ndarray, err: np.ndarray, seg: np.ndarray, geo: np.ndarray,
                  windows: Sequence[PeakWindow], t_end: float) -> list[tuple[float, float]]:
     """The extreme e_p in each window as ``(t, e_p)`` in s and in (nan where never reached).
 
@@ -90,8 +90,8 @@ def window_peaks(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
         lo = max(t[max(k - 1, 0)], window.start)
         hi = min(t[min(k + 1, len(t) - 1)], end)
         best_t, best_e = float(t[k]), float(err[k])
-        if hi > lo:
-            tm, em = refine_peak(t, x, y, vx, vy, geo, lo, hi, sign)
+        if hi > lo and err[k] != 0.0:
+            tm, em = refine_peak(t, x, y, vx, vy, seg, geo, lo, hi, sign)
             if sign * em > sign * best_e:
                 best_t, best_e = float(tm), float(em)
         result.append((best_t, best_e))
