@@ -50,6 +50,8 @@ class Segment:
         Arc direction of travel.
     rapid : bool
         A rapid (G0) line: commanded, but not contoured (no path error counted on it).
+    dwell : float
+        Time the command holds still at the end of the segment, s (a rapid's settle).
     """
 
     kind: Literal["line", "arc"]
@@ -59,6 +61,7 @@ class Segment:
     center: tuple[float, float] | None = None
     direction: Literal["cw", "ccw"] | None = None
     rapid: bool = False
+    dwell: float = 0.0
 
     @property
     def orient(self) -> float:
@@ -163,7 +166,7 @@ class Contour:
     @cached_property
     def times(self) -> np.ndarray:
         """Commanded start times of the segments, plus the end time (length n + 1)."""
-        durations = [seg.length / seg.speed for seg in self.segments]
+        durations = [seg.length / seg.speed + seg.dwell for seg in self.segments]
         return np.concatenate([[0.0], np.cumsum(durations)])
 
     @property
@@ -267,8 +270,10 @@ class Contour:
 
     @property
     def corner_times(self) -> np.ndarray:
-        """Times at which the command's velocity jumps (segment joins), for step alignment."""
-        return np.asarray(self.times[1:], dtype=np.float64)
+        """Times at which the command's velocity jumps (segment joins, the start of a
+        dwell), for step alignment."""
+        stops = [t0 + s.length / s.speed for s, t0 in zip(self.segments, self.times[:-1]) if s.dwell]
+        return np.asarray(sorted(list(self.times[1:]) + stops), dtype=np.float64)
 
     def command_table(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The command as a table (t, xc, yc) for linear interpolation, up to ``t_end``.
@@ -288,6 +293,10 @@ class Contour:
             ts.append(self.times[i] + s / seg.speed)
             xs.append(px)
             ys.append(py)
+            if seg.dwell:
+                ts.append(np.array([self.times[i] + seg.length / seg.speed]))
+                xs.append(np.array([seg.end[0]]))
+                ys.append(np.array([seg.end[1]]))
         last = self.segments[-1]
         tx, ty = last.tangent(True)
         t_last = max(t_end, self.duration) + 1.0

@@ -26,6 +26,10 @@ __all__ = ["Simulation", "Evaluation", "evaluate", "DEFAULT_DT"]
 DEFAULT_DT = 2e-4          # s; converged: see tests/test_convergence.py
 LEAD_OUT_TIME = 0.7        # s beyond the contour's duration before a run counts as incomplete
 MAX_DEVIATION = 1.0        # in between command and tool: beyond it the run has diverged
+# The tool is done once it passes the end point along the last tangent, looked for only
+# after the command is this far through the last segment (a closed contour ends where it
+# starts; a single full circle would otherwise seem done half-way).
+FINISH_CHECK_FRACTION = 0.75
 
 
 @dataclass
@@ -175,7 +179,7 @@ class Simulation:
         times = self.contour.times
         last = len(self.contour.segments) - 1
         self._finish = np.concatenate([self.contour.finish_line,
-                                       [times[last] + 0.5 * (times[last + 1] - times[last])]])
+                                       [times[last] + FINISH_CHECK_FRACTION * (times[last + 1] - times[last])]])
         self._machine_arrays = [axis_array(axis) for axis in self.machine.axes]
         self._geometry = self.contour.geometry
         self._seg_t0 = np.ascontiguousarray(times[:-1])

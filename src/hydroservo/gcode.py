@@ -11,8 +11,9 @@ the exact path), F (per minute), X Y Z I J R, N line numbers, S and T words and 
 M0-M9 (no effect on the contour), M2/M30 (program end), comments in ( ) and after ;, a
 lone %, and bracket arithmetic ([0.01*2]). Z words do not change the XY contour; a Z-only
 move is skipped (the XY command does not wait for it). Rapid moves are not contoured: they join the passes
-at the rapid speed, and the path error is not counted on them; rapids before the first and
-after the last feed move only position the tool. Anything else (G18/G19, cutter
+at the rapid speed (default 24 in/min, see ``DEFAULT_RAPID_IN_PER_MIN``), the command then
+holds 0.2 s for the servos to settle, and the path error is not counted on them; rapids before the first and after the
+last feed move only position the tool. Anything else (G18/G19, cutter
 compensation G41/G42, canned cycles, parameters #, subroutines, ...) is refused with the line
 number and the word.
 """
@@ -31,11 +32,15 @@ from .errors import InputError
 
 __all__ = ["read_gcode", "parse_gcode", "DEFAULT_RAPID_IN_PER_MIN", "GCODE_SUFFIXES"]
 
-DEFAULT_RAPID_IN_PER_MIN = 120.0
+# Rapids are commanded as a velocity step, which excites this model strongly: design B
+# (high valve gain) falls into a flow-limited limit cycle after rapids of 48 in/min or
+# more, whatever the settle time. The default is therefore the paper's 24 in/min.
+DEFAULT_RAPID_IN_PER_MIN = 24.0
+RAPID_SETTLE_TIME = 0.2      # s the command holds at the end of a rapid before cutting on
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap", ".cnc", ".g")
 MM = 1.0 / 25.4
 
-ACCEPTED_G = {0, 1, 2, 3, 17, 20, 21, 40, 61, 64, 90, 94}
+ACCEPTED_G = {0, 1, 2, 3, 17, 20, 21, 40, 61, 64, 90, 91, 94}
 ACCEPTED_M = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 30}
 REFUSED_G = {18: "the XZ plane (G18) is not supported: hydroservo contours the XY plane",
              19: "the YZ plane (G19) is not supported: hydroservo contours the XY plane",
@@ -89,6 +94,9 @@ def _strip_comments(line: str) -> str:
 
 def _words(text: str) -> list[tuple[str, str, float]]:
     """(letter, raw word, value) of one line; a leftover character is an unknown word."""
+    if "#" in text:
+        token = next(t for t in re.split(r"\s+", text) if "#" in t)
+        raise _LineError(token, "parameters (#) are not supported")
     words, pos = [], 0
     for match in _WORD.finditer(text):
         gap = text[pos:match.start()].strip()
@@ -152,6 +160,7 @@ def parse_gcode(text: str, source: str = "program",
     units, absolute, motion, feed = 1.0, True, None, None
     position = (0.0, 0.0)
     moves: list[_Move] = []
+    z_only: list[tuple[int, str]] = []
     ended = False
     for number, raw_line in enumerate(text.splitlines(), start=1):
         line = _strip_comments(raw_line).strip()
@@ -161,6 +170,9 @@ def parse_gcode(text: str, source: str = "program",
             break
         try:
             words = _words(line)
+            for letter, word, value in words:       # refusals of whole features first
+                if letter == "G" and value in REFUSED_G:
+                    raise _LineError(word, REFUSED_G[int(value)])
             letters: dict[str, float] = {}
             raw: dict[str, str] = {}
             g_codes, m_codes = [], []
@@ -233,6 +245,8 @@ def parse_gcode(text: str, source: str = "program",
             elif motion == 1:
                 if end != position:
                     moves.append(_Move("feed", position, end, feed, number))
+                elif has_z:
+                    z_only.append((number, word_of("Z")))
             else:
                 if not has_xy and has_z:
                     raise _LineError(f"G{motion}", "helical or Z-only arcs are not supported")
@@ -243,14 +257,18 @@ def parse_gcode(text: str, source: str = "program",
             position = end
         except _LineError as exc:
             raise InputError(f"{source}: line {number}: word '{exc.word}': {exc}") from None
-    return _to_contour(moves, source)
+    return _to_contour(moves, source, z_only)
 
 
-def _to_contour(moves: list[_Move], source: str) -> Contour:
+def _to_contour(moves: list[_Move], source: str, z_only: list[tuple[int, str]]) -> Contour:
     cut = [m for m in moves if m.kind in ("feed", "arc")]
     if not cut:
         rapid_lines = sorted({m.line for m in moves if m.kind == "rapid"})
         where = f" (lines {rapid_lines[0]}-{rapid_lines[-1]} are rapid moves G0)" if rapid_lines else ""
+        if z_only:
+            line, word = z_only[0]
+            raise InputError(f"{source}: line {line}: word '{word}': the only feed moves are "
+                             f"along Z; nothing in the XY plane to contour{where}")
         raise InputError(f"{source}: no feed moves (G1/G2/G3) in the XY plane to contour{where}")
     first = moves.index(cut[0])
     last = len(moves) - 1 - moves[::-1].index(cut[-1])
@@ -259,7 +277,9 @@ def _to_contour(moves: list[_Move], source: str) -> Contour:
         if m.kind == "arc":
             segments.append(Segment("arc", m.start, m.end, m.feed, m.center, m.direction))
         else:
-            segments.append(Segment("line", m.start, m.end, m.feed, rapid=m.kind == "rapid"))
+            rapid = m.kind == "rapid"
+            segments.append(Segment("line", m.start, m.end, m.feed, rapid=rapid,
+                                    dwell=RAPID_SETTLE_TIME if rapid else 0.0))
     return Contour(tuple(segments), name=Path(source).stem, description=f"G-code {source}")
 
 

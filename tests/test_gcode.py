@@ -1,0 +1,206 @@
+"""G-code programs, contour files with rapids, any contour, per-axis machines."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hydroservo as hs
+from hydroservo.gcode import parse_gcode
+from hydroservo.path_error import REACH_MIN, nearest_point
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+SHARED_GCODE = ROOT.parent / "shared" / "gcode"
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "hydroservo.cli", *args], capture_output=True,
+                          text=True)
+
+
+def test_paper_contour_as_gcode_matches_the_builtin_one():
+    result = cli("evaluate", "--design", str(hs.files.resolve("A", "designs")), "--contour",
+                 str(EXAMPLES / "paper.nc"), "--index", "paper", "--json")
+    assert result.returncode == 0, result.stderr
+    builtin = hs.evaluate("A").index
+    assert json.loads(result.stdout)["index"] == pytest.approx(builtin, rel=1e-3)
+    for name in ("paper-mm.nc", "paper-incremental.nc"):
+        assert hs.evaluate("A", contour=EXAMPLES / name).index == pytest.approx(builtin, rel=1e-3)
+
+
+def test_gcode_contour_has_table_2_sides():
+    g = hs.load_contour(EXAMPLES / "paper.nc")
+    assert g.overshoot_sides.tolist() == hs.load_contour("paper").overshoot_sides.tolist()
+
+
+@pytest.mark.parametrize("program", sorted(SHARED_GCODE.glob("*.ngc")) or
+                         [pytest.param(None, marks=pytest.mark.skip("shared/gcode not found"))])
+def test_real_programs_run_or_are_refused_by_line_and_word(program):
+    result = cli("evaluate", "--design", "A", "--contour", str(program))
+    if result.returncode == 0:
+        assert "index I" in result.stdout
+    else:
+        assert result.returncode == 2 and "Traceback" not in result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and "line " in lines[0] and "word '" in lines[0]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("G20\nG1 X1 F10 Q5\n", "line 2: word 'Q5': unknown word"),
+    ("G20\nG1 X1\n", "line 2: word 'G1': feed move without a feed rate"),
+    ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 I0.2 J0\n", "line 3: word 'I0.2': arc radius does not fit"),
+    ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 R0.2\n", "line 3: word 'R0.2': arc radius does not fit"),
+    ("G20 G18\n", "line 1: word 'G18'"),
+    ("G20\nG1 X1 F10\nG42 D1\n", "line 3: word 'G42': cutter radius compensation"),
+    ("G20\nG1 X#1 F10\n", "line 2: word 'X#1': parameters"),
+    ("G20\nG1 X[1+] F10\n", "line 2: word 'X[1+]': malformed"),
+    ("G20\nG0 X1\n", "no feed moves"),
+])
+def test_bad_programs_name_the_line_and_word(text, message):
+    with pytest.raises(hs.InputError, match=message.replace("[", r"\[").replace("]", r"\]").replace("+", r"\+")):
+        parse_gcode(text, "prog.nc")
+
+
+def test_bad_program_through_the_cli(tmp_path):
+    path = tmp_path / "bad.nc"
+    path.write_text("G20 G90\nN10 G1 X0.1 F24\nN20 G1 X0.2 Y0.1 W3\n")
+    result = cli("evaluate", "--design", "A", "--contour", str(path))
+    assert result.returncode == 2
+    assert "line 3: word 'W3'" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_dialect_lowercase_no_spaces_comments_numbers_expressions():
+    a = parse_gcode("%\nn1 g20 g90 (units)\ng0x0y0\nf24 ; feed\ng1x[0.1*2]y0\nG01 X0.2 Y0.1\nm30\n%\n")
+    assert [s.end for s in a.segments] == [(0.2, 0.0), (0.2, 0.1)]
+    assert a.segments[0].speed == pytest.approx(0.4)
+
+
+def test_r_arcs_take_the_short_or_long_way():
+    short = parse_gcode("G20 G0 X0 Y0\nG2 X0.2 Y0 R0.1 F24\n").segments[0]
+    long = parse_gcode("G20 G0 X0 Y0\nG2 X0.1 Y0.1 R-0.1 F24\n").segments[0]
+    assert short.sweep == pytest.approx(math.pi) and long.sweep == pytest.approx(1.5 * math.pi)
+
+
+def test_rapid_between_passes_is_not_counted():
+    two = parse_gcode("G20 G0 X0 Y0\nG1 X0.2 F24\nG0 X0.2 Y0.1\nG1 X0 F24\n")
+    assert [s.rapid for s in two.segments] == [False, True, False]
+    ev = hs.evaluate("B", contour=two)
+    assert ev.completed
+    t0, t1 = two.times[1], two.times[2]
+    on_rapid = (ev.t >= t0) & (ev.t < t1)
+    assert np.all(ev.path_error[on_rapid] == 0.0)
+    assert ev.max_abs_error < 0.01
+
+
+def test_slot_error_does_not_jump_to_the_other_pass():
+    ev = hs.evaluate("B", contour=EXAMPLES / "slot.nc")
+    assert ev.completed and ev.max_abs_error < 0.002       # the passes are 0.1 in apart
+
+
+@pytest.mark.parametrize("name", ["rounded-rectangle", "circle", "slot", "star"])
+def test_examples_run(name):
+    ev = hs.evaluate("B", contour=EXAMPLES / f"{name}.nc", index="reversals")
+    assert ev.completed and math.isfinite(ev.index)
+
+
+def test_optimize_and_anticipate_run_on_a_gcode_example(tmp_path):
+    contour = str(EXAMPLES / "rounded-rectangle.nc")
+    opt = cli("optimize", "--design", "A", "--contour", contour, "--index", "reversals",
+              "--max-evals", "40", "--out", str(tmp_path / "o"), "--json")
+    assert opt.returncode == 0, opt.stderr
+    assert json.loads(opt.stdout)["success"]
+    ant = cli("anticipate", "--design", "B", "--contour", contour, "--no-robust",
+              "--out", str(tmp_path / "a"), "--json")
+    assert ant.returncode == 0, ant.stderr
+    data = json.loads(ant.stdout)
+    assert data["with"]["index"] < data["without"]["index"]
+
+
+def test_reversal_windows_reproduce_the_paper_x_window():
+    assert hs.evaluate("A", index="reversals").terms["f4"] == pytest.approx(
+        hs.evaluate("A").terms["f4"], rel=1e-4)
+
+
+def test_per_axis_machine(tmp_path):
+    text = hs.files.resolve("paper", "machines").read_text()
+    path = tmp_path / "m.toml"
+    path.write_text(text + "\n[y]\nJL = 0.03\nTF = 30.0\n")
+    machine = hs.load_machine(path)
+    assert machine.x.JL == 0.0183 and machine.y.JL == 0.03 and machine.y.TF == 30.0
+    paper = hs.evaluate("A")
+    both = hs.evaluate("A", machine=machine)
+    assert both.index != paper.index
+    assert np.allclose(both.x[:400], paper.x[:400])             # x axis unchanged
+    assert not np.allclose(both.y[:400], paper.y[:400])
+    same = tmp_path / "same.toml"
+    same.write_text(text + "\n[y]\nJL = 0.0183\n")
+    assert hs.evaluate("A", machine=same).index == paper.index
+
+
+# --- random contours of lines and arcs -------------------------------------------------
+
+@st.composite
+def contours(draw):
+    n = draw(st.integers(1, 6))
+    heading = draw(st.floats(-math.pi, math.pi))
+    point = (0.0, 0.0)
+    segments = []
+    for i in range(n):
+        if i > 0:
+            heading += draw(st.floats(-2.0, 2.0))
+        feed = draw(st.floats(10.0, 60.0)) / 60.0
+        if draw(st.booleans()):
+            length = draw(st.floats(0.05, 0.3))
+            end = (point[0] + length * math.cos(heading), point[1] + length * math.sin(heading))
+            segments.append(hs.Segment("line", point, end, feed))
+        else:
+            radius = draw(st.floats(0.05, 0.3))
+            sweep = draw(st.floats(0.3, 2.5))
+            orient = draw(st.sampled_from([1.0, -1.0]))
+            # centre to the left (ccw) or right (cw) of the heading
+            cx = point[0] - orient * radius * math.sin(heading)
+            cy = point[1] + orient * radius * math.cos(heading)
+            a0 = math.atan2(point[1] - cy, point[0] - cx)
+            a1 = a0 + orient * sweep
+            end = (cx + radius * math.cos(a1), cy + radius * math.sin(a1))
+            segments.append(hs.Segment("arc", point, end, feed, (cx, cy),
+                                       "ccw" if orient > 0 else "cw"))
+            heading += orient * sweep
+        point = segments[-1].end
+    return hs.Contour(tuple(segments), name="random")
+
+
+@settings(max_examples=150, deadline=None)
+@given(contours(), st.data())
+def test_offset_along_the_normal_of_any_contour(contour, data):
+    i = data.draw(st.integers(0, len(contour.segments) - 1))
+    seg = contour.segments[i]
+    frac = data.draw(st.floats(0.1, 0.9))
+    d = data.draw(st.floats(-0.001, 0.001).filter(lambda v: abs(v) > 1e-7))
+    bx, by = (float(v) for v in seg.point_at(np.array(frac * seg.length)))
+    if seg.kind == "line":
+        tx, ty = seg.tangent(False)
+    else:
+        cx, cy = seg.center
+        rx, ry = (bx - cx) / seg.radius, (by - cy) / seg.radius
+        tx, ty = -seg.orient * ry, seg.orient * rx
+    err, *_ = nearest_point(bx - d * ty, by + d * tx, contour.geometry, i, REACH_MIN)
+    assert abs(err) == pytest.approx(abs(d), abs=1e-12)
+    assert math.copysign(1, err) == math.copysign(1, d)
+
+
+@settings(max_examples=100, deadline=None)
+@given(contours())
+def test_command_speed_equals_the_feed_on_every_segment(contour):
+    ct, cx, cy = contour.command_table(contour.duration + 0.1)
+    for seg, t0, t1 in zip(contour.segments, contour.times[:-1], contour.times[1:]):
+        ta, tb = t0 + 0.3 * (t1 - t0), t0 + 0.3 * (t1 - t0) + 1e-4
+        xa, ya, xb, yb = (np.interp(t, ct, c) for t in (ta, tb) for c in (cx, cy))
+        assert math.hypot(xb - xa, yb - ya) / 1e-4 == pytest.approx(seg.speed, rel=1e-6)
