@@ -213,6 +213,13 @@ def optimize(
     pm_min: float = typer.Option(45.0, help="Required phase margin, deg."),
     machine: str = MachineOption, contour: str = ContourOption, index: str = IndexOption,
     dt: Optional[float] = typer.Option(None, help="Time step, s."),
+    uncertainty: Optional[Path] = typer.Option(None, help="Robust design: optimize a statistic "
+                                               "of the index over machines sampled from this file."),
+    robust_samples: int = typer.Option(32, help="Robust design: sampled machines (the same "
+                                       "ones at every evaluation)."),
+    statistic: str = typer.Option("p90", help="Robust design: pNN or mean+Kstd of the index."),
+    workers: Optional[int] = typer.Option(None, help="Robust design: local worker processes."),
+    scheduler: Optional[str] = typer.Option(None, help="Robust design: 'local' or tcp://host:port (Dask)."),
     as_json: bool = typer.Option(False, "--json", help="Print result.json to standard output."),
 ):
     """Tune K1, T1, T2, K3, Lm to minimise the index under the stability constraint."""
@@ -238,7 +245,10 @@ def optimize(
         settings = {"start": start.as_dict(), "method": method, "max_evals": max_evals,
                     "seed": seed, "bounds": parse_bounds(bound), "bound_factor": bound_factor,
                     "stability": [not no_stability, gm_min, pm_min], "machine": machine,
-                    "contour": contour, "index": index, "dt": DEFAULT_DT if dt is None else dt}
+                    "contour": contour, "index": index, "dt": DEFAULT_DT if dt is None else dt,
+                    "robust": None if uncertainty is None else
+                    {"uncertainty": str(uncertainty), "samples": robust_samples,
+                     "statistic": statistic}}
         out.mkdir(parents=True, exist_ok=True)
         (out / "run.json").write_text(json.dumps(settings, indent=2))
     enabled, gm, pm = settings["stability"]
@@ -246,7 +256,26 @@ def optimize(
     ParameterSpace.around(as_design(settings["start"]),
                           {k: tuple(v) for k, v in settings["bounds"].items()},
                           settings["bound_factor"])          # bad bounds fail before the run
-    with TrialProgress(settings["max_evals"], quiet=as_json) as progress:
+    from contextlib import ExitStack
+    with ExitStack() as stack:
+        override = None
+        robust = settings.get("robust")
+        if robust:
+            from .batch import BatchRunner
+            from .evaluate import Simulation
+            from .robust import RobustSimulation
+            from .uncertainty import load_uncertainty, sample_machines
+            nominal = Simulation(settings["machine"], settings["contour"], settings["index"],
+                                 settings["dt"])
+            spread = load_uncertainty(robust["uncertainty"])
+            machines = sample_machines(nominal.machine, spread.sample(
+                nominal.machine, robust["samples"], settings["seed"]))
+            runner = stack.enter_context(BatchRunner(nominal, workers, scheduler))
+            try:
+                override = RobustSimulation(nominal, machines, robust["statistic"], runner)
+            except ValueError as exc:
+                raise InputError(f"--statistic: {exc}") from None
+        progress = stack.enter_context(TrialProgress(settings["max_evals"], quiet=as_json))
         result = run_optimize(
             settings["start"], settings["method"], machine=settings["machine"],
             contour=settings["contour"], index=settings["index"], dt=settings["dt"],
@@ -254,7 +283,7 @@ def optimize(
             bound_factor=settings["bound_factor"],
             stability=_stability_option(not enabled, gm, pm), max_evals=settings["max_evals"],
             seed=settings["seed"], history_path=out / "history.jsonl",
-            resume=resume is not None, callback=progress)
+            resume=resume is not None, callback=progress, simulation_override=override)
     data = _write_result(out, result, {"start": settings["start"]})
     if as_json:
         print_json(_clean(data))
@@ -512,6 +541,95 @@ def _write_robustness(path: Path, rows: list[dict], method: str) -> None:
                      f"{_fmt(r['index_without'], '.4g')} | {_fmt(r['index_with'], '.4g')} | "
                      f"{'yes' if r['beats_no_anticipation'] else 'NO'} |")
     path.write_text("\n".join(lines) + "\n")
+
+
+@app.command()
+def montecarlo(
+    design: Optional[str] = DesignOption,
+    set_: Optional[list[str]] = SetOption,
+    uncertainty: Path = typer.Option(..., help="Uncertainty file (TOML): a distribution per "
+                                     "machine parameter."),
+    samples: int = typer.Option(1000, help="Number of sampled machines."),
+    seed: int = typer.Option(0, help="Seed: the same seed draws the same machines."),
+    out: Optional[Path] = typer.Option(None, help="Folder for samples.jsonl (written as results "
+                                       "arrive; run again to resume), summary.json, histograms.png."),
+    workers: Optional[int] = typer.Option(None, help="Local worker processes (default: all cores)."),
+    scheduler: Optional[str] = typer.Option(None, help="'local' (a Dask LocalCluster) or "
+                                            "tcp://host:port (an existing Dask scheduler)."),
+    machine: str = MachineOption, contour: str = ContourOption, index: str = IndexOption,
+    dt: Optional[float] = typer.Option(None, help="Time step, s."),
+    as_json: bool = typer.Option(False, "--json", help="Print the statistics as JSON."),
+):
+    """How sure is this design? The index and peaks over machines drawn from an uncertainty file."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .evaluate import DEFAULT_DT, Simulation
+    from .montecarlo import montecarlo as run_montecarlo
+    from .uncertainty import load_uncertainty
+
+    chosen = design_from_options(design, set_)
+    spread = load_uncertainty(uncertainty)
+    sim = Simulation(machine, contour, index, DEFAULT_DT if dt is None else dt)
+    with Progress(TextColumn("[bold]samples"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[diverged]}"), TimeElapsedColumn(),
+                  console=err_console, disable=as_json) as bar:
+        task = bar.add_task("samples", total=samples, diverged="")
+        count = {"diverged": 0}
+
+        def progress(_, summary):
+            count["diverged"] += not summary["completed"]
+            bar.update(task, advance=1, diverged=f"{count['diverged']} diverged" if count["diverged"] else "")
+        result = run_montecarlo(chosen, spread, samples, seed, sim, out, workers, scheduler, progress)
+    stats = result["statistics"]
+    if as_json:
+        print_json(_clean(stats))
+        return
+    table = Table(title=f"Monte Carlo: {samples} machines from {uncertainty} (seed {seed})")
+    for col in ("", "mean", "std", "p50", "p90", "max"):
+        table.add_column(col, justify="right")
+    rows = [("index", stats["index"]), ("max |e_p| mils", stats["max_abs_error_mils"])]
+    rows += [(f"|peak {k + 1}| mils", p) for k, p in enumerate(stats["peaks_mils"])
+             if p["mean"] is not None]
+    for name, s in rows:
+        table.add_row(name, *(_fmt(s[k]) if s[k] is not None else "-" for k in ("mean", "std", "p50", "p90", "max")))
+    console.print(table)
+    console.print(f"completed {stats['completed']}, diverged or incomplete {stats['diverged']}")
+    if "goals" in stats:
+        g = stats["goals"]
+        console.print("share meeting the Fig. 3 goals: all " + f"{100 * g['all']:.1f} %; " +
+                      ", ".join(f"{k} {100 * g[k]:.1f} %" for k in ("overshoot", "undershoot",
+                                                                       "velocity_error", "flat")))
+    if stats["variance_ranking"]:
+        console.print("what matters (share of the variance of log I): " + ", ".join(
+            f"{r['parameter']} {100 * r['variance_share']:.0f} %" for r in stats["variance_ranking"]))
+
+
+@app.command()
+def sensitivity(
+    design: Optional[str] = DesignOption,
+    set_: Optional[list[str]] = SetOption,
+    machine: str = MachineOption, contour: str = ContourOption, index: str = IndexOption,
+    plot: Optional[Path] = typer.Option(None, help="Draw the tornado plot here (PNG)."),
+    as_json: bool = typer.Option(False, "--json"),
+):
+    """What matters most? Normalised sensitivities of the index and peaks to every parameter."""
+    from .evaluate import Simulation
+    from .sensitivity import sensitivities, tornado_plot
+
+    chosen = design_from_options(design, set_)
+    result = sensitivities(chosen, Simulation(machine, contour, index))
+    if plot is not None:
+        tornado_plot(result, plot, title=f"Normalised sensitivity of the index")
+    if as_json:
+        print_json(_clean(result))
+        return
+    table = Table(title="Normalised sensitivities (dQ/Q)/(dp/p)")
+    table.add_column("parameter")
+    for q in result["quantities"]:
+        table.add_column(q.replace("max_abs_error", "max|e|"), justify="right")
+    for row in result["rows"]:
+        table.add_row(row["parameter"], *(_fmt(v, "+.2f") if v is not None else "-" for v in row["values"]))
+    console.print(table)
 
 
 def main() -> None:

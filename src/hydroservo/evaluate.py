@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -83,6 +84,8 @@ class Evaluation:
     events: int
     dt: float
     contour: Contour = field(repr=False)
+    contour_index_window: str = field(default="x", repr=False)
+    f4_windows: Any = field(default=None, repr=False)
 
     def peaks(self) -> list[tuple[float, float]]:
         """The error peaks in the contour's peak windows, as ``(t, mils)``.
@@ -112,6 +115,29 @@ class Evaluation:
         found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
                              self.seg, self.contour.geometry, windows, end)
         return max(abs(e) for _, e in found)
+
+    def goal_metrics(self) -> dict[str, float]:
+        """The quantities of the paper's Fig. 3 goals, up to t_f (in, in/s): the largest
+        overshoot and undershoot (by the overshoot side of the commanded segment), the
+        largest velocity error |v - v_d| and the largest |e_p| in the f4 (flat-spot) window."""
+        end = self.t_f if self.completed else float(self.t[-1])
+        keep = self.t <= end
+        times = self.contour.times
+        seg = np.clip(np.searchsorted(times, self.t[keep], side="right") - 1, 0,
+                      len(self.contour.segments) - 1)
+        signed = self.contour.overshoot_sides[seg] * self.path_error[keep]
+        speed_error = np.hypot(self.vx[keep] - self.vxd[keep], self.vy[keep] - self.vyd[keep])
+        counted = self.contour.counted[seg] > 0
+        q = (self.xd if self.contour_index_window == "x" else self.path_position)[keep]
+        windows = self.f4_windows
+        in_window = np.zeros(q.shape, dtype=bool)
+        for low, high in windows:
+            in_window |= (q >= low) & (q <= high)
+        flat = np.abs(self.path_error[keep])[in_window & counted]
+        return {"overshoot": float(max(signed[counted].max(initial=0.0), 0.0)),
+                "undershoot": float(max((-signed[counted]).max(initial=0.0), 0.0)),
+                "velocity_error": float(speed_error[counted].max(initial=0.0)),
+                "flat": float(flat.max(initial=0.0))}
 
     def to_dict(self) -> dict[str, Any]:
         """Summary as plain JSON-ready values (``index`` is None if not completed)."""
@@ -189,6 +215,17 @@ class Simulation:
         self._weights = self.index.as_array()
         self._n_max = int(math.ceil(self.time_limit / self.dt)) + 2
         self._grid_command = kernel.grid_command(ct, self._command_xy, self.dt, self._n_max)
+
+    def with_machine(self, machine: Machine) -> "Simulation":
+        """The same contour, index and step on another machine (shares the prepared command)."""
+        other = copy.copy(self)
+        other.machine = machine
+        other._machine_arrays = [axis_array(axis) for axis in machine.axes]
+        return other
+
+    def with_dt(self, dt: float) -> "Simulation":
+        """The same set-up at another time step."""
+        return Simulation(self.machine, self.contour, self.index, dt, self.time_limit)
 
     def parameters(self, design: Design) -> np.ndarray:
         """The kernel's parameter table (2, NPAR) for a design on this machine."""
@@ -282,7 +319,8 @@ class Simulation:
                           completed=completed, reason=kernel.STATUS[status], t=t, x=x, y=y,
                           xc=xc, yc=yc, path_error=err, vx=vx, vy=vy, xd=xd, yd=yd, vxd=vxd,
                           vyd=vyd, seg=seg, path_position=sd, events=int(events), dt=self.dt,
-                          contour=self.contour)
+                          contour=self.contour, contour_index_window=self.index.f4_window,
+                          f4_windows=self._windows)
 
     def _finish_time(self, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
         """First time the tool passes the finish line after t_check (nan if never)."""

@@ -14,7 +14,7 @@ from .errors import InputError
 
 __all__ = ["resolve", "read_toml", "validate", "shipped_names"]
 
-KINDS = ("machines", "contours", "indices", "designs", "peaks")
+KINDS = ("machines", "contours", "indices", "designs", "peaks", "uncertainties")
 
 
 def shipped_names(kind: str) -> list[str]:

@@ -32,6 +32,22 @@ NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
 
+class Goals(BaseModel):
+    """The paper's Fig. 3 performance goals (in, in/s): not limits, the index's yardsticks."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    overshoot: Positive
+    undershoot: Positive
+    velocity_error: Positive
+    flat: Positive
+
+    def met(self, metrics: dict) -> bool:
+        """Whether an evaluation's ``goal_metrics`` meet every goal."""
+        return all(metrics[k] <= getattr(self, k) for k in ("overshoot", "undershoot",
+                                                             "velocity_error", "flat"))
+
+
 class IndexWeights(BaseModel):
     """Weights and shape parameters of the performance index (the paper's Sec. V names)."""
 
@@ -52,6 +68,7 @@ class IndexWeights(BaseModel):
     xb: Number = 0.0
     f4_window: Literal["x", "reversals"] = "x"
     f4_length: NonNegative = 0.056
+    goals: "Goals | None" = None
 
     def windows(self, contour) -> np.ndarray:
         """The f4 windows as rows [low, high] of the window coordinate (xd, or path position)."""

@@ -36,8 +36,7 @@ def verify_time_step(design: Design, simulation: Simulation,
                      objective: Callable[[Evaluation], float] = index_objective,
                      command=None) -> dict:
     """Objective at the simulation's dt and at dt/4, and whether they agree within 1 %."""
-    fine = Simulation(simulation.machine, simulation.contour, simulation.index,
-                      simulation.dt / 4, simulation.time_limit)
+    fine = simulation.with_dt(simulation.dt / 4)
     coarse_ev, fine_ev = simulation.run(design, command), fine.run(design, command)
     a = objective(coarse_ev) if coarse_ev.completed else math.inf
     b = objective(fine_ev) if fine_ev.completed else math.inf
@@ -57,7 +56,8 @@ def optimize(start: Design | Mapping[str, float] | str | Path, method: str = "hi
              hill_climb_settings: HillClimbSettings = HillClimbSettings(),
              cma_sigma0: float = 0.3,
              extra_parameters: Mapping[str, tuple[float, float, float]] | None = None,
-             command_builder: Callable | None = None) -> OptimizationResult:
+             command_builder: Callable | None = None,
+             simulation_override=None) -> OptimizationResult:
     """Tune K1, T1, T2, K3, Lm to minimise the index (or another objective).
 
     Parameters
@@ -87,6 +87,9 @@ def optimize(start: Design | Mapping[str, float] | str | Path, method: str = "hi
         Parameters beyond the design, ``{name: (start, low, high)}`` in linear
         coordinates, and ``(design, values) -> CommandTable`` that turns them into the
         command (e.g. a feedforward gain, see ``hydroservo.anticipate``).
+    simulation_override : Simulation-like, optional
+        Evaluate designs with this instead (e.g. ``robust.RobustSimulation``: a statistic
+        of the index over sampled machines).
 
     Returns
     -------
@@ -105,7 +108,7 @@ def optimize(start: Design | Mapping[str, float] | str | Path, method: str = "hi
         raise InputError(f"max_evals must be an integer of at least 7, got {max_evals!r}")
     start_design = as_design(start)
     stability = stability or StabilityRequirement(enabled=False)
-    simulation = Simulation(machine, contour, index, dt)
+    simulation = simulation_override or Simulation(machine, contour, index, dt)
     space = ParameterSpace.around(start_design, bounds, bound_factor, extra_parameters)
     problem = Problem(simulation, space, objective, stability,
                       Path(history_path) if history_path else None, resume, callback, max_evals,

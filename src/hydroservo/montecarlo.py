@@ -1,0 +1,168 @@
+"""Monte Carlo over uncertain machines: index and peak statistics, goals, and which
+parameters matter (a variance-based ranking from the samples).
+
+Results are appended to ``samples.jsonl`` as they arrive; a run started again on the same
+folder with the same settings evaluates only the samples that are missing. A sample whose
+simulation diverges or never finishes is counted (``diverged``) and kept, not dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .batch import BatchRunner
+from .design import Design
+from .errors import InputError
+from .evaluate import Simulation
+from .uncertainty import Uncertainty, sample_machines
+
+__all__ = ["montecarlo", "statistics", "variance_ranking"]
+
+BINS = 10
+
+
+def _stats(values: np.ndarray) -> dict[str, float | None]:
+    if values.size == 0:
+        return {k: None for k in ("mean", "std", "p10", "p50", "p90", "p99", "min", "max")}
+    return {"mean": float(values.mean()), "std": float(values.std(ddof=1)) if values.size > 1 else 0.0,
+            "p10": float(np.percentile(values, 10)), "p50": float(np.percentile(values, 50)),
+            "p90": float(np.percentile(values, 90)), "p99": float(np.percentile(values, 99)),
+            "min": float(values.min()), "max": float(values.max())}
+
+
+def statistics(results: list[dict], goals=None) -> dict[str, Any]:
+    """Index, max-error and peak statistics over the completed samples; diverged counted."""
+    done = [r for r in results if r["completed"]]
+    index = np.array([r["index"] for r in done])
+    summary: dict[str, Any] = {"samples": len(results), "completed": len(done),
+                               "diverged": len(results) - len(done)}
+    summary["index"] = {**_stats(index), "diverged": len(results) - len(done)}
+    summary["max_abs_error_mils"] = _stats(np.array([r["max_abs_error_mils"] for r in done]))
+    n_peaks = len(done[0]["peaks_mils"]) if done else 0
+    summary["peaks_mils"] = []
+    for k in range(n_peaks):
+        values = np.array([r["peaks_mils"][k] for r in done if r["peaks_mils"][k] is not None])
+        worst = values[np.argmax(np.abs(values))] if values.size else None
+        # statistics of the peak's magnitude; "worst" keeps its sign
+        summary["peaks_mils"].append({**_stats(np.abs(values)),
+                                      "worst": None if worst is None else float(worst)})
+    if goals is not None and done:
+        keys = ("overshoot", "undershoot", "velocity_error", "flat")
+        summary["goals"] = {
+            "all": sum(goals.met(r["goals"]) for r in done) / len(results),
+            **{k: sum(r["goals"][k] <= getattr(goals, k) for r in done) / len(results) for k in keys}}
+    return summary
+
+
+def variance_ranking(samples: list[dict], results: list[dict]) -> list[dict[str, Any]]:
+    """First-order variance shares of the index per uncertain parameter (binned estimate of
+    Var(E[I | p]) / Var(I) over the completed samples), largest first."""
+    done = [(s, r) for s, r in zip(samples, results) if r["completed"]]
+    if len(done) < 2 * BINS:
+        return []
+    y = np.log(np.array([r["index"] for _, r in done]))
+    total = y.var()
+    ranking = []
+    for key in done[0][0]["x"]:
+        x = np.array([s["x"][key] for s, _ in done])
+        edges = np.quantile(x, np.linspace(0, 1, BINS + 1))
+        which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, BINS - 1)
+        means = np.array([y[which == b].mean() for b in range(BINS) if np.any(which == b)])
+        counts = np.array([np.sum(which == b) for b in range(BINS) if np.any(which == b)])
+        share = float(np.sum(counts * (means - y.mean()) ** 2) / len(y) / total) if total > 0 else 0.0
+        ranking.append({"parameter": key, "variance_share": share,
+                        "correlation": float(np.corrcoef(x, y)[0, 1]) if np.ptp(x) > 0 else 0.0})
+    return sorted(ranking, key=lambda r: -r["variance_share"])
+
+
+def montecarlo(design: Design, uncertainty: Uncertainty, samples: int, seed: int,
+               simulation: Simulation, out: Path | None = None, workers: int | None = None,
+               scheduler: str | None = None,
+               progress: Callable[[int, dict], None] | None = None) -> dict[str, Any]:
+    """Evaluate a design on ``samples`` machines drawn from ``uncertainty`` with ``seed``.
+
+    Returns the statistics (see :func:`statistics`), the variance ranking, and the per-sample
+    results; with ``out``, samples.jsonl (as they arrive), summary.json and histograms.
+    """
+    if samples < 1:
+        raise InputError(f"--samples must be at least 1, got {samples}")
+    values = uncertainty.sample(simulation.machine, samples, seed)
+    machines = sample_machines(simulation.machine, values)
+    results: list[dict | None] = [None] * samples
+    handle = None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        settings = {"design": design.as_dict(), "samples": samples, "seed": seed,
+                    "uncertainty": uncertainty.name}
+        settings_path = out / "montecarlo.json"
+        if settings_path.exists() and json.loads(settings_path.read_text()) != settings:
+            raise InputError(f"{out}: holds a Monte Carlo run with other settings "
+                             f"({settings_path}); use another --out")
+        settings_path.write_text(json.dumps(settings, indent=2))
+        path = out / "samples.jsonl"
+        if path.exists():
+            for line in path.read_text().splitlines():
+                try:
+                    row = json.loads(line)
+                    results[row["i"]] = row["result"]
+                except (ValueError, KeyError, IndexError, TypeError):
+                    continue             # a line cut short when the run was stopped
+            path.write_text("".join(json.dumps({"i": i, "machine": values[i], "result": r}) + "\n"
+                                    for i, r in enumerate(results) if r is not None))
+        handle = open(path, "a")
+    todo = [i for i in range(samples) if results[i] is None]
+
+    def arrived(j: int, summary: dict) -> None:
+        i = todo[j]
+        results[i] = summary
+        if handle is not None:
+            handle.write(json.dumps({"i": i, "machine": values[i], "result": summary}) + "\n")
+            handle.flush()
+        if progress:
+            progress(i, summary)
+    try:
+        if todo:
+            with BatchRunner(simulation, workers, scheduler) as run:
+                run([(design, machines[i]) for i in todo], arrived)
+    finally:
+        if handle is not None:
+            handle.close()
+    stats = statistics(results, simulation.index.goals)
+    stats["variance_ranking"] = variance_ranking(values, results)
+    if out is not None:
+        (out / "summary.json").write_text(json.dumps(stats, indent=2))
+        _histograms(results, out)
+    return {"statistics": stats, "samples": values, "results": results}
+
+
+def _histograms(results: list[dict], out: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    done = [r for r in results if r["completed"]]
+    if not done:
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    index = np.array([r["index"] for r in done])
+    axes[0].hist(index, bins=40, color="tab:blue")
+    axes[0].set_xlabel("index I")
+    axes[0].set_ylabel("samples")
+    axes[0].set_title(f"{len(done)} completed, {len(results) - len(done)} diverged")
+    peaks = np.array([[abs(p) if p is not None else np.nan for p in r["peaks_mils"]] for r in done])
+    if peaks.size and peaks.shape[1]:
+        axes[1].boxplot([col[np.isfinite(col)] for col in peaks.T])
+        axes[1].set_xticks(range(1, peaks.shape[1] + 1), [str(k + 1) for k in range(peaks.shape[1])])
+        axes[1].set_xlabel("peak")
+        axes[1].set_ylabel("|e_p| (mils)")
+    else:
+        axes[1].hist([r["max_abs_error_mils"] for r in done], bins=40, color="tab:orange")
+        axes[1].set_xlabel("max |e_p| (mils)")
+    fig.tight_layout()
+    fig.savefig(out / "histograms.png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,124 @@
+"""Robust design and scale-out: uncertainty files, Monte Carlo, sensitivity, robust optimum."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hydroservo as hs
+from hydroservo.batch import BatchRunner, evaluate_batch
+from hydroservo.montecarlo import montecarlo
+from hydroservo.robust import RobustSimulation
+from hydroservo.sensitivity import sensitivities, tornado_plot
+from hydroservo.stability import StabilityRequirement
+from hydroservo.uncertainty import load_uncertainty, sample_machines
+
+ROOT = Path(__file__).resolve().parents[1]
+SPREAD = ROOT / "examples" / "uncertainty-10pct.toml"
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "hydroservo.cli", *args], capture_output=True,
+                          text=True)
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[Q9]\ndistribution = "normal"\nstd = 1\n', "unknown parameter 'Q9'"),
+    ('[JL]\ndistribution = "normal"\nstd = -0.1\n', "JL"),
+    ('[JL]\ndistribution = "uniform"\nlower = 0.02\nupper = 0.01\n', "lower bound 0.02 is above upper"),
+    ('[JL]\ndistribution = "gamma"\nstd = 1\n', "JL"),
+    ('[JL]\ndistribution = "normal"\n', "needs std"),
+    ('[JL]\ndistribution = "normal"\nstd = 0.1\nmode = 3\n', "unknown key 'mode'"),
+])
+def test_bad_uncertainty_files(tmp_path, text, message):
+    path = tmp_path / "u.toml"
+    path.write_text(text)
+    with pytest.raises(hs.InputError, match=message):
+        load_uncertainty(path)
+    result = cli("montecarlo", "--design", "B", "--uncertainty", str(path), "--samples", "5")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "u.toml" in result.stderr
+
+
+def test_sampling_is_reproducible_and_follows_the_distribution():
+    spread = load_uncertainty(SPREAD)
+    machine = hs.load_machine()
+    a, b = spread.sample(machine, 2000, 5), spread.sample(machine, 2000, 5)
+    assert a == b
+    jl = np.array([s["x"]["JL"] for s in a])
+    assert jl.mean() == pytest.approx(machine.x.JL, rel=0.01)
+    assert jl.std() == pytest.approx(0.1 * machine.x.JL, rel=0.05)
+    assert all(s["x"] == s["y"] for s in a)             # the same draw on both axes
+
+
+def test_batch_is_the_same_on_one_and_two_workers():
+    machine = hs.load_machine()
+    machines = sample_machines(machine, load_uncertainty(SPREAD).sample(machine, 40, 2))
+    tasks = [(hs.load_design("B"), m) for m in machines]
+    sim = hs.Simulation()
+    assert evaluate_batch(tasks, sim, workers=1) == evaluate_batch(tasks, sim, workers=2)
+
+
+def test_montecarlo_json_and_dask_local_give_identical_numbers(tmp_path):
+    base = ["montecarlo", "--design", "B", "--uncertainty", str(SPREAD), "--samples", "40",
+            "--seed", "9", "--json"]
+    pool = cli(*base)
+    assert pool.returncode == 0, pool.stderr
+    stats = json.loads(pool.stdout)
+    assert set(stats["index"]) >= {"mean", "std", "p50", "p90", "max", "diverged"}
+    dask = cli(*base, "--scheduler", "local")
+    assert dask.returncode == 0, dask.stderr
+    assert json.loads(dask.stdout) == stats
+
+
+def test_montecarlo_resumes_without_repeating(tmp_path):
+    spread = load_uncertainty(SPREAD)
+    sim = hs.Simulation()
+    whole = montecarlo(hs.load_design("B"), spread, 30, 4, sim, tmp_path / "a")
+    lines = (tmp_path / "a" / "samples.jsonl").read_text().splitlines()
+    (tmp_path / "a" / "samples.jsonl").write_text("\n".join(lines[:12]) + "\n" + lines[12][:20])
+    seen = []
+    again = montecarlo(hs.load_design("B"), spread, 30, 4, sim, tmp_path / "a",
+                       progress=lambda i, s: seen.append(i))
+    assert len(seen) == 18
+    assert again["statistics"] == whole["statistics"]
+
+
+def test_diverging_samples_are_counted_not_dropped(tmp_path):
+    path = tmp_path / "flow.toml"
+    path.write_text('[SQ]\ndistribution = "uniform"\nlower = 0.5\nupper = 40.0\n')
+    result = montecarlo(hs.load_design("B"), load_uncertainty(path), 30, 1, hs.Simulation())
+    stats = result["statistics"]
+    assert stats["samples"] == 30 and 0 < stats["diverged"] < 30
+    assert stats["index"]["diverged"] == stats["diverged"]
+    assert stats["completed"] + stats["diverged"] == 30
+
+
+def test_sensitivities_and_tornado(tmp_path):
+    result = sensitivities(hs.load_design("B"), hs.Simulation())
+    by_name = {r["parameter"]: r["values"][0] for r in result["rows"]}
+    assert by_name["TF"] > 0 and by_name["thetaD"] > 0      # more friction, backlash: worse
+    assert set(by_name) >= set(hs.DESIGN_KEYS) | {"JL", "B", "V"}
+    tornado_plot(result, tmp_path / "t.png")
+    assert (tmp_path / "t.png").stat().st_size > 5000
+
+
+def test_robust_optimum_beats_b_on_fresh_samples():
+    """p90 of the index over 32 sampled machines (common random numbers), from design B,
+    with the margins B itself meets (phase margin 44.76 deg by our computation: 44 required)."""
+    sim = hs.Simulation()
+    spread = load_uncertainty(SPREAD)
+    train = sample_machines(sim.machine, spread.sample(sim.machine, 32, 11))
+    fresh = sample_machines(sim.machine, spread.sample(sim.machine, 300, 12))
+    with BatchRunner(sim, workers=2) as run:
+        result = hs.optimize("B", method="nelder-mead", max_evals=300,
+                             stability=StabilityRequirement(6.0, 44.0),
+                             simulation_override=RobustSimulation(sim, train, "p90", run))
+        assert result.success
+        b = RobustSimulation(sim, fresh, "p90", run).run(hs.load_design("B")).index
+        robust = RobustSimulation(sim, fresh, "p90", run).run(hs.Design(**result.x)).index
+    assert robust < b
