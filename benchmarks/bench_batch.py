@@ -12,11 +12,45 @@ import argparse
 import time
 from pathlib import Path
 
+import numba
+import numpy as np
+from numba import njit, prange
+
 import hydroservo as hs
+from hydroservo import kernel
 from hydroservo.batch import BatchRunner, default_workers
 from hydroservo.uncertainty import load_uncertainty, sample_machines
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@njit(parallel=True)
+def _kernels_prange(params, y0, modes, ct, cxy, grid, breaks, dt, t_max, finish, out):
+    """The compiled kernel alone for many parameter sets, in numba prange threads."""
+    n = params.shape[0]
+    for i in prange(n):
+        final = np.empty((2, kernel.NSTATE))
+        o = out[i]
+        kernel.simulate(params[i], y0[i], modes[i], ct, cxy, grid, breaks, dt, 1, t_max, finish,
+                        1.0, o[0], o[1], o[2], o[3], o[4], o[5], o[6], final)
+
+
+def _kernel_only(sim, design, machines, threads: int) -> float:
+    """Kernel-only throughput (no path error, index or peaks) with numba prange threads."""
+    params = np.stack([sim.with_machine(m).parameters(design) for m in machines])
+    states = [sim.initial_state(p) for p in params]
+    y0 = np.stack([s[0] for s in states])
+    modes = np.stack([s[1] for s in states])
+    out = np.empty((len(machines), 7, sim._n_max))
+    args = (params, y0, modes, sim._command_t, sim._command_xy, sim._grid_command, sim._breaks,
+            sim.dt, sim.time_limit, sim._finish, out)
+    numba.set_num_threads(threads)
+    best = float("inf")
+    for _ in range(3):                          # the first call compiles and starts threads
+        start = time.perf_counter()
+        _kernels_prange(*args)
+        best = min(best, time.perf_counter() - start)
+    return len(machines) / best
 
 
 def main() -> None:
@@ -40,6 +74,14 @@ def main() -> None:
         print(f"{workers} worker(s): {rates[workers]:8.1f} evaluations/s")
     if len(rates) > 1:
         print(f"speed-up on {max(rates)} cores: {rates[max(rates)] / rates[1]:.2f}x")
+    # The alternative: numba prange threads. Only the compiled kernel can run there (the
+    # path error, index and peak search are called from Python), so it is measured alone.
+    threads = {t: _kernel_only(sim, design, machines, t) for t in sorted({1, default_workers()})}
+    for t, rate in threads.items():
+        print(f"kernel only, numba prange, {t} thread(s): {rate:8.1f} simulations/s")
+    if len(threads) > 1:
+        print(f"prange speed-up of the kernel alone: {threads[max(threads)] / threads[1]:.2f}x "
+              "(the process pool runs the whole evaluation in parallel)")
 
 
 if __name__ == "__main__":
