@@ -18,6 +18,7 @@ from rich.table import Table
 
 from .design import Design, as_design
 from .errors import InputError
+from .files import json_ready
 
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
                   help="Simulate, score and optimize a two-axis hydraulic contouring servo.")
@@ -181,18 +182,8 @@ def _write_result(out: Path, result, extra: dict) -> dict:
     if result.x:
         write_design(as_design(result.x), out / "best.toml", "optimum",
                      f"{result.method}: I = {result.fun:.6g}")
-    (out / "result.json").write_text(json.dumps(_clean(data), indent=2))
+    (out / "result.json").write_text(json.dumps(json_ready(data), indent=2))
     return data
-
-
-def _clean(value):
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
 
 
 @app.command()
@@ -286,7 +277,7 @@ def optimize(
             resume=resume is not None, callback=progress, simulation_override=override)
     data = _write_result(out, result, {"start": settings["start"]})
     if as_json:
-        print_json(_clean(data))
+        print_json(json_ready(data))
         return
     console.print(f"[bold]{result.method}[/]: {result.message}")
     if result.x:
@@ -320,7 +311,7 @@ def margins(
         bode_plot(chosen, m, bode)
     axes = ["x"] if len(rigid) == 1 else ["x", "y"]
     if as_json:
-        print_json(_clean({"design": chosen.as_dict(), "meets_requirement": met,
+        print_json(json_ready({"design": chosen.as_dict(), "meets_requirement": met,
                            "axes": {a: {"rigid": r.to_dict(), "spring": s.to_dict()}
                                     for a, r, s in zip(axes, rigid, spring)}}))
         return
@@ -377,7 +368,7 @@ def calibrate(
         write_design(fitted, out / "calibrated.toml", "calibrated",
                      f"Fitted to {table.name}: RMS {fit.rms_mils:.3f} mil")
     if as_json:
-        print_json(_clean({"design": fitted.as_dict(), "fit": fit.to_dict(), "index": ev.index,
+        print_json(json_ready({"design": fitted.as_dict(), "fit": fit.to_dict(), "index": ev.index,
                            "nfev": result.nfev,
                            "peaks": [{"t": t, "error_mils": e} for t, e in ev.peaks()],
                            "target": [list(p) for p in table.peaks]}))
@@ -419,7 +410,7 @@ def reproduce(
         keep = {k: summary[k] for k in ("start", "optimum", "reduction_percent")}
         keep["index_reduction_factor"] = summary.get("index_reduction_factor")
         keep["paper_reduction_percent"] = summary["paper"]["reduction_percent"]
-        print_json(_clean(keep))
+        print_json(json_ready(keep))
         return
     if summary["optimum"] is None:
         console.print("[red]no design met the stability requirement[/]")
@@ -502,11 +493,11 @@ def anticipate(
                      path=out / "path-error.png", title=f"Anticipation ({method})")
     plot_command_change(table, sim.contour, out / "command-change.png",
                         t_end=sim.contour.duration + 0.05)
-    (out / "result.json").write_text(json.dumps(_clean(summary), indent=2))
+    (out / "result.json").write_text(json.dumps(json_ready(summary), indent=2))
     if robust:
         _write_robustness(out / "robustness.md", summary["robustness"], method)
     if as_json:
-        print_json(_clean(summary))
+        print_json(json_ready(summary))
         return
     w, a = summary["without"], summary["with"]
     table_out = Table(title=f"Anticipation: {method}")
@@ -582,7 +573,7 @@ def montecarlo(
         result = run_montecarlo(chosen, spread, samples, seed, sim, out, workers, scheduler, progress)
     stats = result["statistics"]
     if as_json:
-        print_json(_clean(stats))
+        print_json(json_ready(stats))
         return
     table = Table(title=f"Monte Carlo: {samples} machines from {uncertainty} (seed {seed})")
     for col in ("", "mean", "std", "p50", "p90", "max"):
@@ -621,7 +612,7 @@ def sensitivity(
     if plot is not None:
         tornado_plot(result, plot, title=f"Normalised sensitivity of the index")
     if as_json:
-        print_json(_clean(result))
+        print_json(json_ready(result))
         return
     table = Table(title="Normalised sensitivities (dQ/Q)/(dp/p)")
     table.add_column("parameter")

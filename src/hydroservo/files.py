@@ -12,7 +12,7 @@ from pydantic import BaseModel, ValidationError
 
 from .errors import InputError
 
-__all__ = ["resolve", "read_toml", "validate", "shipped_names"]
+__all__ = ["resolve", "read_toml", "validate", "shipped_names", "json_ready"]
 
 KINDS = ("machines", "contours", "indices", "designs", "peaks", "uncertainties")
 
@@ -89,4 +89,15 @@ def finite(value: float) -> float:
     """Pydantic validator: reject NaN (and keep infinities for the callers that allow them)."""
     if isinstance(value, float) and math.isnan(value):
         raise ValueError("must be a number, not NaN")
+    return value
+
+
+def json_ready(value):
+    """A copy for JSON: non-finite floats become None (JSON has no inf or NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
     return value

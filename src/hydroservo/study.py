@@ -14,6 +14,7 @@ from typing import Any, Callable
 
 from .calibrate import load_peak_table
 from .design import Design, as_design, write_design
+from .files import json_ready
 from .evaluate import Evaluation, evaluate
 from .machine import load_machine
 from .optimize import optimize
@@ -99,18 +100,9 @@ def reproduce(out: str | Path, start: str = "A", method: str = "hill-climb",
     else:
         summary["optimum"] = None
         summary["reduction_percent"] = None
-    (out / "result.json").write_text(json.dumps(_clean(summary), indent=2))
+    (out / "result.json").write_text(json.dumps(json_ready(summary), indent=2))
     from .report import write_report
     write_report(summary, out / "report.md", start)
     return summary
 
 
-def _clean(value):
-    """JSON-ready copy (non-finite floats as None)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
