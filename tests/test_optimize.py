@@ -149,3 +149,19 @@ def test_cli_reproduce_shortened_json(tmp_path):
     assert len(data["reduction_percent"]) == 6
     assert data["optimum"]["index"] < data["start"]["index"]
     assert (tmp_path / "report.md").read_text().count("|") > 50
+
+
+def test_reproduce_resumes_a_stopped_study(tmp_path):
+    """A study killed part way and resumed ends where an uninterrupted one does."""
+    from hydroservo.study import reproduce
+    whole = reproduce(tmp_path / "whole", max_evals=150)
+    with pytest.raises(KeyboardInterrupt):
+        def stop(trial):
+            if trial.n >= 60:
+                raise KeyboardInterrupt
+        reproduce(tmp_path / "cut", max_evals=150, callback=stop)
+    fresh = []
+    resumed = reproduce(tmp_path / "cut", max_evals=150, resume=True,
+                        callback=lambda t: fresh.append(not t.cached))
+    assert resumed["optimum"]["design"] == whole["optimum"]["design"]
+    assert sum(fresh) < 150 - 50

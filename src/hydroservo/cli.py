@@ -347,6 +347,7 @@ def calibrate(
     no_stability: bool = typer.Option(False, "--no-stability",
                                       help="Fit without requiring the margins."),
     out: Optional[Path] = typer.Option(None, help="Write history and the fitted design here."),
+    resume: bool = typer.Option(False, "--resume", help="Continue a stopped fit in --out."),
     as_json: bool = typer.Option(False, "--json"),
 ):
     """Fit the five parameters so the six error peaks match a peak table (Table 1)."""
@@ -362,7 +363,7 @@ def calibrate(
         fitted, fit, result = run_calibrate(
             table, start, method=method, max_evals=max_evals, seed=seed, callback=progress,
             history_path=None if out is None else out / "history.jsonl",
-            stability=_stability_option(no_stability, 6.0, 45.0))
+            stability=_stability_option(no_stability, 6.0, 45.0), resume=resume)
     ev = run_evaluate(fitted)
     if out is not None:
         write_design(fitted, out / "calibrated.toml", "calibrated",
@@ -392,6 +393,8 @@ def reproduce(
     method: str = typer.Option("hill-climb", help="Optimizer (default: the paper's)."),
     max_evals: int = typer.Option(2000, help="Simulation budget."),
     seed: int = typer.Option(0),
+    resume: bool = typer.Option(False, "--resume", help="Continue a stopped study in --out "
+                                "(same settings) without repeating its evaluations."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ):
     """The paper's study: start design, hill climbing, the Table-1 comparison and a report."""
@@ -405,7 +408,7 @@ def reproduce(
     from .calibrate import CALIBRATE_EVALS
     total = max_evals + (CALIBRATE_EVALS if start == "calibrated" else 0)
     with TrialProgress(total, label="best", quiet=as_json) as progress:
-        summary = run_study(out, start, method, max_evals, seed, callback=progress)
+        summary = run_study(out, start, method, max_evals, seed, callback=progress, resume=resume)
     if as_json:
         keep = {k: summary[k] for k in ("start", "optimum", "reduction_percent")}
         keep["index_reduction_factor"] = summary.get("index_reduction_factor")

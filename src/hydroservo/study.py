@@ -43,7 +43,7 @@ def _design_summary(ev: Evaluation, machine) -> dict[str, Any]:
 
 def reproduce(out: str | Path, start: str = "A", method: str = "hill-climb",
               max_evals: int = 2000, seed: int | None = 0,
-              callback: Callable | None = None) -> dict[str, Any]:
+              callback: Callable | None = None, resume: bool = False) -> dict[str, Any]:
     """Run the study and write its outputs into ``out``; returns the summary.
 
     Parameters
@@ -54,6 +54,8 @@ def reproduce(out: str | Path, start: str = "A", method: str = "hill-climb",
         ``"A"`` (or any design name/path), or ``"calibrated"``: fit to Table 1 first.
     method, max_evals, seed
         The optimizer (default: the paper's hill climbing).
+    resume : bool
+        Continue a stopped study in ``out`` (same settings) without repeating evaluations.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -61,13 +63,13 @@ def reproduce(out: str | Path, start: str = "A", method: str = "hill-climb",
     if start == "calibrated":
         from .calibrate import calibrate
         start_design, fit, _ = calibrate("table1-initial", "A", history_path=out / "calibrate.jsonl",
-                                         callback=callback, seed=seed)
+                                         callback=callback, seed=seed, resume=resume)
         write_design(start_design, out / "start.toml", "calibrated",
                      f"Fitted to Table 1 (initial): RMS {fit.rms_mils:.3f} mil")
     else:
         start_design = as_design(start)
     result = optimize(start_design, method, max_evals=max_evals, seed=seed,
-                      history_path=out / "history.jsonl", callback=callback)
+                      history_path=out / "history.jsonl", callback=callback, resume=resume)
     ev0 = evaluate(start_design)
     summary: dict[str, Any] = {"start": _design_summary(ev0, machine), "method": method,
                                "optimizer": {"nfev": result.nfev, "nit": result.nit,
