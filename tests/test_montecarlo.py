@@ -1,7 +1,6 @@
 """Robust design and scale-out: uncertainty files, Monte Carlo, sensitivity, robust optimum."""
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path

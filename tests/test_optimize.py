@@ -1,14 +1,12 @@
 """Optimizers: the paper's hill climbing, the modern methods, constraints and resume."""
 
 import json
-import math
 import os
 import signal
 import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 import hydroservo as hs

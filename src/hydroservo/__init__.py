@@ -10,6 +10,7 @@ paper's performance index.
 >>> ev.index, ev.terms, ev.t_f, ev.peaks()            # doctest: +SKIP
 """
 
+from .command import CommandTable, load_command
 from .contour import Contour, PeakWindow, Segment, load_contour
 from .design import DESIGN_KEYS, Design, load_design
 from . import files
@@ -23,5 +24,6 @@ from .stability import StabilityRequirement, margins
 __all__ = ["evaluate", "Simulation", "Evaluation", "Design", "load_design", "DESIGN_KEYS",
            "Machine", "AxisMachine", "load_machine", "Contour", "Segment", "PeakWindow",
            "load_contour", "IndexWeights", "load_index", "InputError", "DEFAULT_DT", "optimize",
-           "OptimizationResult", "StabilityRequirement", "margins"]
+           "OptimizationResult", "StabilityRequirement", "margins", "CommandTable", "load_command",
+           "files"]
 __version__ = "0.1.0"

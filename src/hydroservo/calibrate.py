@@ -11,12 +11,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
 from . import files
-from .design import Design, as_design
+from .design import as_design
 from .errors import InputError
 from .evaluate import DEFAULT_DT, Evaluation, evaluate
 

@@ -613,7 +613,7 @@ def sensitivity(
     chosen = design_from_options(design, set_)
     result = sensitivities(chosen, Simulation(machine, contour, index))
     if plot is not None:
-        tornado_plot(result, plot, title=f"Normalised sensitivity of the index")
+        tornado_plot(result, plot, title="Normalised sensitivity of the index")
     if as_json:
         print_json(json_ready(result))
         return

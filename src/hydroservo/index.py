@@ -148,8 +148,8 @@ def integrate_index(t, e, q, vx, vy, vxd, vyd, n, t_f, seg_t0, sides, counted, w
         terms[j] = 0.0
     nseg = seg_t0.shape[0]
     seg = 0
-    phi1, e0, phi2, g2, de, phi3, phi4, g4, df, xa, xb = (w[0], w[1], w[2], w[3], w[4], w[5],
-                                                         w[6], w[7], w[8], w[9], w[10])
+    phi1, e0, phi2, g2, de, phi3, phi4, g4, df = (w[0], w[1], w[2], w[3], w[4], w[5], w[6],
+                                                  w[7], w[8])
     inv_de, inv_df = 1.0 / de, 1.0 / df
     # Per sample: f1, f3, f4 (unwindowed), and e_p for f2, whose side depends on the interval.
     f1a = phi1 * e[0] ** 2

@@ -9,7 +9,6 @@ simulation diverges or never finishes is counted (``diverged``) and kept, not dr
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any, Callable
 

@@ -22,10 +22,8 @@ feedforward
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Callable
 
-from ..command import CommandTable
 from ..design import as_design
 from ..errors import InputError
 from ..evaluate import DEFAULT_DT, Evaluation, Simulation

@@ -13,7 +13,6 @@ stops) from making it diverge.
 
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import numpy as np

@@ -11,7 +11,6 @@ by Nelder-Mead. The flat spot at the arc's top is exactly this error.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from scipy.optimize import minimize

@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..evaluate import DEFAULT_DT, Evaluation, Simulation
 from ..stability import StabilityRequirement, margins
 from .hill_climb import HillClimbSettings, hill_climb
-from .methods import SCIPY_METHODS, run_cma, run_scipy
+from .methods import run_cma, run_scipy
 from .problem import Problem, Trial, index_objective
 from .result import OptimizationResult
 from .space import ParameterSpace, parse_bounds
