@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -86,6 +86,7 @@ class Evaluation:
     contour: Contour = field(repr=False)
     contour_index_window: str = field(default="x", repr=False)
     f4_windows: Any = field(default=None, repr=False)
+    _peaks: list | None = field(default=None, init=False, repr=False, compare=False)
 
     def peaks(self) -> list[tuple[float, float]]:
         """The error peaks in the contour's peak windows, as ``(t, mils)``.
@@ -95,10 +96,12 @@ class Evaluation:
         Peaks are located between samples (see :mod:`hydroservo.peaks`); a window the
         run never reached gives ``(nan, nan)``.
         """
-        end = self.t_f if self.completed else float(self.t[-1])
-        found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
-                             self.seg, self.contour.geometry, self.contour.peaks, end)
-        return [(t, e * 1e3) for t, e in found]
+        if self._peaks is None:
+            end = self.t_f if self.completed else float(self.t[-1])
+            found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
+                                 self.seg, self.contour.geometry, self.contour.peaks, end)
+            self._peaks = [(t, e * 1e3) for t, e in found]
+        return list(self._peaks)
 
     def peak_spans(self) -> list[tuple[float, float]]:
         """For each peak, the first and last time its value is held (an axis stuck by
@@ -106,7 +109,7 @@ class Evaluation:
         end = self.t_f if self.completed else float(self.t[-1])
         return [held_span(self.t, self.path_error, t, e * 1e-3, end) for t, e in self.peaks()]
 
-    @property
+    @cached_property
     def max_abs_error(self) -> float:
         """Largest |e_p| up to t_f (or the end of an incomplete run), in, located between
         samples like the peaks."""
