@@ -204,3 +204,13 @@ def test_command_speed_equals_the_feed_on_every_segment(contour):
         ta, tb = t0 + 0.3 * (t1 - t0), t0 + 0.3 * (t1 - t0) + 1e-4
         xa, ya, xb, yb = (np.interp(t, ct, c) for t in (ta, tb) for c in (cx, cy))
         assert math.hypot(xb - xa, yb - ya) / 1e-4 == pytest.approx(seg.speed, rel=1e-6)
+
+
+def test_contours_without_peak_windows_get_one_per_corner():
+    paper = hs.load_contour(EXAMPLES / "paper.nc")          # corners 2, 5, 6; point 3 is tangent
+    assert [w.start for w in paper.peak_windows] == pytest.approx(list(paper.times[[1, 3, 4]]))
+    star = hs.evaluate("B", contour=EXAMPLES / "star.nc")
+    peaks = star.peaks()
+    assert len(peaks) == 9
+    assert max(abs(e) for _, e in peaks) == pytest.approx(star.max_abs_error * 1e3, rel=1e-6)
+    assert hs.load_contour(EXAMPLES / "rounded-rectangle.nc").peak_windows == ()

@@ -123,11 +123,15 @@ class Segment:
 
 @dataclass(frozen=True)
 class PeakWindow:
-    """A time window in which an error peak is reported (``end=None``: up to t_f)."""
+    """A time window in which an error peak is reported (``end=None``: up to t_f).
+
+    ``kind``: the largest e_p ("max"), the most negative ("min"), or the largest in size
+    with its sign ("abs").
+    """
 
     start: float
     end: float | None
-    kind: Literal["max", "min"]
+    kind: Literal["max", "min", "abs"]
 
 
 def _turn(t_in: tuple[float, float], t_out: tuple[float, float]) -> float:
@@ -162,6 +166,24 @@ class Contour:
                 raise InputError(f"contour {self.name}: segment {i + 1}: feed must be > 0")
             if seg.length <= 0:
                 raise InputError(f"contour {self.name}: segment {i + 1}: zero length")
+
+    @cached_property
+    def peak_windows(self) -> tuple[PeakWindow, ...]:
+        """The contour's own peak windows, or else one per corner: from each corner (a join
+        that turns by more than 5 deg) to the next corner, or to t_f after the last."""
+        if self.peaks:
+            return tuple(self.peaks)
+        corners = []
+        for i in range(1, len(self.segments)):
+            a, b = self.segments[i - 1], self.segments[i]
+            if a.rapid or b.rapid:
+                continue
+            t_in, t_out = a.tangent(True), b.tangent(False)
+            angle = math.atan2(_turn(t_in, t_out), t_in[0] * t_out[0] + t_in[1] * t_out[1])
+            if abs(angle) > math.radians(5):
+                corners.append(float(self.times[i]))
+        return tuple(PeakWindow(t, corners[k + 1] if k + 1 < len(corners) else None, "abs")
+                     for k, t in enumerate(corners))
 
     @cached_property
     def times(self) -> np.ndarray:
@@ -381,8 +403,8 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
         start = float(window[0])
         end = None if window[1] == "t_f" else float(window[1])
         kind = raw.get("kind", "max")
-        if kind not in ("max", "min"):
-            raise InputError(f"{where} key 'kind': must be 'max' or 'min'")
+        if kind not in ("max", "min", "abs"):
+            raise InputError(f"{where} key 'kind': must be 'max', 'min' or 'abs'")
         peaks.append(PeakWindow(start, end, kind))
     return Contour(tuple(segments), name=str(data.get("name", Path(source).stem)),
                    description=str(data.get("description", "")), peaks=tuple(peaks))

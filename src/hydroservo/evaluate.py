@@ -92,14 +92,15 @@ class Evaluation:
         """The error peaks in the contour's peak windows, as ``(t, mils)``.
 
         For the paper's contour these are the six peaks of Table 1: the largest e_p in
-        [0.10, 0.15) s, the most negative in [0.15, 0.20), and so on (MODEL.md section 6).
+        [0.10, 0.15) s, the most negative in [0.15, 0.20), and so on (MODEL.md section 6);
+        a contour without peak windows gets one per corner (``Contour.peak_windows``).
         Peaks are located between samples (see :mod:`hydroservo.peaks`); a window the
         run never reached gives ``(nan, nan)``.
         """
         if self._peaks is None:
             end = self.t_f if self.completed else float(self.t[-1])
             found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
-                                 self.seg, self.contour.geometry, self.contour.peaks, end)
+                                 self.seg, self.contour.geometry, self.contour.peak_windows, end)
             self._peaks = [(t, e * 1e3) for t, e in found]
         return list(self._peaks)
 

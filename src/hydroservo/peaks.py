@@ -85,8 +85,12 @@ def window_peaks(t: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
             result.append((math.nan, math.nan))
             continue
         idx = np.flatnonzero(mask)
-        sign = 1.0 if window.kind == "max" else -1.0
-        k = idx[np.argmax(sign * err[idx])]
+        if window.kind == "abs":
+            k = idx[np.argmax(np.abs(err[idx]))]
+            sign = 1.0 if err[k] >= 0 else -1.0
+        else:
+            sign = 1.0 if window.kind == "max" else -1.0
+            k = idx[np.argmax(sign * err[idx])]
         lo = max(t[max(k - 1, 0)], window.start)
         hi = min(t[min(k + 1, len(t) - 1)], end)
         best_t, best_e = float(t[k]), float(err[k])
