@@ -214,3 +214,13 @@ def test_contours_without_peak_windows_get_one_per_corner():
     assert len(peaks) == 9
     assert max(abs(e) for _, e in peaks) == pytest.approx(star.max_abs_error * 1e3, rel=1e-6)
     assert hs.load_contour(EXAMPLES / "rounded-rectangle.nc").peak_windows == ()
+
+
+def test_rapid_profile_starts_and_ends_at_rest():
+    seg = hs.Segment("line", (0.0, 0.0), (0.1, 0.0), 2.0, rapid=True, accel=5.0)
+    tau = np.linspace(0.0, seg.motion_time, 401)
+    s = seg.distance_at(tau)
+    v = np.diff(s) / np.diff(tau)
+    assert s[0] == 0.0 and s[-1] == pytest.approx(0.1)
+    assert v.max() <= 2.0 + 1e-9 and abs(v[0]) < 0.02 and abs(v[-1]) < 0.02
+    assert np.max(np.abs(np.diff(v) / np.diff(tau)[1:])) <= 5.0 * 1.01

@@ -29,6 +29,8 @@ LINE, ARC = 0, 1
 
 # Largest distance between an arc and the chords of its command table (in).
 ARC_SAGITTA_TOLERANCE = 1e-9
+# Samples of the command table along an accelerating (rapid) profile.
+PROFILE_SAMPLES = 200
 # Relative mismatch allowed between an arc's start and end radii.
 ARC_RADIUS_TOLERANCE = 1e-4
 
@@ -52,6 +54,9 @@ class Segment:
         A rapid (G0) line: commanded, but not contoured (no path error counted on it).
     dwell : float
         Time the command holds still at the end of the segment, s (a rapid's settle).
+    accel : float
+        If > 0, the command starts and ends the segment at rest with this acceleration,
+        in/s^2 (a rapid's profile); otherwise it moves at constant ``speed``.
     """
 
     kind: Literal["line", "arc"]
@@ -62,6 +67,32 @@ class Segment:
     direction: Literal["cw", "ccw"] | None = None
     rapid: bool = False
     dwell: float = 0.0
+    accel: float = 0.0
+
+    @property
+    def motion_time(self) -> float:
+        """Time the command takes along the segment: at constant speed, or (``accel`` > 0)
+        from rest to rest with a trapezoidal speed profile limited to ``speed``."""
+        if self.accel <= 0:
+            return self.length / self.speed
+        ramp = self.speed ** 2 / self.accel              # distance to speed up and slow down
+        if self.length <= ramp:
+            return 2.0 * math.sqrt(self.length / self.accel)
+        return self.length / self.speed + self.speed / self.accel
+
+    def distance_at(self, tau: np.ndarray) -> np.ndarray:
+        """Path distance covered after time tau into the segment (0 .. motion_time)."""
+        tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.motion_time)
+        if self.accel <= 0:
+            return self.speed * tau
+        a, total = self.accel, self.motion_time
+        v_top = min(self.speed, math.sqrt(a * self.length))
+        t_ramp = v_top / a
+        rise = 0.5 * a * np.minimum(tau, t_ramp) ** 2
+        cruise = v_top * np.clip(tau - t_ramp, 0.0, total - 2 * t_ramp)
+        fall_t = np.clip(tau - (total - t_ramp), 0.0, t_ramp)
+        fall = v_top * fall_t - 0.5 * a * fall_t ** 2
+        return np.minimum(rise + cruise + fall, self.length)
 
     @property
     def orient(self) -> float:
@@ -188,7 +219,7 @@ class Contour:
     @cached_property
     def times(self) -> np.ndarray:
         """Commanded start times of the segments, plus the end time (length n + 1)."""
-        durations = [seg.length / seg.speed + seg.dwell for seg in self.segments]
+        durations = [seg.motion_time + seg.dwell for seg in self.segments]
         return np.concatenate([[0.0], np.cumsum(durations)])
 
     @property
@@ -294,7 +325,7 @@ class Contour:
     def corner_times(self) -> np.ndarray:
         """Times at which the command's velocity jumps (segment joins, the start of a
         dwell), for step alignment."""
-        stops = [t0 + s.length / s.speed for s, t0 in zip(self.segments, self.times[:-1]) if s.dwell]
+        stops = [t0 + s.motion_time for s, t0 in zip(self.segments, self.times[:-1]) if s.dwell]
         return np.asarray(sorted(list(self.times[1:]) + stops), dtype=np.float64)
 
     def command_table(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -305,18 +336,26 @@ class Contour:
         """
         ts, xs, ys = [], [], []
         for i, seg in enumerate(self.segments):
-            if seg.kind == "line":
-                n = 1
+            if seg.accel > 0:
+                # an accelerating profile: sampled finely in time (linear in between)
+                tau = np.linspace(0.0, seg.motion_time, PROFILE_SAMPLES + 1)[:-1]
+                px, py = seg.point_at(seg.distance_at(tau))
+                ts.append(self.times[i] + tau)
+                xs.append(px)
+                ys.append(py)
             else:
-                max_angle = math.sqrt(8 * ARC_SAGITTA_TOLERANCE / seg.radius)
-                n = max(1, math.ceil(seg.sweep / max_angle))
-            s = np.linspace(0.0, seg.length, n + 1)[:-1]
-            px, py = seg.point_at(s)
-            ts.append(self.times[i] + s / seg.speed)
-            xs.append(px)
-            ys.append(py)
+                if seg.kind == "line":
+                    n = 1
+                else:
+                    max_angle = math.sqrt(8 * ARC_SAGITTA_TOLERANCE / seg.radius)
+                    n = max(1, math.ceil(seg.sweep / max_angle))
+                s = np.linspace(0.0, seg.length, n + 1)[:-1]
+                px, py = seg.point_at(s)
+                ts.append(self.times[i] + s / seg.speed)
+                xs.append(px)
+                ys.append(py)
             if seg.dwell:
-                ts.append(np.array([self.times[i] + seg.length / seg.speed]))
+                ts.append(np.array([self.times[i] + seg.motion_time]))
                 xs.append(np.array([seg.end[0]]))
                 ys.append(np.array([seg.end[1]]))
         last = self.segments[-1]

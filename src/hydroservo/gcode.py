@@ -11,8 +11,8 @@ the exact path), F (per minute), X Y Z I J R, N line numbers, S and T words and 
 M0-M9 (no effect on the contour), M2/M30 (program end), comments in ( ) and after ;, a
 lone %, and bracket arithmetic ([0.01*2]). Z words do not change the XY contour; a Z-only
 move is skipped (the XY command does not wait for it). Rapid moves are not contoured: they join the passes
-at the rapid speed (default 24 in/min, see ``DEFAULT_RAPID_IN_PER_MIN``), the command then
-holds 0.2 s for the servos to settle, and the path error is not counted on them; rapids before the first and after the
+from rest to rest (default 120 in/min with 5 in/s^2, see ``DEFAULT_RAPID_ACCEL``), the
+command then holds 0.2 s for the servos to settle, and the path error is not counted on them; rapids before the first and after the
 last feed move only position the tool. Anything else (G18/G19, cutter
 compensation G41/G42, canned cycles, parameters #, subroutines, ...) is refused with the line
 number and the word.
@@ -32,10 +32,13 @@ from .errors import InputError
 
 __all__ = ["read_gcode", "parse_gcode", "DEFAULT_RAPID_IN_PER_MIN", "GCODE_SUFFIXES"]
 
-# Rapids are commanded as a velocity step, which excites this model strongly: design B
-# (high valve gain) falls into a flow-limited limit cycle after rapids of 48 in/min or
-# more, whatever the settle time. The default is therefore the paper's 24 in/min.
-DEFAULT_RAPID_IN_PER_MIN = 24.0
+# Rapids go from rest to rest with a trapezoidal speed profile. Measured on two passes
+# joined by a 0.1 in rapid: as a velocity step, design B (high valve gain) falls into a
+# flow-limited limit cycle from 48 in/min up; with the acceleration limited to 5 in/s^2 both
+# designs A and B take rapids of 24-240 in/min cleanly (max |e_p| 0.09 / 0.36 mil); at
+# 20 in/s^2 and 120 in/min design B falls into the limit cycle again.
+DEFAULT_RAPID_IN_PER_MIN = 120.0
+DEFAULT_RAPID_ACCEL = 5.0    # in/s^2
 RAPID_SETTLE_TIME = 0.2      # s the command holds at the end of a rapid before cutting on
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap", ".cnc", ".g")
 MM = 1.0 / 25.4
@@ -155,7 +158,8 @@ def _arc_center(start, end, words, letters, incremental_offsets, scale, clockwis
 
 
 def parse_gcode(text: str, source: str = "program",
-                rapid_in_per_min: float = DEFAULT_RAPID_IN_PER_MIN) -> Contour:
+                rapid_in_per_min: float = DEFAULT_RAPID_IN_PER_MIN,
+                rapid_accel: float = DEFAULT_RAPID_ACCEL) -> Contour:
     """Read a G-code program into a Contour; errors name ``source``, the line and the word."""
     units, absolute, motion, feed = 1.0, True, None, None
     position = (0.0, 0.0)
@@ -257,10 +261,11 @@ def parse_gcode(text: str, source: str = "program",
             position = end
         except _LineError as exc:
             raise InputError(f"{source}: line {number}: word '{exc.word}': {exc}") from None
-    return _to_contour(moves, source, z_only)
+    return _to_contour(moves, source, z_only, rapid_accel)
 
 
-def _to_contour(moves: list[_Move], source: str, z_only: list[tuple[int, str]]) -> Contour:
+def _to_contour(moves: list[_Move], source: str, z_only: list[tuple[int, str]],
+                rapid_accel: float) -> Contour:
     cut = [m for m in moves if m.kind in ("feed", "arc")]
     if not cut:
         rapid_lines = sorted({m.line for m in moves if m.kind == "rapid"})
@@ -279,11 +284,13 @@ def _to_contour(moves: list[_Move], source: str, z_only: list[tuple[int, str]]) 
         else:
             rapid = m.kind == "rapid"
             segments.append(Segment("line", m.start, m.end, m.feed, rapid=rapid,
-                                    dwell=RAPID_SETTLE_TIME if rapid else 0.0))
+                                    dwell=RAPID_SETTLE_TIME if rapid else 0.0,
+                                    accel=rapid_accel if rapid else 0.0))
     return Contour(tuple(segments), name=Path(source).stem, description=f"G-code {source}")
 
 
-def read_gcode(path: str | Path, rapid_in_per_min: float = DEFAULT_RAPID_IN_PER_MIN) -> Contour:
+def read_gcode(path: str | Path, rapid_in_per_min: float = DEFAULT_RAPID_IN_PER_MIN,
+               rapid_accel: float = DEFAULT_RAPID_ACCEL) -> Contour:
     """Read a G-code file into a Contour (see the module docstring for what is supported)."""
     path = Path(path)
     try:
@@ -292,4 +299,4 @@ def read_gcode(path: str | Path, rapid_in_per_min: float = DEFAULT_RAPID_IN_PER_
         raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a text file") from None
-    return parse_gcode(text, str(path), rapid_in_per_min)
+    return parse_gcode(text, str(path), rapid_in_per_min, rapid_accel)
