@@ -224,3 +224,11 @@ def test_rapid_profile_starts_and_ends_at_rest():
     assert s[0] == 0.0 and s[-1] == pytest.approx(0.1)
     assert v.max() <= 2.0 + 1e-9 and abs(v[0]) < 0.02 and abs(v[-1]) < 0.02
     assert np.max(np.abs(np.diff(v) / np.diff(tau)[1:])) <= 5.0 * 1.01
+
+
+def test_scaling_a_per_axis_machine_keeps_each_axis_value(tmp_path):
+    text = hs.files.resolve("paper", "machines").read_text()
+    path = tmp_path / "m.toml"
+    path.write_text(text + "\n[y]\nJL = 0.03\n")
+    scaled = hs.load_machine(path).scaled("JL", 1.1)
+    assert scaled.x.JL == pytest.approx(0.0183 * 1.1) and scaled.y.JL == pytest.approx(0.033)

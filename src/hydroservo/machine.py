@@ -76,6 +76,12 @@ class Machine(BaseModel):
         return Machine(name=self.name, description=self.description,
                        x=self.x.replace(**changes), y=self.y.replace(**changes))
 
+    def scaled(self, key: str, factor: float) -> "Machine":
+        """A copy with one value multiplied by ``factor`` on each axis (each its own value)."""
+        return Machine(name=self.name, description=self.description,
+                       x=self.x.replace(**{key: getattr(self.x, key) * factor}),
+                       y=self.y.replace(**{key: getattr(self.y, key) * factor}))
+
     @classmethod
     def from_mapping(cls, data: dict[str, Any], source: str = "machine") -> "Machine":
         """Build from a mapping of common keys with optional ``x``/``y`` override tables."""

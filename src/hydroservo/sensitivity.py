@@ -46,7 +46,7 @@ def sensitivities(design: Design, simulation: Simulation,
             if is_design:
                 ev = simulation.run(design.model_copy(update={key: value * factor}))
             else:
-                ev = simulation.with_machine(machine.replace(**{key: value * factor})).run(design)
+                ev = simulation.with_machine(machine.scaled(key, factor)).run(design)
             out.append(_quantities(ev))
             if progress:
                 progress()

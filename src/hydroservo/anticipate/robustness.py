@@ -26,14 +26,7 @@ def robustness(simulation: Simulation, design: Design, command: CommandTable,
     rows = []
     base_design = baseline_design or design
     for key, factor in perturbations:
-        machine = simulation.machine
-        changed = machine.replace(**{key: getattr(machine.x, key) * factor}) \
-            if machine.x == machine.y else type(machine)(
-                name=machine.name, description=machine.description,
-                x=machine.x.replace(**{key: getattr(machine.x, key) * factor}),
-                y=machine.y.replace(**{key: getattr(machine.y, key) * factor}))
-        sim = Simulation(changed, simulation.contour, simulation.index, simulation.dt,
-                         simulation.time_limit)
+        sim = simulation.with_machine(simulation.machine.scaled(key, factor))
         without, with_ = sim.run(base_design), sim.run(design, command)
         rows.append({"parameter": key, "factor": factor,
                      "max_error_without_mils": without.max_abs_error * 1e3,
