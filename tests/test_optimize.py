@@ -163,3 +163,19 @@ def test_reproduce_resumes_a_stopped_study(tmp_path):
                         callback=lambda t: fresh.append(not t.cached))
     assert resumed["optimum"]["design"] == whole["optimum"]["design"]
     assert sum(fresh) < 150 - 50
+
+
+def test_resume_without_stability_matches_uninterrupted(tmp_path):
+    """Unbounded slack (no stability requirement) survives the history file."""
+    whole = hs.optimize("A", method="nelder-mead", max_evals=80, stability=None)
+    path = tmp_path / "h.jsonl"
+
+    def stop(trial):
+        if trial.n >= 30:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        hs.optimize("A", method="nelder-mead", max_evals=80, stability=None, history_path=path,
+                    callback=stop)
+    resumed = hs.optimize("A", method="nelder-mead", max_evals=80, stability=None,
+                          history_path=path, resume=True)
+    assert resumed.x == whole.x and resumed.fun == whole.fun

@@ -88,6 +88,11 @@ class Evaluation:
     f4_windows: Any = field(default=None, repr=False)
     _peaks: list | None = field(default=None, init=False, repr=False, compare=False)
 
+    @property
+    def t_end(self) -> float:
+        """End of the scored run: t_f, or the last sample of an incomplete run."""
+        return self.t_f if self.completed else float(self.t[-1])
+
     def peaks(self) -> list[tuple[float, float]]:
         """The error peaks in the contour's peak windows, as ``(t, mils)``.
 
@@ -98,7 +103,7 @@ class Evaluation:
         run never reached gives ``(nan, nan)``.
         """
         if self._peaks is None:
-            end = self.t_f if self.completed else float(self.t[-1])
+            end = self.t_end
             found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
                                  self.seg, self.contour.geometry, self.contour.peak_windows, end)
             self._peaks = [(t, e * 1e3) for t, e in found]
@@ -107,14 +112,14 @@ class Evaluation:
     def peak_spans(self) -> list[tuple[float, float]]:
         """For each peak, the first and last time its value is held (an axis stuck by
         friction holds e_p constant); ``(t, t)`` for an ordinary peak."""
-        end = self.t_f if self.completed else float(self.t[-1])
+        end = self.t_end
         return [held_span(self.t, self.path_error, t, e * 1e-3, end) for t, e in self.peaks()]
 
     @cached_property
     def max_abs_error(self) -> float:
         """Largest |e_p| up to t_f (or the end of an incomplete run), in, located between
         samples like the peaks."""
-        end = self.t_f if self.completed else float(self.t[-1])
+        end = self.t_end
         windows = (PeakWindow(0.0, None, "max"), PeakWindow(0.0, None, "min"))
         found = window_peaks(self.t, self.x, self.y, self.vx, self.vy, self.path_error,
                              self.seg, self.contour.geometry, windows, end)
@@ -124,7 +129,7 @@ class Evaluation:
         """The quantities of the paper's Fig. 3 goals, up to t_f (in, in/s): the largest
         overshoot and undershoot (by the overshoot side of the commanded segment), the
         largest velocity error |v - v_d| and the largest |e_p| in the f4 (flat-spot) window."""
-        end = self.t_f if self.completed else float(self.t[-1])
+        end = self.t_end
         keep = self.t <= end
         times = self.contour.times
         seg = np.clip(np.searchsorted(times, self.t[keep], side="right") - 1, 0,

@@ -18,10 +18,14 @@ from typing import Callable
 import numpy as np
 
 from ..evaluate import Evaluation, Simulation
+from ..files import json_ready
 from ..stability import StabilityRequirement, margins
 from .space import ParameterSpace
 
 __all__ = ["Trial", "Problem", "index_objective"]
+
+
+SLACK_CAP = 1e300
 
 
 def index_objective(ev: Evaluation) -> float:
@@ -46,13 +50,12 @@ class Trial:
     cached: bool = field(default=False, repr=False)
 
     def to_json(self) -> str:
-        def clean(v):
-            return v if (not isinstance(v, float) or math.isfinite(v)) else None
-        data = {k: getattr(self, k) for k in ("n", "u", "design", "value", "index", "completed",
-                                              "reason", "slack", "feasible", "seconds")}
-        data = {k: ([clean(x) for x in v] if isinstance(v, list) else clean(v))
-                for k, v in data.items()}
-        return json.dumps(data)
+        keys = ("n", "u", "design", "value", "index", "completed", "reason", "slack", "feasible",
+                "seconds")
+        data = {k: getattr(self, k) for k in keys}
+        # JSON has no inf: an unbounded slack (no stability requirement) keeps its sign
+        data["slack"] = [min(max(s, -SLACK_CAP), SLACK_CAP) for s in self.slack]
+        return json.dumps(json_ready(data))
 
     @classmethod
     def from_json(cls, line: str) -> "Trial":
