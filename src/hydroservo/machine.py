@@ -135,6 +135,14 @@ class Machine(BaseModel):
             y=self.y.replace(**changes),
         )
 
+    def linear_limit(self) -> Machine:
+        """This machine without its nonlinearities: no backlash (``thetaD = 0``), no Coulomb
+        friction (``TF = 0``), unbounded flow and pressure (``SQ = SH = inf``); what stays
+        is the linear system of :func:`hydroservo.linear.axis_state_space` (the limit the
+        linear theory describes, docs/model.md section 1). Motion limits are kept."""
+        linear = self.replace(thetaD=0.0, TF=0.0, SQ=math.inf, SH=math.inf)
+        return linear.model_copy(update={"description": f"{self.name} without nonlinearities"})
+
     def scaled(self, key: str, factor: float) -> Machine:
         """A copy with one value multiplied by ``factor`` on each axis (each its own value)."""
         return Machine(
