@@ -74,6 +74,12 @@ class Trace:
         Segment of the nearest point.
     path_position : ndarray
         Path position of the nearest point (distance along the contour), in.
+    states : dict or None
+        The servo states of a run asked for them (``Simulation.run(..., states=True)``),
+        by ``kernel.STATE_OUTPUT_NAMES``: load pressure ``px, py`` (psi), valve current
+        ``ix, iy`` (ma), flow-limit flags ``qsat_x, qsat_y`` (1 while the valve's flow is
+        saturated) and friction modes ``mode_x, mode_y`` (0 stuck, +-1 sliding); None
+        otherwise.
     """
 
     t: np.ndarray
@@ -90,6 +96,7 @@ class Trace:
     vyd: np.ndarray
     seg: np.ndarray
     path_position: np.ndarray
+    states: Any = None
 
     # CSV columns of ``write_csv``: (header with its unit, attribute).
     CSV_COLUMNS = (
@@ -100,10 +107,43 @@ class Trace:
         ("yc_in", "yc"),
         ("e_p_in", "path_error"),
     )
+    # The further columns of a trace with states: (header with its unit, state name).
+    STATE_CSV_COLUMNS = (
+        ("vx_in_per_s", "vx"),
+        ("vy_in_per_s", "vy"),
+        ("px_psi", "px"),
+        ("py_psi", "py"),
+        ("ix_ma", "ix"),
+        ("iy_ma", "iy"),
+        ("qsat_x", "qsat_x"),
+        ("qsat_y", "qsat_y"),
+        ("mode_x", "mode_x"),
+        ("mode_y", "mode_y"),
+    )
 
     def __post_init__(self):
         for name in self.__dataclass_fields__:
-            object.__setattr__(self, name, _frozen_array(getattr(self, name)))
+            if name != "states":
+                object.__setattr__(self, name, _frozen_array(getattr(self, name)))
+        if self.states is not None:
+            frozen = {k: _frozen_array(v) for k, v in self.states.items()}
+            object.__setattr__(self, "states", frozen)
+
+    def column(self, name: str) -> np.ndarray:
+        """One sampled signal by attribute or state name (``"x"``, ``"px"``, ...)."""
+        if self.states is not None and name in self.states:
+            return self.states[name]
+        return getattr(self, name)
+
+    def stick_intervals(self, axis: str) -> list[tuple[float, float]]:
+        """The intervals (start, end), s, in which the load of axis ``"x"`` or ``"y"``
+        was stuck by friction (mode 0), from the samples of a trace with states."""
+        if self.states is None:
+            raise InputError("stick_intervals needs a trace with states (states=True)")
+        stuck = np.concatenate([[False], self.states[f"mode_{axis}"] == 0, [False]])
+        edges = np.flatnonzero(np.diff(stuck.astype(np.int8)))
+        t = self.t
+        return [(float(t[a]), float(t[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -115,13 +155,16 @@ class Trace:
 
     def write_csv(self, path: str | Path) -> None:
         """Write t, x, y, xc, yc, e_p as CSV with the header
-        ``t_s,x_in,y_in,xc_in,yc_in,e_p_in`` (seconds, inches)."""
-        data = np.column_stack([getattr(self, name) for _, name in self.CSV_COLUMNS])
+        ``t_s,x_in,y_in,xc_in,yc_in,e_p_in`` (seconds, inches); a trace with states adds
+        ``STATE_CSV_COLUMNS`` (velocity in/s, pressure psi, current ma, flow-limit flag,
+        friction mode)."""
+        columns = self.CSV_COLUMNS + (() if self.states is None else self.STATE_CSV_COLUMNS)
+        data = np.column_stack([self.column(name) for _, name in columns])
         np.savetxt(
             path,
             data,
             delimiter=",",
-            header=",".join(h for h, _ in self.CSV_COLUMNS),
+            header=",".join(h for h, _ in columns),
             comments="",
             fmt="%.10g",
         )
@@ -675,6 +718,8 @@ class Simulation:
         t, x, y, vx, vy, xc, yc, status, events = self._trajectory(
             design, command, t_max, stop_at_finish=run_until is None
         )
+        # the tool, from the slides through the machine's geometric errors (if any)
+        x, y, vx, vy = self.machine.geometric_errors.apply(x, y, vx, vy)
         n = t.size
         derived = np.empty((6, n))
         seg = np.empty(n, dtype=np.int64)
@@ -1216,6 +1261,8 @@ class _Stream:
             rows = {
                 name: out[kernel.OUTPUT_NAMES.index(name), first:n].copy() for name in _KERNEL_ROWS
             }
+            tool = sim.machine.geometric_errors.apply(rows["x"], rows["y"], rows["vx"], rows["vy"])
+            rows["x"], rows["y"], rows["vx"], rows["vy"] = tool  # the tool, as in Simulation.run
             final = status != kernel.RUNNING
             take(_Samples(rows), final, status)
             if final:

@@ -6,13 +6,15 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_serializer
+import numpy as np
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_serializer, model_validator
 
 from . import files
 from .errors import InputError
 
 __all__ = [
     "AxisMachine",
+    "GeometricErrors",
     "Machine",
     "load_machine",
     "MACHINE_KEYS",
@@ -111,8 +113,73 @@ def valid_range(key: str) -> tuple[float, bool]:
     return -math.inf, True
 
 
+class GeometricErrors(BaseModel):
+    """The machine's geometric errors between the slide positions and the tool position
+    (docs/model.md section 8), all zero (off) by default; the ``[geometric_errors]`` table
+    of a machine file.
+
+    With slide positions ``(xs, ys)`` (the servos' ``x = KG*thL``) the tool is at::
+
+        x = xs*(1 + scale_x_ppm*1e-6) + cyclic_x_amplitude_in*sin(2 pi xs/cyclic_x_pitch_in)
+            + squareness_urad*1e-6 * ys
+        y = ys*(1 + scale_y_ppm*1e-6) + cyclic_y_amplitude_in*sin(2 pi ys/cyclic_y_pitch_in)
+
+    A positive squareness error leans the y axis toward +x: the axes' directions of
+    motion are 90 deg minus that angle apart.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    scale_x_ppm: files.Real = 0.0
+    scale_y_ppm: files.Real = 0.0
+    squareness_urad: files.Real = 0.0
+    cyclic_x_amplitude_in: NonNegative = 0.0
+    cyclic_x_pitch_in: Positive | None = None
+    cyclic_y_amplitude_in: NonNegative = 0.0
+    cyclic_y_pitch_in: Positive | None = None
+
+    @model_validator(mode="after")
+    def _pitch_with_amplitude(self) -> GeometricErrors:
+        for axis in ("x", "y"):
+            amplitude = getattr(self, f"cyclic_{axis}_amplitude_in")
+            pitch = getattr(self, f"cyclic_{axis}_pitch_in")
+            if amplitude > 0 and pitch is None:
+                raise ValueError(f"cyclic_{axis}_amplitude_in needs cyclic_{axis}_pitch_in")
+            if amplitude > 0 and 2 * math.pi * amplitude >= 0.1 * pitch:
+                raise ValueError(
+                    f"cyclic_{axis}_amplitude_in {amplitude:g} in is not small against its "
+                    f"pitch {pitch:g} in (2 pi amplitude must be < pitch/10)"
+                )
+        return self
+
+    @property
+    def active(self) -> bool:
+        """Whether any error is set (else the tool is at the slide positions)."""
+        return self != GeometricErrors()
+
+    def apply(self, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray):
+        """Tool positions and velocities (in, in/s) from slide positions and velocities.
+
+        Returns new arrays ``(x, y, vx, vy)``; the inputs themselves when no error is set.
+        """
+        if not self.active:
+            return x, y, vx, vy
+        gain_x = np.full_like(x, 1.0 + 1e-6 * self.scale_x_ppm)
+        gain_y = np.full_like(y, 1.0 + 1e-6 * self.scale_y_ppm)
+        tool_x, tool_y = x * gain_x, y * gain_y
+        for slide, tool, gain, axis in ((x, tool_x, gain_x, "x"), (y, tool_y, gain_y, "y")):
+            amplitude = getattr(self, f"cyclic_{axis}_amplitude_in")
+            if amplitude > 0:
+                k = 2 * math.pi / getattr(self, f"cyclic_{axis}_pitch_in")
+                tool += amplitude * np.sin(k * slide)
+                gain += amplitude * k * np.cos(k * slide)
+        lean = 1e-6 * self.squareness_urad
+        return tool_x + lean * y, tool_y, vx * gain_x + lean * vy, vy * gain_y
+
+
 class Machine(BaseModel):
-    """A two-axis machine: an :class:`AxisMachine` for x and one for y."""
+    """A two-axis machine: an :class:`AxisMachine` for x and one for y, and the
+    :class:`GeometricErrors` between the slides and the tool (none by default)."""
 
     model_config = ConfigDict(frozen=True)
 
@@ -120,6 +187,16 @@ class Machine(BaseModel):
     description: str = ""
     x: AxisMachine
     y: AxisMachine
+    geometric_errors: GeometricErrors = GeometricErrors()
+
+    @model_serializer(mode="wrap")
+    def _leave_out_no_errors(self, handler: Any) -> dict[str, Any]:
+        """Dumps leave out geometric errors that are not set (a machine without them
+        dumps, and is fingerprinted, exactly as before they existed)."""
+        data = handler(self)
+        if not self.geometric_errors.active:
+            data.pop("geometric_errors", None)
+        return data
 
     @property
     def axes(self) -> tuple[AxisMachine, AxisMachine]:
@@ -133,13 +210,15 @@ class Machine(BaseModel):
             description=self.description,
             x=self.x.replace(**changes),
             y=self.y.replace(**changes),
+            geometric_errors=self.geometric_errors,
         )
 
     def linear_limit(self) -> Machine:
         """This machine without its nonlinearities: no backlash (``thetaD = 0``), no Coulomb
         friction (``TF = 0``), unbounded flow and pressure (``SQ = SH = inf``); what stays
         is the linear system of :func:`hydroservo.linear.axis_state_space` (the limit the
-        linear theory describes, docs/model.md section 1). Motion limits are kept."""
+        linear theory describes, docs/model.md section 1). Motion limits and geometric
+        errors are kept."""
         linear = self.replace(thetaD=0.0, TF=0.0, SQ=math.inf, SH=math.inf)
         return linear.model_copy(update={"description": f"{self.name} without nonlinearities"})
 
@@ -150,6 +229,7 @@ class Machine(BaseModel):
             description=self.description,
             x=self.x.replace(**{key: getattr(self.x, key) * factor}),
             y=self.y.replace(**{key: getattr(self.y, key) * factor}),
+            geometric_errors=self.geometric_errors,
         )
 
     @classmethod
@@ -162,8 +242,9 @@ class Machine(BaseModel):
         ----------
         data : dict
             Values for both axes (docs/model.md section 1; units in
-            ``data/machines/paper.toml``), ``[x]``/``[y]`` tables of per-axis values, and
-            optional ``name`` and ``description``.
+            ``data/machines/paper.toml``), ``[x]``/``[y]`` tables of per-axis values, an
+            optional ``[geometric_errors]`` table (:class:`GeometricErrors`, over the
+            base's) and optional ``name`` and ``description``.
         source : str
             Named in error messages.
         base : Machine, optional
@@ -177,6 +258,12 @@ class Machine(BaseModel):
             One line naming ``source`` and the key at fault.
         """
         data = dict(data)
+        errors = data.pop("geometric_errors", {})
+        if not isinstance(errors, dict):
+            raise InputError(f"{source}: key 'geometric_errors' must be a table")
+        if base is not None:
+            errors = {**base.geometric_errors.model_dump(exclude_unset=True), **errors}
+        errors = files.validate(GeometricErrors, errors, f"{source} [geometric_errors]")
         for key in ("name", "description"):
             if key in data and not isinstance(data[key], str):
                 raise InputError(f"{source}: key '{key}': must be a string, got {data[key]!r}")
@@ -192,7 +279,7 @@ class Machine(BaseModel):
             start = {} if base is None else getattr(base, axis).model_dump()
             values = {**start, **common, **data.get(axis, {})}
             axes[axis] = files.validate(AxisMachine, values, f"{source} [{axis} axis]")
-        return cls(name=name, description=description, **axes)
+        return cls(name=name, description=description, geometric_errors=errors, **axes)
 
 
 def _base_path(base: Any, path: Path) -> Path:
