@@ -691,6 +691,7 @@ class Simulation:
         design: Design | Mapping[str, float] | str | Path,
         command: CommandTable | None = None,
         run_until: float | None = None,
+        states: bool = False,
     ) -> Evaluation:
         """Evaluate one design.
 
@@ -703,6 +704,10 @@ class Simulation:
         run_until : float, optional
             Simulate to this time even after the tool has passed the end (t_f and the
             index are still taken at the first pass); used by learning methods.
+        states : bool, optional
+            Keep the servo states in the trace too (``Trace.states``: pressure, valve
+            current, flow-limit flag, friction mode per axis); off by default, when the
+            kernel records none of them.
 
         Raises
         ------
@@ -713,10 +718,10 @@ class Simulation:
         if command is None:
             command = self.planned_table  # None: the contour's own command
         if self.streamed and run_until is None:
-            return _Stream(self, design, command).evaluation()
+            return _Stream(self, design, command, states).evaluation()
         t_max = self.time_limit if run_until is None else min(float(run_until), self.time_limit)
-        t, x, y, vx, vy, xc, yc, status, events = self._trajectory(
-            design, command, t_max, stop_at_finish=run_until is None
+        t, x, y, vx, vy, xc, yc, status, events, *kept = self._trajectory(
+            design, command, t_max, stop_at_finish=run_until is None, states=states
         )
         # the tool, from the slides through the machine's geometric errors (if any)
         x, y, vx, vy = self.machine.geometric_errors.apply(x, y, vx, vy)
@@ -772,6 +777,7 @@ class Simulation:
             vyd=vyd,
             seg=seg,
             path_position=sd,
+            states=kept[0] if states else None,
         )
         return self._evaluation(design, status, completed, t_f, terms, oscillation, trace, events)
 
@@ -884,6 +890,7 @@ class Simulation:
         command: CommandTable | None,
         t_max: float,
         stop_at_finish: bool = True,
+        states: bool = False,
     ) -> tuple:
         """Simulate both axes up to ``t_max`` (or until the tool passes the end).
 
@@ -895,6 +902,8 @@ class Simulation:
             A key of ``kernel.STATUS``.
         events : int
             Friction events located.
+        states : dict
+            Only with ``states=True``: the rows of ``kernel.STATE_OUTPUT_NAMES``.
         """
         params = self.parameters(design)
         if command is None:
@@ -928,6 +937,7 @@ class Simulation:
         axes = self.machine.axes if self.machine.x != self.machine.y else (self.machine.x,)
         rate = max(fastest_rate(axis, design) for axis in axes)
         substeps = kernel.stable_substeps(rate, self.dt)
+        kept = np.empty((kernel.NSTATE_OUT, n_max)) if states else None
         n, status, events = kernel.simulate(
             params,
             y0,
@@ -944,12 +954,16 @@ class Simulation:
             out,
             0,  # k0, k_stop passed as the chunks pass them: one compiled signature
             -1,
+            *(() if kept is None else (kept,)),
         )
         t, x, y, vx, vy, xc, yc = (
             out[kernel.OUTPUT_NAMES.index(name), :n]
             for name in ("t", "x", "y", "vx", "vy", "xc", "yc")
         )
-        return t, x, y, vx, vy, xc, yc, status, events
+        if kept is None:
+            return t, x, y, vx, vy, xc, yc, status, events
+        rows = dict(zip(kernel.STATE_OUTPUT_NAMES, kept[:, :n]))
+        return t, x, y, vx, vy, xc, yc, status, events, rows
 
     def _finish_time(self, t: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
         """First time the tool passes the finish line after t_check (nan if never)."""
@@ -1030,6 +1044,7 @@ def evaluate(
     command: CommandTable | str | Path | None = None,
     max_time: float | None = None,
     keep_trace: bool | None = None,
+    states: bool = False,
 ) -> Evaluation:
     """Simulate a design on a contour and score it with the performance index.
 
@@ -1054,6 +1069,8 @@ def evaluate(
     keep_trace : bool, optional
         Keep every sample of a long run (see :class:`Simulation`; a short run always
         keeps them).
+    states : bool, optional
+        Keep the servo states in the trace (``Trace.states``; see :meth:`Simulation.run`).
 
     Returns
     -------
@@ -1081,7 +1098,7 @@ def evaluate(
         sim = _default_simulation(*(str(v) for v in names), float(dt), time_limit, limit)
     else:
         sim = Simulation(machine, contour, index, dt, time_limit, max_time, keep_trace)
-    return sim.run(design, command)
+    return sim.run(design, command, states=states)
 
 
 # --- long runs, chunk by chunk ------------------------------------------------------------
@@ -1177,8 +1194,12 @@ class _Stream:
     chunk's last sample waits for the next chunk, which has its right neighbour.
     """
 
-    def __init__(self, sim: Simulation, design: Design, command: CommandTable | None):
+    def __init__(
+        self, sim: Simulation, design: Design, command: CommandTable | None, states: bool = False
+    ):
         self.sim, self.design, self.command = sim, design, command
+        self.states = states
+        self.state_rows = kernel.STATE_OUTPUT_NAMES if states else ()
         contour = sim.contour
         self.windows = list(sim._peak_windows) + list(ERROR_WINDOWS)
         self.starts = np.array([w.start for w in self.windows], dtype=np.float64)
@@ -1235,6 +1256,7 @@ class _Stream:
         """Chunks from step k0 until the kernel stops; ``take(samples, final, status)``."""
         sim = self.sim
         out = np.empty((kernel.NOUT, sim._chunk + 1))
+        kept = np.empty((kernel.NSTATE_OUT, sim._chunk + 1)) if self.states else None
         events = 0
         while True:
             k_stop = k0 + sim._chunk
@@ -1255,12 +1277,15 @@ class _Stream:
                 out,
                 k0,
                 k_stop,
+                *(() if kept is None else (kept,)),
             )
             events += ev
             first = 1 if k0 > 0 else 0  # a later chunk's first sample ended the last one
             rows = {
                 name: out[kernel.OUTPUT_NAMES.index(name), first:n].copy() for name in _KERNEL_ROWS
             }
+            for i, name in enumerate(self.state_rows):
+                rows[name] = kept[i, first:n].copy()
             tool = sim.machine.geometric_errors.apply(rows["x"], rows["y"], rows["vx"], rows["vy"])
             rows["x"], rows["y"], rows["vx"], rows["vy"] = tool  # the tool, as in Simulation.run
             final = status != kernel.RUNNING
@@ -1323,10 +1348,14 @@ class _Stream:
             whole = _Samples(
                 {
                     k: np.empty(0, dtype=np.int64 if k == "seg" else np.float64)
-                    for k in _KERNEL_ROWS + _DERIVED + ("seg",)
+                    for k in _KERNEL_ROWS + _DERIVED + ("seg",) + self.state_rows
                 }
             )
-        trace = Trace(**{name: getattr(whole, name) for name in Trace.__dataclass_fields__})
+        fields = {
+            name: getattr(whole, name) for name in Trace.__dataclass_fields__ if name != "states"
+        }
+        states = {name: getattr(whole, name) for name in self.state_rows} if self.states else None
+        trace = Trace(**fields, states=states)
         return sim._evaluation(
             design, status, completed, t_f, terms, oscillation, trace, events, summary
         )
@@ -1361,7 +1390,7 @@ class _Stream:
         for name, values in zip(_DERIVED, derived):
             fresh.__dict__[name] = values
         fresh.__dict__["seg"] = seg
-        fresh.names = _KERNEL_ROWS + _DERIVED + ("seg",)
+        fresh.names = _KERNEL_ROWS + _DERIVED + ("seg",) + self.state_rows
         if self.kept is not None and m:
             self.kept.append(fresh)
         s = _Samples.join(self.carry, fresh)

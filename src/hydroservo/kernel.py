@@ -27,6 +27,7 @@ __all__ = [
     "DESIGN_PARAMETERS",
     "MACHINE_PARAMETERS",
     "OUTPUT_NAMES",
+    "STATE_OUTPUT_NAMES",
     "parameter_rows",
     "simulate",
     "grid_command",
@@ -77,6 +78,14 @@ OUTPUT_NAMES = ("t", "x", "y", "vx", "vy", "xc", "yc")
 _OUT = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 O_T, O_X, O_Y, O_VX, O_VY, O_XC, O_YC = (_OUT[name] for name in OUTPUT_NAMES)
 NOUT = len(OUTPUT_NAMES)
+
+# Rows of the optional state output ``states`` of :func:`simulate` (shape
+# (len(STATE_OUTPUT_NAMES), n_max)), asked for by a trace that keeps the states: load
+# pressure P (psi) and valve current iv (ma) of each axis, the flow-limit flag (1.0 while
+# |K4*iv| >= SQ, the valve's flow saturated; else 0.0) and the friction mode (0 stuck,
+# +1 or -1 sliding in that direction).
+STATE_OUTPUT_NAMES = ("px", "py", "ix", "iy", "qsat_x", "qsat_y", "mode_x", "mode_y")
+NSTATE_OUT = len(STATE_OUTPUT_NAMES)
 
 
 def _machine_value(axis, name: str) -> float:
@@ -386,6 +395,7 @@ def simulate(
     out,
     k0=0,
     k_stop=-1,
+    states=None,
 ):
     """Simulate both axes on the common grid t_k = k*dt until the tool passes the finish.
 
@@ -419,6 +429,10 @@ def simulate(
     out : ndarray, shape (NOUT, n_max)
         Samples written at every grid point (n_max >= t_max/dt + 2), one row per name of
         ``OUTPUT_NAMES``: t (s), x, y (in), vx, vy (in/s), xc, yc (in).
+    states : ndarray, shape (NSTATE_OUT, n_max), optional
+        If given, also the rows of ``STATE_OUTPUT_NAMES`` at every sample (pressure,
+        valve current, flow-limit flag, friction mode). Without it (the default) the
+        kernel compiles without the branch: the states cost nothing unless asked for.
 
     Returns
     -------
@@ -458,6 +472,15 @@ def simulate(
         out[O_Y, i] = py
         out[O_VX, i] = cx[KG] * sx[WL]
         out[O_VY, i] = cy[KG] * sy[WL]
+        if states is not None:
+            states[0, i] = sx[P]
+            states[1, i] = sy[P]
+            states[2, i] = sx[IV]
+            states[3, i] = sy[IV]
+            states[4, i] = 1.0 if abs(cx[K4] * sx[IV]) >= cx[SQ] else 0.0
+            states[5, i] = 1.0 if abs(cy[K4] * sy[IV]) >= cy[SQ] else 0.0
+            states[6, i] = mx
+            states[7, i] = my
         k += 1
         if status != RUNNING:
             break

@@ -70,6 +70,13 @@ def evaluate(
     dt: float | None = typer.Option(None, help="Time step, s (default: converged default)."),
     as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the result as JSON."),
     trace: Path | None = typer.Option(None, help="Write t, x, y, xc, yc, e_p as CSV here."),
+    trace_states: bool = typer.Option(
+        False,
+        "--trace-states",
+        metavar=FLAG,
+        help="--trace: add the servo states per axis (velocity in/s, load pressure psi, "
+        "valve current ma, flow-limit flag, friction mode 0 stuck / +-1 sliding).",
+    ),
     plot: Path | None = typer.Option(None, help="Draw path error and contour into this PNG."),
     magnification: float | None = typer.Option(
         None,
@@ -93,6 +100,8 @@ def evaluate(
     time_step_option(dt)
     if trace is not None:
         options.output_file(trace, "--trace")
+    elif trace_states:
+        raise InputError("--trace-states: applies to the trace; give --trace FILE")
     image_option(plot, "--plot")
     if magnification is not None:
         options.positive(magnification, "--magnification")
@@ -100,16 +109,25 @@ def evaluate(
             raise InputError("--magnification: applies to the plot only; give --plot FILE")
     options.same_file({"--trace": trace, "--plot": plot, "--command": command})
     chosen = design_from_options(design, set_)
+    run = {
+        "machine": machine,
+        "contour": contour_from_options(contour, tool_radius, tool_table),
+        "index": index,
+        "command": command,
+    }
     ev, check = evaluate_checked(
         chosen,
-        machine=machine,
-        contour=contour_from_options(contour, tool_radius, tool_table),
-        index=index,
+        **run,
         dt=dt,
-        command=command,
-        trace=trace,
+        trace=None if trace_states else trace,
         keep_trace=True if plot is not None else None,
     )
+    if trace_states:  # the same run again, keeping its states (timestep.evaluate_checked
+        # keeps none): the trace's extra columns cost nothing unless asked for
+        from ..evaluate import evaluate
+
+        kept = evaluate(chosen, **run, dt=ev.dt, keep_trace=True, states=True)
+        kept.write_trace(trace)
     if plot is not None:
         from ..plots import auto_magnification
 
