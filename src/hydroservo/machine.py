@@ -17,6 +17,7 @@ __all__ = [
     "GeometricErrors",
     "Machine",
     "load_machine",
+    "write_machine",
     "MACHINE_KEYS",
     "MOTION_KEYS",
     "valid_range",
@@ -329,3 +330,30 @@ def load_machine(name_or_path: str | Path = "paper") -> Machine:
     """
     path = files.resolve(name_or_path, "machines")
     return _load(path, ())
+
+
+def write_machine(machine: Machine, path: str | Path) -> Path:
+    """Write a machine as a TOML file that :func:`load_machine` reads back to it.
+
+    The values both axes share are written once; those that differ go into ``[x]`` and
+    ``[y]`` tables. Units as in the shipped ``data/machines/paper.toml``.
+
+    Returns
+    -------
+    Path
+    """
+    import tomli_w
+
+    x, y = machine.x.model_dump(), machine.y.model_dump()
+    common = {k: v for k, v in x.items() if k in y and y[k] == v}
+    data: dict[str, Any] = {"name": machine.name, "description": machine.description}
+    data.update(common)
+    for axis, values in (("x", x), ("y", y)):
+        own = {k: v for k, v in values.items() if k not in common}
+        if own:
+            data[axis] = own
+    if machine.geometric_errors.active:
+        data["geometric_errors"] = machine.geometric_errors.model_dump(exclude_unset=True)
+    path = Path(path)
+    path.write_text(tomli_w.dumps(data), encoding="utf-8")
+    return path
