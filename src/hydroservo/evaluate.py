@@ -884,6 +884,30 @@ class Simulation:
                 )
         return None
 
+    def follow(
+        self, design: Design, command: CommandTable, t_end: float, states: bool = False
+    ) -> tuple[dict[str, np.ndarray], str]:
+        """The slides' samples following a command to ``t_end`` (no finish, no scoring):
+        what a measured experiment is compared with (:mod:`hydroservo.identify`).
+
+        Returns
+        -------
+        samples : dict
+            ``t, x, y, vx, vy, xc, yc`` (s, in, in/s; the slides, without the machine's
+            geometric errors) and, with ``states``, the rows of
+            ``kernel.STATE_OUTPUT_NAMES``.
+        status : str
+            How the run ended (``kernel.STATUS``): "time limit reached" when it ran to
+            ``t_end``, "diverged", ...
+        """
+        t_max = min(float(t_end), self.time_limit)
+        *rows, status, _events, kept = (
+            *self._trajectory(design, command, t_max, stop_at_finish=False, states=states),
+            *(() if states else ({},)),
+        )
+        samples = dict(zip(("t", "x", "y", "vx", "vy", "xc", "yc"), rows))
+        return {**samples, **kept}, kernel.STATUS[status]
+
     def _trajectory(
         self,
         design: Design,
