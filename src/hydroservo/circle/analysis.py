@@ -1,0 +1,53 @@
+"""A circular test's figures and diagnostics from its runs (simulated or measured)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from . import figures
+from .diagnostics import diagnose
+from .runs import CircleRun
+
+__all__ = ["analyse_runs"]
+
+
+def analyse_runs(
+    runs: Sequence[CircleRun],
+    feed_in_per_min: float,
+    pitch_in: tuple[float | None, float | None] = (None, None),
+) -> tuple[dict, object]:
+    """The figures (inches, keyed as ISO 230-4 / the JSON names them) and the diagnosis.
+
+    Returns
+    -------
+    figures : dict
+        ``F_max_<dir>``, ``F_min_<dir>``, ``G_<dir>`` per run, ``G_b``, ``H`` (NaN with
+        one direction), ``mean_radius_change`` (dict), ``reversal_spikes`` (list), and
+        the estimates of :func:`~hydroservo.circle.diagnostics.diagnose`.
+    diagnosis : Diagnosis
+    """
+    by_direction = {run.direction: run for run in runs}
+    diagnosis = diagnose(runs, feed_in_per_min, pitch_in)
+    out: dict = {}
+    for run in runs:
+        d = run.direction
+        out[f"F_max_{d}"] = float(run.dr_in.max())
+        out[f"F_min_{d}"] = float(run.dr_in.min())
+        out[f"G_{d}"] = figures.circular_deviation([run])[0]
+    out["G_b"] = figures.circular_deviation(runs)[0]
+    both = len(by_direction) == 2
+    out["H"] = figures.hysteresis(by_direction["ccw"], by_direction["cw"]) if both else math.nan
+    changes = {run.direction: figures.mean_radius_change(run) for run in runs}
+    out["mean_radius_change"] = {
+        "in": sum(changes.values()) / len(changes),
+        **{f"{d}_in": v for d, v in changes.items()},
+        "method": "mean distance to each direction's least-squares centre, uniform in "
+        "polar angle, minus R; the mean of the directions",
+    }
+    spikes = []
+    for run, fitted in zip(runs, diagnosis.smooth):
+        spikes += figures.reversal_spikes(run, fitted)
+    out["reversal_spikes"] = spikes
+    out.update(diagnosis.estimates)
+    return out, diagnosis

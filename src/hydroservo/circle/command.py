@@ -1,0 +1,121 @@
+"""The circular test's command (ISO 230-4): a circle about the origin from (R, 0).
+
+One run per direction (G3 counter-clockwise, G2 clockwise) at constant feed: 90 deg of
+lead-in, the 360 deg data arc, 90 deg of overrun. The servos start in the steady state
+of the start velocity, as on the paper's contour (``Simulation`` does that for every
+contour); the lead-in lets the start transient die out before the data arc.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from ..contour import Arc, Contour
+from ..errors import InputError
+
+__all__ = [
+    "DIRECTIONS",
+    "LEAD_IN_DEG",
+    "OVERRUN_DEG",
+    "MM_PER_IN",
+    "circle_contour",
+    "parse_circle_spec",
+]
+
+DIRECTIONS = ("ccw", "cw")
+LEAD_IN_DEG = 90.0
+OVERRUN_DEG = 90.0
+MM_PER_IN = 25.4
+
+
+def circle_contour(radius_in: float, feed_in_per_min: float, direction: str) -> Contour:
+    """The test's contour in one direction: lead-in, data arc, overrun (three arcs).
+
+    Parameters
+    ----------
+    radius_in : float
+        Nominal radius R, in.
+    feed_in_per_min : float
+        Feed F, in/min.
+    direction : {"ccw", "cw"}
+        G3 (counter-clockwise) or G2 (clockwise).
+
+    Returns
+    -------
+    Contour
+        Segment 0 is the lead-in (90 deg), segment 1 the data arc (a full circle from
+        (0, R) for ccw, (0, -R) for cw), segment 2 the overrun (90 deg).
+    """
+    if direction not in DIRECTIONS:
+        raise InputError(f"direction must be ccw or cw, got {direction!r}")
+    for value, name in ((radius_in, "radius"), (feed_in_per_min, "feed")):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"circular test: {name} must be a number, got {value!r}")
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"circular test: {name} must be a positive number, got {value!r}")
+    turn = 1.0 if direction == "ccw" else -1.0
+    speed = feed_in_per_min / 60.0
+    start = (float(radius_in), 0.0)
+    data_start = (0.0, turn * radius_in)
+    end = (-float(radius_in), 0.0)
+
+    def arc(a, b):
+        return Arc(a, b, speed, center=(0.0, 0.0), direction=direction)
+
+    return Contour(
+        [arc(start, data_start), arc(data_start, data_start), arc(data_start, end)],
+        name=f"circle-{direction}",
+        description=(
+            f"circular test {direction}: R = {radius_in:g} in, F = {feed_in_per_min:g} in/min "
+            f"({LEAD_IN_DEG:g} deg lead-in, 360 deg data arc, {OVERRUN_DEG:g} deg overrun)"
+        ),
+    )
+
+
+_SPEC = re.compile(r"^circle(?::(?P<args>.*))?$", re.IGNORECASE)
+
+
+def parse_circle_spec(spec: str) -> tuple[float, float, tuple[str, ...]] | None:
+    """Read ``circle:R=1,F=40[,dir=ccw|cw|both][,units=mm]`` (R in in, F in in/min unless
+    ``units=mm``: mm, mm/min). None if ``spec`` does not start with ``circle``.
+
+    Returns
+    -------
+    (radius_in, feed_in_per_min, directions) or None
+
+    Raises
+    ------
+    InputError
+        For an unknown key, a missing or bad value.
+    """
+    found = _SPEC.match(str(spec).strip())
+    if found is None:
+        return None
+    values = {"r": "1", "f": "40", "dir": "ccw", "units": "in"}
+    for item in filter(None, (found.group("args") or "").split(",")):
+        key, sep, value = item.partition("=")
+        key = key.strip().lower()
+        if not sep or key not in values:
+            raise InputError(
+                f"contour {spec}: '{item}' is not one of R=<radius>, F=<feed>, "
+                "dir=ccw|cw|both, units=in|mm"
+            )
+        values[key] = value.strip()
+    numbers = {}
+    for key, name in (("r", "R"), ("f", "F")):
+        try:
+            numbers[key] = float(values[key])
+        except ValueError:
+            raise InputError(f"contour {spec}: {name} must be a number, got {values[key]!r}")
+        if not (math.isfinite(numbers[key]) and numbers[key] > 0):
+            raise InputError(f"contour {spec}: {name} must be a positive number")
+    units = values["units"].lower()
+    if units not in ("in", "mm"):
+        raise InputError(f"contour {spec}: units must be in or mm, got {values['units']!r}")
+    scale = 1.0 / MM_PER_IN if units == "mm" else 1.0
+    way = values["dir"].lower()
+    if way not in ("ccw", "cw", "both"):
+        raise InputError(f"contour {spec}: dir must be ccw, cw or both, got {values['dir']!r}")
+    directions = DIRECTIONS if way == "both" else (way,)
+    return numbers["r"] * scale, numbers["f"] * scale, directions

@@ -1,0 +1,220 @@
+"""The circular test's picture: a magnified polar plot of both directions and the radial
+deviation against angle (the two views ballbar software opens with)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..plots import figure_and_axes, finish
+from .figures import least_squares_circle
+
+__all__ = ["plot_circular_test", "nice_step"]
+
+UM_PER_IN = 25400.0
+COLORS = {"ccw": "#1f5fbf", "cw": "#d03a2a"}
+COMPARE_COLORS = {"ccw": "#7fa8e6", "cw": "#eb9a8f"}
+RINGS = 4  # rings of the deviation scale on either side of the nominal circle
+NOMINAL = 1.0  # the nominal circle's radius on the plot
+BAND = 0.45  # the rings span this share of the nominal radius either side
+
+
+def nice_step(value: float) -> float:
+    """The smallest 1, 2 or 5 times a power of ten that is at least ``value`` (> 0)."""
+    if not value > 0:
+        return 1.0
+    power = 10.0 ** math.floor(math.log10(value))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * power >= value * (1 - 1e-9):
+            return m * power
+    return 10.0 * power
+
+
+def _tests(result):
+    yield result, COLORS, "-", ""
+    if result.compare is not None:
+        yield result.compare, COMPARE_COLORS, "--", " (compared)"
+
+
+def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None, ax=None):
+    """Draw the polar plot and the deviation against angle.
+
+    Parameters
+    ----------
+    result : CircularTestResult
+    path : str or Path, optional
+        Write the figure here (format by suffix).
+    scale_um : float, optional
+        Radial deviation per ring, um (default: from the data, so that the largest
+        deviation fills the rings).
+    ax : two matplotlib Axes, optional
+        Draw on these (polar view, deviation against angle).
+
+    Returns
+    -------
+    Drawn
+    """
+    fig, (polar, line) = figure_and_axes(
+        ax, (1, 2), (13.0, 6.2), gridspec_kw={"width_ratios": [1.0, 1.25]}
+    )
+    largest = max(
+        float(np.abs(run.dr_in).max()) for test, *_ in _tests(result) for run in test.runs
+    )
+    centre_dr = 0.0  # the nominal circle is the zero ring
+    step_um = scale_um or nice_step(largest * UM_PER_IN / RINGS)
+    gain = BAND / (RINGS * step_um / UM_PER_IN)  # plot units per inch of deviation
+    artists = []
+    angle = np.linspace(0, 2 * math.pi, 721)
+    # rings: the nominal circle (bold), deviation rings either side
+    for k in range(-RINGS, RINGS + 1):
+        rho = NOMINAL + k * step_um / UM_PER_IN * gain
+        polar.plot(
+            rho * np.cos(angle),
+            rho * np.sin(angle),
+            color="0.25" if k == 0 else "0.85",
+            lw=1.2 if k == 0 else 0.6,
+            ls="-" if k == 0 else ":",
+            zorder=1,
+        )
+        if k:
+            polar.text(
+                rho * math.cos(math.radians(120)),
+                rho * math.sin(math.radians(120)),
+                f"{k * step_um:+g}",
+                fontsize=7,
+                color="0.45",
+                ha="center",
+                va="center",
+            )
+    for deg in (0, 90, 180, 270):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        polar.plot([0.35 * c, 1.55 * c], [0.35 * s, 1.55 * s], color="0.85", lw=0.6, zorder=1)
+    for deg, text in ((0, "+X"), (90, "+Y"), (180, "-X"), (270, "-Y")):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        polar.text(1.62 * c, 1.62 * s, text, ha="center", va="center", fontsize=9, color="0.3")
+    for test, colors, style, suffix in _tests(result):
+        for run in test.runs:
+            color = colors[run.direction]
+            rho = NOMINAL + (run.dr_in - centre_dr) * gain
+            (drawn,) = polar.plot(
+                rho * np.cos(run.theta),
+                rho * np.sin(run.theta),
+                color=color,
+                lw=1.4,
+                ls=style,
+                label=f"{run.direction}{suffix}",
+                zorder=3,
+            )
+            artists.append(drawn)
+            g = test.figures[f"G_{run.direction}"]
+            angles, dr = run.on_grid()
+            line.plot(
+                np.degrees(angles),
+                dr * UM_PER_IN,
+                color=color,
+                lw=1.2,
+                ls=style,
+                label=f"{run.direction}{suffix}: G = {g * UM_PER_IN:.3g} um ({g * 1e3:.3g} mils)",
+            )
+            if suffix:
+                continue
+            cx, cy, radius = least_squares_circle(run.x_in, run.y_in)
+            fit = np.hypot(radius * np.cos(angle) + cx, radius * np.sin(angle) + cy) - run.radius_in
+            fit_rho = NOMINAL + (fit - centre_dr) * gain
+            polar.plot(
+                fit_rho * np.cos(angle + 0.0),
+                fit_rho * np.sin(angle),
+                color=color,
+                lw=0.7,
+                ls=(0, (4, 3)),
+                alpha=0.8,
+                zorder=2,
+            )
+    _annotate_spikes(result, polar, line, gain, centre_dr)
+    polar.plot([], [], color="0.4", lw=0.7, ls=(0, (4, 3)), label="least-squares circles")
+    polar.plot([], [], color="0.25", lw=1.2, label=f"nominal R = {result.radius_in:g} in")
+    polar.set_aspect("equal")
+    polar.set_xlim(-1.8, 1.8)
+    polar.set_ylim(-1.8, 1.8)
+    polar.axis("off")
+    f = result.figures
+    rows = [(f"G_{d}", f"G_{d}") for d in result.directions] + [("G_b", "G_b")]
+    if np.isfinite(f.get("H", np.nan)):
+        rows.append(("H", "H"))
+    summary = [
+        f"{name:<6}{f[key] * UM_PER_IN:8.3g} um {f[key] * 1e3:8.3g} mils" for name, key in rows
+    ]
+    polar.text(
+        0.0,
+        0.0,
+        "\n".join(summary),
+        fontsize=8.5,
+        va="top",
+        family="monospace",
+        transform=polar.transAxes,
+    )
+    polar.set_title(
+        f"{result.source}\nR = {result.radius_in:g} in, F = {result.feed_in_per_min:g} in/min; "
+        f"radial scale {step_um:g} um per ring",
+        fontsize=10,
+        pad=14,
+    )
+    polar.legend(loc="upper right", fontsize=8, frameon=False)
+    for deg in (90, 180, 270):
+        line.axvline(deg, color="0.8", lw=0.6)
+    line.axhline(0.0, color="0.25", lw=0.8)
+    line.set_xlim(0, 360)
+    line.set_xticks(range(0, 361, 45))
+    line.set_xlabel("polar angle (deg)")
+    line.set_ylabel("radial deviation |(x, y)| - R (um)")
+    mils = line.secondary_yaxis("right", functions=(lambda u: u / 25.4, lambda m: m * 25.4))
+    mils.set_ylabel("mils")
+    line.grid(alpha=0.3)
+    line.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)
+    line.set_title("radial deviation against angle (about the nominal centre)", fontsize=10)
+    return finish(fig, [polar, line], artists, path, own=ax is None)
+
+
+def _annotate_spikes(result, polar, line, gain, centre_dr):
+    """Mark and label the reversal spikes that stand out (>= 1/4 of the largest, and
+    above 2 % of the figure's range)."""
+    spikes = result.figures.get("reversal_spikes", [])
+    if not spikes:
+        return
+    span = max(float(np.ptp(run.dr_in)) for run in result.runs)
+    tallest = max(abs(s["height_in"]) for s in spikes)
+    runs = {run.direction: run for run in result.runs}
+    for spike in spikes:
+        height = spike["height_in"]
+        if abs(height) < max(0.25 * tallest, 0.02 * span) or height == 0:
+            continue
+        run = runs[spike["direction"]]
+        angles, dr = run.on_grid()
+        k = int(round(spike["at_deg"] / 0.1)) % angles.size
+        a = angles[k]
+        rho = NOMINAL + (dr[k] - centre_dr) * gain
+        color = COLORS[run.direction]
+        text = f"{height * UM_PER_IN:+.2g} um"
+        out = rho + (0.22 if height > 0 else -0.22)
+        b = a + run.turn * math.radians(7)  # the label a little along the travel
+        polar.annotate(
+            text,
+            (rho * math.cos(a), rho * math.sin(a)),
+            xytext=(out * math.cos(b), out * math.sin(b)),
+            fontsize=7,
+            color=color,
+            ha="center",
+            va="center",
+            arrowprops={"arrowstyle": "-", "color": color, "lw": 0.6},
+        )
+        line.annotate(
+            text,
+            (math.degrees(a), dr[k] * UM_PER_IN),
+            xytext=(4 * run.turn, 4 if height > 0 else -10),
+            textcoords="offset points",
+            fontsize=7,
+            color=color,
+            ha="left" if run.turn > 0 else "right",
+        )

@@ -1,0 +1,234 @@
+"""The circular test's result, simulated (a design on a machine) or measured (files)."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError, Notice
+from ..files import json_ready
+from .analysis import analyse_runs
+from .command import DIRECTIONS, circle_contour
+from .runs import CircleRun
+
+__all__ = ["CircularTestResult", "simulate_circular_test", "measured_circular_test"]
+
+# The figures and estimates, in the order the JSON lists them.
+FIGURE_KEYS = (
+    "F_max_ccw",
+    "F_min_ccw",
+    "F_max_cw",
+    "F_min_cw",
+    "G_ccw",
+    "G_cw",
+    "G_b",
+    "H",
+    "mean_radius_change",
+    "servo_mismatch_ms",
+    "servo_mismatch_method",
+    "reversal_spikes",
+    "backlash",
+    "squareness",
+    "scale_mismatch",
+    "cyclic_error",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class CircularTestResult:
+    """One circular test (ISO 230-4): its runs, figures and ballbar diagnostics.
+
+    Attributes
+    ----------
+    radius_in, feed_in_per_min : float
+        Nominal radius R (in) and feed F (in/min).
+    runs : tuple of CircleRun
+        The data arc of each direction.
+    figures : dict
+        F, G, G_b, H (in), mean radius change, reversal spikes and the estimates (keys
+        as in ``to_dict``).
+    source : str
+        What was tested: ``design A on machine linear`` or the measured files.
+    completed : bool
+        Every simulated run completed without a sustained oscillation (True if measured).
+    reasons : dict
+        Per direction, why a simulated run ended (``completed`` or what went wrong).
+    compare : CircularTestResult or None
+        A second test overlaid on the plot (``--compare``).
+    """
+
+    radius_in: float
+    feed_in_per_min: float
+    runs: tuple
+    figures: dict
+    source: str
+    completed: bool = True
+    reasons: dict | None = None
+    compare: CircularTestResult | None = None
+
+    def __repr__(self) -> str:
+        g = self.figures["G_b"]
+        return (
+            f"CircularTestResult({self.source}: R={self.radius_in:g} in, "
+            f"F={self.feed_in_per_min:g} in/min, {'+'.join(r.direction for r in self.runs)}, "
+            f"G_b={g * 25.4e3:.3g} um = {g * 1e3:.3g} mils)"
+        )
+
+    @property
+    def directions(self) -> tuple[str, ...]:
+        return tuple(run.direction for run in self.runs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: lengths in inches (keys as ISO 230-4 names them, the estimates with
+        their unit and ``method``), the set-up, and a compared test's figures."""
+        out: dict[str, Any] = {
+            "source": self.source,
+            "radius_in": self.radius_in,
+            "feed_in_per_min": self.feed_in_per_min,
+            "directions": list(self.directions),
+            "units": "lengths in inches; servo_mismatch_ms in ms; ppm; urad; deg",
+            "completed": self.completed,
+        }
+        if self.reasons is not None:
+            out["reasons"] = dict(self.reasons)
+        for key in FIGURE_KEYS:
+            if key in self.figures:
+                out[key] = self.figures[key]
+        if self.compare is not None:
+            out["compare"] = self.compare.to_dict()
+        return json_ready(out)
+
+    def plot(self, path: str | Path | None = None, *, scale_um: float | None = None, ax=None):
+        """The polar plot (magnified radial deviation, nominal and least-squares circles,
+        spikes annotated) and the deviation against angle; see :mod:`.plot`."""
+        from .plot import plot_circular_test
+
+        return plot_circular_test(self, path, scale_um=scale_um, ax=ax)
+
+
+def _directions(directions: Sequence[str] | str) -> tuple[str, ...]:
+    if isinstance(directions, str):
+        directions = [d for d in directions.split(",") if d.strip()]
+    chosen = tuple(d.strip().lower() for d in directions)
+    if not chosen or any(d not in DIRECTIONS for d in chosen) or len(set(chosen)) < len(chosen):
+        raise InputError(f"directions: ccw, cw or ccw,cw, got {','.join(directions)!r}")
+    return chosen
+
+
+def simulate_circular_test(
+    design,
+    machine="paper",
+    radius_in: float = 1.0,
+    feed_in_per_min: float = 40.0,
+    directions: Sequence[str] | str = DIRECTIONS,
+    dt: float | None = None,
+) -> CircularTestResult:
+    """Simulate the circular test of a design: one run per direction (docs/model.md 9).
+
+    Parameters
+    ----------
+    design : Design, mapping or str
+    machine : Machine, str or Path
+        With geometric errors, the tool positions carry them (what a ballbar sees).
+    radius_in, feed_in_per_min : float
+        R (in) and F (in/min).
+    directions : sequence of {"ccw", "cw"} or str
+    dt : float, optional
+        Time step, s (default ``evaluate.DEFAULT_DT``).
+
+    Returns
+    -------
+    CircularTestResult
+    """
+    from ..design import as_design
+    from ..evaluate import DEFAULT_DT, Simulation
+    from ..machine import Machine, load_machine
+
+    chosen = _directions(directions)
+    label = design if isinstance(design, (str, Path)) else "given"
+    design = as_design(design)
+    machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    runs, reasons, completed = [], {}, True
+    for direction in chosen:
+        contour = circle_contour(radius_in, feed_in_per_min, direction)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Notice)  # the index is not what is asked for
+            sim = Simulation(
+                machine, contour, "reversals", DEFAULT_DT if dt is None else dt, keep_trace=True
+            )
+        ev = sim.run(design)
+        tr = ev.trace
+        start, stop = sim.retime(contour.times[1]), sim.retime(contour.times[2])
+        on = (tr.t >= start) & (tr.t <= stop)
+        reasons[direction] = ev.reason
+        completed = completed and ev.completed and not ev.oscillating
+        if tr.t[-1] < stop:
+            raise InputError(
+                f"circular test {direction}: the run ended at t = {tr.t[-1]:.4g} s before the "
+                f"data arc did ({ev.reason})"
+            )
+        runs.append(CircleRun.from_xy(direction, radius_in, tr.x[on], tr.y[on], tr.t[on]))
+    errors = machine.geometric_errors
+    pitch = (errors.cyclic_x_pitch_in, errors.cyclic_y_pitch_in)
+    figures, _ = analyse_runs(runs, feed_in_per_min, pitch)
+    return CircularTestResult(
+        radius_in=float(radius_in),
+        feed_in_per_min=float(feed_in_per_min),
+        runs=tuple(runs),
+        figures=figures,
+        source=f"design {label} on machine {machine.name}",
+        completed=completed,
+        reasons=reasons,
+    )
+
+
+def measured_circular_test(
+    paths: Sequence[str | Path],
+    radius_in: float,
+    feed_in_per_min: float,
+    units: str = "in",
+    pitch_in: tuple[float | None, float | None] = (None, None),
+) -> CircularTestResult:
+    """Analyse a measured circular test: one or two files (one per direction).
+
+    Parameters
+    ----------
+    paths : sequence of path
+        CSV files (see :mod:`hydroservo.circle.data`).
+    radius_in, feed_in_per_min : float
+        R (in) and F (in/min) of the test.
+    units : {"in", "mm"}
+        Lengths of columns without a unit suffix.
+    pitch_in : (float or None, float or None)
+        The lead-screw pitches, in, if known (else scanned).
+    """
+    from .data import read_circle_data
+
+    circle_contour(radius_in, feed_in_per_min, "ccw")  # validates R and F
+    if not 1 <= len(paths) <= 2:
+        raise InputError(f"--data: one or two files (one per direction), got {len(paths)}")
+    runs = [read_circle_data(p, radius_in, feed_in_per_min, units) for p in paths]
+    if len(runs) == 2 and runs[0].direction == runs[1].direction:
+        raise InputError(
+            f"--data {paths[0]} and {paths[1]}: both run {runs[0].direction}; "
+            "give one run per direction"
+        )
+    runs.sort(key=lambda r: DIRECTIONS.index(r.direction))
+    figures, _ = analyse_runs(runs, feed_in_per_min, pitch_in)
+    return CircularTestResult(
+        radius_in=float(radius_in),
+        feed_in_per_min=float(feed_in_per_min),
+        runs=tuple(runs),
+        figures=figures,
+        source="measured " + ", ".join(str(p) for p in paths),
+    )
+
+
+def with_compare(result: CircularTestResult, other: CircularTestResult) -> CircularTestResult:
+    """``result`` with ``other`` to overlay on its plot and list in its JSON."""
+    from dataclasses import replace
+
+    return replace(result, compare=other)
