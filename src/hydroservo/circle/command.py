@@ -107,7 +107,9 @@ def parse_circle_spec(spec: str) -> tuple[float, float, tuple[str, ...]] | None:
         try:
             numbers[key] = float(values[key])
         except ValueError:
-            raise InputError(f"contour {spec}: {name} must be a number, got {values[key]!r}")
+            raise InputError(
+                f"contour {spec}: {name} must be a number, got {values[key]!r}"
+            ) from None
         if not (math.isfinite(numbers[key]) and numbers[key] > 0):
             raise InputError(f"contour {spec}: {name} must be a positive number")
     units = values["units"].lower()

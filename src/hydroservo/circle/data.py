@@ -76,7 +76,7 @@ def read_circle_data(path: str | Path, radius_in: float, feed_in_per_min: float,
     if len(set(names)) != len(names):
         raise InputError(f"{path}: line 1: a column is named twice")
     kinds = set(names)
-    if not (kinds >= {"x", "y"} or kinds >= {"dr"} and kinds & {"t", "angle_deg"}):
+    if not (kinds >= {"x", "y"} or (kinds >= {"dr"} and kinds & {"t", "angle_deg"})):
         raise InputError(
             f"{path}: line 1: columns {','.join(names)}: need t,x,y (encoders) or "
             "angle_deg,dr or t,dr (ballbar)"

@@ -72,8 +72,9 @@ def mean_radius_change(run: CircleRun) -> float:
 def reversal_spikes(run: CircleRun, fitted: np.ndarray | None = None) -> list[dict]:
     """The spike at each axis reversal (0, 90, 180, 270 deg) of one direction.
 
-    ``fitted`` (the diagnostics' fit of this run on the 0.1 deg grid, which holds every
-    smooth signature and the backlash steps) is taken off first, when given. The baseline is the straight line (in polar angle) through the median radial
+    ``fitted`` (the diagnostics' smooth fit of this run on the 0.1 deg grid: ellipses,
+    centre offset, cyclic error, without the backlash steps) is taken off first, when
+    given. The baseline is the straight line (in polar angle) through the median radial
     deviation over a flank before the reversal (3-12 deg) and one after it (30-40 deg);
     the spike is the deviation from it of largest magnitude within 25 deg after the
     reversal along the travel, its width the angular span around it where the deviation
@@ -93,12 +94,10 @@ def reversal_spikes(run: CircleRun, fitted: np.ndarray | None = None) -> list[di
     out = []
     for reversal in REVERSAL_ANGLES_DEG:
 
-        def index(offset_deg):
-            return int(round((reversal + run.turn * offset_deg) / step)) % n
-
-        def span(lo_deg, hi_deg):
+        def span(lo_deg, hi_deg, at=reversal):
             offsets = np.arange(lo_deg, hi_deg + 0.5 * step, step)
-            return offsets, dr[[index(o) for o in offsets]]
+            index = np.rint((at + run.turn * offsets) / step).astype(np.int64) % n
+            return offsets, dr[index]
 
         o_before, d_before = span(*BEFORE_FLANK_DEG)
         o_after, d_after = span(*AFTER_FLANK_DEG)

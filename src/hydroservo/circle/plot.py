@@ -192,7 +192,7 @@ def _annotate_spikes(result, polar, line, gain, centre_dr):
             continue
         run = runs[spike["direction"]]
         angles, dr = run.on_grid()
-        k = int(round(spike["at_deg"] / 0.1)) % angles.size
+        k = round(spike["at_deg"] / 0.1) % angles.size
         a = angles[k]
         rho = NOMINAL + (dr[k] - centre_dr) * gain
         color = COLORS[run.direction]
