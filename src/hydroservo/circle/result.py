@@ -125,6 +125,7 @@ def simulate_circular_test(
     feed_in_per_min: float = 40.0,
     directions: Sequence[str] | str = DIRECTIONS,
     dt: float | None = None,
+    name: str | None = None,
 ) -> CircularTestResult:
     """Simulate the circular test of a design: one run per direction (docs/model.md 9).
 
@@ -138,6 +139,8 @@ def simulate_circular_test(
     directions : sequence of {"ccw", "cw"} or str
     dt : float, optional
         Time step, s (default ``evaluate.DEFAULT_DT``).
+    name : str, optional
+        The design's name in ``source`` (default: the name or path given, else "given").
 
     Returns
     -------
@@ -148,7 +151,7 @@ def simulate_circular_test(
     from ..machine import Machine, load_machine
 
     chosen = _directions(directions)
-    label = design if isinstance(design, (str, Path)) else "given"
+    label = name or (str(design) if isinstance(design, (str, Path)) else "given")
     design = as_design(design)
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
     runs, reasons, completed = [], {}, True

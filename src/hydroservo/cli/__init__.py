@@ -17,6 +17,7 @@ from ..errors import InputError, SearchFailed, WorkersLost
 from . import (  # noqa: F401  (each module registers its command)
     anticipate,
     calibrate,
+    circle,
     evaluate,
     margins,
     montecarlo,
@@ -24,6 +25,7 @@ from . import (  # noqa: F401  (each module registers its command)
     plan,
     reproduce,
     sensitivity,
+    tune,
 )
 from .common import app
 

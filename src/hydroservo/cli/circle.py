@@ -1,0 +1,169 @@
+"""``hydroservo circle``: the circular test (ISO 230-4) of a design, or of measured data."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from .. import options
+from ..errors import InputError
+from .common import (
+    FLAG,
+    DesignOption,
+    MachineOption,
+    SetOption,
+    app,
+    console,
+    design_from_options,
+    image_option,
+    print_json,
+    time_step_option,
+)
+
+MM = 25.4
+
+
+def _length_rows(figures: dict, directions) -> list[tuple[str, float]]:
+    rows = []
+    for d in directions:
+        rows += [(f"F_max_{d}", figures[f"F_max_{d}"]), (f"F_min_{d}", figures[f"F_min_{d}"])]
+    rows += [(f"G_{d}", figures[f"G_{d}"]) for d in directions]
+    rows += [("G_b", figures["G_b"]), ("H", figures["H"])]
+    rows.append(("mean radius change", figures["mean_radius_change"]["in"]))
+    b = figures["backlash"]
+    rows += [("backlash x", b["x_in"]), ("backlash y", b["y_in"])]
+    c = figures["cyclic_error"]
+    rows += [("cyclic error x", c["x_amplitude_in"]), ("cyclic error y", c["y_amplitude_in"])]
+    return rows
+
+
+def print_result(result, units: str) -> None:
+    """Figures in um (and mils unless ``units`` is mm), estimates, spikes."""
+    f = result.figures
+    table = Table(title=f"Circular test: {result.source}")
+    table.add_column("figure")
+    table.add_column("um", justify="right")
+    if units != "mm":
+        table.add_column("mils", justify="right")
+    for name, value in _length_rows(f, result.directions):
+        if not math.isfinite(value):
+            cells = ["-"] * (1 if units == "mm" else 2)
+        else:
+            cells = [f"{value * MM * 1e3:.4g}"] + ([] if units == "mm" else [f"{value * 1e3:.4g}"])
+        table.add_row(name, *cells)
+    console.print(table)
+    mismatch = f["servo_mismatch_ms"]
+    console.print(
+        "servo mismatch (x lag - y lag): "
+        + (
+            "not estimated (needs both directions)"
+            if not math.isfinite(mismatch)
+            else f"{mismatch:.4g} ms"
+        )
+    )
+    console.print(f"squareness: {f['squareness']['urad']:.4g} urad")
+    console.print(f"scale mismatch (x - y): {f['scale_mismatch']['ppm']:.4g} ppm")
+    spikes = Table(title="Reversal spikes (height above the local baseline)")
+    for col in ("direction", "reversal deg", "axis", "height um", "width deg"):
+        spikes.add_column(col, justify="right")
+    for s in f["reversal_spikes"]:
+        spikes.add_row(
+            s["direction"],
+            f"{s['angle_deg']:g}",
+            s["axis"],
+            f"{s['height_in'] * MM * 1e3:+.3g}",
+            f"{s['width_deg']:.3g}",
+        )
+    console.print(spikes)
+    if result.reasons and not result.completed:
+        console.print(f"[red]runs not completed cleanly:[/] {result.reasons}")
+
+
+@app.command()
+def circle(
+    design: str | None = DesignOption,
+    set_: list[str] | None = SetOption,
+    machine: str = MachineOption,
+    radius: float = typer.Option(1.0, help="Nominal radius R: in (mm with --units mm)."),
+    feed: float = typer.Option(40.0, help="Feed F: in/min (mm/min with --units mm)."),
+    directions: str = typer.Option("ccw,cw", help="Directions to run: ccw, cw or ccw,cw."),
+    units: str = typer.Option(
+        "in", help="in or mm: the units of --radius, --feed and of unlabelled data columns."
+    ),
+    data: list[Path] | None = typer.Option(
+        None,
+        "--data",
+        help="Analyse a measured run (CSV t,x,y or angle_deg,dr or t,dr; repeat for the "
+        "other direction) instead of simulating.",
+    ),
+    compare: str | None = typer.Option(
+        None, "--compare", help="With --data: overlay the simulated test of this design."
+    ),
+    pitch: float | None = typer.Option(
+        None, "--pitch", help="Lead-screw pitch of both axes for the cyclic error (in or mm)."
+    ),
+    dt: float | None = typer.Option(None, help="Time step, s (default: converged default)."),
+    out: Path | None = typer.Option(
+        None, "--out", help="Write circle.json and circle.png into this folder."
+    ),
+    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the result as JSON."),
+    plot: Path | None = typer.Option(None, help="Draw the polar plot into this PNG."),
+    scale: float | None = typer.Option(
+        None, "--scale", help="Polar plot: radial deviation per ring, um (default: from the data)."
+    ),
+):
+    """The circular test (ISO 230-4): a design's simulated ballbar plot, or a measured one."""
+    from ..circle import measured_circular_test, simulate_circular_test
+    from ..circle.result import with_compare
+
+    units = options.choice(units.lower(), "--units", ("in", "mm"))
+    factor = 1.0 / MM if units == "mm" else 1.0
+    radius_in = options.positive(radius, "--radius") * factor
+    feed_in = options.positive(feed, "--feed") * factor
+    time_step_option(dt)
+    image_option(plot, "--plot")
+    if scale is not None:
+        options.positive(scale, "--scale")
+    if pitch is not None:
+        options.positive(pitch, "--pitch")
+    if out is not None:
+        options.output_folder(out, "--out")
+    if compare is not None and not data:
+        raise InputError("--compare: overlays a simulated test on measured data; give --data")
+    if data and (design is not None or set_) and compare is None:
+        raise InputError("--data: analyses measured runs; use --compare DESIGN to overlay one")
+    for path in data or []:
+        if not Path(path).is_file():
+            raise InputError(f"--data {path}: no such file")
+    if data:
+        pitches = (None, None) if pitch is None else (pitch * factor, pitch * factor)
+        result = measured_circular_test(data, radius_in, feed_in, units, pitches)
+        if compare is not None:
+            simulated = simulate_circular_test(
+                compare, machine, radius_in, feed_in, result.directions, dt, name=compare
+            )
+            result = with_compare(result, simulated)
+    else:
+        chosen = design_from_options(design, set_)
+        result = simulate_circular_test(
+            chosen, machine, radius_in, feed_in, directions, dt, name=design or "given by --set"
+        )
+    if out is not None:
+        import json
+
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "circle.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+        result.plot(out / "circle.png", scale_um=scale)
+    if plot is not None:
+        result.plot(plot, scale_um=scale)
+    if as_json:
+        print_json(result.to_dict())
+        return
+    print_result(result, units)
+    for written in ([out / "circle.json", out / "circle.png"] if out else []) + (
+        [plot] if plot else []
+    ):
+        console.print(f"written: {written}")
