@@ -18,6 +18,7 @@ TEMPLATES = {
     "command": "evaluate --design B --command {case}",
     "uncertainty": "montecarlo --design B --uncertainty {case} --samples 4 --out {out}",
     "peaks": "calibrate --target {case} --out {out}",
+    "circle": "circle --data {case} --radius 1 --feed 40",
 }
 CASES = sorted(
     str(p.relative_to(INPUTS)) for p in INPUTS.rglob("*") if p.is_file() and p.parent != INPUTS
