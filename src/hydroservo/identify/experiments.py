@@ -1,0 +1,219 @@
+"""Test motions to measure (``hydroservo experiment``): what each excites, as G-code and
+as a command table.
+
+Each kind is a short G-code program (G20, G90, G1 moves at their own feeds, G4 dwells,
+or a G2 circle); its command table is that program's own command, so running the
+G-code on the machine and logging the command and the slides gives the measurement that
+``identify`` fits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..command import CommandTable, command_from_contour
+from ..contour import Contour
+from ..errors import InputError
+
+__all__ = ["KINDS", "NOTES", "EXCITES", "ExperimentMotion", "make_motion", "separating_experiment"]
+
+KINDS = ("step", "ramp", "chirp", "circle", "reversal")
+NOTES = {
+    "step": "small fast moves with settles: the loop's dynamics (oil stiffness B/V, "
+    "inertias JM and JL, shaft spring KS, valve and filter lags TV, Trf, flow gain K4; "
+    "large steps reach the flow limit SQ)",
+    "ramp": "moves at several constant feeds out and back: the friction law (Coulomb TF "
+    "against viscous alpha, alphaB from the steady pressure at each speed), the leakage "
+    "and the gear ratio KG",
+    "chirp": "a circle at a frequency rising from low to high, each axis a swept sine: "
+    "the resonances (JL against KS, JM and JL against the oil stiffness B/V) and the lags",
+    "circle": "a full circle at one feed: both axes reverse twice (quadrant glitches of "
+    "friction and backlash); the usual held-out validation",
+    "reversal": "slow back-and-forth moves on each axis with settles: Coulomb friction TF "
+    "and backlash thetaD (the lost motion and the stick at every reversal)",
+}
+# Which kinds excite each machine key best (first is best).
+EXCITES = {
+    "TF": ("reversal", "ramp"),
+    "thetaD": ("reversal", "circle"),
+    "alpha": ("ramp",),
+    "alphaB": ("ramp", "chirp"),
+    "JL": ("chirp", "step"),
+    "JM": ("chirp", "step"),
+    "KS": ("chirp", "step"),
+    "B": ("chirp", "step"),
+    "V": ("chirp", "step"),
+    "Trf": ("chirp", "step"),
+    "TV": ("chirp", "step"),
+    "K4": ("step", "ramp"),
+    "KQ": ("step", "ramp"),
+    "KH": ("step", "ramp"),
+    "SQ": ("step",),
+    "SH": ("step",),
+    "K5": ("ramp", "chirp"),
+    "KG": ("ramp",),
+    "dm": ("ramp", "chirp"),
+}
+
+
+def separating_experiment(key: str, other: str | None = None) -> str:
+    """Which ``experiment --kind`` would determine ``key`` (or separate it from
+    ``other``), as a sentence."""
+    if {key, other} == {"B", "V"}:
+        return "no experiment separates B from V (the model has only B/V): fit one"
+    first = EXCITES.get(key, ("chirp",))
+    if other is None:
+        return (
+            f"measure `hydroservo experiment --kind {first[0]}` and add it with --data "
+            f"({NOTES[first[0]].split(':')[0]})"
+        )
+    second = EXCITES.get(other, ("chirp",))
+    if first[0] != second[0]:
+        return (
+            f"add measurements of `experiment --kind {first[0]}` (for {key}) and "
+            f"`--kind {second[0]}` (for {other}) with --data"
+        )
+    return (
+        f"add a `experiment --kind {first[0]}` at a second amplitude or feed, or "
+        f"`--kind {(first[1:] or second[1:] or ('step',))[0]}`, with --data"
+    )
+
+
+@dataclass(frozen=True)
+class ExperimentMotion:
+    """A test motion: the G-code program, its contour and command table, and its note.
+
+    Attributes
+    ----------
+    kind : str
+    gcode : str
+        The program text (inches).
+    contour : Contour
+    command : CommandTable
+        The program's command, s and in.
+    note : str
+        What it identifies.
+    """
+
+    kind: str
+    gcode: str
+    contour: Contour
+    command: CommandTable
+    note: str
+
+    def __repr__(self) -> str:
+        return (
+            f"ExperimentMotion({self.kind}: {len(self.contour.segments)} segments, "
+            f"{self.command.t[-1]:.3g} s)"
+        )
+
+    def to_dict(self) -> dict:
+        """Kind, duration (s), segments and the note."""
+        return {
+            "kind": self.kind,
+            "duration_s": float(self.contour.duration),
+            "segments": len(self.contour.segments),
+            "note": self.note,
+        }
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.6f}".rstrip("0").rstrip(".") if v != 0 else "0"
+
+
+def _program(kind: str, moves: list[str], start: tuple[float, float]) -> str:
+    lines = [
+        f"(hydroservo experiment --kind {kind}: {NOTES[kind]})",
+        "G20 G17 G90",
+        f"G0 X{_fmt(start[0])} Y{_fmt(start[1])}",
+        *moves,
+        "M2",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def make_motion(
+    kind: str,
+    amplitude: float | None = None,
+    feed: float | None = None,
+    cycles: int = 2,
+    frequencies: tuple[float, float] = (2.0, 40.0),
+    duration: float = 2.0,
+) -> ExperimentMotion:
+    """Build a test motion of one kind.
+
+    Parameters
+    ----------
+    kind : str
+        One of ``KINDS``.
+    amplitude : float, optional
+        Size of the motion, in (default per kind: step 0.01, ramp 0.1, chirp 0.005,
+        circle 0.1 radius, reversal 0.05).
+    feed : float, optional
+        Feed, in/min (default per kind: step 60, ramp 24 (and 6 and 1.5), circle 24,
+        reversal 6).
+    cycles : int
+        Repeats (steps, reversals).
+    frequencies : (float, float)
+        Chirp: start and end frequency, Hz.
+    duration : float
+        Chirp: its length, s.
+
+    Returns
+    -------
+    ExperimentMotion
+    """
+    from ..gcode import parse_gcode
+
+    if kind not in KINDS:
+        raise InputError(f"--kind: unknown kind {kind!r} (known: {', '.join(KINDS)})")
+    defaults = {"step": 0.01, "ramp": 0.1, "chirp": 0.005, "circle": 0.1, "reversal": 0.05}
+    feeds = {"step": 60.0, "ramp": 24.0, "chirp": 0.0, "circle": 24.0, "reversal": 6.0}
+    a = defaults[kind] if amplitude is None else float(amplitude)
+    f = feeds[kind] if feed is None else float(feed)
+    if not (0 < a <= 10):
+        raise InputError(f"--amplitude: must be > 0 and at most 10 in, got {a:g}")
+    if kind != "chirp" and not (0 < f <= 1000):
+        raise InputError(f"--feed: must be > 0 and at most 1000 in/min, got {f:g}")
+    if not (isinstance(cycles, int) and 1 <= cycles <= 100):
+        raise InputError(f"--cycles: must be a whole number 1 .. 100, got {cycles!r}")
+    moves: list[str] = []
+    start = (0.0, 0.0)
+    if kind == "step":
+        for _ in range(cycles):
+            for axis in ("X", "Y"):
+                moves += [f"G1 {axis}{_fmt(a)} F{_fmt(f)}", "G4 P0.25"]
+                moves += [f"G1 {axis}0 F{_fmt(f)}", "G4 P0.25"]
+    elif kind == "ramp":
+        for speed in (f, f / 4, f / 16):
+            moves += [f"G1 X{_fmt(a)} Y{_fmt(a / 2)} F{_fmt(speed)}", "G4 P0.1"]
+            moves += [f"G1 X0 Y0 F{_fmt(speed)}", "G4 P0.1"]
+    elif kind == "reversal":
+        for _ in range(cycles):
+            for axis in ("X", "Y"):
+                moves += [f"G1 {axis}{_fmt(a)} F{_fmt(f)}", "G4 P0.1"]
+                moves += [f"G1 {axis}{_fmt(-a)}", "G4 P0.1", f"G1 {axis}0"]
+    elif kind == "circle":
+        start = (a, 0.0)
+        moves = [f"G2 X{_fmt(a)} Y0 I{_fmt(-a)} J0 F{_fmt(f)}"]
+    else:  # chirp: a circle at a rising frequency, in chords of 2 ms
+        f0, f1 = frequencies
+        if not (0 < f0 < f1 <= 200):
+            raise InputError(f"--frequencies: need 0 < start < end <= 200 Hz, got {f0}:{f1}")
+        if not (0.1 <= duration <= 60):
+            raise InputError(f"--duration: must be 0.1 .. 60 s, got {duration:g}")
+        t = np.arange(0.0, duration + 1e-12, 0.002)
+        phase = 2 * math.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t**2)
+        x, y = a * np.sin(phase), a * np.cos(phase) - a
+        start = (0.0, 0.0)
+        for k in range(1, t.size):
+            step = math.hypot(x[k] - x[k - 1], y[k] - y[k - 1])
+            speed = 60.0 * step / (t[k] - t[k - 1])
+            moves.append(f"G1 X{x[k]:.7f} Y{y[k]:.7f} F{speed:.4f}")
+    text = _program(kind, moves, start)
+    contour = parse_gcode(text, f"experiment --kind {kind}")
+    command = command_from_contour(contour, contour.duration)
+    return ExperimentMotion(kind, text, contour, command, NOTES[kind])
