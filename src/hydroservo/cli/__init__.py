@@ -19,6 +19,8 @@ from . import (  # noqa: F401  (each module registers its command)
     calibrate,
     circle,
     evaluate,
+    experiment,
+    identify,
     margins,
     montecarlo,
     optimize,

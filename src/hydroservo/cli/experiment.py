@@ -1,0 +1,59 @@
+"""``hydroservo experiment``: a test motion to measure, as G-code and a command table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .. import options
+from ..errors import InputError
+from .common import FLAG, app, console, print_json
+
+
+@app.command()
+def experiment(
+    kind: str = typer.Option(
+        ...,
+        "--kind",
+        help="step, ramp, chirp, circle or reversal (what each identifies: see the printed note).",
+    ),
+    out: Path = typer.Option(..., "--out", help="Write the G-code here (e.g. test.nc)."),
+    command: Path | None = typer.Option(
+        None,
+        "--command",
+        help="Write its command table here (CSV t_s,xc_in,yc_in; default: next to --out, .csv).",
+    ),
+    amplitude: float | None = typer.Option(None, help="Size of the motion, in."),
+    feed: float | None = typer.Option(None, help="Feed, in/min."),
+    cycles: int = typer.Option(2, help="Repeats (step, reversal)."),
+    frequencies: str = typer.Option("2:40", help="Chirp: START:END, Hz."),
+    duration: float = typer.Option(2.0, help="Chirp: length, s."),
+    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print a JSON summary."),
+):
+    """Write a test motion that excites what is to be identified (G-code + command table)."""
+    from ..identify.experiments import KINDS, make_motion
+
+    options.choice(kind, "--kind", KINDS, "kind")
+    options.output_file(out, "--out", ("nc", "ngc", "gcode", "tap"))
+    table = out.with_suffix(".csv") if command is None else command
+    options.output_file(table, "--command", ("csv",))
+    options.same_file({"--out": out, "--command": table})
+    low, sep, high = frequencies.partition(":")
+    try:
+        band = (float(low), float(high))
+    except ValueError:
+        raise InputError(f"--frequencies: expected START:END in Hz, got {frequencies!r}") from None
+    if not sep:
+        raise InputError(f"--frequencies: expected START:END in Hz, got {frequencies!r}")
+    motion = make_motion(kind, amplitude, feed, cycles, band, duration)
+    out.write_text(motion.gcode, encoding="utf-8")
+    motion.command.write_csv(table)
+    summary = {**motion.to_dict(), "gcode": str(out), "command": str(table)}
+    if as_json:
+        print_json(summary)
+    else:
+        console.print(f"{kind}: {motion.note}", markup=False)
+        console.print(
+            f"written {out} (G-code, {summary['duration_s']:.3g} s) and {table} (command table)"
+        )

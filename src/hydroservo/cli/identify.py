@@ -1,0 +1,174 @@
+"""``hydroservo identify``: fit machine parameters to measured traces."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from .. import options
+from ..errors import InputError
+from .common import FLAG, MachineOption, _fmt, app, console, print_json, time_step_option
+
+
+def split_data(item: str, option: str) -> tuple[Path, str | None]:
+    """``file.csv`` or ``file.csv:design.toml`` -> (path, design or None)."""
+    if Path(item).is_file():
+        return Path(item), None
+    path, sep, design = item.rpartition(":")
+    if sep and path and Path(path).is_file():
+        return Path(path), design
+    raise InputError(f"{option} {item}: no such measurement file")
+
+
+def parse_noise(items: list[str] | None) -> dict[str, float]:
+    """``["x=2e-6", ...]`` -> ``{"x": 2e-6}`` (a signal's noise level, its unit)."""
+    from ..measurement import SIGNALS
+
+    noise = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in SIGNALS:
+            raise InputError(
+                f"--noise {item!r}: expected SIGNAL=LEVEL with SIGNAL one of {', '.join(SIGNALS)}"
+            )
+        noise[name] = options.positive(_number(text, "--noise"), f"--noise {name}")
+    return noise
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{option}: {text!r} is not a number") from None
+
+
+def print_result(result) -> None:
+    """The estimates, their intervals, warnings and validation, readably."""
+    table = Table(title="Identified parameters")
+    for column in ("parameter", "start", "estimate", "95 % interval", "from"):
+        table.add_column(column, justify="left" if column in ("parameter", "from") else "right")
+    for p in result.parameters:
+        table.add_row(
+            p.name,
+            _fmt(p.start),
+            _fmt(p.value),
+            f"[{_fmt(p.ci95[0])}, {_fmt(p.ci95[1])}]",
+            p.interval,
+        )
+    console.print(table)
+    for info in result.experiments:
+        rms = ", ".join(f"{k} {v:.3g}" for k, v in info["residual_rms"].items())
+        console.print(f"{info['label']}: residual RMS {rms}")
+    v = result.validation
+    if v is not None:
+        console.print(
+            f"validation {v['source']}: following-error fit "
+            f"{_fmt(v['following_error_fit_pct_before'], '.2f')} % -> "
+            f"{_fmt(v['following_error_fit_pct_after'], '.2f')} %"
+            + (
+                f", path-error fit {_fmt(v['path_error_fit_pct_before'], '.2f')} % -> "
+                f"{_fmt(v['path_error_fit_pct_after'], '.2f')} %"
+                if "path_error_fit_pct_before" in v
+                else ""
+            )
+        )
+    for w in result.warnings:
+        console.print(f"warning: {w}", markup=False)
+    console.print(
+        f"fit: {result.fit_info['cost_evaluations']} simulations, "
+        f"{result.fit_info['elapsed_s']:.3g} s"
+    )
+
+
+@app.command()
+def identify(
+    data: list[str] = typer.Option(
+        ...,
+        "--data",
+        help="A measured experiment: CSV t,xc,yc,x,y (s, in) with optional "
+        "vx,vy,px,py,ix,iy; FILE:DESIGN for one run with its own design (repeatable).",
+    ),
+    design: str | None = typer.Option(
+        None, "--design", "-d", help="The design the experiments ran with (file or A, B)."
+    ),
+    machine: str = MachineOption,
+    fit: str = typer.Option(
+        "TF,thetaD,JL,B", "--fit", help="Machine keys to fit, comma-separated (TF.x: one axis)."
+    ),
+    bound: list[str] | None = typer.Option(
+        None, "--bound", help="NAME=LOW:HIGH (default: a factor 10 of the start; repeatable)."
+    ),
+    per_axis: bool = typer.Option(
+        False, "--per-axis", metavar=FLAG, help="Fit every key on x and y separately."
+    ),
+    validate: str | None = typer.Option(
+        None, "--validate", help="A held-out measurement (FILE or FILE:DESIGN) to predict."
+    ),
+    units: str | None = typer.Option(
+        None, "--units", help="in or mm: the unit of positions without a unit of their own."
+    ),
+    noise: list[str] | None = typer.Option(
+        None, "--noise", help="SIGNAL=LEVEL, a known noise level (default: from the data)."
+    ),
+    global_evaluations: int | None = typer.Option(
+        None, "--global-evaluations", help="CMA-ES evaluations (default 40 per parameter)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the global stage."),
+    dt: float | None = typer.Option(None, help="Simulation time step, s."),
+    out: Path | None = typer.Option(
+        None, "--out", help="Write machine.toml, identify.json, report.md here."
+    ),
+    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print identify.json."),
+):
+    """Fit machine parameters to measured traces, with 95 % intervals and validation."""
+    from ..design import as_design
+    from ..identify import identify as run_identify
+    from ..identify.parameters import parse_bounds
+    from ..measurement import load_measurement
+
+    step = time_step_option(dt)
+    if units is not None:
+        options.choice(units, "--units", ("in", "mm"), "unit")
+    if out is not None:
+        options.output_folder(out, "--out")
+    if global_evaluations is not None:
+        options.count(global_evaluations, "--global-evaluations", minimum=0)
+    names = [n for n in fit.split(",") if n.strip()]
+    if not names:
+        raise InputError("--fit: give at least one machine key, e.g. --fit TF,thetaD")
+    experiments = []
+    for item in data:
+        path, own = split_data(item, "--data")
+        m = load_measurement(path, units)
+        experiments.append((m, as_design(own)) if own else m)
+    if design is None and any(not isinstance(e, tuple) for e in experiments):
+        raise InputError("no design: give --design FILE (or A, B), or --data FILE:DESIGN")
+    held_out = None
+    if validate is not None:
+        path, own = split_data(validate, "--validate")
+        m = load_measurement(path, units)
+        held_out = (m, as_design(own)) if own else m
+    result = run_identify(
+        experiments,
+        design=None if design is None else as_design(design),
+        machine=machine,
+        fit_names=names,
+        per_axis=per_axis,
+        bounds=parse_bounds(bound),
+        noise=parse_noise(noise),
+        validate=held_out,
+        global_evaluations=global_evaluations,
+        seed=seed,
+        dt=step,
+    )
+    if out is not None:
+        result.save(out)
+    if as_json:
+        print_json(result.to_dict())
+    else:
+        print_result(result)
+        if out is not None:
+            console.print(f"written to {out}: machine.toml, identify.json, report.md")
