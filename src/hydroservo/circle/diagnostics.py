@@ -72,15 +72,16 @@ def _columns(run: CircleRun, angles: np.ndarray):
     }, (np.ones_like(angles), c, s)
 
 
-def _cyclic_columns(radius: float, angles: np.ndarray, pitch_x: float, pitch_y: float):
+def _cyclic_columns(radius: float, angles: np.ndarray, pitch_x, pitch_y):
+    """The cyclic-error columns of the axes whose pitch is known (None: left out)."""
     c, s = np.cos(angles), np.sin(angles)
-    kx, ky = 2 * math.pi / pitch_x, 2 * math.pi / pitch_y
-    return {
-        "cyc_xs": np.sin(kx * radius * c) * c,
-        "cyc_xc": np.cos(kx * radius * c) * c,
-        "cyc_ys": np.sin(ky * radius * s) * s,
-        "cyc_yc": np.cos(ky * radius * s) * s,
-    }
+    out = {}
+    for axis, pitch, lever in (("x", pitch_x, c), ("y", pitch_y, s)):
+        if pitch is not None:
+            k = 2 * math.pi / pitch
+            out[f"cyc_{axis}s"] = np.sin(k * radius * lever) * lever
+            out[f"cyc_{axis}c"] = np.cos(k * radius * lever) * lever
+    return out
 
 
 def _design(runs, grids, pitches):
@@ -105,7 +106,8 @@ def _design(runs, grids, pitches):
 def _fit(runs, grids, pitches):
     a, names = _design(runs, grids, pitches)
     b = np.concatenate([dr for _, dr in grids])
-    coef, *_ = np.linalg.lstsq(a, b, rcond=None)
+    # the normal equations (a few columns, thousands of rows), solved as least squares
+    coef, *_ = np.linalg.lstsq(a.T @ a, a.T @ b, rcond=None)
     residual = b - a @ coef
     steps = [k for k, name in enumerate(names) if name.startswith("backlash")]
     smooth = a @ coef - a[:, steps] @ coef[steps]
@@ -118,9 +120,12 @@ def _scan_pitch(runs, grids, residual, axis: str) -> float:
     radius = runs[0].radius_in
     low, high, ratio = PITCH_SCAN
     pitches = radius * np.exp(np.arange(math.log(low), math.log(high), math.log1p(ratio)))
-    angles = np.concatenate([g[0] for g in grids])
+    # every run is on the same grid: one set of columns, the runs' residuals added up
+    # (every other grid point is enough to find the pitch)
+    angles = grids[0][0][::2]
+    residual = np.sum(np.split(residual, len(runs)), axis=0)[::2] / len(runs)
     lever = np.cos(angles) if axis == "x" else np.sin(angles)
-    position = radius * lever if axis == "x" else radius * np.sin(angles)
+    position = radius * lever
     phase = np.exp(1j * np.outer(2 * math.pi / pitches, position))  # e^(i k x)
     # per pitch: the 2x2 Gram matrix of (sin kx, cos kx) * lever and the projections
     w2 = lever * lever
@@ -176,14 +181,15 @@ def diagnose(
     """
     grids = [run.on_grid(GRID_STEP_DEG) for run in runs]
     radius = runs[0].radius_in
-    _, _, model, _ = _fit(runs, grids, None)
-    residual = np.concatenate([dr for _, dr in grids]) - model
-    pitches = [
-        given or _scan_pitch(runs, grids, residual, axis) for axis, given in zip("xy", pitch_in)
-    ]
-    for axis, given in enumerate(pitch_in):
+    observed = np.concatenate([dr for _, dr in grids])
+    pitches = list(pitch_in)
+    for axis, given in enumerate(pitch_in):  # one axis at a time, the other's fitted
         if not given:
+            residual = observed - _fit(runs, grids, tuple(pitches))[2]
+            pitches[axis] = _scan_pitch(runs, grids, residual, "xy"[axis])
             pitches[axis] = _refined_pitch(runs, grids, pitches, axis)
+    if not any(pitch_in):  # x again, now with y's cyclic error fitted
+        pitches[0] = _refined_pitch(runs, grids, pitches, 0)
     coef, _, model, smooth = _fit(runs, grids, tuple(pitches))
     both = len(runs) == 2
     omega = feed_in_per_min / 60.0 / radius

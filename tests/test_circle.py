@@ -1,0 +1,345 @@
+"""The circular test (ISO 230-4): figures against linear theory, injected geometric faults
+recovered, convergence in dt, speed, measured data and the command line."""
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+import hydroservo as hs
+from hydroservo.circle import (
+    circle_contour,
+    measured_circular_test,
+    parse_circle_spec,
+    simulate_circular_test,
+)
+from hydroservo.design import as_design
+from hydroservo.errors import InputError
+from hydroservo.linear import axis_state_space
+from hydroservo.machine import Machine
+
+R, F = 1.0, 40.0
+OMEGA = F / 60.0 / R
+
+
+def linear_with(errors=None, x=None):
+    data = {"geometric_errors": errors or {}}
+    if x:
+        data["x"] = x
+    return Machine.from_mapping(data, source="test", base=hs.load_machine("linear"))
+
+
+def closed_loop(axis, design, s):
+    a, b, c, _ = axis_state_space(axis, as_design(design))
+    return complex((c @ np.linalg.solve(s * np.eye(8) - a, b))[0, 0])
+
+
+def ramp_lag(axis, design):
+    """Steady ramp-following error / speed of the linear axis: -G'(0) = C A^-2 B, s."""
+    a, b, c, _ = axis_state_space(axis, as_design(design))
+    return float((c @ np.linalg.solve(a, np.linalg.solve(a, b)))[0, 0])
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return simulate_circular_test("A", linear_with(), R, F)
+
+
+# radial size (in) of what each estimate stands for, for crosstalk
+def radial_effects(f):
+    return {
+        "scale": R * abs(f["scale_mismatch"]["ppm"]) * 1e-6 / 2,
+        "squareness": R * abs(f["squareness"]["urad"]) * 1e-6 / 2,
+        "cyclic_x": f["cyclic_error"]["x_amplitude_in"],
+        "cyclic_y": f["cyclic_error"]["y_amplitude_in"],
+        "backlash_x": abs(f["backlash"]["x_in"]) / 2,
+        "backlash_y": abs(f["backlash"]["y_in"]) / 2,
+        "mismatch": R * OMEGA * abs(f["servo_mismatch_ms"]) * 1e-3 / 2,
+    }
+
+
+def test_command_is_lead_in_data_arc_overrun():
+    for direction, turn in (("ccw", 1), ("cw", -1)):
+        c = circle_contour(R, F, direction)
+        assert c.segments[0].start == (R, 0.0)
+        assert [round(math.degrees(s.sweep)) for s in c.segments] == [90, 360, 90]
+        assert all(s.direction == direction for s in c.segments)
+        assert c.segments[1].start == pytest.approx((0.0, turn * R))
+        assert c.start_velocity == pytest.approx((0.0, turn * F / 60.0))
+
+
+def test_mean_radius_change_is_the_closed_loop_gain(clean):
+    g = closed_loop(hs.load_machine("linear").x, "A", 1j * OMEGA)
+    theory = R * (abs(g) - 1.0)
+    measured = clean.figures["mean_radius_change"]["in"]
+    assert theory < 0 and abs(theory) > 1e-5
+    assert measured == pytest.approx(theory, rel=0.01)
+    # equal axes, no faults: a circle of that radius, both ways
+    assert clean.figures["G_b"] < 1e-3 * abs(theory)
+    assert clean.figures["F_max_ccw"] == pytest.approx(theory, rel=0.01)
+
+
+def test_faster_feed_mean_radius_change():
+    feed, radius = 200.0, 0.5
+    result = simulate_circular_test("A", "linear", radius, feed, "ccw")
+    g = closed_loop(hs.load_machine("linear").x, "A", 1j * feed / 60.0 / radius)
+    theory = radius * (abs(g) - 1.0)
+    assert result.figures["mean_radius_change"]["in"] == pytest.approx(theory, rel=0.01)
+
+
+def test_servo_mismatch_is_the_difference_of_the_ramp_lags():
+    machine = linear_with(x={"K5": 1.2 * 0.00318})  # more tachometer feedback: more lag
+    lag_x, lag_y = ramp_lag(machine.x, "A"), ramp_lag(machine.y, "A")
+    expected_ms = 1e3 * (lag_x - lag_y)
+    assert expected_ms > 2.0
+    result = simulate_circular_test("A", machine, R, F)
+    assert result.figures["servo_mismatch_ms"] == pytest.approx(expected_ms, rel=0.10)
+    # and the other way round: x faster than y
+    machine = linear_with(x={"K5": 0.8 * 0.00318})
+    expected_ms = 1e3 * (ramp_lag(machine.x, "A") - ramp_lag(machine.y, "A"))
+    assert expected_ms < 0
+    result = simulate_circular_test("A", machine, R, F)
+    assert result.figures["servo_mismatch_ms"] == pytest.approx(expected_ms, rel=0.10)
+
+
+FAULTS = {
+    "scale": ({"scale_x_ppm": 20.0}, {"scale": R * 20e-6 / 2}),
+    "squareness": ({"squareness_urad": -30.0}, {"squareness": R * 30e-6 / 2}),
+    "cyclic": (
+        {
+            "cyclic_x_amplitude_in": 1e-4,
+            "cyclic_x_pitch_in": 0.2,
+            "cyclic_y_amplitude_in": 5e-5,
+            "cyclic_y_pitch_in": 0.25,
+        },
+        {"cyclic_x": 1e-4, "cyclic_y": 5e-5},
+    ),
+}
+
+
+def check_recovered(figures, errors, injected):
+    effects = radial_effects(figures)
+    for key, size in injected.items():
+        assert effects[key] == pytest.approx(size, rel=0.05), key
+    smallest = min(injected.values())
+    for key, value in effects.items():
+        if key not in injected:
+            assert value < 0.10 * smallest, (key, value, smallest)
+    if "scale_x_ppm" in errors:
+        assert figures["scale_mismatch"]["ppm"] == pytest.approx(errors["scale_x_ppm"], rel=0.05)
+    if "squareness_urad" in errors:
+        assert figures["squareness"]["urad"] == pytest.approx(errors["squareness_urad"], rel=0.05)
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_each_geometric_fault_recovered_alone(fault):
+    errors, injected = FAULTS[fault]
+    result = simulate_circular_test("A", linear_with(errors), R, F)
+    check_recovered(result.figures, errors, injected)
+
+
+def test_geometric_faults_recovered_together():
+    errors, injected = {}, {}
+    for e, i in FAULTS.values():
+        errors.update(e)
+        injected.update(i)
+    result = simulate_circular_test("A", linear_with(errors), R, F)
+    check_recovered(result.figures, errors, injected)
+    assert result.figures["cyclic_error"]["x_pitch_in"] == 0.2  # the machine's, given
+
+
+def test_cyclic_pitch_found_by_scanning_measured_data(tmp_path):
+    errors, injected = FAULTS["cyclic"]
+    simulated = simulate_circular_test("A", linear_with(errors), R, F)
+    paths = []
+    for run in simulated.runs:  # encoder files in mm, as a user would have them
+        path = tmp_path / f"run-{run.direction}.csv"
+        table = np.column_stack([run.t_s, run.x_in * 25.4, run.y_in * 25.4])
+        np.savetxt(path, table, delimiter=",", header="t_s,x_mm,y_mm", comments="", fmt="%.12g")
+        paths.append(path)
+    measured = measured_circular_test(paths, R, F)
+    f = measured.figures
+    assert f["cyclic_error"]["x_pitch_in"] == pytest.approx(0.2, rel=0.01)
+    assert f["cyclic_error"]["y_pitch_in"] == pytest.approx(0.25, rel=0.01)
+    check_recovered(f, errors, injected)
+    for key in ("G_b", "H", "G_ccw", "F_max_cw"):
+        assert f[key] == pytest.approx(simulated.figures[key], rel=1e-6, abs=1e-9)
+
+
+def test_figures_converge_in_dt():
+    coarse = simulate_circular_test("A", "paper", R, F)
+    fine = simulate_circular_test("A", "paper", R, F, dt=hs.evaluate.__globals__["DEFAULT_DT"] / 4)
+    for key in ("G_ccw", "G_cw", "G_b", "H", "F_max_ccw", "F_max_cw", "F_min_ccw", "F_min_cw"):
+        assert coarse.figures[key] == pytest.approx(fine.figures[key], rel=0.01), key
+    assert coarse.completed and fine.completed
+
+
+def test_two_directions_run_in_under_a_second(clean):
+    simulate_circular_test("A", "paper", R, F)  # warm
+    best = math.inf
+    for _ in range(3):  # the best of three: the machine is shared
+        start = time.perf_counter()
+        simulate_circular_test("A", "paper", R, F)
+        best = min(best, time.perf_counter() - start)
+    assert best < 1.0
+
+
+def test_paper_machine_shows_spikes_and_lost_motion():
+    result = simulate_circular_test("A", "paper", R, F)
+    f = result.figures
+    spikes = f["reversal_spikes"]
+    assert len(spikes) == 8
+    assert {(s["direction"], s["angle_deg"]) for s in spikes} == {
+        (d, a) for d in ("ccw", "cw") for a in (0.0, 90.0, 180.0, 270.0)
+    }
+    # friction makes outward quadrant spikes at every reversal
+    assert all(s["height_in"] > 0.5 * f["F_max_ccw"] for s in spikes)
+    assert all(0 < s["width_deg"] < 25 for s in spikes)
+    assert f["backlash"]["x_in"] > 0 and f["backlash"]["y_in"] > 0
+
+
+def test_ballbar_angle_dr_and_t_dr_data(tmp_path):
+    simulated = simulate_circular_test("A", "paper", R, F)
+    ccw, cw = simulated.runs
+    a = tmp_path / "ccw.csv"
+    np.savetxt(
+        a,
+        np.column_stack([np.degrees(ccw.theta), ccw.dr_in * 25.4e3]),
+        delimiter=",",
+        header="angle_deg,dr_um",
+        comments="",
+        fmt="%.12g",
+    )
+    b = tmp_path / "run-cw.csv"
+    np.savetxt(
+        b,
+        np.column_stack([cw.t_s - cw.t_s[0], cw.dr_in]),
+        delimiter=",",
+        header="t,dr",
+        comments="",
+        fmt="%.12g",
+    )
+    measured = measured_circular_test([b, a], R, F)
+    assert measured.directions == ("ccw", "cw")
+    for key in ("G_ccw", "F_max_ccw", "F_min_ccw"):
+        assert measured.figures[key] == pytest.approx(simulated.figures[key], rel=1e-3)
+    # t,dr is placed in angle at the nominal feed: the servo's lag shifts it slightly
+    assert measured.figures["H"] == pytest.approx(simulated.figures["H"], rel=0.05)
+
+
+def test_one_direction_says_what_it_cannot_estimate():
+    result = simulate_circular_test("A", "linear", R, F, "cw")
+    d = result.to_dict()
+    assert d["servo_mismatch_ms"] is None and "needs both" in d["servo_mismatch_method"]
+    assert d["H"] is None and "G_ccw" not in d
+    assert "one direction" in d["squareness"]["method"]
+
+
+def test_circle_spec():
+    assert parse_circle_spec("circle:R=1,F=40") == (1.0, 40.0, ("ccw",))
+    r, f, d = parse_circle_spec("circle:R=25.4,F=1016,units=mm,dir=both")
+    assert (r, f, d) == (pytest.approx(1.0), pytest.approx(40.0), ("ccw", "cw"))
+    assert parse_circle_spec("paper") is None
+    for bad in ("circle:R=0", "circle:Q=1", "circle:R=x", "circle:dir=up", "circle:R"):
+        with pytest.raises(InputError, match="circle"):
+            parse_circle_spec(bad)
+
+
+def test_cli_json_plot_and_out(cli, tmp_path):
+    plot = tmp_path / "c.png"
+    result = cli("circle", "--design", "A", "--machine", "linear", "--json", "--plot", str(plot))
+    assert result.returncode == 0, result
+    data = json.loads(result.stdout)
+    for key in (
+        "F_max_ccw",
+        "F_min_ccw",
+        "F_max_cw",
+        "F_min_cw",
+        "G_ccw",
+        "G_cw",
+        "G_b",
+        "H",
+        "servo_mismatch_ms",
+        "reversal_spikes",
+        "backlash",
+        "squareness",
+        "scale_mismatch",
+        "cyclic_error",
+        "mean_radius_change",
+    ):
+        assert key in data, key
+    for key in ("backlash", "squareness", "scale_mismatch", "cyclic_error", "mean_radius_change"):
+        assert data[key]["method"]
+    assert plot.stat().st_size > 10_000
+    out = tmp_path / "out"
+    mm = cli(
+        "circle",
+        "--design",
+        "A",
+        "--units",
+        "mm",
+        "--radius",
+        "25.4",
+        "--feed",
+        "1016",
+        "--out",
+        str(out),
+    )
+    assert mm.returncode == 0, mm
+    assert "mils" not in mm.stdout and "um" in mm.stdout
+    saved = json.loads((out / "circle.json").read_text())
+    assert saved["radius_in"] == pytest.approx(1.0) and saved["feed_in_per_min"] == pytest.approx(
+        40
+    )
+    assert (out / "circle.png").is_file()
+
+
+def test_cli_measured_with_compare(cli, tmp_path):
+    simulated = simulate_circular_test("A", "paper", R, F)
+    paths = []
+    for run in simulated.runs:
+        path = tmp_path / f"{run.direction}.csv"
+        np.savetxt(
+            path,
+            np.column_stack([run.t_s, run.x_in, run.y_in]),
+            delimiter=",",
+            header="t,x,y",
+            comments="",
+            fmt="%.12g",
+        )
+        paths += ["--data", str(path)]
+    result = cli("circle", *paths, "--compare", "B", "--json")
+    assert result.returncode == 0, result
+    data = json.loads(result.stdout)
+    assert data["G_b"] == pytest.approx(simulated.figures["G_b"], rel=1e-6)
+    assert data["compare"]["source"].startswith("design B")
+    assert data["compare"]["G_b"] != pytest.approx(data["G_b"], rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--design", "A", "--radius", "0"), "--radius"),
+        (("--design", "A", "--feed", "nan"), "--feed"),
+        (("--design", "A", "--units", "cm"), "--units"),
+        (("--design", "A", "--directions", "up"), "directions"),
+        (("--design", "A", "--plot", "c.txt"), "--plot"),
+        (("--compare", "A"), "--compare"),
+        (("--data", "missing.csv"), "no such file"),
+        (("--design", "A", "--scale", "-1"), "--scale"),
+    ],
+)
+def test_cli_bad_options(cli, tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    result = cli("circle", *args)
+    assert result.returncode == 2, result
+    assert result.stderr.startswith("error: ") and message in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_result_repr_and_plot(clean):
+    assert "G_b=" in repr(clean) and "um" in repr(clean)
+    drawn = clean.plot()
+    assert len(drawn.axes) == 2 and len(drawn.artists) == 2
