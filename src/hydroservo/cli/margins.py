@@ -1,14 +1,15 @@
-"""``hydroservo margins``: the linearised loops' margins, crossovers and poles."""
+"""``hydroservo margins``: the linearised loops' margins, crossovers, poles and closed-loop
+figures (bandwidth, Kv, following error, resonance peaks, disk margins)."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
 from rich.table import Table
 
 from ..errors import InputError
-from ..files import json_ready
 from .common import (
     FLAG,
     DesignOption,
@@ -22,75 +23,128 @@ from .common import (
     print_json,
 )
 
+LOOPS = ("velocity", "position")
+
 
 @app.command()
 def margins(
     design: str | None = DesignOption,
     set_: list[str] | None = SetOption,
     machine: str = MachineOption,
+    contour: str = typer.Option(
+        "paper", help="Contour file or shipped name whose feed the following error is at."
+    ),
     gm_min: float = typer.Option(6.0, "--gm-min", help="Gain margin every loop must have, dB."),
     pm_min: float = typer.Option(45.0, "--pm-min", help="Phase margin every loop must have, deg."),
     bode: Path | None = typer.Option(
-        None, "--bode", help="Draw the Bode plot of both loops here (PNG, SVG or PDF)."
+        None,
+        "--bode",
+        help="Draw the Bode plot of both loops here (PNG, SVG or PDF): open loops with "
+        "their margins marked, closed loops dash-dotted.",
     ),
-    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the margins as JSON."),
+    in_hz: bool = typer.Option(
+        False, "--hz", metavar=FLAG, help="Frequencies in Hz in the tables and the plot."
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", metavar=FLAG, help="Print the margins as JSON (rad/s and Hz)."
+    ),
 ):
-    """Gain and phase margins, crossovers and closed-loop poles of the linearised loops."""
+    """Gain and phase margins, crossovers, closed-loop poles, bandwidth, Kv, following
+    error, resonance peaks and disk margins of the linearised loops."""
+    from ..loaders import load_contour
     from ..stability import margins as loop_margins
     from .common import _stability_option
 
     image_option(bode, "--bode")
     requirement = _stability_option(False, gm_min, pm_min)
     chosen = design_from_options(design, set_)
+    path_contour = load_contour(contour)
     try:
-        result = loop_margins(chosen, machine, requirement=requirement, compare=True)
+        result = loop_margins(
+            chosen, machine, requirement=requirement, compare=True, contour=path_contour
+        )
+        data = result.to_dict()  # every figure computed before anything is written
     except InputError as exc:
         raise InputError(f"--machine {machine}: {exc}") from None
     if bode is not None:
-        result.plot(path=bode)
+        result.plot(path=bode, hz=in_hz, closed_loop=True)
     if as_json:
-        print_json(json_ready(result.to_dict()))
+        print_json(data)
         return
-    table = Table(title="Loop margins (rigid shaft; shaft spring for comparison)")
-    for col in (
-        "axis",
-        "loop",
-        "GM dB",
-        "PM deg",
-        "w_gc rad/s",
-        "w_pc rad/s",
-        "closed loop",
-        "meets",
-        "spring GM dB",
-        "spring PM deg",
-    ):
-        table.add_column(col, justify="right")
-    for a in result.axis_names:
-        for loop in ("velocity", "position"):
-            lr, ls = result.loop(a, loop, "rigid"), result.loop(a, loop, "spring")
-            table.add_row(
-                a,
-                loop,
-                f"{lr.gain_margin_db:.2f}",
-                f"{lr.phase_margin_deg:.2f}",
-                _fmt(lr.gain_crossover, ".1f"),
-                _fmt(lr.phase_crossover, ".1f"),
-                "stable" if lr.closed_loop_stable else "UNSTABLE",
-                "yes" if requirement.loop_met(lr) else "NO",
-                f"{ls.gain_margin_db:.2f}",
-                f"{ls.phase_margin_deg:.2f}",
-            )
+    scale, unit = (1 / (2 * math.pi), "Hz") if in_hz else (1.0, "rad/s")
+    _print_margins(result, requirement, scale, unit)
+    _print_closed_loops(result, scale, unit)
+    if bode is not None:
+        console.print(f"Bode plot written to {bode}")
+
+
+def _loop_table(title: str, result) -> tuple[Table, list[tuple[str, str]]]:
+    """A table with one column per axis and loop (rows: quantities)."""
+    columns = [(a, loop) for a in result.axis_names for loop in LOOPS]
+    table = Table(title=title)
+    table.add_column("", justify="left")
+    for a, loop in columns:
+        table.add_column(f"{a} {loop}", justify="right")
+    return table, columns
+
+
+def _print_margins(result, requirement, scale: float, unit: str) -> None:
+    table, columns = _loop_table("Loop margins (rigid shaft; shaft spring for comparison)", result)
+    rigid = [result.loop(a, loop, "rigid") for a, loop in columns]
+    spring = [result.loop(a, loop, "spring") for a, loop in columns]
+    rows = (
+        ("gain margin (dB)", [f"{m.gain_margin_db:.2f}" for m in rigid]),
+        ("phase margin (deg)", [f"{m.phase_margin_deg:.2f}" for m in rigid]),
+        (f"gain crossover ({unit})", [_fmt(m.gain_crossover * scale, ".4g") for m in rigid]),
+        (f"phase crossover ({unit})", [_fmt(m.phase_crossover * scale, ".4g") for m in rigid]),
+        ("closed loop", ["stable" if m.closed_loop_stable else "UNSTABLE" for m in rigid]),
+        ("meets requirement", ["yes" if requirement.loop_met(m) else "NO" for m in rigid]),
+        ("shaft spring: GM (dB)", [f"{m.gain_margin_db:.2f}" for m in spring]),
+        ("shaft spring: PM (deg)", [f"{m.phase_margin_deg:.2f}" for m in spring]),
+    )
+    for label, cells in rows:
+        table.add_row(label, *cells)
     console.print(table)
     console.print(
         f"meets {requirement.gain_margin_db:g} dB / {requirement.phase_margin_deg:g} "
         "deg on both loops: " + ("yes" if result.meets_requirement else "[red]no[/]")
     )
     for a in result.axis_names:
-        for loop in ("velocity", "position"):
+        for loop in LOOPS:
             poles = sorted(result.loop(a, loop, "rigid").poles, key=lambda p: -p.real)[:4]
             console.print(
                 f"{a} {loop} loop, slowest closed-loop poles: "
                 + ", ".join(f"{p.real:.1f}{p.imag:+.1f}j" for p in poles)
             )
-    if bode is not None:
-        console.print(f"Bode plot written to {bode}")
+
+
+def _print_closed_loops(result, scale: float, unit: str) -> None:
+    table, columns = _loop_table("Closed loops T = L/(1+L) (rigid shaft)", result)
+    figures = [result.closed_loop(a, loop, "rigid") for a, loop in columns]
+    feed = result.feed_in_per_s
+    errors = [
+        _fmt(1e3 * result.following_error_in(a, "rigid"), ".4g") if loop == "position" else "-"
+        for a, loop in columns
+    ]
+    rows = (
+        (f"bandwidth, -3 dB ({unit})", [_fmt(f.bandwidth * scale, ".4g") for f in figures]),
+        ("L(0)", ["inf" if f.dc_gain == math.inf else _fmt(f.dc_gain, ".4g") for f in figures]),
+        ("Kv (1/s)", [_fmt(f.kv, ".4g") for f in figures]),
+        (f"following error at {feed * 60:g} in/min (mil)", errors),
+        (
+            f"resonance peaks (dB at {unit})",
+            [
+                ", ".join(
+                    f"{p.gain_db:.2f} at {p.frequency * scale:.4g}" for p in f.resonance_peaks
+                )
+                or "none"
+                for f in figures
+            ],
+        ),
+        ("disk margin", [_fmt(f.disk_margin, ".3f") for f in figures]),
+        ("disk gain margin (dB)", [_fmt(f.disk_gain_margin_db, ".2f") for f in figures]),
+        ("disk phase margin (deg)", [_fmt(f.disk_phase_margin_deg, ".2f") for f in figures]),
+    )
+    for label, cells in rows:
+        table.add_row(label, *cells)
+    console.print(table)
