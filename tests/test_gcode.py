@@ -55,9 +55,11 @@ REFUSALS = {
         + NEEDS_RADIUS
         + "'T2 D<diameter>'"
     ),
-    # with the radius its two XY passes read (see the test below); its G18 part is refused
+    # with the radius its two XY passes read (see the test below); its G18 arc is refused:
+    # its R is too small for its end points in the XZ plane
     (SAMPLES / "pocket-compensation.ngc", 0.05): (
-        "line 17: word 'g18': the XZ plane (G18) is not supported: hydroservo contours the XY plane"
+        "line 20: word 'r.3': arc radius does not fit its end points (radius 0.3 in, chord "
+        "1.04403 in)"
     ),
     (SAMPLES / "spiral-of-rapids.ngc", None): (
         "line 3: word 'Z-.1': the only feed moves are along Z; nothing in the XY plane to "
@@ -69,8 +71,10 @@ REFUSALS = {
         + NEEDS_RADIUS
         + "'T1 D<diameter>'"
     ),
+    # its G18 part runs (X moves along the arcs' projection) up to compensation in XZ
     (SHARED / "comp.ngc", 0.05): (
-        "line 24: word 'g18': the XZ plane (G18) is not supported: hydroservo contours the XY plane"
+        "line 32: word 'g42': cutter compensation in the XZ plane (G18) is not supported: "
+        "hydroservo compensates in the XY plane (G17)"
     ),
     (SHARED / "square_spiral.ngc", None): (
         "line 4: word 'Z-.19': the only feed moves are along Z; nothing in the XY plane to "
@@ -283,7 +287,8 @@ def test_every_contour_command_takes_the_tool_options(command, cli, tmp_path):
         ("G20\nG1 X1\n", "line 2: word 'G1': feed move without a feed rate"),
         ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 I0.2 J0\n", "line 3: word 'I0.2': arc radius does not fit"),
         ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 R0.2\n", "line 3: word 'R0.2': arc radius does not fit"),
-        ("G20 G18\n", "line 1: word 'G18'"),
+        ("G20 G0 X1\nG38.2 Z-1 F5\n", "line 2: word 'G38.2': a probing move ends where"),
+        ("G20 G18 F5\nG41 D1\n", "line 2: word 'G41': cutter compensation in the XZ plane"),
         ("G20\nG1 X1 F10\nG42 D1\n", "line 3: word 'G42': cutter compensation needs the radius"),
         ("G20\nG1 X#<nope> F10\n", "line 2: word 'X#<nope>': parameter #<nope> is not defined"),
         ("G20\nG1 X[1+] F10\n", "line 2: word 'X[1+]': malformed"),
@@ -296,27 +301,27 @@ def test_bad_programs_name_the_line_and_word(text, message):
 
 
 def test_a_new_code_is_a_handler_and_a_table_entry():
-    # How a code gets in: a G4-like code (G7, unsupported) taking a P word, on a subclass.
-    program = "G20 G1 X0.1 F24\nG7 P0.5\nG1 Y0.1\n"
-    with pytest.raises(hs.InputError, match="line 2: word 'G7': unknown or unsupported"):
+    # How a code gets in: a G4-like code (G39, unsupported) taking a P word, on a subclass.
+    program = "G20 G1 X0.1 F24\nG39 P0.5\nG1 Y0.1\n"
+    with pytest.raises(hs.InputError, match="line 2: word 'G39': unknown or unsupported"):
         parse_gcode(program, "p.nc")
     seen = []
 
     class Dwelling(Interpreter):
         G_CODES: ClassVar = {
             **Interpreter.G_CODES,
-            7: lambda interp, block, word: seen.append(
+            39: lambda interp, block, word: seen.append(
                 (block.number, block.value("P"), interp.state.position)
             ),
         }
-        CODE_WORDS: ClassVar = {**Interpreter.CODE_WORDS, 7: "P"}
+        CODE_WORDS: ClassVar = {**Interpreter.CODE_WORDS, 39: "P"}
 
     contour = Dwelling("p.nc").run(program)
     assert seen == [(2, 0.5, (0.1, 0.0))]
     assert [s.end for s in contour.segments] == [(0.1, 0.0), (0.1, 0.1)]
-    refusal = "line 2: word 'P0.5': unknown word 'P0.5' here"  # P only with G7 (or G4, G64)
+    refusal = "line 2: word 'P0.5': unknown word 'P0.5' here"  # P only with G39 (or G4, G64)
     with pytest.raises(hs.InputError, match=re.escape(refusal)):
-        Dwelling("p.nc").run(program.replace("G7 P0.5", "G1 P0.5"))
+        Dwelling("p.nc").run(program.replace("G39 P0.5", "G1 P0.5"))
 
 
 def test_bad_program_through_the_cli(tmp_path, cli):

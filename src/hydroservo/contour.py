@@ -104,6 +104,11 @@ class Segment:
     accel : float
         If > 0, the command starts and ends the segment at rest with this acceleration,
         in/s^2 (a rapid's profile); otherwise it moves at constant ``speed``.
+    blend_tolerance : float or None
+        The program's path blending tolerance at the segment's end (G64 P), in; None: the
+        machine's. Only a trajectory planner uses it.
+    exact_stop : bool
+        The program asks for an exact stop at the segment's end (G61, G61.1).
     """
 
     start: tuple[float, float]
@@ -112,6 +117,8 @@ class Segment:
     rapid: bool = field(default=False, kw_only=True)
     dwell: float = field(default=0.0, kw_only=True)
     accel: float = field(default=0.0, kw_only=True)
+    blend_tolerance: float | None = field(default=None, kw_only=True)
+    exact_stop: bool = field(default=False, kw_only=True)
 
     # The segment's code in the KIND column of the geometry table (LINE or ARC).
     geo_kind: ClassVar[int] = -1

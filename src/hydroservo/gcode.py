@@ -36,6 +36,7 @@ are refused with the line number and the word.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import re
 import warnings
@@ -43,6 +44,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
+
+import numpy as np
 
 from . import files
 from .contour import (
@@ -57,6 +60,7 @@ from .contour import (
 from .cutter_compensation import CompensationError, offset_path_with_sources
 from .errors import InputError, Notice
 from .gcode_expr import ExprError, Parameters, Reader
+from .splines import SPLINE_TOLERANCE, bezier, chord_points, clamped_uniform_knots, nurbs
 
 __all__ = [
     "read_gcode",
@@ -83,45 +87,73 @@ GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap", ".cnc", ".g")
 MM = 1.0 / 25.4
 
 # Whole features refused before anything else on their line is looked at.
+PROBE_REFUSAL = (
+    "a probing move ends where the probe touches the work, which only the machine finds "
+    "out as it runs: the path from here on is not known before"
+)
+LATHE_CYCLE_REFUSAL = (
+    "is a lathe cycle: the controller works out its passes in the XZ plane; hydroservo "
+    "does not run lathe cycles"
+)
 REFUSED_G = {
-    18: "the XZ plane (G18) is not supported: hydroservo contours the XY plane",
-    19: "the YZ plane (G19) is not supported: hydroservo contours the XY plane",
-    93: "inverse-time feed (G93) is not supported; use feed per minute (G94)",
-    95: "feed per revolution (G95) is not supported; use feed per minute (G94)",
+    **dict.fromkeys((38.2, 38.3, 38.4, 38.5), PROBE_REFUSAL),
+    **{
+        code: f"G{code:g} {LATHE_CYCLE_REFUSAL}"
+        for code in (70, 71, 71.1, 71.2, 72, 72.1, 72.2, 76)
+    },
 }
-# Words that carry a value for the block (each at most once on a line).
-VALUE_WORDS = "XYZIJKRFPQLHD"
+# Words that carry a value for the block (each at most once on a line); @ and ^ are
+# LinuxCNC's polar radius and angle, E an analog output (M66-M68), S the spindle speed.
+VALUE_WORDS = "XYZIJKRFPQLHDES@^"
 # Value words that mean something only with a code that takes them (``Interpreter.CODE_WORDS``).
-CODE_ONLY_WORDS = "PQLHD"
-# Words with no effect on the XY command (line numbers, spindle speed, tool).
-IGNORED_WORDS = "NST"
+CODE_ONLY_WORDS = "PQLHDE"
+# Words with no effect on the XY command (line numbers, tool).
+IGNORED_WORDS = "NT$"  # $: LinuxCNC's spindle number (M3 $0)
 # Axes the XY servo does not have: ignored, with one notice per program.
 OTHER_AXES = "ABCUVW"
-CANNED_CYCLES = (73, 81, 82, 83, 84, 85, 86, 87, 88, 89)
+CANNED_CYCLES = (73, 74, 81, 82, 83, 84, 85, 86, 87, 88, 89)
 DWELL_CYCLES = (82, 86, 88, 89)  # the cycles that dwell P seconds at the hole's bottom
 # Codes that use the axis words themselves (no motion in the modal mode on their line)
 # and run after the line's modal codes (RS274/NGC's order: G91 G28 X0 is incremental).
 NON_MODAL = (4, 10, 28, 28.1, 30, 30.1, 92, 92.1, 92.2, 92.3)
+SPLINES = (5, 5.1, 5.2, 6.2)  # motion modes that trace a spline (splines.py)
+PLANES = {17: "XY", 18: "XZ", 19: "YZ"}
+# Per plane: the axes (indices into x, y, z) of the arc's first and second coordinate,
+# the axis along its normal, and the centre-offset words of the first two.
+PLANE_AXES = {17: (0, 1, 2, "IJ"), 18: (2, 0, 1, "KI"), 19: (1, 2, 0, "JK")}
 COORDINATE_SYSTEMS = {54: 1, 55: 2, 56: 3, 57: 4, 58: 5, 59: 6, 59.1: 7, 59.2: 8, 59.3: 9}
 MODAL_GROUPS = {
-    **dict.fromkeys((0, 1, 2, 3, 80, *CANNED_CYCLES), "motion"),
+    **dict.fromkeys((0, 1, 2, 3, 33, 33.1, *SPLINES, *CANNED_CYCLES), "motion"),
+    # G80 on a line with G0/G1/G2/G3: as Fanuc (its canned-cycle group 09) and every CAM
+    # post's safe-start line (G00 G17 G40 G49 G80 G90); LinuxCNC's group 1 would refuse it.
+    80: "cycle-cancel",
+    **dict.fromkeys(PLANES, "plane"),
+    **dict.fromkeys((93, 94, 95), "feed-mode"),
+    **dict.fromkeys((96, 97), "spindle-speed-mode"),
+    **dict.fromkeys((7, 8), "lathe-diameter-mode"),
     **dict.fromkeys((20, 21), "units"),
     **dict.fromkeys((90, 91), "distance-mode"),
     **dict.fromkeys((90.1, 91.1), "arc-distance-mode"),
     **dict.fromkeys((61, 61.1, 64), "path-mode"),
-    **dict.fromkeys((43, 49), "tool-length"),
+    **dict.fromkeys((43, 43.1, 43.2, 49), "tool-length"),
     **dict.fromkeys((40, 41, 42, 41.1, 42.1), "cutter-compensation"),
     **dict.fromkeys((98, 99), "return-mode"),
     **dict.fromkeys(COORDINATE_SYSTEMS, "coordinate-system"),
     **dict.fromkeys(NON_MODAL, "non-modal"),
 }
+# Arc centre tolerance (LinuxCNC's CENTER_ARC_RADIUS_TOLERANCE_INCH/_MM: what rounding
+# the end points and centre to 0.001 in or 0.01 mm can make: 0.00283 in in inch programs,
+# 0.0283 mm in mm programs), and the relative tolerance.
+ARC_CENTRE_TOLERANCE_IN = 2 * 0.001 * math.sqrt(2)
+ARC_CENTRE_TOLERANCE_MM = 2 * 0.01 * math.sqrt(2)
+ARC_RELATIVE_TOLERANCE = 0.001
 MAX_EXECUTED_LINES = 1_000_000
 MAX_CALL_DEPTH = 100
 
 # A word: its letter and a plain number (group 2), or the start of a value that
 # gcode_expr.Reader reads: [expression], #parameter, a function, a sign before one of them.
 _WORD = re.compile(
-    r"([A-Za-z])\s*(?:([+-]?\s*(?:\d+\.?\d*|\.\d+))|(?=[+-]?\s*[\[#])"
+    r"([A-Za-z@^$])\s*(?:([+-]?\s*(?:\d+\.?\d*|\.\d+))|(?=[+-]?\s*[\[#])"
     r"|(?=[+-]?\s*(?:ATAN|ASIN|ACOS|SIN|COS|TAN|SQRT|ABS|ROUND|FIX|FUP|EXP|LN|EXISTS)\s*\[))",
     re.IGNORECASE | re.ASCII,
 )
@@ -344,14 +376,32 @@ class ModalState:
         Arc-centre mode: I/J are offsets from the arc's start (G91.1, the default) or
         absolute points (G90.1).
     plane : int
-        The arc plane (17: XY; the others are refused).
+        The arc plane: 17 (XY), 18 (XZ: an arc's XY projection moves X only), 19 (YZ).
     motion : int or None
-        The modal motion code (0, 1, 2, 3, a canned cycle), None before the first and
-        after G80.
+        The modal motion code (0, 1, 2, 3, 33, a spline, a canned cycle), None before the
+        first and after G80.
     feed : float or None
-        Feed speed, in/s (None before the first F).
+        Feed speed, in/s (None before the first F; G94).
+    feed_mode : int
+        93 (inverse time: F on each move, moves per minute), 94 (per minute) or 95 (per
+        revolution: ``feed_per_rev`` in/rev times the spindle speed).
+    feed_per_rev : float or None
+        The F word in G95, in/rev.
+    spindle : float
+        The last S word (rev/min after G97; surface speed after G96).
+    css : bool
+        Constant surface speed (G96) is on.
+    diameter_mode : bool
+        G7 (lathe): X words are diameters.
     position : tuple of float
         The current XY point, in (machine coordinates: work offsets applied).
+    z : float
+        The current Z, in (machine coordinates), for the speed of moves that also move Z.
+    tool_offset : tuple of float
+        The X, Y tool offset of G43.1, in.
+    blend_tolerance : float or None
+        G64 P: the largest deviation the planner may blend corners by, in (None: the
+        machine's); ``exact_stop`` G61/G61.1: stop at every corner.
     ended : bool
         M2 or M30 was read: the rest of the program is not.
     coordinate_system : int
@@ -366,7 +416,16 @@ class ModalState:
     plane: int = 17
     motion: int | None = None
     feed: float | None = None
+    feed_mode: int = 94
+    feed_per_rev: float | None = None
+    spindle: float = 0.0
+    css: bool = False
+    diameter_mode: bool = False
     position: tuple[float, float] = (0.0, 0.0)
+    z: float = 0.0
+    tool_offset: tuple[float, float] = (0.0, 0.0)
+    blend_tolerance: float | None = None
+    exact_stop: bool = False
     ended: bool = False
     coordinate_system: int = 1
     cycle_words: dict[str, float] = field(default_factory=dict)
@@ -380,6 +439,7 @@ _OWORD = re.compile(
     r"|RETURN)\b(.*)$",
     re.IGNORECASE | re.ASCII,
 )
+_OWORD_ANY = re.compile(r"^(?:N\s*\d+\s*)?O\s*(<[^>]*>|\d+)\s*([A-Za-z]*)", re.I | re.A)
 _PROGRAM_NUMBER = re.compile(r"^(?:N\s*\d+\s*)?[O:]\s*(\d+|[A-Z_][A-Z0-9_]*)$", re.I | re.A)
 _OPENERS = ("sub", "if", "while", "do", "repeat")
 _CLOSERS = {"endsub": "sub", "endif": "if", "endwhile": "while", "endrepeat": "repeat"}
@@ -442,6 +502,15 @@ class Interpreter:
     tool_table : dict of int to float, or None
         Tool number -> diameter, in (:func:`hydroservo.tool_table.read_tool_table`), for
         the D word of G41/G42.
+    hal : dict of str to float, or None
+        Values of the HAL pins the program reads (``#<_hal[pin]>``): a controller reads
+        them at run time; without a value the program is refused, naming the pin.
+    subroutine_path : list of Path, or None
+        Folders searched (after the program's own) for ``name.ngc`` when the program calls
+        ``o<name>`` that it does not define (LinuxCNC's SUBROUTINE_PATH).
+    spline_tolerance : float
+        Largest distance, in, of the chords that replace a spline (G5, G5.1, G5.2, G6.2)
+        or the XY projection of an arc in G18/G19 from the curve.
     """
 
     G_CODES: ClassVar[dict[float, Handler]] = {}
@@ -451,7 +520,12 @@ class Interpreter:
         4: "P",
         10: "LP",
         43: "H",
+        43.2: "H",
         64: "PQ",
+        96: "D",
+        5: "PQ",
+        5.2: "PL",
+        6.2: "PQ",
         **dict.fromkeys((41, 42, 41.1, 42.1), "D"),
         **dict.fromkeys(CANNED_CYCLES, "PQL"),
     }
@@ -462,7 +536,8 @@ class Interpreter:
         19: "PQ",
         **dict.fromkeys((50, 51, 52, 53, 62, 63, 64, 65), "P"),
         61: "Q",
-        66: "PLQ",
+        66: "PELQ",
+        **dict.fromkeys((67, 68), "EQ"),
         **dict.fromkeys(range(100, 200), "PQ"),
     }
 
@@ -474,8 +549,18 @@ class Interpreter:
         max_lines: int = MAX_EXECUTED_LINES,
         tool_radius: float | None = None,
         tool_table: dict[int, float] | None = None,
+        hal: dict[str, float] | None = None,
+        subroutine_path: list[Path] | None = None,
+        spline_tolerance: float = SPLINE_TOLERANCE,
     ):
         self.source = source
+        self.hal = {name.lower(): float(v) for name, v in (hal or {}).items()}
+        self.subroutine_path = list(subroutine_path or [])
+        self.spline_tolerance = spline_tolerance
+        self.machine_coordinates = False  # G53 on the line being executed
+        self.spline: dict | None = None  # the G5.2 / G6.2 points read so far
+        self.spline_continuation: tuple[float, float] | None = None  # G5: -P, -Q before
+        self.pc = 0
         self.tool_radius = tool_radius
         self.tool_table = dict(tool_table or {})
         self.comp: _Compensation | None = None  # cutter compensation on (G41/G42)
@@ -483,7 +568,7 @@ class Interpreter:
         self.rapid_accel = rapid_accel
         self.max_lines = max_lines
         self.state = ModalState()
-        self.params = Parameters()
+        self.params = Parameters(system=self.system_parameter)
         self.moves: list[tuple[int, Segment]] = []  # (line, segment), rapids included
         self.z_only: list[tuple[int, str]] = []  # feed moves along Z alone
         self.jump: tuple[str, float, int] | None = None  # an M98 call or M99 return
@@ -494,34 +579,58 @@ class Interpreter:
     def run(self, text: str) -> Contour:
         """Execute the program ``text`` (up to M2/M30) and return the contour."""
         self.lines = list(program_lines(text))
+        self.files: list[tuple[int, str]] = [(0, self.source)]  # (first line index, file)
         self.controls: dict[int, _Control | str] = {}
         self.literal: dict[int, tuple] = {}  # the words of lines without parameters
+        self.closer: dict[int, int] = {}
+        self.branches: dict[int, list[int]] = {}
+        self.owner: dict[int, int] = {}
+        self.subs: dict[str, int] = {}
+        self.programs: dict[str, int] = {}
         try:
-            self.analyse()
+            self.analyse(0)
         except LineError as exc:
             raise InputError(
                 f"{self.source}: line {self.lines[exc.at][0]}: word '{exc.word}': {exc}"
             ) from None
-        self.frames = [_Frame("main", len(self.lines))]
+        main_end = len(self.lines)
+        self.frames = [_Frame("main", main_end)]
         pc, executed = 0, 0
-        while pc < len(self.lines) and not self.state.ended:
+        while pc < len(self.lines) and pc != main_end and not self.state.ended:
             number, line = self.lines[pc]
             executed += 1
             if executed > self.max_lines:
                 raise InputError(
-                    f"{self.source}: line {number}: the program ran more than "
+                    f"{self.file_of(pc)}: line {number}: the program ran more than "
                     f"{self.max_lines:,} lines (an endless loop?); it is not read further"
                 )
             try:
                 pc = self.step(pc, line, number)
             except LineError as exc:
                 raise InputError(
-                    f"{self.source}: line {number}: word '{exc.word}': {exc}"
+                    f"{self.file_of(pc)}: line {number}: word '{exc.word}': {exc}"
                 ) from None
+        if self.spline is not None:
+            number = self.lines[self.spline["at"]][0]
+            raise InputError(
+                f"{self.file_of(self.spline['at'])}: line {number}: word 'G{self.spline['code']}': "
+                f"the NURBS curve is not finished (no "
+                f"{'G5.3' if self.spline['code'] == 5.2 else 'closing knots'}) at the program's end"
+            )
         return self.contour()
+
+    @property
+    def compensating(self) -> bool:
+        """Cutter compensation is on (G41/G42 read, no G40 since)."""
+        return self.comp is not None and self.comp.exit_at is None
+
+    def file_of(self, pc: int) -> str:
+        """The file line ``pc`` was read from (the program, or a subroutine's file)."""
+        return next(name for start, name in reversed(self.files) if start <= pc)
 
     def step(self, pc: int, line: str, number: int) -> int:
         """Execute line ``pc``; the next line to execute."""
+        self.pc = pc
         control = self.controls.get(pc)
         if control is None:
             if "#" in line:  # its values depend on the parameters: read it each time
@@ -541,18 +650,24 @@ class Interpreter:
         return self.control(pc, control)
 
     # --- O-word control flow ----------------------------------------------------------
-    def analyse(self) -> None:
-        """Find the O-word lines and pair each opener with its closer (by label and
-        nesting); refuses an unclosed or stray one."""
+    def analyse(self, first: int) -> None:
+        """Find the O-word lines from line index ``first`` on and pair each opener with its
+        closer (by label and nesting); refuses an unclosed or stray one."""
         stack: list[int] = []
-        self.closer: dict[int, int] = {}
-        self.branches: dict[int, list[int]] = {}
-        self.owner: dict[int, int] = {}
-        self.subs: dict[str, int] = {}
-        self.programs: dict[str, int] = {}
-        for i, (_, line) in enumerate(self.lines):
+        for i in range(first, len(self.lines)):
+            line = self.lines[i][1]
             match = _OWORD.match(line)
             if match is None:
+                other = _OWORD_ANY.match(line)
+                if other and other.group(2) and not _PROGRAM_NUMBER.match(line):
+                    err = LineError(
+                        "o" + other.group(1),
+                        f"unknown O-word keyword '{other.group(2)}' (sub, endsub, call, if, "
+                        f"elseif, else, endif, while, endwhile, do, repeat, endrepeat, break, "
+                        f"continue, return)",
+                    )
+                    err.at = i
+                    raise err
                 number = _PROGRAM_NUMBER.match(line)
                 if number:
                     label = number.group(1).upper()
@@ -594,12 +709,17 @@ class Interpreter:
                 self.owner[i] = opener
                 self.branches[opener].append(i)
             elif kw in ("break", "continue", "return"):
-                kinds = ("sub",) if kw == "return" else ("while", "do", "repeat")
-                inside = [
-                    j
-                    for j in stack
-                    if self.controls[j].label == label and self.controls[j].keyword in kinds
-                ]
+                # LinuxCNC: a 'return' leaves the innermost subroutine, whatever its
+                # label (o1010 return inside o1010 if in o1000 sub; a copied label)
+                if kw == "return":
+                    inside = [j for j in stack if self.controls[j].keyword == "sub"]
+                else:
+                    inside = [
+                        j
+                        for j in stack
+                        if self.controls[j].label == label
+                        and self.controls[j].keyword in ("while", "do", "repeat")
+                    ]
                 if not inside:
                     where = "subroutine" if kw == "return" else "loop"
                     raise fail(f"'{word} {kw}' outside a {where} {word}")
@@ -643,6 +763,7 @@ class Interpreter:
             values = self.arguments(control, at_most=1)
             if values:
                 self.params.set("_value", values[0])
+            self.params.set("_value_returned", 1.0 if values else 0.0)
             if frame.kind != "sub":
                 raise LineError(control.word, f"'{kw}' outside a call")
             self.params.pop()
@@ -650,7 +771,7 @@ class Interpreter:
             return frame.return_to
         if kw == "call":
             if control.label not in self.subs:
-                raise LineError(control.word, f"no subroutine '{control.word} sub' in this file")
+                self.load_subroutine(control)
             args = self.arguments(control)
             self.push(_Frame("sub", pc + 1), control.word)
             self.params.push(args)
@@ -680,6 +801,49 @@ class Interpreter:
         if kw == "break":
             return self.closer[loop] + 1
         return loop if self.controls[loop].keyword == "while" else self.closer[loop]
+
+    def load_subroutine(self, control: _Control) -> None:
+        """LinuxCNC's call of a subroutine the program does not define: the file
+        ``name.ngc`` in the program's folder or the ``subroutine_path``, holding
+        ``o<name> sub ... endsub``; its lines join the program's."""
+        name = control.label[1:-1] if control.label.startswith("<") else None
+        folders = [Path(self.source).parent, *self.subroutine_path]
+        found = None
+        if name:
+            for folder in folders:
+                if folder.is_dir():
+                    found = next(
+                        (p for p in folder.iterdir() if p.name.lower() == f"{name}.ngc"), None
+                    )
+                if found:
+                    break
+        if found is None:
+            where = ", ".join(str(f) for f in folders)
+            raise LineError(
+                control.word,
+                f"no subroutine '{control.word} sub' in this file"
+                + (
+                    f" and no file {name}.ngc in {where} (give --subroutine-path DIR)"
+                    if name
+                    else ""
+                ),
+            )
+        first = len(self.lines)
+        try:
+            text = files.read_text(found, "G-code")
+        except InputError as exc:
+            raise LineError(control.word, str(exc)) from None
+        self.lines.extend(program_lines(text))
+        self.files.append((first, str(found)))
+        try:
+            self.analyse(first)
+        except LineError as exc:
+            at = getattr(exc, "at", first)
+            raise InputError(
+                f"{found}: line {self.lines[at][0]}: word '{exc.word}': {exc}"
+            ) from None
+        if control.label not in self.subs or self.subs[control.label] < first:
+            raise LineError(control.word, f"{found} does not define '{control.word} sub'")
 
     def branch(self, opener: int, taken: bool, start: int) -> int:
         """An if's next line: its body when ``taken``, else the first elseif whose
@@ -748,6 +912,7 @@ class Interpreter:
                 stacklevel=2,
             )
         self.axes_used = False
+        self.machine_coordinates = False
         first_new = len(self.moves)
         later = []
         for word in block.g_codes:
@@ -771,6 +936,8 @@ class Interpreter:
             handler(self, block, word)
         if not self.axes_used:
             self.move(block)
+        if self.state.exact_stop or self.state.blend_tolerance is not None:
+            self.mark_path_mode(first_new)
         if self.comp is not None:
             self.comp.note(block, len(self.moves) - first_new)
             if self.comp.exit_at is not None and len(self.moves) > self.comp.exit_at:
@@ -797,82 +964,206 @@ class Interpreter:
                 )
 
     def other_words(self, block: Block) -> None:
-        """The words that are no code: K (refused), P Q L H D (only with a code that takes
-        them, ``CODE_WORDS``), F (the feed)."""
-        if "K" in block.values:
-            raise LineError(block.text("K"), "K offsets belong to other planes (only G17 XY)")
+        """The words that are no code: K (a centre offset only in G18/G19, else only with
+        G33, G33.1 and G6.2), P Q L H D E (only with a code that takes them,
+        ``CODE_WORDS``), F (the feed), S (the spindle speed)."""
+        state = self.state
+        motions = [w.code for w in block.g_codes if MODAL_GROUPS.get(w.value) == "motion"]
+        motion = motions[0] if motions else state.motion
+        if "K" in block.values and state.plane == 17 and motion not in (33, 33.1, 6.2):
+            raise LineError(block.text("K"), "K offsets belong to other planes (G18, G19)")
         taken = "".join(self.CODE_WORDS.get(w.code, "") for w in block.g_codes)
         taken += "".join(self.M_CODE_WORDS.get(w.code, "") for w in block.m_codes)
-        if self.state.motion in CANNED_CYCLES:
-            taken += self.CODE_WORDS.get(self.state.motion, "")
+        if motion in CANNED_CYCLES or motion in SPLINES:
+            taken += self.CODE_WORDS.get(motion, "")
         for letter in CODE_ONLY_WORDS:
             if letter in block.values and letter not in taken:
                 raise LineError(block.text(letter), f"unknown word '{block.text(letter)}' here")
+        if "S" in block.values:
+            if block.value("S") < 0:
+                raise LineError(block.text("S"), "spindle speed must not be negative")
+            state.spindle = block.value("S")
         if "F" in block.values:
             if block.value("F") <= 0:
                 raise LineError(block.text("F"), "feed must be positive")
-            self.state.feed = block.value("F") * self.state.units / 60.0
+            if state.feed_mode == 95:
+                state.feed_per_rev = block.value("F") * state.units
+            elif state.feed_mode == 94:
+                state.feed = block.value("F") * state.units / 60.0
 
     def move(self, block: Block) -> None:
         """The block's motion, if it has axis words, in the modal motion mode."""
         state = self.state
-        has_xy = block.has("XY")
-        full_circle = state.motion in (2, 3) and block.has("IJ")
+        has_xy = block.has("XY@^")
+        centre_words = PLANE_AXES[state.plane][3]
+        full_circle = state.motion in (2, 3) and block.has(centre_words)
         if state.motion in CANNED_CYCLES:
-            if self.comp is not None and (has_xy or block.has("ZR")):
+            if self.compensating and (has_xy or block.has("ZR")):
                 raise LineError(
                     f"G{state.motion}", "canned cycles with cutter compensation on: give G40 first"
                 )
             if has_xy or block.has("ZR"):
                 state.position = self.MOTIONS[state.motion](self, block, self.end_point(block))
             return
+        if state.motion in SPLINES and block.has("XYZ@^IJPQKRL"):
+            if self.comp is not None:
+                raise LineError(
+                    f"G{state.motion}", "splines with cutter compensation on: give G40 first"
+                )
+            state.position = self.MOTIONS[state.motion](self, block, self.end_point(block))
+            return
         if not (has_xy or block.has("Z") or full_circle):
-            if block.has("IJR"):
-                raise LineError(block.first("IJR"), "arc words without an end point")
+            if block.has("IJKR"):
+                raise LineError(block.first("IJKR"), "arc words without an end point")
             return
         if state.motion is None:
-            raise LineError(block.first("XYZ"), "a move before any G0/G1/G2/G3")
+            raise LineError(block.first("XYZ@^"), "a move before any G0/G1/G2/G3")
         end = self.end_point(block)
-        if state.motion != 0 and state.feed is None:
-            raise LineError(
-                f"G{state.motion}", "feed move without a feed rate: give an F word first"
-            )
-        final = self.MOTIONS[state.motion](self, block, end)
+        z = self.end_z(block)
+        final = self.MOTIONS[state.motion](self, block, end, z)
         state.position = end if final is None else final
+        state.z = z
 
     def offset(self) -> tuple[float, float]:
         """The work offset, in: the coordinate system's (G54-G59.3, parameters #5221...
-        in inches, 0 unless set) plus the G92 offset (#5211, #5212)."""
+        in inches, 0 unless set) plus the G92 offset (#5211, #5212) and the G43.1 tool
+        offset; none on a G53 line."""
+        if self.machine_coordinates:
+            return (0.0, 0.0)
         base = 5201 + 20 * self.state.coordinate_system
         get = self.params.get
-        return (get(base) + get(5211), get(base + 1) + get(5212))
+        tx, ty = self.state.tool_offset
+        return (get(base) + get(5211) + tx, get(base + 1) + get(5212) + ty)
+
+    def offset_z(self) -> float:
+        """The work offset of Z, in (G54-G59.3 and G92; none on a G53 line)."""
+        if self.machine_coordinates:
+            return 0.0
+        return self.params.get(5203 + 20 * self.state.coordinate_system) + self.params.get(5213)
+
+    def end_z(self, block: Block) -> float:
+        """The Z end point of the block's move, in (machine coordinates)."""
+        state = self.state
+        if "Z" not in block.values:
+            return state.z
+        z = block.value("Z") * state.units
+        return z + self.offset_z() if state.absolute or self.machine_coordinates else state.z + z
+
+    def program_point(self) -> tuple[float, float]:
+        """The current XY point in program units of the current coordinate system."""
+        ox, oy = self.offset()
+        x, y = self.state.position
+        return ((x - ox) / self.state.units, (y - oy) / self.state.units)
+
+    def polar(self, block: Block) -> tuple[float, float]:
+        """LinuxCNC's polar end point (``@`` radius, ``^`` angle in degrees), in program
+        units: about the origin in G90, the radius and angle added to the current point's
+        in G91."""
+        if block.has("XY"):
+            raise LineError(block.first("@^"), "cannot give X or Y words with polar coordinates")
+        if self.machine_coordinates:
+            raise LineError(block.first("@^"), "cannot use polar coordinates with G53")
+        x, y = self.program_point()
+        if self.state.absolute:
+            radius = block.value("@", math.hypot(x, y))
+            if "^" in block.values:
+                angle = math.radians(block.value("^"))
+            elif x == 0 and y == 0:
+                raise LineError(
+                    block.text("@"), "give the angle (^) of a polar point at the origin"
+                )
+            else:
+                angle = math.atan2(y, x)
+        else:
+            if x == 0 and y == 0:
+                raise LineError(
+                    block.first("@^"), "G91 polar motion is indeterminate at the origin"
+                )
+            radius = math.hypot(x, y) + block.value("@", 0.0)
+            angle = math.atan2(y, x) + math.radians(block.value("^", 0.0))
+        return (radius * math.cos(angle), radius * math.sin(angle))
 
     def end_point(self, block: Block) -> tuple[float, float]:
-        """The XY end point of the block's move, in (distance mode, units and work
-        offsets applied)."""
+        """The XY end point of the block's move, in (distance mode, units, work offsets,
+        G53, G7 diameters and polar coordinates applied)."""
         state, position = self.state, self.state.position
-        if state.absolute:
+        x_scale = 0.5 if state.diameter_mode else 1.0
+        if block.has("@^"):
+            px, py = self.polar(block)
+            ox, oy = self.offset()
+            end = (px * state.units + ox, py * state.units + oy)
+        elif state.absolute or self.machine_coordinates:
             x, y = block.value("X"), block.value("Y")
             ox, oy = self.offset()
             end = (
-                position[0] if x is None else x * state.units + ox,
+                position[0] if x is None else x * x_scale * state.units + ox,
                 position[1] if y is None else y * state.units + oy,
             )
         else:
             end = (
-                position[0] + block.value("X", 0.0) * state.units,
+                position[0] + block.value("X", 0.0) * x_scale * state.units,
                 position[1] + block.value("Y", 0.0) * state.units,
             )
         far = max(abs(end[0]), abs(end[1]))
         if far > MAX_COORDINATE:
             axis = "X" if abs(end[0]) == far else "Y"
             raise LineError(
-                block.text(axis),
+                block.first(axis + "@^"),
                 f"end point {far:.6g} in from the origin is "
                 f"beyond +-{MAX_COORDINATE:g} in (the path error could not "
                 f"be resolved)",
             )
         return end
+
+    def feed_speed(self, block: Block, word: str) -> float:
+        """The feed along the path, in/s, in G94 (F) or G95 (F per revolution times S)."""
+        state = self.state
+        if state.feed_mode == 95:
+            if state.feed_per_rev is None:
+                raise LineError(word, "feed per revolution (G95) without an F word")
+            if state.css:
+                raise LineError(
+                    word,
+                    "feed per revolution (G95) with constant surface speed (G96): the spindle "
+                    "speed follows the X radius, so the feed is not known in XY",
+                )
+            if state.spindle <= 0:
+                raise LineError(word, "feed per revolution (G95) with the spindle speed S 0")
+            return state.feed_per_rev * state.spindle / 60.0
+        if state.feed is None:
+            raise LineError(word, "feed move without a feed rate: give an F word first")
+        return state.feed
+
+    def move_time(self, block: Block, length: float) -> float:
+        """Seconds a feed move of ``length`` (in, along X, Y and Z) takes in the feed mode:
+        G93 inverse time (the line's own F: moves per minute), G94, G95."""
+        word = f"G{self.state.motion}"
+        if self.state.feed_mode == 93:
+            if "F" not in block.values:
+                raise LineError(
+                    word, "inverse-time feed (G93): every feed move needs its own F word"
+                )
+            return 60.0 / block.value("F")
+        return length / self.feed_speed(block, word)
+
+    def trace(self, block: Block, points: np.ndarray, seconds: float) -> None:
+        """A feed move along the polyline ``points`` ((n, 3): x, y, z in) taking ``seconds``:
+        its XY chords at the speed each one's share of the time gives (time shared by 3-D
+        length); a chord that does not move in XY holds the command for its time."""
+        steps = np.diff(points, axis=0)
+        lengths = np.sqrt((steps**2).sum(axis=1))
+        total = lengths.sum()
+        if total <= 0:
+            return
+        share = seconds * lengths / total
+        xy = np.hypot(steps[:, 0], steps[:, 1])
+        for i in range(len(steps)):
+            if xy[i] <= 1e-12:
+                self.hold(share[i])
+                continue
+            start = (float(points[i, 0]), float(points[i, 1]))
+            end = (float(points[i + 1, 0]), float(points[i + 1, 1]))
+            self.moves.append((block.number, Line(start, end, float(xy[i] / share[i]))))
 
     def hold(self, seconds: float) -> None:
         """The command holds still ``seconds`` where it is (a dwell on the last move;
@@ -881,9 +1172,81 @@ class Interpreter:
             line, seg = self.moves[-1]
             self.moves[-1] = (line, dataclasses.replace(seg, dwell=seg.dwell + seconds))
 
+    def mark_path_mode(self, first: int) -> None:
+        """Give the feed moves from ``first`` on the program's path mode (G61 exact stop,
+        G64 P blend tolerance), which the planner follows at their ends."""
+        state = self.state
+        for i in range(first, len(self.moves)):
+            line, seg = self.moves[i]
+            if not seg.rapid:
+                self.moves[i] = (
+                    line,
+                    dataclasses.replace(
+                        seg, blend_tolerance=state.blend_tolerance, exact_stop=state.exact_stop
+                    ),
+                )
+
     def rapid_to(self, block: Block, end: tuple[float, float]) -> None:
         _rapid(self, block, end)
         self.state.position = end
+
+    def system_parameter(self, ref: int | str) -> float | None:
+        """LinuxCNC's read-only parameters: ``#<_x>``... the current point, the modes
+        (``#<_imperial>``, ``#<_absolute>``, ...), ``#5420``-``#5422`` the current point,
+        ``#<_hal[pin]>`` from the ``hal`` option; None for any other."""
+        state = self.state
+        if isinstance(ref, int):
+            if 5420 <= ref <= 5421:
+                return self.program_point()[ref - 5420]
+            if ref == 5422:
+                return (state.z - self.offset_z()) / state.units
+            return None
+        if ref.startswith("_hal["):
+            pin = ref[5:].rstrip("]")
+            if pin in self.hal:
+                return self.hal[pin]
+            raise ExprError(
+                f"the program reads HAL pin '{pin}', which the controller reads at run time: "
+                f"give its value with --hal {pin}=VALUE"
+            )
+        if ref.startswith("_ini["):
+            raise ExprError(
+                f"the program reads the INI setting {ref[4:]}, which comes from the "
+                f"machine's configuration at run time (hydroservo has none)"
+            )
+        x, y = self.program_point()
+        values = {
+            "_x": x,
+            "_y": y,
+            "_z": (state.z - self.offset_z()) / state.units,
+            "_imperial": float(state.units == 1.0),
+            "_metric": float(state.units != 1.0),
+            "_absolute": float(state.absolute),
+            "_incremental": float(not state.absolute),
+            "_feed": (state.feed or 0.0) * 60.0 / state.units,
+            "_rpm": state.spindle,
+            "_motion_mode": float((state.motion or 80) * 10),
+            "_plane": float(state.plane * 10),
+            "_coord_system": float(530 + 10 * state.coordinate_system),
+            "_ccomp": 400.0
+            if self.comp is None
+            else (410.0 if self.comp.side == "left" else 420.0),
+            "_units_per_minute": float(state.feed_mode == 94),
+            "_units_per_rev": float(state.feed_mode == 95),
+            "_inverse_time": float(state.feed_mode == 93),
+            "_spindle_rpm_mode": float(not state.css),
+            "_spindle_css_mode": float(state.css),
+            "_lathe_diameter_mode": float(state.diameter_mode),
+            "_lathe_radius_mode": float(not state.diameter_mode),
+            "_call_level": float(len(getattr(self, "frames", [None])) - 1),
+            "_remap_level": 0.0,
+            "_task": 1.0,  # the program runs (not a preview)
+            "_vmajor": 2.0,
+            "_vminor": 9.0,
+            "_value": 0.0,
+            "_value_returned": 0.0,
+        }
+        return values.get(ref)
 
     # --- cutter compensation ----------------------------------------------------------
     def compensate(self, exit: bool) -> None:
@@ -940,11 +1303,90 @@ class Interpreter:
 
 
 def _set_motion(interp: Interpreter, block: Block, word: Word) -> None:
+    spline = interp.spline
+    if spline is not None and word.code != spline["code"]:
+        line = interp.lines[spline["at"]][0]
+        raise LineError(
+            word.text, f"the NURBS curve begun at line {line} (G{spline['code']:g}) is not finished"
+        )
+    if word.code != 5:
+        interp.spline_continuation = None
     interp.state.motion = word.code
 
 
+def _set_plane(interp: Interpreter, block: Block, word: Word) -> None:
+    comp = interp.comp
+    if comp is not None and comp.exit_at is None and word.code != interp.state.plane:
+        raise LineError(word.text, "cannot change the plane with cutter compensation on")
+    interp.state.plane = word.code
+
+
+def _set_feed_mode(interp: Interpreter, block: Block, word: Word) -> None:
+    """G93 inverse time, G94 per minute, G95 per revolution (the F word is read anew)."""
+    if word.code != interp.state.feed_mode:
+        interp.state.feed = None
+        interp.state.feed_per_rev = None
+    interp.state.feed_mode = word.code
+
+
+def _set_spindle_mode(interp: Interpreter, block: Block, word: Word) -> None:
+    """G96 constant surface speed (S: surface speed, D: rev/min limit), G97 rev/min: no
+    effect on the XY command except through G95 and G33 (refused in G96)."""
+    interp.state.css = word.code == 96
+
+
+def _set_diameter_mode(interp: Interpreter, block: Block, word: Word) -> None:
+    """G7 (lathe diameter mode: X words are diameters), G8 (radius mode)."""
+    interp.state.diameter_mode = word.code == 7
+
+
+def _machine_coordinates(interp: Interpreter, block: Block, word: Word) -> None:
+    """G53: this line's X Y Z are machine coordinates (no work or tool offsets)."""
+    motions = [w.code for w in block.g_codes if MODAL_GROUPS.get(w.value) == "motion"]
+    motion = motions[0] if motions else interp.state.motion
+    if motion not in (0, 1):
+        raise LineError(word.text, "G53 needs G0 or G1 in effect")
+    if interp.compensating:
+        raise LineError(word.text, "G53 with cutter compensation on: give G40 first")
+    interp.machine_coordinates = True
+
+
+def _tool_offset(interp: Interpreter, block: Block, word: Word) -> None:
+    """G43.1 (the axis words are the tool offset: X and Y move the contour, Z does not
+    matter in XY), G43/G43.2 (a tool-table length: Z only), G49 (offsets off)."""
+    state = interp.state
+    if word.code == 43.1:
+        interp.axes_used = True
+        if interp.comp is not None and block.has("XY"):
+            raise LineError(word.text, "a tool offset in X/Y with cutter compensation on")
+        tx, ty = state.tool_offset
+        state.tool_offset = (
+            block.value("X", tx / state.units) * state.units if block.has("X") else tx,
+            block.value("Y", ty / state.units) * state.units if block.has("Y") else ty,
+        )
+    elif word.code in (43, 49):
+        state.tool_offset = (0.0, 0.0)
+
+
+def _path_mode(interp: Interpreter, block: Block, word: Word) -> None:
+    """G61/G61.1 exact stop at every corner; G64 blending, within P (program units) when
+    given, else the machine's tolerance. The planner follows it per move."""
+    state = interp.state
+    state.exact_stop = word.code != 64
+    state.blend_tolerance = None
+    if word.code == 64 and "P" in block.values:
+        if block.value("P") < 0:
+            raise LineError(block.text("P"), "G64 P (the blend tolerance) must not be negative")
+        # P0: no tolerance given (LinuxCNC: as fast as possible), the machine's
+        state.blend_tolerance = block.value("P") * state.units or None
+
+
 def _cancel_cycle(interp: Interpreter, block: Block, word: Word) -> None:
-    interp.state.motion = None
+    others = [w for w in block.g_codes if w is not word and MODAL_GROUPS.get(w.value) == "motion"]
+    if any(w.value in CANNED_CYCLES for w in others):
+        raise LineError(word.text, f"G80 cancels the canned cycle {others[0].text} on its line")
+    if not others:
+        interp.state.motion = None
     interp.state.cycle_words = {}
 
 
@@ -1005,8 +1447,21 @@ def _compensation_on(side: str) -> Handler:
     move on."""
 
     def handler(interp: Interpreter, block: Block, word: Word) -> None:
-        if interp.comp is not None:
+        if interp.compensating:
             raise LineError(word.text, "cutter compensation is already on: give G40 first")
+        if interp.comp is not None:  # G40 given, no move since: it ends here
+            interp.compensate(exit=False)
+            joined = interp.moves[-1][1].end if interp.moves else interp.state.position
+            if joined != interp.state.position:  # from the compensated point back on the path
+                speed = interp.feed_speed(block, word.text)
+                interp.moves.append((block.number, Line(joined, interp.state.position, speed)))
+        plane = interp.state.plane
+        if plane != 17:
+            raise LineError(
+                word.text,
+                f"cutter compensation in the {PLANES[plane]} plane (G{plane}) is not "
+                f"supported: hydroservo compensates in the XY plane (G17)",
+            )
         d = block.value("D")
         if word.code in (41.1, 42.1):
             if d is None or d < 0:
@@ -1060,7 +1515,7 @@ def _home(first: int) -> Handler:
     point (#5161/#5162, #5181/#5182; the origin unless set)."""
 
     def handler(interp: Interpreter, block: Block, word: Word) -> None:
-        if interp.comp is not None:
+        if interp.compensating:
             raise LineError(word.text, f"{word.text} with cutter compensation on: give G40 first")
         interp.axes_used = True
         axes = _axes_given(block)
@@ -1090,17 +1545,18 @@ def _set_g92(interp: Interpreter, block: Block, word: Word) -> None:
     interp.axes_used = True
     state = interp.state
     base = 5201 + 20 * state.coordinate_system
-    for i, letter in enumerate("XY"):
+    current = (*state.position, state.z)
+    for i, letter in enumerate("XYZ"):
         if letter in block.values:
             value = block.value(letter) * state.units
-            interp.params.set(5211 + i, state.position[i] - interp.params.get(base + i) - value)
+            interp.params.set(5211 + i, current[i] - interp.params.get(base + i) - value)
 
 
 def _clear_g92(interp: Interpreter, block: Block, word: Word) -> None:
     interp.axes_used = True
     if word.code != 92.3:
-        interp.params.set(5211, 0.0)
-        interp.params.set(5212, 0.0)
+        for number in (5211, 5212, 5213):
+            interp.params.set(number, 0.0)
 
 
 def _set_offsets(interp: Interpreter, block: Block, word: Word) -> None:
@@ -1118,11 +1574,12 @@ def _set_offsets(interp: Interpreter, block: Block, word: Word) -> None:
         raise LineError(block.text("P"), "G10 needs P0..P9 (the coordinate system)")
     system = int(number) or state.coordinate_system
     base = 5201 + 20 * system
-    for i, letter in enumerate("XY"):
+    current = (*state.position, state.z)
+    for i, letter in enumerate("XYZ"):
         if letter in block.values:
             value = block.value(letter) * state.units
             if kind == 20:
-                value = state.position[i] - params.get(5211 + i) - value
+                value = current[i] - params.get(5211 + i) - value
             params.set(base + i, value)
 
 
@@ -1139,7 +1596,9 @@ def _return_m99(interp: Interpreter, block: Block, word: Word) -> None:
     interp.jump = ("M99", 0.0, 0)
 
 
-def _rapid(interp: Interpreter, block: Block, end: tuple[float, float]) -> None:
+def _rapid(
+    interp: Interpreter, block: Block, end: tuple[float, float], z: float | None = None
+) -> None:
     start = interp.state.position
     if end != start:
         interp.moves.append(
@@ -1157,26 +1616,281 @@ def _rapid(interp: Interpreter, block: Block, end: tuple[float, float]) -> None:
         )
 
 
-def _linear(interp: Interpreter, block: Block, end: tuple[float, float]) -> None:
+def _linear(interp: Interpreter, block: Block, end: tuple[float, float], z: float) -> None:
+    """G1: at the feed along X, Y and Z together (the XY speed is the feed's XY share)."""
     start = interp.state.position
-    if end != start:
-        interp.moves.append((block.number, Line(start, end, interp.state.feed)))
+    xy = math.dist(start, end)
+    dz = z - interp.state.z
+    seconds = interp.move_time(block, math.hypot(xy, dz)) if xy or dz else 0.0
+    if xy:
+        interp.moves.append((block.number, Line(start, end, xy / seconds)))
     elif block.has("Z"):
         interp.z_only.append((block.number, block.text("Z")))
 
 
-def _arc(interp: Interpreter, block: Block, end: tuple[float, float]) -> None:
+def _spindle_synchronized(
+    interp: Interpreter, block: Block, end: tuple[float, float], z: float
+) -> None:
+    """G33 (spindle-synchronized move: the pitch K per revolution, so the feed is K times
+    the spindle speed) and G33.1 (rigid tapping along Z: down and back at that feed; the XY
+    command holds)."""
+    state = interp.state
+    word = f"G{state.motion:g}"
+    if "K" not in block.values or block.value("K") <= 0:
+        raise LineError(word, f"{word} needs a K word: the distance per revolution (> 0)")
+    if state.css:
+        raise LineError(
+            word,
+            f"{word} with constant surface speed (G96): the spindle speed follows the X "
+            f"radius, so the feed is not known in XY; give G97 S first",
+        )
+    if state.spindle <= 0:
+        raise LineError(word, f"{word} needs the spindle turning: give an S word (rev/min)")
+    speed = block.value("K") * state.units * state.spindle / 60.0
+    start = state.position
+    xy, dz = math.dist(start, end), z - state.z
+    if state.motion == 33.1:
+        if xy:
+            raise LineError(block.first("XY"), "rigid tapping (G33.1) moves along Z only")
+        interp.hold(2.0 * abs(dz) / speed)
+        return start
+    if xy:
+        seconds = math.hypot(xy, dz) / speed
+        interp.moves.append((block.number, Line(start, end, xy / seconds)))
+    elif dz:
+        interp.z_only.append((block.number, block.text("Z")))
+    return None
+
+
+def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) -> None:
+    """G2/G3 in the plane of G17, G18 or G19, with a helical part along the plane's normal.
+    In G17 an XY arc (its XY speed the feed's XY share); in G18/G19 the arc's XY projection
+    (X or Y moves along a line; with a helix both), as chords within the spline tolerance,
+    each at the XY speed the projection has there."""
     state = interp.state
     clockwise = state.motion == 2
-    if not block.has("XY") and (block.has("Z") or not block.has("IJ")):
-        raise LineError(f"G{state.motion}", "helical or Z-only arcs are not supported")
-    offset = None if state.arc_centres_incremental else interp.offset()
-    center = _arc_center(state.position, end, block, state.units, clockwise, offset)
+    a, b, n, offsets = PLANE_AXES[state.plane]
+    plane_words = "XYZ"[a] + "XYZ"[b]
+    start3 = (*state.position, state.z)
+    end3 = (*end, z)
+    if not block.has(plane_words + "@^") and not block.has(offsets):
+        raise LineError(
+            f"G{state.motion}", f"an arc needs its end point or centre words ({offsets})"
+        )
+    for letter in "IJK":
+        if letter in block.values and letter not in offsets:
+            raise LineError(
+                block.text(letter),
+                f"{letter} is no centre offset in the {PLANES[state.plane]} plane "
+                f"(G{state.plane}: {offsets[0]} and {offsets[1]})",
+            )
+    if state.plane != 17 and interp.comp is not None:
+        raise LineError(
+            f"G{state.motion}",
+            f"cutter compensation in the {PLANES[state.plane]} plane (G{state.plane}) is not "
+            f"supported: hydroservo compensates in XY (G17)",
+        )
+    offset3 = (*interp.offset(), interp.offset_z())
+    absolute = None if state.arc_centres_incremental else (offset3[a], offset3[b])
+    ps, pe = (start3[a], start3[b]), (end3[a], end3[b])
+    center = _arc_center(ps, pe, block, state.units, clockwise, absolute, offsets)
     if max(abs(center[0]), abs(center[1])) > MAX_COORDINATE:
-        raise LineError(block.first("RIJ"), f"arc centre beyond +-{MAX_COORDINATE:g} in")
-    interp.moves.append(
-        (block.number, Arc(state.position, end, state.feed, center, "cw" if clockwise else "ccw"))
+        raise LineError(block.first("R" + offsets), f"arc centre beyond +-{MAX_COORDINATE:g} in")
+    radius = math.dist(ps, center)
+    a0 = math.atan2(ps[1] - center[1], ps[0] - center[0])
+    a1 = math.atan2(pe[1] - center[1], pe[0] - center[0])
+    orient = -1.0 if clockwise else 1.0
+    sweep = ((a1 - a0) * orient) % (2 * math.pi)
+    sweep = sweep if sweep > 1e-12 else 2 * math.pi
+    rise = end3[n] - start3[n]
+    seconds = interp.move_time(block, math.hypot(radius * sweep, rise))
+    if state.plane == 17:
+        speed = radius * sweep / seconds
+        arc = Arc(state.position, end, speed, center, "cw" if clockwise else "ccw")
+        interp.moves.append((block.number, arc))
+        return
+    # the projection: break where the XY motion reverses (each quarter of the circle)
+    tol = interp.spline_tolerance
+    step = 2 * math.acos(max(1 - tol / radius, -1.0)) if radius > tol else math.pi / 2
+    quarters = [k * math.pi / 2 for k in range(1, 4 * math.ceil(sweep / (2 * math.pi)) + 1)]
+    phase = (a0 * orient) % (math.pi / 2)
+    edges = [0.0] + [q - phase for q in quarters if 1e-9 < q - phase < sweep - 1e-9] + [sweep]
+    angles = np.concatenate(
+        [
+            np.linspace(lo, hi, max(1, math.ceil((hi - lo) / step)) + 1)[:-1]
+            for lo, hi in itertools.pairwise(edges)
+        ]
+        + [[sweep]]
     )
+    theta = a0 + orient * angles
+    points = np.empty((angles.size, 3))
+    points[:, a] = center[0] + radius * np.cos(theta)
+    points[:, b] = center[1] + radius * np.sin(theta)
+    points[:, n] = start3[n] + rise * angles / sweep
+    points[-1] = end3
+    interp.trace(block, points, seconds)
+
+
+def _spline(interp: Interpreter, block: Block, end: tuple[float, float]) -> tuple[float, float]:
+    """G5 (cubic), G5.1 (quadratic), G5.2 (NURBS control points, up to G5.3) and G6.2
+    (NURBS with knots): the curve in the plane, as chords within ``spline_tolerance``
+    (its XY projection in G18/G19), at the feed; see :mod:`hydroservo.splines`."""
+    state = interp.state
+    code = state.motion
+    a, b, n, _ = PLANE_AXES[state.plane]
+    z = interp.end_z(block)
+    start3 = np.array([*state.position, state.z])
+    end3 = np.array([*end, z])
+    units = state.units
+    word = f"G{code:g}"
+    if code in (5, 5.1):
+        if not block.has("XYZ"[a] + "XYZ"[b]):
+            raise LineError(word, f"{word} needs its end point")
+        if block.has("IJ") and not block.has("I") * block.has("J"):
+            raise LineError(word, f"{word} needs both I and J, or neither")
+        if code == 5.1 and not block.has("IJ"):
+            raise LineError(word, "G5.1 needs I and J (the control point from the start)")
+        first = (
+            (block.value("I") * units, block.value("J") * units)
+            if block.has("IJ")
+            else interp.spline_continuation
+        )
+        if first is None:
+            raise LineError(word, "G5 without I and J needs a G5 before it (I J continue its P Q)")
+        ps, pe = start3[[a, b]], end3[[a, b]]
+        control = [ps, ps + first]
+        if code == 5:
+            if not (block.has("P") and block.has("Q")):
+                raise LineError(word, "G5 needs both P and Q (the end's control point)")
+            last = np.array([block.value("P"), block.value("Q")]) * units
+            control += [pe + last, pe]
+            interp.spline_continuation = (-last[0], -last[1])
+        else:
+            control.append(pe)
+        curve, lo, hi, breaks = bezier(control), 0.0, 1.0, ()
+    elif code == 5.2:
+        return _nurbs_point(interp, block, end3, a, b)
+    else:
+        return _nurbs_knot(interp, block, end3, a, b)
+    _trace_curve(interp, block, curve, lo, hi, breaks, start3, end3, a, b, n)
+    return (float(end3[0]), float(end3[1]))
+
+
+def _trace_curve(interp, block, curve, lo, hi, breaks, start3, end3, a, b, n) -> None:
+    """The curve (plane coordinates a, b) as chords, the normal axis from start to end."""
+    pts = chord_points(curve, lo, hi, interp.spline_tolerance, breaks)
+    points = np.empty((len(pts), 3))
+    points[:, a], points[:, b] = pts[:, 0], pts[:, 1]
+    points[:, n] = np.linspace(start3[n], end3[n], len(pts))
+    points[0], points[-1] = start3, end3
+    interp.trace(block, points, interp.move_time(block, _length(points)))
+    interp.state.z = float(end3[2])
+
+
+def _length(points: np.ndarray) -> float:
+    return float(np.sqrt((np.diff(points, axis=0) ** 2).sum(axis=1)).sum())
+
+
+def _nurbs_point(interp, block, end3, a, b) -> tuple[float, float]:
+    """A G5.2 line: a control point (X Y in the plane, weight P) or, on the first line
+    without them, the start's weight P; L the order (default 3)."""
+    state, word = interp.state, "G5.2"
+    plane_words = "XYZ"[a] + "XYZ"[b]
+    if block.has(plane_words) and not (block.has(plane_words[0]) and block.has(plane_words[1])):
+        raise LineError(word, f"give both {plane_words[0]} and {plane_words[1]} of a control point")
+    spline = interp.spline
+    if spline is None or spline["code"] != 5.2:
+        start = np.array([*state.position, state.z])
+        weight = block.value("P", 1.0) if not block.has(plane_words) else 1.0
+        spline = interp.spline = dict(
+            code=5.2, at=interp.pc, points=[start], weights=[weight], order=3
+        )
+    elif not block.has(plane_words) and block.has("P"):
+        raise LineError(block.text("P"), "P without X and Y only for the first control point")
+    if "L" in block.values:
+        order = block.value("L")
+        if order != int(order) or order < 2:
+            raise LineError(block.text("L"), "the NURBS order L must be a whole number >= 2")
+        if order > 3:  # LinuxCNC: L above 3 sets the order, else it stays 3
+            spline["order"] = int(order)
+    if block.has(plane_words):
+        weight = block.value("P", -1.0)
+        if weight <= 0:
+            raise LineError(block.first("PXYZ"), "every NURBS control point needs a weight P > 0")
+        spline["points"].append(end3)
+        spline["weights"].append(weight)
+    return state.position  # LinuxCNC: the point moves on G5.3
+
+
+def _end_nurbs(interp: Interpreter, block: Block, word: Word) -> None:
+    """G5.3: trace the NURBS of the G5.2 control points."""
+    spline = interp.spline
+    if spline is None or spline["code"] != 5.2:
+        raise LineError(word.text, "G5.3 without G5.2 first")
+    points, order = np.array(spline["points"]), spline["order"]
+    if len(points) < order:
+        raise LineError(
+            word.text, f"a NURBS needs at least as many control points as its order L = {order}"
+        )
+    a, b, n, _ = PLANE_AXES[interp.state.plane]
+    knots = clamped_uniform_knots(len(points), order)
+    curve, lo, hi = nurbs(points[:, [a, b]], spline["weights"], knots, order)
+    interp.spline = None
+    _trace_curve(interp, block, curve, lo, hi, knots, points[0], points[-1], a, b, n)
+    interp.state.position = (float(points[-1][0]), float(points[-1][1]))
+    interp.state.motion = None
+    interp.axes_used = True
+
+
+def _nurbs_knot(interp, block, end3, a, b) -> tuple[float, float]:
+    """A G6.2 line: control point X Y (in the plane) with weight R and knot K (P the order
+    and Q the interpolation option on the first line), or a knot alone; the curve ends
+    when the last ``order`` knots are equal."""
+    state, word = interp.state, "G6.2"
+    plane_words = "XYZ"[a] + "XYZ"[b]
+    if block.has(plane_words) and not (block.has(plane_words[0]) and block.has(plane_words[1])):
+        raise LineError(word, f"give both {plane_words[0]} and {plane_words[1]} of a control point")
+    spline = interp.spline
+    if spline is None or spline["code"] != 6.2:
+        if "P" not in block.values:
+            raise LineError(word, "give the NURBS order P on the first G6.2 line")
+        spline = interp.spline = dict(code=6.2, at=interp.pc, entries=[], order=None)
+    if "P" in block.values:
+        order = block.value("P")
+        if order != int(order) or order < 2:
+            raise LineError(block.text("P"), "the NURBS order P must be a whole number >= 2")
+        spline["order"] = int(order)
+    if not (block.has(plane_words) or block.has("K")):
+        return state.position
+    entries = spline["entries"]
+    if entries and block.value("R", 0.0) <= 0 and block.has(plane_words):
+        raise LineError(word, "every NURBS control point needs a weight R > 0")
+    if "K" not in block.values:
+        raise LineError(word, "every NURBS line needs its knot K")
+    entries.append(
+        (end3 if block.has(plane_words) else None, block.value("R", 1.0), block.value("K"))
+    )
+    order = spline["order"]
+    knots = [k for *_, k in entries]
+    if len(entries) <= order or len(set(knots[-order:])) != 1:
+        return state.position
+    control = entries[: len(entries) - order]
+    if any(p is None for p, *_ in control) or len(control) < order:
+        raise LineError(
+            word,
+            f"a NURBS needs at least its order P = {order} control points before its last knots",
+        )
+    if any(np.diff(knots) < 0):
+        raise LineError(block.text("K"), "the NURBS knots K must not decrease")
+    points = np.array([p for p, *_ in control])
+    curve, lo, hi = nurbs(points[:, [a, b]], [w for _, w, _ in control], knots, order)
+    start3 = np.array([*state.position, state.z])
+    interp.spline = None
+    _trace_curve(
+        interp, block, curve, lo, hi, knots, start3, points[-1], a, b, PLANE_AXES[state.plane][2]
+    )
+    state.motion = None
+    return (float(points[-1][0]), float(points[-1][1]))
 
 
 def _cycle(interp: Interpreter, block: Block, end: tuple[float, float]) -> tuple[float, float]:
@@ -1191,17 +1905,16 @@ def _cycle(interp: Interpreter, block: Block, end: tuple[float, float]) -> tuple
     words = state.cycle_words
     if "R" not in words or "Z" not in words:
         raise LineError(f"G{state.motion}", "a canned cycle needs its R and Z words")
-    if state.feed is None:
-        raise LineError(
-            f"G{state.motion}", "a canned cycle without a feed rate: give an F word first"
-        )
+    word = f"G{state.motion}"
+    if state.feed_mode != 93 and state.feed is None and state.feed_per_rev is None:
+        raise LineError(word, "a canned cycle without a feed rate: give an F word first")
     depth = (abs(words["R"] - words["Z"]) if state.absolute else abs(words["Z"])) * state.units
     repeats = block.value("L", 1.0)
     if repeats != int(repeats) or repeats < 0:
         raise LineError(block.text("L"), "L must be a whole number of repeats")
     step = (end[0] - state.position[0], end[1] - state.position[1])
     dwell = max(words.get("P", 0.0), 0.0) if state.motion in DWELL_CYCLES else 0.0
-    dwell += depth / state.feed + depth / interp.rapid_speed
+    dwell += interp.move_time(block, depth) + depth / interp.rapid_speed
     point = state.position
     for _ in range(int(repeats)):
         if state.absolute:
@@ -1223,9 +1936,11 @@ def _arc_center(
     scale: float,
     clockwise: bool,
     absolute_offset: tuple[float, float] | None = None,
+    letters: str = "IJ",
 ) -> tuple[float, float]:
-    """The centre of an arc given by its R radius or its I/J offsets from the start (or,
-    with ``absolute_offset``, G90.1, I/J as a point in the work coordinates)."""
+    """The centre of an arc in its plane's coordinates, given by its R radius or its
+    centre offsets ``letters`` (I/J in G17, K/I in G18, J/K in G19) from the start (or, with
+    ``absolute_offset``, G90.1, as a point in the work coordinates)."""
     if "R" in block.values:
         r = block.value("R") * scale
         chord = math.dist(start, end)
@@ -1240,7 +1955,10 @@ def _arc_center(
                 f"(radius {abs(r):.6g} in, chord {chord:.6g} in)",
             )
         half = chord / 2
-        h = math.sqrt(max(r * r - half * half, 0.0))
+        # a half circle written with R: its chord is the diameter up to rounding (the
+        # centre within 1e-6 r of the chord's middle is on it, so tangents meet exactly)
+        h2 = r * r - half * half
+        h = math.sqrt(h2) if h2 > 1e-12 * r * r else 0.0
         mx, my = (start[0] + end[0]) / 2, (start[1] + end[1]) / 2
         ux, uy = (end[0] - start[0]) / chord, (end[1] - start[1]) / chord
         # Centre to the right of the chord for a short clockwise arc, left for ccw.
@@ -1248,23 +1966,47 @@ def _arc_center(
         if r < 0:
             side = -side
         return (mx - side * h * uy, my + side * h * ux)
-    if not block.has("IJ"):
+    if not block.has(letters):
         raise LineError(
-            "G2" if clockwise else "G3", "an arc needs I/J centre offsets or an R radius"
+            "G2" if clockwise else "G3",
+            f"an arc needs {letters[0]}/{letters[1]} centre offsets or an R radius",
         )
-    if absolute_offset is None:
-        cx = start[0] + block.value("I", 0.0) * scale
-        cy = start[1] + block.value("J", 0.0) * scale
-    else:
-        cx = absolute_offset[0] + block.value("I", 0.0) * scale
-        cy = absolute_offset[1] + block.value("J", 0.0) * scale
+    base = start if absolute_offset is None else absolute_offset
+    cx = base[0] + block.value(letters[0], 0.0) * scale
+    cy = base[1] + block.value(letters[1], 0.0) * scale
     r0, r1 = math.dist(start, (cx, cy)), math.dist(end, (cx, cy))
-    if r0 == 0 or abs(r1 - r0) > max(ARC_RADIUS_TOLERANCE * r0, 2e-5):
+    # LinuxCNC's rule (interp_arc.cc): refuse when the radii differ by more than 100
+    # times the tolerance, or by more than the tolerance and 0.1 % of the radius.
+    tolerance = ARC_CENTRE_TOLERANCE_IN if scale == 1.0 else ARC_CENTRE_TOLERANCE_MM * MM
+    error = abs(r1 - r0)
+    if (
+        min(r0, r1) < 1e-9
+        or error > 100 * tolerance
+        or (error > tolerance and error > ARC_RELATIVE_TOLERANCE * max(r0, r1))
+    ):
         raise LineError(
-            block.first("IJ"),
+            block.first(letters),
             f"arc radius does not fit its end points (start radius {r0:.6g} in, "
-            f"end radius {r1:.6g} in)",
+            f"end radius {r1:.6g} in; a CNC accepts a difference up to "
+            f"{tolerance:.3g} in or 0.1 %)",
         )
+    chord = math.dist(start, end)
+    if error > 1e-12 and chord > 0:
+        # Within the tolerance LinuxCNC runs a spiral; the contour's arcs are circular, so
+        # the arc is the one through both end points whose centre is nearest the given one
+        # (off the spiral by at most half the radius difference).
+        mx, my = (start[0] + end[0]) / 2, (start[1] + end[1]) / 2
+        nx, ny = -(end[1] - start[1]) / chord, (end[0] - start[0]) / chord
+        along = (cx - mx) * nx + (cy - my) * ny
+        if error > 1e-6:
+            warnings.warn(
+                "arcs whose end radius differs from the start radius (within a CNC's "
+                "tolerance) run as the arc through both end points with the centre "
+                "nearest the programmed one",
+                Notice,
+                stacklevel=2,
+            )
+        return (mx + along * nx, my + along * ny)
     return (cx, cy)
 
 
@@ -1278,18 +2020,21 @@ Interpreter.G_CODES.update(
         80: _cancel_cycle,
         4: _dwell,
         10: _set_offsets,
-        17: _no_effect,
+        **dict.fromkeys(PLANES, _set_plane),
+        **dict.fromkeys((33, 33.1, *SPLINES), _set_motion),
+        5.3: _end_nurbs,
+        7: _set_diameter_mode,
+        8: _set_diameter_mode,
+        53: _machine_coordinates,
+        **dict.fromkeys((93, 94, 95), _set_feed_mode),
+        **dict.fromkeys((96, 97), _set_spindle_mode),
         40: _compensation_off,
         41: _compensation_on("left"),
         42: _compensation_on("right"),
         41.1: _compensation_on("left"),
         42.1: _compensation_on("right"),
-        43: _no_effect,
-        49: _no_effect,
-        61: _no_effect,
-        61.1: _no_effect,
-        64: _no_effect,
-        94: _no_effect,
+        **dict.fromkeys((43, 43.1, 43.2, 49), _tool_offset),
+        **dict.fromkeys((61, 61.1, 64), _path_mode),
         98: _no_effect,
         99: _no_effect,
         20: _set_units(1.0),
@@ -1319,7 +2064,16 @@ Interpreter.M_CODES.update(
     }
 )
 Interpreter.MOTIONS.update(
-    {0: _rapid, 1: _linear, 2: _arc, 3: _arc, **dict.fromkeys(CANNED_CYCLES, _cycle)}
+    {
+        0: _rapid,
+        1: _linear,
+        2: _arc,
+        3: _arc,
+        33: _spindle_synchronized,
+        33.1: _spindle_synchronized,
+        **dict.fromkeys(SPLINES, _spline),
+        **dict.fromkeys(CANNED_CYCLES, _cycle),
+    }
 )
 
 
@@ -1331,6 +2085,9 @@ def parse_gcode(
     *,
     tool_radius: float | None = None,
     tool_table: dict[int, float] | None = None,
+    hal: dict[str, float] | None = None,
+    subroutine_path: list[str | Path] | None = None,
+    spline_tolerance: float = SPLINE_TOLERANCE,
 ) -> Contour:
     """Read a G-code program into a Contour.
 
@@ -1348,6 +2105,13 @@ def parse_gcode(
         Tool radius, in, for cutter compensation (G41/G42 without a tool-table entry).
     tool_table : dict of int to float, or None
         Tool number -> diameter, in, for the D word of G41/G42.
+    hal : dict of str to float, or None
+        Values of the HAL pins the program reads (``#<_hal[pin]>``).
+    subroutine_path : list of str or Path, or None
+        Folders searched after the program's own for ``name.ngc`` (``o<name> call``).
+    spline_tolerance : float
+        Largest distance of the chords that replace splines and G18/G19 arc projections
+        from the curve, in.
 
     Returns
     -------
@@ -1358,8 +2122,17 @@ def parse_gcode(
     InputError
         ``"{source}: line N: word 'W': reason"`` for the first thing it cannot read.
     """
+    if not (math.isfinite(spline_tolerance) and spline_tolerance > 0):
+        raise InputError(f"spline tolerance must be a positive number, got {spline_tolerance}")
     return Interpreter(
-        source, rapid_in_per_min, rapid_accel, tool_radius=tool_radius, tool_table=tool_table
+        source,
+        rapid_in_per_min,
+        rapid_accel,
+        tool_radius=tool_radius,
+        tool_table=tool_table,
+        hal=hal,
+        subroutine_path=[Path(p) for p in subroutine_path or []],
+        spline_tolerance=spline_tolerance,
     ).run(text)
 
 
@@ -1370,6 +2143,9 @@ def read_gcode(
     *,
     tool_radius: float | None = None,
     tool_table: dict[int, float] | str | Path | None = None,
+    hal: dict[str, float] | None = None,
+    subroutine_path: list[str | Path] | None = None,
+    spline_tolerance: float = SPLINE_TOLERANCE,
 ) -> Contour:
     """Read a G-code file into a Contour (see the module docstring for what is supported).
 
@@ -1383,6 +2159,8 @@ def read_gcode(
     tool_table : dict, str, Path or None
         As for :func:`parse_gcode`, or a LinuxCNC tool-table file to read
         (:func:`hydroservo.tool_table.read_tool_table`).
+    hal, subroutine_path, spline_tolerance
+        As for :func:`parse_gcode`.
 
     Returns
     -------
@@ -1401,4 +2179,7 @@ def read_gcode(
         rapid_accel,
         tool_radius=tool_radius,
         tool_table=tool_table,
+        hal=hal,
+        subroutine_path=subroutine_path,
+        spline_tolerance=spline_tolerance,
     )

@@ -6,10 +6,13 @@ caller; the LinuxCNC interpreter is C++. What is needed is small: a recursive-de
 parser over one line's text, with RS274NGC precedence, and a parameter store with local
 scopes for O-word subroutines, reporting errors the reader can name by line and word.
 
-- numbered parameters ``#1`` .. ``#5399`` (0 until set; ``#1``-``#30`` are local to a
-  subroutine call, its arguments);
+- numbered parameters ``#1`` .. ``#5601`` (0 until set; ``#1``-``#30`` are local to a
+  subroutine call, its arguments; LinuxCNC's system parameters such as ``#5420`` the
+  current X and ``#5599`` the debug-output switch are among them);
 - named parameters: ``#<x>`` local to the current subroutine (or the main program),
-  ``#<_x>`` global; reading one never set is an error;
+  ``#<_x>`` global; reading one never set is an error, unless it is one of the
+  controller's read-only parameters (``#<_x>``, ``#<_imperial>``, ``#<_hal[pin]>`` ...),
+  which the store asks its ``system`` function for;
 - ``[ ]`` expressions: binary operators from high to low precedence ``**``; ``* / MOD``;
   ``+ -``; ``EQ NE GT GE LT LE``; ``AND OR XOR`` (left to right within a level); a unary
   minus or plus belongs to the value after it (``[-2**2]`` is 4, as in LinuxCNC); the
@@ -21,11 +24,12 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 __all__ = ["ExprError", "Parameters", "Reader", "MAX_NUMBERED", "LOCAL_NUMBERED"]
 
-MAX_NUMBERED = 5399
+MAX_NUMBERED = 5601  # LinuxCNC: RS274NGC_MAX_PARAMETERS 5602
 LOCAL_NUMBERED = 30  # #1..#30: a subroutine's arguments, local to its call
 MAX_EXPRESSION = 10_000  # characters in one value
 MAX_DEPTH = 64  # nested brackets
@@ -85,11 +89,14 @@ class ExprError(Exception):
 @dataclass
 class Parameters:
     """The parameter store: numbered, global named, and a stack of local scopes (each a
-    subroutine call: its named locals and its #1..#30)."""
+    subroutine call: its named locals and its #1..#30). ``system(ref)`` gives the value of
+    a controller's read-only parameter that was never set (None: it is not one; it may
+    raise ``ExprError`` naming why the value is not known)."""
 
     numbered: dict[int, float] = field(default_factory=dict)
     named: dict[str, float] = field(default_factory=dict)
     scopes: list[dict] = field(default_factory=lambda: [{}])
+    system: Callable[[int | str], float | None] | None = None
 
     def _where(self, ref: int | str) -> dict:
         if isinstance(ref, str):
@@ -102,6 +109,10 @@ class Parameters:
         where = self._where(ref)
         if ref in where:
             return where[ref]
+        if self.system is not None:
+            value = self.system(ref)
+            if value is not None:
+                return value
         if isinstance(ref, str):
             raise ExprError(f"parameter #<{ref}> is not defined")
         return 0.0
