@@ -343,3 +343,16 @@ def test_result_repr_and_plot(clean):
     assert "G_b=" in repr(clean) and "um" in repr(clean)
     drawn = clean.plot()
     assert len(drawn.axes) == 2 and len(drawn.artists) == 2
+
+
+def test_circle_contour_spec_loads_like_any_contour():
+    from hydroservo.loaders import load_contour
+
+    both = load_contour("circle:R=0.5,F=30,dir=both")
+    assert len(both.segments) == 6
+    assert both.segments[0].start == (0.5, 0.0)
+    assert both.segments[3].start == pytest.approx((-0.5, 0.0))  # cw starts where ccw ends
+    assert [s.direction for s in both.segments] == ["ccw"] * 3 + ["cw"] * 3
+    assert both.segments[-1].end == pytest.approx((0.5, 0.0), abs=1e-12)
+    ev = hs.evaluate("A", machine="linear", contour="circle:R=1,F=40")
+    assert ev.completed and ev.t_f == pytest.approx(1.5 * 2 * math.pi / (40 / 60), rel=0.01)

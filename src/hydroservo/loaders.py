@@ -98,7 +98,9 @@ def load_contour(name_or_path: str | Path = "paper", **reader_options) -> Contou
     name_or_path : str or Path
         A shipped contour name, a TOML contour file, or a G-code program (``.nc``,
         ``.ngc``, ``.gcode``, ``.tap``, ``.cnc``, ``.g``; see :mod:`hydroservo.gcode`).
-        The suffix picks the reader (``CONTOUR_READERS``).
+        The suffix picks the reader (``CONTOUR_READERS``). ``circle:R=1,F=40`` (R in,
+        F in/min; ``dir=ccw|cw|both``, ``units=mm``) is the circular test's contour
+        (:func:`hydroservo.circle.command.circle_spec_contour`).
     **reader_options
         Passed to the reader; those that are None are left out. The G-code reader takes
         ``tool_radius`` (in) and ``tool_table`` (a file or tool -> diameter) for cutter
@@ -114,4 +116,9 @@ def load_contour(name_or_path: str | Path = "paper", **reader_options) -> Contou
         One line naming the file and what is wrong (line and word in a program).
     """
     options = {k: v for k, v in reader_options.items() if v is not None}
+    from .circle.command import circle_spec_contour  # "circle:R=1,F=40": the circular test
+
+    circle = None if options else circle_spec_contour(name_or_path)
+    if circle is not None:
+        return circle
     return contour_reader(name_or_path)(name_or_path, **options)

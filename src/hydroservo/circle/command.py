@@ -20,6 +20,7 @@ __all__ = [
     "OVERRUN_DEG",
     "MM_PER_IN",
     "circle_contour",
+    "circle_spec_contour",
     "parse_circle_spec",
 ]
 
@@ -29,7 +30,9 @@ OVERRUN_DEG = 90.0
 MM_PER_IN = 25.4
 
 
-def circle_contour(radius_in: float, feed_in_per_min: float, direction: str) -> Contour:
+def circle_contour(
+    radius_in: float, feed_in_per_min: float, direction: str, start_deg: float = 0.0
+) -> Contour:
     """The test's contour in one direction: lead-in, data arc, overrun (three arcs).
 
     Parameters
@@ -40,6 +43,8 @@ def circle_contour(radius_in: float, feed_in_per_min: float, direction: str) -> 
         Feed F, in/min.
     direction : {"ccw", "cw"}
         G3 (counter-clockwise) or G2 (clockwise).
+    start_deg : float
+        Polar angle of the start (the test's: 0, at (R, 0)).
 
     Returns
     -------
@@ -56,9 +61,12 @@ def circle_contour(radius_in: float, feed_in_per_min: float, direction: str) -> 
             raise InputError(f"circular test: {name} must be a positive number, got {value!r}")
     turn = 1.0 if direction == "ccw" else -1.0
     speed = feed_in_per_min / 60.0
-    start = (float(radius_in), 0.0)
-    data_start = (0.0, turn * radius_in)
-    end = (-float(radius_in), 0.0)
+
+    def at(deg):
+        a = math.radians(start_deg + turn * deg)
+        return (radius_in * math.cos(a), radius_in * math.sin(a))
+
+    start, data_start, end = at(0.0), at(LEAD_IN_DEG), at(LEAD_IN_DEG + OVERRUN_DEG)
 
     def arc(a, b):
         return Arc(a, b, speed, center=(0.0, 0.0), direction=direction)
@@ -74,6 +82,23 @@ def circle_contour(radius_in: float, feed_in_per_min: float, direction: str) -> 
 
 
 _SPEC = re.compile(r"^circle(?::(?P<args>.*))?$", re.IGNORECASE)
+
+
+def circle_spec_contour(spec) -> Contour | None:
+    """The contour a ``circle:R=..,F=..`` spec names (see :func:`parse_circle_spec`), or
+    None if ``spec`` is not one: one direction, or ccw then cw (``dir=both``: the cw run
+    starts where the ccw run's overrun ends, at (-R, 0))."""
+    if not isinstance(spec, str):
+        return None
+    parsed = parse_circle_spec(spec)
+    if parsed is None:
+        return None
+    radius, feed, directions = parsed
+    segments, start = [], 0.0
+    for direction in directions:
+        segments += circle_contour(radius, feed, direction, start).segments
+        start += 180.0
+    return Contour(segments, name=spec.strip(), description=f"circular test {spec.strip()}")
 
 
 def parse_circle_spec(spec: str) -> tuple[float, float, tuple[str, ...]] | None:
