@@ -19,6 +19,7 @@ TEMPLATES = {
     "uncertainty": "montecarlo --design B --uncertainty {case} --samples 4 --out {out}",
     "peaks": "calibrate --target {case} --out {out}",
     "circle": "circle --data {case} --radius 1 --feed 40",
+    "measurement": "identify --data {case} --design A --fit TF --out {out}",
 }
 CASES = sorted(
     str(p.relative_to(INPUTS)) for p in INPUTS.rglob("*") if p.is_file() and p.parent != INPUTS

@@ -1,0 +1,178 @@
+"""identify: synthetic measurements made by the tool itself, from a machine with TF,
+thetaD, JL and B changed by 20-30 %, plus 2e-6 in of Gaussian noise, are fitted from the
+paper's machine as the start."""
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hydroservo as hs
+from hydroservo.identify import identify, nrmse_fit
+from hydroservo.identify.fit import Fit, fit
+from hydroservo.identify.model import Experiment
+from hydroservo.identify.parameters import fit_parameters
+from hydroservo.machine import load_machine
+from hydroservo.measurement import Measurement
+
+DATA = Path(__file__).parent / "data" / "identify"
+TRUTH = DATA / "truth-machine.toml"
+CHANGED = ("TF", "thetaD", "JL", "B")
+NOISE = 2e-6  # in
+
+
+def _noisy_copy(trace: Path, out: Path, seed: int) -> Path:
+    """The tool's trace with Gaussian noise of NOISE on the measured positions."""
+    a = np.genfromtxt(trace, delimiter=",", names=True)
+    rng = np.random.default_rng(seed)
+    x = a["x_in"] + rng.normal(0.0, NOISE, a.size)
+    y = a["y_in"] + rng.normal(0.0, NOISE, a.size)
+    np.savetxt(
+        out,
+        np.column_stack([a["t_s"], a["xc_in"], a["yc_in"], x, y]),
+        delimiter=",",
+        header="t_s,xc_in,yc_in,x_in,y_in",
+        comments="",
+        fmt="%.12g",
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def measured(tmp_path_factory):
+    """A reversal experiment (``experiment``) and the held-out circle, run on the truth
+    machine with ``evaluate --trace`` and made noisy."""
+    from hydroservo.cli import main
+
+    work = tmp_path_factory.mktemp("identify")
+    rev = work / "rev.nc"
+    args = ["--kind", "reversal", "--amplitude", "0.02", "--feed", "12", "--cycles", "1"]
+    assert main(["experiment", *args, "--out", str(rev)]) == 0
+    runs = {
+        "rev": ["--contour", str(rev), "--command", str(rev.with_suffix(".csv"))],
+        "circle": ["--contour", str(DATA / "circle.nc")],
+    }
+    paths = {}
+    for name, run in runs.items():
+        trace = work / f"{name}-trace.csv"
+        argv = ["evaluate", "--design", "A", "--machine", str(TRUTH), *run, "--trace", str(trace)]
+        assert main([*argv, "--json"]) == 0
+        paths[name] = _noisy_copy(trace, work / f"{name}.csv", seed=7)
+    return paths
+
+
+@pytest.mark.slow
+def test_recovers_the_changed_values_and_predicts_a_held_out_circle_better(measured, cli, tmp_path):
+    out = tmp_path / "out"
+    started = time.perf_counter()
+    result = cli(
+        "identify",
+        "--data",
+        str(measured["rev"]),
+        "--design",
+        "A",
+        "--validate",
+        str(measured["circle"]),
+        "--out",
+        str(out),
+        "--json",
+    )
+    elapsed = time.perf_counter() - started
+    assert result.returncode == 0, result.stderr
+    found = json.loads(result.stdout)
+    truth, paper = load_machine(TRUTH), load_machine("paper")
+    for key in CHANGED:
+        true = getattr(truth.x, key)
+        assert abs(true / getattr(paper.x, key) - 1) >= 0.2  # the start is 20-30 % off
+        p = found["parameters"][key]
+        lo, hi = p["ci95"]
+        assert abs(p["value"] / true - 1) < 0.01 or lo <= true <= hi, (key, p, true)
+    assert elapsed < 60
+    v = found["validation"]
+    assert v["following_error_fit_pct_after"] > v["following_error_fit_pct_before"]
+    assert v["path_error_fit_pct_after"] > v["path_error_fit_pct_before"]
+    # the identified machine is loadable by every command
+    identified = load_machine(out / "machine.toml")
+    assert pytest.approx(found["parameters"]["TF"]["value"]) == identified.x.TF
+    assert (out / "report.md").read_text().count("![") == 3
+    assert json.loads((out / "identify.json").read_text())["parameters"].keys() == set(CHANGED)
+    ev = cli("evaluate", "--design", "A", "--machine", str(out / "machine.toml"))
+    assert ev.returncode == 0
+
+
+def _measurement(trace: Path, seed: int) -> Measurement:
+    a = np.genfromtxt(trace, delimiter=",", names=True)
+    rng = np.random.default_rng(seed)
+    signals = {
+        "x": a["x_in"] + rng.normal(0.0, NOISE, a.size),
+        "y": a["y_in"] + rng.normal(0.0, NOISE, a.size),
+    }
+    return Measurement(
+        f"seed {seed}", a["t_s"], a["xc_in"], a["yc_in"], signals, np.arange(a.size) + 2
+    )
+
+
+@pytest.mark.slow
+def test_intervals_cover_the_truth_in_at_least_90_percent_of_50_noise_seeds(measured):
+    """Each seed is its own fit (own optimum, own Jacobian, own residual variance and
+    interval check); to keep the test short every seed's local fit starts from seed 0's
+    optimum instead of running the global stage again (which only finds the basin)."""
+    trace = measured["rev"].with_name("rev-trace.csv")
+    paper, truth = load_machine("paper"), load_machine(TRUTH)
+    parameters = fit_parameters(CHANGED, paper)
+    true = np.log([getattr(truth.x, k) for k in CHANGED])
+    design = hs.load_design("A")
+    first = Fit([Experiment(_measurement(trace, 0), design)], paper, parameters)
+    theta0 = fit(first, 0)["theta"]
+    hits = []
+    for seed in range(1, 51):
+        problem = Fit([Experiment(_measurement(trace, seed), design)], paper, parameters)
+        problem.start = theta0
+        found = fit(problem, 0)
+        hits.append([lo <= t <= hi for t, (lo, hi) in zip(true, found["intervals"])])
+    coverage = np.mean(hits, axis=0)
+    assert np.all(coverage >= 0.9), dict(zip(CHANGED, coverage))
+
+
+def test_nrmse_fit():
+    m = np.array([0.0, 1.0, 2.0, 3.0])
+    assert nrmse_fit(m, m) == 100.0
+    assert nrmse_fit(m, np.full(4, m.mean())) == pytest.approx(0.0)
+    assert math.isnan(nrmse_fit(np.ones(4), np.ones(4)))
+
+
+def test_b_and_v_together_are_warned_about(measured):
+    result = identify([measured["rev"]], design="A", fit_names=("B", "V"), global_evaluations=0)
+    text = " ".join(result.warnings)
+    assert "B/V" in text
+    assert "correlated" in text  # the two enter only as B/V: |correlation| = 1
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--fit", "TQ"], "unknown machine key 'TQ'"),
+        (["--fit", "TF", "--bound", "TF=5"], "expected NAME=LOW:HIGH"),
+        (["--fit", "TF", "--bound", "TF=8:4"], "0 < LOW < HIGH"),
+        (["--fit", "TF", "--bound", "JL=1:2"], "not a fitted parameter"),
+        (["--fit", "TF.z"], "the axis must be x or y"),
+        (["--fit", "TF", "--units", "ft"], "--units"),
+        (["--fit", "TF", "--noise", "q=1"], "--noise"),
+    ],
+)
+def test_bad_options_are_refused(measured, cli, tmp_path, args, message):
+    out = tmp_path / "out"
+    result = cli(
+        "identify", "--data", str(measured["rev"]), "--design", "A", *args, "--out", str(out)
+    )
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert not out.exists()
+
+
+def test_no_design_is_refused(measured, cli):
+    result = cli("identify", "--data", str(measured["rev"]))
+    assert result.returncode == 2 and "no design" in result.stderr
