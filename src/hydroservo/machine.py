@@ -116,7 +116,7 @@ def valid_range(key: str) -> tuple[float, bool]:
 
 class GeometricErrors(BaseModel):
     """The machine's geometric errors between the slide positions and the tool position
-    (docs/model.md section 8), all zero (off) by default; the ``[geometric_errors]`` table
+    (docs/model.md section 9), all zero (off) by default; the ``[geometric_errors]`` table
     of a machine file.
 
     With slide positions ``(xs, ys)`` (the servos' ``x = KG*thL``) the tool is at::

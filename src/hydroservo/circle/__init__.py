@@ -5,7 +5,7 @@ in each direction (:mod:`.command`), ``measured_circular_test(paths, ...)`` read
 of a measured test (:mod:`.data`); both give a :class:`CircularTestResult` with the
 figures (:mod:`.figures`: F, G, G_b, H, mean radius change, reversal spikes) and the
 diagnostics (:mod:`.diagnostics`: backlash, squareness, scale mismatch, cyclic error,
-servo mismatch). docs/model.md section 9 has the equations.
+servo mismatch). docs/model.md section 10 has the equations.
 """
 
 from .command import circle_contour, parse_circle_spec

@@ -1,6 +1,6 @@
 """Ballbar diagnostics: the radial deviation of both directions fitted, by linear least
 squares on the 0.1 deg polar-angle grid, with the first-order signature of each fault
-(docs/model.md section 9).
+(docs/model.md section 10).
 
 With theta the polar angle and d = +1 (ccw) or -1 (cw), a small fault moves the tool
 radially by::

@@ -1,6 +1,6 @@
 """The ISO 230-4 figures of a circular test: radial deviation F, circular deviation G
 (per direction and both together, G_b), circular hysteresis H, the mean radius change and
-the reversal spikes (docs/model.md section 9)."""
+the reversal spikes (docs/model.md section 10)."""
 
 from __future__ import annotations
 

@@ -127,7 +127,7 @@ def simulate_circular_test(
     dt: float | None = None,
     name: str | None = None,
 ) -> CircularTestResult:
-    """Simulate the circular test of a design: one run per direction (docs/model.md 9).
+    """Simulate the circular test of a design: one run per direction (docs/model.md section 10).
 
     Parameters
     ----------
