@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..command import CommandTable, command_from_contour
+from ..command import CommandTable
 from ..contour import Contour
 from ..errors import InputError
 
@@ -215,5 +215,13 @@ def make_motion(
             moves.append(f"G1 X{x[k]:.7f} Y{y[k]:.7f} F{speed:.4f}")
     text = _program(kind, moves, start)
     contour = parse_gcode(text, f"experiment --kind {kind}")
-    command = command_from_contour(contour, contour.duration)
+    # the program's own command up to its end (without the lead-out a run adds)
+    ct, cx, cy = contour.command_table(contour.duration)
+    keep = ct < contour.duration - 1e-12
+    end = contour.segments[-1].end
+    command = CommandTable(
+        np.append(ct[keep], contour.duration),
+        np.append(cx[keep], end[0]),
+        np.append(cy[keep], end[1]),
+    )
     return ExperimentMotion(kind, text, contour, command, NOTES[kind])
