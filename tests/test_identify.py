@@ -148,7 +148,9 @@ def test_b_and_v_together_are_warned_about(measured):
     result = identify([measured["rev"]], design="A", fit_names=("B", "V"), global_evaluations=0)
     text = " ".join(result.warnings)
     assert "B/V" in text
-    assert "correlated" in text  # the two enter only as B/V: |correlation| = 1
+    # the two enter only as B/V: the Jacobian is singular, neither is determined
+    assert "V: its 95 % interval" in text and "not identifiable" in text
+    assert result["V"].interval.startswith("none")
 
 
 @pytest.mark.parametrize(
