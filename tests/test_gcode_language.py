@@ -11,6 +11,7 @@ import re
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import hydroservo as hs
@@ -255,3 +256,189 @@ def test_m_codes_that_do_not_move_the_axes_take_their_value_words():
     assert [s.end for s in contour.segments] == [(0.1, 0.0), (0.1, 0.1)]
     with pytest.raises(hs.InputError, match=r"line 2: word 'P1'"):
         parse_gcode("G20 G90\nM3 P1\nG1 X0.1 F24\n", "m.nc")
+
+
+# --- LinuxCNC features the corpus has (tests/data/gcode/linuxcnc/, written for this project)
+
+LINUXCNC = Path(__file__).parent / "data" / "gcode" / "linuxcnc"
+TOL = 1e-5  # the reader's chord tolerance for splines and plane projections (in)
+
+
+def _command(contour, t):
+    """The command's XY at times t (the command table is exact between its rows)."""
+    tt, x, y = contour.command_table(contour.duration)
+    return np.interp(t, tt, x), np.interp(t, tt, y)
+
+
+def _polyline_distance(points, contour_segments):
+    """Distance of each exact curve point to the chain of chords (line segments)."""
+    a = np.array([s.start for s in contour_segments])
+    b = np.array([s.end for s in contour_segments])
+    ab = b - a
+    best = np.full(len(points), np.inf)
+    for i in range(len(a)):
+        lam = np.clip(((points - a[i]) @ ab[i]) / (ab[i] @ ab[i]), 0, 1)
+        best = np.minimum(best, np.hypot(*(points - a[i] - lam[:, None] * ab[i]).T))
+    return best
+
+
+def test_g18_arc_moves_x_along_its_projection_at_the_projected_speed():
+    # plane-arcs.ngc line 6: G18 G3 from X1 Z0 about the origin to X-1 through Z-1, F60
+    # (1 in/s along the arc): x(t) = sin(90 deg + t / 1 in) for t in [0, pi] s, y = 0.
+    contour = read_gcode(LINUXCNC / "plane-arcs.ngc")
+    half = [s for s in contour.segments if s.end[1] == 0.0 and s.start[1] == 0.0]
+    assert sum(s.motion_time for s in half) == pytest.approx(math.pi, rel=1e-12)
+    t = np.linspace(0, math.pi, 3001)
+    x, y = _command(contour, t)
+    assert np.max(np.abs(x - np.sin(math.pi / 2 + t))) < TOL
+    assert np.max(np.abs(y)) < 1e-12
+    # the G19 quarter circle about Y0 Z1 from Y0 Z0 to Y1 Z1: y = sin(t) at 1 in/s, x stays
+    t2 = np.linspace(0, math.pi / 2, 1001)
+    x2, y2 = _command(contour, math.pi + t2)
+    assert np.max(np.abs(y2 - np.sin(t2))) < TOL and np.max(np.abs(x2 + 1)) < 1e-12
+
+
+def test_a_helix_and_a_sloped_line_move_xy_at_the_feeds_xy_share():
+    contour = read_gcode(LINUXCNC / "plane-arcs.ngc")
+    helix = contour.segments[-1]
+    assert isinstance(helix, Arc) and helix.center == (-1.0, 0.0)
+    # F60 = 1 in/s along the helix: pi in around, 0.5 in up
+    assert helix.speed == pytest.approx(math.pi / math.hypot(math.pi, 0.5), rel=1e-12)
+    line = parse_gcode("G20 F60\nG1 X0.3 Z0.4\nM2\n", "ramp.nc").segments[0]
+    assert line.speed == pytest.approx(0.3 / 0.5)  # 0.5 in in 0.5 s, 0.3 in of it in X
+
+
+def _bezier(control, u):
+    n = len(control) - 1
+    return sum(
+        math.comb(n, k) * ((1 - u) ** (n - k) * u**k)[:, None] * np.array(control[k])
+        for k in range(n + 1)
+    )
+
+
+def test_splines_are_chords_within_the_tolerance_of_the_exact_curves():
+    contour = read_gcode(LINUXCNC / "splines.ngc")
+    segs = contour.segments
+    u = np.linspace(0, 1, 2001)
+    pieces = {
+        # the G5.2 NURBS quarter circle about the origin, and G6.2's about (2, 1)
+        "nurbs": (np.column_stack([np.cos(u * math.pi / 2), np.sin(u * math.pi / 2)]), (1, 0)),
+        "cubic": (_bezier([(0, 1), (0.5, 1), (1, 1.5), (1, 2)], u), (0, 1)),
+        "quadratic": (_bezier([(1, 2), (1.5, 2.5), (2, 2)], u), (1, 2)),
+        "g6": (np.column_stack([2 + np.sin(u * math.pi / 2), 1 + np.cos(u * math.pi / 2)]), (2, 2)),
+    }
+    ends = [(0, 1), (1, 2), (2, 2), (3, 1)]
+    starts = [s.start for s in segs]
+    for (name, (exact, start)), end in zip(pieces.items(), ends):
+        first = starts.index(start)
+        last = next(i for i, s in enumerate(segs) if s.end == end)
+        chain = segs[first : last + 1]
+        assert chain[0].start == start and chain[-1].end == end, name
+        assert _polyline_distance(exact, chain).max() < TOL * 1.01, name
+        if name in ("nurbs", "g6"):  # every chord's ends lie on the circle
+            centre = (0, 0) if name == "nurbs" else (2, 1)
+            radii = [math.dist(s.end, centre) for s in chain]
+            assert max(abs(r - 1) for r in radii) < 1e-12, name
+        assert all(s.speed == pytest.approx(0.5) for s in chain), name  # F30 on every chord
+
+
+@pytest.mark.parametrize(
+    "text, speed",
+    [
+        ("G20 G93\nG1 X0.5 F12\nM2\n", 0.5 / 5.0),  # inverse time: 1/12 min = 5 s
+        ("G20 G95 S600\nG1 X0.5 F0.002\nM2\n", 0.002 * 600 / 60),  # in/rev x rev/min
+        ("G20 S300\nG33 X0.5 Z-0.5 K0.05\nM2\n", 0.05 * 300 / 60 * 0.5 / math.hypot(0.5, 0.5)),
+        ("G21 G96 D2000 S100 F600\nG1 X12.7\nG97 S200\nM2\n", 10 / 25.4),  # G96: no XY effect
+    ],
+)
+def test_feed_modes_and_spindle_synchronized_moves(text, speed):
+    assert parse_gcode(text, "feed.nc").segments[0].speed == pytest.approx(speed, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("G20 G93\nG1 X0.5 F12\nG1 X1\n", "line 3: word 'G1': inverse-time feed (G93): every"),
+        ("G20 G96 S100\nG95 F0.01\nG1 X1\n", "with constant surface speed (G96)"),
+        ("G20 S300\nG33 X0.5 Z-0.5\n", "line 2: word 'G33': G33 needs a K word"),
+        ("G20 G0 X1\nG38.2 Z-1 F5\n", "line 2: word 'G38.2': a probing move ends where the probe"),
+        ("G18 G7\nG71 Q1 X1 Z1 D0.1\n", "line 2: word 'G71': G71 is a lathe cycle"),
+        ("G20 F10\nG1 X1 #<_hal[plasmac.cut-feed-rate]>\n", "word '#<_hal[plasmac.cut-feed-rate]>"),
+        ("G20\nG1 X1 F#<_hal[a.b]>\n", "reads HAL pin 'a.b', which the controller reads at run"),
+        ("G20\nG1 X1 F#<_ini[TRAJ]MAX_VELOCITY>\n", "the INI setting [traj]max_velocity"),
+        ("G20 F10\nG91 G0 @1\n", "G91 polar motion is indeterminate at the origin"),
+        ("G20 F10\nG1 X1 @1\n", "cannot give X or Y words with polar coordinates"),
+        ("G20 F10 G2\nG53 X1\n", "line 2: word 'G53': G53 needs G0 or G1"),
+        ("G20 F10\nG5.2 X1 Y1\nX2 Y0 P1\nG5.3\n", "every NURBS control point needs a weight P"),
+        (
+            "G20 F10\nG5.2 X1 Y1 P1\nG1 X2\n",
+            "the NURBS curve begun at line 2 (G5.2) is not finished",
+        ),
+        ("G20 F10\nG5.2 X1 Y1 P1\nM2\n", "line 2: word 'G5.2': the NURBS curve is not finished"),
+        ("G20 F10\nG5 X1 Y1 P0 Q1\n", "G5 without I and J needs a G5 before it"),
+        ("G20 F10\no<nowhere> call\n", "no file nowhere.ngc in"),
+        ("G20 F10\nO<g20sub> callsub\n", "unknown O-word keyword 'callsub'"),
+    ],
+)
+def test_linuxcnc_features_refused_with_the_reason(text, message):
+    with pytest.raises(hs.InputError, match=re.escape(message)):
+        parse_gcode(text, "p.nc")
+
+
+def test_hal_pins_take_the_values_given():
+    text = "G21\nF#<_hal[plasmac.cut-feed-rate]>\nG0 X0 Y0\nM3 $0 S1\nG1 X25.4\nM5 $0\nM2\n"
+    contour = parse_gcode(text, "plasma.ngc", hal={"plasmac.cut-feed-rate": 1524})
+    assert contour.segments[0].speed == pytest.approx(1.0)  # 1524 mm/min = 1 in/s
+
+
+def test_polar_coordinates_machine_coordinates_and_tool_offsets():
+    # LinuxCNC: @ radius, ^ angle (deg) about the origin in G90; in G91 added to the
+    # current point's; G53 machine coordinates for its line; G43.1 X shifts the contour.
+    # G54 has X offset 1, so the program's origin is the machine's (1, 0).
+    text = (
+        "G20 G90 F60\nG10 L2 P1 X1\nG0 X0 Y0\nG1 @1 ^90\nG91 ^90\nG90\n"
+        "G53 G1 X0 Y-1\nG43.1 X0.5\nG1 X0 Y0\nG49\nG1 X0 Y0\nM2\n"
+    )
+    ends = [s.end for s in parse_gcode(text, "polar.ngc").segments]
+    want = [
+        (1, 1),  # @1 ^90: (0, 1) in G54
+        (0, 0),  # G91 ^90: the angle 90 -> 180 deg, (-1, 0) in G54
+        (0, -1),  # G53: machine coordinates
+        (1.5, 0),  # G43.1 X0.5: the program's origin moves by the tool offset
+        (1, 0),  # G49: offset off
+    ]
+    assert ends == [pytest.approx(w, abs=1e-12) for w in want]
+
+
+def test_system_parameters_read_the_controllers_state():
+    text = "G20 G90 F10\nG0 X0.5 Y0.25\n#5599 = 1\nG1 X[#5420 + #<_y>]\nG1 Y[#<_imperial>]\nM2\n"
+    ends = [s.end for s in parse_gcode(text, "sys.ngc").segments]
+    assert ends == [(0.75, 0.25), (0.75, 1.0)]
+
+
+def test_a_subroutine_from_its_own_file(tmp_path):
+    program = LINUXCNC / "call-from-file.ngc"
+    refusal = "line 5: word 'o<square>': no subroutine 'o<square> sub' in this file and no file"
+    with pytest.raises(hs.InputError, match=re.escape(refusal)):
+        read_gcode(program)
+    contour = read_gcode(program, subroutine_path=[LINUXCNC / "lib"])
+    assert [s.end for s in contour.segments] == [
+        (0.5, 0.0), (0.5, 0.5), (0.0, 0.5), (0.0, 0.0),
+        (0.25, 0.0), (0.25, 0.25), (0.0, 0.25), (0.0, 0.0),
+    ]  # fmt: skip
+    # an error in the subroutine's file names that file and its line
+    (tmp_path / "bad.ngc").write_text("o<bad> sub\nG1 X1 Q2\no<bad> endsub\n")
+    (tmp_path / "main.ngc").write_text("G20 F10\nG1 Y1\no<bad> call\nM2\n")
+    with pytest.raises(
+        hs.InputError, match=re.escape(f"{tmp_path / 'bad.ngc'}: line 2: word 'Q2'")
+    ):
+        read_gcode(tmp_path / "main.ngc")
+
+
+def test_return_leaves_the_subroutine_whatever_its_label():
+    # LinuxCNC's retval.ngc form: 'o1010 return' inside 'o1010 if' inside 'o1000 sub'
+    text = (
+        "G20 F10\no1000 sub\no1010 if [#1 GT 0]\no1010 return [2]\no1010 endif\n"
+        "o1000 endsub [3]\no1000 call [1]\nG1 X#<_value>\no1000 call [-1]\nG1 Y#<_value>\nM2\n"
+    )
+    assert [s.end for s in parse_gcode(text, "ret.ngc").segments] == [(2.0, 0.0), (2.0, 3.0)]

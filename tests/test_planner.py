@@ -196,3 +196,58 @@ def test_a_planned_command_is_simulated_to_its_end():
     assert planned.completed  # followed to its end, not cut at the programmed time
     programmed = hs.evaluate("B", contour=star)
     assert planned.index < 0.5 * programmed.index  # no velocity steps at the corners
+
+
+def _star_program(path_mode: str) -> str:
+    """A sharp five-point star (G20, F60) with the path mode given before the cut."""
+    points = [
+        (math.cos(math.radians(90 + 144 * k)), math.sin(math.radians(90 + 144 * k)))
+        for k in range(6)
+    ]
+    moves = "\n".join(f"G1 X{x:.4f} Y{y:.4f}" for x, y in points[1:])
+    return f"G20 G90\nG0 X{points[0][0]:.4f} Y{points[0][1]:.4f}\n{path_mode}\nF60\n{moves}\nM2\n"
+
+
+def corner_distances(contour, table):
+    """Each inner corner's distance from the table (the blend's deviation there)."""
+    return [
+        np.hypot(table.xc - seg.end[0], table.yc - seg.end[1]).min()
+        for seg in contour.segments[:-1]
+    ]
+
+
+def test_the_programs_G64_P_sets_the_blend_tolerance_per_move():
+    # The machine allows 1 mil; the program's G64 P0.0002 (in) is tighter, P0.004 looser:
+    # the table keeps each within the limits and blends the corners by about the program's P.
+    from hydroservo.gcode import parse_gcode
+
+    results = {}
+    for p in (0.0002, 0.004):
+        contour = parse_gcode(_star_program(f"G64 P{p}"), "star.nc")
+        assert {s.blend_tolerance for s in contour.segments} == {p}
+        planned = plan(contour, LIMITS)
+        table = planned.to_command_table()
+        within_limits(table, V, A, J)
+        deviation = path_distance(contour, table).max()
+        assert deviation <= p * 1.001
+        assert max(corner_distances(contour, table)) > 0.3 * p  # it does use the tolerance
+        results[p] = planned.cycle_time
+    assert results[0.004] < results[0.0002]  # a looser blend keeps more speed at corners
+    # without G64 P the machine's tolerance (1 mil) holds
+    contour = parse_gcode(_star_program("G64"), "star.nc")
+    assert {s.blend_tolerance for s in contour.segments} == {None}
+    table = plan(contour, LIMITS).to_command_table()
+    assert path_distance(contour, table).max() <= TOL
+
+
+def test_the_programs_G61_stops_at_each_corner():
+    from hydroservo.gcode import parse_gcode
+
+    contour = parse_gcode(_star_program("G61"), "star.nc")
+    assert all(s.exact_stop for s in contour.segments)
+    table = plan(contour, LIMITS).to_command_table()
+    within_limits(table, V, A, J)
+    assert max(corner_distances(contour, table)) < 1e-9  # the corners are reached
+    assert path_distance(contour, table).max() < 1e-9  # stopping, it cuts no corner
+    blended = plan(parse_gcode(_star_program("G64"), "star.nc"), LIMITS)
+    assert blended.cycle_time < plan(contour, LIMITS).cycle_time

@@ -275,7 +275,7 @@ def _speed_limits(
     a_min = min(ax, ay)
     spread = 2.0 * filt**2 / 12.0  # E[X^2] of the two filters' kernel
     mean_lag = filt / 3.0  # E|X| of the kernel (two boxes of length filt)
-    tol = TOLERANCE_SHARE * limits.tolerance
+    tolerances = segment_tolerances(contour, limits)
     interval = np.full(n - 1, np.inf)
     clamped = []
     for i, seg in enumerate(contour.segments):
@@ -290,6 +290,7 @@ def _speed_limits(
         limit = np.minimum(speed, axis_limit)
         if isinstance(seg, Arc):
             radius = seg.radius
+            tol = TOLERANCE_SHARE * tolerances[i]
             limit = np.minimum(limit, math.sqrt(a_min * radius))
             limit = np.minimum(limit, math.sqrt(2.0 * radius * tol / spread))
         interval[lo:hi] = limit
@@ -309,7 +310,8 @@ def _speed_limits(
         if turn <= CORNER_TURN and not (a.rapid or b.rapid):
             continue
         corners.append((k, float(path.s[k])))
-        if exact_stop or a.rapid or b.rapid:
+        tol = TOLERANCE_SHARE * tolerances[i - 1]  # the mode of the move that ends here
+        if exact_stop or a.exact_stop or a.rapid or b.rapid:
             vlim[k] = 0.0
             hold[k] += 2.0 * filt
             continue
@@ -328,6 +330,17 @@ def _speed_limits(
     last = contour.segments[-1]
     hold[-1] += last.dwell
     return _Profile(vlim=vlim, hold=hold, corners=corners, clamped=clamped)
+
+
+def segment_tolerances(contour: Contour, limits: MotionLimits) -> np.ndarray:
+    """Each segment's blending tolerance, in: the program's (G64 P, ``blend_tolerance``)
+    where it gives one, else the limits' (the machine's or the call's)."""
+    return np.array(
+        [
+            limits.tolerance if seg.blend_tolerance is None else seg.blend_tolerance
+            for seg in contour.segments
+        ]
+    )
 
 
 def _timing(path: _Path, v: np.ndarray, hold: np.ndarray, h: float):
@@ -554,9 +567,11 @@ def plan(
     limits : MotionLimits
         Per-axis velocity, acceleration and jerk limits and the blending tolerance.
     tolerance : float, optional
-        Blending tolerance, in (overrides ``limits.tolerance``; G64 P).
+        Blending tolerance, in (overrides ``limits.tolerance``). A segment's own
+        ``blend_tolerance`` (the program's G64 P) overrides both at its end and along it.
     exact_stop : bool
-        Stop at every corner (G61) instead of blending it.
+        Stop at every corner (G61) instead of blending it; a segment's ``exact_stop``
+        (the program's G61/G61.1) stops at its end.
     h : float
         Largest time step of the plan's grid, s.
 
@@ -581,6 +596,7 @@ def plan(
     profile = _speed_limits(contour, path, limits, filt, exact_stop)
     ax, ay = limits.acceleration
     geo = _geometry(contour)
+    seg_tol = segment_tolerances(contour, limits)
     args = (path.tx, path.ty, path.nx, path.ny, path.kappa, ax, ay)
     vlim = profile.vlim
     for attempt in range(MAX_PASSES):
@@ -599,15 +615,16 @@ def plan(
         lo = np.clip(np.searchsorted(path.starts, back, side="right") - 2, 0, geo.shape[0] - 1)
         hi = np.clip(np.searchsorted(path.starts, s_ext, side="right"), 0, geo.shape[0] - 1)
         deviation = _distances(xc, yc, lo, hi, geo)
+        allowed = np.minimum(seg_tol[lo], seg_tol[hi])
         a1 = np.stack(
             [np.abs(np.diff(x1, 2)) / (step**2 * ax), np.abs(np.diff(y1, 2)) / (step**2 * ay)]
         ).max(axis=0)
-        bad_dev = deviation > 0.98 * limits.tolerance
+        bad_dev = deviation > 0.98 * allowed
         bad_acc = np.concatenate([[False], a1 > 1.0 - 1e-9, [False]])
         if not (bad_dev.any() or bad_acc.any()) or attempt == MAX_PASSES - 1:
             break
         factor = np.ones(s_ext.size)
-        factor[bad_dev] = np.clip(0.9 * limits.tolerance / deviation[bad_dev], 0.3, 0.95)
+        factor[bad_dev] = np.clip(0.9 * allowed[bad_dev] / deviation[bad_dev], 0.3, 0.95)
         acc_factor = np.clip(0.97 / np.maximum(a1, 1e-300), 0.3, 0.97)
         factor[1:-1][a1 > 1.0 - 1e-9] = np.minimum(
             factor[1:-1][a1 > 1.0 - 1e-9], acc_factor[a1 > 1.0 - 1e-9]
@@ -617,7 +634,7 @@ def plan(
     notices = _clamp_notices(profile.clamped)
     for message in notices:
         warnings.warn(message, Notice, stacklevel=2)
-    if deviation.max() > limits.tolerance or a1.max() > 1.0 + 1e-6:
+    if (deviation > allowed).any() or a1.max() > 1.0 + 1e-6:
         warnings.warn(
             f"planner: {contour.name}: after {MAX_PASSES} passes the command still leaves "
             f"the limits (deviation {deviation.max():.3g} in, acceleration "
