@@ -356,3 +356,23 @@ def test_circle_contour_spec_loads_like_any_contour():
     assert both.segments[-1].end == pytest.approx((0.5, 0.0), abs=1e-12)
     ev = hs.evaluate("A", machine="linear", contour="circle:R=1,F=40")
     assert ev.completed and ev.t_f == pytest.approx(1.5 * 2 * math.pi / (40 / 60), rel=0.01)
+
+
+def test_circle_gb_index_scores_the_circular_test():
+    ev = hs.evaluate("A", machine="paper", contour="circle:R=1,F=40,dir=both", index="circle-gb")
+    test = simulate_circular_test("A", "paper", R, F)
+    assert ev.completed and ev.index_name == "circle-gb"
+    assert ev.index == pytest.approx(test.figures["G_b"], rel=1e-3)
+    assert ev.index != pytest.approx(sum(ev.terms.values()), rel=0.1)  # not the integral
+    with pytest.raises(InputError, match="has none"):
+        hs.evaluate("A", index="circle-gb")  # the paper's contour has no full circle
+
+
+def test_circle_gb_index_from_the_command_line(cli):
+    args = ("--design", "A", "--contour", "circle:R=1,F=40,dir=both", "--index", "circle-gb")
+    result = cli("evaluate", *args, "--json")
+    assert result.returncode == 0, result
+    index = json.loads(result.stdout)["index"]
+    assert index == pytest.approx(simulate_circular_test("A", "paper").figures["G_b"], rel=1e-3)
+    bad = cli("evaluate", "--design", "B", "--index", "circle-gb")
+    assert bad.returncode == 2 and "full circles" in bad.stderr

@@ -22,7 +22,7 @@ from .contour import Contour, PeakWindow
 from .design import Design, as_design
 from .errors import InputError, Notice
 from .files import json_ready
-from .index import AUTO, TERM_NAMES, IndexWeights, integrate_index, resolve_index
+from .index import AUTO, TERM_NAMES, IndexWeights, integrate_index, resolve_index, score_index
 from .linear import fastest_rate
 from .loaders import load_contour
 from .machine import Machine, load_machine
@@ -549,6 +549,7 @@ class Simulation:
         self._n_max = math.ceil(self.time_limit / self.dt) + 2
         self.streamed = self._n_max > self._chunk
         self.keep_trace = (not self.streamed) if keep_trace is None else bool(keep_trace)
+        self.keep_trace |= self.index.score != "integral"  # a G_b index needs the samples
         # Before anything is allocated: refuse a run too long or too large (see limits).
         limits.check_run_size(
             self.contour,
@@ -786,7 +787,9 @@ class Simulation:
     ) -> Evaluation:
         """The Evaluation of a finished run (one piece or streamed): the index, why the run
         ended (a limit cycle, an index that overflowed) and the set-up it ran on."""
-        index = float(terms.sum()) if completed else math.inf
+        index = math.inf
+        if completed:  # the integral of the terms, or what the index scores instead
+            index = score_index(self.index, terms, trace, self.contour, self._times)
         reason = kernel.STATUS[status]
         if oscillation is not None:
             reason = oscillation.reason if completed else f"{reason} {oscillation.description}"

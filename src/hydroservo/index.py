@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, model_validator
+from pydantic import BaseModel, ConfigDict, model_serializer, model_validator
 
 from . import files
 
@@ -36,6 +36,7 @@ __all__ = [
     "integrate_index",
     "load_index",
     "resolve_index",
+    "score_index",
 ]
 
 TERM_NAMES = ("f1", "f2", "f3", "f4")
@@ -99,6 +100,19 @@ class IndexWeights(BaseModel):
     f4_window: Literal["x", "reversals"] = "x"
     f4_length: NonNegative = 0.056
     goals: Goals | None = None
+    # What the index is: the integral of the terms (the paper's), or "G_b", the circular
+    # test's circular deviation over the contour's full circles (hydroservo.circle.index;
+    # the terms are still integrated and reported).
+    score: Literal["integral", "G_b"] = "integral"
+
+    @model_serializer(mode="wrap")
+    def _leave_out_integral(self, handler):
+        """Dumps leave out the default score (weights dump, and are fingerprinted, as
+        before it existed)."""
+        data = handler(self)
+        if data.get("score") == "integral":
+            del data["score"]
+        return data
 
     @model_validator(mode="after")
     def _usable(self):
@@ -191,6 +205,10 @@ def resolve_index(index: IndexWeights | str | Path | None, contour) -> IndexWeig
     if index is None or (isinstance(index, str) and index == AUTO):
         return load_index("paper" if contour.is_paper else "reversals")
     weights = index if isinstance(index, IndexWeights) else load_index(index)
+    if weights.score == "G_b":
+        from .circle.index import check_contour
+
+        check_contour(contour, weights.name)
     notice = index_notice(weights, contour)
     if notice:
         import warnings
@@ -199,6 +217,18 @@ def resolve_index(index: IndexWeights | str | Path | None, contour) -> IndexWeig
 
         warnings.warn(notice, Notice, stacklevel=3)
     return weights
+
+
+def score_index(weights: IndexWeights, terms: np.ndarray, trace, contour, segment_times) -> float:
+    """The index of a completed run: the sum of the integrated terms, or for
+    ``score = "G_b"`` the circular deviation of its trace while the command is on the
+    contour's full circles (``segment_times``: when the command enters each segment and
+    ends, s; in; inf without samples)."""
+    if weights.score == "G_b":
+        from .circle.index import circular_deviation_index
+
+        return circular_deviation_index(trace, contour, segment_times)
+    return float(terms.sum())
 
 
 def index_notice(weights: IndexWeights, contour) -> str | None:
