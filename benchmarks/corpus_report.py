@@ -121,7 +121,7 @@ def reason_of(message: str) -> str:
     reason = re.sub(r"^.*?: line \d+: ", "", message)
     if reason == message:
         reason = message.split(": ", 1)[-1]
-    word = re.match(r"word '([GM]\s*[\d.]+|[A-Za-z@^]+)[^']*': ", reason)
+    word = re.match(r"word '([GM]\s*[\d.]+|[A-Za-z@^]+)[^']*': ", reason, re.I)
     head = ""
     if word:
         head, reason = word.group(1).upper() + ": ", reason[word.end() :]

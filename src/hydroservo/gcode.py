@@ -16,21 +16,30 @@ How it reads a program, in three parts:
   :class:`Arc` segments as it goes. A new code is a handler and a table entry.
 
 Supported (the README's G-code section has the full list): G0-G3 (arcs by I/J, absolute
-with G90.1, or R; full circles), G4 P dwell, G17, G20/G21, G90/G91, G94, G43/G49,
-G54-G59.3, G10 L2/L20, G92, G28/G30, G61/G61.1/G64, cutter radius compensation G40,
-G41/G42 D (a tool number: its ``tool_table`` diameter, else ``tool_radius``) and
+with G90.1, or R; full circles; helices: the XY speed is the feed's XY share), G17 and
+G18/G19 (an arc in XZ or YZ runs as its XY projection: X or Y moves along a line, as
+chords within ``spline_tolerance``, each at the XY speed the projection has there), G5
+G5.1 G5.2/G5.3 G6.2 splines (:mod:`hydroservo.splines`: chords within 1e-5 in of the
+curve), G4 P dwell, G7/G8, G20/G21, G33 (feed = pitch K x S) and G33.1, G43/G43.1/G43.2/G49
+(G43.1 X Y shift the contour), G53, G54-G59.3, G10 L2/L20, G92, G28/G30, G61/G61.1/G64 P
+(recorded per segment for the planner), G90/G91, G93 (inverse time), G94, G95 (per
+revolution x S), G96/G97, LinuxCNC polar words ``@`` ``^``, cutter radius compensation
+G40, G41/G42 D (a tool number: its ``tool_table`` diameter, else ``tool_radius``) and
 G41.1/G42.1 D (the diameter): :mod:`hydroservo.cutter_compensation` gives the tool-centre
-path that replaces the moves from the G41/G42 block through the one after G40,
-G73/G81-G89 canned cycles (XY rapids between holes), G80, G98/G99, M0-M199, M98/M99
-subprograms, S T N words, program numbers, ``%``, comments, ``#`` parameters and ``[ ]``
-expressions (:mod:`hydroservo.gcode_expr`), O-word subroutines and control flow. A B C U
-V W words are ignored with one notice. Z words do not change the XY contour; a Z-only move
-is skipped (the XY command does not wait for it). Rapid moves are not contoured: they join
-the passes from rest to rest (default 120 in/min with 5 in/s^2, see
-``DEFAULT_RAPID_ACCEL``), the command then holds 0.2 s for the servos to settle, and the
-path error is not counted on them; rapids before the first and after the last feed move
-only position the tool. G18/G19, inverse-time and per-revolution feeds and unknown codes
-are refused with the line number and the word.
+path that replaces the moves from the G41/G42 block through the one after G40 (XY plane
+only), G73/G74/G81-G89 canned cycles (XY rapids between holes), G80, G98/G99, M0-M199
+(M66-M68 with E), M98/M99 subprograms, S T N $ words, program numbers, ``%``, comments,
+``#`` parameters and ``[ ]`` expressions (:mod:`hydroservo.gcode_expr`; LinuxCNC's
+read-only parameters ``#<_x>``, ``#5420``..., HAL pins ``#<_hal[pin]>`` from the ``hal``
+option), O-word subroutines and control flow, and ``o<name> call`` of a subroutine in
+``name.ngc`` (the program's folder, then ``subroutine_path``). A B C U V W words are
+ignored with one notice. A Z-only feed move is skipped (the XY command does not wait for
+it). Rapid moves are not contoured: they join the passes from rest to rest (default 120
+in/min with 5 in/s^2, see ``DEFAULT_RAPID_ACCEL``), the command then holds 0.2 s for the
+servos to settle, and the path error is not counted on them; rapids before the first and
+after the last feed move only position the tool. Refused with the line, the word and the
+reason: probing G38.x (its end is found on the machine), lathe cycles G70-G72/G76, cutter
+compensation outside G17, unknown codes.
 """
 
 from __future__ import annotations
@@ -823,7 +832,7 @@ class Interpreter:
                 control.word,
                 f"no subroutine '{control.word} sub' in this file"
                 + (
-                    f" and no file {name}.ngc in {where} (give --subroutine-path DIR)"
+                    f" and no file {name}.ngc in {where} (reader option subroutine_path)"
                     if name
                     else ""
                 ),
@@ -1207,7 +1216,7 @@ class Interpreter:
                 return self.hal[pin]
             raise ExprError(
                 f"the program reads HAL pin '{pin}', which the controller reads at run time: "
-                f"give its value with --hal {pin}=VALUE"
+                f"give its value (reader option hal={{'{pin}': VALUE}})"
             )
         if ref.startswith("_ini["):
             raise ExprError(
