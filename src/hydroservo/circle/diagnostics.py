@@ -34,6 +34,9 @@ __all__ = ["Diagnosis", "diagnose", "PITCH_SCAN"]
 # R, geometric steps of 1 %, then refined): at least four periods over the diameter, at most 1/60 R
 # (twenty grid steps a period where the axis moves fastest).
 PITCH_SCAN = (1.0 / 60.0, 0.5, 0.01)
+# Samples further than this many robust spreads from the fit (the reversal spikes) are
+# left out of it: the estimates are those of the smooth plot and its steps.
+OUTLIER_SPREADS = 5.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,18 +106,29 @@ def _design(runs, grids, pitches):
     return np.vstack(rows), names + own_names
 
 
-def _fit(runs, grids, pitches):
+def _fit(runs, grids, pitches, keep):
+    """Least squares over the samples ``keep`` (a mask of the stacked grids): the
+    coefficients, the residual sum of squares, the fit and its smooth part everywhere."""
     a, names = _design(runs, grids, pitches)
     b = np.concatenate([dr for _, dr in grids])
+    ak, bk = a[keep], b[keep]
     # the normal equations (a few columns, thousands of rows), solved as least squares
-    coef, *_ = np.linalg.lstsq(a.T @ a, a.T @ b, rcond=None)
-    residual = b - a @ coef
+    coef, *_ = np.linalg.lstsq(ak.T @ ak, ak.T @ bk, rcond=None)
+    residual = bk - ak @ coef
     steps = [k for k, name in enumerate(names) if name.startswith("backlash")]
     smooth = a @ coef - a[:, steps] @ coef[steps]
     return dict(zip(names, coef)), float(residual @ residual), a @ coef, smooth
 
 
-def _scan_pitch(runs, grids, residual, axis: str) -> float:
+def _outliers_left_out(residual: np.ndarray) -> np.ndarray:
+    """The samples to fit: those within ``OUTLIER_SPREADS`` robust spreads (1.4826 x the
+    median absolute deviation) of the residual's median; the reversal spikes are not."""
+    centre = np.median(residual)
+    spread = 1.4826 * np.median(np.abs(residual - centre))
+    return np.abs(residual - centre) <= OUTLIER_SPREADS * spread + 1e-15
+
+
+def _scan_pitch(runs, grids, residual, keep, axis: str) -> float:
     """The pitch (in) whose cyclic columns of ``axis`` take the most out of the residual
     (a scan in geometric steps over ``PITCH_SCAN``, all pitches at once)."""
     radius = runs[0].radius_in
@@ -123,9 +137,11 @@ def _scan_pitch(runs, grids, residual, axis: str) -> float:
     # every run is on the same grid: one set of columns, the runs' residuals added up
     # (every other grid point is enough to find the pitch)
     angles = grids[0][0][::2]
-    residual = np.sum(np.split(residual, len(runs)), axis=0)[::2] / len(runs)
+    inside = np.all(np.split(keep, len(runs)), axis=0)[::2]  # kept in every run
+    residual = np.sum(np.split(residual, len(runs)), axis=0)[::2] / len(runs) * inside
     lever = np.cos(angles) if axis == "x" else np.sin(angles)
     position = radius * lever
+    lever = lever * inside
     phase = np.exp(1j * np.outer(2 * math.pi / pitches, position))  # e^(i k x)
     # per pitch: the 2x2 Gram matrix of (sin kx, cos kx) * lever and the projections
     w2 = lever * lever
@@ -139,14 +155,14 @@ def _scan_pitch(runs, grids, residual, axis: str) -> float:
     return float(pitches[int(np.argmax(gain))])
 
 
-def _refined_pitch(runs, grids, pitches: list[float], axis: int) -> float:
+def _refined_pitch(runs, grids, pitches: list[float], axis: int, keep) -> float:
     """The pitch of one axis that minimises the whole fit's residual, near the scan's."""
     from scipy.optimize import minimize_scalar
 
     def cost(log_pitch):
         trial = list(pitches)
         trial[axis] = math.exp(log_pitch)
-        return _fit(runs, grids, tuple(trial))[1]
+        return _fit(runs, grids, tuple(trial), keep)[1]
 
     step = math.log1p(PITCH_SCAN[2])
     centre = math.log(pitches[axis])
@@ -182,15 +198,18 @@ def diagnose(
     grids = [run.on_grid(GRID_STEP_DEG) for run in runs]
     radius = runs[0].radius_in
     observed = np.concatenate([dr for _, dr in grids])
+    keep = np.ones(observed.size, dtype=bool)
+    keep = _outliers_left_out(observed - _fit(runs, grids, pitch_in, keep)[2])
     pitches = list(pitch_in)
     for axis, given in enumerate(pitch_in):  # one axis at a time, the other's fitted
         if not given:
-            residual = observed - _fit(runs, grids, tuple(pitches))[2]
-            pitches[axis] = _scan_pitch(runs, grids, residual, "xy"[axis])
-            pitches[axis] = _refined_pitch(runs, grids, pitches, axis)
+            residual = observed - _fit(runs, grids, tuple(pitches), keep)[2]
+            pitches[axis] = _scan_pitch(runs, grids, residual, keep, "xy"[axis])
+            pitches[axis] = _refined_pitch(runs, grids, pitches, axis, keep)
     if not any(pitch_in):  # x again, now with y's cyclic error fitted
-        pitches[0] = _refined_pitch(runs, grids, pitches, 0)
-    coef, _, model, smooth = _fit(runs, grids, tuple(pitches))
+        pitches[0] = _refined_pitch(runs, grids, pitches, 0, keep)
+    keep = _outliers_left_out(observed - _fit(runs, grids, tuple(pitches), keep)[2])
+    coef, _, model, smooth = _fit(runs, grids, tuple(pitches), keep)
     both = len(runs) == 2
     omega = feed_in_per_min / 60.0 / radius
     how_pitch = [
@@ -201,7 +220,9 @@ def diagnose(
     ]
     lsq = (
         f"linear least squares of the radial deviation of "
-        f"{'both directions' if both else 'one direction'} on a {GRID_STEP_DEG:g} deg grid"
+        f"{'both directions' if both else 'one direction'} on a {GRID_STEP_DEG:g} deg grid "
+        f"({np.count_nonzero(~keep)} of {keep.size} points, over {OUTLIER_SPREADS:g} robust "
+        "spreads off the fit, such as the reversal spikes, left out)"
     )
     estimates = dict(
         backlash={
