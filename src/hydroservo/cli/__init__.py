@@ -26,6 +26,7 @@ from . import (  # noqa: F401  (each module registers its command)
     optimize,
     plan,
     reproduce,
+    response,
     sensitivity,
     tune,
 )

@@ -1,0 +1,198 @@
+"""``hydroservo response``: a step, ramp or sine-sweep response of one axis, the nonlinear
+machine overlaid on its linear model."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from ..errors import InputError
+from .common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    MachineOption,
+    SetOption,
+    _fmt,
+    app,
+    console,
+    design_from_options,
+    image_option,
+    print_json,
+    time_step_option,
+)
+
+
+def _frequencies(text: str | None) -> list[float] | None:
+    """``--frequencies "1, 2.5, 10"`` -> [1.0, 2.5, 10.0] (Hz)."""
+    if text is None:
+        return None
+    values = []
+    for item in text.split(","):
+        try:
+            value = float(item)
+        except ValueError:
+            raise InputError(
+                f"--frequencies: {item.strip()!r} is not a number (give Hz, e.g. 1,5,20)"
+            ) from None
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"--frequencies: {value:g} is not a positive frequency (Hz)")
+        values.append(value)
+    return values
+
+
+@app.command()
+def response(
+    design: str | None = DesignOption,
+    set_: list[str] | None = SetOption,
+    kind: str = typer.Option("step", "--kind", help="step, ramp or frequency (stepped sines)."),
+    amplitude: float | None = typer.Option(
+        None,
+        "--amplitude",
+        help="Step height or sine amplitude, in (default 0.01); ramp speed, in/s "
+        "(default the contour's feed).",
+    ),
+    axis: str = typer.Option("x", "--axis", help="The axis commanded: x or y."),
+    machine: str = MachineOption,
+    contour: str = ContourOption,
+    frequencies: str | None = typer.Option(
+        None,
+        "--frequencies",
+        help="Sine frequencies, Hz, comma-separated (default: 7 from a tenth to three "
+        "times the linear position loop's bandwidth).",
+    ),
+    duration: float | None = typer.Option(
+        None, "--duration", help="Simulated time of a step or ramp, s (default: settled)."
+    ),
+    dt: float | None = typer.Option(None, "--dt", help="Time step, s (default 2e-4)."),
+    plot: Path | None = typer.Option(
+        None, "--plot", help="Draw the overlay here (PNG, SVG or PDF)."
+    ),
+    in_hz: bool = typer.Option(
+        False, "--hz", metavar=FLAG, help="Frequencies in Hz in the table and the plot."
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", metavar=FLAG, help="Print the response as JSON (with its samples)."
+    ),
+):
+    """Simulate one axis of the nonlinear machine (a step, a ramp or stepped sines) and
+    overlay the linear model's prediction: where backlash, friction and the flow limit
+    depart from it."""
+    from ..response import DEFAULT_SINE_IN, DEFAULT_STEP_IN, RESPONSE_KINDS
+    from ..response import response as simulate_response
+
+    if kind not in RESPONSE_KINDS:
+        raise InputError(f"--kind: must be one of {', '.join(RESPONSE_KINDS)}, got {kind!r}")
+    if axis not in ("x", "y"):
+        raise InputError(f"--axis: must be x or y, got {axis!r}")
+    image_option(plot, "--plot")
+    chosen = design_from_options(design, set_)
+    step = time_step_option(dt)
+    options: dict = {"axis": axis, "dt": step}
+    if kind == "frequency":
+        if duration is not None:
+            raise InputError("--duration: a sine sweep sets its own time (use --frequencies)")
+        options["frequencies_hz"] = _frequencies(frequencies)
+        options["amplitude"] = DEFAULT_SINE_IN if amplitude is None else amplitude
+    else:
+        if frequencies is not None:
+            raise InputError("--frequencies: only for --kind frequency")
+        options["duration"] = duration
+        if kind == "ramp":
+            options["contour"] = contour
+            options["amplitude"] = amplitude
+        else:
+            options["amplitude"] = DEFAULT_STEP_IN if amplitude is None else amplitude
+    for name in ("amplitude", "duration"):
+        value = options.get(name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError(f"--{name}: must be a positive number, got {value:g}")
+    result = simulate_response(chosen, kind, machine, **options)
+    if plot is not None:
+        if kind == "frequency":
+            result.plot(path=plot, hz=in_hz)
+        else:
+            result.plot(path=plot)
+    if as_json:
+        print_json(result.to_dict())
+        return
+    if kind == "frequency":
+        _print_sweep(result, in_hz)
+    else:
+        _print_time(result)
+    if plot is not None:
+        console.print(f"plot written to {plot}")
+
+
+def _print_time(result) -> None:
+    unit = "in" if result.kind == "step" else "in/s"
+    console.print(
+        f"{result.kind} of {result.amplitude:g} {unit} on the {result.axis} axis, machine "
+        f"{result.machine_name!r}: {result.reason}"
+    )
+    metrics = result.metrics()
+    table = Table(title=f"{result.kind} response: nonlinear machine and linear model")
+    table.add_column("", justify="left")
+    table.add_column(result.machine_name, justify="right")
+    table.add_column("linear model", justify="right")
+    if result.kind == "step":
+        rows = (
+            ("rise time 10-90 % (ms)", "rise_time_s", 1e3, ".4g"),
+            ("overshoot (%)", "overshoot_pct", 1.0, ".3g"),
+            ("settling time 2 % (ms)", "settling_time_s", 1e3, ".4g"),
+        )
+    else:
+        rows = (("final following error (mil)", "final_lag_in", 1e3, ".5g"),)
+    for label, key, scale, spec in rows:
+        table.add_row(
+            label,
+            _fmt(scale * metrics["nonlinear"][key], spec),
+            _fmt(scale * metrics["linear"][key], spec),
+        )
+    console.print(table)
+    if result.kind == "ramp":
+        console.print(f"linear steady lag v/Kv: {1e3 * result.steady_lag_linear:.5g} mil")
+    console.print(
+        f"largest |nonlinear - linear|: {1e3 * result.departure_in:.4g} mil = "
+        f"{100 * result.relative_departure:.3g} % of {1e3 * result.scale_in:.4g} mil"
+    )
+
+
+def _print_sweep(result, in_hz: bool) -> None:
+    import numpy as np
+
+    unit = "Hz" if in_hz else "rad/s"
+    freqs = result.frequencies_hz if in_hz else result.frequencies
+    table = Table(
+        title=f"x/xc of the {result.axis} axis, sines of {1e3 * result.amplitude:g} mil: "
+        f"{result.machine_name!r} measured, linear model"
+    )
+    for col in (
+        f"frequency {unit}",
+        "gain dB",
+        "linear dB",
+        "phase deg",
+        "linear deg",
+        "departure %",
+        "residual %",
+    ):
+        table.add_column(col, justify="right")
+    for k, f in enumerate(freqs):
+        g, lin = result.nonlinear[k], result.linear[k]
+        table.add_row(
+            f"{f:.4g}",
+            _fmt(20 * np.log10(abs(g)), ".2f"),
+            f"{20 * np.log10(abs(lin)):.2f}",
+            _fmt(float(result.phase_deg[k]), ".1f"),
+            f"{result.linear_phase_deg[k]:.1f}",
+            _fmt(100 * result.relative_error[k], ".3g"),
+            _fmt(100 * result.distortion[k], ".3g"),
+        )
+    console.print(table)
+    console.print(
+        f"largest departure |G/G_linear - 1|: {100 * result.relative_departure:.3g} %"
+        + ("" if result.completed else " (a run stopped early: its row is blank)")
+    )
