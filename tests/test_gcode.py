@@ -287,7 +287,7 @@ def test_every_contour_command_takes_the_tool_options(command, cli, tmp_path):
         ("G20\nG1 X1\n", "line 2: word 'G1': feed move without a feed rate"),
         ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 I0.2 J0\n", "line 3: word 'I0.2': arc radius does not fit"),
         ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 R0.2\n", "line 3: word 'R0.2': arc radius does not fit"),
-        ("G20 G0 X1\nG38.2 Z-1 F5\n", "line 2: word 'G38.2': a probing move ends where"),
+        ("G20 G0 X1\nG38.2 X2 F5\n", "line 2: word 'G38.2': a probing move in X or Y ends"),
         ("G20 G18 F5\nG41 D1\n", "line 2: word 'G41': cutter compensation in the XZ plane"),
         ("G20\nG1 X1 F10\nG42 D1\n", "line 3: word 'G42': cutter compensation needs the radius"),
         ("G20\nG1 X#<nope> F10\n", "line 2: word 'X#<nope>': parameter #<nope> is not defined"),

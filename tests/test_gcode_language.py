@@ -361,7 +361,7 @@ def test_feed_modes_and_spindle_synchronized_moves(text, speed):
         ("G20 G93\nG1 X0.5 F12\nG1 X1\n", "line 3: word 'G1': inverse-time feed (G93): every"),
         ("G20 G96 S100\nG95 F0.01\nG1 X1\n", "with constant surface speed (G96)"),
         ("G20 S300\nG33 X0.5 Z-0.5\n", "line 2: word 'G33': G33 needs a K word"),
-        ("G20 G0 X1\nG38.2 Z-1 F5\n", "line 2: word 'G38.2': a probing move ends where the probe"),
+        ("G20 G0 X1\nG38.2 Y1 F5\n", "line 2: word 'G38.2': a probing move in X or Y ends where"),
         ("G18 G7\nG71 Q1 X1 Z1 D0.1\n", "line 2: word 'G71': G71 is a lathe cycle"),
         ("G20 F10\nG1 X1 #<_hal[plasmac.cut-feed-rate]>\n", "word '#<_hal[plasmac.cut-feed-rate]>"),
         ("G20\nG1 X1 F#<_hal[a.b]>\n", "reads HAL pin 'a.b', which the controller reads at run"),
@@ -442,3 +442,11 @@ def test_return_leaves_the_subroutine_whatever_its_label():
         "o1000 endsub [3]\no1000 call [1]\nG1 X#<_value>\no1000 call [-1]\nG1 Y#<_value>\nM2\n"
     )
     assert [s.end for s in parse_gcode(text, "ret.ngc").segments] == [(2.0, 0.0), (2.0, 3.0)]
+
+
+def test_a_probe_along_z_holds_the_xy_command():
+    # G38.2 Z-only (a surface probe): XY does not move, its result #5063 reads as the target
+    text = "G20 G90 F10\nG0 X0 Y0 Z0.1\nG38.2 Z-0.2 F5\nG1 X[1 + #5063] Y#5070\nM2\n"
+    with pytest.warns(Notice, match="probe moves along Z: the XY command holds"):
+        contour = parse_gcode(text, "probe.ngc")
+    assert [s.end for s in contour.segments] == [pytest.approx((0.8, 1.0))]

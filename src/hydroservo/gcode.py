@@ -97,15 +97,15 @@ MM = 1.0 / 25.4
 
 # Whole features refused before anything else on their line is looked at.
 PROBE_REFUSAL = (
-    "a probing move ends where the probe touches the work, which only the machine finds "
-    "out as it runs: the path from here on is not known before"
+    "a probing move in X or Y ends where the probe touches the work, which only the machine "
+    "finds out as it runs: the path from here on is not known before"
 )
+PROBES = (38.2, 38.3, 38.4, 38.5)
 LATHE_CYCLE_REFUSAL = (
     "is a lathe cycle: the controller works out its passes in the XZ plane; hydroservo "
     "does not run lathe cycles"
 )
 REFUSED_G = {
-    **dict.fromkeys((38.2, 38.3, 38.4, 38.5), PROBE_REFUSAL),
     **{
         code: f"G{code:g} {LATHE_CYCLE_REFUSAL}"
         for code in (70, 71, 71.1, 71.2, 72, 72.1, 72.2, 76)
@@ -132,7 +132,7 @@ PLANES = {17: "XY", 18: "XZ", 19: "YZ"}
 PLANE_AXES = {17: (0, 1, 2, "IJ"), 18: (2, 0, 1, "KI"), 19: (1, 2, 0, "JK")}
 COORDINATE_SYSTEMS = {54: 1, 55: 2, 56: 3, 57: 4, 58: 5, 59: 6, 59.1: 7, 59.2: 8, 59.3: 9}
 MODAL_GROUPS = {
-    **dict.fromkeys((0, 1, 2, 3, 33, 33.1, *SPLINES, *CANNED_CYCLES), "motion"),
+    **dict.fromkeys((0, 1, 2, 3, 33, 33.1, *PROBES, *SPLINES, *CANNED_CYCLES), "motion"),
     # G80 on a line with G0/G1/G2/G3: as Fanuc (its canned-cycle group 09) and every CAM
     # post's safe-start line (G00 G17 G40 G49 G80 G90); LinuxCNC's group 1 would refuse it.
     80: "cycle-cancel",
@@ -583,6 +583,7 @@ class Interpreter:
         self.jump: tuple[str, float, int] | None = None  # an M98 call or M99 return
         self.axes_used = False  # a non-modal code (G28, G92, ...) took the axis words
         self.noticed = False
+        self.probe_noticed = False
 
     # --- running -------------------------------------------------------------------
     def run(self, text: str) -> Contour:
@@ -1637,6 +1638,29 @@ def _linear(interp: Interpreter, block: Block, end: tuple[float, float], z: floa
         interp.z_only.append((block.number, block.text("Z")))
 
 
+def _probe(interp: Interpreter, block: Block, end: tuple[float, float], z: float) -> None:
+    """G38.2-G38.5 along Z alone (a tool-length or surface probe): the XY command holds
+    where it is, as for any Z-only move; the probe's result #5061-#5063 reads as the move's
+    target (where a CNC finds the work is known only on the machine), #5070 as 1 (found).
+    In X or Y the path after the probe is unknown: refused."""
+    state = interp.state
+    if end != state.position:
+        raise LineError(f"G{state.motion:g}", PROBE_REFUSAL)
+    x, y = interp.program_point()
+    for number, value in zip((5061, 5062, 5063), (x, y, (z - interp.offset_z()) / state.units)):
+        interp.params.set(number, value)
+    interp.params.set(5070, 1.0)
+    if not interp.probe_noticed:
+        interp.probe_noticed = True
+        warnings.warn(
+            f"{interp.source}: line {block.number}: word 'G{state.motion:g}': probe moves "
+            f"along Z: the XY command holds; the probe's result (#5061-#5063) is taken as "
+            f"the target",
+            Notice,
+            stacklevel=2,
+        )
+
+
 def _spindle_synchronized(
     interp: Interpreter, block: Block, end: tuple[float, float], z: float
 ) -> None:
@@ -2030,7 +2054,7 @@ Interpreter.G_CODES.update(
         4: _dwell,
         10: _set_offsets,
         **dict.fromkeys(PLANES, _set_plane),
-        **dict.fromkeys((33, 33.1, *SPLINES), _set_motion),
+        **dict.fromkeys((33, 33.1, *PROBES, *SPLINES), _set_motion),
         5.3: _end_nurbs,
         7: _set_diameter_mode,
         8: _set_diameter_mode,
@@ -2079,6 +2103,7 @@ Interpreter.MOTIONS.update(
         2: _arc,
         3: _arc,
         33: _spindle_synchronized,
+        **dict.fromkeys(PROBES, _probe),
         33.1: _spindle_synchronized,
         **dict.fromkeys(SPLINES, _spline),
         **dict.fromkeys(CANNED_CYCLES, _cycle),
