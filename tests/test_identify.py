@@ -134,6 +134,7 @@ def test_intervals_cover_the_truth_in_at_least_90_percent_of_50_noise_seeds(meas
         found = fit(problem, 0)
         hits.append([lo <= t <= hi for t, (lo, hi) in zip(true, found["intervals"])])
     coverage = np.mean(hits, axis=0)
+    print("coverage of the 95 % intervals:", dict(zip(CHANGED, coverage)))
     assert np.all(coverage >= 0.9), dict(zip(CHANGED, coverage))
 
 
@@ -178,3 +179,25 @@ def test_bad_options_are_refused(measured, cli, tmp_path, args, message):
 def test_no_design_is_refused(measured, cli):
     result = cli("identify", "--data", str(measured["rev"]))
     assert result.returncode == 2 and "no design" in result.stderr
+
+
+@pytest.mark.slow
+def test_a_start_a_factor_2_off_still_converges(measured):
+    far = load_machine(DATA / "far-machine.toml")
+    truth = load_machine(TRUTH)
+    for key in CHANGED:
+        ratio = getattr(far.x, key) / getattr(truth.x, key)
+        assert min(ratio, 1 / ratio) == pytest.approx(0.5, rel=0.02)
+    result = identify([measured["rev"]], design="A", machine=far)
+    for key in CHANGED:
+        p, true = result[key], getattr(truth.x, key)
+        assert abs(p.value / true - 1) < 0.01 or p.ci95[0] <= true <= p.ci95[1], (key, p)
+    assert result.fit_info["dt_check"]["passed"]
+
+
+def test_too_few_values_free_is_warned_as_a_misfit(measured):
+    """With only TF free, the wrong thetaD, JL and B of the start leave residuals far
+    above the noise: the estimate is biased and the result says so."""
+    result = identify([measured["rev"]], design="A", fit_names=("TF",), global_evaluations=0)
+    assert result.s2 > 4
+    assert any("times the noise" in w and "bias" in w for w in result.warnings)

@@ -7,6 +7,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import InputError, Notice
+from hydroservo.evaluate import Trace
 from hydroservo.measurement import load_measurement, noise_level
 
 T = np.arange(400) * 1e-3
@@ -71,3 +72,29 @@ def test_uneven_sampling_is_read_at_its_own_times(tmp_path):
     m = load_measurement(_write(tmp_path / "u.csv", "t,xc,yc,x,y", [t, t, t, t, t]))
     np.testing.assert_allclose(m.t, t)
     assert m.command().t.size == 300
+
+
+def test_states_change_nothing_else_and_stream_as_in_one_piece():
+    sim = hs.Simulation()
+    plain, kept = sim.run("A"), sim.run("A", states=True)
+    assert plain.trace.states is None
+    assert kept.index == plain.index
+    np.testing.assert_array_equal(kept.trace.x, plain.trace.x)
+    streamed = hs.Simulation(chunk_steps=1000, keep_trace=True).run("A", states=True)
+    for name, values in kept.trace.states.items():
+        np.testing.assert_allclose(streamed.trace.states[name], values, rtol=1e-12, atol=1e-12)
+    # the load pressure holds friction at the steady-state start: (alpha*w + TF)/dm
+    m = sim.machine.x
+    w = sim.contour.start_velocity[0] / m.KG
+    assert kept.trace.states["px"][0] == pytest.approx((m.alpha * w + m.TF) / m.dm)
+
+
+def test_evaluate_trace_states_writes_the_columns_with_units(cli, tmp_path):
+    trace = tmp_path / "t.csv"
+    result = cli("evaluate", "--design", "A", "--trace", str(trace), "--trace-states")
+    assert result.returncode == 0, result.stderr
+    header = trace.read_text().splitlines()[0].split(",")
+    assert header[6:] == [h for h, _ in Trace.STATE_CSV_COLUMNS]
+    assert "px_psi" in header and "mode_y" in header
+    refused = cli("evaluate", "--design", "A", "--trace-states")
+    assert refused.returncode == 2 and "--trace" in refused.stderr

@@ -35,6 +35,10 @@ __all__ = [
 ]
 
 CORRELATION_LIMIT = 0.95
+# chi-square per degree of freedom above this: the residuals are twice the noise or more
+MISFIT_LIMIT = 4.0
+# the simulation at dt/4 may differ from the one at dt by this fraction of the noise
+DT_CHECK_TOLERANCE = 0.1
 DEFAULT_GLOBAL_EVALUATIONS = 40  # per fitted parameter
 
 
@@ -174,6 +178,21 @@ def identify(
         correlation = cov / np.outer(sd, sd)
     correlation[~np.isfinite(correlation)] = np.nan
     experiment_info, curves = _experiment_summaries(problem, theta)
+    dt_check = _time_step_check(problem, identified, dt)
+    notes = _warnings(estimates, correlation, parameters)
+    if found["s2"] > MISFIT_LIMIT:
+        notes.append(
+            f"the residuals are {math.sqrt(found['s2']):.3g} times the noise (chi-square "
+            f"{found['s2']:.3g} per degree of freedom): the model with only "
+            f"{', '.join(p.name for p in parameters)} free does not explain these data, and "
+            f"the estimates and intervals carry that bias; fit more values (--fit) or "
+            f"check the starting machine and the design"
+        )
+    if not dt_check["passed"]:
+        notes.append(
+            f"the simulation at dt = {dt:g} s differs from the one at dt/4 by "
+            f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
+        )
     result = IdentificationResult(
         parameters=estimates,
         correlation=correlation,
@@ -183,7 +202,7 @@ def identify(
         chi2=found["cost"],
         s2=found["s2"],
         autocorrelation_factor=found["factor"],
-        warnings=tuple(_warnings(estimates, correlation, parameters)),
+        warnings=tuple(notes),
         validation=None
         if held_out is None
         else validation_fit(held_out, start_machine, identified),
@@ -196,10 +215,30 @@ def identify(
             "elapsed_s": found["elapsed_s"],
             "samples": problem.size,
             "dt_s": dt,
+            "dt_check": dt_check,
         },
         curves=tuple(curves),
     )
     return result
+
+
+def _time_step_check(problem: Fit, machine: Machine, dt: float) -> dict:
+    """The identified machine simulated at dt and at dt/4: the largest RMS difference of a
+    signal over its noise level (the estimates are converged in dt if it is small)."""
+    worst = 0.0
+    for e, levels in zip(problem.experiments, problem.noise):
+        fine = Experiment(e.measurement, e.design, e.label, dt / 4)
+        a, _ = e.simulate(machine)
+        b, _ = fine.simulate(machine)
+        for name in e.measurement.signals:
+            rms = float(np.sqrt(np.mean((a[name] - b[name]) ** 2)))
+            worst = max(worst, rms / levels[name])
+    return {
+        "dt_s": dt,
+        "rms_over_noise": worst,
+        "tolerance": DT_CHECK_TOLERANCE,
+        "passed": bool(worst <= DT_CHECK_TOLERANCE),
+    }
 
 
 def _experiment_summaries(problem: Fit, theta: np.ndarray):

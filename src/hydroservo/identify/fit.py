@@ -165,6 +165,9 @@ class Fit:
             The optimum (all parameters).
         cost : float
             Its chi-square.
+        residuals, jacobian : ndarray or None
+            At the optimum (the Jacobian of the free parameters), as the solver left
+            them; None if every parameter was fixed.
         """
         fixed = fixed or {}
         free = [i for i in range(theta0.size) if i not in fixed]
@@ -172,7 +175,7 @@ class Fit:
             theta = theta0.copy()
             for i, v in fixed.items():
                 theta[i] = v
-            return theta, self.cost(theta)
+            return theta, self.cost(theta), None, None
 
         def full(u):
             theta = theta0.copy()
@@ -194,15 +197,17 @@ class Fit:
             bounds=(lo, hi),
             method="trf",
             x_scale=1.0,
-            xtol=1e-10,
-            ftol=1e-12,
-            gtol=1e-12,
+            xtol=1e-9,
+            ftol=1e-10,
+            gtol=1e-10,
             max_nfev=60,
         )
-        return full(result.x), float(2 * result.cost)
+        return full(result.x), float(2 * result.cost), result.fun, result.jac
 
-    def covariance(self, theta: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
-        """Covariance of log(values) at the optimum.
+    def covariance(
+        self, theta: np.ndarray, r: np.ndarray | None = None, jac: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float, float, np.ndarray]:
+        """Covariance of log(values) at the optimum (``r`` and ``jac`` there, if known).
 
         Returns
         -------
@@ -215,8 +220,8 @@ class Fit:
             The AR(1) widening ``(1 + rho) / (1 - rho)`` (1 for rho <= 0).
         residuals : ndarray
         """
-        r = self.residuals(theta)
-        jac = self.jacobian(theta)
+        r = self.residuals(theta) if r is None else r
+        jac = self.jacobian(theta) if jac is None else jac
         dof = max(r.size - theta.size, 1)
         s2 = float(r @ r) / dof
         rho = lag_one_correlation(r)
@@ -234,12 +239,12 @@ class Fit:
             cov[:, bad] = np.inf
         return cov * s2 * factor, s2, factor, r
 
-    def profile_ratio(self, theta: np.ndarray, cov: np.ndarray, i: int, scale: float):
+    def profile_ratio(self, theta: np.ndarray, cov: np.ndarray, i: int, scale: float, base):
         """The cost rise at both ends of parameter i's Jacobian interval (the others moved
-        along the profile direction) over the quadratic model's 3.84."""
+        along the profile direction) over the quadratic model's 3.84; ``base`` the cost
+        at ``theta``."""
         sd = math.sqrt(cov[i, i])
         direction = cov[:, i] / sd
-        base = self.cost(theta)
         ratios = []
         for sign in (-1.0, 1.0):
             end = np.clip(theta + sign * Z_95 * direction, self.low, self.high)
@@ -261,7 +266,7 @@ class Fit:
                 value = theta[i] + sign * delta
                 guess = theta + sign * delta * (cov[:, i] / cov[i, i] if sd > 0 else 0)
                 guess = np.clip(guess, self.low, self.high)
-                _, c = self.local(guess, {i: value})
+                c = self.local(guess, {i: value})[1]
                 return (c - base) / scale - CHI2_95
 
             a, fa = 0.0, -CHI2_95
@@ -315,8 +320,8 @@ def fit(problem: Fit, global_evaluations: int, seed: int | None = 0) -> dict:
     candidates = [problem.local(problem.start)]
     if not np.allclose(theta_g, problem.start):
         candidates.append(problem.local(theta_g))
-    theta, cost = min(candidates, key=lambda c: c[1])
-    cov, s2, factor, residuals = problem.covariance(theta)
+    theta, cost, r, jac = min(candidates, key=lambda c: c[1])
+    cov, s2, factor, residuals = problem.covariance(theta, r, jac)
     scale = s2 * factor
     intervals, methods = [], []
     for i in range(theta.size):
@@ -325,7 +330,7 @@ def fit(problem: Fit, global_evaluations: int, seed: int | None = 0) -> dict:
             methods.append("none: not determined by these data")
             continue
         half = Z_95 * math.sqrt(cov[i, i])
-        ratios = problem.profile_ratio(theta, cov, i, scale)
+        ratios = problem.profile_ratio(theta, cov, i, scale, cost)
         if all(TRUST_RANGE[0] <= q <= TRUST_RANGE[1] for q in ratios):
             intervals.append((theta[i] - half, theta[i] + half))
             methods.append("jacobian")
