@@ -47,6 +47,11 @@ def clean():
     return simulate_circular_test("A", linear_with(), R, F)
 
 
+@pytest.fixture(scope="module")
+def paper():
+    return simulate_circular_test("A", "paper", R, F)
+
+
 # radial size (in) of what each estimate stands for, for crosstalk
 def radial_effects(f):
     return {
@@ -168,16 +173,17 @@ def test_cyclic_pitch_found_by_scanning_measured_data(tmp_path):
         assert f[key] == pytest.approx(simulated.figures[key], rel=1e-6, abs=1e-9)
 
 
-def test_figures_converge_in_dt():
-    coarse = simulate_circular_test("A", "paper", R, F)
+@pytest.mark.slow
+def test_figures_converge_in_dt(paper):
+    coarse = paper
     fine = simulate_circular_test("A", "paper", R, F, dt=hs.evaluate.__globals__["DEFAULT_DT"] / 4)
     for key in ("G_ccw", "G_cw", "G_b", "H", "F_max_ccw", "F_max_cw", "F_min_ccw", "F_min_cw"):
         assert coarse.figures[key] == pytest.approx(fine.figures[key], rel=0.01), key
     assert coarse.completed and fine.completed
 
 
-def test_two_directions_run_in_under_a_second(clean):
-    simulate_circular_test("A", "paper", R, F)  # warm
+@pytest.mark.slow
+def test_two_directions_run_in_under_a_second(paper):
     best = math.inf
     for _ in range(3):  # the best of three: the machine is shared
         start = time.perf_counter()
@@ -186,9 +192,8 @@ def test_two_directions_run_in_under_a_second(clean):
     assert best < 1.0
 
 
-def test_paper_machine_shows_spikes_and_lost_motion():
-    result = simulate_circular_test("A", "paper", R, F)
-    f = result.figures
+def test_paper_machine_shows_spikes_and_lost_motion(paper):
+    f = paper.figures
     spikes = f["reversal_spikes"]
     assert len(spikes) == 8
     assert {(s["direction"], s["angle_deg"]) for s in spikes} == {
@@ -200,8 +205,8 @@ def test_paper_machine_shows_spikes_and_lost_motion():
     assert f["backlash"]["x_in"] > 0 and f["backlash"]["y_in"] > 0
 
 
-def test_ballbar_angle_dr_and_t_dr_data(tmp_path):
-    simulated = simulate_circular_test("A", "paper", R, F)
+def test_ballbar_angle_dr_and_t_dr_data(tmp_path, paper):
+    simulated = paper
     ccw, cw = simulated.runs
     a = tmp_path / "ccw.csv"
     np.savetxt(
@@ -247,6 +252,7 @@ def test_circle_spec():
             parse_circle_spec(bad)
 
 
+@pytest.mark.slow
 def test_cli_json_plot_and_out(cli, tmp_path):
     plot = tmp_path / "c.png"
     result = cli("circle", "--design", "A", "--machine", "linear", "--json", "--plot", str(plot))
@@ -296,8 +302,8 @@ def test_cli_json_plot_and_out(cli, tmp_path):
     assert (out / "circle.png").is_file()
 
 
-def test_cli_measured_with_compare(cli, tmp_path):
-    simulated = simulate_circular_test("A", "paper", R, F)
+def test_cli_measured_with_compare(cli, tmp_path, paper):
+    simulated = paper
     paths = []
     for run in simulated.runs:
         path = tmp_path / f"{run.direction}.csv"
@@ -358,9 +364,9 @@ def test_circle_contour_spec_loads_like_any_contour():
     assert ev.completed and ev.t_f == pytest.approx(1.5 * 2 * math.pi / (40 / 60), rel=0.01)
 
 
-def test_circle_gb_index_scores_the_circular_test():
+def test_circle_gb_index_scores_the_circular_test(paper):
     ev = hs.evaluate("A", machine="paper", contour="circle:R=1,F=40,dir=both", index="circle-gb")
-    test = simulate_circular_test("A", "paper", R, F)
+    test = paper
     assert ev.completed and ev.index_name == "circle-gb"
     assert ev.index == pytest.approx(test.figures["G_b"], rel=1e-3)
     assert ev.index != pytest.approx(sum(ev.terms.values()), rel=0.1)  # not the integral
@@ -368,11 +374,11 @@ def test_circle_gb_index_scores_the_circular_test():
         hs.evaluate("A", index="circle-gb")  # the paper's contour has no full circle
 
 
-def test_circle_gb_index_from_the_command_line(cli):
+def test_circle_gb_index_from_the_command_line(cli, paper):
     args = ("--design", "A", "--contour", "circle:R=1,F=40,dir=both", "--index", "circle-gb")
     result = cli("evaluate", *args, "--json")
     assert result.returncode == 0, result
     index = json.loads(result.stdout)["index"]
-    assert index == pytest.approx(simulate_circular_test("A", "paper").figures["G_b"], rel=1e-3)
+    assert index == pytest.approx(paper.figures["G_b"], rel=1e-3)
     bad = cli("evaluate", "--design", "B", "--index", "circle-gb")
     assert bad.returncode == 2 and "full circles" in bad.stderr
