@@ -145,7 +145,13 @@ def study_report(study) -> str:
         f"{dtc.get('dt')} s and {_f(dtc.get('value_dt_over_4'), '.6g')} at dt/4 "
         f"(relative difference {_f(dtc.get('relative_difference'), '.1e')}).",
         "",
-        "Bode plots: [start](bode-start.png), [optimum](bode-optimum.png).",
+        "Open loops of the start and the optimum overlaid, their gain and phase margins "
+        "marked (rigid shaft):",
+        "",
+        "![Bode plot: start and optimum](bode-start-optimum.png)",
+        "",
+        "Bode plots with the shaft-spring variant: [start](bode-start.png), "
+        "[optimum](bode-optimum.png).",
         "",
         "Files: `history.jsonl` (every evaluation), `best.toml` (the optimum, loadable by "
         "every command), `result.json` (this report's numbers).",

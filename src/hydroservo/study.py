@@ -182,7 +182,8 @@ class StudyResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write ``result.json``, ``report.md``, ``best.toml`` and the figures
-        (``fig9-path-error.png``, ``bode-start.png``, ``bode-optimum.png``) into ``folder``.
+        (``fig9-path-error.png``, ``bode-start.png``, ``bode-optimum.png`` and the two
+        overlaid, ``bode-start-optimum.png``) into ``folder``.
 
         Returns
         -------
@@ -217,9 +218,21 @@ class StudyResult:
             start = Design(**self.start["design"])
             bode_plot(start, machine, folder / "bode-start.png")
             bode_plot(self.optimization.design, machine, folder / "bode-optimum.png")
+            bode_plot(
+                {"start": start, "optimum": self.optimization.design},
+                machine,
+                folder / "bode-start-optimum.png",
+                spring=False,
+            )
             written += [
                 folder / n
-                for n in ("best.toml", "fig9-path-error.png", "bode-start.png", "bode-optimum.png")
+                for n in (
+                    "best.toml",
+                    "fig9-path-error.png",
+                    "bode-start.png",
+                    "bode-optimum.png",
+                    "bode-start-optimum.png",
+                )
             ]
         (folder / "result.json").write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False))
         (folder / "report.md").write_text(self.report())
