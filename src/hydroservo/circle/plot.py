@@ -14,6 +14,7 @@ from .figures import least_squares_circle
 __all__ = ["plot_circular_test", "nice_step"]
 
 UM_PER_IN = 25400.0
+UM = "\u00b5m"
 COLORS = {"ccw": "#1f5fbf", "cw": "#d03a2a"}
 COMPARE_COLORS = {"ccw": "#7fa8e6", "cw": "#eb9a8f"}
 RINGS = 4  # rings of the deviation scale on either side of the nominal circle
@@ -116,7 +117,7 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
                 color=color,
                 lw=1.2,
                 ls=style,
-                label=f"{run.direction}{suffix}: G = {g * UM_PER_IN:.3g} um ({g * 1e3:.3g} mils)",
+                label=f"{run.direction}{suffix}: G = {g * UM_PER_IN:.3g} {UM} ({g * 1e3:.3g} mils)",
             )
             if suffix:
                 continue
@@ -144,8 +145,17 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
     if np.isfinite(f.get("H", np.nan)):
         rows.append(("H", "H"))
     summary = [
-        f"{name:<6}{f[key] * UM_PER_IN:8.3g} um {f[key] * 1e3:8.3g} mils" for name, key in rows
+        f"{name:<6}{f[key] * UM_PER_IN:8.3g} \u00b5m {f[key] * 1e3:8.3g} mils" for name, key in rows
     ]
+    polar.text(
+        0.62,
+        0.0,
+        "\n".join(_diagnosis_lines(f)),
+        fontsize=8.5,
+        va="top",
+        family="monospace",
+        transform=polar.transAxes,
+    )
     polar.text(
         0.0,
         0.0,
@@ -156,11 +166,12 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
         transform=polar.transAxes,
     )
     polar.set_title(
-        f"{result.source}\nR = {result.radius_in:g} in, F = {result.feed_in_per_min:g} in/min; "
-        f"radial scale {step_um:g} um per ring",
+        f"R = {result.radius_in:g} in, F = {result.feed_in_per_min:g} in/min; "
+        f"radial scale {step_um:g} \u00b5m per ring",
         fontsize=10,
-        pad=14,
     )
+    if ax is None:
+        fig.suptitle(f"Circular test (ISO 230-4): {result.source}", fontsize=11)
     polar.legend(loc="upper right", fontsize=8, frameon=False)
     for deg in (90, 180, 270):
         line.axvline(deg, color="0.8", lw=0.6)
@@ -168,13 +179,28 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
     line.set_xlim(0, 360)
     line.set_xticks(range(0, 361, 45))
     line.set_xlabel("polar angle (deg)")
-    line.set_ylabel("radial deviation |(x, y)| - R (um)")
+    line.set_ylabel("radial deviation |(x, y)| - R (\u00b5m)")
     mils = line.secondary_yaxis("right", functions=(lambda u: u / 25.4, lambda m: m * 25.4))
     mils.set_ylabel("mils")
     line.grid(alpha=0.3)
     line.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)
     line.set_title("radial deviation against angle (about the nominal centre)", fontsize=10)
     return finish(fig, [polar, line], artists, path, own=ax is None)
+
+
+def _diagnosis_lines(f) -> list[str]:
+    """The diagnostics as short lines (the estimates' JSON has how each was made)."""
+    b, c = f["backlash"], f["cyclic_error"]
+    lines = [
+        f"backlash x/y  {b['x_in'] * UM_PER_IN:.2g}/{b['y_in'] * UM_PER_IN:.2g} {UM}",
+        f"squareness    {f['squareness']['urad']:.3g} \u00b5rad",
+        f"scale x-y     {f['scale_mismatch']['ppm']:.3g} ppm",
+        f"cyclic x/y    {c['x_amplitude_in'] * UM_PER_IN:.2g}/"
+        f"{c['y_amplitude_in'] * UM_PER_IN:.2g} {UM}",
+    ]
+    if np.isfinite(f["servo_mismatch_ms"]):
+        lines.append(f"servo x-y lag {f['servo_mismatch_ms']:.3g} ms")
+    return lines
 
 
 def _annotate_spikes(result, polar, line, gain, centre_dr):
@@ -196,7 +222,7 @@ def _annotate_spikes(result, polar, line, gain, centre_dr):
         a = angles[k]
         rho = NOMINAL + (dr[k] - centre_dr) * gain
         color = COLORS[run.direction]
-        text = f"{height * UM_PER_IN:+.2g} um"
+        text = f"{height * UM_PER_IN:+.2g} \u00b5m"
         out = rho + (0.22 if height > 0 else -0.22)
         b = a + run.turn * math.radians(7)  # the label a little along the travel
         polar.annotate(
