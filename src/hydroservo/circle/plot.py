@@ -36,7 +36,7 @@ def nice_step(value: float) -> float:
 def _tests(result):
     yield result, COLORS, "-", ""
     if result.compare is not None:
-        yield result.compare, COMPARE_COLORS, "--", " (compared)"
+        yield result.compare, COMPARE_COLORS, "--", f" ({result.compare.source})"
 
 
 def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None, ax=None):
