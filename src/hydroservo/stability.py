@@ -1054,10 +1054,10 @@ def bode_plot(
             "bars: gain margin at the phase crossover, phase margin at the gain crossover",
             fontsize=8,
         )
-        _margin_notes(ax_mag, gm_notes)
+        _margin_notes(ax_mag, gm_notes, upper_right=True)
         _margin_notes(ax_phase, pm_notes)
     ax_mag.set_ylim(max(ax_mag.get_ylim()[0], -120.0), ax_mag.get_ylim()[1])
-    ax_mag.legend(fontsize=7, ncol=2 if len(artists) > 8 else 1)
+    ax_mag.legend(fontsize=7, ncol=2 if len(artists) > 8 else 1, loc="lower left")
     ax_mag.grid(alpha=0.3, which="both")
     ax_phase.grid(alpha=0.3, which="both")
     return finish(fig, (ax_mag, ax_phase), artists, path, own=ax is None)
@@ -1079,24 +1079,26 @@ def _mark_margins(ax_mag, ax_phase, axis, design, loop, color, hz: bool) -> tupl
     if math.isfinite(m.phase_crossover):
         w = m.phase_crossover * scale
         ax_mag.plot([w, w], [-m.gain_margin_db, 0.0], color=color, lw=2.5, alpha=0.8)
-        gm_text = f"GM {m.gain_margin_db:.1f} dB at {w:.3g} {unit}"
+        gm_text = f"GM {m.gain_margin_db:.1f} dB at {w:.4g} {unit}"
     if math.isfinite(m.gain_crossover):
         w = m.gain_crossover * scale
         ax_phase.plot([w, w], [-180.0, -180.0 + m.phase_margin_deg], color=color, lw=2.5, alpha=0.8)
-        pm_text = f"PM {m.phase_margin_deg:.1f} deg at {w:.3g} {unit}"
+        pm_text = f"PM {m.phase_margin_deg:.1f} deg at {w:.4g} {unit}"
     return gm_text, pm_text
 
 
-def _margin_notes(ax, notes: list[tuple[str, str]]) -> None:
-    """The margins' descriptions stacked in the lower left corner, each in its curve's
-    colour."""
-    for i, (text, color) in enumerate(reversed(notes)):
+def _margin_notes(ax, notes: list[tuple[str, str]], upper_right: bool = False) -> None:
+    """The margins' descriptions stacked in a corner (lower left, or upper right), each in
+    its curve's colour."""
+    for i, (text, color) in enumerate(notes if upper_right else reversed(notes)):
         ax.text(
-            0.01,
-            0.03 + 0.06 * i,
+            0.99 if upper_right else 0.01,
+            0.95 - 0.06 * i if upper_right else 0.03 + 0.06 * i,
             text,
             transform=ax.transAxes,
             fontsize=7,
             color=color,
+            ha="right" if upper_right else "left",
+            va="top" if upper_right else "bottom",
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85},
         )
