@@ -594,3 +594,25 @@ def test_the_contour_module_knows_no_reader_but_its_own():
 
     assert not {"gcode", "loaders"} & imports(hs.contour)
     assert "loaders" not in imports(hs.gcode)
+
+
+def test_hal_and_subroutine_path_options_before_the_command(tmp_path, cli):
+    plasma = tmp_path / "plasma.ngc"
+    plasma.write_text("G20 G90\nF#<_hal[plasmac.cut-feed-rate]>\nG0 X0 Y0\nG1 X0.2\nG1 Y0.2\nM2\n")
+    out = tmp_path / "cmd.csv"
+    plan = ("plan", str(plasma), "--accel", "20", "--jerk", "500", "--out", str(out))
+    refused = cli(*plan)
+    assert refused.returncode == 2 and not out.exists()
+    assert "HAL pin 'plasmac.cut-feed-rate'" in refused.stderr
+    assert "--hal plasmac.cut-feed-rate=VALUE" in refused.stderr
+    ran = cli("--hal", "plasmac.cut-feed-rate=30", *plan)
+    assert ran.returncode == 0, ran.stderr
+    assert "largest velocity: x 0.5, y 0.5 in/s" in ran.stdout  # F30 = 0.5 in/s
+    assert cli(*plan).returncode == 2  # the value does not stay for the next command
+    bad = cli("--hal", "plasmac.cut-feed-rate", *plan)
+    assert bad.returncode == 2 and "--hal 'plasmac.cut-feed-rate': expected KEY=VALUE" in bad.stderr
+    program = Path(__file__).parent / "data" / "gcode" / "linuxcnc" / "call-from-file.ngc"
+    call = ("plan", str(program), "--accel", "20", "--jerk", "500", "--out", str(out))
+    assert "--subroutine-path DIR" in cli(*call).stderr
+    lib = program.parent / "lib"
+    assert cli("--subroutine-path", str(lib), *call).returncode == 0

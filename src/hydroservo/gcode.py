@@ -833,7 +833,8 @@ class Interpreter:
                 control.word,
                 f"no subroutine '{control.word} sub' in this file"
                 + (
-                    f" and no file {name}.ngc in {where} (reader option subroutine_path)"
+                    f" and no file {name}.ngc in {where} (give --subroutine-path DIR before the "
+                    f"command, or the reader option subroutine_path)"
                     if name
                     else ""
                 ),
@@ -1217,7 +1218,8 @@ class Interpreter:
                 return self.hal[pin]
             raise ExprError(
                 f"the program reads HAL pin '{pin}', which the controller reads at run time: "
-                f"give its value (reader option hal={{'{pin}': VALUE}})"
+                f"give its value (hydroservo --hal {pin}=VALUE COMMAND ..., or the reader "
+                f"option hal={{'{pin}': VALUE}})"
             )
         if ref.startswith("_ini["):
             raise ExprError(

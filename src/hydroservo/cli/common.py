@@ -56,17 +56,31 @@ ToolTableOption = typer.Option(
 )
 
 
+# G-code reader options given before the command (``hydroservo --hal PIN=V evaluate ...``).
+READER_OPTIONS: dict[str, Any] = {}
+
+
 def contour_from_options(contour: str, tool_radius: float | None, tool_table: Path | None):
-    """The --contour as given, or read with the cutter-compensation options when any is
-    given (a Contour, which every command takes in place of the name)."""
-    if tool_radius is None and tool_table is None:
+    """The --contour as given, or read with the cutter-compensation options and the
+    reader options before the command (--hal, --subroutine-path) when any is given (a
+    Contour, which every command takes in place of the name)."""
+    if tool_radius is None and tool_table is None and not READER_OPTIONS:
         return contour
     from .. import options
     from ..loaders import load_contour
 
     if tool_radius is not None:
         options.non_negative(tool_radius, "--tool-radius")
-    return load_contour(contour, tool_radius=tool_radius, tool_table=tool_table)
+    return load_contour(contour, tool_radius=tool_radius, tool_table=tool_table, **READER_OPTIONS)
+
+
+def _reader_options(hal: list[str] | None, subroutine_path: list[Path] | None) -> None:
+    READER_OPTIONS.clear()
+    if hal:
+        values = parse_settings(hal, "--hal")
+        READER_OPTIONS["hal"] = values
+    if subroutine_path:
+        READER_OPTIONS["subroutine_path"] = list(subroutine_path)
 
 
 IndexOption = typer.Option(
@@ -120,25 +134,39 @@ def root(
         callback=_print_version,
         help="Print the installed version and exit.",
     ),
+    hal: list[str] = typer.Option(
+        None,
+        "--hal",
+        help="Value of a HAL pin a G-code program reads (#<_hal[PIN]>), PIN=VALUE "
+        "(repeatable; before the command: hydroservo --hal PIN=V evaluate ...).",
+    ),
+    subroutine_path: list[Path] = typer.Option(
+        None,
+        "--subroutine-path",
+        help="Folder searched for name.ngc when a G-code program calls o<name> it does not "
+        "define (after the program's own folder; repeatable; before the command).",
+    ),
 ) -> None:
     """hydroservo: the hydraulic contouring servo of "An Application of Parameter
     Optimization to Hydraulic Servo Design", simulated, scored and tuned."""
+    _reader_options(hal, subroutine_path)
 
 
-def parse_settings(settings: list[str] | None) -> dict[str, float]:
-    """``["K1=5.8", ...]`` -> ``{"K1": 5.8}``; a malformed item raises ``InputError``."""
+def parse_settings(settings: list[str] | None, option: str = "--set") -> dict[str, float]:
+    """``["K1=5.8", ...]`` -> ``{"K1": 5.8}``; a malformed item raises ``InputError``
+    naming ``option``."""
     values: dict[str, float] = {}
     for item in settings or []:
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise InputError(f"--set {item!r}: expected KEY=VALUE, e.g. K1=5.882")
+            raise InputError(f"{option} {item!r}: expected KEY=VALUE, e.g. K1=5.882")
         try:
             value = float(text)
         except ValueError:
-            raise InputError(f"--set {key}: {text!r} is not a number") from None
+            raise InputError(f"{option} {key}: {text!r} is not a number") from None
         if math.isnan(value):
-            raise InputError(f"--set {key}: must be a number, not NaN")
+            raise InputError(f"{option} {key}: must be a number, not NaN")
         values[key] = value
     return values
 
