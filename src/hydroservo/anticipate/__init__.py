@@ -19,6 +19,10 @@ reversal
 feedforward
     Velocity feedforward at the velocity-error junction as its equivalent command; the
     gain alone, or jointly with the five servo parameters (``joint=True``).
+optimal
+    Least squares on the nonlinear simulation: a piecewise-linear command correction
+    that minimises the index and the largest |e_p| together, optionally over sampled
+    machines at once (``robust_machines=N``) (``optimal``).
 """
 
 from __future__ import annotations
@@ -89,12 +93,14 @@ def anticipate(
     ----------
     design : Design, mapping or str
     method : str
-        A registered method (``METHODS``: learning, preshape, reversal, feedforward).
+        A registered method (``METHODS``: learning, preshape, reversal, feedforward,
+        optimal).
     machine, contour, index, dt
         As for :func:`hydroservo.evaluate`.
     settings : settings object or mapping, optional
         The method's settings (its ``settings_type``: ``LearningSettings``,
-        ``PreshapeSettings``, ``ReversalSettings``, ``FeedforwardSettings``).
+        ``PreshapeSettings``, ``ReversalSettings``, ``FeedforwardSettings``,
+        ``OptimalSettings``).
     robust : bool
         Also run the command on the perturbed machines of ``PERTURBATIONS``.
     progress : callable, optional

@@ -1,0 +1,531 @@
+"""Optimal commands: the command correction that minimises the index and the largest path
+error together on the nonlinear simulation (Levenberg-Marquardt least squares).
+
+The command is the start command (the learned one, by default) plus a correction that is
+piecewise linear between knots every ``knot_s`` seconds on both axes (hat functions). The
+residuals (``residuals``) are the samples of the index's integrand, so their squares sum
+to the index, and hinge rows ``max(0, |e_p|/e_ref - s)`` with the bound ``s`` itself a
+variable weighted by ``max_weight * s^2`` (an epigraph of the largest |e_p|). Each axis's
+command stays below its flow-limited speed (and the machine's velocity and acceleration
+limits when it has them) through hinge rows on the command's grid velocity and
+acceleration, and a step that leaves the flow limit is refused.
+
+Robust (``robust_machines = N``): the residuals of N machines sampled from an uncertainty
+file (common random machines: the same ones at every step, as ``hydroservo.robust``) are
+optimised together with the nominal machine's; their largest |e_p|, each relative to
+that machine's own without anticipation, have a bound of their own.
+
+Jacobians by finite differences, one simulation per knot and axis, each resumed from the
+nominal run's state saved at the knot before (a hat changes nothing before it) and run
+for ``window_s`` seconds (``rollout``); ``window_s = 0`` runs every column to the end;
+``broyden = K`` makes K rank-1 updates between full Jacobians. docs/model.md section 9.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+
+from .. import options
+from ..command import CommandTable
+from ..design import Design
+from ..errors import InputError
+from ..evaluate import Evaluation, Simulation
+from . import registry
+from .base import MethodOutput, Reference, flow_limited_speed
+from .learning import learn
+from .residuals import HINGE_ROW, ROWS, SampleResiduals
+from .rollout import Rollout
+
+__all__ = ["Optimal", "OptimalSettings", "optimize_command"]
+
+LAMBDA_START = 1e-2
+LAMBDA_MAX = 1e7
+BOUND_START = 0.9  # the bounds start at this share of the start's largest |e_p|
+DAMPING_FLOOR = 1e-2  # least damping scale, a share of the median of diag(J'J)
+LIMIT_WEIGHT = 1e3
+SAMPLED_KEYS = (
+    "JL",
+    "TF",
+    "thetaD",
+    "B",
+    "V",
+    "JM",
+    "KS",
+    "alpha",
+    "alphaB",
+)  # weight of the speed and acceleration hinge rows
+
+
+@dataclass(frozen=True)
+class OptimalSettings:
+    """Settings of optimal commands.
+
+    Attributes
+    ----------
+    iterations : int
+        Levenberg-Marquardt iterations at most (one Jacobian each).
+    knot_s : float
+        Spacing of the correction's knots, s (rounded to whole time steps).
+    start : {"learning", "reference"}
+        The command the correction is added to: the learned one or the contour's own.
+    max_weight : float
+        Weight W of the bound's term W s^2 (s: the largest |e_p| over the start's
+        largest |e_p| without anticipation).
+    hinge_weight : float
+        Weight rho of the hinge rows (per second of |e_p| above the bound).
+    robust_machines : int
+        Sampled machines optimised together with the nominal one (0: nominal only).
+    uncertainty : str
+        Uncertainty file or shipped name the machines are sampled from.
+    seed : int
+        Seed of the sampled machines.
+    robust_weight : float
+        Weight of the sampled machines' terms (their mean index and their bound) against
+        the nominal machine's.
+    window_s : float
+        Each Jacobian column is simulated this long after its knot, s (0: to the end).
+    broyden : int
+        Rank-1 (Broyden) updates of the Jacobian between full ones.
+    delta_in : float
+        Finite-difference step of a knot, in.
+    smoothing : float
+        Weight of the correction's second differences (per (0.1 mil)^2).
+    speed_margin : float
+        Share of each axis's flow-limited speed the command may ask for.
+    tolerance : float
+        Stop when an iteration lowers the objective by less than this share, twice.
+    """
+
+    iterations: int = 25
+    knot_s: float = 0.005
+    start: str = "learning"
+    max_weight: float = 0.05
+    hinge_weight: float = 1000.0
+    robust_machines: int = 0
+    uncertainty: str = "10pct"
+    seed: int = 1
+    robust_weight: float = 1.0
+    window_s: float = 0.2
+    broyden: int = 0
+    delta_in: float = 2e-6
+    smoothing: float = 0.0
+    speed_margin: float = 0.9
+    tolerance: float = 1e-3
+
+    def __post_init__(self):
+        options.count(self.iterations, "iterations")
+        for name in ("knot_s", "max_weight", "hinge_weight", "delta_in", "speed_margin"):
+            options.positive(getattr(self, name), name)
+        for name in ("robust_weight", "window_s", "smoothing", "tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)) or not (
+                math.isfinite(value) and value >= 0
+            ):
+                raise InputError(f"{name}: must be a number >= 0, got {value!r}")
+        for name in ("robust_machines", "broyden"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+                raise InputError(f"{name}: must be a whole number >= 0, got {value!r}")
+        options.seed(self.seed, "seed")
+        if self.start not in ("learning", "reference"):
+            raise InputError(f"start: 'learning' or 'reference', got {self.start!r}")
+        if not isinstance(self.uncertainty, str):
+            raise InputError(f"uncertainty: a file or shipped name, got {self.uncertainty!r}")
+
+
+class Optimal:
+    """Optimal commands: least squares on the nonlinear simulation."""
+
+    name = "optimal"
+    settings_type = OptimalSettings
+
+    def compute(
+        self, reference: Reference, design: Design, settings: OptimalSettings, progress
+    ) -> MethodOutput:
+        command, details = optimize_command(reference, design, settings, progress)
+        return MethodOutput(command, details)
+
+
+registry.register(Optimal())
+
+
+def _sampled_machines(simulation: Simulation, settings: OptimalSettings) -> list:
+    if settings.robust_machines == 0:
+        return []
+    from ..uncertainty import load_uncertainty, sample_machines
+
+    spread = load_uncertainty(settings.uncertainty)
+    values = spread.sample(simulation.machine, settings.robust_machines, settings.seed)
+    return sample_machines(simulation.machine, values)
+
+
+def _hat_basis(n: int, knot_steps: int) -> sparse.csr_matrix:
+    """(n, N) hat functions on the grid: column j peaks at step j*knot_steps."""
+    knots = math.ceil((n - 1) / knot_steps) + 1
+    rows, cols, vals = [], [], []
+    for j in range(knots):
+        k = np.arange(max(0, (j - 1) * knot_steps + 1), min(n, (j + 1) * knot_steps))
+        rows.append(k)
+        cols.append(np.full(k.size, j))
+        vals.append(1.0 - np.abs(k - j * knot_steps) / knot_steps)
+    return sparse.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, knots)
+    )
+
+
+class _Machine:
+    """One machine of the problem: its simulation, rollout and residual rows."""
+
+    def __init__(self, sim, design, ref, knot_steps, e_ref, rho, weight, bound_index):
+        self.sim, self.design = sim, design
+        self.rollout = Rollout(sim, design, ref.t.size, knot_steps)
+        self.res = SampleResiduals(sim, e_ref, rho)
+        self.root = math.sqrt(weight)
+        self.bound_index = bound_index
+        self.e_ref = e_ref
+
+
+class _Problem:
+    """Variables x = [knot values of x (N), of y (N), bounds (1 or 2)], residuals, Jacobian."""
+
+    def __init__(self, ref, design, settings, base, machines, counters):
+        self.ref, self.design, self.settings, self.base = ref, design, settings, base
+        self.machines = machines
+        self.n = ref.t.size
+        self.knot_steps = max(1, round(settings.knot_s / ref.dt))
+        self.basis = _hat_basis(self.n, self.knot_steps)
+        self.N = self.basis.shape[1]
+        self.bounds = 1 + (len(machines) > 1)
+        self.size = 2 * self.N + self.bounds
+        self.counters = counters
+        self.block = ROWS * self.n
+        self._limit_rows(settings)
+        self._smooth_rows(settings.smoothing)
+
+    # -- the fixed parts: command limits and smoothing, linear in the knots ----------------
+    def _limit_rows(self, settings):
+        sim = self.ref.simulation
+        dt = self.ref.dt
+        d1 = (
+            sparse.diags(
+                [-np.ones(self.n - 1), np.ones(self.n - 1)], [0, 1], (self.n - 1, self.n)
+            ).tocsr()
+            / dt
+        )
+        d2 = (d1[:-1, :-1] @ d1).tocsr() if self.n > 2 else None
+        flow = settings.speed_margin * np.asarray(flow_limited_speed(sim))
+        self.limits = []  # (axis, operator on the command, operator on the knots, limit)
+        for a, axis in enumerate(sim.machine.axes):
+            speed = min(flow[a], axis.max_velocity_in_per_s or math.inf)
+            self.limits.append((a, d1, (d1 @ self.basis).tocsr(), speed))
+            if axis.max_acceleration_in_per_s2 and d2 is not None:
+                self.limits.append(
+                    (a, d2, (d2 @ self.basis).tocsr(), axis.max_acceleration_in_per_s2)
+                )
+        self.limit_root = math.sqrt(LIMIT_WEIGHT * dt)
+
+    def _smooth_rows(self, weight):
+        if weight <= 0:
+            self.smooth = None
+            return
+        second = sparse.diags(
+            [np.ones(self.N - 2), -2 * np.ones(self.N - 2), np.ones(self.N - 2)],
+            [0, 1, 2],
+            (self.N - 2, self.N),
+        )
+        block = math.sqrt(weight) / 1e-4 * second
+        self.smooth = sparse.block_diag([block, block]).tocsr()
+
+    def command(self, x: np.ndarray) -> np.ndarray:
+        return self.base + np.vstack(
+            [self.basis @ x[: self.N], self.basis @ x[self.N : 2 * self.N]]
+        )
+
+    def _fixed(self, x: np.ndarray, command: np.ndarray):
+        """Rows of the bounds, limits and smoothing, and their Jacobian (sparse)."""
+        values, jac = [], []
+        w = [self.settings.max_weight]
+        if self.bounds == 2:
+            w.append(self.settings.max_weight * self.settings.robust_weight)
+        for i, wi in enumerate(w):
+            values.append(np.array([math.sqrt(wi) * x[2 * self.N + i]]))
+            row = sparse.csr_matrix(([math.sqrt(wi)], ([0], [2 * self.N + i])), (1, self.size))
+            jac.append(row)
+        for a, on_command, on_knots, limit in self.limits:
+            if not math.isfinite(limit):
+                continue
+            rate = on_command @ command[a]
+            excess = np.maximum(0.0, np.abs(rate) - limit)
+            values.append(self.limit_root * excess / limit)
+            slope = sparse.diags(self.limit_root * np.sign(rate) * (excess > 0) / limit)
+            part = slope @ on_knots
+            pad = [sparse.csr_matrix((part.shape[0], self.N))] * 2
+            pad[a] = part
+            jac.append(
+                sparse.hstack([*pad, sparse.csr_matrix((part.shape[0], self.bounds))]).tocsr()
+            )
+        if self.smooth is not None:
+            values.append(self.smooth @ x[: 2 * self.N])
+            jac.append(
+                sparse.hstack(
+                    [self.smooth, sparse.csr_matrix((self.smooth.shape[0], self.bounds))]
+                ).tocsr()
+            )
+        return np.concatenate(values), sparse.vstack(jac).tocsr()
+
+    # -- residuals ----------------------------------------------------------------------------
+    def evaluate(self, x: np.ndarray):
+        """Simulate every machine: (residual vector, evaluations, per-machine weights),
+        or None if a run fails or the command leaves the flow limit."""
+        command = self.command(x)
+        speed_limit = self.settings.speed_margin * np.asarray(
+            flow_limited_speed(self.ref.simulation)
+        )
+        if not self.ref.within_speed(command, speed_limit):
+            return None
+        table = self.ref.table(command)
+        parts, evs, weights = [], [], []
+        for m in self.machines:
+            ev = m.sim.run(m.design, table, run_until=self.ref.horizon)
+            self.counters["simulations"] += 1
+            evs.append(ev)
+            if not ev.completed or ev.trace.t.size < self.n:
+                return None
+            w = m.res.weights(ev.trace.t[: self.n], ev.t_f)
+            weights.append(w)
+            bound = x[2 * self.N + m.bound_index]
+            parts.append(m.root * m.res.of_trace(ev.trace, w, bound).ravel())
+        fixed, _ = self._fixed(x, command)
+        return np.concatenate([*parts, fixed]), evs, weights
+
+    # -- Jacobian -----------------------------------------------------------------------------
+    def jacobian(self, x: np.ndarray, weights, finish_times) -> sparse.csr_matrix:
+        """Finite differences through resumed runs (see the module docstring); a column
+        whose run reaches t_f moves t_f (the tool's crossing of the finish line) and
+        with it the trapezoid weights of the last samples."""
+        s = self.settings
+        command = self.command(x)
+        table = self.ref.table(command)
+        window = (
+            self.n if s.window_s <= 0 else round(s.window_s / self.ref.dt) + 2 * self.knot_steps
+        )
+        rows, cols, vals = [], [], []
+        basis = self.basis.tocsc()
+        finish = self.ref.simulation.contour.finish_line
+        cxy = np.vstack([table.xc, table.yc])
+        for mi, m in enumerate(self.machines):
+            nominal = m.rollout.nominal(table)
+            self.counters["simulations"] += 1
+            bound = x[2 * self.N + m.bound_index]
+            w, t_f = weights[mi], finish_times[mi]
+            last = int(np.searchsorted(nominal.t, t_f, side="right")) - 1
+            base_rows = m.res.of_samples(nominal, w, bound)
+            offset = mi * self.block
+            for a in range(2):
+                for j in range(self.N):
+                    lo, hi = basis.indptr[j], basis.indptr[j + 1]
+                    k, h = basis.indices[lo:hi], basis.data[lo:hi]
+                    trial = cxy.copy()
+                    trial[a, k] += s.delta_in * h
+                    if k[0] <= 1:  # the start's state follows the first interval
+                        moved = CommandTable(table.t, trial[0], trial[1])
+                        samples = m.rollout.restarted(moved, window)
+                    else:
+                        samples = m.rollout.resumed(trial, table.t, j - 1, window)
+                    self.counters["column_steps"] += samples.t.size - 1
+                    if samples.diverged:
+                        continue
+                    k0 = samples.k0
+                    wj = w
+                    i = last - k0
+                    if 0 <= i < samples.t.size - 1:
+                        crossed = _crossing(samples, i, finish)
+                        if crossed is not None:
+                            wj = m.res.weights(nominal.t, crossed)
+                    diff = (
+                        m.res.of_samples(samples, wj, bound) - base_rows[k0 : k0 + samples.t.size]
+                    )
+                    diff *= m.root / s.delta_in
+                    nz = np.flatnonzero(diff.ravel())
+                    rows.append(offset + ROWS * k0 + nz)
+                    cols.append(np.full(nz.size, a * self.N + j))
+                    vals.append(diff.ravel()[nz])
+            self.counters["simulations"] += 2 * self.N
+            slope = m.root * m.res.hinge_slope(nominal.e, w, bound)
+            nz = np.flatnonzero(slope)
+            rows.append(offset + ROWS * nz + HINGE_ROW)
+            cols.append(np.full(nz.size, 2 * self.N + m.bound_index))
+            vals.append(slope[nz])
+        top = sparse.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(len(self.machines) * self.block, self.size),
+        )
+        _, fixed = self._fixed(x, command)
+        self.counters["jacobians"] += 1
+        return sparse.vstack([top, fixed]).tocsr()
+
+
+def optimize_command(
+    ref: Reference, design: Design, settings: OptimalSettings, progress=None
+) -> tuple[np.ndarray, dict]:
+    """The optimal command (2, n) on the reference grid and the record of the search."""
+    sim = ref.simulation
+    if not np.all(sim.contour.counted):
+        raise InputError(
+            "method 'optimal': the contour has rapid moves, which it does not handle yet "
+            "(use method 'learning')"
+        )
+    clock = {"start": time.perf_counter(), "jacobian_s": 0.0, "trials_s": 0.0}
+    counters = {"simulations": 0, "jacobians": 0, "column_steps": 0}
+    notify = progress or (lambda ev: None)
+    if settings.start == "learning":
+        base, _ = learn(ref, design, error="path", speed_margin=settings.speed_margin)
+    else:
+        base = ref.r.copy()
+    sims = [sim] + [sim.with_machine(mm) for mm in _sampled_machines(sim, settings)]
+    without = [s.run(design) for s in sims]
+    for ev in without:
+        if not ev.completed:
+            raise InputError(f"method 'optimal': the design does not complete ({ev.reason})")
+    members = [
+        _Machine(
+            s,
+            design,
+            ref,
+            max(1, round(settings.knot_s / ref.dt)),
+            ev.max_abs_error,
+            settings.hinge_weight,
+            1.0 if i == 0 else settings.robust_weight / (len(sims) - 1),
+            0 if i == 0 else 1,
+        )
+        for i, (s, ev) in enumerate(zip(sims, without))
+    ]
+    problem = _Problem(ref, design, settings, base, members, counters)
+    x = np.zeros(problem.size)
+    first = problem.evaluate(x)
+    if first is None:
+        raise InputError("method 'optimal': the start command fails on a machine")
+    r, evs, weights = first
+    notify(evs[0])
+    for i in range(problem.bounds):  # start the bounds below the start command's maxima
+        group = [k for k, m in enumerate(members) if m.bound_index == i]
+        largest = max(evs[k].max_abs_error / members[k].e_ref for k in group)
+        x[2 * problem.N + i] = BOUND_START * largest
+    r, evs, weights = problem.evaluate(x)
+    objective = float(r @ r)
+    history = [_record(evs[0], objective)]
+    lam, stalls, jac, since_full = LAMBDA_START, 0, None, 0
+    for _ in range(settings.iterations):
+        t0 = time.perf_counter()
+        if jac is None or since_full >= settings.broyden:
+            jac = problem.jacobian(x, weights, [ev.t_f for ev in evs])
+            since_full = 0
+            if settings.broyden:
+                jac = jac.toarray()
+        else:
+            since_full += 1
+        clock["jacobian_s"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        a = (jac.T @ jac).toarray() if sparse.issparse(jac) else jac.T @ jac
+        g = jac.T @ r
+        # Marquardt's scaling, floored: a knot the residuals barely see (after t_f) is
+        # damped like a typical one instead of being free to run off.
+        diagonal = np.diag(a)
+        scale = np.maximum(diagonal, DAMPING_FLOOR * max(np.median(diagonal), 1e-300))
+        accepted = None
+        while lam < LAMBDA_MAX:
+            step = np.linalg.solve(a + lam * np.diag(scale), -g)
+            trial = problem.evaluate(x + step)
+            if trial is not None:
+                notify(trial[1][0])
+                if float(trial[0] @ trial[0]) < objective:
+                    accepted = step, trial
+                    break
+            lam *= 4.0
+        clock["trials_s"] += time.perf_counter() - t0
+        if accepted is None:
+            break
+        step, (r_new, evs, weights) = accepted
+        if settings.broyden and not sparse.issparse(jac):
+            jac += np.outer(r_new - r - jac @ step, step) / float(step @ step)
+        x, r = x + step, r_new
+        new = float(r @ r)
+        lam = max(lam / 3.0, 1e-7)
+        stalls = stalls + 1 if objective - new < settings.tolerance * objective else 0
+        objective = new
+        history.append(_record(evs[0], objective))
+        if stalls >= 2:
+            break
+    command = problem.command(x)
+    details = {
+        "iterations": len(history) - 1,
+        "index_history": [h["index"] for h in history],
+        "max_abs_error_history_mils": [h["max_abs_error_mils"] for h in history],
+        "objective_history": [h["objective"] for h in history],
+        "knot_s": problem.knot_steps * ref.dt,
+        "knots_per_axis": problem.N,
+        "bounds": [float(b) for b in x[2 * problem.N :]],
+        "jacobians": counters["jacobians"],
+        "simulations": counters["simulations"],
+        "jacobian_column_steps": counters["column_steps"],
+        "seconds": {
+            "total": time.perf_counter() - clock["start"],
+            "jacobians": clock["jacobian_s"],
+            "trials": clock["trials_s"],
+        },
+    }
+    if len(members) > 1:
+        details["sampled_machines"] = _machine_rows(members, without, evs)
+    return command, details
+
+
+def _crossing(samples, i: int, finish: np.ndarray) -> float | None:
+    """When the tool crosses the finish line between samples i and i + 1, s (None if it
+    does not): as ``Simulation`` finds t_f."""
+    px, py, ux, uy = finish
+    g0, g1 = ((samples.x[k] - px) * ux + (samples.y[k] - py) * uy for k in (i, i + 1))
+    if g1 == g0:
+        return None
+    frac = -g0 / (g1 - g0)
+    if not 0.0 <= frac <= 1.0:
+        return None
+    return float(samples.t[i] + frac * (samples.t[i + 1] - samples.t[i]))
+
+
+def _record(ev: Evaluation, objective: float) -> dict:
+    return {
+        "index": ev.index,
+        "max_abs_error_mils": ev.max_abs_error * 1e3,
+        "objective": objective,
+    }
+
+
+def _machine_rows(members, without, with_) -> list[dict]:
+    """Nominal and sampled machines side by side: the sampled values (as factors of the
+    nominal x axis's), largest |e_p| and index without and with the command."""
+    nominal = members[0].sim.machine.x
+    rows = []
+    for i, (m, a, b) in enumerate(zip(members, without, with_)):
+        axis = m.sim.machine.x
+        factors = {
+            key: getattr(axis, key) / getattr(nominal, key)
+            for key in SAMPLED_KEYS
+            if getattr(nominal, key) and getattr(axis, key) != getattr(nominal, key)
+        }
+        rows.append(
+            {
+                "machine": "nominal" if i == 0 else f"sample {i}",
+                "factors": factors,
+                "max_error_without_mils": a.max_abs_error * 1e3,
+                "max_error_with_mils": b.max_abs_error * 1e3,
+                "max_error_cut_percent": 100 * (1 - b.max_abs_error / a.max_abs_error),
+                "index_without": a.index,
+                "index_with": b.index,
+            }
+        )
+    return rows
