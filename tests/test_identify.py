@@ -60,7 +60,7 @@ def measured(tmp_path_factory):
         trace = work / f"{name}-trace.csv"
         argv = ["evaluate", "--design", "A", "--machine", str(TRUTH), *run, "--trace", str(trace)]
         assert main([*argv, "--json"]) == 0
-        paths[name] = _noisy_copy(trace, work / f"{name}.csv", seed=7)
+        paths[name] = _noisy_copy(trace, work / f"{name}-measured.csv", seed=7)
     return paths
 
 
@@ -201,3 +201,55 @@ def test_too_few_values_free_is_warned_as_a_misfit(measured):
     result = identify([measured["rev"]], design="A", fit_names=("TF",), global_evaluations=0)
     assert result.s2 > 4
     assert any("times the noise" in w and "bias" in w for w in result.warnings)
+
+
+@pytest.mark.slow
+def test_a_trace_with_states_round_trips_with_every_signal_fitted(measured, tmp_path):
+    """``evaluate --trace-states`` on the truth machine, noise on each signal: every
+    signal is fitted, its noise level found from the data, the truth recovered."""
+    from hydroservo.cli import main
+
+    rev = measured["rev"].with_name("rev.nc")
+    trace = tmp_path / "states.csv"
+    run = ["--contour", str(rev), "--command", str(rev.with_suffix(".csv"))]
+    argv = ["evaluate", "--design", "A", "--machine", str(TRUTH), *run, "--trace", str(trace)]
+    assert main([*argv, "--trace-states", "--json"]) == 0
+    a = np.genfromtxt(trace, delimiter=",", names=True)
+    levels = {"x_in": NOISE, "y_in": NOISE, "vx_in_per_s": 1e-4, "vy_in_per_s": 1e-4}
+    levels.update({"px_psi": 0.5, "py_psi": 0.5, "ix_ma": 1e-3, "iy_ma": 1e-3})
+    rng = np.random.default_rng(5)
+    cols = ["t_s", "xc_in", "yc_in", *levels]
+    data = [a[c] + (rng.normal(0, levels[c], a.size) if c in levels else 0.0) for c in cols]
+    path = tmp_path / "measured.csv"
+    np.savetxt(path, np.column_stack(data), delimiter=",", header=",".join(cols), comments="")
+    result = identify([path], design="A")
+    noise = result.experiments[0]["noise"]
+    assert set(noise) == {"x", "y", "vx", "vy", "px", "py", "ix", "iy"}
+    for column, level in levels.items():
+        assert noise[column.split("_")[0]] == pytest.approx(level, rel=0.1)
+    truth = load_machine(TRUTH)
+    for key in CHANGED:
+        p, true = result[key], getattr(truth.x, key)
+        assert abs(p.value / true - 1) < 0.01 or p.ci95[0] <= true <= p.ci95[1], (key, p)
+    assert result.s2 == pytest.approx(1.0, abs=0.1)
+
+
+def test_the_profile_interval_ends_where_the_cost_has_risen_by_the_quantile(measured):
+    """With one parameter free the profile is the cost curve itself: its interval ends
+    must sit where a direct scan of the chi-square rises by 3.84 s^2."""
+    from hydroservo.identify.fit import CHI2_95
+
+    trace = measured["rev"].with_name("rev-trace.csv")
+    paper = load_machine(TRUTH)
+    m = _measurement(trace, 3)
+    noisy = {k: v + np.random.default_rng(9).normal(0, 5e-4, v.size) for k, v in m.signals.items()}
+    m = Measurement(m.source, m.t, m.xc, m.yc, noisy, m.lines)
+    problem = Fit([Experiment(m, hs.load_design("A"))], paper, fit_parameters(["TF"], paper))
+    found = fit(problem, 0)
+    theta, s2 = found["theta"], found["s2"] * found["factor"]
+    lo, hi = problem.profile_interval(theta, found["cov"], 0, s2)
+    base = problem.cost(theta)
+    for end in (lo, hi):
+        rise = (problem.cost(np.array([end])) - base) / s2
+        assert rise == pytest.approx(CHI2_95, rel=0.1)
+    assert lo < theta[0] < hi
