@@ -450,3 +450,15 @@ def test_a_probe_along_z_holds_the_xy_command():
     with pytest.warns(Notice, match="probe moves along Z: the XY command holds"):
         contour = parse_gcode(text, "probe.ngc")
     assert [s.end for s in contour.segments] == [pytest.approx((0.8, 1.0))]
+
+
+def test_an_arc_with_p_turns_goes_round_p_minus_one_more_times():
+    # LinuxCNC: G2 ... P3 - two full circles, then the arc; a helix over all three turns
+    text = "G20 F60\nG0 X1 Y0 Z0\nG3 X0 Y1 Z-0.5 I-1 J0 P3\nM2\n"
+    segs = parse_gcode(text, "turns.ngc").segments
+    assert [(s.start, s.end) for s in segs] == [((1, 0), (1, 0))] * 2 + [((1, 0), (0, 1))]
+    around = 2 * math.pi * 2.25  # 2 1/4 turns of radius 1
+    assert all(s.speed == pytest.approx(around / math.hypot(around, 0.5)) for s in segs)
+    assert sum(s.length for s in segs) == pytest.approx(around)
+    with pytest.raises(hs.InputError, match="P must be a whole number of turns"):
+        parse_gcode("G20 F60\nG0 X1 Y0\nG3 X0 Y1 I-1 J0 P1.5\n", "turns.ngc")

@@ -532,6 +532,8 @@ class Interpreter:
         43.2: "H",
         64: "PQ",
         96: "D",
+        2: "P",
+        3: "P",
         5: "PQ",
         5.2: "PL",
         6.2: "PQ",
@@ -1737,12 +1739,20 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
     orient = -1.0 if clockwise else 1.0
     sweep = ((a1 - a0) * orient) % (2 * math.pi)
     sweep = sweep if sweep > 1e-12 else 2 * math.pi
+    turns = block.value("P", 1.0)  # LinuxCNC: P turns, P - 1 full circles before the arc
+    if turns != int(turns) or turns < 1:
+        raise LineError(block.text("P"), "P must be a whole number of turns (1, 2, ...)")
+    extra = int(turns) - 1
+    sweep += 2 * math.pi * extra
     rise = end3[n] - start3[n]
     seconds = interp.move_time(block, math.hypot(radius * sweep, rise))
     if state.plane == 17:
         speed = radius * sweep / seconds
-        arc = Arc(state.position, end, speed, center, "cw" if clockwise else "ccw")
-        interp.moves.append((block.number, arc))
+        direction = "cw" if clockwise else "ccw"
+        start = state.position
+        for _ in range(extra):
+            interp.moves.append((block.number, Arc(start, start, speed, center, direction)))
+        interp.moves.append((block.number, Arc(start, end, speed, center, direction)))
         return
     # the projection: break where the XY motion reverses (each quarter of the circle)
     tol = interp.spline_tolerance
