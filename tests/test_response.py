@@ -161,6 +161,7 @@ def test_response_cli_json_and_plot(cli, tmp_path):
         (["--frequencies", "1"], "error: --frequencies"),
         (["--kind", "frequency", "--duration", "1"], "error: --duration"),
         (["--machine", "nowhere.toml"], "error:"),
+        (["--contour", "nowhere.toml"], "error:"),
     ],
 )
 def test_response_cli_refuses_bad_input_and_writes_nothing(cli, tmp_path, args, starts):
@@ -178,3 +179,13 @@ def test_result_objects_read_well():
     assert "1 sines of 0.01 in" in repr(sweep)
     assert sweep.to_dict()["frequencies_hz"] == pytest.approx([5.0])
     assert math.isclose(sweep.frequencies_hz[0], 5.0)
+
+
+def test_departures_are_converged_in_dt():
+    """The reported departures at the default dt and at dt/4 agree (measured: 13.7154 %
+    and 13.7153 % for the step; sine gains within 2.1e-4)."""
+    d = hs.load_design("A")
+    coarse, fine = step_response(d, "paper"), step_response(d, "paper", dt=5e-5)
+    assert coarse.relative_departure == pytest.approx(fine.relative_departure, rel=1e-3)
+    sines = [sine_sweep(d, "paper", frequencies_hz=(8.0,), dt=h) for h in (2e-4, 5e-5)]
+    assert abs(sines[0].nonlinear[0] / sines[1].nonlinear[0] - 1) < 1e-3

@@ -12,7 +12,6 @@ from rich.table import Table
 from ..errors import InputError
 from .common import (
     FLAG,
-    ContourOption,
     DesignOption,
     MachineOption,
     SetOption,
@@ -57,7 +56,9 @@ def response(
     ),
     axis: str = typer.Option("x", "--axis", help="The axis commanded: x or y."),
     machine: str = MachineOption,
-    contour: str = ContourOption,
+    contour: str = typer.Option(
+        "paper", help="Contour file or shipped name whose feed is the ramp's default speed."
+    ),
     frequencies: str | None = typer.Option(
         None,
         "--frequencies",
@@ -88,8 +89,11 @@ def response(
         raise InputError(f"--kind: must be one of {', '.join(RESPONSE_KINDS)}, got {kind!r}")
     if axis not in ("x", "y"):
         raise InputError(f"--axis: must be x or y, got {axis!r}")
+    from ..loaders import load_contour
+
     image_option(plot, "--plot")
     chosen = design_from_options(design, set_)
+    feed_contour = load_contour(contour)
     step = time_step_option(dt)
     options: dict = {"axis": axis, "dt": step}
     if kind == "frequency":
@@ -102,7 +106,7 @@ def response(
             raise InputError("--frequencies: only for --kind frequency")
         options["duration"] = duration
         if kind == "ramp":
-            options["contour"] = contour
+            options["contour"] = feed_contour
             options["amplitude"] = amplitude
         else:
             options["amplitude"] = DEFAULT_STEP_IN if amplitude is None else amplitude
