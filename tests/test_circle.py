@@ -185,10 +185,10 @@ def test_figures_converge_in_dt(paper):
 @pytest.mark.slow
 def test_two_directions_run_in_under_a_second(paper):
     best = math.inf
-    for _ in range(3):  # the best of three: the machine is shared
-        start = time.perf_counter()
+    for _ in range(3):  # the best of three, in CPU time: the machine is shared
+        start = time.process_time()
         simulate_circular_test("A", "paper", R, F)
-        best = min(best, time.perf_counter() - start)
+        best = min(best, time.process_time() - start)
     assert best < 1.0
 
 
