@@ -888,10 +888,17 @@ class Simulation:
         return None
 
     def follow(
-        self, design: Design, command: CommandTable, t_end: float, states: bool = False
+        self,
+        design: Design,
+        command: CommandTable,
+        t_end: float,
+        states: bool = False,
+        start_velocity: tuple[float, float] | None = None,
     ) -> tuple[dict[str, np.ndarray], str]:
         """The slides' samples following a command to ``t_end`` (no finish, no scoring):
         what a measured experiment is compared with (:mod:`hydroservo.identify`).
+        ``start_velocity`` (in/s per axis): the steady state the run starts in (default
+        the command's first interval's).
 
         Returns
         -------
@@ -905,7 +912,9 @@ class Simulation:
         """
         t_max = min(float(t_end), self.time_limit)
         *rows, status, _events, kept = (
-            *self._trajectory(design, command, t_max, stop_at_finish=False, states=states),
+            *self._trajectory(
+                design, command, t_max, False, states=states, start_velocity=start_velocity
+            ),
             *(() if states else ({},)),
         )
         samples = dict(zip(("t", "x", "y", "vx", "vy", "xc", "yc"), rows))
@@ -918,8 +927,10 @@ class Simulation:
         t_max: float,
         stop_at_finish: bool = True,
         states: bool = False,
+        start_velocity: tuple[float, float] | None = None,
     ) -> tuple:
-        """Simulate both axes up to ``t_max`` (or until the tool passes the end).
+        """Simulate both axes up to ``t_max`` (or until the tool passes the end), from the
+        steady state of ``start_velocity`` if given (a command's own otherwise).
 
         Returns
         -------
@@ -952,7 +963,7 @@ class Simulation:
             cxy = np.ascontiguousarray(np.vstack([command.xc, command.yc]))
             grid = kernel.grid_command(ct, cxy, self.dt, self._n_max)
             breaks = np.empty(0)
-            velocity = command.start_velocity()
+            velocity = command.start_velocity() if start_velocity is None else start_velocity
             start = (float(command.xc[0]), float(command.yc[0]))
         y0, modes = self.initial_state(params, velocity, start)
         finish = self._finish

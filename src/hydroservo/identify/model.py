@@ -16,11 +16,23 @@ from ..machine import MOTION_KEYS, Machine
 from ..measurement import Measurement
 from ..path_error import path_errors
 
-__all__ = ["Experiment", "command_path", "STATE_SIGNALS"]
+__all__ = ["Experiment", "command_path", "start_velocity", "STATE_SIGNALS"]
 
 # Measured signals the simulation gives only with the servo states.
 STATE_SIGNALS = ("px", "py", "ix", "iy")
 _STRAIGHT = 1e-9  # a command turning less than this (sine of the angle) goes straight on
+# An axis whose first interval moves at less than this fraction of its top command speed
+# starts at rest.
+REST_FRACTION = 0.01
+
+
+def start_velocity(command: CommandTable) -> tuple[float, float]:
+    """The velocity whose steady state a measured experiment starts in: the first
+    interval's, per axis, but 0 (rest) for an axis moving at less than ``REST_FRACTION``
+    of its top speed. A sampled circle starts one axis at its reversal: its first
+    interval's tiny speed would otherwise start it sliding with the backlash taken up."""
+    first, top = command.start_velocity(), command.max_axis_speed()
+    return tuple(0.0 if abs(v) <= REST_FRACTION * t else float(v) for v, t in zip(first, top))
 
 
 def command_path(command: CommandTable) -> Contour | None:
@@ -78,6 +90,7 @@ class Experiment:
         self.path = command_path(self.command)
         self.dt = dt
         self.needs_states = any(s in measurement.signals for s in STATE_SIGNALS)
+        self.start_velocity = start_velocity(self.command)
         self._simulation: Simulation | None = None
 
     def __repr__(self) -> str:
@@ -114,7 +127,11 @@ class Experiment:
         """
         sim = self._prepared(machine)
         samples, status = sim.follow(
-            self.design, self.command, self.measurement.duration + self.dt, self.needs_states
+            self.design,
+            self.command,
+            self.measurement.duration + self.dt,
+            self.needs_states,
+            self.start_velocity,
         )
         t = self.measurement.t
         names = (*self.measurement.signals, "xc", "yc")
