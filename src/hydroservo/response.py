@@ -360,10 +360,15 @@ def _on_grid(t: float, dt: float) -> float:
     return math.ceil(t / dt - 1e-9) * dt
 
 
-def _resolve(design, machine) -> tuple[Design, Machine]:
+def _resolve(design, machine, axis: str, dt: float | None) -> tuple[Design, Machine, int, float]:
+    """The design and machine loaded, the axis's index and the time step (default the
+    simulation's converged ``DEFAULT_DT``), each checked."""
+    from .evaluate import DEFAULT_DT
+
     design = as_design(design)
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
-    return design, machine
+    a = _axis_index(axis)
+    return design, machine, a, DEFAULT_DT if dt is None else _amplitude(dt, "dt", 0.01)
 
 
 def step_response(
@@ -394,12 +399,8 @@ def step_response(
     -------
     TimeResponse
     """
-    from .evaluate import DEFAULT_DT
-
-    design, machine = _resolve(design, machine)
-    a = _axis_index(axis)
+    design, machine, a, dt = _resolve(design, machine, axis, dt)
     amplitude = _amplitude(amplitude, "step amplitude (in)", MAX_AMPLITUDE_IN)
-    dt = DEFAULT_DT if dt is None else _amplitude(dt, "dt", 0.01)
     t_end = _on_grid(_time_grid_end(machine.axes[a], design, duration), dt)
     t0 = round(LEAD_IN_S / dt) * dt  # on the grid: both models see the same ramp
     t_rows = np.array([0.0, t0, t0 + dt, max(t_end, t0 + 2 * dt)])
@@ -455,14 +456,11 @@ def ramp_response(
     TimeResponse
         With ``steady_lag_linear`` = v/Kv of the linear position loop.
     """
-    from .evaluate import DEFAULT_DT
     from .stability import closed_loop_figures, loop_polynomials
 
-    design, machine = _resolve(design, machine)
-    a = _axis_index(axis)
+    design, machine, a, dt = _resolve(design, machine, axis, dt)
     speed = _feed_of(contour) if amplitude is None else amplitude
     speed = _amplitude(speed, "ramp speed (in/s)", 1e3)
-    dt = DEFAULT_DT if dt is None else _amplitude(dt, "dt", 0.01)
     t_end = _on_grid(_time_grid_end(machine.axes[a], design, duration), dt)
     t0 = round(LEAD_IN_S / dt) * dt
     t_end = max(t_end, t0 + 2 * dt)
@@ -713,12 +711,8 @@ def sine_sweep(
     -------
     FrequencyResponse
     """
-    from .evaluate import DEFAULT_DT
-
-    design, machine = _resolve(design, machine)
-    a = _axis_index(axis)
+    design, machine, a, dt = _resolve(design, machine, axis, dt)
     amplitude = _amplitude(amplitude, "sine amplitude (in)", MAX_AMPLITUDE_IN)
-    dt = DEFAULT_DT if dt is None else _amplitude(dt, "dt", 0.01)
     linear_axis = machine.linear_limit().axes[a]
     if frequencies_hz is None:
         frequencies_hz = default_frequencies_hz(linear_axis, design)
