@@ -1373,10 +1373,9 @@ def _tool_offset(interp: Interpreter, block: Block, word: Word) -> None:
         interp.axes_used = True
         if interp.comp is not None and block.has("XY"):
             raise LineError(word.text, "a tool offset in X/Y with cutter compensation on")
-        tx, ty = state.tool_offset
-        state.tool_offset = (
-            block.value("X", tx / state.units) * state.units if block.has("X") else tx,
-            block.value("Y", ty / state.units) * state.units if block.has("Y") else ty,
+        state.tool_offset = tuple(
+            block.value(letter) * state.units if letter in block.values else old
+            for letter, old in zip("XY", state.tool_offset)
         )
     elif word.code in (43, 49):
         state.tool_offset = (0.0, 0.0)
@@ -1791,7 +1790,7 @@ def _spline(interp: Interpreter, block: Block, end: tuple[float, float]) -> tupl
     if code in (5, 5.1):
         if not block.has("XYZ"[a] + "XYZ"[b]):
             raise LineError(word, f"{word} needs its end point")
-        if block.has("IJ") and not block.has("I") * block.has("J"):
+        if block.has("IJ") and not (block.has("I") and block.has("J")):
             raise LineError(word, f"{word} needs both I and J, or neither")
         if code == 5.1 and not block.has("IJ"):
             raise LineError(word, "G5.1 needs I and J (the control point from the start)")
