@@ -382,3 +382,20 @@ def test_circle_gb_index_from_the_command_line(cli, paper):
     assert index == pytest.approx(paper.figures["G_b"], rel=1e-3)
     bad = cli("evaluate", "--design", "B", "--index", "circle-gb")
     assert bad.returncode == 2 and "full circles" in bad.stderr
+
+
+def test_planned_circle_on_a_machine_with_motion_limits(tmp_path):
+    limited = tmp_path / "limited.toml"
+    limited.write_text(
+        'base = "paper"\nmax_velocity_in_per_s = 2.0\nmax_acceleration_in_per_s2 = 20.0\n'
+        "max_jerk_in_per_s3 = 2000.0\nblend_tolerance_in = 0.001\n"
+    )
+    planned = simulate_circular_test("A", limited, R, F, "ccw")
+    run = planned.runs[0]
+    assert run.theta[-1] - run.theta[0] == pytest.approx(2 * math.pi, rel=1e-3)  # the data arc
+    assert run.t_s[0] > circle_contour(R, F, "ccw").times[1]  # the planned start is slower
+    # the feed is within the limits: after the lead-in the servo sees the same circle
+    unplanned = simulate_circular_test("A", "paper", R, F, "ccw")
+    assert planned.figures["G_ccw"] == pytest.approx(unplanned.figures["G_ccw"], rel=0.01)
+    ev = hs.evaluate("A", machine=limited, contour="circle:R=1,F=40", index="circle-gb")
+    assert ev.index == pytest.approx(planned.figures["G_ccw"], rel=0.01)

@@ -789,7 +789,7 @@ class Simulation:
         ended (a limit cycle, an index that overflowed) and the set-up it ran on."""
         index = math.inf
         if completed:  # the integral of the terms, or what the index scores instead
-            index = score_index(self.index, terms, trace, self.contour, self._times)
+            index = score_index(self.index, terms, trace, self.contour)
         reason = kernel.STATUS[status]
         if oscillation is not None:
             reason = oscillation.reason if completed else f"{reason} {oscillation.description}"

@@ -219,15 +219,14 @@ def resolve_index(index: IndexWeights | str | Path | None, contour) -> IndexWeig
     return weights
 
 
-def score_index(weights: IndexWeights, terms: np.ndarray, trace, contour, segment_times) -> float:
+def score_index(weights: IndexWeights, terms: np.ndarray, trace, contour) -> float:
     """The index of a completed run: the sum of the integrated terms, or for
-    ``score = "G_b"`` the circular deviation of its trace while the command is on the
-    contour's full circles (``segment_times``: when the command enters each segment and
-    ends, s; in; inf without samples)."""
+    ``score = "G_b"`` the circular deviation (in) of its trace while the command is on
+    the contour's full circles (inf without samples)."""
     if weights.score == "G_b":
         from .circle.index import circular_deviation_index
 
-        return circular_deviation_index(trace, contour, segment_times)
+        return circular_deviation_index(trace, contour)
     return float(terms.sum())
 
 

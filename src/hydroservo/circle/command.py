@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+
 from ..contour import Arc, Contour
 from ..errors import InputError
 
@@ -21,6 +23,7 @@ __all__ = [
     "MM_PER_IN",
     "circle_contour",
     "circle_spec_contour",
+    "on_segments",
     "parse_circle_spec",
 ]
 
@@ -146,3 +149,27 @@ def parse_circle_spec(spec: str) -> tuple[float, float, tuple[str, ...]] | None:
         raise InputError(f"contour {spec}: dir must be ccw, cw or both, got {values['dir']!r}")
     directions = DIRECTIONS if way == "both" else (way,)
     return numbers["r"] * scale, numbers["f"] * scale, directions
+
+
+def on_segments(trace, contour, segments) -> np.ndarray:
+    """The samples of a run taken while its command is on the given segments of the
+    contour, found by the distance the command has travelled (so a planned command, which
+    is slower than programmed, is placed as well as the contour's own).
+
+    Parameters
+    ----------
+    trace : Trace
+        With ``xc``, ``yc`` (in).
+    contour : Contour
+    segments : iterable of int
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(trace.xc), np.diff(trace.yc)))])
+    on = np.zeros(travelled.size, dtype=bool)
+    for i in segments:
+        start = float(contour.path_starts[i])
+        on |= (travelled >= start) & (travelled <= start + float(contour.segments[i].length))
+    return on

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from .command import on_segments
 from .figures import least_squares_circle
 
 __all__ = ["data_arcs", "check_contour", "circular_deviation_index"]
@@ -43,13 +44,11 @@ def check_contour(contour, name: str) -> None:
             )
 
 
-def circular_deviation_index(trace, contour, segment_times) -> float:
+def circular_deviation_index(trace, contour) -> float:
     """G_b of a run (in): the range of the distance to the least-squares centre of the
-    tool samples taken while the command is on a full circle of the contour
-    (``segment_times``: when the command enters each segment, and its end, s)."""
-    on = np.zeros(trace.t.size, dtype=bool)
-    for i in data_arcs(contour):
-        on |= (trace.t >= segment_times[i]) & (trace.t <= segment_times[i + 1])
+    tool samples taken while the command is on a full circle of the contour (placed by
+    the distance the command has travelled, planned or not)."""
+    on = on_segments(trace, contour, data_arcs(contour))
     if np.count_nonzero(on) < 16:
         return math.inf
     x, y = trace.x[on], trace.y[on]

@@ -11,7 +11,7 @@ from typing import Any
 from ..errors import InputError, Notice
 from ..files import json_ready
 from .analysis import analyse_runs
-from .command import DIRECTIONS, circle_contour
+from .command import DIRECTIONS, circle_contour, on_segments
 from .runs import CircleRun
 
 __all__ = ["CircularTestResult", "simulate_circular_test", "measured_circular_test"]
@@ -164,11 +164,10 @@ def simulate_circular_test(
             )
         ev = sim.run(design)
         tr = ev.trace
-        start, stop = sim.retime(contour.times[1]), sim.retime(contour.times[2])
-        on = (tr.t >= start) & (tr.t <= stop)
+        on = on_segments(tr, contour, [1])  # the data arc
         reasons[direction] = ev.reason
         completed = completed and ev.completed and not ev.oscillating
-        if tr.t[-1] < stop:
+        if not on.any() or on[-1]:
             raise InputError(
                 f"circular test {direction}: the run ended at t = {tr.t[-1]:.4g} s before the "
                 f"data arc did ({ev.reason})"
