@@ -94,6 +94,7 @@ def test_recovers_the_changed_values_and_predicts_a_held_out_circle_better(measu
     v = found["validation"]
     assert v["following_error_fit_pct_after"] > v["following_error_fit_pct_before"]
     assert v["path_error_fit_pct_after"] > v["path_error_fit_pct_before"]
+    assert v["path_error_fit_pct_after"] > 95  # the recovered machine is the truth, to noise
     # the identified machine is loadable by every command
     identified = load_machine(out / "machine.toml")
     assert pytest.approx(found["parameters"]["TF"]["value"]) == identified.x.TF
@@ -253,3 +254,23 @@ def test_the_profile_interval_ends_where_the_cost_has_risen_by_the_quantile(meas
         rise = (problem.cost(np.array([end])) - base) / s2
         assert rise == pytest.approx(CHI2_95, rel=0.1)
     assert lo < theta[0] < hi
+
+
+def test_per_axis_own_designs_and_millimetres_from_the_command_line(measured, cli, tmp_path):
+    """``--data FILE:DESIGN`` and ``--per-axis``; the same data in mm with ``--units mm``
+    give the same fit."""
+    a = np.genfromtxt(measured["rev"], delimiter=",", names=True)
+    mm = tmp_path / "rev-mm.csv"
+    columns = [a["t_s"], *(25.4 * a[c] for c in ("xc_in", "yc_in", "x_in", "y_in"))]
+    np.savetxt(mm, np.column_stack(columns), delimiter=",", header="t,xc,yc,x,y", comments="")
+    fits = []
+    for data, units in ((f"{measured['rev']}:A", []), (f"{mm}:A", ["--units", "mm"])):
+        args = ["--machine", str(TRUTH), "--fit", "TF", "--per-axis"]
+        args += ["--global-evaluations", "0", "--json"]
+        result = cli("identify", "--data", data, *units, *args)
+        assert result.returncode == 0, result.stderr
+        found = json.loads(result.stdout)
+        assert set(found["parameters"]) == {"TF.x", "TF.y"}
+        assert found["experiments"][0]["design"] == hs.load_design("A").as_dict()
+        fits.append(found["parameters"]["TF.x"]["value"])
+    assert fits[1] == pytest.approx(fits[0], rel=1e-6)
