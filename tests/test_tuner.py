@@ -1,0 +1,230 @@
+"""The tuner's model (hydroservo.tuner.Tuner, Frame) and its page logic, in-process: no
+browser, no server (tests/test_tuner_browser.py drives the served page)."""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+
+import numpy as np
+import pytest
+
+import hydroservo as hs
+from hydroservo.errors import InputError
+from hydroservo.tuner import Tuner
+from hydroservo.tuner.model import BOUND_FACTOR, parse_value, slider_value, step_response
+
+
+@pytest.fixture(scope="module")
+def tuner_a():
+    return Tuner("A")
+
+
+def test_a_frame_is_the_evaluation_and_margins_of_the_design(tuner_a):
+    frame = tuner_a.copy().frame()
+    expected = hs.evaluate("A")
+    assert frame.evaluation.index == expected.index
+    assert frame.evaluation.terms == expected.terms
+    assert sum(frame.evaluation.terms.values()) == pytest.approx(expected.index, rel=1e-12)
+    margins = hs.margins("A")
+    assert frame.margins.meets_requirement == margins.meets_requirement
+    assert frame.margins.to_dict() == margins.to_dict()
+    data = frame.path_error()
+    assert np.array_equal(data["e_mils"], expected.trace.path_error * 1e3)
+    assert frame.peaks()["e_mils"] == [1e3 * e for _, e in expected.peaks()]
+    windows = frame.peak_windows()
+    assert windows["left_s"] == [w.start for w in expected.contour.peak_windows]
+    assert windows["right_s"][-1] == expected.t_f  # the last window ends at t_f
+    assert "Frame(index=1.37029" in repr(frame)
+    assert frame.to_dict()["evaluation"]["index"] == pytest.approx(expected.index)
+
+
+def test_bode_curves_cross_where_the_margins_say(tuner_a):
+    frame = tuner_a.copy().frame()
+    assert [(c.axis, c.loop) for c in frame.bode] == [("x", "velocity"), ("x", "position")]
+    for curve in frame.bode:
+        m = curve.margins
+        log_w = np.log(curve.omega_rad_s)
+        gain_at_gc = np.interp(math.log(m.gain_crossover), log_w, curve.magnitude_db)
+        phase_at_pc = np.interp(math.log(m.phase_crossover), log_w, curve.phase_deg)
+        phase_at_gc = np.interp(math.log(m.gain_crossover), log_w, curve.phase_deg)
+        gain_at_pc = np.interp(math.log(m.phase_crossover), log_w, curve.magnitude_db)
+        assert gain_at_gc == pytest.approx(0.0, abs=0.1)
+        assert phase_at_pc == pytest.approx(-180.0, abs=0.5)
+        assert phase_at_gc + 180.0 == pytest.approx(m.phase_margin_deg, abs=0.5)
+        assert -gain_at_pc == pytest.approx(m.gain_margin_db, abs=0.1)
+        assert curve.met
+
+
+def test_step_response_matches_python_control_and_settles_at_one(tuner_a):
+    import control
+
+    from hydroservo.stability import loops
+
+    frame = tuner_a.copy().frame()
+    (step,) = frame.step
+    _, position_loop = loops(hs.load_machine("paper").x, hs.load_design("A"))
+    reference = control.step_response(control.feedback(position_loop, 1), step.t_s)
+    assert np.allclose(step.position, np.squeeze(reference.outputs), atol=1e-9)
+    assert step.position[0] == pytest.approx(0.0, abs=1e-12)
+    assert step.position[-1] == pytest.approx(1.0, abs=0.02)  # a type-1 loop: no offset
+
+
+def test_step_response_of_repeated_poles_and_a_direct_term():
+    t = np.linspace(0.0, 5.0, 51)
+    # 1/(s+1)^2: repeated pole, the exact zero-order-hold recursion
+    assert np.allclose(step_response([1.0], [1.0, 2.0, 1.0], t), 1 - np.exp(-t) * (1 + t))
+    # (2s+1)/(s+1) = 2 - 1/(s+1): starts at 2, settles at 1
+    assert np.allclose(step_response([2.0, 1.0], [1.0, 1.0], t), 1 + np.exp(-t))
+
+
+def test_typed_values_are_checked_and_widen_the_bounds():
+    tuner = Tuner("A")
+    with pytest.raises(InputError, match=r"K1: 'abc' is not a number"):
+        tuner.set("K1", "abc")
+    with pytest.raises(InputError, match=r"T2: must be a finite number"):
+        tuner.set("T2", "nan")
+    with pytest.raises(InputError, match=r"K3.*greater than 0"):
+        tuner.set("K3", "-5")
+    with pytest.raises(InputError, match=r"unknown design parameter 'K9'"):
+        tuner.set("K9", 1.0)
+    assert tuner.design == hs.load_design("A")  # nothing changed
+    low, high = tuner.bounds["K1"]
+    assert (low, high) == pytest.approx((5.882 / BOUND_FACTOR, 5.882 * BOUND_FACTOR))
+    tuner.set("K1", " 100 ")
+    assert tuner.design.K1 == 100.0
+    assert tuner.bounds["K1"] == (low, 100.0)
+    assert parse_value(2, "x") == 2.0
+
+
+def test_slider_positions_round_to_the_shown_digits():
+    assert slider_value(math.log10(5.882)) == 5.882
+    assert slider_value(0.5) == 3.162  # 10**0.5 to four digits
+    assert slider_value(-3.0) == 0.001
+
+
+def test_machine_values_per_axis_give_both_axes(tuner_a):
+    tuner = tuner_a.copy()
+    assert not tuner.per_axis("TV")
+    with pytest.raises(InputError, match=r"TV \(y axis\).*greater than 0"):
+        tuner.set_machine("TV", "0", axis="y")
+    with pytest.raises(InputError, match=r"unknown machine value"):
+        tuner.set_machine("XX", "1")
+    tuner.set_machine("TV", "0.004", axis="y")
+    assert tuner.per_axis("TV") and tuner.machine.y.TV == 0.004 and tuner.machine.x.TV == 0.002
+    frame = tuner.frame()
+    assert frame.margins.axis_names == ("x", "y")
+    assert len(frame.bode) == 4 and len(frame.step) == 2
+    expected = hs.evaluate("A", machine=tuner.machine)
+    assert frame.evaluation.index == expected.index
+    assert frame.margins.to_dict() == hs.margins("A", tuner.machine).to_dict()
+
+
+def test_save_load_and_compare(tmp_path, tuner_a):
+    tuner = tuner_a.copy()
+    tuner.set("K1", "7.25")
+    path = tuner.save(tmp_path / "mine.toml")
+    assert hs.load_design(path) == tuner.design
+    with pytest.raises(InputError, match="folder"):
+        tuner.save(tmp_path / "missing" / "x.toml")
+    with pytest.raises(InputError, match="give a design file"):
+        tuner.load("  ")
+    tuner.load("B")
+    assert tuner.design == hs.load_design("B")
+    ref = tuner.compare(path)
+    assert ref.evaluation.index == hs.evaluate(path).index
+    assert tuner.reference_name == str(path)
+    with pytest.raises(InputError):
+        tuner.compare(tmp_path / "nope.toml")
+    assert tuner.compare("") is None and tuner.reference is None
+
+
+def test_export_writes_the_figures(tmp_path, tuner_a):
+    tuner = tuner_a.copy()
+    tuner.compare("B")
+    paths = tuner.export(tmp_path / "figs")
+    assert [p.name for p in paths] == ["path-error.png", "bode.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="is a file"):
+        tuner.export(tmp_path / "file")
+
+
+def test_optimize_from_here_improves_and_stays_within_the_sliders(tuner_a):
+    tuner = tuner_a.copy()
+    events = []
+    result = tuner.optimize("hill-climb", max_evals=40, progress=events.append)
+    assert result.success and result.nfev == len(events) <= 40
+    assert [e.done for e in events] == list(range(1, len(events) + 1))
+    assert result.fun < hs.evaluate("A").index
+    assert tuner.design == hs.load_design("A")  # the tuner changes only when told
+    tuner.use(result.design)
+    for key, value in tuner.design.as_dict().items():
+        low, high = tuner.bounds[key]
+        assert low <= value <= high
+    assert tuner.frame().margins.meets_requirement
+
+
+def test_optimize_is_cancelled_by_its_event(tuner_a):
+    tuner = tuner_a.copy()
+    cancel = threading.Event()
+    seen = []
+
+    def progress(event):
+        seen.append(event.done)
+        if event.done == 5:
+            cancel.set()
+
+    result = tuner.optimize("nelder-mead", max_evals=500, progress=progress, cancel=cancel)
+    assert seen[-1] == 5 and result.nfev == 5
+
+
+def test_anticipation_is_kept_until_the_design_changes(tuner_a):
+    tuner = tuner_a.copy()
+    result = tuner.anticipate("feedforward")
+    assert tuner.anticipation().result is result
+    assert result.after.index < result.before.index
+    tuner.set("K1", "6")
+    assert tuner.anticipation() is None
+
+
+def test_the_page_logic_without_a_browser(tuner_a):
+    from hydroservo.tuner.app import TunerPage
+
+    page = TunerPage(tuner_a.copy())
+    assert 'data-index="1.370287' in page.summary.text
+    assert "meets the stability requirement" in page.margins_table.text
+    page.controls["K1"].slider.value = math.log10(7.0)
+    assert page.tuner.design.K1 == 7.0
+    assert page.controls["K1"].text.value == "7"
+    index = hs.evaluate({**hs.load_design("A").as_dict(), "K1": 7.0}).index
+    assert f'data-index="{index!r}"' in page.summary.text
+    assert len(page.latencies_ms) == 1
+    page.controls["T2"].text.value = "abc"
+    assert page.message.visible and "T2: 'abc' is not a number" in page.message.object
+    assert page.controls["T2"].text.value == "0.02863"
+    page.controls["T2"].text.value = "1000"  # far outside: the slider's bounds widen
+    assert page.tuner.bounds["T2"][1] == 1000.0 and not page.message.visible
+    assert page.controls["T2"].slider.end == pytest.approx(3.0)
+    field = page.machine_fields[("TV", None)]
+    field.value = "-1"
+    assert "TV (both axes)" in page.message.object and field.value == "0.002"
+    page.file.value = "B"
+    page._file_action("compare")
+    assert "compared with B" in page.summary.text
+    assert len(page.ref_error_source.data["e_mils"]) > 0
+
+
+def test_tune_refuses_bad_input_before_serving(cli):
+    result = cli("tune", "--design", "Q", "--no-browser")
+    assert result.returncode == 2 and result.stderr.startswith("error:")
+    result = cli("tune", "--port", "70000", "--no-browser")
+    assert result.returncode == 2 and "--port 70000" in result.stderr
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = cli("tune", "--port", str(port), "--no-browser")
+    assert result.returncode == 2 and "already in use" in result.stderr
+    assert "Traceback" not in result.stderr

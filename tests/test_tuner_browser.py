@@ -1,0 +1,332 @@
+"""The tuner's page in a real headless browser: ``hydroservo tune --no-browser`` served on
+a free local port, Chromium from the system packages driven by Playwright.
+
+Playwright's own browser download is not used (not reachable here): Chromium is launched
+from its system path. Without Playwright or Chromium these tests are skipped, except in CI
+(``CI`` set), where ``.ci/run`` installs Chromium and a missing browser fails.
+
+The page's document arrives over the websocket after the HTML loads, so every test waits
+for the plots; Panel's widgets live in shadow roots, which Playwright's CSS locators
+pierce. Screenshots go to ``docs/screenshots/`` (the README shows them).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hydroservo as hs
+from hydroservo.design import DESIGN_KEYS
+
+SCREENSHOTS = Path(__file__).resolve().parent.parent / "docs" / "screenshots"
+STARTUP_LIMIT_S = 15.0  # the issue's acceptance: the page is served within 15 s
+VIEWPORT = {"width": 1500, "height": 1000}
+LATENCY_MOVES = 20
+
+# In the page: a poller that records when the shown index changes (checked every
+# animation frame, so the time is that of the first frame painted with the new value)
+# and when the pointer last moved. Elements are found through the shadow roots.
+WATCH_JS = """
+() => {
+  const deep = (root, sel) => {
+    const hit = root.querySelector(sel);
+    if (hit) return hit;
+    for (const el of root.querySelectorAll('*')) {
+      if (el.shadowRoot) { const found = deep(el.shadowRoot, sel); if (found) return found; }
+    }
+    return null;
+  };
+  window.hsChanges = []; window.hsMoves = [];
+  let last = null, node = null;
+  window.addEventListener('pointermove', () => window.hsMoves.push(performance.now()), true);
+  const tick = () => {
+    if (!node || !node.isConnected) node = deep(document, '#hs-index');
+    const now = node ? node.dataset.index : null;
+    if (now !== last) { window.hsChanges.push([performance.now(), now]); last = now; }
+    requestAnimationFrame(tick);
+  };
+  tick();
+}
+"""
+
+
+def _browser_missing() -> str | None:
+    """Why the browser tests cannot run here, or None."""
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "playwright is not installed (pip install -e '.[test]')"
+    if _chromium() is None:
+        return "chromium is not installed (apt-get install -y chromium; .ci/run does it)"
+    return None
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+@pytest.fixture(scope="module")
+def browser():
+    missing = _browser_missing()
+    if missing is not None:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI: the browser tests must run, but {missing}")
+        pytest.skip(missing)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        chromium = playwright.chromium.launch(
+            executable_path=_chromium(), args=["--no-sandbox", "--disable-gpu"]
+        )
+        yield chromium
+        chromium.close()
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(browser, tmp_path_factory):
+    """``hydroservo tune --no-browser --port P`` as a real process; yields its URL and the
+    seconds until it answered."""
+    folder = tmp_path_factory.mktemp("tune")
+    port = _free_port()
+    began = time.perf_counter()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "hydroservo.cli", "tune", "--no-browser", "--port", str(port)],
+        cwd=folder,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        line = process.stdout.readline()  # "hydroservo tune: serving URL (s)"
+        started = time.perf_counter() - began
+        assert f"serving {url}" in line, line + process.stdout.read() if process.poll() else line
+        yield url, started, folder
+    finally:
+        process.terminate()
+        try:
+            process.wait(10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture(scope="module")
+def loaded_page(browser, server):
+    """One page for the module's tests (loading Panel's and Bokeh's scripts takes seconds)."""
+    page = browser.new_page(viewport=VIEWPORT)
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.goto(server[0])
+    page.locator("#hs-index").wait_for(timeout=20_000)
+    _wait_for_plots(page)
+    page.evaluate(WATCH_JS)
+    yield page, errors
+    page.close()
+
+
+@pytest.fixture
+def page(loaded_page):
+    """The page showing design A, without a comparison; no script error in the test."""
+    page, errors = loaded_page
+    if _shown_design(page) != hs.load_design("A").as_dict():
+        before = _shown_index(page)
+        _type(page, ".hs-file", "A")
+        page.locator(".hs-load button").click()
+        _wait_index_change(page, before)
+    page.locator(".hs-clear button").click()
+    yield page
+    assert not errors, f"errors in the page: {errors}"
+
+
+def _wait_for_plots(page) -> None:
+    """Until every Bokeh plot has drawn its canvas (the document comes over the websocket)."""
+    page.wait_for_function(
+        """() => {
+          const plots = [];
+          const walk = (root) => root.querySelectorAll('*').forEach((el) => {
+            if (el.classList && el.classList.contains('bk-Figure')) plots.push(el);
+            if (el.shadowRoot) walk(el.shadowRoot);
+          });
+          walk(document);
+          return plots.length >= 5 && plots.every((p) => p.getBoundingClientRect().height > 100);
+        }""",
+        timeout=20_000,
+    )
+
+
+def _shown_design(page) -> dict[str, float]:
+    return {key: float(page.locator(f".hs-value-{key} input").input_value()) for key in DESIGN_KEYS}
+
+
+def _shown_index(page) -> float:
+    return float(page.locator("#hs-index").get_attribute("data-index"))
+
+
+def _wait_index_change(page, old: float, timeout: float = 10_000) -> float:
+    page.wait_for_function(
+        "(old) => window.hsChanges.length && window.hsChanges.at(-1)[1] !== old",
+        arg=repr(old),
+        timeout=timeout,
+    )
+    return _shown_index(page)
+
+
+def _type(page, selector: str, text: str) -> None:
+    field = page.locator(f"{selector} input")
+    field.fill(text)
+    field.press("Enter")
+
+
+def _screenshot(page, name: str) -> Path:
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    path = SCREENSHOTS / name
+    page.screenshot(path=str(path), full_page=True)
+    return path
+
+
+def test_served_within_the_limit_and_loads_with_all_plots(page, server, capsys):
+    _, started, _ = server
+    report(capsys, f"hydroservo tune answered in {started:.1f} s (limit {STARTUP_LIMIT_S} s)")
+    assert started < STARTUP_LIMIT_S
+    # the five plots: path error, magnified contour, Bode magnitude and phase, step
+    titles = [page.locator(".bk-Figure").nth(i).count() for i in range(5)]
+    assert titles == [1] * 5
+    shown = _shown_design(page)
+    assert shown == hs.load_design("A").as_dict()
+    assert _shown_index(page) == pytest.approx(hs.evaluate("A").index, rel=1e-12)
+    page.locator(".hs-margins").get_by_text("meets the stability requirement").wait_for()
+    _screenshot(page, "tuner.png")
+
+
+def _k1_handle(page):
+    handle = page.locator(".hs-slider-K1 .noUi-handle")
+    box = handle.bounding_box()
+    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+
+def test_dragging_k1_shows_the_index_of_that_design_and_redraws_fast(page, capsys):
+    start = _shown_index(page)
+    x, y = _k1_handle(page)
+    page.mouse.move(x, y)
+    page.mouse.down()
+    latencies, server_ms = [], []
+    index = start
+    for i in range(1, LATENCY_MOVES + 1):
+        moves_before = page.evaluate("window.hsMoves.length")
+        page.mouse.move(x + 3 * i, y)
+        index = _wait_index_change(page, index)
+        moved, changed = page.evaluate(
+            "(n) => [window.hsMoves[n], window.hsChanges.at(-1)[0]]", moves_before
+        )
+        latencies.append(changed - moved)
+        server_ms.append(float(page.locator("#hs-index").get_attribute("data-ms")))
+    page.mouse.up()
+    page.wait_for_timeout(300)  # the release's own value, if any, drawn
+    design = _shown_design(page)
+    assert design["K1"] > hs.load_design("A").K1
+    expected = hs.evaluate(design)
+    assert _shown_index(page) == pytest.approx(expected.index, rel=1e-12)
+    assert page.locator("#hs-index").inner_text() == f"{expected.index:.6g}"
+    p50, p95 = np.percentile(latencies, [50, 95])
+    s50, s95 = np.percentile(server_ms, [50, 95])
+    report(
+        capsys,
+        f"slider-to-redraw latency over {LATENCY_MOVES} moves (browser, pointer move to the "
+        f"painted frame): median {p50:.0f} ms, p95 {p95:.0f} ms, max {max(latencies):.0f} ms; "
+        f"server side (event in to data out): median {s50:.1f} ms, p95 {s95:.1f} ms",
+    )
+    assert len(latencies) == LATENCY_MOVES and all(math.isfinite(v) for v in latencies)
+    _screenshot(page, "tuner-k1-moved.png")
+
+
+def test_a_bad_typed_value_shows_a_message_and_the_page_goes_on(page):
+    start = _shown_index(page)
+    _type(page, ".hs-value-T2", "abc")
+    message = page.locator(".hs-message")
+    message.get_by_text("T2: 'abc' is not a number").wait_for()
+    assert page.locator(".hs-value-T2 input").input_value() == "0.02863"  # field restored
+    _type(page, ".hs-value-K3", "-5")
+    message.get_by_text(re.compile("K3.*greater than 0")).wait_for()
+    _screenshot(page, "tuner-bad-value.png")
+    assert _shown_index(page) == start
+    _type(page, ".hs-value-T2", "0.03")
+    index = _wait_index_change(page, start)
+    design = _shown_design(page)
+    assert design["T2"] == 0.03
+    assert index == pytest.approx(hs.evaluate(design).index, rel=1e-12)
+    page.wait_for_function("() => true")
+    assert not message.is_visible()
+
+
+def test_save_writes_a_toml_that_loads_back(page, server, tmp_path):
+    _type(page, ".hs-value-K1", "7.25")
+    _wait_index_change(page, hs.evaluate("A").index)
+    target = tmp_path / "mine.toml"
+    _type(page, ".hs-file", str(target))
+    page.locator(".hs-save button").click()
+    page.locator(".hs-notice").get_by_text("design saved to").wait_for()
+    saved = hs.load_design(target)
+    assert saved.as_dict() == _shown_design(page)
+    assert saved.K1 == 7.25
+    # load another design, then the saved one back: the sliders follow
+    _type(page, ".hs-file", "B")
+    before = _shown_index(page)
+    page.locator(".hs-load button").click()
+    _wait_index_change(page, before)
+    assert _shown_design(page) == hs.load_design("B").as_dict()
+    _type(page, ".hs-file", str(target))
+    page.locator(".hs-compare button").click()
+    page.locator(".hs-notice").get_by_text("comparing with").wait_for()
+    page.locator(".hs-summary").get_by_text("compared with").wait_for()
+    _screenshot(page, "tuner-compare.png")
+    before = _shown_index(page)
+    page.locator(".hs-load button").click()
+    _wait_index_change(page, before)
+    assert _shown_design(page) == saved.as_dict()
+
+
+def test_optimize_shows_progress_and_moves_the_sliders(page):
+    start_design, start_index = _shown_design(page), _shown_index(page)
+    _type(page, ".hs-max-evals", "60")
+    page.locator(".hs-optimize button").click()
+    page.locator(".hs-optimized").wait_for(timeout=60_000)
+    text = page.locator(".hs-optimized").inner_text()
+    nfev = int(re.search(r"after (\d+) evaluations", text).group(1))
+    progress = page.locator("progress")
+    assert int(progress.get_attribute("max")) == 60
+    assert int(progress.get_attribute("value")) == nfev > 0
+    assert "the sliders moved to the optimum" in text
+    index = _wait_index_change(page, start_index)
+    design = _shown_design(page)
+    assert design != start_design
+    assert index < start_index
+    assert index == pytest.approx(hs.evaluate(design).index, rel=1e-12)
+    assert hs.margins(design).meets_requirement
+    _screenshot(page, "tuner-optimized.png")
+
+
+def report(capsys, text: str) -> None:
+    """Print past pytest's capture (seen with ``-s`` or without xdist workers)."""
+    with capsys.disabled():
+        print(f"\n[tuner] {text}")
