@@ -399,3 +399,49 @@ def test_planned_circle_on_a_machine_with_motion_limits(tmp_path):
     assert planned.figures["G_ccw"] == pytest.approx(unplanned.figures["G_ccw"], rel=0.01)
     ev = hs.evaluate("A", machine=limited, contour="circle:R=1,F=40", index="circle-gb")
     assert ev.index == pytest.approx(planned.figures["G_ccw"], rel=0.01)
+
+
+GEOMETRY = {
+    "scale_x_ppm": 50.0,
+    "scale_y_ppm": -20.0,
+    "squareness_urad": 80.0,
+    "cyclic_x_amplitude_in": 2e-4,
+    "cyclic_x_pitch_in": 0.2,
+}
+
+
+def test_geometric_layer_maps_slides_to_tool():
+    errors = linear_with(GEOMETRY).geometric_errors
+    xs, ys = np.array([0.3, -0.7]), np.array([0.5, 0.1])
+    vx, vy = np.array([1.0, 0.0]), np.array([0.0, 2.0])
+    x, y, ux, uy = errors.apply(xs, ys, vx, vy)
+    k = 2 * math.pi / 0.2
+    assert x == pytest.approx(xs * (1 + 50e-6) + 2e-4 * np.sin(k * xs) + 80e-6 * ys, abs=1e-15)
+    assert y == pytest.approx(ys * (1 - 20e-6), abs=1e-15)
+    assert ux == pytest.approx(vx * (1 + 50e-6 + 2e-4 * k * np.cos(k * xs)) + 80e-6 * vy)
+    assert uy == pytest.approx(vy * (1 - 20e-6))
+    none = hs.load_machine("paper").geometric_errors
+    assert not none.active and none.apply(xs, ys, vx, vy)[0] is xs  # off: untouched
+
+
+def test_geometric_errors_kept_by_machine_copies_and_left_out_of_dumps():
+    machine = linear_with(GEOMETRY)
+    for copy in (machine.linear_limit(), machine.replace(JL=0.02), machine.scaled("JL", 2.0)):
+        assert copy.geometric_errors == machine.geometric_errors
+    assert "geometric_errors" in machine.model_dump()
+    assert "geometric_errors" not in hs.load_machine("paper").model_dump()
+
+
+def test_geometric_layer_in_one_piece_and_streamed_runs():
+    machine = linear_with(GEOMETRY)
+    contour = circle_contour(R, F, "ccw")
+    whole = hs.Simulation(machine, contour, "reversals").run("A")
+    streamed = hs.Simulation(machine, contour, "reversals", chunk_steps=20000, keep_trace=True)
+    assert streamed.streamed
+    chunked = streamed.run("A")
+    n = min(len(whole.trace), len(chunked.trace))
+    assert np.abs(chunked.trace.x[:n] - whole.trace.x[:n]).max() < 1e-9
+    assert np.abs(chunked.trace.y[:n] - whole.trace.y[:n]).max() < 1e-9
+    plain = hs.Simulation("linear", contour, "reversals").run("A").trace
+    shift = whole.trace.x[:n] - plain.x[:n]
+    assert np.abs(shift).max() > 1e-4  # the errors are there: 2e-4 in of cyclic error alone
