@@ -327,3 +327,28 @@ def test_bode_plot_marks_margins_and_overlays_designs():
     assert {line.get_label() for line in both.artists} == {
         f"{who}: {loop} loop" for who in ("start", "optimum") for loop in ("velocity", "position")
     }
+
+
+def test_acceptance_margins_json_of_design_a(cli):
+    """``hydroservo margins --design A --json``: bandwidth, Kv, following error and Hz
+    crossovers for both loops and both axes (the paper's axes are one machine: y repeats
+    x, and reads back as one axis)."""
+    import json
+
+    from hydroservo.stability import MarginsResult
+
+    run = cli("margins", "--design", "A", "--json")
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)
+    assert data["axes_identical"] is True
+    keys = {"bandwidth_hz", "bandwidth_rad_s", "kv_per_s", "gain_crossover_hz"}
+    keys |= {"phase_crossover_hz", "resonance_peaks", "disk_margin"}
+    for variant in ("rigid", "spring"):
+        for axis in ("x", "y"):
+            for loop in ("velocity", "position"):
+                assert keys <= set(data[variant][axis][loop]), (variant, axis, loop)
+            assert data[variant][axis]["position"]["following_error_mil"] > 0
+        assert data[variant]["y"] == data[variant]["x"]
+    again = MarginsResult.from_dict(data)
+    assert again.axis_names == ("x",) and again == hs.margins("A", compare=True)
+    assert again.to_dict() == data

@@ -784,7 +784,8 @@ class MarginsResult(Sequence):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: design, machine, requirement, ``meets_requirement``,
-        ``feed_in_per_s`` and, per variant (``rigid``, ``spring``), axis and loop, the
+        ``feed_in_per_s``, ``axes_identical`` (both axes the same machine: ``y`` repeats
+        ``x``) and, per variant (``rigid``, ``spring``), axis (``x``, ``y``) and loop, the
         loop's margins (dB, deg; crossovers in rad/s and Hz) and poles, whether it meets
         the requirement (``meets_requirement``) and its closed-loop figures
         (:meth:`ClosedLoopFigures.to_dict`: ``bandwidth_rad_s``, ``bandwidth_hz``,
@@ -807,10 +808,11 @@ class MarginsResult(Sequence):
         def block(variant):
             if getattr(self, variant) is None:
                 return None
-            return {
+            entries = {
                 name: {loop: loop_entry(variant, name, loop) for loop in LOOP_NAMES}
                 for name in self.axis_names
             }
+            return {name: entries.get(name, entries["x"]) for name in ("x", "y")}
 
         return json_ready(
             {
@@ -820,6 +822,7 @@ class MarginsResult(Sequence):
                 "primary": self.primary,
                 "meets_requirement": self.meets_requirement,
                 "feed_in_per_s": self.feed_in_per_s,
+                "axes_identical": self.axis_names == ("x",),
                 "rigid": block("rigid"),
                 "spring": block("spring"),
             }
@@ -830,15 +833,18 @@ class MarginsResult(Sequence):
         """The result :meth:`to_dict` gave (without the machine object; its closed-loop
         figures and feed are read back, not recomputed)."""
 
+        names = tuple(next(b for b in (data["rigid"], data["spring"]) if b is not None))
+        if data.get("axes_identical", False):
+            names = ("x",)
+
         def variant(block):
             if block is None:
                 return None
             return tuple(
                 AxisMargins(*(LoopMargins.from_dict(block[name][loop]) for loop in LOOP_NAMES))
-                for name in block
+                for name in names
             )
 
-        names = tuple(next(b for b in (data["rigid"], data["spring"]) if b is not None))
         result = cls(
             Design(**data["design"]),
             data["machine"],
@@ -851,7 +857,8 @@ class MarginsResult(Sequence):
         if data.get("feed_in_per_s") is not None:
             result._cache["feed"] = float(data["feed_in_per_s"])
         for kind in ("rigid", "spring"):
-            for name, loops_ in (data[kind] or {}).items():
+            for name in names if data[kind] is not None else ():
+                loops_ = data[kind][name]
                 for loop in LOOP_NAMES:
                     if "kv_per_s" in loops_[loop]:
                         result._cache[(kind, name, loop)] = ClosedLoopFigures.from_dict(

@@ -81,6 +81,8 @@ def margins(
 def _loop_table(title: str, result) -> tuple[Table, list[tuple[str, str]]]:
     """A table with one column per axis and loop (rows: quantities)."""
     columns = [(a, loop) for a in result.axis_names for loop in LOOPS]
+    if result.axis_names == ("x",):
+        title += "; both axes are the same machine (y as x)"
     table = Table(title=title)
     table.add_column("", justify="left")
     for a, loop in columns:
