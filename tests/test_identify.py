@@ -146,6 +146,7 @@ def test_nrmse_fit():
     assert math.isnan(nrmse_fit(np.ones(4), np.ones(4)))
 
 
+@pytest.mark.slow
 def test_b_and_v_together_are_warned_about(measured):
     result = identify([measured["rev"]], design="A", fit_names=("B", "V"), global_evaluations=0)
     text = " ".join(result.warnings)
@@ -196,6 +197,7 @@ def test_a_start_a_factor_2_off_still_converges(measured):
     assert result.fit_info["dt_check"]["passed"]
 
 
+@pytest.mark.slow
 def test_too_few_values_free_is_warned_as_a_misfit(measured):
     """With only TF free, the wrong thetaD, JL and B of the start leave residuals far
     above the noise: the estimate is biased and the result says so."""
