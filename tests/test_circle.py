@@ -302,6 +302,7 @@ def test_cli_json_plot_and_out(cli, tmp_path):
     assert (out / "circle.png").is_file()
 
 
+@pytest.mark.slow
 def test_cli_measured_with_compare(cli, tmp_path, paper):
     simulated = paper
     paths = []
