@@ -309,7 +309,11 @@ class TimeResponse:
             self.t, mil * (self.linear - x0), "--", color="C0", lw=1.6, label="linear model"
         )
         artists += top.plot(
-            self.t, mil * (self.nonlinear - x0), color="C3", lw=1.2, label=self.machine_name
+            self.t,
+            mil * (self.nonlinear - x0),
+            color="C3",
+            lw=1.2,
+            label=f"simulated, machine {self.machine_name!r}",
         )
         top.set_ylabel(f"{self.axis} - {self.axis}(0) (mil)")
         unit = "in" if self.kind == "step" else "in/s"
@@ -321,7 +325,10 @@ class TimeResponse:
         )
         if self.kind == "step":
             artists += bottom.plot(
-                self.t, mil * (self.nonlinear - self.linear), color="C3", label="nonlinear - linear"
+                self.t,
+                mil * (self.nonlinear - self.linear),
+                color="C3",
+                label="simulated - linear model",
             )
             bottom.set_ylabel("departure (mil)")
         else:
@@ -329,7 +336,10 @@ class TimeResponse:
                 self.t, mil * (self.command - self.linear), "--", color="C0", label="linear model"
             )
             artists += bottom.plot(
-                self.t, mil * (self.command - self.nonlinear), color="C3", label=self.machine_name
+                self.t,
+                mil * (self.command - self.nonlinear),
+                color="C3",
+                label=f"simulated, machine {self.machine_name!r}",
             )
             if math.isfinite(self.steady_lag_linear):
                 bottom.axhline(
@@ -644,7 +654,8 @@ class FrequencyResponse:
             20 * np.log10(np.abs(self.nonlinear)),
             "o",
             color="C3",
-            label=f"{self.machine_name}, sines of {1e3 * self.amplitude:g} mil",
+            label=f"simulated, machine {self.machine_name!r}, "
+            f"sines of {1e3 * self.amplitude:g} mil",
         )
         artists += phase.semilogx(w, measured, "o", color="C3")
         mag.set_ylabel("gain x/xc (dB)")
