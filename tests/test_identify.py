@@ -181,6 +181,9 @@ def test_bad_options_are_refused(measured, cli, tmp_path, args, message):
 def test_no_design_is_refused(measured, cli):
     result = cli("identify", "--data", str(measured["rev"]))
     assert result.returncode == 2 and "no design" in result.stderr
+    held_out = ["--validate", str(measured["circle"])]
+    result = cli("identify", "--data", f"{measured['rev']}:A", *held_out)
+    assert result.returncode == 2 and "no design" in result.stderr
 
 
 @pytest.mark.slow

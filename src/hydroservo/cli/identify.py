@@ -144,13 +144,14 @@ def identify(
         path, own = split_data(item, "--data")
         m = load_measurement(path, units)
         experiments.append((m, as_design(own)) if own else m)
-    if design is None and any(not isinstance(e, tuple) for e in experiments):
-        raise InputError("no design: give --design FILE (or A, B), or --data FILE:DESIGN")
     held_out = None
     if validate is not None:
         path, own = split_data(validate, "--validate")
         m = load_measurement(path, units)
         held_out = (m, as_design(own)) if own else m
+    own_designs = [*experiments, *([] if held_out is None else [held_out])]
+    if design is None and any(not isinstance(e, tuple) for e in own_designs):
+        raise InputError("no design: give --design FILE (or A, B), or --data FILE:DESIGN")
     result = run_identify(
         experiments,
         design=None if design is None else as_design(design),

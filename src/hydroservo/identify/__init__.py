@@ -139,7 +139,8 @@ def identify(
     """
     start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
     parameters = fit_parameters(fit_names, start_machine, per_axis, bounds)
-    if design is None and any(not isinstance(d, tuple) for d in data):
+    own_designs = [*data, *([] if validate is None else [validate])]
+    if design is None and any(not isinstance(d, tuple) for d in own_designs):
         from ..errors import InputError
 
         raise InputError("identify: no design: give --design (or file.csv:design.toml)")
