@@ -326,6 +326,24 @@ def test_monte_carlo_draws_are_valid_machines(tmp_path):
     assert len(sample_machines(machine, values)) == 500
 
 
+def test_sampled_machines_keep_everything_not_drawn(tmp_path):
+    """A drawn machine differs from its base only in the drawn values: its name, its
+    motion limits and its geometric errors stay (they were dropped once)."""
+    from hydroservo.uncertainty import sample_machines
+
+    path = tmp_path / "m.toml"
+    path.write_text(
+        'base = "paper"\nmax_acceleration_in_per_s2 = 20.0\n'
+        "[geometric_errors]\nscale_x_ppm = 20.0\nsquareness_urad = -30.0\n"
+    )
+    machine = hs.load_machine(path)
+    drawn = sample_machines(machine, [{"x": {"TF": 25.0}, "y": {"TF": 15.0}}])[0]
+    assert (drawn.x.TF, drawn.y.TF) == (25.0, 15.0)
+    assert drawn.geometric_errors == machine.geometric_errors
+    assert drawn.geometric_errors.scale_x_ppm == 20.0
+    assert drawn.x.max_acceleration_in_per_s2 == 20.0 and drawn.name == machine.name
+
+
 def test_sample_machines_validates_like_a_machine_file():
     from hydroservo.uncertainty import sample_machines
 

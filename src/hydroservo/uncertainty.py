@@ -259,5 +259,5 @@ def sample_machines(machine: Machine, values: list[dict]) -> list[Machine]:
             )
             for axis in ("x", "y")
         }
-        out.append(Machine(name=machine.name, description=machine.description, **axes))
+        out.append(machine.model_copy(update=axes))  # all else kept (geometric errors)
     return out

@@ -87,8 +87,8 @@ IndexOption = typer.Option(
     "auto",
     "--index",
     help="Index-weights file or shipped name "
-    "(paper, reversals); auto: the paper's on the paper's contour, "
-    "reversals on any other.",
+    "(paper, reversals, circle-gb: the circular test's G_b); auto: the paper's on the "
+    "paper's contour, reversals on any other.",
 )
 
 # metavar of a flag: typer 0.29 shows every bool option with "<bool>", as if it took a
