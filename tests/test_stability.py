@@ -155,14 +155,17 @@ Trf = 0.016
 """
 
 
-def first_crossing_by_bisection(f, level, low=1e-3, high=1e6):
-    """The lowest w where f(w) < level: a scan brackets it, bisection (on log w) finds it."""
+def first_crossing_by_bisection(T, level, low=1e-3, high=1e6):
+    """The lowest w where |T(jw)| < level: a scan of python-control's frequency response
+    brackets it, bisection on log w (with control.evalfr) finds it."""
     grid = np.logspace(np.log10(low), np.log10(high), 4000)
-    k = next(i for i, w in enumerate(grid) if f(w) < level)
+    gain = np.abs(np.squeeze(control.frequency_response(T, grid).complex))
+    k = int(np.flatnonzero(gain < level)[0])
     a, b = np.log(grid[k - 1]), np.log(grid[k])
-    for _ in range(100):
+    for _ in range(60):
         mid = 0.5 * (a + b)
-        a, b = (mid, b) if f(np.exp(mid)) >= level else (a, mid)
+        below = abs(complex(control.evalfr(T, 1j * np.exp(mid)))) < level
+        a, b = (a, mid) if below else (mid, b)
     return np.exp(0.5 * (a + b))
 
 
@@ -173,9 +176,7 @@ def independent_figures(L):
     T = control.feedback(L, 1)
     kv = float(np.real(control.dcgain(control.minreal(s * L, verbose=False))))
     t0 = abs(complex(control.evalfr(T, 1e-9j)))
-    bandwidth = first_crossing_by_bisection(
-        lambda w: abs(complex(control.evalfr(T, 1j * w))), t0 * 10 ** (-3 / 20)
-    )
+    bandwidth = first_crossing_by_bisection(T, t0 * 10 ** (-3 / 20))
     disk = control.disk_margins(L, np.logspace(0, 4, 4000))
     return kv, t0, bandwidth, disk
 
