@@ -71,11 +71,6 @@ REFUSALS = {
         + NEEDS_RADIUS
         + "'T1 D<diameter>'"
     ),
-    # its G18 part runs (X moves along the arcs' projection) up to compensation in XZ
-    (SHARED / "comp.ngc", 0.05): (
-        "line 32: word 'g42': cutter compensation in the XZ plane (G18) is not supported: "
-        "hydroservo compensates in the XY plane (G17)"
-    ),
     (SHARED / "square_spiral.ngc", None): (
         "line 4: word 'Z-.19': the only feed moves are along Z; nothing in the XY plane to "
         "contour (lines 5-26 are rapid moves G0)"
@@ -288,7 +283,7 @@ def test_every_contour_command_takes_the_tool_options(command, cli, tmp_path):
         ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 I0.2 J0\n", "line 3: word 'I0.2': arc radius does not fit"),
         ("G20\nG1 X0 Y0 F10\nG2 X1 Y0 R0.2\n", "line 3: word 'R0.2': arc radius does not fit"),
         ("G20 G0 X1\nG38.2 X2 F5\n", "line 2: word 'G38.2': a probing move in X or Y ends"),
-        ("G20 G18 F5\nG41 D1\n", "line 2: word 'G41': cutter compensation in the XZ plane"),
+        ("G20 G19 F5\nG41 D1\n", "line 2: word 'G41': cutter compensation in the YZ plane"),
         ("G20\nG1 X1 F10\nG42 D1\n", "line 3: word 'G42': cutter compensation needs the radius"),
         ("G20\nG1 X#<nope> F10\n", "line 2: word 'X#<nope>': parameter #<nope> is not defined"),
         ("G20\nG1 X[1+] F10\n", "line 2: word 'X[1+]': malformed"),
@@ -616,3 +611,18 @@ def test_hal_and_subroutine_path_options_before_the_command(tmp_path, cli):
     assert "--subroutine-path DIR" in cli(*call).stderr
     lib = program.parent / "lib"
     assert cli("--subroutine-path", str(lib), *call).returncode == 0
+
+
+def test_comp_ngc_runs_with_a_tool_radius_its_xz_part_as_its_projection():
+    # LinuxCNC's comp.ngc (../shared/gcode): the XY passes, then (line 25 on) the XZ part,
+    # its G42 and G41 worked out in the (Z, X) plane as LinuxCNC does, as its projection:
+    # X alone moves, at Y0; the last move ends at X-.5.
+    segs = hs.load_contour(SHARED / "comp.ngc", tool_radius=0.05).segments
+    xz = next(i for i, s in enumerate(segs) if math.dist(s.end, (-0.2, 0.0)) < 1e-12)
+    assert segs[xz].rapid and segs[xz].start[1] == pytest.approx(1.25 - 0.05)  # G41 exit
+    assert all(s.start[1] == s.end[1] == 0.0 for s in segs[xz + 1 :])
+    xs = [s.end[0] for s in segs[xz + 1 :]]
+    # the G42 and G41 passes along Z at X0 are offset to X -r and +r (zero XY motion: the
+    # command holds there while Z moves)
+    assert any(abs(x + 0.05) < 1e-12 for x in xs) and any(abs(x - 0.05) < 1e-12 for x in xs)
+    assert segs[-1].end == pytest.approx((-0.5, 0.0))

@@ -462,3 +462,24 @@ def test_an_arc_with_p_turns_goes_round_p_minus_one_more_times():
     assert sum(s.length for s in segs) == pytest.approx(around)
     with pytest.raises(hs.InputError, match="P must be a whole number of turns"):
         parse_gcode("G20 F60\nG0 X1 Y0\nG3 X0 Y1 I-1 J0 P1.5\n", "turns.ngc")
+
+
+def test_cutter_compensation_in_the_xz_plane_is_the_xy_one_turned():
+    # LinuxCNC compensates in G18 in the (Z, X) coordinates as in G17 in (X, Y): the same
+    # outline written in G17 (X for Z, Y for X) gives the tool-centre path whose Y(t) is
+    # the G18 program's X(t); Y stays 0 (a move along Z alone holds the XY command).
+    body = "G{comp} D1\nG1 {a}0 {b}0\nG1 {a}1\nG2 R0.25 {b}-0.25 {a}1.25\nG1 {b}-0.5\nG40\nG0 {b}-0.8\nM2\n"
+    xz = "G20 G18 F30\nG0 X-0.2 Z-0.2\n" + body.format(comp=42, a="Z", b="X")
+    xy = "G20 G17 F30\nG0 X-0.2 Y-0.2\n" + body.format(comp=42, a="X", b="Y")
+    turned = parse_gcode(xz, "xz.ngc", tool_radius=0.05)
+    flat = parse_gcode(xy, "xy.ngc", tool_radius=0.05)
+    assert turned.duration == pytest.approx(flat.duration, rel=1e-6)
+    t = np.linspace(0, flat.duration, 4001)
+    x_turned, y_turned = _command(turned, t)
+    _, y_flat = _command(flat, t)
+    assert np.max(np.abs(x_turned - y_flat)) < 2 * TOL
+    assert np.max(np.abs(y_turned)) < 1e-12
+    # the compensated pass is offset: along Z at X = -r (right of travel in (Z, X))
+    assert np.min(np.abs(x_turned + 0.05)) < 1e-12
+    with pytest.raises(hs.InputError, match="cutter compensation in the YZ plane"):
+        parse_gcode("G20 G19 F30\nG41 D1\nG1 Y1\n", "yz.ngc", tool_radius=0.05)

@@ -1178,6 +1178,87 @@ class Interpreter:
             end = (float(points[i + 1, 0]), float(points[i + 1, 1]))
             self.moves.append((block.number, Line(start, end, float(xy[i] / share[i]))))
 
+    def plane_move(self, block: Block, end: tuple[float, float], z: float, rapid: bool) -> None:
+        """A straight move under cutter compensation in the XZ plane, kept as a line in
+        its (Z, X) coordinates until the compensation is worked out."""
+        comp, state = self.comp, self.state
+        a, b, n, _ = PLANE_AXES[comp.plane]
+        start3, end3 = (*state.position, state.z), (*end, z)
+        if end3[n] != start3[n]:
+            raise LineError(
+                block.first("XYZ") if block.has("XYZ") else "G",
+                f"a move along {'XYZ'[n]} with cutter compensation in the "
+                f"{PLANES[comp.plane]} plane on",
+            )
+        ps, pe = (start3[a], start3[b]), (end3[a], end3[b])
+        if ps == pe:
+            return
+        if rapid:
+            seg = Line(
+                ps,
+                pe,
+                self.rapid_speed,
+                rapid=True,
+                dwell=RAPID_SETTLE_TIME,
+                accel=self.rapid_accel,
+            )
+        else:
+            length = math.dist(ps, pe)
+            seg = Line(ps, pe, length / self.move_time(block, length))
+        self.moves.append((block.number, seg))
+
+    def projected(self, comp: _Compensation, moves: list[tuple[int, Segment]]):
+        """The XY projection of moves in compensation's plane coordinates: lines as they
+        are, arcs as chords within ``spline_tolerance``, each at the XY speed its share of
+        the move's time gives (a chord with no XY motion holds), dwells kept; and the
+        seconds to hold before the first piece."""
+        a, b, n, _ = PLANE_AXES[comp.plane]
+        out: list[tuple[int, Segment]] = []
+        lead = 0.0
+
+        def hold(seconds: float) -> float:
+            if out:
+                line, seg = out[-1]
+                out[-1] = (line, dataclasses.replace(seg, dwell=seg.dwell + seconds))
+                return 0.0
+            return seconds
+
+        for line, seg in moves:
+            if isinstance(seg, Arc):
+                angles = _arc_angles(
+                    seg.start_angle, seg.orient, seg.sweep, seg.radius, self.spline_tolerance
+                )
+                theta = seg.start_angle + seg.orient * angles
+                plane = np.column_stack(
+                    [
+                        seg.center[0] + seg.radius * np.cos(theta),
+                        seg.center[1] + seg.radius * np.sin(theta),
+                    ]
+                )
+                plane[0], plane[-1] = seg.start, seg.end
+            else:
+                plane = np.array([seg.start, seg.end])
+            points = np.empty((len(plane), 3))
+            points[:, a], points[:, b], points[:, n] = plane[:, 0], plane[:, 1], comp.normal
+            steps = np.diff(points, axis=0)
+            lengths = np.sqrt((steps**2).sum(axis=1))
+            share = seg.motion_time * lengths / lengths.sum()
+            for i in range(len(steps)):
+                xy = math.hypot(steps[i, 0], steps[i, 1])
+                if xy <= 1e-12:
+                    lead += hold(share[i])
+                    continue
+                start = (float(points[i, 0]), float(points[i, 1]))
+                stop = (float(points[i + 1, 0]), float(points[i + 1, 1]))
+                piece = (
+                    dataclasses.replace(seg, start=start, end=stop, dwell=0.0)
+                    if seg.rapid
+                    else Line(start, stop, xy / share[i])
+                )
+                out.append((line, piece))
+            lead += hold(seg.dwell)
+        return out, lead
+
     def hold(self, seconds: float) -> None:
         """The command holds still ``seconds`` where it is (a dwell on the last move;
         before the first move the tool is only being positioned)."""
@@ -1270,18 +1351,29 @@ class Interpreter:
         end = comp.exit_at + 1 if exit else len(self.moves)
         section = self.moves[comp.start : end]
         if comp.radius == 0 or len(section) < (2 if exit else 1):
-            return  # D0, radius 0, or nothing moved under compensation: the path as written
-        try:
-            offset = offset_path_with_sources(
-                [seg for _, seg in section], comp.side, comp.radius, entry=True, exit=exit
-            )
-        except CompensationError as exc:
-            line = section[exc.index][0]
-            raise InputError(
-                f"{self.source}: line {line}: word '{comp.words[exc.index]}': "
-                f"cutter compensation: {exc.reason}"
-            ) from None
-        self.moves[comp.start : end] = [(section[i][0], seg) for i, seg in offset]
+            # D0, radius 0, or nothing moved under compensation: the path as written
+            offset = list(enumerate(seg for _, seg in section))
+        else:
+            try:
+                offset = offset_path_with_sources(
+                    [seg for _, seg in section], comp.side, comp.radius, entry=True, exit=exit
+                )
+            except CompensationError as exc:
+                line = section[exc.index][0]
+                raise InputError(
+                    f"{self.source}: line {line}: word '{comp.words[exc.index]}': "
+                    f"cutter compensation: {exc.reason}"
+                ) from None
+        moves = [(section[i][0], seg) for i, seg in offset]
+        if comp.plane != 17:  # worked out in (Z, X): the XY command is its projection
+            moves, lead = self.projected(comp, moves)
+            if lead and comp.start > 0:
+                line, seg = self.moves[comp.start - 1]
+                self.moves[comp.start - 1] = (
+                    line,
+                    dataclasses.replace(seg, dwell=seg.dwell + lead),
+                )
+        self.moves[comp.start : end] = moves
 
     # --- the contour ---------------------------------------------------------------
     def contour(self) -> Contour:
@@ -1446,6 +1538,8 @@ class _Compensation:
     start: int
     words: list[str] = field(default_factory=list)
     exit_at: int | None = None  # index in moves of the move after G40, once G40 is read
+    plane: int = 17  # 18: the moves are kept in the XZ plane's (Z, X) until offset
+    normal: float = 0.0  # the coordinate along the plane's normal (Y in G18), in
 
     def note(self, block: Block, count: int) -> None:
         """Name the block's ``count`` new moves by its motion word (or first axis word)."""
@@ -1469,11 +1563,11 @@ def _compensation_on(side: str) -> Handler:
                 speed = interp.feed_speed(block, word.text)
                 interp.moves.append((block.number, Line(joined, interp.state.position, speed)))
         plane = interp.state.plane
-        if plane != 17:
+        if plane == 19:
             raise LineError(
                 word.text,
-                f"cutter compensation in the {PLANES[plane]} plane (G{plane}) is not "
-                f"supported: hydroservo compensates in the XY plane (G17)",
+                "cutter compensation in the YZ plane (G19): a CNC (LinuxCNC) compensates "
+                "in the XY and XZ planes only",
             )
         d = block.value("D")
         if word.code in (41.1, 42.1):
@@ -1496,7 +1590,8 @@ def _compensation_on(side: str) -> Handler:
                 f"or --tool-table FILE"
                 + (f" with a line 'T{int(d)} D<diameter>'" if d is not None else ""),
             )
-        interp.comp = _Compensation(side, radius, len(interp.moves))
+        normal = (*interp.state.position, interp.state.z)[PLANE_AXES[plane][2]]
+        interp.comp = _Compensation(side, radius, len(interp.moves), plane=plane, normal=normal)
 
     return handler
 
@@ -1612,6 +1707,9 @@ def _return_m99(interp: Interpreter, block: Block, word: Word) -> None:
 def _rapid(
     interp: Interpreter, block: Block, end: tuple[float, float], z: float | None = None
 ) -> None:
+    if interp.comp is not None and interp.comp.plane != 17:
+        interp.plane_move(block, end, interp.state.z if z is None else z, rapid=True)
+        return
     start = interp.state.position
     if end != start:
         interp.moves.append(
@@ -1631,6 +1729,9 @@ def _rapid(
 
 def _linear(interp: Interpreter, block: Block, end: tuple[float, float], z: float) -> None:
     """G1: at the feed along X, Y and Z together (the XY speed is the feed's XY share)."""
+    if interp.comp is not None and interp.comp.plane != 17:
+        interp.plane_move(block, end, z, rapid=False)
+        return
     start = interp.state.position
     xy = math.dist(start, end)
     dz = z - interp.state.z
@@ -1720,12 +1821,9 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
                 f"{letter} is no centre offset in the {PLANES[state.plane]} plane "
                 f"(G{state.plane}: {offsets[0]} and {offsets[1]})",
             )
-    if state.plane != 17 and interp.comp is not None:
-        raise LineError(
-            f"G{state.motion}",
-            f"cutter compensation in the {PLANES[state.plane]} plane (G{state.plane}) is not "
-            f"supported: hydroservo compensates in XY (G17)",
-        )
+    plane_comp = interp.comp is not None and interp.comp.plane != 17
+    if plane_comp and interp.comp.plane != state.plane:
+        raise LineError(f"G{state.motion}", "an arc in another plane than cutter compensation's")
     offset3 = (*interp.offset(), interp.offset_z())
     absolute = None if state.arc_centres_incremental else (offset3[a], offset3[b])
     ps, pe = (start3[a], start3[b]), (end3[a], end3[b])
@@ -1745,27 +1843,21 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
     sweep += 2 * math.pi * extra
     rise = end3[n] - start3[n]
     seconds = interp.move_time(block, math.hypot(radius * sweep, rise))
-    if state.plane == 17:
+    if state.plane == 17 or plane_comp:
+        # an XY arc; under cutter compensation in G18 an arc in (Z, X), offset and
+        # projected when compensation ends (Interpreter.compensate)
+        if plane_comp and rise:
+            raise LineError(
+                f"G{state.motion}", "a helix with cutter compensation in the XZ plane on"
+            )
         speed = radius * sweep / seconds
         direction = "cw" if clockwise else "ccw"
-        start = state.position
+        start, stop = (state.position, end) if not plane_comp else (ps, pe)
         for _ in range(extra):
             interp.moves.append((block.number, Arc(start, start, speed, center, direction)))
-        interp.moves.append((block.number, Arc(start, end, speed, center, direction)))
+        interp.moves.append((block.number, Arc(start, stop, speed, center, direction)))
         return
-    # the projection: break where the XY motion reverses (each quarter of the circle)
-    tol = interp.spline_tolerance
-    step = 2 * math.acos(max(1 - tol / radius, -1.0)) if radius > tol else math.pi / 2
-    quarters = [k * math.pi / 2 for k in range(1, 4 * math.ceil(sweep / (2 * math.pi)) + 1)]
-    phase = (a0 * orient) % (math.pi / 2)
-    edges = [0.0] + [q - phase for q in quarters if 1e-9 < q - phase < sweep - 1e-9] + [sweep]
-    angles = np.concatenate(
-        [
-            np.linspace(lo, hi, max(1, math.ceil((hi - lo) / step)) + 1)[:-1]
-            for lo, hi in itertools.pairwise(edges)
-        ]
-        + [[sweep]]
-    )
+    angles = _arc_angles(a0, orient, sweep, radius, interp.spline_tolerance)
     theta = a0 + orient * angles
     points = np.empty((angles.size, 3))
     points[:, a] = center[0] + radius * np.cos(theta)
@@ -1773,6 +1865,23 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
     points[:, n] = start3[n] + rise * angles / sweep
     points[-1] = end3
     interp.trace(block, points, seconds)
+
+
+def _arc_angles(a0: float, orient: float, sweep: float, radius: float, tol: float) -> np.ndarray:
+    """Angles (0 .. sweep, from the start at a0 in the direction orient) of the chords of
+    an arc within ``tol`` of it, broken where the projection on either axis reverses
+    (every quarter circle)."""
+    step = 2 * math.acos(max(1 - tol / radius, -1.0)) if radius > tol else math.pi / 2
+    quarters = [k * math.pi / 2 for k in range(1, 4 * math.ceil(sweep / (2 * math.pi)) + 1)]
+    phase = (a0 * orient) % (math.pi / 2)
+    edges = [0.0] + [q - phase for q in quarters if 1e-9 < q - phase < sweep - 1e-9] + [sweep]
+    return np.concatenate(
+        [
+            np.linspace(lo, hi, max(1, math.ceil((hi - lo) / step)) + 1)[:-1]
+            for lo, hi in itertools.pairwise(edges)
+        ]
+        + [[sweep]]
+    )
 
 
 def _spline(interp: Interpreter, block: Block, end: tuple[float, float]) -> tuple[float, float]:
