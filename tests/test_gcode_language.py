@@ -468,7 +468,10 @@ def test_cutter_compensation_in_the_xz_plane_is_the_xy_one_turned():
     # LinuxCNC compensates in G18 in the (Z, X) coordinates as in G17 in (X, Y): the same
     # outline written in G17 (X for Z, Y for X) gives the tool-centre path whose Y(t) is
     # the G18 program's X(t); Y stays 0 (a move along Z alone holds the XY command).
-    body = "G{comp} D1\nG1 {a}0 {b}0\nG1 {a}1\nG2 R0.25 {b}-0.25 {a}1.25\nG1 {b}-0.5\nG40\nG0 {b}-0.8\nM2\n"
+    body = (
+        "G{comp} D1\nG1 {a}0 {b}0\nG1 {a}1\nG2 R0.25 {b}-0.25 {a}1.25\nG1 {b}-0.5\nG40\n"
+        "G0 {b}-0.8\nM2\n"
+    )
     xz = "G20 G18 F30\nG0 X-0.2 Z-0.2\n" + body.format(comp=42, a="Z", b="X")
     xy = "G20 G17 F30\nG0 X-0.2 Y-0.2\n" + body.format(comp=42, a="X", b="Y")
     turned = parse_gcode(xz, "xz.ngc", tool_radius=0.05)
