@@ -33,6 +33,7 @@ __all__ = [
     "LoopMargins",
     "ClosedLoopFigures",
     "closed_loop_figures",
+    "disk_margins",
     "loop_frequency_response",
     "AxisMargins",
     "MarginsResult",
@@ -345,8 +346,8 @@ class ClosedLoopFigures:
     resonance_peaks : tuple of ResonancePeak
         Local maxima of |T(jw)| (empty for a monotone closed loop, or an unstable one).
     disk_margin : float
-        Balanced disk margin alpha (``control.disk_margins``, skew 0; 0 for an unstable
-        closed loop).
+        Balanced disk margin alpha (as ``control.disk_margins``, skew 0: see
+        :func:`disk_margins`; 0 for an unstable closed loop).
     disk_gain_margin_db, disk_phase_margin_deg : float
         The gain (dB) and phase (deg) variations the loop tolerates together (disk-based;
         0 for an unstable closed loop).
@@ -492,6 +493,49 @@ def _resonance_peaks(num, den, omega, gain, reference) -> tuple:
     return tuple(peaks)
 
 
+def _balanced_distance(num, den, omega) -> np.ndarray:
+    """|S(jw) - 1/2| with S = 1/(1+L) = den/(den + num): the balanced (skew 0) sensitivity
+    whose inverse is the disk margin at w."""
+    s = 1j * np.asarray(omega, dtype=float)
+    return np.abs(np.polyval(den, s) / np.polyval(np.polyadd(den, num), s) - 0.5)
+
+
+def disk_margins(num, den, omega) -> tuple[float, float, float]:
+    """Balanced disk margin alpha and its gain (dB) and phase (deg) margins, as
+    ``control.disk_margins(L, omega)`` gives them for a SISO loop (skew 0), vectorised
+    and with the worst frequency refined between its grid neighbours.
+
+    alpha = 1 / max_w |S(jw) - 1/2|; the loop tolerates any gain in [g_min, g_max] and
+    phase up to the disk's, g_max = (1 + alpha/2)/(1 - alpha/2) = 1/g_min.
+
+    Returns
+    -------
+    alpha, gain_margin_db, phase_margin_deg : float
+        inf for the margins when alpha >= 2 (every gain tolerated).
+    """
+    from scipy.optimize import minimize_scalar
+
+    omega = np.asarray(omega, dtype=float)
+    distance = _balanced_distance(num, den, omega)
+    k = int(np.argmax(distance))
+    worst = float(distance[k])
+    if 0 < k < omega.size - 1:
+        best = minimize_scalar(
+            lambda u: -_balanced_distance(num, den, [math.exp(u)])[0],
+            bounds=(math.log(omega[k - 1]), math.log(omega[k + 1])),
+            method="bounded",
+            options={"xatol": 1e-10},
+        )
+        worst = max(worst, -float(best.fun))
+    alpha = 1.0 / worst
+    if alpha >= 2.0:
+        return alpha, math.inf, math.inf
+    g_min = (1 - 0.5 * alpha) / (1 + 0.5 * alpha)
+    g_max = 1.0 / g_min
+    cos_pm = (1 + g_min * g_max) / (g_min + g_max)
+    return alpha, 20 * math.log10(g_max), math.degrees(math.acos(min(cos_pm, 1.0)))
+
+
 def closed_loop_figures(num, den, stable: bool | None = None) -> ClosedLoopFigures:
     """Bandwidth, error constants, resonance peaks and disk margins of T = L/(1+L).
 
@@ -509,8 +553,6 @@ def closed_loop_figures(num, den, stable: bool | None = None) -> ClosedLoopFigur
     -------
     ClosedLoopFigures
     """
-    import control  # imported here: python-control costs 1 s at start-up
-
     num = np.trim_zeros(np.asarray(num, dtype=float), "f")
     den = np.trim_zeros(np.asarray(den, dtype=float), "f")
     dc, kv = _error_constants(num, den)
@@ -522,9 +564,7 @@ def closed_loop_figures(num, den, stable: bool | None = None) -> ClosedLoopFigur
     gain = _closed_loop_gain(num, den, omega)
     reference = dc / (1.0 + dc) if math.isfinite(dc) else 1.0
     reference = abs(reference) if reference != 0 else float(gain[0])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        alpha, disk_gm, disk_pm = control.disk_margins(control.tf(num, den), omega[::3])
+    alpha, disk_gm, disk_pm = disk_margins(num, den, omega)
     return ClosedLoopFigures(
         _bandwidth(num, den, omega, gain, reference),
         dc,
