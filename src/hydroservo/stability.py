@@ -697,8 +697,8 @@ class MarginsResult(Sequence):
     same machine) of the ``primary`` variant, so ``StabilityRequirement.met(result)``
     reads it directly. The closed-loop figures of each loop (bandwidth, Kv, peaks, disk
     margins: :meth:`closed_loop`) and the following error at the contour's feed
-    (:meth:`following_error_in`) are computed when first asked for (they cost about
-    10 ms a loop; the margins alone, the optimizers' constraint, about 1 ms).
+    (:meth:`following_error_in`) are computed when first asked for (about 1 ms a loop;
+    the margins alone, the optimizers' constraint, cost 3.5 ms here).
 
     Attributes
     ----------
