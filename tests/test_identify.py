@@ -22,6 +22,7 @@ DATA = Path(__file__).parent / "data" / "identify"
 TRUTH = DATA / "truth-machine.toml"
 CHANGED = ("TF", "thetaD", "JL", "B")
 NOISE = 2e-6  # in
+X_PART = 0.62  # s: the reversal experiment's moves of the x axis
 
 
 def _noisy_copy(trace: Path, out: Path, seed: int) -> Path:
@@ -104,8 +105,9 @@ def test_recovers_the_changed_values_and_predicts_a_held_out_circle_better(measu
     assert ev.returncode == 0
 
 
-def _measurement(trace: Path, seed: int) -> Measurement:
+def _measurement(trace: Path, seed: int, t_end: float = math.inf) -> Measurement:
     a = np.genfromtxt(trace, delimiter=",", names=True)
+    a = a[a["t_s"] <= t_end]
     rng = np.random.default_rng(seed)
     signals = {
         "x": a["x_in"] + rng.normal(0.0, NOISE, a.size),
@@ -120,17 +122,21 @@ def _measurement(trace: Path, seed: int) -> Measurement:
 def test_intervals_cover_the_truth_in_at_least_90_percent_of_50_noise_seeds(measured):
     """Each seed is its own fit (own optimum, own Jacobian, own residual variance and
     interval check); to keep the test short every seed's local fit starts from seed 0's
-    optimum instead of running the global stage again (which only finds the basin)."""
+    optimum instead of running the global stage again (which only finds the basin), and
+    the measurement is the experiment's first 0.62 s: the reversals of the x axis (the
+    four values are common to both axes; the whole experiment covers as well, in 5x the
+    time)."""
     trace = measured["rev"].with_name("rev-trace.csv")
     paper, truth = load_machine("paper"), load_machine(TRUTH)
     parameters = fit_parameters(CHANGED, paper)
     true = np.log([getattr(truth.x, k) for k in CHANGED])
     design = hs.load_design("A")
-    first = Fit([Experiment(_measurement(trace, 0), design)], paper, parameters)
+    first = Fit([Experiment(_measurement(trace, 0, X_PART), design)], paper, parameters)
     theta0 = fit(first, 0)["theta"]
     hits = []
     for seed in range(1, 51):
-        problem = Fit([Experiment(_measurement(trace, seed), design)], paper, parameters)
+        measurement = _measurement(trace, seed, X_PART)
+        problem = Fit([Experiment(measurement, design)], paper, parameters)
         problem.start = theta0
         found = fit(problem, 0)
         hits.append([lo <= t <= hi for t, (lo, hi) in zip(true, found["intervals"])])
