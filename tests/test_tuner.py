@@ -192,7 +192,7 @@ def test_anticipation_is_kept_until_the_design_changes(tuner_a):
 def test_the_page_logic_without_a_browser(tuner_a):
     from hydroservo.tuner.app import TunerPage
 
-    page = TunerPage(tuner_a.copy())
+    page = TunerPage(tuner_a.copy(), circle=False)
     assert 'data-index="1.370287' in page.summary.text
     assert "meets the stability requirement" in page.margins_table.text
     page.controls["K1"].slider.value = math.log10(7.0)
@@ -214,6 +214,26 @@ def test_the_page_logic_without_a_browser(tuner_a):
     page._file_action("compare")
     assert "compared with B" in page.summary.text
     assert len(page.ref_error_source.data["e_mils"]) > 0
+
+
+def test_the_circular_test_polar_plot_is_the_circle_modules_test():
+    from hydroservo.circle import simulate_circular_test
+    from hydroservo.circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN
+    from hydroservo.tuner.circle_view import polar_plot_data
+
+    machine = hs.load_machine("paper")
+    data = polar_plot_data(hs.load_design("A"), machine, radius_in=0.5, feed=80.0)
+    result = simulate_circular_test("A", machine, 0.5, 80.0)
+    assert data["G_b_in"] == result.figures["G_b"]
+    assert data["completed"] and set(data["runs"]) == {"ccw", "cw"}
+    xs, ys = data["rings"]
+    assert len(xs) == 2 * RINGS + 1
+    assert np.hypot(xs[0], ys[0]) == pytest.approx(NOMINAL)  # the nominal circle first
+    for run in result.runs:  # the drawn radius is the deviation magnified about it
+        x, y = data["runs"][run.direction]
+        gain = BAND / (RINGS * data["step_um"] / UM_PER_IN)
+        drawn = (np.hypot(x, y) - NOMINAL) / gain
+        assert np.max(np.abs(drawn)) == pytest.approx(np.max(np.abs(run.dr_in)), rel=0.02)
 
 
 def test_tune_refuses_bad_input_before_serving(cli):

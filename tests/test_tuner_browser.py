@@ -169,7 +169,7 @@ def _wait_for_plots(page) -> None:
             if (el.shadowRoot) walk(el.shadowRoot);
           });
           walk(document);
-          return plots.length >= 5 && plots.every((p) => p.getBoundingClientRect().height > 100);
+          return plots.length >= 6 && plots.every((p) => p.getBoundingClientRect().height > 100);
         }""",
         timeout=20_000,
     )
@@ -209,9 +209,24 @@ def test_served_within_the_limit_and_loads_with_all_plots(page, server, capsys):
     _, started, _ = server
     report(capsys, f"hydroservo tune answered in {started:.1f} s (limit {STARTUP_LIMIT_S} s)")
     assert started < STARTUP_LIMIT_S
-    # the five plots: path error, magnified contour, Bode magnitude and phase, step
-    titles = [page.locator(".bk-Figure").nth(i).count() for i in range(5)]
-    assert titles == [1] * 5
+    # the six plots: path error, magnified contour, Bode magnitude and phase, step, and
+    # the circular test's polar plot (computed in a worker process: it follows)
+    assert page.locator(".bk-Figure").count() == 6
+    sources = ["hs-path-error", "hs-contour", "hs-step-x", "hs-circle-ccw", "hs-circle-cw"]
+    sources += [f"hs-bode-x-{loop}" for loop in ("velocity", "position")]
+    page.wait_for_function(
+        """(names) => {
+          const doc = Bokeh.documents[0];
+          return names.every((n) => {
+            const source = doc.get_model_by_name(n);
+            return source && Object.values(source.data)[0].length > 0;
+          }) && doc.get_model_by_name('hs-circle-title').text.includes('G_b =');
+        }""",
+        arg=sources,
+        timeout=60_000,
+    )
+    title = page.evaluate("Bokeh.documents[0].get_model_by_name('hs-circle-title').text")
+    assert title.startswith("Circular test, R 1 in, F 40 in/min: G_b = ")
     shown = _shown_design(page)
     assert shown == hs.load_design("A").as_dict()
     assert _shown_index(page) == pytest.approx(hs.evaluate("A").index, rel=1e-12)

@@ -28,15 +28,18 @@ from bokeh.models import (
     Label,
     Legend,
     LegendItem,
+    Range1d,
     Slider,
     Span,
 )
 from bokeh.plotting import figure
 from panel.io.state import set_curdoc
 
+from ..circle.plot import COLORS as CIRCLE_COLORS
 from ..design import DESIGN_KEYS
 from ..errors import InputError, SearchFailed
 from ..machine import MACHINE_KEYS
+from .circle_view import FEED_IN_PER_MIN, RADIUS_IN, CircleWorker
 from .model import DESIGN_UNITS, LOOP_NAMES, Frame, Tuner, slider_value
 
 __all__ = ["TunerPage", "serve", "SLIDER_STEPS"]
@@ -219,7 +222,7 @@ class TunerPage:
         or field event arriving) to its data being handed to the browser.
     """
 
-    def __init__(self, tuner: Tuner):
+    def __init__(self, tuner: Tuner, circle: bool = True):
         self.tuner = tuner
         self.syncing = False
         self.latencies_ms: deque[float] = deque(maxlen=2000)
@@ -240,9 +243,11 @@ class TunerPage:
             text="", sizing_mode="stretch_width", height=105, css_classes=["hs-summary"]
         )
         self.margins_table = Div(
-            text="", sizing_mode="stretch_width", height=PLOT_HEIGHT, css_classes=["hs-margins"]
+            text="", sizing_mode="stretch_width", height=130, css_classes=["hs-margins"]
         )
         self._build_plots()
+        self.circle_worker = CircleWorker(self._circle_done) if circle else None
+        self._build_circle()
         self._build_machine()
         self._build_actions()
         self.view = self._layout()
@@ -344,6 +349,8 @@ class TunerPage:
         self.summary.text = self._summary_html(frame, ms)
         for control in self.controls.values():
             control.show()
+        if self.circle_worker is not None:
+            self.circle_worker.request(frame.design, self.tuner.machine)
 
     def _draw_bode(self, frame: Frame, sources: dict, marks: dict | None) -> None:
         shown = {(c.axis, c.loop): c for c in frame.bode}
@@ -496,7 +503,7 @@ class TunerPage:
     # --- plots --------------------------------------------------------------------------
 
     def _build_plots(self) -> None:
-        self.error_source = ColumnDataSource(_empty("t_s", "e_mils"))
+        self.error_source = ColumnDataSource(_empty("t_s", "e_mils"), name="hs-path-error")
         self.ref_error_source = ColumnDataSource(_empty("t_s", "e_mils"))
         self.anticipated_source = ColumnDataSource(_empty("t_s", "e_mils"))
         self.window_source = ColumnDataSource(_empty("left_s", "right_s"))
@@ -548,7 +555,7 @@ class TunerPage:
         err.legend.click_policy = "hide"
         self.error_fig = err
 
-        self.tool_source = ColumnDataSource(_empty("x_in", "y_in"))
+        self.tool_source = ColumnDataSource(_empty("x_in", "y_in"), name="hs-contour")
         self.ref_tool_source = ColumnDataSource(_empty("x_in", "y_in"))
         path = _figure("Contour, error magnified", "x (in)", "y (in)", match_aspect=True)
         feed, rapid = self._command_path()
@@ -583,7 +590,10 @@ class TunerPage:
             "Bode phase", "ω (rad/s)", "phase (deg)", x_axis_type="log", x_range=mag.x_range
         )
         self.bode_sources = {
-            c: ColumnDataSource(_empty("omega", "mag_db", "phase_deg")) for c in CURVES
+            c: ColumnDataSource(
+                _empty("omega", "mag_db", "phase_deg"), name=f"hs-bode-{c[0]}-{c[1]}"
+            )
+            for c in CURVES
         }
         self.ref_bode_sources = {
             c: ColumnDataSource(_empty("omega", "mag_db", "phase_deg")) for c in CURVES
@@ -666,7 +676,9 @@ class TunerPage:
         step = _figure(
             "Step response of the closed position loop (linear)", "t (s)", "position / step"
         )
-        self.step_sources = {a: ColumnDataSource(_empty("t_s", "position")) for a in ("x", "y")}
+        self.step_sources = {
+            a: ColumnDataSource(_empty("t_s", "position"), name=f"hs-step-{a}") for a in ("x", "y")
+        }
         self.ref_step_sources = {a: ColumnDataSource(_empty("t_s", "position")) for a in ("x", "y")}
         self.step_legend, compared = {}, []
         for color, axis in zip((COLORS[1], COLORS[3]), ("x", "y")):
@@ -697,6 +709,73 @@ class TunerPage:
         step.add_layout(Span(location=1, dimension="width", line_color="#999"))
         self.step_fig = step
         self.figures = (err, path, mag, step)
+
+    def _build_circle(self) -> None:
+        fig = _figure(
+            "Circular test (ISO 230-4)" if self.circle_worker else "Circular test: off",
+            "",
+            "",
+            match_aspect=True,
+        )
+        fig.title.name = "hs-circle-title"
+        fig.x_range = Range1d(-1.8, 1.8)
+        fig.y_range = Range1d(-1.8, 1.8)
+        fig.height = PLOT_HEIGHT + 60
+        fig.axis.visible = False
+        fig.grid.visible = False
+        self.ring_source = ColumnDataSource({"xs": [], "ys": [], "color": [], "width": []})
+        fig.multi_line("xs", "ys", source=self.ring_source, color="color", line_width="width")
+        self.circle_sources = {
+            d: ColumnDataSource(_empty("x", "y"), name=f"hs-circle-{d}") for d in CIRCLE_COLORS
+        }
+        for direction, color in CIRCLE_COLORS.items():
+            fig.line(
+                "x",
+                "y",
+                source=self.circle_sources[direction],
+                color=color,
+                line_width=1.4,
+                legend_label=direction,
+            )
+        for deg, text in ((0, "+X"), (90, "+Y"), (180, "-X"), (270, "-Y")):
+            c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+            fig.add_layout(
+                Label(x=1.6 * c, y=1.6 * s, text=text, text_font_size="8pt", text_align="center")
+            )
+        fig.legend.location = "bottom_right"
+        fig.legend.label_text_font_size = "8pt"
+        self.circle_fig = fig
+
+    def _circle_done(self, data: dict | None, error: str | None) -> None:
+        def draw():
+            with pn.io.hold(self.doc):
+                self._draw_circle(data, error)
+
+        self._in_page(draw)
+
+    def _draw_circle(self, data: dict | None, error: str | None) -> None:
+        if error is not None:
+            self.circle_fig.title.text = error
+            return
+        from ..circle.plot import UM_PER_IN
+
+        xs, ys = data["rings"]
+        self.ring_source.data = {
+            "xs": xs,
+            "ys": ys,
+            "color": ["#404040"] + ["#d9d9d9"] * (len(xs) - 1),
+            "width": [1.2] + [0.6] * (len(xs) - 1),
+        }
+        for direction, source in self.circle_sources.items():
+            x, y = data["runs"].get(direction, ([], []))
+            _send(source, {"x": x, "y": y})
+        g = data["G_b_in"]
+        state = "" if data["completed"] else " (a run oscillates)"
+        self.circle_fig.title.text = (
+            f"Circular test, R {RADIUS_IN:g} in, F {FEED_IN_PER_MIN:g} in/min: "
+            f"G_b = {g * UM_PER_IN:.3g} µm ({1e3 * g:.3g} mils), "
+            f"{data['step_um']:g} µm per ring{state}"
+        )
 
     def _command_path(self):
         """The contour's feed moves and rapids as NaN-separated polylines, in."""
@@ -1003,9 +1082,10 @@ class TunerPage:
             ),
             pn.Row(
                 pn.pane.Bokeh(self.step_fig, sizing_mode="stretch_width"),
-                pn.pane.Bokeh(self.margins_table, sizing_mode="stretch_width"),
+                pn.pane.Bokeh(self.circle_fig, sizing_mode="stretch_width"),
                 sizing_mode="stretch_width",
             ),
+            pn.pane.Bokeh(self.margins_table, sizing_mode="stretch_width"),
             sizing_mode="stretch_width",
         )
         return pn.Row(controls, plots, sizing_mode="stretch_width")

@@ -1,0 +1,127 @@
+"""The tuner's circular-test polar plot (ISO 230-4, :mod:`hydroservo.circle`).
+
+A circular test is two whole circles (9.4 s of motion each at the default R = 1 in,
+F = 40 in/min) and its analysis: about half a second, too long for a frame. It runs in
+one worker process (the simulation holds the interpreter's lock, so a thread would stall
+the page) while the rest of the page redraws live; the newest request wins, so while a
+slider moves the polar plot follows as fast as the tests finish.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+__all__ = ["polar_plot_data", "CircleWorker", "RADIUS_IN", "FEED_IN_PER_MIN"]
+
+RADIUS_IN = 1.0  # the circle module's defaults: the test the README and CLI show
+FEED_IN_PER_MIN = 40.0
+POINTS_PER_RUN = 2000  # a run's samples drawn (of ~47,000)
+
+
+def polar_plot_data(design, machine, radius_in: float = RADIUS_IN, feed=FEED_IN_PER_MIN) -> dict:
+    """The polar plot of a simulated circular test, as :func:`hydroservo.circle.plot`
+    draws it: the radial deviation magnified about the nominal circle, with rings.
+
+    Returns
+    -------
+    dict
+        ``runs``: ``{direction: (x, y)}`` plot coordinates; ``rings``: ``(xs, ys)`` lists
+        of ring polylines (the nominal circle first); ``step_um``: deviation per ring, um;
+        ``G_b_in``, ``G_in`` (per direction), ``completed``, ``source``.
+    """
+    from ..circle import simulate_circular_test
+    from ..circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN, nice_step
+
+    result = simulate_circular_test(design, machine, radius_in, feed)
+    largest = max(float(np.abs(run.dr_in).max()) for run in result.runs)
+    step_um = nice_step(largest * UM_PER_IN / RINGS) if largest > 0 else 1.0
+    gain = BAND / (RINGS * step_um / UM_PER_IN)  # plot units per inch of deviation
+    runs = {}
+    for run in result.runs:
+        keep = np.linspace(0, run.theta.size - 1, min(POINTS_PER_RUN, run.theta.size))
+        keep = keep.astype(int)
+        rho = NOMINAL + run.dr_in[keep] * gain
+        runs[run.direction] = (rho * np.cos(run.theta[keep]), rho * np.sin(run.theta[keep]))
+    angle = np.linspace(0.0, 2 * math.pi, 361)
+    order = [0] + [k for k in range(-RINGS, RINGS + 1) if k]
+    rings = (
+        [list((NOMINAL + k * BAND / RINGS) * np.cos(angle)) for k in order],
+        [list((NOMINAL + k * BAND / RINGS) * np.sin(angle)) for k in order],
+    )
+    return {
+        "runs": runs,
+        "rings": rings,
+        "step_um": step_um,
+        "G_b_in": float(result.figures["G_b"]),
+        "G_in": {d: float(result.figures[f"G_{d}"]) for d in result.directions},
+        "completed": result.completed,
+        "source": result.source,
+    }
+
+
+_EXECUTOR: ProcessPoolExecutor | None = None
+_EXECUTOR_LOCK = threading.Lock()
+
+
+def _executor() -> ProcessPoolExecutor:
+    global _EXECUTOR
+    with _EXECUTOR_LOCK:
+        if _EXECUTOR is None:
+            # spawn: a fork of a process with the server's threads could inherit held locks
+            _EXECUTOR = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        return _EXECUTOR
+
+
+class CircleWorker:
+    """Circular tests of one page, computed one at a time in the worker process.
+
+    Parameters
+    ----------
+    done : callable
+        Called (from a worker-side thread) with ``(data, None)`` or ``(None, message)``
+        for each finished request; the newest request pending when one finishes runs
+        next, older ones are dropped.
+    """
+
+    def __init__(self, done: Callable[[dict | None, str | None], None]):
+        self.done = done
+        self._lock = threading.Lock()
+        self._running: Future | None = None
+        self._pending: tuple[Any, Any] | None = None
+        self._last: tuple | None = None
+
+    def request(self, design, machine) -> None:
+        """Ask for the test of ``design`` on ``machine`` (nothing if it is the last asked)."""
+        key = (tuple(design.as_array()), machine)
+        with self._lock:
+            if key == self._last:
+                return
+            self._last = key
+            if self._running is not None:
+                self._pending = (design, machine)
+                return
+            self._start(design, machine)
+
+    def _start(self, design, machine) -> None:
+        self._running = _executor().submit(polar_plot_data, design, machine)
+        self._running.add_done_callback(self._finished)
+
+    def _finished(self, future: Future) -> None:
+        try:
+            data, error = future.result(), None
+        except Exception as exc:  # an InputError of the test, or a lost worker
+            data, error = None, f"circular test: {exc}"
+        with self._lock:
+            self._running = None
+            if self._pending is not None:
+                design, machine = self._pending
+                self._pending = None
+                self._start(design, machine)
+        self.done(data, error)
