@@ -18,7 +18,8 @@ that machine's own without anticipation, have a bound of their own.
 Jacobians by finite differences, one simulation per knot and axis, each resumed from the
 nominal run's state saved at the knot before (a hat changes nothing before it) and run
 for ``window_s`` seconds (``rollout``); ``window_s = 0`` runs every column to the end;
-``broyden = K`` makes K rank-1 updates between full Jacobians. docs/model.md section 9.
+``broyden = K`` makes K rank-1 updates between full Jacobians. docs/model.md, section
+"Optimal commands".
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from ..evaluate import Evaluation, Simulation
 from . import registry
 from .base import MethodOutput, Reference, flow_limited_speed
 from .learning import learn
+from .panels import PanelJacobian
 from .residuals import HINGE_ROW, ROWS, SampleResiduals
 from .rollout import Rollout
 
@@ -78,6 +80,12 @@ class OptimalSettings:
         largest |e_p| without anticipation).
     hinge_weight : float
         Weight rho of the hinge rows (per second of |e_p| above the bound).
+    max_error_target : float
+        A fixed bound instead: hold the largest |e_p| below this share of the largest
+        |e_p| without anticipation (0: the bound is a variable weighted by
+        ``max_weight``).
+    robust_target : float
+        The same for the sampled machines, each against its own (0: a variable).
     robust_machines : int
         Sampled machines optimised together with the nominal one (0: nominal only).
     uncertainty : str
@@ -106,6 +114,8 @@ class OptimalSettings:
     start: str = "learning"
     max_weight: float = 0.05
     hinge_weight: float = 1000.0
+    max_error_target: float = 0.0
+    robust_target: float = 0.0
     robust_machines: int = 0
     uncertainty: str = "10pct"
     seed: int = 1
@@ -121,7 +131,14 @@ class OptimalSettings:
         options.count(self.iterations, "iterations")
         for name in ("knot_s", "max_weight", "hinge_weight", "delta_in", "speed_margin"):
             options.positive(getattr(self, name), name)
-        for name in ("robust_weight", "window_s", "smoothing", "tolerance"):
+        for name in (
+            "robust_weight",
+            "window_s",
+            "smoothing",
+            "tolerance",
+            "max_error_target",
+            "robust_target",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)) or not (
                 math.isfinite(value) and value >= 0
@@ -136,6 +153,9 @@ class OptimalSettings:
             raise InputError(f"start: 'learning' or 'reference', got {self.start!r}")
         if not isinstance(self.uncertainty, str):
             raise InputError(f"uncertainty: a file or shipped name, got {self.uncertainty!r}")
+        from ..uncertainty import load_uncertainty
+
+        load_uncertainty(self.uncertainty)  # a bad file is refused before anything runs
 
 
 class Optimal:
@@ -202,10 +222,12 @@ class _Problem:
         self.N = self.basis.shape[1]
         self.bounds = 1 + (len(machines) > 1)
         self.size = 2 * self.N + self.bounds
+        self.targets = [settings.max_error_target, settings.robust_target][: self.bounds]
         self.counters = counters
         self.block = ROWS * self.n
         self._limit_rows(settings)
         self._smooth_rows(settings.smoothing)
+        self.fixed_rows = self._fixed(np.zeros(self.size), base)[0].size
 
     # -- the fixed parts: command limits and smoothing, linear in the knots ----------------
     def _limit_rows(self, settings):
@@ -253,8 +275,9 @@ class _Problem:
         if self.bounds == 2:
             w.append(self.settings.max_weight * self.settings.robust_weight)
         for i, wi in enumerate(w):
-            values.append(np.array([math.sqrt(wi) * x[2 * self.N + i]]))
-            row = sparse.csr_matrix(([math.sqrt(wi)], ([0], [2 * self.N + i])), (1, self.size))
+            root = 0.0 if self.targets[i] else math.sqrt(wi)  # a fixed bound costs nothing
+            values.append(np.array([root * x[2 * self.N + i]]))
+            row = sparse.csr_matrix(([root], ([0], [2 * self.N + i])), (1, self.size))
             jac.append(row)
         for a, on_command, on_knots, limit in self.limits:
             if not math.isfinite(limit):
@@ -304,7 +327,7 @@ class _Problem:
         return np.concatenate([*parts, fixed]), evs, weights
 
     # -- Jacobian -----------------------------------------------------------------------------
-    def jacobian(self, x: np.ndarray, weights, finish_times) -> sparse.csr_matrix:
+    def jacobian(self, x: np.ndarray, weights, finish_times) -> PanelJacobian:
         """Finite differences through resumed runs (see the module docstring); a column
         whose run reaches t_f moves t_f (the tool's crossing of the finish line) and
         with it the trapezoid weights of the last samples."""
@@ -315,6 +338,8 @@ class _Problem:
             self.n if s.window_s <= 0 else round(s.window_s / self.ref.dt) + 2 * self.knot_steps
         )
         rows, cols, vals = [], [], []
+        total = len(self.machines) * self.block
+        panels = PanelJacobian(total + self.fixed_rows, self.size, self.N)
         basis = self.basis.tocsc()
         finish = self.ref.simulation.contour.finish_line
         cxy = np.vstack([table.xc, table.yc])
@@ -326,10 +351,11 @@ class _Problem:
             last = int(np.searchsorted(nominal.t, t_f, side="right")) - 1
             base_rows = m.res.of_samples(nominal, w, bound)
             offset = mi * self.block
-            for a in range(2):
-                for j in range(self.N):
-                    lo, hi = basis.indptr[j], basis.indptr[j + 1]
-                    k, h = basis.indices[lo:hi], basis.data[lo:hi]
+            for j in range(self.N):
+                lo, hi = basis.indptr[j], basis.indptr[j + 1]
+                k, h = basis.indices[lo:hi], basis.data[lo:hi]
+                columns = []
+                for a in range(2):
                     trial = cxy.copy()
                     trial[a, k] += s.delta_in * h
                     if k[0] <= 1:  # the start's state follows the first interval
@@ -338,9 +364,10 @@ class _Problem:
                     else:
                         samples = m.rollout.resumed(trial, table.t, j - 1, window)
                     self.counters["column_steps"] += samples.t.size - 1
-                    if samples.diverged:
-                        continue
                     k0 = samples.k0
+                    if samples.diverged:
+                        columns.append(np.zeros(ROWS * samples.t.size))
+                        continue
                     wj = w
                     i = last - k0
                     if 0 <= i < samples.t.size - 1:
@@ -350,24 +377,24 @@ class _Problem:
                     diff = (
                         m.res.of_samples(samples, wj, bound) - base_rows[k0 : k0 + samples.t.size]
                     )
-                    diff *= m.root / s.delta_in
-                    nz = np.flatnonzero(diff.ravel())
-                    rows.append(offset + ROWS * k0 + nz)
-                    cols.append(np.full(nz.size, a * self.N + j))
-                    vals.append(diff.ravel()[nz])
+                    columns.append(diff.ravel() * (m.root / s.delta_in))
+                panels.add(j, offset + ROWS * k0, np.column_stack(columns))
             self.counters["simulations"] += 2 * self.N
             slope = m.root * m.res.hinge_slope(nominal.e, w, bound)
+            if self.targets[m.bound_index]:
+                slope[:] = 0.0  # a fixed bound is no variable
             nz = np.flatnonzero(slope)
             rows.append(offset + ROWS * nz + HINGE_ROW)
             cols.append(np.full(nz.size, 2 * self.N + m.bound_index))
             vals.append(slope[nz])
         top = sparse.csr_matrix(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(len(self.machines) * self.block, self.size),
+            shape=(total, self.size),
         )
         _, fixed = self._fixed(x, command)
+        panels.set_rest(sparse.vstack([top, fixed]))
         self.counters["jacobians"] += 1
-        return sparse.vstack([top, fixed]).tocsr()
+        return panels
 
 
 def optimize_command(
@@ -415,7 +442,7 @@ def optimize_command(
     for i in range(problem.bounds):  # start the bounds below the start command's maxima
         group = [k for k, m in enumerate(members) if m.bound_index == i]
         largest = max(evs[k].max_abs_error / members[k].e_ref for k in group)
-        x[2 * problem.N + i] = BOUND_START * largest
+        x[2 * problem.N + i] = problem.targets[i] or BOUND_START * largest
     r, evs, weights = problem.evaluate(x)
     objective = float(r @ r)
     history = [_record(evs[0], objective)]
@@ -425,14 +452,16 @@ def optimize_command(
         if jac is None or since_full >= settings.broyden:
             jac = problem.jacobian(x, weights, [ev.t_f for ev in evs])
             since_full = 0
-            if settings.broyden:
+            if settings.broyden:  # rank-1 updates need it whole
                 jac = jac.toarray()
         else:
             since_full += 1
         clock["jacobian_s"] += time.perf_counter() - t0
         t0 = time.perf_counter()
-        a = (jac.T @ jac).toarray() if sparse.issparse(jac) else jac.T @ jac
-        g = jac.T @ r
+        if isinstance(jac, PanelJacobian):
+            a, g = jac.normal(), jac.rmatvec(r)
+        else:
+            a, g = jac.T @ jac, jac.T @ r
         # Marquardt's scaling, floored: a knot the residuals barely see (after t_f) is
         # damped like a typical one instead of being free to run off.
         diagonal = np.diag(a)
@@ -451,7 +480,7 @@ def optimize_command(
         if accepted is None:
             break
         step, (r_new, evs, weights) = accepted
-        if settings.broyden and not sparse.issparse(jac):
+        if settings.broyden:
             jac += np.outer(r_new - r - jac @ step, step) / float(step @ step)
         x, r = x + step, r_new
         new = float(r @ r)

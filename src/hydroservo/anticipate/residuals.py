@@ -1,5 +1,6 @@
 """Least-squares residuals whose squares sum to the performance index, sample by sample,
-and the hinge residuals that bound the largest path error (docs/model.md section 9).
+and the hinge residuals that bound the largest path error (docs/model.md, section
+"Optimal commands").
 
 Per grid sample k with trapezoid weight w_k (up to t_f), u = (s(t) e_p - e0)/de:
 

@@ -1,0 +1,176 @@
+"""Optimal commands (anticipate method 'optimal'): residuals, resumed runs, Jacobian,
+a short optimisation, robust sampling, settings and bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hydroservo.anticipate import anticipate
+from hydroservo.anticipate import optimal as opt
+from hydroservo.anticipate.base import Reference
+from hydroservo.anticipate.residuals import HINGE_ROW, SampleResiduals
+from hydroservo.anticipate.rollout import Rollout
+from hydroservo.command import load_command
+from hydroservo.design import as_design
+from hydroservo.errors import InputError
+from hydroservo.evaluate import Simulation
+
+FAST = {"knot_s": 0.02, "start": "reference", "iterations": 2}
+
+
+@pytest.fixture(scope="module")
+def setup():
+    sim = Simulation(keep_trace=True)
+    design = as_design("B")
+    ref = Reference(sim, sim.duration + 0.05)
+    return sim, design, ref
+
+
+def _problem(setup, **settings):
+    sim, design, ref = setup
+    values = opt.OptimalSettings(**{**FAST, **settings})
+    without = sim.run(design)
+    counters = {"simulations": 0, "jacobians": 0, "column_steps": 0}
+    steps = round(values.knot_s / ref.dt)
+    member = opt._Machine(sim, design, ref, steps, without.max_abs_error, 1e3, 1.0, 0)
+    return opt._Problem(ref, design, values, ref.r.copy(), [member], counters)
+
+
+def test_residual_squares_are_the_index(setup):
+    """The index rows' squares sum to the index the simulation integrates (trapezoid on
+    the same samples); the hinge rows vanish at a bound above the largest |e_p|."""
+    sim, design, ref = setup
+    ev = sim.run(design, ref.table(ref.r), run_until=ref.horizon)
+    res = SampleResiduals(sim, ev.max_abs_error, 1e3)
+    w = res.weights(ev.trace.t, ev.t_f)
+    assert w.sum() == pytest.approx(ev.t_f, rel=1e-12)
+    rows = res.of_trace(ev.trace, w, bound=1.01)
+    squares = (rows[:, :HINGE_ROW] ** 2).sum(axis=0)
+    assert squares.sum() == pytest.approx(ev.index, rel=2e-4)
+    assert squares[3] + squares[4] == pytest.approx(ev.terms["f3"], rel=2e-3)
+    assert not rows[:, HINGE_ROW].any()
+    below = res.of_trace(ev.trace, w, bound=0.5)[:, HINGE_ROW]
+    assert below.max() > 0 and (below > 0).sum() < below.size / 2
+
+
+def test_resumed_run_is_the_same_run(setup):
+    """A run resumed from a knot's saved state gives the samples of the run from the
+    start, and the nominal rollout gives those of Simulation.run."""
+    sim, design, ref = setup
+    rng = np.random.default_rng(3)
+    command = ref.r + 2e-6 * np.cumsum(rng.normal(size=ref.r.shape), axis=1) / 10
+    table = ref.table(command)
+    ev = sim.run(design, table, run_until=ref.horizon)
+    rollout = Rollout(sim, design, ref.t.size, 25)
+    nominal = rollout.nominal(table)
+    np.testing.assert_array_equal(nominal.x, ev.trace.x)
+    np.testing.assert_array_equal(nominal.e, ev.trace.path_error)
+    cxy = np.vstack([table.xc, table.yc])
+    part = rollout.resumed(cxy, table.t, 60, 400)
+    k0 = 60 * 25
+    assert part.k0 == k0 and part.t.size == 401
+    np.testing.assert_array_equal(part.y, nominal.y[k0 : k0 + 401])
+    np.testing.assert_array_equal(part.e, nominal.e[k0 : k0 + 401])
+
+
+def test_jacobian_is_the_finite_difference_of_the_residuals(setup):
+    """Columns of the resumed-run Jacobian (run to the end) equal finite differences of
+    the full residual vector, t_f's move included; a window of 0.2 s is close."""
+    problem = _problem(setup, window_s=0.0)
+    x = np.zeros(problem.size)
+    x[-1] = 0.9
+    r, evs, w = problem.evaluate(x)
+    panels = problem.jacobian(x, w, [evs[0].t_f])
+    full = panels.toarray()
+    np.testing.assert_allclose(
+        panels.normal(), full.T @ full, rtol=1e-9, atol=1e-9 * abs(full).max() ** 2
+    )
+    np.testing.assert_allclose(panels.rmatvec(r), full.T @ r, rtol=1e-9, atol=1e-12)
+    for j in (0, 1, 7, problem.N + 20, problem.N - 3, problem.size - 1):
+        xp = x.copy()
+        xp[j] += problem.settings.delta_in if j < problem.size - 1 else 1e-4
+        fd = (problem.evaluate(xp)[0] - r) / (xp[j] - x[j])
+        assert np.linalg.norm(full[:, j] - fd) <= 1e-6 * np.linalg.norm(fd) + 1e-12
+    windowed = _problem(setup, window_s=0.2).jacobian(x, w, [evs[0].t_f]).toarray()
+    assert np.linalg.norm(windowed - full) < 0.05 * np.linalg.norm(full)
+
+
+def test_limit_rows_measure_excess_speed(setup):
+    """The speed hinge rows are zero for the contour's command and grow with a command
+    that asks for more than the flow-limited speed."""
+    problem = _problem(setup)
+    x = np.zeros(problem.size)
+    fixed, jac = problem._fixed(x, problem.command(x))
+    assert fixed.size == jac.shape[0] and not fixed[1:].any()
+    x[5] = 0.2  # a 0.2 in jump in one 20 ms knot: 10 in/s, far above the flow limit
+    fixed, jac = problem._fixed(x, problem.command(x))
+    assert fixed[1:].max() > 0
+    assert jac[:, 5].nnz > 0
+
+
+def test_short_optimisation_and_written_command(setup, tmp_path, cli):
+    """Two iterations on coarse knots lower the index and the largest |e_p|; the saved
+    command.csv re-evaluates to the reported index."""
+    result = anticipate("B", "optimal", robust=False, **FAST)
+    d = result.details
+    assert d["iterations"] >= 1 and d["jacobians"] >= 1
+    assert d["objective_history"][-1] < d["objective_history"][0]
+    assert result.with_["index"] < result.without["index"]
+    assert result.with_["max_abs_error_mils"] < result.without["max_abs_error_mils"]
+    assert d["within_flow_limit"]
+    result.save(tmp_path)
+    again = cli("evaluate", "--design", "B", "--command", tmp_path / "command.csv", "--json")
+    assert again.returncode == 0, again
+    assert json.loads(again.stdout)["index"] == pytest.approx(result.with_["index"], rel=1e-9)
+    sim, design, _ = setup
+    assert sim.run(design, load_command(tmp_path / "command.csv")).index == pytest.approx(
+        result.with_["index"], rel=1e-12
+    )
+
+
+def test_robust_machines_side_by_side():
+    """With sampled machines the details list the nominal and every sampled machine,
+    each with its own no-anticipation reference."""
+    result = anticipate(
+        "B", "optimal", robust=False, robust_machines=2, uncertainty="perturbations", **FAST
+    )
+    rows = result.details["sampled_machines"]
+    assert [r["machine"] for r in rows] == ["nominal", "sample 1", "sample 2"]
+    assert rows[0]["factors"] == {} and set(rows[1]["factors"]) <= {"JL", "TF", "thetaD", "B"}
+    assert rows[1]["max_error_without_mils"] != rows[0]["max_error_without_mils"]
+    assert len(result.details["bounds"]) == 2
+
+
+@pytest.mark.parametrize(
+    "options, word",
+    [
+        ({"iterations": 0}, "iterations"),
+        ({"knot_s": -1.0}, "knot_s"),
+        ({"start": "zero"}, "start"),
+        ({"robust_machines": -1}, "robust_machines"),
+        ({"window_s": float("nan")}, "window_s"),
+        ({"broyden": 1.5}, "broyden"),
+        ({"joint": True}, "joint"),
+        ({"uncertainty": "no-such-spread"}, "no-such-spread"),
+    ],
+)
+def test_bad_settings_are_refused(options, word):
+    with pytest.raises(InputError, match=word):
+        anticipate("B", "optimal", robust=False, **{**FAST, **options})
+
+
+def test_cli_refuses_bad_iterations(cli, tmp_path):
+    out = tmp_path / "run"
+    result = cli(
+        "anticipate", "--design", "B", "--method", "optimal", "--iterations", "0", "--out", out
+    )
+    assert result.returncode == 2 and "error:" in result.stderr and "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_contour_with_rapids_is_refused(tmp_path):
+    program = tmp_path / "rapids.ngc"
+    program.write_text("G20 G90\nG0 X0 Y0\nG1 X0.1 Y0 F24\nG0 X0.2 Y0.05\nG1 X0.3 Y0.05 F24\nM2\n")
+    with pytest.raises(InputError, match="rapid"):
+        anticipate("B", "optimal", contour=program, robust=False, **FAST)
