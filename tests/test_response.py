@@ -183,7 +183,7 @@ def test_result_objects_read_well():
 
 def test_departures_are_converged_in_dt():
     """The reported departures at the default dt and at dt/4 agree (measured: 13.7154 %
-    and 13.7153 % for the step; sine gains within 2.1e-4)."""
+    and 13.7153 % for the step; sines within 8.5e-5)."""
     d = hs.load_design("A")
     coarse, fine = step_response(d, "paper"), step_response(d, "paper", dt=5e-5)
     assert coarse.relative_departure == pytest.approx(fine.relative_departure, rel=1e-3)

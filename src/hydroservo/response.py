@@ -590,8 +590,10 @@ class FrequencyResponse:
 
     @property
     def relative_departure(self) -> float:
-        """Largest :attr:`relative_error` over the frequencies."""
-        return float(np.max(self.relative_error))
+        """Largest :attr:`relative_error` over the frequencies measured (nan if none
+        was: every run stopped early)."""
+        errors = self.relative_error[np.isfinite(self.relative_error)]
+        return float(errors.max()) if errors.size else math.nan
 
     def __repr__(self) -> str:
         return (
@@ -704,8 +706,9 @@ def sine_sweep(
 ) -> FrequencyResponse:
     """Measure x/xc of one axis of the nonlinear machine by stepped sines.
 
-    At each frequency the command is ``amplitude * sin(w t)`` from t = 0 (the axis
-    starting in its steady state at the sine's initial speed); after the linear
+    At each frequency the command is ``amplitude * (1 - cos(w t))`` from t = 0, the axis
+    starting at rest (the command's speed is 0 there: no step in speed, which the flow
+    limit could not follow); after the linear
     :func:`settling_time` and at least ``SETTLE_PERIODS`` periods, the fundamental of
     the position is fitted over ``FIT_PERIODS`` whole periods (:func:`fourier_fit`).
 
@@ -752,13 +755,15 @@ def sine_sweep(
         t_end = _on_grid(start + FIT_PERIODS * period, dt)
         h = min(dt, period / SAMPLES_PER_PERIOD)
         t_rows = np.arange(0.0, t_end + 2 * h, h)
-        run = _simulate(design, machine, axis, t_rows, amplitude * np.sin(w * t_rows), t_end, dt)
+        x_rows = amplitude * (1.0 - np.cos(w * t_rows))
+        x_rows[1] = 0.0  # the first interval at rest: the start is the axis at rest
+        run = _simulate(design, machine, axis, t_rows, x_rows, t_end, dt)
         if not run.completed:
             completed = False
             continue
         window = (run.t >= start - 1e-9) & (run.t < start + FIT_PERIODS * period - 1e-9)
         phasor, rest = fourier_fit(run.t[window], run.nonlinear[window], w)
-        measured[k] = phasor / amplitude
+        measured[k] = phasor / (-1j * amplitude)  # the command -A cos(wt) = Im(-iA e^iwt)
         distortion[k] = rest / (abs(phasor) / math.sqrt(2)) if phasor else math.inf
     curve = np.logspace(math.log10(omega.min() / 3), math.log10(omega.max() * 3), 300)
     return FrequencyResponse(

@@ -200,3 +200,12 @@ def _print_sweep(result, in_hz: bool) -> None:
         f"largest departure |G/G_linear - 1|: {100 * result.relative_departure:.3g} %"
         + ("" if result.completed else " (a run stopped early: its row is blank)")
     )
+    wild = [f"{f:.4g}" for f, r in zip(freqs, result.distortion) if r > 0.5]
+    if wild:
+        console.print(
+            f"[red]residual above 50 % at {', '.join(wild)} {unit}[/]: the axis does not "
+            "follow a sine of this amplitude there (flow limit, a limit cycle); the fitted "
+            "gain is no frequency response"
+        )
+    if not result.linear_stable:
+        console.print("[red]the linear model is unstable[/]: its x/xc is no steady state")
