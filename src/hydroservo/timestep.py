@@ -133,6 +133,7 @@ def evaluate_checked(
     command=None,
     trace: str | Path | None = None,
     keep_trace: bool | None = None,
+    states: bool = False,
 ) -> tuple[Any, TimeStepCheck | None]:
     """Evaluate a design and, for a time step other than the default, check it against dt/4.
 
@@ -147,6 +148,8 @@ def evaluate_checked(
     keep_trace : bool, optional
         Keep the samples of a long run (:class:`hydroservo.Simulation`); implied by
         ``trace``.
+    states : bool
+        Keep the servo states in the trace (:meth:`hydroservo.Simulation.run`).
 
     Returns
     -------
@@ -168,6 +171,7 @@ def evaluate_checked(
         dt=step,
         command=command,
         keep_trace=keep_trace,
+        states=states,
     )
     if trace is not None:
         ev.write_trace(trace)

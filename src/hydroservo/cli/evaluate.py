@@ -119,15 +119,10 @@ def evaluate(
         chosen,
         **run,
         dt=dt,
-        trace=None if trace_states else trace,
+        trace=trace,
         keep_trace=True if plot is not None else None,
+        states=trace_states,
     )
-    if trace_states:  # the same run again, keeping its states (timestep.evaluate_checked
-        # keeps none): the trace's extra columns cost nothing unless asked for
-        from ..evaluate import evaluate
-
-        kept = evaluate(chosen, **run, dt=ev.dt, keep_trace=True, states=True)
-        kept.write_trace(trace)
     if plot is not None:
         from ..plots import auto_magnification
 
