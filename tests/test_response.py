@@ -189,3 +189,13 @@ def test_departures_are_converged_in_dt():
     assert coarse.relative_departure == pytest.approx(fine.relative_departure, rel=1e-3)
     sines = [sine_sweep(d, "paper", frequencies_hz=(8.0,), dt=h) for h in (2e-4, 5e-5)]
     assert abs(sines[0].nonlinear[0] / sines[1].nonlinear[0] - 1) < 1e-3
+
+
+def test_a_sine_the_axis_cannot_follow_is_flagged(cli):
+    """100 mil at 5 Hz: the flow limit drives the paper's axis into a growing slow
+    oscillation; the fit's residual says so (a result, not a frequency response)."""
+    sweep = sine_sweep("A", "paper", amplitude=0.1, frequencies_hz=(5.0,))
+    assert sweep.completed and sweep.distortion[0] > 0.5
+    assert sine_sweep("A", "linear", amplitude=0.1, frequencies_hz=(5.0,)).distortion[0] < 1e-3
+    run = cli("response", "--design", "A", "--kind", "frequency", "--amplitude", "0.1")
+    assert run.returncode == 0 and "residual above 50 %" in run.stdout
