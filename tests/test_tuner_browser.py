@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
+from hydroservo.circle import simulate_circular_test
 from hydroservo.design import DESIGN_KEYS
 
 SCREENSHOTS = Path(__file__).resolve().parent.parent / "docs" / "screenshots"
@@ -220,13 +221,14 @@ def test_served_within_the_limit_and_loads_with_all_plots(page, server, capsys):
           return names.every((n) => {
             const source = doc.get_model_by_name(n);
             return source && Object.values(source.data)[0].length > 0;
-          }) && doc.get_model_by_name('hs-circle-title').text.includes('G_b =');
+          }) && doc.get_model_by_name('hs-circle-figures').text.startsWith('G_b =');
         }""",
         arg=sources,
         timeout=60_000,
     )
-    title = page.evaluate("Bokeh.documents[0].get_model_by_name('hs-circle-title').text")
-    assert title.startswith("Circular test, R 1 in, F 40 in/min: G_b = ")
+    shown = page.evaluate("Bokeh.documents[0].get_model_by_name('hs-circle-figures').text")
+    g_b = simulate_circular_test("A").figures["G_b"]  # the circle module's own test
+    assert shown.startswith(f"G_b = {g_b * 25400:.3g} µm ({1e3 * g_b:.3g} mils)")
     shown = _shown_design(page)
     assert shown == hs.load_design("A").as_dict()
     assert _shown_index(page) == pytest.approx(hs.evaluate("A").index, rel=1e-12)

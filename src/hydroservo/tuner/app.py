@@ -712,15 +712,18 @@ class TunerPage:
 
     def _build_circle(self) -> None:
         fig = _figure(
-            "Circular test (ISO 230-4)" if self.circle_worker else "Circular test: off",
+            f"Circular test, R {RADIUS_IN:g} in, F {FEED_IN_PER_MIN:g} in/min"
+            if self.circle_worker
+            else "Circular test: off",
             "",
             "",
             match_aspect=True,
         )
-        fig.title.name = "hs-circle-title"
         fig.x_range = Range1d(-1.8, 1.8)
         fig.y_range = Range1d(-1.8, 1.8)
-        fig.height = PLOT_HEIGHT + 60
+        # square: the rings are circles (match_aspect does not hold fixed ranges)
+        fig.sizing_mode = "fixed"
+        fig.width = fig.height = PLOT_HEIGHT + 70
         fig.axis.visible = False
         fig.grid.visible = False
         self.ring_source = ColumnDataSource({"xs": [], "ys": [], "color": [], "width": []})
@@ -742,7 +745,17 @@ class TunerPage:
             fig.add_layout(
                 Label(x=1.6 * c, y=1.6 * s, text=text, text_font_size="8pt", text_align="center")
             )
-        fig.legend.location = "bottom_right"
+        self.circle_figures = Label(
+            x=4,
+            y=4,
+            x_units="screen",
+            y_units="screen",
+            text="",
+            text_font_size="8pt",
+            name="hs-circle-figures",
+        )
+        fig.add_layout(self.circle_figures)
+        fig.legend.location = "top_right"
         fig.legend.label_text_font_size = "8pt"
         self.circle_fig = fig
 
@@ -755,7 +768,7 @@ class TunerPage:
 
     def _draw_circle(self, data: dict | None, error: str | None) -> None:
         if error is not None:
-            self.circle_fig.title.text = error
+            self.circle_figures.text = error
             return
         from ..circle.plot import UM_PER_IN
 
@@ -771,10 +784,9 @@ class TunerPage:
             _send(source, {"x": x, "y": y})
         g = data["G_b_in"]
         state = "" if data["completed"] else " (a run oscillates)"
-        self.circle_fig.title.text = (
-            f"Circular test, R {RADIUS_IN:g} in, F {FEED_IN_PER_MIN:g} in/min: "
-            f"G_b = {g * UM_PER_IN:.3g} µm ({1e3 * g:.3g} mils), "
-            f"{data['step_um']:g} µm per ring{state}"
+        self.circle_figures.text = (
+            f"G_b = {g * UM_PER_IN:.3g} µm ({1e3 * g:.3g} mils){state}\n"
+            f"{data['step_um']:g} µm per ring"
         )
 
     def _command_path(self):
@@ -1082,7 +1094,7 @@ class TunerPage:
             ),
             pn.Row(
                 pn.pane.Bokeh(self.step_fig, sizing_mode="stretch_width"),
-                pn.pane.Bokeh(self.circle_fig, sizing_mode="stretch_width"),
+                pn.pane.Bokeh(self.circle_fig),
                 sizing_mode="stretch_width",
             ),
             pn.pane.Bokeh(self.margins_table, sizing_mode="stretch_width"),

@@ -4,7 +4,8 @@ A circular test is two whole circles (9.4 s of motion each at the default R = 1 
 F = 40 in/min) and its analysis: about half a second, too long for a frame. It runs in
 one worker process (the simulation holds the interpreter's lock, so a thread would stall
 the page) while the rest of the page redraws live; the newest request wins, so while a
-slider moves the polar plot follows as fast as the tests finish.
+slider moves the polar plot follows once the slider rests for ``REST_S`` (a test per slider
+event would take the CPU the live plots need).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ __all__ = ["polar_plot_data", "CircleWorker", "RADIUS_IN", "FEED_IN_PER_MIN"]
 RADIUS_IN = 1.0  # the circle module's defaults: the test the README and CLI show
 FEED_IN_PER_MIN = 40.0
 POINTS_PER_RUN = 2000  # a run's samples drawn (of ~47,000)
+REST_S = 0.3  # a request runs once no newer one came for this long
 
 
 def polar_plot_data(design, machine, radius_in: float = RADIUS_IN, feed=FEED_IN_PER_MIN) -> dict:
@@ -90,24 +92,37 @@ class CircleWorker:
         next, older ones are dropped.
     """
 
-    def __init__(self, done: Callable[[dict | None, str | None], None]):
+    def __init__(self, done: Callable[[dict | None, str | None], None], rest_s: float = REST_S):
         self.done = done
+        self.rest_s = rest_s
         self._lock = threading.Lock()
         self._running: Future | None = None
         self._pending: tuple[Any, Any] | None = None
         self._last: tuple | None = None
+        self._timer: threading.Timer | None = None
 
     def request(self, design, machine) -> None:
-        """Ask for the test of ``design`` on ``machine`` (nothing if it is the last asked)."""
+        """Ask for the test of ``design`` on ``machine``: it runs once no newer request
+        came for ``rest_s`` (nothing new if it is the last asked)."""
         key = (tuple(design.as_array()), machine)
         with self._lock:
             if key == self._last:
                 return
             self._last = key
-            if self._running is not None:
-                self._pending = (design, machine)
-                return
-            self._start(design, machine)
+            self._pending = (design, machine)
+            if self._timer is not None:
+                self._timer.cancel()
+            self._timer = threading.Timer(self.rest_s, self._rested)
+            self._timer.daemon = True
+            self._timer.start()
+
+    def _rested(self) -> None:
+        with self._lock:
+            self._timer = None
+            if self._running is None and self._pending is not None:
+                design, machine = self._pending
+                self._pending = None
+                self._start(design, machine)
 
     def _start(self, design, machine) -> None:
         self._running = _executor().submit(polar_plot_data, design, machine)
@@ -120,7 +135,7 @@ class CircleWorker:
             data, error = None, f"circular test: {exc}"
         with self._lock:
             self._running = None
-            if self._pending is not None:
+            if self._pending is not None and self._timer is None:  # rested meanwhile
                 design, machine = self._pending
                 self._pending = None
                 self._start(design, machine)
