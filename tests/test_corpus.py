@@ -64,5 +64,5 @@ def test_program_is_refused_with_line_word_and_reason(name):
 def test_programs_that_run_evaluate(name):
     contour, _ = _load(name)
     ev = hs.evaluate("A", contour=contour)
-    assert ev.completed and math.isfinite(ev.index)
+    assert ev.completed and math.isfinite(ev.index) and not ev.oscillating
     assert ev.max_abs_error < 0.01  # in: the servo follows the program within 10 mil

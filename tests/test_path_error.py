@@ -104,3 +104,20 @@ def test_after_a_rapid_the_error_is_measured_on_the_pass_the_command_is_on(tmp_p
     ev = hs.evaluate("B", contour=contour)
     assert ev.completed and not ev.oscillating
     assert ev.max_abs_error < 0.002  # in (the servo's own error, well under the 0.05 gap)
+
+
+def test_a_closed_outline_after_a_rapid_is_scored_from_its_start(tmp_path):
+    # A rapid ends at the start of a closed square, which is also its end. The tool comes
+    # off the first pass a little above y = 0 (inside the square), so it is nearer the
+    # square's closing edge than its first one; a search widened by the rapid's large
+    # error settled on that edge and stayed (39 mils on the first edge, the distance to
+    # the closing one). The search now stays at the pass's start while the command is on
+    # the rapid.
+    program = tmp_path / "square-after-rapid.nc"
+    program.write_text(
+        "G20 G90 F24\nG0 X0 Y0.1\nG1 X0.05 Y0.05\nG1 X0.1 Y0\nG0 X0.3\n"
+        "G1 X0.5\nG1 Y0.2\nG1 X0.3\nG1 Y0\nM2\n"
+    )
+    ev = hs.evaluate("A", contour=program)
+    assert ev.completed and not ev.oscillating  # the servo settles in the rapid's hold
+    assert ev.max_abs_error < 0.005  # in (2.4 mils, the servo's own; was 39)

@@ -41,6 +41,9 @@ MAX_DEVIATION = 1.0  # in between command and tool: beyond it the run has diverg
 # after the command is this far through the last segment (a closed contour ends where it
 # starts; a single full circle would otherwise seem done half-way).
 FINISH_CHECK_FRACTION = 0.75
+# A rapid's settle is checked for a limit cycle up to this many steps before it ends: a
+# sample nearer the end has the next segment's start in its command-velocity difference.
+SETTLE_EDGE_STEPS = 2
 
 
 def _frozen_array(values: np.ndarray) -> np.ndarray:
@@ -607,6 +610,12 @@ class Simulation:
             return None
         return self._pass_start[np.clip(on, 0, self._pass_start.size - 1)]
 
+    def _on_rapid(self, on: np.ndarray | None) -> np.ndarray | None:
+        """Per sample, whether the command is on a rapid (None without rapids)."""
+        if on is None:
+            return None
+        return self._counted[np.clip(on, 0, self._counted.size - 1)] == 0
+
     def _command_segments(self, t: np.ndarray) -> np.ndarray | None:
         """The contour segment the command is on at each time (None when every segment is
         counted: nothing depends on it then)."""
@@ -732,7 +741,18 @@ class Simulation:
         err, xd, yd, vxd, vyd, sd = derived
         on = self._command_segments(t)
         path_errors(
-            x, y, self._geometry, err, xd, yd, vxd, vyd, seg, sd, pass_floor=self._pass_floor(on)
+            x,
+            y,
+            self._geometry,
+            err,
+            xd,
+            yd,
+            vxd,
+            vyd,
+            seg,
+            sd,
+            pass_floor=self._pass_floor(on),
+            pinned=self._on_rapid(on),
         )
         if on is not None:
             err[self._counted[on] == 0] = 0.0  # not counted on rapids
@@ -842,7 +862,9 @@ class Simulation:
             stop = float(times[i + 1])
             if not seg.rapid or seg.dwell <= 0 or stop > t_end:
                 continue
-            late = (t <= stop) & (t >= stop - 0.5 * seg.dwell)
+            # the settle's last half, short of the samples whose velocity difference
+            # already sees the next segment's start
+            late = (t <= stop - SETTLE_EDGE_STEPS * self.dt) & (t >= stop - 0.5 * seg.dwell)
             for k, (axis, v, c) in enumerate(signals):
                 half = osc.swinging(t, v, c, a, stop)
                 if half is None:
@@ -1257,6 +1279,7 @@ class _Stream:
         ]
         self.settle_stops = np.array([s[1] for s in self.settles], dtype=np.float64)
         self.settle_from = np.array([s[1] - 0.5 * s[2] for s in self.settles], dtype=np.float64)
+        self.settle_to = self.settle_stops - SETTLE_EDGE_STEPS * sim.dt
         self.settle_half: list[dict[str, float | None]] = [{} for _ in self.settles]
         self.settle_amp = np.zeros((len(self.settles), 2))
         self.next_settle = 0
@@ -1420,9 +1443,12 @@ class _Stream:
                 sd,
                 self.hint,
                 self.last_error,
-                sim._pass_floor(on),
+                floor := sim._pass_floor(on),
+                rapid := sim._on_rapid(on),
             )
             self.hint, self.last_error = int(seg[-1]), float(err[-1])
+            if rapid is not None and rapid[-1]:  # the next chunk starts pinned as well
+                self.hint, self.last_error = int(floor[-1]), 0.0
             if on is not None:
                 err[sim._counted[on] == 0] = 0.0  # not counted on rapids
         for name, values in zip(_DERIVED, derived):
@@ -1512,7 +1538,7 @@ class _Stream:
             near = (self.settle_stops >= tc[0]) & (self.settle_from <= tc[-1])
             for i in np.flatnonzero(near):
                 a = int(np.searchsorted(tc, self.settle_from[i], side="left"))
-                b = int(np.searchsorted(tc, self.settle_stops[i], side="right"))
+                b = int(np.searchsorted(tc, self.settle_to[i], side="right"))
                 for k in range(2):
                     if b > a:
                         amp = float(np.abs(ug[k][c0 + a : c0 + b]).max())

@@ -179,7 +179,9 @@ def nearest_point(px, py, geo, hint=-1, reach=math.inf):
 
 
 @njit(cache=True)
-def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg, sd, hint=0, last_error=0.0, pass_floor=None):
+def path_errors(
+    x, y, geo, err, xd, yd, vxd, vyd, seg, sd, hint=0, last_error=0.0, pass_floor=None, pinned=None
+):
     """Fill e_p, nearest point, desired velocity, segment and path position per sample.
 
     The first sample is searched near the path's start (or, for a chunk of a long run,
@@ -188,11 +190,16 @@ def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg, sd, hint=0, last_error=0.
     ``pass_floor`` (optional, one segment index per sample): the first segment of the pass
     the command is on; once the command has crossed a rapid into the next pass, the search
     starts there instead of staying on the previous pass (two passes of one outline).
+    ``pinned`` (optional, one flag per sample, with ``pass_floor``): the command is on a
+    rapid; the search stays at the start of the pass the rapid leads into (the tool is far
+    from every pass then, and a search widened by that error could settle on the end of a
+    closed outline, which is where it starts).
     """
     hint = np.int64(hint)  # not the literal 0: that compiles nearest_point a second time
     reach = REACH_MIN + REACH_PER_ERROR * abs(last_error)
     for k in range(x.shape[0]):
-        if pass_floor is not None and pass_floor[k] > hint:
+        hold = pinned is not None and pinned[k]
+        if pass_floor is not None and (hold or pass_floor[k] > hint):
             hint = np.int64(pass_floor[k])
             reach = REACH_MIN
         e, qx, qy, dx, dy, s, pos = nearest_point(x[k], y[k], geo, hint, reach)
@@ -204,5 +211,6 @@ def path_errors(x, y, geo, err, xd, yd, vxd, vyd, seg, sd, hint=0, last_error=0.
         vyd[k] = speed * dy
         seg[k] = s
         sd[k] = pos
-        hint = s
-        reach = REACH_MIN + REACH_PER_ERROR * abs(e)
+        if not hold:
+            hint = s
+            reach = REACH_MIN + REACH_PER_ERROR * abs(e)
