@@ -126,6 +126,16 @@ def _hide_empty_legend_items(fig) -> None:
             )
 
 
+def _cell(text: str, ok: bool) -> str:
+    """A table cell, green when the requirement is met, red when not."""
+    return f'<td style="color:{OK_COLOR if ok else BAD_COLOR}">{text}</td>'
+
+
+def _hz(w: float) -> str:
+    """A frequency in rad/s with its Hz."""
+    return "—" if not math.isfinite(w) else f"{w:.1f} ({w / (2 * math.pi):.2f} Hz)"
+
+
 class _ParameterControl:
     """One design parameter: a logarithmic slider, its exact value, its bounds."""
 
@@ -466,27 +476,28 @@ class TunerPage:
         )
 
     def _margins_html(self, frame: Frame) -> str:
-        req = frame.margins.requirement
+        result = frame.margins
+        req = result.requirement
         rows = []
         for curve in frame.bode:
             m = curve.margins
+            closed = result.closed_loop(curve.axis, curve.loop)
             gm_ok = m.closed_loop_stable and m.gain_margin_db >= req.gain_margin_db
             pm_ok = m.closed_loop_stable and m.phase_margin_deg >= req.phase_margin_deg
-
-            def cell(text, ok):
-                return f'<td style="color:{OK_COLOR if ok else BAD_COLOR}">{text}</td>'
-
-            def hz(w):
-                return "—" if not math.isfinite(w) else f"{w:.1f} ({w / (2 * math.pi):.2f} Hz)"
-
+            lag = (
+                f"{1e3 * result.following_error_in(curve.axis):.3g}"
+                if curve.loop == "position"
+                else "—"
+            )
             rows.append(
-                f"<tr><td>{curve.label}</td>{cell(f'{m.gain_margin_db:.2f}', gm_ok)}"
-                f"{cell(f'{m.phase_margin_deg:.2f}', pm_ok)}<td>{hz(m.phase_crossover)}</td>"
-                f"<td>{hz(m.gain_crossover)}</td>"
-                + cell("stable" if m.closed_loop_stable else "UNSTABLE", m.closed_loop_stable)
+                f"<tr><td>{curve.label}</td>{_cell(f'{m.gain_margin_db:.2f}', gm_ok)}"
+                f"{_cell(f'{m.phase_margin_deg:.2f}', pm_ok)}<td>{_hz(m.phase_crossover)}</td>"
+                f"<td>{_hz(m.gain_crossover)}</td><td>{_hz(closed.bandwidth)}</td>"
+                f"<td>{closed.kv:.4g}</td><td>{lag}</td>"
+                + _cell("stable" if m.closed_loop_stable else "UNSTABLE", m.closed_loop_stable)
                 + "</tr>"
             )
-        met = frame.margins.meets_requirement
+        met = result.meets_requirement
         verdict = (
             f'<b style="color:{OK_COLOR if met else BAD_COLOR}">'
             f"{'meets' if met else 'VIOLATES'} the stability requirement "
@@ -495,7 +506,8 @@ class TunerPage:
         return (
             f'<div style="font-size:10pt">{verdict}<table class="hs-margins-table">'
             "<tr><th>loop (rigid shaft)</th><th>GM dB</th><th>PM deg</th>"
-            "<th>w_pc rad/s</th><th>w_gc rad/s</th><th>closed loop</th></tr>"
+            "<th>w_pc rad/s</th><th>w_gc rad/s</th><th>bandwidth rad/s</th><th>Kv 1/s</th>"
+            f"<th>lag at {result.feed_in_per_s:g} in/s, mils</th><th>closed loop</th></tr>"
             + "".join(rows)
             + "</table></div>"
         )

@@ -454,7 +454,7 @@ class Tuner:
             return self._cache[key]
         began = time.perf_counter()
         ev = self.simulation.run(design)
-        result = margins(design, self.machine, requirement=self.requirement)
+        result = margins(design, self.machine, requirement=self.requirement, contour=self.contour)
         bode = _bode_curves(design, self.machine, result)
         step = _step_curves(design, self.machine, result)
         magnification = auto_magnification([ev])
