@@ -339,7 +339,7 @@ class _Problem:
         )
         rows, cols, vals = [], [], []
         total = len(self.machines) * self.block
-        panels = PanelJacobian(total + self.fixed_rows, self.size, self.N)
+        panels = PanelJacobian(total + self.fixed_rows, self.size, self.N, ROWS * self.knot_steps)
         basis = self.basis.tocsc()
         finish = self.ref.simulation.contour.finish_line
         cxy = np.vstack([table.xc, table.yc])
@@ -374,11 +374,13 @@ class _Problem:
                         crossed = _crossing(samples, i, finish)
                         if crossed is not None:
                             wj = m.res.weights(nominal.t, crossed)
-                    diff = (
-                        m.res.of_samples(samples, wj, bound) - base_rows[k0 : k0 + samples.t.size]
-                    )
+                    before = nominal.e[k0 - 1] if k0 > 0 else None
+                    end = k0 + samples.t.size
+                    diff = m.res.of_samples(samples, wj, bound, before) - base_rows[k0:end]
+                    if end < self.n:  # the last two intervals' cusps need samples beyond
+                        diff[-2:, HINGE_ROW] = 0.0
                     columns.append(diff.ravel() * (m.root / s.delta_in))
-                panels.add(j, offset + ROWS * k0, np.column_stack(columns))
+                panels.add(j, offset + ROWS * k0, np.column_stack(columns), mi)
             self.counters["simulations"] += 2 * self.N
             slope = m.root * m.res.hinge_slope(nominal.e, w, bound)
             if self.targets[m.bound_index]:

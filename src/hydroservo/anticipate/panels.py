@@ -20,18 +20,23 @@ class PanelJacobian:
     ----------
     rows, size, knots : int
         Rows and columns of J, and knots per axis N (columns j and N + j are knot j's).
+    stride : int
+        Rows between the windows of two neighbouring knots.
     """
 
-    def __init__(self, rows: int, size: int, knots: int):
+    def __init__(self, rows: int, size: int, knots: int, stride: int):
         self.shape = (rows, size)
-        self.N = knots
+        self.N, self.stride = knots, stride
+        self.group: list[int] = []  # the machine of each panel
         self.starts: list[int] = []  # first row of each panel
         self.knot: list[int] = []  # the knot of each panel
         self.blocks: list[np.ndarray] = []  # (rows of the window, 2)
         self.rest: sparse.csr_matrix | None = None
 
-    def add(self, knot: int, first_row: int, block: np.ndarray) -> None:
-        """Knot ``knot``'s x and y columns on rows ``first_row`` on (a machine's block)."""
+    def add(self, knot: int, first_row: int, block: np.ndarray, group: int = 0) -> None:
+        """Knot ``knot``'s x and y columns on rows ``first_row`` on, in machine ``group``
+        (the panels of one group lie ``stride`` rows apart per knot, give or take)."""
+        self.group.append(group)
         self.knot.append(knot)
         self.starts.append(first_row)
         self.blocks.append(block)
@@ -44,26 +49,56 @@ class PanelJacobian:
         return [self.knot[i], self.N + self.knot[i]]
 
     def normal(self) -> np.ndarray:
-        """J'J (dense)."""
+        """J'J (dense).
+
+        The panels are laid into frames of equal length that start ``stride`` rows apart
+        per knot (a panel that starts later or ends earlier is padded with zeros), so the
+        products of every pair of knots ``d`` apart are one batched product per ``d``.
+        """
         a = (self.rest.T @ self.rest).toarray()
         rest_csc = self.rest.tocsc()
-        ends = [s + b.shape[0] for s, b in zip(self.starts, self.blocks)]
-        order = np.argsort(self.starts, kind="stable")
-        for p, i in enumerate(order):
-            si, ei, bi, ci = self.starts[i], ends[i], self.blocks[i], self._columns(i)
-            a[np.ix_(ci, ci)] += bi.T @ bi
-            for j in order[p + 1 :]:
-                sj = self.starts[j]
-                if sj >= ei:
+        extra = list(range(2 * self.N, self.shape[1]))
+        groups: dict[int, list[int]] = {}
+        for i, g in enumerate(self.group):
+            groups.setdefault(g, []).append(i)
+        for members in groups.values():
+            knots = np.array([self.knot[i] for i in members])
+            base = min(self.starts[i] - self.stride * self.knot[i] for i in members)
+            frame = max(
+                self.starts[i] + b.shape[0] - (base + self.stride * self.knot[i])
+                for i, b in zip(members, (self.blocks[i] for i in members))
+            )
+            frames = np.zeros((len(members), 2, frame))  # the rows last: contiguous
+            for row, i in enumerate(members):
+                at = self.starts[i] - (base + self.stride * self.knot[i])
+                frames[row, :, at : at + self.blocks[i].shape[0]] = self.blocks[i].T
+            order = np.argsort(knots)
+            knots, frames = knots[order], frames[order]
+            if not np.all(np.diff(knots) == 1):
+                raise ValueError("panels: one panel per knot, knots consecutive")
+            xs = knots
+            for d in range(0, len(knots)):
+                shift = d * self.stride
+                if shift >= frame:
                     break
-                lo, hi = sj, min(ei, ends[j])
-                part = bi[lo - si : hi - si].T @ self.blocks[j][lo - sj : hi - sj]
-                cj = self._columns(j)
-                a[np.ix_(ci, cj)] += part
-                a[np.ix_(cj, ci)] += part.T
-            cross = (rest_csc[si:ei].T @ bi).T  # (2, size): the panel against the rest
-            a[ci, :] += cross
-            a[:, ci] += cross.T
+                left = frames[: len(knots) - d, :, shift:]
+                right = frames[d:, :, : frame - shift]
+                e = np.matmul(left, right.transpose(0, 2, 1))
+                i, j = xs[: len(knots) - d], xs[d:]
+                for p, ci in enumerate((i, self.N + i)):
+                    for q, cj in enumerate((j, self.N + j)):
+                        a[ci, cj] += e[:, p, q]
+                        if d:
+                            a[cj, ci] += e[:, p, q]
+            if extra:  # the panels against the other columns (the bounds' hinge rows)
+                dense = rest_csc[:, extra].toarray()
+                rows = base + self.stride * knots[:, None] + np.arange(frame)[None, :]
+                inside = rows < dense.shape[0]
+                picked = np.where(inside[..., None], dense[np.minimum(rows, dense.shape[0] - 1)], 0)
+                cross = np.matmul(frames, picked)  # (knots, 2, extra)
+                for p, ci in enumerate((knots, self.N + knots)):
+                    a[np.ix_(ci, extra)] += cross[:, p, :]
+                    a[np.ix_(extra, ci)] += cross[:, p, :].T
         return a
 
     def rmatvec(self, r: np.ndarray) -> np.ndarray:
