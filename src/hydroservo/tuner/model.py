@@ -36,8 +36,8 @@ from ..stability import (
     LoopMargins,
     MarginsResult,
     StabilityRequirement,
+    loop_frequency_response,
     loop_polynomials,
-    loops,
     margins,
 )
 
@@ -236,12 +236,12 @@ class Frame:
 
 
 def _bode_curves(design: Design, machine: Machine, result: MarginsResult) -> tuple:
-    import control  # imported here: python-control costs 1 s at start-up
-
     curves = []
     for name, axis_margins in zip(result.axis_names, result.axes):
-        for loop_name, L in zip(LOOP_NAMES, loops(getattr(machine, name), design)):
-            response = np.squeeze(control.frequency_response(L, BODE_OMEGA).complex)
+        for loop_name in LOOP_NAMES:
+            response = loop_frequency_response(
+                getattr(machine, name), design, BODE_OMEGA, loop_name
+            )
             loop = getattr(axis_margins, loop_name)
             curves.append(
                 BodeCurve(
