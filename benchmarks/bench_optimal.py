@@ -44,7 +44,7 @@ def _problem(window_s: float) -> tuple:
     member = opt._Machine(sim, design, ref, steps, without.max_abs_error, 1e3, 1.0, 0)
     problem = opt._Problem(ref, design, settings, ref.r.copy(), [member], counters)
     x = np.zeros(problem.size)
-    x[-1] = 0.9
+    x[problem.lead - 1] = 0.9
     r, evs, weights = problem.evaluate(x)
     return problem, x, r, evs, weights
 

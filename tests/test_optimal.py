@@ -79,7 +79,7 @@ def test_jacobian_is_the_finite_difference_of_the_residuals(setup):
     the full residual vector, t_f's move included; a window of 0.2 s is close."""
     problem = _problem(setup, window_s=0.0)
     x = np.zeros(problem.size)
-    x[-1] = 0.9
+    x[problem.lead - 1] = 0.9
     r, evs, w = problem.evaluate(x)
     panels = problem.jacobian(x, w, [evs[0].t_f])
     full = panels.toarray()
@@ -87,9 +87,10 @@ def test_jacobian_is_the_finite_difference_of_the_residuals(setup):
         panels.normal(), full.T @ full, rtol=1e-9, atol=1e-9 * abs(full).max() ** 2
     )
     np.testing.assert_allclose(panels.rmatvec(r), full.T @ r, rtol=1e-9, atol=1e-12)
-    for j in (0, 1, 7, problem.N + 20, problem.N - 3, problem.size - 1):
+    steps = {problem.lead - 1: 1e-4, problem.lead: opt.LEAD_STEP}  # the bound, the advance
+    for j in (0, 1, 7, problem.N + 20, problem.N - 3, problem.lead - 1, problem.lead):
         xp = x.copy()
-        xp[j] += problem.settings.delta_in if j < problem.size - 1 else 1e-4
+        xp[j] += steps.get(j, problem.settings.delta_in)
         fd = (problem.evaluate(xp)[0] - r) / (xp[j] - x[j])
         assert np.linalg.norm(full[:, j] - fd) <= 1e-6 * np.linalg.norm(fd) + 1e-12
     windowed = _problem(setup, window_s=0.2).jacobian(x, w, [evs[0].t_f]).toarray()

@@ -49,6 +49,7 @@ LAMBDA_START = 1e-2
 LAMBDA_MAX = 1e7
 BOUND_START = 0.9  # the bounds start at this share of the start's largest |e_p|
 DAMPING_FLOOR = 1e-2  # least damping scale, a share of the median of diag(J'J)
+LEAD_STEP = 1e-5  # s: the finite difference of the advance
 LIMIT_WEIGHT = 1e3
 SAMPLED_KEYS = (
     "JL",
@@ -105,6 +106,9 @@ class OptimalSettings:
         Weight of the correction's second differences (per (0.1 mil)^2).
     speed_margin : float
         Share of each axis's flow-limited speed the command may ask for.
+    advance : bool
+        Let the start command lead in time by a variable of its own (the tool then
+        keeps to the contour's clock and reaches the end sooner).
     tolerance : float
         Stop when an iteration lowers the objective by less than this share, twice.
     """
@@ -126,6 +130,7 @@ class OptimalSettings:
     smoothing: float = 0.0
     speed_margin: float = 0.9
     tolerance: float = 1e-3
+    advance: bool = True
 
     def __post_init__(self):
         options.count(self.iterations, "iterations")
@@ -149,6 +154,8 @@ class OptimalSettings:
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
                 raise InputError(f"{name}: must be a whole number >= 0, got {value!r}")
         options.seed(self.seed, "seed")
+        if not isinstance(self.advance, bool):
+            raise InputError(f"advance: true or false, got {self.advance!r}")
         if self.start not in ("learning", "reference"):
             raise InputError(f"start: 'learning' or 'reference', got {self.start!r}")
         if not isinstance(self.uncertainty, str):
@@ -221,7 +228,8 @@ class _Problem:
         self.basis = _hat_basis(self.n, self.knot_steps)
         self.N = self.basis.shape[1]
         self.bounds = 1 + (len(machines) > 1)
-        self.size = 2 * self.N + self.bounds
+        self.lead = 2 * self.N + self.bounds  # the advance of the start command, s
+        self.size = self.lead + 1
         self.targets = [settings.max_error_target, settings.robust_target][: self.bounds]
         self.counters = counters
         self.block = ROWS * self.n
@@ -264,9 +272,15 @@ class _Problem:
         self.smooth = sparse.block_diag([block, block]).tocsr()
 
     def command(self, x: np.ndarray) -> np.ndarray:
-        return self.base + np.vstack(
-            [self.basis @ x[: self.N], self.basis @ x[self.N : 2 * self.N]]
+        """The start command advanced by x[lead] seconds plus the knots' correction."""
+        t = self.ref.t
+        lead = x[self.lead]
+        base = (
+            self.base
+            if lead == 0
+            else np.vstack([np.interp(t + lead, t, self.base[a]) for a in range(2)])
         )
+        return base + np.vstack([self.basis @ x[: self.N], self.basis @ x[self.N : 2 * self.N]])
 
     def _fixed(self, x: np.ndarray, command: np.ndarray):
         """Rows of the bounds, limits and smoothing, and their Jacobian (sparse)."""
@@ -290,13 +304,15 @@ class _Problem:
             pad = [sparse.csr_matrix((part.shape[0], self.N))] * 2
             pad[a] = part
             jac.append(
-                sparse.hstack([*pad, sparse.csr_matrix((part.shape[0], self.bounds))]).tocsr()
+                sparse.hstack(
+                    [*pad, sparse.csr_matrix((part.shape[0], self.size - 2 * self.N))]
+                ).tocsr()
             )
         if self.smooth is not None:
             values.append(self.smooth @ x[: 2 * self.N])
             jac.append(
                 sparse.hstack(
-                    [self.smooth, sparse.csr_matrix((self.smooth.shape[0], self.bounds))]
+                    [self.smooth, sparse.csr_matrix((self.smooth.shape[0], self.size - 2 * self.N))]
                 ).tocsr()
             )
         return np.concatenate(values), sparse.vstack(jac).tocsr()
@@ -382,6 +398,19 @@ class _Problem:
                     columns.append(diff.ravel() * (m.root / s.delta_in))
                 panels.add(j, offset + ROWS * k0, np.column_stack(columns), mi)
             self.counters["simulations"] += 2 * self.N
+            if s.advance:  # the advance: one run from the start
+                xp = x.copy()
+                xp[self.lead] += LEAD_STEP
+                samples = m.rollout.restarted(self.ref.table(self.command(xp)), self.n)
+                self.counters["simulations"] += 1
+                if not samples.diverged:
+                    crossed = _crossing(samples, last, finish) if last < self.n - 1 else None
+                    wl = w if crossed is None else m.res.weights(nominal.t, crossed)
+                    diff = (m.res.of_samples(samples, wl, bound) - base_rows).ravel()
+                    nz = np.flatnonzero(diff)
+                    rows.append(offset + nz)
+                    cols.append(np.full(nz.size, self.lead))
+                    vals.append(diff[nz] * (m.root / LEAD_STEP))
             slope = m.root * m.res.hinge_slope(nominal.e, w, bound)
             if self.targets[m.bound_index]:
                 slope[:] = 0.0  # a fixed bound is no variable
@@ -500,7 +529,8 @@ def optimize_command(
         "objective_history": [h["objective"] for h in history],
         "knot_s": problem.knot_steps * ref.dt,
         "knots_per_axis": problem.N,
-        "bounds": [float(b) for b in x[2 * problem.N :]],
+        "bounds": [float(b) for b in x[2 * problem.N : problem.lead]],
+        "advance_s": float(x[problem.lead]),
         "jacobians": counters["jacobians"],
         "simulations": counters["simulations"],
         "jacobian_column_steps": counters["column_steps"],
