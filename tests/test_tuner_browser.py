@@ -8,6 +8,9 @@ from its system path. Without Playwright or Chromium these tests are skipped, ex
 The page's document arrives over the websocket after the HTML loads, so every test waits
 for the plots; Panel's widgets live in shadow roots, which Playwright's CSS locators
 pierce. Screenshots go to ``docs/screenshots/`` (the README shows them).
+
+Slow: 25-40 s here with the machine shared (loading Panel's scripts into the browser and
+the server's start take most of it).
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import pytest
 import hydroservo as hs
 from hydroservo.circle import simulate_circular_test
 from hydroservo.design import DESIGN_KEYS
+
+pytestmark = pytest.mark.slow
 
 SCREENSHOTS = Path(__file__).resolve().parent.parent / "docs" / "screenshots"
 STARTUP_LIMIT_S = 15.0  # the issue's acceptance: the page is served within 15 s
