@@ -11,7 +11,7 @@ their counts (the programs that do not contour in XY are counted apart).
 The rule, "contours in XY" (a static reading of the text, independent of what the reader
 supports): a program contours in XY when the code a controller executes from its first
 line commands feed motion (G1, G2, G3, G5, G5.1, G5.2, G6.2, G33: not rapids G0, not
-probing G38.x, not canned cycles) along X and along Y: at least one such move with an X
+probing G38.x and G31, not canned cycles) along X and along Y: at least one such move with an X
 word and one with a Y word (or polar ``@``/``^`` words), an arc in the G17 plane counting
 for both. The executed code is the main program (outside ``o... sub``/``endsub``
 definitions) and the subroutines it calls, in the file or in ``name.ngc`` beside it (or
@@ -33,7 +33,7 @@ import hydroservo as hs
 from hydroservo.gcode import GCODE_SUFFIXES, program_lines
 
 FEED_MOTIONS = {"1", "2", "3", "5", "5.1", "5.2", "6.2", "33"}
-OTHER_MOTIONS = {"0", "33.1", "38.2", "38.3", "38.4", "38.5", "73", "74", "76", "80"}
+OTHER_MOTIONS = {"0", "31", "33.1", "38.2", "38.3", "38.4", "38.5", "73", "74", "76", "80"}
 OTHER_MOTIONS |= {str(c) for c in range(81, 90)}
 _G = re.compile(r"G\s*0*(\d+(?:\.\d+)?)", re.I)
 _AXIS = re.compile(r"(?<![A-Z_<\[])([XY@^])\s*[-+.\d\[#]", re.I)

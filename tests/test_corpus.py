@@ -4,6 +4,7 @@ for the reason a CNC would give; those that run also evaluate."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import tomllib
 import warnings
@@ -56,6 +57,32 @@ def test_program_is_refused_with_line_word_and_reason(name):
     if "line" in expected:  # a program with nothing to contour is refused as a whole
         assert f"line {expected['line']}: word '{expected['word']}'" in message
     assert expected["reason"] in message
+
+
+def _corpus_report():
+    spec = importlib.util.spec_from_file_location(
+        "corpus_report", Path(__file__).parents[1] / "benchmarks" / "corpus_report.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_corpus_reports_rule_classifies_each_program_as_expected():
+    """benchmarks/corpus_report.py's rule ("contours in XY", the acceptance's count) on
+    programs whose answer is known from their text."""
+    report = _corpus_report()
+    for name in PROGRAMS:
+        assert report.contours_in_xy(CORPUS / name, []) == EXPECTED[name]["contours_in_xy"], name
+
+
+def test_the_corpus_report_counts_this_folder(capsys):
+    with warnings.catch_warnings():  # the report silences the reader's notices
+        assert _corpus_report().main([str(CORPUS)]) == 0
+    out = capsys.readouterr().out
+    runs = [n for n in PROGRAMS if EXPECTED[n]["contours_in_xy"]]
+    assert f"contour in XY: {len(runs)}" in out
+    assert f"of those run: {len(runs)} (100.0 %)" in out  # every one expected to run does
 
 
 @pytest.mark.parametrize(

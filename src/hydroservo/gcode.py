@@ -100,7 +100,7 @@ PROBE_REFUSAL = (
     "a probing move in X or Y ends where the probe touches the work, which only the machine "
     "finds out as it runs: the path from here on is not known before"
 )
-PROBES = (38.2, 38.3, 38.4, 38.5)
+PROBES = (31, 38.2, 38.3, 38.4, 38.5)  # G31: the probe (skip) of Fanuc and Mach3
 LATHE_CYCLE_REFUSAL = (
     "is a lathe cycle: the controller works out its passes in the XZ plane; hydroservo "
     "does not run lathe cycles"
@@ -1743,7 +1743,8 @@ def _linear(interp: Interpreter, block: Block, end: tuple[float, float], z: floa
 
 
 def _probe(interp: Interpreter, block: Block, end: tuple[float, float], z: float) -> None:
-    """G38.2-G38.5 along Z alone (a tool-length or surface probe): the XY command holds
+    """G38.2-G38.5 (LinuxCNC) and G31 (Fanuc, Mach3) along Z alone (a tool-length or
+    surface probe): the XY command holds
     where it is, as for any Z-only move; the probe's result #5061-#5063 reads as the move's
     target (where a CNC finds the work is known only on the machine), #5070 as 1 (found).
     In X or Y the path after the probe is unknown: refused."""
@@ -1751,9 +1752,13 @@ def _probe(interp: Interpreter, block: Block, end: tuple[float, float], z: float
     if end != state.position:
         raise LineError(f"G{state.motion:g}", PROBE_REFUSAL)
     x, y = interp.program_point()
-    for number, value in zip((5061, 5062, 5063), (x, y, (z - interp.offset_z()) / state.units)):
+    found = (x, y, (z - interp.offset_z()) / state.units)
+    for number, value in zip((5061, 5062, 5063), found):
         interp.params.set(number, value)
     interp.params.set(5070, 1.0)
+    if state.motion == 31:  # Mach3 keeps G31's trip point in #2000-#2002
+        for number, value in zip((2000, 2001, 2002), found):
+            interp.params.set(number, value)
     if not interp.probe_noticed:
         interp.probe_noticed = True
         warnings.warn(
