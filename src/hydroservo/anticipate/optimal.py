@@ -1,7 +1,7 @@
 """Optimal commands: the command correction that minimises the index and the largest path
 error together on the nonlinear simulation (Levenberg-Marquardt least squares).
 
-The command is the start command (the learned one, by default) plus a correction that is
+The command is the start command (the contour's own, by default) plus a correction that is
 piecewise linear between knots every ``knot_s`` seconds on both axes (hat functions). The
 residuals (``residuals``) are the samples of the index's integrand, so their squares sum
 to the index, and hinge rows ``max(0, |e_p|/e_ref - s)`` with the bound ``s`` itself a
@@ -113,10 +113,10 @@ class OptimalSettings:
         Stop when an iteration lowers the objective by less than this share, twice.
     """
 
-    iterations: int = 25
+    iterations: int = 60
     knot_s: float = 0.005
-    start: str = "learning"
-    max_weight: float = 0.05
+    start: str = "reference"
+    max_weight: float = 0.12
     hinge_weight: float = 1000.0
     max_error_target: float = 0.0
     robust_target: float = 0.0
@@ -129,7 +129,7 @@ class OptimalSettings:
     delta_in: float = 2e-6
     smoothing: float = 0.0
     speed_margin: float = 0.9
-    tolerance: float = 1e-3
+    tolerance: float = 1e-4
     advance: bool = True
 
     def __post_init__(self):
