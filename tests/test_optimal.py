@@ -113,8 +113,13 @@ def test_limit_rows_measure_excess_speed(setup):
 def test_short_optimisation_and_written_command(setup, tmp_path, cli):
     """Two iterations on coarse knots lower the index and the largest |e_p|; the saved
     command.csv re-evaluates to the reported index."""
-    result = anticipate("B", "optimal", robust=False, **FAST)
+    events = []
+    result = anticipate("B", "optimal", robust=False, progress=events.append, **FAST)
     d = result.details
+    stages = [e.stage for e in events]
+    # anticipate scores before and after; the method reports its start and every accepted step
+    assert stages.count("anticipate (optimal)") == 3 + d["iterations"]
+    assert events[stages.index("time-step check")].best == pytest.approx(result.with_["index"])
     assert d["iterations"] >= 1 and d["jacobians"] >= 1
     assert d["objective_history"][-1] < d["objective_history"][0]
     assert result.with_["index"] < result.without["index"]

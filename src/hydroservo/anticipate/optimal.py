@@ -501,11 +501,9 @@ def optimize_command(
         while lam < LAMBDA_MAX:
             step = np.linalg.solve(a + lam * np.diag(scale), -g)
             trial = problem.evaluate(x + step)
-            if trial is not None:
-                notify(trial[1][0])
-                if float(trial[0] @ trial[0]) < objective:
-                    accepted = step, trial
-                    break
+            if trial is not None and float(trial[0] @ trial[0]) < objective:
+                accepted = step, trial
+                break
             lam *= 4.0
         clock["trials_s"] += time.perf_counter() - t0
         if accepted is None:
@@ -514,6 +512,7 @@ def optimize_command(
         if settings.broyden:
             jac += np.outer(r_new - r - jac @ step, step) / float(step @ step)
         x, r = x + step, r_new
+        notify(evs[0])  # the accepted command's nominal run: "best" is its index
         new = float(r @ r)
         lam = max(lam / 3.0, 1e-7)
         stalls = stalls + 1 if objective - new < settings.tolerance * objective else 0
