@@ -180,3 +180,18 @@ def test_contour_with_rapids_is_refused(tmp_path):
     program.write_text("G20 G90\nG0 X0 Y0\nG1 X0.1 Y0 F24\nG0 X0.2 Y0.05\nG1 X0.3 Y0.05 F24\nM2\n")
     with pytest.raises(InputError, match="rapid"):
         anticipate("B", "optimal", contour=program, robust=False, **FAST)
+
+
+def test_machine_velocity_limit_is_kept(tmp_path):
+    """On a machine whose axes may not exceed 0.42 in/s (the contour runs at 0.4; on the
+    unlimited machine these two steps reach 0.438 in/s), no step takes the command's
+    grid speed above it."""
+    machine = tmp_path / "limited.toml"
+    machine.write_text('base = "paper"\nname = "limited"\nmax_velocity_in_per_s = 0.42\n')
+    result = anticipate("B", "optimal", machine=machine, robust=False, **FAST)
+    table = result.command
+    n = np.searchsorted(table.t, result.with_["t_f_s"])
+    h = np.diff(table.t[:n])
+    for values in (table.xc[:n], table.yc[:n]):
+        assert np.abs(np.diff(values) / h).max() <= 0.42 * (1 + 1e-9)
+    assert result.with_["index"] < result.without["index"]

@@ -236,6 +236,7 @@ class _Problem:
         self._limit_rows(settings)
         self._smooth_rows(settings.smoothing)
         self.fixed_rows = self._fixed(np.zeros(self.size), base)[0].size
+        self.start_excess = self._limit_excess(base)
 
     # -- the fixed parts: command limits and smoothing, linear in the knots ----------------
     def _limit_rows(self, settings):
@@ -270,6 +271,15 @@ class _Problem:
         )
         block = math.sqrt(weight) / 1e-4 * second
         self.smooth = sparse.block_diag([block, block]).tocsr()
+
+    def _limit_excess(self, command: np.ndarray) -> float:
+        """Largest share by which the command's grid velocity or acceleration exceeds
+        the machine's limits (0 within them)."""
+        worst = 0.0
+        for a, on_command, _, limit in self.limits:
+            if math.isfinite(limit):
+                worst = max(worst, float(np.abs(on_command @ command[a]).max()) / limit - 1)
+        return worst
 
     def command(self, x: np.ndarray) -> np.ndarray:
         """The start command advanced by x[lead] seconds plus the knots' correction."""
@@ -327,6 +337,8 @@ class _Problem:
         )
         if not self.ref.within_speed(command, speed_limit):
             return None
+        if self._limit_excess(command) > self.start_excess + 1e-12:
+            return None  # further over the machine's limits than the start command
         table = self.ref.table(command)
         parts, evs, weights = [], [], []
         for m in self.machines:
