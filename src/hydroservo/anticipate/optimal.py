@@ -1,14 +1,17 @@
 """Optimal commands: the command correction that minimises the index and the largest path
 error together on the nonlinear simulation (Levenberg-Marquardt least squares).
 
-The command is the start command (the contour's own, by default) plus a correction that is
-piecewise linear between knots every ``knot_s`` seconds on both axes (hat functions). The
-residuals (``residuals``) are the samples of the index's integrand, so their squares sum
-to the index, and hinge rows ``max(0, |e_p|/e_ref - s)`` with the bound ``s`` itself a
-variable weighted by ``max_weight * s^2`` (an epigraph of the largest |e_p|). Each axis's
-command stays below its flow-limited speed (and the machine's velocity and acceleration
-limits when it has them) through hinge rows on the command's grid velocity and
-acceleration, and a step that leaves the flow limit is refused.
+The command is the start command (the contour's own, by default), advanced in time by a
+variable, plus a correction that is piecewise linear between knots every ``knot_s``
+seconds on both axes (hat functions). The residuals (``residuals``) are the samples of
+the index's integrand, so their squares sum to the index, and hinge rows
+``max(0, E/e_ref - s)`` on each sample interval's largest |e_p| E (the cusp at a corner,
+which the samples miss, included), with the bound ``s`` itself a variable weighted by
+``max_weight * s^2`` (an epigraph of the largest |e_p|). Each axis's command stays below
+its flow-limited speed (and the machine's velocity and acceleration limits when it has
+them) through hinge rows on the command's grid velocity and acceleration; a step that
+leaves the flow limit, or goes further over the machine's limits than the start command,
+is refused.
 
 Robust (``robust_machines = N``): the residuals of N machines sampled from an uncertainty
 file (common random machines: the same ones at every step, as ``hydroservo.robust``) are
@@ -50,18 +53,9 @@ LAMBDA_MAX = 1e7
 BOUND_START = 0.9  # the bounds start at this share of the start's largest |e_p|
 DAMPING_FLOOR = 1e-2  # least damping scale, a share of the median of diag(J'J)
 LEAD_STEP = 1e-5  # s: the finite difference of the advance
-LIMIT_WEIGHT = 1e3
-SAMPLED_KEYS = (
-    "JL",
-    "TF",
-    "thetaD",
-    "B",
-    "V",
-    "JM",
-    "KS",
-    "alpha",
-    "alphaB",
-)  # weight of the speed and acceleration hinge rows
+LIMIT_WEIGHT = 1e3  # weight of the speed and acceleration hinge rows
+# machine keys whose sampled values the side-by-side rows report (as factors)
+SAMPLED_KEYS = ("JL", "TF", "thetaD", "B", "V", "JM", "KS", "alpha", "alphaB")
 
 
 @dataclass(frozen=True)
@@ -77,7 +71,7 @@ class OptimalSettings:
     start : {"learning", "reference"}
         The command the correction is added to: the learned one or the contour's own.
     max_weight : float
-        Weight W of the bound's term W s^2 (s: the largest |e_p| over the start's
+        Weight W of the bound's term W s^2 (s: the largest |e_p| as a share of the
         largest |e_p| without anticipation).
     hinge_weight : float
         Weight rho of the hinge rows (per second of |e_p| above the bound).
