@@ -195,3 +195,16 @@ def test_machine_velocity_limit_is_kept(tmp_path):
     for values in (table.xc[:n], table.yc[:n]):
         assert np.abs(np.diff(values) / h).max() <= 0.42 * (1 + 1e-9)
     assert result.with_["index"] < result.without["index"]
+
+
+@pytest.mark.slow
+def test_acceptance_design_b():
+    """Issue 15's acceptance for the nominal machine: the largest |e_p| cut by 90 % or
+    more and the index by 5x or more, agreeing at dt/4 within 1 % (index and largest
+    |e_p|). About 10 s."""
+    result = anticipate("B", "optimal", robust=False)
+    assert result.max_error_cut_percent >= 90.0
+    assert result.index_ratio >= 5.0
+    assert result.dt_check.passed and result.dt_check.relative_difference < 0.01
+    ev = Simulation(dt=result.dt_check.dt / 4).run(result.design, result.command)
+    assert ev.max_abs_error * 1e3 == pytest.approx(result.with_["max_abs_error_mils"], rel=0.01)
