@@ -41,7 +41,10 @@ def anticipate(
     design: str | None = DesignOption,
     set_: list[str] | None = SetOption,
     method: str = typer.Option(
-        "learning", "--method", help="learning (default), preshape, reversal or feedforward."
+        "learning",
+        "--method",
+        help="learning (default), preshape, reversal, feedforward or optimal (the command "
+        "optimized on the nonlinear simulation).",
     ),
     out: Path = typer.Option(
         ..., "--out", help="Folder for command.csv, result.json, robustness.md and the plots."
