@@ -194,7 +194,7 @@ def test_the_page_logic_without_a_browser(tuner_a):
 
     page = TunerPage(tuner_a.copy(), circle=False)
     assert 'data-index="1.370287' in page.summary.text
-    assert "meets the stability requirement" in page.margins_table.text
+    assert "meets the stability requirement" in page.figures.margins_table.text
     page.controls["K1"].slider.value = math.log10(7.0)
     assert page.tuner.design.K1 == 7.0
     assert page.controls["K1"].text.value == "7"
@@ -213,7 +213,7 @@ def test_the_page_logic_without_a_browser(tuner_a):
     page.file.value = "B"
     page._file_action("compare")
     assert "compared with B" in page.summary.text
-    assert len(page.ref_error_source.data["e_mils"]) > 0
+    assert len(page.figures.ref_error_source.data["e_mils"]) > 0
 
 
 def test_the_circular_test_polar_plot_is_the_circle_modules_test():
