@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import errno
+import signal
 import socket
 import sys
 import time
@@ -83,9 +84,17 @@ def tune(
         import webbrowser
 
         server.io_loop.add_callback(webbrowser.open, url)
+    signal.signal(signal.SIGTERM, _interrupt)  # a terminated server stops as on Ctrl+C
     try:
         server.io_loop.start()
     except KeyboardInterrupt:
         pass
     finally:
+        from ..tuner import circle_view
+
         server.stop()
+        circle_view.shutdown()
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt

@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
 
-__all__ = ["polar_plot_data", "CircleWorker", "RADIUS_IN", "FEED_IN_PER_MIN"]
+__all__ = ["polar_plot_data", "CircleWorker", "shutdown", "RADIUS_IN", "FEED_IN_PER_MIN"]
 
 RADIUS_IN = 1.0  # the circle module's defaults: the test the README and CLI show
 FEED_IN_PER_MIN = 40.0
@@ -70,6 +72,19 @@ def polar_plot_data(design, machine, radius_in: float = RADIUS_IN, feed=FEED_IN_
 
 _EXECUTOR: ProcessPoolExecutor | None = None
 _EXECUTOR_LOCK = threading.Lock()
+PARENT_CHECK_S = 1.0  # the worker looks this often whether the server still runs
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In the worker: end it when the server is gone (a killed server leaves its pool's
+    worker waiting for work forever otherwise)."""
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _executor() -> ProcessPoolExecutor:
@@ -77,8 +92,24 @@ def _executor() -> ProcessPoolExecutor:
     with _EXECUTOR_LOCK:
         if _EXECUTOR is None:
             # spawn: a fork of a process with the server's threads could inherit held locks
-            _EXECUTOR = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+            _EXECUTOR = ProcessPoolExecutor(
+                1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_exit_with_parent,
+                initargs=(os.getpid(),),
+            )
         return _EXECUTOR
+
+
+def shutdown() -> None:
+    """Stop the worker process now (the server is stopping): queued tests are dropped."""
+    global _EXECUTOR
+    with _EXECUTOR_LOCK:
+        executor, _EXECUTOR = _EXECUTOR, None
+    if executor is not None:
+        for process in list(getattr(executor, "_processes", {}).values()):
+            process.terminate()
+        executor.shutdown(wait=False, cancel_futures=True)
 
 
 class CircleWorker:
