@@ -35,6 +35,7 @@ COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")  # x vel, x pos, y vel, y 
 OK_COLOR, BAD_COLOR = "#2ca02c", "#d62728"
 CURVES = tuple((axis, loop) for axis in ("x", "y") for loop in LOOP_NAMES)
 PLOT_HEIGHT = 260
+FLOAT32_LIMIT = 1e38
 
 
 def _empty(*names: str) -> dict[str, list]:
@@ -71,10 +72,11 @@ def _same(old, new) -> bool:
 
 def _plotted(column):
     """A column of numbers as float32; anything else (colours) as it is."""
-    if isinstance(column, np.ndarray) and column.dtype.kind == "f":
-        return column.astype(np.float32)
     if isinstance(column, list) and column and isinstance(column[0], float):
-        return np.asarray(column, dtype=np.float32)
+        column = np.asarray(column)
+    if isinstance(column, np.ndarray) and column.dtype.kind == "f":
+        # a diverged run's numbers beyond float32 are drawn at its limit, not as overflow
+        return np.clip(column, -FLOAT32_LIMIT, FLOAT32_LIMIT).astype(np.float32)
     return column
 
 
