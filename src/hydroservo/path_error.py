@@ -52,16 +52,27 @@ def _vertex(px, py, vx, vy, tix, tiy, tox, toy, dist):
 
 
 @njit(cache=True, inline="always")
-def _within_sweep(rx, ry, g):
-    """Whether the direction (rx, ry) from an arc's centre lies within the arc's sweep."""
-    o = g[_ORIENT]
-    after_start = o * ((g[_SX] - g[_CX]) * ry - (g[_SY] - g[_CY]) * rx) >= 0.0
-    before_end = o * (rx * (g[_EY] - g[_CY]) - ry * (g[_EX] - g[_CX])) >= 0.0
-    if g[_SWEEP] >= TWO_PI - 1e-12:
+def _within_sweep(rx, ry, geo, i):
+    """Whether the direction (rx, ry) from arc ``i``'s centre lies within the arc's sweep."""
+    o, cx, cy, sweep = geo[i, _ORIENT], geo[i, _CX], geo[i, _CY], geo[i, _SWEEP]
+    after_start = o * ((geo[i, _SX] - cx) * ry - (geo[i, _SY] - cy) * rx) >= 0.0
+    before_end = o * (rx * (geo[i, _EY] - cy) - ry * (geo[i, _EX] - cx)) >= 0.0
+    if sweep >= TWO_PI - 1e-12:
         return True
-    if g[_SWEEP] <= math.pi:
+    if sweep <= math.pi:
         return after_start and before_end
     return after_start or before_end
+
+
+@njit(cache=True, inline="always")
+def _turned(delta):
+    """``delta % TWO_PI`` (Python's float modulo, bit for bit), without the library call
+    for the angles an arc gives (within one turn either side)."""
+    if 0.0 <= delta < TWO_PI:
+        return delta
+    if -TWO_PI <= delta < 0.0:
+        return delta + TWO_PI  # what % gives here: fmod returns delta, then adds TWO_PI
+    return delta % TWO_PI
 
 
 # The nearest point is searched along the path within this distance of the previous one
@@ -71,7 +82,7 @@ REACH_MIN = 0.01  # in
 REACH_PER_ERROR = 10.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nearest_point(px, py, geo, hint=-1, reach=math.inf):
     """Nearest point of the path to the tool at (px, py).
 
@@ -115,45 +126,49 @@ def nearest_point(px, py, geo, hint=-1, reach=math.inf):
     best_qx = best_qy = best_s = 0.0
     best_vertex = -1  # -1: interior; k: vertex at the start of segment k (k = n: end)
     best_err = best_dx = best_dy = 0.0
+    # The table is read as geo[i, column], never through a row view geo[i]: each view
+    # costs a reference count, which was half the time of a whole run's path error.
     for i in range(lo, hi + 1):
-        g = geo[i]
-        if g[_RAPID] != 0.0:
+        if geo[i, _RAPID] != 0.0:
             continue
-        if g[_KIND] == LINE:
-            ux, uy = g[_TSX], g[_TSY]
-            lam = (px - g[_SX]) * ux + (py - g[_SY]) * uy
+        sx, sy, s0 = geo[i, _SX], geo[i, _SY], geo[i, _S0]
+        if geo[i, _KIND] == LINE:
+            ux, uy, length = geo[i, _TSX], geo[i, _TSY], geo[i, _LEN]
+            lam = (px - sx) * ux + (py - sy) * uy
             vertex = -1
             if lam < 0.0 and i > 0:
                 lam, vertex = 0.0, i
-            elif lam > g[_LEN] and i < n - 1:
-                lam, vertex = g[_LEN], i + 1
-            qx, qy = g[_SX] + lam * ux, g[_SY] + lam * uy
+            elif lam > length and i < n - 1:
+                lam, vertex = length, i + 1
+            qx, qy = sx + lam * ux, sy + lam * uy
             dist = math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
             if dist < best:
                 best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, vertex
                 best_err = ux * (py - qy) - uy * (px - qx)
                 best_dx, best_dy = ux, uy
-                best_s = g[_S0] + lam
+                best_s = s0 + lam
         else:
-            rx, ry = px - g[_CX], py - g[_CY]
+            cx, cy, radius, o = geo[i, _CX], geo[i, _CY], geo[i, _R], geo[i, _ORIENT]
+            rx, ry = px - cx, py - cy
             r = math.sqrt(rx * rx + ry * ry)
-            if r > 0.0 and _within_sweep(rx, ry, g):
-                qx, qy = g[_CX] + g[_R] * rx / r, g[_CY] + g[_R] * ry / r
-                dist = abs(r - g[_R])
+            if r > 0.0 and _within_sweep(rx, ry, geo, i):
+                qx, qy = cx + radius * rx / r, cy + radius * ry / r
+                dist = abs(r - radius)
                 if dist < best:
                     best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, -1
-                    best_err = g[_ORIENT] * (g[_R] - r)
-                    best_dx = -g[_ORIENT] * (qy - g[_CY]) / g[_R]
-                    best_dy = g[_ORIENT] * (qx - g[_CX]) / g[_R]
-                    delta = ((math.atan2(ry, rx) - g[_A0]) * g[_ORIENT]) % TWO_PI
-                    best_s = g[_S0] + g[_R] * min(delta, g[_SWEEP])
+                    best_err = o * (radius - r)
+                    best_dx = -o * (qy - cy) / radius
+                    best_dy = o * (qx - cx) / radius
+                    delta = _turned((math.atan2(ry, rx) - geo[i, _A0]) * o)
+                    best_s = s0 + radius * min(delta, geo[i, _SWEEP])
             else:
-                d_start = math.sqrt((px - g[_SX]) ** 2 + (py - g[_SY]) ** 2)
-                d_end = math.sqrt((px - g[_EX]) ** 2 + (py - g[_EY]) ** 2)
+                ex, ey = geo[i, _EX], geo[i, _EY]
+                d_start = math.sqrt((px - sx) ** 2 + (py - sy) ** 2)
+                d_end = math.sqrt((px - ex) ** 2 + (py - ey) ** 2)
                 if d_start <= d_end:
-                    dist, qx, qy, vertex, sv = d_start, g[_SX], g[_SY], i, g[_S0]
+                    dist, qx, qy, vertex, sv = d_start, sx, sy, i, s0
                 else:
-                    dist, qx, qy, vertex, sv = d_end, g[_EX], g[_EY], i + 1, g[_S0] + g[_LEN]
+                    dist, qx, qy, vertex, sv = d_end, ex, ey, i + 1, s0 + geo[i, _LEN]
                 if dist < best:
                     best, best_seg, best_qx, best_qy, best_vertex = dist, i, qx, qy, vertex
                     best_s = sv
