@@ -348,6 +348,18 @@ def test_optimize_shows_progress_and_moves_the_sliders(page):
     _screenshot(page, "tuner-optimized.png")
 
 
+def test_optimize_is_cancelled_from_the_page(page):
+    _type(page, ".hs-max-evals", "3000")
+    page.locator(".hs-optimize button").click()
+    page.locator(".hs-progress").get_by_text(re.compile(r"evaluation \d+ of 3000")).wait_for()
+    page.locator(".hs-cancel button").click()
+    text = page.locator(".hs-optimized").inner_text(timeout=60_000)
+    nfev = int(re.search(r"cancelled after (\d+) evaluations", text).group(1))
+    assert 0 < nfev < 3000
+    assert int(page.locator("progress").get_attribute("value")) == nfev
+    assert page.locator(".hs-optimize button").is_enabled()  # ready for the next run
+
+
 def report(capsys, text: str) -> None:
     """Print past pytest's capture (seen with ``-s`` or without xdist workers)."""
     with capsys.disabled():

@@ -508,6 +508,7 @@ class TunerPage:
             self.progress_text.object = "optimization failed"
             return
         how = "cancelled" if cancelled else "finished"
+        self.progress.value = min(result.nfev, self.progress.max)
         if result.success:
             self.tuner.use(result.design)
             self.progress_text.object = (
