@@ -1,23 +1,52 @@
-"""The five adjustable servo parameters (K1, T1, T2, K3, Lm) and their validation."""
+"""The five adjustable servo parameters (K1, T1, T2, K3, Lm), the controller's optional
+compensations (docs/model.md section 12, all off by default) and their validation."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from . import files
 from .errors import InputError
 
-__all__ = ["Design", "load_design", "write_design", "DESIGN_KEYS", "as_design"]
+__all__ = [
+    "Design",
+    "load_design",
+    "write_design",
+    "DESIGN_KEYS",
+    "COMPENSATION_KEYS",
+    "COMPENSATION_OPTIONS",
+    "as_design",
+]
 
 # Strict: a number, never a boolean or a string (see ``files.Positive``).
 Positive = files.Positive
+Real = Annotated[float, Field(strict=True, allow_inf_nan=False)]  # any finite number
 
 DESIGN_KEYS = ("K1", "T1", "T2", "K3", "Lm")
+
+# The compensations' keys (docs/model.md section 12), 0 = off; and the keys each option of
+# ``optimize --options`` adds to the searched space.
+COMPENSATION_KEYS = (
+    "FF1",
+    "FF2",
+    "backlash_in",
+    "backlash_ramp_s",
+    "quadrant_gain_s",
+    "quadrant_tau_s",
+    "ccc_gain",
+    "ccc_integral_per_s",
+)
+COMPENSATION_OPTIONS = {
+    "ff": ("FF1", "FF2"),
+    "backlash": ("backlash_in",),
+    "quadrant": ("quadrant_gain_s", "quadrant_tau_s"),
+    "ccc": ("ccc_gain", "ccc_integral_per_s"),
+}
 
 
 class Design(BaseModel):
@@ -33,6 +62,21 @@ class Design(BaseModel):
         Valve amplifier gain, ma/V.
     Lm : float
         Motor leakage coefficient, (in^3/s)/psi.
+    FF1, FF2 : float
+        Velocity and acceleration feedforward into the valve current, as fractions of
+        each axis's ideal values Kv, Ka (docs/model.md section 12); 0 = off.
+    backlash_in : float
+        Backlash compensation: the offset (in, at the slide) the motor is moved by on each
+        reversal of the command; 0 = off. ``backlash_ramp_s``: spread over this time, s
+        (0: within one time step).
+    quadrant_gain_s, quadrant_tau_s : float
+        Quadrant (friction) compensation: a velocity pulse at each reversal of an axis's
+        command, of height ``quadrant_gain_s`` times the command's acceleration (in/s per
+        in/s^2 = s), decaying with the time constant ``quadrant_tau_s`` (s); 0 = off.
+    ccc_gain, ccc_integral_per_s : float
+        Cross-coupled contour control: the contour error, fed back to both axes along the
+        path's normal through a PI controller with these proportional (dimensionless)
+        and integral (1/s) gains; both 0 = independent axes.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -42,10 +86,32 @@ class Design(BaseModel):
     T2: Positive
     K3: Positive
     Lm: Positive
+    FF1: Real = 0.0
+    FF2: Real = 0.0
+    backlash_in: files.NonNegative = 0.0
+    backlash_ramp_s: files.NonNegative = 0.0
+    quadrant_gain_s: files.NonNegative = 0.0
+    quadrant_tau_s: files.NonNegative = 0.0
+    ccc_gain: files.NonNegative = 0.0
+    ccc_integral_per_s: files.NonNegative = 0.0
+
+    @model_validator(mode="after")
+    def _pulse_has_a_width(self):
+        if self.quadrant_gain_s > 0.0 and self.quadrant_tau_s <= 0.0:
+            raise ValueError("quadrant_gain_s > 0 needs a quadrant_tau_s > 0 (the pulse's width)")
+        return self
+
+    @property
+    def compensations(self) -> dict[str, float]:
+        """The compensation keys that are on (non-zero), with their values."""
+        return {k: float(getattr(self, k)) for k in COMPENSATION_KEYS if getattr(self, k) != 0.0}
 
     def as_dict(self) -> dict[str, float]:
-        """The five values as a plain dict."""
-        return {key: float(getattr(self, key)) for key in DESIGN_KEYS}
+        """The five values (and any compensation that is on) as a plain dict."""
+        return {
+            **{key: float(getattr(self, key)) for key in DESIGN_KEYS},
+            **self.compensations,
+        }
 
     def as_array(self) -> np.ndarray:
         """The five values in the order of ``DESIGN_KEYS``."""
@@ -53,7 +119,8 @@ class Design(BaseModel):
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "design") -> Design:
-        """Validate a mapping with exactly the five keys (``name``/``description`` allowed)."""
+        """Validate a mapping with exactly the five keys (``name``/``description`` allowed),
+        and optionally compensation keys (``COMPENSATION_KEYS``)."""
         for key in ("name", "description"):
             if key in data and not isinstance(data[key], str):
                 raise InputError(f"{source}: key '{key}': must be a string, got {data[key]!r}")

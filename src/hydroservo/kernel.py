@@ -9,6 +9,13 @@ finding on the sub-step length) and integration restarts from it in the new mode
 command's corners are step boundaries too (``breaks``), so RK4 never steps over a kink of
 the input. Nothing is allocated per step.
 
+The controller's compensations (docs/model.md section 12: feedforward FF1/FF2, backlash
+and quadrant compensation as a velocity command added to the velocity error ve, where the
+tachometer signal enters; cross-coupled contour control as a command offset) are computed
+once per grid step (a digital servo at 1/dt) from the command and the positions at the
+step's start, and held over the step, so the axes stay decoupled inside a step; all off
+(zero) by default, when the run takes exactly the paper's path.
+
 The kernel's parameters are one row of ``NPAR`` floats per axis, in the order of the
 table ``PARAMETER_NAMES``; every index constant (``K1``, ``TF``, ...) is looked up in that
 table by name, and :func:`parameter_rows` fills the rows from a design and a machine by
@@ -25,6 +32,7 @@ from numba import njit
 __all__ = [
     "PARAMETER_NAMES",
     "DESIGN_PARAMETERS",
+    "COMPENSATION_PARAMETERS",
     "MACHINE_PARAMETERS",
     "OUTPUT_NAMES",
     "STATE_OUTPUT_NAMES",
@@ -62,7 +70,22 @@ MACHINE_PARAMETERS = (
     "TV",
     "multiplier",
 )
-PARAMETER_NAMES = DESIGN_PARAMETERS + MACHINE_PARAMETERS
+# The controller's compensations (docs/model.md section 12; design keys, all 0 = off):
+# FF1, FF2 velocity and acceleration feedforward (fractions of the axis's ideal values),
+# backlash_in the backlash compensation (in), backlash_ramp_s its ramp time, quadrant_gain_s
+# and quadrant_tau_s the quadrant pulse (s, s), ccc_gain and ccc_integral_per_s the
+# cross-coupling's proportional (dimensionless) and integral (1/s) gains.
+COMPENSATION_PARAMETERS = (
+    "FF1",
+    "FF2",
+    "backlash_in",
+    "backlash_ramp_s",
+    "quadrant_gain_s",
+    "quadrant_tau_s",
+    "ccc_gain",
+    "ccc_integral_per_s",
+)
+PARAMETER_NAMES = DESIGN_PARAMETERS + MACHINE_PARAMETERS + COMPENSATION_PARAMETERS
 NPAR = len(PARAMETER_NAMES)
 _PAR = {name: i for i, name in enumerate(PARAMETER_NAMES)}
 K1, T1, T2, K3, LM = _PAR["K1"], _PAR["T1"], _PAR["T2"], _PAR["K3"], _PAR["Lm"]
@@ -70,7 +93,16 @@ SQ, SH, K4, K5, KG = _PAR["SQ"], _PAR["SH"], _PAR["K4"], _PAR["K5"], _PAR["KG"]
 KH, KQ, KS, BULK, VOL = _PAR["KH"], _PAR["KQ"], _PAR["KS"], _PAR["B"], _PAR["V"]
 JM, JL, DM, ALPHA, ALPHAB = _PAR["JM"], _PAR["JL"], _PAR["dm"], _PAR["alpha"], _PAR["alphaB"]
 THETAD, TF, TRF, TV, MULT = _PAR["thetaD"], _PAR["TF"], _PAR["Trf"], _PAR["TV"], _PAR["multiplier"]
+FF1, FF2, BACKLASH, BACKLASH_RAMP = (
+    _PAR["FF1"],
+    _PAR["FF2"],
+    _PAR["backlash_in"],
+    _PAR["backlash_ramp_s"],
+)
+QGAIN, QTAU = _PAR["quadrant_gain_s"], _PAR["quadrant_tau_s"]
+CCC, CCC_I = _PAR["ccc_gain"], _PAR["ccc_integral_per_s"]
 DESIGN_INDEX = np.array([_PAR[name] for name in DESIGN_PARAMETERS], dtype=np.int64)
+COMPENSATION_INDEX = np.array([_PAR[name] for name in COMPENSATION_PARAMETERS], dtype=np.int64)
 
 # Rows of the kernel's output array ``out`` (shape (len(OUTPUT_NAMES), n_max)): time (s),
 # tool position (in), tool velocity (in/s) and command (in), sampled on the grid.
@@ -133,6 +165,9 @@ def parameter_rows(design, machine=None, base: np.ndarray | None = None) -> np.n
     """
     rows = (machine_rows(machine) if base is None else base).copy()
     rows[:, DESIGN_INDEX] = [float(getattr(design, name)) for name in DESIGN_PARAMETERS]
+    rows[:, COMPENSATION_INDEX] = [
+        float(getattr(design, name, 0.0)) for name in COMPENSATION_PARAMETERS
+    ]
     return rows
 
 
@@ -185,8 +220,10 @@ def _load_torque(s, p):
 
 
 # Derived coefficients of one axis, computed once per run so the hot path only multiplies.
-COEFFICIENT_NAMES = ("1/Trf", "1/T1", "T2/T1", "1/TV", "B/V", "1/JM", "1/JL", "1/SH")
-(C_INV_TRF, C_INV_T1, C_T2_T1, C_INV_TV, C_B_V, C_INV_JM, C_INV_JL, C_INV_SH) = range(
+# Kv, Ka: the axis's ideal velocity and acceleration feedforward, ma per in/s and per in/s^2
+# (docs/model.md section 12), the scales of FF1 and FF2.
+COEFFICIENT_NAMES = ("1/Trf", "1/T1", "T2/T1", "1/TV", "B/V", "1/JM", "1/JL", "1/SH", "Kv", "Ka")
+(C_INV_TRF, C_INV_T1, C_T2_T1, C_INV_TV, C_B_V, C_INV_JM, C_INV_JL, C_INV_SH, C_KV, C_KA) = range(
     NPAR, NPAR + len(COEFFICIENT_NAMES)
 )
 NCOEF = NPAR + len(COEFFICIENT_NAMES)
@@ -206,7 +243,25 @@ def coefficients(p):
     c[C_INV_JM] = 1.0 / p[JM]
     c[C_INV_JL] = 1.0 / p[JL]
     c[C_INV_SH] = 1.0 / p[SH]
+    c[C_KV], c[C_KA] = feedforward_scales(p)
     return c
+
+
+@njit(cache=True, error_model="numpy")
+def feedforward_scales(p):
+    """The ideal feedforward of one axis (docs/model.md section 12): (Kv, Ka).
+
+    The velocity command (ma, added to the velocity error ve ahead of the lag-lead network,
+    where the tachometer signal enters) that makes the rigid linear axis (no friction,
+    backlash or limits) follow the command xc(t) with ef = 0, to first order in s:
+    ve_ff = Kv*dxc/dt + Ka*d2xc/dt2, Kv in ma per in/s, Ka in ma per in/s^2.
+    """
+    flow = p[K4] * (p[KQ] if p[MULT] == 0.0 else p[KH])
+    static = p[DM] + p[LM] * p[ALPHA] / p[DM]  # motor flow + leakage of the viscous pressure
+    dynamic = p[LM] * (p[JM] + p[JL]) / p[DM] + p[VOL] * p[ALPHA] / (p[BULK] * p[DM])
+    kv = (p[K5] + static / (flow * p[K3])) / p[KG]
+    ka = (static * (p[T1] - p[T2] + p[TV]) + dynamic) / (flow * p[K3] * p[KG])
+    return kv, ka
 
 
 # The state of an axis travels as an 8-tuple (kept in registers, no aliasing), the
@@ -214,11 +269,12 @@ def coefficients(p):
 
 
 @njit(cache=True, error_model="numpy")
-def _rhs(xc, s, mode, p):
-    """State derivatives of one axis with command xc in friction mode ``mode``."""
+def _rhs(xc, s, mode, p, u):
+    """State derivatives of one axis with command xc in friction mode ``mode``; ``u`` (ma)
+    is the compensations' velocity command (ma, added to ve; 0 without them)."""
     ef, z, iv, pr, wm, _thm, wl, thl = s
     d_ef = ((xc - p[KG] * thl) - ef) * p[C_INV_TRF]
-    ve = p[K1] * ef - p[K5] * wm
+    ve = p[K1] * ef - p[K5] * wm + u
     d_z = (ve - z) * p[C_INV_T1]
     ull = z + p[C_T2_T1] * (ve - z)
     d_iv = (p[K3] * ull - iv) * p[C_INV_TV]
@@ -254,27 +310,30 @@ def _axpy(s, h, k):
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4_table(t, h, s, mode, p, ct, cv, cur):
-    """One Runge-Kutta step of length h with the command interpolated from the table."""
+def _rk4_table(t, h, s, mode, p, ct, cv, cur, u, d):
+    """One Runge-Kutta step of length h with the command interpolated from the table (plus
+    the cross-coupling offset d, in), velocity command u (ma, into ve)."""
     return _rk4(
         h,
         s,
         mode,
         p,
-        _interp(t, ct, cv, cur),
-        _interp(t + 0.5 * h, ct, cv, cur),
-        _interp(t + h, ct, cv, cur),
+        _interp(t, ct, cv, cur) + d,
+        _interp(t + 0.5 * h, ct, cv, cur) + d,
+        _interp(t + h, ct, cv, cur) + d,
+        u,
     )
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4(h, s, mode, p, xc0, xc1, xc2):
+def _rk4(h, s, mode, p, xc0, xc1, xc2, u):
     """One classical Runge-Kutta step of length h from s, given the command at the start,
-    middle and end of the step; the pressure stays within its bounds."""
-    k1 = _rhs(xc0, s, mode, p)
-    k2 = _rhs(xc1, _axpy(s, 0.5 * h, k1), mode, p)
-    k3 = _rhs(xc1, _axpy(s, 0.5 * h, k2), mode, p)
-    k4 = _rhs(xc2, _axpy(s, h, k3), mode, p)
+    middle and end of the step and the velocity command u (ma, into ve) held over it; the pressure
+    stays within its bounds."""
+    k1 = _rhs(xc0, s, mode, p, u)
+    k2 = _rhs(xc1, _axpy(s, 0.5 * h, k1), mode, p, u)
+    k3 = _rhs(xc1, _axpy(s, 0.5 * h, k2), mode, p, u)
+    k4 = _rhs(xc2, _axpy(s, h, k3), mode, p, u)
     w = h / 6.0
     out = (
         s[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
@@ -309,13 +368,14 @@ def _new_mode(s, mode, p):
 
 
 @njit(cache=True, error_model="numpy")
-def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max):
+def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max, u, d):
     """Integrate one axis from t0 to t1 (grid step k), locating friction events.
 
     ``grid_cmd[2k], grid_cmd[2k+1], grid_cmd[2k+2]`` hold the command at t0, the middle
     and t1, used when the whole step is taken at once. No RK4 step is longer than
-    ``h_max`` (set by the fastest eigenvalue). Returns (state, mode, events); events = -1
-    if they chattered.
+    ``h_max`` (set by the fastest eigenvalue). ``u`` (ma) and ``d`` (in): the
+    compensations' velocity command and command offset, held over the step. Returns
+    (state, mode, events); events = -1 if they chattered.
     """
     events = 0
     t = t0
@@ -332,9 +392,18 @@ def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max):
             t_end = t + h_max
         h = t_end - t
         if t == t0 and t_end == t1:
-            s_new = _rk4(h, s, mode, p, grid_cmd[2 * k], grid_cmd[2 * k + 1], grid_cmd[2 * k + 2])
+            s_new = _rk4(
+                h,
+                s,
+                mode,
+                p,
+                grid_cmd[2 * k] + d,
+                grid_cmd[2 * k + 1] + d,
+                grid_cmd[2 * k + 2] + d,
+                u,
+            )
         else:
-            s_new = _rk4_table(t, h, s, mode, p, ct, cv, cur)
+            s_new = _rk4_table(t, h, s, mode, p, ct, cv, cur, u, d)
         g_hi = _event(s_new, mode, p)
         if g_hi > 0.0:
             # Illinois (modified regula falsi) on the sub-step length.
@@ -347,7 +416,7 @@ def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max):
                 hm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
                 if not (lo < hm < hi):
                     hm = 0.5 * (lo + hi)
-                gm = _event(_rk4_table(t, hm, s, mode, p, ct, cv, cur), mode, p)
+                gm = _event(_rk4_table(t, hm, s, mode, p, ct, cv, cur, u, d), mode, p)
                 if gm > 0.0:
                     hi, g_hi = hm, gm
                     if side == 1:
@@ -359,7 +428,7 @@ def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max):
                         g_hi *= 0.5
                     side = -1
             h = hi
-            s, mode = _new_mode(_rk4_table(t, h, s, mode, p, ct, cv, cur), mode, p)
+            s, mode = _new_mode(_rk4_table(t, h, s, mode, p, ct, cv, cur, u, d), mode, p)
             events += 1
             if events > MAX_EVENTS_PER_STEP:
                 return s, mode, -1
@@ -368,6 +437,70 @@ def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max):
             s = s_new
             t = t_end
     return s, mode, events
+
+
+# Per-axis memory of the compensations (a row of ``memory`` in :func:`simulate`): the
+# command's velocity over the last step (in/s), its direction (+1, -1; 0 before it first
+# moves), the backlash offset applied so far (in), the filtered command acceleration
+# (in/s^2), the quadrant pulse's present height (in/s, signed) and the contour normal.
+M_V, M_DIR, M_OFFSET, M_ACC, M_PULSE = range(5)
+NMEMORY = 5
+MOVING = 1e-9  # in/s: a command slower than this is at rest (its direction is kept)
+
+
+@njit(cache=True, error_model="numpy")
+def _start_memory(p, mem, v):
+    """Memory of an axis whose command moves at v (in/s) since long: settled."""
+    mem[M_V] = v
+    mem[M_DIR] = 0.0 if abs(v) <= MOVING else (1.0 if v > 0.0 else -1.0)
+    mem[M_OFFSET] = 0.5 * p[BACKLASH] * mem[M_DIR]
+    mem[M_ACC] = 0.0
+    mem[M_PULSE] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _compensation_current(p, mem, v, dt):
+    """Velocity command (ma, added to ve) of feedforward, backlash and quadrant compensation of one
+    axis over a grid step whose command moves at v (in/s); updates the axis's memory.
+
+    docs/model.md section 12: FF1*Kv*v + FF2*Ka*a (a the command's acceleration, the change
+    of v over the step); on each reversal of the command's direction the backlash offset
+    moves by backlash_in (over backlash_ramp_s, at least one step) through Kv, and a pulse
+    of height quadrant_gain_s*|a_f| (in/s, a_f the acceleration filtered over
+    quadrant_tau_s) starts, decaying with quadrant_tau_s, also through Kv.
+    """
+    acc = (v - mem[M_V]) / dt
+    mem[M_V] = v
+    u = p[FF1] * p[C_KV] * v + p[FF2] * p[C_KA] * acc
+    tau = p[QTAU]
+    if tau > 0.0:
+        mem[M_ACC] += (1.0 - math.exp(-dt / tau)) * (acc - mem[M_ACC])
+    if abs(v) > MOVING:
+        direction = 1.0 if v > 0.0 else -1.0
+        if direction != mem[M_DIR]:
+            if mem[M_DIR] != 0.0 and tau > 0.0:
+                mem[M_PULSE] = direction * p[QGAIN] * abs(mem[M_ACC])
+            mem[M_DIR] = direction
+    size = p[BACKLASH]
+    if size != 0.0:
+        step = size * dt / max(p[BACKLASH_RAMP], dt)
+        move = min(max(0.5 * size * mem[M_DIR] - mem[M_OFFSET], -step), step)
+        mem[M_OFFSET] += move
+        u += p[C_KV] * move / dt
+    if mem[M_PULSE] != 0.0:
+        u += p[C_KV] * mem[M_PULSE] * math.exp(-0.5 * dt / tau)
+        mem[M_PULSE] *= math.exp(-dt / tau)
+    return u
+
+
+@njit(cache=True, error_model="numpy")
+def compensated(params):
+    """True if any compensation of the parameter rows (2, NPAR) is on."""
+    for a in range(params.shape[0]):
+        for i in COMPENSATION_INDEX:
+            if params[a, i] != 0.0:
+                return True
+    return False
 
 
 @njit(cache=True, error_model="numpy")
@@ -434,6 +567,11 @@ def simulate(
         valve current, flow-limit flag, friction mode). Without it (the default) the
         kernel compiles without the branch: the states cost nothing unless asked for.
 
+    With compensations on (``COMPENSATION_PARAMETERS``), their memory (direction of the
+    command, backlash offset, pulse) starts settled at each call, as if the command had
+    moved at its first step's velocity since long: a chunked run restarts it at each
+    chunk (exact when no reversal lies within a quadrant time constant of a chunk start).
+
     Returns
     -------
     n : int
@@ -457,6 +595,17 @@ def simulate(
     n_max = out.shape[1]
     status = RUNNING
     events = 0
+    comp = compensated(params)
+    ux = uy = dxc = dyc = 0.0
+    ccc, ccc_i = cx[CCC], cx[CCC_I]
+    integral = 0.0  # of the contour error, in s (cross-coupling)
+    mem = np.zeros((2, NMEMORY))
+    normal = np.zeros(2)  # unit normal of the commanded path (cross-coupling)
+    if comp:
+        v0x = (grid_cmd[0, 2] - grid_cmd[0, 0]) / dt
+        v0y = (grid_cmd[1, 2] - grid_cmd[1, 0]) / dt
+        _start_memory(cx, mem[0], v0x)
+        _start_memory(cy, mem[1], v0y)
     k = k0
     while True:
         t = k * dt
@@ -497,19 +646,34 @@ def simulate(
             break
         t_next = k * dt
         j = 2 * (k - 1 - k0)
+        if comp:  # the digital controller, once per grid step
+            vx_c = (grid_cmd[0, j + 2] - grid_cmd[0, j]) / dt
+            vy_c = (grid_cmd[1, j + 2] - grid_cmd[1, j]) / dt
+            ux = _compensation_current(cx, mem[0], vx_c, dt)
+            uy = _compensation_current(cy, mem[1], vy_c, dt)
+            if ccc != 0.0 or ccc_i != 0.0:
+                speed = math.hypot(vx_c, vy_c)
+                if speed > MOVING:
+                    normal[0], normal[1] = -vy_c / speed, vx_c / speed
+                contour_error = normal[0] * (xc - px) + normal[1] * (yc - py)
+                integral += contour_error * dt
+                correction = ccc * contour_error + ccc_i * integral
+                dxc = correction * normal[0]
+                dyc = correction * normal[1]
         # Fast path: both axes in one step (two independent chains the CPU overlaps), when
         # the step needs no sub-steps, holds no corner and no friction event.
         if substeps == 1 and (next_break >= nb or breaks[next_break] >= t_next - 1e-12):
-            sx_new = _rk4(dt, sx, mx, cx, grid_cmd[0, j], grid_cmd[0, j + 1], grid_cmd[0, j + 2])
-            sy_new = _rk4(dt, sy, my, cy, grid_cmd[1, j], grid_cmd[1, j + 1], grid_cmd[1, j + 2])
+            gx, gy = grid_cmd[0], grid_cmd[1]
+            sx_new = _rk4(dt, sx, mx, cx, gx[j] + dxc, gx[j + 1] + dxc, gx[j + 2] + dxc, ux)
+            sy_new = _rk4(dt, sy, my, cy, gy[j] + dyc, gy[j + 1] + dyc, gy[j + 2] + dyc, uy)
             if _event(sx_new, mx, cx) <= 0.0 and _event(sy_new, my, cy) <= 0.0:
                 sx, sy = sx_new, sy_new
                 continue
         sx, mx, ev_x = _advance(
-            t, t_next, sx, mx, cx, ct, cvx, cur_x, breaks, grid_cmd[0], k - 1 - k0, h_max
+            t, t_next, sx, mx, cx, ct, cvx, cur_x, breaks, grid_cmd[0], k - 1 - k0, h_max, ux, dxc
         )
         sy, my, ev_y = _advance(
-            t, t_next, sy, my, cy, ct, cvy, cur_y, breaks, grid_cmd[1], k - 1 - k0, h_max
+            t, t_next, sy, my, cy, ct, cvy, cur_y, breaks, grid_cmd[1], k - 1 - k0, h_max, uy, dyc
         )
         while next_break < nb and breaks[next_break] <= t_next + 1e-12:
             next_break += 1
