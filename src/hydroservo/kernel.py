@@ -494,6 +494,18 @@ def _compensation_current(p, mem, v, dt):
 
 
 @njit(cache=True, error_model="numpy")
+def _nearest_command_step(grid_cmd, i, ex, ey, vx, vy, dt):
+    """The grid step of the command nearest the tool: the tool lags the command at step i
+    by the tracking error (ex, ey) (in); its component along the command's velocity
+    (vx, vy) (in/s), over the speed, is the lag in steps (docs/model.md section 12)."""
+    speed = math.hypot(vx, vy)
+    if speed <= MOVING:
+        return i
+    lag = (ex * vx + ey * vy) / (speed * speed * dt)
+    return i - int(min(max(lag + 0.5, 0.0), float(i)))
+
+
+@njit(cache=True, error_model="numpy")
 def compensated(params):
     """True if any compensation of the parameter rows (2, NPAR) is on."""
     for a in range(params.shape[0]):
@@ -652,10 +664,13 @@ def simulate(
             ux = _compensation_current(cx, mem[0], vx_c, dt)
             uy = _compensation_current(cy, mem[1], vy_c, dt)
             if ccc != 0.0 or ccc_i != 0.0:
-                speed = math.hypot(vx_c, vy_c)
-                if speed > MOVING:
-                    normal[0], normal[1] = -vy_c / speed, vx_c / speed
-                contour_error = normal[0] * (xc - px) + normal[1] * (yc - py)
+                r = _nearest_command_step(grid_cmd, i, xc - px, yc - py, vx_c, vy_c, dt)
+                rx, ry = grid_cmd[0, 2 * r], grid_cmd[1, 2 * r]
+                tx, ty = grid_cmd[0, 2 * r + 2] - rx, grid_cmd[1, 2 * r + 2] - ry
+                length = math.hypot(tx, ty)
+                if length > MOVING * dt:
+                    normal[0], normal[1] = -ty / length, tx / length
+                contour_error = normal[0] * (rx - px) + normal[1] * (ry - py)
                 integral += contour_error * dt
                 correction = ccc * contour_error + ccc_i * integral
                 dxc = correction * normal[0]
