@@ -1,0 +1,116 @@
+"""The controller's compensations (docs/model.md section 12): limiting and analytic checks."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import hydroservo as hs
+from hydroservo import kernel
+from hydroservo.command import CommandTable
+from hydroservo.errors import InputError
+
+MISMATCHED = "tests/data/mismatched_axes.toml"
+RAMP_V = 0.4  # in/s
+
+
+def _design(**keys):
+    return hs.Design(**{**hs.load_design("B").as_dict(), **keys})
+
+
+def _reversal_command():
+    """x ramps out at 0.4 in/s for 0.3 s and back; y stays."""
+    t = np.array([0.0, 0.3, 0.6])
+    return CommandTable(t, np.array([0.0, RAMP_V * 0.3, 0.0]), np.zeros(3))
+
+
+def _lag(machine, design):
+    s, status = hs.Simulation(machine).follow(design, _reversal_command(), 0.6)
+    assert status == "time limit reached"
+    return s, s["xc"] - s["x"]
+
+
+def test_off_by_default_and_the_paper_design_is_unchanged():
+    design = hs.load_design("B")
+    assert design.compensations == {} and set(design.as_dict()) == set(hs.DESIGN_KEYS)
+    rows = kernel.parameter_rows(design, hs.load_machine())
+    assert not kernel.compensated(rows)
+    assert np.all(rows[:, kernel.COMPENSATION_INDEX] == 0.0)
+
+
+def test_ideal_velocity_feedforward_removes_the_ramp_lag_on_the_linear_machine():
+    s, lag = _lag("linear", _design())
+    _, lag_ff = _lag("linear", _design(FF1=1.0))
+    k = np.searchsorted(s["t"], 0.29)  # late on the outward ramp
+    p = kernel.parameter_rows(_design(), hs.load_machine("linear"))[0]
+    y, _ = kernel.steady_state(p, RAMP_V, 0.0)
+    assert lag[k] == pytest.approx(y[kernel.EF], rel=1e-3)  # the analytic e_ss, ~5.4 mil
+    assert abs(lag_ff[k]) < 1e-3 * abs(lag[k])
+    # half the feedforward leaves half the lag (linear)
+    _, lag_half = _lag("linear", _design(FF1=0.5))
+    assert lag_half[k] == pytest.approx(0.5 * lag[k], rel=1e-2)
+
+
+def test_backlash_compensation_of_the_lost_motion_cuts_the_reversal_error_without_friction():
+    paper = hs.load_machine("paper")
+    frictionless = paper.model_copy(
+        update={"x": paper.x.replace(TF=0.0), "y": paper.y.replace(TF=0.0)}
+    )
+    lost_motion = 2.0 * paper.x.thetaD * paper.x.KG  # in, at the slide
+    s, lag = _lag(frictionless, _design())
+    _, lag_bc = _lag(frictionless, _design(backlash_in=lost_motion))
+    after = (s["t"] > 0.3) & (s["t"] < 0.45)
+    cut = 1.0 - np.abs(lag_bc[after]).max() / np.abs(lag[after]).max()
+    assert cut >= 0.4  # measured 0.51
+
+
+def test_cross_coupling_with_zero_gain_is_independent_axes():
+    sim = hs.Simulation(MISMATCHED)
+    plain = sim.run(_design(FF1=0.3))
+    tiny = sim.run(_design(FF1=0.3, ccc_gain=1e-12))
+    assert kernel.compensated(sim.parameters(_design(ccc_gain=1e-12)))
+    np.testing.assert_allclose(tiny.trace.x, plain.trace.x, rtol=0, atol=1e-12)
+    assert tiny.index == pytest.approx(plain.index, rel=1e-9)
+
+
+def test_mismatched_machine_y_lags_20_percent_more():
+    rows = kernel.parameter_rows(_design(), hs.load_machine(MISMATCHED))
+    ex = kernel.steady_state(rows[0], RAMP_V, 0.0)[0][kernel.EF]
+    ey = kernel.steady_state(rows[1], RAMP_V, 0.0)[0][kernel.EF]
+    assert ey / ex == pytest.approx(1.2, abs=0.005)
+
+
+def test_cross_coupling_cuts_the_path_error_of_mismatched_axes_and_converges_in_dt():
+    sim = hs.Simulation(MISMATCHED)
+    independent = sim.run(_design())
+    coupled = sim.run(_design(ccc_gain=0.3))
+    assert coupled.completed
+    assert coupled.max_abs_error < 0.8 * independent.max_abs_error  # measured -29 %
+    fine = sim.with_dt(sim.dt / 4).run(_design(ccc_gain=0.3))
+    assert fine.max_abs_error == pytest.approx(coupled.max_abs_error, rel=0.01)
+    assert fine.index == pytest.approx(coupled.index, rel=0.01)
+
+
+@pytest.mark.parametrize(
+    "keys, words",
+    [
+        ({"quadrant_gain_s": 0.01}, "quadrant_tau_s"),
+        ({"backlash_in": -0.001}, "backlash_in"),
+        ({"FF1": True}, "FF1"),
+    ],
+)
+def test_bad_compensation_keys_are_clear_errors(keys, words):
+    with pytest.raises(InputError, match=words):
+        hs.Design.from_mapping({**hs.load_design("B").as_dict(), **keys})
+
+
+def test_feedforward_run_converges_in_dt():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = hs.Simulation()
+        design = _design(FF1=0.5)
+        coarse, fine = sim.run(design), sim.with_dt(sim.dt / 4).run(design)
+    assert fine.max_abs_error == pytest.approx(coarse.max_abs_error, rel=0.01)
+    assert fine.index == pytest.approx(coarse.index, rel=0.01)
