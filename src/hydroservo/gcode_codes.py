@@ -5,11 +5,11 @@ interpreter, the block and the word), ``MOTIONS`` each motion mode to its motion
 interpreter, the block and the end point; it may return the final point).
 :class:`hydroservo.gcode.Interpreter` takes them as its class tables: a new code is a
 handler and a table entry. The handlers here set the modal state (motion mode, plane, feed
-mode, units, distance modes, path mode, coordinate system, tool offset), or work on the
-current point and the parameters without a motion of their own (G4, G10 L2/L20, G28/G30,
-G28.1/G30.1, G53, G80, G92-G92.3, M2/M30); the motions are in :mod:`hydroservo.gcode_motion`
-and :mod:`hydroservo.gcode_curves`, cutter compensation in
-:mod:`hydroservo.gcode_compensation`, M98/M99 in :mod:`hydroservo.gcode_flow`.
+mode, units, distance modes, path mode, coordinate system, tool offset), or act on the
+current point and the parameters: G4 (a hold), G10 L2/L20 and G92-G92.3 (offsets), G28/G30
+(rapids to the stored point) and G28.1/G30.1, G53, G80, M2/M30. The motion modes' motions
+are in :mod:`hydroservo.gcode_motion` and :mod:`hydroservo.gcode_curves`, cutter
+compensation in :mod:`hydroservo.gcode_compensation`, M98/M99 in :mod:`hydroservo.gcode_flow`.
 """
 
 from __future__ import annotations
