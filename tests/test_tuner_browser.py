@@ -328,8 +328,13 @@ def test_save_writes_a_toml_that_loads_back(page, server, tmp_path):
     assert _shown_design(page) == saved.as_dict()
 
 
+CIRCLE_TEXT_JS = "Bokeh.documents[0].get_model_by_name('hs-circle-figures').text"
+
+
 def test_optimize_shows_progress_and_moves_the_sliders(page):
     start_design, start_index = _shown_design(page), _shown_index(page)
+    page.wait_for_function(f"() => {CIRCLE_TEXT_JS}.startsWith('G_b =')", timeout=60_000)
+    start_circle = page.evaluate(CIRCLE_TEXT_JS)
     _type(page, ".hs-max-evals", "60")
     page.locator(".hs-optimize button").click()
     page.locator(".hs-optimized").wait_for(timeout=60_000)
@@ -345,6 +350,8 @@ def test_optimize_shows_progress_and_moves_the_sliders(page):
     assert index < start_index
     assert index == pytest.approx(hs.evaluate(design).index, rel=1e-12)
     assert hs.margins(design).meets_requirement
+    # the circular test follows the new design (in its worker process)
+    page.wait_for_function(f"(old) => {CIRCLE_TEXT_JS} !== old", arg=start_circle, timeout=60_000)
     _screenshot(page, "tuner-optimized.png")
 
 
