@@ -7,7 +7,8 @@ from its system path. Without Playwright or Chromium these tests are skipped, ex
 
 The page's document arrives over the websocket after the HTML loads, so every test waits
 for the plots; Panel's widgets live in shadow roots, which Playwright's CSS locators
-pierce. Screenshots go to ``docs/screenshots/`` (the README shows them).
+pierce. Screenshots go to ``$HYDROSERVO_SCREENSHOTS`` (``docs/screenshots/`` for the
+README), else to a temporary folder.
 
 Slow: 25-40 s here with the machine shared (loading Panel's scripts into the browser and
 the server's start take most of it).
@@ -22,6 +23,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -34,7 +36,11 @@ from hydroservo.design import DESIGN_KEYS
 
 pytestmark = pytest.mark.slow
 
-SCREENSHOTS = Path(__file__).resolve().parent.parent / "docs" / "screenshots"
+# The README's screenshots are made by this run with HYDROSERVO_SCREENSHOTS=docs/screenshots;
+# otherwise they go to a temporary folder (the tree stays as checked out).
+SCREENSHOTS = Path(
+    os.environ.get("HYDROSERVO_SCREENSHOTS") or tempfile.mkdtemp(prefix="tuner-screenshots-")
+)
 STARTUP_LIMIT_S = 15.0  # the acceptance: the page is served within 15 s
 VIEWPORT = {"width": 1500, "height": 1000}
 LATENCY_MOVES = 20
