@@ -114,3 +114,51 @@ def test_feedforward_run_converges_in_dt():
         coarse, fine = sim.run(design), sim.with_dt(sim.dt / 4).run(design)
     assert fine.max_abs_error == pytest.approx(coarse.max_abs_error, rel=0.01)
     assert fine.index == pytest.approx(coarse.index, rel=0.01)
+
+
+def _largest_error(ev):
+    return ev.max_abs_error * 1e3
+
+
+def test_the_optimizer_tunes_compensations_with_the_design_held():
+    from hydroservo.optimize import optimize
+    from hydroservo.stability import StabilityRequirement
+
+    start = hs.load_design("B")
+    fixed = {k: (v, v) for k, v in start.as_dict().items()}
+    result = optimize(
+        start,
+        "nelder-mead",
+        bounds=fixed,
+        compensations=("ff",),
+        objective=_largest_error,
+        stability=StabilityRequirement(enabled=False),
+        max_evals=60,
+    )
+    assert result.success and set(result.names) == {*hs.DESIGN_KEYS, "FF1", "FF2"}
+    best = result.design
+    assert best.K1 == start.K1 and best.compensations  # the gains moved, B did not
+    assert result.fun < hs.Simulation().run(start).max_abs_error * 1e3
+
+
+def test_cli_options_are_checked_before_anything_is_written(cli, tmp_path):
+    run = cli("optimize", "--design", "B", "--options", "ff,warp", "--out", tmp_path / "o")
+    assert run.returncode == 2 and "--options" in run.stderr and "warp" in run.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def _largest_spike(**keys):
+    from hydroservo.circle.figures import reversal_spikes
+    from hydroservo.circle.result import simulate_circular_test
+
+    test = simulate_circular_test(_design(**keys), "paper")
+    return max(abs(s["height_in"]) for run in test.runs for s in reversal_spikes(run))
+
+
+def test_backlash_and_quadrant_compensation_cut_the_circular_tests_reversal_spikes():
+    lost = 2 * hs.load_machine().x.thetaD * hs.load_machine().x.KG
+    none = _largest_spike()
+    backlash = _largest_spike(backlash_in=0.9 * lost, backlash_ramp_s=0.12)
+    quadrant = _largest_spike(quadrant_gain_s=0.08, quadrant_tau_s=0.2)
+    assert backlash <= 0.3 * none  # measured: 0.531 -> 0.114 mil, 79 % cut
+    assert quadrant <= 0.5 * none  # measured: 0.233 mil, 56 % cut

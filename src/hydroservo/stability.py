@@ -229,6 +229,10 @@ def _motor_polynomials(m: AxisMachine, d: Design, spring: bool):
 def loop_polynomials(axis: AxisMachine, design: Design, spring: bool = False):
     """Numerator and denominator polynomials of the open loops Lv and Lp of one axis.
 
+    With cross-coupled contour control on (docs/model.md section 12), Lp is the loop
+    across the path, ``Lp*(1 + Kc + Ki/s)`` (an axis that carries the whole normal: the
+    worst case); feedforward, backlash and quadrant compensation leave the loops alone.
+
     Returns
     -------
     (num_v, den_v), (num_p, den_p) : tuples of ndarray
@@ -241,6 +245,10 @@ def loop_polynomials(axis: AxisMachine, design: Design, spring: bool = False):
     lv = (m.K5 * pm(f_num, num_wm), pm(f_den, den))
     inner_den = np.polyadd(pm(f_den, den), m.K5 * pm(f_num, num_wm))
     lp = (d.K1 * m.KG * pm(f_num, num_wl), pm(pm([m.Trf, 1.0], inner_den), [1.0, 0.0]))
+    if d.ccc_integral_per_s > 0.0:  # cross-coupling: the loop across the path (section 12)
+        lp = (pm(lp[0], [1.0 + d.ccc_gain, d.ccc_integral_per_s]), pm(lp[1], [1.0, 0.0]))
+    elif d.ccc_gain > 0.0:
+        lp = ((1.0 + d.ccc_gain) * lp[0], lp[1])
     return lv, lp
 
 

@@ -64,6 +64,12 @@ def optimize(
         help="Bounds of one parameter, KEY=LOW:HIGH (repeatable; default a factor 10 either way).",
     ),
     bound_factor: float = typer.Option(10.0, help="Default bound factor around the start."),
+    compensations: str | None = typer.Option(
+        None,
+        "--options",
+        help="Also tune the controller's compensations, comma-separated: ff (FF1, FF2), "
+        "backlash, quadrant, ccc (docs/model.md section 12).",
+    ),
     no_stability: bool = typer.Option(
         False, "--no-stability", metavar=FLAG, help="Switch the margin constraint off."
     ),
@@ -93,12 +99,13 @@ def optimize(
     ),
     max_time: float | None = MaxTimeOption,
 ):
-    """Tune K1, T1, T2, K3, Lm to minimise the index under the stability constraint."""
+    """Tune K1, T1, T2, K3, Lm (and with --options the compensations) to minimise the index
+    under the stability constraint."""
     max_time_option(max_time)
     from ..evaluate import Simulation
     from ..optimize import METHODS, MIN_EVALS
     from ..optimize import optimize as run_optimize
-    from ..optimize.space import ParameterSpace, parse_bounds
+    from ..optimize.space import ParameterSpace, parse_bounds, parse_options
     from ..runfolder import RunFolder
 
     given = given_options(ctx)
@@ -107,6 +114,7 @@ def optimize(
         "max_evals": max_evals,
         "seed": seed,
         "bound_factor": bound_factor,
+        "options": compensations,
         "no_stability": no_stability,
         "gm_min": gm_min,
         "pm_min": pm_min,
@@ -150,6 +158,7 @@ def optimize(
     if not (options.positive(v["bound_factor"], "--bound-factor") > 1):
         raise InputError(f"--bound-factor: must be a number > 1, got {v['bound_factor']!r}")
     stability = _stability_option(v["no_stability"], v["gm_min"], v["pm_min"])
+    tuned = parse_options(v["options"])
     step = time_step_option(v["dt"])
     options.workers(workers, "--workers")
     options.scheduler(scheduler, "--scheduler")
@@ -199,6 +208,7 @@ def optimize(
             index=v["index"],
             bounds=bounds,
             bound_factor=v["bound_factor"],
+            compensations=tuned,
             stability=stability,
             max_evals=v["max_evals"],
             seed=v["seed"],

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,6 +22,7 @@ from .. import options
 from ..design import Design, as_design
 from ..errors import InputError
 from ..evaluate import DEFAULT_DT, Evaluation, Simulation
+from ..machine import load_machine
 from ..progress import ProgressCallback
 from ..runfolder import source_label
 from ..stability import StabilityRequirement, margins
@@ -31,7 +32,7 @@ from .methods.hill_climb import HillClimbSettings
 from .methods.scipy_methods import ScipySettings
 from .problem import Problem, SimulationLike, Trial, index_objective
 from .result import OptimizationResult
-from .space import ParameterSpace, parse_bounds
+from .space import ParameterSpace, compensation_extra, parse_bounds, parse_options
 
 if TYPE_CHECKING:
     from ..runfolder import RunFolder
@@ -181,6 +182,7 @@ def optimize(
     dt: float = DEFAULT_DT,
     bounds: Mapping[str, tuple[float, float]] | None = None,
     bound_factor: float = 10.0,
+    compensations: Sequence[str] = (),
     stability: StabilityRequirement | None = DEFAULT_STABILITY,
     max_evals: int = 2000,
     seed: int | None = 0,
@@ -215,6 +217,10 @@ def optimize(
         and ``index`` only name in run.json where its inputs came from).
     bounds : mapping, optional
         ``{key: (low, high)}`` per design parameter; others get ``bound_factor`` either way.
+    compensations : sequence of str, optional
+        The controller's compensations to tune too (``design.COMPENSATION_OPTIONS``:
+        ``ff``, ``backlash``, ``quadrant``, ``ccc``; docs/model.md section 12), as extra
+        linear coordinates (``space.compensation_extra``); not with ``space``.
     stability : StabilityRequirement or None
         Margins every reported optimum must meet (default 6 dB, 45 deg on both loops);
         None or ``StabilityRequirement(enabled=False)`` switches the constraint off.
@@ -271,7 +277,7 @@ def optimize(
             f"settings: {method} takes {optimizer.settings_type.__name__}, "
             f"got {type(settings).__name__}"
         )
-    if space is not None and (start is not None or bounds is not None):
+    if space is not None and (start is not None or bounds is not None or compensations):
         raise InputError(
             "optimize: give a start design (and bounds) or a ParameterSpace, "
             "not both (the space holds its start and bounds)"
@@ -279,7 +285,15 @@ def optimize(
     if space is None:
         if start is None:
             raise InputError("optimize: give a start design or a ParameterSpace")
-        space = ParameterSpace.around(as_design(start), bounds, bound_factor)
+        start = as_design(start)
+        tuned = compensation_extra(
+            parse_options(",".join(compensations)),
+            start,
+            simulation.machine
+            if simulation is not None
+            else (machine if hasattr(machine, "axes") else load_machine(machine)),
+        )
+        space = ParameterSpace.around(start, bounds, bound_factor, tuned)
         given_bounds, factor = dict(bounds or {}), bound_factor
     else:
         given_bounds, factor = None, None
@@ -351,8 +365,8 @@ def _result(
     for trial in problem.best_feasible()[:VERIFY_CANDIDATES]:
         u = np.asarray(trial.u)
         command = (
-            problem.command_builder(problem.space.design(u), problem.space.extras(u))
-            if problem.space.extra
+            problem.command_builder(problem.space.design(u), problem.space.command_extras(u))
+            if problem.space.command_extra
             else None
         )
         dt_check = verify_time_step(problem.space.design(u), simulation, objective, command)

@@ -226,8 +226,8 @@ class Problem:
             slack = self.slack(u)
             design = self.space.design(u)
             command = None
-            if self.space.extra:
-                command = self.command_builder(design, self.space.extras(u))
+            if self.space.command_extra:
+                command = self.command_builder(design, self.space.command_extras(u))
             ev = self.simulation.run(design, command)
             value = float(self.objective(ev)) if ev.completed else math.inf
             met = bool(np.all(slack >= 0.0))

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from ..design import DESIGN_KEYS, Design
+from ..design import COMPENSATION_KEYS, DESIGN_KEYS, Design
 from ..files import json_ready
 
 __all__ = ["OptimizationResult", "RESULT_FILE", "BEST_FILE"]
@@ -66,9 +66,12 @@ class OptimizationResult(OptimizeResult):
 
     @property
     def design(self) -> Design | None:
-        """The optimum's design (the extra parameters left out), or None."""
+        """The optimum's design with its compensations (other extra parameters left out),
+        or None."""
         p = self.parameters
-        return None if p is None else Design(**{k: p[k] for k in DESIGN_KEYS})
+        if p is None:
+            return None
+        return Design(**{k: p[k] for k in (*DESIGN_KEYS, *COMPENSATION_KEYS) if k in p})
 
     def __repr__(self) -> str:
         if self.get("x") is None:

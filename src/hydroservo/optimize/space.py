@@ -1,7 +1,10 @@
 """The search space: the design parameters in log-scaled coordinates with bounds.
 
 u_i = ln(p_i / p_i,start): the parameters span six orders of magnitude, so steps are
-relative. Bounds default to a factor 10 either way of the start.
+relative. Bounds default to a factor 10 either way of the start. Extra parameters are
+linear coordinates; those named in ``design.COMPENSATION_KEYS`` (``--options
+ff,backlash,quadrant,ccc``, :func:`compensation_extra`) are the controller's compensations
+and go into the design, the others to a command builder.
 """
 
 from __future__ import annotations
@@ -12,12 +15,57 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..design import DESIGN_KEYS, Design
+from ..design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
 from ..errors import InputError
 
-__all__ = ["ParameterSpace", "parse_bounds"]
+__all__ = ["ParameterSpace", "parse_bounds", "parse_options", "compensation_extra"]
 
 DEFAULT_FACTOR = 10.0
+
+# (start when off, low, high) of each compensation key in the searched space; the backlash
+# compensation's bounds are fractions of the machine's lost motion 2*thetaD*KG (x axis).
+COMPENSATION_RANGES = {
+    "FF1": (0.0, 0.0, 1.2),
+    "FF2": (0.0, -2.0, 2.0),
+    "backlash_in": (0.0, 0.0, 1.5),  # x lost motion
+    "backlash_ramp_s": (0.05, 0.0, 0.3),
+    "quadrant_gain_s": (0.0, 0.0, 0.3),
+    "quadrant_tau_s": (0.05, 0.002, 0.3),
+    "ccc_gain": (0.0, 0.0, 1.0),
+    "ccc_integral_per_s": (0.0, 0.0, 50.0),
+}
+
+
+def parse_options(text: str | None) -> tuple[str, ...]:
+    """``"ff,ccc"`` -> ``("ff", "ccc")`` (CLI ``--options``); unknown names raise InputError."""
+    names = tuple(n.strip() for n in (text or "").split(",") if n.strip())
+    for name in names:
+        if name not in COMPENSATION_OPTIONS:
+            raise InputError(
+                f"--options: unknown compensation '{name}' "
+                f"(known: {', '.join(COMPENSATION_OPTIONS)})"
+            )
+    return tuple(dict.fromkeys(names))
+
+
+def compensation_extra(
+    options, start: Design, machine=None
+) -> dict[str, tuple[float, float, float]]:
+    """The extra parameters (start, low, high) that tune the compensations ``options``.
+
+    Each starts at the start design's value when it is on there, else off (``ramp`` and
+    ``tau`` at 0.05 s); ``backlash_in`` spans 0 .. 1.5 times the machine's lost motion.
+    """
+    lost = 2.0 * machine.x.thetaD * machine.x.KG if machine is not None else 0.004
+    extra = {}
+    for option in options:
+        for key in COMPENSATION_OPTIONS[option]:
+            off, low, high = COMPENSATION_RANGES[key]
+            if key == "backlash_in":
+                low, high = low * lost, high * lost
+            value = float(getattr(start, key)) or off
+            extra[key] = (min(max(value, low), high), low, high)
+    return extra
 
 
 def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
@@ -92,17 +140,30 @@ class ParameterSpace:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """Parameter names in coordinate order (the design keys, then the extra ones)."""
-        return (*DESIGN_KEYS, *(name for name, _ in self.extra))
+        """Parameter names: the design keys, the start's compensations that stay fixed,
+        then the extra ones (the coordinates: the design keys and the extra ones)."""
+        return tuple(self.parameters(np.zeros(self.dimension)))
 
     def extras(self, u: np.ndarray) -> dict[str, float]:
         """Values of the extra parameters at u (start value + coordinate)."""
         n = len(DESIGN_KEYS)
         return {name: float(start + u[n + i]) for i, (name, start) in enumerate(self.extra)}
 
+    @property
+    def command_extra(self) -> bool:
+        """True if some extra parameter is for a command builder (not a compensation)."""
+        return any(name not in COMPENSATION_KEYS for name, _ in self.extra)
+
+    def command_extras(self, u: np.ndarray) -> dict[str, float]:
+        """The extra parameters at u that a command builder takes (not compensations)."""
+        return {k: v for k, v in self.extras(u).items() if k not in COMPENSATION_KEYS}
+
     def parameters(self, u: np.ndarray) -> dict[str, float]:
         """Every parameter's value at u, in :attr:`names` order (own units)."""
-        return {**self.design(u).as_dict(), **self.extras(u)}
+        design = self.design(u)
+        extras = self.extras(u)
+        fixed = {k: v for k, v in design.compensations.items() if k not in extras}
+        return {**{k: float(getattr(design, k)) for k in DESIGN_KEYS}, **fixed, **extras}
 
     def values(self, u: np.ndarray) -> np.ndarray:
         """The parameter values at u as an array in :attr:`names` order."""
@@ -165,9 +226,13 @@ class ParameterSpace:
         return cls(start, lower, upper, tuple(extras))
 
     def design(self, u: np.ndarray) -> Design:
-        """The design at scaled coordinates u."""
+        """The design at scaled coordinates u (with the start's compensations, and those
+        the extra coordinates tune)."""
         values = self.start.as_array() * np.exp(np.asarray(u, dtype=float)[: len(DESIGN_KEYS)])
-        return Design(**dict(zip(DESIGN_KEYS, map(float, values))))
+        tuned = {k: v for k, v in self.extras(u).items() if k in COMPENSATION_KEYS}
+        return Design(
+            **dict(zip(DESIGN_KEYS, map(float, values))), **{**self.start.compensations, **tuned}
+        )
 
     def coordinates(self, design: Design) -> np.ndarray:
         """Scaled coordinates of a design."""
