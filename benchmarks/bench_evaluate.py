@@ -1,66 +1,256 @@
-"""Time ``evaluate`` (design A, default accuracy) against a solve_ivp implementation.
+"""Time ``Simulation.run`` (designs A and B, default accuracy): the compiled scoring pass
+against the reference path, and ``evaluate`` against a solve_ivp implementation.
 
-Run: python benchmarks/bench_evaluate.py [--repeat N]
+Run: python benchmarks/bench_evaluate.py [--calls N] [--base COMMIT] [--reference-runs N]
 
-Both run in this process on one core. The JIT is warmed first; the numba time is the
-best mean over batches of N evaluations, the solve_ivp time the best of a few runs.
-Also prints the two indices, so the speed is compared at matching accuracy.
+Everything runs in this process on one core, warm (the JIT compiled or loaded first). A
+time is the best single call of N (the machine is shared: the best call is the one no
+other process interrupted).
+
+- ``fused``: ``Simulation.run(design)``, the samples scored in one compiled pass
+  (``hydroservo.scoring``);
+- ``reference``: ``Simulation.run(design, fused=False)``, the same steps one by one from
+  Python, as ``run`` did before that pass; with ``--base COMMIT`` (default: the commit
+  before it, when git has it) its path error, index and peak search are that commit's
+  own modules, loaded from git into this process: the code path as it was, beside the
+  new one;
+- the parts of a fused run: the kernel alone, the scoring pass (path error, index) and
+  the Python around them;
+- ``+ peaks``: a run and then its peaks and max |e_p| (the optimizers' figures).
+
+Both paths' results are compared too (index, terms, peaks: they must be identical).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
+import math
 import os
+import subprocess
 import sys
+import tempfile
 import time
+import warnings
 
 sys.path.insert(0, os.path.dirname(__file__))
 
+import numpy as np
+
 import hydroservo as hs
+from hydroservo import kernel, scoring
+from hydroservo.index import integrate_index
+from hydroservo.path_error import path_errors
 from reference_solve_ivp import evaluate_reference
 
+evaluate_module = importlib.import_module("hydroservo.evaluate")
 
-def best_mean(fn, repeat: int, batches: int = 5) -> float:
-    best = float("inf")
-    for _ in range(batches):
+# The last commit before the compiled scoring pass (and the path error read by element).
+BASE_COMMIT = "7833d43"
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def best_call(fn, calls: int) -> float:
+    """The shortest of ``calls`` calls of ``fn``, s."""
+    best = math.inf
+    for _ in range(calls):
         start = time.perf_counter()
-        for _ in range(repeat):
-            fn()
-        best = min(best, (time.perf_counter() - start) / repeat)
+        fn()
+        best = min(best, time.perf_counter() - start)
     return best
+
+
+def _load_base_module(commit: str, name: str, folder: str, renames: dict[str, str]):
+    """``hydroservo/<name>.py`` of ``commit`` as module ``hydroservo._base_<name>``."""
+    source = subprocess.run(
+        ["git", "-C", REPO, "show", f"{commit}:src/hydroservo/{name}.py"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    for old, new in renames.items():
+        source = source.replace(old, new)
+    path = os.path.join(folder, f"_base_{name}.py")
+    with open(path, "w") as f:
+        f.write(source)
+    spec = importlib.util.spec_from_file_location(f"hydroservo._base_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def use_base(commit: str, folder: str) -> bool:
+    """Point the reference path (``fused=False``) at ``commit``'s path error, index and
+    peak search; False (and a line saying why) if git cannot give them."""
+    try:
+        old_path_error = _load_base_module(commit, "path_error", folder, {})
+        old_index = _load_base_module(commit, "index", folder, {})
+        old_peaks = _load_base_module(
+            commit, "peaks", folder, {"from .path_error import": "from ._base_path_error import"}
+        )
+    except (OSError, subprocess.CalledProcessError) as error:
+        print(f"  (no base {commit}: {error}; the reference is this tree's fused=False)")
+        return False
+    evaluate_module.path_errors = old_path_error.path_errors
+    evaluate_module.integrate_index = old_index.integrate_index
+    evaluate_module.window_peaks_reference = old_peaks.window_peaks
+    return True
+
+
+def parts(sim, design, calls: int) -> dict[str, float]:
+    """The best times (s) of a fused run's kernel and scoring pass, called alone."""
+    params = sim.parameters(design)
+    y0, modes = sim.initial_state(params)
+    substeps = sim.substeps(design, params)
+    out = np.empty((kernel.NOUT, sim._n_max))
+
+    def simulate():
+        return kernel.simulate(
+            params,
+            y0.copy(),
+            modes.copy(),
+            sim._command_t,
+            sim._command_xy,
+            sim._grid_command,
+            sim._breaks,
+            sim.dt,
+            substeps,
+            sim.time_limit,
+            sim._finish,
+            evaluate_module.MAX_DEVIATION,
+            out,
+            0,
+            -1,
+        )
+
+    n = simulate()[0]
+    t, x, y, vx, vy = (out[kernel.OUTPUT_NAMES.index(k), :n] for k in ("t", "x", "y", "vx", "vy"))
+    derived = np.empty((6, n))
+    err, xd, yd, vxd, vyd, sd = derived
+    seg = np.empty(n, dtype=np.int64)
+    terms = np.empty(4)
+    constants = (sim._geometry, sim._seg_t0, sim._pass_start, sim._counted, sim._rapids)
+    outputs = (err, xd, yd, vxd, vyd, seg, sd, terms)
+
+    def score():
+        return scoring.score_run(
+            t,
+            x,
+            y,
+            vx,
+            vy,
+            *constants,
+            sim._finish,
+            True,
+            True,
+            sim._sides,
+            sim._windows,
+            sim._weights,
+            *outputs,
+        )
+
+    score()
+    t_f = score()
+
+    def path_error():
+        path_errors(x, y, sim._geometry, err, xd, yd, vxd, vyd, seg, sd)
+
+    def index():
+        integrate_index(
+            t,
+            err,
+            xd,
+            vx,
+            vy,
+            vxd,
+            vyd,
+            n,
+            t_f,
+            sim._seg_t0,
+            sim._sides,
+            sim._counted,
+            sim._windows,
+            sim._weights,
+            terms,
+        )
+
+    return {
+        "kernel": best_call(simulate, calls),
+        "score": best_call(score, calls),
+        "path error": best_call(path_error, calls),
+        "index": best_call(index, calls),
+        "samples": n,
+    }
+
+
+def same_results(a, b) -> bool:
+    same = a.index == b.index and a.terms == b.terms and a.t_f == b.t_f
+    same &= np.array_equal(a.peaks(), b.peaks(), equal_nan=True)
+    same &= a.max_abs_error == b.max_abs_error and a.goal_metrics() == b.goal_metrics()
+    return bool(same and np.array_equal(a.trace.path_error, b.trace.path_error))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeat", type=int, default=200)
-    parser.add_argument("--reference-runs", type=int, default=2)
+    parser.add_argument("--calls", type=int, default=2000, help="calls per time (best)")
+    parser.add_argument("--base", default=BASE_COMMIT, help="commit of the reference path")
+    parser.add_argument("--no-base", action="store_true", help="reference: this tree")
+    parser.add_argument("--reference-runs", type=int, default=2, help="solve_ivp runs")
     args = parser.parse_args()
 
-    design = hs.load_design("A")
     sim = hs.Simulation()
-    sim.run(design).peaks()  # JIT warm-up (or cache load)
-    t_sim = best_mean(lambda: sim.run(design), args.repeat)
-    t_api = best_mean(lambda: hs.evaluate(design), args.repeat)
-    ev = sim.run(design)
+    print(f"paper contour, dt = {sim.dt:g} s, one core, best of {args.calls} calls, warm")
+    with tempfile.TemporaryDirectory() as folder:
+        based = not args.no_base and use_base(args.base, folder)
+        label = f"reference ({args.base})" if based else "reference (fused=False)"
+        for name in ("A", "B"):
+            design = hs.load_design(name)
+            for fused in (True, False):  # warm: compile or load every kernel
+                sim.run(design, fused=fused).peaks()
+            fused = sim.run(design)
+            reference = sim.run(design, fused=False)
 
+            def with_peaks(fused_pass, design=design):
+                ev = sim.run(design, fused=fused_pass)
+                ev.peaks()
+                return ev.max_abs_error
+
+            t_fused = best_call(lambda d=design: sim.run(d), args.calls)
+            t_ref = best_call(lambda d=design: sim.run(d, fused=False), args.calls)
+            t_fused_peaks = best_call(lambda: with_peaks(True), args.calls)
+            t_ref_peaks = best_call(lambda: with_peaks(False), args.calls)
+            p = parts(sim, design, args.calls)
+            rest = t_fused - p["kernel"] - p["score"]
+            print(f"design {name}: I = {fused.index:.6f}, {p['samples']} samples")
+            print(f"  Simulation.run  fused     : {t_fused * 1e3:7.3f} ms")
+            print(f"  Simulation.run  {label:<10}: {t_ref * 1e3:7.3f} ms")
+            print(f"  ratio reference / fused   : {t_ref / t_fused:7.2f}")
+            print(f"  + peaks, max|e_p|  fused  : {t_fused_peaks * 1e3:7.3f} ms")
+            print(f"  + peaks, max|e_p|  ref.   : {t_ref_peaks * 1e3:7.3f} ms")
+            print(f"  ratio                     : {t_ref_peaks / t_fused_peaks:7.2f}")
+            print(
+                f"  parts of a fused run: kernel {p['kernel'] * 1e3:.3f} ms, scoring pass "
+                f"{p['score'] * 1e3:.3f} ms (path error {p['path error'] * 1e3:.3f}, index "
+                f"{p['index'] * 1e3:.3f}), Python around them {rest * 1e3:.3f} ms"
+            )
+            print(f"  identical results: {same_results(fused, reference)}")
+
+    design = hs.load_design("A")
+    t_api = best_call(lambda: hs.evaluate(design), args.calls)
+    ev = sim.run(design)
     ref_times = []
     for _ in range(args.reference_runs):
         start = time.perf_counter()
-        ref_index, _ref_terms, ref_tf = evaluate_reference(design, sim)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ref_index, _ref_terms, ref_tf = evaluate_reference(design, sim)
         ref_times.append(time.perf_counter() - start)
     t_ref = min(ref_times)
-
-    print(f"design A, dt = {sim.dt:g} s, one core")
-    print(
-        f"  hydroservo Simulation.run : {t_sim * 1e3:8.3f} ms   "
-        f"I = {ev.index:.6f}  t_f = {ev.t_f:.5f}"
-    )
-    print(f"  hydroservo evaluate()     : {t_api * 1e3:8.3f} ms")
-    print(
-        f"  solve_ivp reference       : {t_ref * 1e3:8.1f} ms   "
-        f"I = {ref_index:.6f}  t_f = {ref_tf:.5f}"
-    )
-    print(f"  speed-up (reference / evaluate): {t_ref / t_api:8.0f}x")
+    print(f"design A: hydroservo evaluate() {t_api * 1e3:.3f} ms")
+    print(f"  solve_ivp reference: {t_ref * 1e3:.1f} ms, I = {ref_index:.6f}, t_f = {ref_tf:.5f}")
+    print(f"  speed-up (reference / evaluate): {t_ref / t_api:.0f}x")
     print(f"  index difference: {abs(ev.index - ref_index) / ref_index:.2e} (relative)")
 
 

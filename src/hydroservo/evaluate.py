@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from . import kernel, limits
+from . import kernel, limits, scoring
 from . import oscillation as osc
 from .command import CommandTable, load_command
 from .compilation import announce_compilation
@@ -27,7 +27,7 @@ from .linear import fastest_rate
 from .loaders import load_contour
 from .machine import Machine, load_machine
 from .path_error import path_errors
-from .peaks import held_span, window_peaks
+from .peaks import held_span, window_peaks, window_peaks_reference
 
 __all__ = ["Simulation", "Evaluation", "Trace", "evaluate", "DEFAULT_DT"]
 
@@ -226,6 +226,28 @@ def _goal_maxima(tr, t_end, contour, f4_window, f4_windows, goals, times=None) -
     return {k: max(goals[k], found[k]) for k in GOAL_NAMES}
 
 
+def _goal_maxima_fused(tr, t_end, contour, f4_window, f4_windows, goals, times=None):
+    """``_goal_maxima`` (its reference, step by step in numpy) in one compiled pass
+    (``scoring.goal_maxima``): the same arguments and, bit for bit, the same result."""
+    found = np.array([goals[k] for k in GOAL_NAMES], dtype=np.float64)
+    scoring.goal_maxima(
+        tr.t,
+        tr.path_error,
+        tr.vx,
+        tr.vy,
+        tr.vxd,
+        tr.vyd,
+        tr.xd if f4_window == "x" else tr.path_position,
+        float(t_end),
+        np.asarray(contour.times if times is None else times, dtype=np.float64),
+        contour.overshoot_sides,
+        contour.counted,
+        np.asarray(f4_windows, dtype=np.float64).reshape(-1, 2),
+        found,
+    )
+    return dict(zip(GOAL_NAMES, map(float, found)))
+
+
 @dataclass(frozen=True, eq=False)
 class Evaluation:
     """The result of one evaluation: the index, its terms, and the trace (frozen).
@@ -271,6 +293,10 @@ class Evaluation:
         contour's ``times``.
     peak_windows : tuple of PeakWindow or None
         The contour's peak windows on the run's clock (None: ``contour.peak_windows``).
+    fused : bool
+        Whether the run was scored in one compiled pass (``hydroservo.scoring``; its
+        peaks and goal metrics are found compiled too), or step by step in Python, the
+        reference path of ``Simulation.run(..., fused=False)``: the same results.
     summary : dict or None
         For a long run simulated in chunks (:class:`Simulation`, ``keep_trace``): the
         peaks, max |e_p|, goal metrics and end time, gathered chunk by chunk; ``trace``
@@ -294,6 +320,7 @@ class Evaluation:
     summary: Any = None
     segment_times: Any = None
     peak_windows: Any = None
+    fused: bool = True
 
     def __repr__(self) -> str:
         design = " ".join(f"{k}={v:.4g}" for k, v in self.design.as_dict().items())
@@ -325,13 +352,16 @@ class Evaluation:
         tr = self.trace
         t_end = self.t_end
         geometry = self.contour.geometry
+        if self.fused:  # the same cut to each window's samples, in the compiled search
+            args = (tr.t, tr.x, tr.y, tr.vx, tr.vy, tr.path_error, tr.seg, geometry)
+            return window_peaks(*args, windows, t_end)
         result = []
         for window in windows:
             end = t_end if window.end is None else window.end
             a = max(int(np.searchsorted(tr.t, window.start, side="left")) - 1, 0)
             b = min(int(np.searchsorted(tr.t, end, side="right")) + 1, len(tr.t))
             part = slice(a, b)
-            result += window_peaks(
+            result += window_peaks_reference(
                 tr.t[part],
                 tr.x[part],
                 tr.y[part],
@@ -396,7 +426,7 @@ class Evaluation:
         """
         if self.summary is not None:
             return dict(self.summary["goals"])
-        return _goal_maxima(
+        return (_goal_maxima_fused if self.fused else _goal_maxima)(
             self.trace,
             self.t_end,
             self.contour,
@@ -579,6 +609,8 @@ class Simulation:
         self._sides = np.ascontiguousarray(self.contour.overshoot_sides)
         self._counted = self.contour.counted
         self._pass_start = _pass_starts(self._counted)
+        self._rapids = not bool(self._counted.all())  # the command's segment matters then
+        self._last_substeps: tuple | None = None  # (machine, parameter bytes, substeps)
         self._windows = self.index.windows(self.contour)
         self._weights = self.index.as_array()
         self.duration = self.contour.duration
@@ -681,6 +713,26 @@ class Simulation:
         """
         return kernel.parameter_rows(design, base=self._machine_rows)
 
+    def substeps(self, design: Design, params: np.ndarray, reuse: bool = True) -> int:
+        """RK4 steps per time step for a design (``kernel.stable_substeps`` of the fastest
+        rate of the linearised axes, ``linear.fastest_rate``).
+
+        The eigenvalues cost more than the rest of a run's Python around the kernel, so
+        the last design's count is kept (``reuse``): a design run again with another
+        command (learning, a command's Jacobian) reuses it. It is keyed by the kernel's
+        parameter table ``params`` (design and machine values) and this machine.
+        """
+        key = params.tobytes()
+        last = self._last_substeps
+        if reuse and last is not None and last[0] is self.machine and last[1] == key:
+            return last[2]
+        machine = self.machine
+        axes = machine.axes if machine.x != machine.y else (machine.x,)
+        rate = max(fastest_rate(axis, design) for axis in axes)
+        substeps = kernel.stable_substeps(rate, self.dt)
+        self._last_substeps = (machine, key, substeps)
+        return substeps
+
     def initial_state(
         self, params: np.ndarray, velocity=None, start=None
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -702,6 +754,7 @@ class Simulation:
         command: CommandTable | None = None,
         run_until: float | None = None,
         states: bool = False,
+        fused: bool = True,
     ) -> Evaluation:
         """Evaluate one design.
 
@@ -718,6 +771,11 @@ class Simulation:
             Keep the servo states in the trace too (``Trace.states``: pressure, valve
             current, flow-limit flag, friction mode per axis); off by default, when the
             kernel records none of them.
+        fused : bool, optional
+            Score the samples in one compiled pass (``hydroservo.scoring``, the default).
+            False: step by step in Python as before that pass existed, the reference
+            that ``benchmarks/bench_evaluate.py`` and ``tests/test_fused.py`` compare it
+            with (the same results, bit for bit).
 
         Raises
         ------
@@ -728,10 +786,10 @@ class Simulation:
         if command is None:
             command = self.planned_table  # None: the contour's own command
         if self.streamed and run_until is None:
-            return _Stream(self, design, command, states).evaluation()
+            return _Stream(self, design, command, states, fused).evaluation()
         t_max = self.time_limit if run_until is None else min(float(run_until), self.time_limit)
         t, x, y, vx, vy, xc, yc, status, events, *kept = self._trajectory(
-            design, command, t_max, stop_at_finish=run_until is None, states=states
+            design, command, t_max, run_until is None, states, reuse_substeps=fused
         )
         # the tool, from the slides through the machine's geometric errors (if any)
         x, y, vx, vy = self.machine.geometric_errors.apply(x, y, vx, vy)
@@ -739,47 +797,44 @@ class Simulation:
         derived = np.empty((6, n))
         seg = np.empty(n, dtype=np.int64)
         err, xd, yd, vxd, vyd, sd = derived
-        on = self._command_segments(t)
-        path_errors(
-            x,
-            y,
-            self._geometry,
-            err,
-            xd,
-            yd,
-            vxd,
-            vyd,
-            seg,
-            sd,
-            pass_floor=self._pass_floor(on),
-            pinned=self._on_rapid(on),
+        terms = np.empty(4)
+        # Ended at the finish (an incomplete run is integrated to its last sample).
+        finished = status == kernel.COMPLETED or (
+            run_until is not None and status == kernel.TIMEOUT
         )
-        if on is not None:
-            err[self._counted[on] == 0] = 0.0  # not counted on rapids
-        t_f = self._finish_time(t, x, y)
+        score = scoring.score_run if fused else self._score_reference
+        t_f = float(
+            score(
+                t,
+                x,
+                y,
+                vx,
+                vy,
+                self._geometry,
+                self._seg_t0,
+                self._pass_start,
+                self._counted,
+                self._rapids,
+                self._finish,
+                finished,
+                self.index.f4_window == "x",
+                self._sides,
+                self._windows,
+                self._weights,
+                err,
+                xd,
+                yd,
+                vxd,
+                vyd,
+                seg,
+                sd,
+                terms,
+            )
+        )
         if run_until is not None and status == kernel.TIMEOUT and math.isfinite(t_f):
             status = kernel.COMPLETED
         completed = status == kernel.COMPLETED and math.isfinite(t_f)
         t_end = t_f if completed else float(t[n - 1])
-        terms = np.empty(4)
-        q = xd if self.index.f4_window == "x" else sd
-        integrate_index(
-            t,
-            err,
-            q,
-            vx,
-            vy,
-            vxd,
-            vyd,
-            n,
-            t_end,
-            self._seg_t0,
-            self._sides,
-            self._counted,
-            self._windows,
-            self._weights,
-            terms,
-        )
         oscillation = None
         if run_until is None and status in (kernel.COMPLETED, kernel.TIMEOUT):
             oscillation = self._oscillation(design, command, t, vx, vy, xc, yc, t_end)
@@ -800,10 +855,77 @@ class Simulation:
             path_position=sd,
             states=kept[0] if states else None,
         )
-        return self._evaluation(design, status, completed, t_f, terms, oscillation, trace, events)
+        return self._evaluation(
+            design, status, completed, t_f, terms, oscillation, trace, events, fused=fused
+        )
+
+    def _score_reference(
+        self,
+        t,
+        x,
+        y,
+        vx,
+        vy,
+        geo,
+        seg_t0,
+        pass_start,
+        counted,
+        rapids,
+        finish,
+        finished,
+        f4_on_x,
+        sides,
+        windows,
+        weights,
+        err,
+        xd,
+        yd,
+        vxd,
+        vyd,
+        seg,
+        sd,
+        terms,
+    ) -> float:
+        """``scoring.score_run`` step by step, as ``run`` scored a run before that pass
+        existed (``fused=False``): the reference it is measured and tested against."""
+        on = self._command_segments(t)
+        path_errors(
+            x,
+            y,
+            geo,
+            err,
+            xd,
+            yd,
+            vxd,
+            vyd,
+            seg,
+            sd,
+            pass_floor=self._pass_floor(on),
+            pinned=self._on_rapid(on),
+        )
+        if on is not None:
+            err[counted[on] == 0] = 0.0  # not counted on rapids
+        t_f = self._finish_time(t, x, y)
+        n = t.size
+        t_end = t_f if finished and math.isfinite(t_f) else float(t[n - 1])
+        q = xd if f4_on_x else sd
+        integrate_index(
+            t, err, q, vx, vy, vxd, vyd, n, t_end, seg_t0, sides, counted, windows, weights, terms
+        )
+        return t_f
 
     def _evaluation(
-        self, design, status, completed, t_f, terms, oscillation, trace, events, summary=None
+        self,
+        design,
+        status,
+        completed,
+        t_f,
+        terms,
+        oscillation,
+        trace,
+        events,
+        summary=None,
+        fused=True,
     ) -> Evaluation:
         """The Evaluation of a finished run (one piece or streamed): the index, why the run
         ended (a limit cycle, an index that overflowed) and the set-up it ran on."""
@@ -839,6 +961,7 @@ class Simulation:
             summary=summary,
             segment_times=self._times if planned else None,
             peak_windows=self._peak_windows if planned else None,
+            fused=fused,
         )
 
     def _oscillation(
@@ -950,9 +1073,11 @@ class Simulation:
         stop_at_finish: bool = True,
         states: bool = False,
         start_velocity: tuple[float, float] | None = None,
+        reuse_substeps: bool = True,
     ) -> tuple:
         """Simulate both axes up to ``t_max`` (or until the tool passes the end), from the
-        steady state of ``start_velocity`` if given (a command's own otherwise).
+        steady state of ``start_velocity`` if given (a command's own otherwise);
+        ``reuse_substeps``: as :meth:`substeps` (the reference path computes them anew).
 
         Returns
         -------
@@ -994,9 +1119,7 @@ class Simulation:
             finish[4] = math.inf
         n_max = self._n_max
         out = np.empty((kernel.NOUT, n_max))
-        axes = self.machine.axes if self.machine.x != self.machine.y else (self.machine.x,)
-        rate = max(fastest_rate(axis, design) for axis in axes)
-        substeps = kernel.stable_substeps(rate, self.dt)
+        substeps = self.substeps(design, params, reuse_substeps)
         kept = np.empty((kernel.NSTATE_OUT, n_max)) if states else None
         n, status, events = kernel.simulate(
             params,
@@ -1255,10 +1378,16 @@ class _Stream:
     """
 
     def __init__(
-        self, sim: Simulation, design: Design, command: CommandTable | None, states: bool = False
+        self,
+        sim: Simulation,
+        design: Design,
+        command: CommandTable | None,
+        states: bool = False,
+        fused: bool = True,
     ):
         self.sim, self.design, self.command = sim, design, command
         self.states = states
+        self.fused = fused  # scored by the compiled steps (False: the reference, in Python)
         self.state_rows = kernel.STATE_OUTPUT_NAMES if states else ()
         contour = sim.contour
         self.windows = list(sim._peak_windows) + list(ERROR_WINDOWS)
@@ -1365,9 +1494,7 @@ class _Stream:
             velocity = command.start_velocity()
             start = (float(command.xc[0]), float(command.yc[0]))
         y0, modes = sim.initial_state(params, velocity, start)
-        axes = sim.machine.axes if sim.machine.x != sim.machine.y else (sim.machine.x,)
-        rate = max(fastest_rate(axis, design) for axis in axes)
-        self.substeps = kernel.stable_substeps(rate, sim.dt)
+        self.substeps = sim.substeps(design, params, self.fused)
         self.status = kernel.RUNNING
         status, events, k_last = self._simulate(
             params,
@@ -1391,7 +1518,7 @@ class _Stream:
                 peaks.append((math.nan, math.nan))
                 continue
             s = best[1]
-            peaks += window_peaks(
+            peaks += (window_peaks if self.fused else window_peaks_reference)(
                 s.t, s.x, s.y, s.vx, s.vy, s.path_error, s.seg, sim._geometry, [window], t_end
             )
         n_peaks = len(self.windows) - len(ERROR_WINDOWS)
@@ -1418,7 +1545,7 @@ class _Stream:
         states = {name: getattr(whole, name) for name in self.state_rows} if self.states else None
         trace = Trace(**fields, states=states)
         return sim._evaluation(
-            design, status, completed, t_f, terms, oscillation, trace, events, summary
+            design, status, completed, t_f, terms, oscillation, trace, events, summary, self.fused
         )
 
     def _take(self, fresh: _Samples, final: bool, status: int) -> None:
@@ -1428,7 +1555,27 @@ class _Stream:
         derived = np.empty((6, m))
         seg = np.empty(m, dtype=np.int64)
         err, xd, yd, vxd, vyd, sd = derived
-        if m:
+        if m and self.fused:
+            self.hint, self.last_error = scoring.locate(
+                fresh.t,
+                fresh.x,
+                fresh.y,
+                sim._geometry,
+                sim._seg_t0,
+                sim._pass_start,
+                sim._counted,
+                sim._rapids,
+                self.hint,
+                self.last_error,
+                err,
+                xd,
+                yd,
+                vxd,
+                vyd,
+                seg,
+                sd,
+            )
+        elif m:  # the reference, step by step
             on = sim._command_segments(fresh.t)
             path_errors(
                 fresh.x,
@@ -1490,7 +1637,8 @@ class _Stream:
         )
         if c1 > c0:
             cand = s.part(c0, c1)
-            self.goals = _goal_maxima(
+            goal_maxima = _goal_maxima_fused if self.fused else _goal_maxima
+            self.goals = goal_maxima(
                 cand, t_end, sim.contour, sim.index.f4_window, sim._windows, self.goals, sim._times
             )
             self._peaks(s, c0, c1, t_end)

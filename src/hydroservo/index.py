@@ -256,6 +256,10 @@ def _power(x, exponent):
     return x**exponent
 
 
+# Up to this many f4 windows are tried one by one (bisecting costs more for so few).
+FEW_WINDOWS = 8
+
+
 @njit(cache=True)
 def _inside(xa, xb, lo, hi):
     """Part [s0, s1] of the unit interval where lo + s (hi - lo) lies in [xa, xb]."""
@@ -321,10 +325,9 @@ def integrate_index(
     for m in range(nwin - 1):
         if lows[m + 1] < lows[m] or highs[m + 1] < highs[m]:
             sorted_windows = False
-    # Per sample: f1, f3, f4 (unwindowed), and e_p for f2, whose side depends on the interval.
+    # Per sample: f1 and f3 (f4 only inside a window, f2's side depends on the interval).
     f1a = phi1 * e[0] ** 2
     f3a = phi3 * ((vx[0] - vxd[0]) ** 2 + (vy[0] - vyd[0]) ** 2)
-    f4a = phi4 * _power(e[0] * inv_df, 2.0 * g4)
     for k in range(n - 1):
         ta, tb = t[k], t[k + 1]
         if ta >= t_f:
@@ -338,11 +341,9 @@ def integrate_index(
         if counted[seg] == 0.0:
             f1a = phi1 * e[k + 1] ** 2
             f3a = phi3 * ((vx[k + 1] - vxd[k + 1]) ** 2 + (vy[k + 1] - vyd[k + 1]) ** 2)
-            f4a = phi4 * _power(e[k + 1] * inv_df, 2.0 * g4)
             continue
         f1b = phi1 * e[k + 1] ** 2
         f3b = phi3 * ((vx[k + 1] - vxd[k + 1]) ** 2 + (vy[k + 1] - vyd[k + 1]) ** 2)
-        f4b = phi4 * _power(e[k + 1] * inv_df, 2.0 * g4)
         eb = e[k] + frac * (e[k + 1] - e[k])
         f2a = phi2 * _power((side * e[k] - e0) * inv_de, 2.0 * g2)
         f2b = phi2 * _power((side * eb - e0) * inv_de, 2.0 * g2)
@@ -351,19 +352,24 @@ def integrate_index(
         terms[1] += 0.5 * piece * (f2a + f2b)
         terms[2] += 0.5 * piece * (f3a + (f3a + frac * (f3b - f3a)))
         # f4 only where the nearest point's x lies in the window (only the windows the
-        # piece can reach are visited: the others add nothing).
+        # piece can reach are visited: the others add nothing; a few are all tried).
         qb = q[k] + frac * (q[k + 1] - q[k])
+        q_lo, q_hi = min(q[k], qb), max(q[k], qb)
         m_lo, m_hi = 0, nwin
-        if sorted_windows:
-            m_lo = np.searchsorted(highs, min(q[k], qb), side="left")
-            m_hi = np.searchsorted(lows, max(q[k], qb), side="right")
+        if sorted_windows and nwin > FEW_WINDOWS:
+            m_lo = np.searchsorted(highs, q_lo, side="left")
+            m_hi = np.searchsorted(lows, q_hi, side="right")
         for m in range(m_lo, m_hi):
+            if q_hi < windows[m, 0] or q_lo > windows[m, 1]:
+                continue  # out of reach: what _inside would find, without its divisions
             s0, s1 = _inside(windows[m, 0], windows[m, 1], q[k], qb)
             if s1 > s0:
                 if s0 == 0.0 and s1 == 1.0 and frac == 1.0:
+                    f4a = phi4 * _power(e[k] * inv_df, 2.0 * g4)
+                    f4b = phi4 * _power(e[k + 1] * inv_df, 2.0 * g4)
                     terms[3] += 0.5 * h * (f4a + f4b)
                 else:
                     g0 = phi4 * _power((e[k] + s0 * (eb - e[k])) * inv_df, 2.0 * g4)
                     g1 = phi4 * _power((e[k] + s1 * (eb - e[k])) * inv_df, 2.0 * g4)
                     terms[3] += 0.5 * (s1 - s0) * piece * (g0 + g1)
-        f1a, f3a, f4a = f1b, f3b, f4b
+        f1a, f3a = f1b, f3b

@@ -17,7 +17,7 @@ from numba import njit
 from .contour import PeakWindow
 from .path_error import REACH_MIN, nearest_point
 
-__all__ = ["window_peaks", "held_span"]
+__all__ = ["window_peaks", "window_peaks_reference", "held_span"]
 
 # e_p within this of a peak value (in) counts as the peak value being held.
 HOLD_TOLERANCE = 1e-9
@@ -67,6 +67,47 @@ def refine_peak(t, x, y, vx, vy, seg, geo, lo, hi, sign):
     return tm, _error_at(tm, t, x, y, vx, vy, seg, geo)
 
 
+# ``PeakWindow.kind`` as the compiled search takes it: the sign of the e_p it maximises
+# (0: |e_p|).
+KIND_SIGNS = {"max": 1.0, "min": -1.0, "abs": 0.0}
+
+
+@njit(cache=True)
+def _extremes(t, x, y, vx, vy, err, seg, geo, starts, ends, closed, kinds, out):
+    """The extreme e_p of each window (rows of ``out``: t, e_p), as ``window_peaks``.
+
+    Each window sees only its samples and one either side (found by bisection), so a
+    program with a corner per segment costs the length of the trace once.
+    """
+    n = t.shape[0]
+    for w in range(starts.shape[0]):
+        start, end, kind = starts[w], ends[w], kinds[w]
+        a = max(np.searchsorted(t, start, side="left") - 1, 0)
+        b = min(np.searchsorted(t, end, side="right") + 1, n)
+        k = -1
+        best = 0.0
+        for j in range(a, b):
+            if t[j] >= start and (t[j] <= end if closed[w] else t[j] < end):
+                score = abs(err[j]) if kind == 0.0 else kind * err[j]
+                if k < 0 or score > best:  # the first time the extreme is reached
+                    k, best = j, score
+        if k < 0:
+            out[w, 0] = out[w, 1] = math.nan
+            continue
+        sign = kind if kind != 0.0 else (1.0 if err[k] >= 0 else -1.0)
+        lo = max(t[max(k - 1, a)], start)
+        hi = min(t[min(k + 1, b - 1)], end)
+        best_t, best_e = t[k], err[k]
+        if hi > lo and err[k] != 0.0:
+            part = slice(a, b)
+            tm, em = refine_peak(
+                t[part], x[part], y[part], vx[part], vy[part], seg[part], geo, lo, hi, sign
+            )
+            if sign * em > sign * best_e:
+                best_t, best_e = tm, em
+        out[w, 0], out[w, 1] = best_t, best_e
+
+
 def window_peaks(
     t: np.ndarray,
     x: np.ndarray,
@@ -83,7 +124,40 @@ def window_peaks(
 
     A window ``[start, end)`` takes the largest (``kind="max"``) or most negative e_p; a
     window with ``end=None`` runs to ``t_end`` inclusive. Where the extreme value is held
-    (a stuck axis) the first time it is reached is reported.
+    (a stuck axis) the first time it is reached is reported. One compiled call for all
+    the windows (the same results as :func:`window_peaks_reference`, window by window
+    in Python).
+    """
+    count = len(windows)
+    starts = np.array([w.start for w in windows], dtype=np.float64)
+    ends = np.array([t_end if w.end is None else w.end for w in windows], dtype=np.float64)
+    closed = np.array([w.end is None for w in windows], dtype=np.bool_)
+    kinds = np.array([KIND_SIGNS[w.kind] for w in windows], dtype=np.float64)
+    out = np.empty((count, 2))
+    if count:
+        _extremes(t, x, y, vx, vy, err, seg, geo, starts, ends, closed, kinds, out)
+    return [(float(a), float(b)) for a, b in out]
+
+
+def window_peaks_reference(
+    t: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    vx: np.ndarray,
+    vy: np.ndarray,
+    err: np.ndarray,
+    seg: np.ndarray,
+    geo: np.ndarray,
+    windows: Sequence[PeakWindow],
+    t_end: float,
+) -> list[tuple[float, float]]:
+    """The extreme e_p in each window as ``(t, e_p)`` in s and in (nan where never reached).
+
+    A window ``[start, end)`` takes the largest (``kind="max"``) or most negative e_p; a
+    window with ``end=None`` runs to ``t_end`` inclusive. Where the extreme value is held
+    (a stuck axis) the first time it is reached is reported. The reference
+    (``Simulation.run(..., fused=False)``) for :func:`window_peaks`: window by window in
+    Python, on samples the caller cut to the window.
     """
     result = []
     for window in windows:
