@@ -12,7 +12,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo import kernel
-from hydroservo.design import DESIGN_KEYS
+from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS
 from hydroservo.errors import InputError
 from hydroservo.evaluate import Evaluation, Trace
 from hydroservo.machine import MACHINE_KEYS, MOTION_KEYS, AxisMachine
@@ -53,6 +53,14 @@ def test_every_design_and_machine_field_has_one_kernel_index():
         kernel.TRF,
         kernel.TV,
         kernel.MULT,
+        kernel.FF1,
+        kernel.FF2,
+        kernel.BACKLASH,
+        kernel.BACKLASH_RAMP,
+        kernel.QGAIN,
+        kernel.QTAU,
+        kernel.CCC,
+        kernel.CCC_I,
     ]
     assert sorted(constants) == list(range(kernel.NPAR))  # unique and contiguous
 
@@ -66,7 +74,7 @@ def test_parameter_rows_are_filled_by_name_per_axis():
     assert rows.shape == (2, kernel.NPAR)
     for a, axis in enumerate(machine.axes):
         for name, i in zip(kernel.PARAMETER_NAMES, range(kernel.NPAR)):
-            source = design if name in DESIGN_KEYS else axis
+            source = design if name in DESIGN_KEYS + COMPENSATION_KEYS else axis
             value = getattr(source, name)
             expected = {"pressure": 1.0, "fixed": 0.0}.get(value, value)
             assert rows[a, i] == expected, name
