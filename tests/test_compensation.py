@@ -82,12 +82,19 @@ def test_mismatched_machine_y_lags_20_percent_more():
     assert ey / ex == pytest.approx(1.2, abs=0.005)
 
 
-def test_cross_coupling_cuts_the_path_error_of_mismatched_axes_and_converges_in_dt():
-    sim = hs.Simulation(MISMATCHED)
+@pytest.mark.parametrize(
+    "machine, what, most",
+    [
+        (MISMATCHED, "index", 0.7),  # measured 0.358 -> 0.213
+        ("paper", "max_abs_error", 0.9),  # measured 0.737 -> 0.637 mil
+    ],
+)
+def test_cross_coupling_cuts_the_contour_errors_and_converges_in_dt(machine, what, most):
+    sim = hs.Simulation(machine)
     independent = sim.run(_design())
     coupled = sim.run(_design(ccc_gain=0.3))
-    assert coupled.completed
-    assert coupled.max_abs_error < 0.8 * independent.max_abs_error  # measured -29 %
+    assert coupled.completed and not coupled.oscillating
+    assert getattr(coupled, what) <= most * getattr(independent, what)
     fine = sim.with_dt(sim.dt / 4).run(_design(ccc_gain=0.3))
     assert fine.max_abs_error == pytest.approx(coupled.max_abs_error, rel=0.01)
     assert fine.index == pytest.approx(coupled.index, rel=0.01)

@@ -494,15 +494,29 @@ def _compensation_current(p, mem, v, dt):
 
 
 @njit(cache=True, error_model="numpy")
-def _nearest_command_step(grid_cmd, i, ex, ey, vx, vy, dt):
-    """The grid step of the command nearest the tool: the tool lags the command at step i
-    by the tracking error (ex, ey) (in); its component along the command's velocity
-    (vx, vy) (in/s), over the speed, is the lag in steps (docs/model.md section 12)."""
-    speed = math.hypot(vx, vy)
-    if speed <= MOVING:
-        return i
-    lag = (ex * vx + ey * vy) / (speed * speed * dt)
-    return i - int(min(max(lag + 0.5, 0.0), float(i)))
+def _segment_point(grid_cmd, r, px, py):
+    """The point of the command's polyline segment r (samples r, r+1) nearest (px, py)."""
+    ax, ay = grid_cmd[0, 2 * r], grid_cmd[1, 2 * r]
+    tx, ty = grid_cmd[0, 2 * r + 2] - ax, grid_cmd[1, 2 * r + 2] - ay
+    length2 = tx * tx + ty * ty
+    w = 0.0 if length2 == 0.0 else min(max(((px - ax) * tx + (py - ay) * ty) / length2, 0.0), 1.0)
+    return ax + w * tx, ay + w * ty
+
+
+@njit(cache=True, error_model="numpy")
+def _nearest_segment(grid_cmd, r, i, px, py):
+    """The segment (from r on, before sample i) of the sampled command nearest the tool at
+    (px, py): r moves on while the next segment is no farther (docs/model.md section 12)."""
+    qx, qy = _segment_point(grid_cmd, r, px, py)
+    best = math.hypot(qx - px, qy - py)
+    while r + 1 < i:
+        qx, qy = _segment_point(grid_cmd, r + 1, px, py)
+        d = math.hypot(qx - px, qy - py)
+        if d > best:
+            break
+        best = d
+        r += 1
+    return r
 
 
 @njit(cache=True, error_model="numpy")
@@ -610,7 +624,8 @@ def simulate(
     comp = compensated(params)
     ux = uy = dxc = dyc = 0.0
     ccc, ccc_i = cx[CCC], cx[CCC_I]
-    integral = 0.0  # of the contour error, in s (cross-coupling)
+    integral = 0.0  # of the contour error across the path, in s (cross-coupling)
+    nearest = 0  # the command's segment nearest the tool (cross-coupling)
     mem = np.zeros((2, NMEMORY))
     normal = np.zeros(2)  # unit normal of the commanded path (cross-coupling)
     if comp:
@@ -664,17 +679,18 @@ def simulate(
             ux = _compensation_current(cx, mem[0], vx_c, dt)
             uy = _compensation_current(cy, mem[1], vy_c, dt)
             if ccc != 0.0 or ccc_i != 0.0:
-                r = _nearest_command_step(grid_cmd, i, xc - px, yc - py, vx_c, vy_c, dt)
-                rx, ry = grid_cmd[0, 2 * r], grid_cmd[1, 2 * r]
-                tx, ty = grid_cmd[0, 2 * r + 2] - rx, grid_cmd[1, 2 * r + 2] - ry
+                nearest = _nearest_segment(grid_cmd, nearest, i, px, py)
+                qx, qy = _segment_point(grid_cmd, nearest, px, py)
+                tx = grid_cmd[0, 2 * nearest + 2] - grid_cmd[0, 2 * nearest]
+                ty = grid_cmd[1, 2 * nearest + 2] - grid_cmd[1, 2 * nearest]
                 length = math.hypot(tx, ty)
                 if length > MOVING * dt:
                     normal[0], normal[1] = -ty / length, tx / length
-                contour_error = normal[0] * (rx - px) + normal[1] * (ry - py)
-                integral += contour_error * dt
-                correction = ccc * contour_error + ccc_i * integral
-                dxc = correction * normal[0]
-                dyc = correction * normal[1]
+                # the contour error: tool to the nearest point of the command's path
+                ex_c, ey_c = qx - px, qy - py
+                integral += (normal[0] * ex_c + normal[1] * ey_c) * dt
+                dxc = ccc * ex_c + ccc_i * integral * normal[0]
+                dyc = ccc * ey_c + ccc_i * integral * normal[1]
         # Fast path: both axes in one step (two independent chains the CPU overlaps), when
         # the step needs no sub-steps, holds no corner and no friction event.
         if substeps == 1 and (next_break >= nb or breaks[next_break] >= t_next - 1e-12):
