@@ -224,12 +224,17 @@ def main() -> None:
             p = parts(sim, design, args.calls)
             rest = t_fused - p["kernel"] - p["score"]
             print(f"design {name}: I = {fused.index:.6f}, {p['samples']} samples")
-            print(f"  Simulation.run  fused     : {t_fused * 1e3:7.3f} ms")
-            print(f"  Simulation.run  {label:<10}: {t_ref * 1e3:7.3f} ms")
-            print(f"  ratio reference / fused   : {t_ref / t_fused:7.2f}")
-            print(f"  + peaks, max|e_p|  fused  : {t_fused_peaks * 1e3:7.3f} ms")
-            print(f"  + peaks, max|e_p|  ref.   : {t_ref_peaks * 1e3:7.3f} ms")
-            print(f"  ratio                     : {t_ref_peaks / t_fused_peaks:7.2f}")
+            rows = (
+                ("Simulation.run, fused", t_fused),
+                (f"Simulation.run, {label}", t_ref),
+                ("  ratio reference / fused", t_ref / t_fused),
+                ("run + peaks + max |e_p|, fused", t_fused_peaks),
+                (f"run + peaks + max |e_p|, {label}", t_ref_peaks),
+                ("  ratio reference / fused", t_ref_peaks / t_fused_peaks),
+            )
+            for text, value in rows:
+                shown = f"{value:7.2f}  " if "ratio" in text else f"{value * 1e3:7.3f} ms"
+                print(f"  {text:<46}: {shown}")
             print(
                 f"  parts of a fused run: kernel {p['kernel'] * 1e3:.3f} ms, scoring pass "
                 f"{p['score'] * 1e3:.3f} ms (path error {p['path error'] * 1e3:.3f}, index "
