@@ -82,7 +82,7 @@ REACH_MIN = 0.01  # in
 REACH_PER_ERROR = 10.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def nearest_point(px, py, geo, hint=-1, reach=math.inf):
     """Nearest point of the path to the tool at (px, py).
 
