@@ -14,7 +14,7 @@ import sys
 
 __all__ = ["KERNEL_MODULES", "COMPILE_SECONDS", "announce_compilation", "cache_is_cold"]
 
-KERNEL_MODULES = ("kernel", "path_error", "index", "peaks", "oscillation")
+KERNEL_MODULES = ("kernel", "path_error", "index", "peaks", "oscillation", "scoring")
 COMPILE_SECONDS = 10  # measured: 8-9 s of a first `hydroservo evaluate` with an empty cache
 
 _announced = False
