@@ -4,7 +4,7 @@ anticipation: the README's comparison table, measured.
 Run: python benchmarks/bench_compensation.py [--evals N] [--skip-anticipation]
 
 Each compensation's gains are tuned by the optimizer (``optimize(..., compensations=...)``,
-Nelder-Mead, objective the largest |e_p|) with design B's five values held fixed, on the
+CMA-ES, seed 0, objective the largest |e_p|) with design B's five values held fixed, on the
 nominal paper machine and contour; feedforward, backlash and quadrant compensation leave
 the loops alone (no margin constraint: design B itself has a 44.8 deg phase margin), the
 cross-coupled rows must keep B's margins (gain margin >= 6 dB, phase margin >= 44.7 deg).
@@ -12,9 +12,9 @@ Every row is then scored on the nominal machine and on the ten perturbed machine
 robustness report (``anticipate.robustness.PERTURBATIONS``: worst of the ten). The
 optimal-commands and learning rows are ``anticipate(B, method)``'s commands.
 
-Two more tables: cross-coupled control on the mismatched machine (tests/data, y lagging 20 %
-more than x), and the circular test's reversal spikes (R 1 in, F 40 in/min) with
-backlash and quadrant compensation.
+Two more tables: cross-coupled control (fixed gains, margins checked) on the mismatched
+machine (tests/data, y lagging 20 % more than x), and the circular test's reversal
+spikes (R 1 in, F 40 in/min) with backlash and quadrant compensation.
 """
 
 from __future__ import annotations
@@ -31,10 +31,11 @@ from hydroservo.circle.figures import reversal_spikes
 from hydroservo.circle.result import simulate_circular_test
 from hydroservo.errors import Notice
 from hydroservo.optimize import optimize
-from hydroservo.stability import StabilityRequirement
+from hydroservo.stability import StabilityRequirement, margins
 
 MISMATCHED = Path(__file__).resolve().parents[1] / "tests" / "data" / "mismatched_axes.toml"
 SAME_MARGINS = StabilityRequirement(gain_margin_db=6.0, phase_margin_deg=44.7)
+METHOD = "cma-es"  # the objective (largest |e_p|) has kinks: a local simplex stalls
 
 
 def largest_error_mils(ev) -> float:
@@ -44,10 +45,11 @@ def largest_error_mils(ev) -> float:
 
 def tuned(start, options, machine, stability, evals):
     """Design ``start`` with the compensations ``options`` tuned, its five values fixed."""
-    fixed = {k: (v, v) for k, v in start.as_dict().items() if k in hs.DESIGN_KEYS}
+    # held within 1 ppm (CMA-ES needs a lower bound below the upper)
+    fixed = {k: (v * (1 - 1e-6), v * (1 + 1e-6)) for k, v in start.as_dict().items()}
     result = optimize(
         start,
-        "nelder-mead",
+        METHOD,
         machine=machine,
         bounds=fixed,
         compensations=options,
@@ -55,7 +57,10 @@ def tuned(start, options, machine, stability, evals):
         stability=stability,
         max_evals=evals,
     )
-    return result.design if result.success else None
+    if not result.success:
+        print(f"  (tuning {', '.join(options)}: {result.message})")
+        return None
+    return result.design
 
 
 def scored(sim, design, command=None):
@@ -75,7 +80,14 @@ def spike_mils(design) -> float:
 
 
 def keys_shown(design) -> str:
-    return ", ".join(f"{k} {v:.3g}" for k, v in design.compensations.items()) or "-"
+    """The compensations that act (a pulse's width without its height, a ramp without a
+    backlash, are left out)."""
+    inert = {
+        "quadrant_tau_s": design.quadrant_gain_s == 0,
+        "backlash_ramp_s": not design.backlash_in,
+    }
+    shown = {k: v for k, v in design.compensations.items() if not inert.get(k, False)}
+    return ", ".join(f"{k} {v:.3g}" for k, v in shown.items()) or "-"
 
 
 def main() -> None:
@@ -114,21 +126,30 @@ def main() -> None:
         i, e, wi, we = scored(sim, design, command)
         print(f"| {label} | {keys_shown(design)} | {i:.4g} | {e:.3f} | {wi:.4g} | {we:.3f} |")
 
-    print("\nMismatched axes (y lags 20 % more): independent against cross-coupled, both")
+    print("\nMismatched axes (y lags 20 % more), design B: independent against cross-coupled")
     print(
-        f"within GM >= {SAME_MARGINS.gain_margin_db:g} dB, PM >= "
-        f"{SAME_MARGINS.phase_margin_deg:g} deg"
+        f"(margins of each checked: GM >= {SAME_MARGINS.gain_margin_db:g} dB, PM >= "
+        f"{SAME_MARGINS.phase_margin_deg:g} deg)"
     )
     mism = hs.Simulation(MISMATCHED)
+    machine = hs.load_machine(MISMATCHED)
     plain = mism.run(B)
-    coupled = tuned(B, ("ccc",), hs.load_machine(MISMATCHED), SAME_MARGINS, args.evals)
     print(f"  independent: I {plain.index:.4g}, max abs e_p {plain.max_abs_error * 1e3:.3f} mil")
-    if coupled is not None:
-        ev = mism.run(coupled)
+    for keys in (
+        {"ccc_gain": 0.1},
+        {"ccc_gain": 0.3},
+        {"ccc_gain": 0.5},
+        {"ccc_gain": 0.3, "ccc_integral_per_s": 5.0},
+        {"FF1": 0.5},
+        {"FF1": 0.5, "ccc_gain": 0.5},
+    ):
+        design = hs.Design(**{**B.as_dict(), **keys})
+        met = SAME_MARGINS.met(margins(design, machine))
+        ev = mism.run(design)
         cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
         print(
-            f"  cross-coupled ({keys_shown(coupled)}): I {ev.index:.4g}, max abs e_p "
-            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut)"
+            f"  {keys_shown(design)}: I {ev.index:.4g}, max abs e_p "
+            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins met: {met}"
         )
 
     print("\nCircular test R 1 in, F 40 in/min, largest reversal spike (mil):")

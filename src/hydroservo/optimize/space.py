@@ -51,7 +51,9 @@ def parse_options(text: str | None) -> tuple[str, ...]:
 def compensation_extra(
     options, start: Design, machine=None
 ) -> dict[str, tuple[float, float, float]]:
-    """The extra parameters (start, low, high) that tune the compensations ``options``.
+    """The extra parameters (start, low, high, scale) that tune the compensations
+    ``options``, each coordinate a fraction of its range (scale = high - low), so that an
+    optimizer's steps suit every key alike.
 
     Each starts at the start design's value when it is on there, else off (``ramp`` and
     ``tau`` at 0.05 s); ``backlash_in`` spans 0 .. 1.5 times the machine's lost motion.
@@ -64,7 +66,7 @@ def compensation_extra(
             if key == "backlash_in":
                 low, high = low * lost, high * lost
             value = float(getattr(start, key)) or off
-            extra[key] = (min(max(value, low), high), low, high)
+            extra[key] = (min(max(value, low), high), low, high, high - low)
     return extra
 
 
@@ -131,7 +133,9 @@ class ParameterSpace:
     start: Design
     lower: np.ndarray
     upper: np.ndarray
-    extra: tuple[tuple[str, float], ...] = ()  # (name, start value): linear coordinates
+    # (name, start value[, scale]): linear coordinates, value = start + scale*u (scale 1
+    # unless given; the compensations' coordinates are fractions of their range)
+    extra: tuple[tuple, ...] = ()
 
     @property
     def dimension(self) -> int:
@@ -147,12 +151,15 @@ class ParameterSpace:
     def extras(self, u: np.ndarray) -> dict[str, float]:
         """Values of the extra parameters at u (start value + coordinate)."""
         n = len(DESIGN_KEYS)
-        return {name: float(start + u[n + i]) for i, (name, start) in enumerate(self.extra)}
+        return {
+            e[0]: float(e[1] + (e[2] if len(e) > 2 else 1.0) * u[n + i])
+            for i, e in enumerate(self.extra)
+        }
 
     @property
     def command_extra(self) -> bool:
         """True if some extra parameter is for a command builder (not a compensation)."""
-        return any(name not in COMPENSATION_KEYS for name, _ in self.extra)
+        return any(e[0] not in COMPENSATION_KEYS for e in self.extra)
 
     def command_extras(self, u: np.ndarray) -> dict[str, float]:
         """The extra parameters at u that a command builder takes (not compensations)."""
@@ -193,7 +200,8 @@ class ParameterSpace:
         """Build the space; bad bounds raise ``InputError`` naming the parameter.
 
         ``extra`` adds parameters beyond the design, ``{name: (start, low, high)}``, in
-        linear coordinates (e.g. a feedforward gain that starts at 0).
+        linear coordinates (e.g. a feedforward gain that starts at 0); a fourth value is
+        the coordinate's scale (value = start + scale*u).
         """
         bounds = dict(bounds or {})
         for key in bounds:
@@ -217,12 +225,13 @@ class ParameterSpace:
                 )
             lower[i], upper[i] = math.log(low / p0[i]), math.log(high / p0[i])
         extras = []
-        for name, (value, low, high) in (extra or {}).items():
+        for name, (value, low, high, *scaled) in (extra or {}).items():
             if not low <= value <= high:
                 raise InputError(f"extra parameter '{name}': start {value} outside {low}:{high}")
-            extras.append((name, float(value)))
-            lower = np.append(lower, low - value)
-            upper = np.append(upper, high - value)
+            scale = float(scaled[0]) if scaled else 1.0
+            extras.append((name, float(value), scale) if scaled else (name, float(value)))
+            lower = np.append(lower, (low - value) / scale)
+            upper = np.append(upper, (high - value) / scale)
         return cls(start, lower, upper, tuple(extras))
 
     def design(self, u: np.ndarray) -> Design:
