@@ -79,6 +79,13 @@ def spike_mils(design) -> float:
     return max(abs(s["height_in"]) * 1e3 for run in test.runs for s in reversal_spikes(run))
 
 
+def worst_margins(design, machine) -> str:
+    loops = [loop for axis in margins(design, machine) for loop in (axis.velocity, axis.position)]
+    gm = min(loop.gain_margin_db for loop in loops)
+    pm = min(loop.phase_margin_deg for loop in loops)
+    return f"{gm:.1f} dB / {pm:.1f} deg"
+
+
 def keys_shown(design) -> str:
     """The compensations that act (a pulse's width without its height, a ramp without a
     backlash, are left out)."""
@@ -127,14 +134,14 @@ def main() -> None:
         print(f"| {label} | {keys_shown(design)} | {i:.4g} | {e:.3f} | {wi:.4g} | {we:.3f} |")
 
     print("\nMismatched axes (y lags 20 % more), design B: independent against cross-coupled")
-    print(
-        f"(margins of each checked: GM >= {SAME_MARGINS.gain_margin_db:g} dB, PM >= "
-        f"{SAME_MARGINS.phase_margin_deg:g} deg)"
-    )
+    print("(margins: the worst gain and phase margin of both axes' velocity and position loops)")
     mism = hs.Simulation(MISMATCHED)
     machine = hs.load_machine(MISMATCHED)
     plain = mism.run(B)
-    print(f"  independent: I {plain.index:.4g}, max abs e_p {plain.max_abs_error * 1e3:.3f} mil")
+    print(
+        f"  independent: I {plain.index:.4g}, max abs e_p {plain.max_abs_error * 1e3:.3f} mil, "
+        f"margins {worst_margins(B, machine)}"
+    )
     for keys in (
         {"ccc_gain": 0.1},
         {"ccc_gain": 0.3},
@@ -144,12 +151,12 @@ def main() -> None:
         {"FF1": 0.5, "ccc_gain": 0.5},
     ):
         design = hs.Design(**{**B.as_dict(), **keys})
-        met = SAME_MARGINS.met(margins(design, machine))
         ev = mism.run(design)
         cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
         print(
             f"  {keys_shown(design)}: I {ev.index:.4g}, max abs e_p "
-            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins met: {met}"
+            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins "
+            f"{worst_margins(design, machine)}"
         )
 
     print("\nCircular test R 1 in, F 40 in/min, largest reversal spike (mil):")
