@@ -18,14 +18,14 @@ from collections import deque
 from functools import partial
 
 import panel as pn
-from bokeh.models import CustomJSTickFormatter, Div, Slider
+from bokeh.models import CustomJSTickFormatter, Slider
 from panel.io.state import set_curdoc
 
 from ..design import DESIGN_KEYS
 from ..errors import InputError, SearchFailed
 from ..machine import MACHINE_KEYS
 from .circle_view import CircleWorker
-from .figures import BAD_COLOR, PageFigures
+from .figures import BAD_COLOR, LiveText, PageFigures
 from .model import DESIGN_UNITS, Frame, Tuner, slider_value
 
 __all__ = ["TunerPage", "serve", "SLIDER_STEPS"]
@@ -165,11 +165,8 @@ class TunerPage:
         self.notice = pn.pane.HTML("", css_classes=["hs-notice"], sizing_mode="stretch_width")
         self.controls = {key: _ParameterControl(self, key) for key in DESIGN_KEYS}
         # a Bokeh Div, not a Panel HTML pane: a pane's update re-sends its styles (a walk
-        # of the whole document, tens of ms); a fixed height: text that changes never
-        # moves the plots (a relayout of every plot)
-        self.summary = Div(
-            text="", sizing_mode="stretch_width", height=105, css_classes=["hs-summary"]
-        )
+        # of the whole document, tens of ms); its text replaced in place (LiveText)
+        self.summary = LiveText(105, "hs-summary")
         self.figures = PageFigures(tuner, circle)
         self.circle_worker = CircleWorker(self._circle_done) if circle else None
         self._build_machine()
@@ -253,7 +250,7 @@ class TunerPage:
         ms = None if began is None else 1e3 * (time.perf_counter() - began)
         if ms is not None:
             self.latencies_ms.append(ms)
-        self.summary.text = self._summary_html(frame, ms)
+        self.summary.set(self._summary_html(frame, ms))
         for control in self.controls.values():
             control.show()
         if self.circle_worker is not None and self.is_connected and not self.dragging:
@@ -587,7 +584,7 @@ class TunerPage:
             width=470,
         )
         plots = pn.Column(
-            pn.pane.Bokeh(self.summary, sizing_mode="stretch_width"),
+            pn.pane.Bokeh(self.summary.div, sizing_mode="stretch_width"),
             pn.Row(
                 pn.pane.Bokeh(self.figures.error_fig, sizing_mode="stretch_width"),
                 pn.pane.Bokeh(self.figures.path_fig, sizing_mode="stretch_width"),
@@ -603,7 +600,7 @@ class TunerPage:
                 pn.pane.Bokeh(self.figures.circle_fig),
                 sizing_mode="stretch_width",
             ),
-            pn.pane.Bokeh(self.figures.margins_table, sizing_mode="stretch_width"),
+            pn.pane.Bokeh(self.figures.margins_table.div, sizing_mode="stretch_width"),
             sizing_mode="stretch_width",
         )
         return pn.Row(controls, plots, sizing_mode="stretch_width")

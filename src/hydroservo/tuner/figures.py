@@ -15,6 +15,7 @@ import numpy as np
 from bokeh.core.property.vectorization import value as text_value
 from bokeh.models import (
     ColumnDataSource,
+    CustomJS,
     DataRange1d,
     Div,
     Label,
@@ -29,7 +30,7 @@ from ..circle.plot import COLORS as CIRCLE_COLORS
 from .circle_view import FEED_IN_PER_MIN, RADIUS_IN
 from .model import LOOP_NAMES, Frame, Tuner, magnified_path
 
-__all__ = ["PageFigures", "PLOT_HEIGHT"]
+__all__ = ["PageFigures", "LiveText", "PLOT_HEIGHT"]
 
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")  # x vel, x pos, y vel, y pos
 OK_COLOR, BAD_COLOR = "#2ca02c", "#d62728"
@@ -98,6 +99,65 @@ def _send(source: ColumnDataSource, data: dict) -> None:
         source.data.update(changed)
 
 
+# In the browser: the new HTML of a LiveText written into its Div's element in place. A
+# change of a Div's ``text`` makes Bokeh lay out the whole page again (every plot's axes
+# measured: ~50 ms a Div here); the Div keeps its size, so nothing else needs to move.
+# The model's text is set silently (no re-render, nothing sent back), so a later render
+# of the Div shows the same.
+_LIVE_TEXT_JS = """
+const html = source.data.html[0];
+const views = window.hsLiveTextViews ??= new Map();
+let view = views.get(div.id);
+if (view == null || !view.el.isConnected) {
+  view = Bokeh.index.find_one(div);
+  views.set(div.id, view);
+}
+if (view == null || view.markup_el == null) {
+  div.text = html;  // not drawn yet: the ordinary way
+  return;
+}
+div.setv({text: html}, {silent: true});
+view.markup_el.innerHTML = html;
+"""
+
+
+class LiveText:
+    """A block of HTML that changes every frame without a relayout of the page.
+
+    The ``div`` (a fixed-height Bokeh ``Div``) is what the page lays out; once it is in
+    a served document, new text travels in a one-row ``ColumnDataSource`` and a
+    ``CustomJS`` writes it into the Div's element.
+
+    Parameters
+    ----------
+    height : int
+        Pixels (fixed: text that changes never moves the plots).
+    css_class : str
+        The Div's CSS class (the browser tests find it by it).
+    """
+
+    def __init__(self, height: int, css_class: str):
+        self.div = Div(text="", sizing_mode="stretch_width", height=height, css_classes=[css_class])
+        self.source = ColumnDataSource({"html": [""]})
+        self.div.tags = [self.source]  # in the document with the Div (changes sent)
+        self.source.js_on_change(
+            "data", CustomJS(args={"source": self.source, "div": self.div}, code=_LIVE_TEXT_JS)
+        )
+
+    @property
+    def text(self) -> str:
+        """The HTML shown."""
+        return self.source.data["html"][0]
+
+    def set(self, html: str) -> None:
+        """Show ``html`` (nothing sent when it is the same)."""
+        if html == self.text:
+            return
+        if self.div.document is None:  # not served yet: the page starts with it
+            self.div.text = html
+        self.source.data = {"html": [html]}
+
+
 def _hide_empty_legend_items(fig) -> None:
     """Legend entries only for lines that have data (no 'compared' without a comparison)."""
     for legend in fig.legend:
@@ -132,9 +192,7 @@ class PageFigures:
 
     def __init__(self, tuner: Tuner, circle: bool = True):
         self.tuner = tuner
-        self.margins_table = Div(
-            text="", sizing_mode="stretch_width", height=130, css_classes=["hs-margins"]
-        )
+        self.margins_table = LiveText(130, "hs-margins")
         self._build_plots()
         self._build_circle(circle)
 
@@ -157,7 +215,7 @@ class PageFigures:
             )
         else:
             _send(self.anticipated_source, _empty("t_s", "e_mils"))
-        self.margins_table.text = self._margins_html(frame)
+        self.margins_table.set(self._margins_html(frame))
         one_axis = len(frame.margins.axis_names) == 1
         for axis, item in self.step_legend.items():
             _set(item, "label", text_value("both axes" if one_axis else f"{axis} axis"))
