@@ -169,3 +169,17 @@ def test_backlash_and_quadrant_compensation_cut_the_circular_tests_reversal_spik
     quadrant = _largest_spike(quadrant_gain_s=0.08, quadrant_tau_s=0.2)
     assert backlash <= 0.3 * none  # measured: 0.531 -> 0.114 mil, 79 % cut
     assert quadrant <= 0.5 * none  # measured: 0.233 mil, 56 % cut
+
+
+def test_cli_optimize_tunes_the_options_and_resumes_with_them(cli, tmp_path):
+    import tomllib
+
+    out = tmp_path / "run"
+    common = ("--method", "nelder-mead", "--out", out)
+    first = cli("optimize", "--design", "B", "--options", "ff", "--max-evals", "12", *common)
+    assert first.returncode == 0, first.stderr
+    again = cli("optimize", "--resume", "--max-evals", "16", *common)
+    assert again.returncode == 0, again.stderr
+    best = tomllib.loads((out / "best.toml").read_text())
+    assert {"FF1", "FF2"} <= set(best) and "ccc_gain" not in best
+    assert hs.Design.from_mapping({k: v for k, v in best.items() if k not in ("name",)})

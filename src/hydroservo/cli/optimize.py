@@ -138,6 +138,11 @@ def optimize(
             raise InputError(f"--out {out}: no run to resume (no run.json)")
         kept = stored["settings"]
         v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
+        if "compensations" not in given:  # the stored run's tuned compensations
+            from ..design import COMPENSATION_OPTIONS
+
+            names = {e[0] for e in kept.get("extra") or []}
+            v["options"] = ",".join(o for o, ks in COMPENSATION_OPTIONS.items() if names & set(ks))
         if "design" in given:  # --set alone changes the stored design
             start = design_from_options(design, set_)
         else:
