@@ -29,6 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .design import COMPENSATION_KEYS
+
 __all__ = [
     "PARAMETER_NAMES",
     "DESIGN_PARAMETERS",
@@ -75,16 +77,7 @@ MACHINE_PARAMETERS = (
 # backlash_in the backlash compensation (in), backlash_ramp_s its ramp time, quadrant_gain_s
 # and quadrant_tau_s the quadrant pulse (s, s), ccc_gain and ccc_integral_per_s the
 # cross-coupling's proportional (dimensionless) and integral (1/s) gains.
-COMPENSATION_PARAMETERS = (
-    "FF1",
-    "FF2",
-    "backlash_in",
-    "backlash_ramp_s",
-    "quadrant_gain_s",
-    "quadrant_tau_s",
-    "ccc_gain",
-    "ccc_integral_per_s",
-)
+COMPENSATION_PARAMETERS = COMPENSATION_KEYS  # the design keys, in their order
 PARAMETER_NAMES = DESIGN_PARAMETERS + MACHINE_PARAMETERS + COMPENSATION_PARAMETERS
 NPAR = len(PARAMETER_NAMES)
 _PAR = {name: i for i, name in enumerate(PARAMETER_NAMES)}
