@@ -63,8 +63,9 @@ class Design(BaseModel):
     Lm : float
         Motor leakage coefficient, (in^3/s)/psi.
     FF1, FF2 : float
-        Velocity and acceleration feedforward into the valve current, as fractions of
-        each axis's ideal values Kv, Ka (docs/model.md section 12); 0 = off.
+        Velocity and acceleration feedforward, added to the velocity command ve (where
+        the tachometer signal enters), as fractions of each axis's ideal values Kv, Ka
+        (docs/model.md section 12); 0 = off.
     backlash_in : float
         Backlash compensation: the offset (in, at the slide) the motor is moved by on each
         reversal of the command; 0 = off. ``backlash_ramp_s``: spread over this time, s
