@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from . import files
-from .design import DESIGN_KEYS, Design, as_design
+from .design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
 from .errors import InputError, SearchFailed
 from .evaluate import DEFAULT_DT, Evaluation, Simulation
 from .files import json_ready
@@ -263,7 +263,13 @@ class CalibrationResult:
         num = lambda v: math.inf if v is None else float(v)  # noqa: E731
         pairs = lambda rows: tuple((num(r["t_s"]), num(r["error_mils"])) for r in rows)  # noqa: E731
         return cls(
-            Design(**{k: float(data["design"][k]) for k in DESIGN_KEYS}),
+            Design(
+                **{
+                    k: float(v)
+                    for k, v in data["design"].items()
+                    if k in DESIGN_KEYS + COMPENSATION_KEYS
+                }
+            ),
             PeakFit.from_dict(data["fit"]),
             pairs(data["peaks"]),
             pairs(data["target"]),

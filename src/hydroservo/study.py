@@ -17,7 +17,7 @@ from typing import Any
 
 from . import options
 from .calibrate import CalibrationResult, load_peak_table
-from .design import DESIGN_KEYS, Design, as_design
+from .design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
 from .evaluate import DEFAULT_DT, Evaluation, Simulation
 from .files import json_ready
 from .optimize import OptimizationResult, optimize
@@ -178,7 +178,10 @@ class StudyResult:
             return self.evaluations
         sim = Simulation()
         designs = [self.start] + ([self.optimum] if self.optimum else [])
-        return tuple(sim.run(Design(**{k: s["design"][k] for k in DESIGN_KEYS})) for s in designs)
+        keys = DESIGN_KEYS + COMPENSATION_KEYS  # the compensations a design may carry
+        return tuple(
+            sim.run(Design(**{k: v for k, v in s["design"].items() if k in keys})) for s in designs
+        )
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write ``result.json``, ``report.md``, ``best.toml`` and the figures
