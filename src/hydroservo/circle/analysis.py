@@ -16,8 +16,15 @@ def analyse_runs(
     runs: Sequence[CircleRun],
     feed_in_per_min: float,
     pitch_in: tuple[float | None, float | None] = (None, None),
+    diagnosis: bool = True,
 ) -> tuple[dict, object]:
     """The figures (inches, keyed as ISO 230-4 / the JSON names them) and the diagnosis.
+
+    Parameters
+    ----------
+    diagnosis : bool
+        False: only the figures that need no fit (no ``reversal_spikes``, no estimates;
+        the diagnosis's pitch scan is most of the analysis's time).
 
     Returns
     -------
@@ -25,10 +32,10 @@ def analyse_runs(
         ``F_max_<dir>``, ``F_min_<dir>``, ``G_<dir>`` per run, ``G_b``, ``H`` (NaN with
         one direction), ``mean_radius_change`` (dict), ``reversal_spikes`` (list), and
         the estimates of :func:`~hydroservo.circle.diagnostics.diagnose`.
-    diagnosis : Diagnosis
+    diagnosis : Diagnosis or None
     """
     by_direction = {run.direction: run for run in runs}
-    diagnosis = diagnose(runs, feed_in_per_min, pitch_in)
+    found = diagnose(runs, feed_in_per_min, pitch_in) if diagnosis else None
     out: dict = {}
     for run in runs:
         d = run.direction
@@ -45,9 +52,11 @@ def analyse_runs(
         "method": "mean distance to each direction's least-squares centre, uniform in "
         "polar angle, minus R; the mean of the directions",
     }
+    if found is None:
+        return out, None
     spikes = []
-    for run, fitted in zip(runs, diagnosis.smooth):
+    for run, fitted in zip(runs, found.smooth):
         spikes += figures.reversal_spikes(run, fitted)
     out["reversal_spikes"] = spikes
-    out.update(diagnosis.estimates)
-    return out, diagnosis
+    out.update(found.estimates)
+    return out, found

@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -118,6 +119,18 @@ def _directions(directions: Sequence[str] | str) -> tuple[str, ...]:
     return chosen
 
 
+@lru_cache(maxsize=4)
+def _simulation(machine, radius_in: float, feed_in_per_min: float, direction: str, dt: float):
+    """The simulation of one direction's circle (kept: building it is a third of a run's
+    time, and a tuner asks for the same circle on each slider move)."""
+    from ..evaluate import Simulation
+
+    contour = circle_contour(radius_in, feed_in_per_min, direction)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Notice)  # the index is not what is asked for
+        return Simulation(machine, contour, "reversals", dt, keep_trace=True)
+
+
 def simulate_circular_test(
     design,
     machine="paper",
@@ -126,6 +139,7 @@ def simulate_circular_test(
     directions: Sequence[str] | str = DIRECTIONS,
     dt: float | None = None,
     name: str | None = None,
+    diagnosis: bool = True,
 ) -> CircularTestResult:
     """Simulate the circular test of a design: one run per direction (docs/model.md section 10).
 
@@ -141,13 +155,17 @@ def simulate_circular_test(
         Time step, s (default ``evaluate.DEFAULT_DT``).
     name : str, optional
         The design's name in ``source`` (default: the name or path given, else "given").
+    diagnosis : bool
+        False: the runs and the figures that need no fit (F, G, G_b, H, mean radius
+        change), without the reversal spikes and the estimates: a fifth of the time
+        (the tuner's polar plot while a slider moves).
 
     Returns
     -------
     CircularTestResult
     """
     from ..design import as_design
-    from ..evaluate import DEFAULT_DT, Simulation
+    from ..evaluate import DEFAULT_DT
     from ..machine import Machine, load_machine
 
     chosen = _directions(directions)
@@ -156,12 +174,14 @@ def simulate_circular_test(
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
     runs, reasons, completed = [], {}, True
     for direction in chosen:
-        contour = circle_contour(radius_in, feed_in_per_min, direction)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", Notice)  # the index is not what is asked for
-            sim = Simulation(
-                machine, contour, "reversals", DEFAULT_DT if dt is None else dt, keep_trace=True
-            )
+        sim = _simulation(
+            machine,
+            float(radius_in),
+            float(feed_in_per_min),
+            direction,
+            DEFAULT_DT if dt is None else dt,
+        )
+        contour = sim.contour
         ev = sim.run(design)
         tr = ev.trace
         on = on_segments(tr, contour, [1])  # the data arc
@@ -175,7 +195,7 @@ def simulate_circular_test(
         runs.append(CircleRun.from_xy(direction, radius_in, tr.x[on], tr.y[on], tr.t[on]))
     errors = machine.geometric_errors
     pitch = (errors.cyclic_x_pitch_in, errors.cyclic_y_pitch_in)
-    figures, _ = analyse_runs(runs, feed_in_per_min, pitch)
+    figures, _ = analyse_runs(runs, feed_in_per_min, pitch, diagnosis)
     return CircularTestResult(
         radius_in=float(radius_in),
         feed_in_per_min=float(feed_in_per_min),

@@ -85,11 +85,8 @@ class _ParameterControl:
             return
         self.page.dragging = True
         self.page.changed()
-        value = slider_value(new)
-        self.page.tuner.set(self.key, value)
-        with self.page.sync(), self.page.in_doc():
-            self.text.value = _shown(value)
-        self.page.redraw()
+        self.page.tuner.set(self.key, slider_value(new))
+        self.page.redraw()  # which shows the value in the field (in the frame's message)
 
     def _typed(self, event) -> None:
         if self.page.syncing:
@@ -152,7 +149,7 @@ class TunerPage:
         # circular test starts once the page is loaded (``connected``)
         self.is_connected = connected
         self.syncing = False
-        self.dragging = False  # a slider is held (the circular test waits for its release)
+        self.dragging = False  # a slider is held (the circular test is the quick one)
         self.latencies_ms: deque[float] = deque(maxlen=2000)
         self._changed_at: float | None = None
         self._scheduled = False
@@ -190,12 +187,6 @@ class TunerPage:
     def sync(self) -> TunerPage._Sync:
         """While it lasts, widget changes are the page's own (not the user's)."""
         return TunerPage._Sync(self)
-
-    def in_doc(self):
-        """A context in which Panel widgets update this page's document at once."""
-        from contextlib import nullcontext
-
-        return nullcontext() if self.doc is None else set_curdoc(self.doc)
 
     def connected(self) -> None:
         """The browser has loaded the page: start what reports from other threads."""
@@ -253,9 +244,9 @@ class TunerPage:
         self.summary.set(self._summary_html(frame, ms))
         for control in self.controls.values():
             control.show()
-        if self.circle_worker is not None and self.is_connected and not self.dragging:
-            # not while a slider is held: a test takes the CPU the live plots need
-            self.circle_worker.request(frame.design, self.tuner.machine)
+        if self.circle_worker is not None and self.is_connected:
+            # while a slider is held, the quick test (the whole one once it rests)
+            self.circle_worker.request(frame.design, self.tuner.machine, quick=self.dragging)
 
     def _summary_html(self, frame: Frame, ms: float | None) -> str:
         ev = frame.evaluation

@@ -3,9 +3,10 @@
 A circular test is two whole circles (9.4 s of motion each at the default R = 1 in,
 F = 40 in/min) and its analysis: about half a second, too long for a frame. It runs in
 one worker process (the simulation holds the interpreter's lock, so a thread would stall
-the page) while the rest of the page redraws live; the newest request wins, so while a
-slider moves the polar plot follows once the slider rests for ``REST_S`` (a test per slider
-event would take the CPU the live plots need).
+the page) while the rest of the page redraws live. While a slider moves, the worker runs
+the quick test (the two runs and G_b, without the diagnosis: about a fifth of the time),
+one after another with the newest slider state, never a queue; once the design rests for
+``REST_S``, the whole test (its reversal spikes too).
 """
 
 from __future__ import annotations
@@ -26,24 +27,33 @@ __all__ = ["polar_plot_data", "CircleWorker", "shutdown", "RADIUS_IN", "FEED_IN_
 RADIUS_IN = 1.0  # the circle module's defaults: the test the README and CLI show
 FEED_IN_PER_MIN = 40.0
 POINTS_PER_RUN = 2000  # a run's samples drawn (of ~47,000)
-REST_S = 0.3  # a request runs once no newer one came for this long
+REST_S = 0.3  # the whole test runs once no newer request came for this long
 
 
-def polar_plot_data(design, machine, radius_in: float = RADIUS_IN, feed=FEED_IN_PER_MIN) -> dict:
+def polar_plot_data(
+    design, machine, radius_in: float = RADIUS_IN, feed=FEED_IN_PER_MIN, diagnosis: bool = True
+) -> dict:
     """The polar plot of a simulated circular test, as :func:`hydroservo.circle.plot`
     draws it: the radial deviation magnified about the nominal circle, with rings.
+
+    Parameters
+    ----------
+    diagnosis : bool
+        False: the quick test (no reversal spikes; ``spike_in`` is None).
 
     Returns
     -------
     dict
         ``runs``: ``{direction: (x, y)}`` plot coordinates; ``rings``: ``(xs, ys)`` lists
         of ring polylines (the nominal circle first); ``step_um``: deviation per ring, um;
-        ``G_b_in``, ``G_in`` (per direction), ``completed``, ``source``.
+        ``G_b_in``, ``G_in`` (per direction), ``spike_in`` (the largest reversal spike's
+        height, signed, in, or None), ``completed``, ``source``, ``seconds`` (to compute).
     """
     from ..circle import simulate_circular_test
     from ..circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN, nice_step
 
-    result = simulate_circular_test(design, machine, radius_in, feed)
+    began = time.perf_counter()
+    result = simulate_circular_test(design, machine, radius_in, feed, diagnosis=diagnosis)
     largest = max(float(np.abs(run.dr_in).max()) for run in result.runs)
     step_um = nice_step(largest * UM_PER_IN / RINGS) if largest > 0 else 1.0
     gain = BAND / (RINGS * step_um / UM_PER_IN)  # plot units per inch of deviation
@@ -59,14 +69,18 @@ def polar_plot_data(design, machine, radius_in: float = RADIUS_IN, feed=FEED_IN_
         [list((NOMINAL + k * BAND / RINGS) * np.cos(angle)) for k in order],
         [list((NOMINAL + k * BAND / RINGS) * np.sin(angle)) for k in order],
     )
+    spikes = result.figures.get("reversal_spikes")
+    spike = max((s["height_in"] for s in spikes), key=abs) if spikes else None
     return {
         "runs": runs,
         "rings": rings,
         "step_um": step_um,
         "G_b_in": float(result.figures["G_b"]),
         "G_in": {d: float(result.figures[f"G_{d}"]) for d in result.directions},
+        "spike_in": spike,
         "completed": result.completed,
         "source": result.source,
+        "seconds": time.perf_counter() - began,
     }
 
 
@@ -119,8 +133,15 @@ class CircleWorker:
     ----------
     done : callable
         Called (from a worker-side thread) with ``(data, None)`` or ``(None, message)``
-        for each finished request; the newest request pending when one finishes runs
-        next, older ones are dropped.
+        for each finished test.
+    rest_s : float
+        The whole test runs once the design rested this long.
+
+    Notes
+    -----
+    One slot, never a queue: a request replaces the one waiting. A quick request (a
+    slider moving) starts as soon as the worker is free; the whole test of a design
+    waits for ``rest_s`` without a newer request.
     """
 
     def __init__(self, done: Callable[[dict | None, str | None], None], rest_s: float = REST_S):
@@ -128,35 +149,46 @@ class CircleWorker:
         self.rest_s = rest_s
         self._lock = threading.Lock()
         self._running: Future | None = None
-        self._pending: tuple[Any, Any] | None = None
+        self._pending: tuple[Any, Any, bool] | None = None  # design, machine, diagnosis
+        self._ready = False  # the pending request may start (quick, or rested)
         self._last: tuple | None = None
         self._timer: threading.Timer | None = None
+        self.started = 0  # tests started (quick and whole)
 
-    def request(self, design, machine) -> None:
-        """Ask for the test of ``design`` on ``machine``: it runs once no newer request
-        came for ``rest_s`` (nothing new if it is the last asked)."""
-        key = (tuple(design.as_array()), machine)
+    def request(self, design, machine, quick: bool = False) -> None:
+        """Ask for the test of ``design`` on ``machine``: the quick one (``quick``: as
+        soon as the worker is free) or the whole one (once no newer request came for
+        ``rest_s``); nothing new if it is the last asked."""
+        key = (tuple(design.as_array()), machine, quick)
         with self._lock:
             if key == self._last:
                 return
             self._last = key
-            self._pending = (design, machine)
+            self._pending = (design, machine, not quick)
             if self._timer is not None:
                 self._timer.cancel()
-            self._timer = threading.Timer(self.rest_s, self._rested)
-            self._timer.daemon = True
-            self._timer.start()
+                self._timer = None
+            self._ready = quick
+            if not quick:
+                self._timer = threading.Timer(self.rest_s, self._rested)
+                self._timer.daemon = True
+                self._timer.start()
+            self._start_if_free()
 
     def _rested(self) -> None:
         with self._lock:
             self._timer = None
-            if self._running is None and self._pending is not None:
-                design, machine = self._pending
-                self._pending = None
-                self._start(design, machine)
+            self._ready = True
+            self._start_if_free()
 
-    def _start(self, design, machine) -> None:
-        self._running = _executor().submit(polar_plot_data, design, machine)
+    def _start_if_free(self) -> None:
+        """Start the pending request if it may and the worker is free (lock held)."""
+        if self._running is not None or self._pending is None or not self._ready:
+            return
+        design, machine, diagnosis = self._pending
+        self._pending = None
+        self.started += 1
+        self._running = _executor().submit(polar_plot_data, design, machine, diagnosis=diagnosis)
         self._running.add_done_callback(self._finished)
 
     def _finished(self, future: Future) -> None:
@@ -166,8 +198,5 @@ class CircleWorker:
             data, error = None, f"circular test: {exc}"
         with self._lock:
             self._running = None
-            if self._pending is not None and self._timer is None:  # rested meanwhile
-                design, machine = self._pending
-                self._pending = None
-                self._start(design, machine)
+            self._start_if_free()
         self.done(data, error)

@@ -50,7 +50,11 @@ def _figure(title: str, x_label: str, y_label: str, **options):
         sizing_mode="stretch_width",
         tools="pan,wheel_zoom,box_zoom,reset,save",
         toolbar_location="right",
-        output_backend="webgl",  # measured: 25-35 ms less per redraw than canvas here
+        # canvas, not WebGL: without a GPU, every WebGL renderer of a plot is copied into
+        # the canvas on each paint (~30 read-backs a frame); measured in this headless
+        # Chromium, canvas takes a third of the browser's CPU per frame (187 vs 513 ms)
+        # and draws 4.5-5 frames a second while a slider is dragged (WebGL 1.8)
+        output_backend="canvas",
         **options,
     )
     fig.xaxis.axis_label = x_label
@@ -610,18 +614,25 @@ class PageFigures:
         from ..circle.plot import UM_PER_IN
 
         xs, ys = data["rings"]
-        self.ring_source.data = {
-            "xs": xs,
-            "ys": ys,
-            "color": ["#404040"] + ["#d9d9d9"] * (len(xs) - 1),
-            "width": [1.2] + [0.6] * (len(xs) - 1),
-        }
+        if self.ring_source.data["xs"] != xs:  # the same rings unless the scale changed
+            self.ring_source.data = {
+                "xs": xs,
+                "ys": ys,
+                "color": ["#404040"] + ["#d9d9d9"] * (len(xs) - 1),
+                "width": [1.2] + [0.6] * (len(xs) - 1),
+            }
         for direction, source in self.circle_sources.items():
             x, y = data["runs"].get(direction, ([], []))
             _send(source, {"x": x, "y": y})
         g = data["G_b_in"]
         state = "" if data["completed"] else " (a run oscillates)"
+        spike = data["spike_in"]
+        spike_text = (
+            "spikes: when the slider rests"
+            if spike is None
+            else f"largest reversal spike {spike * UM_PER_IN:.3g} µm"
+        )
         self.circle_figures.text = (
             f"G_b = {g * UM_PER_IN:.3g} µm ({1e3 * g:.3g} mils){state}\n"
-            f"{data['step_um']:g} µm per ring"
+            f"{spike_text}, {data['step_um']:g} µm per ring"
         )
