@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import socket
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -234,6 +235,72 @@ def test_the_circular_test_polar_plot_is_the_circle_modules_test():
         gain = BAND / (RINGS * data["step_um"] / UM_PER_IN)
         drawn = (np.hypot(x, y) - NOMINAL) / gain
         assert np.max(np.abs(drawn)) == pytest.approx(np.max(np.abs(run.dr_in)), rel=0.02)
+
+
+def test_the_quick_circular_test_is_the_whole_tests_runs_and_figures_without_the_fit():
+    from hydroservo.circle import simulate_circular_test
+    from hydroservo.tuner.circle_view import polar_plot_data
+
+    machine = hs.load_machine("paper")
+    whole = simulate_circular_test("A", machine, 0.5, 80.0)
+    quick = simulate_circular_test("A", machine, 0.5, 80.0, diagnosis=False)
+    assert "reversal_spikes" not in quick.figures and "backlash" not in quick.figures
+    for key in ("G_b", "G_ccw", "G_cw", "H", "F_max_ccw", "F_min_cw"):
+        assert quick.figures[key] == whole.figures[key]
+    for a, b in zip(quick.runs, whole.runs):
+        assert np.array_equal(a.dr_in, b.dr_in) and np.array_equal(a.theta, b.theta)
+    data = polar_plot_data(hs.load_design("A"), machine, 0.5, 80.0, diagnosis=False)
+    assert data["G_b_in"] == whole.figures["G_b"] and data["spike_in"] is None
+    data = polar_plot_data(hs.load_design("A"), machine, 0.5, 80.0)
+    heights = [s["height_in"] for s in whole.figures["reversal_spikes"]]
+    assert abs(data["spike_in"]) == max(abs(h) for h in heights) > 0
+
+
+class _Executor:
+    """In place of the worker process: records what is submitted, finishes on demand."""
+
+    def __init__(self):
+        self.submitted = []
+
+    def submit(self, fn, design, machine, diagnosis):
+        from concurrent.futures import Future
+
+        future = Future()
+        self.submitted.append((design.K1, diagnosis, future))
+        return future
+
+    def finish(self, k):
+        self.submitted[k][2].set_result({"K1": self.submitted[k][0]})
+
+
+def test_the_circle_worker_runs_the_newest_request_never_a_queue(monkeypatch):
+    from hydroservo.design import as_design
+    from hydroservo.tuner import circle_view
+
+    executor = _Executor()
+    monkeypatch.setattr(circle_view, "_executor", lambda: executor)
+    shown = []
+    worker = circle_view.CircleWorker(lambda data, error: shown.append(data), rest_s=0.05)
+    machine = hs.load_machine("paper")
+    design = {k: hs.load_design("A").as_dict() | {"K1": k} for k in (6.0, 6.5, 7.0, 7.5)}
+    worker.request(as_design(design[6.0]), machine, quick=True)
+    assert [(k, d) for k, d, _ in executor.submitted] == [(6.0, False)]  # at once
+    for k in (6.5, 7.0):  # while it runs: each replaces the one waiting
+        worker.request(as_design(design[k]), machine, quick=True)
+    executor.finish(0)
+    assert [(k, d) for k, d, _ in executor.submitted] == [(6.0, False), (7.0, False)]
+    worker.request(as_design(design[7.5]), machine)  # released: the whole test...
+    executor.finish(1)
+    assert len(executor.submitted) == 2  # ...waits for the rest
+    deadline = time.monotonic() + 5.0
+    while len(executor.submitted) < 3 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert [(k, d) for k, d, _ in executor.submitted][2] == (7.5, True)
+    worker.request(as_design(design[7.5]), machine)  # the same again: nothing new
+    executor.finish(2)
+    time.sleep(0.1)
+    assert len(executor.submitted) == 3 and worker.started == 3
+    assert [d["K1"] for d in shown] == [6.0, 7.0, 7.5]
 
 
 def test_tune_refuses_bad_input_before_serving(cli):

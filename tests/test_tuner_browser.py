@@ -247,6 +247,15 @@ def test_served_within_the_limit_and_loads_with_all_plots(page, server, capsys):
     _screenshot(page, "tuner.png")
 
 
+CIRCLE_TEXT_JS = "Bokeh.documents[0].get_model_by_name('hs-circle-figures').text"
+# every text the polar plot's figures show from now on (one per drawn test)
+CIRCLE_WATCH_JS = """() => {
+  window.hsCircleTexts = [];
+  const label = Bokeh.documents[0].get_model_by_name('hs-circle-figures');
+  label.connect(label.properties.text.change, () => window.hsCircleTexts.push(label.text));
+}"""
+
+
 def _k1_handle(page):
     handle = page.locator(".hs-slider-K1 .noUi-handle")
     box = handle.bounding_box()
@@ -256,8 +265,10 @@ def _k1_handle(page):
 def test_dragging_k1_shows_the_index_of_that_design_and_redraws_fast(page, capsys):
     start = _shown_index(page)
     x, y = _k1_handle(page)
+    page.evaluate(CIRCLE_WATCH_JS)
     page.mouse.move(x, y)
     page.mouse.down()
+    began = page.evaluate("performance.now()")
     latencies, server_ms = [], []
     index = start
     for i in range(1, LATENCY_MOVES + 1):
@@ -269,6 +280,8 @@ def test_dragging_k1_shows_the_index_of_that_design_and_redraws_fast(page, capsy
         )
         latencies.append(changed - moved)
         server_ms.append(float(page.locator("#hs-index").get_attribute("data-ms")))
+    dragged_s = (page.evaluate("performance.now()") - began) / 1e3
+    quick = page.evaluate("window.hsCircleTexts.filter((t) => t.includes('when the slider rests'))")
     page.mouse.up()
     page.wait_for_timeout(300)  # the release's own value, if any, drawn
     design = _shown_design(page)
@@ -282,9 +295,18 @@ def test_dragging_k1_shows_the_index_of_that_design_and_redraws_fast(page, capsy
         capsys,
         f"slider-to-redraw latency over {LATENCY_MOVES} moves (browser, pointer move to the "
         f"painted frame): median {p50:.0f} ms, p95 {p95:.0f} ms, max {max(latencies):.0f} ms; "
-        f"server side (event in to data out): median {s50:.1f} ms, p95 {s95:.1f} ms",
+        f"server side (event in to data out): median {s50:.1f} ms, p95 {s95:.1f} ms; "
+        f"the polar plot redrawn {len(quick)} times while dragging "
+        f"({len(quick) / dragged_s:.1f} a second)",
     )
     assert len(latencies) == LATENCY_MOVES and all(math.isfinite(v) for v in latencies)
+    # the polar plot follows the drag (the quick test), then the whole test once it rests
+    assert len(quick) >= 2
+    page.wait_for_function(
+        f"() => {CIRCLE_TEXT_JS}.includes('largest reversal spike')", timeout=30_000
+    )
+    expected = simulate_circular_test(design).figures["G_b"]
+    assert page.evaluate(CIRCLE_TEXT_JS).startswith(f"G_b = {expected * 25400:.3g} µm")
     _screenshot(page, "tuner-k1-moved.png")
 
 
@@ -332,9 +354,6 @@ def test_save_writes_a_toml_that_loads_back(page, server, tmp_path):
     page.locator(".hs-load button").click()
     _wait_index_change(page, before)
     assert _shown_design(page) == saved.as_dict()
-
-
-CIRCLE_TEXT_JS = "Bokeh.documents[0].get_model_by_name('hs-circle-figures').text"
 
 
 def test_optimize_shows_progress_and_moves_the_sliders(page):
