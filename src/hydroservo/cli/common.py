@@ -130,6 +130,7 @@ def root(
     version: bool = typer.Option(
         False,
         "--version",
+        metavar=FLAG,
         is_eager=True,
         callback=_print_version,
         help="Print the installed version and exit.",
@@ -137,12 +138,14 @@ def root(
     hal: list[str] = typer.Option(
         None,
         "--hal",
+        metavar="PIN=VALUE",
         help="Value of a HAL pin a G-code program reads (#<_hal[PIN]>), PIN=VALUE "
         "(repeatable; before the command: hydroservo --hal PIN=V evaluate ...).",
     ),
     subroutine_path: list[Path] = typer.Option(
         None,
         "--subroutine-path",
+        metavar="DIR",
         help="Folder searched for name.ngc when a G-code program calls o<name> it does not "
         "define (after the program's own folder; repeatable; before the command).",
     ),
