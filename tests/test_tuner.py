@@ -280,7 +280,9 @@ def test_the_circle_worker_runs_the_newest_request_never_a_queue(monkeypatch):
     executor = _Executor()
     monkeypatch.setattr(circle_view, "_executor", lambda: executor)
     shown = []
-    worker = circle_view.CircleWorker(lambda data, error: shown.append(data), rest_s=0.05)
+    worker = circle_view.CircleWorker(
+        lambda data, error: shown.append(data), rest_s=0.05, quick_interval_s=0.0
+    )
     machine = hs.load_machine("paper")
     design = {k: hs.load_design("A").as_dict() | {"K1": k} for k in (6.0, 6.5, 7.0, 7.5)}
     worker.request(as_design(design[6.0]), machine, quick=True)
@@ -301,6 +303,17 @@ def test_the_circle_worker_runs_the_newest_request_never_a_queue(monkeypatch):
     time.sleep(0.1)
     assert len(executor.submitted) == 3 and worker.started == 3
     assert [d["K1"] for d in shown] == [6.0, 7.0, 7.5]
+    time.sleep(0.25)
+    worker.quick_interval_s = 0.2  # quick tests at most this often
+    worker.request(as_design(design[6.0]), machine, quick=True)
+    assert len(executor.submitted) == 4  # at once: the last quick one was long ago
+    executor.finish(3)
+    worker.request(as_design(design[6.5]), machine, quick=True)
+    assert len(executor.submitted) == 4  # the worker is free, but it waits...
+    deadline = time.monotonic() + 5.0
+    while len(executor.submitted) < 5 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert [(k, d) for k, d, _ in executor.submitted][4] == (6.5, False)  # ...then runs
 
 
 def test_tune_refuses_bad_input_before_serving(cli):

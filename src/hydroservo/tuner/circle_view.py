@@ -28,6 +28,11 @@ RADIUS_IN = 1.0  # the circle module's defaults: the test the README and CLI sho
 FEED_IN_PER_MIN = 40.0
 POINTS_PER_RUN = 2000  # a run's samples drawn (of ~47,000)
 REST_S = 0.3  # the whole test runs once no newer request came for this long
+# quick tests start at most this often: each takes a core for 50-100 ms, which the live
+# frames of the other plots need too (measured, dragged continuously: 4.2-4.7 frames a
+# second with 2 polar plots a second, 4.5-5.1 without the polar plot, 3.9-4.2 with one
+# quick test after another, about 4 a second)
+QUICK_INTERVAL_S = 0.5
 
 
 def polar_plot_data(
@@ -140,13 +145,21 @@ class CircleWorker:
     Notes
     -----
     One slot, never a queue: a request replaces the one waiting. A quick request (a
-    slider moving) starts as soon as the worker is free; the whole test of a design
-    waits for ``rest_s`` without a newer request.
+    slider moving) starts as soon as the worker is free and ``quick_interval_s`` has
+    passed since the last quick one started; the whole test of a design waits for
+    ``rest_s`` without a newer request.
     """
 
-    def __init__(self, done: Callable[[dict | None, str | None], None], rest_s: float = REST_S):
+    def __init__(
+        self,
+        done: Callable[[dict | None, str | None], None],
+        rest_s: float = REST_S,
+        quick_interval_s: float = QUICK_INTERVAL_S,
+    ):
         self.done = done
         self.rest_s = rest_s
+        self.quick_interval_s = quick_interval_s
+        self._quick_at = -math.inf  # when the last quick test started (monotonic s)
         self._lock = threading.Lock()
         self._running: Future | None = None
         self._pending: tuple[Any, Any, bool] | None = None  # design, machine, diagnosis
@@ -168,9 +181,12 @@ class CircleWorker:
             if self._timer is not None:
                 self._timer.cancel()
                 self._timer = None
-            self._ready = quick
-            if not quick:
-                self._timer = threading.Timer(self.rest_s, self._rested)
+            wait = self.rest_s
+            if quick:  # at once, unless the last quick test started too recently
+                wait = self._quick_at + self.quick_interval_s - time.monotonic()
+            self._ready = wait <= 0
+            if not self._ready:
+                self._timer = threading.Timer(wait, self._rested)
                 self._timer.daemon = True
                 self._timer.start()
             self._start_if_free()
@@ -188,6 +204,8 @@ class CircleWorker:
         design, machine, diagnosis = self._pending
         self._pending = None
         self.started += 1
+        if not diagnosis:
+            self._quick_at = time.monotonic()
         self._running = _executor().submit(polar_plot_data, design, machine, diagnosis=diagnosis)
         self._running.add_done_callback(self._finished)
 
