@@ -157,7 +157,7 @@ def simulate_circular_test(
         The design's name in ``source`` (default: the name or path given, else "given").
     diagnosis : bool
         False: the runs and the figures that need no fit (F, G, G_b, H, mean radius
-        change), without the reversal spikes and the estimates: a fifth of the time
+        change), without the reversal spikes and the estimates: about a third of the time
         (the tuner's polar plot while a slider moves).
 
     Returns

@@ -4,9 +4,9 @@ A circular test is two whole circles (9.4 s of motion each at the default R = 1 
 F = 40 in/min) and its analysis: about half a second, too long for a frame. It runs in
 one worker process (the simulation holds the interpreter's lock, so a thread would stall
 the page) while the rest of the page redraws live. While a slider moves, the worker runs
-the quick test (the two runs and G_b, without the diagnosis: about a fifth of the time),
-one after another with the newest slider state, never a queue; once the design rests for
-``REST_S``, the whole test (its reversal spikes too).
+the quick test (the two runs and G_b, without the diagnosis: about a third of the time),
+at most every ``QUICK_INTERVAL_S``, with the newest slider state, never a queue; once the
+design rests for ``REST_S``, the whole test (its reversal spikes too).
 """
 
 from __future__ import annotations
