@@ -456,6 +456,9 @@ class BatchRunner:
                 done, _ = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
             except TimeoutError:
                 done = set()
+            except OSError:  # the scheduler's connection broke while waiting
+                self._workers()  # WorkersLost when the scheduler cannot be asked
+                done = set()
             except (FuturesCancelledError, FutureCancelledError) as exc:
                 raise self._lost(exc) from None
             delivered = False
@@ -466,6 +469,14 @@ class BatchRunner:
                     summaries = future.result(timeout=RESULT_TIMEOUT)
                 except TimeoutError:
                     continue  # still pending; the loss checks below decide
+                except OSError:
+                    # the connection broke while the result was fetched (CommClosedError):
+                    # the scheduler gone (WorkersLost from _workers) or the worker holding
+                    # the result (the chunk is pending again; the loss checks decide)
+                    if future.status == "error":
+                        raise  # the task itself failed with an OSError
+                    self._workers()
+                    continue
                 except KilledWorker as exc:
                     raise WorkersLost(
                         f"Dask workers kept dying while running one chunk of the "
