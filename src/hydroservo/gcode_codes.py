@@ -153,10 +153,9 @@ def _set_coordinate_system(interp: Interpreter, block: Block, word: Word) -> Non
 
 
 def _no_effect(interp: Interpreter, block: Block, word: Word) -> None:
-    """A code that does not change the XY command (G17 is the only plane, G61,
-    G61.1 and G64 ask for the exact path, which is what is commanded, G94 is the only feed
-    mode, G43/G49 tool length and G98/G99 retract act on Z; M codes are stops, spindle,
-    tool change, coolant and machine functions)."""
+    """A code that does not change the XY command: G98/G99 (the canned cycles' retract
+    level acts on Z) and the M codes without a handler of their own (stops, spindle, tool
+    change, coolant and machine functions)."""
 
 
 def _end_program(interp: Interpreter, block: Block, word: Word) -> None:

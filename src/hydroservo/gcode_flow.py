@@ -201,7 +201,7 @@ class ControlFlowMixin:
             self.params.push(args)
             return self.subs[control.label] + 1
         if kw == "if":
-            return self.branch(pc, self.condition(control) != 0, 0)
+            return self.branch(pc, self.condition(control) != 0)
         if kw in ("elseif", "else"):  # the branch before was taken
             return self.closer[self.owner[pc]] + 1
         if kw in ("endif", "do"):
@@ -270,7 +270,7 @@ class ControlFlowMixin:
         if control.label not in self.subs or self.subs[control.label] < first:
             raise LineError(control.word, f"{found} does not define '{control.word} sub'")
 
-    def branch(self, opener: int, taken: bool, start: int) -> int:
+    def branch(self, opener: int, taken: bool) -> int:
         """An if's next line: its body when ``taken``, else the first elseif whose
         condition holds, the else, or past the endif."""
         if taken:

@@ -293,10 +293,10 @@ def _probe(interp: Interpreter, block: Block, end: tuple[float, float], z: float
 
 def _spindle_synchronized(
     interp: Interpreter, block: Block, end: tuple[float, float], z: float
-) -> None:
+) -> tuple[float, float] | None:
     """G33 (spindle-synchronized move: the pitch K per revolution, so the feed is K times
     the spindle speed) and G33.1 (rigid tapping along Z: down and back at that feed; the XY
-    command holds)."""
+    command holds, and the move ends where it started: that point is returned)."""
     state = interp.state
     word = f"G{state.motion:g}"
     if "K" not in block.values or block.value("K") <= 0:
@@ -326,7 +326,7 @@ def _spindle_synchronized(
 
 
 def _cycle(interp: Interpreter, block: Block, end: tuple[float, float]) -> tuple[float, float]:
-    """A canned cycle (G73, G81-G89): at each hole a rapid in XY, then the command holds
+    """A canned cycle (G73, G74, G81-G89): at each hole a rapid in XY, then the command holds
     while Z drills: the plunge from R to Z at the feed, the P dwell (G82, G86, G88, G89),
     the retract at the rapid speed (pecks and the G98 rise above R are not timed).
     L repeats: in G91 at L holes each one increment further, in G90 at the same hole."""
