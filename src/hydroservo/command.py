@@ -9,8 +9,6 @@ header or the older ``t,xc,yc``.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,11 +133,7 @@ def load_command(path: str | Path) -> CommandTable:
     from .contour import MAX_COORDINATE
 
     path = Path(path)
-    text = files.read_text(path, "CSV")
-    try:
-        rows = list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as exc:
-        raise InputError(f"{path}: malformed CSV: {exc}") from None
+    rows = files.read_csv_rows(path)
     if not rows:
         raise InputError(f"{path}: line 1: empty file; expected the header t,xc,yc")
     header = [c.strip() for c in rows[0]]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 import tomllib
 from importlib import resources
@@ -17,6 +19,7 @@ __all__ = [
     "Positive",
     "Real",
     "json_ready",
+    "read_csv_rows",
     "read_text",
     "read_toml",
     "resolve",
@@ -141,6 +144,17 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise InputError(f"{path}: malformed TOML: {exc}") from None
     except RecursionError:
         raise InputError(f"{path}: malformed TOML: nested too deeply") from None
+
+
+def read_csv_rows(path: str | Path) -> list[list[str]]:
+    """The rows of a CSV file (read as :func:`read_text` does), a malformed file turned
+    into a one-line ``InputError`` naming it."""
+    path = Path(path)
+    text = read_text(path, "CSV")
+    try:
+        return list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise InputError(f"{path}: malformed CSV: {exc}") from None
 
 
 def _describe(error: dict[str, Any]) -> str:

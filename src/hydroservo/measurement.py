@@ -20,8 +20,6 @@ increasing) is refused with the line.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -231,11 +229,7 @@ def load_measurement(path: str | Path, units: str | None = None) -> Measurement:
     if units not in (None, "in", "mm"):
         raise InputError(f"--units: must be in or mm, got {units!r}")
     path = Path(path)
-    text = files.read_text(path, "CSV")
-    try:
-        rows = list(csv.reader(io.StringIO(text, newline="")))
-    except csv.Error as exc:
-        raise InputError(f"{path}: malformed CSV: {exc}") from None
+    rows = files.read_csv_rows(path)
     numbered = [(n, r) for n, r in enumerate(rows, start=1) if r and any(c.strip() for c in r)]
     if not numbered:
         raise InputError(f"{path}: line 1: empty file; expected the header t,xc,yc,x,y")
