@@ -476,6 +476,11 @@ class Contour:
         """Time the command takes to reach the end point, s."""
         return float(self.times[-1])
 
+    @property
+    def feed_in_per_s(self) -> float:
+        """The contour's feed, in/s: its fastest feed move (rapids excluded)."""
+        return max(seg.speed for seg in self.segments if not seg.rapid)
+
     @cached_property
     def overshoot_sides(self) -> np.ndarray:
         """Per segment, the sign s with e_os = s * e_p > 0 for an overshoot.

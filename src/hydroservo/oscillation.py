@@ -96,7 +96,7 @@ class Oscillation:
 
 def threshold(contour) -> float:
     """Reversal threshold a, in/s: ``THRESHOLD_OF_FEED`` of the fastest feed speed."""
-    return THRESHOLD_OF_FEED * max(s.speed for s in contour.segments if not s.rapid)
+    return THRESHOLD_OF_FEED * contour.feed_in_per_s
 
 
 def velocity_errors(

@@ -437,7 +437,7 @@ def _feed_of(contour) -> float:
     from .loaders import load_contour
 
     contour = contour if hasattr(contour, "segments") else load_contour(contour or "paper")
-    return max(seg.speed for seg in contour.segments if not seg.rapid)
+    return contour.feed_in_per_s
 
 
 def ramp_response(

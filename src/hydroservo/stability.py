@@ -788,7 +788,7 @@ class MarginsResult(Sequence):
             contour = self.contour
             if not hasattr(contour, "segments"):
                 contour = load_contour("paper" if contour is None else contour)
-            self._cache["feed"] = max(seg.speed for seg in contour.segments if not seg.rapid)
+            self._cache["feed"] = contour.feed_in_per_s
         return self._cache["feed"]
 
     def closed_loop(self, axis: str, loop: str, variant: str | None = None) -> ClosedLoopFigures:
