@@ -35,6 +35,14 @@ from hydroservo.stability import StabilityRequirement, margins
 
 MISMATCHED = Path(__file__).resolve().parents[1] / "tests" / "data" / "mismatched_axes.toml"
 SAME_MARGINS = StabilityRequirement(gain_margin_db=6.0, phase_margin_deg=44.7)
+# The quadrant pulse tuned on the circular test (Nelder-Mead on the largest spike, both
+# directions, F 40 in/min): at its height limit, so the gain only has to reach it.
+QUADRANT = {
+    "quadrant_gain_s": 1.0,
+    "quadrant_tau_s": 0.006,
+    "quadrant_hold_s": 0.11,
+    "quadrant_max_in_per_s": 0.036,
+}
 METHOD = "cma-es"  # the objective (largest |e_p|) has kinks: a local simplex stalls
 
 
@@ -74,8 +82,8 @@ def scored(sim, design, command=None):
     return nominal.index, nominal.max_abs_error * 1e3, worst_index, worst_error
 
 
-def spike_mils(design) -> float:
-    test = simulate_circular_test(design, "paper")
+def spike_mils(design, feed_in_per_min: float = 40.0, dt: float | None = None) -> float:
+    test = simulate_circular_test(design, "paper", feed_in_per_min=feed_in_per_min, dt=dt)
     return max(abs(s["height_in"]) * 1e3 for run in test.runs for s in reversal_spikes(run))
 
 
@@ -90,7 +98,10 @@ def keys_shown(design) -> str:
     """The compensations that act (a pulse's width without its height, a ramp without a
     backlash, are left out)."""
     inert = {
-        "quadrant_tau_s": design.quadrant_gain_s == 0,
+        **dict.fromkeys(
+            ("quadrant_tau_s", "quadrant_hold_s", "quadrant_max_in_per_s"),
+            design.quadrant_gain_s == 0,
+        ),
         "backlash_ramp_s": not design.backlash_in,
     }
     shown = {k: v for k, v in design.compensations.items() if not inert.get(k, False)}
@@ -159,21 +170,34 @@ def main() -> None:
             f"{worst_margins(design, machine)}"
         )
 
-    print("\nCircular test R 1 in, F 40 in/min, largest reversal spike (mil):")
     lost = 2 * hs.load_machine().x.thetaD * hs.load_machine().x.KG
-    base = spike_mils(B)
-    for label, keys in (
-        ("none", {}),
+    cases = (
         (
             "backlash 0.9 x lost motion, ramp 0.12 s",
             {"backlash_in": 0.9 * lost, "backlash_ramp_s": 0.12},
         ),
-        ("quadrant G 0.08 s, tau 0.2 s", {"quadrant_gain_s": 0.08, "quadrant_tau_s": 0.2}),
-    ):
-        s = spike_mils(hs.Design(**{**B.as_dict(), **keys}))
-        print(f"  {label}: {s:.3f} ({100 * (1 - s / base):.0f} % cut)")
+        (
+            "quadrant, Siemens' pulse: G 0.08 s, tau 0.2 s",
+            {"quadrant_gain_s": 0.08, "quadrant_tau_s": 0.2},
+        ),
+        ("quadrant, held at its limit: G 1 s, max 0.036 in/s, hold 0.11 s, tau 6 ms", QUADRANT),
+    )
+    for feed in (40.0, 20.0, 80.0):
+        print(f"\nCircular test R 1 in, F {feed:g} in/min, largest reversal spike (mil):")
+        base = spike_mils(B, feed)
+        print(f"  none: {base:.3f}")
+        for label, keys in cases:
+            design = hs.Design(**{**B.as_dict(), **keys})
+            s = spike_mils(design, feed)
+            fine = f", dt/4 {spike_mils(design, feed, sim.dt / 4):.3f}" if feed == 40.0 else ""
+            print(f"  {label}: {s:.3f} ({100 * (1 - s / base):.0f} % cut{fine})")
+    ev = sim.run(hs.Design(**{**B.as_dict(), **QUADRANT}))
+    print(
+        f"\nPaper contour with the held quadrant pulse: I {ev.index:.4g}, "
+        f"max abs e_p {ev.max_abs_error * 1e3:.3f} mil"
+    )
     print(f"\n{time.perf_counter() - began:.0f} s")
-    assert math.isfinite(base)
+    assert math.isfinite(ev.index)
 
 
 if __name__ == "__main__":

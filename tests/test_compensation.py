@@ -154,21 +154,81 @@ def test_cli_options_are_checked_before_anything_is_written(cli, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def _largest_spike(**keys):
+def _largest_spike(dt=None, feed_in_per_min=40.0, **keys):
     from hydroservo.circle.figures import reversal_spikes
     from hydroservo.circle.result import simulate_circular_test
 
-    test = simulate_circular_test(_design(**keys), "paper")
+    test = simulate_circular_test(_design(**keys), "paper", dt=dt, feed_in_per_min=feed_in_per_min)
     return max(abs(s["height_in"]) for run in test.runs for s in reversal_spikes(run))
+
+
+# The quadrant pulse tuned on the circular test (R 1 in, F 40 in/min; docs/model.md section
+# 12): held at its maximum height 0.036 in/s for 0.11 s, then decaying within 6 ms.
+QUADRANT = {
+    "quadrant_gain_s": 1.0,
+    "quadrant_tau_s": 0.006,
+    "quadrant_hold_s": 0.11,
+    "quadrant_max_in_per_s": 0.036,
+}
 
 
 def test_backlash_and_quadrant_compensation_cut_the_circular_tests_reversal_spikes():
     lost = 2 * hs.load_machine().x.thetaD * hs.load_machine().x.KG
     none = _largest_spike()
     backlash = _largest_spike(backlash_in=0.9 * lost, backlash_ramp_s=0.12)
-    quadrant = _largest_spike(quadrant_gain_s=0.08, quadrant_tau_s=0.2)
+    quadrant = _largest_spike(**QUADRANT)
     assert backlash <= 0.3 * none  # measured: 0.531 -> 0.114 mil, 79 % cut
-    assert quadrant <= 0.5 * none  # measured: 0.233 mil, 56 % cut
+    assert quadrant <= 0.3 * none  # measured: 0.531 -> 0.031 mil, 94 % cut
+    assert _largest_spike(dt=hs.Simulation().dt / 4, **QUADRANT) == pytest.approx(
+        quadrant, rel=0.02
+    )
+
+
+@pytest.mark.parametrize("feed, most", [(20.0, 0.3), (80.0, 0.5)])
+def test_the_quadrant_pulse_at_its_height_limit_keeps_working_at_other_feeds(feed, most):
+    # measured: F 20 0.501 -> 0.036 mil (93 %), F 80 0.601 -> 0.153 mil (75 %)
+    assert _largest_spike(feed_in_per_min=feed, **QUADRANT) <= most * _largest_spike(
+        feed_in_per_min=feed
+    )
+
+
+def test_the_quadrant_pulse_is_converged_in_dt_on_the_paper_contour():
+    # its reversal is found within the step and its shape averaged over each step: the
+    # corner reversal of y (point 2) no longer moves with dt (was 4.6 % in the index)
+    sim = hs.Simulation()
+    for keys in (QUADRANT, {"quadrant_gain_s": 0.05, "quadrant_tau_s": 0.01}):
+        coarse, fine = sim.run(_design(**keys)), sim.with_dt(sim.dt / 4).run(_design(**keys))
+        assert fine.index == pytest.approx(coarse.index, rel=0.01)
+        assert fine.max_abs_error == pytest.approx(coarse.max_abs_error, rel=0.01)
+
+
+def test_pulse_area_is_the_integral_of_the_held_then_decaying_shape():
+    from scipy.integrate import quad
+
+    tau, hold = 0.02, 0.05
+    shape = lambda s: 1.0 if s < hold else np.exp(-(s - hold) / tau)  # noqa: E731
+    for age in (-0.01, 0.0, 0.03, 0.05, 0.08, 0.5):
+        exact = quad(shape, 0.0, age, points=[hold])[0] if age > 0 else 0.0
+        assert kernel.pulse_area(age, tau, hold) == pytest.approx(exact, rel=1e-9, abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    "keys",
+    [
+        QUADRANT,
+        {"backlash_in": 0.002, "backlash_ramp_s": 0.05},
+        {"ccc_gain": 0.3, "ccc_integral_per_s": 5.0},
+        {"FF1": 0.3, "FF2": 0.5},
+    ],
+)
+def test_a_run_in_chunks_carries_the_compensations_memory_across_them(keys):
+    design = _design(**keys)
+    whole = hs.Simulation().run(design)
+    chunked = hs.Simulation(keep_trace=True, chunk_steps=500).run(design)
+    assert chunked.index == whole.index
+    n = len(whole.trace.t)
+    assert np.array_equal(chunked.trace.x[:n], whole.trace.x)
+    assert np.array_equal(chunked.trace.y[:n], whole.trace.y)
 
 
 def test_cli_optimize_tunes_the_options_and_resumes_with_them(cli, tmp_path):

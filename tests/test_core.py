@@ -59,6 +59,8 @@ def test_every_design_and_machine_field_has_one_kernel_index():
         kernel.BACKLASH_RAMP,
         kernel.QGAIN,
         kernel.QTAU,
+        kernel.QHOLD,
+        kernel.QMAX,
         kernel.CCC,
         kernel.CCC_I,
     ]

@@ -38,13 +38,15 @@ COMPENSATION_KEYS = (
     "backlash_ramp_s",
     "quadrant_gain_s",
     "quadrant_tau_s",
+    "quadrant_hold_s",
+    "quadrant_max_in_per_s",
     "ccc_gain",
     "ccc_integral_per_s",
 )
 COMPENSATION_OPTIONS = {
     "ff": ("FF1", "FF2"),
     "backlash": ("backlash_in",),
-    "quadrant": ("quadrant_gain_s", "quadrant_tau_s"),
+    "quadrant": ("quadrant_gain_s", "quadrant_tau_s", "quadrant_hold_s", "quadrant_max_in_per_s"),
     "ccc": ("ccc_gain", "ccc_integral_per_s"),
 }
 
@@ -70,10 +72,12 @@ class Design(BaseModel):
         Backlash compensation: the offset (in, at the slide) the motor is moved by on each
         reversal of the command; 0 = off. ``backlash_ramp_s``: spread over this time, s
         (0: within one time step).
-    quadrant_gain_s, quadrant_tau_s : float
+    quadrant_gain_s, quadrant_tau_s, quadrant_hold_s, quadrant_max_in_per_s : float
         Quadrant (friction) compensation: a velocity pulse at each reversal of an axis's
         command, of height ``quadrant_gain_s`` times the command's acceleration (in/s per
-        in/s^2 = s), decaying with the time constant ``quadrant_tau_s`` (s); 0 = off.
+        in/s^2 = s), at most ``quadrant_max_in_per_s`` (in/s; 0 = no limit), held for
+        ``quadrant_hold_s`` (s; 0 = Siemens' pulse, decaying at once) and then decaying
+        with the time constant ``quadrant_tau_s`` (s); gain 0 = off.
     ccc_gain, ccc_integral_per_s : float
         Cross-coupled contour control: the contour error, fed back to both axes along the
         path's normal through a PI controller with these proportional (dimensionless)
@@ -93,6 +97,8 @@ class Design(BaseModel):
     backlash_ramp_s: files.NonNegative = 0.0
     quadrant_gain_s: files.NonNegative = 0.0
     quadrant_tau_s: files.NonNegative = 0.0
+    quadrant_hold_s: files.NonNegative = 0.0
+    quadrant_max_in_per_s: files.NonNegative = 0.0
     ccc_gain: files.NonNegative = 0.0
     ccc_integral_per_s: files.NonNegative = 0.0
 

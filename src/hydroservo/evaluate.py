@@ -37,6 +37,9 @@ DEFAULT_DT = 2e-4  # s; converged: see tests/test_convergence.py
 CHUNK_STEPS = 2**17
 LEAD_OUT_TIME = 0.7  # s beyond the contour's duration before a run counts as incomplete
 MAX_DEVIATION = 1.0  # in between command and tool: beyond it the run has diverged
+# Steps of the command before a chunk that cross-coupling may still find the tool nearest
+# (its lag: 0.4 s at the default dt, ~25 times design B's ramp lag)
+PATH_HISTORY_STEPS = 2000
 # The tool is done once it passes the end point along the last tangent, looked for only
 # after the command is this far through the last segment (a closed contour ends where it
 # starts; a single full circle would otherwise seem done half-way).
@@ -1418,9 +1421,12 @@ class _Stream:
 
     # -- command ----------------------------------------------------------------------------
     def _command(self, k0: int, k_stop: int, t_end: float):
+        """The chunk's command table, grid samples, corners and cross-coupling's path (the
+        grid samples with up to ``PATH_HISTORY_STEPS`` steps before the chunk)."""
         sim = self.sim
         dt = sim.dt
-        t0, t1, margin = k0 * dt, k_stop * dt, 2.0 * dt
+        history = min(k0, PATH_HISTORY_STEPS)
+        t0, t1, margin = (k0 - history) * dt, k_stop * dt, 2.0 * dt
         if self.command is not None:
             full = self.command.t
             a = max(int(np.searchsorted(full, t0 - margin, side="right")) - 2, 0)
@@ -1436,21 +1442,23 @@ class _Stream:
             ct, cx, cy = Contour.command_table(_Part(contour, i, j), t_end)  # type: ignore[arg-type]
             cxy = np.ascontiguousarray(np.vstack([cx, cy]))
             br = sim._breaks
-            lo = int(np.searchsorted(br, t0 + 1e-12, side="right"))
+            lo = int(np.searchsorted(br, k0 * dt + 1e-12, side="right"))
             hi = int(np.searchsorted(br, t1 + margin, side="right"))
             breaks = np.ascontiguousarray(br[lo:hi])
-        grid = kernel.grid_command(ct, cxy, dt, k_stop - k0, k0)
-        return ct, cxy, grid, breaks
+        path = kernel.grid_command(ct, cxy, dt, k_stop - k0 + history, k0 - history)
+        grid = np.ascontiguousarray(path[:, 2 * history :])
+        return ct, cxy, grid, breaks, path
 
-    def _simulate(self, params, y0, modes, substeps, k0, t_max, finish, t_end, take):
-        """Chunks from step k0 until the kernel stops; ``take(samples, final, status)``."""
+    def _simulate(self, params, y0, modes, memory, substeps, k0, t_max, finish, t_end, take):
+        """Chunks from step k0 until the kernel stops; ``take(samples, final, status)``.
+        ``y0``, ``modes`` and the compensations' ``memory`` carry over from chunk to chunk."""
         sim = self.sim
         out = np.empty((kernel.NOUT, sim._chunk + 1))
         kept = np.empty((kernel.NSTATE_OUT, sim._chunk + 1)) if self.states else None
         events = 0
         while True:
             k_stop = k0 + sim._chunk
-            ct, cxy, grid, breaks = self._command(k0, k_stop, t_end)
+            ct, cxy, grid, breaks, path = self._command(k0, k_stop, t_end)
             n, status, ev = kernel.simulate(
                 params,
                 y0,
@@ -1467,7 +1475,9 @@ class _Stream:
                 out,
                 k0,
                 k_stop,
-                *(() if kept is None else (kept,)),
+                kept,
+                memory,
+                path,
             )
             events += ev
             first = 1 if k0 > 0 else 0  # a later chunk's first sample ended the last one
@@ -1496,10 +1506,12 @@ class _Stream:
         y0, modes = sim.initial_state(params, velocity, start)
         self.substeps = sim.substeps(design, params, self.fused)
         self.status = kernel.RUNNING
+        self.memory = np.zeros((3, kernel.NMEMORY))
         status, events, k_last = self._simulate(
             params,
             y0,
             modes,
+            self.memory,
             self.substeps,
             0,
             sim.time_limit,
@@ -1736,6 +1748,7 @@ class _Stream:
                 params,
                 y0.copy(),
                 modes.copy(),
+                self.memory.copy(),
                 self.substeps,
                 k_last,
                 t_to,

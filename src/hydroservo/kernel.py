@@ -74,9 +74,10 @@ MACHINE_PARAMETERS = (
 )
 # The controller's compensations (docs/model.md section 12; design keys, all 0 = off):
 # FF1, FF2 velocity and acceleration feedforward (fractions of the axis's ideal values),
-# backlash_in the backlash compensation (in), backlash_ramp_s its ramp time, quadrant_gain_s
-# and quadrant_tau_s the quadrant pulse (s, s), ccc_gain and ccc_integral_per_s the
-# cross-coupling's proportional (dimensionless) and integral (1/s) gains.
+# backlash_in the backlash compensation (in), backlash_ramp_s its ramp time, quadrant_gain_s,
+# quadrant_tau_s, quadrant_hold_s and quadrant_max_in_per_s the quadrant pulse (s, s, s,
+# in/s), ccc_gain and ccc_integral_per_s the cross-coupling's proportional (dimensionless)
+# and integral (1/s) gains.
 COMPENSATION_PARAMETERS = COMPENSATION_KEYS  # the design keys, in their order
 PARAMETER_NAMES = DESIGN_PARAMETERS + MACHINE_PARAMETERS + COMPENSATION_PARAMETERS
 NPAR = len(PARAMETER_NAMES)
@@ -92,7 +93,8 @@ FF1, FF2, BACKLASH, BACKLASH_RAMP = (
     _PAR["backlash_in"],
     _PAR["backlash_ramp_s"],
 )
-QGAIN, QTAU = _PAR["quadrant_gain_s"], _PAR["quadrant_tau_s"]
+QGAIN, QTAU, QHOLD = _PAR["quadrant_gain_s"], _PAR["quadrant_tau_s"], _PAR["quadrant_hold_s"]
+QMAX = _PAR["quadrant_max_in_per_s"]
 CCC, CCC_I = _PAR["ccc_gain"], _PAR["ccc_integral_per_s"]
 DESIGN_INDEX = np.array([_PAR[name] for name in DESIGN_PARAMETERS], dtype=np.int64)
 COMPENSATION_INDEX = np.array([_PAR[name] for name in COMPENSATION_PARAMETERS], dtype=np.int64)
@@ -438,10 +440,11 @@ def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max, u, d):
 # Per-axis memory of the compensations (a row of ``memory`` in :func:`simulate`): the
 # command's velocity over the last step (in/s), its direction (+1, -1; 0 before it first
 # moves), the backlash offset applied so far (in), the filtered command acceleration
-# (in/s^2), the quadrant pulse's present height (in/s, signed) and the contour normal.
-M_V, M_DIR, M_OFFSET, M_ACC, M_PULSE = range(5)
-NMEMORY = 5
+# (in/s^2), the quadrant pulse's sign (0 while none acts) and its age at the step's middle (s).
+M_V, M_DIR, M_OFFSET, M_ACC, M_PULSE, M_AGE = range(6)
+NMEMORY = 6
 MOVING = 1e-9  # in/s: a command slower than this is at rest (its direction is kept)
+PULSE_END = 40.0  # the quadrant pulse ends this many time constants after its reversal
 
 
 @njit(cache=True, error_model="numpy")
@@ -452,6 +455,19 @@ def _start_memory(p, mem, v):
     mem[M_OFFSET] = 0.5 * p[BACKLASH] * mem[M_DIR]
     mem[M_ACC] = 0.0
     mem[M_PULSE] = 0.0
+    mem[M_AGE] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def pulse_area(age, tau, hold):
+    """The quadrant pulse's shape integrated from its reversal to ``age`` s after it, s
+    (docs/model.md section 12): the shape is 1 for ``hold`` s, then exp(-(age - hold)/tau);
+    0 before the reversal."""
+    if age <= 0.0:
+        return 0.0
+    if age <= hold:
+        return age
+    return hold + tau * -math.expm1(-(age - hold) / tau)
 
 
 @njit(cache=True, error_model="numpy")
@@ -462,10 +478,13 @@ def _compensation_current(p, mem, v, dt):
     docs/model.md section 12: FF1*Kv*v + FF2*Ka*a (a the command's acceleration, the change
     of v over the step); on each reversal of the command's direction the backlash offset
     moves by backlash_in (over backlash_ramp_s, at least one step) through Kv, and a pulse
-    of height quadrant_gain_s*|a_f| (in/s, a_f the acceleration filtered over
-    quadrant_tau_s) starts, decaying with quadrant_tau_s, also through Kv.
+    ``quadrant_gain_s*|a_f|`` (in/s; a_f the acceleration filtered over quadrant_tau_s),
+    held for quadrant_hold_s after the reversal t_r (where the command's velocity crosses
+    zero, linear between the middles of two steps) and then decaying with quadrant_tau_s,
+    acts through Kv: its shape's mean over each step (``pulse_area``).
     """
-    acc = (v - mem[M_V]) / dt
+    v_last = mem[M_V]
+    acc = (v - v_last) / dt
     mem[M_V] = v
     u = p[FF1] * p[C_KV] * v + p[FF2] * p[C_KA] * acc
     tau = p[QTAU]
@@ -474,8 +493,11 @@ def _compensation_current(p, mem, v, dt):
     if abs(v) > MOVING:
         direction = 1.0 if v > 0.0 else -1.0
         if direction != mem[M_DIR]:
-            if mem[M_DIR] != 0.0 and tau > 0.0:
-                mem[M_PULSE] = direction * p[QGAIN] * abs(mem[M_ACC])
+            if mem[M_DIR] != 0.0 and tau > 0.0 and p[QGAIN] > 0.0:
+                # the zero crossing, linear between the middles of the last step and this one
+                crossed = v_last / (v_last - v) if v_last * v < 0.0 else 1.0
+                mem[M_PULSE] = direction
+                mem[M_AGE] = (1.0 - crossed) * dt  # at this step's middle
             mem[M_DIR] = direction
     size = p[BACKLASH]
     if size != 0.0:
@@ -483,9 +505,16 @@ def _compensation_current(p, mem, v, dt):
         move = min(max(0.5 * size * mem[M_DIR] - mem[M_OFFSET], -step), step)
         mem[M_OFFSET] += move
         u += p[C_KV] * move / dt
-    if mem[M_PULSE] != 0.0:
-        u += p[C_KV] * mem[M_PULSE] * math.exp(-0.5 * dt / tau)
-        mem[M_PULSE] *= math.exp(-dt / tau)
+    if mem[M_PULSE] != 0.0:  # the shape's mean over the step, whose middle is M_AGE after t_r
+        age, hold = mem[M_AGE], p[QHOLD]
+        mean = (pulse_area(age + 0.5 * dt, tau, hold) - pulse_area(age - 0.5 * dt, tau, hold)) / dt
+        height = p[QGAIN] * abs(mem[M_ACC])
+        if p[QMAX] > 0.0:
+            height = min(height, p[QMAX])
+        u += p[C_KV] * mem[M_PULSE] * height * mean
+        mem[M_AGE] += dt
+        if mem[M_AGE] > hold + PULSE_END * tau:
+            mem[M_PULSE] = 0.0
     return u
 
 
@@ -521,9 +550,13 @@ M_CURSOR, M_INTEGRAL, M_NX, M_NY = range(4)
 
 
 @njit(cache=True, error_model="numpy")
-def _controller(cx, cy, mem, grid_cmd, i, j, px, py, dt):
+def _controller(cx, cy, mem, grid_cmd, path, base, i, j, px, py, dt):
     """The compensations over grid step i (command samples at ``grid_cmd[:, j..j+2]``),
     from the tool's position (px, py) at its start (docs/model.md section 12).
+
+    Cross-coupling looks for the nearest point in ``path``, the command's samples from
+    step ``base`` on (``grid_cmd``'s, with the steps before the chunk the tool may still
+    be at); its cursor in the memory counts steps from the run's start.
 
     Returns
     -------
@@ -540,11 +573,12 @@ def _controller(cx, cy, mem, grid_cmd, i, j, px, py, dt):
     if ccc == 0.0 and ccc_i == 0.0:
         return ux, uy, 0.0, 0.0
     m = mem[2]
-    r = _nearest_segment(grid_cmd, int(m[M_CURSOR]), i, px, py)
-    m[M_CURSOR] = r
-    qx, qy = _segment_point(grid_cmd, r, px, py)
-    tx = grid_cmd[0, 2 * r + 2] - grid_cmd[0, 2 * r]
-    ty = grid_cmd[1, 2 * r + 2] - grid_cmd[1, 2 * r]
+    k0 = base + path.shape[1] // 2 - grid_cmd.shape[1] // 2  # the chunk's first step
+    r = _nearest_segment(path, max(int(m[M_CURSOR]) - base, 0), i + k0 - base, px, py)
+    m[M_CURSOR] = r + base
+    qx, qy = _segment_point(path, r, px, py)
+    tx = path[0, 2 * r + 2] - path[0, 2 * r]
+    ty = path[1, 2 * r + 2] - path[1, 2 * r]
     length = math.hypot(tx, ty)
     if length > MOVING * dt:
         m[M_NX], m[M_NY] = -ty / length, tx / length
@@ -590,6 +624,8 @@ def simulate(
     k0=0,
     k_stop=-1,
     states=None,
+    memory=None,
+    path=None,
 ):
     """Simulate both axes on the common grid t_k = k*dt until the tool passes the finish.
 
@@ -628,10 +664,16 @@ def simulate(
         valve current, flow-limit flag, friction mode). Without it (the default) the
         kernel compiles without the branch: the states cost nothing unless asked for.
 
-    With compensations on (``COMPENSATION_PARAMETERS``), their memory (direction of the
-    command, backlash offset, pulse) starts settled at each call, as if the command had
-    moved at its first step's velocity since long: a chunked run restarts it at each
-    chunk (exact when no reversal lies within a quadrant time constant of a chunk start).
+    memory : ndarray, shape (3, NMEMORY), optional
+        The compensations' memory (``COMPENSATION_PARAMETERS``: the command's direction,
+        backlash offset, pulse, cross-coupling's integral and cursor), carried from one
+        chunk to the next: written at the start (``k0 == 0``) and read at a later chunk.
+        Without it the memory starts settled at each call, as if the command had moved
+        at its first step's velocity since long.
+    path : ndarray, shape (2, 2 (n_max + h) + 1), optional
+        The command sampled as ``grid_cmd`` from step ``k0 - h`` on (``grid_command``):
+        cross-coupling's path, with the h steps before the chunk that the lagging tool
+        may still be nearest to (default: ``grid_cmd``, h = 0).
 
     Returns
     -------
@@ -658,8 +700,18 @@ def simulate(
     events = 0
     comp = compensated(params)
     ux = uy = dxc = dyc = 0.0
-    mem = np.zeros((3, NMEMORY))  # the compensations' memory: x, y, cross-coupling
-    if comp:
+    # the compensations' memory: x, y, cross-coupling; carried over from the last chunk
+    if memory is None:
+        mem = np.zeros((3, NMEMORY))
+    else:
+        mem = memory
+    if path is None:
+        cg = grid_cmd
+    else:
+        cg = path
+    base = k0 - (cg.shape[1] - grid_cmd.shape[1]) // 2  # the step of cg's first sample
+    if comp and (memory is None or k0 == 0):
+        mem[2, :] = 0.0
         _start_memory(cx, mem[0], (grid_cmd[0, 2] - grid_cmd[0, 0]) / dt)
         _start_memory(cy, mem[1], (grid_cmd[1, 2] - grid_cmd[1, 0]) / dt)
     k = k0
@@ -703,7 +755,7 @@ def simulate(
         t_next = k * dt
         j = 2 * (k - 1 - k0)
         if comp:  # the digital controller, once per grid step
-            ux, uy, dxc, dyc = _controller(cx, cy, mem, grid_cmd, i, j, px, py, dt)
+            ux, uy, dxc, dyc = _controller(cx, cy, mem, grid_cmd, cg, base, i, j, px, py, dt)
         # Fast path: both axes in one step (two independent chains the CPU overlaps), when
         # the step needs no sub-steps, holds no corner and no friction event.
         if substeps == 1 and (next_break >= nb or breaks[next_break] >= t_next - 1e-12):

@@ -29,8 +29,10 @@ COMPENSATION_RANGES = {
     "FF2": (0.0, -2.0, 2.0),
     "backlash_in": (0.0, 0.0, 1.5),  # x lost motion
     "backlash_ramp_s": (0.05, 0.0, 0.3),
-    "quadrant_gain_s": (0.0, 0.0, 0.3),
+    "quadrant_gain_s": (0.0, 0.0, 1.0),
     "quadrant_tau_s": (0.05, 0.002, 0.3),
+    "quadrant_hold_s": (0.0, 0.0, 0.3),
+    "quadrant_max_in_per_s": (0.0, 0.0, 0.2),
     "ccc_gain": (0.0, 0.0, 1.0),
     "ccc_integral_per_s": (0.0, 0.0, 50.0),
 }
