@@ -18,6 +18,7 @@ from . import (  # noqa: F401  (each module registers its command)
     anticipate,
     calibrate,
     circle,
+    compare,
     evaluate,
     experiment,
     identify,

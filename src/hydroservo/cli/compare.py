@@ -1,0 +1,98 @@
+"""``hydroservo compare``: command shaping against the controller's compensations on one
+contour, as a table (comparison.md), JSON and a bar chart."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from .. import options
+from .common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    MachineOption,
+    SetOption,
+    app,
+    console,
+    design_from_options,
+    print_json,
+)
+
+FILES = ("comparison.md", "comparison.json", "comparison.png")
+
+
+@app.command()
+def compare(
+    design: str | None = DesignOption,
+    set_: list[str] | None = SetOption,
+    machine: str = MachineOption,
+    contour: str = ContourOption,
+    evals: int = typer.Option(400, "--evals", help="Simulation budget of each tuning."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the tunings (CMA-ES)."),
+    anticipation: bool = typer.Option(
+        True,
+        "--anticipation/--no-anticipation",
+        help="Include the optimal and learning commands (the slow rows).",
+    ),
+    out: Path | None = typer.Option(
+        None, "--out", help="Write comparison.md, comparison.json and comparison.png here."
+    ),
+    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the table as JSON."),
+):
+    """Design with none, optimal and learning commands, each compensation tuned, and all
+    compensations: index and largest |e_p| on the nominal and the perturbed machines."""
+    from ..comparison import compare as run_comparison
+    from ..evaluate import Simulation
+    from ..optimize import MIN_EVALS
+
+    options.count(evals, "--evals", MIN_EVALS)
+    options.seed(seed, "--seed")
+    if out is not None:
+        options.output_folder(out, "--out")
+    chosen = design_from_options(design or ("B" if not set_ else None), set_)
+    Simulation(machine, contour)  # read both now: a bad file is refused before the run
+
+    def shown(row) -> None:
+        if not as_json:
+            console.print(f"  {row.label}: {row.seconds:.1f} s", highlight=False)
+
+    result = run_comparison(
+        chosen,
+        machine,
+        contour,
+        evals,
+        seed,
+        anticipation,
+        progress=shown,
+        name=design or ("given by --set" if set_ else "B"),
+    )
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "comparison.md").write_text(result.markdown())
+        (out / "comparison.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+        result.plot(out / "comparison.png")
+    if as_json:
+        print_json(result.to_dict())
+        return
+    table = Table(title=f"design {result.design}: nominal and worst of the perturbed machines")
+    for col in ("with", "I", "max |e_p| (mil)", "worst I", "worst max |e_p| (mil)"):
+        table.add_column(col, justify="left" if col == "with" else "right")
+    for r in result.rows:
+        if r.note:
+            table.add_row(r.label, "-", "-", "-", r.note)
+            continue
+        table.add_row(
+            r.label,
+            f"{r.index:.4g}",
+            f"{r.max_error_in * 1e3:.3f}",
+            f"{r.worst_index:.4g}",
+            f"{r.worst_max_error_in * 1e3:.3f}",
+        )
+    console.print(table)
+    console.print(f"best: {result.best.label}")
+    for name in FILES if out is not None else ():
+        console.print(f"written: {out / name}")
