@@ -3,18 +3,18 @@ anticipation: the README's comparison table, measured.
 
 Run: python benchmarks/bench_compensation.py [--evals N] [--skip-anticipation]
 
-Each compensation's gains are tuned by the optimizer (``optimize(..., compensations=...)``,
-CMA-ES, seed 0, objective the largest |e_p|) with design B's five values held fixed, on the
-nominal paper machine and contour; feedforward, backlash and quadrant compensation leave
-the loops alone (no margin constraint: design B itself has a 44.8 deg phase margin), the
-cross-coupled rows must keep B's margins (gain margin >= 6 dB, phase margin >= 44.7 deg).
-Every row is then scored on the nominal machine and on the ten perturbed machines of the
-robustness report (``anticipate.robustness.PERTURBATIONS``: worst of the ten). The
-optimal-commands and learning rows are ``anticipate(B, method)``'s commands.
+The table is ``hydroservo.comparison.compare`` (``hydroservo compare``): each
+compensation's gains tuned by CMA-ES (seed 0, objective the largest |e_p|) with design B's
+five values held, on the nominal paper machine and contour; feedforward, backlash and
+quadrant compensation leave the loops alone, the cross-coupled rows must keep B's own
+margins (6 dB, 44.7 deg). Every row is scored on the nominal machine and on the ten
+perturbed machines of the robustness report (worst of the ten); the optimal-commands and
+learning rows are ``anticipate(B, method)``'s commands.
 
-Two more tables: cross-coupled control (fixed gains, margins checked) on the mismatched
-machine (tests/data, y lagging 20 % more than x), and the circular test's reversal
-spikes (R 1 in, F 40 in/min) with backlash and quadrant compensation.
+Then: cross-coupled control on the mismatched machine (tests/data, y lagging 20 % more
+than x), at fixed gains and with B's five values retuned there within B's margins,
+independent axes against cross-coupled; and the circular test's reversal spikes (R 1 in,
+F 20, 40 and 80 in/min) with backlash and quadrant compensation.
 """
 
 from __future__ import annotations
@@ -26,15 +26,14 @@ import warnings
 from pathlib import Path
 
 import hydroservo as hs
-from hydroservo.anticipate.robustness import PERTURBATIONS
 from hydroservo.circle.figures import reversal_spikes
 from hydroservo.circle.result import simulate_circular_test
+from hydroservo.comparison import acting_keys, compare, same_margins
 from hydroservo.errors import Notice
 from hydroservo.optimize import optimize
-from hydroservo.stability import StabilityRequirement, margins
+from hydroservo.stability import margins
 
 MISMATCHED = Path(__file__).resolve().parents[1] / "tests" / "data" / "mismatched_axes.toml"
-SAME_MARGINS = StabilityRequirement(gain_margin_db=6.0, phase_margin_deg=44.7)
 # The quadrant pulse tuned on the circular test (Nelder-Mead on the largest spike, both
 # directions, F 40 in/min): at its height limit, so the gain only has to reach it.
 QUADRANT = {
@@ -51,37 +50,6 @@ def largest_error_mils(ev) -> float:
     return ev.max_abs_error * 1e3
 
 
-def tuned(start, options, machine, stability, evals):
-    """Design ``start`` with the compensations ``options`` tuned, its five values fixed."""
-    # held within 1 ppm (CMA-ES needs a lower bound below the upper)
-    fixed = {k: (v * (1 - 1e-6), v * (1 + 1e-6)) for k, v in start.as_dict().items()}
-    result = optimize(
-        start,
-        METHOD,
-        machine=machine,
-        bounds=fixed,
-        compensations=options,
-        objective=largest_error_mils,
-        stability=stability,
-        max_evals=evals,
-    )
-    if not result.success:
-        print(f"  (tuning {', '.join(options)}: {result.message})")
-        return None
-    return result.design
-
-
-def scored(sim, design, command=None):
-    """(index, largest |e_p| in mils) on the nominal machine and the worst perturbed one."""
-    nominal = sim.run(design, command)
-    worst_index = worst_error = 0.0
-    for key, factor in PERTURBATIONS:
-        ev = sim.with_machine(sim.machine.scaled(key, factor)).run(design, command)
-        worst_index = max(worst_index, ev.index)
-        worst_error = max(worst_error, ev.max_abs_error * 1e3)
-    return nominal.index, nominal.max_abs_error * 1e3, worst_index, worst_error
-
-
 def spike_mils(design, feed_in_per_min: float = 40.0, dt: float | None = None) -> float:
     test = simulate_circular_test(design, "paper", feed_in_per_min=feed_in_per_min, dt=dt)
     return max(abs(s["height_in"]) * 1e3 for run in test.runs for s in reversal_spikes(run))
@@ -95,17 +63,21 @@ def worst_margins(design, machine) -> str:
 
 
 def keys_shown(design) -> str:
-    """The compensations that act (a pulse's width without its height, a ramp without a
-    backlash, are left out)."""
-    inert = {
-        **dict.fromkeys(
-            ("quadrant_tau_s", "quadrant_hold_s", "quadrant_max_in_per_s"),
-            design.quadrant_gain_s == 0,
-        ),
-        "backlash_ramp_s": not design.backlash_in,
-    }
-    shown = {k: v for k, v in design.compensations.items() if not inert.get(k, False)}
-    return ", ".join(f"{k} {v:.3g}" for k, v in shown.items()) or "-"
+    return ", ".join(f"{k} {v:.3g}" for k, v in acting_keys(design).items()) or "-"
+
+
+def retuned(machine, options, stability, evals):
+    """Design B's five values (and ``options``) tuned on ``machine`` for the largest |e_p|."""
+    result = optimize(
+        "B",
+        METHOD,
+        machine=machine,
+        compensations=options,
+        objective=largest_error_mils,
+        stability=stability,
+        max_evals=evals,
+    )
+    return result.design if result.success else None
 
 
 def main() -> None:
@@ -117,33 +89,8 @@ def main() -> None:
     B = hs.load_design("B")
     sim = hs.Simulation()
     began = time.perf_counter()
-    off = StabilityRequirement(enabled=False)
-    rows = [("none", B, None)]
-    if not args.skip_anticipation:
-        for method in ("optimal", "learning"):
-            result = hs.anticipate(B, method)
-            rows.append((f"{method} commands (`anticipate --method {method}`)", B, result.command))
-    candidates = [
-        ("FF1/FF2", ("ff",), off),
-        ("backlash + quadrant compensation", ("backlash", "quadrant"), off),
-        ("cross-coupled control", ("ccc",), SAME_MARGINS),
-        ("all four compensations", ("ff", "backlash", "quadrant", "ccc"), SAME_MARGINS),
-    ]
-    for label, options, stability in candidates:
-        design = tuned(B, options, "paper", stability, args.evals)
-        rows.append((label, design, None))
-    print(
-        "| design B with | keys (tuned) | I | max abs e_p (mil) | perturbed: worst I | "
-        "worst max abs e_p (mil) |"
-    )
-    print("|---|---|---|---|---|---|")
-    for label, design, command in rows:
-        if design is None:
-            print(f"| {label} | tuning found no design within the margins | - | - | - | - |")
-            continue
-        i, e, wi, we = scored(sim, design, command)
-        print(f"| {label} | {keys_shown(design)} | {i:.4g} | {e:.3f} | {wi:.4g} | {we:.3f} |")
-
+    table = compare(B, evals=args.evals, anticipation=not args.skip_anticipation, name="B")
+    print(table.markdown())
     print("\nMismatched axes (y lags 20 % more), design B: independent against cross-coupled")
     print("(margins: the worst gain and phase margin of both axes' velocity and position loops)")
     mism = hs.Simulation(MISMATCHED)
@@ -166,6 +113,19 @@ def main() -> None:
         cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
         print(
             f"  {keys_shown(design)}: I {ev.index:.4g}, max abs e_p "
+            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins "
+            f"{worst_margins(design, machine)}"
+        )
+    print("  five values retuned on this machine for the largest |e_p|, within B's margins:")
+    for label, options in (("independent axes", ()), ("cross-coupled", ("ccc",))):
+        design = retuned(MISMATCHED, options, same_margins(B, machine), args.evals)
+        if design is None:
+            print(f"    {label}: no design within the margins")
+            continue
+        ev = mism.run(design)
+        cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
+        print(
+            f"    {label} ({keys_shown(design)}): I {ev.index:.4g}, max abs e_p "
             f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins "
             f"{worst_margins(design, machine)}"
         )

@@ -27,7 +27,7 @@ from .files import json_ready
 from .plots import figure_and_axes, finish
 from .stability import StabilityRequirement, margins
 
-__all__ = ["ComparisonRow", "Comparison", "compare", "same_margins"]
+__all__ = ["ComparisonRow", "Comparison", "acting_keys", "compare", "same_margins"]
 
 TUNER = "cma-es"  # the objective (largest |e_p|) has kinks: a local simplex stalls
 MARGIN_SLACK = (0.01, 0.1)  # dB, deg below the design's own margins still count as the same
@@ -201,7 +201,7 @@ def _tuned(start: Design, options, machine, contour, stability, evals: int, seed
     return result.design if result.success else None
 
 
-def _acting(design: Design) -> dict[str, float]:
+def acting_keys(design: Design) -> dict[str, float]:
     """The compensation keys that act (a pulse's shape without its gain, a ramp without a
     backlash, are left out)."""
     inert = {
@@ -262,7 +262,7 @@ def compare(
             others = [s.run(scored_design, command) for s in perturbed]
             row = ComparisonRow(
                 label,
-                keys if keys is not None else _acting(scored_design),
+                keys if keys is not None else acting_keys(scored_design),
                 nominal.index,
                 nominal.max_abs_error,
                 max(ev.index for ev in others),
