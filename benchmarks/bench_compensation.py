@@ -28,9 +28,8 @@ from pathlib import Path
 import hydroservo as hs
 from hydroservo.circle.figures import reversal_spikes
 from hydroservo.circle.result import simulate_circular_test
-from hydroservo.comparison import acting_keys, compare, same_margins
+from hydroservo.comparison import acting_keys, compare, same_margins, tuned
 from hydroservo.errors import Notice
-from hydroservo.optimize import optimize
 from hydroservo.stability import margins
 
 MISMATCHED = Path(__file__).resolve().parents[1] / "tests" / "data" / "mismatched_axes.toml"
@@ -42,12 +41,6 @@ QUADRANT = {
     "quadrant_hold_s": 0.11,
     "quadrant_max_in_per_s": 0.036,
 }
-METHOD = "cma-es"  # the objective (largest |e_p|) has kinks: a local simplex stalls
-
-
-def largest_error_mils(ev) -> float:
-    """The optimizer's objective: the largest |e_p|, mils."""
-    return ev.max_abs_error * 1e3
 
 
 def spike_mils(design, feed_in_per_min: float = 40.0, dt: float | None = None) -> float:
@@ -66,18 +59,14 @@ def keys_shown(design) -> str:
     return ", ".join(f"{k} {v:.3g}" for k, v in acting_keys(design).items()) or "-"
 
 
-def retuned(machine, options, stability, evals):
-    """Design B's five values (and ``options``) tuned on ``machine`` for the largest |e_p|."""
-    result = optimize(
-        "B",
-        METHOD,
-        machine=machine,
-        compensations=options,
-        objective=largest_error_mils,
-        stability=stability,
-        max_evals=evals,
+def scored_on(sim, design, plain, machine, label) -> None:
+    """Print a design's index, largest |e_p| (and its cut from ``plain``) and margins."""
+    ev = sim.run(design)
+    cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
+    print(
+        f"  {label}: I {ev.index:.4g}, max abs e_p {ev.max_abs_error * 1e3:.3f} mil "
+        f"({cut:.0f} % cut), margins {worst_margins(design, machine)}"
     )
-    return result.design if result.success else None
 
 
 def main() -> None:
@@ -109,26 +98,15 @@ def main() -> None:
         {"FF1": 0.5, "ccc_gain": 0.5},
     ):
         design = hs.Design(**{**B.as_dict(), **keys})
-        ev = mism.run(design)
-        cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
-        print(
-            f"  {keys_shown(design)}: I {ev.index:.4g}, max abs e_p "
-            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins "
-            f"{worst_margins(design, machine)}"
-        )
+        scored_on(mism, design, plain, machine, keys_shown(design))
     print("  five values retuned on this machine for the largest |e_p|, within B's margins:")
     for label, options in (("independent axes", ()), ("cross-coupled", ("ccc",))):
-        design = retuned(MISMATCHED, options, same_margins(B, machine), args.evals)
+        kept = same_margins(B, machine)
+        design = tuned(B, options, MISMATCHED, "paper", kept, args.evals, hold=False)
         if design is None:
             print(f"    {label}: no design within the margins")
             continue
-        ev = mism.run(design)
-        cut = 100 * (1 - ev.max_abs_error / plain.max_abs_error)
-        print(
-            f"    {label} ({keys_shown(design)}): I {ev.index:.4g}, max abs e_p "
-            f"{ev.max_abs_error * 1e3:.3f} mil ({cut:.0f} % cut), margins "
-            f"{worst_margins(design, machine)}"
-        )
+        scored_on(mism, design, plain, machine, f"  {label} ({keys_shown(design)})")
 
     lost = 2 * hs.load_machine().x.thetaD * hs.load_machine().x.KG
     cases = (

@@ -20,14 +20,14 @@ from typing import Any
 
 from .anticipate import anticipate
 from .anticipate.robustness import PERTURBATIONS
-from .design import Design, as_design
+from .design import DESIGN_KEYS, Design, as_design
 from .errors import Notice
 from .evaluate import Evaluation, Simulation
 from .files import json_ready
 from .plots import figure_and_axes, finish
 from .stability import StabilityRequirement, margins
 
-__all__ = ["ComparisonRow", "Comparison", "acting_keys", "compare", "same_margins"]
+__all__ = ["ComparisonRow", "Comparison", "acting_keys", "compare", "same_margins", "tuned"]
 
 TUNER = "cma-es"  # the objective (largest |e_p|) has kinks: a local simplex stalls
 MARGIN_SLACK = (0.01, 0.1)  # dB, deg below the design's own margins still count as the same
@@ -179,19 +179,30 @@ def _largest_error_mils(ev: Evaluation) -> float:
     return ev.max_abs_error * 1e3
 
 
-def _tuned(start: Design, options, machine, contour, stability, evals: int, seed: int):
-    """``start`` with the compensations ``options`` tuned, its five values held."""
+def tuned(
+    start: Design,
+    options,
+    machine="paper",
+    contour="paper",
+    stability: StabilityRequirement | None = None,
+    evals: int = 400,
+    seed: int = 0,
+    hold: bool = True,
+) -> Design | None:
+    """``start`` with the compensations ``options`` tuned for the largest |e_p| (CMA-ES),
+    its five values held (``hold``; False: tuned too, within the default bounds); None
+    when no design met the margins ``stability``."""
     from .optimize import optimize
 
     # held within 1 ppm (CMA-ES needs a lower bound below the upper)
-    held = {k: (v * (1 - 1e-6), v * (1 + 1e-6)) for k, v in start.as_dict().items()}
-    held = {k: held[k] for k in ("K1", "T1", "T2", "K3", "Lm")}
+    five = start.as_dict()
+    held = {k: (five[k] * (1 - 1e-6), five[k] * (1 + 1e-6)) for k in DESIGN_KEYS}
     result = optimize(
         start,
         TUNER,
         machine=machine,
         contour=contour,
-        bounds=held,
+        bounds=held if hold else None,
         compensations=options,
         objective=_largest_error_mils,
         stability=stability,
@@ -286,11 +297,11 @@ def compare(
         for label, options, loops in COMPENSATION_ROWS:
             began = time.perf_counter()
             stability = margins_kept if loops else off
-            tuned = _tuned(start, options, machine, contour, stability, evals, seed)
-            if tuned is None:
+            design_tuned = tuned(start, options, machine, contour, stability, evals, seed)
+            if design_tuned is None:
                 add(label, None, None, began, note="tuning found no design within the margins")
             else:
-                add(label, tuned, None, began)
+                add(label, design_tuned, None, began)
     name = name or (design if isinstance(design, str) else "given")
     return Comparison(
         name,
