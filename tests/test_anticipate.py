@@ -48,7 +48,9 @@ def test_robustness_on_perturbed_machines(learned):
     assert all(r["beats_no_anticipation"] for r in rows)
     counts = learned.robustness_summary()
     assert counts["beats"] == counts["machines"] == 10
-    assert learned.robustness_markdown().count("\n| ") == 11  # header and 10 machines
+    report = learned.robustness_markdown()
+    assert report.count("\n| ") == 12  # header, the nominal machine and 10 perturbed
+    assert "| nominal | 1.00 | 0.737 |" in report
 
 
 def test_result_round_trips_through_json(learned, tmp_path):

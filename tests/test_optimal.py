@@ -166,12 +166,26 @@ def test_bad_settings_are_refused(options, word):
         anticipate("B", "optimal", robust=False, **{**FAST, **options})
 
 
-def test_cli_refuses_bad_iterations(cli, tmp_path):
+@pytest.mark.parametrize(
+    "flags, word",
+    [
+        (["--iterations", "0"], "--iterations"),
+        (["--robust-machines", "-1"], "--robust-machines"),
+        (["--uncertainty", "no-such-spread"], "no-such-spread"),
+        (["--sampling", "corners"], "--sampling"),
+        (["--seed", "-3"], "--seed"),
+        (["--method", "learning", "--robust-machines", "2"], "only to method 'optimal'"),
+    ],
+)
+def test_cli_refuses_bad_flags(cli, tmp_path, flags, word):
+    """A bad optimal flag (or one given to another method): one line naming it, exit 2,
+    nothing written."""
     out = tmp_path / "run"
-    result = cli(
-        "anticipate", "--design", "B", "--method", "optimal", "--iterations", "0", "--out", out
-    )
-    assert result.returncode == 2 and "error:" in result.stderr and "Traceback" not in result.stderr
+    method = [] if "--method" in flags else ["--method", "optimal"]
+    result = cli("anticipate", "--design", "B", *method, *flags, "--out", out)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and word in lines[0], lines
     assert not out.exists()
 
 

@@ -27,6 +27,7 @@ for ``window_s`` seconds (``rollout``); ``window_s = 0`` runs every column to th
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -44,7 +45,7 @@ from .base import MethodOutput, Reference, flow_limited_speed
 from .learning import learn
 from .panels import PanelJacobian
 from .residuals import HINGE_ROW, ROWS, SampleResiduals
-from .rollout import Rollout
+from .rollout import Rollout, Samples
 
 __all__ = ["Optimal", "OptimalSettings", "optimize_command"]
 
@@ -54,6 +55,9 @@ BOUND_START = 0.9  # the bounds start at this share of the start's largest |e_p|
 DAMPING_FLOOR = 1e-2  # least damping scale, a share of the median of diag(J'J)
 LEAD_STEP = 1e-5  # s: the finite difference of the advance
 LIMIT_WEIGHT = 1e3  # weight of the speed and acceleration hinge rows
+SAMPLINGS = ("random", "spread", "vertices")
+VERTEX_SIGMAS = 2.0  # a normal's range for sampling "vertices", standard deviations
+SPREAD_CANDIDATES = 32  # draws per sampled machine that sampling "spread" picks from
 # machine keys whose sampled values the side-by-side rows report (as factors)
 SAMPLED_KEYS = ("JL", "TF", "thetaD", "B", "V", "JM", "KS", "alpha", "alphaB")
 
@@ -85,11 +89,22 @@ class OptimalSettings:
         Sampled machines optimised together with the nominal one (0: nominal only).
     uncertainty : str
         Uncertainty file or shipped name the machines are sampled from.
+    sampling : {"random", "spread"}
+        How the machines are drawn: at random from the uncertainty, or spread out (of
+        ``SPREAD_CANDIDATES`` random draws per machine, each in turn the one farthest
+        from the nominal machine and those picked before: the edges of the uncertainty).
     seed : int
         Seed of the sampled machines.
     robust_weight : float
         Weight of the sampled machines' terms (their mean index and their bound) against
         the nominal machine's.
+    warm_start : bool
+        With sampled machines: optimise on the nominal machine first, then on all of
+        them from there.
+    shared_jacobian : bool
+        The sampled machines' Jacobian columns from the nominal machine's sensitivities
+        (each machine's own run plus the change the nominal run's trial made), which
+        saves 2 N simulations per sampled machine and Jacobian; false: their own.
     window_s : float
         Each Jacobian column is simulated this long after its knot, s (0: to the end).
     broyden : int
@@ -116,8 +131,11 @@ class OptimalSettings:
     robust_target: float = 0.0
     robust_machines: int = 0
     uncertainty: str = "10pct"
+    sampling: str = "random"
     seed: int = 1
     robust_weight: float = 1.0
+    warm_start: bool = False
+    shared_jacobian: bool = True
     window_s: float = 0.2
     broyden: int = 0
     delta_in: float = 2e-6
@@ -148,8 +166,11 @@ class OptimalSettings:
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
                 raise InputError(f"{name}: must be a whole number >= 0, got {value!r}")
         options.seed(self.seed, "seed")
-        if not isinstance(self.advance, bool):
-            raise InputError(f"advance: true or false, got {self.advance!r}")
+        for name in ("advance", "shared_jacobian", "warm_start"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"{name}: true or false, got {getattr(self, name)!r}")
+        if self.sampling not in SAMPLINGS:
+            raise InputError(f"sampling: one of {', '.join(SAMPLINGS)}, got {self.sampling!r}")
         if self.start not in ("learning", "reference"):
             raise InputError(f"start: 'learning' or 'reference', got {self.start!r}")
         if not isinstance(self.uncertainty, str):
@@ -181,8 +202,77 @@ def _sampled_machines(simulation: Simulation, settings: OptimalSettings) -> list
     from ..uncertainty import load_uncertainty, sample_machines
 
     spread = load_uncertainty(settings.uncertainty)
-    values = spread.sample(simulation.machine, settings.robust_machines, settings.seed)
-    return sample_machines(simulation.machine, values)
+    n = settings.robust_machines
+    machine = simulation.machine
+    if settings.sampling == "random":
+        values = spread.sample(machine, n, settings.seed)
+    else:
+        candidates = spread.sample(machine, SPREAD_CANDIDATES * n, settings.seed)
+        if settings.sampling == "vertices":
+            candidates = _vertices(spread, machine) + candidates
+        values = [candidates[i] for i in _spread_out(candidates, machine, n)]
+    return sample_machines(machine, values)
+
+
+def _vertices(spread, machine) -> list[dict]:
+    """The corners of the uncertainty's box: each parameter at the ends of its range (a
+    uniform's bounds; mean or median -+ ``VERTEX_SIGMAS`` standard deviations of a
+    normal or lognormal, within its bounds)."""
+    ends = {}
+    for key, dist in spread.parameters.items():
+        for axis in ("x", "y") if spread.independent_axes else ("x",):
+            nominal = getattr(getattr(machine, axis), key)
+            if dist.distribution == "uniform":
+                p = (dist.percent or 0.0) / 100
+                low = nominal * (1 - p) if dist.lower is None else dist.lower
+                high = nominal * (1 + p) if dist.upper is None else dist.upper
+            else:
+                centre = dist.mean if dist.distribution == "normal" else dist.median
+                centre = nominal if centre is None else centre
+                if dist.distribution == "normal":
+                    std = dist.std if dist.std is not None else abs(centre) * dist.std_percent / 100
+                    low, high = centre - VERTEX_SIGMAS * std, centre + VERTEX_SIGMAS * std
+                else:
+                    sigma = (
+                        dist.sigma if dist.sigma is not None else math.log1p(dist.std_percent / 100)
+                    )
+                    low, high = (centre * math.exp(k * VERTEX_SIGMAS * sigma) for k in (-1, 1))
+                low = low if dist.lower is None else max(low, dist.lower)
+                high = high if dist.upper is None else min(high, dist.upper)
+            ends[axis, key] = (low, high)
+    corners = []
+    for choice in itertools.product((0, 1), repeat=len(ends)):
+        corner: dict[str, dict[str, float]] = {"x": {}, "y": {}}
+        for (axis, key), pick in zip(ends, choice):
+            corner[axis][key] = ends[axis, key][pick]
+        if not spread.independent_axes:
+            corner["y"] = dict(corner["x"])
+        corners.append(corner)
+    return corners
+
+
+def _spread_out(candidates: list[dict], machine, n: int) -> list[int]:
+    """n of the candidates, each in turn the one farthest from those picked before and
+    from the nominal machine (greedy maximin, in each parameter's relative deviation over
+    its spread among the candidates): the edges of the uncertainty first."""
+    keys = [(axis, key) for axis in ("x", "y") for key in candidates[0][axis]]
+    points = np.array(
+        [
+            [c[axis][key] / getattr(getattr(machine, axis), key) - 1.0 for axis, key in keys]
+            for c in candidates
+        ]
+    )
+    scale = points.std(axis=0)
+    points = points[:, scale > 0] / scale[scale > 0]
+    # the distance to the nominal machine (the origin) counts twice: the first pick is the
+    # farthest from it, and a pick's opposite is as far from it as from the nominal
+    nearest = 2 * np.linalg.norm(points, axis=1)
+    picked: list[int] = []
+    for _ in range(n):
+        i = int(np.argmax(nearest))
+        picked.append(i)
+        nearest = np.minimum(nearest, np.linalg.norm(points - points[i], axis=1))
+    return picked
 
 
 def _hat_basis(n: int, knot_steps: int) -> sparse.csr_matrix:
@@ -349,6 +439,26 @@ class _Problem:
         return np.concatenate([*parts, fixed]), evs, weights
 
     # -- Jacobian -----------------------------------------------------------------------------
+    def _column(self, m: _Machine, samples, view, finish, window: int):
+        """(first sample, the column's residual differences / delta) of one machine's
+        trial samples from grid step ``samples.k0`` on."""
+        nominal, bound, w, last, base_rows = view
+        k0 = samples.k0
+        if samples.diverged:
+            return k0, np.zeros(ROWS * samples.t.size)
+        wj = w
+        i = last - k0
+        if 0 <= i < samples.t.size - 1:
+            crossed = _crossing(samples, i, finish)
+            if crossed is not None:
+                wj = m.res.weights(nominal.t, crossed)
+        before = nominal.e[k0 - 1] if k0 > 0 else None
+        end = k0 + samples.t.size
+        diff = m.res.of_samples(samples, wj, bound, before) - base_rows[k0:end]
+        if end < self.n:  # the last two intervals' cusps need samples beyond
+            diff[-2:, HINGE_ROW] = 0.0
+        return k0, diff.ravel() * (m.root / self.settings.delta_in)
+
     def jacobian(self, x: np.ndarray, weights, finish_times) -> PanelJacobian:
         """Finite differences through resumed runs (see the module docstring); a column
         whose run reaches t_f moves t_f (the tool's crossing of the finish line) and
@@ -365,18 +475,24 @@ class _Problem:
         basis = self.basis.tocsc()
         finish = self.ref.simulation.contour.finish_line
         cxy = np.vstack([table.xc, table.yc])
+        shared = s.shared_jacobian and len(self.machines) > 1
+        runs = [m.rollout.nominal(table) for m in self.machines]
+        self.counters["simulations"] += len(runs)
+        views = []  # per machine: (its run, bound, weights, last sample, its rows)
         for mi, m in enumerate(self.machines):
-            nominal = m.rollout.nominal(table)
-            self.counters["simulations"] += 1
+            nominal = runs[mi]
             bound = x[2 * self.N + m.bound_index]
             w, t_f = weights[mi], finish_times[mi]
             last = int(np.searchsorted(nominal.t, t_f, side="right")) - 1
-            base_rows = m.res.of_samples(nominal, w, bound)
-            offset = mi * self.block
+            views.append((nominal, bound, w, last, m.res.of_samples(nominal, w, bound)))
+        simulated = [0] if shared else range(len(self.machines))
+        for mi in simulated:
+            m = self.machines[mi]
+            targets = range(len(self.machines)) if shared else (mi,)
             for j in range(self.N):
                 lo, hi = basis.indptr[j], basis.indptr[j + 1]
                 k, h = basis.indices[lo:hi], basis.data[lo:hi]
-                columns = []
+                columns = {ti: [] for ti in targets}
                 for a in range(2):
                     trial = cxy.copy()
                     trial[a, k] += s.delta_in * h
@@ -386,24 +502,19 @@ class _Problem:
                     else:
                         samples = m.rollout.resumed(trial, table.t, j - 1, window)
                     self.counters["column_steps"] += samples.t.size - 1
-                    k0 = samples.k0
-                    if samples.diverged:
-                        columns.append(np.zeros(ROWS * samples.t.size))
-                        continue
-                    wj = w
-                    i = last - k0
-                    if 0 <= i < samples.t.size - 1:
-                        crossed = _crossing(samples, i, finish)
-                        if crossed is not None:
-                            wj = m.res.weights(nominal.t, crossed)
-                    before = nominal.e[k0 - 1] if k0 > 0 else None
-                    end = k0 + samples.t.size
-                    diff = m.res.of_samples(samples, wj, bound, before) - base_rows[k0:end]
-                    if end < self.n:  # the last two intervals' cusps need samples beyond
-                        diff[-2:, HINGE_ROW] = 0.0
-                    columns.append(diff.ravel() * (m.root / s.delta_in))
-                panels.add(j, offset + ROWS * k0, np.column_stack(columns), mi)
+                    for ti in targets:
+                        own = samples if ti == mi else _shifted(samples, runs[mi], runs[ti])
+                        columns[ti].append(
+                            self._column(self.machines[ti], own, views[ti], finish, window)
+                        )
+                for ti in targets:
+                    k0 = columns[ti][0][0]
+                    block = np.column_stack([c[1] for c in columns[ti]])
+                    panels.add(j, ti * self.block + ROWS * k0, block, ti)
             self.counters["simulations"] += 2 * self.N
+        for mi, m in enumerate(self.machines):
+            nominal, bound, w, last, base_rows = views[mi]
+            offset = mi * self.block
             if s.advance:  # the advance: one run from the start
                 xp = x.copy()
                 xp[self.lead] += LEAD_STEP
@@ -469,20 +580,74 @@ def optimize_command(
         )
         for i, (s, ev) in enumerate(zip(sims, without))
     ]
-    problem = _Problem(ref, design, settings, base, members, counters)
+    history: list[dict] = []
+    stages = [members[:1], members] if settings.warm_start and len(members) > 1 else [members]
+    x = None
+    for group in stages:
+        problem = _Problem(ref, design, settings, base, group, counters)
+        x = _start_point(problem, x, notify)
+        x = _levenberg_marquardt(problem, x, settings, notify, clock, history)
+    command = problem.command(x)
+    details = {
+        "iterations": len(history) - len(stages),
+        "index_history": [h["index"] for h in history],
+        "max_abs_error_history_mils": [h["max_abs_error_mils"] for h in history],
+        "objective_history": [h["objective"] for h in history],
+        "knot_s": problem.knot_steps * ref.dt,
+        "knots_per_axis": problem.N,
+        "bounds": [float(b) for b in x[2 * problem.N : problem.lead]],
+        "advance_s": float(x[problem.lead]),
+        "jacobians": counters["jacobians"],
+        "simulations": counters["simulations"],
+        "jacobian_column_steps": counters["column_steps"],
+        "seconds": {
+            "total": time.perf_counter() - clock["start"],
+            "jacobians": clock["jacobian_s"],
+            "trials": clock["trials_s"],
+        },
+    }
+    if len(members) > 1:
+        details["sampled_machines"] = _machine_rows(members, without, problem.evaluate(x)[1])
+    return command, details
+
+
+def _shifted(samples: Samples, nominal: Samples, other: Samples) -> Samples:
+    """Another machine's samples moved by the change the nominal machine's trial made
+    (its sensitivities borrowed: one simulation fewer per column and machine)."""
+    lo, hi = samples.k0, samples.k0 + samples.t.size
+    moved = {
+        key: getattr(other, key)[lo:hi] + (getattr(samples, key) - getattr(nominal, key)[lo:hi])
+        for key in ("x", "y", "vx", "vy", "e", "xd", "yd", "vxd", "vyd", "position")
+    }
+    return Samples(lo, samples.t, seg=samples.seg, diverged=samples.diverged, **moved)
+
+
+def _start_point(problem: _Problem, previous, notify) -> np.ndarray:
+    """The variables a stage starts from: the previous stage's knots and advance (zero
+    at first) with each bound just below its machines' largest |e_p| there."""
     x = np.zeros(problem.size)
+    if previous is not None:
+        x[: 2 * problem.N] = previous[: 2 * problem.N]
+        x[problem.lead] = previous[-1]
     first = problem.evaluate(x)
     if first is None:
         raise InputError("method 'optimal': the start command fails on a machine")
-    r, evs, weights = first
+    evs = first[1]
     notify(evs[0])
-    for i in range(problem.bounds):  # start the bounds below the start command's maxima
-        group = [k for k, m in enumerate(members) if m.bound_index == i]
-        largest = max(evs[k].max_abs_error / members[k].e_ref for k in group)
+    for i in range(problem.bounds):
+        group = [k for k, m in enumerate(problem.machines) if m.bound_index == i]
+        largest = max(evs[k].max_abs_error / problem.machines[k].e_ref for k in group)
         x[2 * problem.N + i] = problem.targets[i] or BOUND_START * largest
+    return x
+
+
+def _levenberg_marquardt(problem: _Problem, x, settings, notify, clock, history) -> np.ndarray:
+    """Iterate from ``x`` (one Jacobian per iteration, the damping raised until a step
+    lowers the objective) until the objective stalls twice; the accepted commands'
+    nominal runs are appended to ``history``."""
     r, evs, weights = problem.evaluate(x)
     objective = float(r @ r)
-    history = [_record(evs[0], objective)]
+    history.append(_record(evs[0], objective))
     lam, stalls, jac, since_full = LAMBDA_START, 0, None, 0
     for _ in range(settings.iterations):
         t0 = time.perf_counter()
@@ -526,28 +691,7 @@ def optimize_command(
         history.append(_record(evs[0], objective))
         if stalls >= 2:
             break
-    command = problem.command(x)
-    details = {
-        "iterations": len(history) - 1,
-        "index_history": [h["index"] for h in history],
-        "max_abs_error_history_mils": [h["max_abs_error_mils"] for h in history],
-        "objective_history": [h["objective"] for h in history],
-        "knot_s": problem.knot_steps * ref.dt,
-        "knots_per_axis": problem.N,
-        "bounds": [float(b) for b in x[2 * problem.N : problem.lead]],
-        "advance_s": float(x[problem.lead]),
-        "jacobians": counters["jacobians"],
-        "simulations": counters["simulations"],
-        "jacobian_column_steps": counters["column_steps"],
-        "seconds": {
-            "total": time.perf_counter() - clock["start"],
-            "jacobians": clock["jacobian_s"],
-            "trials": clock["trials_s"],
-        },
-    }
-    if len(members) > 1:
-        details["sampled_machines"] = _machine_rows(members, without, evs)
-    return command, details
+    return x
 
 
 def _crossing(samples, i: int, finish: np.ndarray) -> float | None:

@@ -24,6 +24,7 @@ would see no curvature there.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..evaluate import Simulation
 
@@ -37,21 +38,53 @@ def interval_peaks(e: np.ndarray, before=None) -> np.ndarray:
     """Per sample k, the largest |e_p| on [t_k, t_k+1] (in): |e_k|, or the cusp between
     the lines through samples k-1, k and k+1, k+2 when |e_p| rises into the interval and
     falls out of it (``before``: e_p of the sample before ``e[0]``)."""
-    full = e if before is None else np.concatenate([[before], e])
-    shift = 0 if before is None else 1
-    a = np.abs(full)
-    out = a.copy()
-    if full.size >= 4:
-        em1, e0, e1, e2 = full[:-3], full[1:-2], full[2:-1], full[3:]
+    full = np.ascontiguousarray(e if before is None else np.concatenate([[before], e]), float)
+    out = np.empty(full.size)
+    _peaks(full, out)
+    return out if before is None else out[1:]
+
+
+@njit(cache=True)
+def _peaks(full, out):
+    """``interval_peaks`` of ``full`` into ``out`` (compiled)."""
+    m = full.size
+    for k in range(m):
+        out[k] = abs(full[k])
+    for i in range(m - 3):
+        em1, e0, e1, e2 = full[i], full[i + 1], full[i + 2], full[i + 3]
         left, right = e0 - em1, e2 - e1
         side = np.sign(e0)
         denom = left - right
-        rising = (np.sign(e1) == side) & (side * left > 0) & (side * right < 0)
-        tau = np.divide(e1 - right - e0, denom, out=np.full(e0.size, -1.0), where=denom != 0)
-        cusp = rising & (tau > 0) & (tau < 1)
-        value = np.abs(e0 + left * np.where(cusp, tau, 0.0))
-        out[1:-2] = np.where(cusp, np.maximum(value, a[1:-2]), a[1:-2])
-    return out[shift:]
+        if denom != 0 and np.sign(e1) == side and side * left > 0 and side * right < 0:
+            tau = (e1 - right - e0) / denom
+            if 0 < tau < 1:
+                out[i + 1] = max(out[i + 1], abs(e0 + left * tau))
+
+
+@njit(cache=True)
+def _fill_rows(t, e, vx, vy, vxd, vyd, q, w, seg_t0, sides, windows, c, peaks, bound, out):
+    """The rows (see ``SampleResiduals.rows``) into ``out`` (compiled); ``c``: sqrt phi1,
+    e0, sqrt phi2, g2, de, sqrt phi3, sqrt phi4 (0: no f4), g4, df, 1/e_ref, sqrt rho."""
+    j = 0
+    last = sides.size - 1
+    for k in range(t.size):
+        while j + 1 < seg_t0.size and seg_t0[j + 1] <= t[k]:
+            j += 1
+        seg = 0 if t[k] < seg_t0[0] else min(j, last)
+        root = np.sqrt(w[k])
+        u = (sides[seg] * e[k] - c[1]) / c[4]
+        out[k, 0] = root * c[0] * e[k]
+        out[k, 1] = root * c[2] * np.sign(u) * abs(u) ** c[3]
+        out[k, 2] = 0.0
+        if c[6] != 0.0:
+            for i in range(windows.shape[0]):
+                if windows[i, 0] <= q[k] <= windows[i, 1]:
+                    v = e[k] / c[8]
+                    out[k, 2] = root * c[6] * np.sign(v) * abs(v) ** c[7]
+                    break
+        out[k, 3] = root * c[5] * (vx[k] - vxd[k])
+        out[k, 4] = root * c[5] * (vy[k] - vyd[k])
+        out[k, 5] = root * c[10] * max(0.0, peaks[k] * c[9] - bound)
 
 
 class SampleResiduals:
@@ -79,6 +112,23 @@ class SampleResiduals:
         self.seg_t0 = np.array([simulation.retime(t) for t in contour.times[:-1]])
         self.sides = np.asarray(contour.overshoot_sides, dtype=float)
         self.e_ref, self.rho = float(e_ref), float(rho)
+        self.windows_array = np.asarray(self.windows, float).reshape(-1, 2)
+        f4 = bool(self.phi4) and self.windows_array.size > 0
+        self.constants = np.array(
+            [
+                np.sqrt(self.phi1),
+                self.e0,
+                np.sqrt(self.phi2),
+                self.g2,
+                self.de,
+                np.sqrt(self.phi3),
+                np.sqrt(self.phi4) if f4 else 0.0,
+                self.g4,
+                self.df,
+                1.0 / self.e_ref,
+                np.sqrt(self.rho),
+            ]
+        )
 
     def weights(self, t: np.ndarray, t_f: float) -> np.ndarray:
         """Trapezoid weights (s) of samples ``t`` for the integral from 0 to ``t_f``."""
@@ -97,26 +147,16 @@ class SampleResiduals:
         tool and desired velocities (in/s), f4 window coordinate ``q`` (nearest point x
         or path position, in), trapezoid ``weights`` (s) and the bound ``bound``;
         ``before``: e_p of the sample before the first (for its cusp), if any."""
-        seg = np.clip(np.searchsorted(self.seg_t0, t, side="right") - 1, 0, self.sides.size - 1)
-        u = (self.sides[seg] * e - self.e0) / self.de
-        root = np.sqrt(weights)
         out = np.empty((t.size, ROWS))
-        out[:, 0] = root * np.sqrt(self.phi1) * e
-        out[:, 1] = root * np.sqrt(self.phi2) * np.sign(u) * np.abs(u) ** self.g2
-        if self.phi4 and self.windows.size:
-            inside = np.zeros(t.size, dtype=bool)
-            for low, high in self.windows:
-                inside |= (q >= low) & (q <= high)
-            v = e / self.df
-            out[:, 2] = root * inside * np.sqrt(self.phi4) * np.sign(v) * np.abs(v) ** self.g4
-        else:
-            out[:, 2] = 0.0
-        out[:, 3] = root * np.sqrt(self.phi3) * (vx - vxd)
-        out[:, 4] = root * np.sqrt(self.phi3) * (vy - vyd)
-        out[:, HINGE_ROW] = (
-            root
-            * np.sqrt(self.rho)
-            * np.maximum(0.0, interval_peaks(e, before) / self.e_ref - bound)
+        _fill_rows(
+            *(np.ascontiguousarray(a, float) for a in (t, e, vx, vy, vxd, vyd, q, weights)),
+            self.seg_t0,
+            self.sides,
+            self.windows_array,
+            self.constants,
+            interval_peaks(e, before),
+            float(bound),
+            out,
         )
         return out
 

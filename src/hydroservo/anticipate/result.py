@@ -120,7 +120,12 @@ class AnticipationResult:
         """The robustness table as Markdown (``robustness.md``)."""
         from .robustness import robustness_markdown
 
-        return robustness_markdown(list(self.robustness or ()), self.method)
+        return robustness_markdown(
+            list(self.robustness or ()),
+            self.method,
+            (self.without, self.with_),
+            self.details.get("sampled_machines", ()),
+        )
 
     # --- JSON ------------------------------------------------------------------------------
 

@@ -79,12 +79,21 @@ def _fmt(value, spec: str = ".4g") -> str:
     return "-" if value is None or not math.isfinite(value) else format(value, spec)
 
 
-def robustness_markdown(rows: Sequence[dict[str, Any]], method: str) -> str:
-    """The robustness rows as a Markdown report."""
+def robustness_markdown(
+    rows: Sequence[dict[str, Any]],
+    method: str,
+    nominal: tuple[dict, dict] | None = None,
+    sampled: Sequence[dict[str, Any]] = (),
+) -> str:
+    """The robustness rows as a Markdown report: the nominal machine first (``nominal``:
+    the ``to_dict`` of the runs without and with the command), then the perturbed
+    machines, then (``sampled``) the machines the command was optimised on."""
     lines = [
         f"# Robustness of the anticipated command ({method})",
         "",
-        "The command tuned on the nominal machine, run on machines that differ from it.",
+        "The command tuned on the nominal machine"
+        + (" and the sampled machines below" if sampled else "")
+        + ", run on machines that differ from it.",
         "",
         f"A machine counts as beaten when the largest |e_p| falls by at least "
         f"{MIN_CUT_PERCENT:g} % (and the run neither fails nor oscillates).",
@@ -93,6 +102,14 @@ def robustness_markdown(rows: Sequence[dict[str, Any]], method: str) -> str:
         "index without | index with | beats no anticipation | index lower |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    if nominal is not None:
+        w, a = nominal
+        cut = 100 * (1 - a["max_abs_error_mils"] / w["max_abs_error_mils"])
+        lines.append(
+            f"| nominal | 1.00 | {w['max_abs_error_mils']:.3f} | "
+            f"{a['max_abs_error_mils']:.3f} | {cut:.1f} | {_fmt(w['index'])} | "
+            f"{_fmt(a['index'])} | - | - |"
+        )
     for r in rows:
         lines.append(
             f"| {r['parameter']} | {r['factor']:.2f} | "
@@ -102,4 +119,22 @@ def robustness_markdown(rows: Sequence[dict[str, Any]], method: str) -> str:
             f"{'yes' if r['beats_no_anticipation'] else 'NO'} | "
             f"{'yes' if r.get('lowers_index') else 'NO'} |"
         )
+    if sampled:
+        lines += [
+            "",
+            "## Machines the command was optimised on",
+            "",
+            "Drawn from the uncertainty (factors of the nominal x axis's values).",
+            "",
+            "| machine | factors | max abs e_p without (mils) | with (mils) | cut % | "
+            "index without | index with |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in (r for r in sampled if r["machine"] != "nominal"):
+            factors = ", ".join(f"{k} x{v:.3f}" for k, v in r["factors"].items()) or "-"
+            lines.append(
+                f"| {r['machine']} | {factors} | {r['max_error_without_mils']:.3f} | "
+                f"{r['max_error_with_mils']:.3f} | {r['max_error_cut_percent']:.1f} | "
+                f"{_fmt(r['index_without'])} | {_fmt(r['index_with'])} |"
+            )
     return "\n".join(lines) + "\n"

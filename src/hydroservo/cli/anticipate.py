@@ -55,7 +55,27 @@ def anticipate(
         metavar=FLAG,
         help="feedforward: tune the gain jointly with the five servo parameters.",
     ),
-    iterations: int = typer.Option(40, "--iterations", help="learning: iterations at most."),
+    iterations: int = typer.Option(
+        40, "--iterations", help="learning and optimal: iterations at most."
+    ),
+    robust_machines: int = typer.Option(
+        0,
+        "--robust-machines",
+        help="optimal: machines sampled from --uncertainty and optimized on together with "
+        "the nominal one (default: the method's, see docs/model.md; 0: nominal only).",
+    ),
+    uncertainty: str = typer.Option(
+        "perturbations",
+        "--uncertainty",
+        help="optimal: uncertainty file or shipped name the machines are sampled from "
+        "(default: perturbations, the robustness report's spread).",
+    ),
+    sampling: str = typer.Option(
+        "spread",
+        "--sampling",
+        help="optimal: spread (the uncertainty's edges first, default) or random.",
+    ),
+    seed: int = typer.Option(1, "--seed", help="optimal: seed of the sampled machines."),
     robust: bool = typer.Option(
         True,
         "--robust/--no-robust",
@@ -85,12 +105,21 @@ def anticipate(
 
     options.choice(method, "--method", tuple(registry.methods()), "method")
     given = given_options(ctx)
-    method_options = {k: v for k, v in (("iterations", iterations), ("joint", joint)) if k in given}
+    flags = {
+        "iterations": iterations,
+        "joint": joint,
+        "robust_machines": robust_machines,
+        "uncertainty": uncertainty,
+        "sampling": sampling,
+        "seed": seed,
+    }
+    method_options = {k: v for k, v in flags.items() if k in given}
     try:  # the method's settings, named by their flags
         settings_from(registry.get(method), **method_options)
     except InputError as exc:
-        key = str(exc).split(":")[0]
-        raise InputError(f"--{exc}" if key in method_options else str(exc)) from None
+        key, _, rest = str(exc).partition(":")
+        flag = "--" + key.replace("_", "-")
+        raise InputError(f"{flag}:{rest}" if key in method_options else str(exc)) from None
     step = time_step_option(dt)
     options.output_folder(out, "--out")
     chosen = design_from_options(design, set_)
