@@ -8,7 +8,9 @@ the knot before its hat (a hat changes nothing before it), to the end, and for a
 ``window_s``; the windowed Jacobian's error against the exact one. (b) Broyden: the whole
 optimisation with ``broyden = 0`` and ``= 2`` (rank-1 updates between full Jacobians).
 Then ``anticipate("B", method="optimal")`` with its defaults (and the robustness report)
-beside ``method="learning"``.
+beside ``method="learning"``: nominal, the ten perturbed machines, the machines it was
+optimised on and five held-out machines (drawn with another seed); then the acceptance
+command ``hydroservo anticipate --design B --method optimal --out DIR`` timed as a whole.
 
 Run: python benchmarks/bench_optimal.py [--workers 2] [--skip-acceptance]
 The machine's load (``os.getloadavg``) is printed with the times: on a shared machine
@@ -18,9 +20,13 @@ they are pessimistic.
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import os
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -111,6 +117,44 @@ def broyden() -> None:
         )
 
 
+HELD_OUT_SEED = 2026  # another seed than the optimiser's: machines it never saw
+HELD_OUT_MACHINES = 5
+
+
+def held_out_cuts(command) -> list[tuple[dict, float]]:
+    """The largest |e_p| cut (%) of ``command`` on machines drawn afresh from the
+    robustness report's spread (perturbations.toml), each with its factors."""
+    from hydroservo.uncertainty import load_uncertainty, sample_machines
+
+    sim = Simulation()
+    design = as_design("B")
+    spread = load_uncertainty("perturbations")
+    values = spread.sample(sim.machine, HELD_OUT_MACHINES, HELD_OUT_SEED)
+    out = []
+    for v, machine in zip(values, sample_machines(sim.machine, values)):
+        run = sim.with_machine(machine)
+        without, with_ = run.run(design), run.run(design, command)
+        factors = {k: v["x"][k] / getattr(sim.machine.x, k) for k in v["x"]}
+        out.append((factors, 100 * (1 - with_.max_abs_error / without.max_abs_error)))
+    return out
+
+
+def command_line() -> None:
+    """The acceptance command itself, timed from the shell (imports, plots and files)."""
+    with tempfile.TemporaryDirectory() as folder:
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        cmd = ["hydroservo", "anticipate", "--design", "B", "--method", "optimal", "--out"]
+        subprocess.run([*cmd, folder], check=True, capture_output=True)
+        took = time.perf_counter() - t0
+        result = json.loads((Path(folder) / "result.json").read_text())
+    cuts = [row["max_error_cut_percent"] for row in result["robustness"]]
+    print(
+        f"hydroservo anticipate --design B --method optimal --out DIR: {took:.1f} s "
+        f"(load {load:.1f}); perturbed cuts {min(cuts):.1f}..{max(cuts):.1f} %"
+    )
+
+
 def acceptance() -> None:
     t0 = time.perf_counter()
     learned = anticipate("B", "learning", robust=True)
@@ -130,6 +174,7 @@ def acceptance() -> None:
             f"dt/4 {r.dt_check.relative_difference:.1e}; perturbed cuts "
             f"{min(cuts):.1f}..{max(cuts):.1f} %"
         )
+    print(f"  optimal, settings: {result.settings}")
     for row in result.robustness:
         print(
             f"    {row['parameter']:6s} x{row['factor']:.2f}: cut "
@@ -141,6 +186,9 @@ def acceptance() -> None:
             f"    {row['machine']:9s} (optimised on) cut {row['max_error_cut_percent']:5.1f} %,"
             f" index {row['index_without']:.4f} -> {row['index_with']:.4f}"
         )
+    for factors, cut in held_out_cuts(result.command):
+        named = " ".join(f"{k} x{v:.2f}" for k, v in factors.items())
+        print(f"    held out ({named}): cut {cut:5.1f} %")
 
 
 def main() -> None:
@@ -153,6 +201,7 @@ def main() -> None:
     broyden()
     if not args.skip_acceptance:
         acceptance()
+        command_line()
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import pytest
 from hydroservo.anticipate import anticipate
 from hydroservo.anticipate import optimal as opt
 from hydroservo.anticipate.base import Reference
-from hydroservo.anticipate.residuals import HINGE_ROW, SampleResiduals
+from hydroservo.anticipate.residuals import HINGE_ROW, ROWS, SampleResiduals
 from hydroservo.anticipate.rollout import Rollout
 from hydroservo.command import load_command
 from hydroservo.design import as_design
@@ -148,6 +148,94 @@ def test_robust_machines_side_by_side():
     assert len(result.details["bounds"]) == 2
 
 
+def _robust_problem(setup, machines, **settings):
+    """A problem of the nominal machine and ``machines`` (Simulation objects)."""
+    sim, design, ref = setup
+    values = opt.OptimalSettings(**{**FAST, **settings})
+    counters = {"simulations": 0, "jacobians": 0, "column_steps": 0}
+    steps = round(values.knot_s / ref.dt)
+    members = [
+        opt._Machine(
+            s,
+            design,
+            ref,
+            steps,
+            s.run(design).max_abs_error,
+            1e3,
+            1.0 if i == 0 else 0.5,
+            min(i, 1),
+            1.0 if i == 0 else values.robust_index_weight,
+        )
+        for i, s in enumerate([sim, *machines])
+    ]
+    problem = opt._Problem(ref, design, values, ref.r.copy(), members, counters)
+    x = np.zeros(problem.size)
+    x[2 * problem.N : problem.lead] = 0.5  # the bounds under the peaks: hinges active
+    r, evs, w = problem.evaluate(x)
+    return problem, x, r, problem.jacobian(x, w, [ev.t_f for ev in evs])
+
+
+def test_shared_jacobian_of_a_sampled_machine(setup):
+    """A sampled machine's knot columns borrowed from the nominal machine's (its own run
+    plus the nominal trial's change) are its own columns when the machines are the same;
+    on a machine with 10 % more load inertia they are an approximation (the steps are
+    still judged on its true residuals), closer to its own columns than to none."""
+    sim = setup[0]
+    inertia = sim.with_machine(sim.machine.scaled("JL", 1.1))
+    errors = []
+    for machine in (sim, inertia):
+        shared, own = (
+            _robust_problem(setup, [machine], shared_jacobian=flag) for flag in (True, False)
+        )
+        problem = shared[0]
+        rows, knots = slice(problem.block, 2 * problem.block), slice(0, 2 * problem.N)
+        a, b = (p[3].toarray()[rows, knots] for p in (shared, own))
+        errors.append(np.linalg.norm(a - b) / np.linalg.norm(b))
+    assert errors[0] <= 1e-9 and errors[1] < 0.9, errors
+
+
+def test_hinge_only_machine_normal_equations(setup):
+    """With robust_index_weight = 0 a sampled machine's index rows are zero (only its
+    largest |e_p| counts) and its sparse panels still give J'J and J'r exactly."""
+    sim = setup[0]
+    backlash = sim.with_machine(sim.machine.scaled("thetaD", 1.2))
+    problem, _, r, panels = _robust_problem(setup, [backlash], robust_index_weight=0.0)
+    full = panels.toarray()
+    sampled = full[problem.block : 2 * problem.block].reshape(problem.n, ROWS, -1)
+    assert not sampled[:, :HINGE_ROW].any() and sampled[:, HINGE_ROW].any()
+    assert panels._sparse([i for i, g in enumerate(panels.group) if g == 1])
+    np.testing.assert_allclose(
+        panels.normal(), full.T @ full, rtol=1e-9, atol=1e-9 * abs(full).max() ** 2
+    )
+    np.testing.assert_allclose(panels.rmatvec(r), full.T @ r, rtol=1e-9, atol=1e-12)
+
+
+def _factors(machines, sim, key):
+    return np.array([getattr(m.x, key) / getattr(sim.machine.x, key) for m in machines])
+
+
+def test_sampling_reaches_the_edges(setup):
+    """'vertices' puts every parameter at an end of its range (backlash x0.8 and x1.2
+    both among four machines); 'spread' reaches further out than 'random' with the same
+    seed, and stays inside the uncertainty."""
+    sim = setup[0]
+
+    def machines(sampling, n=4):
+        values = opt.OptimalSettings(
+            robust_machines=n, uncertainty="perturbations", sampling=sampling
+        )
+        return opt._sampled_machines(sim, values)
+
+    corners = machines("vertices")
+    backlash = _factors(corners, sim, "thetaD")
+    assert set(np.round(backlash, 9)) == {0.8, 1.2}
+    for key in ("JL", "TF", "B"):
+        assert set(np.round(_factors(corners, sim, key), 9)) <= {0.9, 1.1}
+    spread, random = (_factors(machines(s, 6), sim, "thetaD") for s in ("spread", "random"))
+    assert np.all(np.abs(spread - 1) <= 0.2) and len(set(spread)) == 6
+    assert np.abs(spread - 1).mean() > np.abs(random - 1).mean()
+
+
 @pytest.mark.parametrize(
     "options, word",
     [
@@ -157,6 +245,9 @@ def test_robust_machines_side_by_side():
         ({"robust_machines": -1}, "robust_machines"),
         ({"window_s": float("nan")}, "window_s"),
         ({"broyden": 1.5}, "broyden"),
+        ({"sampling": "corners"}, "sampling"),
+        ({"robust_index_weight": -1.0}, "robust_index_weight"),
+        ({"shared_jacobian": 1}, "shared_jacobian"),
         ({"joint": True}, "joint"),
         ({"uncertainty": "no-such-spread"}, "no-such-spread"),
     ],

@@ -14,9 +14,12 @@ leaves the flow limit, or goes further over the machine's limits than the start 
 is refused.
 
 Robust (``robust_machines = N``): the residuals of N machines sampled from an uncertainty
-file (common random machines: the same ones at every step, as ``hydroservo.robust``) are
-optimised together with the nominal machine's; their largest |e_p|, each relative to
-that machine's own without anticipation, have a bound of their own.
+file (common random machines: the same ones at every step, as ``hydroservo.robust``;
+spread to the uncertainty's edges by default, ``sampling``) are optimised together with
+the nominal machine's; their largest |e_p|, each relative to that machine's own without
+anticipation, have a bound of their own (a minimax over them), and by default only that
+bound counts for them (``robust_index_weight = 0``). Their Jacobians are borrowed from
+the nominal machine's (``shared_jacobian``).
 
 Jacobians by finite differences, one simulation per knot and axis, each resumed from the
 nominal run's state saved at the knot before (a hat changes nothing before it) and run
@@ -88,16 +91,21 @@ class OptimalSettings:
     robust_machines : int
         Sampled machines optimised together with the nominal one (0: nominal only).
     uncertainty : str
-        Uncertainty file or shipped name the machines are sampled from.
-    sampling : {"random", "spread"}
-        How the machines are drawn: at random from the uncertainty, or spread out (of
+        Uncertainty file or shipped name the machines are sampled from (default
+        ``perturbations``: the robustness report's spread).
+    sampling : {"random", "spread", "vertices"}
+        How the machines are drawn: at random from the uncertainty; spread out (of
         ``SPREAD_CANDIDATES`` random draws per machine, each in turn the one farthest
-        from the nominal machine and those picked before: the edges of the uncertainty).
+        from those picked before and from the nominal machine: the edges of the
+        uncertainty first); or the same among the corners of the uncertainty's box.
     seed : int
         Seed of the sampled machines.
     robust_weight : float
         Weight of the sampled machines' terms (their mean index and their bound) against
         the nominal machine's.
+    robust_index_weight : float
+        Share of the sampled machines' index in their terms (0: only their largest
+        |e_p|, through their bound, counts).
     warm_start : bool
         With sampled machines: optimise on the nominal machine first, then on all of
         them from there.
@@ -130,10 +138,11 @@ class OptimalSettings:
     max_error_target: float = 0.0
     robust_target: float = 0.0
     robust_machines: int = 0
-    uncertainty: str = "10pct"
-    sampling: str = "random"
+    uncertainty: str = "perturbations"
+    sampling: str = "spread"
     seed: int = 1
     robust_weight: float = 1.0
+    robust_index_weight: float = 0.0
     warm_start: bool = False
     shared_jacobian: bool = True
     window_s: float = 0.2
@@ -150,6 +159,7 @@ class OptimalSettings:
             options.positive(getattr(self, name), name)
         for name in (
             "robust_weight",
+            "robust_index_weight",
             "window_s",
             "smoothing",
             "tolerance",
@@ -292,10 +302,12 @@ def _hat_basis(n: int, knot_steps: int) -> sparse.csr_matrix:
 class _Machine:
     """One machine of the problem: its simulation, rollout and residual rows."""
 
-    def __init__(self, sim, design, ref, knot_steps, e_ref, rho, weight, bound_index):
+    def __init__(
+        self, sim, design, ref, knot_steps, e_ref, rho, weight, bound_index, index_weight=1.0
+    ):
         self.sim, self.design = sim, design
         self.rollout = Rollout(sim, design, ref.t.size, knot_steps)
-        self.res = SampleResiduals(sim, e_ref, rho)
+        self.res = SampleResiduals(sim, e_ref, rho, index_weight)
         self.root = math.sqrt(weight)
         self.bound_index = bound_index
         self.e_ref = e_ref
@@ -577,6 +589,7 @@ def optimize_command(
             settings.hinge_weight,
             1.0 if i == 0 else settings.robust_weight / (len(sims) - 1),
             0 if i == 0 else 1,
+            1.0 if i == 0 else settings.robust_index_weight,
         )
         for i, (s, ev) in enumerate(zip(sims, without))
     ]

@@ -12,6 +12,8 @@ from scipy import sparse
 
 __all__ = ["PanelJacobian"]
 
+SPARSE_SHARE = 0.05  # a group's panels with fewer nonzeros than this share: sparse products
+
 
 class PanelJacobian:
     """J of shape (rows, 2 N + extra) as panels plus a sparse rest.
@@ -53,7 +55,9 @@ class PanelJacobian:
 
         The panels are laid into frames of equal length that start ``stride`` rows apart
         per knot (a panel that starts later or ends earlier is padded with zeros), so the
-        products of every pair of knots ``d`` apart are one batched product per ``d``.
+        products of every pair of knots ``d`` apart are one batched product per ``d``; a
+        group whose panels are nearly all zeros (a machine that only its hinge rows
+        count for) is multiplied as a sparse matrix instead.
         """
         a = (self.rest.T @ self.rest).toarray()
         rest_csc = self.rest.tocsc()
@@ -62,6 +66,14 @@ class PanelJacobian:
         for i, g in enumerate(self.group):
             groups.setdefault(g, []).append(i)
         for members in groups.values():
+            if self._sparse(members):  # few nonzeros (hinge rows only): multiply sparse
+                part = self._group_matrix(members)
+                a[: 2 * self.N, : 2 * self.N] += (part.T @ part).toarray()
+                if extra:
+                    cross = (part.T @ rest_csc[:, extra]).toarray()
+                    a[: 2 * self.N, extra] += cross
+                    a[extra, : 2 * self.N] += cross.T
+                continue
             knots = np.array([self.knot[i] for i in members])
             base = min(self.starts[i] - self.stride * self.knot[i] for i in members)
             frame = max(
@@ -100,6 +112,23 @@ class PanelJacobian:
                     a[np.ix_(ci, extra)] += cross[:, p, :]
                     a[np.ix_(extra, ci)] += cross[:, p, :].T
         return a
+
+    def _sparse(self, members: list[int]) -> bool:
+        nonzero = sum(np.count_nonzero(self.blocks[i]) for i in members)
+        return nonzero < SPARSE_SHARE * sum(self.blocks[i].size for i in members)
+
+    def _group_matrix(self, members: list[int]) -> sparse.csr_matrix:
+        """The panels of one group as a sparse matrix (rows of J, the 2 N knot columns)."""
+        rows, cols, vals = [], [], []
+        for i in members:
+            r, c = np.nonzero(self.blocks[i])
+            rows.append(self.starts[i] + r)
+            cols.append(np.where(c == 0, self.knot[i], self.N + self.knot[i]))
+            vals.append(self.blocks[i][r, c])
+        return sparse.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(self.shape[0], 2 * self.N),
+        )
 
     def rmatvec(self, r: np.ndarray) -> np.ndarray:
         """J' r."""

@@ -99,9 +99,11 @@ class SampleResiduals:
         anticipation on this machine.
     rho : float
         Weight of the hinge rows (per second of excess, in units of e_ref squared).
+    index_weight : float
+        Weight of the index rows (their squares sum to this times the index).
     """
 
-    def __init__(self, simulation: Simulation, e_ref: float, rho: float):
+    def __init__(self, simulation: Simulation, e_ref: float, rho: float, index_weight=1.0):
         w = simulation.index
         self.dt = simulation.dt
         self.phi1, self.e0, self.phi2, self.g2, self.de = w.phi1, w.e0, w.phi2, w.g2, w.de
@@ -114,15 +116,16 @@ class SampleResiduals:
         self.e_ref, self.rho = float(e_ref), float(rho)
         self.windows_array = np.asarray(self.windows, float).reshape(-1, 2)
         f4 = bool(self.phi4) and self.windows_array.size > 0
+        scale = np.sqrt(index_weight)
         self.constants = np.array(
             [
-                np.sqrt(self.phi1),
+                scale * np.sqrt(self.phi1),
                 self.e0,
-                np.sqrt(self.phi2),
+                scale * np.sqrt(self.phi2),
                 self.g2,
                 self.de,
-                np.sqrt(self.phi3),
-                np.sqrt(self.phi4) if f4 else 0.0,
+                scale * np.sqrt(self.phi3),
+                scale * np.sqrt(self.phi4) if f4 else 0.0,
                 self.g4,
                 self.df,
                 1.0 / self.e_ref,
