@@ -5,8 +5,9 @@ A slider streams its value while dragged (``value``, not ``value_throttled``); e
 change asks for one redraw on the next tick of the server's loop, so a burst of slider
 events while a frame is computed is drawn once, with the latest values. A redraw
 replaces the data of the Bokeh ``ColumnDataSource`` of every plot in place, in one
-message to the browser. Optimization and anticipation run in a thread and report
-through the page's loop.
+message to the browser. The five design values have logarithmic sliders; the
+controller's compensations (docs/model.md section 12) linear ones in a card of their
+own. Optimization and anticipation run in a thread and report through the page's loop.
 """
 
 from __future__ import annotations
@@ -21,16 +22,33 @@ import panel as pn
 from bokeh.models import CustomJSTickFormatter, Slider
 from panel.io.state import set_curdoc
 
-from ..design import DESIGN_KEYS
+from ..design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS
 from ..errors import InputError, SearchFailed
 from ..machine import MACHINE_KEYS
 from .circle_view import CircleWorker
 from .figures import BAD_COLOR, LiveText, PageFigures
-from .model import DESIGN_UNITS, Frame, Tuner, slider_value
+from .model import (
+    COMPENSATION_UNITS,
+    DESIGN_UNITS,
+    Frame,
+    Tuner,
+    linear_slider_value,
+    slider_value,
+)
 
 __all__ = ["TunerPage", "serve", "SLIDER_STEPS"]
 
-SLIDER_STEPS = 400  # positions of a slider across its (logarithmic) range
+SLIDER_STEPS = 400  # positions of a slider across its range
+# The compensations' card: a heading per compensation and its keys (the backlash's ramp
+# with the backlash, though ``optimize --options backlash`` tunes the offset only).
+COMPENSATION_GROUPS = {
+    "velocity and acceleration feedforward": ("FF1", "FF2"),
+    "backlash compensation": ("backlash_in", "backlash_ramp_s"),
+    "quadrant (friction) compensation": COMPENSATION_OPTIONS["quadrant"],
+    "cross-coupled contour control": COMPENSATION_OPTIONS["ccc"],
+}
+LOG_TICKS_JS = "return (10 ** tick).toPrecision(4)"
+LINEAR_TICKS_JS = "return String(Number(tick.toPrecision(4)))"
 PROGRESS_INTERVAL_S = 0.1  # the optimizer's progress is drawn at most this often
 
 
@@ -40,21 +58,24 @@ def _shown(value: float) -> str:
 
 
 class _ParameterControl:
-    """One design parameter: a logarithmic slider, its exact value, its bounds."""
+    """One design parameter or compensation: a slider (logarithmic for the five design
+    values, linear for a compensation, whose 0 is off), its exact value, its bounds."""
 
     def __init__(self, page: TunerPage, key: str):
         self.page, self.key = page, key
-        low, high = page.tuner.bounds[key]
+        self.linear = key in COMPENSATION_KEYS
+        start, end = self._range()
+        units = COMPENSATION_UNITS if self.linear else DESIGN_UNITS
         value = getattr(page.tuner.design, key)
         # a Bokeh slider: its changes reach the page at once (a Panel widget's come
         # debounced by 50 ms); the page's own redraw scheduling is the throttle
         self.slider = Slider(
-            title=f"{key} ({DESIGN_UNITS[key]})",
-            start=math.log10(low),
-            end=math.log10(high),
-            value=math.log10(value),
-            step=(math.log10(high) - math.log10(low)) / SLIDER_STEPS,
-            format=CustomJSTickFormatter(code="return (10 ** tick).toPrecision(4)"),
+            title=f"{key} ({units[key]})",
+            start=start,
+            end=end,
+            value=self._position(value),
+            step=(end - start) / SLIDER_STEPS,
+            format=CustomJSTickFormatter(code=LINEAR_TICKS_JS if self.linear else LOG_TICKS_JS),
             sizing_mode="stretch_width",
             css_classes=[f"hs-slider-{key}"],
         )
@@ -72,6 +93,20 @@ class _ParameterControl:
             sizing_mode="stretch_width",
         )
 
+    def _position(self, value: float) -> float:
+        return value if self.linear else math.log10(value)
+
+    def _range(self) -> tuple[float, float]:
+        """The slider's ends (positions) at the tuner's bounds."""
+        low, high = self.page.tuner.bounds[self.key]
+        return (low, high) if self.linear else (math.log10(low), math.log10(high))
+
+    def _value(self, position: float) -> float:
+        """The value at a slider position, as simulated and shown."""
+        if self.linear:
+            return linear_slider_value(position, *self.page.tuner.bounds[self.key], SLIDER_STEPS)
+        return slider_value(position)
+
     def _bounds_html(self) -> str:
         low, high = self.page.tuner.bounds[self.key]
         return f'<span style="font-size:9pt;color:#555">{low:.4g} … {high:.4g}</span>'
@@ -85,7 +120,7 @@ class _ParameterControl:
             return
         self.page.dragging = True
         self.page.changed()
-        self.page.tuner.set(self.key, slider_value(new))
+        self.page.tuner.set(self.key, self._value(new))
         self.page.redraw()  # which shows the value in the field (in the frame's message)
 
     def _typed(self, event) -> None:
@@ -105,18 +140,14 @@ class _ParameterControl:
         """Move the slider, the field and the bounds to the tuner's design, where they
         differ (a slider already at the value, to the digits shown, is not moved: one
         being dragged would jump). Call while drawing (the document locked)."""
-        low, high = self.page.tuner.bounds[self.key]
+        start, end = self._range()
         value = getattr(self.page.tuner.design, self.key)
         with self.page.sync():
-            if (self.slider.start, self.slider.end) != (math.log10(low), math.log10(high)):
-                self.slider.update(
-                    start=math.log10(low),
-                    end=math.log10(high),
-                    step=(math.log10(high) - math.log10(low)) / SLIDER_STEPS,
-                )
+            if (self.slider.start, self.slider.end) != (start, end):
+                self.slider.update(start=start, end=end, step=(end - start) / SLIDER_STEPS)
                 self.bounds.object = self._bounds_html()
-            if slider_value(self.slider.value) != value:
-                self.slider.value = min(max(math.log10(value), self.slider.start), self.slider.end)
+            if self._value(self.slider.value) != value:
+                self.slider.value = min(max(self._position(value), start), end)
             if self.text.value != _shown(value):
                 self.text.value = _shown(value)
 
@@ -160,13 +191,16 @@ class TunerPage:
             "", alert_type="danger", visible=False, css_classes=["hs-message"]
         )
         self.notice = pn.pane.HTML("", css_classes=["hs-notice"], sizing_mode="stretch_width")
-        self.controls = {key: _ParameterControl(self, key) for key in DESIGN_KEYS}
+        self.controls = {
+            key: _ParameterControl(self, key) for key in DESIGN_KEYS + COMPENSATION_KEYS
+        }
         # a Bokeh Div, not a Panel HTML pane: a pane's update re-sends its styles (a walk
         # of the whole document, tens of ms); its text replaced in place (LiveText)
         self.summary = LiveText(105, "hs-summary")
         self.figures = PageFigures(tuner, circle)
         self.circle_worker = CircleWorker(self._circle_done) if circle else None
         self._build_machine()
+        self._build_compensations()
         self._build_actions()
         self.view = self._layout()
         self._draw(self.tuner.frame())
@@ -281,11 +315,19 @@ class TunerPage:
             f'<span id="hs-index" data-index="{ev.index!r}" data-ms="{shown_ms}" '
             f'style="font-size:20pt;font-weight:bold">{ev.index:.6g}</span> '
             f"= f1 + f2 + f3 + f4 &nbsp; {state}, t_f = {ev.t_f:.4g} s, "
-            f"max |e_p| = {1e3 * ev.max_abs_error:.4g} mils"
+            f"max |e_p| = {1e3 * ev.max_abs_error:.4g} mils{self._compensations_html(frame)}"
             f'<table style="font-size:10pt"><tr>{terms}</tr></table>'
             f'<small style="color:#666">frame computed in {1e3 * frame.seconds:.1f} ms{timing}'
             f"</small>{compared}{anticipated}</div>"
         )
+
+    @staticmethod
+    def _compensations_html(frame: Frame) -> str:
+        on = frame.design.compensations
+        if not on:
+            return ""
+        values = ", ".join(f"{key} {value:.4g}" for key, value in on.items())
+        return f'<br><small class="hs-compensations-on">compensations: {values}</small>'
 
     def _circle_done(self, data: dict | None, error: str | None) -> None:
         def draw():
@@ -323,6 +365,40 @@ class TunerPage:
             rows[0], pn.GridBox(*rows[1:], ncols=3), title="Machine parameters", collapsed=True
         )
 
+    def _build_compensations(self) -> None:
+        rows = [
+            pn.pane.HTML(
+                "<small>The controller's compensations (docs/model.md section 12): linear "
+                "sliders over the optimizer's ranges (the backlash offset's a fraction of the "
+                "machine's lost motion 2&nbsp;θD&nbsp;KG), 0 = off. The margins, Bode and step "
+                "plots include cross-coupling (the loop across the path, Lp (1 + Kc + Ki/s))."
+                "</small>",
+                sizing_mode="stretch_width",
+            )
+        ]
+        for heading, keys in COMPENSATION_GROUPS.items():
+            rows.append(
+                pn.pane.HTML(f"<b style='font-size:10pt'>{heading}</b>", margin=(6, 5, 0, 5))
+            )
+            rows.extend(self.controls[key].view for key in keys)
+        self.compensations_off_button = pn.widgets.Button(
+            label="All off (the paper's controller)", css_classes=["hs-compensations-off"]
+        )
+        self.compensations_off_button.on_click(self._compensations_off)
+        rows.append(self.compensations_off_button)
+        self.compensation_card = pn.Card(
+            *rows,
+            title="Compensations",
+            collapsed=True,
+            sizing_mode="stretch_width",
+            css_classes=["hs-compensations"],
+        )
+
+    def _compensations_off(self, event) -> None:
+        self.changed()
+        self.tuner.compensations_off()
+        self.redraw()
+
     def _machine_typed(self, key: str, axis: str | None, event) -> None:
         if self.syncing:
             return
@@ -349,6 +425,12 @@ class TunerPage:
         )
         self.max_evals = pn.widgets.TextInput(
             label="evaluations", value="200", width=90, css_classes=["hs-max-evals"]
+        )
+        self.tune_compensations = pn.widgets.CheckBoxGroup(
+            options=list(COMPENSATION_OPTIONS),
+            value=[],
+            inline=True,
+            css_classes=["hs-tune-compensations"],
         )
         self.optimize_button = pn.widgets.Button(
             label="Optimize from here", color="primary", css_classes=["hs-optimize"]
@@ -450,9 +532,9 @@ class TunerPage:
         self._busy_with("optimize")
         self.progress.max, self.progress.value = max_evals, 0
         self.progress_text.object = f"optimizing ({self.method.value}) from the design shown…"
-        method = self.method.value
+        method, compensations = self.method.value, tuple(self.tune_compensations.value)
         threading.Thread(
-            target=self._optimize_thread, args=(method, max_evals), daemon=True
+            target=self._optimize_thread, args=(method, max_evals, compensations), daemon=True
         ).start()
 
     def _in_page(self, callback, *args) -> None:
@@ -467,7 +549,7 @@ class TunerPage:
         else:
             self.doc.add_next_tick_callback(run)
 
-    def _optimize_thread(self, method: str, max_evals: int) -> None:
+    def _optimize_thread(self, method: str, max_evals: int, compensations: tuple) -> None:
         last = [0.0]
 
         def progress(event) -> None:
@@ -477,7 +559,9 @@ class TunerPage:
                 self._in_page(self._show_progress, event.done, event.total, event.best)
 
         try:
-            result = self.tuner.optimize(method, max_evals, progress, self._cancel)
+            result = self.tuner.optimize(
+                method, max_evals, progress, self._cancel, compensations=compensations
+            )
         except (InputError, SearchFailed) as exc:
             self._in_page(self._optimized, None, str(exc))
             return
@@ -553,13 +637,18 @@ class TunerPage:
             title,
             pn.pane.HTML(
                 "<b>Design</b> <small>(logarithmic sliders, bounds at the right; "
-                "type an exact value)</small>"
+                "type an exact value; the compensations below)</small>"
             ),
             *(c.view for c in self.controls.values()),
             self.message,
+            self.compensation_card,
             self.machine_card,
             pn.pane.HTML("<b>Optimize</b>"),
             pn.Row(self.method, self.max_evals),
+            pn.Row(
+                pn.pane.HTML("<small>also tune</small>", margin=(8, 5, 5, 10)),
+                self.tune_compensations,
+            ),
             pn.Row(self.optimize_button, self.cancel_button),
             self.progress,
             self.progress_text,

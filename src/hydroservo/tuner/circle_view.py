@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from .model import design_key
+
 __all__ = ["polar_plot_data", "CircleWorker", "shutdown", "RADIUS_IN", "FEED_IN_PER_MIN"]
 
 RADIUS_IN = 1.0  # the circle module's defaults: the test the README and CLI show
@@ -172,7 +174,7 @@ class CircleWorker:
         """Ask for the test of ``design`` on ``machine``: the quick one (``quick``: as
         soon as the worker is free) or the whole one (once no newer request came for
         ``rest_s``); nothing new if it is the last asked."""
-        key = (tuple(design.as_array()), machine, quick)
+        key = (design_key(design), machine, quick)  # compensations too
         with self._lock:
             if key == self._last:
                 return

@@ -10,6 +10,7 @@ step response of the closed position loop). Nothing here needs a browser: the pa
 >>> from hydroservo.tuner import Tuner
 >>> tuner = Tuner("A")
 >>> tuner.set("K1", "6.5")                     # a typed value; bad text raises InputError
+>>> tuner.set("ccc_gain", 0.3)                 # a compensation (docs/model.md section 12)
 >>> frame = tuner.frame()
 >>> frame.evaluation.index, frame.margins.meets_requirement     # doctest: +SKIP
 """
@@ -26,10 +27,19 @@ from typing import Any
 
 import numpy as np
 
-from ..design import DESIGN_KEYS, Design, as_design, load_design, write_design
+from ..design import (
+    COMPENSATION_KEYS,
+    COMPENSATION_OPTIONS,
+    DESIGN_KEYS,
+    Design,
+    as_design,
+    load_design,
+    write_design,
+)
 from ..errors import InputError
 from ..evaluate import DEFAULT_DT, Evaluation, Simulation
 from ..machine import MACHINE_KEYS, Machine, load_machine
+from ..optimize.space import COMPENSATION_RANGES, compensation_extra
 from ..plots import auto_magnification
 from ..progress import ProgressCallback
 from ..stability import (
@@ -48,8 +58,12 @@ __all__ = [
     "StepCurve",
     "SLIDER_DIGITS",
     "BOUND_FACTOR",
+    "COMPENSATION_UNITS",
     "parse_value",
     "slider_value",
+    "linear_slider_value",
+    "compensation_bounds",
+    "design_key",
     "magnified_path",
 ]
 
@@ -63,6 +77,20 @@ BODE_OMEGA = np.logspace(0, 4.5, 300)  # rad/s, as stability.bode_plot
 STEP_SAMPLES = 300
 LOOP_NAMES = ("velocity", "position")
 DESIGN_UNITS = {"K1": "ma/in", "T1": "s", "T2": "s", "K3": "ma/V", "Lm": "(in³/s)/psi"}
+# The compensations' units (their keys say most; FF1/FF2 are fractions of Kv, Ka).
+COMPENSATION_UNITS = {
+    "FF1": "× Kv",
+    "FF2": "× Ka",
+    "backlash_in": "in",
+    "backlash_ramp_s": "s",
+    "quadrant_gain_s": "s",
+    "quadrant_tau_s": "s",
+    "quadrant_hold_s": "s",
+    "quadrant_max_in_per_s": "in/s, 0 = no limit",
+    "ccc_gain": "Kc",
+    "ccc_integral_per_s": "Ki, 1/s",
+}
+SLIDER_KEYS = DESIGN_KEYS + COMPENSATION_KEYS
 
 
 def parse_value(text: str | float, name: str) -> float:
@@ -84,6 +112,35 @@ def slider_value(position: float) -> float:
     """The value at a logarithmic slider's position (log10 of the value), rounded to
     ``SLIDER_DIGITS`` significant digits."""
     return float(f"{10.0**position:.{SLIDER_DIGITS}g}")
+
+
+def linear_slider_value(position: float, low: float, high: float, steps: int) -> float:
+    """The value at a linear slider's position: on its grid of ``steps`` steps from
+    ``low`` to ``high`` and rounded to ``SLIDER_DIGITS`` significant digits, so that the
+    value shown is the value simulated (and the slider's end at 0 is exactly 0)."""
+    step = (high - low) / steps
+    value = low + round((position - low) / step) * step
+    if abs(value) < 1e-9 * step:
+        return 0.0
+    return float(f"{value:.{SLIDER_DIGITS}g}")
+
+
+def compensation_bounds(machine: Machine) -> dict[str, tuple[float, float]]:
+    """``{key: (low, high)}`` of every compensation key: the optimizer's ranges
+    (:data:`hydroservo.optimize.space.COMPENSATION_RANGES`), ``backlash_in`` scaled by
+    the machine's lost motion as :func:`~hydroservo.optimize.space.compensation_extra`
+    scales it."""
+    off = Design(**dict.fromkeys(DESIGN_KEYS, 1.0))  # the ranges do not depend on it
+    extra = compensation_extra(tuple(COMPENSATION_OPTIONS), off, machine)
+    return {
+        key: (extra[key][1], extra[key][2]) if key in extra else COMPENSATION_RANGES[key][1:]
+        for key in COMPENSATION_KEYS
+    }
+
+
+def design_key(design: Design) -> tuple[float, ...]:
+    """Every value of a design (the five and the compensations): what tells frames apart."""
+    return tuple(float(getattr(design, key)) for key in SLIDER_KEYS)
 
 
 def magnified_path(ev: Evaluation, magnification: float) -> tuple[np.ndarray, np.ndarray]:
@@ -338,11 +395,18 @@ class Tuner:
     Parameters
     ----------
     design : Design, mapping, name or path
-        The start (default ``"A"``); the sliders span ``BOUND_FACTOR`` either way of it.
+        The start (default ``"A"``); the five values' sliders span ``BOUND_FACTOR``
+        either way of it, the compensations' sliders :func:`compensation_bounds`.
     machine, contour, index, dt
         As for :func:`hydroservo.evaluate`.
     requirement : StabilityRequirement, optional
         Minimum margins shown (default 6 dB, 45 deg), and the optimizer's constraint.
+
+    Attributes
+    ----------
+    bounds : dict
+        ``{key: (low, high)}`` of every slider: the five design values (logarithmic
+        sliders) and the compensation keys (linear; 0 = off).
 
     Raises
     ------
@@ -371,36 +435,57 @@ class Tuner:
         self.contour = self.simulation.contour
         self.index = self.simulation.index
         self.bounds = {
-            key: (value / BOUND_FACTOR, value * BOUND_FACTOR)
-            for key, value in self.design.as_dict().items()
+            key: (
+                getattr(self.design, key) / BOUND_FACTOR,
+                getattr(self.design, key) * BOUND_FACTOR,
+            )
+            for key in DESIGN_KEYS
         }
+        self.bounds.update(compensation_bounds(self.machine))
+        self._widen(self.design)
+
+    def _widen(self, design: Design) -> None:
+        """Widen the sliders' bounds to hold every value of ``design``."""
+        for key in SLIDER_KEYS:
+            number = float(getattr(design, key))
+            low, high = self.bounds[key]
+            self.bounds[key] = (min(low, number), max(high, number))
 
     # --- the design and the machine ---------------------------------------------------
 
     def set(self, key: str, value: str | float) -> Design:
-        """Set one design parameter (a number or the text typed for it); a value outside
-        its slider's bounds widens them.
+        """Set one design parameter or compensation (``design.COMPENSATION_KEYS``, linear
+        values, 0 = off) from a number or the text typed for it; a value outside its
+        slider's bounds widens them.
+
+        Turning the quadrant pulse on (``quadrant_gain_s`` > 0) while its width
+        ``quadrant_tau_s`` is 0 gives the width the optimizer's start, 0.05 s
+        (``COMPENSATION_RANGES``): a pulse needs one.
 
         Raises
         ------
         InputError
-            An unknown key, text that is not a number, a value the design refuses (<= 0).
+            An unknown key, text that is not a number, a value the design refuses (a
+            design value <= 0, a compensation < 0 where it must not be, a quadrant pulse
+            without a width); the design is then unchanged.
         """
-        if key not in DESIGN_KEYS:
-            raise InputError(f"unknown design parameter {key!r} (one of {', '.join(DESIGN_KEYS)})")
+        if key not in SLIDER_KEYS:
+            raise InputError(f"unknown design parameter {key!r} (one of {', '.join(SLIDER_KEYS)})")
         number = parse_value(value, key)
-        design = Design.from_mapping({**self.design.as_dict(), key: number}, source=key)
-        low, high = self.bounds[key]
-        self.bounds[key] = (min(low, number), max(high, number))
-        self.design = design
-        return design
+        values = {**self.design.as_dict(), key: number}
+        if key == "quadrant_gain_s" and number > 0 and not self.design.quadrant_tau_s:
+            values["quadrant_tau_s"] = COMPENSATION_RANGES["quadrant_tau_s"][0]
+        return self.use(Design.from_mapping(values, source=key))
+
+    def compensations_off(self) -> Design:
+        """Switch every compensation off (the five values kept): the paper's controller."""
+        return self.use(Design(**{key: getattr(self.design, key) for key in DESIGN_KEYS}))
 
     def use(self, design: Design | Mapping[str, float] | str | Path) -> Design:
-        """Make ``design`` the current one (widening the bounds to hold it)."""
+        """Make ``design`` (its compensations too) the current one, widening the bounds
+        to hold it."""
         design = as_design(design)
-        for key, number in design.as_dict().items():
-            low, high = self.bounds[key]
-            self.bounds[key] = (min(low, number), max(high, number))
+        self._widen(design)
         self.design = design
         return design
 
@@ -434,6 +519,9 @@ class Tuner:
         machine = self.machine.model_copy(update=changed)
         self.simulation = self.simulation.with_machine(machine)
         self.machine = machine
+        # the backlash compensation's range follows the lost motion (held values kept)
+        self.bounds["backlash_in"] = compensation_bounds(machine)["backlash_in"]
+        self._widen(self.design)
         self._cache.clear()
         self.anticipated = None  # it was for the machine before
         if self.reference is not None:  # the comparison is on the same machine
@@ -449,7 +537,7 @@ class Tuner:
         back costs nothing.
         """
         design = self.design if design is None else as_design(design)
-        key = tuple(design.as_array())
+        key = design_key(design)
         if key in self._cache:
             return self._cache[key]
         began = time.perf_counter()
@@ -520,16 +608,23 @@ class Tuner:
         max_evals: int = 200,
         progress: ProgressCallback | None = None,
         cancel: threading.Event | None = None,
+        compensations: tuple[str, ...] = (),
     ):
-        """Optimize from the current design within the sliders' bounds, under the
-        tuner's stability requirement. Does not change the tuner: apply the result with
-        :meth:`use` (the page moves the sliders so).
+        """Optimize from the current design (its compensations held, or tuned too)
+        within the sliders' bounds, under the tuner's stability requirement (which, with
+        cross-coupling on, is on the loop across the path). Does not change the tuner:
+        apply the result with :meth:`use` (the page moves the sliders so).
 
         Parameters
         ----------
         method : str
             A method of :data:`hydroservo.optimize.METHODS`.
         max_evals : int
+        compensations : tuple of str
+            Options of ``design.COMPENSATION_OPTIONS`` (``ff``, ``backlash``,
+            ``quadrant``, ``ccc``) to tune too, over the optimizer's ranges
+            (:func:`hydroservo.optimize.optimize`'s ``compensations``); the others
+            keep the current design's values.
         progress : callable, optional
             Receives a :class:`hydroservo.progress.Progress` per evaluation.
         cancel : threading.Event, optional
@@ -553,7 +648,8 @@ class Tuner:
             self.design,
             method,
             simulation=self.simulation,
-            bounds=dict(self.bounds),
+            bounds={key: self.bounds[key] for key in DESIGN_KEYS},
+            compensations=tuple(compensations),
             stability=self.requirement,
             max_evals=max_evals,
             progress=notify,
