@@ -217,6 +217,124 @@ def test_the_page_logic_without_a_browser(tuner_a):
     assert len(page.figures.ref_error_source.data["e_mils"]) > 0
 
 
+def test_compensations_are_set_linear_checked_and_in_the_frame_and_margins(tuner_a):
+    tuner = tuner_a.copy()
+    a = hs.load_design("A")
+    paper = hs.load_machine("paper").x
+    assert tuner.bounds["ccc_gain"] == (0.0, 1.0) and tuner.bounds["FF2"] == (-2.0, 2.0)
+    # the backlash offset's slider spans 1.5 times the lost motion 2 thetaD KG
+    assert tuner.bounds["backlash_in"][1] == pytest.approx(1.5 * 2 * paper.thetaD * paper.KG)
+    for key, text, reason in [
+        ("backlash_in", "-0.001", r"backlash_in.*greater than or equal to 0"),
+        ("ccc_gain", "abc", r"ccc_gain: 'abc' is not a number"),
+        ("FF1", "inf", r"FF1: must be a finite number"),
+    ]:
+        with pytest.raises(InputError, match=reason):
+            tuner.set(key, text)
+    assert tuner.design == a  # nothing changed
+    tuner.set("ccc_gain", "0.3")
+    design = tuner.design
+    assert design.as_dict() == {**a.as_dict(), "ccc_gain": 0.3}
+    frame = tuner.frame()
+    expected = hs.Simulation().run(design)
+    assert frame.evaluation.index == expected.index != hs.evaluate("A").index
+    # the margins are those of the loop across the path, Lp (1 + Kc): the gain margin of
+    # the position loop is 20 log10(1.3) dB less, the Bode magnitude as much higher
+    assert frame.margins.to_dict() == hs.margins(design).to_dict()
+    off = tuner.evaluate(a)
+    drop = (
+        off.margins.axes[0].position.gain_margin_db - frame.margins.axes[0].position.gain_margin_db
+    )
+    assert drop == pytest.approx(20 * math.log10(1.3), abs=1e-6)
+    rise = frame.bode[1].magnitude_db - off.bode[1].magnitude_db
+    assert np.allclose(rise, 20 * math.log10(1.3))
+    assert np.array_equal(frame.bode[0].magnitude_db, off.bode[0].magnitude_db)  # Lv alone
+    # 0 is off: the frame is design A's again (frames are told apart by compensations)
+    tuner.set("ccc_gain", 0)
+    assert tuner.design == a and tuner.frame().evaluation.index == hs.evaluate("A").index
+    # the quadrant pulse needs a width: it gets the optimizer's start, 0.05 s
+    tuner.set("quadrant_gain_s", 0.2)
+    assert tuner.design.compensations == {"quadrant_gain_s": 0.2, "quadrant_tau_s": 0.05}
+    with pytest.raises(InputError, match=r"quadrant_tau_s: .*needs a quadrant_tau_s > 0"):
+        tuner.set("quadrant_tau_s", "0")
+    tuner.set("FF2", "-3")  # outside the slider: it widens
+    assert tuner.bounds["FF2"] == (-3.0, 2.0) and tuner.design.FF2 == -3.0
+    assert tuner.frame().evaluation.index == hs.Simulation().run(tuner.design).index
+    tuner.compensations_off()
+    assert tuner.design == a
+
+
+def test_a_design_with_compensations_loads_saves_compares_and_exports(tmp_path, tuner_a):
+    from hydroservo.design import write_design
+
+    on = hs.design.Design(
+        **hs.load_design("B").as_dict(),
+        FF1=0.4,
+        backlash_in=0.002,
+        backlash_ramp_s=0.02,
+        quadrant_gain_s=0.1,
+        quadrant_tau_s=0.03,
+        ccc_gain=0.2,
+        ccc_integral_per_s=10.0,
+    )
+    source = tmp_path / "on.toml"
+    write_design(on, source)
+    tuner = tuner_a.copy()
+    tuner.load(source)
+    assert tuner.design == on and tuner.design.compensations == on.compensations
+    assert tuner.frame().evaluation.index == hs.Simulation().run(on).index
+    assert tuner.frame().margins.to_dict() == hs.margins(on).to_dict()
+    saved = tuner.save(tmp_path / "saved.toml")
+    assert hs.load_design(saved) == on
+    tuner.compensations_off()
+    assert tuner.compare(saved).evaluation.index == hs.Simulation().run(on).index
+    assert Tuner(on).design == on  # a start with compensations: its sliders hold them
+    tuner.use(on)
+    assert [p.name for p in tuner.export(tmp_path / "figs")] == ["path-error.png", "bode.png"]
+
+
+def test_optimize_holds_the_compensations_or_tunes_them_too(tuner_a):
+    tuner = tuner_a.copy()
+    tuner.set("ccc_gain", 0.3)
+    held = tuner.optimize("nelder-mead", max_evals=20)
+    assert held.design.ccc_gain == 0.3 and held.fun < tuner.frame().evaluation.index
+    assert held.fun == pytest.approx(hs.Simulation().run(held.design).index, rel=1e-12)
+    tuner.compensations_off()
+    tuned = tuner.optimize("nelder-mead", max_evals=30, compensations=("ccc",))
+    assert set(tuned.design.compensations) <= {"ccc_gain", "ccc_integral_per_s"}
+    assert tuned.design.compensations  # cross-coupling turned on
+    assert tuned.fun < hs.evaluate("A").index
+    assert hs.margins(tuned.design).meets_requirement  # on the loop across the path
+    with pytest.raises(InputError, match="unknown compensation 'nope'"):
+        tuner.optimize("nelder-mead", max_evals=10, compensations=("nope",))
+
+
+def test_the_compensations_card_without_a_browser(tuner_a):
+    from hydroservo.tuner.app import COMPENSATION_GROUPS, TunerPage
+
+    page = TunerPage(tuner_a.copy(), circle=False)
+    grouped = [key for keys in COMPENSATION_GROUPS.values() for key in keys]
+    assert sorted(grouped) == sorted(hs.design.COMPENSATION_KEYS)  # one control per key
+    control = page.controls["ccc_gain"]
+    assert (control.slider.start, control.slider.end, control.slider.value) == (0.0, 1.0, 0.0)
+    control.slider.value = 0.2525  # linear: the value at the position
+    assert page.tuner.design.ccc_gain == 0.2525 and control.text.value == "0.2525"
+    index = hs.Simulation().run(page.tuner.design).index
+    assert f'data-index="{index!r}"' in page.summary.text
+    assert "compensations: ccc_gain 0.2525" in page.summary.text
+    page.controls["quadrant_gain_s"].slider.value = 0.1
+    assert page.controls["quadrant_tau_s"].text.value == "0.05"  # the width it was given
+    assert page.controls["quadrant_tau_s"].slider.value == 0.05
+    page.controls["backlash_in"].text.value = "-1"
+    assert page.message.visible and "backlash_in" in page.message.object
+    assert page.controls["backlash_in"].text.value == "0"
+    page.compensations_off_button.clicks += 1
+    assert page.tuner.design == hs.load_design("A")
+    assert control.slider.value == 0.0 and control.text.value == "0"
+    assert f'data-index="{hs.evaluate("A").index!r}"' in page.summary.text
+    assert "compensations:" not in page.summary.text
+
+
 def test_the_circular_test_polar_plot_is_the_circle_modules_test():
     from hydroservo.circle import simulate_circular_test
     from hydroservo.circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN
