@@ -265,6 +265,7 @@ def test_bad_settings_are_refused(options, word):
         (["--uncertainty", "no-such-spread"], "no-such-spread"),
         (["--sampling", "corners"], "--sampling"),
         (["--seed", "-3"], "--seed"),
+        (["--robust-weight", "nan"], "--robust-weight"),
         (["--method", "learning", "--robust-machines", "2"], "only to method 'optimal'"),
     ],
 )
@@ -278,6 +279,30 @@ def test_cli_refuses_bad_flags(cli, tmp_path, flags, word):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and word in lines[0], lines
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_cli_robust_flags_side_by_side(cli, tmp_path):
+    """--robust-machines, --sampling, --uncertainty reach the settings; result.json and
+    robustness.md show the nominal machine, the ten perturbed and the sampled one. About
+    5-9 s (one iteration, the plots, the robustness report)."""
+    out = tmp_path / "robust"
+    flags = ["--robust-machines", "1", "--sampling", "vertices", "--iterations", "1"]
+    run = cli("anticipate", "--design", "B", "--method", "optimal", *flags, "--out", out)
+    assert run.returncode == 0, run.stderr
+    assert "optimized together with 1 sampled machines" in run.stdout
+    result = json.loads((out / "result.json").read_text())
+    assert result["settings"]["robust_machines"] == 1
+    assert result["settings"]["sampling"] == "vertices"
+    assert result["settings"]["uncertainty"] == "perturbations"
+    rows = result["details"]["sampled_machines"]
+    assert [r["machine"] for r in rows] == ["nominal", "sample 1"]
+    assert rows[1]["factors"]["thetaD"] == pytest.approx(0.8) or rows[1]["factors"][
+        "thetaD"
+    ] == pytest.approx(1.2)
+    report = (out / "robustness.md").read_text()
+    assert "| nominal | 1.00 | 0.737 |" in report and "| sample 1 | " in report
+    assert report.count("\n| thetaD |") == 4
 
 
 def test_contour_with_rapids_is_refused(tmp_path):

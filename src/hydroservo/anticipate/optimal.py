@@ -323,7 +323,7 @@ class _Problem:
         self.knot_steps = max(1, round(settings.knot_s / ref.dt))
         self.basis = _hat_basis(self.n, self.knot_steps)
         self.N = self.basis.shape[1]
-        self.bounds = 1 + (len(machines) > 1)
+        self.bounds = 1 + any(m.bound_index for m in machines)
         self.lead = 2 * self.N + self.bounds  # the advance of the start command, s
         self.size = self.lead + 1
         self.targets = [settings.max_error_target, settings.robust_target][: self.bounds]

@@ -62,7 +62,7 @@ def anticipate(
         0,
         "--robust-machines",
         help="optimal: machines sampled from --uncertainty and optimized on together with "
-        "the nominal one (default: the method's, see docs/model.md; 0: nominal only).",
+        "the nominal one (default 0: the nominal machine only; see docs/model.md 11).",
     ),
     uncertainty: str = typer.Option(
         "perturbations",
@@ -74,6 +74,12 @@ def anticipate(
         "spread",
         "--sampling",
         help="optimal: spread (the uncertainty's edges first, default) or random.",
+    ),
+    robust_weight: float = typer.Option(
+        1.0,
+        "--robust-weight",
+        help="optimal: weight of the sampled machines' bound against the nominal machine's "
+        "terms (lower: closer to the nominal optimum, less robust).",
     ),
     seed: int = typer.Option(1, "--seed", help="optimal: seed of the sampled machines."),
     robust: bool = typer.Option(
@@ -111,6 +117,7 @@ def anticipate(
         "robust_machines": robust_machines,
         "uncertainty": uncertainty,
         "sampling": sampling,
+        "robust_weight": robust_weight,
         "seed": seed,
     }
     method_options = {k: v for k, v in flags.items() if k in given}
@@ -177,5 +184,11 @@ def anticipate(
             f"cut {worst['max_error_cut_percent']:.1f} %); lowers the index by "
             f"{MIN_CUT_PERCENT:g} % or more on {counts['lowers_index']}/"
             f"{counts['machines']}"
+        )
+    sampled = [r["max_error_cut_percent"] for r in result.details.get("sampled_machines", [])]
+    if sampled[1:]:  # the nominal machine first
+        console.print(
+            f"optimized together with {len(sampled) - 1} sampled machines: their largest "
+            f"|e_p| cut {min(sampled[1:]):.1f}..{max(sampled[1:]):.1f} % (robustness.md)"
         )
     console.print(Text("written: " + ", ".join(str(p) for p in written)))
