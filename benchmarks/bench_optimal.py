@@ -8,9 +8,10 @@ the knot before its hat (a hat changes nothing before it), to the end, and for a
 ``window_s``; the windowed Jacobian's error against the exact one. (b) Broyden: the whole
 optimisation with ``broyden = 0`` and ``= 2`` (rank-1 updates between full Jacobians).
 Then ``anticipate("B", method="optimal")`` with its defaults (and the robustness report)
-beside ``method="learning"``: nominal, the ten perturbed machines, the machines it was
-optimised on and five held-out machines (drawn with another seed); then the acceptance
-command ``hydroservo anticipate --design B --method optimal --out DIR`` timed as a whole.
+beside ``method="learning"``, and robust over 6 sampled machines (``robust_weight`` 1 and
+0.3): nominal, the ten perturbed machines, the machines it was optimised on and five
+held-out machines (drawn with another seed); then the acceptance command ``hydroservo
+anticipate --design B --method optimal --out DIR`` timed as a whole.
 
 Run: python benchmarks/bench_optimal.py [--workers 2] [--skip-acceptance]
 The machine's load (``os.getloadavg``) is printed with the times: on a shared machine
@@ -155,40 +156,47 @@ def command_line() -> None:
     )
 
 
+ROBUST = ({}, {"robust_machines": 6}, {"robust_machines": 6, "robust_weight": 0.3})
+
+
 def acceptance() -> None:
     t0 = time.perf_counter()
     learned = anticipate("B", "learning", robust=True)
     t_learn = time.perf_counter() - t0
-    load = os.getloadavg()[0]
-    t0 = time.perf_counter()
-    result = anticipate("B", "optimal", robust=True)
-    t_opt = time.perf_counter() - t0
-    print(f"anticipate('B', method=...) with the robustness report (load {load:.1f})")
-    for name, r, t in (("learning", learned, t_learn), ("optimal", result, t_opt)):
+    print("anticipate('B', method=...) with the robustness report")
+    runs = [("learning", {}, learned, t_learn, os.getloadavg()[0])]
+    for options in ROBUST:
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        result = anticipate("B", "optimal", robust=True, **options)
+        runs.append(("optimal", options, result, time.perf_counter() - t0, load))
+    for name, options, r, t, load in runs:
         cuts = [row["max_error_cut_percent"] for row in r.robustness]
         print(
-            f"  {name:9s} {t:6.1f} s (x{t / t_learn:.1f} of learning): index "
-            f"{r.without['index']:.5f} -> {r.with_['index']:.5f} (x{r.index_ratio:.2f}), "
-            f"max |e_p| {r.without['max_abs_error_mils']:.3f} -> "
+            f"  {name} {options or ''} {t:6.1f} s (load {load:.1f}, x{t / t_learn:.1f} of "
+            f"learning): index {r.without['index']:.5f} -> {r.with_['index']:.5f} "
+            f"(x{r.index_ratio:.2f}), max |e_p| {r.without['max_abs_error_mils']:.3f} -> "
             f"{r.with_['max_abs_error_mils']:.3f} mils (cut {r.max_error_cut_percent:.1f} %), "
             f"dt/4 {r.dt_check.relative_difference:.1e}; perturbed cuts "
             f"{min(cuts):.1f}..{max(cuts):.1f} %"
         )
-    print(f"  optimal, settings: {result.settings}")
-    for row in result.robustness:
+        if name == "learning":
+            continue
         print(
-            f"    {row['parameter']:6s} x{row['factor']:.2f}: cut "
-            f"{row['max_error_cut_percent']:5.1f} %, index {row['index_without']:.4f} -> "
-            f"{row['index_with']:.4f}"
+            "    perturbed: "
+            + ", ".join(
+                f"{row['parameter']} x{row['factor']:.2f} {row['max_error_cut_percent']:.1f}"
+                for row in r.robustness
+            )
         )
-    for row in result.details.get("sampled_machines", []):
-        print(
-            f"    {row['machine']:9s} (optimised on) cut {row['max_error_cut_percent']:5.1f} %,"
-            f" index {row['index_without']:.4f} -> {row['index_with']:.4f}"
-        )
-    for factors, cut in held_out_cuts(result.command):
-        named = " ".join(f"{k} x{v:.2f}" for k, v in factors.items())
-        print(f"    held out ({named}): cut {cut:5.1f} %")
+        sampled = r.details.get("sampled_machines", [])[1:]
+        if sampled:
+            print(
+                "    optimised on: "
+                + ", ".join(f"{row['max_error_cut_percent']:.1f}" for row in sampled)
+            )
+        held = held_out_cuts(r.command)
+        print("    held out: " + ", ".join(f"{cut:.1f}" for _, cut in held))
 
 
 def main() -> None:

@@ -305,11 +305,36 @@ def test_cli_robust_flags_side_by_side(cli, tmp_path):
     assert report.count("\n| thetaD |") == 4
 
 
-def test_contour_with_rapids_is_refused(tmp_path):
+RAPIDS = (
+    "G20 G90\nG0 X0 Y0\nG1 X0.2 Y0 F24\nG1 X0.2 Y0.1\nG0 X0.3 Y0.1\n"
+    "G1 X0.3 Y0.3 F24\nG1 X0.1 Y0.3\nM2\n"
+)
+
+
+def test_contour_with_rapids(tmp_path):
+    """On a program with a rapid between two passes the residual rows leave the rapid
+    out as the index does (their squares sum to it), the rollout scores the path error
+    as the simulation (pinned, 0 on the rapid), and a short optimisation lowers both the
+    index and the largest |e_p|; the written command re-evaluates to the reported index."""
     program = tmp_path / "rapids.ngc"
-    program.write_text("G20 G90\nG0 X0 Y0\nG1 X0.1 Y0 F24\nG0 X0.2 Y0.05\nG1 X0.3 Y0.05 F24\nM2\n")
-    with pytest.raises(InputError, match="rapid"):
-        anticipate("B", "optimal", contour=program, robust=False, **FAST)
+    program.write_text(RAPIDS)
+    sim = Simulation(contour=str(program), keep_trace=True)
+    assert not sim.contour.counted.all()
+    design = as_design("B")
+    ref = Reference(sim, sim.duration + 0.05)
+    ev = sim.run(design, ref.table(ref.r), run_until=ref.horizon)
+    res = SampleResiduals(sim, ev.max_abs_error, 1e3)
+    rows = res.of_trace(ev.trace, res.weights(ev.trace.t, ev.t_f), bound=1.01)
+    assert (rows[:, :HINGE_ROW] ** 2).sum() == pytest.approx(ev.index, rel=2e-4)
+    on_rapid = sim._on_rapid(sim._command_segments(ev.trace.t))
+    assert on_rapid.any() and not ev.trace.path_error[on_rapid].any()
+    nominal = Rollout(sim, design, ref.t.size, 25).nominal(ref.table(ref.r))
+    np.testing.assert_array_equal(nominal.e, ev.trace.path_error[: nominal.e.size])
+    result = anticipate(design, "optimal", contour=str(program), robust=False, **FAST)
+    assert result.with_["index"] < result.without["index"]
+    assert result.with_["max_abs_error_mils"] < result.without["max_abs_error_mils"]
+    again = Simulation(contour=str(program)).run(design, result.command)
+    assert again.index == pytest.approx(result.with_["index"], rel=1e-12)
 
 
 def test_machine_velocity_limit_is_kept(tmp_path):

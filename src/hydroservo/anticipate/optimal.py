@@ -562,11 +562,6 @@ def optimize_command(
 ) -> tuple[np.ndarray, dict]:
     """The optimal command (2, n) on the reference grid and the record of the search."""
     sim = ref.simulation
-    if not np.all(sim.contour.counted):
-        raise InputError(
-            "method 'optimal': the contour has rapid moves, which it does not handle yet "
-            "(use method 'learning')"
-        )
     clock = {"start": time.perf_counter(), "jacobian_s": 0.0, "trials_s": 0.0}
     counters = {"simulations": 0, "jacobians": 0, "column_steps": 0}
     notify = progress or (lambda ev: None)

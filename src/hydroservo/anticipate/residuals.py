@@ -113,6 +113,7 @@ class SampleResiduals:
         contour = simulation.contour
         self.seg_t0 = np.array([simulation.retime(t) for t in contour.times[:-1]])
         self.sides = np.asarray(contour.overshoot_sides, dtype=float)
+        self.rapid = np.asarray(contour.counted) == 0
         self.e_ref, self.rho = float(e_ref), float(rho)
         self.windows_array = np.asarray(self.windows, float).reshape(-1, 2)
         f4 = bool(self.phi4) and self.windows_array.size > 0
@@ -134,13 +135,22 @@ class SampleResiduals:
         )
 
     def weights(self, t: np.ndarray, t_f: float) -> np.ndarray:
-        """Trapezoid weights (s) of samples ``t`` for the integral from 0 to ``t_f``."""
+        """Trapezoid weights (s) of samples ``t`` for the integral from 0 to ``t_f``,
+        leaving out the intervals whose middle is on a rapid (as the index does)."""
         w = np.full(t.size, self.dt)
         w[0] *= 0.5
         last = int(np.searchsorted(t, t_f, side="right")) - 1
         w[last + 1 :] = 0.0
         if 0 < last < t.size:
             w[last] = 0.5 * self.dt + min(t_f - t[last], self.dt)
+        if self.rapid.any() and t.size > 1:
+            middle = 0.5 * (t[:-1] + t[1:])
+            seg = np.clip(np.searchsorted(self.seg_t0, middle, side="right") - 1, 0, None)
+            off = self.rapid[np.minimum(seg, self.rapid.size - 1)]
+            half = 0.5 * np.diff(t)
+            w[:-1] -= np.where(off, half, 0.0)
+            w[1:] -= np.where(off, half, 0.0)
+            w = np.maximum(w, 0.0)
         return w
 
     def rows(

@@ -70,7 +70,8 @@ class Rollout:
     Parameters
     ----------
     simulation : Simulation
-        The machine, contour and time step (its contour must count every segment).
+        The machine, contour and time step (on a rapid the path error is scored as the
+        simulation scores it: the nearest-point search pinned to the next pass, 0).
     design : Design
     n : int
         Samples of the grid (the reference's).
@@ -180,5 +181,24 @@ class Rollout:
             hint, last = 0, 0.0
         else:
             hint, last = int(self.samples.seg[k0]), float(self.samples.e[k0])
-        path_errors(x, y, self.geometry, e, xd, yd, vxd, vyd, seg, position, hint, last)
+        sim = self.simulation
+        on = sim._command_segments(t)  # None unless the contour has rapids
+        path_errors(
+            x,
+            y,
+            self.geometry,
+            e,
+            xd,
+            yd,
+            vxd,
+            vyd,
+            seg,
+            position,
+            hint,
+            last,
+            pass_floor=sim._pass_floor(on),
+            pinned=sim._on_rapid(on),
+        )
+        if on is not None:
+            e[sim._on_rapid(on)] = 0.0  # not counted on rapids, as the simulation scores
         return Samples(k0, t, x, y, vx, vy, e, xd, yd, vxd, vyd, position, seg, diverged)
