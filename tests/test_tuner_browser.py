@@ -32,7 +32,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.circle import simulate_circular_test
-from hydroservo.design import DESIGN_KEYS
+from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS
 
 pytestmark = pytest.mark.slow
 
@@ -187,8 +187,26 @@ def _wait_for_plots(page) -> None:
     )
 
 
+# The values of the compensations' fields in the browser's document (a collapsed card
+# takes its fields out of the page: their models hold what they show when opened).
+FIELD_VALUES_JS = """() => {
+  const out = {};
+  for (const model of Bokeh.documents[0].all_models) {
+    const name = (model.css_classes || []).find((c) => c.startsWith('hs-value-'));
+    if (name) out[name.slice('hs-value-'.length)] = model.value;
+  }
+  return out;
+}"""
+
+
 def _shown_design(page) -> dict[str, float]:
-    return {key: float(page.locator(f".hs-value-{key} input").input_value()) for key in DESIGN_KEYS}
+    """The design the fields show, as ``Design.as_dict`` gives it (compensations when on)."""
+    shown = {
+        key: float(page.locator(f".hs-value-{key} input").input_value()) for key in DESIGN_KEYS
+    }
+    fields = page.evaluate(FIELD_VALUES_JS)
+    on = {key: float(fields[key]) for key in COMPENSATION_KEYS if float(fields[key]) != 0.0}
+    return {**shown, **on}
 
 
 def _shown_index(page) -> float:
@@ -308,6 +326,41 @@ def test_dragging_k1_shows_the_index_of_that_design_and_redraws_fast(page, capsy
     expected = simulate_circular_test(design).figures["G_b"]
     assert page.evaluate(CIRCLE_TEXT_JS).startswith(f"G_b = {expected * 25400:.3g} µm")
     _screenshot(page, "tuner-k1-moved.png")
+
+
+def test_a_compensation_slider_shows_the_index_of_that_design(page):
+    start = _shown_index(page)
+    card = page.locator(".hs-compensations")
+    card.locator(".card-header").first.click()  # open the Compensations card
+    handle = page.locator(".hs-slider-ccc_gain .noUi-handle")
+    handle.scroll_into_view_if_needed()
+    box = handle.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 40, y, steps=4)
+    page.mouse.up()
+    _wait_index_change(page, start)
+    page.wait_for_timeout(300)  # the release's own value, if any, drawn
+    design = _shown_design(page)
+    assert set(design) == {*DESIGN_KEYS, "ccc_gain"} and 0.0 < design["ccc_gain"] < 1.0
+    assert float(page.locator(".hs-value-ccc_gain input").input_value()) == design["ccc_gain"]
+    expected = hs.Simulation().run(design)  # independently of the page
+    assert expected.index != pytest.approx(start, rel=1e-3)
+    assert _shown_index(page) == pytest.approx(expected.index, rel=1e-12)
+    assert page.locator("#hs-index").inner_text() == f"{expected.index:.6g}"
+    page.locator(".hs-summary").get_by_text(f"compensations: ccc_gain {design['ccc_gain']:.4g}")
+    # the margins shown are those of the loop across the path, Lp (1 + Kc)
+    gm = hs.margins(design).loop("x", "position").gain_margin_db
+    assert gm < hs.margins("A").loop("x", "position").gain_margin_db
+    page.locator(".hs-margins").get_by_text(f"{gm:.2f}").first.wait_for()
+    page.mouse.move(x + 400, y)  # the slider's tooltip away
+    _screenshot(page, "tuner-compensations.png")
+    before = _shown_index(page)
+    page.locator(".hs-compensations-off button").click()
+    assert _wait_index_change(page, before) == hs.evaluate("A").index
+    assert _shown_design(page) == hs.load_design("A").as_dict()
+    card.locator(".card-header").first.click()  # closed again for the other screenshots
 
 
 def test_a_bad_typed_value_shows_a_message_and_the_page_goes_on(page):

@@ -362,7 +362,9 @@ class TunerPage:
                 fields.append(field)
             rows.append(pn.Row(*fields))
         self.machine_card = pn.Card(
-            rows[0], pn.GridBox(*rows[1:], ncols=3), title="Machine parameters", collapsed=True
+            pn.Column(rows[0], pn.GridBox(*rows[1:], ncols=3), margin=0),  # one child (below)
+            title="Machine parameters",
+            collapsed=True,
         )
 
     def _build_compensations(self) -> None:
@@ -386,8 +388,11 @@ class TunerPage:
         )
         self.compensations_off_button.on_click(self._compensations_off)
         rows.append(self.compensations_off_button)
+        # one child: the card shows or hides each of its children, and every one of
+        # those changes lays the page out again (measured headless: 1.9-2.5 s to open the
+        # card with its 16 rows as children, 0.3-0.4 s with one column)
         self.compensation_card = pn.Card(
-            *rows,
+            pn.Column(*rows, sizing_mode="stretch_width", margin=0),
             title="Compensations",
             collapsed=True,
             sizing_mode="stretch_width",
@@ -639,7 +644,7 @@ class TunerPage:
                 "<b>Design</b> <small>(logarithmic sliders, bounds at the right; "
                 "type an exact value; the compensations below)</small>"
             ),
-            *(c.view for c in self.controls.values()),
+            *(self.controls[key].view for key in DESIGN_KEYS),
             self.message,
             self.compensation_card,
             self.machine_card,
