@@ -309,8 +309,23 @@ def test_optimize_holds_the_compensations_or_tunes_them_too(tuner_a):
         tuner.optimize("nelder-mead", max_evals=10, compensations=("nope",))
 
 
-def test_the_compensations_card_without_a_browser(tuner_a):
+class _InPlace:
+    """In place of ``threading.Thread`` in the page: runs its target on ``start()``."""
+
+    def __init__(self, target, args=(), daemon=None):
+        self.target, self.args = target, args
+
+    def start(self):
+        self.target(*self.args)
+
+
+def test_the_compensations_card_without_a_browser(tuner_a, monkeypatch):
+    from types import SimpleNamespace
+
+    from hydroservo.tuner import app
     from hydroservo.tuner.app import COMPENSATION_GROUPS, TunerPage
+
+    monkeypatch.setattr(app, "threading", SimpleNamespace(Thread=_InPlace, Event=threading.Event))
 
     page = TunerPage(tuner_a.copy(), circle=False)
     grouped = [key for keys in COMPENSATION_GROUPS.values() for key in keys]
@@ -333,6 +348,18 @@ def test_the_compensations_card_without_a_browser(tuner_a):
     assert control.slider.value == 0.0 and control.text.value == "0"
     assert f'data-index="{hs.evaluate("A").index!r}"' in page.summary.text
     assert "compensations:" not in page.summary.text
+    design_column = page.view[0].objects
+    assert all(page.controls[key].view not in design_column for key in grouped)  # card only
+    # optimize from the page, cross-coupling tuned too ("also tune: ccc")
+    page.method.value, page.max_evals.value = "nelder-mead", "20"
+    page.tune_compensations.value = ["ccc"]
+    page._optimize(None)  # its thread run in place (below): the result drawn on return
+    assert "the sliders moved to the optimum" in page.progress_text.object
+    assert page.tuner.design.compensations and set(page.tuner.design.compensations) <= {
+        "ccc_gain",
+        "ccc_integral_per_s",
+    }
+    assert float(control.text.value) == page.tuner.design.ccc_gain
 
 
 def test_the_circular_test_polar_plot_is_the_circle_modules_test():

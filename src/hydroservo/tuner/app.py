@@ -53,8 +53,11 @@ PROGRESS_INTERVAL_S = 0.1  # the optimizer's progress is drawn at most this ofte
 
 
 def _shown(value: float) -> str:
-    """A value as typed back into its field: every digit it has."""
-    return f"{value:.12g}"
+    """A value as typed back into its field: every digit it has (the shortest text that
+    reads back as the same float, so that an optimum shown is the optimum simulated;
+    ``7``, not ``7.0``)."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
 
 
 class _ParameterControl:
