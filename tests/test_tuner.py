@@ -262,6 +262,8 @@ def test_compensations_are_set_linear_checked_and_in_the_frame_and_margins(tuner
     assert tuner.frame().evaluation.index == hs.Simulation().run(tuner.design).index
     tuner.compensations_off()
     assert tuner.design == a
+    tuner.set_machine("thetaD", 2 * paper.thetaD)  # twice the lost motion: twice the range
+    assert tuner.bounds["backlash_in"][1] == pytest.approx(1.5 * 4 * paper.thetaD * paper.KG)
 
 
 def test_a_design_with_compensations_loads_saves_compares_and_exports(tmp_path, tuner_a):
