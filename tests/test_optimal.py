@@ -54,10 +54,27 @@ def test_residual_squares_are_the_index(setup):
     assert below.max() > 0 and (below > 0).sum() < below.size / 2
 
 
-def test_resumed_run_is_the_same_run(setup):
+@pytest.mark.parametrize(
+    "compensations",
+    [
+        {},
+        # the compensations' memory (pulse, offset, integral, cursor) is saved at each knot
+        {
+            "quadrant_gain_s": 1.0,
+            "quadrant_tau_s": 0.006,
+            "quadrant_hold_s": 0.11,
+            "quadrant_max_in_per_s": 0.036,
+            "backlash_in": 0.002,
+            "backlash_ramp_s": 0.05,
+        },
+        {"ccc_gain": 0.3, "ccc_integral_per_s": 5.0, "FF1": 0.3},
+    ],
+)
+def test_resumed_run_is_the_same_run(setup, compensations):
     """A run resumed from a knot's saved state gives the samples of the run from the
     start, and the nominal rollout gives those of Simulation.run."""
     sim, design, ref = setup
+    design = as_design({**design.as_dict(), **compensations})
     rng = np.random.default_rng(3)
     command = ref.r + 2e-6 * np.cumsum(rng.normal(size=ref.r.shape), axis=1) / 10
     table = ref.table(command)

@@ -18,7 +18,7 @@ import numpy as np
 from .. import kernel
 from ..command import CommandTable
 from ..design import Design
-from ..evaluate import MAX_DEVIATION, Simulation
+from ..evaluate import MAX_DEVIATION, PATH_HISTORY_STEPS, Simulation
 from ..linear import fastest_rate
 from ..path_error import path_errors
 
@@ -89,7 +89,9 @@ class Rollout:
         self.substeps = kernel.stable_substeps(rate, self.dt)
         self.t_max = (self.n - 1) * self.dt * (1 + 1e-12)
         self.geometry = simulation.contour.geometry
-        self.knot_states: list[tuple[np.ndarray, np.ndarray]] = []
+        # (state, friction modes, the compensations' memory) at every knot
+        self.knot_states: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.coupled = design.ccc_gain != 0.0 or design.ccc_integral_per_s != 0.0
         self.samples: Samples | None = None
         self._rows = [kernel.OUTPUT_NAMES.index(k) for k in ("t", "x", "y", "vx", "vy")]
 
@@ -100,8 +102,12 @@ class Rollout:
             self.params, velocity, (float(command.xc[0]), float(command.yc[0]))
         )
 
-    def _simulate(self, ct, cxy, y0, modes, k0: int, k_stop: int, out: np.ndarray):
-        grid = kernel.grid_command(ct, cxy, self.dt, k_stop - k0, k0)
+    def _simulate(self, ct, cxy, y0, modes, memory, k0: int, k_stop: int, out: np.ndarray):
+        """Steps k0 .. k_stop; ``y0``, ``modes`` and the compensations' ``memory`` carry
+        on (cross-coupling's path holds the command's steps before k0 too)."""
+        history = min(k0, PATH_HISTORY_STEPS) if self.coupled else 0
+        path = kernel.grid_command(ct, cxy, self.dt, k_stop - k0 + history, k0 - history)
+        grid = np.ascontiguousarray(path[:, 2 * history :]) if history else path
         n, status, _ = kernel.simulate(
             self.params,
             y0,
@@ -118,6 +124,9 @@ class Rollout:
             out,
             k0,
             k_stop,
+            None,
+            memory,
+            path,
         )
         return n, status
 
@@ -128,18 +137,19 @@ class Rollout:
         y0, modes = self.start_state(command)
         out = np.empty((kernel.NOUT, self.n))
         chunk = np.empty((kernel.NOUT, self.knot_steps + 1))
-        self.knot_states = [(y0.copy(), modes.copy())]
+        memory = np.zeros((3, kernel.NMEMORY))
+        self.knot_states = [(y0.copy(), modes.copy(), memory.copy())]
         diverged = False
         k0 = 0
         while k0 < self.n - 1:
             k_stop = min(k0 + self.knot_steps, self.n - 1)
-            m, status = self._simulate(ct, cxy, y0, modes, k0, k_stop, chunk)
+            m, status = self._simulate(ct, cxy, y0, modes, memory, k0, k_stop, chunk)
             out[:, k0 : k0 + m] = chunk[:, :m]
             if status == kernel.DIVERGED or m < k_stop - k0 + 1:
                 out[:, k0 + m :] = out[:, k0 + m - 1 : k0 + m]
                 diverged = True
                 break
-            self.knot_states.append((y0.copy(), modes.copy()))
+            self.knot_states.append((y0.copy(), modes.copy(), memory.copy()))
             k0 = k_stop
         self.samples = self._scored(0, out, diverged)
         return self.samples
@@ -150,9 +160,9 @@ class Rollout:
         equals the nominal one up to the knot."""
         k0 = knot * self.knot_steps
         k_stop = min(k0 + steps, self.n - 1)
-        y0, modes = (a.copy() for a in self.knot_states[knot])
+        y0, modes, memory = (a.copy() for a in self.knot_states[knot])
         out = np.empty((kernel.NOUT, k_stop - k0 + 1))
-        m, status = self._simulate(ct, command_xy, y0, modes, k0, k_stop, out)
+        m, status = self._simulate(ct, command_xy, y0, modes, memory, k0, k_stop, out)
         diverged = status == kernel.DIVERGED or m < k_stop - k0 + 1
         if diverged:
             out[:, m:] = out[:, m - 1 : m]
@@ -165,7 +175,8 @@ class Rollout:
         cxy = np.ascontiguousarray(np.vstack([command.xc, command.yc]))
         k_stop = min(steps, self.n - 1)
         out = np.empty((kernel.NOUT, k_stop + 1))
-        m, status = self._simulate(command.t, cxy, y0, modes, 0, k_stop, out)
+        memory = np.zeros((3, kernel.NMEMORY))
+        m, status = self._simulate(command.t, cxy, y0, modes, memory, 0, k_stop, out)
         diverged = status == kernel.DIVERGED or m < k_stop + 1
         if diverged:
             out[:, m:] = out[:, m - 1 : m]
