@@ -39,7 +39,17 @@ COMPENSATION_ROWS = (
     ("cross-coupled control", ("ccc",), True),
     ("all four compensations", ("ff", "backlash", "quadrant", "ccc"), True),
 )
-ANTICIPATION_ROWS = (("optimal commands", "optimal"), ("learning commands", "learning"))
+# (label, method, its options): the robust optimal commands trade the nominal cut for the
+# perturbed machines' (docs/model.md section 11)
+ANTICIPATION_ROWS = (
+    ("optimal commands (`anticipate --method optimal`)", "optimal", {}),
+    (
+        "robust optimal commands (`--robust-machines 6`)",
+        "optimal",
+        {"robust_machines": 6},
+    ),
+    ("learning commands (`anticipate --method learning`)", "learning", {}),
+)
 
 
 @dataclass(frozen=True)
@@ -288,10 +298,10 @@ def compare(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Notice)  # the tunings' notices are theirs
         if anticipation:
-            for label, method in ANTICIPATION_ROWS:
+            for label, method, settings in ANTICIPATION_ROWS:
                 began = time.perf_counter()
-                result = anticipate(start, method, machine=machine, contour=contour)
-                add(f"{label} (`anticipate --method {method}`)", start, result.command, began)
+                result = anticipate(start, method, machine=machine, contour=contour, **settings)
+                add(label, start, result.command, began)
         margins_kept = same_margins(start, sim.machine)
         off = StabilityRequirement(enabled=False)
         for label, options, loops in COMPENSATION_ROWS:
