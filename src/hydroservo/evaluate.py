@@ -1138,9 +1138,11 @@ class Simulation:
             finish,
             MAX_DEVIATION,
             out,
-            0,  # k0, k_stop passed as the chunks pass them: one compiled signature
-            -1,
-            *(() if kept is None else (kept,)),
+            0,  # k0, k_stop, memory and path passed as the chunks pass them: one
+            -1,  # compiled signature (with or without the states)
+            kept,
+            np.zeros((3, kernel.NMEMORY)),
+            grid,
         )
         t, x, y, vx, vy, xc, yc = (
             out[kernel.OUTPUT_NAMES.index(name), :n]
