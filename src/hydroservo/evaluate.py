@@ -645,6 +645,31 @@ class Simulation:
             return None
         return self._pass_start[np.clip(on, 0, self._pass_start.size - 1)]
 
+    def score_path_errors(self, t, x, y, geo, e, xd, yd, vxd, vyd, seg, position, hint=0, last=0.0):
+        """The path errors of samples (t, x, y) as every run scores them, into ``e`` (in)
+        and the nearest points' arrays (``path_error.path_errors``; ``hint`` and ``last``
+        continue an earlier search): on a contour with rapids the search stays on the
+        pass the command is on, and a sample while the command is on a rapid reads 0."""
+        on = self._command_segments(t)
+        path_errors(
+            x,
+            y,
+            geo,
+            e,
+            xd,
+            yd,
+            vxd,
+            vyd,
+            seg,
+            position,
+            hint,
+            last,
+            pass_floor=self._pass_floor(on),
+            pinned=self._on_rapid(on),
+        )
+        if on is not None:
+            e[self._on_rapid(on)] = 0.0  # not counted on rapids
+
     def _on_rapid(self, on: np.ndarray | None) -> np.ndarray | None:
         """Per sample, whether the command is on a rapid (None without rapids)."""
         if on is None:
@@ -891,23 +916,7 @@ class Simulation:
     ) -> float:
         """``scoring.score_run`` step by step, as ``run`` scored a run before that pass
         existed (``fused=False``): the reference it is measured and tested against."""
-        on = self._command_segments(t)
-        path_errors(
-            x,
-            y,
-            geo,
-            err,
-            xd,
-            yd,
-            vxd,
-            vyd,
-            seg,
-            sd,
-            pass_floor=self._pass_floor(on),
-            pinned=self._on_rapid(on),
-        )
-        if on is not None:
-            err[counted[on] == 0] = 0.0  # not counted on rapids
+        self.score_path_errors(t, x, y, geo, err, xd, yd, vxd, vyd, seg, sd)
         t_f = self._finish_time(t, x, y)
         n = t.size
         t_end = t_f if finished and math.isfinite(t_f) else float(t[n - 1])

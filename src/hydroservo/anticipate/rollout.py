@@ -20,7 +20,6 @@ from ..command import CommandTable
 from ..design import Design
 from ..evaluate import MAX_DEVIATION, PATH_HISTORY_STEPS, Simulation
 from ..linear import fastest_rate
-from ..path_error import path_errors
 
 __all__ = ["Rollout", "Samples"]
 
@@ -192,24 +191,7 @@ class Rollout:
             hint, last = 0, 0.0
         else:
             hint, last = int(self.samples.seg[k0]), float(self.samples.e[k0])
-        sim = self.simulation
-        on = sim._command_segments(t)  # None unless the contour has rapids
-        path_errors(
-            x,
-            y,
-            self.geometry,
-            e,
-            xd,
-            yd,
-            vxd,
-            vyd,
-            seg,
-            position,
-            hint,
-            last,
-            pass_floor=sim._pass_floor(on),
-            pinned=sim._on_rapid(on),
+        self.simulation.score_path_errors(
+            t, x, y, self.geometry, e, xd, yd, vxd, vyd, seg, position, hint, last
         )
-        if on is not None:
-            e[sim._on_rapid(on)] = 0.0  # not counted on rapids, as the simulation scores
         return Samples(k0, t, x, y, vx, vy, e, xd, yd, vxd, vyd, position, seg, diverged)
