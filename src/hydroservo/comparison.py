@@ -164,7 +164,7 @@ class Comparison:
             artists += [*nominal, *worst]
             a.set_xlabel(label)
             a.grid(axis="x", alpha=0.3)
-        axes[0].set_yticks(y, [r.label.split(" (")[0] for r in rows])
+        axes[0].set_yticks(y, [r.label.split(" (`")[0] for r in rows])
         axes[0].invert_yaxis()
         fig.suptitle(f"design {self.design} on the {self.contour} contour")
         axes[1].legend(

@@ -82,11 +82,12 @@ def compare(
     for col in ("with", "I", "max |e_p| (mil)", "worst I", "worst max |e_p| (mil)"):
         table.add_column(col, justify="left" if col == "with" else "right")
     for r in result.rows:
+        label = r.label.split(" (`")[0]  # the command that makes the row: in comparison.md
         if r.note:
-            table.add_row(r.label, "-", "-", "-", r.note)
+            table.add_row(label, "-", "-", "-", r.note)
             continue
         table.add_row(
-            r.label,
+            label,
             f"{r.index:.4g}",
             f"{r.max_error_in * 1e3:.3f}",
             f"{r.worst_index:.4g}",
