@@ -2,10 +2,12 @@
 a short optimisation, robust sampling, settings and bad input."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
 
+import hydroservo as hs
 from hydroservo.anticipate import anticipate
 from hydroservo.anticipate import optimal as opt
 from hydroservo.anticipate.base import Reference
@@ -91,10 +93,12 @@ def test_resumed_run_is_the_same_run(setup, compensations):
     np.testing.assert_array_equal(part.e, nominal.e[k0 : k0 + 401])
 
 
-def test_jacobian_is_the_finite_difference_of_the_residuals(setup):
+@pytest.mark.parametrize("basis", ["hat", "cubic"])
+def test_jacobian_is_the_finite_difference_of_the_residuals(setup, basis):
     """Columns of the resumed-run Jacobian (run to the end) equal finite differences of
-    the full residual vector, t_f's move included; a window of 0.2 s is close."""
-    problem = _problem(setup, window_s=0.0)
+    the full residual vector, t_f's move included; a window of 0.2 s is close (for the
+    cubic basis too, whose columns are resumed two knots before their peak)."""
+    problem = _problem(setup, window_s=0.0, basis=basis)
     x = np.zeros(problem.size)
     x[problem.lead - 1] = 0.9
     r, evs, w = problem.evaluate(x)
@@ -110,8 +114,37 @@ def test_jacobian_is_the_finite_difference_of_the_residuals(setup):
         xp[j] += steps.get(j, problem.settings.delta_in)
         fd = (problem.evaluate(xp)[0] - r) / (xp[j] - x[j])
         assert np.linalg.norm(full[:, j] - fd) <= 1e-6 * np.linalg.norm(fd) + 1e-12
-    windowed = _problem(setup, window_s=0.2).jacobian(x, w, [evs[0].t_f]).toarray()
+    windowed = _problem(setup, window_s=0.2, basis=basis).jacobian(x, w, [evs[0].t_f]).toarray()
     assert np.linalg.norm(windowed - full) < 0.05 * np.linalg.norm(full)
+
+
+def test_cubic_basis_is_a_partition_of_unity_reaching_two_knots():
+    basis = opt._cubic_basis(401, 10).toarray()
+    interior = basis[20:-20].sum(axis=1)
+    np.testing.assert_allclose(interior, 1.0, rtol=1e-12)  # B-splines sum to one
+    column = basis[:, 15]  # peaks at step 150
+    assert column[:131].max() == 0.0 and column[131] > 0.0 and column[169] > 0.0
+    assert column[170:].max() == 0.0 and column[150] == pytest.approx(2 / 3)
+    # jerk (third difference per step^3) at most 3/h^3: a hat's kinks give 1/h, 100x more
+    assert np.abs(np.diff(column, 3)).max() <= 3 / 10**3 + 1e-15
+    hat = opt._hat_basis(401, 10).toarray()[:, 15]
+    assert np.abs(np.diff(hat, 3)).max() == pytest.approx(2 / 10)
+
+
+def test_jerk_limited_machine_gets_a_command_within_its_jerk():
+    """On a machine with jerk limits the correction is a cubic B-spline and its hinge rows
+    hold the command's jerk (over the planner's 1 ms table spacing)."""
+    machine = "examples/machine-limits.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = anticipate("B", "optimal", machine=machine, robust=False, iterations=3)
+    limit = hs.load_machine(machine).x.max_jerk_in_per_s3
+    c = result.command
+    grid = np.arange(c.t[0], c.t[-1], opt.LIMIT_SPAN_S)
+    for axis in (c.xc, c.yc):
+        jerk = np.diff(np.interp(grid, c.t, axis), 3) / opt.LIMIT_SPAN_S**3
+        assert np.abs(jerk).max() <= 1.02 * limit  # measured 498 and 268 of 500 in/s^3
+    assert result.details["basis"] == "cubic"
 
 
 def test_limit_rows_measure_excess_speed(setup):

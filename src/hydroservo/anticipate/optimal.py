@@ -58,6 +58,10 @@ BOUND_START = 0.9  # the bounds start at this share of the start's largest |e_p|
 DAMPING_FLOOR = 1e-2  # least damping scale, a share of the median of diag(J'J)
 LEAD_STEP = 1e-5  # s: the finite difference of the advance
 LIMIT_WEIGHT = 1e3  # weight of the speed and acceleration hinge rows
+BASES = ("auto", "hat", "cubic")
+# s: the machine's acceleration and jerk limits are held on differences over this span (the
+# planner's table spacing): a polyline's finer grid differences see its kinks, not its motion
+LIMIT_SPAN_S = 0.001
 SAMPLINGS = ("random", "spread", "vertices")
 VERTEX_SIGMAS = 2.0  # a normal's range for sampling "vertices", standard deviations
 SPREAD_CANDIDATES = 32  # draws per sampled machine that sampling "spread" picks from
@@ -128,6 +132,11 @@ class OptimalSettings:
         keeps to the contour's clock and reaches the end sooner).
     tolerance : float
         Stop when an iteration lowers the objective by less than this share, twice.
+    basis : {"auto", "hat", "cubic"}
+        The correction between knots: piecewise linear (``hat``) or a cubic B-spline
+        (``cubic``: continuous acceleration, bounded jerk, each knot reaching two knots
+        either way); ``auto`` takes ``cubic`` on a machine with jerk limits, whose hinge
+        rows then hold the command's jerk too, else ``hat``.
     """
 
     iterations: int = 60
@@ -152,6 +161,7 @@ class OptimalSettings:
     speed_margin: float = 0.9
     tolerance: float = 1e-4
     advance: bool = True
+    basis: str = "auto"
 
     def __post_init__(self):
         options.count(self.iterations, "iterations")
@@ -179,6 +189,8 @@ class OptimalSettings:
         for name in ("advance", "shared_jacobian", "warm_start"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{name}: true or false, got {getattr(self, name)!r}")
+        if self.basis not in BASES:
+            raise InputError(f"basis: one of {', '.join(BASES)}, got {self.basis!r}")
         if self.sampling not in SAMPLINGS:
             raise InputError(f"sampling: one of {', '.join(SAMPLINGS)}, got {self.sampling!r}")
         if self.start not in ("learning", "reference"):
@@ -287,16 +299,42 @@ def _spread_out(candidates: list[dict], machine, n: int) -> list[int]:
 
 def _hat_basis(n: int, knot_steps: int) -> sparse.csr_matrix:
     """(n, N) hat functions on the grid: column j peaks at step j*knot_steps."""
+    return _basis(n, knot_steps, 1, lambda u: 1.0 - u)
+
+
+def _cubic_basis(n: int, knot_steps: int) -> sparse.csr_matrix:
+    """(n, N) uniform cubic B-splines on the grid: column j peaks at step j*knot_steps
+    and reaches two knots either way (continuous acceleration, piecewise constant jerk)."""
+
+    def spline(u):
+        return np.where(u < 1.0, (4.0 - 6.0 * u**2 + 3.0 * u**3) / 6.0, (2.0 - u) ** 3 / 6.0)
+
+    return _basis(n, knot_steps, 2, spline)
+
+
+def _basis(n: int, knot_steps: int, reach: int, shape) -> sparse.csr_matrix:
+    """(n, N) columns ``shape(|k - j*knot_steps| / knot_steps)`` for |.| < ``reach``."""
     knots = math.ceil((n - 1) / knot_steps) + 1
     rows, cols, vals = [], [], []
     for j in range(knots):
-        k = np.arange(max(0, (j - 1) * knot_steps + 1), min(n, (j + 1) * knot_steps))
+        k = np.arange(max(0, (j - reach) * knot_steps + 1), min(n, (j + reach) * knot_steps))
         rows.append(k)
         cols.append(np.full(k.size, j))
-        vals.append(1.0 - np.abs(k - j * knot_steps) / knot_steps)
+        vals.append(shape(np.abs(k - j * knot_steps) / knot_steps))
     return sparse.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, knots)
     )
+
+
+def _difference(n: int, span: int, order: int, dt: float) -> sparse.csr_matrix:
+    """The ``order``-th difference over ``span`` grid steps, divided by (span*dt)^order:
+    rows n - order*span, one per first sample."""
+    op = sparse.identity(n, format="csr")
+    for _ in range(order):
+        m = op.shape[0] - span
+        step = sparse.diags([-np.ones(m), np.ones(m)], [0, span], (m, op.shape[0])).tocsr()
+        op = (step @ op).tocsr() / (span * dt)
+    return op
 
 
 class _Machine:
@@ -321,7 +359,12 @@ class _Problem:
         self.machines = machines
         self.n = ref.t.size
         self.knot_steps = max(1, round(settings.knot_s / ref.dt))
-        self.basis = _hat_basis(self.n, self.knot_steps)
+        machine = ref.simulation.machine
+        jerk_limited = any(axis.max_jerk_in_per_s3 for axis in machine.axes)
+        self.cubic = settings.basis == "cubic" or (settings.basis == "auto" and jerk_limited)
+        self.reach = 2 if self.cubic else 1  # knots a column reaches either way
+        make = _cubic_basis if self.cubic else _hat_basis
+        self.basis = make(self.n, self.knot_steps)
         self.N = self.basis.shape[1]
         self.bounds = 1 + any(m.bound_index for m in machines)
         self.lead = 2 * self.N + self.bounds  # the advance of the start command, s
@@ -344,16 +387,19 @@ class _Problem:
             ).tocsr()
             / dt
         )
-        d2 = (d1[:-1, :-1] @ d1).tocsr() if self.n > 2 else None
+        span = max(1, round(LIMIT_SPAN_S / dt))
         flow = settings.speed_margin * np.asarray(flow_limited_speed(sim))
         self.limits = []  # (axis, operator on the command, operator on the knots, limit)
         for a, axis in enumerate(sim.machine.axes):
             speed = min(flow[a], axis.max_velocity_in_per_s or math.inf)
             self.limits.append((a, d1, (d1 @ self.basis).tocsr(), speed))
-            if axis.max_acceleration_in_per_s2 and d2 is not None:
-                self.limits.append(
-                    (a, d2, (d2 @ self.basis).tocsr(), axis.max_acceleration_in_per_s2)
-                )
+            for order, limit in (
+                (2, axis.max_acceleration_in_per_s2),
+                (3, axis.max_jerk_in_per_s3 if self.cubic else None),
+            ):
+                if limit and self.n > order * span:
+                    op = _difference(self.n, span, order, dt)
+                    self.limits.append((a, op, (op @ self.basis).tocsr(), limit))
         self.limit_root = math.sqrt(LIMIT_WEIGHT * dt)
 
     def _smooth_rows(self, weight):
@@ -479,7 +525,9 @@ class _Problem:
         command = self.command(x)
         table = self.ref.table(command)
         window = (
-            self.n if s.window_s <= 0 else round(s.window_s / self.ref.dt) + 2 * self.knot_steps
+            self.n
+            if s.window_s <= 0
+            else round(s.window_s / self.ref.dt) + (self.reach + 1) * self.knot_steps
         )
         rows, cols, vals = [], [], []
         total = len(self.machines) * self.block
@@ -512,7 +560,7 @@ class _Problem:
                         moved = CommandTable(table.t, trial[0], trial[1])
                         samples = m.rollout.restarted(moved, window)
                     else:
-                        samples = m.rollout.resumed(trial, table.t, j - 1, window)
+                        samples = m.rollout.resumed(trial, table.t, j - self.reach, window)
                     self.counters["column_steps"] += samples.t.size - 1
                     for ti in targets:
                         own = samples if ti == mi else _shifted(samples, runs[mi], runs[ti])
@@ -602,6 +650,7 @@ def optimize_command(
         "max_abs_error_history_mils": [h["max_abs_error_mils"] for h in history],
         "objective_history": [h["objective"] for h in history],
         "knot_s": problem.knot_steps * ref.dt,
+        "basis": "cubic" if problem.cubic else "hat",
         "knots_per_axis": problem.N,
         "bounds": [float(b) for b in x[2 * problem.N : problem.lead]],
         "advance_s": float(x[problem.lead]),
