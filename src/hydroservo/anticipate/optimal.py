@@ -3,13 +3,14 @@ error together on the nonlinear simulation (Levenberg-Marquardt least squares).
 
 The command is the start command (the contour's own, by default), advanced in time by a
 variable, plus a correction that is piecewise linear between knots every ``knot_s``
-seconds on both axes (hat functions). The residuals (``residuals``) are the samples of
+seconds on both axes (hat functions; on a machine with jerk limits a cubic B-spline on the
+same knots, ``basis``). The residuals (``residuals``) are the samples of
 the index's integrand, so their squares sum to the index, and hinge rows
 ``max(0, E/e_ref - s)`` on each sample interval's largest |e_p| E (the cusp at a corner,
 which the samples miss, included), with the bound ``s`` itself a variable weighted by
 ``max_weight * s^2`` (an epigraph of the largest |e_p|). Each axis's command stays below
-its flow-limited speed (and the machine's velocity and acceleration limits when it has
-them) through hinge rows on the command's grid velocity and acceleration; a step that
+its flow-limited speed (and the machine's velocity, acceleration and jerk limits when it
+has them) through hinge rows on the command's velocity, acceleration and jerk; a step that
 leaves the flow limit, or goes further over the machine's limits than the start command,
 is refused.
 
