@@ -268,13 +268,20 @@ def _length(points: np.ndarray) -> float:
     return float(np.sqrt((np.diff(points, axis=0) ** 2).sum(axis=1)).sum())
 
 
+def _control_point_words(block, word: str, a: int, b: int) -> str:
+    """The plane's two axis words (``"XY"`` in G17); a line that gives one of them gives
+    both (a NURBS control point)."""
+    plane_words = "XYZ"[a] + "XYZ"[b]
+    if block.has(plane_words) and not (block.has(plane_words[0]) and block.has(plane_words[1])):
+        raise LineError(word, f"give both {plane_words[0]} and {plane_words[1]} of a control point")
+    return plane_words
+
+
 def _nurbs_point(interp, block, end3, a, b) -> tuple[float, float]:
     """A G5.2 line: a control point (X Y in the plane, weight P) or, on the first line
     without them, the start's weight P; L the order (default 3)."""
     state, word = interp.state, "G5.2"
-    plane_words = "XYZ"[a] + "XYZ"[b]
-    if block.has(plane_words) and not (block.has(plane_words[0]) and block.has(plane_words[1])):
-        raise LineError(word, f"give both {plane_words[0]} and {plane_words[1]} of a control point")
+    plane_words = _control_point_words(block, word, a, b)
     spline = interp.spline
     if spline is None or spline["code"] != 5.2:
         start = np.array([*state.position, state.z])
@@ -324,9 +331,7 @@ def _nurbs_knot(interp, block, end3, a, b) -> tuple[float, float]:
     and Q the interpolation option on the first line), or a knot alone; the curve ends
     when the last ``order`` knots are equal."""
     state, word = interp.state, "G6.2"
-    plane_words = "XYZ"[a] + "XYZ"[b]
-    if block.has(plane_words) and not (block.has(plane_words[0]) and block.has(plane_words[1])):
-        raise LineError(word, f"give both {plane_words[0]} and {plane_words[1]} of a control point")
+    plane_words = _control_point_words(block, word, a, b)
     spline = interp.spline
     if spline is None or spline["code"] != 6.2:
         if "P" not in block.values:
