@@ -376,6 +376,8 @@ def test_feed_modes_and_spindle_synchronized_moves(text, speed):
         ),
         ("G20 F10\nG5.2 X1 Y1 P1\nM2\n", "line 2: word 'G5.2': the NURBS curve is not finished"),
         ("G20 F10\nG5 X1 Y1 P0 Q1\n", "G5 without I and J needs a G5 before it"),
+        ("G20 F10\nG5.2 X1 P1\n", "word 'G5.2': give both X and Y of a control point"),
+        ("G20 F10\nG6.2 P3 Y1 R1 K0\n", "word 'G6.2': give both X and Y of a control point"),
         ("G20 F10\no<nowhere> call\n", "no file nowhere.ngc in"),
         ("G20 F10\nO<g20sub> callsub\n", "unknown O-word keyword 'callsub'"),
     ],
