@@ -184,6 +184,39 @@ def test_numbered_parameters_are_local_in_a_call_and_named_ones_scoped():
         parse_gcode(program.replace("X#<_x>", "X#<local>"), "scope.nc")
 
 
+def test_fanuc_macro_calls_pass_their_arguments_as_locals():
+    """G65 P L (Custom Macro B, argument specification I): A sets #1, B #2, X #24, ...,
+    local to the call (each repeat starts from the arguments again); M99 returns."""
+    program = (
+        "%\nO1000\nG20 G90 F20.\nG0 X0 Y0\n#1 = 7\n"
+        "G65 P9010 A1.0 B0.5\n"
+        "G65 P9010 A0.5 B0.25 L2\n"
+        "G1 X#1\nM30\n"
+        "O9010 (rectangle #1 x #2 from the current point)\n"
+        "G91 G1 X#1\nY#2\nX-#1\nY-#2\nG90\n#1 = 99\nM99\n%\n"
+    )
+    contour = parse_gcode(program, "macro.nc")
+    ends = [tuple(np.round(s.end, 9)) for s in contour.segments]
+    big = [(1.0, 0.0), (1.0, 0.5), (0.0, 0.5), (0.0, 0.0)]
+    small = [(0.5, 0.0), (0.5, 0.25), (0.0, 0.25), (0.0, 0.0)]
+    assert ends == big + small + small + [(7.0, 0.0)]  # the main program's #1 is its own
+
+
+def test_a_subprogram_the_main_program_reaches_is_a_definition():
+    """As Mach3/Mach4 read a file (pcb2gcode's output, in this form): the subprograms sit
+    between the main program's lines and its M2; reached in the main flow, one is skipped
+    up to its last M99, and the main program goes on after it."""
+    program = (
+        "G20 G90 F30\nG0 X0 Y0\nM98 P200\nG0 X0 Y0\n"
+        "O200 (main subroutine)\nG65 P1 A1 B0\nG65 P1 A1 B1\nM99\n"
+        "O1 (G01 subroutine)\nG1 X#1 Y#2\nM99\n"
+        "G1 X2 Y2\nM2\n"
+    )
+    contour = parse_gcode(program, "mach.ngc")
+    ends = [tuple(np.round(s.end, 9)) for s in contour.segments if not s.rapid]
+    assert ends == [(1.0, 0.0), (1.0, 1.0), (2.0, 2.0)]
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
@@ -198,7 +231,12 @@ def test_numbered_parameters_are_local_in_a_call_and_named_ones_scoped():
         ("G20 F30\no1 if [#<x>]\no1 endif\n", "line 2: word 'o1': parameter #<x> is not defined"),
         ("G20 F30\no1 if\no1 endif\n", "line 2: word 'o1': 'if' needs a [ ] expression"),
         ("G20 F30\nG1 X1\nM98 P7\n", "line 3: word 'P7': no subprogram O7 in this file"),
-        ("G20 F30\nG1 X1\nM99\n", "line 3: word 'M99': M99 outside an M98 subprogram"),
+        ("G20 F30\nG1 X1\nM99\n", "line 3: word 'M99': M99 outside an M98 or G65 subprogram"),
+        ("G20 F30\nG65 X1\n", "line 2: word 'G65': G65 needs a P word"),
+        ("G20 F30\nG65 P12 A1\n", "line 2: word 'P12': no subprogram O12 in this file"),
+        ("G20 F30\nG65 P12 G1 A1\nM30\nO12\nM99\n", "word 'G1': a G65 line takes only"),
+        ("G20 F30\nG65 P12 A1 A2\nM30\nO12\nM99\n", "word 'A2': argument A given twice"),
+        ("G20 F30\nG65 P12 L1.5\nM30\nO12\nM99\n", "word 'L1.5': L must be a whole number"),
         ("G20 F30\nG1 X1\nG4\n", "line 3: word 'G4': a dwell needs a P word"),
         ("G20 F30\nG1 X1\nG1 X2 Q1\n", "line 3: word 'Q1': unknown word 'Q1' here"),
         ("G20 F30\nG1 X1\nG18 G2 X0 Z1 I1\n", "line 3: word 'I1': arc radius does not fit"),

@@ -208,6 +208,7 @@ class Interpreter(ControlFlowMixin, CompensationMixin, MotionMixin):
         self.moves: list[tuple[int, Segment]] = []  # (line, segment), rapids included
         self.z_only: list[tuple[int, str]] = []  # feed moves along Z alone
         self.jump: tuple[str, float, int] | None = None  # an M98 call or M99 return
+        self.started = False  # a line of the main program ran (its O number is behind)
         self.axes_used = False  # a non-modal code (G28, G92, ...) took the axis words
         self.noticed = False
         self.probe_noticed = False
@@ -271,13 +272,21 @@ class Interpreter(ControlFlowMixin, CompensationMixin, MotionMixin):
                 if pc not in self.literal:
                     self.literal[pc] = read_line(line, self.params)
                 words, settings = self.literal[pc]
+            if any(w.letter == "G" and w.code == 65 for w in words):
+                for ref, value in settings:
+                    self.params.set(ref, value)
+                self.started = True
+                return self.call_macro(pc, words)
             block = Block.from_words(number, self.refuse_features(words))
             for ref, value in settings:
                 self.params.set(ref, value)
             self.jump = None
+            self.started = True
             self.execute(block)
             return pc + 1 if self.jump is None else self.call_m98(pc, block)
         if isinstance(control, str):  # a Fanuc program number, O1001
+            if len(self.frames) == 1 and self.started:  # not the main program's own number
+                return self.past_subprogram(pc)
             return pc + 1
         return self.control(pc, control)
 

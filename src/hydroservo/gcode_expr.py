@@ -123,8 +123,9 @@ class Parameters:
     def set(self, ref: int | str, value: float) -> None:
         self._where(ref)[ref] = value
 
-    def push(self, args: list[float]) -> None:
-        self.scopes.append(dict(enumerate(args, start=1)))
+    def push(self, args: list[float] | dict[int, float]) -> None:
+        """A new local scope: positional arguments #1, #2, ... or numbered ones."""
+        self.scopes.append(dict(args) if isinstance(args, dict) else dict(enumerate(args, start=1)))
 
     def pop(self) -> None:
         if len(self.scopes) > 1:

@@ -58,15 +58,27 @@ class _Control:
     word: str
 
 
+_M99 = re.compile(r"(?<![A-Z#\[])M\s*0*99(?![\d.])", re.I)  # an M99 word on a line
+
+# Fanuc Custom Macro B, argument specification I: the letters of a G65 line and the local
+# variables #1..#26 they set (G, L, N, O, P are not arguments).
+MACRO_ARGUMENTS = {
+    **{"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F": 9, "H": 11},
+    **{"M": 13, "Q": 17, "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23},
+    **{"X": 24, "Y": 25, "Z": 26},
+}
+
+
 @dataclass
 class _Frame:
-    """A subroutine call (O-word ``call`` or M98) on the call stack."""
+    """A subroutine call (O-word ``call``, M98 or G65) on the call stack."""
 
-    kind: str  # "sub", "m98" or "main"
+    kind: str  # "sub", "m98", "g65" (a macro call, its locals on the parameter stack) or "main"
     return_to: int
     start: int = 0
     repeats: int = 1
     counters: dict[int, int] = field(default_factory=dict)
+    arguments: dict[int, float] | None = None  # a macro call's #1..#26, for each repeat
 
 
 class ControlFlowMixin:
@@ -288,31 +300,87 @@ class ControlFlowMixin:
             raise LineError(word, f"calls nested deeper than {MAX_CALL_DEPTH}")
         self.frames.append(frame)
 
-    def call_m98(self, pc: int, block: Block) -> int:
-        """Carry out the line's M98 call or M99 return (Fanuc subprograms in the file)."""
+    def call_m98(self, pc: int, block: Block | None, arguments=None) -> int:
+        """Carry out the line's M98 call, G65 macro call (``arguments``: its #1..#26) or
+        M99 return (Fanuc subprograms in the file)."""
         kind, program, repeats = self.jump
         frame = self.frames[-1]
         if kind == "M99":
-            if frame.kind != "m98":
+            if frame.kind not in ("m98", "g65"):
                 raise LineError(
                     "M99",
-                    "M99 outside an M98 subprogram (in the main program it repeats "
+                    "M99 outside an M98 or G65 subprogram (in the main program it repeats "
                     "the program forever)",
                 )
             frame.repeats -= 1
+            if frame.kind == "g65":  # the macro's locals end with it (or start afresh)
+                self.params.pop()
+                if frame.repeats > 0:
+                    self.params.push(frame.arguments)
             if frame.repeats > 0:
                 return frame.start + 1
             self.frames.pop()
             return frame.return_to
         label = str(int(program)) if program == int(program) else str(program)
-        word = block.text("P")
+        word = f"P{program:g}" if block is None else block.text("P")
         if label not in self.programs:
             raise LineError(word, f"no subprogram O{label} in this file")
         if repeats <= 0:
             return pc + 1
         start = self.programs[label]
-        self.push(_Frame("m98", pc + 1, start, repeats), word)
+        if kind == "G65":
+            self.push(_Frame("g65", pc + 1, start, repeats, arguments=arguments), word)
+            self.params.push(arguments)
+        else:
+            self.push(_Frame("m98", pc + 1, start, repeats), word)
         return start + 1
+
+    def past_subprogram(self, pc: int) -> int:
+        """The line after the subprogram that begins at line ``pc`` (its O number), which
+        the main program's flow reached: as Mach3/Mach4 read a file (pcb2gcode's output
+        defines its subprograms between the main program's lines and its M2), a
+        subprogram is a definition there, skipped up to its last M99 before the next
+        program (or the file's end)."""
+        end = next(
+            (i for i in range(pc + 1, len(self.lines)) if isinstance(self.controls.get(i), str)),
+            len(self.lines),
+        )
+        returns = [i for i in range(pc + 1, end) if _M99.search(self.lines[i][1])]
+        return returns[-1] + 1 if returns else end
+
+    def call_macro(self, pc: int, words: list) -> int:
+        """A G65 line (Fanuc Custom Macro B's simple call): ``G65 P<program> L<repeats>``
+        and arguments whose letters set the macro's local variables (``MACRO_ARGUMENTS``:
+        A #1, B #2, ..., X #24, Y #25, Z #26); nothing on the line moves the axes."""
+        g65 = next(w for w in words if w.letter == "G" and w.code == 65)
+        arguments: dict[int, float] = {}
+        program, repeats = None, 1.0
+        for w in words:
+            if w.letter == "P":
+                program = w.value
+            elif w.letter == "L":
+                repeats = w.value
+            elif w.letter == "N" or w is g65:
+                continue
+            elif w.letter in ("G", "O"):
+                raise LineError(w.text, "a G65 line takes only its program, repeats and arguments")
+            elif w.letter in MACRO_ARGUMENTS:
+                number = MACRO_ARGUMENTS[w.letter]
+                if number in arguments:
+                    raise LineError(
+                        w.text,
+                        f"argument {w.letter} given twice (only Fanuc's argument "
+                        "specification I, each letter once, is read)",
+                    )
+                arguments[number] = w.value
+            else:
+                raise LineError(w.text, f"'{w.letter}' is no macro argument")
+        if program is None:
+            raise LineError(g65.text, "G65 needs a P word: the macro program's number")
+        if repeats != int(repeats) or repeats < 0:
+            raise LineError(f"L{repeats:g}", "L must be a whole number of repeats")
+        self.jump = ("G65", program, int(repeats))
+        return self.call_m98(pc, None, arguments)
 
 
 def _call_m98(interp: Interpreter, block: Block, word: Word) -> None:
