@@ -83,3 +83,10 @@ def test_cli_writes_the_table(cli, tmp_path):
     assert "best:" in run.stdout
     for name in ("comparison.md", "comparison.json", "comparison.png"):
         assert (tmp_path / "c" / name).is_file()
+
+
+def test_a_designs_own_compensations_are_left_out_with_a_notice():
+    given = hs.Design(**{**hs.load_design("B").as_dict(), "ccc_gain": 0.3})
+    with pytest.warns(Notice, match="ccc_gain"):
+        result = compare(given, evals=8, anticipation=False)
+    assert result.rows[0].index == hs.Simulation().run("B").index  # 'none' is B itself

@@ -212,6 +212,16 @@ def test_pulse_area_is_the_integral_of_the_held_then_decaying_shape():
         assert kernel.pulse_area(age, tau, hold) == pytest.approx(exact, rel=1e-9, abs=1e-15)
 
 
+def test_cross_coupling_in_chunks_at_a_fine_step_keeps_the_lagging_tools_path():
+    # the path's history before a chunk is 0.4 s whatever dt (80000 steps at dt 5e-6; as
+    # 2000 steps, 10 ms, it was shorter than design A's lag and the chunks drifted)
+    design = hs.Design(**{**hs.load_design("A").as_dict(), "ccc_gain": 0.3})
+    whole = hs.Simulation(dt=5e-6, chunk_steps=10**7, keep_trace=True).run(design)
+    chunked = hs.Simulation(dt=5e-6, chunk_steps=5000, keep_trace=True).run(design)
+    assert chunked.index == whole.index
+    np.testing.assert_array_equal(chunked.trace.path_error, whole.trace.path_error)
+
+
 @pytest.mark.parametrize(
     "keys",
     [

@@ -215,6 +215,15 @@ def test_a_subprogram_the_main_program_reaches_is_a_definition():
     contour = parse_gcode(program, "mach.ngc")
     ends = [tuple(np.round(s.end, 9)) for s in contour.segments if not s.rapid]
     assert ends == [(1.0, 0.0), (1.0, 1.0), (2.0, 2.0)]
+    # an O number with no M99 after it is no subprogram: the program reads on
+    after = parse_gcode("G20 G90 F30\nG0 X0 Y0\nG1 X1\nO1000\nG1 X5\nM30\n", "own.ngc")
+    assert after.segments[-1].end == pytest.approx((5.0, 0.0))
+    preamble = parse_gcode("G20\nO1000\nG90 F30\nG1 X1\nM30\n", "pre.ngc")
+    assert preamble.segments[-1].end == pytest.approx((1.0, 0.0))
+    # a named parameter is no M99: the subprogram runs to its own
+    named = "G20 F30\nG1 X1\nO5\n#<_m99> = 1\nG1 X9\nM99\nG1 X2\nM2\n"
+    ends = [s.end[0] for s in parse_gcode(named, "named.ngc").segments]
+    assert ends == pytest.approx([1.0, 2.0])
 
 
 @pytest.mark.parametrize(

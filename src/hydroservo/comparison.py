@@ -251,7 +251,8 @@ def compare(
     Parameters
     ----------
     design, machine, contour
-        As for :func:`hydroservo.evaluate`.
+        As for :func:`hydroservo.evaluate`; of the design only its five values count (its
+        compensations, if any, are left out with a notice: every row starts from none).
     evals : int
         Simulation budget of each compensation's tuning.
     seed : int
@@ -269,7 +270,15 @@ def compare(
     -------
     Comparison
     """
-    start = as_design(design)
+    given = as_design(design)
+    start = Design(**{k: getattr(given, k) for k in DESIGN_KEYS})
+    if given.compensations:
+        warnings.warn(
+            f"compare: the design's compensations ({', '.join(given.compensations)}) are left "
+            "out: 'none' is its five values alone, and each row tunes its own",
+            Notice,
+            stacklevel=2,
+        )
     sim = Simulation(machine, contour)
     perturbed = [sim.with_machine(sim.machine.scaled(k, f)) for k, f in perturbations]
     rows = []

@@ -37,9 +37,16 @@ DEFAULT_DT = 2e-4  # s; converged: see tests/test_convergence.py
 CHUNK_STEPS = 2**17
 LEAD_OUT_TIME = 0.7  # s beyond the contour's duration before a run counts as incomplete
 MAX_DEVIATION = 1.0  # in between command and tool: beyond it the run has diverged
-# Steps of the command before a chunk that cross-coupling may still find the tool nearest
-# (its lag: 0.4 s at the default dt, ~25 times design B's ramp lag)
-PATH_HISTORY_STEPS = 2000
+# The command before a chunk that cross-coupling may still find the tool nearest, s (its
+# lag: ~25 times design B's ramp lag), and in steps of dt
+PATH_HISTORY_S = 0.4
+
+
+def path_history_steps(dt: float) -> int:
+    """Steps of the command before a chunk that cross-coupling's path keeps (``PATH_HISTORY_S``)."""
+    return math.ceil(PATH_HISTORY_S / dt)
+
+
 # The tool is done once it passes the end point along the last tangent, looked for only
 # after the command is this far through the last segment (a closed contour ends where it
 # starts; a single full circle would otherwise seem done half-way).
@@ -1433,10 +1440,10 @@ class _Stream:
     # -- command ----------------------------------------------------------------------------
     def _command(self, k0: int, k_stop: int, t_end: float):
         """The chunk's command table, grid samples, corners and cross-coupling's path (the
-        grid samples with up to ``PATH_HISTORY_STEPS`` steps before the chunk)."""
+        grid samples with ``PATH_HISTORY_S`` of steps before the chunk)."""
         sim = self.sim
         dt = sim.dt
-        history = min(k0, PATH_HISTORY_STEPS)
+        history = min(k0, path_history_steps(dt))
         t0, t1, margin = (k0 - history) * dt, k_stop * dt, 2.0 * dt
         if self.command is not None:
             full = self.command.t

@@ -58,7 +58,7 @@ class _Control:
     word: str
 
 
-_M99 = re.compile(r"(?<![A-Z#\[])M\s*0*99(?![\d.])", re.I)  # an M99 word on a line
+_M99 = re.compile(r"(?<![A-Z0-9_#\[<])M\s*0*99(?![\d.])", re.I)  # an M99 word on a line
 
 # Fanuc Custom Macro B, argument specification I: the letters of a G65 line and the local
 # variables #1..#26 they set (G, L, N, O, P are not arguments).
@@ -340,13 +340,14 @@ class ControlFlowMixin:
         the main program's flow reached: as Mach3/Mach4 read a file (pcb2gcode's output
         defines its subprograms between the main program's lines and its M2), a
         subprogram is a definition there, skipped up to its last M99 before the next
-        program (or the file's end)."""
+        program (or the file's end); an O number with no M99 after it is read on (a
+        program's own number after a preamble line)."""
         end = next(
             (i for i in range(pc + 1, len(self.lines)) if isinstance(self.controls.get(i), str)),
             len(self.lines),
         )
         returns = [i for i in range(pc + 1, end) if _M99.search(self.lines[i][1])]
-        return returns[-1] + 1 if returns else end
+        return returns[-1] + 1 if returns else pc + 1  # no M99: no subprogram, read on
 
     def call_macro(self, pc: int, words: list) -> int:
         """A G65 line (Fanuc Custom Macro B's simple call): ``G65 P<program> L<repeats>``

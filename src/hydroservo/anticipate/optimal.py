@@ -528,7 +528,7 @@ class _Problem:
         window = (
             self.n
             if s.window_s <= 0
-            else round(s.window_s / self.ref.dt) + (self.reach + 1) * self.knot_steps
+            else round(s.window_s / self.ref.dt) + 2 * self.reach * self.knot_steps
         )
         rows, cols, vals = [], [], []
         total = len(self.machines) * self.block

@@ -18,7 +18,7 @@ import numpy as np
 from .. import kernel
 from ..command import CommandTable
 from ..design import Design
-from ..evaluate import MAX_DEVIATION, PATH_HISTORY_STEPS, Simulation
+from ..evaluate import MAX_DEVIATION, Simulation, path_history_steps
 from ..linear import fastest_rate
 
 __all__ = ["Rollout", "Samples"]
@@ -104,7 +104,7 @@ class Rollout:
     def _simulate(self, ct, cxy, y0, modes, memory, k0: int, k_stop: int, out: np.ndarray):
         """Steps k0 .. k_stop; ``y0``, ``modes`` and the compensations' ``memory`` carry
         on (cross-coupling's path holds the command's steps before k0 too)."""
-        history = min(k0, PATH_HISTORY_STEPS) if self.coupled else 0
+        history = min(k0, path_history_steps(self.dt)) if self.coupled else 0
         path = kernel.grid_command(ct, cxy, self.dt, k_stop - k0 + history, k0 - history)
         grid = np.ascontiguousarray(path[:, 2 * history :]) if history else path
         n, status, _ = kernel.simulate(
