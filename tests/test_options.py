@@ -78,7 +78,15 @@ def test_output_paths(tmp_path):
     for path in (file, file / "sub"):
         with pytest.raises(InputError, match="--out"):
             options.output_folder(path, "--out")
+    assert options.output_folder(tmp_path, "--out") == tmp_path  # writable: a probe, removed
     assert list(tmp_path.iterdir()) == [file]  # checks create nothing
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_a_folder_that_takes_no_entry_is_refused_even_for_root():
+    # os.access says yes to root on /proc; a folder made there and removed says no
+    with pytest.raises(InputError, match="--out /proc/hydroservo-out: cannot be created"):
+        options.output_folder("/proc/hydroservo-out", "--out")
 
 
 @pytest.mark.parametrize(

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import socket
+import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -340,7 +341,7 @@ def output_folder(path, name: str) -> Path:
     if path.exists():
         if not path.is_dir():
             raise InputError(f"{name} {path}: exists and is not a folder")
-        if not os.access(path, os.W_OK | os.X_OK):
+        if not _can_write_in(path):
             raise InputError(f"{name} {path}: folder is not writable")
         return path
     ancestor = path.absolute().parent
@@ -348,9 +349,21 @@ def output_folder(path, name: str) -> Path:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise InputError(f"{name} {path}: cannot be created, {ancestor} is not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
+    if not _can_write_in(ancestor):
         raise InputError(f"{name} {path}: cannot be created, {ancestor} is not writable")
     return path
+
+
+def _can_write_in(folder: Path) -> bool:
+    """Whether a folder takes a new entry: one made there and removed at once (``os.access``
+    alone says yes to root everywhere, also on /proc and read-only mounts)."""
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return False
+    try:
+        tempfile.TemporaryDirectory(dir=folder, prefix=".hydroservo-probe-").cleanup()
+    except OSError:
+        return False
+    return True
 
 
 def same_file(paths: dict[str, Path | None]) -> None:
