@@ -446,3 +446,13 @@ def test_geometric_layer_in_one_piece_and_streamed_runs():
     plain = hs.Simulation("linear", contour, "reversals").run("A").trace
     shift = whole.trace.x[:n] - plain.x[:n]
     assert np.abs(shift).max() > 1e-4  # the errors are there: 2e-4 in of cyclic error alone
+
+
+def test_a_design_that_diverges_is_a_flagged_result_not_an_error(cli, tmp_path):
+    diverging = {**hs.load_design("B").as_dict(), "ccc_gain": 1e300}
+    result = simulate_circular_test(diverging, "paper", directions="ccw")
+    assert not result.completed and result.runs == () and "diverged" in result.reasons["ccw"]
+    run = cli("circle", "--design", "B", "--set", "ccc_gain=1e300", "--out", tmp_path / "c")
+    assert run.returncode == 1 and "did not complete" in run.stdout, run.stderr
+    data = json.loads((tmp_path / "c" / "circle.json").read_text())
+    assert data["completed"] is False and not (tmp_path / "c" / "circle.png").exists()

@@ -187,15 +187,16 @@ def simulate_circular_test(
         on = on_segments(tr, contour, [1])  # the data arc
         reasons[direction] = ev.reason
         completed = completed and ev.completed and not ev.oscillating
-        if not on.any() or on[-1]:
-            raise InputError(
-                f"circular test {direction}: the run ended at t = {tr.t[-1]:.4g} s before the "
-                f"data arc did ({ev.reason})"
+        if not on.any() or on[-1]:  # a design that diverges is a result: flagged, no figures
+            reasons[direction] = (
+                f"the run ended at t = {tr.t[-1]:.4g} s before the data arc did ({ev.reason})"
             )
+            completed = False
+            continue
         runs.append(CircleRun.from_xy(direction, radius_in, tr.x[on], tr.y[on], tr.t[on]))
     errors = machine.geometric_errors
     pitch = (errors.cyclic_x_pitch_in, errors.cyclic_y_pitch_in)
-    figures, _ = analyse_runs(runs, feed_in_per_min, pitch, diagnosis)
+    figures = analyse_runs(runs, feed_in_per_min, pitch, diagnosis)[0] if runs else {}
     return CircularTestResult(
         radius_in=float(radius_in),
         feed_in_per_min=float(feed_in_per_min),

@@ -151,19 +151,26 @@ def circle(
         result = simulate_circular_test(
             chosen, machine, radius_in, feed_in, directions, dt, name=design or "given by --set"
         )
+    drawn = bool(result.runs)  # a design that diverged before any data arc: flagged, no plot
     if out is not None:
         import json
 
         out.mkdir(parents=True, exist_ok=True)
         (out / "circle.json").write_text(json.dumps(result.to_dict(), indent=2) + "\n")
-        result.plot(out / "circle.png", scale_um=scale)
-    if plot is not None:
+        if drawn:
+            result.plot(out / "circle.png", scale_um=scale)
+    if plot is not None and drawn:
         result.plot(plot, scale_um=scale)
     if as_json:
         print_json(result.to_dict())
-        return
-    print_result(result, units)
-    for written in ([out / "circle.json", out / "circle.png"] if out else []) + (
-        [plot] if plot else []
-    ):
-        console.print(f"written: {written}")
+    elif not drawn:
+        console.print(f"[red]the circular test did not complete:[/] {result.reasons}")
+    else:
+        print_result(result, units)
+    written = ([out / "circle.json"] if out else []) + (
+        ([out / "circle.png"] if out else []) + ([plot] if plot else []) if drawn else []
+    )
+    for path in written if not as_json else ():
+        console.print(f"written: {path}")
+    if not drawn:
+        raise typer.Exit(1)
