@@ -19,6 +19,7 @@ from .common import (
     app,
     console,
     design_from_options,
+    err_console,
     print_json,
 )
 
@@ -56,9 +57,9 @@ def compare(
     chosen = design_from_options(design or ("B" if not set_ else None), set_)
     Simulation(machine, contour)  # read both now: a bad file is refused before the run
 
-    def shown(row) -> None:
+    def shown(row) -> None:  # progress, on standard error beside the table
         if not as_json:
-            console.print(f"  {row.label}: {row.seconds:.1f} s", highlight=False)
+            err_console.print(f"  {row.label}: {row.seconds:.1f} s", highlight=False)
 
     result = run_comparison(
         chosen,
