@@ -130,7 +130,9 @@ def anticipate(
     step = time_step_option(dt)
     options.output_folder(out, "--out")
     chosen = design_from_options(design, set_)
-    with ProgressBar("best I", quiet=as_json) as bar:
+    # the lowest index of the runs so far: optimal's result trades some of it for the
+    # largest |e_p|, so the final index can be higher
+    with ProgressBar("lowest I run", quiet=as_json) as bar:
         result = run_anticipate(
             chosen,
             method,
