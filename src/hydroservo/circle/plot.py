@@ -225,13 +225,16 @@ def _annotate_spikes(result, polar, line, gain, centre_dr):
         text = f"{height * UM_PER_IN:+.2g} \u00b5m"
         out = rho + (0.22 if height > 0 else -0.22)
         b = a + run.turn * math.radians(7)  # the label a little along the travel
+        # the text runs away from the point, so the two directions' labels of one
+        # reversal (placed either side of it) do not overlap
+        dx = out * math.cos(b) - rho * math.cos(a)
         polar.annotate(
             text,
             (rho * math.cos(a), rho * math.sin(a)),
             xytext=(out * math.cos(b), out * math.sin(b)),
             fontsize=7,
             color=color,
-            ha="center",
+            ha="left" if dx > 0.02 else ("right" if dx < -0.02 else "center"),
             va="center",
             arrowprops={"arrowstyle": "-", "color": color, "lw": 0.6},
         )
