@@ -242,6 +242,8 @@ def test_a_subprogram_the_main_program_reaches_is_a_definition():
         ("G20 F30\nG1 X1\nM98 P7\n", "line 3: word 'P7': no subprogram O7 in this file"),
         ("G20 F30\nG1 X1\nM99\n", "line 3: word 'M99': M99 outside an M98 or G65 subprogram"),
         ("G20 F30\nG65 X1\n", "line 2: word 'G65': G65 needs a P word"),
+        ("G20 F30\nG65 P12\nM30\nO12\nG1 X1\n", "line 2: the subprogram this G65 calls has no M99"),
+        ("G20 F30\nM98 P12\nM30\nO12\nG1 X1\n", "line 2: the subprogram this M98 calls has no M99"),
         ("G20 F30\nG65 P12 A1\n", "line 2: word 'P12': no subprogram O12 in this file"),
         ("G20 F30\nG65 P12 G1 A1\nM30\nO12\nM99\n", "word 'G1': a G65 line takes only"),
         ("G20 F30\nG65 P12 A1 A2\nM30\nO12\nM99\n", "word 'A2': argument A given twice"),

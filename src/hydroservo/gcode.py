@@ -248,6 +248,14 @@ class Interpreter(ControlFlowMixin, CompensationMixin, MotionMixin):
                 raise InputError(
                     f"{self.file_of(pc)}: line {number}: word '{exc.word}': {exc}"
                 ) from None
+        frame = self.frames[-1]
+        if frame.kind in ("m98", "g65") and not self.state.ended:
+            number = self.lines[frame.return_to - 1][0]
+            raise InputError(
+                f"{self.file_of(frame.return_to - 1)}: line {number}: the subprogram this "
+                f"{'G65' if frame.kind == 'g65' else 'M98'} calls has no M99: the program "
+                "ran off its end inside it"
+            )
         if self.spline is not None:
             number = self.lines[self.spline["at"]][0]
             raise InputError(
