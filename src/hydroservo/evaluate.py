@@ -652,30 +652,50 @@ class Simulation:
             return None
         return self._pass_start[np.clip(on, 0, self._pass_start.size - 1)]
 
-    def score_path_errors(self, t, x, y, geo, e, xd, yd, vxd, vyd, seg, position, hint=0, last=0.0):
-        """The path errors of samples (t, x, y) as every run scores them, into ``e`` (in)
-        and the nearest points' arrays (``path_error.path_errors``; ``hint`` and ``last``
-        continue an earlier search): on a contour with rapids the search stays on the
-        pass the command is on, and a sample while the command is on a rapid reads 0."""
+    def locate(self, t, x, y, hint, last, err, xd, yd, vxd, vyd, seg, sd, fused=True):
+        """The path errors of samples (t, x, y) as every run scores them, into ``err`` (in),
+        the nearest points, desired velocities, segments and path positions
+        (``scoring.locate``; ``fused=False``: step by step, the reference): on a contour
+        with rapids the search stays on the pass the command is on, and a sample while the
+        command is on a rapid reads 0. ``hint`` and ``last`` (segment, e_p in) continue an
+        earlier search (0, 0.0 at a run's start).
+
+        Returns
+        -------
+        hint, last : int, float
+            Where the next chunk's search starts.
+        """
+        if fused:
+            return scoring.locate(
+                t,
+                x,
+                y,
+                self._geometry,
+                self._seg_t0,
+                self._pass_start,
+                self._counted,
+                self._rapids,
+                hint,
+                last,
+                err,
+                xd,
+                yd,
+                vxd,
+                vyd,
+                seg,
+                sd,
+            )
+        if t.size == 0:
+            return hint, last
         on = self._command_segments(t)
-        path_errors(
-            x,
-            y,
-            geo,
-            e,
-            xd,
-            yd,
-            vxd,
-            vyd,
-            seg,
-            position,
-            hint,
-            last,
-            pass_floor=self._pass_floor(on),
-            pinned=self._on_rapid(on),
-        )
-        if on is not None:
-            e[self._on_rapid(on)] = 0.0  # not counted on rapids
+        floor, rapid = self._pass_floor(on), self._on_rapid(on)
+        path_errors(x, y, self._geometry, err, xd, yd, vxd, vyd, seg, sd, hint, last, floor, rapid)
+        hint, last = int(seg[-1]), float(err[-1])
+        if rapid is not None:
+            if rapid[-1]:  # the next chunk starts pinned as well
+                hint, last = int(floor[-1]), 0.0
+            err[rapid] = 0.0  # not counted on rapids
+        return hint, last
 
     def _on_rapid(self, on: np.ndarray | None) -> np.ndarray | None:
         """Per sample, whether the command is on a rapid (None without rapids)."""
@@ -837,9 +857,8 @@ class Simulation:
         finished = status == kernel.COMPLETED or (
             run_until is not None and status == kernel.TIMEOUT
         )
-        score = scoring.score_run if fused else self._score_reference
-        t_f = float(
-            score(
+        if fused:
+            t_f = scoring.score_run(
                 t,
                 x,
                 y,
@@ -865,7 +884,9 @@ class Simulation:
                 sd,
                 terms,
             )
-        )
+        else:
+            t_f = self._score_reference(t, x, y, vx, vy, finished, derived, seg, terms)
+        t_f = float(t_f)
         if run_until is not None and status == kernel.TIMEOUT and math.isfinite(t_f):
             status = kernel.COMPLETED
         completed = status == kernel.COMPLETED and math.isfinite(t_f)
@@ -894,42 +915,32 @@ class Simulation:
             design, status, completed, t_f, terms, oscillation, trace, events, fused=fused
         )
 
-    def _score_reference(
-        self,
-        t,
-        x,
-        y,
-        vx,
-        vy,
-        geo,
-        seg_t0,
-        pass_start,
-        counted,
-        rapids,
-        finish,
-        finished,
-        f4_on_x,
-        sides,
-        windows,
-        weights,
-        err,
-        xd,
-        yd,
-        vxd,
-        vyd,
-        seg,
-        sd,
-        terms,
-    ) -> float:
+    def _score_reference(self, t, x, y, vx, vy, finished, derived, seg, terms) -> float:
         """``scoring.score_run`` step by step, as ``run`` scored a run before that pass
-        existed (``fused=False``): the reference it is measured and tested against."""
-        self.score_path_errors(t, x, y, geo, err, xd, yd, vxd, vyd, seg, sd)
+        existed (``fused=False``): the reference it is measured and tested against.
+        ``derived`` holds the rows e_p, xd, yd, vxd, vyd and path position to fill."""
+        err, xd, yd, vxd, vyd, sd = derived
+        self.locate(t, x, y, 0, 0.0, err, xd, yd, vxd, vyd, seg, sd, fused=False)
         t_f = self._finish_time(t, x, y)
         n = t.size
         t_end = t_f if finished and math.isfinite(t_f) else float(t[n - 1])
-        q = xd if f4_on_x else sd
+        q = xd if self.index.f4_window == "x" else sd
         integrate_index(
-            t, err, q, vx, vy, vxd, vyd, n, t_end, seg_t0, sides, counted, windows, weights, terms
+            t,
+            err,
+            q,
+            vx,
+            vy,
+            vxd,
+            vyd,
+            n,
+            t_end,
+            self._seg_t0,
+            self._sides,
+            self._counted,
+            self._windows,
+            self._weights,
+            terms,
         )
         return t_f
 
@@ -1585,16 +1596,11 @@ class _Stream:
         derived = np.empty((6, m))
         seg = np.empty(m, dtype=np.int64)
         err, xd, yd, vxd, vyd, sd = derived
-        if m and self.fused:
-            self.hint, self.last_error = scoring.locate(
+        if m:
+            self.hint, self.last_error = sim.locate(
                 fresh.t,
                 fresh.x,
                 fresh.y,
-                sim._geometry,
-                sim._seg_t0,
-                sim._pass_start,
-                sim._counted,
-                sim._rapids,
                 self.hint,
                 self.last_error,
                 err,
@@ -1604,30 +1610,8 @@ class _Stream:
                 vyd,
                 seg,
                 sd,
+                fused=self.fused,
             )
-        elif m:  # the reference, step by step
-            on = sim._command_segments(fresh.t)
-            path_errors(
-                fresh.x,
-                fresh.y,
-                sim._geometry,
-                err,
-                xd,
-                yd,
-                vxd,
-                vyd,
-                seg,
-                sd,
-                self.hint,
-                self.last_error,
-                floor := sim._pass_floor(on),
-                rapid := sim._on_rapid(on),
-            )
-            self.hint, self.last_error = int(seg[-1]), float(err[-1])
-            if rapid is not None and rapid[-1]:  # the next chunk starts pinned as well
-                self.hint, self.last_error = int(floor[-1]), 0.0
-            if on is not None:
-                err[sim._counted[on] == 0] = 0.0  # not counted on rapids
         for name, values in zip(_DERIVED, derived):
             fresh.__dict__[name] = values
         fresh.__dict__["seg"] = seg

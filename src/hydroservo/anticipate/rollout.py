@@ -87,7 +87,6 @@ class Rollout:
         rate = max(fastest_rate(axis, design) for axis in axes)
         self.substeps = kernel.stable_substeps(rate, self.dt)
         self.t_max = (self.n - 1) * self.dt * (1 + 1e-12)
-        self.geometry = simulation.contour.geometry
         # (state, friction modes, the compensations' memory) at every knot
         self.knot_states: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.coupled = design.ccc_gain != 0.0 or design.ccc_integral_per_s != 0.0
@@ -191,7 +190,5 @@ class Rollout:
             hint, last = 0, 0.0
         else:
             hint, last = int(self.samples.seg[k0]), float(self.samples.e[k0])
-        self.simulation.score_path_errors(
-            t, x, y, self.geometry, e, xd, yd, vxd, vyd, seg, position, hint, last
-        )
+        self.simulation.locate(t, x, y, hint, last, e, xd, yd, vxd, vyd, seg, position)
         return Samples(k0, t, x, y, vx, vy, e, xd, yd, vxd, vyd, position, seg, diverged)
