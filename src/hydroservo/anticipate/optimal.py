@@ -390,17 +390,24 @@ class _Problem:
         )
         span = max(1, round(LIMIT_SPAN_S / dt))
         flow = settings.speed_margin * np.asarray(flow_limited_speed(sim))
+        operators = {}  # by order: (on the command, on the knots), the same for both axes
+
+        def operator(order):
+            if order not in operators:
+                op = d1 if order == 1 else _difference(self.n, span, order, dt)
+                operators[order] = (op, (op @ self.basis).tocsr())
+            return operators[order]
+
         self.limits = []  # (axis, operator on the command, operator on the knots, limit)
         for a, axis in enumerate(sim.machine.axes):
             speed = min(flow[a], axis.max_velocity_in_per_s or math.inf)
-            self.limits.append((a, d1, (d1 @ self.basis).tocsr(), speed))
+            self.limits.append((a, *operator(1), speed))
             for order, limit in (
                 (2, axis.max_acceleration_in_per_s2),
                 (3, axis.max_jerk_in_per_s3 if self.cubic else None),
             ):
                 if limit and self.n > order * span:
-                    op = _difference(self.n, span, order, dt)
-                    self.limits.append((a, op, (op @ self.basis).tocsr(), limit))
+                    self.limits.append((a, *operator(order), limit))
         self.limit_root = math.sqrt(LIMIT_WEIGHT * dt)
 
     def _smooth_rows(self, weight):
