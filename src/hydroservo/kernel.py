@@ -550,13 +550,13 @@ M_CURSOR, M_INTEGRAL, M_NX, M_NY = range(4)
 
 
 @njit(cache=True, error_model="numpy")
-def _controller(cx, cy, mem, grid_cmd, path, base, i, j, px, py, dt):
+def _controller(cx, cy, mem, grid_cmd, path, base, history, i, j, px, py, dt):
     """The compensations over grid step i (command samples at ``grid_cmd[:, j..j+2]``),
     from the tool's position (px, py) at its start (docs/model.md section 12).
 
     Cross-coupling looks for the nearest point in ``path``, the command's samples from
-    step ``base`` on (``grid_cmd``'s, with the steps before the chunk the tool may still
-    be at); its cursor in the memory counts steps from the run's start.
+    step ``base`` on (``grid_cmd``'s, with the ``history`` steps before the chunk the tool
+    may still be at); its cursor in the memory counts steps from the run's start.
 
     Returns
     -------
@@ -573,8 +573,7 @@ def _controller(cx, cy, mem, grid_cmd, path, base, i, j, px, py, dt):
     if ccc == 0.0 and ccc_i == 0.0:
         return ux, uy, 0.0, 0.0
     m = mem[2]
-    k0 = base + path.shape[1] // 2 - grid_cmd.shape[1] // 2  # the chunk's first step
-    r = _nearest_segment(path, max(int(m[M_CURSOR]) - base, 0), i + k0 - base, px, py)
+    r = _nearest_segment(path, max(int(m[M_CURSOR]) - base, 0), i + history, px, py)
     m[M_CURSOR] = r + base
     qx, qy = _segment_point(path, r, px, py)
     tx = path[0, 2 * r + 2] - path[0, 2 * r]
@@ -709,7 +708,8 @@ def simulate(
         cg = grid_cmd
     else:
         cg = path
-    base = k0 - (cg.shape[1] - grid_cmd.shape[1]) // 2  # the step of cg's first sample
+    history = (cg.shape[1] - grid_cmd.shape[1]) // 2  # cg's steps before the chunk
+    base = k0 - history  # the step of cg's first sample
     if comp and (memory is None or k0 == 0):
         mem[2, :] = 0.0
         _start_memory(cx, mem[0], (grid_cmd[0, 2] - grid_cmd[0, 0]) / dt)
@@ -755,7 +755,9 @@ def simulate(
         t_next = k * dt
         j = 2 * (k - 1 - k0)
         if comp:  # the digital controller, once per grid step
-            ux, uy, dxc, dyc = _controller(cx, cy, mem, grid_cmd, cg, base, i, j, px, py, dt)
+            ux, uy, dxc, dyc = _controller(
+                cx, cy, mem, grid_cmd, cg, base, history, i, j, px, py, dt
+            )
         # Fast path: both axes in one step (two independent chains the CPU overlaps), when
         # the step needs no sub-steps, holds no corner and no friction event.
         if substeps == 1 and (next_break >= nb or breaks[next_break] >= t_next - 1e-12):
