@@ -697,6 +697,29 @@ class Simulation:
             err[rapid] = 0.0  # not counted on rapids
         return hint, last
 
+    def integrate(self, t, err, q, vx, vy, vxd, vyd, n, t_end, terms, accumulate=False) -> None:
+        """The index's four terms over the first ``n`` samples up to ``t_end`` (s), into
+        ``terms`` (added to them with ``accumulate``), with this contour's segments,
+        overshoot sides, f4 windows and weights (``index.integrate_index``)."""
+        integrate_index(
+            t,
+            err,
+            q,
+            vx,
+            vy,
+            vxd,
+            vyd,
+            n,
+            t_end,
+            self._seg_t0,
+            self._sides,
+            self._counted,
+            self._windows,
+            self._weights,
+            terms,
+            accumulate,
+        )
+
     def _on_rapid(self, on: np.ndarray | None) -> np.ndarray | None:
         """Per sample, whether the command is on a rapid (None without rapids)."""
         if on is None:
@@ -925,23 +948,7 @@ class Simulation:
         n = t.size
         t_end = t_f if finished and math.isfinite(t_f) else float(t[n - 1])
         q = xd if self.index.f4_window == "x" else sd
-        integrate_index(
-            t,
-            err,
-            q,
-            vx,
-            vy,
-            vxd,
-            vyd,
-            n,
-            t_end,
-            self._seg_t0,
-            self._sides,
-            self._counted,
-            self._windows,
-            self._weights,
-            terms,
-        )
+        self.integrate(t, err, q, vx, vy, vxd, vyd, n, t_end, terms)
         return t_f
 
     def _evaluation(
@@ -1631,7 +1638,7 @@ class _Stream:
         i0 = 0 if first_round else 1
         q = s.xd if sim.index.f4_window == "x" else s.path_position
         part = slice(i0, len(s))
-        integrate_index(
+        sim.integrate(
             s.t[part],
             s.path_error[part],
             q[part],
@@ -1641,13 +1648,8 @@ class _Stream:
             s.vyd[part],
             len(s) - i0,
             t_end,
-            sim._seg_t0,
-            sim._sides,
-            sim._counted,
-            sim._windows,
-            sim._weights,
             self.terms,
-            True,
+            accumulate=True,
         )
         if c1 > c0:
             cand = s.part(c0, c1)
