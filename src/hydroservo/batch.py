@@ -33,10 +33,10 @@ from concurrent.futures import CancelledError, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Self
 
-from .design import Design
-from .errors import InputError, WorkersLost
-from .evaluate import Simulation
-from .machine import Machine
+from hydroservo.design import Design
+from hydroservo.errors import InputError, WorkersLost
+from hydroservo.evaluate import Simulation
+from hydroservo.machine import Machine
 
 __all__ = [
     "BatchRunner",
@@ -67,7 +67,7 @@ def default_workers() -> int:
 def summarize(ev) -> dict[str, Any]:
     """What a batch keeps of an Evaluation (small, JSON-ready)."""
 
-    from .files import json_ready
+    from hydroservo.files import json_ready
 
     def num(v):
         return json_ready(float(v))

@@ -17,13 +17,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from . import files
-from .design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
-from .errors import InputError, SearchFailed
-from .evaluate import DEFAULT_DT, Evaluation, Simulation
-from .files import json_ready
-from .progress import ProgressCallback
-from .runfolder import source_label
+from hydroservo import files
+from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
+from hydroservo.errors import InputError, SearchFailed
+from hydroservo.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.files import json_ready
+from hydroservo.progress import ProgressCallback
+from hydroservo.runfolder import source_label
 
 __all__ = [
     "CalibrationResult",
@@ -283,8 +283,8 @@ class CalibrationResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write ``calibrated.toml`` (the fitted design) and ``result.json`` into ``folder``."""
-        from .design import write_design
-        from .files import outputs, write_text
+        from hydroservo.design import write_design
+        from hydroservo.files import outputs, write_text
 
         folder = Path(folder)
         with outputs():
@@ -312,7 +312,7 @@ class CalibrationResult:
         hydroservo.plots.Drawn
             The figure, its axes and the two point sets.
         """
-        from .plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         own = ax is None
         fig, (ax,) = figure_and_axes(ax, (1, 1), (7, 4))
@@ -353,7 +353,7 @@ def calibrate_folder(
     option: str = "--out",
 ):
     """The run folder of a calibration, its settings and fingerprint (nothing written)."""
-    from .runfolder import RunFolder
+    from hydroservo.runfolder import RunFolder
 
     labels = labels or {}
     settings = {
@@ -445,8 +445,8 @@ def calibrate(
         No evaluated design met the stability requirement (and the time-step check): the
         search found nothing to report (the command line exits with status 1).
     """
-    from . import options
-    from .optimize import METHODS, MIN_EVALS, StabilityRequirement, optimize
+    from hydroservo import options
+    from hydroservo.optimize import METHODS, MIN_EVALS, StabilityRequirement, optimize
 
     options.choice(method, "method", METHODS, "method")
     options.count(max_evals, "max_evals", MIN_EVALS, options.MAX_EVALS)

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import files
-from .errors import InputError
+from hydroservo import files
+from hydroservo.errors import InputError
 
 __all__ = ["CommandTable", "load_command", "command_from_contour"]
 
@@ -103,7 +103,7 @@ class CommandTable:
     def write_csv(self, path: str | Path) -> None:
         """Write the table as CSV with the header ``t_s,xc_in,yc_in`` (s, in), put in place
         with the other outputs (:func:`hydroservo.files.written`)."""
-        from .files import written
+        from hydroservo.files import written
 
         with written(path) as staged:
             np.savetxt(
@@ -134,7 +134,7 @@ def load_command(path: str | Path) -> CommandTable:
     InputError
         One line naming the file and the line of the first problem.
     """
-    from .contour import MAX_COORDINATE
+    from hydroservo.contour import MAX_COORDINATE
 
     path = Path(path)
     rows = files.read_csv_rows(path)

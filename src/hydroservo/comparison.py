@@ -18,15 +18,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .anticipate import anticipate
-from .anticipate.robustness import PERTURBATIONS
-from .design import DESIGN_KEYS, Design, as_design
-from .errors import Notice
-from .evaluate import Evaluation, Simulation
-from .files import json_ready
-from .outcome import first_flag
-from .plots import figure_and_axes, finish
-from .stability import StabilityRequirement, margins
+from hydroservo.anticipate import anticipate
+from hydroservo.anticipate.robustness import PERTURBATIONS
+from hydroservo.design import DESIGN_KEYS, Design, as_design
+from hydroservo.errors import Notice
+from hydroservo.evaluate import Evaluation, Simulation
+from hydroservo.files import json_ready
+from hydroservo.outcome import first_flag
+from hydroservo.plots import figure_and_axes, finish
+from hydroservo.stability import StabilityRequirement, margins
 
 __all__ = ["ComparisonRow", "Comparison", "acting_keys", "compare", "same_margins", "tuned"]
 
@@ -194,7 +194,7 @@ class Comparison:
         import json
         from pathlib import Path
 
-        from .files import outputs, write_text
+        from hydroservo.files import outputs, write_text
 
         folder = Path(folder)
         written = [folder / name for name in FILES]
@@ -231,7 +231,7 @@ def tuned(
     """``start`` with the compensations ``options`` tuned for the largest |e_p| (CMA-ES),
     its five values held (``hold``; False: tuned too, within the default bounds); None
     when no design met the margins ``stability``."""
-    from .optimize import optimize
+    from hydroservo.optimize import optimize
 
     # held within 1 ppm (CMA-ES needs a lower bound below the upper)
     five = start.as_dict()

@@ -22,8 +22,8 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from . import files
-from .errors import InputError
+from hydroservo import files
+from hydroservo.errors import InputError
 
 __all__ = [
     "GEO",

@@ -83,8 +83,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
-from .contour import Arc, Line, Segment
-from .errors import InputError
+from hydroservo.contour import Arc, Line, Segment
+from hydroservo.errors import InputError
 
 __all__ = ["CompensationError", "offset_path", "offset_path_with_sources"]
 

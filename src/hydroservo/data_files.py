@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import InputError
+from hydroservo.errors import InputError
 
 __all__ = ["MAX_DATA_FILE_BYTES", "check_data_file_size"]
 

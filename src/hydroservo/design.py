@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, model_validator
 
-from . import files, physical
-from .errors import InputError
+from hydroservo import files, physical
+from hydroservo.errors import InputError
 
 __all__ = [
     "Design",
@@ -155,7 +155,7 @@ def write_design(
     """Write a design file that every command can load (``--design PATH``)."""
     import tomli_w
 
-    from .files import write_text
+    from hydroservo.files import write_text
 
     data = {"name": name, "description": description, **design.as_dict()}
     write_text(path, tomli_w.dumps(data))

@@ -14,24 +14,24 @@ from typing import Any
 
 import numpy as np
 
-from . import files, kernel, limits, scoring
-from . import oscillation as osc
-from .command import CommandTable, load_command
-from .compilation import announce_compilation
-from .contour import Contour, PeakWindow
-from .design import Design, as_design
-from .errors import InputError, Notice
-from .files import json_ready
-from .index import AUTO, TERM_NAMES, IndexWeights, integrate_index, resolve_index, score_index
-from .linear import fastest_rate
-from .loaders import load_contour
-from .machine import Machine, load_machine
-from .outcome import run_outcome
-from .path_error import path_errors
-from .peaks import held_span, window_peaks, window_peaks_reference
-from .planned_clock import planned_timing
-from .timestep import DEFAULT_DT
-from .typed_arrays import inputs
+from hydroservo import files, kernel, limits, scoring
+from hydroservo import oscillation as osc
+from hydroservo.command import CommandTable, load_command
+from hydroservo.compilation import announce_compilation
+from hydroservo.contour import Contour, PeakWindow
+from hydroservo.design import Design, as_design
+from hydroservo.errors import InputError, Notice
+from hydroservo.files import json_ready
+from hydroservo.index import AUTO, TERM_NAMES, IndexWeights, integrate_index, resolve_index, score_index
+from hydroservo.linear import fastest_rate
+from hydroservo.loaders import load_contour
+from hydroservo.machine import Machine, load_machine
+from hydroservo.outcome import run_outcome
+from hydroservo.path_error import path_errors
+from hydroservo.peaks import held_span, window_peaks, window_peaks_reference
+from hydroservo.planned_clock import planned_timing
+from hydroservo.timestep import DEFAULT_DT
+from hydroservo.typed_arrays import inputs
 
 __all__ = ["Simulation", "Evaluation", "Trace", "evaluate", "DEFAULT_DT"]
 
@@ -503,7 +503,7 @@ class Evaluation:
 
         See :func:`hydroservo.plots.plot_evaluations`.
         """
-        from .plots import plot_evaluations
+        from hydroservo.plots import plot_evaluations
 
         self._need_trace("plot")
         return plot_evaluations([self], path=path, **options)
@@ -1224,7 +1224,7 @@ class Simulation:
 
 
 def _limits_of(machine: Machine):
-    from .planner import MotionLimits
+    from hydroservo.planner import MotionLimits
 
     return MotionLimits.from_machine(machine)
 
@@ -1233,7 +1233,7 @@ def _plan_for(contour: Contour, machine: Machine):
     """The planned command of the contour and a lead-out on a machine with motion limits
     (its ``blend_tolerance_in``; the G-code reader records no G64 P or G61, so neither
     reaches the planner), or None."""
-    from .planner import plan, with_lead_out
+    from hydroservo.planner import plan, with_lead_out
 
     motion = _limits_of(machine)
     if motion is None:

@@ -25,7 +25,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, Field, ValidationError
 
-from .errors import InputError
+from hydroservo.errors import InputError
 
 __all__ = [
     "NonNegative",

@@ -64,39 +64,20 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, ClassVar
 
-from . import files, gcode_codes
-from .contour import Arc, Contour, Segment, build_contour
-from .errors import InputError, Notice
-from .gcode_compensation import CompensationMixin, _Compensation
-from .gcode_expr import ExprError, Parameters
-from .gcode_fanuc import FanucFlowMixin, Statement
-from .gcode_flow import ControlFlowMixin, _Control, _Frame
-from .gcode_loops import MAX_REPEATED_BOUND, MAX_REPEATED_LINES, LoopGuard
-from .gcode_motion import DEFAULT_RAPID_ACCEL, DEFAULT_RAPID_IN_PER_MIN, MotionMixin
-from .gcode_motion import RAPID_SETTLE_TIME as RAPID_SETTLE_TIME
-from .gcode_state import (
-    CANNED_CYCLES,
-    MODAL_GROUPS,
-    NON_MODAL,
-    PLANE_AXES,
-    REFUSED_G,
-    SPLINES,
-    Handler,
-    ModalState,
-)
-from .gcode_timing import OPERATOR_STOPS, TimingLog, describe
-from .gcode_words import (
-    BLOCK_SKIP_LEVELS,
-    CODE_ONLY_WORDS,
-    Block,
-    LineError,
-    Word,
-    _printable,
-    compile_line,
-    program_lines,
-    tokenize,
-)
-from .splines import SPLINE_TOLERANCE
+from hydroservo import files, gcode_codes
+from hydroservo.contour import Arc, Contour, Segment, build_contour
+from hydroservo.errors import InputError, Notice
+from hydroservo.gcode_compensation import CompensationMixin, _Compensation
+from hydroservo.gcode_expr import ExprError, Parameters
+from hydroservo.gcode_fanuc import FanucFlowMixin, Statement
+from hydroservo.gcode_flow import ControlFlowMixin, _Control, _Frame
+from hydroservo.gcode_loops import MAX_REPEATED_BOUND, MAX_REPEATED_LINES, LoopGuard
+from hydroservo.gcode_motion import DEFAULT_RAPID_ACCEL, DEFAULT_RAPID_IN_PER_MIN, MotionMixin
+from hydroservo.gcode_motion import RAPID_SETTLE_TIME as RAPID_SETTLE_TIME
+from hydroservo.gcode_state import CANNED_CYCLES, MODAL_GROUPS, NON_MODAL, PLANE_AXES, REFUSED_G, SPLINES, Handler, ModalState
+from hydroservo.gcode_timing import OPERATOR_STOPS, TimingLog, describe
+from hydroservo.gcode_words import BLOCK_SKIP_LEVELS, CODE_ONLY_WORDS, Block, LineError, Word, _printable, compile_line, program_lines, tokenize
+from hydroservo.splines import SPLINE_TOLERANCE
 
 __all__ = [
     "read_gcode",
@@ -771,7 +752,7 @@ def read_gcode(
     path = Path(path)
     text = files.read_text(path, "G-code")
     if isinstance(tool_table, str | Path):
-        from .tool_table import read_tool_table
+        from hydroservo.tool_table import read_tool_table
 
         tool_table = read_tool_table(tool_table)
     return parse_gcode(

@@ -17,24 +17,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from .gcode_compensation import _compensation_off, _compensation_on
-from .gcode_curves import _arc, _end_nurbs, _spline
-from .gcode_flow import _call_m98, _return_m99
-from .gcode_motion import _cycle, _linear, _probe, _rapid, _spindle_synchronized
-from .gcode_state import (
-    CANNED_CYCLES,
-    COORDINATE_SYSTEMS,
-    MM,
-    MODAL_GROUPS,
-    PLANES,
-    PROBES,
-    SPLINES,
-    Handler,
-)
-from .gcode_words import Block, LineError, Word
+from hydroservo.gcode_compensation import _compensation_off, _compensation_on
+from hydroservo.gcode_curves import _arc, _end_nurbs, _spline
+from hydroservo.gcode_flow import _call_m98, _return_m99
+from hydroservo.gcode_motion import _cycle, _linear, _probe, _rapid, _spindle_synchronized
+from hydroservo.gcode_state import CANNED_CYCLES, COORDINATE_SYSTEMS, MM, MODAL_GROUPS, PLANES, PROBES, SPLINES, Handler
+from hydroservo.gcode_words import Block, LineError, Word
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = ["G_CODES", "M_CODES", "MOTIONS"]
 

@@ -18,16 +18,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .contour import Arc, Line, Segment
-from .cutter_compensation import CompensationError, offset_path_with_sources
-from .errors import InputError
-from .gcode_curves import _arc_angles
-from .gcode_motion import RAPID_SETTLE_TIME
-from .gcode_state import MODAL_GROUPS, PLANE_AXES, PLANES, Handler
-from .gcode_words import Block, LineError, Word
+from hydroservo.contour import Arc, Line, Segment
+from hydroservo.cutter_compensation import CompensationError, offset_path_with_sources
+from hydroservo.errors import InputError
+from hydroservo.gcode_curves import _arc_angles
+from hydroservo.gcode_motion import RAPID_SETTLE_TIME
+from hydroservo.gcode_state import MODAL_GROUPS, PLANE_AXES, PLANES, Handler
+from hydroservo.gcode_words import Block, LineError, Word
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = ["CompensationMixin"]
 

@@ -19,14 +19,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .contour import ARC_RADIUS_TOLERANCE, MAX_COORDINATE, Arc
-from .errors import Notice
-from .gcode_state import MM, PLANE_AXES, PLANES
-from .gcode_words import Block, LineError, Word
-from .splines import bezier, chord_points, clamped_uniform_knots, nurbs
+from hydroservo.contour import ARC_RADIUS_TOLERANCE, MAX_COORDINATE, Arc
+from hydroservo.errors import Notice
+from hydroservo.gcode_state import MM, PLANE_AXES, PLANES
+from hydroservo.gcode_words import Block, LineError, Word
+from hydroservo.splines import bezier, chord_points, clamped_uniform_knots, nurbs
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = [
     "ARC_CENTRE_TOLERANCE_IN",

@@ -32,12 +32,12 @@ import re
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from .gcode_expr import Compiler, Evaluator, ExprError
-from .gcode_state import CANNED_CYCLES
-from .gcode_words import LineError, _printable, compile_line
+from hydroservo.gcode_expr import Compiler, Evaluator, ExprError
+from hydroservo.gcode_state import CANNED_CYCLES
+from hydroservo.gcode_words import LineError, _printable, compile_line
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = ["FanucFlowMixin", "Statement", "MAX_LOOP_NESTING", "MAX_SEQUENCE_NUMBER"]
 

@@ -17,13 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import files
-from .errors import InputError
-from .gcode_expr import Compiler, Evaluator, ExprError
-from .gcode_words import Block, LineError, Word, _printable, program_lines
+from hydroservo import files
+from hydroservo.errors import InputError
+from hydroservo.gcode_expr import Compiler, Evaluator, ExprError
+from hydroservo.gcode_words import Block, LineError, Word, _printable, program_lines
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = ["ControlFlowMixin", "MAX_CALL_DEPTH"]
 

@@ -21,11 +21,11 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING
 
-from .errors import InputError
-from .gcode_words import _printable
+from hydroservo.errors import InputError
+from hydroservo.gcode_words import _printable
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = ["LoopGuard", "MAX_REPEATED_BOUND", "MAX_REPEATED_LINES"]
 

@@ -21,11 +21,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .contour import MAX_COORDINATE, Line
-from .gcode_words import Block, LineError
+from hydroservo.contour import MAX_COORDINATE, Line
+from hydroservo.gcode_words import Block, LineError
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = [
     "MotionMixin",

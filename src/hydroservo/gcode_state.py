@@ -14,10 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from .gcode_words import Block, Word
+from hydroservo.gcode_words import Block, Word
 
 if TYPE_CHECKING:
-    from .gcode import Interpreter
+    from hydroservo.gcode import Interpreter
 
 __all__ = [
     "ModalState",

@@ -23,8 +23,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .gcode_state import CANNED_CYCLES
-from .gcode_words import Block
+from hydroservo.gcode_state import CANNED_CYCLES
+from hydroservo.gcode_words import Block
 
 __all__ = ["TimingLog", "OPERATOR_STOPS", "describe"]
 

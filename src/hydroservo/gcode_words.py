@@ -18,7 +18,7 @@ import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-from .gcode_expr import VACANT, Compiler, ExprError, Parameters, Vacant
+from hydroservo.gcode_expr import VACANT, Compiler, ExprError, Parameters, Vacant
 
 __all__ = [
     "Block",

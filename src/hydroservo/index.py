@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, model_serializer, model_validator
 
-from . import files
+from hydroservo import files
 
 __all__ = [
     "AUTO",
@@ -206,14 +206,14 @@ def resolve_index(index: IndexWeights | str | Path | None, contour) -> IndexWeig
         return load_index("paper" if contour.is_paper else "reversals")
     weights = index if isinstance(index, IndexWeights) else load_index(index)
     if weights.score == "G_b":
-        from .circle.index import check_contour
+        from hydroservo.circle.index import check_contour
 
         check_contour(contour, weights.name)
     notice = index_notice(weights, contour)
     if notice:
         import warnings
 
-        from .errors import Notice
+        from hydroservo.errors import Notice
 
         warnings.warn(notice, Notice, stacklevel=3)
     return weights
@@ -224,7 +224,7 @@ def score_index(weights: IndexWeights, terms: np.ndarray, trace, contour) -> flo
     ``score = "G_b"`` the circular deviation (in) of its trace while the command is on
     the contour's full circles (inf without samples)."""
     if weights.score == "G_b":
-        from .circle.index import circular_deviation_index
+        from hydroservo.circle.index import circular_deviation_index
 
         return circular_deviation_index(trace, contour)
     return float(terms.sum())

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .design import COMPENSATION_KEYS
+from hydroservo.design import COMPENSATION_KEYS
 
 __all__ = [
     "PARAMETER_NAMES",

@@ -40,7 +40,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from .errors import InputError
+from hydroservo.errors import InputError
 
 __all__ = [
     "BYTES_PER_STEP",

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .design import Design
-from .machine import AxisMachine
+from hydroservo.design import Design
+from hydroservo.machine import AxisMachine
 
 __all__ = ["axis_state_space", "fastest_rate"]
 

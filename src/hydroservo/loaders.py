@@ -15,10 +15,10 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from . import files
-from .contour import Contour, read_contour_toml
-from .errors import InputError
-from .gcode import GCODE_SUFFIXES, read_gcode
+from hydroservo import files
+from hydroservo.contour import Contour, read_contour_toml
+from hydroservo.errors import InputError
+from hydroservo.gcode import GCODE_SUFFIXES, read_gcode
 
 __all__ = [
     "CONTOUR_READERS",
@@ -116,7 +116,7 @@ def load_contour(name_or_path: str | Path = "paper", **reader_options) -> Contou
         One line naming the file and what is wrong (line and word in a program).
     """
     options = {k: v for k, v in reader_options.items() if v is not None}
-    from .circle.command import circle_spec_contour  # "circle:R=1,F=40": the circular test
+    from hydroservo.circle.command import circle_spec_contour  # "circle:R=1,F=40": the circular test
 
     circle = None if options else circle_spec_contour(name_or_path)
     if circle is not None:

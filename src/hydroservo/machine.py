@@ -9,8 +9,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_serializer, model_validator
 
-from . import files, physical
-from .errors import InputError
+from hydroservo import files, physical
+from hydroservo.errors import InputError
 
 __all__ = [
     "AxisMachine",
@@ -386,6 +386,6 @@ def write_machine(machine: Machine, path: str | Path) -> Path:
             data[axis] = own
     if machine.geometric_errors.active:
         data["geometric_errors"] = machine.geometric_errors.model_dump(exclude_unset=True)
-    from .files import write_text
+    from hydroservo.files import write_text
 
     return write_text(path, tomli_w.dumps(data))

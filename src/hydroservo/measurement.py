@@ -33,12 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from . import files
-from .command import CommandTable
-from .data_files import check_data_file_size
-from .errors import InputError, Notice
-from .quantisation import Resolution, detect_resolution
-from .spikes import isolated_spikes
+from hydroservo import files
+from hydroservo.command import CommandTable
+from hydroservo.data_files import check_data_file_size
+from hydroservo.errors import InputError, Notice
+from hydroservo.quantisation import Resolution, detect_resolution
+from hydroservo.spikes import isolated_spikes
 
 __all__ = [
     "Measurement",
@@ -383,7 +383,7 @@ def _measurement(path, columns, values, lines, header_line) -> Measurement:
             f"{path}: line {lines[k]}: time {t[k]:g} s does not increase "
             f"(previous row {t[k - 1]:g} s)"
         )
-    from .contour import MAX_COORDINATE
+    from hydroservo.contour import MAX_COORDINATE
 
     notes = []
     xc, yc = col("xc"), col("yc")
@@ -487,7 +487,7 @@ def _constant(path, name: str, value: float, command, lines, notes: list[str]) -
 def _without_spikes(path, name: str, t, v, lines, resolution: Resolution, notes: list[str]):
     """The signal with its isolated spikes (:mod:`hydroservo.spikes`) left out (NaN),
     with a notice; more than ``MAX_OUTLIER_FRACTION`` of them refuses the file."""
-    from .spikes import SIGMAS
+    from hydroservo.spikes import SIGMAS
 
     finite = np.isfinite(v)
     count = int(finite.sum())

@@ -16,16 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from . import files, limits, options
-from .batch import BatchRunner, probe_scheduler
-from .design import Design, as_design
-from .errors import InputError, WorkersLost
-from .evaluate import DEFAULT_DT, Simulation
-from .files import json_ready
-from .progress import ProgressCallback, Reporter
-from .runfolder import MARKER, JsonLines, RunFolder
-from .timestep import TimeStepCheck
-from .uncertainty import Uncertainty, load_uncertainty, sample_machines
+from hydroservo import files, limits, options
+from hydroservo.batch import BatchRunner, probe_scheduler
+from hydroservo.design import Design, as_design
+from hydroservo.errors import InputError, WorkersLost
+from hydroservo.evaluate import DEFAULT_DT, Simulation
+from hydroservo.files import json_ready
+from hydroservo.progress import ProgressCallback, Reporter
+from hydroservo.runfolder import MARKER, JsonLines, RunFolder
+from hydroservo.timestep import TimeStepCheck
+from hydroservo.uncertainty import Uncertainty, load_uncertainty, sample_machines
 
 __all__ = [
     "SAMPLES_FILE",
@@ -228,7 +228,7 @@ class MonteCarloResult:
         -------
         hydroservo.plots.Drawn
         """
-        from .plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         fig, (ax_index, ax_peaks) = figure_and_axes(ax, (1, 2), (11, 4))
         done = [r for r in self.results if scored(r)]
@@ -477,7 +477,7 @@ def montecarlo(
         stats["variance_ranking"] = variance_ranking(values, results)
         dt_check = None
         if simulation.dt != DEFAULT_DT:  # the design on the nominal machine, at dt/4
-            from .timestep import check_time_step
+            from hydroservo.timestep import check_time_step
 
             dt_check = check_time_step(design, simulation)
         setup = {

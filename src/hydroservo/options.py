@@ -20,8 +20,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from .errors import InputError
-from .files import shown
+from hydroservo.errors import InputError
+from hydroservo.files import shown
 
 __all__ = [
     "CONNECT_TIMEOUT",

@@ -24,8 +24,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import kernel
-from .oscillation import Oscillation
+from hydroservo import kernel
+from hydroservo.oscillation import Oscillation
 
 __all__ = ["Outcome", "first_flag", "flagged", "run_outcome", "COMPLETED", "NEVER_PASSED"]
 

@@ -14,9 +14,9 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from .contour import PeakWindow
-from .path_error import REACH_MIN, nearest_point
-from .typed_arrays import inputs
+from hydroservo.contour import PeakWindow
+from hydroservo.path_error import REACH_MIN, nearest_point
+from hydroservo.typed_arrays import inputs
 
 __all__ = ["window_peaks", "window_peaks_reference", "held_span"]
 

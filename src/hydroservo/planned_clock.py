@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .command import CommandTable
-from .contour import Contour
-from .path_error import path_errors
-from .planner import PlannedCommand
+from hydroservo.command import CommandTable
+from hydroservo.contour import Contour
+from hydroservo.path_error import path_errors
+from hydroservo.planner import PlannedCommand
 
 __all__ = ["planned_timing"]
 

@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from . import limits as run_limits
-from .command import CommandTable
-from .contour import Arc, Contour, Line, build_contour
-from .errors import InputError, Notice
+from hydroservo import limits as run_limits
+from hydroservo.command import CommandTable
+from hydroservo.contour import Arc, Contour, Line, build_contour
+from hydroservo.errors import InputError, Notice
 
 __all__ = [
     "MOTION_LIMIT_BOUNDS",
@@ -150,7 +150,7 @@ class MotionLimits:
     def to_dict(self) -> dict[str, Any]:
         """The limits as plain numbers (inf as None)."""
 
-        from .files import json_ready
+        from hydroservo.files import json_ready
 
         return {
             "max_velocity_in_per_s": [json_ready(float(v)) for v in self.velocity],
@@ -570,7 +570,7 @@ class PlannedCommand:
         -------
         plots.Drawn
         """
-        from .plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         fig, (axes,) = figure_and_axes(ax, (1, 1), (8, 3.5))
         speed = np.hypot(np.diff(self.xc), np.diff(self.yc)) / self.spacing

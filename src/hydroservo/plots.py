@@ -78,7 +78,7 @@ def finish(fig, axes, artists, path=None, own: bool = True) -> Drawn:
     if own:
         fig.tight_layout()
     if path is not None:
-        from .files import written
+        from hydroservo.files import written
 
         with written(path) as staged:
             fig.savefig(staged, dpi=110)

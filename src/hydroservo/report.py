@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .design import DESIGN_KEYS
+from hydroservo.design import DESIGN_KEYS
 
 __all__ = ["study_report", "write_report"]
 
@@ -34,7 +34,7 @@ def _margin_rows(name: str, m: dict) -> list[str]:
 
 def write_report(study, path: str | Path) -> None:
     """Write ``report.md`` for a :class:`hydroservo.study.StudyResult`."""
-    from .files import write_text
+    from hydroservo.files import write_text
 
     write_text(path, study_report(study))
 

@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from . import limits
-from .design import Design, as_design
-from .errors import InputError
-from .files import json_ready
-from .machine import AxisMachine, Machine, load_machine
+from hydroservo import limits
+from hydroservo.design import Design, as_design
+from hydroservo.errors import InputError
+from hydroservo.files import json_ready
+from hydroservo.machine import AxisMachine, Machine, load_machine
 
 __all__ = [
     "RESPONSE_KINDS",
@@ -90,7 +90,7 @@ def _amplitude(value: float, name: str, largest: float) -> float:
 def settling_time(axis: AxisMachine, design: Design) -> float:
     """Time for the linear axis's transients to settle, s: ``SETTLING_TIME_CONSTANTS``
     time constants of its slowest closed-loop pole (inf if a pole is not stable)."""
-    from .linear import axis_state_space
+    from hydroservo.linear import axis_state_space
 
     rates = -np.linalg.eigvals(axis_state_space(axis, design)[0]).real
     if np.any(rates <= 0):
@@ -118,11 +118,11 @@ def _simulate(
     through the linear model of its linear limit, sampled every dt up to t_end."""
     from scipy import signal
 
-    from . import kernel
-    from .command import CommandTable
-    from .contour import Contour, Line
-    from .evaluate import Simulation
-    from .linear import axis_state_space
+    from hydroservo import kernel
+    from hydroservo.command import CommandTable
+    from hydroservo.contour import Contour, Line
+    from hydroservo.evaluate import Simulation
+    from hydroservo.linear import axis_state_space
 
     a = _axis_index(axis)
     hold = np.zeros_like(x_rows)
@@ -304,7 +304,7 @@ class TimeResponse:
         -------
         hydroservo.plots.Drawn
         """
-        from .plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         fig, (top, bottom) = figure_and_axes(ax, (2, 1), (8, 6), sharex=True)
         mil = 1e3
@@ -379,7 +379,7 @@ def _on_grid(t: float, dt: float) -> float:
 def _resolve(design, machine, axis: str, dt: float | None) -> tuple[Design, Machine, int, float]:
     """The design and machine loaded, the axis's index and the time step (default the
     simulation's converged ``DEFAULT_DT``), each checked."""
-    from .evaluate import DEFAULT_DT
+    from hydroservo.evaluate import DEFAULT_DT
 
     design = as_design(design)
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
@@ -440,7 +440,7 @@ def step_response(
 
 
 def _feed_of(contour) -> float:
-    from .loaders import load_contour
+    from hydroservo.loaders import load_contour
 
     contour = contour if hasattr(contour, "segments") else load_contour(contour or "paper")
     return contour.feed_in_per_s
@@ -472,7 +472,7 @@ def ramp_response(
     TimeResponse
         With ``steady_lag_linear`` = v/Kv of the linear position loop.
     """
-    from .stability import closed_loop_figures, loop_polynomials
+    from hydroservo.stability import closed_loop_figures, loop_polynomials
 
     design, machine, a, dt = _resolve(design, machine, axis, dt)
     speed = _feed_of(contour) if amplitude is None else amplitude
@@ -646,7 +646,7 @@ class FrequencyResponse:
         -------
         hydroservo.plots.Drawn
         """
-        from .plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         fig, (mag, phase) = figure_and_axes(ax, (2, 1), (8, 6), sharex=True)
         scale = 1 / (2 * math.pi) if hz else 1.0
@@ -683,7 +683,7 @@ class FrequencyResponse:
 
 def _linear_closed_loop(axis: AxisMachine, design: Design, omega) -> np.ndarray:
     """x/xc of the linear state-space model at the frequencies (rad/s)."""
-    from .linear import axis_state_space
+    from hydroservo.linear import axis_state_space
 
     A, B, C, D = axis_state_space(axis, design)
     eye = np.eye(A.shape[0])
@@ -693,7 +693,7 @@ def _linear_closed_loop(axis: AxisMachine, design: Design, omega) -> np.ndarray:
 def default_frequencies_hz(axis: AxisMachine, design: Design) -> np.ndarray:
     """``SWEEP_POINTS`` frequencies, Hz, log-spaced over ``SWEEP_SPAN`` times the linear
     position loop's closed-loop bandwidth (1 to 30 Hz if it has none)."""
-    from .stability import closed_loop_figures, loop_polynomials
+    from hydroservo.stability import closed_loop_figures, loop_polynomials
 
     figures = closed_loop_figures(*loop_polynomials(axis, design)[1])
     band = figures.bandwidth_hz if math.isfinite(figures.bandwidth) else 10.0

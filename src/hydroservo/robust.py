@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .batch import BatchRunner
-from .errors import InputError
-from .evaluate import Simulation
-from .machine import Machine
+from hydroservo.batch import BatchRunner
+from hydroservo.errors import InputError
+from hydroservo.evaluate import Simulation
+from hydroservo.machine import Machine
 
 __all__ = ["RobustResult", "RobustSimulation", "parse_statistic", "robust_statistic"]
 
@@ -152,8 +152,8 @@ class RobustSimulation:
         >>> with RobustSimulation.sampled(Simulation(), "spread.toml", 8) as sim:   # doctest: +SKIP
         ...     result = optimize("B", simulation=sim)
         """
-        from . import options
-        from .uncertainty import Uncertainty, load_uncertainty, sample_machines
+        from hydroservo import options
+        from hydroservo.uncertainty import Uncertainty, load_uncertainty, sample_machines
 
         options.count(samples, "robust_samples", 1, options.MAX_ROBUST_SAMPLES)
         parse_statistic(statistic, "statistic", samples)

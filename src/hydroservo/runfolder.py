@@ -33,8 +33,8 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any, Self
 
-from . import files, options
-from .errors import InputError, Notice
+from hydroservo import files, options
+from hydroservo.errors import InputError, Notice
 
 __all__ = [
     "MARKER",

@@ -26,8 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .index import integrate_index_compiled
-from .path_error import path_errors_compiled
+from hydroservo.index import integrate_index_compiled
+from hydroservo.path_error import path_errors_compiled
 
 __all__ = ["finish_time", "goal_maxima", "locate", "score_run"]
 

@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from . import options
-from .design import DESIGN_KEYS, Design, as_design
-from .evaluate import DEFAULT_DT, Simulation
-from .files import json_ready
-from .machine import MACHINE_KEYS
-from .progress import ProgressCallback, Reporter
-from .timestep import TimeStepCheck, check_time_step
+from hydroservo import options
+from hydroservo.design import DESIGN_KEYS, Design, as_design
+from hydroservo.evaluate import DEFAULT_DT, Simulation
+from hydroservo.files import json_ready
+from hydroservo.machine import MACHINE_KEYS
+from hydroservo.progress import ProgressCallback, Reporter
+from hydroservo.timestep import TimeStepCheck, check_time_step
 
 __all__ = ["SensitivityResult", "sensitivity", "STEP"]
 
@@ -108,7 +108,7 @@ class SensitivityResult:
         -------
         hydroservo.plots.Drawn
         """
-        from .plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         rows = [r for r in self.rows if r["values"][0]][:top][::-1]
         fig, (axes,) = figure_and_axes(ax, (1, 1), (7, 0.35 * len(rows) + 1.5))
@@ -124,7 +124,7 @@ class SensitivityResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """Write sensitivity.json and tornado.png into ``folder`` (created)."""
-        from .files import outputs, write_text
+        from hydroservo.files import outputs, write_text
 
         folder = Path(folder)
         written = [folder / RESULT_FILE, folder / "tornado.png"]
@@ -175,7 +175,7 @@ def sensitivity(
     design = as_design(design)
     options.positive(step, "step")
     if step >= 1:
-        from .errors import InputError
+        from hydroservo.errors import InputError
 
         raise InputError(f"step: must be below 1 (a relative step), got {step}")
     simulation = simulation or Simulation(machine, contour, index, dt)

@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from .design import DESIGN_KEYS, Design, as_design
-from .errors import InputError
-from .files import json_ready
-from .machine import AxisMachine, Machine, load_machine
+from hydroservo.design import DESIGN_KEYS, Design, as_design
+from hydroservo.errors import InputError
+from hydroservo.files import json_ready
+from hydroservo.machine import AxisMachine, Machine, load_machine
 
 __all__ = [
     "LoopMargins",
@@ -154,7 +154,7 @@ class StabilityRequirement:
     enabled: bool = True
 
     def __post_init__(self):
-        from . import options
+        from hydroservo import options
 
         options.non_negative(self.gain_margin_db, "gain_margin_db", options.MAX_GAIN_MARGIN_DB)
         options.non_negative(
@@ -634,8 +634,8 @@ NUMERICAL_ERRORS = (
 
 def _most_extreme(axis: AxisMachine, design: Design) -> str:
     """The machine or design value farthest (in decades) from the paper's, as ``KEY = v``."""
-    from .design import load_design
-    from .machine import MACHINE_KEYS, load_machine
+    from hydroservo.design import load_design
+    from hydroservo.machine import MACHINE_KEYS, load_machine
 
     paper, start = load_machine("paper").x, load_design("A")
     worst, text = -1.0, ""
@@ -785,7 +785,7 @@ class MarginsResult(Sequence):
     def feed_in_per_s(self) -> float:
         """The contour's feed, in/s: its fastest feed move (rapids excluded)."""
         if "feed" not in self._cache:
-            from .loaders import load_contour
+            from hydroservo.loaders import load_contour
 
             contour = self.contour
             if not hasattr(contour, "segments"):
@@ -1051,7 +1051,7 @@ def bode_plot(
     hydroservo.plots.Drawn
         Its ``artists`` are the response curves (not the margin marks).
     """
-    from .plots import figure_and_axes, finish
+    from hydroservo.plots import figure_and_axes, finish
 
     named = dict(design) if isinstance(design, dict) and not _is_design_mapping(design) else None
     designs = (

@@ -15,15 +15,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import options
-from .calibrate import CalibrationResult, load_peak_table
-from .design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
-from .evaluate import DEFAULT_DT, Evaluation, Simulation
-from .files import json_ready
-from .optimize import OptimizationResult, optimize
-from .progress import ProgressCallback
-from .runfolder import RunFolder, source_label
-from .stability import margins
+from hydroservo import options
+from hydroservo.calibrate import CalibrationResult, load_peak_table
+from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
+from hydroservo.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.files import json_ready
+from hydroservo.optimize import OptimizationResult, optimize
+from hydroservo.progress import ProgressCallback
+from hydroservo.runfolder import RunFolder, source_label
+from hydroservo.stability import margins
 
 __all__ = ["HISTORIES", "StudyResult", "peak_reduction", "reproduce", "study_folder"]
 
@@ -147,7 +147,7 @@ class StudyResult:
 
     def report(self) -> str:
         """The Markdown report (``report.md``)."""
-        from .report import study_report
+        from hydroservo.report import study_report
 
         return study_report(self)
 
@@ -168,7 +168,7 @@ class StudyResult:
         -------
         hydroservo.plots.Drawn
         """
-        from .plots import plot_evaluations
+        from hydroservo.plots import plot_evaluations
 
         runs = self._runs()
         labels = [f"start ({self.start_name}), I={runs[0].index:.4g}"]
@@ -204,14 +204,14 @@ class StudyResult:
         list of Path
             The files written.
         """
-        from .files import outputs
+        from hydroservo.files import outputs
 
         with outputs():  # all of them, or none
             return self._save(Path(folder))
 
     def _save(self, folder: Path) -> list[Path]:
-        from .design import write_design
-        from .files import write_text
+        from hydroservo.design import write_design
+        from hydroservo.files import write_text
 
         written = []
         if self.calibration is not None:
@@ -223,8 +223,8 @@ class StudyResult:
             )
             written.append(folder / "start.toml")
         if self.optimum is not None:
-            from .machine import load_machine
-            from .stability import bode_plot
+            from hydroservo.machine import load_machine
+            from hydroservo.stability import bode_plot
 
             write_design(
                 self.optimization.design,
@@ -291,7 +291,7 @@ def study_folder(
     RunFolder
         Call ``check(resume, history=HISTORIES)`` before anything runs.
     """
-    from .optimize import METHODS, MIN_EVALS
+    from hydroservo.optimize import METHODS, MIN_EVALS
 
     options.choice(method, "method", METHODS, "method")
     options.count(max_evals, "max_evals", MIN_EVALS, options.MAX_EVALS)
@@ -395,7 +395,7 @@ def reproduce(
     try:
         calibration = None
         if label == CALIBRATED:
-            from .calibrate import calibrate
+            from hydroservo.calibrate import calibrate
 
             calibration = calibrate(
                 "table1-initial",

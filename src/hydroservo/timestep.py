@@ -119,7 +119,7 @@ def check_time_step(design, simulation, command=None, coarse=None) -> TimeStepCh
     -------
     TimeStepCheck
     """
-    from .optimize import verify_time_step
+    from hydroservo.optimize import verify_time_step
 
     return TimeStepCheck.from_dict(
         verify_time_step(design, simulation, command=command, coarse=coarse)
@@ -158,8 +158,8 @@ def evaluate_checked(
     -------
     Evaluation, TimeStepCheck or None
     """
-    from .command import CommandTable, load_command
-    from .evaluate import DEFAULT_DT, Simulation, evaluate
+    from hydroservo.command import CommandTable, load_command
+    from hydroservo.evaluate import DEFAULT_DT, Simulation, evaluate
 
     if command is not None and not isinstance(command, CommandTable):
         command = load_command(command)

@@ -16,8 +16,8 @@ import math
 import re
 from pathlib import Path
 
-from . import files
-from .errors import InputError
+from hydroservo import files
+from hydroservo.errors import InputError
 
 __all__ = ["read_tool_table", "parse_tool_table"]
 

@@ -28,9 +28,9 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, model_validator
 
-from . import files
-from .errors import InputError
-from .machine import MACHINE_KEYS, AxisMachine, Machine, valid_range
+from hydroservo import files
+from hydroservo.errors import InputError
+from hydroservo.machine import MACHINE_KEYS, AxisMachine, Machine, valid_range
 
 __all__ = ["Distribution", "Uncertainty", "load_uncertainty", "sample_machines"]
 
@@ -183,7 +183,7 @@ class Uncertainty:
         Every draw is valid for a machine file (e.g. JL > 0, TF >= 0): draws outside the
         valid range are drawn again, like draws outside the bounds.
         """
-        from . import options
+        from hydroservo import options
 
         options.count(n, "samples", 1, options.MAX_SAMPLES * 32)  # spread picks of 32
         options.seed(seed, "seed")

@@ -25,7 +25,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import Notice
+from hydroservo.errors import Notice
 
 __all__ = ["ENVIRONMENT", "is_ours", "routed"]
 

@@ -34,13 +34,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..design import as_design
-from ..evaluate import DEFAULT_DT, Simulation
-from ..progress import ProgressCallback, Reporter
-from . import registry
-from .base import AnticipationMethod, MethodOutput, Reference, flow_limited_speed, settings_from
-from .result import AnticipationResult
-from .robustness import PERTURBATIONS, robustness
+from hydroservo.design import as_design
+from hydroservo.evaluate import DEFAULT_DT, Simulation
+from hydroservo.progress import ProgressCallback, Reporter
+from hydroservo.anticipate import registry
+from hydroservo.anticipate.base import AnticipationMethod, MethodOutput, Reference, flow_limited_speed, settings_from
+from hydroservo.anticipate.result import AnticipationResult
+from hydroservo.anticipate.robustness import PERTURBATIONS, robustness
 
 for _module in pkgutil.iter_modules(__path__):  # each method module registers itself
     importlib.import_module(f"{__name__}.{_module.name}")
@@ -65,8 +65,8 @@ HORIZON_AFTER_END = 0.05  # s of learning horizon beyond the contour's duration
 def _as_written(table):
     """The table exactly as ``CommandTable.write_csv`` writes it and ``load_command`` reads
     it back, so the numbers reported are those of the file."""
-    from ..command import load_command
-    from ..files import immediate
+    from hydroservo.command import load_command
+    from hydroservo.files import immediate
 
     with tempfile.TemporaryDirectory() as folder, immediate():  # a scratch file, no output
         path = Path(folder) / "command.csv"
@@ -141,7 +141,7 @@ def anticipate(
     after = sim.run(servo, table)
     simulated(after)
     report.stage_to("time-step check", 1)
-    from ..timestep import check_time_step
+    from hydroservo.timestep import check_time_step
 
     dt_check = check_time_step(servo, sim, command=table, coarse=after)
     report()

@@ -9,10 +9,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..command import CommandTable
-from ..design import Design
-from ..errors import InputError
-from ..evaluate import Evaluation, Simulation
+from hydroservo.command import CommandTable
+from hydroservo.design import Design
+from hydroservo.errors import InputError
+from hydroservo.evaluate import Evaluation, Simulation
 
 __all__ = ["AnticipationMethod", "MethodOutput", "Reference", "flow_limited_speed", "settings_from"]
 
@@ -71,7 +71,7 @@ def settings_from(method: AnticipationMethod, settings: Any = None, **options: A
     """The method's settings: ``settings`` (its settings object or a mapping) updated by
     keyword ``options``; an option the method does not take raises ``InputError`` naming
     the method that takes it."""
-    from . import registry
+    from hydroservo.anticipate import registry
 
     cls = method.settings_type
     known = {f.name for f in fields(cls)}

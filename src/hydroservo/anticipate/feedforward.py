@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import options
-from ..command import CommandTable
-from ..design import Design
-from ..errors import InputError, SearchFailed
-from . import registry
-from .base import MethodOutput, Reference
+from hydroservo import options
+from hydroservo.command import CommandTable
+from hydroservo.design import Design
+from hydroservo.errors import InputError, SearchFailed
+from hydroservo.anticipate import registry
+from hydroservo.anticipate.base import MethodOutput, Reference
 
 __all__ = [
     "feedforward_command",
@@ -83,7 +83,7 @@ def tune_jointly(
     SearchFailed
         No evaluated design met the stability requirement and the time-step check.
     """
-    from ..optimize import ParameterSpace, optimize
+    from hydroservo.optimize import ParameterSpace, optimize
 
     sim = ref.simulation
     space = ParameterSpace.around(design, extra={"Kff": (0.0, *KFF_BOUNDS)})

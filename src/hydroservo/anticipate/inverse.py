@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..design import Design
-from ..linear import axis_state_space
-from ..machine import AxisMachine
+from hydroservo.design import Design
+from hydroservo.linear import axis_state_space
+from hydroservo.machine import AxisMachine
 
 __all__ = ["closed_loop_response", "inverse_filter", "apply_filter"]
 

@@ -18,13 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import options
-from ..design import Design
-from ..errors import InputError
-from ..evaluate import Evaluation
-from . import registry
-from .base import MethodOutput, Reference, flow_limited_speed
-from .inverse import apply_filter, inverse_filter
+from hydroservo import options
+from hydroservo.design import Design
+from hydroservo.errors import InputError
+from hydroservo.evaluate import Evaluation
+from hydroservo.anticipate import registry
+from hydroservo.anticipate.base import MethodOutput, Reference, flow_limited_speed
+from hydroservo.anticipate.inverse import apply_filter, inverse_filter
 
 __all__ = ["learn", "Learning", "LearningSettings"]
 

@@ -39,17 +39,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
-from .. import limits, options
-from ..command import CommandTable
-from ..design import Design
-from ..errors import InputError
-from ..evaluate import Evaluation, Simulation
-from . import registry
-from .base import MethodOutput, Reference, flow_limited_speed
-from .learning import learn
-from .panels import PanelJacobian
-from .residuals import HINGE_ROW, ROWS, SampleResiduals
-from .rollout import Rollout, Samples
+from hydroservo import limits, options
+from hydroservo.command import CommandTable
+from hydroservo.design import Design
+from hydroservo.errors import InputError
+from hydroservo.evaluate import Evaluation, Simulation
+from hydroservo.anticipate import registry
+from hydroservo.anticipate.base import MethodOutput, Reference, flow_limited_speed
+from hydroservo.anticipate.learning import learn
+from hydroservo.anticipate.panels import PanelJacobian
+from hydroservo.anticipate.residuals import HINGE_ROW, ROWS, SampleResiduals
+from hydroservo.anticipate.rollout import Rollout, Samples
 
 __all__ = ["Optimal", "OptimalSettings", "optimize_command"]
 
@@ -202,7 +202,7 @@ class OptimalSettings:
             raise InputError(f"start: 'learning' or 'reference', got {self.start!r}")
         if not isinstance(self.uncertainty, str):
             raise InputError(f"uncertainty: a file or shipped name, got {self.uncertainty!r}")
-        from ..uncertainty import load_uncertainty
+        from hydroservo.uncertainty import load_uncertainty
 
         load_uncertainty(self.uncertainty)  # a bad file is refused before anything runs
 
@@ -226,7 +226,7 @@ registry.register(Optimal())
 def _sampled_machines(simulation: Simulation, settings: OptimalSettings) -> list:
     if settings.robust_machines == 0:
         return []
-    from ..uncertainty import load_uncertainty, sample_machines
+    from hydroservo.uncertainty import load_uncertainty, sample_machines
 
     spread = load_uncertainty(settings.uncertainty)
     n = settings.robust_machines

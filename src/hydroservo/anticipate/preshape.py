@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import options
-from ..design import Design
-from ..errors import InputError
-from . import registry
-from .base import MethodOutput, Reference, flow_limited_speed
-from .inverse import inverse_filter
+from hydroservo import options
+from hydroservo.design import Design
+from hydroservo.errors import InputError
+from hydroservo.anticipate import registry
+from hydroservo.anticipate.base import MethodOutput, Reference, flow_limited_speed
+from hydroservo.anticipate.inverse import inverse_filter
 
 __all__ = ["preshape_command", "preshape", "Preshape", "PreshapeSettings"]
 

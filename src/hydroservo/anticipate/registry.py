@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..errors import InputError
-from .base import AnticipationMethod
+from hydroservo.errors import InputError
+from hydroservo.anticipate.base import AnticipationMethod
 
 __all__ = ["register", "get", "methods", "unregister"]
 

@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..evaluate import Simulation
-from ..typed_arrays import inputs
+from hydroservo.evaluate import Simulation
+from hydroservo.typed_arrays import inputs
 
 __all__ = ["HINGE_ROW", "ROWS", "SampleResiduals", "interval_peaks"]
 

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from ..command import CommandTable, load_command
-from ..design import Design
-from ..files import json_ready
-from ..timestep import TimeStepCheck
+from hydroservo.command import CommandTable, load_command
+from hydroservo.design import Design
+from hydroservo.files import json_ready
+from hydroservo.timestep import TimeStepCheck
 
 __all__ = ["AnticipationResult", "COMMAND_FILE", "RESULT_FILE"]
 
@@ -118,7 +118,7 @@ class AnticipationResult:
 
     def robustness_markdown(self) -> str:
         """The robustness table as Markdown (``robustness.md``)."""
-        from .robustness import robustness_markdown
+        from hydroservo.anticipate.robustness import robustness_markdown
 
         return robustness_markdown(
             list(self.robustness or ()),
@@ -195,7 +195,7 @@ class AnticipationResult:
                 "this result has no traces to draw (loaded from JSON): run "
                 "hydroservo.evaluate on its command to draw it"
             )
-        from ..plots import plot_evaluations
+        from hydroservo.plots import plot_evaluations
 
         return plot_evaluations(
             [self.before, self.after],
@@ -214,8 +214,8 @@ class AnticipationResult:
         planned one on a machine with motion limits), per axis, in mils."""
         if self.contour is None:
             raise ValueError("this result has no contour to draw against (loaded from JSON)")
-        from ..command import CommandTable
-        from ..plots import plot_command_change
+        from hydroservo.command import CommandTable
+        from hydroservo.plots import plot_command_change
 
         before = self.before
         if before is not None and before.segment_times is not None and len(before.trace):
@@ -244,13 +244,13 @@ class AnticipationResult:
         list of Path
             The files written.
         """
-        from ..files import outputs
+        from hydroservo.files import outputs
 
         with outputs():  # all of them, or none
             return self._save(Path(folder))
 
     def _save(self, folder: Path) -> list[Path]:
-        from ..files import write_text
+        from hydroservo.files import write_text
 
         written = [folder / COMMAND_FILE, folder / RESULT_FILE]
         self.command.write_csv(written[0])
@@ -265,7 +265,7 @@ class AnticipationResult:
             written.append(folder / "robustness.md")
             write_text(written[-1], self.robustness_markdown())
         if self.design != self.start_design:
-            from ..design import write_design
+            from hydroservo.design import write_design
 
             written.append(folder / "design.toml")
             gain = self.details.get("Kff")

@@ -16,10 +16,10 @@ from itertools import pairwise
 
 import numpy as np
 
-from .. import options
-from ..design import Design
-from . import registry
-from .base import MethodOutput, Reference
+from hydroservo import options
+from hydroservo.design import Design
+from hydroservo.anticipate import registry
+from hydroservo.anticipate.base import MethodOutput, Reference
 
 __all__ = ["reversals", "reversal_command", "tune_reversal", "Reversal", "ReversalSettings"]
 

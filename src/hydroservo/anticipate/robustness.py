@@ -7,9 +7,9 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from ..command import CommandTable
-from ..design import Design
-from ..evaluate import Simulation
+from hydroservo.command import CommandTable
+from hydroservo.design import Design
+from hydroservo.evaluate import Simulation
 
 __all__ = ["MIN_CUT_PERCENT", "PERTURBATIONS", "robustness", "robustness_markdown"]
 

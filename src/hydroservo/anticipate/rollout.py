@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernel
-from ..command import CommandTable
-from ..design import Design
-from ..evaluate import MAX_DEVIATION, Simulation, path_history_steps
-from ..linear import fastest_rate
+from hydroservo import kernel
+from hydroservo.command import CommandTable
+from hydroservo.design import Design
+from hydroservo.evaluate import MAX_DEVIATION, Simulation, path_history_steps
+from hydroservo.linear import fastest_rate
 
 __all__ = ["Rollout", "Samples"]
 

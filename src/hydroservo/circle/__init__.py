@@ -9,9 +9,9 @@ squareness, scale mismatch, cyclic error, servo mismatch) and what the data reso
 (:mod:`.resolution`). docs/model.md section 10 has the equations.
 """
 
-from .command import circle_contour, parse_circle_spec
-from .result import CircularTestResult, measured_circular_test, simulate_circular_test
-from .runs import CircleRun
+from hydroservo.circle.command import circle_contour, parse_circle_spec
+from hydroservo.circle.result import CircularTestResult, measured_circular_test, simulate_circular_test
+from hydroservo.circle.runs import CircleRun
 
 __all__ = [
     "CircleRun",

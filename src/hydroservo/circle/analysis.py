@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from . import figures
-from .diagnostics import diagnose
-from .resolution import data_resolution
-from .reversals import REVERSAL_METHOD
-from .runs import CircleRun
+from hydroservo.circle import figures
+from hydroservo.circle.diagnostics import diagnose
+from hydroservo.circle.resolution import data_resolution
+from hydroservo.circle.reversals import REVERSAL_METHOD
+from hydroservo.circle.runs import CircleRun
 
 __all__ = ["analyse_runs"]
 

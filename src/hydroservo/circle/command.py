@@ -13,8 +13,8 @@ import re
 
 import numpy as np
 
-from ..contour import Arc, Contour
-from ..errors import InputError
+from hydroservo.contour import Arc, Contour
+from hydroservo.errors import InputError
 
 __all__ = [
     "DIRECTIONS",

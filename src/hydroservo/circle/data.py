@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import files
-from ..data_files import check_data_file_size
-from ..errors import InputError
-from .command import MM_PER_IN
-from .resolution import decimal_quantum
-from .runs import COVERAGE_FLOOR, COVERAGE_STEPS, CircleRun
+from hydroservo import files
+from hydroservo.data_files import check_data_file_size
+from hydroservo.errors import InputError
+from hydroservo.circle.command import MM_PER_IN
+from hydroservo.circle.resolution import decimal_quantum
+from hydroservo.circle.runs import COVERAGE_FLOOR, COVERAGE_STEPS, CircleRun
 
 __all__ = ["read_circle_data"]
 

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .reversals import SPIKE_SEARCH_DEG, spike_zones
-from .runs import GRID_STEP_DEG, CircleRun
+from hydroservo.circle.reversals import SPIKE_SEARCH_DEG, spike_zones
+from hydroservo.circle.runs import GRID_STEP_DEG, CircleRun
 
 __all__ = ["CYCLIC_SAMPLES", "Diagnosis", "diagnose", "PITCH_SCAN", "shortest_pitch"]
 

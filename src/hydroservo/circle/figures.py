@@ -9,8 +9,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .reversals import REVERSAL_ANGLES_DEG, reversal_spikes
-from .runs import GRID_STEP_DEG, CircleRun
+from hydroservo.circle.reversals import REVERSAL_ANGLES_DEG, reversal_spikes
+from hydroservo.circle.runs import GRID_STEP_DEG, CircleRun
 
 __all__ = [
     "least_squares_circle",

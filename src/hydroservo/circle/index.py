@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
-from .command import on_segments
-from .figures import least_squares_circle
+from hydroservo.errors import InputError
+from hydroservo.circle.command import on_segments
+from hydroservo.circle.figures import least_squares_circle
 
 __all__ = ["data_arcs", "check_contour", "circular_deviation_index"]
 

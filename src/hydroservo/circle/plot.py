@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plots import figure_and_axes, finish
-from .figures import least_squares_circle
-from .resolution import figure_text
+from hydroservo.plots import figure_and_axes, finish
+from hydroservo.circle.figures import least_squares_circle
+from hydroservo.circle.resolution import figure_text
 
 __all__ = ["plot_circular_test", "nice_step"]
 

@@ -21,9 +21,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .diagnostics import PITCH_SCAN, shortest_pitch
-from .reversals import RESOLVED_SAMPLES
-from .runs import GRID_STEP_DEG, ROUND_OFF, CircleRun
+from hydroservo.circle.diagnostics import PITCH_SCAN, shortest_pitch
+from hydroservo.circle.reversals import RESOLVED_SAMPLES
+from hydroservo.circle.runs import GRID_STEP_DEG, ROUND_OFF, CircleRun
 
 __all__ = ["decimal_quantum", "data_resolution", "figure_text"]
 

@@ -9,11 +9,11 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, Notice
-from ..files import json_ready
-from .analysis import analyse_runs
-from .command import DIRECTIONS, circle_contour, on_segments
-from .runs import CircleRun
+from hydroservo.errors import InputError, Notice
+from hydroservo.files import json_ready
+from hydroservo.circle.analysis import analyse_runs
+from hydroservo.circle.command import DIRECTIONS, circle_contour, on_segments
+from hydroservo.circle.runs import CircleRun
 
 __all__ = ["CircularTestResult", "simulate_circular_test", "measured_circular_test"]
 
@@ -107,7 +107,7 @@ class CircularTestResult:
     def plot(self, path: str | Path | None = None, *, scale_um: float | None = None, ax=None):
         """The polar plot (magnified radial deviation, nominal and least-squares circles,
         spikes annotated) and the deviation against angle; see :mod:`.plot`."""
-        from .plot import plot_circular_test
+        from hydroservo.circle.plot import plot_circular_test
 
         return plot_circular_test(self, path, scale_um=scale_um, ax=ax)
 
@@ -125,7 +125,7 @@ def _directions(directions: Sequence[str] | str) -> tuple[str, ...]:
 def _simulation(machine, radius_in: float, feed_in_per_min: float, direction: str, dt: float):
     """The simulation of one direction's circle (kept: building it is a third of a run's
     time, and a tuner asks for the same circle on each slider move)."""
-    from ..evaluate import Simulation
+    from hydroservo.evaluate import Simulation
 
     contour = circle_contour(radius_in, feed_in_per_min, direction)
     with warnings.catch_warnings():
@@ -166,9 +166,9 @@ def simulate_circular_test(
     -------
     CircularTestResult
     """
-    from ..design import as_design
-    from ..evaluate import DEFAULT_DT
-    from ..machine import Machine, load_machine
+    from hydroservo.design import as_design
+    from hydroservo.evaluate import DEFAULT_DT
+    from hydroservo.machine import Machine, load_machine
 
     chosen = _directions(directions)
     label = name or (str(design) if isinstance(design, (str, Path)) else "given")
@@ -238,7 +238,7 @@ def measured_circular_test(
     pitch_in : (float or None, float or None)
         The lead-screw pitches, in, if known (else scanned).
     """
-    from .data import read_circle_data
+    from hydroservo.circle.data import read_circle_data
 
     circle_contour(radius_in, feed_in_per_min, "ccw")  # validates R and F
     if not 1 <= len(paths) <= 2:

@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from .runs import GRID_STEP_DEG, CircleRun
+from hydroservo.circle.runs import GRID_STEP_DEG, CircleRun
 
 __all__ = [
     "REVERSAL_ANGLES_DEG",

@@ -9,7 +9,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import InputError
+from hydroservo.errors import InputError
 
 __all__ = ["CircleRun", "COVERAGE_FLOOR", "COVERAGE_STEPS", "GRID_STEP_DEG", "ROUND_OFF"]
 

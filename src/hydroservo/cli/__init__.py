@@ -12,25 +12,9 @@ from contextlib import contextmanager
 
 import typer
 
-from ..errors import InputError, SearchFailed, WorkersLost
-from . import (  # noqa: F401  (each module registers its command)
-    anticipate,
-    calibrate,
-    circle,
-    compare,
-    evaluate,
-    experiment,
-    identify,
-    margins,
-    montecarlo,
-    optimize,
-    plan,
-    reproduce,
-    response,
-    sensitivity,
-    tune,
-)
-from .common import app
+from hydroservo.errors import InputError, SearchFailed, WorkersLost
+from hydroservo.cli import anticipate, calibrate, circle, compare, evaluate, experiment, identify, margins, montecarlo, optimize, plan, reproduce, response, sensitivity, tune
+from hydroservo.cli.common import app
 
 
 def report_error(message: str) -> None:
@@ -47,7 +31,7 @@ def printed_notices():
     other warnings as ``warning: MESSAGE``, each once; numerical warnings of numpy,
     scipy, control, numba... are not shown (``HYDROSERVO_WARNINGS=show`` shows them as
     ``warning:`` lines, ``=error`` makes them errors)."""
-    from ..warning_lines import routed
+    from hydroservo.warning_lines import routed
 
     with routed():
         yield
@@ -81,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click
 
-    from ..files import outputs
+    from hydroservo.files import outputs
 
     try:
         # every file the command writes is put in place when it succeeds, none if it fails

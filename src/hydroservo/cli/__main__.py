@@ -1,5 +1,5 @@
 """``python -m hydroservo.cli``."""
 
-from . import main
+from hydroservo.cli import main
 
 main()

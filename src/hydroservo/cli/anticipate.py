@@ -9,30 +9,9 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from .. import options
-from ..files import json_ready
-from .common import (
-    FLAG,
-    ContourOption,
-    DesignOption,
-    IndexOption,
-    MachineOption,
-    MaxTimeOption,
-    ProgressBar,
-    SetOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _fmt,
-    _ratio_words,
-    app,
-    console,
-    contour_from_options,
-    design_from_options,
-    given_options,
-    max_time_option,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.files import json_ready
+from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _fmt, _ratio_words, app, console, contour_from_options, design_from_options, given_options, max_time_option, print_json, time_step_option
 
 
 @app.command()
@@ -106,12 +85,12 @@ def anticipate(
 ):
     """Pre-compensate the command (anticipation) so the tool follows the contour closer."""
     max_time_option(max_time)
-    from ..anticipate import anticipate as run_anticipate
-    from ..anticipate import registry
-    from ..anticipate.base import settings_from
-    from ..anticipate.robustness import MIN_CUT_PERCENT
-    from ..errors import InputError
-    from ..runfolder import claimed
+    from hydroservo.anticipate import anticipate as run_anticipate
+    from hydroservo.anticipate import registry
+    from hydroservo.anticipate.base import settings_from
+    from hydroservo.anticipate.robustness import MIN_CUT_PERCENT
+    from hydroservo.errors import InputError
+    from hydroservo.runfolder import claimed
 
     options.choice(method, "--method", tuple(registry.methods()), "method")
     given = given_options(ctx)

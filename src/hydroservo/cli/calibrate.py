@@ -7,27 +7,9 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from .. import options
-from ..errors import InputError
-from .common import (
-    FLAG,
-    ContourOption,
-    IndexOption,
-    MachineOption,
-    MaxTimeOption,
-    ProgressBar,
-    SetOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _stability_option,
-    app,
-    console,
-    contour_from_options,
-    design_from_options,
-    max_time_option,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.errors import InputError
+from hydroservo.cli.common import FLAG, ContourOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _stability_option, app, console, contour_from_options, design_from_options, max_time_option, print_json, time_step_option
 
 
 @app.command()
@@ -75,8 +57,8 @@ def calibrate(
 ):
     """Fit the five parameters so the six error peaks match a peak table (Table 1)."""
     max_time_option(max_time)
-    from ..calibrate import calibrate as run_calibrate
-    from ..optimize import METHODS, MIN_EVALS
+    from hydroservo.calibrate import calibrate as run_calibrate
+    from hydroservo.optimize import METHODS, MIN_EVALS
 
     options.choice(method, "--method", METHODS, "method")
     options.count(max_evals, "--max-evals", MIN_EVALS, options.MAX_EVALS)

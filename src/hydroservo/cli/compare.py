@@ -9,21 +9,8 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from .. import options
-from .common import (
-    FLAG,
-    ContourOption,
-    DesignOption,
-    MachineOption,
-    MaxTimeOption,
-    SetOption,
-    app,
-    console,
-    design_from_options,
-    err_console,
-    max_time_option,
-    print_json,
-)
+from hydroservo import options
+from hydroservo.cli.common import FLAG, ContourOption, DesignOption, MachineOption, MaxTimeOption, SetOption, app, console, design_from_options, err_console, max_time_option, print_json
 
 
 @app.command()
@@ -50,10 +37,10 @@ def compare(
     """Design with none, optimal and learning commands, each compensation tuned, and all
     compensations: index and largest |e_p| on the nominal and the perturbed machines."""
     max_time_option(max_time)
-    from ..comparison import compare as run_comparison
-    from ..evaluate import Simulation
-    from ..optimize import MIN_EVALS
-    from ..runfolder import claimed
+    from hydroservo.comparison import compare as run_comparison
+    from hydroservo.evaluate import Simulation
+    from hydroservo.optimize import MIN_EVALS
+    from hydroservo.runfolder import claimed
 
     options.count(evals, "--evals", MIN_EVALS, options.MAX_EVALS)
     options.seed(seed, "--seed")

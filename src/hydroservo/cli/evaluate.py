@@ -8,29 +8,10 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from .. import options
-from ..errors import InputError
-from ..files import json_ready
-from .common import (
-    FLAG,
-    ContourOption,
-    DesignOption,
-    IndexOption,
-    MachineOption,
-    MaxTimeOption,
-    SetOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _fmt,
-    app,
-    console,
-    contour_from_options,
-    design_from_options,
-    image_option,
-    max_time_option,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.errors import InputError
+from hydroservo.files import json_ready
+from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, SetOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, design_from_options, image_option, max_time_option, print_json, time_step_option
 
 
 def print_evaluation(ev) -> None:
@@ -97,7 +78,7 @@ def evaluate(
     max_time_option(max_time)
     import sys
 
-    from ..timestep import evaluate_checked
+    from hydroservo.timestep import evaluate_checked
 
     time_step_option(dt)
     if trace is not None:
@@ -126,7 +107,7 @@ def evaluate(
         states=trace_states,
     )
     if plot is not None:
-        from ..plots import auto_magnification
+        from hydroservo.plots import auto_magnification
 
         magnification = magnification or auto_magnification([ev])
         ev.plot(plot, magnification=magnification)

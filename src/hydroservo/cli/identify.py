@@ -7,19 +7,9 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from .. import options
-from ..errors import InputError
-from .common import (
-    FLAG,
-    MachineOption,
-    MaxTimeOption,
-    _fmt,
-    app,
-    console,
-    max_time_option,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.errors import InputError
+from hydroservo.cli.common import FLAG, MachineOption, MaxTimeOption, _fmt, app, console, max_time_option, print_json, time_step_option
 
 
 def split_data(item: str, option: str) -> tuple[Path, str | None]:
@@ -34,7 +24,7 @@ def split_data(item: str, option: str) -> tuple[Path, str | None]:
 
 def parse_noise(items: list[str] | None) -> dict[str, float]:
     """``["x=2e-6", ...]`` -> ``{"x": 2e-6}`` (a signal's noise level, its unit)."""
-    from ..measurement import SIGNALS
+    from hydroservo.measurement import SIGNALS
 
     noise = {}
     for item in items or []:
@@ -148,11 +138,11 @@ def identify(
 ):
     """Fit machine parameters to measured traces, with 95 % intervals and validation."""
     max_time_option(max_time)
-    from ..design import as_design
-    from ..identify import identify as run_identify
-    from ..identify.parameters import parse_bounds
-    from ..measurement import load_measurement
-    from ..runfolder import claimed
+    from hydroservo.design import as_design
+    from hydroservo.identify import identify as run_identify
+    from hydroservo.identify.parameters import parse_bounds
+    from hydroservo.measurement import load_measurement
+    from hydroservo.runfolder import claimed
 
     step = time_step_option(dt)
     if units is not None:

@@ -9,19 +9,8 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from ..errors import InputError
-from .common import (
-    FLAG,
-    DesignOption,
-    MachineOption,
-    SetOption,
-    _fmt,
-    app,
-    console,
-    design_from_options,
-    image_option,
-    print_json,
-)
+from hydroservo.errors import InputError
+from hydroservo.cli.common import FLAG, DesignOption, MachineOption, SetOption, _fmt, app, console, design_from_options, image_option, print_json
 
 LOOPS = ("velocity", "position")
 
@@ -55,9 +44,9 @@ def margins(
 ):
     """Gain and phase margins, crossovers, closed-loop poles, bandwidth, Kv, following
     error, resonance peaks and disk margins of the linearised loops."""
-    from ..loaders import load_contour
-    from ..stability import margins as loop_margins
-    from .common import _stability_option
+    from hydroservo.loaders import load_contour
+    from hydroservo.stability import margins as loop_margins
+    from hydroservo.cli.common import _stability_option
 
     image_option(bode, "--bode")
     requirement = _stability_option(False, gm_min, pm_min)

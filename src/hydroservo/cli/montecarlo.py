@@ -8,28 +8,9 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from .. import options
-from ..files import json_ready
-from .common import (
-    FLAG,
-    ContourOption,
-    DesignOption,
-    IndexOption,
-    MachineOption,
-    MaxTimeOption,
-    ProgressBar,
-    SetOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _fmt,
-    app,
-    console,
-    contour_from_options,
-    design_from_options,
-    max_time_option,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.files import json_ready
+from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, design_from_options, max_time_option, print_json, time_step_option
 
 
 @app.command()
@@ -82,9 +63,9 @@ def montecarlo(
 ):
     """How sure is this design? The index and peaks over machines drawn from an uncertainty file."""
     max_time_option(max_time)
-    from ..errors import InputError
-    from ..montecarlo import montecarlo as run_montecarlo
-    from ..uncertainty import load_uncertainty
+    from hydroservo.errors import InputError
+    from hydroservo.montecarlo import montecarlo as run_montecarlo
+    from hydroservo.uncertainty import load_uncertainty
 
     if resume and out is None:
         raise InputError("--resume: needs --out DIR, the folder of the run to continue")

@@ -7,31 +7,10 @@ from pathlib import Path
 
 import typer
 
-from .. import options
-from ..design import Design
-from ..errors import InputError
-from .common import (
-    FLAG,
-    ContourOption,
-    DesignOption,
-    IndexOption,
-    MachineOption,
-    MaxTimeOption,
-    ProgressBar,
-    SetOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _stability_option,
-    app,
-    console,
-    contour_from_options,
-    design_from_options,
-    given_options,
-    max_time_option,
-    parse_settings,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.design import Design
+from hydroservo.errors import InputError
+from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _stability_option, app, console, contour_from_options, design_from_options, given_options, max_time_option, parse_settings, print_json, time_step_option
 
 
 @app.command()
@@ -111,11 +90,11 @@ def optimize(
     """Tune K1, T1, T2, K3, Lm (and with --options the compensations) to minimise the index
     under the stability constraint."""
     max_time_option(max_time)
-    from ..evaluate import Simulation
-    from ..optimize import METHODS, MIN_EVALS
-    from ..optimize import optimize as run_optimize
-    from ..optimize.space import ParameterSpace, parse_bounds, parse_options
-    from ..runfolder import RunFolder
+    from hydroservo.evaluate import Simulation
+    from hydroservo.optimize import METHODS, MIN_EVALS
+    from hydroservo.optimize import optimize as run_optimize
+    from hydroservo.optimize.space import ParameterSpace, parse_bounds, parse_options
+    from hydroservo.runfolder import RunFolder
 
     given = given_options(ctx)
     v = {
@@ -148,7 +127,7 @@ def optimize(
         kept = stored["settings"]
         v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
         if "compensations" not in given:  # the stored run's tuned compensations
-            from ..design import COMPENSATION_OPTIONS
+            from hydroservo.design import COMPENSATION_OPTIONS
 
             names = {e[0] for e in kept.get("extra") or []}
             v["options"] = ",".join(o for o, ks in COMPENSATION_OPTIONS.items() if names & set(ks))
@@ -179,7 +158,7 @@ def optimize(
     options.workers_or_scheduler(workers, scheduler, ("--workers", "--scheduler"))
     robust = v["uncertainty"] is not None
     if robust:
-        from ..robust import parse_statistic
+        from hydroservo.robust import parse_statistic
 
         options.count(v["robust_samples"], "--robust-samples", 1, options.MAX_ROBUST_SAMPLES)
         parse_statistic(v["statistic"], "--statistic", v["robust_samples"])
@@ -198,7 +177,7 @@ def optimize(
     contour_used = contour_from_options(v["contour"], tool_radius, tool_table)
     simulation = Simulation(v["machine"], contour_used, v["index"], step)
     if robust:
-        from ..robust import RobustSimulation
+        from hydroservo.robust import RobustSimulation
 
         simulation = RobustSimulation.sampled(
             simulation,

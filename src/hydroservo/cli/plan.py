@@ -6,22 +6,9 @@ from pathlib import Path
 
 import typer
 
-from .. import options
-from ..files import json_ready
-from .common import (
-    FLAG,
-    MachineOption,
-    MaxTimeOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _fmt,
-    app,
-    console,
-    contour_from_options,
-    image_option,
-    max_time_option,
-    print_json,
-)
+from hydroservo import options
+from hydroservo.files import json_ready
+from hydroservo.cli.common import FLAG, MachineOption, MaxTimeOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, image_option, max_time_option, print_json
 
 
 @app.command()
@@ -68,11 +55,11 @@ def plan(
     """Plan the motion of a program like a CNC: jerk-limited feed, blended corners, the
     per-axis limits of the machine (or of the options); write the command table."""
     max_time_option(max_time)
-    from ..errors import InputError
-    from ..loaders import load_contour
-    from ..machine import load_machine
-    from ..planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
-    from ..planner import plan as plan_motion
+    from hydroservo.errors import InputError
+    from hydroservo.loaders import load_contour
+    from hydroservo.machine import load_machine
+    from hydroservo.planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
+    from hydroservo.planner import plan as plan_motion
 
     overrides = {}
     for name, value, option in (

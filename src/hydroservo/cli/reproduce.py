@@ -7,28 +7,10 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from .. import options
-from ..design import as_design
-from ..errors import InputError
-from .common import (
-    FLAG,
-    ContourOption,
-    IndexOption,
-    MachineOption,
-    MaxTimeOption,
-    ProgressBar,
-    SetOption,
-    ToolRadiusOption,
-    ToolTableOption,
-    _ratio_words,
-    app,
-    console,
-    contour_from_options,
-    design_from_options,
-    max_time_option,
-    print_json,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.design import as_design
+from hydroservo.errors import InputError
+from hydroservo.cli.common import FLAG, ContourOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _ratio_words, app, console, contour_from_options, design_from_options, max_time_option, print_json, time_step_option
 
 
 @app.command()
@@ -71,9 +53,9 @@ def reproduce(
 ):
     """The paper's study: start design, hill climbing, the Table-1 comparison and a report."""
     max_time_option(max_time)
-    from ..optimize import METHODS, MIN_EVALS
-    from ..study import CALIBRATED
-    from ..study import reproduce as run_study
+    from hydroservo.optimize import METHODS, MIN_EVALS
+    from hydroservo.study import CALIBRATED
+    from hydroservo.study import reproduce as run_study
 
     options.choice(method, "--method", METHODS, "method")
     options.count(max_evals, "--max-evals", MIN_EVALS, options.MAX_EVALS)

@@ -9,19 +9,8 @@ from pathlib import Path
 
 import typer
 
-from .. import options
-from .common import (
-    FLAG,
-    ContourOption,
-    DesignOption,
-    IndexOption,
-    MachineOption,
-    SetOption,
-    _stability_option,
-    app,
-    design_from_options,
-    time_step_option,
-)
+from hydroservo import options
+from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, SetOption, _stability_option, app, design_from_options, time_step_option
 
 
 @app.command()
@@ -71,9 +60,9 @@ def tune(
     began = time.perf_counter()
     requirement = _stability_option(False, gm_min, pm_min)
     chosen = design_from_options(design, set_) if (design or set_) else "A"
-    from ..tuner.model import Tuner
-    from ..tuner.server import check_port, listening_address, page_url
-    from ..tuner.workdir import WorkingFolder
+    from hydroservo.tuner.model import Tuner
+    from hydroservo.tuner.server import check_port, listening_address, page_url
+    from hydroservo.tuner.workdir import WorkingFolder
 
     folder = WorkingFolder(workdir)
     warning = listening_address(address, str(folder.root))
@@ -88,7 +77,7 @@ def tune(
     )
     tuner.frame()  # compiles and checks the set-up before anything is served
     check_port(address, port)
-    from ..tuner.server import serve
+    from hydroservo.tuner.server import serve
 
     server = serve(tuner, port=port, address=address, show=not no_browser)
     server.start()
@@ -100,14 +89,14 @@ def tune(
     sys.stdout.flush()
     signal.signal(signal.SIGTERM, _interrupt)  # a terminated server stops as on Ctrl+C
     try:
-        from ..files import immediate
+        from hydroservo.files import immediate
 
         with immediate():  # the page's saves are written when asked, not at the end
             server.io_loop.start()
     except KeyboardInterrupt:
         pass
     finally:
-        from ..tuner import circle_view
+        from hydroservo.tuner import circle_view
 
         server.stop()
         circle_view.shutdown()

@@ -17,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import Design, as_design
-from ..evaluate import DEFAULT_DT
-from ..machine import Machine, load_machine
-from ..measurement import Measurement, load_measurement
-from .checks import cross_validation, stability_check, whiteness
-from .experiments import separating_experiment
-from .fit import Fit, fit
-from .model import Experiment
-from .parameters import DEFAULT_FIT, fit_parameters
-from .result import IdentificationResult, ParameterEstimate
+from hydroservo.design import Design, as_design
+from hydroservo.evaluate import DEFAULT_DT
+from hydroservo.machine import Machine, load_machine
+from hydroservo.measurement import Measurement, load_measurement
+from hydroservo.identify.checks import cross_validation, stability_check, whiteness
+from hydroservo.identify.experiments import separating_experiment
+from hydroservo.identify.fit import Fit, fit
+from hydroservo.identify.model import Experiment
+from hydroservo.identify.parameters import DEFAULT_FIT, fit_parameters
+from hydroservo.identify.result import IdentificationResult, ParameterEstimate
 
 __all__ = [
     "identify",
@@ -144,7 +144,7 @@ def identify(
     InputError
         For a bad measurement, design, machine, parameter name or bound.
     """
-    from .. import options
+    from hydroservo import options
 
     seed = options.seed(seed, "seed")
     if global_evaluations is not None:
@@ -153,7 +153,7 @@ def identify(
     parameters = fit_parameters(fit_names, start_machine, per_axis, bounds)
     own_designs = [*data, *([] if validate is None else [validate])]
     if design is None and any(not isinstance(d, tuple) for d in own_designs):
-        from ..errors import InputError
+        from hydroservo.errors import InputError
 
         raise InputError("identify: no design: give --design (or file.csv:design.toml)")
     experiments = _experiments(data, design, dt)

@@ -28,10 +28,10 @@ import math
 import numpy as np
 from scipy import stats
 
-from ..design import Design
-from ..machine import Machine
-from ..quantisation import SQRT12
-from .fit import Fit
+from hydroservo.design import Design
+from hydroservo.machine import Machine
+from hydroservo.quantisation import SQRT12
+from hydroservo.identify.fit import Fit
 
 __all__ = [
     "ljung_box",
@@ -106,7 +106,7 @@ def whiteness(problem: Fit, residuals: np.ndarray) -> list[dict]:
         ``lag_one`` (the lag-one autocorrelation); the bound: ``beyond`` (the fraction of
         samples beyond it), ``step`` (the coarsest resolution, the signal's unit).
     """
-    from ..measurement import noise_level
+    from hydroservo.measurement import noise_level
 
     out = []
     for n, name, part in _segments(problem):
@@ -241,8 +241,8 @@ def stability_check(machine: Machine, designs: list[Design]) -> dict:
         design ``designs``: ``design``, ``stable``, ``unstable`` (what is, in words),
         ``rigid``/``spring`` margins per axis.
     """
-    from ..errors import InputError
-    from ..stability import margins
+    from hydroservo.errors import InputError
+    from hydroservo.stability import margins
 
     out = {"stable": True, "meets_requirement": True, "designs": []}
     seen = []

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import limits, options
-from ..command import CommandTable
-from ..contour import Contour
-from ..errors import InputError
+from hydroservo import limits, options
+from hydroservo.command import CommandTable
+from hydroservo.contour import Contour
+from hydroservo.errors import InputError
 
 __all__ = [
     "KINDS",
@@ -195,7 +195,7 @@ def make_motion(
         For an unknown kind, a value out of its range, or an option the kind does not
         use (``USES``).
     """
-    from ..gcode import parse_gcode
+    from hydroservo.gcode import parse_gcode
 
     if kind not in KINDS:
         raise InputError(f"--kind: unknown kind {kind!r} (known: {', '.join(KINDS)})")

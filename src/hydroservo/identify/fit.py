@@ -31,13 +31,13 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from .. import kernel
-from ..errors import InputError
-from ..machine import Machine
-from ..measurement import NOISE_FLOOR
-from .model import Experiment
-from .parameters import FitParameter, machine_with
-from .start import GAP_GRID, GAP_SIDES, PRESSING
+from hydroservo import kernel
+from hydroservo.errors import InputError
+from hydroservo.machine import Machine
+from hydroservo.measurement import NOISE_FLOOR
+from hydroservo.identify.model import Experiment
+from hydroservo.identify.parameters import FitParameter, machine_with
+from hydroservo.identify.start import GAP_GRID, GAP_SIDES, PRESSING
 
 __all__ = ["Fit", "fit", "CHI2_95", "FD_STEP"]
 

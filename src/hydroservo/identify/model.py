@@ -9,16 +9,16 @@ import warnings
 
 import numpy as np
 
-from .. import kernel
-from ..command import CommandTable
-from ..contour import Contour, Line
-from ..design import Design
-from ..errors import InputError, Notice
-from ..evaluate import DEFAULT_DT, Simulation
-from ..machine import MOTION_KEYS, Machine
-from ..measurement import Measurement
-from ..path_error import path_errors
-from .start import AxisStart, measured_starts, rest_state, start_velocity
+from hydroservo import kernel
+from hydroservo.command import CommandTable
+from hydroservo.contour import Contour, Line
+from hydroservo.design import Design
+from hydroservo.errors import InputError, Notice
+from hydroservo.evaluate import DEFAULT_DT, Simulation
+from hydroservo.machine import MOTION_KEYS, Machine
+from hydroservo.measurement import Measurement
+from hydroservo.path_error import path_errors
+from hydroservo.identify.start import AxisStart, measured_starts, rest_state, start_velocity
 
 __all__ = ["Experiment", "command_path", "start_velocity", "STATE_SIGNALS"]
 

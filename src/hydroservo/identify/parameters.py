@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..machine import MACHINE_KEYS, Machine
+from hydroservo.errors import InputError
+from hydroservo.machine import MACHINE_KEYS, Machine
 
 __all__ = ["FitParameter", "fit_parameters", "parse_bounds", "machine_with", "DEFAULT_FIT"]
 

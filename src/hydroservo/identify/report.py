@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import write_text
-from ..measurement import SIGNAL_UNITS
-from ..plots import Drawn, figure_and_axes, finish
+from hydroservo.files import write_text
+from hydroservo.measurement import SIGNAL_UNITS
+from hydroservo.plots import Drawn, figure_and_axes, finish
 
 __all__ = ["plot_curves", "write_report", "KINDS_OF_PLOT"]
 
@@ -45,7 +45,7 @@ def plot_curves(result, path=None, kind: str = "overlay", experiment: int = 0, a
     -------
     Drawn
     """
-    from ..errors import InputError
+    from hydroservo.errors import InputError
 
     if kind not in KINDS_OF_PLOT:
         raise InputError(f"plot: kind must be one of {', '.join(KINDS_OF_PLOT)}, got {kind!r}")

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ..files import json_ready
-from ..machine import Machine, write_machine
-from ..measurement import SIGNAL_UNITS
+from hydroservo.files import json_ready
+from hydroservo.machine import Machine, write_machine
+from hydroservo.measurement import SIGNAL_UNITS
 
 __all__ = ["ParameterEstimate", "IdentificationResult"]
 
@@ -153,8 +153,8 @@ class IdentificationResult:
     def save(self, folder: str | Path) -> Path:
         """Write ``machine.toml``, ``identify.json`` and ``report.md`` (with its plots)
         into ``folder`` (created if needed); returns the folder."""
-        from ..files import outputs, write_text
-        from .report import write_report
+        from hydroservo.files import outputs, write_text
+        from hydroservo.identify.report import write_report
 
         folder = Path(folder)
         with outputs():  # all three, or none
@@ -176,6 +176,6 @@ class IdentificationResult:
         one Axes per signal (default: a new Figure). Returns a
         :class:`hydroservo.plots.Drawn`. See :mod:`hydroservo.identify.report`.
         """
-        from .report import plot_curves
+        from hydroservo.identify.report import plot_curves
 
         return plot_curves(self, path, kind, experiment, ax=ax)

@@ -30,9 +30,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .. import kernel
-from ..command import CommandTable
-from ..measurement import Measurement
+from hydroservo import kernel
+from hydroservo.command import CommandTable
+from hydroservo.measurement import Measurement
 
 __all__ = [
     "AxisStart",

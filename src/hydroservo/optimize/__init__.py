@@ -18,24 +18,24 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import options
-from ..design import Design, as_design
-from ..errors import InputError
-from ..evaluate import DEFAULT_DT, Evaluation, Simulation
-from ..machine import load_machine
-from ..progress import ProgressCallback
-from ..runfolder import source_label
-from ..stability import StabilityRequirement, margins
-from .methods import Optimizer, get, method_names, register
-from .methods.cma_es import CMASettings
-from .methods.hill_climb import HillClimbSettings
-from .methods.scipy_methods import ScipySettings
-from .problem import Problem, SimulationLike, Trial, index_objective
-from .result import OptimizationResult
-from .space import ParameterSpace, compensation_extra, parse_bounds, parse_options
+from hydroservo import options
+from hydroservo.design import Design, as_design
+from hydroservo.errors import InputError
+from hydroservo.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.machine import load_machine
+from hydroservo.progress import ProgressCallback
+from hydroservo.runfolder import source_label
+from hydroservo.stability import StabilityRequirement, margins
+from hydroservo.optimize.methods import Optimizer, get, method_names, register
+from hydroservo.optimize.methods.cma_es import CMASettings
+from hydroservo.optimize.methods.hill_climb import HillClimbSettings
+from hydroservo.optimize.methods.scipy_methods import ScipySettings
+from hydroservo.optimize.problem import Problem, SimulationLike, Trial, index_objective
+from hydroservo.optimize.result import OptimizationResult
+from hydroservo.optimize.space import ParameterSpace, compensation_extra, parse_bounds, parse_options
 
 if TYPE_CHECKING:
-    from ..runfolder import RunFolder
+    from hydroservo.runfolder import RunFolder
 
 __all__ = [
     "optimize",
@@ -136,7 +136,7 @@ def optimize_folder(
     simulation adds (``simulation.run_settings()``, e.g. the robust statistic and the
     uncertainty). The budget may change on resume.
     """
-    from ..runfolder import RunFolder
+    from hydroservo.runfolder import RunFolder
 
     labels = dict(labels or {})
     settings: dict[str, Any] = {

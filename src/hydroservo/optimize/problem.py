@@ -20,12 +20,12 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..evaluate import Evaluation
-from ..files import json_ready
-from ..progress import ProgressCallback, Reporter
-from ..runfolder import JsonLines
-from ..stability import StabilityRequirement, margins
-from .space import ParameterSpace
+from hydroservo.evaluate import Evaluation
+from hydroservo.files import json_ready
+from hydroservo.progress import ProgressCallback, Reporter
+from hydroservo.runfolder import JsonLines
+from hydroservo.stability import StabilityRequirement, margins
+from hydroservo.optimize.space import ParameterSpace
 
 __all__ = ["Trial", "Problem", "SimulationLike", "index_objective"]
 

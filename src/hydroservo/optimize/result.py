@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from ..design import COMPENSATION_KEYS, DESIGN_KEYS, Design
-from ..files import json_ready
+from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS, Design
+from hydroservo.files import json_ready
 
 __all__ = ["OptimizationResult", "RESULT_FILE", "BEST_FILE"]
 
@@ -108,7 +108,7 @@ class OptimizationResult(OptimizeResult):
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> OptimizationResult:
         """The result :meth:`to_dict` (or ``result.json``) describes."""
-        from .problem import Trial
+        from hydroservo.optimize.problem import Trial
 
         x = data.get("x")
         dt_check = {
@@ -146,8 +146,8 @@ class OptimizationResult(OptimizeResult):
         list of Path
             The files written.
         """
-        from ..design import write_design
-        from ..files import outputs, write_text
+        from hydroservo.design import write_design
+        from hydroservo.files import outputs, write_text
 
         folder = Path(folder)
         written = []
@@ -179,7 +179,7 @@ class OptimizationResult(OptimizeResult):
         hydroservo.plots.Drawn
             The figure, its axes and the artists drawn.
         """
-        from ..plots import figure_and_axes, finish
+        from hydroservo.plots import figure_and_axes, finish
 
         own = ax is None
         fig, (ax,) = figure_and_axes(ax, (1, 1), (7, 4))

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
-from ..errors import InputError
+from hydroservo.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
+from hydroservo.errors import InputError
 
 __all__ = ["ParameterSpace", "parse_bounds", "parse_options", "compensation_extra"]
 
@@ -187,7 +187,7 @@ class ParameterSpace:
         extra: Mapping[str, tuple[float, float, float]] | None = None,
     ) -> ParameterSpace:
         """The space around ``start`` (a Design, mapping, name or path): see :meth:`around`."""
-        from ..design import as_design
+        from hydroservo.design import as_design
 
         return cls.around(as_design(start), bounds, factor, extra)
 

@@ -9,7 +9,7 @@ in one working folder (:mod:`hydroservo.tuner.workdir`).
 
 from __future__ import annotations
 
-from .model import Frame, Tuner
+from hydroservo.tuner.model import Frame, Tuner
 
 __all__ = ["Tuner", "Frame", "serve", "TunerPage"]
 
@@ -17,11 +17,11 @@ __all__ = ["Tuner", "Frame", "serve", "TunerPage"]
 def __getattr__(name: str):
     # the page imports Panel (about 1 s): only when asked for
     if name == "TunerPage":
-        from .app import TunerPage
+        from hydroservo.tuner.app import TunerPage
 
         return TunerPage
     if name == "serve":
-        from .server import serve
+        from hydroservo.tuner.server import serve
 
         return serve
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

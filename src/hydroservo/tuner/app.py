@@ -23,20 +23,13 @@ import panel as pn
 from bokeh.models import CustomJSTickFormatter, Slider
 from panel.io.state import set_curdoc
 
-from ..design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS
-from ..errors import InputError, SearchFailed
-from ..machine import MACHINE_KEYS
-from .circle_view import CircleWorker
-from .figures import BAD_COLOR, LiveText, PageFigures
-from .model import (
-    COMPENSATION_UNITS,
-    DESIGN_UNITS,
-    Frame,
-    Tuner,
-    linear_slider_value,
-    slider_value,
-)
-from .workdir import WouldOverwrite
+from hydroservo.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS
+from hydroservo.errors import InputError, SearchFailed
+from hydroservo.machine import MACHINE_KEYS
+from hydroservo.tuner.circle_view import CircleWorker
+from hydroservo.tuner.figures import BAD_COLOR, LiveText, PageFigures
+from hydroservo.tuner.model import COMPENSATION_UNITS, DESIGN_UNITS, Frame, Tuner, linear_slider_value, slider_value
+from hydroservo.tuner.workdir import WouldOverwrite
 
 __all__ = ["TunerPage", "SLIDER_STEPS"]
 
@@ -430,7 +423,7 @@ class TunerPage:
     # --- buttons ------------------------------------------------------------------------
 
     def _build_actions(self) -> None:
-        from ..optimize import METHODS
+        from hydroservo.optimize import METHODS
 
         self.method = pn.widgets.Select(
             label="method", options=list(METHODS), value="hill-climb", width=130

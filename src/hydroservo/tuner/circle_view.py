@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .model import design_key
+from hydroservo.tuner.model import design_key
 
 __all__ = ["polar_plot_data", "CircleWorker", "shutdown", "RADIUS_IN", "FEED_IN_PER_MIN"]
 
@@ -56,8 +56,8 @@ def polar_plot_data(
         ``G_b_in``, ``G_in`` (per direction), ``spike_in`` (the largest reversal spike's
         height, signed, in, or None), ``completed``, ``source``, ``seconds`` (to compute).
     """
-    from ..circle import simulate_circular_test
-    from ..circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN, nice_step
+    from hydroservo.circle import simulate_circular_test
+    from hydroservo.circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN, nice_step
 
     began = time.perf_counter()
     result = simulate_circular_test(design, machine, radius_in, feed, diagnosis=diagnosis)

@@ -26,9 +26,9 @@ from bokeh.models import (
 )
 from bokeh.plotting import figure
 
-from ..circle.plot import COLORS as CIRCLE_COLORS
-from .circle_view import FEED_IN_PER_MIN, RADIUS_IN
-from .model import LOOP_NAMES, Frame, Tuner, magnified_path
+from hydroservo.circle.plot import COLORS as CIRCLE_COLORS
+from hydroservo.tuner.circle_view import FEED_IN_PER_MIN, RADIUS_IN
+from hydroservo.tuner.model import LOOP_NAMES, Frame, Tuner, magnified_path
 
 __all__ = ["PageFigures", "LiveText", "PLOT_HEIGHT"]
 
@@ -611,7 +611,7 @@ class PageFigures:
         if error is not None:
             self.circle_figures.text = error
             return
-        from ..circle.plot import UM_PER_IN
+        from hydroservo.circle.plot import UM_PER_IN
 
         xs, ys = data["rings"]
         if self.ring_source.data["xs"] != xs:  # the same rings unless the scale changed

@@ -27,29 +27,15 @@ from typing import Any
 
 import numpy as np
 
-from ..design import (
-    COMPENSATION_KEYS,
-    COMPENSATION_OPTIONS,
-    DESIGN_KEYS,
-    Design,
-    as_design,
-    write_design,
-)
-from ..errors import InputError
-from ..evaluate import DEFAULT_DT, Evaluation, Simulation
-from ..machine import MACHINE_KEYS, Machine, load_machine
-from ..optimize.space import COMPENSATION_RANGES, compensation_extra
-from ..plots import auto_magnification
-from ..progress import ProgressCallback
-from ..stability import (
-    LoopMargins,
-    MarginsResult,
-    StabilityRequirement,
-    loop_frequency_response,
-    loop_polynomials,
-    margins,
-)
-from .workdir import WorkingFolder
+from hydroservo.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design, as_design, write_design
+from hydroservo.errors import InputError
+from hydroservo.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.machine import MACHINE_KEYS, Machine, load_machine
+from hydroservo.optimize.space import COMPENSATION_RANGES, compensation_extra
+from hydroservo.plots import auto_magnification
+from hydroservo.progress import ProgressCallback
+from hydroservo.stability import LoopMargins, MarginsResult, StabilityRequirement, loop_frequency_response, loop_polynomials, margins
+from hydroservo.tuner.workdir import WorkingFolder
 
 __all__ = [
     "Tuner",
@@ -269,7 +255,7 @@ class Frame:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: the evaluation's summary, the margins, the frame time."""
-        from ..files import json_ready
+        from hydroservo.files import json_ready
 
         return json_ready(
             {
@@ -283,7 +269,7 @@ class Frame:
     def plot(self, path: str | Path | None = None, reference: Frame | None = None, **options):
         """Path error and magnified contour (:func:`hydroservo.plots.plot_evaluations`),
         with ``reference`` overlaid."""
-        from ..plots import plot_evaluations
+        from hydroservo.plots import plot_evaluations
 
         evaluations = [self.evaluation] + ([reference.evaluation] if reference else [])
         labels = [f"design, I={ev.index:.4g}" for ev in evaluations]
@@ -620,7 +606,7 @@ class Tuner:
             A folder outside the working folder, a file, or a new folder in one that
             does not exist.
         """
-        from ..stability import bode_plot
+        from hydroservo.stability import bode_plot
 
         path, _ = self.export_folder(folder)
         frame, reference, design, machine = self.frame(), self.reference, self.design, self.machine
@@ -665,8 +651,8 @@ class Tuner:
         -------
         OptimizationResult
         """
-        from ..optimize import optimize
-        from ..optimize.problem import Problem
+        from hydroservo.optimize import optimize
+        from hydroservo.optimize.problem import Problem
 
         def notify(event) -> None:
             if progress is not None:
@@ -693,7 +679,7 @@ class Tuner:
         -------
         AnticipationResult
         """
-        from ..anticipate import anticipate
+        from hydroservo.anticipate import anticipate
 
         design = self.design
         result = anticipate(

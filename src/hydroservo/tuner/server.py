@@ -25,8 +25,8 @@ from collections.abc import Iterable
 
 from tornado.web import OutputTransform
 
-from ..errors import InputError
-from .model import Tuner
+from hydroservo.errors import InputError
+from hydroservo.tuner.model import Tuner
 
 __all__ = ["serve", "listening_address", "allowed_origins", "check_port", "page_url", "LOOPBACK"]
 
@@ -201,7 +201,7 @@ def serve(tuner: Tuner, port: int = 0, address: str = LOOPBACK, show: bool = Tru
     """
     import panel as pn
 
-    from .app import TunerPage
+    from hydroservo.tuner.app import TunerPage
 
     if os.environ.get("BOKEH_ALLOW_WS_ORIGIN"):
         raise InputError(

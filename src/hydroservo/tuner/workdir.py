@@ -24,9 +24,9 @@ import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ..design import Design, load_design
-from ..errors import InputError
-from ..files import read_toml, shipped_names
+from hydroservo.design import Design, load_design
+from hydroservo.errors import InputError
+from hydroservo.files import read_toml, shipped_names
 
 __all__ = ["WorkingFolder", "WouldOverwrite", "MAX_DESIGN_BYTES"]
 

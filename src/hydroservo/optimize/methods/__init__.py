@@ -17,7 +17,7 @@ import importlib
 import pkgutil
 from typing import Any, Protocol, runtime_checkable
 
-from ...errors import InputError
+from hydroservo.errors import InputError
 
 __all__ = ["Optimizer", "register", "get", "methods", "method_names"]
 

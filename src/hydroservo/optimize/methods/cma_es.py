@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..problem import Problem
-from . import register
+from hydroservo.optimize.problem import Problem
+from hydroservo.optimize.methods import register
 
 __all__ = ["CMAES", "CMASettings", "run_cma"]
 

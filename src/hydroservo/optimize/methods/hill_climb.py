@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import exact
-from ..problem import Problem
-from . import register
+from hydroservo.optimize import exact
+from hydroservo.optimize.problem import Problem
+from hydroservo.optimize.methods import register
 
 __all__ = ["HillClimb", "HillClimbSettings", "hill_climb"]
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize as sciopt
 
-from ..problem import Problem
-from . import register
+from hydroservo.optimize.problem import Problem
+from hydroservo.optimize.methods import register
 
 __all__ = ["ScipyMethod", "ScipySettings", "run_scipy", "scipy_message", "SCIPY_METHODS"]
 
