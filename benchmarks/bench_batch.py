@@ -17,9 +17,9 @@ import numpy as np
 from numba import njit, prange
 
 import hydroservo as hs
-from hydroservo import kernel
-from hydroservo.batch import BatchRunner, default_workers
-from hydroservo.uncertainty import load_uncertainty, sample_machines
+from hydroservo.model import kernel
+from hydroservo.simulation.batch import BatchRunner, default_workers
+from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
 ROOT = Path(__file__).resolve().parents[1]
 

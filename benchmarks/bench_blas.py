@@ -11,7 +11,7 @@ a few hundred evaluations. ``OPENBLAS_CORETYPE`` makes one machine use another C
 kernels (an x86-64 OpenBLAS built with DYNAMIC_ARCH, as numpy's wheels are).
 
 Measured: the hill climbing (whose step no longer goes through the BLAS:
-hydroservo.optimize.exact), scipy's L-BFGS-B, and the optimal commands' Levenberg-Marquardt
+hydroservo.studies.optimize.exact), scipy's L-BFGS-B, and the optimal commands' Levenberg-Marquardt
 (nominal and robust over 6 machines; skipped with ``--quick``). ``figures()`` gives
 ``METHOD.WHAT.CORETYPE`` and, over the core types, ``METHOD.WHAT.min`` / ``.max``.
 """

@@ -17,7 +17,7 @@ import os
 import time
 
 import hydroservo as hs
-from hydroservo.circle import simulate_circular_test
+from hydroservo.studies.circle import simulate_circular_test
 
 RADIUS_IN, FEED_IN_PER_MIN = 1.0, 40.0
 

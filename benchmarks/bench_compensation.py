@@ -3,7 +3,7 @@ anticipation: the README's comparison table, measured.
 
 Run: python benchmarks/bench_compensation.py [--evals N] [--skip-anticipation]
 
-The table is ``hydroservo.comparison.compare`` (``hydroservo compare``): each
+The table is ``hydroservo.studies.comparison.compare`` (``hydroservo compare``): each
 compensation's gains tuned by CMA-ES (seed 0, objective the largest |e_p|) with design B's
 five values held, on the nominal paper machine and contour; feedforward, backlash and
 quadrant compensation leave the loops alone, the cross-coupled rows must keep B's own
@@ -26,11 +26,11 @@ import warnings
 from pathlib import Path
 
 import hydroservo as hs
-from hydroservo.circle.figures import reversal_spikes
-from hydroservo.circle.result import simulate_circular_test
-from hydroservo.comparison import acting_keys, compare, same_margins, tuned
 from hydroservo.errors import Notice
-from hydroservo.stability import margins
+from hydroservo.model.stability import margins
+from hydroservo.studies.circle.figures import reversal_spikes
+from hydroservo.studies.circle.result import simulate_circular_test
+from hydroservo.studies.comparison import acting_keys, compare, same_margins, tuned
 
 MISMATCHED = Path(__file__).resolve().parents[1] / "tests" / "data" / "mismatched_axes.toml"
 # The quadrant pulse tuned on the circular test (Nelder-Mead on the largest spike, both

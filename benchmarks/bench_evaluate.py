@@ -8,7 +8,7 @@ time is the best single call of N (the machine is shared: the best call is the o
 other process interrupted).
 
 - ``fused``: ``Simulation.run(design)``, the samples scored in one compiled pass
-  (``hydroservo.scoring``);
+  (``hydroservo.scoring.one_pass``);
 - ``reference``: ``Simulation.run(design, fused=False)``, the same steps one by one from
   Python, as ``run`` did before that pass; with ``--base COMMIT`` (default: the commit
   before it, when git has it) its path error, index and peak search are that commit's
@@ -39,12 +39,13 @@ sys.path.insert(0, os.path.dirname(__file__))
 import numpy as np
 
 import hydroservo as hs
-from hydroservo import kernel, scoring
-from hydroservo.index import integrate_index
-from hydroservo.path_error import path_errors
+from hydroservo.model import kernel
+from hydroservo.scoring import one_pass as scoring
+from hydroservo.scoring.index import integrate_index
+from hydroservo.scoring.path_error import path_errors
 from reference_solve_ivp import evaluate_reference
 
-evaluate_module = importlib.import_module("hydroservo.evaluate")
+evaluate_module = importlib.import_module("hydroservo.simulation.evaluate")
 
 # The last commit before the compiled scoring pass (and the path error read by element).
 BASE_COMMIT = "7833d43"

@@ -26,7 +26,7 @@ ARC_SPEED = 0.67  # in/s: 47 ms per semicircle, as the issue's 20,000 arcs in 94
 
 def zigzag(n: int):
     """n short lines, alternately 30 deg above and below the x axis."""
-    from hydroservo.contour import Contour, Line
+    from hydroservo.motion.contour import Contour, Line
 
     dx, dy = ZIGZAG_STEP * math.cos(math.pi / 6), ZIGZAG_STEP * math.sin(math.pi / 6)
     segments, x, y = [], 0.0, 0.0
@@ -39,7 +39,7 @@ def zigzag(n: int):
 
 def arcs(n: int):
     """n small semicircles along x, alternately above and below (an S-chain)."""
-    from hydroservo.contour import Arc, Contour
+    from hydroservo.motion.contour import Arc, Contour
 
     segments, x = [], 0.0
     for i in range(n):
@@ -55,7 +55,7 @@ def case(kind: str, n: int) -> dict:
     import resource
 
     import hydroservo as hs
-    from hydroservo.limits import max_time_limit
+    from hydroservo.io.limits import max_time_limit
 
     hs.evaluate("A")  # load the compiled kernels
     contour = (zigzag if kind == "zigzag" else arcs)(n)

@@ -31,11 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hydroservo.anticipate import anticipate
-from hydroservo.anticipate import optimal as opt
-from hydroservo.anticipate.base import Reference
-from hydroservo.design import as_design
-from hydroservo.evaluate import Simulation
+from hydroservo.model.design import as_design
+from hydroservo.simulation.evaluate import Simulation
+from hydroservo.studies.anticipate import anticipate
+from hydroservo.studies.anticipate import optimal as opt
+from hydroservo.studies.anticipate.base import Reference
 
 _PROBLEM = None  # the problem a pool worker differentiates (inherited by fork)
 
@@ -125,7 +125,7 @@ HELD_OUT_MACHINES = 5
 def held_out_cuts(command) -> list[tuple[dict, float]]:
     """The largest |e_p| cut (%) of ``command`` on machines drawn afresh from the
     robustness report's spread (perturbations.toml), each with its factors."""
-    from hydroservo.uncertainty import load_uncertainty, sample_machines
+    from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
     sim = Simulation()
     design = as_design("B")

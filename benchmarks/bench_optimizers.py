@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 
 import hydroservo as hs
-from hydroservo.optimize import METHODS, HillClimbSettings
-from hydroservo.stability import StabilityRequirement, margins
+from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.studies.optimize import METHODS, HillClimbSettings
 
 PENALTY = "hill-climb (plain penalty)"
 

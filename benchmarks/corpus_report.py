@@ -30,7 +30,7 @@ import warnings
 from pathlib import Path
 
 import hydroservo as hs
-from hydroservo.gcode import GCODE_SUFFIXES, program_lines
+from hydroservo.motion.gcode.interpreter import GCODE_SUFFIXES, program_lines
 
 FEED_MOTIONS = {"1", "2", "3", "5", "5.1", "5.2", "6.2", "33"}
 OTHER_MOTIONS = {"0", "31", "33.1", "38.2", "38.3", "38.4", "38.5", "73", "74", "76", "80"}

@@ -14,9 +14,9 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hydroservo.evaluate import Simulation
-from hydroservo.index import integrate_index
-from hydroservo.path_error import path_errors
+from hydroservo.scoring.index import integrate_index
+from hydroservo.scoring.path_error import path_errors
+from hydroservo.simulation.evaluate import Simulation
 
 
 def _axis_rhs(xc, s, mode, m, d):

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hydroservo.circle import simulate_circular_test
 from hydroservo.cli import main
+from hydroservo.studies.circle import simulate_circular_test
 
 HERE = Path(__file__).resolve().parent
 WORN = HERE / "worn.toml"

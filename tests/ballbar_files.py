@@ -1,6 +1,6 @@
 """Synthetic ballbar tests with known faults, written as the files a user would have.
 
-The model is physical and independent of the analysis in ``hydroservo.circle``: the
+The model is physical and independent of the analysis in ``hydroservo.studies.circle``: the
 command goes round a circle of radius R about the origin; each slide follows it with
 
 - lost motion ``b`` (backlash): the slide is ``b/2`` behind its direction of motion, so its

@@ -7,11 +7,17 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.anticipate import METHODS, AnticipationResult, MethodOutput, anticipate, registry
-from hydroservo.anticipate.base import Reference
-from hydroservo.anticipate.feedforward import feedforward_command
-from hydroservo.anticipate.learning import learn
-from hydroservo.anticipate.preshape import preshape_command
+from hydroservo.studies.anticipate import (
+    METHODS,
+    AnticipationResult,
+    MethodOutput,
+    anticipate,
+    registry,
+)
+from hydroservo.studies.anticipate.base import Reference
+from hydroservo.studies.anticipate.feedforward import feedforward_command
+from hydroservo.studies.anticipate.learning import learn
+from hydroservo.studies.anticipate.preshape import preshape_command
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,7 @@
 """The public API and the command's start: lazy exports, --version, -h, a fast error path."""
 
-import importlib
 import subprocess
 import sys
-import types
 from importlib import metadata
 
 import hydroservo as hs
@@ -15,16 +13,6 @@ def test_every_public_name_resolves():
         assert value is not None, name
     assert set(hs.__all__) <= set(dir(hs))
     assert len(hs.__all__) == len(set(hs.__all__))
-
-
-def test_functions_named_like_their_module_stay_functions():
-    # importing hydroservo.evaluate (the module) must not replace hs.evaluate (the function)
-    for name in ("evaluate", "optimize", "anticipate", "montecarlo", "calibrate", "sensitivity"):
-        importlib.import_module(f"hydroservo.{name}")
-        value = getattr(hs, name)
-        assert callable(value) and not isinstance(value, types.ModuleType), name
-        exec(f"from hydroservo import {name} as f", ns := {})
-        assert ns["f"] is getattr(hs, name)
 
 
 def test_unknown_name_is_an_attribute_error():

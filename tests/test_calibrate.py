@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.calibrate import (
+from hydroservo.studies.calibrate import (
     CalibrationResult,
     PeakFit,
     calibrate,

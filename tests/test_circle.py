@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.circle import (
+from hydroservo.errors import InputError
+from hydroservo.model.design import as_design
+from hydroservo.model.linear import axis_state_space
+from hydroservo.model.machine import Machine
+from hydroservo.studies.circle import (
     circle_contour,
     measured_circular_test,
     parse_circle_spec,
     simulate_circular_test,
 )
-from hydroservo.design import as_design
-from hydroservo.errors import InputError
-from hydroservo.linear import axis_state_space
-from hydroservo.machine import Machine
 
 R, F = 1.0, 40.0
 OMEGA = F / 60.0 / R
@@ -343,7 +343,7 @@ def test_result_repr_and_plot(clean):
 
 
 def test_circle_contour_spec_loads_like_any_contour():
-    from hydroservo.loaders import load_contour
+    from hydroservo.motion.loaders import load_contour
 
     both = load_contour("circle:R=0.5,F=30,dir=both")
     assert len(both.segments) == 6

@@ -11,8 +11,8 @@ import pytest
 
 import hydroservo as hs
 from ballbar_files import ballbar_run, write_angle_dr, write_xy
-from hydroservo.circle import measured_circular_test, simulate_circular_test
 from hydroservo.errors import InputError
+from hydroservo.studies.circle import measured_circular_test, simulate_circular_test
 
 R, F = 1.0, 40.0
 UM = 25400.0
@@ -182,7 +182,7 @@ def test_a_file_that_turns_back_is_refused_at_its_line(tmp_path):
 
 
 def test_figures_below_the_resolution_print_as_zero(cli, tmp_path):
-    from hydroservo.circle.resolution import decimal_quantum, figure_text
+    from hydroservo.studies.circle.resolution import decimal_quantum, figure_text
 
     assert figure_text(2.4e-14, 1e-9) == "0" and figure_text(-3e-9, 1e-9, 1e3) == "-3e-06"
     assert figure_text(math.nan, 1.0) == "-"
@@ -220,7 +220,7 @@ def test_backlash_is_said_to_be_the_step_the_ballbar_sees():
 def test_compare_legend_is_clear_of_the_spike_labels(tmp_path):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from hydroservo.circle.result import with_compare
+    from hydroservo.studies.circle.result import with_compare
 
     faults = dict(backlash_um=(2, 2), spike_um=30.0)
     measured = measured_circular_test(ballbar_files(tmp_path, "m", **faults), R, F)

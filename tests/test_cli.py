@@ -66,7 +66,7 @@ def test_evaluate_with_set_and_summary():
 
 def test_design_file_with_set_override(tmp_path):
     result = run(
-        "evaluate", "--design", str(hs.files.resolve("A", "designs")), "--set", "K1=6", "--json"
+        "evaluate", "--design", str(hs.io.files.resolve("A", "designs")), "--set", "K1=6", "--json"
     )
     assert json.loads(result.stdout)["design"]["K1"] == 6.0
 
@@ -102,7 +102,7 @@ def test_malformed_design_file(tmp_path):
 def test_negative_inertia_machine(tmp_path):
     path = tmp_path / "machine.toml"
     path.write_text(
-        hs.files.resolve("paper", "machines").read_text().replace("JL = 0.0183", "JL = -0.0183")
+        hs.io.files.resolve("paper", "machines").read_text().replace("JL = 0.0183", "JL = -0.0183")
     )
     result = run("evaluate", "--design", "A", "--machine", str(path))
     assert result.returncode == 2 and "key 'JL'" in result.stderr
@@ -121,7 +121,7 @@ def test_report_table_1_holds_independent_numbers(tmp_path, reference):
     """report.md's Table-1 comparison: the start's peaks are design A's of the independent
     reference (mils), the paper's columns are the paper's Table 1 (the peak-table files),
     each reduction is the one of the row's own start and optimum errors."""
-    from hydroservo.calibrate import load_peak_table
+    from hydroservo.studies.calibrate import load_peak_table
 
     result = run("reproduce", "--out", tmp_path, "--max-evals", "20")
     assert result.returncode == 0, result

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.command import CommandTable, command_from_contour, load_command
+from hydroservo.motion.command import CommandTable, command_from_contour, load_command
 
 
 def test_contour_as_a_table_gives_the_same_result():

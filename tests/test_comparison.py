@@ -9,9 +9,9 @@ import warnings
 import pytest
 
 import hydroservo as hs
-from hydroservo.comparison import compare, same_margins
 from hydroservo.errors import Notice
-from hydroservo.stability import margins
+from hydroservo.model.stability import margins
+from hydroservo.studies.comparison import compare, same_margins
 
 
 @pytest.fixture(scope="module")

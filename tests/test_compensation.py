@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo import kernel
-from hydroservo.command import CommandTable
 from hydroservo.errors import InputError
+from hydroservo.model import kernel
+from hydroservo.motion.command import CommandTable
 
 MISMATCHED = "tests/data/mismatched_axes.toml"
 RAMP_V = 0.4  # in/s
@@ -128,8 +128,8 @@ def _largest_error(ev):
 
 
 def test_the_optimizer_tunes_compensations_with_the_design_held():
-    from hydroservo.optimize import optimize
-    from hydroservo.stability import StabilityRequirement
+    from hydroservo.model.stability import StabilityRequirement
+    from hydroservo.studies.optimize import optimize
 
     start = hs.load_design("B")
     fixed = {k: (v, v) for k, v in start.as_dict().items()}
@@ -155,8 +155,8 @@ def test_cli_options_are_checked_before_anything_is_written(cli, tmp_path):
 
 
 def _largest_spike(dt=None, feed_in_per_min=40.0, **keys):
-    from hydroservo.circle.figures import reversal_spikes
-    from hydroservo.circle.result import simulate_circular_test
+    from hydroservo.studies.circle.figures import reversal_spikes
+    from hydroservo.studies.circle.result import simulate_circular_test
 
     test = simulate_circular_test(_design(**keys), "paper", dt=dt, feed_in_per_min=feed_in_per_min)
     return max(abs(s["height_in"]) for run in test.runs for s in reversal_spikes(run))

@@ -4,7 +4,7 @@ import subprocess
 import sys
 
 import hydroservo as hs
-from hydroservo import compilation
+from hydroservo.model import compilation
 
 
 def test_warm_cache_is_not_cold():

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo import kernel
-from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS
 from hydroservo.errors import InputError
-from hydroservo.evaluate import Evaluation, Trace
-from hydroservo.machine import MACHINE_KEYS, MOTION_KEYS, AxisMachine
+from hydroservo.model import kernel
+from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS
+from hydroservo.model.machine import MACHINE_KEYS, MOTION_KEYS, AxisMachine
+from hydroservo.simulation.evaluate import Evaluation, Trace
 
 # -- kernel parameter table ---------------------------------------------------------------
 
@@ -140,7 +140,7 @@ def test_trace_csv_header_carries_units(tmp_path):
 
 def test_command_table_written_with_units_and_read_with_either_header(tmp_path):
     table = hs.evaluate("A").trace
-    from hydroservo.command import CommandTable, load_command
+    from hydroservo.motion.command import CommandTable, load_command
 
     cmd = CommandTable(table.t[:50], table.xc[:50], table.yc[:50])
     path = tmp_path / "c.csv"
@@ -236,7 +236,7 @@ def test_peak_span_of_an_axis_held_by_friction_is_the_stuck_interval():
 
 
 def test_peak_span_of_a_plateau_in_a_synthetic_trace():
-    from hydroservo.peaks import held_span
+    from hydroservo.scoring.peaks import held_span
 
     t = np.arange(11) * 0.01
     e = np.array([0, 1, 2, 3, 3, 3, 3, 2, 1, 0, 0], dtype=float) * 1e-3

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydroservo.contour import Arc, Contour, Line
-from hydroservo.cutter_compensation import CompensationError, offset_path
 from hydroservo.errors import InputError
-from hydroservo.path_error import nearest_point
+from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.cutter_compensation import CompensationError, offset_path
+from hydroservo.scoring.path_error import nearest_point
 
 F = 1.0
 R = 0.1
@@ -359,7 +359,7 @@ def test_a_closed_contour_must_close():
 def test_the_module_example_runs():
     import doctest
 
-    from hydroservo import cutter_compensation
+    from hydroservo.motion import cutter_compensation
 
     assert doctest.testmod(cutter_compensation).failed == 0
 

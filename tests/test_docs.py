@@ -215,7 +215,7 @@ def test_the_identify_example_recovers_the_worn_machine(cli, tmp_path):
 @pytest.mark.slow
 def test_the_tuner_example_files_load_as_the_readme_shows():
     import hydroservo as hs
-    from hydroservo.tuner import Tuner
+    from hydroservo.app import Tuner
 
     machine = hs.load_machine(ROOT / "examples" / "my-machine.toml")
     assert machine.y.JL > machine.x.JL and machine.y.TF > machine.x.TF

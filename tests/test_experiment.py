@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hydroservo.command import load_command
-from hydroservo.identify.experiments import KINDS
-from hydroservo.loaders import load_contour
+from hydroservo.motion.command import load_command
+from hydroservo.motion.loaders import load_contour
+from hydroservo.studies.identify.experiments import KINDS
 
 
 @pytest.mark.parametrize("kind", KINDS)

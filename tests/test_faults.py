@@ -22,7 +22,7 @@ import pytest
 
 import hydroservo as hs
 from conftest import run_cli
-from hydroservo.batch import BatchRunner
+from hydroservo.simulation.batch import BatchRunner
 
 # real scheduler and worker processes, started and killed: the slow step of CI
 pytestmark = pytest.mark.slow
@@ -196,8 +196,8 @@ def test_a_killed_local_worker_ends_the_run_in_one_line_and_resume_finishes(tmp_
 _ORPHAN_SCRIPT = """
 import sys, threading, time
 import hydroservo as hs
-from hydroservo.batch import BatchRunner
-from hydroservo.uncertainty import load_uncertainty, sample_machines
+from hydroservo.simulation.batch import BatchRunner
+from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
 sim = hs.Simulation()
 machines = sample_machines(sim.machine, load_uncertainty(sys.argv[1]).sample(sim.machine, 20000, 1))

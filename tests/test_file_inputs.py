@@ -10,14 +10,14 @@ import re
 import pytest
 
 import hydroservo as hs
-from hydroservo import files
-from hydroservo.calibrate import load_peak_table
-from hydroservo.command import load_command
-from hydroservo.design import DESIGN_KEYS
-from hydroservo.gcode import read_gcode
-from hydroservo.index import IndexWeights
-from hydroservo.machine import MACHINE_KEYS
-from hydroservo.uncertainty import load_uncertainty
+from hydroservo.io import files
+from hydroservo.model.design import DESIGN_KEYS
+from hydroservo.model.machine import MACHINE_KEYS
+from hydroservo.motion.command import load_command
+from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.scoring.index import IndexWeights
+from hydroservo.studies.calibrate import load_peak_table
+from hydroservo.studies.uncertainty import load_uncertainty
 
 SHIPPED = {
     "design": ("designs", "A", hs.load_design),
@@ -219,7 +219,7 @@ def test_gcode_far_move_is_refused_quickly(tmp_path):
 
 
 def test_max_time_is_a_user_limit(tmp_path):
-    from hydroservo.limits import DEFAULT_MAX_TIME, current_max_time, max_time_limit
+    from hydroservo.io.limits import DEFAULT_MAX_TIME, current_max_time, max_time_limit
 
     path = contour_file(tmp_path, BASE_CONTOUR.replace("= 24", "= 0.6"))  # 20.7 s run
     with pytest.raises(hs.InputError, match="max_time = 10 s"):
@@ -243,7 +243,7 @@ def test_max_time_option_on_the_cli(cli, tmp_path):
         cli("evaluate", "--design", "A", "--contour", path, "--max-time", "30", "--json").returncode
         == 0
     )
-    from hydroservo.limits import DEFAULT_MAX_TIME, current_max_time
+    from hydroservo.io.limits import DEFAULT_MAX_TIME, current_max_time
 
     assert current_max_time() == DEFAULT_MAX_TIME  # not left set after the command
 
@@ -335,7 +335,7 @@ def test_monte_carlo_draws_are_valid_machines(tmp_path):
     machine = hs.load_machine("paper")
     values = load_uncertainty(path).sample(machine, 500, 1)
     assert min(v["x"]["TF"] for v in values) >= 0 and min(v["x"]["JL"] for v in values) > 0
-    from hydroservo.uncertainty import sample_machines
+    from hydroservo.studies.uncertainty import sample_machines
 
     assert len(sample_machines(machine, values)) == 500
 
@@ -343,7 +343,7 @@ def test_monte_carlo_draws_are_valid_machines(tmp_path):
 def test_sampled_machines_keep_everything_not_drawn(tmp_path):
     """A drawn machine differs from its base only in the drawn values: its name, its
     motion limits and its geometric errors stay (they were dropped once)."""
-    from hydroservo.uncertainty import sample_machines
+    from hydroservo.studies.uncertainty import sample_machines
 
     path = tmp_path / "m.toml"
     path.write_text(
@@ -359,7 +359,7 @@ def test_sampled_machines_keep_everything_not_drawn(tmp_path):
 
 
 def test_sample_machines_validates_like_a_machine_file():
-    from hydroservo.uncertainty import sample_machines
+    from hydroservo.studies.uncertainty import sample_machines
 
     machine = hs.load_machine("paper")
     draw = {"x": {"TF": -12.0}, "y": {"TF": -12.0}}
@@ -398,7 +398,7 @@ def test_distribution_that_cannot_give_valid_machines(tmp_path, table, message):
     [("KS", 1e300), ("B", 1e300), ("V", 1e-300), ("JL", 1e300), ("dm", 1e300), ("TV", 1e-300)],
 )
 def test_extreme_machine_stability_is_a_clean_error(key, value):
-    from hydroservo.stability import margins
+    from hydroservo.model.stability import margins
 
     machine = hs.load_machine("paper").replace(**{key: value})
     refusals = []

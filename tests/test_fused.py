@@ -1,4 +1,4 @@
-"""The compiled scoring pass (``hydroservo.scoring``, ``Simulation.run``'s default) gives
+"""The compiled scoring pass (``hydroservo.scoring.one_pass``, ``Simulation.run``'s default) gives
 what the reference path, step by step in Python (``Simulation.run(..., fused=False)``),
 gives: the index, its terms, t_f, the peaks, max |e_p|, the goal metrics and every
 sample's path error, nearest point and desired velocity."""
@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo import scoring
 from hydroservo.errors import Notice
-from hydroservo.gcode import read_gcode
+from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.scoring import one_pass as scoring
 
 # the reference path compiles kernels of its own (~10 s cold): CI's slow step
 pytestmark = pytest.mark.slow
 
-evaluate_module = importlib.import_module("hydroservo.evaluate")
+evaluate_module = importlib.import_module("hydroservo.simulation.evaluate")
 
 REL = 1e-12
 TWO_PASSES = "tests/data/contours/two-passes.nc"

@@ -14,10 +14,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hydroservo as hs
-from hydroservo import loaders
-from hydroservo.contour import Arc, Line
-from hydroservo.gcode import Interpreter, parse_gcode
-from hydroservo.path_error import REACH_MIN, nearest_point
+from hydroservo.motion import loaders
+from hydroservo.motion.contour import Arc, Line
+from hydroservo.motion.gcode.interpreter import Interpreter, parse_gcode
+from hydroservo.scoring.path_error import REACH_MIN, nearest_point
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -41,7 +41,7 @@ def test_paper_contour_as_gcode_matches_the_builtin_one(cli):
     result = cli(
         "evaluate",
         "--design",
-        str(hs.files.resolve("A", "designs")),
+        str(hs.io.files.resolve("A", "designs")),
         "--contour",
         str(EXAMPLES / "paper.nc"),
         "--index",
@@ -312,7 +312,7 @@ def test_radius_zero_d0_and_diameter_words():
 
 
 def test_tool_table_reads_linuxcnc_lines(tmp_path, cli):
-    from hydroservo.tool_table import parse_tool_table, read_tool_table
+    from hydroservo.motion.tool_table import parse_tool_table, read_tool_table
 
     text = "T1 P1 D0.25 Z+1.0 ;quarter-inch end mill\n\n;spare\nT2 P2 D.1\nt3 p3\n"
     assert parse_tool_table(text) == {1: 0.25, 2: 0.1, 3: 0.0}
@@ -487,7 +487,7 @@ def test_reversal_windows_reproduce_the_paper_x_window():
 
 
 def test_per_axis_machine(tmp_path):
-    text = hs.files.resolve("paper", "machines").read_text()
+    text = hs.io.files.resolve("paper", "machines").read_text()
     path = tmp_path / "m.toml"
     path.write_text(text + "\n[y]\nJL = 0.03\nTF = 30.0\n")
     machine = hs.load_machine(path)
@@ -590,7 +590,7 @@ def test_rapid_profile_starts_and_ends_at_rest():
 
 
 def test_scaling_a_per_axis_machine_keeps_each_axis_value(tmp_path):
-    text = hs.files.resolve("paper", "machines").read_text()
+    text = hs.io.files.resolve("paper", "machines").read_text()
     path = tmp_path / "m.toml"
     path.write_text(text + "\n[y]\nJL = 0.03\n")
     scaled = hs.load_machine(path).scaled("JL", 1.1)
@@ -635,7 +635,7 @@ def test_the_suffix_picks_the_reader_in_any_case(tmp_path):
         path.write_text(program)
         assert hs.load_contour(path).is_paper, suffix
     toml = tmp_path / "paper.TOML"
-    toml.write_text(hs.files.resolve("paper", "contours").read_text())
+    toml.write_text(hs.io.files.resolve("paper", "contours").read_text())
     assert hs.load_contour(toml).is_paper
     # no suffix a reader claims: a contour file (or a shipped name), read as TOML
     other = tmp_path / "paper.contour"

@@ -13,7 +13,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import Notice
-from hydroservo.gcode import parse_gcode, read_gcode
+from hydroservo.motion.gcode.interpreter import parse_gcode, read_gcode
 
 FANUC = Path(__file__).parent / "data" / "gcode" / "fanuc"  # written here, see README there
 

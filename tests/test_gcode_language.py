@@ -15,10 +15,15 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.contour import Arc
 from hydroservo.errors import Notice
-from hydroservo.gcode import RAPID_SETTLE_TIME, Interpreter, parse_gcode, read_gcode
-from hydroservo.gcode_expr import ExprError, Parameters, Reader
+from hydroservo.motion.contour import Arc
+from hydroservo.motion.gcode.expressions import ExprError, Parameters, Reader
+from hydroservo.motion.gcode.interpreter import (
+    RAPID_SETTLE_TIME,
+    Interpreter,
+    parse_gcode,
+    read_gcode,
+)
 
 PROGRAMS = Path(__file__).parent / "data" / "gcode" / "language"
 S = RAPID_SETTLE_TIME

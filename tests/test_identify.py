@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.identify import identify, nrmse_fit
-from hydroservo.identify.fit import Fit, fit
-from hydroservo.identify.model import Experiment
-from hydroservo.identify.parameters import fit_parameters
-from hydroservo.machine import load_machine
-from hydroservo.measurement import Measurement
+from hydroservo.model.machine import load_machine
+from hydroservo.studies.identify import identify, nrmse_fit
+from hydroservo.studies.identify.fit import Fit, fit
+from hydroservo.studies.identify.measurement import Measurement
+from hydroservo.studies.identify.model import Experiment
+from hydroservo.studies.identify.parameters import fit_parameters
 
 DATA = Path(__file__).parent / "data" / "identify"
 TRUTH = DATA / "truth-machine.toml"
@@ -246,7 +246,7 @@ def test_a_trace_with_states_round_trips_with_every_signal_fitted(measured, tmp_
 def test_the_profile_interval_ends_where_the_cost_has_risen_by_the_quantile(measured):
     """With one parameter free the profile is the cost curve itself: its interval ends
     must sit where a direct scan of the chi-square rises by 3.84 s^2."""
-    from hydroservo.identify.fit import CHI2_95
+    from hydroservo.studies.identify.fit import CHI2_95
 
     trace = measured["rev"].with_name("rev-trace.csv")
     paper = load_machine(TRUTH)
@@ -293,7 +293,7 @@ def _trace(measured) -> np.ndarray:
 
 def _chi2_per_sample(problem: Fit) -> dict[str, float]:
     """Each signal's chi-square per sample at the problem's start."""
-    from hydroservo.identify.checks import _segments
+    from hydroservo.studies.identify.checks import _segments
 
     r = problem.residuals(problem.start)
     return {name: float(r[part] @ r[part]) / r[part].size for _n, name, part in _segments(problem)}
@@ -303,7 +303,7 @@ def test_quantised_positions_fit_to_their_resolution_on_both_axes(measured, tmp_
     """x in mm to 4 significant figures across 100 mm (0.01 mm below, 0.1 mm above, as
     the Michigan mill's traces keep 3), y on an encoder grid of 1e-4 in: on the truth
     machine both fit to about one noise level a sample, neither weighs nothing."""
-    from hydroservo.measurement import load_measurement
+    from hydroservo.studies.identify.measurement import load_measurement
 
     a = _trace(measured)
     x_mm = np.array([float(f"{v:.4g}") for v in 99.9 + 25.4 * a["x_in"]])
@@ -324,7 +324,7 @@ def test_quantised_positions_fit_to_their_resolution_on_both_axes(measured, tmp_
     chi2 = _chi2_per_sample(problem)
     assert 0.2 < chi2["x"] < 3 and 0.2 < chi2["y"] < 3, chi2
     # their rounding error is not white where the slide stands: tested against the step
-    from hydroservo.identify.checks import whiteness
+    from hydroservo.studies.identify.checks import whiteness
 
     checks = whiteness(problem, problem.residuals(problem.start))
     assert [(c["test"], c["white"]) for c in checks] == [("quantisation bound", True)] * 2
@@ -349,7 +349,7 @@ def chirp(tmp_path_factory):
 
 
 def test_a_clean_chirp_round_trips_on_the_true_machine(chirp):
-    from hydroservo.measurement import load_measurement
+    from hydroservo.studies.identify.measurement import load_measurement
 
     truth = load_machine(TRUTH)
     problem = Fit([Experiment(load_measurement(chirp), hs.load_design("A"))], truth, [])
@@ -362,7 +362,7 @@ def test_a_clean_chirp_round_trips_on_the_true_machine(chirp):
 @pytest.mark.slow
 def test_fitting_only_jl_to_a_clean_chirp_finds_it_to_its_noise(chirp):
     """Was JL = 0.0235 in [0.0024, 0.12], with y residuals of 1.4e-4 in."""
-    from hydroservo.measurement import load_measurement
+    from hydroservo.studies.identify.measurement import load_measurement
 
     truth = load_machine(TRUTH)
     problem = Fit(
@@ -381,7 +381,7 @@ def test_a_trace_cut_after_a_dwell_starts_where_its_motors_were(tmp_path):
     through the backlash (at +0.55 of thetaD at 2 s, the kernel's own state): the trace
     from there is simulated from that state, not from a centred backlash."""
     from hydroservo.cli import main
-    from hydroservo.measurement import load_measurement
+    from hydroservo.studies.identify.measurement import load_measurement
 
     nc = tmp_path / "dwell.nc"
     nc.write_text("G20 G90 G17\nG0 X0 Y0\nG1 X-0.02 Y0.01 F12\nG4 P2\nG1 X0.02 Y-0.01\nM2\n")
@@ -421,7 +421,7 @@ def _noisy(measured, noise: float, seed: int = 7) -> Measurement:
 def test_residuals_of_a_wrong_model_are_not_white_those_of_the_truth_are(measured):
     """KS, TV, alpha 1.5 times too large: at the true B and JL the residuals are about
     the noise (chi-square 1.7 per sample, below the misfit warning's 4) but smooth."""
-    from hydroservo.identify.checks import ljung_box, whiteness
+    from hydroservo.studies.identify.checks import ljung_box, whiteness
 
     rng = np.random.default_rng(1)
     assert ljung_box(rng.normal(size=4000))[1] > 0.01
@@ -457,7 +457,7 @@ def test_a_wrong_model_whose_intervals_miss_the_truth_is_warned_about(measured):
 
 
 def test_the_stability_check_names_an_unstable_loop():
-    from hydroservo.identify.checks import stability_check
+    from hydroservo.studies.identify.checks import stability_check
 
     paper = load_machine("paper")
     soft = paper.model_copy(update={a: getattr(paper, a).replace(B=paper.x.B / 10) for a in "xy"})
@@ -510,7 +510,7 @@ def test_cross_validation_fails_when_the_held_out_part_is_not_predicted(measured
     """A slide whose sensor drifts by 5 noise levels over the last third: the fit of the
     first two-thirds predicts the rest far worse than chance allows; without the drift,
     the held-out part is predicted as well as the fitted one."""
-    from hydroservo.identify.checks import cross_validation
+    from hydroservo.studies.identify.checks import cross_validation
 
     truth = load_machine(TRUTH)
     ratios = {}

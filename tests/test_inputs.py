@@ -30,7 +30,7 @@ def test_non_positive_or_non_finite_design_values(key, value):
 
 @pytest.mark.parametrize("key", ["JM", "JL", "Trf", "TV", "V", "B", "KG"])
 def test_non_positive_machine_values(tmp_path, key):
-    text = (hs.files.resolve("paper", "machines")).read_text()
+    text = (hs.io.files.resolve("paper", "machines")).read_text()
     path = tmp_path / "bad.toml"
     path.write_text(text + f"\n[x]\n{key} = -1.0\n")
     with pytest.raises(hs.InputError, match=rf"bad.toml \[x axis\]: key '{key}'"):
@@ -38,7 +38,7 @@ def test_non_positive_machine_values(tmp_path, key):
 
 
 def test_nan_in_machine_file(tmp_path):
-    text = (hs.files.resolve("paper", "machines")).read_text().replace("TF = 20.0", "TF = nan")
+    text = (hs.io.files.resolve("paper", "machines")).read_text().replace("TF = 20.0", "TF = nan")
     path = tmp_path / "nan.toml"
     path.write_text(text)
     with pytest.raises(hs.InputError, match="key 'TF'"):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.contour import Arc, Contour, Line
 from hydroservo.errors import InputError
-from hydroservo.gcode import read_gcode
+from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.gcode.interpreter import read_gcode
 
 FIELDS = ("t", "x", "y", "xc", "yc", "path_error", "xd", "yd", "vxd", "vyd", "seg")
 
@@ -100,7 +100,7 @@ def test_a_long_run_without_its_trace_still_has_its_scores():
 
 
 def test_a_run_longer_than_a_chunk_is_streamed_by_default_and_keeps_no_trace():
-    from hydroservo.evaluate import CHUNK_STEPS
+    from hydroservo.simulation.evaluate import CHUNK_STEPS
 
     short = hs.Simulation()
     assert not short.streamed and short.keep_trace
@@ -125,7 +125,7 @@ def test_cli_trace_of_a_long_program_keeps_its_samples(cli, tmp_path):
 
 
 def test_chunked_run_on_a_given_command_table_equals_the_whole_run():
-    from hydroservo.command import CommandTable
+    from hydroservo.motion.command import CommandTable
 
     contour = _zigzag(120)
     sim = hs.Simulation(contour=contour)

@@ -7,8 +7,8 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import InputError, Notice
-from hydroservo.evaluate import Trace
-from hydroservo.measurement import load_measurement, noise_level
+from hydroservo.simulation.evaluate import Trace
+from hydroservo.studies.identify.measurement import load_measurement, noise_level
 
 T = np.arange(400) * 1e-3
 X = 0.01 * np.sin(2 * np.pi * 3 * T)
@@ -104,7 +104,7 @@ def test_evaluate_trace_states_writes_the_columns_with_units(cli, tmp_path):
 
 
 def test_the_resolution_of_a_grid_of_significant_figures_and_of_none():
-    from hydroservo.quantisation import detect_resolution
+    from hydroservo.io.quantisation import detect_resolution
 
     rng = np.random.default_rng(2)
     smooth = 0.3 + 0.01 * np.sin(2 * np.pi * 3 * T)
@@ -192,7 +192,7 @@ def _sparse(path, size: int):
 
 
 def test_a_measurement_or_circle_file_over_the_size_limit_is_refused_before_reading(cli, tmp_path):
-    from hydroservo.data_files import MAX_DATA_FILE_BYTES
+    from hydroservo.io.data_files import MAX_DATA_FILE_BYTES
 
     big = _sparse(tmp_path / "big.csv", 220 * 1024 * 1024)
     out = tmp_path / "out"

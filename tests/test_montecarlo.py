@@ -8,12 +8,12 @@ import pytest
 
 import hydroservo as hs
 from conftest import run_cli as cli
-from hydroservo.batch import BatchRunner, evaluate_batch
-from hydroservo.montecarlo import MonteCarloResult, montecarlo
-from hydroservo.robust import RobustSimulation
-from hydroservo.sensitivity import SensitivityResult, sensitivity
-from hydroservo.stability import StabilityRequirement
-from hydroservo.uncertainty import load_uncertainty, sample_machines
+from hydroservo.model.stability import StabilityRequirement
+from hydroservo.simulation.batch import BatchRunner, evaluate_batch
+from hydroservo.studies.montecarlo import MonteCarloResult, montecarlo
+from hydroservo.studies.robust import RobustSimulation
+from hydroservo.studies.sensitivity import SensitivityResult, sensitivity
+from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
 ROOT = Path(__file__).resolve().parents[1]
 SPREAD = ROOT / "examples" / "uncertainty-10pct.toml"

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.contour import Arc, Line
-from hydroservo.design import as_design
 from hydroservo.errors import Notice
-from hydroservo.gcode import read_gcode
-from hydroservo.index import load_index
+from hydroservo.model.design import as_design
+from hydroservo.motion.contour import Arc, Line
+from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.scoring.index import load_index
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -73,7 +73,7 @@ def test_default_index_is_the_one_that_fits_the_contour(contour, expected):
 
 def test_a_shifted_paper_contour_is_not_the_paper_contour():
     text = (EXAMPLES / "paper.nc").read_text().replace("X-0.100310", "X-0.100110")
-    moved = hs.gcode.parse_gcode(text, "moved.nc")
+    moved = hs.motion.gcode.interpreter.parse_gcode(text, "moved.nc")
     assert not moved.is_paper
     assert hs.load_contour(EXAMPLES / "paper-mm.nc").is_paper
 
@@ -141,7 +141,7 @@ def test_limit_cycle_on_a_circle_and_back_is_flagged(cli):
     assert "limit cycle" in ev.reason and "y-axis" in ev.reason
     # flow-limited: the swing is of the order of the slide speed the valve's flow limit
     # allows (SQ KQ KG / dm), far above the 0.66 in/s feed
-    from hydroservo.anticipate.base import flow_limited_speed
+    from hydroservo.studies.anticipate.base import flow_limited_speed
 
     amplitude = float(ev.reason.split("swings by ")[1].split(" in/s")[0])
     limit = flow_limited_speed(hs.Simulation(contour=CIRCLE_CCW_CW))[1]
@@ -173,15 +173,15 @@ def test_limit_cycle_after_a_rapid_is_flagged():
 
 
 def test_oscillating_trial_is_not_feasible_and_is_counted_like_diverged():
-    from hydroservo.montecarlo import statistics
-    from hydroservo.optimize import ParameterSpace, Problem
+    from hydroservo.studies.montecarlo import statistics
+    from hydroservo.studies.optimize import ParameterSpace, Problem
 
     sim = hs.Simulation(contour=CIRCLE_CCW_CW)
     problem = Problem(sim, ParameterSpace.around(as_design("B")))
     trial = problem.trial(np.zeros(5))
     assert trial.completed and trial.oscillating and not trial.feasible
     assert json.loads(trial.to_json())["oscillating"] is True
-    from hydroservo.batch import summarize
+    from hydroservo.simulation.batch import summarize
 
     kept = summarize(sim.run(as_design("B")))  # what a Monte Carlo sample keeps
     assert kept["completed"] is True and kept["oscillating"] is True
@@ -229,7 +229,7 @@ def test_magnified_path_leaves_rapids_unmagnified_and_fits_the_contour(tmp_path)
 def test_automatic_magnification_follows_the_error_and_the_contour_size():
     # The largest error is drawn at 10-25 % of the contour's size (1-2-5 rounding): on the
     # 50 mm circle (1.97 in across, about 1.3 mil of error) that is some 200x, not 40x.
-    from hydroservo.plots import auto_magnification, contour_size
+    from hydroservo.io.plots import auto_magnification, contour_size
 
     for design, contour in (("A", CIRCLE_CCW_CW), ("A", "paper"), ("B", "paper")):
         ev = hs.evaluate(design, contour=contour)
@@ -261,7 +261,7 @@ def test_magnification_can_be_set(cli, tmp_path):
 
 
 def _per_axis_machine():
-    from hydroservo.machine import load_machine
+    from hydroservo.model.machine import load_machine
 
     paper = load_machine("paper")
     return paper.model_copy(update={"y": paper.y.replace(JL=0.06, Trf=4 * paper.x.Trf)})
@@ -270,7 +270,7 @@ def _per_axis_machine():
 def test_bode_plot_of_a_per_axis_machine_shows_both_axes():
     import control
 
-    from hydroservo.stability import bode_plot, loops
+    from hydroservo.model.stability import bode_plot, loops
 
     machine = _per_axis_machine()
     fig = bode_plot(as_design("B"), machine, spring=False)  # a Drawn: .axes like a figure
@@ -304,8 +304,8 @@ def test_bode_plot_of_a_per_axis_machine_shows_both_axes():
 def test_command_speed_through_each_axis_own_ripple_filter():
     # A command step h through 1/(1 + Trf s) rises at h/Trf at first: with Trf_y = 4 Trf_x
     # the y axis sees a quarter of the x axis's speed.
-    from hydroservo.anticipate.base import Reference
-    from hydroservo.command import CommandTable
+    from hydroservo.motion.command import CommandTable
+    from hydroservo.studies.anticipate.base import Reference
 
     h, dt = 0.001, 1e-5
     t = np.arange(0.0, 0.05, dt)
@@ -349,7 +349,7 @@ def test_a_coarse_time_step_is_checked_against_dt_over_4(cli):
 
 @pytest.mark.slow
 def test_calibrate_progress_total_is_its_whole_budget(cli):
-    from hydroservo.calibrate import CALIBRATE_EVALS, evaluation_budget
+    from hydroservo.studies.calibrate import CALIBRATE_EVALS, evaluation_budget
 
     assert evaluation_budget("cma-es", 3000) == CALIBRATE_EVALS == 3600
     assert evaluation_budget("nelder-mead", 3000) == 3000  # no polish after it
@@ -369,7 +369,7 @@ def test_calibrate_progress_total_is_its_whole_budget(cli):
 
 
 def test_bare_scipy_status_is_explained():
-    from hydroservo.optimize.methods.scipy_methods import scipy_message
+    from hydroservo.studies.optimize.methods.scipy_methods import scipy_message
 
     text = scipy_message("l-bfgs-b", "ABNORMAL: ")
     assert text.startswith("l-bfgs-b stopped (ABNORMAL): the line search")
@@ -392,8 +392,8 @@ def test_a_command_that_changes_nothing_does_not_beat_no_anticipation():
     # The contour's own command moved by 1e-7 in (0.0001 mil): the largest error on every
     # perturbed machine falls in its last digits (0.007 %), which is no improvement; the
     # reversal method's "beats no anticipation on 10/10 (worst cut 0.0 %)" was such a case.
-    from hydroservo.anticipate import robustness
-    from hydroservo.command import CommandTable
+    from hydroservo.motion.command import CommandTable
+    from hydroservo.studies.anticipate import robustness
 
     sim = hs.Simulation()
     t, x, y = sim.contour.command_table(sim.time_limit)
@@ -435,7 +435,7 @@ def test_a_search_that_finds_nothing_is_not_bad_input(cli, tmp_path, monkeypatch
     # a calibration that finds no stable design says so (it reported the start as the fit).
     import sys
 
-    from hydroservo.optimize.result import OptimizationResult
+    from hydroservo.studies.optimize.result import OptimizationResult
 
     opt = sys.modules["hydroservo.optimize"]  # the package (its function shadows it)
 

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.anticipate import anticipate
-from hydroservo.anticipate import optimal as opt
-from hydroservo.anticipate.base import Reference
-from hydroservo.anticipate.residuals import HINGE_ROW, ROWS, SampleResiduals
-from hydroservo.anticipate.rollout import Rollout
-from hydroservo.command import load_command
-from hydroservo.design import as_design
 from hydroservo.errors import InputError
-from hydroservo.evaluate import Simulation
+from hydroservo.model.design import as_design
+from hydroservo.motion.command import load_command
+from hydroservo.simulation.evaluate import Simulation
+from hydroservo.studies.anticipate import anticipate
+from hydroservo.studies.anticipate import optimal as opt
+from hydroservo.studies.anticipate.base import Reference
+from hydroservo.studies.anticipate.residuals import HINGE_ROW, ROWS, SampleResiduals
+from hydroservo.studies.anticipate.rollout import Rollout
 
 FAST = {"knot_s": 0.02, "start": "reference", "iterations": 2}
 

@@ -16,17 +16,17 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.calibrate import load_peak_table
-from hydroservo.optimize import (
+from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.studies.calibrate import load_peak_table
+from hydroservo.studies.optimize import (
     METHODS,
     HillClimbSettings,
     OptimizationResult,
     ParameterSpace,
     register,
 )
-from hydroservo.optimize.methods import get, methods
-from hydroservo.optimize.methods.hill_climb import _project, hill_climb
-from hydroservo.stability import StabilityRequirement, margins
+from hydroservo.studies.optimize.methods import get, methods
+from hydroservo.studies.optimize.methods.hill_climb import _project, hill_climb
 
 DATA = Path(__file__).parent / "data"
 GOLDEN = tomllib.loads((DATA / "optimize_golden.toml").read_text())
@@ -123,7 +123,7 @@ class CoordinateGrid:
 
 @pytest.fixture
 def toy_method(monkeypatch):
-    from hydroservo.optimize import methods as registry
+    from hydroservo.studies.optimize import methods as registry
 
     registry.methods()  # built-ins loaded first
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
@@ -131,7 +131,7 @@ def toy_method(monkeypatch):
 
 
 def test_a_registered_method_is_listed_and_runs(toy_method):
-    from hydroservo.optimize import METHODS as now  # read from the registry now
+    from hydroservo.studies.optimize import METHODS as now  # read from the registry now
 
     assert now[:5] == ("hill-climb", "nelder-mead", "powell", "l-bfgs-b", "cma-es")
     assert now[-1] == "toy-grid" and get("toy-grid") is toy_method
@@ -148,7 +148,7 @@ def test_a_method_module_in_the_package_is_found(tmp_path, monkeypatch):
     imports every module of the package (here a folder added to its search path)."""
     import sys
 
-    from hydroservo.optimize import methods as registry
+    from hydroservo.studies.optimize import methods as registry
 
     registry.methods()
     (tmp_path / "toy_module.py").write_text(
@@ -165,11 +165,13 @@ def test_a_method_module_in_the_package_is_found(tmp_path, monkeypatch):
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     monkeypatch.setattr(registry, "__path__", [*registry.__path__, str(tmp_path)])
     monkeypatch.setattr(registry, "_loaded", False)
-    monkeypatch.delitem(sys.modules, "hydroservo.optimize.methods.toy_module", raising=False)
+    monkeypatch.delitem(
+        sys.modules, "hydroservo.studies.optimize.methods.toy_module", raising=False
+    )
     assert "toy-start" in registry.method_names()
     result = hs.optimize("A", method="toy-start", max_evals=7)
     assert result.nfev == 1 and result.fun == pytest.approx(hs.evaluate("A").index)
-    sys.modules.pop("hydroservo.optimize.methods.toy_module", None)
+    sys.modules.pop("hydroservo.studies.optimize.methods.toy_module", None)
 
 
 def test_settings_of_another_method_are_refused():
@@ -199,7 +201,7 @@ def test_builtin_methods_say_whether_the_seed_matters():
 def test_reproduce_meets_the_paper(tmp_path):
     """The paper's study from design A: stable optimum, every peak cut by at least the
     paper's percentage for it, the index by at least 5x."""
-    from hydroservo.study import reproduce
+    from hydroservo.studies.reproduce import reproduce
 
     study = reproduce("A", out=tmp_path, max_evals=2000)
     optimum = hs.load_design(tmp_path / "best.toml")
@@ -472,7 +474,7 @@ def test_cli_reproduce_json(cli, tmp_path):
 @pytest.mark.slow
 def test_reproduce_resumes_a_stopped_study(tmp_path):
     """A study killed part way and resumed ends where an uninterrupted one does."""
-    from hydroservo.study import StudyResult, reproduce
+    from hydroservo.studies.reproduce import StudyResult, reproduce
 
     whole = reproduce("A", out=tmp_path / "whole", max_evals=150)
 
@@ -519,7 +521,7 @@ def test_resume_without_stability_matches_uninterrupted(tmp_path):
 
 
 def test_reproduce_on_another_contour_does_not_compare_with_the_paper():
-    from hydroservo.study import reproduce
+    from hydroservo.studies.reproduce import reproduce
 
     star = Path(__file__).resolve().parents[1] / "examples" / "star.nc"
     study = reproduce("A", contour=star, max_evals=7)

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo import options
 from hydroservo.errors import InputError
-from hydroservo.montecarlo import montecarlo
-from hydroservo.optimize.space import parse_bounds
-from hydroservo.robust import parse_statistic, robust_statistic
-from hydroservo.stability import StabilityRequirement
-from hydroservo.uncertainty import load_uncertainty
+from hydroservo.io import options
+from hydroservo.model.stability import StabilityRequirement
+from hydroservo.studies.montecarlo import montecarlo
+from hydroservo.studies.optimize.space import parse_bounds
+from hydroservo.studies.robust import parse_statistic, robust_statistic
+from hydroservo.studies.uncertainty import load_uncertainty
 
 SPREAD = Path(__file__).resolve().parents[1] / "examples" / "uncertainty-10pct.toml"
 
@@ -161,7 +161,7 @@ def test_python_api_refuses_bad_options(tmp_path):
                 design, spread, args.pop("samples"), args.pop("seed"), sim, tmp_path / "mc", **args
             )
     assert not (tmp_path / "mc").exists()
-    from hydroservo.anticipate import anticipate
+    from hydroservo.studies.anticipate import anticipate
 
     with pytest.raises(InputError, match="iterations"):
         anticipate("B", iterations=0)

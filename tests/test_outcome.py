@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.batch import summarize
-from hydroservo.circle import circle_contour
-from hydroservo.contour import Arc, Contour, Line
-from hydroservo.design import as_design
-from hydroservo.gcode import read_gcode
-from hydroservo.machine import Machine, load_machine
-from hydroservo.montecarlo import statistics
-from hydroservo.optimize import ParameterSpace, Problem
-from hydroservo.outcome import first_flag
+from hydroservo.model.design import as_design
+from hydroservo.model.machine import Machine, load_machine
+from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.simulation.batch import summarize
+from hydroservo.simulation.outcome import first_flag
+from hydroservo.studies.circle import circle_contour
+from hydroservo.studies.montecarlo import statistics
+from hydroservo.studies.optimize import ParameterSpace, Problem
 
 TWO_PASSES = Path(__file__).parent / "data" / "contours" / "two-passes.nc"
 # a line that ends at x = -1 moving +x: a tool whose x scale is 100 ppm long lags its
@@ -153,7 +153,7 @@ def test_the_contour_size_is_the_larger_side_of_its_feed_moves():
 def test_a_robust_statistic_that_overflows_is_not_completed():
     # every sampled machine completed, but the mean of their indices overflows: before,
     # completed False with the reason "completed"
-    from hydroservo.robust import RobustSimulation
+    from hydroservo.studies.robust import RobustSimulation
 
     sim = hs.Simulation()
     machines = [sim.machine, sim.machine.scaled("JL", 1.1)]

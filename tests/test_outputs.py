@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from hydroservo.errors import InputError
-from hydroservo.files import STAGED_MARK, outputs, write_text, written
-from hydroservo.runfolder import MARKER, FolderClaim, claimed
+from hydroservo.io.files import STAGED_MARK, outputs, write_text, written
+from hydroservo.io.runfolder import MARKER, FolderClaim, claimed
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 SRC = Path(__file__).parent.parent / "src"

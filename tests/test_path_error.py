@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hydroservo as hs
-from hydroservo.contour import Arc, Line
-from hydroservo.path_error import nearest_point
+from hydroservo.motion.contour import Arc, Line
+from hydroservo.scoring.path_error import nearest_point
 
 PAPER = hs.load_contour("paper")
 GEO = PAPER.geometry
@@ -94,7 +94,7 @@ def test_after_a_rapid_the_error_is_measured_on_the_pass_the_command_is_on(tmp_p
     # Two passes of one outline 0.05 in apart (the programmed edge, then the same edge with
     # cutter compensation), joined by a rapid back to the start: the second pass must be
     # scored against itself, not against the first (which is 50 mils away).
-    from hydroservo.loaders import load_contour
+    from hydroservo.motion.loaders import load_contour
 
     source = Path(__file__).parent / "data" / "gcode" / "pocket-compensation.ngc"
     program = tmp_path / "two-passes.ngc"

@@ -7,8 +7,8 @@ import pytest
 from scipy import signal
 
 import hydroservo as hs
-from hydroservo.contour import Line
-from hydroservo.linear import axis_state_space
+from hydroservo.model.linear import axis_state_space
+from hydroservo.motion.contour import Line
 
 FEED = 0.4
 

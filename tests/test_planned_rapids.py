@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hydroservo as hs
-from hydroservo.anticipate.residuals import SampleResiduals
-from hydroservo.contour import Contour, Line
-from hydroservo.gcode import parse_gcode
-from hydroservo.machine import load_machine
+from hydroservo.model.machine import load_machine
+from hydroservo.motion.contour import Contour, Line
+from hydroservo.motion.gcode.interpreter import parse_gcode
+from hydroservo.studies.anticipate.residuals import SampleResiduals
 
 ROOT = Path(__file__).parent.parent
 LIMITED = ROOT / "examples" / "machine-limits.toml"

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.anticipate import anticipate
-from hydroservo.anticipate.base import Reference
-from hydroservo.machine import Machine, load_machine
-from hydroservo.planner import MotionLimits
+from hydroservo.model.machine import Machine, load_machine
+from hydroservo.motion.planner import MotionLimits
+from hydroservo.studies.anticipate import anticipate
+from hydroservo.studies.anticipate.base import Reference
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 LIMITED = EXAMPLES / "machine-limits.toml"
@@ -103,8 +103,8 @@ def test_learning_runs_on_a_machine_with_limits(limited):
 
 
 def test_a_program_too_long_is_refused_before_it_is_planned():
-    from hydroservo.contour import Contour, Line
     from hydroservo.errors import InputError
+    from hydroservo.motion.contour import Contour, Line
 
     very_long = Contour([Line((0.0, 0.0), (100.0, 0.0), 0.001)])  # 100000 s as programmed
     with pytest.raises(InputError, match="max_time"):

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydroservo.command import load_command
-from hydroservo.contour import Arc, Contour, Line
 from hydroservo.errors import InputError, Notice
-from hydroservo.loaders import load_contour
-from hydroservo.machine import Machine, load_machine
-from hydroservo.path_error import nearest_point
-from hydroservo.planner import MotionLimits, plan, planned_command
+from hydroservo.model.machine import Machine, load_machine
+from hydroservo.motion.command import load_command
+from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.loaders import load_contour
+from hydroservo.motion.planner import MotionLimits, plan, planned_command
+from hydroservo.scoring.path_error import nearest_point
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 PROGRAMS = sorted(EXAMPLES.glob("*.nc"))
@@ -220,7 +220,7 @@ def corner_distances(contour, table):
 def test_the_programs_G64_P_sets_the_blend_tolerance_per_move():
     # The machine allows 1 mil; the program's G64 P0.0002 (in) is tighter, P0.004 looser:
     # the table keeps each within the limits and blends the corners by about the program's P.
-    from hydroservo.gcode import parse_gcode
+    from hydroservo.motion.gcode.interpreter import parse_gcode
 
     results = {}
     for p in (0.0002, 0.004):
@@ -242,7 +242,7 @@ def test_the_programs_G64_P_sets_the_blend_tolerance_per_move():
 
 
 def test_the_programs_G61_stops_at_each_corner():
-    from hydroservo.gcode import parse_gcode
+    from hydroservo.motion.gcode.interpreter import parse_gcode
 
     contour = parse_gcode(_star_program("G61"), "star.nc")
     assert all(s.exact_stop for s in contour.segments)

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 
 import hydroservo as hs
 from hydroservo.errors import Notice
-from hydroservo.plots import Drawn
+from hydroservo.io.plots import Drawn
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -33,31 +33,31 @@ def _planned():
 
 
 def _circle():
-    from hydroservo.circle import simulate_circular_test
+    from hydroservo.studies.circle import simulate_circular_test
 
     return simulate_circular_test("A", "paper")
 
 
 def _step():
-    from hydroservo.response import step_response
+    from hydroservo.studies.response import step_response
 
     return step_response("A", "paper", amplitude=0.01)
 
 
 def _sweep():
-    from hydroservo.response import sine_sweep
+    from hydroservo.studies.response import sine_sweep
 
     return sine_sweep("A", "paper", frequencies_hz=[8.0])
 
 
 def _identified():
-    from hydroservo.identify import identify
+    from hydroservo.studies.identify import identify
 
     return identify([EXAMPLES / "rev-measured.csv"], "A", fit_names=["TF"], global_evaluations=8)
 
 
 def _compared():
-    from hydroservo.comparison import compare
+    from hydroservo.studies.comparison import compare
 
     return compare("B", evals=8, anticipation=False)
 

@@ -17,14 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydroservo.optimize import exact
+from hydroservo.studies.optimize import exact
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 SEARCH = """
 import json, sys
 import hydroservo as hs
-from hydroservo.optimize import problem
+from hydroservo.studies.optimize import problem
 
 seen = []
 trial = problem.Problem.trial

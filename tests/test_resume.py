@@ -10,7 +10,7 @@ import pytest
 
 from conftest import run_cli
 from hydroservo.errors import InputError
-from hydroservo.runfolder import JsonLines, RunFolder, digest
+from hydroservo.io.runfolder import JsonLines, RunFolder, digest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -391,7 +391,7 @@ def test_json_lines_drops_a_cut_line_and_starts_the_next_on_its_own(tmp_path):
 
 
 def test_fingerprint_is_of_contents_not_names(tmp_path):
-    from hydroservo.machine import load_machine
+    from hydroservo.model.machine import load_machine
 
     copy = tmp_path / "copy.toml"
     shutil.copy(SHIPPED / "machines" / "paper.toml", copy)

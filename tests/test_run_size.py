@@ -1,4 +1,4 @@
-"""Runs sized by the input are refused before anything is allocated (hydroservo.limits):
+"""Runs sized by the input are refused before anything is allocated (hydroservo.io.limits):
 one line naming the limit and what to change, never a MemoryError."""
 
 from pathlib import Path
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.design import as_design
 from hydroservo.errors import InputError
-from hydroservo.gcode import parse_gcode
-from hydroservo.limits import max_time_limit
-from hydroservo.planner import MotionLimits, plan
+from hydroservo.io.limits import max_time_limit
+from hydroservo.model.design import as_design
+from hydroservo.motion.gcode.interpreter import parse_gcode
+from hydroservo.motion.planner import MotionLimits, plan
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 FAR = "G20 G90 G17\nG0 X0 Y0\nG1 X300000 F24\nM30\n"  # 7.5e5 s of motion
@@ -43,7 +43,7 @@ def test_a_plan_too_long_is_refused_before_its_time_grid():
 
 
 def test_a_sine_sweep_too_long_is_refused_before_its_command():
-    from hydroservo.response import sine_sweep
+    from hydroservo.studies.response import sine_sweep
 
     with pytest.raises(InputError, match=r"sine sweep from 1e-07 Hz.*--frequencies"):
         sine_sweep("A", frequencies_hz=[10.0, 1e-7])
@@ -52,7 +52,7 @@ def test_a_sine_sweep_too_long_is_refused_before_its_command():
 
 
 def test_robust_machines_are_bounded_before_any_is_drawn():
-    from hydroservo.anticipate.optimal import OptimalSettings
+    from hydroservo.studies.anticipate.optimal import OptimalSettings
 
     with pytest.raises(InputError, match="robust_machines: must be a whole number from 0 to 64"):
         OptimalSettings(robust_machines=100_000)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.stability import StabilityRequirement, loops, margins
+from hydroservo.model.stability import StabilityRequirement, loops, margins
 
 MACHINE = hs.load_machine()
 
@@ -89,12 +89,12 @@ def test_unstable_design_fails_the_requirement():
 
 
 def test_margins_take_names_and_paths_like_evaluate(tmp_path):
-    from hydroservo.design import write_design
+    from hydroservo.model.design import write_design
 
     by_name = margins("A")
     path = tmp_path / "a.toml"
     write_design(hs.load_design("A"), path)
-    machine_file = hs.files.resolve("paper", "machines")
+    machine_file = hs.io.files.resolve("paper", "machines")
     assert margins(path, machine_file) == by_name == margins(hs.load_design("A"), MACHINE)
     assert by_name.meets_requirement and len(by_name) == 1
     assert by_name.to_dict()["rigid"]["x"]["position"]["meets_requirement"] is True
@@ -103,7 +103,7 @@ def test_margins_take_names_and_paths_like_evaluate(tmp_path):
 def test_margins_result_round_trips_per_axis_and_loop():
     import json
 
-    from hydroservo.stability import MarginsResult
+    from hydroservo.model.stability import MarginsResult
 
     paper = hs.load_machine("paper")
     machine = paper.model_copy(update={"y": paper.y.replace(JL=0.06, Trf=4 * paper.x.Trf)})
@@ -135,7 +135,7 @@ def test_margins_cli_reports_against_the_given_minimum(cli):
 
 
 def test_time_step_check_round_trips_and_reads_inf_back():
-    from hydroservo.timestep import TimeStepCheck, check_time_step
+    from hydroservo.simulation.timestep import TimeStepCheck, check_time_step
 
     check = check_time_step(hs.load_design("A"), hs.Simulation(dt=0.05))
     assert not check.passed and check.relative_difference > 0.05
@@ -270,7 +270,7 @@ def test_following_error_is_at_the_contour_feed(cli, tmp_path):
     """--contour sets the feed: a contour at 12 in/min halves the paper's following error."""
     import json
 
-    text = hs.files.resolve("paper", "contours").read_text()
+    text = hs.io.files.resolve("paper", "contours").read_text()
     slow = tmp_path / "slow.toml"
     slow.write_text(text.replace("feed_in_per_min = 24.0", "feed_in_per_min = 12.0"))
     paper = json.loads(cli("margins", "--design", "A", "--json").stdout)
@@ -298,7 +298,7 @@ def test_margins_table_in_hz(cli):
 def test_closed_loop_figures_round_trip_through_json():
     import json
 
-    from hydroservo.stability import MarginsResult
+    from hydroservo.model.stability import MarginsResult
 
     result = margins("B", compare=True)
     again = MarginsResult.from_dict(json.loads(json.dumps(result.to_dict())))
@@ -309,7 +309,7 @@ def test_closed_loop_figures_round_trip_through_json():
 
 
 def test_bode_plot_marks_margins_and_overlays_designs():
-    from hydroservo.stability import bode_plot
+    from hydroservo.model.stability import bode_plot
 
     drawn = bode_plot("A", MACHINE, spring=False, hz=True, closed_loop=True)
     position = margins("A")[0].position
@@ -337,7 +337,7 @@ def test_acceptance_margins_json_of_design_a(cli):
     x, and reads back as one axis)."""
     import json
 
-    from hydroservo.stability import MarginsResult
+    from hydroservo.model.stability import MarginsResult
 
     run = cli("margins", "--design", "A", "--json")
     assert run.returncode == 0, run.stderr

@@ -1,4 +1,4 @@
-"""The tuner's model (hydroservo.tuner.Tuner, Frame) and its page logic, in-process: no
+"""The tuner's model (hydroservo.app.Tuner, Frame) and its page logic, in-process: no
 browser, no server (tests/test_tuner_browser.py drives the served page)."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
+from hydroservo.app import Tuner
+from hydroservo.app.model import BOUND_FACTOR, parse_value, slider_value, step_response
+from hydroservo.app.workdir import WorkingFolder, WouldOverwrite
 from hydroservo.errors import InputError
-from hydroservo.tuner import Tuner
-from hydroservo.tuner.model import BOUND_FACTOR, parse_value, slider_value, step_response
-from hydroservo.tuner.workdir import WorkingFolder, WouldOverwrite
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +62,7 @@ def test_bode_curves_cross_where_the_margins_say(tuner_a):
 def test_step_response_matches_python_control_and_settles_at_one(tuner_a):
     import control
 
-    from hydroservo.stability import loops
+    from hydroservo.model.stability import loops
 
     frame = tuner_a.copy().frame()
     (step,) = frame.step
@@ -204,7 +204,7 @@ def test_anticipation_is_kept_until_the_design_changes(tuner_a):
 
 @pytest.mark.slow
 def test_the_page_logic_without_a_browser(tuner_a):
-    from hydroservo.tuner.app import TunerPage
+    from hydroservo.app.page import TunerPage
 
     page = TunerPage(tuner_a.copy(), circle=False)
     assert 'data-index="1.370287' in page.summary.text
@@ -281,9 +281,9 @@ def test_compensations_are_set_linear_checked_and_in_the_frame_and_margins(tuner
 
 @pytest.mark.slow
 def test_a_design_with_compensations_loads_saves_compares_and_exports(tmp_path, tuner_a):
-    from hydroservo.design import write_design
+    from hydroservo.model.design import write_design
 
-    on = hs.design.Design(
+    on = hs.model.design.Design(
         **hs.load_design("B").as_dict(),
         FF1=0.4,
         backlash_in=0.002,
@@ -337,14 +337,14 @@ class _InPlace:
 def test_the_compensations_card_without_a_browser(tuner_a, monkeypatch):
     from types import SimpleNamespace
 
-    from hydroservo.tuner import app
-    from hydroservo.tuner.app import COMPENSATION_GROUPS, TunerPage
+    from hydroservo.app import page as app
+    from hydroservo.app.page import COMPENSATION_GROUPS, TunerPage
 
     monkeypatch.setattr(app, "threading", SimpleNamespace(Thread=_InPlace, Event=threading.Event))
 
     page = TunerPage(tuner_a.copy(), circle=False)
     grouped = [key for keys in COMPENSATION_GROUPS.values() for key in keys]
-    assert sorted(grouped) == sorted(hs.design.COMPENSATION_KEYS)  # one control per key
+    assert sorted(grouped) == sorted(hs.model.design.COMPENSATION_KEYS)  # one control per key
     control = page.controls["ccc_gain"]
     assert (control.slider.start, control.slider.end, control.slider.value) == (0.0, 1.0, 0.0)
     control.slider.value = 0.2525  # linear: the value at the position
@@ -378,9 +378,9 @@ def test_the_compensations_card_without_a_browser(tuner_a, monkeypatch):
 
 
 def test_the_circular_test_polar_plot_is_the_circle_modules_test():
-    from hydroservo.circle import simulate_circular_test
-    from hydroservo.circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN
-    from hydroservo.tuner.circle_view import polar_plot_data
+    from hydroservo.app.circle_view import polar_plot_data
+    from hydroservo.studies.circle import simulate_circular_test
+    from hydroservo.studies.circle.plot import BAND, NOMINAL, RINGS, UM_PER_IN
 
     machine = hs.load_machine("paper")
     data = polar_plot_data(hs.load_design("A"), machine, radius_in=0.5, feed=80.0)
@@ -398,8 +398,8 @@ def test_the_circular_test_polar_plot_is_the_circle_modules_test():
 
 
 def test_the_quick_circular_test_is_the_whole_tests_runs_and_figures_without_the_fit():
-    from hydroservo.circle import simulate_circular_test
-    from hydroservo.tuner.circle_view import polar_plot_data
+    from hydroservo.app.circle_view import polar_plot_data
+    from hydroservo.studies.circle import simulate_circular_test
 
     machine = hs.load_machine("paper")
     whole = simulate_circular_test("A", machine, 0.5, 80.0)
@@ -470,8 +470,8 @@ class _Clock:
 def test_the_circle_worker_runs_the_newest_request_never_a_queue(monkeypatch):
     from types import SimpleNamespace
 
-    from hydroservo.design import as_design
-    from hydroservo.tuner import circle_view
+    from hydroservo.app import circle_view
+    from hydroservo.model.design import as_design
 
     executor, clock = _Executor(), _Clock()
     monkeypatch.setattr(circle_view, "_executor", lambda: executor)
@@ -531,7 +531,7 @@ def test_tune_refuses_bad_input_before_serving(cli):
     assert "Traceback" not in result.stderr
 
 
-# --- the page's files: one working folder (hydroservo.tuner.workdir) -------------------
+# --- the page's files: one working folder (hydroservo.app.workdir) -------------------
 
 
 def _tree(folder) -> dict[str, bytes | str]:
@@ -552,7 +552,7 @@ def _tree(folder) -> dict[str, bytes | str]:
 def escapes(tmp_path):
     """A working folder ``work`` beside a design file outside it, and names that reach
     out: ``(work, names)``, each name as ``(reaching an existing file, a missing one)``."""
-    from hydroservo.design import write_design
+    from hydroservo.model.design import write_design
 
     work = tmp_path / "work"
     (work / "sub").mkdir(parents=True)
@@ -660,7 +660,7 @@ def test_file_errors_say_what_is_wrong_never_what_the_file_holds(tmp_path, tuner
 
 
 def test_the_page_asks_before_it_overwrites(tmp_path, tuner_a):
-    from hydroservo.tuner.app import TunerPage
+    from hydroservo.app.page import TunerPage
 
     page = TunerPage(_working_in(tuner_a, tmp_path), circle=False)
     assert str(tmp_path.resolve()) in page.view[0].objects[0].object  # the folder shown
@@ -699,7 +699,7 @@ def test_the_page_asks_before_it_overwrites(tmp_path, tuner_a):
 
 
 def test_tune_listens_on_this_machine_only_unless_told(cli, tmp_path, monkeypatch):
-    from hydroservo.tuner.server import allowed_origins, listening_address
+    from hydroservo.app.server import allowed_origins, listening_address
 
     for address in ("", "  "):
         result = cli("tune", "--address", address, "--no-browser")

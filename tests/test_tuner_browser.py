@@ -15,7 +15,7 @@ The tuner's security is tested here too: a page served from another local port (
 ``http.server``: a foreign origin) tries to open the tuner's websocket, to embed the tuner
 with ``autoload.js`` (which gives it a session's token) as Bokeh embeds a server's
 document, and to frame it; on ``--port 0`` (the command) and on a fixed
-port (:func:`hydroservo.tuner.serve` in this process, without a second start), none of
+port (:func:`hydroservo.app.serve` in this process, without a second start), none of
 it may open a websocket or show the tuner. The same probe run from the tuner's own page
 opens the websocket (the probe can tell).
 
@@ -45,8 +45,8 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.circle import simulate_circular_test
-from hydroservo.design import COMPENSATION_KEYS, DESIGN_KEYS
+from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS
+from hydroservo.studies.circle import simulate_circular_test
 
 pytestmark = pytest.mark.slow
 
@@ -180,11 +180,11 @@ def _tune(folder: Path, port: int):
 
 @contextlib.contextmanager
 def _served_here(folder: Path, port: int):
-    """:func:`hydroservo.tuner.serve` in a thread of this process (the command's server,
+    """:func:`hydroservo.app.serve` in a thread of this process (the command's server,
     without a new interpreter's start); yields its URL."""
     import asyncio
 
-    from hydroservo.tuner import Tuner, serve
+    from hydroservo.app import Tuner, serve
 
     tuner = Tuner("A", workdir=folder)
     servers, ready = [], threading.Event()

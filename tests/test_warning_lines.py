@@ -1,5 +1,5 @@
 """No library warning reaches the user raw: notices and hydroservo's warnings as one line
-each, other libraries' numerical warnings not shown (hydroservo.warning_lines)."""
+each, other libraries' numerical warnings not shown (hydroservo.io.warning_lines)."""
 
 import io
 import os
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydroservo.warning_lines import ENVIRONMENT, routed
+from hydroservo.io.warning_lines import ENVIRONMENT, routed
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 SRC = Path(__file__).parent.parent / "src"
@@ -57,8 +57,8 @@ def test_they_are_shown_as_one_line_each_or_made_errors_when_asked(monkeypatch):
 
 
 def test_a_notice_is_one_line_once(monkeypatch):
-    from hydroservo.loaders import load_contour
-    from hydroservo.planner import MotionLimits, plan
+    from hydroservo.motion.loaders import load_contour
+    from hydroservo.motion.planner import MotionLimits, plan
 
     monkeypatch.delenv(ENVIRONMENT, raising=False)
     contour = load_contour(EXAMPLES / "paper.nc")

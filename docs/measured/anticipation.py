@@ -72,7 +72,7 @@ def optimal_on_limits() -> dict[str, float]:
 
     import numpy as np
 
-    from hydroservo.anticipate import optimal as opt
+    from hydroservo.studies.anticipate import optimal as opt
 
     machine = Path(__file__).resolve().parents[2] / "examples" / "machine-limits.toml"
     out: dict[str, float] = {}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hydroservo.circle import measured_circular_test, simulate_circular_test
+from hydroservo.studies.circle import measured_circular_test, simulate_circular_test
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -40,7 +40,7 @@ def worn_ballbar() -> dict[str, float]:
 
 def _linear_with(errors=None, x=None):
     import hydroservo as hs
-    from hydroservo.machine import Machine
+    from hydroservo.model.machine import Machine
 
     data = {"geometric_errors": errors or {}}
     if x:
@@ -49,8 +49,8 @@ def _linear_with(errors=None, x=None):
 
 
 def _state_space(axis):
-    from hydroservo.design import as_design
-    from hydroservo.linear import axis_state_space
+    from hydroservo.model.design import as_design
+    from hydroservo.model.linear import axis_state_space
 
     return axis_state_space(axis, as_design("A"))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import re
 
-from hydroservo.comparison import compare
+from hydroservo.studies.comparison import compare
 
 ROW_NAMES = {
     "none": "none",

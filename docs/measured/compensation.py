@@ -20,7 +20,7 @@ def _with(keys: dict) -> hs.Design:
 
 
 def _worst_margins(design, machine) -> tuple[float, float]:
-    from hydroservo.stability import margins
+    from hydroservo.model.stability import margins
 
     loops = [loop for axis in margins(design, machine) for loop in (axis.velocity, axis.position)]
     return min(x.gain_margin_db for x in loops), min(x.phase_margin_deg for x in loops)
@@ -29,8 +29,8 @@ def _worst_margins(design, machine) -> tuple[float, float]:
 def _held_cut(held, key: str, factor: float) -> float:
     """The spike cut (%) of the held quadrant pulse on the paper machine with one value
     scaled (``Machine.scaled``), against design B on that machine."""
-    from hydroservo.circle.figures import reversal_spikes
-    from hydroservo.circle.result import simulate_circular_test
+    from hydroservo.studies.circle.figures import reversal_spikes
+    from hydroservo.studies.circle.result import simulate_circular_test
 
     machine = hs.load_machine().scaled(key, factor)
 
@@ -45,7 +45,7 @@ def ccc_limit() -> dict[str, float]:
     """Design B's position loop on the paper machine (gain margin dB, phase margin deg),
     its steady lag at 24 in/min (mil), and the largest cross-coupling gain Kc that keeps
     6 dB and 45 deg on it (bisection)."""
-    from hydroservo.stability import margins
+    from hydroservo.model.stability import margins
 
     def position(design):
         loops = [axis.position for axis in margins(design, hs.load_machine())]
@@ -137,7 +137,7 @@ def mismatched() -> dict[str, float]:
 def retuned() -> dict[str, float]:
     """B's five values retuned on the mismatched machine for the largest |e_p| within B's
     margins (CMA-ES, 400 evaluations each): independent axes and cross-coupled (mil)."""
-    from hydroservo.comparison import same_margins, tuned
+    from hydroservo.studies.comparison import same_margins, tuned
 
     machine = hs.load_machine(MISMATCHED)
     B = hs.load_design("B")

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 import hydroservo as hs
-from hydroservo.response import ramp_response, sine_sweep, step_response
+from hydroservo.studies.response import ramp_response, sine_sweep, step_response
 
 HZ = 1 / (2 * math.pi)
 

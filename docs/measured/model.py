@@ -10,8 +10,8 @@ import tomllib
 from pathlib import Path
 
 import hydroservo as hs
-from hydroservo.plots import auto_magnification
-from hydroservo.timestep import check_time_step
+from hydroservo.io.plots import auto_magnification
+from hydroservo.simulation.timestep import check_time_step
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "tests" / "data" / "reference_results.toml"  # docs/model.md's table
@@ -53,7 +53,7 @@ def convergence() -> dict[str, float]:
 def time_step_check() -> dict[str, float]:
     """``evaluate --dt 0.05``: the index's relative difference from dt/4, %."""
     sim = hs.Simulation(dt=0.05)
-    check = check_time_step(hs.design.as_design("A"), sim)
+    check = check_time_step(hs.model.design.as_design("A"), sim)
     return {"difference_percent": 100 * check.relative_difference}
 
 

@@ -9,8 +9,8 @@ import numpy as np
 
 import hydroservo as hs
 from hydroservo.errors import Notice
-from hydroservo.planner import MotionLimits
-from hydroservo.planner import plan as plan_motion
+from hydroservo.motion.planner import MotionLimits
+from hydroservo.motion.planner import plan as plan_motion
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -63,7 +63,7 @@ def command_route() -> dict[str, float]:
     on the contour's own clock) and of the machine-file route."""
     star = hs.load_contour(EXAMPLES / "star.nc")
     limits = MotionLimits.from_machine(hs.load_machine("paper"), acceleration=20.0, jerk=500.0)
-    table = plan_motion(hs.planner.with_lead_out(star), limits).to_command_table()
+    table = plan_motion(hs.motion.planner.with_lead_out(star), limits).to_command_table()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Notice)
         by_table = hs.evaluate("B", contour=star, command=table).index

@@ -17,55 +17,53 @@ matplotlib until something needs them.
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from importlib import metadata
 
 # Public name -> module (relative to this package) that defines it.
 _EXPORTS: dict[str, str] = {
     # simulation and scoring
-    "evaluate": ".evaluate",
-    "Simulation": ".evaluate",
-    "Evaluation": ".evaluate",
-    "DEFAULT_DT": ".evaluate",
+    "evaluate": ".simulation.evaluate",
+    "Simulation": ".simulation.evaluate",
+    "Evaluation": ".simulation.evaluate",
+    "DEFAULT_DT": ".simulation.evaluate",
     # inputs
-    "Design": ".design",
-    "load_design": ".design",
-    "DESIGN_KEYS": ".design",
-    "Machine": ".machine",
-    "AxisMachine": ".machine",
-    "load_machine": ".machine",
-    "Contour": ".contour",
-    "Segment": ".contour",
-    "PeakWindow": ".contour",
-    "load_contour": ".loaders",
-    "IndexWeights": ".index",
-    "load_index": ".index",
-    "CommandTable": ".command",
-    "load_command": ".command",
-    "Uncertainty": ".uncertainty",
-    "load_uncertainty": ".uncertainty",
+    "Design": ".model.design",
+    "load_design": ".model.design",
+    "DESIGN_KEYS": ".model.design",
+    "Machine": ".model.machine",
+    "AxisMachine": ".model.machine",
+    "load_machine": ".model.machine",
+    "Contour": ".motion.contour",
+    "Segment": ".motion.contour",
+    "PeakWindow": ".motion.contour",
+    "load_contour": ".motion.loaders",
+    "IndexWeights": ".scoring.index",
+    "load_index": ".scoring.index",
+    "CommandTable": ".motion.command",
+    "load_command": ".motion.command",
+    "Uncertainty": ".studies.uncertainty",
+    "load_uncertainty": ".studies.uncertainty",
     # analyses and tuning
-    "margins": ".stability",
-    "MarginsResult": ".stability",
-    "StabilityRequirement": ".stability",
-    "optimize": ".optimize",
-    "OptimizationResult": ".optimize",
-    "ParameterSpace": ".optimize",
-    "anticipate": ".anticipate",
-    "AnticipationResult": ".anticipate",
-    "montecarlo": ".montecarlo",
-    "MonteCarloResult": ".montecarlo",
-    "sensitivity": ".sensitivity",
-    "SensitivityResult": ".sensitivity",
-    "calibrate": ".calibrate",
-    "CalibrationResult": ".calibrate",
-    "reproduce": ".study",
-    "StudyResult": ".study",
+    "margins": ".model.stability",
+    "MarginsResult": ".model.stability",
+    "StabilityRequirement": ".model.stability",
+    "optimize": ".studies.optimize",
+    "OptimizationResult": ".studies.optimize",
+    "ParameterSpace": ".studies.optimize",
+    "anticipate": ".studies.anticipate",
+    "AnticipationResult": ".studies.anticipate",
+    "montecarlo": ".studies.montecarlo",
+    "MonteCarloResult": ".studies.montecarlo",
+    "sensitivity": ".studies.sensitivity",
+    "SensitivityResult": ".studies.sensitivity",
+    "calibrate": ".studies.calibrate",
+    "CalibrationResult": ".studies.calibrate",
+    "reproduce": ".studies.reproduce",
+    "StudyResult": ".studies.reproduce",
     # motion planning
-    "plan": ".planner",
-    "MotionLimits": ".planner",
-    "PlannedCommand": ".planner",
+    "plan": ".motion.planner",
+    "MotionLimits": ".motion.planner",
+    "PlannedCommand": ".motion.planner",
     # progress and errors
     "Progress": ".progress",
     "ProgressCallback": ".progress",
@@ -76,7 +74,7 @@ _EXPORTS: dict[str, str] = {
 }
 
 # Submodules that are part of the public API as modules.
-_SUBMODULES = ("files",)
+_SUBMODULES = ()
 
 __all__ = [*_EXPORTS, *_SUBMODULES]
 
@@ -87,7 +85,7 @@ except metadata.PackageNotFoundError:  # run from a source tree that is not inst
 
 
 def __getattr__(name: str):
-    """Import a public name (or a submodule, ``hs.gcode``) on first use."""
+    """Import a public name (or a layer's package, ``hs.motion``) on first use."""
     if name in _EXPORTS:
         value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
     else:
@@ -97,46 +95,9 @@ def __getattr__(name: str):
             if exc.name != f"{__name__}.{name}":
                 raise
             raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    if name not in _SHADOWED:
-        globals()[name] = value
+    globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
-
-
-# Functions named like the module that defines them (``hydroservo.evaluate`` the function,
-# ``hydroservo.evaluate`` the module). Importing the submodule binds the module to the
-# package attribute; these names stay the functions: the package's class resolves them
-# before its instance attributes, and ignores the import system's binding of the submodule.
-_SHADOWED = frozenset(name for name, module in _EXPORTS.items() if module == f".{name}")
-
-
-class _Package(types.ModuleType):
-    pass
-
-
-def _shadowed_property(name: str) -> property:
-    overrides: dict[str, object] = {}
-
-    def get(module):
-        if name in overrides:
-            return overrides[name]
-        return getattr(importlib.import_module(f".{name}", __name__), name)
-
-    def set_(module, value):
-        if isinstance(value, types.ModuleType) and value.__name__ == f"{__name__}.{name}":
-            return  # the import system binding the submodule
-        overrides[name] = value  # e.g. a test's monkeypatch
-
-    def delete(module):
-        overrides.pop(name, None)
-
-    return property(get, set_, delete, doc=f"hydroservo.{name}.{name}")
-
-
-for _name in _SHADOWED:
-    setattr(_Package, _name, _shadowed_property(_name))
-del _name
-sys.modules[__name__].__class__ = _Package

@@ -12,9 +12,25 @@ from contextlib import contextmanager
 
 import typer
 
-from hydroservo.errors import InputError, SearchFailed, WorkersLost
-from hydroservo.cli import anticipate, calibrate, circle, compare, evaluate, experiment, identify, margins, montecarlo, optimize, plan, reproduce, response, sensitivity, tune
+from hydroservo.cli import (  # noqa: F401  (each module registers its command)
+    anticipate,
+    calibrate,
+    circle,
+    compare,
+    evaluate,
+    experiment,
+    identify,
+    margins,
+    montecarlo,
+    optimize,
+    plan,
+    reproduce,
+    response,
+    sensitivity,
+    tune,
+)
 from hydroservo.cli.common import app
+from hydroservo.errors import InputError, SearchFailed, WorkersLost
 
 
 def report_error(message: str) -> None:
@@ -26,12 +42,12 @@ def report_error(message: str) -> None:
 
 @contextmanager
 def printed_notices():
-    """Route every warning of the command (:func:`hydroservo.warning_lines.routed`): a library
+    """Route every warning of the command (:func:`hydroservo.io.warning_lines.routed`): a library
     :class:`~hydroservo.errors.Notice` as one line ``notice: MESSAGE``, hydroservo's
     other warnings as ``warning: MESSAGE``, each once; numerical warnings of numpy,
     scipy, control, numba... are not shown (``HYDROSERVO_WARNINGS=show`` shows them as
     ``warning:`` lines, ``=error`` makes them errors)."""
-    from hydroservo.warning_lines import routed
+    from hydroservo.io.warning_lines import routed
 
     with routed():
         yield
@@ -65,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click
 
-    from hydroservo.files import outputs
+    from hydroservo.io.files import outputs
 
     try:
         # every file the command writes is put in place when it succeeds, none if it fails

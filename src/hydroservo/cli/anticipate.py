@@ -9,9 +9,30 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from hydroservo import options
-from hydroservo.files import json_ready
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _fmt, _ratio_words, app, console, contour_from_options, design_from_options, given_options, max_time_option, print_json, time_step_option
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    ProgressBar,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _fmt,
+    _ratio_words,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    given_options,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
+from hydroservo.io import options
+from hydroservo.io.files import json_ready
 
 
 @app.command()
@@ -85,12 +106,12 @@ def anticipate(
 ):
     """Pre-compensate the command (anticipation) so the tool follows the contour closer."""
     max_time_option(max_time)
-    from hydroservo.anticipate import anticipate as run_anticipate
-    from hydroservo.anticipate import registry
-    from hydroservo.anticipate.base import settings_from
-    from hydroservo.anticipate.robustness import MIN_CUT_PERCENT
     from hydroservo.errors import InputError
-    from hydroservo.runfolder import claimed
+    from hydroservo.io.runfolder import claimed
+    from hydroservo.studies.anticipate import anticipate as run_anticipate
+    from hydroservo.studies.anticipate import registry
+    from hydroservo.studies.anticipate.base import settings_from
+    from hydroservo.studies.anticipate.robustness import MIN_CUT_PERCENT
 
     options.choice(method, "--method", tuple(registry.methods()), "method")
     given = given_options(ctx)

@@ -7,9 +7,27 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from hydroservo import options
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    ProgressBar,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _stability_option,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, ContourOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _stability_option, app, console, contour_from_options, design_from_options, max_time_option, print_json, time_step_option
+from hydroservo.io import options
 
 
 @app.command()
@@ -57,8 +75,8 @@ def calibrate(
 ):
     """Fit the five parameters so the six error peaks match a peak table (Table 1)."""
     max_time_option(max_time)
-    from hydroservo.calibrate import calibrate as run_calibrate
-    from hydroservo.optimize import METHODS, MIN_EVALS
+    from hydroservo.studies.calibrate import calibrate as run_calibrate
+    from hydroservo.studies.optimize import METHODS, MIN_EVALS
 
     options.choice(method, "--method", METHODS, "method")
     options.count(max_evals, "--max-evals", MIN_EVALS, options.MAX_EVALS)

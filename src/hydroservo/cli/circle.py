@@ -8,9 +8,23 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from hydroservo import options
+from hydroservo.cli.common import (
+    FLAG,
+    DesignOption,
+    MachineOption,
+    MaxTimeOption,
+    SetOption,
+    app,
+    console,
+    design_from_options,
+    given_options,
+    image_option,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, DesignOption, MachineOption, MaxTimeOption, SetOption, app, console, design_from_options, given_options, image_option, max_time_option, print_json, time_step_option
+from hydroservo.io import options
 
 MM = 25.4
 
@@ -67,7 +81,7 @@ def _resolution_note(resolution: dict) -> str:
 def print_result(result, units: str) -> None:
     """Figures in um (and mils unless ``units`` is mm), estimates, steps and spikes; a
     figure below the data's resolution prints as 0 (``circle.resolution``)."""
-    from hydroservo.circle.resolution import figure_text
+    from hydroservo.studies.circle.resolution import figure_text
 
     f = result.figures
     limits = f["resolution"]
@@ -182,10 +196,10 @@ def circle(
 ):
     """The circular test (ISO 230-4): a design's simulated ballbar plot, or a measured one."""
     max_time_option(max_time)
-    from hydroservo.circle import measured_circular_test, simulate_circular_test
-    from hydroservo.circle.result import with_compare
-    from hydroservo.files import write_text
-    from hydroservo.runfolder import claimed
+    from hydroservo.io.files import write_text
+    from hydroservo.io.runfolder import claimed
+    from hydroservo.studies.circle import measured_circular_test, simulate_circular_test
+    from hydroservo.studies.circle.result import with_compare
 
     units = options.choice(units.lower(), "--units", ("in", "mm"))
     factor = 1.0 / MM if units == "mm" else 1.0

@@ -11,9 +11,9 @@ from typing import Any
 import typer
 from rich.console import Console
 
-from hydroservo import options
-from hydroservo.design import Design, as_design
 from hydroservo.errors import InputError
+from hydroservo.io import options
+from hydroservo.model.design import Design, as_design
 
 app = typer.Typer(
     add_completion=False,
@@ -64,8 +64,8 @@ def contour_from_options(contour: str, tool_radius: float | None, tool_table: Pa
     during the command (``gcode.reader_defaults``)."""
     if tool_radius is None and tool_table is None:
         return contour
-    from hydroservo import options
-    from hydroservo.loaders import load_contour
+    from hydroservo.io import options
+    from hydroservo.motion.loaders import load_contour
 
     if tool_radius is not None:
         options.at_most(tool_radius, "--tool-radius", options.MAX_TOOL_RADIUS_IN, "in")
@@ -79,7 +79,7 @@ def _reader_options(
     """The G-code reader options given before the command, for every program it reads."""
     from typer._click.globals import get_current_context
 
-    from hydroservo.gcode import parse_block_skip, reader_defaults
+    from hydroservo.motion.gcode.interpreter import parse_block_skip, reader_defaults
 
     options = {
         "hal": parse_settings(hal, "--hal") if hal else None,
@@ -115,7 +115,7 @@ def max_time_option(max_time: float | None) -> None:
     """``--max-time``: the limit on simulated time for every simulation of this command."""
     from typer._click.globals import get_current_context
 
-    from hydroservo.limits import max_time_limit
+    from hydroservo.io.limits import max_time_limit
 
     if max_time is None:
         return
@@ -219,7 +219,7 @@ def given_options(ctx: typer.Context) -> set[str]:
 def time_step_option(dt: float | None, maximum: float = options.MAX_DT) -> float:
     """``--dt``: the converged default, or a positive number up to ``maximum`` s (refused
     otherwise)."""
-    from hydroservo.timestep import DEFAULT_DT
+    from hydroservo.simulation.timestep import DEFAULT_DT
 
     return DEFAULT_DT if dt is None else options.positive(dt, "--dt", maximum, "s")
 
@@ -234,7 +234,7 @@ def _fmt(value: float, spec: str = ".6g") -> str:
 
 
 def _stability_option(no_stability: bool, gm_min: float, pm_min: float):
-    from hydroservo.stability import StabilityRequirement
+    from hydroservo.model.stability import StabilityRequirement
 
     return StabilityRequirement(
         options.non_negative(gm_min, "--gm-min", options.MAX_GAIN_MARGIN_DB, "dB"),

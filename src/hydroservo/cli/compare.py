@@ -9,8 +9,21 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from hydroservo import options
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, MachineOption, MaxTimeOption, SetOption, app, console, design_from_options, err_console, max_time_option, print_json
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    MachineOption,
+    MaxTimeOption,
+    SetOption,
+    app,
+    console,
+    design_from_options,
+    err_console,
+    max_time_option,
+    print_json,
+)
+from hydroservo.io import options
 
 
 @app.command()
@@ -37,10 +50,10 @@ def compare(
     """Design with none, optimal and learning commands, each compensation tuned, and all
     compensations: index and largest |e_p| on the nominal and the perturbed machines."""
     max_time_option(max_time)
-    from hydroservo.comparison import compare as run_comparison
-    from hydroservo.evaluate import Simulation
-    from hydroservo.optimize import MIN_EVALS
-    from hydroservo.runfolder import claimed
+    from hydroservo.io.runfolder import claimed
+    from hydroservo.simulation.evaluate import Simulation
+    from hydroservo.studies.comparison import compare as run_comparison
+    from hydroservo.studies.optimize import MIN_EVALS
 
     options.count(evals, "--evals", MIN_EVALS, options.MAX_EVALS)
     options.seed(seed, "--seed")

@@ -8,10 +8,29 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from hydroservo import options
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _fmt,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    image_option,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.files import json_ready
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, SetOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, design_from_options, image_option, max_time_option, print_json, time_step_option
+from hydroservo.io import options
+from hydroservo.io.files import json_ready
 
 
 def print_evaluation(ev) -> None:
@@ -78,7 +97,7 @@ def evaluate(
     max_time_option(max_time)
     import sys
 
-    from hydroservo.timestep import evaluate_checked
+    from hydroservo.simulation.timestep import evaluate_checked
 
     time_step_option(dt)
     if trace is not None:
@@ -107,7 +126,7 @@ def evaluate(
         states=trace_states,
     )
     if plot is not None:
-        from hydroservo.plots import auto_magnification
+        from hydroservo.io.plots import auto_magnification
 
         magnification = magnification or auto_magnification([ev])
         ev.plot(plot, magnification=magnification)

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import typer
 
-from hydroservo import options
-from hydroservo.errors import InputError
-from hydroservo.files import write_text
 from hydroservo.cli.common import FLAG, MaxTimeOption, app, console, max_time_option, print_json
+from hydroservo.errors import InputError
+from hydroservo.io import options
+from hydroservo.io.files import write_text
 
 
 @app.command()
@@ -44,7 +44,7 @@ def experiment(
 ):
     """Write a test motion that excites what is to be identified (G-code + command table)."""
     max_time_option(max_time)
-    from hydroservo.identify.experiments import KINDS, make_motion
+    from hydroservo.studies.identify.experiments import KINDS, make_motion
 
     options.choice(kind, "--kind", KINDS, "kind")
     options.output_file(out, "--out", ("nc", "ngc", "gcode", "tap"))

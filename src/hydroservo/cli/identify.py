@@ -7,9 +7,19 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from hydroservo import options
+from hydroservo.cli.common import (
+    FLAG,
+    MachineOption,
+    MaxTimeOption,
+    _fmt,
+    app,
+    console,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, MachineOption, MaxTimeOption, _fmt, app, console, max_time_option, print_json, time_step_option
+from hydroservo.io import options
 
 
 def split_data(item: str, option: str) -> tuple[Path, str | None]:
@@ -24,7 +34,7 @@ def split_data(item: str, option: str) -> tuple[Path, str | None]:
 
 def parse_noise(items: list[str] | None) -> dict[str, float]:
     """``["x=2e-6", ...]`` -> ``{"x": 2e-6}`` (a signal's noise level, its unit)."""
-    from hydroservo.measurement import SIGNALS
+    from hydroservo.studies.identify.measurement import SIGNALS
 
     noise = {}
     for item in items or []:
@@ -138,11 +148,11 @@ def identify(
 ):
     """Fit machine parameters to measured traces, with 95 % intervals and validation."""
     max_time_option(max_time)
-    from hydroservo.design import as_design
-    from hydroservo.identify import identify as run_identify
-    from hydroservo.identify.parameters import parse_bounds
-    from hydroservo.measurement import load_measurement
-    from hydroservo.runfolder import claimed
+    from hydroservo.io.runfolder import claimed
+    from hydroservo.model.design import as_design
+    from hydroservo.studies.identify import identify as run_identify
+    from hydroservo.studies.identify.measurement import load_measurement
+    from hydroservo.studies.identify.parameters import parse_bounds
 
     step = time_step_option(dt)
     if units is not None:

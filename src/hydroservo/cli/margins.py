@@ -9,8 +9,19 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from hydroservo.cli.common import (
+    FLAG,
+    DesignOption,
+    MachineOption,
+    SetOption,
+    _fmt,
+    app,
+    console,
+    design_from_options,
+    image_option,
+    print_json,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, DesignOption, MachineOption, SetOption, _fmt, app, console, design_from_options, image_option, print_json
 
 LOOPS = ("velocity", "position")
 
@@ -44,9 +55,9 @@ def margins(
 ):
     """Gain and phase margins, crossovers, closed-loop poles, bandwidth, Kv, following
     error, resonance peaks and disk margins of the linearised loops."""
-    from hydroservo.loaders import load_contour
-    from hydroservo.stability import margins as loop_margins
     from hydroservo.cli.common import _stability_option
+    from hydroservo.model.stability import margins as loop_margins
+    from hydroservo.motion.loaders import load_contour
 
     image_option(bode, "--bode")
     requirement = _stability_option(False, gm_min, pm_min)

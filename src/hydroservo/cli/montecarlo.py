@@ -8,9 +8,28 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from hydroservo import options
-from hydroservo.files import json_ready
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, design_from_options, max_time_option, print_json, time_step_option
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    ProgressBar,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _fmt,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
+from hydroservo.io import options
+from hydroservo.io.files import json_ready
 
 
 @app.command()
@@ -64,8 +83,8 @@ def montecarlo(
     """How sure is this design? The index and peaks over machines drawn from an uncertainty file."""
     max_time_option(max_time)
     from hydroservo.errors import InputError
-    from hydroservo.montecarlo import montecarlo as run_montecarlo
-    from hydroservo.uncertainty import load_uncertainty
+    from hydroservo.studies.montecarlo import montecarlo as run_montecarlo
+    from hydroservo.studies.uncertainty import load_uncertainty
 
     if resume and out is None:
         raise InputError("--resume: needs --out DIR, the folder of the run to continue")

@@ -7,10 +7,31 @@ from pathlib import Path
 
 import typer
 
-from hydroservo import options
-from hydroservo.design import Design
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    ProgressBar,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _stability_option,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    given_options,
+    max_time_option,
+    parse_settings,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _stability_option, app, console, contour_from_options, design_from_options, given_options, max_time_option, parse_settings, print_json, time_step_option
+from hydroservo.io import options
+from hydroservo.model.design import Design
 
 
 @app.command()
@@ -90,11 +111,11 @@ def optimize(
     """Tune K1, T1, T2, K3, Lm (and with --options the compensations) to minimise the index
     under the stability constraint."""
     max_time_option(max_time)
-    from hydroservo.evaluate import Simulation
-    from hydroservo.optimize import METHODS, MIN_EVALS
-    from hydroservo.optimize import optimize as run_optimize
-    from hydroservo.optimize.space import ParameterSpace, parse_bounds, parse_options
-    from hydroservo.runfolder import RunFolder
+    from hydroservo.io.runfolder import RunFolder
+    from hydroservo.simulation.evaluate import Simulation
+    from hydroservo.studies.optimize import METHODS, MIN_EVALS
+    from hydroservo.studies.optimize import optimize as run_optimize
+    from hydroservo.studies.optimize.space import ParameterSpace, parse_bounds, parse_options
 
     given = given_options(ctx)
     v = {
@@ -127,7 +148,7 @@ def optimize(
         kept = stored["settings"]
         v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
         if "compensations" not in given:  # the stored run's tuned compensations
-            from hydroservo.design import COMPENSATION_OPTIONS
+            from hydroservo.model.design import COMPENSATION_OPTIONS
 
             names = {e[0] for e in kept.get("extra") or []}
             v["options"] = ",".join(o for o, ks in COMPENSATION_OPTIONS.items() if names & set(ks))
@@ -158,7 +179,7 @@ def optimize(
     options.workers_or_scheduler(workers, scheduler, ("--workers", "--scheduler"))
     robust = v["uncertainty"] is not None
     if robust:
-        from hydroservo.robust import parse_statistic
+        from hydroservo.studies.robust import parse_statistic
 
         options.count(v["robust_samples"], "--robust-samples", 1, options.MAX_ROBUST_SAMPLES)
         parse_statistic(v["statistic"], "--statistic", v["robust_samples"])
@@ -177,7 +198,7 @@ def optimize(
     contour_used = contour_from_options(v["contour"], tool_radius, tool_table)
     simulation = Simulation(v["machine"], contour_used, v["index"], step)
     if robust:
-        from hydroservo.robust import RobustSimulation
+        from hydroservo.studies.robust import RobustSimulation
 
         simulation = RobustSimulation.sampled(
             simulation,

@@ -6,9 +6,22 @@ from pathlib import Path
 
 import typer
 
-from hydroservo import options
-from hydroservo.files import json_ready
-from hydroservo.cli.common import FLAG, MachineOption, MaxTimeOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, image_option, max_time_option, print_json
+from hydroservo.cli.common import (
+    FLAG,
+    MachineOption,
+    MaxTimeOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _fmt,
+    app,
+    console,
+    contour_from_options,
+    image_option,
+    max_time_option,
+    print_json,
+)
+from hydroservo.io import options
+from hydroservo.io.files import json_ready
 
 
 @app.command()
@@ -56,10 +69,10 @@ def plan(
     per-axis limits of the machine (or of the options); write the command table."""
     max_time_option(max_time)
     from hydroservo.errors import InputError
-    from hydroservo.loaders import load_contour
-    from hydroservo.machine import load_machine
-    from hydroservo.planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
-    from hydroservo.planner import plan as plan_motion
+    from hydroservo.model.machine import load_machine
+    from hydroservo.motion.loaders import load_contour
+    from hydroservo.motion.planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
+    from hydroservo.motion.planner import plan as plan_motion
 
     overrides = {}
     for name, value, option in (

@@ -7,10 +7,28 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from hydroservo import options
-from hydroservo.design import as_design
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    ProgressBar,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _ratio_words,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, ContourOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _ratio_words, app, console, contour_from_options, design_from_options, max_time_option, print_json, time_step_option
+from hydroservo.io import options
+from hydroservo.model.design import as_design
 
 
 @app.command()
@@ -53,9 +71,9 @@ def reproduce(
 ):
     """The paper's study: start design, hill climbing, the Table-1 comparison and a report."""
     max_time_option(max_time)
-    from hydroservo.optimize import METHODS, MIN_EVALS
-    from hydroservo.study import CALIBRATED
-    from hydroservo.study import reproduce as run_study
+    from hydroservo.studies.optimize import METHODS, MIN_EVALS
+    from hydroservo.studies.reproduce import CALIBRATED
+    from hydroservo.studies.reproduce import reproduce as run_study
 
     options.choice(method, "--method", METHODS, "method")
     options.count(max_evals, "--max-evals", MIN_EVALS, options.MAX_EVALS)

@@ -9,14 +9,29 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from hydroservo import options
+from hydroservo.cli.common import (
+    FLAG,
+    DesignOption,
+    MachineOption,
+    MaxTimeOption,
+    SetOption,
+    _fmt,
+    app,
+    console,
+    design_from_options,
+    given_options,
+    image_option,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
 from hydroservo.errors import InputError
-from hydroservo.cli.common import FLAG, DesignOption, MachineOption, MaxTimeOption, SetOption, _fmt, app, console, design_from_options, given_options, image_option, max_time_option, print_json, time_step_option
+from hydroservo.io import options
 
 
 def _frequencies(text: str | None) -> list[float] | None:
     """``--frequencies "1, 2.5, 10"`` -> [1.0, 2.5, 10.0] (Hz)."""
-    from hydroservo.response import MAX_FREQUENCIES
+    from hydroservo.studies.response import MAX_FREQUENCIES
 
     if text is None:
         return None
@@ -88,8 +103,16 @@ def response(
     overlay the linear model's prediction: where backlash, friction and the flow limit
     depart from it."""
     max_time_option(max_time)
-    from hydroservo.response import DEFAULT_SINE_IN, DEFAULT_STEP_IN, MAX_AMPLITUDE_IN, MAX_DT, MAX_DURATION_S, MAX_RAMP_SPEED, RESPONSE_KINDS
-    from hydroservo.response import response as simulate_response
+    from hydroservo.studies.response import (
+        DEFAULT_SINE_IN,
+        DEFAULT_STEP_IN,
+        MAX_AMPLITUDE_IN,
+        MAX_DT,
+        MAX_DURATION_S,
+        MAX_RAMP_SPEED,
+        RESPONSE_KINDS,
+    )
+    from hydroservo.studies.response import response as simulate_response
 
     if kind not in RESPONSE_KINDS:
         raise InputError(f"--kind: must be one of {', '.join(RESPONSE_KINDS)}, got {kind!r}")
@@ -98,7 +121,7 @@ def response(
     given = given_options(ctx)
     options.applies("--contour", "contour" in given, kind == "ramp", "to --kind ramp (its speed)")
     options.applies("--hz", in_hz, kind == "frequency", "to --kind frequency")
-    from hydroservo.loaders import load_contour
+    from hydroservo.motion.loaders import load_contour
 
     image_option(plot, "--plot")
     chosen = design_from_options(design, set_)

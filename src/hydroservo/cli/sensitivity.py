@@ -8,9 +8,29 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from hydroservo import options
-from hydroservo.files import json_ready
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, MaxTimeOption, ProgressBar, SetOption, ToolRadiusOption, ToolTableOption, _fmt, app, console, contour_from_options, design_from_options, image_option, max_time_option, print_json, time_step_option
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    IndexOption,
+    MachineOption,
+    MaxTimeOption,
+    ProgressBar,
+    SetOption,
+    ToolRadiusOption,
+    ToolTableOption,
+    _fmt,
+    app,
+    console,
+    contour_from_options,
+    design_from_options,
+    image_option,
+    max_time_option,
+    print_json,
+    time_step_option,
+)
+from hydroservo.io import options
+from hydroservo.io.files import json_ready
 
 
 @app.command()
@@ -38,8 +58,8 @@ def sensitivity(
 ):
     """What matters most? Normalised sensitivities of the index and peaks to every parameter."""
     max_time_option(max_time)
-    from hydroservo.runfolder import claimed
-    from hydroservo.sensitivity import sensitivity as run_sensitivity
+    from hydroservo.io.runfolder import claimed
+    from hydroservo.studies.sensitivity import sensitivity as run_sensitivity
 
     step = time_step_option(dt)
     image_option(plot, "--plot")

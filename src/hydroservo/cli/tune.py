@@ -9,8 +9,19 @@ from pathlib import Path
 
 import typer
 
-from hydroservo import options
-from hydroservo.cli.common import FLAG, ContourOption, DesignOption, IndexOption, MachineOption, SetOption, _stability_option, app, design_from_options, time_step_option
+from hydroservo.cli.common import (
+    FLAG,
+    ContourOption,
+    DesignOption,
+    IndexOption,
+    MachineOption,
+    SetOption,
+    _stability_option,
+    app,
+    design_from_options,
+    time_step_option,
+)
+from hydroservo.io import options
 
 
 @app.command()
@@ -60,9 +71,9 @@ def tune(
     began = time.perf_counter()
     requirement = _stability_option(False, gm_min, pm_min)
     chosen = design_from_options(design, set_) if (design or set_) else "A"
-    from hydroservo.tuner.model import Tuner
-    from hydroservo.tuner.server import check_port, listening_address, page_url
-    from hydroservo.tuner.workdir import WorkingFolder
+    from hydroservo.app.model import Tuner
+    from hydroservo.app.server import check_port, listening_address, page_url
+    from hydroservo.app.workdir import WorkingFolder
 
     folder = WorkingFolder(workdir)
     warning = listening_address(address, str(folder.root))
@@ -77,7 +88,7 @@ def tune(
     )
     tuner.frame()  # compiles and checks the set-up before anything is served
     check_port(address, port)
-    from hydroservo.tuner.server import serve
+    from hydroservo.app.server import serve
 
     server = serve(tuner, port=port, address=address, show=not no_browser)
     server.start()
@@ -89,14 +100,14 @@ def tune(
     sys.stdout.flush()
     signal.signal(signal.SIGTERM, _interrupt)  # a terminated server stops as on Ctrl+C
     try:
-        from hydroservo.files import immediate
+        from hydroservo.io.files import immediate
 
         with immediate():  # the page's saves are written when asked, not at the end
             server.io_loop.start()
     except KeyboardInterrupt:
         pass
     finally:
-        from hydroservo.tuner import circle_view
+        from hydroservo.app import circle_view
 
         server.stop()
         circle_view.shutdown()

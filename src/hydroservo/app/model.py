@@ -1,0 +1,725 @@
+"""The tuner's state: one design on one set-up, evaluated fast, and the data of every plot.
+
+:class:`Tuner` holds what the page shows (the design, the machine, the slider bounds, a
+design to compare with, an anticipated command) and turns it into a :class:`Frame`: the
+nonlinear run (path error, index and its terms, magnified contour) beside the linear view
+(Bode curves of both loops with their margins against the stability requirement, the
+step response of the closed position loop). Nothing here needs a browser: the page
+(:mod:`hydroservo.app.page`) only copies a frame into its plots.
+
+>>> from hydroservo.app import Tuner
+>>> tuner = Tuner("A")
+>>> tuner.set("K1", "6.5")                     # a typed value; bad text raises InputError
+>>> tuner.set("ccc_gain", 0.3)                 # a compensation (docs/model.md section 12)
+>>> frame = tuner.frame()
+>>> frame.evaluation.index, frame.margins.meets_requirement     # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydroservo.app.workdir import WorkingFolder
+from hydroservo.errors import InputError
+from hydroservo.io.plots import auto_magnification
+from hydroservo.model.design import (
+    COMPENSATION_KEYS,
+    COMPENSATION_OPTIONS,
+    DESIGN_KEYS,
+    Design,
+    as_design,
+    write_design,
+)
+from hydroservo.model.machine import MACHINE_KEYS, Machine, load_machine
+from hydroservo.model.stability import (
+    LoopMargins,
+    MarginsResult,
+    StabilityRequirement,
+    loop_frequency_response,
+    loop_polynomials,
+    margins,
+)
+from hydroservo.progress import ProgressCallback
+from hydroservo.simulation.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.studies.optimize.space import COMPENSATION_RANGES, compensation_extra
+
+__all__ = [
+    "Tuner",
+    "Frame",
+    "BodeCurve",
+    "StepCurve",
+    "SLIDER_DIGITS",
+    "BOUND_FACTOR",
+    "COMPENSATION_UNITS",
+    "parse_value",
+    "slider_value",
+    "linear_slider_value",
+    "compensation_bounds",
+    "design_key",
+    "magnified_path",
+]
+
+# A slider spans this factor either way of the start value (as the optimizers' default
+# bounds), on a logarithmic scale; a typed value outside widens it.
+BOUND_FACTOR = 10.0
+# A slider position is rounded to this many significant digits: the value shown is the
+# value simulated.
+SLIDER_DIGITS = 4
+BODE_OMEGA = np.logspace(0, 4.5, 300)  # rad/s, as stability.bode_plot
+STEP_SAMPLES = 300
+LOOP_NAMES = ("velocity", "position")
+DESIGN_UNITS = {"K1": "ma/in", "T1": "s", "T2": "s", "K3": "ma/V", "Lm": "(in³/s)/psi"}
+# The compensations' units (their keys say most; FF1/FF2 are fractions of Kv, Ka).
+COMPENSATION_UNITS = {
+    "FF1": "× Kv",
+    "FF2": "× Ka",
+    "backlash_in": "in",
+    "backlash_ramp_s": "s",
+    "quadrant_gain_s": "s",
+    "quadrant_tau_s": "s",
+    "quadrant_hold_s": "s",
+    "quadrant_max_in_per_s": "in/s, 0 = no limit",
+    "ccc_gain": "Kc",
+    "ccc_integral_per_s": "Ki, 1/s",
+}
+SLIDER_KEYS = DESIGN_KEYS + COMPENSATION_KEYS
+
+
+def parse_value(text: str | float, name: str) -> float:
+    """A value typed into the page as a float; ``InputError`` naming ``name`` if it is
+    not a finite number (its range is the design's or machine's to check)."""
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        value = float(text)
+    else:
+        try:
+            value = float(str(text).strip())
+        except ValueError:
+            raise InputError(f"{name}: {str(text).strip()!r} is not a number") from None
+    if not math.isfinite(value):
+        raise InputError(f"{name}: must be a finite number, got {text!r}")
+    return value
+
+
+def slider_value(position: float) -> float:
+    """The value at a logarithmic slider's position (log10 of the value), rounded to
+    ``SLIDER_DIGITS`` significant digits."""
+    return float(f"{10.0**position:.{SLIDER_DIGITS}g}")
+
+
+def linear_slider_value(position: float, low: float, high: float, steps: int) -> float:
+    """The value at a linear slider's position: on its grid of ``steps`` steps from
+    ``low`` to ``high`` and rounded to ``SLIDER_DIGITS`` significant digits, so that the
+    value shown is the value simulated (and the slider's end at 0 is exactly 0)."""
+    step = (high - low) / steps
+    value = low + round((position - low) / step) * step
+    if abs(value) < 1e-9 * step:
+        return 0.0
+    return float(f"{value:.{SLIDER_DIGITS}g}")
+
+
+def compensation_bounds(machine: Machine) -> dict[str, tuple[float, float]]:
+    """``{key: (low, high)}`` of every compensation key: the optimizer's ranges
+    (:data:`hydroservo.studies.optimize.space.COMPENSATION_RANGES`), ``backlash_in`` scaled by
+    the machine's lost motion as :func:`~hydroservo.studies.optimize.space.compensation_extra`
+    scales it."""
+    off = Design(**dict.fromkeys(DESIGN_KEYS, 1.0))  # the ranges do not depend on it
+    extra = compensation_extra(tuple(COMPENSATION_OPTIONS), off, machine)
+    return {
+        key: (extra[key][1], extra[key][2]) if key in extra else COMPENSATION_RANGES[key][1:]
+        for key in COMPENSATION_KEYS
+    }
+
+
+def design_key(design: Design) -> tuple[float, ...]:
+    """Every value of a design (the five and the compensations): what tells frames apart."""
+    return tuple(float(getattr(design, key)) for key in SLIDER_KEYS)
+
+
+def magnified_path(ev: Evaluation, magnification: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tool drawn at nearest point + magnification x (tool - nearest point), in, with
+    NaN gaps where the error is not counted (rapids, after t_f) and where the nearest
+    point jumps to the next segment at a corner (as :func:`hydroservo.io.plots.plot_evaluations`
+    draws it)."""
+    tr, contour = ev.trace, ev.contour
+    gx = tr.xd + magnification * (tr.x - tr.xd)
+    gy = tr.yd + magnification * (tr.y - tr.yd)
+    times = contour.times if ev.segment_times is None else ev.segment_times
+    seg = np.clip(np.searchsorted(times, tr.t, side="right") - 1, 0, len(contour.segments) - 1)
+    hidden = (contour.counted[seg] == 0) | (tr.t > ev.t_end)
+    hidden[1:] |= tr.seg[1:] != tr.seg[:-1]
+    gx[hidden] = np.nan
+    gy[hidden] = np.nan
+    return gx, gy
+
+
+@dataclass(frozen=True, eq=False)
+class BodeCurve:
+    """The open-loop frequency response of one loop of one axis, and its margins.
+
+    Attributes
+    ----------
+    axis : str
+        ``"x"`` or ``"y"`` (``"x"`` stands for both when the axes are the same machine).
+    loop : str
+        ``"velocity"`` or ``"position"``.
+    omega_rad_s, magnitude_db, phase_deg : ndarray
+    margins : LoopMargins
+    met : bool
+        Whether the loop meets the stability requirement.
+    """
+
+    axis: str
+    loop: str
+    omega_rad_s: np.ndarray
+    magnitude_db: np.ndarray
+    phase_deg: np.ndarray
+    margins: LoopMargins
+    met: bool
+
+    @property
+    def label(self) -> str:
+        """``"x position loop"``."""
+        return f"{self.axis} {self.loop} loop"
+
+
+@dataclass(frozen=True, eq=False)
+class StepCurve:
+    """Unit step response of one axis's closed position loop (linear, rigid shaft).
+
+    Attributes
+    ----------
+    axis : str
+    t_s : ndarray
+        Time, s.
+    position : ndarray
+        Tool position per unit step of the command (dimensionless, in/in).
+    """
+
+    axis: str
+    t_s: np.ndarray
+    position: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """Everything the page draws for one design (frozen).
+
+    Attributes
+    ----------
+    design : Design
+    evaluation : Evaluation
+        The nonlinear run on the tuner's machine and contour.
+    margins : MarginsResult
+        Rigid-shaft margins of both loops per axis, against the tuner's requirement.
+    bode : tuple of BodeCurve
+        Velocity and position loop of every axis.
+    step : tuple of StepCurve
+    magnification : float
+        The error magnification of the contour plot.
+    seconds : float
+        Wall time to compute this frame, s.
+    """
+
+    design: Design
+    evaluation: Evaluation
+    margins: MarginsResult
+    bode: tuple
+    step: tuple
+    magnification: float
+    seconds: float
+
+    def __repr__(self) -> str:
+        return (
+            f"Frame(index={self.evaluation.index:.6g}, meets margins: "
+            f"{self.margins.meets_requirement}, {1e3 * self.seconds:.1f} ms)"
+        )
+
+    def path_error(self) -> dict[str, np.ndarray]:
+        """``{"t_s", "e_mils"}``: the path error against time."""
+        tr = self.evaluation.trace
+        return {"t_s": np.asarray(tr.t), "e_mils": np.asarray(tr.path_error) * 1e3}
+
+    def peak_windows(self) -> dict[str, list]:
+        """The contour's peak windows on the run's clock: ``left_s``, ``right_s``
+        (``end=None`` windows end at t_f or the end of the run)."""
+        ev = self.evaluation
+        windows = ev.contour.peak_windows if ev.peak_windows is None else ev.peak_windows
+        return {
+            "left_s": [w.start for w in windows],
+            "right_s": [ev.t_end if w.end is None else w.end for w in windows],
+        }
+
+    def peaks(self) -> dict[str, list]:
+        """The error peaks: ``t_s``, ``e_mils`` (windows the run never reached left out)."""
+        found = [(t, e) for t, e in self.evaluation.peaks() if math.isfinite(t)]
+        return {"t_s": [t for t, _ in found], "e_mils": [1e3 * e for _, e in found]}
+
+    def magnified(self) -> dict[str, np.ndarray]:
+        """``{"x_in", "y_in"}``: the tool path with the error magnified."""
+        gx, gy = magnified_path(self.evaluation, self.magnification)
+        return {"x_in": gx, "y_in": gy}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: the evaluation's summary, the margins, the frame time."""
+        from hydroservo.io.files import json_ready
+
+        return json_ready(
+            {
+                "evaluation": self.evaluation.to_dict(),
+                "margins": self.margins.to_dict(),
+                "magnification": self.magnification,
+                "seconds": self.seconds,
+            }
+        )
+
+    def plot(self, path: str | Path | None = None, reference: Frame | None = None, **options):
+        """Path error and magnified contour (:func:`hydroservo.io.plots.plot_evaluations`),
+        with ``reference`` overlaid."""
+        from hydroservo.io.plots import plot_evaluations
+
+        evaluations = [self.evaluation] + ([reference.evaluation] if reference else [])
+        labels = [f"design, I={ev.index:.4g}" for ev in evaluations]
+        if reference is not None:
+            labels[1] = f"compared, I={reference.evaluation.index:.4g}"
+        return plot_evaluations(evaluations, labels, path=path, **options)
+
+
+def _bode_curves(design: Design, machine: Machine, result: MarginsResult) -> tuple:
+    curves = []
+    for name, axis_margins in zip(result.axis_names, result.axes):
+        for loop_name in LOOP_NAMES:
+            response = loop_frequency_response(
+                getattr(machine, name), design, BODE_OMEGA, loop_name
+            )
+            loop = getattr(axis_margins, loop_name)
+            curves.append(
+                BodeCurve(
+                    name,
+                    loop_name,
+                    BODE_OMEGA,
+                    20.0 * np.log10(np.abs(response)),
+                    np.unwrap(np.angle(response)) * 180.0 / np.pi,
+                    loop,
+                    result.requirement.loop_met(loop),
+                )
+            )
+    return tuple(curves)
+
+
+def step_response(num: np.ndarray, den: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Unit step response of num/den (a proper transfer function) at the times t, s.
+
+    By partial fractions over the poles p_i (residues r_i = num(p_i) / den'(p_i)):
+    y(t) = d + sum_i r_i (exp(p_i t) - 1) / p_i, d the direct term; microseconds, where
+    python-control's ``step_response`` takes milliseconds (most of a frame). Poles too
+    close together for partial fractions fall back to the exact zero-order-hold
+    recursion on the grid t (uniform, from 0).
+    """
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    num, den = num / den[0], den / den[0]
+    direct = 0.0
+    if len(num) == len(den):
+        direct = float(num[0])
+        num = np.polysub(num, direct * den)
+    poles = np.roots(den)
+    scale = max(1.0, float(np.max(np.abs(poles), initial=0.0)))
+    gaps = np.abs(poles[:, None] - poles[None, :]) + np.eye(len(poles)) * scale
+    if len(poles) == 0:
+        return np.full(t.shape, direct)
+    if gaps.min() > 1e-6 * scale:
+        residues = np.polyval(num, poles) / np.polyval(np.polyder(den), poles)
+        small = np.abs(poles) < 1e-12 * scale
+        safe = np.where(small, 1.0, poles)
+        pt = np.outer(poles, t)
+        rise = np.where(small[:, None], t[None, :], np.expm1(pt) / safe[:, None])
+        return direct + np.real(residues @ rise)
+    from scipy.linalg import expm
+    from scipy.signal import tf2ss
+
+    A, B, C, _ = tf2ss(num, den)
+    n = A.shape[0]
+    block = np.zeros((n + 1, n + 1))
+    block[:n, :n], block[:n, n:] = A, B
+    held = expm(block * (t[1] - t[0]))
+    Ad, Bd = held[:n, :n], held[:n, n]
+    x, y = np.zeros(n), np.empty(t.size)
+    for k in range(t.size):
+        y[k] = C[0] @ x + direct
+        x = Ad @ x + Bd
+    return y
+
+
+def _step_duration(poles) -> float:
+    """Seconds of step response to show: five time constants of the slowest stable pole
+    (settled), or, for an unstable loop, until its fastest-growing mode grew e^5 fold."""
+    stable = [-p.real for p in poles if p.real < 0]
+    growing = [p.real for p in poles if p.real >= 0]
+    duration = 5.0 / min(stable) if stable else 1.0
+    if growing:
+        duration = min(duration, 5.0 / max(max(growing), 1e-3))
+    return min(max(duration, 0.02), 5.0)
+
+
+def _step_curves(design: Design, machine: Machine, result: MarginsResult) -> tuple:
+    curves = []
+    for name, axis_margins in zip(result.axis_names, result.axes):
+        _, (num, den) = loop_polynomials(getattr(machine, name), design)
+        closed_den = np.polyadd(den, num)  # unity feedback of the position loop
+        t = np.linspace(0.0, _step_duration(axis_margins.position.poles), STEP_SAMPLES)
+        with np.errstate(over="ignore", invalid="ignore"):
+            position = step_response(num, closed_den, t)
+        curves.append(StepCurve(name, t, np.where(np.isfinite(position), position, np.nan)))
+    return tuple(curves)
+
+
+@dataclass
+class _Anticipated:
+    method: str
+    result: Any  # AnticipationResult
+    design: Design
+
+
+@dataclass
+class Tuner:
+    """The design being tuned on one machine and contour, and what the page compares.
+
+    Parameters
+    ----------
+    design : Design, mapping, name or path
+        The start (default ``"A"``); the five values' sliders span ``BOUND_FACTOR``
+        either way of it, the compensations' sliders :func:`compensation_bounds`.
+    machine, contour, index, dt
+        As for :func:`hydroservo.evaluate`.
+    requirement : StabilityRequirement, optional
+        Minimum margins shown (default 6 dB, 45 deg), and the optimizer's constraint.
+    workdir : WorkingFolder, str or Path, optional
+        The one folder :meth:`save`, :meth:`load`, :meth:`compare` and :meth:`export`
+        read and write in, by names relative to it (default: the current directory).
+
+    Attributes
+    ----------
+    bounds : dict
+        ``{key: (low, high)}`` of every slider: the five design values (logarithmic
+        sliders) and the compensation keys (linear; 0 = off).
+
+    Raises
+    ------
+    InputError
+        A bad design, machine, contour, index or dt (before anything is served).
+    """
+
+    design: Any = "A"
+    machine: Any = "paper"
+    contour: Any = "paper"
+    index: Any = None
+    dt: float = DEFAULT_DT
+    requirement: StabilityRequirement = field(default_factory=StabilityRequirement)
+    workdir: Any = None
+    bounds: dict = field(init=False)
+    simulation: Simulation = field(init=False, repr=False)
+    reference: Frame | None = field(init=False, default=None, repr=False)
+    reference_name: str = field(init=False, default="")
+    anticipated: _Anticipated | None = field(init=False, default=None, repr=False)
+    _cache: dict = field(init=False, default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        if not isinstance(self.workdir, WorkingFolder):
+            self.workdir = WorkingFolder(self.workdir)
+        self.design = as_design(self.design)
+        if not isinstance(self.machine, Machine):
+            self.machine = load_machine(self.machine)
+        self.simulation = Simulation(self.machine, self.contour, self.index, self.dt)
+        self.contour = self.simulation.contour
+        self.index = self.simulation.index
+        self.bounds = {
+            key: (
+                getattr(self.design, key) / BOUND_FACTOR,
+                getattr(self.design, key) * BOUND_FACTOR,
+            )
+            for key in DESIGN_KEYS
+        }
+        self.bounds.update(compensation_bounds(self.machine))
+        self._widen(self.design)
+
+    def _widen(self, design: Design) -> None:
+        """Widen the sliders' bounds to hold every value of ``design``."""
+        for key in SLIDER_KEYS:
+            number = float(getattr(design, key))
+            low, high = self.bounds[key]
+            self.bounds[key] = (min(low, number), max(high, number))
+
+    # --- the design and the machine ---------------------------------------------------
+
+    def set(self, key: str, value: str | float) -> Design:
+        """Set one design parameter or compensation (``design.COMPENSATION_KEYS``, linear
+        values, 0 = off) from a number or the text typed for it; a value outside its
+        slider's bounds widens them.
+
+        Turning the quadrant pulse on (``quadrant_gain_s`` > 0) while its width
+        ``quadrant_tau_s`` is 0 gives the width the optimizer's start, 0.05 s
+        (``COMPENSATION_RANGES``): a pulse needs one.
+
+        Raises
+        ------
+        InputError
+            An unknown key, text that is not a number, a value the design refuses (a
+            design value <= 0, a compensation < 0 where it must not be, a quadrant pulse
+            without a width); the design is then unchanged.
+        """
+        if key not in SLIDER_KEYS:
+            raise InputError(f"unknown design parameter {key!r} (one of {', '.join(SLIDER_KEYS)})")
+        number = parse_value(value, key)
+        values = {**self.design.as_dict(), key: number}
+        if key == "quadrant_gain_s" and number > 0 and not self.design.quadrant_tau_s:
+            values["quadrant_tau_s"] = COMPENSATION_RANGES["quadrant_tau_s"][0]
+        return self.use(Design.from_mapping(values, source=key))
+
+    def compensations_off(self) -> Design:
+        """Switch every compensation off (the five values kept): the paper's controller."""
+        return self.use(Design(**{key: getattr(self.design, key) for key in DESIGN_KEYS}))
+
+    def use(self, design: Design | Mapping[str, float] | str | Path) -> Design:
+        """Make ``design`` (its compensations too) the current one, widening the bounds
+        to hold it."""
+        design = as_design(design)
+        self._widen(design)
+        self.design = design
+        return design
+
+    def per_axis(self, key: str) -> bool:
+        """Whether a machine value differs between the axes (the page then shows x and y)."""
+        return getattr(self.machine.x, key) != getattr(self.machine.y, key)
+
+    def set_machine(self, key: str, value: str | float, axis: str | None = None) -> Machine:
+        """Set one machine value on both axes (``axis=None``) or on ``"x"`` or ``"y"``.
+
+        Raises
+        ------
+        InputError
+            An unknown key or axis, text that is not a number, a value the machine refuses.
+        """
+        if key not in MACHINE_KEYS:
+            raise InputError(f"unknown machine value {key!r}")
+        if axis not in (None, "x", "y"):
+            raise InputError(f"axis must be 'x' or 'y', got {axis!r}")
+        number = parse_value(value, key)
+        where = "both axes" if axis is None else f"{axis} axis"
+        try:
+            changed = {
+                name: getattr(self.machine, name).replace(**{key: number})
+                if axis in (None, name)
+                else getattr(self.machine, name)
+                for name in ("x", "y")
+            }
+        except InputError as exc:
+            raise InputError(f"{key} ({where}): {exc}") from None
+        machine = self.machine.model_copy(update=changed)
+        self.simulation = self.simulation.with_machine(machine)
+        self.machine = machine
+        # the backlash compensation's range follows the lost motion (held values kept)
+        self.bounds["backlash_in"] = compensation_bounds(machine)["backlash_in"]
+        self._widen(self.design)
+        self._cache.clear()
+        self.anticipated = None  # it was for the machine before
+        if self.reference is not None:  # the comparison is on the same machine
+            self.reference = self.evaluate(self.reference.design)
+        return machine
+
+    # --- frames -------------------------------------------------------------------------
+
+    def evaluate(self, design: Design | None = None) -> Frame:
+        """The frame of ``design`` (default the current one) on the tuner's set-up.
+
+        A frame is remembered per design until the machine changes, so moving a slider
+        back costs nothing.
+        """
+        design = self.design if design is None else as_design(design)
+        key = design_key(design)
+        if key in self._cache:
+            return self._cache[key]
+        began = time.perf_counter()
+        ev = self.simulation.run(design)
+        result = margins(design, self.machine, requirement=self.requirement, contour=self.contour)
+        bode = _bode_curves(design, self.machine, result)
+        step = _step_curves(design, self.machine, result)
+        magnification = auto_magnification([ev])
+        frame = Frame(design, ev, result, bode, step, magnification, time.perf_counter() - began)
+        if len(self._cache) > 256:
+            self._cache.clear()
+        self._cache[key] = frame
+        return frame
+
+    def frame(self) -> Frame:
+        """The current design's frame."""
+        return self.evaluate(self.design)
+
+    # --- files --------------------------------------------------------------------------
+
+    def save(self, file_name: str, overwrite: bool = False, name: str = "tuned") -> Path:
+        """Write the current design as TOML (:func:`hydroservo.model.design.write_design`) to
+        ``file_name`` in the working folder; returns its path.
+
+        Raises
+        ------
+        WouldOverwrite
+            The file exists and ``overwrite`` is False (nothing written).
+        InputError
+            A name outside the working folder, not ending in ``.toml``, a folder, or in a
+            folder that does not exist (:meth:`WorkingFolder.file`).
+        """
+        path = self.workdir.file(file_name, "save", ".toml")
+        design = self.design
+
+        def write(partial: Path) -> None:
+            write_design(design, partial, name=name, description="saved by hydroservo tune")
+
+        self.workdir.write([(path, write)], "save", overwrite)
+        return path
+
+    def load(self, name: str) -> Design:
+        """Load a design (a shipped name, or a ``.toml`` file in the working folder) and
+        make it the current one (:meth:`WorkingFolder.read_design`)."""
+        return self.use(self.workdir.read_design(name, "load"))
+
+    def compare(self, name: str | None) -> Frame | None:
+        """Overlay a design (a shipped name, or a ``.toml`` file in the working folder);
+        None or ``""`` removes the comparison."""
+        if name is None or not str(name).strip():
+            self.reference, self.reference_name = None, ""
+            return None
+        design = self.workdir.read_design(name, "compare")
+        self.reference = self.evaluate(design)
+        self.reference_name = str(name).strip()
+        return self.reference
+
+    def export_folder(self, folder: str) -> tuple[Path, bool]:
+        """The folder :meth:`export` writes to, and whether it makes it (one new folder
+        in an existing one of the working folder; :meth:`WorkingFolder.folder`)."""
+        return self.workdir.folder(folder, "export")
+
+    def export(self, folder: str, overwrite: bool = False) -> list[Path]:
+        """Write the figures of the current frame (and the comparison) as PNG files in
+        ``folder`` of the working folder (``""``: the working folder itself):
+        ``path-error.png`` (error against time and the magnified contour) and
+        ``bode.png`` (both loops, shaft-spring variant dotted); returns the paths.
+
+        Raises
+        ------
+        WouldOverwrite
+            One of the files exists and ``overwrite`` is False (nothing written).
+        InputError
+            A folder outside the working folder, a file, or a new folder in one that
+            does not exist.
+        """
+        from hydroservo.model.stability import bode_plot
+
+        path, _ = self.export_folder(folder)
+        frame, reference, design, machine = self.frame(), self.reference, self.design, self.machine
+        files = [
+            (path / "path-error.png", lambda partial: frame.plot(partial, reference=reference)),
+            (path / "bode.png", lambda partial: bode_plot(design, machine, partial)),
+        ]
+        return self.workdir.write(files, "export", overwrite)
+
+    # --- long operations (run them in a thread: they only read the tuner) ----------------
+
+    def optimize(
+        self,
+        method: str = "hill-climb",
+        max_evals: int = 200,
+        progress: ProgressCallback | None = None,
+        cancel: threading.Event | None = None,
+        compensations: tuple[str, ...] = (),
+    ):
+        """Optimize from the current design (its compensations held, or tuned too)
+        within the sliders' bounds, under the tuner's stability requirement (which, with
+        cross-coupling on, is on the loop across the path). Does not change the tuner:
+        apply the result with :meth:`use` (the page moves the sliders so).
+
+        Parameters
+        ----------
+        method : str
+            A method of :data:`hydroservo.studies.optimize.METHODS`.
+        max_evals : int
+        compensations : tuple of str
+            Options of ``design.COMPENSATION_OPTIONS`` (``ff``, ``backlash``,
+            ``quadrant``, ``ccc``) to tune too, over the optimizer's ranges
+            (:func:`hydroservo.studies.optimize.optimize`'s ``compensations``); the others
+            keep the current design's values.
+        progress : callable, optional
+            Receives a :class:`hydroservo.progress.Progress` per evaluation.
+        cancel : threading.Event, optional
+            Set it to stop after the evaluation running: the result is then the best
+            design found so far that passes the margins and the time-step check.
+
+        Returns
+        -------
+        OptimizationResult
+        """
+        from hydroservo.studies.optimize import optimize
+        from hydroservo.studies.optimize.problem import Problem
+
+        def notify(event) -> None:
+            if progress is not None:
+                progress(event)
+            if cancel is not None and cancel.is_set():
+                raise Problem.Budget()  # the optimizers stop on it and report the best
+
+        return optimize(
+            self.design,
+            method,
+            simulation=self.simulation,
+            bounds={key: self.bounds[key] for key in DESIGN_KEYS},
+            compensations=tuple(compensations),
+            stability=self.requirement,
+            max_evals=max_evals,
+            progress=notify,
+        )
+
+    def anticipate(self, method: str = "learning", progress: ProgressCallback | None = None):
+        """Anticipate the contour for the current design (:func:`hydroservo.anticipate`)
+        and keep the result for the page's overlay (until the design changes).
+
+        Returns
+        -------
+        AnticipationResult
+        """
+        from hydroservo.studies.anticipate import anticipate
+
+        design = self.design
+        result = anticipate(
+            design,
+            method,
+            machine=self.machine,
+            contour=self.contour,
+            index=self.index,
+            dt=self.dt,
+            progress=progress,
+        )
+        self.anticipated = _Anticipated(method, result, design)
+        return result
+
+    def anticipation(self) -> _Anticipated | None:
+        """The anticipation of the current design on the current machine, if one was run."""
+        kept = self.anticipated
+        if kept is None or kept.design != self.design:
+            return None
+        return kept
+
+    def copy(self) -> Tuner:
+        """A fresh tuner on the same set-up and start design (one per page)."""
+        other = Tuner.__new__(Tuner)
+        other.__dict__.update(self.__dict__)
+        other.bounds = dict(self.bounds)
+        other._cache = {}
+        other.reference, other.reference_name, other.anticipated = None, "", None
+        return other

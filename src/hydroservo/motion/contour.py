@@ -1,0 +1,838 @@
+"""Contours of lines and arcs with feed speeds: geometry, timing, and the command xc(t), yc(t).
+
+A contour is a chain of segments (:class:`Line`, :class:`Arc`) from a start point. The
+command moves along it at each segment's feed speed, starting at t = 0 at the start point;
+after the last segment it goes on along the last tangent (the lead-out), so every design
+can reach the end.
+
+This module also reads the contour's own file form, the TOML layout of
+``data/contours/paper.toml`` (:func:`read_contour_toml`). It knows nothing of other file
+formats: those are readers of their own (:mod:`hydroservo.motion.gcode.interpreter`), and
+:func:`hydroservo.motion.loaders.load_contour` picks the reader by a file's suffix.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from hydroservo.errors import InputError
+from hydroservo.io import files
+
+__all__ = [
+    "GEO",
+    "Arc",
+    "Contour",
+    "Line",
+    "PeakWindow",
+    "Segment",
+    "build_contour",
+    "paper_contour",
+    "read_contour_toml",
+]
+
+# Columns of the numba geometry table (one row per segment), see ``Contour.geometry``.
+GEO = dict(
+    KIND=0,
+    SX=1,
+    SY=2,
+    EX=3,
+    EY=4,
+    CX=5,
+    CY=6,
+    R=7,
+    ORIENT=8,
+    A0=9,
+    SWEEP=10,
+    LEN=11,
+    T0=12,
+    T1=13,
+    SPEED=14,
+    SIDE=15,
+    TSX=16,
+    TSY=17,
+    TEX=18,
+    TEY=19,
+    RAPID=20,
+    S0=21,
+)
+GEO_COLUMNS = len(GEO)
+LINE, ARC = 0, 1
+
+# Largest distance between an arc and the chords of its command table (in).
+ARC_SAGITTA_TOLERANCE = 1e-9
+# Samples of the command table along an accelerating (rapid) profile.
+PROFILE_SAMPLES = 200
+# Relative mismatch allowed between an arc's start and end radii.
+ARC_RADIUS_TOLERANCE = 1e-4
+# Two contours are the same path (``Contour.same_path``) when their end points and arc
+# centres agree within this (in; 0.01 mil, far below the peaks' 1-3 mil) and their feed
+# speeds within PATH_MATCH_SPEED relative (24 in/min written as 609.6 mm/min is exact).
+PATH_MATCH_TOLERANCE = 1e-5
+PATH_MATCH_SPEED = 1e-6
+# Largest coordinate (in) of a point or centre. Path errors are resolved to ~1e-9 in (the
+# peaks to 0.006 mil); a double at 1e6 in is spaced 1.2e-10 in, so beyond this the
+# geometry itself cannot hold the errors it is meant to measure.
+MAX_COORDINATE = 1e6
+
+
+@dataclass(frozen=True)
+class Segment:
+    """What every piece of a contour is: a :class:`Line` or an :class:`Arc`.
+
+    The base holds what both share: the end points, the feed speed and the motion profile
+    (a rapid's acceleration and settle). Geometry (length, points, tangents, the row of
+    the compiled path-error table) is each subclass's own; no code asks which kind a
+    segment is. Build a ``Line(...)`` or an ``Arc(...)``; ``Segment`` itself is not built.
+
+    Attributes
+    ----------
+    start, end : tuple of float
+        End points, in.
+    speed : float
+        Feed speed along the segment, in/s.
+    rapid : bool
+        A rapid (G0) move: commanded, but not contoured (no path error counted on it).
+    dwell : float
+        Time the command holds still at the end of the segment, s (a rapid's settle).
+    accel : float
+        If > 0, the command starts and ends the segment at rest with this acceleration,
+        in/s^2 (a rapid's profile); otherwise it moves at constant ``speed``.
+    blend_tolerance : float or None
+        The program's path blending tolerance at the segment's end (G64 P), in; None: the
+        machine's. Only a trajectory planner uses it.
+    exact_stop : bool
+        The program asks for an exact stop at the segment's end (G61, G61.1).
+    """
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    speed: float
+    rapid: bool = field(default=False, kw_only=True)
+    dwell: float = field(default=0.0, kw_only=True)
+    accel: float = field(default=0.0, kw_only=True)
+    blend_tolerance: float | None = field(default=None, kw_only=True)
+    exact_stop: bool = field(default=False, kw_only=True)
+
+    # The segment's code in the KIND column of the geometry table (LINE or ARC).
+    geo_kind: ClassVar[int] = -1
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        if cls is Segment:
+            raise TypeError(
+                "Segment is the base of Line and Arc: build a Line(start, end, "
+                "speed) or an Arc(start, end, speed, center, direction)"
+            )
+        return super().__new__(cls)
+
+    # --- geometry: each kind's own -------------------------------------------------------
+    @property
+    def length(self) -> float:
+        """Path length, in."""
+        raise NotImplementedError
+
+    def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points at path distance ``s`` (array, 0..length) from the start."""
+        raise NotImplementedError
+
+    def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unit travel directions at path distance ``s`` (array, 0..length)."""
+        raise NotImplementedError
+
+    def tangent(self, at_end: bool) -> tuple[float, float]:
+        """Unit travel direction at the start or the end."""
+        raise NotImplementedError
+
+    @property
+    def own_side(self) -> float:
+        """Overshoot side of the segment's own turn (``Contour.overshoot_sides``): 0 for a
+        segment that does not turn, which takes its side from the joins."""
+        return 0.0
+
+    def reversal_distances(self) -> list[float]:
+        """Path distances from the start (in) where an axis reverses along the segment."""
+        return []
+
+    def chords(self) -> int:
+        """Chords of the segment in the command table at constant speed (1 if straight)."""
+        return 1
+
+    def samples(self, n: int) -> np.ndarray:
+        """Path distances at which to draw the segment with up to ``n`` points (its two
+        ends when it is straight)."""
+        return np.linspace(0.0, self.length, 2)
+
+    def geometry_row(self) -> np.ndarray:
+        """The segment's row of the compiled path-error table (columns ``GEO``); the
+        contour fills the columns that depend on its neighbours (T0, T1, SIDE, S0)."""
+        row = np.zeros(GEO_COLUMNS)
+        row[GEO["KIND"]] = self.geo_kind
+        row[GEO["SX"]], row[GEO["SY"]] = self.start
+        row[GEO["EX"]], row[GEO["EY"]] = self.end
+        row[GEO["LEN"]] = self.length
+        row[GEO["SPEED"]] = self.speed
+        row[GEO["TSX"]], row[GEO["TSY"]] = self.tangent(False)
+        row[GEO["TEX"]], row[GEO["TEY"]] = self.tangent(True)
+        row[GEO["RAPID"]] = 1.0 if self.rapid else 0.0
+        return row
+
+    def same_path(self, other: Segment, tolerance_in: float) -> bool:
+        """Whether ``other`` is the same kind of segment, its defining points within
+        ``tolerance_in``, with the same speed (``PATH_MATCH_SPEED`` relative), rapid flag,
+        dwell and profile."""
+        if type(self) is not type(other) or self.rapid != other.rapid:
+            return False
+        if any(
+            math.dist(p, q) > tolerance_in
+            for p, q in zip(self._defining_points(), other._defining_points())
+        ):
+            return False
+        return (
+            abs(self.speed - other.speed) <= PATH_MATCH_SPEED * other.speed
+            and abs(self.dwell - other.dwell) <= 1e-12
+            and abs(self.accel - other.accel) <= 1e-12
+        )
+
+    def _defining_points(self) -> tuple[tuple[float, float], ...]:
+        return (self.start, self.end)
+
+    # --- the motion profile: the same for every kind -------------------------------------
+    @property
+    def motion_time(self) -> float:
+        """Time the command takes along the segment: at constant speed, or (``accel`` > 0)
+        from rest to rest with a trapezoidal speed profile limited to ``speed``."""
+        if self.accel <= 0:
+            return self.length / self.speed
+        ramp = self.speed**2 / self.accel  # distance to speed up and slow down
+        if self.length <= ramp:
+            return 2.0 * math.sqrt(self.length / self.accel)
+        return self.length / self.speed + self.speed / self.accel
+
+    def distance_at(self, tau: np.ndarray) -> np.ndarray:
+        """Path distance covered after time tau into the segment (0 .. motion_time)."""
+        tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.motion_time)
+        if self.accel <= 0:
+            return self.speed * tau
+        a, total = self.accel, self.motion_time
+        v_top = min(self.speed, math.sqrt(a * self.length))
+        t_ramp = v_top / a
+        rise = 0.5 * a * np.minimum(tau, t_ramp) ** 2
+        cruise = v_top * np.clip(tau - t_ramp, 0.0, total - 2 * t_ramp)
+        fall_t = np.clip(tau - (total - t_ramp), 0.0, t_ramp)
+        fall = v_top * fall_t - 0.5 * a * fall_t**2
+        return np.minimum(rise + cruise + fall, self.length)
+
+
+@dataclass(frozen=True)
+class Line(Segment):
+    """A straight segment from ``start`` to ``end`` (a rapid when ``rapid=True``)."""
+
+    geo_kind: ClassVar[int] = LINE
+
+    @property
+    def length(self) -> float:
+        """Path length, in."""
+        return math.dist(self.start, self.end)
+
+    def tangent(self, at_end: bool) -> tuple[float, float]:
+        """Unit travel direction (the same at both ends)."""
+        dx, dy = self.end[0] - self.start[0], self.end[1] - self.start[1]
+        n = math.hypot(dx, dy)
+        return (dx / n, dy / n)
+
+    def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unit travel directions at path distances ``s`` (constant along a line)."""
+        ux, uy = self.tangent(False)
+        shape = np.shape(s)
+        return np.full(shape, ux), np.full(shape, uy)
+
+    def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points at path distance ``s`` (array, 0..length) from the start."""
+        ux, uy = self.tangent(False)
+        return self.start[0] + ux * s, self.start[1] + uy * s
+
+
+@dataclass(frozen=True)
+class Arc(Segment):
+    """A circular arc about ``center`` from ``start`` to ``end``, in ``direction``
+    (``"cw"`` or ``"ccw"``); an arc whose end is its start is a full circle.
+
+    Attributes
+    ----------
+    center : tuple of float
+        Arc centre, in.
+    direction : {"cw", "ccw"}
+        Direction of travel.
+    """
+
+    center: tuple[float, float]
+    direction: Literal["cw", "ccw"]
+
+    geo_kind: ClassVar[int] = ARC
+
+    def __post_init__(self):
+        if self.direction not in ("cw", "ccw"):
+            raise ValueError(f"Arc direction must be 'cw' or 'ccw', got {self.direction!r}")
+
+    @property
+    def orient(self) -> float:
+        """+1 for a counter-clockwise arc, -1 for clockwise."""
+        return 1.0 if self.direction == "ccw" else -1.0
+
+    @property
+    def radius(self) -> float:
+        """Arc radius, in."""
+        return math.dist(self.start, self.center)
+
+    @property
+    def start_angle(self) -> float:
+        """Polar angle of the arc start about its centre."""
+        return math.atan2(self.start[1] - self.center[1], self.start[0] - self.center[0])
+
+    @property
+    def sweep(self) -> float:
+        """Angle swept by the arc (positive, up to 2 pi; a closed arc sweeps 2 pi)."""
+        end_angle = math.atan2(self.end[1] - self.center[1], self.end[0] - self.center[0])
+        sweep = ((end_angle - self.start_angle) * self.orient) % (2 * math.pi)
+        return sweep if sweep > 1e-12 else 2 * math.pi
+
+    @property
+    def length(self) -> float:
+        """Path length, in."""
+        return self.radius * self.sweep
+
+    def tangent(self, at_end: bool) -> tuple[float, float]:
+        """Unit travel direction at the start or the end."""
+        px, py = self.end if at_end else self.start
+        rx, ry = px - self.center[0], py - self.center[1]
+        r = math.hypot(rx, ry)
+        return (-self.orient * ry / r, self.orient * rx / r)
+
+    def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unit travel directions at path distances ``s`` (array, 0..length)."""
+        angle = self.start_angle + self.orient * np.asarray(s, dtype=float) / self.radius
+        return -self.orient * np.sin(angle), self.orient * np.cos(angle)
+
+    def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points at path distance ``s`` (array, 0..length) from the start."""
+        angle = self.start_angle + self.orient * s / self.radius
+        return (
+            self.center[0] + self.radius * np.cos(angle),
+            self.center[1] + self.radius * np.sin(angle),
+        )
+
+    @property
+    def own_side(self) -> float:
+        """An arc turns all along: its overshoot is outside its own turn."""
+        return -self.orient
+
+    def reversal_distances(self) -> list[float]:
+        """Path distances from the start (in) where an axis reverses: where the tangent is
+        parallel to the other axis, i.e. the position angle is a multiple of pi/2."""
+        a0, orient = self.start_angle, self.orient
+        k0 = math.floor(a0 / (math.pi / 2)) if orient > 0 else math.ceil(a0 / (math.pi / 2))
+        distances = []
+        for step in range(0, 9):
+            delta = ((k0 + orient * step) * math.pi / 2 - a0) * orient
+            if 1e-9 < delta < self.sweep - 1e-9:
+                distances.append(self.radius * delta)
+        return distances
+
+    def chords(self) -> int:
+        """Chords within ``ARC_SAGITTA_TOLERANCE`` of the arc in the command table."""
+        max_angle = math.sqrt(8 * ARC_SAGITTA_TOLERANCE / self.radius)
+        return max(1, math.ceil(self.sweep / max_angle))
+
+    def samples(self, n: int) -> np.ndarray:
+        """``n`` path distances from the start to the end."""
+        return np.linspace(0.0, self.length, n)
+
+    def geometry_row(self) -> np.ndarray:
+        row = super().geometry_row()
+        row[GEO["CX"]], row[GEO["CY"]] = self.center
+        row[GEO["R"]] = self.radius
+        row[GEO["ORIENT"]] = self.orient
+        row[GEO["A0"]] = self.start_angle
+        row[GEO["SWEEP"]] = self.sweep
+        return row
+
+    def _defining_points(self) -> tuple[tuple[float, float], ...]:
+        return (self.start, self.end, self.center)
+
+    def same_path(self, other: Segment, tolerance_in: float) -> bool:
+        return super().same_path(other, tolerance_in) and self.direction == other.direction
+
+
+@dataclass(frozen=True)
+class PeakWindow:
+    """A time window in which an error peak is reported (``end=None``: up to t_f).
+
+    ``kind``: the largest e_p ("max"), the most negative ("min"), or the largest in size
+    with its sign ("abs").
+    """
+
+    start: float
+    end: float | None
+    kind: Literal["max", "min", "abs"]
+
+
+def _turn(t_in: tuple[float, float], t_out: tuple[float, float]) -> float:
+    """Cross product of two unit directions: > 0 for a left turn."""
+    return t_in[0] * t_out[1] - t_in[1] * t_out[0]
+
+
+@dataclass(frozen=True)
+class Contour:
+    """A chain of line and arc segments traversed at their feed speeds.
+
+    Attributes
+    ----------
+    segments : sequence of Segment
+    name : str
+    peaks : sequence of PeakWindow
+        Windows of the error peaks to report (the paper's Table 1 for its contour).
+    """
+
+    segments: Sequence[Segment]
+    name: str = "contour"
+    description: str = ""
+    peaks: Sequence[PeakWindow] = field(default_factory=tuple)
+    # The file it was read from, for messages; set by ``build_contour``. Not a field: it
+    # is not part of the contour's content (fingerprints, equality).
+    source: ClassVar[str] = ""
+    # What its reader told the user about it (a G-code program's notices: what runs outside
+    # the timing, axes ignored); set by ``build_contour``, not part of its content either.
+    notices: ClassVar[tuple[str, ...]] = ()
+
+    def __post_init__(self):
+        where = f"contour {self.name}"
+        if not self.segments:
+            raise InputError(f"{where}: no segments")
+        if self.segments[0].rapid or self.segments[-1].rapid:
+            raise InputError(f"{where}: must begin and end with a feed move")
+        for i, seg in enumerate(self.segments):
+            if not seg.speed > 0 or not math.isfinite(seg.speed):
+                raise InputError(f"{where}: segment {i + 1}: feed must be > 0")
+            if not seg.length > 0 or not math.isfinite(seg.length):
+                raise InputError(f"{where}: segment {i + 1}: zero length")
+
+    @cached_property
+    def peak_windows(self) -> tuple[PeakWindow, ...]:
+        """The contour's own peak windows, or else one per corner: from each corner (a join
+        that turns by more than 5 deg) to the next corner, or to t_f after the last."""
+        if self.peaks:
+            return tuple(self.peaks)
+        if self.is_paper:
+            return paper_contour().peak_windows  # the six Table-1 windows
+        corners = []
+        for i in range(1, len(self.segments)):
+            a, b = self.segments[i - 1], self.segments[i]
+            if a.rapid or b.rapid:
+                continue
+            t_in, t_out = a.tangent(True), b.tangent(False)
+            angle = math.atan2(_turn(t_in, t_out), t_in[0] * t_out[0] + t_in[1] * t_out[1])
+            if abs(angle) > math.radians(5):
+                corners.append(float(self.times[i]))
+        return tuple(
+            PeakWindow(t, corners[k + 1] if k + 1 < len(corners) else None, "abs")
+            for k, t in enumerate(corners)
+        )
+
+    @cached_property
+    def is_paper(self) -> bool:
+        """Whether this is the paper's test contour (Fig. 2), however it was written: the
+        shipped contour, ``examples/paper.nc`` or its mm or incremental versions."""
+        return self.same_path(paper_contour())
+
+    def same_path(self, other: Contour, tolerance_in: float = PATH_MATCH_TOLERANCE) -> bool:
+        """Whether two contours command the same path at the same speeds.
+
+        Parameters
+        ----------
+        other : Contour
+        tolerance_in : float
+            Largest difference of an end point or arc centre, in; feed speeds must agree
+            to ``PATH_MATCH_SPEED`` relative, and rapids, dwells and profiles exactly.
+
+        Returns
+        -------
+        bool
+        """
+        if len(self.segments) != len(other.segments):
+            return False
+        return all(a.same_path(b, tolerance_in) for a, b in zip(self.segments, other.segments))
+
+    @cached_property
+    def times(self) -> np.ndarray:
+        """Commanded start times of the segments, plus the end time (length n + 1)."""
+        durations = [seg.motion_time + seg.dwell for seg in self.segments]
+        return np.concatenate([[0.0], np.cumsum(durations)])
+
+    @property
+    def duration(self) -> float:
+        """Time the command takes to reach the end point, s."""
+        return float(self.times[-1])
+
+    @property
+    def feed_in_per_s(self) -> float:
+        """The contour's feed, in/s: its fastest feed move (rapids excluded)."""
+        return max(seg.speed for seg in self.segments if not seg.rapid)
+
+    @cached_property
+    def overshoot_sides(self) -> np.ndarray:
+        """Per segment, the sign s with e_os = s * e_p > 0 for an overshoot.
+
+        Overshoot is the outside of the turn that begins the segment (an arc: its own
+        turn): a left turn has its outside on the right, s = -1. A segment that begins with
+        no turn takes the side of the next segment that has one, else of the previous one.
+        """
+        sides = np.zeros(len(self.segments))
+        for i, seg in enumerate(self.segments):
+            if seg.rapid:
+                continue
+            if seg.own_side:
+                sides[i] = seg.own_side
+            elif i > 0 and not self.segments[i - 1].rapid:
+                turn = _turn(self.segments[i - 1].tangent(True), seg.tangent(False))
+                if abs(turn) > 1e-9:
+                    sides[i] = -math.copysign(1.0, turn)
+        cut = [i for i, s in enumerate(self.segments) if not s.rapid]
+        for a, b in zip(cut[-2::-1], cut[:0:-1]):  # from the back: take the next's side
+            if sides[a] == 0:
+                sides[a] = sides[b]
+        for a, b in zip(cut[1:], cut[:-1]):  # then the previous one's
+            if sides[a] == 0:
+                sides[a] = sides[b]
+        sides[sides == 0] = -1.0
+        return sides
+
+    @cached_property
+    def geometry(self) -> np.ndarray:
+        """The segments as a float table for the compiled path-error code (columns GEO)."""
+        table = np.zeros((len(self.segments), GEO_COLUMNS))
+        for i, seg in enumerate(self.segments):
+            row = table[i]
+            row[:] = seg.geometry_row()
+            row[GEO["T0"]], row[GEO["T1"]] = self.times[i], self.times[i + 1]
+            row[GEO["SIDE"]] = self.overshoot_sides[i]
+            row[GEO["S0"]] = self.path_starts[i]
+        return table
+
+    @cached_property
+    def size(self) -> float:
+        """Larger side of the bounding box of the contour's feed moves, in: the scale
+        beyond which a path error no longer measures contouring."""
+        geo = self.geometry
+        feed = self.counted > 0
+        x = [geo[feed, GEO["SX"]], geo[feed, GEO["EX"]]]  # every feed move's ends
+        y = [geo[feed, GEO["SY"]], geo[feed, GEO["EY"]]]
+        for seg in self.segments:  # and the arcs' points between
+            if isinstance(seg, Arc) and not seg.rapid:
+                px, py = seg.point_at(seg.samples(361))
+                x.append(px)
+                y.append(py)
+        x, y = np.concatenate(x), np.concatenate(y)
+        return float(max(np.ptp(x), np.ptp(y)))
+
+    @cached_property
+    def path_starts(self) -> np.ndarray:
+        """Path length from the start to each segment's start, in."""
+        return np.concatenate([[0.0], np.cumsum([s.length for s in self.segments])[:-1]])
+
+    @property
+    def counted(self) -> np.ndarray:
+        """Per segment, 1 if its path error counts (a feed move), 0 for a rapid."""
+        return np.array([0.0 if s.rapid else 1.0 for s in self.segments])
+
+    def reversal_points(self) -> list[float]:
+        """Path positions (in) on arcs where an axis reverses (the tangent is parallel to
+        the other axis): where flat spots form."""
+        points = []
+        for i, seg in enumerate(self.segments):
+            if not seg.rapid:
+                points += [float(self.path_starts[i] + d) for d in seg.reversal_distances()]
+        return sorted(points)
+
+    @property
+    def start_velocity(self) -> tuple[float, float]:
+        """Commanded velocity at t = 0 (in/s)."""
+        first = self.segments[0]
+        tx, ty = first.tangent(False)
+        return (first.speed * tx, first.speed * ty)
+
+    @property
+    def finish_line(self) -> np.ndarray:
+        """End point and end tangent ``[px, py, ux, uy]``: the tool is done once past it."""
+        last = self.segments[-1]
+        return np.array([*last.end, *last.tangent(True)], dtype=np.float64)
+
+    @property
+    def corner_times(self) -> np.ndarray:
+        """Times at which the command's velocity jumps (segment joins, the start of a
+        dwell), for step alignment."""
+        stops = [t0 + s.motion_time for s, t0 in zip(self.segments, self.times[:-1]) if s.dwell]
+        return np.asarray(sorted(list(self.times[1:]) + stops), dtype=np.float64)
+
+    def command_rows(self) -> int:
+        """Rows of :meth:`command_table` (arcs are sampled finely), without building it."""
+        rows = 2
+        for seg in self.segments:
+            rows += PROFILE_SAMPLES if seg.accel > 0 else seg.chords()
+            rows += 1 if seg.dwell else 0
+        return rows
+
+    def command_table(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The command as a table (t, xc, yc) for linear interpolation, up to ``t_end``.
+
+        Lines are exact; arcs are sampled so that no chord strays more than
+        ``ARC_SAGITTA_TOLERANCE`` from the arc. Past the end, the last tangent is followed.
+        """
+        ts, xs, ys = [], [], []
+        for i, seg in enumerate(self.segments):
+            if seg.accel > 0:
+                # an accelerating profile: sampled finely in time (linear in between)
+                tau = np.linspace(0.0, seg.motion_time, PROFILE_SAMPLES + 1)[:-1]
+                px, py = seg.point_at(seg.distance_at(tau))
+                ts.append(self.times[i] + tau)
+                xs.append(px)
+                ys.append(py)
+            else:
+                n = seg.chords()
+                s = np.linspace(0.0, seg.length, n + 1)[:-1]
+                px, py = seg.point_at(s)
+                ts.append(self.times[i] + s / seg.speed)
+                xs.append(px)
+                ys.append(py)
+            if seg.dwell:
+                ts.append(np.array([self.times[i] + seg.motion_time]))
+                xs.append(np.array([seg.end[0]]))
+                ys.append(np.array([seg.end[1]]))
+        last = self.segments[-1]
+        tx, ty = last.tangent(True)
+        t_last = max(t_end, self.duration) + 1.0
+        lead = (t_last - self.duration) * last.speed
+        ts.append(np.array([self.duration, t_last]))
+        xs.append(np.array([last.end[0], last.end[0] + tx * lead]))
+        ys.append(np.array([last.end[1], last.end[1] + ty * lead]))
+        return np.concatenate(ts), np.concatenate(xs), np.concatenate(ys)
+
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any], source: str = "contour") -> Contour:
+        """Build from the TOML layout of ``data/contours/paper.toml`` (a parsed mapping)."""
+        return _parse_contour(data, source)
+
+
+def _is_number(value: Any) -> bool:
+    """A TOML integer or float (a boolean is not a number here)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _point(value: Any, where: str) -> tuple[float, float]:
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 2
+        or not all(_is_number(v) and math.isfinite(v) for v in value)
+    ):
+        raise InputError(
+            f"{where}: must be a pair of finite numbers [x, y], got {files.shown(value)}"
+        )
+    if max(abs(v) for v in value) > MAX_COORDINATE:
+        raise InputError(
+            f"{where}: coordinate {max(value, key=abs)!r} in is beyond "
+            f"+-{MAX_COORDINATE:g} in (the path error could not be resolved)"
+        )
+    return (float(value[0]), float(value[1]))
+
+
+def _positive(value: Any, where: str) -> float:
+    if not _is_number(value) or not math.isfinite(value) or value <= 0:
+        raise InputError(f"{where}: must be a positive number, got {files.shown(value)}")
+    return float(value)
+
+
+def _text(data: dict[str, Any], key: str, default: str, where: str) -> str:
+    value = data.get(key, default)
+    if not isinstance(value, str):
+        raise InputError(f"{where}: key '{key}': must be a string, got {files.shown(value)}")
+    return value
+
+
+SEGMENT_KEYS = {
+    "line": {"type", "end", "feed_in_per_min"},
+    "rapid": {"type", "end", "feed_in_per_min"},
+    "arc": {"type", "end", "center", "direction", "feed_in_per_min"},
+}
+
+
+def _parse_contour(data: dict[str, Any], source: str) -> Contour:
+    known = {"name", "description", "units", "feed_in_per_min", "start", "segments", "peaks"}
+    for key in data:
+        if key not in known:
+            raise InputError(f"{source}: unknown key '{key}'")
+    name = _text(data, "name", Path(source).stem, source)
+    description = _text(data, "description", "", source)
+    if data.get("units", "inch") != "inch":
+        raise InputError(
+            f"{source}: key 'units': only 'inch' is supported in contour files, "
+            f"got {files.shown(data['units'])}"
+        )
+    if "feed_in_per_min" not in data:
+        raise InputError(f"{source}: missing key 'feed_in_per_min'")
+    feed = _positive(data["feed_in_per_min"], f"{source}: key 'feed_in_per_min'") / 60.0
+    if "start" not in data:
+        raise InputError(f"{source}: missing key 'start'")
+    point = _point(data["start"], f"{source}: key 'start'")
+    raw_segments = data.get("segments")
+    if not isinstance(raw_segments, list) or not raw_segments:
+        raise InputError(f"{source}: key 'segments': needs at least one [[segments]] table")
+    segments = []
+    for i, raw in enumerate(raw_segments):
+        where = f"{source}: segments[{i + 1}]"
+        if not isinstance(raw, dict):
+            raise InputError(f"{where}: must be a table")
+        kind = raw.get("type")
+        if kind not in SEGMENT_KEYS:
+            if "type" not in raw:
+                raise InputError(f"{where}: missing key 'type' ('line', 'arc' or 'rapid')")
+            raise InputError(
+                f"{where} key 'type': must be 'line', 'arc' or 'rapid', got {files.shown(kind)}"
+            )
+        for key in raw:
+            if key not in SEGMENT_KEYS[kind]:
+                known_anywhere = any(key in keys for keys in SEGMENT_KEYS.values())
+                raise InputError(
+                    f"{where}: key '{key}' "
+                    + (f"does not apply to a {kind}" if known_anywhere else "is unknown")
+                )
+        for key in ("end", "center", "direction") if kind == "arc" else ("end",):
+            if key not in raw:
+                raise InputError(f"{where}: missing key '{key}'")
+        end = _point(raw["end"], f"{where} key 'end'")
+        speed = (
+            _positive(raw["feed_in_per_min"], f"{where} key 'feed_in_per_min'") / 60.0
+            if "feed_in_per_min" in raw
+            else feed
+        )
+        if kind in ("line", "rapid"):
+            if math.dist(point, end) == 0:
+                raise InputError(f"{where}: zero-length line (its end is its start)")
+            seg = Line(point, end, speed, rapid=kind == "rapid")
+        else:
+            center = _point(raw["center"], f"{where} key 'center'")
+            direction = raw.get("direction")
+            if direction not in ("cw", "ccw"):
+                raise InputError(
+                    f"{where} key 'direction': must be 'cw' or 'ccw', got {files.shown(direction)}"
+                )
+            r0, r1 = math.dist(point, center), math.dist(end, center)
+            if r0 == 0 or abs(r1 - r0) > ARC_RADIUS_TOLERANCE * r0:
+                raise InputError(
+                    f"{where}: arc radius does not fit its end points "
+                    f"(start radius {r0:.6g}, end radius {r1:.6g})"
+                )
+            seg = Arc(point, end, speed, center, direction)
+        segments.append(seg)
+        point = end
+    peaks = _parse_peaks(data.get("peaks", []), source)
+    return build_contour(
+        source, tuple(segments), name=name, description=description, peaks=tuple(peaks)
+    )
+
+
+def build_contour(
+    source: str, segments: Sequence[Segment], notices: Sequence[str] = (), **options: Any
+) -> Contour:
+    """``Contour(segments, **options)``, its errors naming ``source`` (the file).
+
+    Parameters
+    ----------
+    source : str
+        The file the segments came from, named in any error.
+    segments : sequence of Segment
+    notices : tuple of str
+        What the reader told the user about the file (kept as ``contour.notices``).
+    **options
+        ``name``, ``description``, ``peaks`` as for :class:`Contour`.
+    """
+    try:
+        contour = Contour(segments, **options)
+    except InputError as exc:
+        problem = str(exc).split(": ", 1)[-1]
+        raise InputError(f"{source}: {problem}") from None
+    object.__setattr__(contour, "source", source)
+    object.__setattr__(contour, "notices", tuple(notices))
+    return contour
+
+
+def _parse_peaks(raw_peaks: Any, source: str) -> list[PeakWindow]:
+    """The ``[[peaks]]`` tables: a window [start, end] in s (end may be "t_f") and a kind."""
+    if not isinstance(raw_peaks, list):
+        raise InputError(
+            f"{source}: key 'peaks': must be [[peaks]] tables, got {files.shown(raw_peaks)}"
+        )
+    peaks = []
+    for i, raw in enumerate(raw_peaks):
+        where = f"{source}: peaks[{i + 1}]"
+        if not isinstance(raw, dict):
+            raise InputError(f"{where}: must be a table with 'window' and 'kind'")
+        for key in raw:
+            if key not in ("window", "kind"):
+                raise InputError(f"{where}: unknown key '{key}'")
+        window = raw.get("window")
+        if window is None:
+            raise InputError(f"{where}: missing key 'window'")
+        if not isinstance(window, list) or len(window) != 2:
+            raise InputError(
+                f"{where} key 'window': must be [start, end] in s (end may be "
+                f'"t_f"), got {files.shown(window)}'
+            )
+        start, end = window
+        if not (_is_number(start) and math.isfinite(start)):
+            raise InputError(
+                f"{where} key 'window': start must be a finite number of "
+                f"seconds, got {files.shown(start)}"
+            )
+        if end != "t_f" and not (_is_number(end) and math.isfinite(end)):
+            raise InputError(
+                f"{where} key 'window': end must be a finite number of seconds "
+                f'or "t_f", got {files.shown(end)}'
+            )
+        if start < 0:
+            raise InputError(f"{where} key 'window': start {start!r} s is before the run starts")
+        if end != "t_f" and not end > start:
+            raise InputError(f"{where} key 'window': end {end!r} s is not after start {start!r} s")
+        kind = raw.get("kind", "max")
+        if kind not in ("max", "min", "abs"):
+            raise InputError(
+                f"{where} key 'kind': must be 'max', 'min' or 'abs', got {files.shown(kind)}"
+            )
+        peaks.append(PeakWindow(float(start), None if end == "t_f" else float(end), kind))
+    return peaks
+
+
+def read_contour_toml(path: str | Path) -> Contour:
+    """Read a contour file (the TOML layout of ``data/contours/paper.toml``).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Contour
+        Its errors (``InputError``) name the file, the segment and the key.
+    """
+    path = Path(path)
+    return Contour.from_mapping(files.read_toml(path), source=str(path))
+
+
+@lru_cache(maxsize=1)
+def paper_contour() -> Contour:
+    """The paper's test contour as shipped (``data/contours/paper.toml``), loaded once."""
+    return read_contour_toml(files.resolve("paper", "contours"))

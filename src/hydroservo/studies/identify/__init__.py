@@ -1,0 +1,402 @@
+"""Identify a machine's parameters from its measured traces (``hydroservo identify``).
+
+Each measurement (:mod:`hydroservo.studies.identify.measurement`) is simulated from its own measured
+command with the design it ran with, from the state its first samples show
+(:mod:`.start`); the chosen machine parameters are fitted to every measured signal by
+weighted least squares (:mod:`.fit`), with 95 % intervals, their correlation, warnings
+for what the data cannot separate (naming the experiment of :mod:`.experiments` that
+would), checks that the model explains the data and that the identified machine's loops
+are stable (:mod:`.checks`), and a validation on a held-out measurement.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hydroservo.model.design import Design, as_design
+from hydroservo.model.machine import Machine, load_machine
+from hydroservo.simulation.evaluate import DEFAULT_DT
+from hydroservo.studies.identify.checks import cross_validation, stability_check, whiteness
+from hydroservo.studies.identify.experiments import separating_experiment
+from hydroservo.studies.identify.fit import Fit, fit
+from hydroservo.studies.identify.measurement import Measurement, load_measurement
+from hydroservo.studies.identify.model import Experiment
+from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters
+from hydroservo.studies.identify.result import IdentificationResult, ParameterEstimate
+
+__all__ = [
+    "identify",
+    "IdentificationResult",
+    "ParameterEstimate",
+    "Experiment",
+    "validation_fit",
+    "DEFAULT_FIT",
+]
+
+CORRELATION_LIMIT = 0.95
+# chi-square per degree of freedom above this: the residuals are twice the noise or more
+MISFIT_LIMIT = 4.0
+# the simulation at dt/4 may differ from the one at dt by this fraction of the noise
+DT_CHECK_TOLERANCE = 0.1
+DEFAULT_GLOBAL_EVALUATIONS = 40  # per fitted parameter
+# a motor's place in the backlash (of thetaD) that moves this much at the optimum is
+# fitted again from there
+GAP_CHANGE = 0.05
+GAP_ROUNDS = 3
+
+
+def _experiments(data, design, dt) -> list[Experiment]:
+    out = []
+    for item in data:
+        own = None
+        if isinstance(item, tuple):
+            item, own = item
+        m = item if isinstance(item, Measurement) else load_measurement(item)
+        chosen = as_design(own if own is not None else design)
+        out.append(Experiment(m, chosen, Path(m.source).name, dt))
+    return out
+
+
+def nrmse_fit(measured: np.ndarray, simulated: np.ndarray) -> float:
+    """The NRMSE fit, %: ``100 (1 - |m - s| / |m - mean(m)|)`` over the finite samples
+    (100 a perfect prediction, 0 no better than the mean, negative worse)."""
+    ok = np.isfinite(measured) & np.isfinite(simulated)
+    m, s = measured[ok], simulated[ok]
+    spread = float(np.linalg.norm(m - m.mean()))
+    if spread == 0:
+        return math.nan
+    return float(100.0 * (1.0 - np.linalg.norm(m - s) / spread))
+
+
+def validation_fit(experiment: Experiment, before: Machine, after: Machine) -> dict:
+    """How well two machines predict a held-out experiment: the NRMSE fit (%) of the
+    following error (command minus position, both axes) and of the path error (against
+    the commanded path), before (``before``) and after (``after``) identification."""
+    m = experiment.measurement
+    measured = {"x": m.signals["x"], "y": m.signals["y"]}
+    following = np.concatenate([m.xc - measured["x"], m.yc - measured["y"]])
+    path = experiment.path_error(measured["x"], measured["y"])
+    out = {"source": m.source, "design": experiment.design.as_dict()}
+    for label, machine in (("before", before), ("after", after)):
+        sim, status = experiment.simulate(machine)
+        predicted = np.concatenate([sim["xc"] - sim["x"], sim["yc"] - sim["y"]])
+        out[f"following_error_fit_pct_{label}"] = nrmse_fit(following, predicted)
+        if path is not None:
+            out[f"path_error_fit_pct_{label}"] = nrmse_fit(
+                path, experiment.path_error(sim["x"], sim["y"])
+            )
+        out[f"status_{label}"] = status
+    return out
+
+
+def identify(
+    data: Sequence,
+    design: Design | str | Path | None = None,
+    machine: Machine | str | Path = "paper",
+    fit_names: Sequence[str] = DEFAULT_FIT,
+    per_axis: bool = False,
+    bounds: dict[str, tuple[float, float]] | None = None,
+    noise: dict[str, float] | None = None,
+    validate=None,
+    global_evaluations: int | None = None,
+    seed: int | None = 0,
+    dt: float = DEFAULT_DT,
+) -> IdentificationResult:
+    """Fit machine parameters to measured experiments.
+
+    Parameters
+    ----------
+    data : sequence
+        Measurements: each a path, a :class:`Measurement`, or ``(either, design)`` for an
+        experiment run with its own controller settings.
+    design : Design, name or path
+        The design the experiments ran with (unless their own is given).
+    machine : Machine, name or path
+        The starting machine; values not fitted stay as they are.
+    fit_names : sequence of str
+        Machine keys to fit (``TF``), or one axis's (``TF.x``).
+    per_axis : bool
+        Fit each key on x and y separately.
+    bounds : dict, optional
+        ``{name: (low, high)}``; default a factor 10 either side of the start.
+    noise : dict, optional
+        A given noise level per signal (``{"x": 2e-6}``); else estimated from the data.
+    validate : path, Measurement or (either, design), optional
+        A held-out experiment to predict before and after.
+    global_evaluations : int, optional
+        Cost evaluations of the global (CMA-ES) stage (default 40 per parameter; 0: the
+        local fit only, from the start).
+    seed : int, optional
+        Seed of the global stage.
+    dt : float
+        Simulation time step, s.
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    InputError
+        For a bad measurement, design, machine, parameter name or bound.
+    """
+    from hydroservo.io import options
+
+    seed = options.seed(seed, "seed")
+    if global_evaluations is not None:
+        options.count(global_evaluations, "global_evaluations", minimum=0)
+    start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    parameters = fit_parameters(fit_names, start_machine, per_axis, bounds)
+    own_designs = [*data, *([] if validate is None else [validate])]
+    if design is None and any(not isinstance(d, tuple) for d in own_designs):
+        from hydroservo.errors import InputError
+
+        raise InputError("identify: no design: give --design (or file.csv:design.toml)")
+    experiments = _experiments(data, design, dt)
+    held_out = None if validate is None else _experiments([validate], design, dt)[0]
+    problem = Fit(experiments, start_machine, parameters, noise)
+    evaluations = (
+        DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
+        if global_evaluations is None
+        else global_evaluations
+    )
+    found = fit(problem, evaluations, seed)
+    # the motors' places in the backlash were chosen on the starting machine: chosen
+    # again on the fitted one, and the values fitted again from there, until they stay
+    for _ in range(GAP_ROUNDS):
+        if problem.choose_start_gaps(found["theta"], refine=True) <= GAP_CHANGE:
+            break
+        again = fit(problem, 0, seed, theta0=found["theta"], from_start=False)
+        found = {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
+    theta, cov = found["theta"], found["cov"]
+    identified = problem.machine_at(theta)
+    stability = stability_check(identified, [e.design for e in problem.experiments])
+    description = (
+        f"{start_machine.name} with {', '.join(p.name for p in parameters)} "
+        f"identified from {', '.join(e.label for e in experiments)}"
+    )
+    if not stability["stable"]:
+        description += " (UNSTABLE with the experiments' design: see identify.json)"
+    identified = identified.model_copy(
+        update={"name": f"{start_machine.name}-identified", "description": description}
+    )
+    estimates = tuple(
+        ParameterEstimate(
+            p.name,
+            float(math.exp(theta[i])),
+            p.start,
+            (float(math.exp(lo)), float(math.exp(hi))),
+            found["methods"][i],
+            p.low,
+            p.high,
+        )
+        for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"]))
+    )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.sqrt(np.diag(cov))
+        correlation = cov / np.outer(sd, sd)
+    correlation[~np.isfinite(correlation)] = np.nan
+    experiment_info, curves = _experiment_summaries(problem, theta)
+    dt_check = _time_step_check(problem, identified, dt)
+    notes = _warnings(estimates, correlation, parameters)
+    free = ", ".join(p.name for p in parameters)
+    if found["s2"] > MISFIT_LIMIT:
+        notes.append(
+            f"the residuals are {math.sqrt(found['s2']):.3g} times the noise (chi-square "
+            f"{found['s2']:.3g} per degree of freedom): the model with only {free} free "
+            f"does not explain these data, and the estimates and intervals carry that bias; "
+            f"fit more values (--fit) or check the starting machine and the design"
+        )
+    checks = {
+        "whiteness": whiteness(problem, found["residuals"]),
+        "cross_validation": cross_validation(
+            problem, theta, found["residuals"], found["jacobian"], found["factor"]
+        ),
+    }
+    notes += model_warnings(checks, free)
+    notes += stability_warnings(stability)
+    if not dt_check["passed"]:
+        notes.append(
+            f"the simulation at dt = {dt:g} s differs from the one at dt/4 by "
+            f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
+        )
+    result = IdentificationResult(
+        parameters=estimates,
+        correlation=correlation,
+        machine=identified,
+        start_machine=start_machine,
+        experiments=tuple(experiment_info),
+        chi2=found["cost"],
+        s2=found["s2"],
+        autocorrelation_factor=found["factor"],
+        warnings=tuple(notes),
+        validation=None
+        if held_out is None
+        else validation_fit(held_out, start_machine, identified),
+        residual_checks=checks,
+        stability=stability,
+        fit_info={
+            "start_chi2": found["start_cost"],
+            "global_chi2": found["global_cost"],
+            "final_chi2": found["cost"],
+            "global_evaluations": evaluations,
+            "cost_evaluations": found["evaluations"],
+            "elapsed_s": found["elapsed_s"],
+            "samples": problem.size,
+            "dt_s": dt,
+            "dt_check": dt_check,
+        },
+        curves=tuple(curves),
+    )
+    return result
+
+
+def _time_step_check(problem: Fit, machine: Machine, dt: float) -> dict:
+    """The identified machine simulated at dt and at dt/4: the largest RMS difference of a
+    signal over its noise level (the estimates are converged in dt if it is small)."""
+    worst = 0.0
+    for e, sigmas, masks in zip(problem.experiments, problem.sigmas, problem.masks):
+        fine = e.at_dt(dt / 4)
+        a, _ = e.simulate(machine)
+        b, _ = fine.simulate(machine)
+        for name in e.measurement.signals:
+            ok = masks[name]
+            if ok.any():
+                ratio = (a[name][ok] - b[name][ok]) / sigmas[name]
+                worst = max(worst, float(np.sqrt(np.mean(ratio**2))))
+    return {
+        "dt_s": dt,
+        "rms_over_noise": worst,
+        "tolerance": DT_CHECK_TOLERANCE,
+        "passed": bool(worst <= DT_CHECK_TOLERANCE),
+    }
+
+
+def _experiment_summaries(problem: Fit, theta: np.ndarray):
+    """Per experiment: noise and residual RMS per signal; the curves for the plots."""
+    info, curves = [], []
+    after = problem.simulated(theta)
+    before = problem.simulated(problem.start)
+    for e, levels, (sim, _), (sim0, _) in zip(problem.experiments, problem.noise, after, before):
+        m = e.measurement
+        rms = {
+            name: float(np.sqrt(np.nanmean((sim[name] - v) ** 2))) for name, v in m.signals.items()
+        }
+        info.append(
+            {
+                "label": e.label,
+                "source": m.source,
+                "design": e.design.as_dict(),
+                "samples": int(m.t.size),
+                "duration_s": m.duration,
+                "noise": levels,
+                "resolution": {
+                    name: r.to_dict(m.signals[name]) for name, r in m.resolutions().items()
+                },
+                "start": {s.axis: s.to_dict() for s in e.starts},
+                "residual_rms": rms,
+                "notes": list(m.notes),
+            }
+        )
+        curves.append(
+            {
+                "label": e.label,
+                "t": m.t,
+                "command": {"x": m.xc, "y": m.yc},
+                "signals": {
+                    name: {"measured": v, "start": sim0[name], "identified": sim[name]}
+                    for name, v in m.signals.items()
+                },
+            }
+        )
+    return info, curves
+
+
+def _warnings(estimates, correlation, parameters) -> list[str]:
+    """Pairs the data do not separate, intervals wider than the value, values at a bound."""
+    out = []
+    names = [p.name for p in estimates]
+    keys = [p.key for p in parameters]
+    n = len(names)
+    for i in range(n):
+        for j in range(i + 1, n):
+            c = correlation[i, j]
+            if np.isfinite(c) and abs(c) > CORRELATION_LIMIT:
+                out.append(
+                    f"{names[i]} and {names[j]} are correlated {c:+.3f}: these data do not "
+                    f"separate them; {separating_experiment(keys[i], keys[j])}"
+                )
+    for p, key in zip(estimates, keys):
+        lo, hi = p.ci95
+        if not (np.isfinite(lo) and np.isfinite(hi)) or hi - lo > p.value:
+            out.append(
+                f"{p.name}: its 95 % interval [{lo:.4g}, {hi:.4g}] is wider than the value "
+                f"{p.value:.4g}: not identifiable from these data; "
+                f"{separating_experiment(key)}"
+            )
+        if p.at_bound:
+            out.append(
+                f"{p.name} = {p.value:.4g} sits on its bound [{p.low:.4g}, {p.high:.4g}]: "
+                f"widen it with --bound {p.name}=LOW:HIGH"
+            )
+    if "B" in keys and "V" in keys:
+        out.append("B and V enter the model only as B/V (the oil stiffness): fit one of them")
+    return out
+
+
+def model_warnings(checks: dict, free: str) -> list[str]:
+    """Warnings of the residual checks (:mod:`.checks`) that failed."""
+    out = []
+    structured = [c for c in checks["whiteness"] if not c["white"]]
+    if structured:
+        shown = "; ".join(_structure(c) for c in structured[:4])
+        more = f" and {len(structured) - 4} more" if len(structured) > 4 else ""
+        out.append(
+            f"the residuals are not the noise: {shown}{more}. They hold structure that "
+            f"the model with only {free} free does not explain (or the noise is not white): "
+            f"the estimates may be biased and their intervals too narrow; fit more values "
+            f"(--fit) or check the starting machine and the design"
+        )
+    cv = checks["cross_validation"]
+    if cv.get("applicable") and not cv["passed"]:
+        out.append(
+            f"the model fitted to the first {100 * (1 - cv['held_out_fraction']):.0f} % of "
+            f"each experiment predicts the rest {cv['ratio']:.3g} times worse (chi-square "
+            f"per sample {cv['chi2_per_sample_held_out']:.3g} against "
+            f"{cv['chi2_per_sample_fitted']:.3g}; more than {cv['limit']:.3g} is not chance): "
+            f"it does not carry over to data it was not fitted to"
+        )
+    return out
+
+
+def _structure(check: dict) -> str:
+    """One failed residual test, in words."""
+    where = f"{check['signal']} of {check['experiment']}"
+    if check["test"] == "ljung-box":
+        return (
+            f"{where} (Ljung-Box Q = {check['q']:.3g} over {check['lags']} lags, p = "
+            f"{check['p_value']:.2g}; lag-one autocorrelation {check['lag_one']:+.2f})"
+        )
+    return (
+        f"{where} ({100 * check['beyond']:.3g} % of its samples further from the simulation "
+        f"than half its resolution, {check['step']:.3g}, and its noise allow)"
+    )
+
+
+def stability_warnings(stability: dict) -> list[str]:
+    """A warning per design with which the identified machine has an unstable loop."""
+    out = []
+    for entry in stability["designs"]:
+        if not entry["stable"]:
+            design = ", ".join(f"{k} = {v:g}" for k, v in entry["design"].items())
+            out.append(
+                f"the identified machine is unstable with the design ({design}) its "
+                f"experiments ran with: {'; '.join(entry['unstable'])}. The machine measured "
+                f"followed its command, so this is not it: do not use it; check the data, "
+                f"the design and the starting machine, or bound the values (--bound)"
+            )
+    return out

@@ -1,0 +1,237 @@
+"""Plots and the Markdown report of an identification (``DIR/report.md``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hydroservo.io.files import write_text
+from hydroservo.io.plots import Drawn, figure_and_axes, finish
+from hydroservo.studies.identify.measurement import SIGNAL_UNITS
+
+__all__ = ["plot_curves", "write_report", "KINDS_OF_PLOT"]
+
+KINDS_OF_PLOT = ("overlay", "residuals", "autocorrelation")
+MAX_LAG_S = 0.05  # autocorrelation plotted up to this lag
+
+
+def _autocorrelation(r: np.ndarray, lags: int) -> np.ndarray:
+    r = r[np.isfinite(r)]
+    r = r - r.mean()
+    denominator = float(r @ r) or 1.0
+    return np.array([float(r[k:] @ r[: r.size - k]) / denominator for k in range(lags + 1)])
+
+
+def plot_curves(result, path=None, kind: str = "overlay", experiment: int = 0, ax=None) -> Drawn:
+    """One experiment's plot: ``"overlay"`` (measured, simulated on the starting and on
+    the identified machine), ``"residuals"`` (identified minus measured) or
+    ``"autocorrelation"`` (of the residuals, with the white-noise 95 % band), a panel
+    per signal.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+    path : str or Path, optional
+        Write the figure there (PNG, ...); else return it.
+    kind : str
+        One of ``KINDS_OF_PLOT``.
+    experiment : int
+        Which experiment (in ``--data`` order).
+    ax : sequence of Axes, optional
+        One per signal (default: a new Figure).
+
+    Returns
+    -------
+    Drawn
+    """
+    from hydroservo.errors import InputError
+
+    if kind not in KINDS_OF_PLOT:
+        raise InputError(f"plot: kind must be one of {', '.join(KINDS_OF_PLOT)}, got {kind!r}")
+    curve = result.curves[experiment]
+    names = list(curve["signals"])
+    own = ax is None
+    fig, axes = figure_and_axes(
+        ax, (len(names), 1), figsize=(8.0, 2.1 * len(names) + 0.6), sharex=True
+    )
+    artists = []
+    t = curve["t"]
+    for panel, name in zip(axes, names):
+        s = curve["signals"][name]
+        unit = SIGNAL_UNITS[name]
+        if kind == "overlay":
+            # positions as the following error (command minus position): the difference
+            # the fit sees, which the positions themselves would hide
+            command = curve["command"].get(name, 0.0)
+            label = f"{name}c - {name}" if name in curve["command"] else name
+            artists += panel.plot(
+                t, command - s["measured"], color="0.55", lw=2.2, label="measured"
+            )
+            artists += panel.plot(
+                t, command - s["start"], color="tab:red", lw=0.9, ls="--", label="starting machine"
+            )
+            artists += panel.plot(
+                t, command - s["identified"], color="tab:blue", lw=0.9, label="identified machine"
+            )
+            panel.set_ylabel(f"{label} ({unit})")
+        elif kind == "residuals":
+            r = s["identified"] - s["measured"]
+            artists += panel.plot(t, r, color="tab:blue", lw=0.6)
+            panel.axhline(0.0, color="0.3", lw=0.6)
+            panel.set_ylabel(f"{name} residual\n({unit})")
+        else:
+            r = s["identified"] - s["measured"]
+            step = float(np.median(np.diff(t)))
+            lags = max(1, min(int(MAX_LAG_S / step), r.size // 4))
+            acf = _autocorrelation(r, lags)
+            band = 1.96 / np.sqrt(max(np.isfinite(r).sum(), 1))
+            artists += panel.plot(np.arange(lags + 1) * step * 1e3, acf, color="tab:blue", lw=0.9)
+            artists.append(
+                panel.axhspan(-band, band, color="tab:green", alpha=0.2, label="white-noise 95 %")
+            )
+            panel.set_ylabel(f"{name} residual\nautocorrelation")
+        panel.grid(True, alpha=0.3)
+    if kind != "residuals":
+        axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("lag (ms)" if kind == "autocorrelation" else "t (s)")
+    titles = {
+        "overlay": "measured and simulated",
+        "residuals": "residuals (identified - measured)",
+        "autocorrelation": "autocorrelation of the residuals",
+    }
+    axes[0].set_title(f"{curve['label']}: {titles[kind]}")
+    return finish(fig, axes, artists, path, own=own)
+
+
+def _row(cells) -> str:
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def _resolution(entry) -> str:
+    """A signal's resolution for the table: its step(s), or "-" if not quantised."""
+    if not entry or not entry["step"]:
+        return "-"
+    if entry["significant_figures"] and entry["coarsest_step"] > entry["step"] * 1.001:
+        return (
+            f"{entry['significant_figures']} significant figures "
+            f"({entry['step']:.3g} .. {entry['coarsest_step']:.3g})"
+        )
+    return f"{entry['step']:.3g}"
+
+
+def _checks_section(result) -> list[str]:
+    """Stability of the identified machine and the residual checks, as Markdown."""
+    lines = ["", "## Stability of the identified machine", ""]
+    stability = result.stability
+    if not stability:
+        lines.append("Not checked.")
+    for entry in stability.get("designs", []):
+        design = ", ".join(f"{k} = {v:g}" for k, v in entry["design"].items())
+        verdict = "stable" if entry["stable"] else "**UNSTABLE**: " + "; ".join(entry["unstable"])
+        lines.append(f"- with the design {design}: {verdict}")
+    checks = result.residual_checks
+    lines += ["", "## Residual checks", ""]
+    if checks.get("whiteness"):
+        lines += [_row(["experiment", "signal", "test", "result", "passed"]), _row(["---"] * 5)]
+        for c in checks["whiteness"]:
+            if c["test"] == "ljung-box":
+                result = (
+                    f"Q = {c['q']:.4g} over {c['lags']} lags, p = {c['p_value']:.3g}, "
+                    f"lag-one {c['lag_one']:+.3f}"
+                )
+            else:
+                result = f"{100 * c['beyond']:.3g} % beyond half the step {c['step']:.3g}"
+            passed = "yes" if c["white"] else "**no**"
+            lines.append(_row([c["experiment"], c["signal"], c["test"], result, passed]))
+    cv = checks.get("cross_validation", {})
+    if cv.get("applicable"):
+        lines += [
+            "",
+            f"Cross-validation: fitted to the first {100 * (1 - cv['held_out_fraction']):.0f} % "
+            f"of each experiment, chi-square per sample {cv['chi2_per_sample_fitted']:.4g}; "
+            f"on the rest {cv['chi2_per_sample_held_out']:.4g} (ratio {cv['ratio']:.3g}, "
+            f"limit {cv['limit']:.3g}: {'passed' if cv['passed'] else '**failed**'}).",
+        ]
+    elif cv:
+        lines += ["", f"Cross-validation: not applicable ({cv.get('reason', '')})."]
+    return lines
+
+
+def write_report(result, folder: Path) -> Path:
+    """Write ``report.md`` and its plots (``<kind>-<n>.png`` per experiment)."""
+    folder = Path(folder)
+    lines = ["# Identification report", ""]
+    lines += [
+        f"Machine started from: `{result.start_machine.name}`; identified machine: "
+        f"`machine.toml`. Chi-square {result.chi2:.6g} over "
+        f"{result.fit_info['samples']} samples ({result.s2:.4g} per degree of freedom); "
+        f"fit took {result.fit_info['elapsed_s']:.3g} s, "
+        f"{result.fit_info['cost_evaluations']} simulations.",
+        "",
+        "## Parameters",
+        "",
+        _row(["parameter", "start", "estimate", "95 % interval", "interval from"]),
+        _row(["---"] * 5),
+    ]
+    for p in result.parameters:
+        lines.append(
+            _row(
+                [
+                    p.name,
+                    f"{p.start:.6g}",
+                    f"{p.value:.6g}",
+                    f"[{p.ci95[0]:.6g}, {p.ci95[1]:.6g}]",
+                    p.interval,
+                ]
+            )
+        )
+    names = [p.name for p in result.parameters]
+    lines += ["", "## Correlation", "", _row(["", *names]), _row(["---"] * (len(names) + 1))]
+    for name, row in zip(names, result.correlation):
+        lines.append(_row([name, *(f"{v:+.3f}" for v in row)]))
+    lines += ["", "## Warnings", ""]
+    lines += [f"- {w}" for w in result.warnings] or ["None."]
+    lines += _checks_section(result)
+    if result.validation is not None:
+        v = result.validation
+        lines += ["", "## Validation (held-out experiment)", "", f"`{v['source']}`", ""]
+        lines += [_row(["NRMSE fit (%)", "before", "after"]), _row(["---"] * 3)]
+        for what in ("following_error", "path_error"):
+            if f"{what}_fit_pct_before" in v:
+                lines.append(
+                    _row(
+                        [
+                            what.replace("_", " "),
+                            f"{v[f'{what}_fit_pct_before']:.2f}",
+                            f"{v[f'{what}_fit_pct_after']:.2f}",
+                        ]
+                    )
+                )
+    for n, info in enumerate(result.experiments):
+        lines += ["", f"## Experiment {n + 1}: {info['label']}", ""]
+        lines += [
+            _row(["signal", "noise", "resolution", "residual RMS", "unit"]),
+            _row(["---"] * 5),
+        ]
+        for name, rms in info["residual_rms"].items():
+            lines.append(
+                _row(
+                    [
+                        name,
+                        f"{info['noise'][name]:.3g}",
+                        _resolution(info.get("resolution", {}).get(name)),
+                        f"{rms:.3g}",
+                        SIGNAL_UNITS[name],
+                    ]
+                )
+            )
+        for axis, start in info.get("start", {}).items():
+            lines.append(f"\nStart of the {axis} axis: {start['how']}.")
+        for note in info["notes"]:
+            lines.append(f"\nNote: {note}")
+        for kind in KINDS_OF_PLOT:
+            image = f"{kind}-{n + 1}.png"
+            plot_curves(result, folder / image, kind, n)
+            lines += ["", f"![{kind}]({image})"]
+    return write_text(folder / "report.md", "\n".join(lines) + "\n")

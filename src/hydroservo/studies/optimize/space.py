@@ -1,0 +1,265 @@
+"""The search space: the design parameters in log-scaled coordinates with bounds.
+
+u_i = ln(p_i / p_i,start): the parameters span six orders of magnitude, so steps are
+relative. Bounds default to a factor 10 either way of the start. Extra parameters are
+linear coordinates; those named in ``design.COMPENSATION_KEYS`` (``--options
+ff,backlash,quadrant,ccc``, :func:`compensation_extra`) are the controller's compensations
+and go into the design, the others to a command builder.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroservo.errors import InputError
+from hydroservo.model.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
+
+__all__ = ["ParameterSpace", "parse_bounds", "parse_options", "compensation_extra"]
+
+DEFAULT_FACTOR = 10.0
+
+# (start when off, low, high) of each compensation key in the searched space; the backlash
+# compensation's bounds are fractions of the machine's lost motion 2*thetaD*KG (x axis).
+COMPENSATION_RANGES = {
+    "FF1": (0.0, 0.0, 1.2),
+    "FF2": (0.0, -2.0, 2.0),
+    "backlash_in": (0.0, 0.0, 1.5),  # x lost motion
+    "backlash_ramp_s": (0.05, 0.0, 0.3),
+    "quadrant_gain_s": (0.0, 0.0, 1.0),
+    "quadrant_tau_s": (0.05, 0.002, 0.3),
+    "quadrant_hold_s": (0.0, 0.0, 0.3),
+    "quadrant_max_in_per_s": (0.0, 0.0, 0.2),
+    "ccc_gain": (0.0, 0.0, 1.0),
+    "ccc_integral_per_s": (0.0, 0.0, 50.0),
+}
+
+
+def parse_options(text: str | None) -> tuple[str, ...]:
+    """``"ff,ccc"`` -> ``("ff", "ccc")`` (CLI ``--options``); unknown names raise InputError."""
+    names = tuple(n.strip() for n in (text or "").split(",") if n.strip())
+    for name in names:
+        if name not in COMPENSATION_OPTIONS:
+            raise InputError(
+                f"--options: unknown compensation '{name}' "
+                f"(known: {', '.join(COMPENSATION_OPTIONS)})"
+            )
+    return tuple(dict.fromkeys(names))
+
+
+def compensation_extra(
+    options, start: Design, machine=None
+) -> dict[str, tuple[float, float, float]]:
+    """The extra parameters (start, low, high, scale) that tune the compensations
+    ``options``, each coordinate a fraction of its range (scale = high - low), so that an
+    optimizer's steps suit every key alike.
+
+    Each starts at the start design's value when it is on there, else off (``ramp`` and
+    ``tau`` at 0.05 s); ``backlash_in`` spans 0 .. 1.5 times the machine's lost motion.
+    """
+    lost = 2.0 * machine.x.thetaD * machine.x.KG if machine is not None else 0.004
+    extra = {}
+    for option in options:
+        for key in COMPENSATION_OPTIONS[option]:
+            off, low, high = COMPENSATION_RANGES[key]
+            if key == "backlash_in":
+                low, high = low * lost, high * lost
+            value = float(getattr(start, key)) or off
+            extra[key] = (min(max(value, low), high), low, high, high - low)
+    return extra
+
+
+def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
+    """``["K3=100:10000", ...]`` -> ``{"K3": (100.0, 10000.0)}`` (CLI ``--bound``).
+
+    Parameters
+    ----------
+    items : list of str, optional
+        ``KEY=LOW:HIGH`` items: a design key, positive finite numbers, LOW below HIGH.
+
+    Returns
+    -------
+    dict
+        ``{key: (low, high)}``.
+
+    Raises
+    ------
+    InputError
+        Naming ``--bound`` and the item: malformed, an unknown key, a key given twice,
+        a bound that is not a positive number, LOW not below HIGH.
+    """
+    bounds = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        low, colon, high = text.partition(":")
+        try:
+            if not sep or not colon:
+                raise ValueError
+            pair = (float(low), float(high))
+        except ValueError:
+            raise InputError(
+                f"--bound {item!r}: expected KEY=LOW:HIGH, e.g. K3=100:10000"
+            ) from None
+        if key not in DESIGN_KEYS:
+            raise InputError(
+                f"--bound {item!r}: unknown parameter '{key}' (known: {', '.join(DESIGN_KEYS)})"
+            )
+        if key in bounds:
+            raise InputError(f"--bound {item!r}: bounds of '{key}' given twice")
+        if not all(math.isfinite(v) and v > 0 for v in pair):
+            raise InputError(f"--bound {item!r}: bounds must be positive numbers")
+        if not pair[0] < pair[1]:
+            raise InputError(f"--bound {item!r}: the lower bound must be below the upper")
+        bounds[key] = pair
+    return bounds
+
+
+@dataclass(frozen=True)
+class ParameterSpace:
+    """Log-scaled coordinates around a start design, with per-parameter bounds.
+
+    Parameters
+    ----------
+    start : Design
+    bounds : mapping, optional
+        ``{key: (low, high)}`` in the parameters' own units; a key left out gets
+        ``start / factor .. start * factor``.
+    factor : float
+        Default bound factor (10).
+    """
+
+    start: Design
+    lower: np.ndarray
+    upper: np.ndarray
+    # (name, start value[, scale]): linear coordinates, value = start + scale*u (scale 1
+    # unless given; the compensations' coordinates are fractions of their range)
+    extra: tuple[tuple, ...] = ()
+
+    @property
+    def dimension(self) -> int:
+        """Number of coordinates (the design parameters plus any extra ones)."""
+        return len(DESIGN_KEYS) + len(self.extra)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Parameter names: the design keys, the start's compensations that stay fixed,
+        then the extra ones (the coordinates: the design keys and the extra ones)."""
+        return tuple(self.parameters(np.zeros(self.dimension)))
+
+    def extras(self, u: np.ndarray) -> dict[str, float]:
+        """Values of the extra parameters at u (start value + coordinate)."""
+        n = len(DESIGN_KEYS)
+        return {
+            e[0]: float(e[1] + (e[2] if len(e) > 2 else 1.0) * u[n + i])
+            for i, e in enumerate(self.extra)
+        }
+
+    @property
+    def command_extra(self) -> bool:
+        """True if some extra parameter is for a command builder (not a compensation)."""
+        return any(e[0] not in COMPENSATION_KEYS for e in self.extra)
+
+    def command_extras(self, u: np.ndarray) -> dict[str, float]:
+        """The extra parameters at u that a command builder takes (not compensations)."""
+        return {k: v for k, v in self.extras(u).items() if k not in COMPENSATION_KEYS}
+
+    def parameters(self, u: np.ndarray) -> dict[str, float]:
+        """Every parameter's value at u, in :attr:`names` order (own units)."""
+        design = self.design(u)
+        extras = self.extras(u)
+        fixed = {k: v for k, v in design.compensations.items() if k not in extras}
+        return {**{k: float(getattr(design, k)) for k in DESIGN_KEYS}, **fixed, **extras}
+
+    def values(self, u: np.ndarray) -> np.ndarray:
+        """The parameter values at u as an array in :attr:`names` order."""
+        return np.array(list(self.parameters(u).values()), dtype=float)
+
+    @classmethod
+    def from_bounds(
+        cls,
+        start,
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        factor: float = DEFAULT_FACTOR,
+        extra: Mapping[str, tuple[float, float, float]] | None = None,
+    ) -> ParameterSpace:
+        """The space around ``start`` (a Design, mapping, name or path): see :meth:`around`."""
+        from hydroservo.model.design import as_design
+
+        return cls.around(as_design(start), bounds, factor, extra)
+
+    @classmethod
+    def around(
+        cls,
+        start: Design,
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        factor: float = DEFAULT_FACTOR,
+        extra: Mapping[str, tuple[float, float, float]] | None = None,
+    ) -> ParameterSpace:
+        """Build the space; bad bounds raise ``InputError`` naming the parameter.
+
+        ``extra`` adds parameters beyond the design, ``{name: (start, low, high)}``, in
+        linear coordinates (e.g. a feedforward gain that starts at 0); a fourth value is
+        the coordinate's scale (value = start + scale*u).
+        """
+        bounds = dict(bounds or {})
+        for key in bounds:
+            if key not in DESIGN_KEYS:
+                raise InputError(
+                    f"bounds: unknown parameter '{key}' (known: {', '.join(DESIGN_KEYS)})"
+                )
+        if not (math.isfinite(factor) and factor > 1.0):
+            raise InputError(f"bound_factor: must be a number > 1, got {factor!r}")
+        p0 = start.as_array()
+        lower, upper = np.empty(len(DESIGN_KEYS)), np.empty(len(DESIGN_KEYS))
+        for i, key in enumerate(DESIGN_KEYS):
+            low, high = bounds.get(key, (p0[i] / factor, p0[i] * factor))
+            if not (math.isfinite(low) and math.isfinite(high) and low > 0 and high > 0):
+                raise InputError(f"bounds of '{key}': must be positive numbers, got {low}:{high}")
+            if low > high:
+                raise InputError(f"bounds of '{key}': lower {low:g} is above upper {high:g}")
+            if not (low <= p0[i] <= high):
+                raise InputError(
+                    f"start value {key} = {p0[i]:g} lies outside its bounds {low:g}:{high:g}"
+                )
+            lower[i], upper[i] = math.log(low / p0[i]), math.log(high / p0[i])
+        extras = []
+        for name, (value, low, high, *scaled) in (extra or {}).items():
+            if not low <= value <= high:
+                raise InputError(f"extra parameter '{name}': start {value} outside {low}:{high}")
+            scale = float(scaled[0]) if scaled else 1.0
+            extras.append((name, float(value), scale) if scaled else (name, float(value)))
+            lower = np.append(lower, (low - value) / scale)
+            upper = np.append(upper, (high - value) / scale)
+        return cls(start, lower, upper, tuple(extras))
+
+    def design(self, u: np.ndarray) -> Design:
+        """The design at scaled coordinates u (with the start's compensations, and those
+        the extra coordinates tune). ``math.exp`` element by element: numpy's own SIMD
+        exp (AVX-512 machines) rounds otherwise than the C library, and a design must not
+        depend on the CPU (see :mod:`hydroservo.studies.optimize.exact`)."""
+        scaled = np.asarray(u, dtype=float)[: len(DESIGN_KEYS)]
+        values = self.start.as_array() * np.array([math.exp(x) for x in scaled])
+        tuned = {k: v for k, v in self.extras(u).items() if k in COMPENSATION_KEYS}
+        return Design(
+            **dict(zip(DESIGN_KEYS, map(float, values))), **{**self.start.compensations, **tuned}
+        )
+
+    def coordinates(self, design: Design) -> np.ndarray:
+        """Scaled coordinates of a design (``math.log``: the same bits on every CPU)."""
+        return np.array([math.log(r) for r in design.as_array() / self.start.as_array()])
+
+    def clip(self, u: np.ndarray) -> np.ndarray:
+        """u moved into the bounds."""
+        return np.minimum(np.maximum(u, self.lower), self.upper)
+
+    def bounds_dict(self) -> dict[str, list[float]]:
+        """Bounds in the parameters' own units."""
+        p0 = self.start.as_array()
+        return {
+            k: [float(p0[i] * math.exp(self.lower[i])), float(p0[i] * math.exp(self.upper[i]))]
+            for i, k in enumerate(DESIGN_KEYS)
+        }
