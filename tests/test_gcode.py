@@ -671,8 +671,12 @@ def test_the_contour_module_knows_no_reader_but_its_own():
         tree = ast.parse(Path(module.__file__).read_text())
         return {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
 
-    assert not {"gcode", "loaders"} & imports(hs.contour)
-    assert "loaders" not in imports(hs.gcode)
+    def reaches(module, names):
+        return {m for m in imports(module) for n in names if m == n or m.startswith(n + ".")}
+
+    gcode, loaders = "hydroservo.motion.gcode", "hydroservo.motion.loaders"
+    assert not reaches(hs.motion.contour, [gcode, loaders])
+    assert not reaches(hs.motion.gcode.interpreter, [loaders])
 
 
 def test_hal_and_subroutine_path_options_before_the_command(tmp_path, cli):

@@ -437,7 +437,7 @@ def test_a_search_that_finds_nothing_is_not_bad_input(cli, tmp_path, monkeypatch
 
     from hydroservo.studies.optimize.result import OptimizationResult
 
-    opt = sys.modules["hydroservo.optimize"]  # the package (its function shadows it)
+    opt = sys.modules["hydroservo.studies.optimize"]
 
     def nothing(*args, **kwargs):
         return OptimizationResult(

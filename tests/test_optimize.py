@@ -144,7 +144,7 @@ def test_a_registered_method_is_listed_and_runs(toy_method):
 
 
 def test_a_method_module_in_the_package_is_found(tmp_path, monkeypatch):
-    """Adding a method is adding one module to hydroservo/optimize/methods/: the registry
+    """Adding a method is adding one module to hydroservo/studies/optimize/methods/: the registry
     imports every module of the package (here a folder added to its search path)."""
     import sys
 

@@ -2,9 +2,9 @@
 
 One table maps a file's suffix to the function that reads it into a :class:`Contour`:
 the contour's own TOML layout (:func:`hydroservo.motion.contour.read_contour_toml`) and G-code
-programs (:func:`hydroservo.motion.gcode.interpreter.read_gcode`). Readers never import each other; each only
-builds the contour model (:mod:`hydroservo.motion.contour`). A new file format (a measured path
-as CSV, say) is one reader function and one :func:`register_contour_reader` call.
+programs (:func:`hydroservo.motion.gcode.interpreter.read_gcode`). Readers never import each other;
+each only builds the contour model (:mod:`hydroservo.motion.contour`). A new file format (a
+measured path as CSV, say) is one reader function and one :func:`register_contour_reader` call.
 
 A name without a suffix, or with one no reader claims, is a contour TOML file or a
 shipped contour name (``"paper"``), as before suffixes had readers.
@@ -97,9 +97,10 @@ def load_contour(name_or_path: str | Path = "paper", **reader_options) -> Contou
     ----------
     name_or_path : str or Path
         A shipped contour name, a TOML contour file, or a G-code program (``.nc``,
-        ``.ngc``, ``.gcode``, ``.tap``, ``.cnc``, ``.g``; see :mod:`hydroservo.motion.gcode.interpreter`).
-        The suffix picks the reader (``CONTOUR_READERS``). ``circle:R=1,F=40`` (R in,
-        F in/min; ``dir=ccw|cw|both``, ``units=mm``) is the circular test's contour
+        ``.ngc``, ``.gcode``, ``.tap``, ``.cnc``, ``.g``; see
+        :mod:`hydroservo.motion.gcode.interpreter`). The suffix picks the reader
+        (``CONTOUR_READERS``). ``circle:R=1,F=40`` (R in, F in/min; ``dir=ccw|cw|both``,
+        ``units=mm``) is the circular test's contour
         (:func:`hydroservo.motion.circle_command.circle_spec_contour`).
     **reader_options
         Passed to the reader; those that are None are left out. The G-code reader takes

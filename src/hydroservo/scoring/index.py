@@ -101,8 +101,8 @@ class IndexWeights(BaseModel):
     f4_length: NonNegative = 0.056
     goals: Goals | None = None
     # What the index is: the integral of the terms (the paper's), or "G_b", the circular
-    # test's circular deviation over the contour's full circles (hydroservo.scoring.circular_deviation;
-    # the terms are still integrated and reported).
+    # test's circular deviation over the contour's full circles
+    # (hydroservo.scoring.circular_deviation; the terms are still integrated and reported).
     score: Literal["integral", "G_b"] = "integral"
 
     @model_serializer(mode="wrap")

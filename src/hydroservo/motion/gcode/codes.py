@@ -3,13 +3,14 @@
 ``G_CODES`` and ``M_CODES`` map each supported code to its handler (a function of the
 interpreter, the block and the word), ``MOTIONS`` each motion mode to its motion (the
 interpreter, the block and the end point; it may return the final point).
-:class:`hydroservo.motion.gcode.interpreter.Interpreter` takes them as its class tables: a new code is a
-handler and a table entry. The handlers here set the modal state (motion mode, plane, feed
+:class:`hydroservo.motion.gcode.interpreter.Interpreter` takes them as its class tables: a new code
+is a handler and a table entry. The handlers here set the modal state (motion mode, plane, feed
 mode, units, distance modes, path mode, coordinate system, tool offset), or act on the
 current point and the parameters: G4 (a hold), G10 L2/L20 and G92-G92.3 (offsets), G28/G30
 (rapids to the stored point) and G28.1/G30.1, G53, G80, M2/M30. The motion modes' motions
 are in :mod:`hydroservo.motion.gcode.moves` and :mod:`hydroservo.motion.gcode.curves`, cutter
-compensation in :mod:`hydroservo.motion.gcode.compensation`, M98/M99 in :mod:`hydroservo.motion.gcode.flow`.
+compensation in :mod:`hydroservo.motion.gcode.compensation`, M98/M99 in
+:mod:`hydroservo.motion.gcode.flow`.
 """
 
 from __future__ import annotations

@@ -108,8 +108,8 @@ def _compensation_off(interp: Interpreter, block: Block, word: Word) -> None:
 
 
 class CompensationMixin:
-    """The :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods for cutter compensation (its
-    ``comp``, the compensation on, and its ``moves``)."""
+    """The :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods for cutter
+    compensation (its ``comp``, the compensation on, and its ``moves``)."""
 
     @property
     def compensating(self) -> bool:

@@ -20,9 +20,9 @@ optional (``IF[#139EQ1]GOTO20``):
 Conditions and expressions are the ``[ ]`` expressions of :mod:`hydroservo.motion.gcode.expressions`
 (``EQ NE GT GE LT LE``, ``AND OR XOR``, the functions); ``#0`` is Fanuc's vacant value
 (:class:`hydroservo.motion.gcode.expressions.Parameters`). :class:`FanucFlowMixin` holds the
-:class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods: :meth:`FanucFlowMixin.fanuc_statement`
-reads a statement once (from ``ControlFlowMixin.analyse``), :meth:`~FanucFlowMixin.statement`
-runs it.
+:class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods:
+:meth:`FanucFlowMixin.fanuc_statement` reads a statement once (from ``ControlFlowMixin.analyse``),
+:meth:`~FanucFlowMixin.statement` runs it.
 """
 
 from __future__ import annotations

@@ -5,9 +5,9 @@ LinuxCNC's O-word lines (``o100 sub``/``endsub``/``call``/``return``, ``if``/``e
 ``break``, ``continue``; numbers or ``<names>`` as labels), ``o<name> call`` of a
 subroutine the program does not define, from ``name.ngc`` in the program's folder, then
 ``subroutine_path``; Fanuc program numbers (``O1001``) and M98 P L / M99 subprograms in the
-same file. :class:`ControlFlowMixin` holds the :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s
-methods for them: the program's O-word lines are paired once (:meth:`analyse`), then each
-one moves the line being executed.
+same file. :class:`ControlFlowMixin` holds the
+:class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods for them: the program's O-word
+lines are paired once (:meth:`analyse`), then each one moves the line being executed.
 """
 
 from __future__ import annotations
@@ -104,8 +104,8 @@ class _Frame:
 
 
 class ControlFlowMixin:
-    """The :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s O-word control flow and M98/M99 calls
-    (its ``lines``, ``controls``, ``closer``, ``branches``, ``owner``, ``subs``,
+    """The :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s O-word control flow and
+    M98/M99 calls (its ``lines``, ``controls``, ``closer``, ``branches``, ``owner``, ``subs``,
     ``programs`` and ``frames``, set up by ``Interpreter.run``)."""
 
     def analyse(self, first: int) -> None:

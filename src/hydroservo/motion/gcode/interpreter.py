@@ -42,10 +42,10 @@ option), O-word subroutines and control flow, and ``o<name> call`` of a subrouti
 ``name.ngc`` (the program's folder, then ``subroutine_path``), Fanuc Custom Macro B's
 control flow (``IF``/``GOTO``/``WHILE``...``DO``/``END``, ``#0``, ``#3000`` alarms:
 :mod:`hydroservo.motion.gcode.fanuc`), block skip ``/`` ``/1``..``/9`` (``block_skip``: the
-switches that are on; default off), endless loops refused fast (:mod:`hydroservo.motion.gcode.loops`).
-A B C U V W words are ignored with one notice. A move along Z alone holds the XY command
-for its time. Rapid moves are not contoured: they join the passes from rest to rest
-(default 120 in/min with 5 in/s^2, see ``DEFAULT_RAPID_ACCEL``), the command then holds
+switches that are on; default off), endless loops refused fast
+(:mod:`hydroservo.motion.gcode.loops`). A B C U V W words are ignored with one notice. A move along
+Z alone holds the XY command for its time. Rapid moves are not contoured: they join the passes from
+rest to rest (default 120 in/min with 5 in/s^2, see ``DEFAULT_RAPID_ACCEL``), the command then holds
 0.2 s for the servos to settle, and the path error is not counted on them. The contour
 runs from the first XY feed move to the last; what runs outside it (besides the rapids
 and Z moves that position the tool before it) is named in a notice

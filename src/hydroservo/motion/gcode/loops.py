@@ -1,8 +1,8 @@
 """Endless loops in a G-code program: refused at once, or within a bound, naming the loop.
 
-The interpreter (:class:`hydroservo.motion.gcode.interpreter.Interpreter`) runs every line of a program once
-for free: a program of any length is read. Lines run *again* (by loops, calls, GOTO back,
-M99 repeats) are bounded by ``MAX_REPEATED_LINES``. Each jump back to an earlier line is
+The interpreter (:class:`hydroservo.motion.gcode.interpreter.Interpreter`) runs every line of a
+program once for free: a program of any length is read. Lines run *again* (by loops, calls, GOTO
+back, M99 repeats) are bounded by ``MAX_REPEATED_LINES``. Each jump back to an earlier line is
 where a loop comes round; there the :class:`LoopGuard` compares the interpreter's state
 (parameters, modes, position, call stack) with the one it had the last time it took the
 same jump. The same state means every later pass is the same (the interpreter is

@@ -1,8 +1,8 @@
 """Straight moves for the G-code interpreter: where a move ends, how long it takes, and
 the rapid, linear, probe, spindle-synchronized and canned-cycle motions.
 
-:class:`MotionMixin` holds the :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods for a
-block's end point (distance mode, units, work offsets G54-G59.3 G92 G43.1, G53, G7
+:class:`MotionMixin` holds the :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods
+for a block's end point (distance mode, units, work offsets G54-G59.3 G92 G43.1, G53, G7
 diameters, LinuxCNC polar words ``@`` ``^``), its time in the feed mode (G93 inverse time,
 G94, G95 per revolution x S) and the segments it adds. Rapid moves are not contoured: they
 join the passes from rest to rest (default 120 in/min with 5 in/s^2, see
@@ -53,8 +53,8 @@ DWELL_CYCLES = (82, 86, 88, 89)  # the cycles that dwell P seconds at the hole's
 
 
 class MotionMixin:
-    """The :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods for a move's end point, its
-    time in the feed mode, and the segments and holds it adds to ``moves``."""
+    """The :class:`hydroservo.motion.gcode.interpreter.Interpreter`'s methods for a move's end
+    point, its time in the feed mode, and the segments and holds it adds to ``moves``."""
 
     def offset(self) -> tuple[float, float]:
         """The work offset, in: the coordinate system's (G54-G59.3, parameters #5221...

@@ -1,7 +1,7 @@
 """What a G-code program runs outside its contour's timing, named in a notice.
 
-The contour (:meth:`hydroservo.motion.gcode.interpreter.Interpreter.contour`) runs from the first XY feed
-move to the last; between them every block a CNC executes is timed: feed moves and rapids
+The contour (:meth:`hydroservo.motion.gcode.interpreter.Interpreter.contour`) runs from the first
+XY feed move to the last; between them every block a CNC executes is timed: feed moves and rapids
 are segments, and what holds the XY command (a dwell, a canned cycle's drilling, a move
 along Z alone, a spindle-synchronised tap) adds its seconds to the segment before it. What
 lies outside that stretch is not in the timing:

@@ -4,8 +4,8 @@
   block-skip ``/`` (``/1``..``/9``: skipped when that switch is on) and the ``%`` that
   opens and ends a program;
 - :func:`read_line` and :func:`tokenize`: each line's words (letter, text as written,
-  value; ``#`` parameters and ``[ ]`` expressions evaluated by :mod:`hydroservo.motion.gcode.expressions`)
-  and its parameter settings;
+  value; ``#`` parameters and ``[ ]`` expressions evaluated by
+  :mod:`hydroservo.motion.gcode.expressions`) and its parameter settings;
 - :class:`Block`: one line's words sorted for execution (G codes, M codes, value words);
 - :class:`LineError`: a refusal within one line, naming the word (the interpreter adds the
   file and the line number).
