@@ -8,7 +8,7 @@ start Python, import the package and compile or load the simulation, so their ra
 says what the tuner's page adds (Panel, Bokeh, the first frame) whatever the machine's
 load; the seconds alone follow the load (3-5 s quiet here, 13-32 s at load averages 3-8).
 Prints the median seconds of each and the ratio; with ``--max-ratio`` exits 1 if the
-ratio is above it. The tests assert no time (tests/test_tuner_browser.py reports it).
+ratio is above it. The tests assert no time (tests/app/test_tuner_browser.py reports it).
 """
 
 from __future__ import annotations

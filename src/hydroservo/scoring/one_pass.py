@@ -16,7 +16,7 @@ or a streamed run's chunk by chunk).
 
 Each gives, bit for bit, what the same steps gave called one by one from Python, which
 ``Simulation.run(..., fused=False)`` still does (the reference the benchmark
-``benchmarks/bench_evaluate.py`` and ``tests/test_fused.py`` compare with).
+``benchmarks/bench_evaluate.py`` and ``tests/scoring/test_fused.py`` compare with).
 """
 
 from __future__ import annotations

@@ -873,7 +873,7 @@ class Simulation:
         fused : bool, optional
             Score the samples in one compiled pass (``hydroservo.scoring.one_pass``, the default).
             False: step by step in Python as before that pass existed, the reference
-            that ``benchmarks/bench_evaluate.py`` and ``tests/test_fused.py`` compare it
+            that ``benchmarks/bench_evaluate.py`` and ``tests/scoring/test_fused.py`` compare it
             with (the same results, bit for bit).
 
         Raises

@@ -14,7 +14,8 @@ from typing import Any
 
 __all__ = ["DEFAULT_DT", "TimeStepCheck", "check_time_step", "evaluate_checked"]
 
-DEFAULT_DT = 2e-4  # s; converged: see tests/test_convergence.py (here, not in evaluate, so
+DEFAULT_DT = 2e-4  # s; converged: see tests/simulation/test_convergence.py (here, not in evaluate,
+so
 # that the command line can name it without importing the compiled kernels)
 
 

@@ -18,7 +18,7 @@ from hydroservo.studies.identify.measurement import Measurement
 from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import fit_parameters
 
-DATA = Path(__file__).parent / "data" / "identify"
+DATA = Path(__file__).parents[1] / "data" / "identify"
 TRUTH = DATA / "truth-machine.toml"
 CHANGED = ("TF", "thetaD", "JL", "B")
 NOISE = 2e-6  # in

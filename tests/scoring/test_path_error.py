@@ -96,7 +96,7 @@ def test_after_a_rapid_the_error_is_measured_on_the_pass_the_command_is_on(tmp_p
     # scored against itself, not against the first (which is 50 mils away).
     from hydroservo.motion.loaders import load_contour
 
-    source = Path(__file__).parent / "data" / "gcode" / "pocket-compensation.ngc"
+    source = Path(__file__).parents[1] / "data" / "gcode" / "pocket-compensation.ngc"
     program = tmp_path / "two-passes.ngc"
     program.write_text("\n".join(source.read_text().splitlines()[:16]) + "\n")
     contour = load_contour(program, tool_radius=0.05)

@@ -27,7 +27,7 @@ from hydroservo.simulation.batch import BatchRunner
 # real scheduler and worker processes, started and killed: the slow step of CI
 pytestmark = pytest.mark.slow
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SPREAD = ROOT / "examples" / "uncertainty-10pct.toml"
 SAMPLES = 2000  # ~1.5 s of work on two workers: long enough to kill them midway
 GRACE = 3  # s the client waits for a worker of a cluster that has none

@@ -14,7 +14,7 @@ from hydroservo.studies.optimize.space import parse_bounds
 from hydroservo.studies.robust import parse_statistic, robust_statistic
 from hydroservo.studies.uncertainty import load_uncertainty
 
-SPREAD = Path(__file__).resolve().parents[1] / "examples" / "uncertainty-10pct.toml"
+SPREAD = Path(__file__).resolve().parents[2] / "examples" / "uncertainty-10pct.toml"
 
 
 @pytest.mark.parametrize(

@@ -25,7 +25,7 @@ from hydroservo.motion.gcode.interpreter import (
     read_gcode,
 )
 
-PROGRAMS = Path(__file__).parent / "data" / "gcode" / "language"
+PROGRAMS = Path(__file__).parents[1] / "data" / "gcode" / "language"
 S = RAPID_SETTLE_TIME
 
 # (kind, end point, dwell): L a feed line, R a rapid, CW/CCW an arc.
@@ -357,7 +357,7 @@ def test_m_codes_that_do_not_move_the_axes_take_their_value_words():
 
 # --- LinuxCNC features the corpus has (tests/data/gcode/linuxcnc/, written for this project)
 
-LINUXCNC = Path(__file__).parent / "data" / "gcode" / "linuxcnc"
+LINUXCNC = Path(__file__).parents[1] / "data" / "gcode" / "linuxcnc"
 TOL = 1e-5  # the reader's chord tolerance for splines and plane projections (in)
 
 

@@ -16,8 +16,8 @@ from hydroservo.errors import InputError
 from hydroservo.io.files import STAGED_MARK, outputs, write_text, written
 from hydroservo.io.runfolder import MARKER, FolderClaim, claimed
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
-SRC = Path(__file__).parent.parent / "src"
+EXAMPLES = Path(__file__).parents[2] / "examples"
+SRC = Path(__file__).parents[2] / "src"
 
 
 def _entries(folder: Path) -> list[str]:

@@ -19,7 +19,7 @@ from hydroservo.studies.circle import circle_contour
 from hydroservo.studies.montecarlo import statistics
 from hydroservo.studies.optimize import ParameterSpace, Problem
 
-TWO_PASSES = Path(__file__).parent / "data" / "contours" / "two-passes.nc"
+TWO_PASSES = Path(__file__).parents[1] / "data" / "contours" / "two-passes.nc"
 # a line that ends at x = -1 moving +x: a tool whose x scale is 100 ppm long lags its
 # slides there by 0.1 mil
 ENDS_AT_NEGATIVE_X = "G20 G90 G17\nG0 X-2 Y0\nG1 X-1 F24\nM30\n"

@@ -9,7 +9,7 @@ import typer
 
 from hydroservo.cli import app
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 SPREAD = str(EXAMPLES / "uncertainty-10pct.toml")
 LIMITS = str(EXAMPLES / "machine-limits.toml")
 

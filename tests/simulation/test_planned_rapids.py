@@ -17,9 +17,9 @@ from hydroservo.motion.contour import Contour, Line
 from hydroservo.motion.gcode.interpreter import parse_gcode
 from hydroservo.studies.anticipate.residuals import SampleResiduals
 
-ROOT = Path(__file__).parent.parent
+ROOT = Path(__file__).parents[2]
 LIMITED = ROOT / "examples" / "machine-limits.toml"
-CONTOURS = Path(__file__).parent / "data" / "contours"
+CONTOURS = Path(__file__).parents[1] / "data" / "contours"
 ONE_RAPID = CONTOURS / "one-rapid.nc"  # the program
 RAPID_PASSES = CONTOURS / "rapid-passes.nc"  # four passes, short rapids
 TOLERANCE = load_machine(LIMITED).x.blend_tolerance_in  # 0.001 in

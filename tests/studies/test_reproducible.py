@@ -19,7 +19,7 @@ import pytest
 
 from hydroservo.studies.optimize import exact
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 SEARCH = """
 import json, sys

@@ -14,8 +14,8 @@ import pytest
 
 from hydroservo.io.warning_lines import ENVIRONMENT, routed
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
-SRC = Path(__file__).parent.parent / "src"
+EXAMPLES = Path(__file__).parents[2] / "examples"
+SRC = Path(__file__).parents[2] / "src"
 RAW = re.compile(r"^\S+:\d+: \w*Warning: ")  # how Python prints a warning: file:line: Category
 
 

@@ -28,7 +28,7 @@ from hydroservo.studies.optimize import (
 from hydroservo.studies.optimize.methods import get, methods
 from hydroservo.studies.optimize.methods.hill_climb import _project, hill_climb
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 GOLDEN = tomllib.loads((DATA / "optimize_golden.toml").read_text())
 
 
@@ -523,7 +523,7 @@ def test_resume_without_stability_matches_uninterrupted(tmp_path):
 def test_reproduce_on_another_contour_does_not_compare_with_the_paper():
     from hydroservo.studies.reproduce import reproduce
 
-    star = Path(__file__).resolve().parents[1] / "examples" / "star.nc"
+    star = Path(__file__).resolve().parents[2] / "examples" / "star.nc"
     study = reproduce("A", contour=star, max_evals=7)
     assert study.optimum is not None and study.meets_paper_reductions is None
     peaks = len(study.start["peaks"])

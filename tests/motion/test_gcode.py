@@ -19,9 +19,9 @@ from hydroservo.motion.contour import Arc, Line
 from hydroservo.motion.gcode.interpreter import Interpreter, parse_gcode
 from hydroservo.scoring.path_error import REACH_MIN, nearest_point
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
-SAMPLES = Path(__file__).parent / "data" / "gcode"  # programs written here, see README there
+SAMPLES = Path(__file__).parents[1] / "data" / "gcode"  # programs written here, see README there
 # LinuxCNC's nc_files samples (GPL-2.0) are not shipped with the project: a developer's
 # checkout has them beside it, in the project's shared folder (its gcode/README.md says
 # where they came from), or HYDROSERVO_LINUXCNC_SAMPLES names their folder. A user's clone
@@ -694,7 +694,7 @@ def test_hal_and_subroutine_path_options_before_the_command(tmp_path, cli):
     assert cli(*plan).returncode == 2  # the value does not stay for the next command
     bad = cli("--hal", "plasmac.cut-feed-rate", *plan)
     assert bad.returncode == 2 and "--hal 'plasmac.cut-feed-rate': expected KEY=VALUE" in bad.stderr
-    program = Path(__file__).parent / "data" / "gcode" / "linuxcnc" / "call-from-file.ngc"
+    program = Path(__file__).parents[1] / "data" / "gcode" / "linuxcnc" / "call-from-file.ngc"
     call = ("plan", str(program), "--accel", "20", "--jerk", "500", "--out", str(out))
     assert "--subroutine-path DIR" in cli(*call).stderr
     lib = program.parent / "lib"

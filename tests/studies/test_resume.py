@@ -12,7 +12,7 @@ from conftest import run_cli
 from hydroservo.errors import InputError
 from hydroservo.io.runfolder import JsonLines, RunFolder, digest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 SPREAD = EXAMPLES / "uncertainty-10pct.toml"
 SHIPPED = ROOT / "src" / "hydroservo" / "data"

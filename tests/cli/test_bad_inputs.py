@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-INPUTS = Path(__file__).parent / "inputs"
-EXAMPLES = Path(__file__).parent.parent / "examples"
+INPUTS = Path(__file__).parents[1] / "inputs"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 
 
 def _expectations() -> dict[str, str]:

@@ -1,4 +1,4 @@
-"""The ballbar on synthetic tests with known faults (tests/ballbar_files.py): the step and
+"""The ballbar on synthetic tests with known faults (tests/studies/ballbar_files.py): the step and
 the spike at each axis reversal told apart, coarse data analysed with its resolution
 stated, what a file sweeps said right, figures below the resolution printed as 0, and the
 polar plot's legend clear of the spike labels."""
@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
+from ballbar_files import ballbar_run, write_angle_dr, write_xy
 
 import hydroservo as hs
-from ballbar_files import ballbar_run, write_angle_dr, write_xy
 from hydroservo.errors import InputError
 from hydroservo.studies.circle import measured_circular_test, simulate_circular_test
 

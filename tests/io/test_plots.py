@@ -17,7 +17,7 @@ import hydroservo as hs
 from hydroservo.errors import Notice
 from hydroservo.io.plots import Drawn
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _quietly(make):

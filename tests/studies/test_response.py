@@ -4,7 +4,7 @@ On the linear limit (the shipped machine "linear") the simulated axis must be th
 model (within 2 %, the acceptance of issue 14; measured far closer); on the paper's
 machine backlash, friction and the flow limit must make it depart. The linear prediction
 is checked against python-control's closed loop of the two-inertia block algebra of
-tests/test_stability.py (not the state-space model the prediction uses).
+tests/model/test_stability.py (not the state-space model the prediction uses).
 """
 
 import json
@@ -13,11 +13,11 @@ import math
 import control
 import numpy as np
 import pytest
+from test_stability import spring_loops_by_block_algebra
 
 import hydroservo as hs
 from hydroservo.model.stability import loops
 from hydroservo.studies.response import fourier_fit, ramp_response, sine_sweep, step_response
-from test_stability import spring_loops_by_block_algebra
 
 FEW_HZ = (2.0, 8.0, 20.0)  # below, near and above design A's 7.8 Hz bandwidth
 
@@ -25,7 +25,7 @@ FEW_HZ = (2.0, 8.0, 20.0)  # below, near and above design A's 7.8 Hz bandwidth
 def closed_loop(axis, design):
     """x/xc = Lp/(1+Lp) with the shaft spring, as python-control transfer functions: the
     loop of hydroservo.model.stability.loops (checked against the two-inertia block algebra in
-    tests/test_stability.py), not the state-space model the prediction is simulated on.
+    tests/model/test_stability.py), not the state-space model the prediction is simulated on.
     (The block algebra itself carries near-cancelling pole pairs that python-control's
     time simulation cannot reduce; its frequency response is used directly below.)"""
     return control.feedback(loops(axis, design, spring=True)[1], 1)

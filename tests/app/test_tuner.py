@@ -1,5 +1,5 @@
 """The tuner's model (hydroservo.app.Tuner, Frame) and its page logic, in-process: no
-browser, no server (tests/test_tuner_browser.py drives the served page)."""
+browser, no server (tests/app/test_tuner_browser.py drives the served page)."""
 
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ import hydroservo as hs
 from hydroservo.errors import Notice
 from hydroservo.motion.gcode.interpreter import parse_gcode, read_gcode
 
-FANUC = Path(__file__).parent / "data" / "gcode" / "fanuc"  # written here, see README there
+FANUC = Path(__file__).parents[1] / "data" / "gcode" / "fanuc"  # written here, see README there
 
 
 def _ends(contour):

@@ -17,7 +17,7 @@ from hydroservo.motion.loaders import load_contour
 from hydroservo.motion.planner import MotionLimits, plan, planned_command
 from hydroservo.scoring.path_error import nearest_point
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 PROGRAMS = sorted(EXAMPLES.glob("*.nc"))
 V, A, J, TOL = 2.0, 20.0, 500.0, 0.001
 LIMITS = MotionLimits(velocity=(V, V), acceleration=(A, A), jerk=(J, J), tolerance=TOL)

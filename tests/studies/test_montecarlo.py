@@ -15,7 +15,7 @@ from hydroservo.studies.robust import RobustSimulation
 from hydroservo.studies.sensitivity import SensitivityResult, sensitivity
 from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SPREAD = ROOT / "examples" / "uncertainty-10pct.toml"
 
 

@@ -13,7 +13,7 @@ from hydroservo.model.design import as_design
 from hydroservo.motion.gcode.interpreter import parse_gcode
 from hydroservo.motion.planner import MotionLimits, plan
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 FAR = "G20 G90 G17\nG0 X0 Y0\nG1 X300000 F24\nM30\n"  # 7.5e5 s of motion
 
 

@@ -15,7 +15,7 @@ import pytest
 import hydroservo as hs
 from hydroservo.errors import Notice
 
-CORPUS = Path(__file__).parent / "data" / "corpus"
+CORPUS = Path(__file__).parents[1] / "data" / "corpus"
 EXPECTED = tomllib.loads((CORPUS / "expected.toml").read_text())["programs"]
 PROGRAMS = sorted(p.name for p in CORPUS.iterdir() if p.suffix not in (".md", ".toml"))
 
@@ -61,7 +61,7 @@ def test_program_is_refused_with_line_word_and_reason(name):
 
 def _corpus_report():
     spec = importlib.util.spec_from_file_location(
-        "corpus_report", Path(__file__).parents[1] / "benchmarks" / "corpus_report.py"
+        "corpus_report", Path(__file__).parents[2] / "benchmarks" / "corpus_report.py"
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -13,7 +13,7 @@ from hydroservo.motion.planner import MotionLimits
 from hydroservo.studies.anticipate import anticipate
 from hydroservo.studies.anticipate.base import Reference
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
+EXAMPLES = Path(__file__).parents[2] / "examples"
 LIMITED = EXAMPLES / "machine-limits.toml"
 A_MAX = 20.0  # in/s^2, the example's
 
