@@ -14,9 +14,9 @@ from typing import Any
 
 __all__ = ["DEFAULT_DT", "TimeStepCheck", "check_time_step", "evaluate_checked"]
 
-DEFAULT_DT = 2e-4  # s; converged: see tests/simulation/test_convergence.py (here, not in evaluate,
-so
-# that the command line can name it without importing the compiled kernels)
+# s; converged: see tests/simulation/test_convergence.py (here, not in evaluate, so that
+# the command line can name it without importing the compiled kernels)
+DEFAULT_DT = 2e-4
 
 
 @dataclass(frozen=True)
