@@ -12,9 +12,20 @@ import numpy as np
 
 from hydroservo.errors import InputError
 from hydroservo.motion.circle_command import on_segments
-from hydroservo.studies.circle.figures import least_squares_circle
 
-__all__ = ["data_arcs", "check_contour", "circular_deviation_index"]
+__all__ = ["data_arcs", "check_contour", "circular_deviation_index", "least_squares_circle"]
+
+
+def least_squares_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """The algebraic least-squares circle (Kasa fit) of points: centre and radius, in.
+
+    Minimises sum (x^2 + y^2 + D x + E y + F)^2; the centre is (-D/2, -E/2).
+    """
+    a = np.column_stack([x, y, np.ones_like(x)])
+    b = -(x * x + y * y)
+    (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
+    cx, cy = -0.5 * d, -0.5 * e
+    return float(cx), float(cy), float(math.sqrt(max(cx * cx + cy * cy - f, 0.0)))
 
 
 def data_arcs(contour) -> list[int]:

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hydroservo.scoring.circular_deviation import least_squares_circle
 from hydroservo.studies.circle.reversals import REVERSAL_ANGLES_DEG, reversal_spikes
 from hydroservo.studies.circle.runs import GRID_STEP_DEG, CircleRun
 
@@ -20,18 +21,6 @@ __all__ = [
     "reversal_spikes",
     "REVERSAL_ANGLES_DEG",
 ]
-
-
-def least_squares_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """The algebraic least-squares circle (Kasa fit) of points: centre and radius, in.
-
-    Minimises sum (x^2 + y^2 + D x + E y + F)^2; the centre is (-D/2, -E/2).
-    """
-    a = np.column_stack([x, y, np.ones_like(x)])
-    b = -(x * x + y * y)
-    (d, e, f), *_ = np.linalg.lstsq(a, b, rcond=None)
-    cx, cy = -0.5 * d, -0.5 * e
-    return float(cx), float(cy), float(math.sqrt(max(cx * cx + cy * cy - f, 0.0)))
 
 
 def circular_deviation(runs: Sequence[CircleRun]) -> tuple[float, tuple[float, float]]:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroservo.io.plots import figure_and_axes, finish
-from hydroservo.studies.circle.figures import least_squares_circle
+from hydroservo.scoring.circular_deviation import least_squares_circle
 from hydroservo.studies.circle.resolution import figure_text
 
 __all__ = ["plot_circular_test", "nice_step"]
