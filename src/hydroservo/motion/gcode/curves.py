@@ -15,18 +15,15 @@ from __future__ import annotations
 import itertools
 import math
 import warnings
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hydroservo.errors import Notice
 from hydroservo.motion.contour import ARC_RADIUS_TOLERANCE, MAX_COORDINATE, Arc
-from hydroservo.motion.gcode.state import MM, PLANE_AXES, PLANES
+from hydroservo.motion.gcode.moves import end_z, move_time, offset, offset_z, trace
+from hydroservo.motion.gcode.state import MM, PLANE_AXES, PLANES, ReaderState
 from hydroservo.motion.gcode.words import Block, LineError, Word
 from hydroservo.motion.splines import bezier, chord_points, clamped_uniform_knots, nurbs
-
-if TYPE_CHECKING:
-    from hydroservo.motion.gcode.interpreter import Interpreter
 
 __all__ = [
     "ARC_CENTRE_TOLERANCE_IN",
@@ -42,12 +39,12 @@ ARC_CENTRE_TOLERANCE_MM = 2 * 0.01 * math.sqrt(2)
 ARC_RELATIVE_TOLERANCE = 0.001
 
 
-def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) -> None:
+def _arc(reader: ReaderState, block: Block, end: tuple[float, float], z: float) -> None:
     """G2/G3 in the plane of G17, G18 or G19, with a helical part along the plane's normal.
     In G17 an XY arc (its XY speed the feed's XY share); in G18/G19 the arc's XY projection
     (X or Y moves along a line; with a helix both), as chords within the spline tolerance,
     each at the XY speed the projection has there."""
-    state = interp.state
+    state = reader.state
     clockwise = state.motion == 2
     a, b, n, offsets = PLANE_AXES[state.plane]
     plane_words = "XYZ"[a] + "XYZ"[b]
@@ -64,10 +61,10 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
                 f"{letter} is no centre offset in the {PLANES[state.plane]} plane "
                 f"(G{state.plane}: {offsets[0]} and {offsets[1]})",
             )
-    plane_comp = interp.comp is not None and interp.comp.plane != 17
-    if plane_comp and interp.comp.plane != state.plane:
+    plane_comp = reader.comp is not None and reader.comp.plane != 17
+    if plane_comp and reader.comp.plane != state.plane:
         raise LineError(f"G{state.motion}", "an arc in another plane than cutter compensation's")
-    offset3 = (*interp.offset(), interp.offset_z())
+    offset3 = (*offset(reader), offset_z(reader))
     absolute = None if state.arc_centres_incremental else (offset3[a], offset3[b])
     ps, pe = (start3[a], start3[b]), (end3[a], end3[b])
     center = _arc_center(ps, pe, block, state.units, clockwise, absolute, offsets)
@@ -85,10 +82,10 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
     extra = int(turns) - 1
     sweep += 2 * math.pi * extra
     rise = end3[n] - start3[n]
-    seconds = interp.move_time(block, math.hypot(radius * sweep, rise))
+    seconds = move_time(reader, block, math.hypot(radius * sweep, rise))
     if state.plane == 17 or plane_comp:
         # an XY arc; under cutter compensation in G18 an arc in (Z, X), offset and
-        # projected when compensation ends (Interpreter.compensate)
+        # projected when compensation ends (compensation.compensate)
         if plane_comp and rise:
             raise LineError(
                 f"G{state.motion}", "a helix with cutter compensation in the XZ plane on"
@@ -97,17 +94,17 @@ def _arc(interp: Interpreter, block: Block, end: tuple[float, float], z: float) 
         direction = "cw" if clockwise else "ccw"
         start, stop = (state.position, end) if not plane_comp else (ps, pe)
         for _ in range(extra):
-            interp.moves.append((block.number, Arc(start, start, speed, center, direction)))
-        interp.moves.append((block.number, Arc(start, stop, speed, center, direction)))
+            reader.moves.append((block.number, Arc(start, start, speed, center, direction)))
+        reader.moves.append((block.number, Arc(start, stop, speed, center, direction)))
         return
-    angles = _arc_angles(a0, orient, sweep, radius, interp.spline_tolerance)
+    angles = _arc_angles(a0, orient, sweep, radius, reader.spline_tolerance)
     theta = a0 + orient * angles
     points = np.empty((angles.size, 3))
     points[:, a] = center[0] + radius * np.cos(theta)
     points[:, b] = center[1] + radius * np.sin(theta)
     points[:, n] = start3[n] + rise * angles / sweep
     points[-1] = end3
-    interp.trace(block, points, seconds)
+    trace(reader, block, points, seconds)
 
 
 def _arc_angles(a0: float, orient: float, sweep: float, radius: float, tol: float) -> np.ndarray:
@@ -208,14 +205,14 @@ def _arc_center(
     return (cx, cy)
 
 
-def _spline(interp: Interpreter, block: Block, end: tuple[float, float]) -> tuple[float, float]:
+def _spline(reader: ReaderState, block: Block, end: tuple[float, float]) -> tuple[float, float]:
     """G5 (cubic), G5.1 (quadratic), G5.2 (NURBS control points, up to G5.3) and G6.2
     (NURBS with knots): the curve in the plane, as chords within ``spline_tolerance``
     (its XY projection in G18/G19), at the feed; see :mod:`hydroservo.motion.splines`."""
-    state = interp.state
+    state = reader.state
     code = state.motion
     a, b, n, _ = PLANE_AXES[state.plane]
-    z = interp.end_z(block)
+    z = end_z(reader, block)
     start3 = np.array([*state.position, state.z])
     end3 = np.array([*end, z])
     units = state.units
@@ -230,7 +227,7 @@ def _spline(interp: Interpreter, block: Block, end: tuple[float, float]) -> tupl
         first = (
             (block.value("I") * units, block.value("J") * units)
             if block.has("IJ")
-            else interp.spline_continuation
+            else reader.spline_continuation
         )
         if first is None:
             raise LineError(word, "G5 without I and J needs a G5 before it (I J continue its P Q)")
@@ -241,27 +238,27 @@ def _spline(interp: Interpreter, block: Block, end: tuple[float, float]) -> tupl
                 raise LineError(word, "G5 needs both P and Q (the end's control point)")
             last = np.array([block.value("P"), block.value("Q")]) * units
             control += [pe + last, pe]
-            interp.spline_continuation = (-last[0], -last[1])
+            reader.spline_continuation = (-last[0], -last[1])
         else:
             control.append(pe)
         curve, lo, hi, breaks = bezier(control), 0.0, 1.0, ()
     elif code == 5.2:
-        return _nurbs_point(interp, block, end3, a, b)
+        return _nurbs_point(reader, block, end3, a, b)
     else:
-        return _nurbs_knot(interp, block, end3, a, b)
-    _trace_curve(interp, block, curve, lo, hi, breaks, start3, end3, a, b, n)
+        return _nurbs_knot(reader, block, end3, a, b)
+    _trace_curve(reader, block, curve, lo, hi, breaks, start3, end3, a, b, n)
     return (float(end3[0]), float(end3[1]))
 
 
-def _trace_curve(interp, block, curve, lo, hi, breaks, start3, end3, a, b, n) -> None:
+def _trace_curve(reader, block, curve, lo, hi, breaks, start3, end3, a, b, n) -> None:
     """The curve (plane coordinates a, b) as chords, the normal axis from start to end."""
-    pts = chord_points(curve, lo, hi, interp.spline_tolerance, breaks)
+    pts = chord_points(curve, lo, hi, reader.spline_tolerance, breaks)
     points = np.empty((len(pts), 3))
     points[:, a], points[:, b] = pts[:, 0], pts[:, 1]
     points[:, n] = np.linspace(start3[n], end3[n], len(pts))
     points[0], points[-1] = start3, end3
-    interp.trace(block, points, interp.move_time(block, _length(points)))
-    interp.state.z = float(end3[2])
+    trace(reader, block, points, move_time(reader, block, _length(points)))
+    reader.state.z = float(end3[2])
 
 
 def _length(points: np.ndarray) -> float:
@@ -277,17 +274,17 @@ def _control_point_words(block, word: str, a: int, b: int) -> str:
     return plane_words
 
 
-def _nurbs_point(interp, block, end3, a, b) -> tuple[float, float]:
+def _nurbs_point(reader, block, end3, a, b) -> tuple[float, float]:
     """A G5.2 line: a control point (X Y in the plane, weight P) or, on the first line
     without them, the start's weight P; L the order (default 3)."""
-    state, word = interp.state, "G5.2"
+    state, word = reader.state, "G5.2"
     plane_words = _control_point_words(block, word, a, b)
-    spline = interp.spline
+    spline = reader.spline
     if spline is None or spline["code"] != 5.2:
         start = np.array([*state.position, state.z])
         weight = block.value("P", 1.0) if not block.has(plane_words) else 1.0
-        spline = interp.spline = dict(
-            code=5.2, at=interp.pc, points=[start], weights=[weight], order=3
+        spline = reader.spline = dict(
+            code=5.2, at=reader.pc, points=[start], weights=[weight], order=3
         )
     elif not block.has(plane_words) and block.has("P"):
         raise LineError(block.text("P"), "P without X and Y only for the first control point")
@@ -306,9 +303,9 @@ def _nurbs_point(interp, block, end3, a, b) -> tuple[float, float]:
     return state.position  # LinuxCNC: the point moves on G5.3
 
 
-def _end_nurbs(interp: Interpreter, block: Block, word: Word) -> None:
+def _end_nurbs(reader: ReaderState, block: Block, word: Word) -> None:
     """G5.3: trace the NURBS of the G5.2 control points."""
-    spline = interp.spline
+    spline = reader.spline
     if spline is None or spline["code"] != 5.2:
         raise LineError(word.text, "G5.3 without G5.2 first")
     points, order = np.array(spline["points"]), spline["order"]
@@ -316,27 +313,27 @@ def _end_nurbs(interp: Interpreter, block: Block, word: Word) -> None:
         raise LineError(
             word.text, f"a NURBS needs at least as many control points as its order L = {order}"
         )
-    a, b, n, _ = PLANE_AXES[interp.state.plane]
+    a, b, n, _ = PLANE_AXES[reader.state.plane]
     knots = clamped_uniform_knots(len(points), order)
     curve, lo, hi = nurbs(points[:, [a, b]], spline["weights"], knots, order)
-    interp.spline = None
-    _trace_curve(interp, block, curve, lo, hi, knots, points[0], points[-1], a, b, n)
-    interp.state.position = (float(points[-1][0]), float(points[-1][1]))
-    interp.state.motion = None
-    interp.axes_used = True
+    reader.spline = None
+    _trace_curve(reader, block, curve, lo, hi, knots, points[0], points[-1], a, b, n)
+    reader.state.position = (float(points[-1][0]), float(points[-1][1]))
+    reader.state.motion = None
+    reader.axes_used = True
 
 
-def _nurbs_knot(interp, block, end3, a, b) -> tuple[float, float]:
+def _nurbs_knot(reader, block, end3, a, b) -> tuple[float, float]:
     """A G6.2 line: control point X Y (in the plane) with weight R and knot K (P the order
     and Q the interpolation option on the first line), or a knot alone; the curve ends
     when the last ``order`` knots are equal."""
-    state, word = interp.state, "G6.2"
+    state, word = reader.state, "G6.2"
     plane_words = _control_point_words(block, word, a, b)
-    spline = interp.spline
+    spline = reader.spline
     if spline is None or spline["code"] != 6.2:
         if "P" not in block.values:
             raise LineError(word, "give the NURBS order P on the first G6.2 line")
-        spline = interp.spline = dict(code=6.2, at=interp.pc, entries=[], order=None)
+        spline = reader.spline = dict(code=6.2, at=reader.pc, entries=[], order=None)
     if "P" in block.values:
         order = block.value("P")
         if order != int(order) or order < 2:
@@ -367,9 +364,9 @@ def _nurbs_knot(interp, block, end3, a, b) -> tuple[float, float]:
     points = np.array([p for p, *_ in control])
     curve, lo, hi = nurbs(points[:, [a, b]], [w for _, w, _ in control], knots, order)
     start3 = np.array([*state.position, state.z])
-    interp.spline = None
+    reader.spline = None
     _trace_curve(
-        interp, block, curve, lo, hi, knots, start3, points[-1], a, b, PLANE_AXES[state.plane][2]
+        reader, block, curve, lo, hi, knots, start3, points[-1], a, b, PLANE_AXES[state.plane][2]
     )
     state.motion = None
     return (float(points[-1][0]), float(points[-1][1]))

@@ -10,17 +10,22 @@ This module holds the entry points (:func:`read_gcode`, :func:`parse_gcode`) and
 - the **tokenizer** (:mod:`hydroservo.motion.gcode.words`: :func:`program_lines`,
   :func:`tokenize`): lines without comments, and each line's words (letter, text as
   written, value; bracket arithmetic evaluated by :mod:`hydroservo.motion.gcode.expressions`);
-- the **modal state** (:class:`ModalState`, with the code tables, in
-  :mod:`hydroservo.motion.gcode.state`): what the controller remembers from block to block
-  (units, distance mode, arc-centre mode, plane, motion mode, feed, position);
+- the **state** (:class:`~hydroservo.motion.gcode.state.ReaderState`, with the code
+  tables, in :mod:`hydroservo.motion.gcode.state`): everything a run knows and changes, its
+  options, the modal state (:class:`ModalState`: what the controller remembers from block
+  to block, units, distance mode, arc-centre mode, plane, motion mode, feed, position), the
+  parameters, the moves read and the program's lines;
 - the **interpreter** (:class:`Interpreter`): executes one block at a time in RS274/NGC's
   order (codes, then the feed, then the motion), with one handler per code in its tables
-  (``G_CODES``, ``M_CODES``, ``MOTIONS``: :mod:`hydroservo.motion.gcode.codes`) and builds the
-  contour's :class:`Line` and :class:`Arc` segments as it goes. A new code is a handler
-  and a table entry. Its parts by purpose: O-word control flow and M98/M99
-  (:mod:`hydroservo.motion.gcode.flow`), end points, feed modes and straight moves
-  (:mod:`hydroservo.motion.gcode.moves`), arcs and splines (:mod:`hydroservo.motion.gcode.curves`),
-  cutter radius compensation (:mod:`hydroservo.motion.gcode.compensation`).
+  (``G_CODES``, ``M_CODES``, ``MOTIONS``: :mod:`hydroservo.motion.gcode.codes`), each a
+  function that receives the state and changes it, and builds the contour's :class:`Line`
+  and :class:`Arc` segments as it goes. A new code is a handler and a table entry. The
+  handlers' families: O-word control flow and M98/M99 (:mod:`hydroservo.motion.gcode.flow`),
+  Fanuc macro statements (:mod:`hydroservo.motion.gcode.fanuc`), end points, feed modes and
+  straight moves (:mod:`hydroservo.motion.gcode.moves`), arcs and splines
+  (:mod:`hydroservo.motion.gcode.curves`), cutter radius compensation
+  (:mod:`hydroservo.motion.gcode.compensation`), the read-only parameters
+  (:mod:`hydroservo.motion.gcode.system`). The package's docstring draws which imports which.
 
 Supported (the README's G-code section has the full list): G0-G3 (arcs by I/J, absolute
 with G90.1, or R; full circles; helices: the XY speed is the feed's XY share), G17 and
@@ -56,24 +61,30 @@ compensation outside G17, unknown codes.
 
 from __future__ import annotations
 
+import functools
 import gc
 import math
-import warnings
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, ClassVar
 
-from hydroservo.errors import InputError, Notice
+from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.motion.contour import Arc, Contour, Segment, build_contour
 from hydroservo.motion.gcode import codes as gcode_codes
-from hydroservo.motion.gcode.compensation import CompensationMixin, _Compensation
-from hydroservo.motion.gcode.expressions import ExprError, Parameters
-from hydroservo.motion.gcode.fanuc import FanucFlowMixin, Statement
-from hydroservo.motion.gcode.flow import ControlFlowMixin, _Control, _Frame
+from hydroservo.motion.gcode.compensation import compensate
+from hydroservo.motion.gcode.expressions import Parameters
+from hydroservo.motion.gcode.fanuc import assign, run_statement
+from hydroservo.motion.gcode.flow import analyse, call_m98, call_macro, past_subprogram, run_control
 from hydroservo.motion.gcode.loops import MAX_REPEATED_BOUND, MAX_REPEATED_LINES, LoopGuard
-from hydroservo.motion.gcode.moves import DEFAULT_RAPID_ACCEL, DEFAULT_RAPID_IN_PER_MIN, MotionMixin
+from hydroservo.motion.gcode.moves import (
+    DEFAULT_RAPID_ACCEL,
+    DEFAULT_RAPID_IN_PER_MIN,
+    end_point,
+    end_z,
+    mark_path_mode,
+)
 from hydroservo.motion.gcode.moves import RAPID_SETTLE_TIME as RAPID_SETTLE_TIME
 from hydroservo.motion.gcode.state import (
     CANNED_CYCLES,
@@ -82,9 +93,14 @@ from hydroservo.motion.gcode.state import (
     PLANE_AXES,
     REFUSED_G,
     SPLINES,
+    Frame,
     Handler,
     ModalState,
+    Motion,
+    ReaderState,
+    Statement,
 )
+from hydroservo.motion.gcode.system import system_parameter
 from hydroservo.motion.gcode.timing import OPERATOR_STOPS, TimingLog, describe
 from hydroservo.motion.gcode.words import (
     BLOCK_SKIP_LEVELS,
@@ -118,12 +134,15 @@ __all__ = [
 GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap", ".cnc", ".g")
 
 
-class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMixin):
+class Interpreter:
     """Executes a program block by block into a contour.
 
     Each supported code has a handler in ``G_CODES`` or ``M_CODES`` (a function of the
-    interpreter, the block and the word), and each motion mode one in ``MOTIONS``
-    (the interpreter, the block and the end point; it may return the final point). ``CODE_WORDS``
+    reader's state, the block and the word), and each motion mode one in ``MOTIONS`` (the
+    reader's state, the block and the end point; it may return the final point). The state
+    (:class:`hydroservo.motion.gcode.state.ReaderState`: the modes, the parameters, the
+    moves, the program's lines) is made once per interpreter, in ``reader``; the handlers
+    receive it and change it. ``CODE_WORDS``
     says which of the ``CODE_ONLY_WORDS`` (P Q L H D) a G code takes (G64 P Q); elsewhere
     such a word is refused. A block runs in RS274/NGC's order: whole-feature refusals,
     modal-group check, G codes (the non-modal G4 G10 G28 G30 G92 after the modal ones),
@@ -166,9 +185,7 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
 
     G_CODES: ClassVar[dict[float, Handler]] = gcode_codes.G_CODES
     M_CODES: ClassVar[dict[int, Handler]] = gcode_codes.M_CODES
-    MOTIONS: ClassVar[dict[int, Callable[[Interpreter, Block, tuple[float, float]], object]]] = (
-        gcode_codes.MOTIONS
-    )
+    MOTIONS: ClassVar[dict[float, Motion]] = gcode_codes.MOTIONS
     CODE_WORDS: ClassVar[dict[float, str]] = {
         4: "P",
         10: "LP",
@@ -210,33 +227,37 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
         spline_tolerance: float = SPLINE_TOLERANCE,
         block_skip: frozenset[int] = frozenset(),
     ):
-        self.source = source
-        self.block_skip = frozenset(block_skip)
-        self.hal = {name.lower(): float(v) for name, v in (hal or {}).items()}
-        self.subroutine_path = list(subroutine_path or [])
-        self.spline_tolerance = spline_tolerance
-        self.machine_coordinates = False  # G53 on the line being executed
-        self.spline: dict | None = None  # the G5.2 / G6.2 points read so far
-        self.spline_continuation: tuple[float, float] | None = None  # G5: -P, -Q before
-        self.pc = 0
-        self.tool_radius = tool_radius
-        self.tool_table = dict(tool_table or {})
-        self.comp: _Compensation | None = None  # cutter compensation on (G41/G42)
-        self.rapid_speed = rapid_in_per_min / 60.0
-        self.rapid_accel = rapid_accel
-        self.max_repeated_lines = max_repeated_lines
-        self.state = ModalState()
-        self.params = Parameters(system=self.system_parameter)
-        self.moves: list[tuple[int, Segment]] = []  # (line, segment), rapids included
-        self.z_only: list[tuple[int, str]] = []  # feed moves along Z alone
-        self.jump: tuple[str, float, int] | None = None  # an M98 call or M99 return
-        self.started = False  # a line of the main program ran (its O number is behind)
-        self.axes_used = False  # a non-modal code (G28, G92, ...) took the axis words
-        self.noticed = False
-        self.probe_noticed = False
-        self.notices: list[str] = []  # said to the user, kept for the contour
+        self.reader = ReaderState(
+            source=source,
+            rapid_speed=rapid_in_per_min / 60.0,
+            rapid_accel=rapid_accel,
+            spline_tolerance=spline_tolerance,
+            max_repeated_lines=max_repeated_lines,
+            tool_radius=tool_radius,
+            tool_table=dict(tool_table or {}),
+            hal={name.lower(): float(v) for name, v in (hal or {}).items()},
+            subroutine_path=list(subroutine_path or []),
+            block_skip=frozenset(block_skip),
+        )
+        self.reader.params = Parameters(system=functools.partial(system_parameter, self.reader))
         self.timing = TimingLog()
-        self.held_seconds = 0.0  # every hold so far (dwells, drilling, Z moves), s
+        # per line: its words (a line without parameters) or its compiled form
+        self.literal: dict[int, tuple | Callable] = {}
+
+    @property
+    def state(self) -> ModalState:
+        """The modes and the current point (the reader's state's)."""
+        return self.reader.state
+
+    @property
+    def params(self) -> Parameters:
+        """The ``#`` parameters (the reader's state's)."""
+        return self.reader.params
+
+    @property
+    def moves(self) -> list[tuple[int, Segment]]:
+        """The segments read so far, each with its line number (the reader's state's)."""
+        return self.reader.moves
 
     # --- running -------------------------------------------------------------------
     def run(self, text: str) -> Contour:
@@ -253,70 +274,56 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
                 gc.enable()
 
     def _run(self, text: str) -> Contour:
-        self.lines = list(program_lines(text, self.block_skip))
-        self.files: list[tuple[int, str]] = [(0, self.source)]  # (first line index, file)
-        self.controls: dict[int, _Control | str] = {}
-        # per line: its words (a line without parameters) or its compiled form
-        self.literal: dict[int, tuple | Callable] = {}
-        self.closer: dict[int, int] = {}
-        self.branches: dict[int, list[int]] = {}
-        self.owner: dict[int, int] = {}
-        self.subs: dict[str, int] = {}
-        self.programs: dict[str, int] = {}
-        # (lines read, N number -> the lines that begin with it), at the first GOTO
-        self.sequence: tuple[int, dict[int, list[int]]] | None = None
-        self.program_starts: list[int] = []  # the first lines of files and O programs
-        self.loops: list[tuple[int, int]] = []  # Fanuc DO ... END: (DO line, END line)
-        self.fanuc_program = False  # it has Fanuc macro statements or G65 calls
+        reader = self.reader
+        reader.read_program(list(program_lines(text, reader.block_skip)))
+        self.literal = {}
         try:
-            self.analyse(0)
+            analyse(reader, 0)
         except LineError as exc:
             raise InputError(
-                f"{self.source}: line {self.lines[exc.at][0]}: word '{exc.word}': {exc}"
+                f"{reader.source}: line {reader.lines[exc.at][0]}: word '{exc.word}': {exc}"
             ) from None
-        main_end = len(self.lines)
-        self.frames = [_Frame("main", main_end)]
-        guard = LoopGuard(self, self.max_repeated_lines)
-        pc, executed, lines = 0, 0, self.lines
-        while pc < len(lines) and pc != main_end and not self.state.ended:
+        main_end = len(reader.lines)
+        reader.frames = [Frame("main", main_end)]
+        guard = LoopGuard(reader, reader.max_repeated_lines)
+        pc, executed, lines = 0, 0, reader.lines
+        while pc < len(lines) and pc != main_end and not reader.state.ended:
             number, line = lines[pc]
             executed += 1
-            if executed > len(lines) + self.max_repeated_lines:
+            if executed > len(lines) + reader.max_repeated_lines:
                 guard.over(pc)
             try:
                 after = self.step(pc, line, number)
             except LineError as exc:
                 raise InputError(
-                    f"{self.file_of(pc)}: line {number}: word '{exc.word}': {exc}"
+                    f"{reader.file_of(pc)}: line {number}: word '{exc.word}': {exc}"
                 ) from None
             if after <= pc:
                 guard.jumped_back(pc, after)
             pc = after
-        frame = self.frames[-1]
-        if frame.kind in ("m98", "g65") and not self.state.ended:
-            number = self.lines[frame.return_to - 1][0]
+        frame = reader.frames[-1]
+        if frame.kind in ("m98", "g65") and not reader.state.ended:
+            number = reader.lines[frame.return_to - 1][0]
             raise InputError(
-                f"{self.file_of(frame.return_to - 1)}: line {number}: the subprogram this "
+                f"{reader.file_of(frame.return_to - 1)}: line {number}: the subprogram this "
                 f"{'G65' if frame.kind == 'g65' else 'M98'} calls has no M99: the program "
                 "ran off its end inside it"
             )
-        if self.spline is not None:
-            number = self.lines[self.spline["at"]][0]
+        spline = reader.spline
+        if spline is not None:
+            number = reader.lines[spline["at"]][0]
             raise InputError(
-                f"{self.file_of(self.spline['at'])}: line {number}: word 'G{self.spline['code']}': "
+                f"{reader.file_of(spline['at'])}: line {number}: word 'G{spline['code']}': "
                 f"the NURBS curve is not finished (no "
-                f"{'G5.3' if self.spline['code'] == 5.2 else 'closing knots'}) at the program's end"
+                f"{'G5.3' if spline['code'] == 5.2 else 'closing knots'}) at the program's end"
             )
         return self.contour()
 
-    def file_of(self, pc: int) -> str:
-        """The file line ``pc`` was read from (the program, or a subroutine's file)."""
-        return next(name for start, name in reversed(self.files) if start <= pc)
-
     def step(self, pc: int, line: str, number: int) -> int:
         """Execute line ``pc``; the next line to execute."""
-        self.pc = pc
-        control = self.controls.get(pc)
+        reader = self.reader
+        reader.pc = pc
+        control = reader.controls.get(pc)
         if control is None:
             known = self.literal.get(pc)
             if known is None:
@@ -324,42 +331,29 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
                 if "#" in line:  # its values depend on the parameters: evaluate each time
                     known = self.literal[pc] = compiled
                 else:
-                    known = self.literal[pc] = compiled(self.params)
-            words, settings = known(self.params) if callable(known) else known
+                    known = self.literal[pc] = compiled(reader.params)
+            words, settings = known(reader.params) if callable(known) else known
             if not words:  # parameter settings alone
-                self.assign(settings)
-                self.started = True
+                assign(reader, settings)
+                reader.started = True
                 return pc + 1
             if any(w.letter == "G" and w.code == 65 for w in words):
-                self.assign(settings)
-                self.started = self.fanuc_program = True
-                return self.call_macro(pc, words)
+                assign(reader, settings)
+                reader.started = reader.fanuc_program = True
+                return call_macro(reader, pc, words)
             block = Block.from_words(number, self.refuse_features(words))
-            self.assign(settings)
-            self.jump = None
-            self.started = True
+            assign(reader, settings)
+            reader.jump = None
+            reader.started = True
             self.execute(block)
-            return pc + 1 if self.jump is None else self.call_m98(pc, block)
+            return pc + 1 if reader.jump is None else call_m98(reader, pc, block)
         if isinstance(control, Statement):  # Fanuc macro B: IF, GOTO, WHILE ... DO, END
-            return self.statement(pc, control)
+            return run_statement(reader, pc, control)
         if isinstance(control, str):  # a Fanuc program number, O1001
-            if len(self.frames) == 1 and self.started:  # not the main program's own number
-                return self.past_subprogram(pc)
+            if len(reader.frames) == 1 and reader.started:  # not the main program's own number
+                return past_subprogram(reader, pc)
             return pc + 1
-        return self.control(pc, control)
-
-    def assign(self, settings: list[tuple[int | str, float]]) -> None:
-        """Apply a line's parameter settings. In a Fanuc macro program (one with macro
-        statements or G65 calls) ``#3000 = n`` raises the control's alarm n: the program
-        stops there, so it is refused."""
-        for ref, value in settings:
-            if ref == 3000 and self.fanuc_program:
-                raise LineError(
-                    "#3000",
-                    f"the program raises macro alarm {value:g} (#3000 = {value:g}): a Fanuc "
-                    "control stops here",
-                )
-            self.params.set(ref, value)
+        return run_control(reader, pc, control)
 
     # --- blocks ----------------------------------------------------------------------
     @staticmethod
@@ -373,18 +367,19 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
 
     def execute(self, block: Block) -> None:
         """Execute one block."""
+        reader = self.reader
         self.check_modal_groups(block)
-        if block.other_axes and not self.noticed:
-            self.noticed = True
+        if block.other_axes and not reader.noticed:
+            reader.noticed = True
             word = block.other_axes[0].text
-            self.notice(
-                f"{self.source}: line {block.number}: word '{_printable(word)}': the axes "
+            reader.notice(
+                f"{reader.source}: line {block.number}: word '{_printable(word)}': the axes "
                 f"A B C U V W are ignored (hydroservo commands X and Y only)"
             )
-        self.axes_used = False
-        self.machine_coordinates = False
-        first_new = len(self.moves)
-        held_before, z_before = self.held_seconds, self.state.z
+        reader.axes_used = False
+        reader.machine_coordinates = False
+        first_new = len(reader.moves)
+        held_before, z_before = reader.held_seconds, reader.state.z
         later = []
         for word in block.g_codes:
             handler = self.G_CODES.get(word.code)
@@ -396,52 +391,48 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
             if word.code in NON_MODAL:
                 later.append((handler, word))
             else:
-                handler(self, block, word)
+                handler(reader, block, word)
         for word in block.m_codes:
             handler = self.M_CODES.get(word.code) if isinstance(word.code, int) else None
             if handler is None:
                 raise LineError(word.text, f"unknown or unsupported word '{word.text}'")
-            handler(self, block, word)
+            handler(reader, block, word)
         self.other_words(block)
         for handler, word in later:
-            handler(self, block, word)
-        if not self.axes_used:
+            handler(reader, block, word)
+        if not reader.axes_used:
             self.move(block)
         self.log_timing(block, first_new, held_before, z_before)
-        if self.state.exact_stop or self.state.blend_tolerance is not None:
-            self.mark_path_mode(first_new)
-        if self.comp is not None:
-            self.comp.note(block, len(self.moves) - first_new)
-            if self.comp.exit_at is not None and len(self.moves) > self.comp.exit_at:
-                if isinstance(self.moves[self.comp.exit_at][1], Arc):
+        if reader.state.exact_stop or reader.state.blend_tolerance is not None:
+            mark_path_mode(reader, first_new)
+        comp = reader.comp
+        if comp is not None:
+            comp.note(block, len(reader.moves) - first_new)
+            if comp.exit_at is not None and len(reader.moves) > comp.exit_at:
+                if isinstance(reader.moves[comp.exit_at][1], Arc):
                     raise LineError(
-                        self.comp.words[self.comp.exit_at - self.comp.start],
+                        comp.words[comp.exit_at - comp.start],
                         "the move after G40 (cutter compensation off) must be a straight "
                         "line (G0/G1)",
                     )
-                self.compensate(exit=True)
+                compensate(reader, exit=True)
 
     def log_timing(self, block: Block, first_new: int, held_before: float, z_before: float):
         """Note in the timing log what the block ran (``gcode_timing``): an XY feed move,
         or the rapids, holds and Z moves outside the contour's feed moves."""
-        new = self.moves[first_new:]
+        reader = self.reader
+        new = reader.moves[first_new:]
         if any(not seg.rapid for _, seg in new):
             self.timing.fed_block(block.number)
         else:
-            held = self.held_seconds - held_before
-            z_moved = self.state.z != z_before
+            held = reader.held_seconds - held_before
+            z_moved = reader.state.z != z_before
             if new or held > 0 or z_moved:
                 seconds = sum(seg.motion_time + seg.dwell for _, seg in new) if new else held
-                kind = describe(block, self.state.motion, bool(new), z_moved)
+                kind = describe(block, reader.state.motion, bool(new), z_moved)
                 self.timing.other_block(block.number, kind, seconds, bool(new))
         if any(w.code in OPERATOR_STOPS for w in block.m_codes):
             self.timing.stops.append(block.number)
-
-    def notice(self, message: str) -> None:
-        """Tell the user ``message`` (a :class:`~hydroservo.errors.Notice`), and keep it for
-        the contour's ``notices`` (JSON outputs carry them)."""
-        self.notices.append(message)
-        warnings.warn(message, Notice, stacklevel=3)
 
     @staticmethod
     def check_modal_groups(block: Block) -> None:
@@ -461,7 +452,7 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
         """The words that are no code: K (a centre offset only in G18/G19, else only with
         G33, G33.1 and G6.2), P Q L H D E (only with a code that takes them,
         ``CODE_WORDS``), F (the feed), S (the spindle speed)."""
-        state = self.state
+        state = self.reader.state
         motions = [w.code for w in block.g_codes if MODAL_GROUPS.get(w.value) == "motion"]
         motion = motions[0] if motions else state.motion
         if "K" in block.values and state.plane == 17 and motion not in (33, 33.1, 6.2):
@@ -487,24 +478,25 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
 
     def move(self, block: Block) -> None:
         """The block's motion, if it has axis words, in the modal motion mode."""
-        state = self.state
+        reader = self.reader
+        state = reader.state
         has_xy = block.has("XY@^")
         centre_words = PLANE_AXES[state.plane][3]
         full_circle = state.motion in (2, 3) and block.has(centre_words)
         if state.motion in CANNED_CYCLES:
-            if self.compensating and (has_xy or block.has("ZR")):
+            if reader.compensating and (has_xy or block.has("ZR")):
                 raise LineError(
                     f"G{state.motion}", "canned cycles with cutter compensation on: give G40 first"
                 )
             if has_xy or block.has("ZR"):
-                state.position = self.MOTIONS[state.motion](self, block, self.end_point(block))
+                state.position = self.MOTIONS[state.motion](reader, block, end_point(reader, block))
             return
         if state.motion in SPLINES and block.has("XYZ@^IJPQKRL"):
-            if self.comp is not None:
+            if reader.comp is not None:
                 raise LineError(
                     f"G{state.motion}", "splines with cutter compensation on: give G40 first"
                 )
-            state.position = self.MOTIONS[state.motion](self, block, self.end_point(block))
+            state.position = self.MOTIONS[state.motion](reader, block, end_point(reader, block))
             return
         if not (has_xy or block.has("Z") or full_circle):
             if block.has("IJKR"):
@@ -512,80 +504,20 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
             return
         if state.motion is None:
             raise LineError(block.first("XYZ@^"), "a move before any G0/G1/G2/G3")
-        end = self.end_point(block)
-        z = self.end_z(block)
-        final = self.MOTIONS[state.motion](self, block, end, z)
+        end = end_point(reader, block)
+        z = end_z(reader, block)
+        final = self.MOTIONS[state.motion](reader, block, end, z)
         state.position = end if final is None else final
         state.z = z
-
-    def system_parameter(self, ref: int | str) -> float | None:
-        """LinuxCNC's read-only parameters: ``#<_x>``... the current point, the modes
-        (``#<_imperial>``, ``#<_absolute>``, ...), ``#5420``-``#5422`` the current point,
-        ``#<_hal[pin]>`` from the ``hal`` option; in a Fanuc macro program Fanuc's modal
-        and position variables (``#4003``, ``#5001``...: ``fanuc_system_variable``); None
-        for any other."""
-        state = self.state
-        if isinstance(ref, int):
-            if 5420 <= ref <= 5421:
-                return self.program_point()[ref - 5420]
-            if ref == 5422:
-                return (state.z - self.offset_z()) / state.units
-            return self.fanuc_system_variable(ref) if self.fanuc_program else None
-        if ref.startswith("_hal["):
-            pin = ref[5:].rstrip("]")
-            if pin in self.hal:
-                return self.hal[pin]
-            raise ExprError(
-                f"the program reads HAL pin '{pin}', which the controller reads at run time: "
-                f"give its value (hydroservo --hal {pin}=VALUE COMMAND ..., or the reader "
-                f"option hal={{'{pin}': VALUE}})"
-            )
-        if ref.startswith("_ini["):
-            raise ExprError(
-                f"the program reads the INI setting {ref[4:]}, which comes from the "
-                f"machine's configuration at run time (hydroservo has none)"
-            )
-        x, y = self.program_point()
-        values = {
-            "_x": x,
-            "_y": y,
-            "_z": (state.z - self.offset_z()) / state.units,
-            "_imperial": float(state.units == 1.0),
-            "_metric": float(state.units != 1.0),
-            "_absolute": float(state.absolute),
-            "_incremental": float(not state.absolute),
-            "_feed": (state.feed or 0.0) * 60.0 / state.units,
-            "_rpm": state.spindle,
-            "_motion_mode": float((state.motion or 80) * 10),
-            "_plane": float(state.plane * 10),
-            "_coord_system": float(530 + 10 * state.coordinate_system),
-            "_ccomp": 400.0
-            if self.comp is None
-            else (410.0 if self.comp.side == "left" else 420.0),
-            "_units_per_minute": float(state.feed_mode == 94),
-            "_units_per_rev": float(state.feed_mode == 95),
-            "_inverse_time": float(state.feed_mode == 93),
-            "_spindle_rpm_mode": float(not state.css),
-            "_spindle_css_mode": float(state.css),
-            "_lathe_diameter_mode": float(state.diameter_mode),
-            "_lathe_radius_mode": float(not state.diameter_mode),
-            "_call_level": float(len(getattr(self, "frames", [None])) - 1),
-            "_remap_level": 0.0,
-            "_task": 1.0,  # the program runs (not a preview)
-            "_vmajor": 2.0,
-            "_vminor": 9.0,
-            "_value": 0.0,
-            "_value_returned": 0.0,
-        }
-        return values.get(ref)
 
     # --- the contour ---------------------------------------------------------------
     def contour(self) -> Contour:
         """The contour of the moves read: from the first to the last feed move (rapids
         before and after only position the tool)."""
-        if self.comp is not None:  # compensation still on at the program's end
-            self.compensate(exit=False)
-        moves = self.moves
+        reader = self.reader
+        if reader.comp is not None:  # compensation still on at the program's end
+            compensate(reader, exit=False)
+        moves = reader.moves
         cut = [i for i, (_, seg) in enumerate(moves) if not seg.rapid]
         if not cut:
             rapid_lines = sorted({line for line, _ in moves})
@@ -594,24 +526,24 @@ class Interpreter(ControlFlowMixin, FanucFlowMixin, CompensationMixin, MotionMix
                 if rapid_lines
                 else ""
             )
-            if self.z_only:
-                line, word = self.z_only[0]
+            if reader.z_only:
+                line, word = reader.z_only[0]
                 raise InputError(
-                    f"{self.source}: line {line}: word '{word}': the only feed "
+                    f"{reader.source}: line {line}: word '{word}': the only feed "
                     f"moves are along Z; nothing in the XY plane to contour{where}"
                 )
             raise InputError(
-                f"{self.source}: no feed moves (G1/G2/G3) in the XY plane to contour{where}"
+                f"{reader.source}: no feed moves (G1/G2/G3) in the XY plane to contour{where}"
             )
         segments = tuple(seg for _, seg in moves[cut[0] : cut[-1] + 1])
-        for message in self.timing.notices(self.source):
-            self.notice(message)
+        for message in self.timing.notices(reader.source):
+            reader.notice(message)
         return build_contour(
-            self.source,
+            reader.source,
             segments,
-            name=Path(self.source).stem,
-            description=f"G-code {self.source}",
-            notices=tuple(self.notices),
+            name=Path(reader.source).stem,
+            description=f"G-code {reader.source}",
+            notices=tuple(reader.notices),
         )
 
 

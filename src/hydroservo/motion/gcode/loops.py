@@ -3,7 +3,7 @@
 The interpreter (:class:`hydroservo.motion.gcode.interpreter.Interpreter`) runs every line of a
 program once for free: a program of any length is read. Lines run *again* (by loops, calls, GOTO
 back, M99 repeats) are bounded by ``MAX_REPEATED_LINES``. Each jump back to an earlier line is
-where a loop comes round; there the :class:`LoopGuard` compares the interpreter's state
+where a loop comes round; there the :class:`LoopGuard` compares the reader's state
 (parameters, modes, position, call stack) with the one it had the last time it took the
 same jump. The same state means every later pass is the same (the interpreter is
 deterministic): the loop never ends, and it is refused on its second pass. A loop whose
@@ -19,13 +19,10 @@ per line, ``gcode_expr.Compiler``); one that also moves (``G1 X[#1 MOD 1]``) in 
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
 
 from hydroservo.errors import InputError
+from hydroservo.motion.gcode.state import ReaderState
 from hydroservo.motion.gcode.words import _printable
-
-if TYPE_CHECKING:
-    from hydroservo.motion.gcode.interpreter import Interpreter
 
 __all__ = ["LoopGuard", "MAX_REPEATED_BOUND", "MAX_REPEATED_LINES"]
 
@@ -36,24 +33,24 @@ MAX_REPEATED_LINES = 250_000
 MAX_REPEATED_BOUND = 100_000_000  # the largest bound the reader option takes (minutes)
 
 
-def _state(interp: Interpreter) -> tuple | None:
+def _state(reader: ReaderState) -> tuple | None:
     """Everything the rest of the run depends on (None while cutter compensation or a
     NURBS curve collects moves: their buffers change the run and are not compared)."""
-    if interp.comp is not None or interp.spline is not None:
+    if reader.comp is not None or reader.spline is not None:
         return None
-    params, state = interp.params, interp.state
+    params, state = reader.params, reader.state
     frames = tuple(
         (f.kind, f.return_to, f.start, f.repeats, tuple(f.counters.items()), f.arguments)
-        for f in interp.frames
+        for f in reader.frames
     )
     return (
-        len(interp.lines),
+        len(reader.lines),
         dict(params.numbered),
         dict(params.named),
         [dict(scope) for scope in params.scopes],
         dataclasses.replace(state, cycle_words=dict(state.cycle_words)),
         frames,
-        interp.spline_continuation,
+        reader.spline_continuation,
     )
 
 
@@ -62,14 +59,14 @@ class LoopGuard:
 
     Parameters
     ----------
-    interp : Interpreter
-        The run watched (its ``lines``, ``files``, parameters and state).
+    reader : ReaderState
+        The run watched (its ``lines``, ``files``, parameters, modes and call stack).
     bound : int
         Most lines run again before the program is refused.
     """
 
-    def __init__(self, interp: Interpreter, bound: int):
-        self.interp, self.bound = interp, bound
+    def __init__(self, reader: ReaderState, bound: int):
+        self.reader, self.bound = reader, bound
         self.passes: dict[tuple[int, int], int] = {}
         # per jump: the pass its state was last kept at, and that state
         self.kept: dict[tuple[int, int], tuple[int, tuple | None]] = {}
@@ -87,7 +84,7 @@ class LoopGuard:
             kept is not None
             and kept[0] == count - 1
             and kept[1] is not None
-            and _state(self.interp) == kept[1]
+            and _state(self.reader) == kept[1]
         ):
             raise InputError(
                 f"{self.where()}: it comes back to its first line as it left it (the same "
@@ -95,7 +92,7 @@ class LoopGuard:
                 "read further"
             )
         if count & (count - 1) == 0:
-            self.kept[key] = (count, _state(self.interp))
+            self.kept[key] = (count, _state(self.reader))
 
     def over(self, pc: int) -> None:
         """Refuse the run: it ran more than ``bound`` lines again (at line index ``pc``)."""
@@ -109,11 +106,11 @@ class LoopGuard:
 
     def where(self) -> str:
         """The loop of the latest jump back: its file, its first line and its text."""
-        interp = self.interp
+        reader = self.reader
         source, target = self.last
-        number, text = interp.lines[target]
-        end = interp.lines[source][0]
+        number, text = reader.lines[target]
+        end = reader.lines[source][0]
         return (
-            f"{interp.file_of(target)}: line {number}: the loop from line {number} "
+            f"{reader.file_of(target)}: line {number}: the loop from line {number} "
             f"('{_printable(text)}') to line {end}"
         )
