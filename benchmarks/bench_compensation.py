@@ -27,7 +27,7 @@ from pathlib import Path
 
 import hydroservo as hs
 from hydroservo.errors import Notice
-from hydroservo.model.stability import margins
+from hydroservo.simulation.margins import margins
 from hydroservo.studies.circle.figures import reversal_spikes
 from hydroservo.studies.circle.result import simulate_circular_test
 from hydroservo.studies.comparison import acting_keys, compare, same_margins, tuned

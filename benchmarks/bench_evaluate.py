@@ -45,7 +45,10 @@ from hydroservo.scoring.index import integrate_index
 from hydroservo.scoring.path_error import path_errors
 from reference_solve_ivp import evaluate_reference
 
-evaluate_module = importlib.import_module("hydroservo.simulation.evaluate")
+# the modules whose reference steps --base replaces with the base commit's
+prepared_module = importlib.import_module("hydroservo.simulation.prepared")
+evaluation_module = importlib.import_module("hydroservo.simulation.evaluation")
+stream_module = importlib.import_module("hydroservo.simulation.stream")
 
 # The last commit before the compiled scoring pass (and the path error read by element).
 BASE_COMMIT = "7833d43"
@@ -94,9 +97,10 @@ def use_base(commit: str, folder: str) -> bool:
     except (OSError, subprocess.CalledProcessError) as error:
         print(f"  (no base {commit}: {error}; the reference is this tree's fused=False)")
         return False
-    evaluate_module.path_errors = old_path_error.path_errors
-    evaluate_module.integrate_index = old_index.integrate_index
-    evaluate_module.window_peaks_reference = old_peaks.window_peaks
+    prepared_module.path_errors = old_path_error.path_errors
+    prepared_module.integrate_index = old_index.integrate_index
+    evaluation_module.window_peaks_reference = old_peaks.window_peaks
+    stream_module.window_peaks_reference = old_peaks.window_peaks
     return True
 
 
@@ -120,7 +124,7 @@ def parts(sim, design, calls: int) -> dict[str, float]:
             substeps,
             sim.time_limit,
             sim._finish,
-            evaluate_module.MAX_DEVIATION,
+            prepared_module.MAX_DEVIATION,
             out,
             0,
             -1,

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroservo.model.design import as_design
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 from hydroservo.studies.anticipate import anticipate
 from hydroservo.studies.anticipate import optimal as opt
 from hydroservo.studies.anticipate.base import Reference

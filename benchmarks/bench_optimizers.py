@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 
 import hydroservo as hs
-from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.model.stability.margins import StabilityRequirement
+from hydroservo.simulation.margins import margins
 from hydroservo.studies.optimize import METHODS, HillClimbSettings
 
 PENALTY = "hill-climb (plain penalty)"

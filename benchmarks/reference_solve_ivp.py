@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 from hydroservo.scoring.index import integrate_index
 from hydroservo.scoring.path_error import path_errors
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 
 
 def _axis_rhs(xc, s, mode, m, d):

@@ -270,7 +270,8 @@ def _per_axis_machine():
 def test_bode_plot_of_a_per_axis_machine_shows_both_axes():
     import control
 
-    from hydroservo.model.stability import bode_plot, loops
+    from hydroservo.model.stability.bode import bode_plot
+    from hydroservo.model.stability.loops import loops
 
     machine = _per_axis_machine()
     fig = bode_plot(as_design("B"), machine, spring=False)  # a Drawn: .axes like a figure

@@ -20,7 +20,7 @@ def _with(keys: dict) -> hs.Design:
 
 
 def _worst_margins(design, machine) -> tuple[float, float]:
-    from hydroservo.model.stability import margins
+    from hydroservo.simulation.margins import margins
 
     loops = [loop for axis in margins(design, machine) for loop in (axis.velocity, axis.position)]
     return min(x.gain_margin_db for x in loops), min(x.phase_margin_deg for x in loops)
@@ -45,7 +45,7 @@ def ccc_limit() -> dict[str, float]:
     """Design B's position loop on the paper machine (gain margin dB, phase margin deg),
     its steady lag at 24 in/min (mil), and the largest cross-coupling gain Kc that keeps
     6 dB and 45 deg on it (bisection)."""
-    from hydroservo.model.stability import margins
+    from hydroservo.simulation.margins import margins
 
     def position(design):
         loops = [axis.position for axis in margins(design, hs.load_machine())]

@@ -13,7 +13,7 @@ FRESH_SEED = 2  # the robust optimum is judged on machines it was not optimised 
 
 def b_margin() -> dict[str, float]:
     """Design B's velocity-loop phase margin on the paper's machine, deg."""
-    from hydroservo.model.stability import margins
+    from hydroservo.simulation.margins import margins
 
     b = margins("B", hs.load_machine())
     return {"pm_deg": min(b.loop(axis, "velocity").phase_margin_deg for axis in ("x", "y"))}

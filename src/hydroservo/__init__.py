@@ -23,9 +23,9 @@ from importlib import metadata
 _EXPORTS: dict[str, str] = {
     # simulation and scoring
     "evaluate": ".simulation.evaluate",
-    "Simulation": ".simulation.evaluate",
-    "Evaluation": ".simulation.evaluate",
-    "DEFAULT_DT": ".simulation.evaluate",
+    "Simulation": ".simulation.run",
+    "Evaluation": ".simulation.evaluation",
+    "DEFAULT_DT": ".simulation.timestep",
     # inputs
     "Design": ".model.design",
     "load_design": ".model.design",
@@ -44,9 +44,9 @@ _EXPORTS: dict[str, str] = {
     "Uncertainty": ".studies.uncertainty",
     "load_uncertainty": ".studies.uncertainty",
     # analyses and tuning
-    "margins": ".model.stability",
-    "MarginsResult": ".model.stability",
-    "StabilityRequirement": ".model.stability",
+    "margins": ".simulation.margins",
+    "MarginsResult": ".model.stability.result",
+    "StabilityRequirement": ".model.stability.margins",
     "optimize": ".studies.optimize",
     "OptimizationResult": ".studies.optimize",
     "ParameterSpace": ".studies.optimize",

@@ -62,7 +62,7 @@ def test_bode_curves_cross_where_the_margins_say(tuner_a):
 def test_step_response_matches_python_control_and_settles_at_one(tuner_a):
     import control
 
-    from hydroservo.model.stability import loops
+    from hydroservo.model.stability.loops import loops
 
     frame = tuner_a.copy().frame()
     (step,) = frame.step

@@ -398,7 +398,7 @@ def test_distribution_that_cannot_give_valid_machines(tmp_path, table, message):
     [("KS", 1e300), ("B", 1e300), ("V", 1e-300), ("JL", 1e300), ("dm", 1e300), ("TV", 1e-300)],
 )
 def test_extreme_machine_stability_is_a_clean_error(key, value):
-    from hydroservo.model.stability import margins
+    from hydroservo.simulation.margins import margins
 
     machine = hs.load_machine("paper").replace(**{key: value})
     refusals = []

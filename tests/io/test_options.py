@@ -8,7 +8,7 @@ import pytest
 import hydroservo as hs
 from hydroservo.errors import InputError
 from hydroservo.io import options
-from hydroservo.model.stability import StabilityRequirement
+from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.studies.montecarlo import montecarlo
 from hydroservo.studies.optimize.space import parse_bounds
 from hydroservo.studies.robust import parse_statistic, robust_statistic

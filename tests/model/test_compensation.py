@@ -128,7 +128,7 @@ def _largest_error(ev):
 
 
 def test_the_optimizer_tunes_compensations_with_the_design_held():
-    from hydroservo.model.stability import StabilityRequirement
+    from hydroservo.model.stability.margins import StabilityRequirement
     from hydroservo.studies.optimize import optimize
 
     start = hs.load_design("B")

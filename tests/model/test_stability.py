@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.model.stability import StabilityRequirement, loops, margins
+from hydroservo.model.stability.loops import loops
+from hydroservo.model.stability.margins import StabilityRequirement
+from hydroservo.simulation.margins import margins
 
 MACHINE = hs.load_machine()
 
@@ -103,7 +105,7 @@ def test_margins_take_names_and_paths_like_evaluate(tmp_path):
 def test_margins_result_round_trips_per_axis_and_loop():
     import json
 
-    from hydroservo.model.stability import MarginsResult
+    from hydroservo.model.stability.result import MarginsResult
 
     paper = hs.load_machine("paper")
     machine = paper.model_copy(update={"y": paper.y.replace(JL=0.06, Trf=4 * paper.x.Trf)})
@@ -298,7 +300,7 @@ def test_margins_table_in_hz(cli):
 def test_closed_loop_figures_round_trip_through_json():
     import json
 
-    from hydroservo.model.stability import MarginsResult
+    from hydroservo.model.stability.result import MarginsResult
 
     result = margins("B", compare=True)
     again = MarginsResult.from_dict(json.loads(json.dumps(result.to_dict())))
@@ -309,7 +311,7 @@ def test_closed_loop_figures_round_trip_through_json():
 
 
 def test_bode_plot_marks_margins_and_overlays_designs():
-    from hydroservo.model.stability import bode_plot
+    from hydroservo.model.stability.bode import bode_plot
 
     drawn = bode_plot("A", MACHINE, spring=False, hz=True, closed_loop=True)
     position = margins("A")[0].position
@@ -337,7 +339,7 @@ def test_acceptance_margins_json_of_design_a(cli):
     x, and reads back as one axis)."""
     import json
 
-    from hydroservo.model.stability import MarginsResult
+    from hydroservo.model.stability.result import MarginsResult
 
     run = cli("margins", "--design", "A", "--json")
     assert run.returncode == 0, run.stderr

@@ -5,7 +5,6 @@ sample's path error, nearest point and desired velocity."""
 
 from __future__ import annotations
 
-import importlib
 import math
 import warnings
 
@@ -16,11 +15,10 @@ import hydroservo as hs
 from hydroservo.errors import Notice
 from hydroservo.motion.gcode.interpreter import read_gcode
 from hydroservo.scoring import one_pass as scoring
+from hydroservo.simulation.evaluation import goal_maxima, goal_maxima_fused, zero_goals
 
 # the reference path compiles kernels of its own (~10 s cold): CI's slow step
 pytestmark = pytest.mark.slow
-
-evaluate_module = importlib.import_module("hydroservo.simulation.evaluate")
 
 REL = 1e-12
 TWO_PASSES = "tests/data/contours/two-passes.nc"
@@ -127,9 +125,9 @@ def test_goal_maxima_with_unsorted_and_overlapping_windows():
     # The compiled goal metrics against the reference, on windows the bisection skips.
     ev = hs.Simulation().run("B")
     windows = np.array([[0.05, 0.07], [0.0, 0.02], [0.01, 0.056], [0.2, 0.1]])
-    args = (ev.trace, ev.t_end, ev.contour, "x", windows, evaluate_module._zero_goals())
-    fused = evaluate_module._goal_maxima_fused(*args)
-    assert fused == evaluate_module._goal_maxima(*args)
+    args = (ev.trace, ev.t_end, ev.contour, "x", windows, zero_goals())
+    fused = goal_maxima_fused(*args)
+    assert fused == goal_maxima(*args)
     assert fused["flat"] > 0
 
 

@@ -15,7 +15,8 @@ from hydroservo.errors import InputError
 from hydroservo.model import kernel
 from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS
 from hydroservo.model.machine import MACHINE_KEYS, MOTION_KEYS, AxisMachine
-from hydroservo.simulation.evaluate import Evaluation, Trace
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.trace import Trace
 
 # -- kernel parameter table ---------------------------------------------------------------
 

@@ -100,7 +100,7 @@ def test_a_long_run_without_its_trace_still_has_its_scores():
 
 
 def test_a_run_longer_than_a_chunk_is_streamed_by_default_and_keeps_no_trace():
-    from hydroservo.simulation.evaluate import CHUNK_STEPS
+    from hydroservo.simulation.prepared import CHUNK_STEPS
 
     short = hs.Simulation()
     assert not short.streamed and short.keep_trace

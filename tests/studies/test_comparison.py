@@ -10,7 +10,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import Notice
-from hydroservo.model.stability import margins
+from hydroservo.simulation.margins import margins
 from hydroservo.studies.comparison import compare, same_margins
 
 

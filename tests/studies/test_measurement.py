@@ -7,7 +7,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import InputError, Notice
-from hydroservo.simulation.evaluate import Trace
+from hydroservo.simulation.trace import Trace
 from hydroservo.studies.identify.measurement import load_measurement, noise_level
 
 T = np.arange(400) * 1e-3

@@ -8,7 +8,7 @@ import pytest
 
 import hydroservo as hs
 from conftest import run_cli as cli
-from hydroservo.model.stability import StabilityRequirement
+from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.simulation.batch import BatchRunner, evaluate_batch
 from hydroservo.studies.montecarlo import MonteCarloResult, montecarlo
 from hydroservo.studies.robust import RobustSimulation

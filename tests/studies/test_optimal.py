@@ -11,7 +11,7 @@ import hydroservo as hs
 from hydroservo.errors import InputError
 from hydroservo.model.design import as_design
 from hydroservo.motion.command import load_command
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 from hydroservo.studies.anticipate import anticipate
 from hydroservo.studies.anticipate import optimal as opt
 from hydroservo.studies.anticipate.base import Reference

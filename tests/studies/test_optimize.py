@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.model.stability.margins import StabilityRequirement
+from hydroservo.simulation.margins import margins
 from hydroservo.studies.calibrate import load_peak_table
 from hydroservo.studies.optimize import (
     METHODS,

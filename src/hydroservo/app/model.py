@@ -39,16 +39,14 @@ from hydroservo.model.design import (
     write_design,
 )
 from hydroservo.model.machine import MACHINE_KEYS, Machine, load_machine
-from hydroservo.model.stability import (
-    LoopMargins,
-    MarginsResult,
-    StabilityRequirement,
-    loop_frequency_response,
-    loop_polynomials,
-    margins,
-)
+from hydroservo.model.stability.loops import loop_frequency_response, loop_polynomials
+from hydroservo.model.stability.margins import LoopMargins, StabilityRequirement
+from hydroservo.model.stability.result import MarginsResult
 from hydroservo.progress import ProgressCallback
-from hydroservo.simulation.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.margins import margins
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.optimize.space import COMPENSATION_RANGES, compensation_extra
 
 __all__ = [
@@ -620,7 +618,7 @@ class Tuner:
             A folder outside the working folder, a file, or a new folder in one that
             does not exist.
         """
-        from hydroservo.model.stability import bode_plot
+        from hydroservo.model.stability.bode import bode_plot
 
         path, _ = self.export_folder(folder)
         frame, reference, design, machine = self.frame(), self.reference, self.design, self.machine

@@ -234,7 +234,7 @@ def _fmt(value: float, spec: str = ".6g") -> str:
 
 
 def _stability_option(no_stability: bool, gm_min: float, pm_min: float):
-    from hydroservo.model.stability import StabilityRequirement
+    from hydroservo.model.stability.margins import StabilityRequirement
 
     return StabilityRequirement(
         options.non_negative(gm_min, "--gm-min", options.MAX_GAIN_MARGIN_DB, "dB"),

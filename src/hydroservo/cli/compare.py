@@ -51,7 +51,7 @@ def compare(
     compensations: index and largest |e_p| on the nominal and the perturbed machines."""
     max_time_option(max_time)
     from hydroservo.io.runfolder import claimed
-    from hydroservo.simulation.evaluate import Simulation
+    from hydroservo.simulation.run import Simulation
     from hydroservo.studies.comparison import compare as run_comparison
     from hydroservo.studies.optimize import MIN_EVALS
 

@@ -97,8 +97,6 @@ def evaluate(
     max_time_option(max_time)
     import sys
 
-    from hydroservo.simulation.timestep import evaluate_checked
-
     time_step_option(dt)
     if trace is not None:
         options.output_file(trace, "--trace")
@@ -111,6 +109,8 @@ def evaluate(
             raise InputError("--magnification: applies to the plot only; give --plot FILE")
     options.same_file({"--trace": trace, "--plot": plot, "--command": command})
     chosen = design_from_options(design, set_)
+    from hydroservo.simulation.evaluate import evaluate_checked  # the kernels: after parsing
+
     run = {
         "machine": machine,
         "contour": contour_from_options(contour, tool_radius, tool_table),

@@ -56,8 +56,8 @@ def margins(
     """Gain and phase margins, crossovers, closed-loop poles, bandwidth, Kv, following
     error, resonance peaks and disk margins of the linearised loops."""
     from hydroservo.cli.common import _stability_option
-    from hydroservo.model.stability import margins as loop_margins
     from hydroservo.motion.loaders import load_contour
+    from hydroservo.simulation.margins import margins as loop_margins
 
     image_option(bode, "--bode")
     requirement = _stability_option(False, gm_min, pm_min)

@@ -112,7 +112,7 @@ def optimize(
     under the stability constraint."""
     max_time_option(max_time)
     from hydroservo.io.runfolder import RunFolder
-    from hydroservo.simulation.evaluate import Simulation
+    from hydroservo.simulation.run import Simulation
     from hydroservo.studies.optimize import METHODS, MIN_EVALS
     from hydroservo.studies.optimize import optimize as run_optimize
     from hydroservo.studies.optimize.space import ParameterSpace, parse_bounds, parse_options

@@ -36,7 +36,7 @@ from typing import Any, Self
 from hydroservo.errors import InputError, WorkersLost
 from hydroservo.model.design import Design
 from hydroservo.model.machine import Machine
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 
 __all__ = [
     "BatchRunner",

@@ -1,22 +1,33 @@
 """The time-step check: a run at dt compared with the same run at dt/4.
 
 One check for every command: the optimizers' optimum must pass it
-(:func:`hydroservo.studies.optimize.verify_time_step`), and a user-given ``--dt`` or an
-anticipated command is reported with it.
+(:func:`verify_time_step`), and a user-given ``--dt`` or an anticipated command is
+reported with it (:func:`check_time_step`, :class:`TimeStepCheck`). It runs any set-up
+with ``dt``, ``with_dt`` and ``run`` (a :class:`~hydroservo.simulation.run.Simulation`,
+or a robust set-up over several machines), so this module imports no run of its own:
+the command line names ``DEFAULT_DT`` without loading the compiled kernels.
 """
 
 from __future__ import annotations
 
 import math
+import operator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_DT", "TimeStepCheck", "check_time_step", "evaluate_checked"]
+__all__ = [
+    "DEFAULT_DT",
+    "DT_CHECK_TOLERANCE",
+    "TimeStepCheck",
+    "check_time_step",
+    "verify_time_step",
+]
 
-# s; converged: see tests/simulation/test_convergence.py (here, not in evaluate, so that
+# s; converged: see tests/simulation/test_convergence.py (here, not with the run, so that
 # the command line can name it without importing the compiled kernels)
 DEFAULT_DT = 2e-4
+DT_CHECK_TOLERANCE = 0.01  # the objective at dt and dt/4 must agree this closely
 
 
 @dataclass(frozen=True)
@@ -103,9 +114,54 @@ class TimeStepCheck:
         )
 
 
+def verify_time_step(
+    design,
+    simulation,
+    objective: Callable[[Any], float] = operator.attrgetter("index"),
+    command=None,
+    coarse=None,
+) -> dict:
+    """Objective at the simulation's dt and at dt/4, and whether they agree within 1 %.
+
+    Parameters
+    ----------
+    design : Design
+    simulation : Simulation or SimulationLike
+        The set-up at the time step to check (anything with ``dt``, ``with_dt`` and
+        ``run``).
+    objective : callable
+        Evaluation -> float compared (default: the index).
+    command : CommandTable, optional
+        A command the servos follow instead of the contour's own.
+    coarse : Evaluation, optional
+        The run at the simulation's dt if it is already done (it is not repeated).
+
+    Returns
+    -------
+    dict
+        ``dt`` (s), ``value`` and ``value_dt_over_4`` (inf if a run did not complete),
+        ``relative_difference`` (|value - value_dt_over_4| / |value_dt_over_4|),
+        ``tolerance`` (``DT_CHECK_TOLERANCE``) and ``passed``.
+    """
+    fine = simulation.with_dt(simulation.dt / 4)
+    coarse_ev = coarse if coarse is not None else simulation.run(design, command)
+    fine_ev = fine.run(design, command)
+    a = objective(coarse_ev) if coarse_ev.completed else math.inf
+    b = objective(fine_ev) if fine_ev.completed else math.inf
+    diff = abs(a - b) / abs(b) if math.isfinite(a) and math.isfinite(b) and b != 0 else math.inf
+    return {
+        "dt": simulation.dt,
+        "value": a,
+        "value_dt_over_4": b,
+        "relative_difference": diff,
+        "tolerance": DT_CHECK_TOLERANCE,
+        "passed": diff <= DT_CHECK_TOLERANCE,
+    }
+
+
 def check_time_step(design, simulation, command=None, coarse=None) -> TimeStepCheck:
-    """Check a run at the simulation's dt against dt/4
-    (:func:`hydroservo.studies.optimize.verify_time_step`, the index compared).
+    """Check a run at the simulation's dt against dt/4 (:func:`verify_time_step`, the
+    index compared).
 
     Parameters
     ----------
@@ -120,66 +176,6 @@ def check_time_step(design, simulation, command=None, coarse=None) -> TimeStepCh
     -------
     TimeStepCheck
     """
-    from hydroservo.studies.optimize import verify_time_step
-
     return TimeStepCheck.from_dict(
         verify_time_step(design, simulation, command=command, coarse=coarse)
     )
-
-
-def evaluate_checked(
-    design,
-    *,
-    machine="paper",
-    contour="paper",
-    index=None,
-    dt: float | None = None,
-    command=None,
-    trace: str | Path | None = None,
-    keep_trace: bool | None = None,
-    states: bool = False,
-) -> tuple[Any, TimeStepCheck | None]:
-    """Evaluate a design and, for a time step other than the default, check it against dt/4.
-
-    Parameters
-    ----------
-    design, machine, contour, index, command
-        As for :func:`hydroservo.evaluate` (``command`` a table or a CSV path).
-    dt : float, optional
-        Time step, s; None: the converged default (not checked).
-    trace : path, optional
-        Write the run's samples there (:meth:`Evaluation.write_trace`).
-    keep_trace : bool, optional
-        Keep the samples of a long run (:class:`hydroservo.Simulation`); implied by
-        ``trace``.
-    states : bool
-        Keep the servo states in the trace (:meth:`hydroservo.Simulation.run`).
-
-    Returns
-    -------
-    Evaluation, TimeStepCheck or None
-    """
-    from hydroservo.motion.command import CommandTable, load_command
-    from hydroservo.simulation.evaluate import DEFAULT_DT, Simulation, evaluate
-
-    if command is not None and not isinstance(command, CommandTable):
-        command = load_command(command)
-    step = DEFAULT_DT if dt is None else dt
-    if trace is not None:
-        keep_trace = True
-    ev = evaluate(
-        design,
-        machine=machine,
-        contour=contour,
-        index=index,
-        dt=step,
-        command=command,
-        keep_trace=keep_trace,
-        states=states,
-    )
-    if trace is not None:
-        ev.write_trace(trace)
-    if dt is None or dt == DEFAULT_DT:
-        return ev, None
-    sim = Simulation(machine, contour, index, step)
-    return ev, check_time_step(ev.design, sim, command=command, coarse=ev)

@@ -23,7 +23,9 @@ from hydroservo.io.files import json_ready
 from hydroservo.io.runfolder import source_label
 from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
 from hydroservo.progress import ProgressCallback
-from hydroservo.simulation.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT
 
 __all__ = [
     "CalibrationResult",

@@ -22,9 +22,11 @@ from hydroservo.errors import Notice
 from hydroservo.io.files import json_ready
 from hydroservo.io.plots import figure_and_axes, finish
 from hydroservo.model.design import DESIGN_KEYS, Design, as_design
-from hydroservo.model.stability import StabilityRequirement, margins
-from hydroservo.simulation.evaluate import Evaluation, Simulation
+from hydroservo.model.stability.margins import StabilityRequirement
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.margins import margins
 from hydroservo.simulation.outcome import first_flag
+from hydroservo.simulation.run import Simulation
 from hydroservo.studies.anticipate import anticipate
 from hydroservo.studies.anticipate.robustness import PERTURBATIONS
 

@@ -23,8 +23,8 @@ from hydroservo.io.runfolder import MARKER, JsonLines, RunFolder
 from hydroservo.model.design import Design, as_design
 from hydroservo.progress import ProgressCallback, Reporter
 from hydroservo.simulation.batch import BatchRunner, probe_scheduler
-from hydroservo.simulation.evaluate import DEFAULT_DT, Simulation
-from hydroservo.simulation.timestep import TimeStepCheck
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT, TimeStepCheck
 from hydroservo.studies.uncertainty import Uncertainty, load_uncertainty, sample_machines
 
 __all__ = [

@@ -19,9 +19,11 @@ from hydroservo.io import options
 from hydroservo.io.files import json_ready
 from hydroservo.io.runfolder import RunFolder, source_label
 from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
-from hydroservo.model.stability import margins
 from hydroservo.progress import ProgressCallback
-from hydroservo.simulation.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.margins import margins
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.calibrate import CalibrationResult, load_peak_table
 from hydroservo.studies.optimize import OptimizationResult, optimize
 
@@ -224,7 +226,7 @@ class StudyResult:
             written.append(folder / "start.toml")
         if self.optimum is not None:
             from hydroservo.model.machine import load_machine
-            from hydroservo.model.stability import bode_plot
+            from hydroservo.model.stability.bode import bode_plot
 
             write_design(
                 self.optimization.design,

@@ -122,7 +122,7 @@ def _simulate(
     from hydroservo.model.linear import axis_state_space
     from hydroservo.motion.command import CommandTable
     from hydroservo.motion.contour import Contour, Line
-    from hydroservo.simulation.evaluate import Simulation
+    from hydroservo.simulation.run import Simulation
 
     a = _axis_index(axis)
     hold = np.zeros_like(x_rows)
@@ -379,7 +379,7 @@ def _on_grid(t: float, dt: float) -> float:
 def _resolve(design, machine, axis: str, dt: float | None) -> tuple[Design, Machine, int, float]:
     """The design and machine loaded, the axis's index and the time step (default the
     simulation's converged ``DEFAULT_DT``), each checked."""
-    from hydroservo.simulation.evaluate import DEFAULT_DT
+    from hydroservo.simulation.timestep import DEFAULT_DT
 
     design = as_design(design)
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
@@ -472,7 +472,8 @@ def ramp_response(
     TimeResponse
         With ``steady_lag_linear`` = v/Kv of the linear position loop.
     """
-    from hydroservo.model.stability import closed_loop_figures, loop_polynomials
+    from hydroservo.model.stability.closed_loop import closed_loop_figures
+    from hydroservo.model.stability.loops import loop_polynomials
 
     design, machine, a, dt = _resolve(design, machine, axis, dt)
     speed = _feed_of(contour) if amplitude is None else amplitude
@@ -693,7 +694,8 @@ def _linear_closed_loop(axis: AxisMachine, design: Design, omega) -> np.ndarray:
 def default_frequencies_hz(axis: AxisMachine, design: Design) -> np.ndarray:
     """``SWEEP_POINTS`` frequencies, Hz, log-spaced over ``SWEEP_SPAN`` times the linear
     position loop's closed-loop bandwidth (1 to 30 Hz if it has none)."""
-    from hydroservo.model.stability import closed_loop_figures, loop_polynomials
+    from hydroservo.model.stability.closed_loop import closed_loop_figures
+    from hydroservo.model.stability.loops import loop_polynomials
 
     figures = closed_loop_figures(*loop_polynomials(axis, design)[1])
     band = figures.bandwidth_hz if math.isfinite(figures.bandwidth) else 10.0

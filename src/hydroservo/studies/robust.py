@@ -18,7 +18,7 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.model.machine import Machine
 from hydroservo.simulation.batch import BatchRunner
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 
 __all__ = ["RobustResult", "RobustSimulation", "parse_statistic", "robust_statistic"]
 

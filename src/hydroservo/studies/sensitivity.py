@@ -16,8 +16,8 @@ from hydroservo.io.files import json_ready
 from hydroservo.model.design import DESIGN_KEYS, Design, as_design
 from hydroservo.model.machine import MACHINE_KEYS
 from hydroservo.progress import ProgressCallback, Reporter
-from hydroservo.simulation.evaluate import DEFAULT_DT, Simulation
-from hydroservo.simulation.timestep import TimeStepCheck, check_time_step
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT, TimeStepCheck, check_time_step
 
 __all__ = ["SensitivityResult", "sensitivity", "STEP"]
 

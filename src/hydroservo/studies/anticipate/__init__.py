@@ -36,7 +36,8 @@ from typing import Any
 
 from hydroservo.model.design import as_design
 from hydroservo.progress import ProgressCallback, Reporter
-from hydroservo.simulation.evaluate import DEFAULT_DT, Simulation
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.anticipate import registry
 from hydroservo.studies.anticipate.base import (
     AnticipationMethod,

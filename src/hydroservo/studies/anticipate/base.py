@@ -12,7 +12,8 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.model.design import Design
 from hydroservo.motion.command import CommandTable
-from hydroservo.simulation.evaluate import Evaluation, Simulation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.run import Simulation
 
 __all__ = ["AnticipationMethod", "MethodOutput", "Reference", "flow_limited_speed", "settings_from"]
 

@@ -21,7 +21,7 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.model.design import Design
-from hydroservo.simulation.evaluate import Evaluation
+from hydroservo.simulation.evaluation import Evaluation
 from hydroservo.studies.anticipate import registry
 from hydroservo.studies.anticipate.base import MethodOutput, Reference, flow_limited_speed
 from hydroservo.studies.anticipate.inverse import apply_filter, inverse_filter

@@ -43,7 +43,8 @@ from hydroservo.errors import InputError
 from hydroservo.io import limits, options
 from hydroservo.model.design import Design
 from hydroservo.motion.command import CommandTable
-from hydroservo.simulation.evaluate import Evaluation, Simulation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.run import Simulation
 from hydroservo.studies.anticipate import registry
 from hydroservo.studies.anticipate.base import MethodOutput, Reference, flow_limited_speed
 from hydroservo.studies.anticipate.learning import learn

@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from hydroservo.model.typed_arrays import inputs
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 
 __all__ = ["HINGE_ROW", "ROWS", "SampleResiduals", "interval_peaks"]
 

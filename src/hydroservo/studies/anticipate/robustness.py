@@ -9,7 +9,7 @@ from typing import Any
 
 from hydroservo.model.design import Design
 from hydroservo.motion.command import CommandTable
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 
 __all__ = ["MIN_CUT_PERCENT", "PERTURBATIONS", "robustness", "robustness_markdown"]
 

@@ -19,7 +19,8 @@ from hydroservo.model import kernel
 from hydroservo.model.design import Design
 from hydroservo.model.linear import fastest_rate
 from hydroservo.motion.command import CommandTable
-from hydroservo.simulation.evaluate import MAX_DEVIATION, Simulation, path_history_steps
+from hydroservo.simulation.prepared import MAX_DEVIATION, path_history_steps
+from hydroservo.simulation.run import Simulation
 
 __all__ = ["Rollout", "Samples"]
 

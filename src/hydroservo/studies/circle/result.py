@@ -125,7 +125,7 @@ def _directions(directions: Sequence[str] | str) -> tuple[str, ...]:
 def _simulation(machine, radius_in: float, feed_in_per_min: float, direction: str, dt: float):
     """The simulation of one direction's circle (kept: building it is a third of a run's
     time, and a tuner asks for the same circle on each slider move)."""
-    from hydroservo.simulation.evaluate import Simulation
+    from hydroservo.simulation.run import Simulation
 
     contour = circle_contour(radius_in, feed_in_per_min, direction)
     with warnings.catch_warnings():
@@ -168,7 +168,7 @@ def simulate_circular_test(
     """
     from hydroservo.model.design import as_design
     from hydroservo.model.machine import Machine, load_machine
-    from hydroservo.simulation.evaluate import DEFAULT_DT
+    from hydroservo.simulation.timestep import DEFAULT_DT
 
     chosen = _directions(directions)
     label = name or (str(design) if isinstance(design, (str, Path)) else "given")

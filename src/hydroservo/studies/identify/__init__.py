@@ -19,7 +19,7 @@ import numpy as np
 
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
-from hydroservo.simulation.evaluate import DEFAULT_DT
+from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.identify.checks import cross_validation, stability_check, whiteness
 from hydroservo.studies.identify.experiments import separating_experiment
 from hydroservo.studies.identify.fit import Fit, fit

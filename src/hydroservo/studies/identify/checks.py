@@ -242,7 +242,7 @@ def stability_check(machine: Machine, designs: list[Design]) -> dict:
         ``rigid``/``spring`` margins per axis.
     """
     from hydroservo.errors import InputError
-    from hydroservo.model.stability import margins
+    from hydroservo.simulation.margins import margins
 
     out = {"stable": True, "meets_requirement": True, "designs": []}
     seen = []

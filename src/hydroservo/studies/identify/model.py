@@ -16,7 +16,8 @@ from hydroservo.model.machine import MOTION_KEYS, Machine
 from hydroservo.motion.command import CommandTable
 from hydroservo.motion.contour import Contour, Line
 from hydroservo.scoring.path_error import path_errors
-from hydroservo.simulation.evaluate import DEFAULT_DT, Simulation
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.identify.measurement import Measurement
 from hydroservo.studies.identify.start import AxisStart, measured_starts, rest_state, start_velocity
 

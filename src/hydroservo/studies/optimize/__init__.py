@@ -23,9 +23,12 @@ from hydroservo.io import options
 from hydroservo.io.runfolder import source_label
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import load_machine
-from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.progress import ProgressCallback
-from hydroservo.simulation.evaluate import DEFAULT_DT, Evaluation, Simulation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.margins import margins
+from hydroservo.simulation.run import Simulation
+from hydroservo.simulation.timestep import DEFAULT_DT, verify_time_step
 from hydroservo.studies.optimize.methods import Optimizer, get, method_names, register
 from hydroservo.studies.optimize.methods.cma_es import CMASettings
 from hydroservo.studies.optimize.methods.hill_climb import HillClimbSettings
@@ -57,7 +60,6 @@ __all__ = [
     "CMASettings",
     "StabilityRequirement",
     "parse_bounds",
-    "verify_time_step",
     "optimize_folder",
 ]
 
@@ -69,54 +71,9 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-DT_CHECK_TOLERANCE = 0.01  # I at dt and dt/4 must agree this closely
 VERIFY_CANDIDATES = 10  # best feasible trials tried in turn by the time-step check
 DEFAULT_STABILITY = StabilityRequirement()  # 6 dB, 45 deg on both loops (frozen)
 MIN_EVALS = 7  # the smallest budget: the start and a step along each axis
-
-
-def verify_time_step(
-    design: Design,
-    simulation: SimulationLike,
-    objective: Callable[[Evaluation], float] = index_objective,
-    command=None,
-    coarse: Evaluation | None = None,
-) -> dict:
-    """Objective at the simulation's dt and at dt/4, and whether they agree within 1 %.
-
-    Parameters
-    ----------
-    design : Design
-    simulation : SimulationLike
-        The set-up at the time step to check.
-    objective : callable
-        Evaluation -> float compared (default: the index).
-    command : CommandTable, optional
-        A command the servos follow instead of the contour's own.
-    coarse : Evaluation, optional
-        The run at the simulation's dt if it is already done (it is not repeated).
-
-    Returns
-    -------
-    dict
-        ``dt`` (s), ``value`` and ``value_dt_over_4`` (inf if a run did not complete),
-        ``relative_difference`` (|value - value_dt_over_4| / |value_dt_over_4|),
-        ``tolerance`` and ``passed``.
-    """
-    fine = simulation.with_dt(simulation.dt / 4)
-    coarse_ev = coarse if coarse is not None else simulation.run(design, command)
-    fine_ev = fine.run(design, command)
-    a = objective(coarse_ev) if coarse_ev.completed else math.inf
-    b = objective(fine_ev) if fine_ev.completed else math.inf
-    diff = abs(a - b) / abs(b) if math.isfinite(a) and math.isfinite(b) and b != 0 else math.inf
-    return {
-        "dt": simulation.dt,
-        "value": a,
-        "value_dt_over_4": b,
-        "relative_difference": diff,
-        "tolerance": DT_CHECK_TOLERANCE,
-        "passed": diff <= DT_CHECK_TOLERANCE,
-    }
 
 
 def optimize_folder(

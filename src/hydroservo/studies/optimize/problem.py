@@ -22,9 +22,10 @@ import numpy as np
 
 from hydroservo.io.files import json_ready
 from hydroservo.io.runfolder import JsonLines
-from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.progress import ProgressCallback, Reporter
-from hydroservo.simulation.evaluate import Evaluation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.margins import margins
 from hydroservo.studies.optimize.space import ParameterSpace
 
 __all__ = ["Trial", "Problem", "SimulationLike", "index_objective"]

@@ -1,0 +1,348 @@
+"""The margins of every axis of a machine with a design: :class:`MarginsResult`, and
+:func:`margins_at_feed` that computes it. The closed-loop figures and the following error
+at the contour's feed are computed when first asked for; the feed itself is given by the
+caller (:func:`hydroservo.margins` reads it from a contour: the model loads no contours)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hydroservo.errors import InputError
+from hydroservo.io.files import json_ready
+from hydroservo.model.design import Design, as_design
+from hydroservo.model.machine import Machine, load_machine
+from hydroservo.model.stability.bode import bode_plot
+from hydroservo.model.stability.closed_loop import ClosedLoopFigures, closed_loop_figures
+from hydroservo.model.stability.loops import LOOP_NAMES, loop_polynomials
+from hydroservo.model.stability.margins import (
+    AxisMargins,
+    LoopMargins,
+    StabilityRequirement,
+    axis_margins,
+)
+
+__all__ = ["MarginsResult", "margins_at_feed"]
+
+
+def _axis_margins(design: Design, machine: Machine, spring: bool) -> tuple[AxisMargins, ...]:
+    axes = (machine.x,) if machine.x == machine.y else machine.axes
+    names = ("x", "y") if len(axes) == 2 else ("x",)
+    out = []
+    for name, axis in zip(names, axes):
+        try:
+            out.append(axis_margins(axis, design, spring))
+        except InputError as exc:
+            raise InputError(f"machine {machine.name} ({name} axis): {exc}") from None
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class MarginsResult(Sequence):
+    """Margins of the velocity and position loops of every axis, and the requirement.
+
+    A sequence of :class:`AxisMargins` (one per axis; one entry when both axes are the
+    same machine) of the ``primary`` variant, so ``StabilityRequirement.met(result)``
+    reads it directly. The closed-loop figures of each loop (bandwidth, Kv, peaks, disk
+    margins: :meth:`closed_loop`) and the following error at the contour's feed
+    (:meth:`following_error_in`) are computed when first asked for (about 1 ms a loop;
+    the margins alone, the optimizers' constraint, cost 3.5 ms here).
+
+    Attributes
+    ----------
+    design : Design
+    machine_name : str
+    axis_names : tuple of str
+        ``("x",)`` for a machine whose axes are the same, else ``("x", "y")``.
+    rigid, spring : tuple of AxisMargins or None
+        The rigid-shaft loops (the optimizers' constraint) and the shaft-spring variant,
+        each None when not computed.
+    requirement : StabilityRequirement
+        What :attr:`meets_requirement` checks (default 6 dB and 45 deg).
+    primary : {"rigid", "spring"}
+        The variant the sequence holds.
+    machine : Machine or None
+        The machine analysed (None for a result read back from JSON).
+    feed : float, callable or None
+        The contour's feed, in/s (:attr:`feed_in_per_s`), or a function of no arguments
+        that gives it when first asked for (:func:`hydroservo.margins` passes its
+        contour's, so the contour is read only if a following error is asked for); None:
+        no feed (a result read back from JSON keeps the one it was written with).
+    """
+
+    design: Design
+    machine_name: str
+    axis_names: tuple
+    rigid: tuple | None
+    spring: tuple | None
+    requirement: StabilityRequirement = field(default_factory=StabilityRequirement)
+    primary: str = "rigid"
+    machine: Machine | None = field(default=None, repr=False, compare=False)
+    feed: float | Callable[[], float] | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def axes(self) -> tuple:
+        """The AxisMargins of the primary variant."""
+        return getattr(self, self.primary)
+
+    def __iter__(self) -> Iterator[AxisMargins]:
+        return iter(self.axes)
+
+    def __len__(self) -> int:
+        return len(self.axes)
+
+    def __getitem__(self, i):
+        return self.axes[i]
+
+    @property
+    def meets_requirement(self) -> bool:
+        """Whether every loop of every axis (primary variant) meets the requirement."""
+        return self.requirement.met(self.axes)
+
+    def _axis_index(self, axis: str) -> int:
+        if axis not in ("x", "y"):
+            raise InputError(f"axis must be x or y, got {axis!r}")
+        return self.axis_names.index(axis) if axis in self.axis_names else 0
+
+    def _variant(self, variant: str | None) -> str:
+        variant = variant or self.primary
+        if variant not in ("rigid", "spring") or getattr(self, variant) is None:
+            raise ValueError(f"this result has no {variant!r} variant")
+        return variant
+
+    def loop(self, axis: str, loop: str, variant: str | None = None) -> LoopMargins:
+        """One loop: ``axis`` "x" or "y", ``loop`` "velocity" or "position"."""
+        axes = getattr(self, self._variant(variant))
+        return getattr(axes[self._axis_index(axis)], loop)
+
+    @property
+    def _cache(self) -> dict:
+        """Figures computed so far (or read back by :meth:`from_dict`)."""
+        if "_figures" not in self.__dict__:
+            object.__setattr__(self, "_figures", {})
+        return self.__dict__["_figures"]
+
+    @property
+    def feed_in_per_s(self) -> float:
+        """The contour's feed, in/s: its fastest feed move (rapids excluded), as ``feed``
+        gives it (asked for once)."""
+        if "feed" not in self._cache:
+            if self.feed is None:
+                raise ValueError("this result has no feed (margins_at_feed(..., feed=...))")
+            self._cache["feed"] = self.feed() if callable(self.feed) else self.feed
+        return self._cache["feed"]
+
+    def closed_loop(self, axis: str, loop: str, variant: str | None = None) -> ClosedLoopFigures:
+        """Bandwidth, error constants, resonance peaks and disk margins of one closed loop
+        (``axis`` "x" or "y", ``loop`` "velocity" or "position"; see
+        :func:`closed_loop_figures`)."""
+        variant = self._variant(variant)
+        if loop not in LOOP_NAMES:
+            raise InputError(f"loop must be one of {', '.join(LOOP_NAMES)}, got {loop!r}")
+        name = self.axis_names[self._axis_index(axis)]
+        key = (variant, name, loop)
+        if key not in self._cache:
+            if self.machine is None:
+                raise ValueError("this result has no machine to analyse (loaded from JSON)")
+            axis_machine = self.machine.x if name == "x" else self.machine.y
+            num, den = loop_polynomials(axis_machine, self.design, variant == "spring")[
+                LOOP_NAMES.index(loop)
+            ]
+            with np.errstate(all="ignore"):
+                self._cache[key] = closed_loop_figures(
+                    num, den, self.loop(name, loop, variant).closed_loop_stable
+                )
+        return self._cache[key]
+
+    def following_error_in(self, axis: str, variant: str | None = None) -> float:
+        """Steady following error of one axis moving alone at :attr:`feed_in_per_s`, in:
+        the feed over the position loop's Kv (linear: no friction or backlash)."""
+        return self.closed_loop(axis, "position", variant).following_error_in(self.feed_in_per_s)
+
+    def __repr__(self) -> str:
+        worst = min(
+            (getattr(a, lp).phase_margin_deg for a in self.axes for lp in LOOP_NAMES),
+            default=math.nan,
+        )
+        return (
+            f"MarginsResult(machine={self.machine_name!r}, axes={len(self)}, "
+            f"{self.primary}, worst PM {worst:.2f} deg, meets "
+            f"{self.requirement.gain_margin_db:g} dB / "
+            f"{self.requirement.phase_margin_deg:g} deg: {self.meets_requirement})"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: design, machine, requirement, ``meets_requirement``,
+        ``feed_in_per_s``, ``axes_identical`` (both axes the same machine: ``y`` repeats
+        ``x``) and, per variant (``rigid``, ``spring``), axis (``x``, ``y``) and loop, the
+        loop's margins (dB, deg; crossovers in rad/s and Hz) and poles, whether it meets
+        the requirement (``meets_requirement``) and its closed-loop figures
+        (:meth:`ClosedLoopFigures.to_dict`: ``bandwidth_rad_s``, ``bandwidth_hz``,
+        ``kv_per_s``, ``dc_gain``, ``resonance_peaks``, disk margins); the position loop
+        also gives ``following_error_in`` and ``following_error_mil`` at the feed."""
+
+        def loop_entry(variant, name, loop):
+            margins_ = self.loop(name, loop, variant)
+            entry = {
+                **margins_.to_dict(),
+                "meets_requirement": self.requirement.loop_met(margins_),
+                **self.closed_loop(name, loop, variant).to_dict(),
+            }
+            if loop == "position":
+                error = self.following_error_in(name, variant)
+                entry["following_error_in"] = error
+                entry["following_error_mil"] = 1e3 * error
+            return entry
+
+        def block(variant):
+            if getattr(self, variant) is None:
+                return None
+            entries = {
+                name: {loop: loop_entry(variant, name, loop) for loop in LOOP_NAMES}
+                for name in self.axis_names
+            }
+            return {name: entries.get(name, entries["x"]) for name in ("x", "y")}
+
+        return json_ready(
+            {
+                "design": self.design.as_dict(),
+                "machine": self.machine_name,
+                "requirement": self.requirement.to_dict(),
+                "primary": self.primary,
+                "meets_requirement": self.meets_requirement,
+                "feed_in_per_s": self.feed_in_per_s,
+                "axes_identical": self.axis_names == ("x",),
+                "rigid": block("rigid"),
+                "spring": block("spring"),
+            }
+        )
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MarginsResult:
+        """The result :meth:`to_dict` gave (without the machine object; its closed-loop
+        figures and feed are read back, not recomputed)."""
+
+        names = tuple(next(b for b in (data["rigid"], data["spring"]) if b is not None))
+        if data.get("axes_identical", False):
+            names = ("x",)
+
+        def variant(block):
+            if block is None:
+                return None
+            return tuple(
+                AxisMargins(*(LoopMargins.from_dict(block[name][loop]) for loop in LOOP_NAMES))
+                for name in names
+            )
+
+        result = cls(
+            Design(**data["design"]),
+            data["machine"],
+            names,
+            variant(data["rigid"]),
+            variant(data["spring"]),
+            StabilityRequirement.from_dict(data["requirement"]),
+            data.get("primary", "rigid"),
+        )
+        if data.get("feed_in_per_s") is not None:
+            result._cache["feed"] = float(data["feed_in_per_s"])
+        for kind in ("rigid", "spring"):
+            for name in names if data[kind] is not None else ():
+                loops_ = data[kind][name]
+                for loop in LOOP_NAMES:
+                    if "kv_per_s" in loops_[loop]:
+                        result._cache[(kind, name, loop)] = ClosedLoopFigures.from_dict(
+                            loops_[loop]
+                        )
+        return result
+
+    def plot(
+        self,
+        path: str | Path | None = None,
+        *,
+        ax=None,
+        spring: bool | None = None,
+        hz: bool = False,
+        closed_loop: bool = False,
+    ):
+        """Bode plot of both loops of every axis (see :func:`bode_plot`); ``spring``
+        adds the shaft-spring variant (default: when it was computed), ``hz`` draws
+        against Hz, ``closed_loop`` adds the closed loops."""
+        if self.machine is None:
+            raise ValueError("this result has no machine to draw (loaded from JSON)")
+        with_spring = self.spring is not None if spring is None else spring
+        return bode_plot(
+            self.design,
+            self.machine,
+            path,
+            spring=with_spring,
+            ax=ax,
+            hz=hz,
+            closed_loop=closed_loop,
+        )
+
+
+def margins_at_feed(
+    design: Design | str | Path | dict,
+    machine: Machine | str | Path = "paper",
+    spring: bool = False,
+    *,
+    requirement: StabilityRequirement | None = None,
+    compare: bool = False,
+    feed: float | Callable[[], float] | None = None,
+) -> MarginsResult:
+    """Margins of each axis (one entry when both axes are the same machine), with the
+    feed the following error is taken at given by the caller.
+
+    :func:`hydroservo.margins` is this with the feed read from a contour; the model
+    itself loads no contours.
+
+    Parameters
+    ----------
+    design : Design, mapping, name or path
+        As for :func:`hydroservo.evaluate` (``"A"``, a TOML file, a dict).
+    machine : Machine, name or path
+        Default: the paper's.
+    spring : bool
+        Make the shaft-spring variant the primary one (the sequence and
+        ``meets_requirement``); default the rigid shaft, as the optimizers' constraint.
+    requirement : StabilityRequirement, optional
+        Minimum margins (default 6 dB and 45 deg).
+    compare : bool
+        Also compute the other variant (``result.rigid`` and ``result.spring``).
+    feed : float or callable, optional
+        The contour's feed, in/s, or a function of no arguments giving it, called when
+        the following error is first asked for (:attr:`MarginsResult.feed`).
+
+    Returns
+    -------
+    MarginsResult
+        The margins now; the closed-loop figures (:meth:`MarginsResult.closed_loop`) and
+        following errors when first asked for (``to_dict`` asks for all).
+
+    Raises
+    ------
+    InputError
+        A bad design or machine, or an analysis that fails numerically for an axis (see
+        :func:`~hydroservo.model.stability.margins.axis_margins`).
+    """
+    design = as_design(design)
+    machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    names = ("x",) if machine.x == machine.y else ("x", "y")
+    rigid = _axis_margins(design, machine, False) if (compare or not spring) else None
+    with_spring = _axis_margins(design, machine, True) if (compare or spring) else None
+    return MarginsResult(
+        design,
+        machine.name,
+        names,
+        rigid,
+        with_spring,
+        requirement or StabilityRequirement(),
+        "spring" if spring else "rigid",
+        machine,
+        feed,
+    )
