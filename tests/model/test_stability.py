@@ -284,6 +284,29 @@ def test_following_error_is_at_the_contour_feed(cli, tmp_path):
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and bad.stdout == ""
 
 
+def test_the_feed_is_the_callers_and_read_when_first_asked_for(tmp_path):
+    """The model loads no contour: margins_at_feed takes the feed (a value, or a function
+    called once, when a following error is first asked for); hydroservo.margins passes
+    its contour's, so a contour is read only then."""
+    from hydroservo.errors import InputError
+    from hydroservo.model.stability.result import margins_at_feed
+
+    fixed = margins_at_feed("A", feed=0.2)
+    assert fixed.feed_in_per_s == 0.2
+    asked = []
+    lazy = margins_at_feed("A", feed=lambda: asked.append("feed") or 0.4)
+    assert asked == []
+    assert lazy.following_error_in("x") == pytest.approx(2 * fixed.following_error_in("x"))
+    lazy.to_dict()
+    assert asked == ["feed"]
+    unread = margins("A", contour=tmp_path / "none.toml")
+    assert unread.meets_requirement  # the margins need no contour
+    with pytest.raises(InputError, match=r"none\.toml"):
+        unread.following_error_in("x")
+    with pytest.raises(ValueError, match="no feed"):
+        margins_at_feed("A").following_error_in("x")
+
+
 def test_margins_table_in_hz(cli):
     rad = cli("margins", "--design", "A")
     in_hz = cli("margins", "--design", "A", "--hz")

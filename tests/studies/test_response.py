@@ -24,7 +24,7 @@ FEW_HZ = (2.0, 8.0, 20.0)  # below, near and above design A's 7.8 Hz bandwidth
 
 def closed_loop(axis, design):
     """x/xc = Lp/(1+Lp) with the shaft spring, as python-control transfer functions: the
-    loop of hydroservo.model.stability.loops (checked against the two-inertia block algebra in
+    loop of hydroservo.model.stability.loops.loops (checked against the two-inertia block algebra in
     tests/model/test_stability.py), not the state-space model the prediction is simulated on.
     (The block algebra itself carries near-cancelling pole pairs that python-control's
     time simulation cannot reduce; its frequency response is used directly below.)"""

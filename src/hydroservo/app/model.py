@@ -71,7 +71,7 @@ BOUND_FACTOR = 10.0
 # A slider position is rounded to this many significant digits: the value shown is the
 # value simulated.
 SLIDER_DIGITS = 4
-BODE_OMEGA = np.logspace(0, 4.5, 300)  # rad/s, as stability.bode_plot
+BODE_OMEGA = np.logspace(0, 4.5, 300)  # rad/s, as stability.bode.bode_plot
 STEP_SAMPLES = 300
 LOOP_NAMES = ("velocity", "position")
 DESIGN_UNITS = {"K1": "ma/in", "T1": "s", "T2": "s", "K3": "ma/V", "Lm": "(in³/s)/psi"}

@@ -12,12 +12,12 @@ and refuses one that exceeds
   (``python benchmarks/bench_long.py --hour``), four hours about a minute and a half,
   while a mistyped feed or a far move (days of motion) is refused at once. Raise it with
   ``--max-time`` (or :func:`max_time_limit`) for a longer program. A run short enough to
-  keep its traces in one piece (up to ``evaluate.CHUNK_STEPS`` steps) peaks at about
+  keep its traces in one piece (up to ``simulation.prepared.CHUNK_STEPS`` steps) peaks at about
   ``BYTES_PER_STEP`` = 500 bytes per step (measured with tracemalloc).
 * the memory: the estimated peak must stay below half of this machine's physical memory,
   whatever ``max_time`` allows (a small ``dt`` multiplies the steps).
 
-A long run (more than ``evaluate.CHUNK_STEPS`` steps) is simulated and scored in chunks
+A long run (more than ``simulation.prepared.CHUNK_STEPS`` steps) is simulated and scored in chunks
 and keeps no trace unless asked (``Simulation(keep_trace=True)``): its memory is that of
 one chunk plus the contour's own tables and does not grow with its length, so for it
 ``max_time`` is a limit on time (a one-hour program takes minutes), not on memory; a

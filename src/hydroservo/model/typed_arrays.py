@@ -2,7 +2,7 @@
 
 numba compiles a kernel once for every combination of argument types it is called with,
 and an array's type includes its layout (contiguous or not) and whether it is read-only.
-A frozen :class:`~hydroservo.simulation.evaluate.Trace` holds read-only arrays; a streamed run's
+A frozen :class:`~hydroservo.simulation.trace.Trace` holds read-only arrays; a streamed run's
 chunks are writable; a slice of a table may be strided. Passed as they come, one kernel
 compiled two or three times on a cold cache (about a second each). :func:`inputs` gives
 every input array one type: C-contiguous and read-only (a view; no copy unless the

@@ -1,6 +1,6 @@
 """A run's samples scored in one compiled call: path error, finish time and index.
 
-After the kernel, :meth:`hydroservo.simulation.evaluate.Simulation.run` makes a single call,
+After the kernel, :meth:`hydroservo.simulation.run.Simulation.run` makes a single call,
 :func:`score_run`, which
 
 1. finds the nearest point of every sample (:func:`hydroservo.scoring.path_error.path_errors`;

@@ -21,10 +21,17 @@ from hydroservo.scoring import one_pass as scoring
 from hydroservo.scoring.peaks import held_span, window_peaks, window_peaks_reference
 from hydroservo.simulation.trace import Trace
 
-__all__ = ["Evaluation", "ERROR_WINDOWS", "GOAL_NAMES", "goal_maxima", "goal_maxima_fused"]
+__all__ = [
+    "Evaluation",
+    "ERROR_WINDOWS",
+    "GOAL_NAMES",
+    "zero_goals",
+    "goal_maxima",
+    "goal_maxima_fused",
+]
 
 
-def in_windows(q: np.ndarray, windows: np.ndarray) -> np.ndarray:
+def _in_windows(q: np.ndarray, windows: np.ndarray) -> np.ndarray:
     """Whether each q lies in one of the windows [low, high] (rows of ``windows``).
 
     Windows sorted by both edges (as the index's are) are searched by bisection; any
@@ -50,13 +57,37 @@ GOAL_NAMES = ("overshoot", "undershoot", "velocity_error", "flat")
 
 
 def zero_goals() -> dict[str, float]:
+    """The goal metrics before any sample: 0 for each of ``GOAL_NAMES``."""
     return dict.fromkeys(GOAL_NAMES, 0.0)
 
 
 def goal_maxima(tr, t_end, contour, f4_window, f4_windows, goals, times=None) -> dict[str, float]:
-    """``goals`` raised to the goal metrics of the samples ``tr`` (anything with the
-    Trace's attributes) up to t_end (``Evaluation.goal_metrics``); ``times``: the segment
-    times on the run's clock (default the contour's)."""
+    """``goals`` raised to the goal metrics of some samples (``Evaluation.goal_metrics``),
+    step by step in numpy: the reference of :func:`goal_maxima_fused`.
+
+    Parameters
+    ----------
+    tr : Trace or anything with its attributes
+        The samples (a whole run, or a streamed run's chunk).
+    t_end : float
+        End of the scored run, s: later samples do not count.
+    contour : Contour
+        Its segments' overshoot sides and which segments count (rapids do not).
+    f4_window : {"x", "path"}
+        What the f4 windows measure: the nearest point's x or the path position, in.
+    f4_windows : array_like of (float, float)
+        The index's f4 (flat-spot) windows, in.
+    goals : dict
+        The maxima so far, by ``GOAL_NAMES`` (:func:`zero_goals` at a run's start).
+    times : ndarray, optional
+        The segment times on the run's clock, s (default the contour's).
+
+    Returns
+    -------
+    dict
+        ``overshoot``, ``undershoot`` (in), ``velocity_error`` (in/s) and ``flat`` (in):
+        each the larger of ``goals``' and the samples'.
+    """
     keep = tr.t <= t_end
     times = contour.times if times is None else times
     seg = np.clip(
@@ -66,7 +97,7 @@ def goal_maxima(tr, t_end, contour, f4_window, f4_windows, goals, times=None) ->
     speed_error = np.hypot(tr.vx[keep] - tr.vxd[keep], tr.vy[keep] - tr.vyd[keep])
     counted = contour.counted[seg] > 0
     q = (tr.xd if f4_window == "x" else tr.path_position)[keep]
-    in_window = in_windows(q, np.asarray(f4_windows, dtype=np.float64).reshape(-1, 2))
+    in_window = _in_windows(q, np.asarray(f4_windows, dtype=np.float64).reshape(-1, 2))
     flat = np.abs(tr.path_error[keep])[in_window & counted]
     found = {
         "overshoot": float(max(signed[counted].max(initial=0.0), 0.0)),
@@ -78,8 +109,8 @@ def goal_maxima(tr, t_end, contour, f4_window, f4_windows, goals, times=None) ->
 
 
 def goal_maxima_fused(tr, t_end, contour, f4_window, f4_windows, goals, times=None):
-    """``goal_maxima`` (its reference, step by step in numpy) in one compiled pass
-    (``scoring.goal_maxima``): the same arguments and, bit for bit, the same result."""
+    """:func:`goal_maxima` in one compiled pass (``scoring.one_pass.goal_maxima``): the
+    same arguments and, bit for bit, the same result."""
     found = np.array([goals[k] for k in GOAL_NAMES], dtype=np.float64)
     scoring.goal_maxima(
         *inputs(

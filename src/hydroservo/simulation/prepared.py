@@ -211,8 +211,19 @@ class PreparedRun:
         the nearest points, desired velocities, segments and path positions
         (``scoring.locate``; ``fused=False``: step by step, the reference): on a contour
         with rapids the search stays on the pass the command is on, and a sample while the
-        command is on a rapid reads 0. ``hint`` and ``last`` (segment, e_p in) continue an
-        earlier search (0, 0.0 at a run's start).
+        command is on a rapid reads 0.
+
+        Parameters
+        ----------
+        t, x, y : ndarray
+            The samples: time (s) and tool position (in).
+        hint, last : int, float
+            Where an earlier search ended (segment, e_p in): 0, 0.0 at a run's start.
+        err, xd, yd, vxd, vyd, seg, sd : ndarray
+            Filled, one value per sample: e_p (in), the nearest point (in), the desired
+            velocity there (in/s), its segment and its path position (in).
+        fused : bool
+            The compiled search (default), or step by step in Python (the reference).
 
         Returns
         -------
@@ -252,9 +263,24 @@ class PreparedRun:
         return hint, last
 
     def integrate(self, t, err, q, vx, vy, vxd, vyd, n, t_end, terms, accumulate=False) -> None:
-        """The index's four terms over the first ``n`` samples up to ``t_end`` (s), into
-        ``terms`` (added to them with ``accumulate``), with this contour's segments,
-        overshoot sides, f4 windows and weights (``index.integrate_index``)."""
+        """The index's four terms over the first ``n`` samples up to ``t_end``, with this
+        contour's segments, overshoot sides, f4 windows and weights
+        (``scoring.index.integrate_index``).
+
+        Parameters
+        ----------
+        t, err, q, vx, vy, vxd, vyd : ndarray
+            Time (s), e_p (in), what the f4 windows measure (in), tool and desired
+            velocities (in/s), one value per sample.
+        n : int
+            Samples to integrate.
+        t_end : float
+            End of the integral, s (t_f, or the last sample of an incomplete run).
+        terms : ndarray of 4
+            Filled with the integrals of f1..f4 (added to with ``accumulate``).
+        accumulate : bool
+            Add to ``terms`` (a streamed run's chunks) instead of overwriting them.
+        """
         integrate_index(
             t,
             err,
@@ -411,6 +437,8 @@ class PreparedRun:
 
 
 def limits_of(machine: Machine):
+    """The machine's motion limits (``MotionLimits.from_machine``), or None without any:
+    a machine with them is commanded by the trajectory planner."""
     from hydroservo.motion.planner import MotionLimits
 
     return MotionLimits.from_machine(machine)

@@ -121,6 +121,20 @@ class StreamedRun:
     index integral and the goal maxima run on, and every peak window keeps its best
     sample so far with its two neighbours (all a window's peak refinement uses). A
     chunk's last sample waits for the next chunk, which has its right neighbour.
+
+    Parameters
+    ----------
+    sim : PreparedRun
+        The set-up (a :class:`~hydroservo.simulation.run.Simulation` whose run is longer
+        than its ``chunk_steps``).
+    design : Design
+    command : CommandTable or None
+        A command followed instead of the contour's own (None: the contour's, built
+        chunk by chunk).
+    states : bool
+        Keep the servo states in the trace (with a kept trace).
+    fused : bool
+        Score in the compiled steps (default), or step by step in Python (the reference).
     """
 
     def __init__(
@@ -241,6 +255,9 @@ class StreamedRun:
 
     # -- the run ----------------------------------------------------------------------------
     def evaluation(self) -> Evaluation:
+        """Simulate the run chunk by chunk, score it, and return its Evaluation (its
+        ``summary`` holds the peaks, max |e_p|, goal metrics and end time gathered on the
+        way; its trace holds the samples only if the set-up keeps them)."""
         sim, design, command = self.sim, self.design, self.command
         params = sim.parameters(design)
         if command is None:

@@ -98,7 +98,7 @@ class RobustSimulation:
     """Evaluate designs on a fixed set of machines and score a statistic of the index.
 
     Satisfies :class:`hydroservo.studies.optimize.SimulationLike`, so ``optimize(simulation=...)``
-    takes it in place of a :class:`~hydroservo.simulation.evaluate.Simulation`.
+    takes it in place of a :class:`~hydroservo.simulation.run.Simulation`.
 
     Parameters
     ----------

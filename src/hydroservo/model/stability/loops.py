@@ -59,9 +59,17 @@ def loop_polynomials(axis: AxisMachine, design: Design, spring: bool = False):
     across the path, ``Lp*(1 + Kc + Ki/s)`` (an axis that carries the whole normal: the
     worst case); feedforward, backlash and quadrant compensation leave the loops alone.
 
+    Parameters
+    ----------
+    axis : AxisMachine
+    design : Design
+    spring : bool
+        Keep the shaft spring (twist as a state) instead of a rigid shaft.
+
     Returns
     -------
     (num_v, den_v), (num_p, den_p) : tuples of ndarray
+        Polynomials in s, highest power first.
     """
     m, d = axis, design
     pm = np.polymul

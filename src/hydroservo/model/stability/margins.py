@@ -97,7 +97,15 @@ class LoopMargins:
 
 @dataclass(frozen=True)
 class AxisMargins:
-    """Margins of the velocity loop and the position loop of one axis."""
+    """Margins of the velocity loop and the position loop of one axis.
+
+    Attributes
+    ----------
+    velocity : LoopMargins
+        The velocity loop, cut at the tachometer.
+    position : LoopMargins
+        The position loop, cut at the position feedback (velocity loop closed).
+    """
 
     velocity: LoopMargins
     position: LoopMargins
@@ -237,6 +245,17 @@ def _most_extreme(axis: AxisMachine, design: Design) -> str:
 
 def axis_margins(axis: AxisMachine, design: Design, spring: bool = False) -> AxisMargins:
     """Margins, crossovers and closed-loop poles of both loops of one axis.
+
+    Parameters
+    ----------
+    axis : AxisMachine
+    design : Design
+    spring : bool
+        Keep the shaft spring (twist as a state) instead of a rigid shaft.
+
+    Returns
+    -------
+    AxisMargins
 
     Raises
     ------

@@ -16,7 +16,7 @@ Three checks, each reported in the result (``identify.json``: ``residual_checks`
   model that explains the data predicts its held-out part about as well as it fits the
   rest (an F test on the two chi-squares per sample, at ``CROSS_VALIDATION_LEVEL``).
 - **Stability** (:func:`stability_check`): the identified machine's velocity and
-  position loops with each experiment's design (:func:`hydroservo.model.stability.margins`,
+  position loops with each experiment's design (:func:`hydroservo.margins`,
   rigid and shaft-spring), since a machine that ran the experiments following its
   command had stable loops: an identified machine whose loop is unstable is not it.
 """

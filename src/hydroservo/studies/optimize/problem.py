@@ -35,7 +35,7 @@ __all__ = ["Trial", "Problem", "SimulationLike", "index_objective"]
 class SimulationLike(Protocol):
     """What the optimizers need of a simulation set-up.
 
-    :class:`hydroservo.simulation.evaluate.Simulation` (one machine) and
+    :class:`hydroservo.simulation.run.Simulation` (one machine) and
     :class:`hydroservo.studies.robust.RobustSimulation` (a statistic over sampled machines)
     satisfy it.
 
