@@ -66,9 +66,6 @@ def path_history_steps(dt: float) -> int:
 # after the command is this far through the last segment (a closed contour ends where it
 # starts; a single full circle would otherwise seem done half-way).
 FINISH_CHECK_FRACTION = 0.75
-# A rapid's settle is checked for a limit cycle up to this many steps before it ends: a
-# sample nearer the end has the next segment's start in its command-velocity difference.
-SETTLE_EDGE_STEPS = 2
 
 
 class PreparedRun:

@@ -21,10 +21,15 @@ from hydroservo.motion.command import CommandTable
 from hydroservo.scoring import one_pass as scoring
 from hydroservo.scoring import oscillation as osc
 from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.limit_cycle import (
+    SETTLE_EDGE_STEPS,
+    lead_out_end,
+    lead_out_oscillation,
+    settle_oscillation,
+)
 from hydroservo.simulation.prepared import (
     CHUNK_STEPS,
     MAX_DEVIATION,
-    SETTLE_EDGE_STEPS,
     PreparedRun,
     limits_of,
 )
@@ -68,6 +73,13 @@ class Simulation(PreparedRun):
     InputError
         If an input is invalid, or the run would exceed ``max_time`` or the memory: the
         message gives the simulated time, steps and memory it would need.
+
+    Examples
+    --------
+    >>> import hydroservo as hs
+    >>> sim = hs.Simulation()  # the paper's machine, contour and index
+    >>> [round(sim.run(name).index, 2) for name in ("A", "B")]
+    [1.37, 0.07]
     """
 
     def with_machine(self, machine: Machine) -> Simulation:
@@ -256,41 +268,21 @@ class Simulation(PreparedRun):
                 u = osc.velocity_errors(t, vx, vy, xc, yc)[k]
                 amplitude = float(np.abs(u[late]).max(initial=0.0))
                 if amplitude >= a:
-                    return osc.Oscillation(
-                        axis,
-                        amplitude,
-                        2.0 * half,
-                        f"at the end of the {seg.dwell:g} s settle after "
-                        f"the rapid that ends at t = {stop:.4g} s",
-                    )
+                    return settle_oscillation(axis, amplitude, half, seg.dwell, stop)
         for axis, v, c in signals:
             half = osc.swinging(t, v, c, a, t_end)
             if half is None:
                 continue
-            t_to = t_end + max(osc.MIN_EXTENSION, osc.EXTENSION_HALF_PERIODS * half)
+            t_to = lead_out_end(t_end, half)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", Notice)  # said once already
                 longer = Simulation(self.machine, self.contour, self.index, self.dt, t_to)
             te, _, _, vxe, vye, xce, yce, status, _ = longer._trajectory(
                 design, command, t_to, stop_at_finish=False
             )
-            if status == kernel.DIVERGED:
-                return osc.Oscillation(
-                    axis,
-                    math.nan,
-                    math.nan,
-                    f"{MAX_DEVIATION:g} in off the command "
-                    f"{te[-1] - t_end:.3g} s after the end of the run",
-                )
-            ue = dict(zip(osc.AXES, osc.velocity_errors(te, vxe, vye, xce, yce)))[axis]
-            found = osc.sustained_after(te, ue, a, 0.5 * (t_end + t_to), t_to)
+            found = lead_out_oscillation(axis, a, t_end, t_to, status, te, vxe, vye, xce, yce)
             if found is not None:
-                return osc.Oscillation(
-                    axis,
-                    *found,
-                    f"{t_to - t_end:.3g} s after the end "
-                    f"of the run, with nothing left to excite it",
-                )
+                return found
         return None
 
     def follow(

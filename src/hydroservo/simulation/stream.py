@@ -25,12 +25,13 @@ from hydroservo.simulation.evaluation import (
     goal_maxima_fused,
     zero_goals,
 )
-from hydroservo.simulation.prepared import (
-    MAX_DEVIATION,
+from hydroservo.simulation.limit_cycle import (
     SETTLE_EDGE_STEPS,
-    PreparedRun,
-    path_history_steps,
+    lead_out_end,
+    lead_out_oscillation,
+    settle_oscillation,
 )
+from hydroservo.simulation.prepared import MAX_DEVIATION, PreparedRun, path_history_steps
 from hydroservo.simulation.trace import Trace
 
 __all__ = ["StreamedRun"]
@@ -464,18 +465,12 @@ class StreamedRun:
                 if h is None:
                     continue
                 if amp[k] >= a:
-                    return osc.Oscillation(
-                        axis,
-                        float(amp[k]),
-                        2.0 * h,
-                        f"at the end of the {dwell:g} s settle after "
-                        f"the rapid that ends at t = {stop:.4g} s",
-                    )
+                    return settle_oscillation(axis, float(amp[k]), h, dwell, stop)
         for axis in osc.AXES:
             half = self.rev[axis].swinging(t_end)
             if half is None:
                 continue
-            t_to = t_end + max(osc.MIN_EXTENSION, osc.EXTENSION_HALF_PERIODS * half)
+            t_to = lead_out_end(t_end, half)
             pieces: list[_Samples] = []
             finish = self.sim._slide_finish().copy()
             finish[4] = math.inf
@@ -494,23 +489,9 @@ class StreamedRun:
             ext = _Samples(
                 {k: np.concatenate([getattr(p, k) for p in pieces]) for k in _KERNEL_ROWS}
             )
-            if status == kernel.DIVERGED:
-                return osc.Oscillation(
-                    axis,
-                    math.nan,
-                    math.nan,
-                    f"{MAX_DEVIATION:g} in off the command "
-                    f"{ext.t[-1] - t_end:.3g} s after the end of the run",
-                )
-            ue = dict(zip(osc.AXES, osc.velocity_errors(ext.t, ext.vx, ext.vy, ext.xc, ext.yc)))[
-                axis
-            ]
-            found = osc.sustained_after(ext.t, ue, a, 0.5 * (t_end + t_to), t_to)
+            found = lead_out_oscillation(
+                axis, a, t_end, t_to, status, ext.t, ext.vx, ext.vy, ext.xc, ext.yc
+            )
             if found is not None:
-                return osc.Oscillation(
-                    axis,
-                    *found,
-                    f"{t_to - t_end:.3g} s after the end "
-                    f"of the run, with nothing left to excite it",
-                )
+                return found
         return None
