@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
-from hydroservo.model.stability import StabilityRequirement, loops, margins
+from hydroservo.model.stability.loops import loops
+from hydroservo.model.stability.margins import StabilityRequirement
+from hydroservo.simulation.margins import margins
 
 MACHINE = hs.load_machine()
 
@@ -103,7 +105,7 @@ def test_margins_take_names_and_paths_like_evaluate(tmp_path):
 def test_margins_result_round_trips_per_axis_and_loop():
     import json
 
-    from hydroservo.model.stability import MarginsResult
+    from hydroservo.model.stability.result import MarginsResult
 
     paper = hs.load_machine("paper")
     machine = paper.model_copy(update={"y": paper.y.replace(JL=0.06, Trf=4 * paper.x.Trf)})
@@ -282,6 +284,29 @@ def test_following_error_is_at_the_contour_feed(cli, tmp_path):
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and bad.stdout == ""
 
 
+def test_the_feed_is_the_callers_and_read_when_first_asked_for(tmp_path):
+    """The model loads no contour: margins_at_feed takes the feed (a value, or a function
+    called once, when a following error is first asked for); hydroservo.margins passes
+    its contour's, so a contour is read only then."""
+    from hydroservo.errors import InputError
+    from hydroservo.model.stability.result import margins_at_feed
+
+    fixed = margins_at_feed("A", feed=0.2)
+    assert fixed.feed_in_per_s == 0.2
+    asked = []
+    lazy = margins_at_feed("A", feed=lambda: asked.append("feed") or 0.4)
+    assert asked == []
+    assert lazy.following_error_in("x") == pytest.approx(2 * fixed.following_error_in("x"))
+    lazy.to_dict()
+    assert asked == ["feed"]
+    unread = margins("A", contour=tmp_path / "none.toml")
+    assert unread.meets_requirement  # the margins need no contour
+    with pytest.raises(InputError, match=r"none\.toml"):
+        unread.following_error_in("x")
+    with pytest.raises(ValueError, match="no feed"):
+        margins_at_feed("A").following_error_in("x")
+
+
 def test_margins_table_in_hz(cli):
     rad = cli("margins", "--design", "A")
     in_hz = cli("margins", "--design", "A", "--hz")
@@ -298,7 +323,7 @@ def test_margins_table_in_hz(cli):
 def test_closed_loop_figures_round_trip_through_json():
     import json
 
-    from hydroservo.model.stability import MarginsResult
+    from hydroservo.model.stability.result import MarginsResult
 
     result = margins("B", compare=True)
     again = MarginsResult.from_dict(json.loads(json.dumps(result.to_dict())))
@@ -309,7 +334,7 @@ def test_closed_loop_figures_round_trip_through_json():
 
 
 def test_bode_plot_marks_margins_and_overlays_designs():
-    from hydroservo.model.stability import bode_plot
+    from hydroservo.model.stability.bode import bode_plot
 
     drawn = bode_plot("A", MACHINE, spring=False, hz=True, closed_loop=True)
     position = margins("A")[0].position
@@ -337,7 +362,7 @@ def test_acceptance_margins_json_of_design_a(cli):
     x, and reads back as one axis)."""
     import json
 
-    from hydroservo.model.stability import MarginsResult
+    from hydroservo.model.stability.result import MarginsResult
 
     run = cli("margins", "--design", "A", "--json")
     assert run.returncode == 0, run.stderr

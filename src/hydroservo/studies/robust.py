@@ -18,7 +18,7 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.model.machine import Machine
 from hydroservo.simulation.batch import BatchRunner
-from hydroservo.simulation.evaluate import Simulation
+from hydroservo.simulation.run import Simulation
 
 __all__ = ["RobustResult", "RobustSimulation", "parse_statistic", "robust_statistic"]
 
@@ -98,7 +98,7 @@ class RobustSimulation:
     """Evaluate designs on a fixed set of machines and score a statistic of the index.
 
     Satisfies :class:`hydroservo.studies.optimize.SimulationLike`, so ``optimize(simulation=...)``
-    takes it in place of a :class:`~hydroservo.simulation.evaluate.Simulation`.
+    takes it in place of a :class:`~hydroservo.simulation.run.Simulation`.
 
     Parameters
     ----------

@@ -22,9 +22,10 @@ import numpy as np
 
 from hydroservo.io.files import json_ready
 from hydroservo.io.runfolder import JsonLines
-from hydroservo.model.stability import StabilityRequirement, margins
+from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.progress import ProgressCallback, Reporter
-from hydroservo.simulation.evaluate import Evaluation
+from hydroservo.simulation.evaluation import Evaluation
+from hydroservo.simulation.margins import margins
 from hydroservo.studies.optimize.space import ParameterSpace
 
 __all__ = ["Trial", "Problem", "SimulationLike", "index_objective"]
@@ -34,7 +35,7 @@ __all__ = ["Trial", "Problem", "SimulationLike", "index_objective"]
 class SimulationLike(Protocol):
     """What the optimizers need of a simulation set-up.
 
-    :class:`hydroservo.simulation.evaluate.Simulation` (one machine) and
+    :class:`hydroservo.simulation.run.Simulation` (one machine) and
     :class:`hydroservo.studies.robust.RobustSimulation` (a statistic over sampled machines)
     satisfy it.
 
