@@ -13,11 +13,11 @@ import math
 import control
 import numpy as np
 import pytest
-from test_stability import spring_loops_by_block_algebra
 
 import hydroservo as hs
 from hydroservo.model.stability.loops import loops
 from hydroservo.studies.response import fourier_fit, ramp_response, sine_sweep, step_response
+from loop_algebra import spring_loops_by_block_algebra
 
 FEW_HZ = (2.0, 8.0, 20.0)  # below, near and above design A's 7.8 Hz bandwidth
 
