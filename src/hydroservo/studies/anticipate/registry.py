@@ -1,16 +1,25 @@
-"""The anticipation methods by name: each method module registers itself here."""
+"""The anticipation methods by name: each method module registers itself here.
+
+The registry only holds names: it checks that a method has the attributes of
+:class:`~hydroservo.studies.anticipate.base.AnticipationMethod` but does not import that
+contract, so ``base`` may read the registry (``settings_from`` names the method an option
+belongs to) without an import circle.
+"""
 
 from __future__ import annotations
 
+from typing import Any, TypeVar
+
 from hydroservo.errors import InputError
-from hydroservo.studies.anticipate.base import AnticipationMethod
 
 __all__ = ["register", "get", "methods", "unregister"]
 
-_METHODS: dict[str, AnticipationMethod] = {}
+_Method = TypeVar("_Method")
+
+_METHODS: dict[str, Any] = {}
 
 
-def register(method: AnticipationMethod) -> AnticipationMethod:
+def register(method: _Method) -> _Method:
     """Add a method (an object with ``name``, ``settings_type`` and ``compute``).
 
     Raises
@@ -33,12 +42,12 @@ def unregister(name: str) -> None:
     _METHODS.pop(name, None)
 
 
-def methods() -> dict[str, AnticipationMethod]:
+def methods() -> dict[str, Any]:
     """The registered methods by name, in registration order."""
     return dict(_METHODS)
 
 
-def get(name: str) -> AnticipationMethod:
+def get(name: str) -> Any:
     """The method of that name; an unknown name raises ``InputError`` listing the known."""
     try:
         return _METHODS[name]
