@@ -14,10 +14,12 @@ from hydroservo.cli.common import (
     ContourOption,
     DesignOption,
     IndexOption,
+    JsonResultOption,
     MachineOption,
     MaxTimeOption,
     ProgressBar,
     SetOption,
+    TimeStepDefaultOption,
     ToolRadiusOption,
     ToolTableOption,
     _fmt,
@@ -96,25 +98,15 @@ def anticipate(
     tool_radius: float | None = ToolRadiusOption,
     tool_table: Path | None = ToolTableOption,
     index: str = IndexOption,
-    dt: float | None = typer.Option(
-        None, "--dt", help="Time step, s, up to 0.1 (default: the converged default)."
-    ),
-    as_json: bool = typer.Option(
-        False, "--json", metavar=FLAG, help="Print result.json to standard output."
-    ),
+    dt: float | None = TimeStepDefaultOption,
+    as_json: bool = JsonResultOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Pre-compensate the command (anticipation) so the tool follows the contour closer."""
     max_time_option(max_time)
-    from hydroservo.errors import InputError
     from hydroservo.io.runfolder import claimed
     from hydroservo.studies.anticipate import anticipate as run_anticipate
-    from hydroservo.studies.anticipate import registry
-    from hydroservo.studies.anticipate.base import settings_from
-    from hydroservo.studies.anticipate.robustness import MIN_CUT_PERCENT
 
-    options.choice(method, "--method", tuple(registry.methods()), "method")
-    given = given_options(ctx)
     flags = {
         "iterations": iterations,
         "joint": joint,
@@ -124,20 +116,7 @@ def anticipate(
         "robust_weight": robust_weight,
         "seed": seed,
     }
-    method_options = {k: v for k, v in flags.items() if k in given}
-    try:  # the method's settings, named by their flags
-        settings_from(registry.get(method), **method_options)
-    except InputError as exc:
-        key, _, rest = str(exc).partition(":")
-        flag = "--" + key.replace("_", "-")
-        raise InputError(f"{flag}:{rest}" if key in method_options else str(exc)) from None
-    for key in ("uncertainty", "sampling", "robust_weight", "seed"):  # of sampled machines
-        options.applies(
-            "--" + key.replace("_", "-"),
-            key in method_options,
-            method_options.get("robust_machines", 0) > 0,
-            "with --robust-machines N > 0 (the machines sampled from --uncertainty)",
-        )
+    method_options = _method_options(method, flags, given_options(ctx))
     step = time_step_option(dt)
     options.output_folder(out, "--out")
     chosen = design_from_options(design, set_)
@@ -163,6 +142,39 @@ def anticipate(
     if as_json:
         print_json(json_ready(result.to_dict(command=False)))
         return
+    _print_result(result, method, written)
+
+
+def _method_options(method: str, flags: dict, given: set[str]) -> dict:
+    """The method's own options given on the command line, checked: an option of another
+    method, or one of the sampled machines without --robust-machines, is refused by its
+    flag."""
+    from hydroservo.errors import InputError
+    from hydroservo.studies.anticipate import registry
+    from hydroservo.studies.anticipate.base import settings_from
+
+    options.choice(method, "--method", tuple(registry.methods()), "method")
+    method_options = {k: v for k, v in flags.items() if k in given}
+    try:  # the method's settings, named by their flags
+        settings_from(registry.get(method), **method_options)
+    except InputError as exc:
+        key, _, rest = str(exc).partition(":")
+        flag = "--" + key.replace("_", "-")
+        raise InputError(f"{flag}:{rest}" if key in method_options else str(exc)) from None
+    for key in ("uncertainty", "sampling", "robust_weight", "seed"):  # of sampled machines
+        options.applies(
+            "--" + key.replace("_", "-"),
+            key in method_options,
+            method_options.get("robust_machines", 0) > 0,
+            "with --robust-machines N > 0 (the machines sampled from --uncertainty)",
+        )
+    return method_options
+
+
+def _print_result(result, method: str, written) -> None:
+    """The table without/with anticipation, the cut, robustness and the files written."""
+    from hydroservo.studies.anticipate.robustness import MIN_CUT_PERCENT
+
     w, a = result.without, result.with_
     table = Table(title=f"Anticipation: {method}")
     for col in ("", "without", "with"):

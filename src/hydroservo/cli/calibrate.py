@@ -11,10 +11,12 @@ from hydroservo.cli.common import (
     FLAG,
     ContourOption,
     IndexOption,
+    JsonOption,
     MachineOption,
     MaxTimeOption,
     ProgressBar,
     SetOption,
+    TimeStepOption,
     ToolRadiusOption,
     ToolTableOption,
     _stability_option,
@@ -61,16 +63,14 @@ def calibrate(
     tool_radius: float | None = ToolRadiusOption,
     tool_table: Path | None = ToolTableOption,
     index: str = IndexOption,
-    dt: float | None = typer.Option(
-        None, help="Time step, s, up to 0.1 (default: the converged one)."
-    ),
+    dt: float | None = TimeStepOption,
     out: Path | None = typer.Option(
         None, help="Run folder: run.json, the histories, calibrated.toml, result.json."
     ),
     resume: bool = typer.Option(
         False, "--resume", metavar=FLAG, help="Continue the stopped fit in --out (same settings)."
     ),
-    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the result as JSON."),
+    as_json: bool = JsonOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Fit the five parameters so the six error peaks match a peak table (Table 1)."""

@@ -9,8 +9,8 @@ import typer
 from rich.table import Table
 
 from hydroservo.cli.common import (
-    FLAG,
     DesignOption,
+    JsonOption,
     MachineOption,
     MaxTimeOption,
     SetOption,
@@ -185,7 +185,7 @@ def circle(
     out: Path | None = typer.Option(
         None, "--out", help="Write circle.json and circle.png into this folder."
     ),
-    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the result as JSON."),
+    as_json: bool = JsonOption,
     plot: Path | None = typer.Option(None, help="Draw the polar plot into this PNG."),
     scale: float | None = typer.Option(
         None,

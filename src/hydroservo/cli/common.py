@@ -111,6 +111,22 @@ MaxTimeOption = typer.Option(
 )
 
 
+TimeStepOption = typer.Option(None, help="Time step, s, up to 0.1 (default: the converged one).")
+
+# --dt as anticipate and sensitivity word its help
+TimeStepDefaultOption = typer.Option(
+    None, "--dt", help="Time step, s, up to 0.1 (default: the converged default)."
+)
+
+JsonOption = typer.Option(False, "--json", metavar=FLAG, help="Print the result as JSON.")
+
+JsonResultOption = typer.Option(
+    False, "--json", metavar=FLAG, help="Print result.json to standard output."
+)
+
+MaxEvalsOption = typer.Option(2000, help="Simulation budget, 7 to 1000000 (may change on resume).")
+
+
 def max_time_option(max_time: float | None) -> None:
     """``--max-time``: the limit on simulated time for every simulation of this command."""
     from typer._click.globals import get_current_context

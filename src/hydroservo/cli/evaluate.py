@@ -13,6 +13,7 @@ from hydroservo.cli.common import (
     ContourOption,
     DesignOption,
     IndexOption,
+    JsonOption,
     MachineOption,
     MaxTimeOption,
     SetOption,
@@ -70,7 +71,7 @@ def evaluate(
     dt: float | None = typer.Option(
         None, help="Time step, s, up to 0.1 (default: converged default)."
     ),
-    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the result as JSON."),
+    as_json: bool = JsonOption,
     trace: Path | None = typer.Option(None, help="Write t, x, y, xc, yc, e_p as CSV here."),
     trace_states: bool = typer.Option(
         False,

@@ -12,10 +12,13 @@ from hydroservo.cli.common import (
     ContourOption,
     DesignOption,
     IndexOption,
+    JsonResultOption,
     MachineOption,
+    MaxEvalsOption,
     MaxTimeOption,
     ProgressBar,
     SetOption,
+    TimeStepOption,
     ToolRadiusOption,
     ToolTableOption,
     _stability_option,
@@ -53,9 +56,7 @@ def optimize(
         "(options not given take the stored values; given ones "
         "must match).",
     ),
-    max_evals: int = typer.Option(
-        2000, help="Simulation budget, 7 to 1000000 (may change on resume)."
-    ),
+    max_evals: int = MaxEvalsOption,
     seed: int = typer.Option(
         0,
         help="Seed of a stochastic method (cma-es), 0 to 4294967294; recorded but "
@@ -84,9 +85,7 @@ def optimize(
     tool_radius: float | None = ToolRadiusOption,
     tool_table: Path | None = ToolTableOption,
     index: str = IndexOption,
-    dt: float | None = typer.Option(
-        None, help="Time step, s, up to 0.1 (default: the converged one)."
-    ),
+    dt: float | None = TimeStepOption,
     uncertainty: Path | None = typer.Option(
         None,
         help="Robust design: optimize a statistic of the index over machines sampled "
@@ -103,19 +102,13 @@ def optimize(
     scheduler: str | None = typer.Option(
         None, help="Robust design: 'local' or tcp://host:port (Dask)."
     ),
-    as_json: bool = typer.Option(
-        False, "--json", metavar=FLAG, help="Print result.json to standard output."
-    ),
+    as_json: bool = JsonResultOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Tune K1, T1, T2, K3, Lm (and with --options the compensations) to minimise the index
     under the stability constraint."""
     max_time_option(max_time)
-    from hydroservo.io.runfolder import RunFolder
-    from hydroservo.simulation.evaluate import Simulation
-    from hydroservo.studies.optimize import METHODS, MIN_EVALS
     from hydroservo.studies.optimize import optimize as run_optimize
-    from hydroservo.studies.optimize.space import ParameterSpace, parse_bounds, parse_options
 
     given = given_options(ctx)
     v = {
@@ -139,77 +132,12 @@ def optimize(
         raise InputError(
             "--out: give --out DIR, the run folder (with --resume: the run to continue)"
         )
-    if resume:
-        # Options not given take the stored values; given ones must match (the library's
-        # run folder checks the fingerprint).
-        stored = RunFolder.stored(out, "optimize", option="--out")
-        if stored is None:
-            raise InputError(f"--out {out}: no run to resume (no run.json)")
-        kept = stored["settings"]
-        v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
-        if "compensations" not in given:  # the stored run's tuned compensations
-            from hydroservo.model.design import COMPENSATION_OPTIONS
-
-            names = {e[0] for e in kept.get("extra") or []}
-            v["options"] = ",".join(o for o, ks in COMPENSATION_OPTIONS.items() if names & set(ks))
-        if "design" in given:  # --set alone changes the stored design
-            start = design_from_options(design, set_)
-        else:
-            start = Design.from_mapping(
-                {**kept.get("design", {}), **parse_settings(set_)}, source=f"{out / 'run.json'}"
-            )
-        bounds = (
-            parse_bounds(bound)
-            if "bound" in given
-            else {k: tuple(b) for k, b in (kept.get("bound") or {}).items()}
-        )
-    else:
-        start = design_from_options(design, set_)
-        bounds = parse_bounds(bound)
-    options.choice(v["method"], "--method", METHODS, "method")
-    options.count(v["max_evals"], "--max-evals", MIN_EVALS, options.MAX_EVALS)
-    options.seed(v["seed"], "--seed")
-    if not (options.positive(v["bound_factor"], "--bound-factor", options.MAX_BOUND_FACTOR) > 1):
-        raise InputError(f"--bound-factor: must be a number > 1, got {v['bound_factor']!r}")
-    stability = _stability_option(v["no_stability"], v["gm_min"], v["pm_min"])
-    tuned = parse_options(v["options"])
-    step = time_step_option(v["dt"])
-    options.workers(workers, "--workers")
-    options.scheduler(scheduler, "--scheduler")
-    options.workers_or_scheduler(workers, scheduler, ("--workers", "--scheduler"))
-    robust = v["uncertainty"] is not None
-    if robust:
-        from hydroservo.studies.robust import parse_statistic
-
-        options.count(v["robust_samples"], "--robust-samples", 1, options.MAX_ROBUST_SAMPLES)
-        parse_statistic(v["statistic"], "--statistic", v["robust_samples"])
-    else:
-        for name in ("robust_samples", "statistic", "workers", "scheduler"):
-            if name in given:
-                raise InputError(
-                    f"--{name.replace('_', '-')}: applies only to robust "
-                    "design (with --uncertainty)"
-                )
-    try:
-        ParameterSpace.around(start, bounds, v["bound_factor"])
-    except InputError as exc:
-        raise InputError(f"--bound: {exc}") from None
+    start, bounds = _start_and_bounds(v, given, out, resume, design, set_, bound)
+    stability, tuned, step = _checked_settings(v, given, start, bounds, workers, scheduler)
     options.output_folder(out, "--out")
     contour_used = contour_from_options(v["contour"], tool_radius, tool_table)
-    simulation = Simulation(v["machine"], contour_used, v["index"], step)
-    if robust:
-        from hydroservo.studies.robust import RobustSimulation
-
-        simulation = RobustSimulation.sampled(
-            simulation,
-            v["uncertainty"],
-            v["robust_samples"],
-            v["statistic"],
-            v["seed"],
-            workers,
-            scheduler,
-        )
-    options.scheduler_reachable(scheduler, "--scheduler")
+    simulation = _simulation(v, contour_used, step, workers, scheduler)
+    robust = v["uncertainty"] is not None
     with ExitStack() as stack:
         if robust:
             stack.enter_context(simulation)  # starts (and at the end stops) the pool
@@ -231,6 +159,119 @@ def optimize(
             resume=resume,
             progress=bar,
         )
+    _print_result(result, start, out, as_json)
+
+
+def _start_and_bounds(
+    v: dict,
+    given: set[str],
+    out: Path,
+    resume: bool,
+    design: str | None,
+    set_: list[str] | None,
+    bound: list[str] | None,
+) -> tuple[Design, dict]:
+    """The start design and the bounds: from the options, or on ``--resume`` from the
+    stored run for the options not given (``v`` is updated with the stored values)."""
+    from hydroservo.io.runfolder import RunFolder
+    from hydroservo.studies.optimize.space import parse_bounds
+
+    if not resume:
+        return design_from_options(design, set_), parse_bounds(bound)
+    # Options not given take the stored values; given ones must match (the library's
+    # run folder checks the fingerprint).
+    stored = RunFolder.stored(out, "optimize", option="--out")
+    if stored is None:
+        raise InputError(f"--out {out}: no run to resume (no run.json)")
+    kept = stored["settings"]
+    v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
+    if "compensations" not in given:  # the stored run's tuned compensations
+        from hydroservo.model.design import COMPENSATION_OPTIONS
+
+        names = {e[0] for e in kept.get("extra") or []}
+        v["options"] = ",".join(o for o, ks in COMPENSATION_OPTIONS.items() if names & set(ks))
+    if "design" in given:  # --set alone changes the stored design
+        start = design_from_options(design, set_)
+    else:
+        start = Design.from_mapping(
+            {**kept.get("design", {}), **parse_settings(set_)}, source=f"{out / 'run.json'}"
+        )
+    bounds = (
+        parse_bounds(bound)
+        if "bound" in given
+        else {k: tuple(b) for k, b in (kept.get("bound") or {}).items()}
+    )
+    return start, bounds
+
+
+def _checked_settings(
+    v: dict,
+    given: set[str],
+    start: Design,
+    bounds: dict,
+    workers: int | None,
+    scheduler: str | None,
+):
+    """Every setting checked (refused with the option's name): the stability requirement,
+    the tuned compensations and the time step."""
+    from hydroservo.studies.optimize import METHODS, MIN_EVALS
+    from hydroservo.studies.optimize.space import ParameterSpace, parse_options
+
+    options.choice(v["method"], "--method", METHODS, "method")
+    options.count(v["max_evals"], "--max-evals", MIN_EVALS, options.MAX_EVALS)
+    options.seed(v["seed"], "--seed")
+    if not (options.positive(v["bound_factor"], "--bound-factor", options.MAX_BOUND_FACTOR) > 1):
+        raise InputError(f"--bound-factor: must be a number > 1, got {v['bound_factor']!r}")
+    stability = _stability_option(v["no_stability"], v["gm_min"], v["pm_min"])
+    tuned = parse_options(v["options"])
+    step = time_step_option(v["dt"])
+    options.workers(workers, "--workers")
+    options.scheduler(scheduler, "--scheduler")
+    options.workers_or_scheduler(workers, scheduler, ("--workers", "--scheduler"))
+    if v["uncertainty"] is not None:
+        from hydroservo.studies.robust import parse_statistic
+
+        options.count(v["robust_samples"], "--robust-samples", 1, options.MAX_ROBUST_SAMPLES)
+        parse_statistic(v["statistic"], "--statistic", v["robust_samples"])
+    else:
+        for name in ("robust_samples", "statistic", "workers", "scheduler"):
+            if name in given:
+                raise InputError(
+                    f"--{name.replace('_', '-')}: applies only to robust "
+                    "design (with --uncertainty)"
+                )
+    try:
+        ParameterSpace.around(start, bounds, v["bound_factor"])
+    except InputError as exc:
+        raise InputError(f"--bound: {exc}") from None
+    return stability, tuned, step
+
+
+def _simulation(v: dict, contour, step: float, workers: int | None, scheduler: str | None):
+    """The simulation every evaluation runs: one machine, or (with --uncertainty) the
+    robust design's sampled machines."""
+    from hydroservo.simulation.evaluate import Simulation
+
+    simulation = Simulation(v["machine"], contour, v["index"], step)
+    if v["uncertainty"] is not None:
+        from hydroservo.studies.robust import RobustSimulation
+
+        simulation = RobustSimulation.sampled(
+            simulation,
+            v["uncertainty"],
+            v["robust_samples"],
+            v["statistic"],
+            v["seed"],
+            workers,
+            scheduler,
+        )
+    options.scheduler_reachable(scheduler, "--scheduler")
+    return simulation
+
+
+def _print_result(result, start: Design, out: Path, as_json: bool) -> None:
+    """result.json (``--json``) or the optimum and the files written; exit 1 when no
+    design met the requirements."""
     if as_json:
         print_json({**result.to_dict(), "start": start.as_dict()})
         return

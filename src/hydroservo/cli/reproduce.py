@@ -12,9 +12,11 @@ from hydroservo.cli.common import (
     ContourOption,
     IndexOption,
     MachineOption,
+    MaxEvalsOption,
     MaxTimeOption,
     ProgressBar,
     SetOption,
+    TimeStepOption,
     ToolRadiusOption,
     ToolTableOption,
     _ratio_words,
@@ -44,9 +46,7 @@ def reproduce(
     method: str = typer.Option(
         "hill-climb", help="Optimizer (default: the paper's hill climbing)."
     ),
-    max_evals: int = typer.Option(
-        2000, help="Simulation budget, 7 to 1000000 (may change on resume)."
-    ),
+    max_evals: int = MaxEvalsOption,
     seed: int = typer.Option(
         0,
         help="Seed of the stochastic parts (cma-es, the calibration), 0 to 4294967294; "
@@ -57,9 +57,7 @@ def reproduce(
     tool_radius: float | None = ToolRadiusOption,
     tool_table: Path | None = ToolTableOption,
     index: str = IndexOption,
-    dt: float | None = typer.Option(
-        None, help="Time step, s, up to 0.1 (default: the converged one)."
-    ),
+    dt: float | None = TimeStepOption,
     resume: bool = typer.Option(
         False,
         "--resume",

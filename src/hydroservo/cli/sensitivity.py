@@ -17,6 +17,7 @@ from hydroservo.cli.common import (
     MaxTimeOption,
     ProgressBar,
     SetOption,
+    TimeStepDefaultOption,
     ToolRadiusOption,
     ToolTableOption,
     _fmt,
@@ -42,9 +43,7 @@ def sensitivity(
     tool_radius: float | None = ToolRadiusOption,
     tool_table: Path | None = ToolTableOption,
     index: str = IndexOption,
-    dt: float | None = typer.Option(
-        None, "--dt", help="Time step, s, up to 0.1 (default: the converged default)."
-    ),
+    dt: float | None = TimeStepDefaultOption,
     out: Path | None = typer.Option(
         None, "--out", help="Folder for sensitivity.json and tornado.png."
     ),
