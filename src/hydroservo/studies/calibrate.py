@@ -446,7 +446,7 @@ def calibrate(
         search found nothing to report (the command line exits with status 1).
     """
     from hydroservo.io import options
-    from hydroservo.studies.optimize import METHODS, MIN_EVALS, StabilityRequirement, optimize
+    from hydroservo.studies.optimize import METHODS, MIN_EVALS, StabilityRequirement
 
     options.choice(method, "method", METHODS, "method")
     options.count(max_evals, "max_evals", MIN_EVALS, options.MAX_EVALS)
@@ -483,46 +483,20 @@ def calibrate(
         folder.create()
         history_path = folder.file("history.jsonl")
     try:
-        objective = peak_mismatch(table)
-        common = dict(
-            simulation=sim,
-            seed=seed,
-            objective=objective,
-            stability=stability,
-            bounds=bounds,
-            progress=progress,
-        )
-        result = optimize(
+        best, nfev, message = _search_and_polish(
+            table,
             start,
+            sim,
             method,
-            max_evals=max_evals,
-            history_path=history_path,
-            resume=resume,
-            stage="calibrate",
-            **common,
+            max_evals,
+            polish_evals,
+            seed,
+            stability,
+            bounds,
+            progress,
+            history_path,
+            resume,
         )
-        nfev, best, fun, message = result.nfev, result.design, result.fun, result.message
-        if polish_evals and method != "nelder-mead":
-            polish_path = None if history_path is None else Path(str(history_path) + ".polish")
-            polished = optimize(
-                best or start,
-                "nelder-mead",
-                max_evals=polish_evals,
-                history_path=polish_path,
-                resume=resume,
-                stage="polish",
-                **common,
-            )
-            nfev += polished.nfev
-            message += f"; polish: {polished.message}"
-            if polished.success and polished.fun < fun:
-                best, fun = polished.design, polished.fun
-        if best is None:
-            raise SearchFailed(
-                f"calibrate: none of the {nfev} evaluated designs met the "
-                f"stability requirement and the time-step check; nothing fitted "
-                f"(the start is not a fit)"
-            )
         ev = sim.run(best)
         calibration = CalibrationResult(
             best,
@@ -543,3 +517,65 @@ def calibrate(
         if folder is not None:
             folder.release()  # a run that did not finish: the folder stays marked
     return calibration
+
+
+def _search_and_polish(
+    table: PeakTable,
+    start: Design,
+    sim: Simulation,
+    method: str,
+    max_evals: int,
+    polish_evals: int,
+    seed: int | None,
+    stability,
+    bounds,
+    progress: ProgressCallback | None,
+    history_path: str | Path | None,
+    resume: bool,
+) -> tuple[Design, int, str]:
+    """The global search, then (unless it was Nelder-Mead) its polish: the best design,
+    the evaluations of both and why they stopped; ``SearchFailed`` when none met the
+    stability requirement and the time-step check."""
+    from hydroservo.studies.optimize import optimize
+
+    objective = peak_mismatch(table)
+    common = dict(
+        simulation=sim,
+        seed=seed,
+        objective=objective,
+        stability=stability,
+        bounds=bounds,
+        progress=progress,
+    )
+    result = optimize(
+        start,
+        method,
+        max_evals=max_evals,
+        history_path=history_path,
+        resume=resume,
+        stage="calibrate",
+        **common,
+    )
+    nfev, best, fun, message = result.nfev, result.design, result.fun, result.message
+    if polish_evals and method != "nelder-mead":
+        polish_path = None if history_path is None else Path(str(history_path) + ".polish")
+        polished = optimize(
+            best or start,
+            "nelder-mead",
+            max_evals=polish_evals,
+            history_path=polish_path,
+            resume=resume,
+            stage="polish",
+            **common,
+        )
+        nfev += polished.nfev
+        message += f"; polish: {polished.message}"
+        if polished.success and polished.fun < fun:
+            best, fun = polished.design, polished.fun
+    if best is None:
+        raise SearchFailed(
+            f"calibrate: none of the {nfev} evaluated designs met the "
+            f"stability requirement and the time-step check; nothing fitted "
+            f"(the start is not a fit)"
+        )
+    return best, nfev, message

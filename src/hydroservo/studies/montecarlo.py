@@ -436,15 +436,7 @@ def montecarlo(
         if folder is not None:
             folder.create()
             handle = JsonLines(folder.file(SAMPLES_FILE)).open(resume)
-            for row in handle.records:  # a line cut off when the run was killed is dropped
-                i = row.get("i")
-                if (
-                    isinstance(i, int)
-                    and 0 <= i < samples
-                    and row.get("machine") == values[i]
-                    and isinstance(row.get("result"), dict)
-                ):
-                    results[i] = row["result"]
+            _restore(handle.records, values, results)
         todo = [i for i in range(samples) if results[i] is None]
         report = Reporter(progress, total=samples, stage="samples", done=samples - len(todo))
         report(advance=0)  # checked: the run starts (or resumes) here
@@ -461,15 +453,7 @@ def montecarlo(
                 with BatchRunner(simulation, workers, scheduler) as run:
                     run([(design, machines[i]) for i in todo], arrived)
         except WorkersLost as exc:
-            finished = sum(r is not None for r in results)
-            kept = (
-                f"are kept in {folder.file(SAMPLES_FILE)}; run again with --resume to finish"
-                if folder is not None
-                else "were not kept (no --out)"
-            )
-            raise WorkersLost(
-                f"{exc}; {finished} of {samples} samples finished and {kept}", finished, samples
-            ) from None
+            raise _lost(exc, results, folder) from None
         finally:
             if handle is not None:
                 handle.close()
@@ -496,3 +480,32 @@ def montecarlo(
         if folder is not None:
             folder.release()  # a run that did not finish: the folder stays marked
     return result
+
+
+def _restore(records, values: list, results: list) -> None:
+    """Fill ``results`` with the stored samples (``records`` of samples.jsonl) drawn as
+    ``values`` are; a line cut off when the run was killed is dropped."""
+    samples = len(results)
+    for row in records:
+        i = row.get("i")
+        if (
+            isinstance(i, int)
+            and 0 <= i < samples
+            and row.get("machine") == values[i]
+            and isinstance(row.get("result"), dict)
+        ):
+            results[i] = row["result"]
+
+
+def _lost(exc: WorkersLost, results: list, folder: RunFolder | None) -> WorkersLost:
+    """The workers-lost error, saying how many samples finished and where they are kept."""
+    finished = sum(r is not None for r in results)
+    samples = len(results)
+    kept = (
+        f"are kept in {folder.file(SAMPLES_FILE)}; run again with --resume to finish"
+        if folder is not None
+        else "were not kept (no --out)"
+    )
+    return WorkersLost(
+        f"{exc}; {finished} of {samples} samples finished and {kept}", finished, samples
+    )

@@ -74,33 +74,7 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
     gain = BAND / (RINGS * step_um / UM_PER_IN)  # plot units per inch of deviation
     artists = []
     angle = np.linspace(0, 2 * math.pi, 721)
-    # rings: the nominal circle (bold), deviation rings either side
-    for k in range(-RINGS, RINGS + 1):
-        rho = NOMINAL + k * step_um / UM_PER_IN * gain
-        polar.plot(
-            rho * np.cos(angle),
-            rho * np.sin(angle),
-            color="0.25" if k == 0 else "0.85",
-            lw=1.2 if k == 0 else 0.6,
-            ls="-" if k == 0 else ":",
-            zorder=1,
-        )
-        if k:
-            polar.text(
-                rho * math.cos(math.radians(120)),
-                rho * math.sin(math.radians(120)),
-                f"{k * step_um:+g}",
-                fontsize=7,
-                color="0.45",
-                ha="center",
-                va="center",
-            )
-    for deg in (0, 90, 180, 270):
-        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-        polar.plot([0.35 * c, 1.55 * c], [0.35 * s, 1.55 * s], color="0.85", lw=0.6, zorder=1)
-    for deg, text in ((0, "+X"), (90, "+Y"), (180, "-X"), (270, "-Y")):
-        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-        polar.text(1.62 * c, 1.62 * s, text, ha="center", va="center", fontsize=9, color="0.3")
+    _draw_rings(polar, step_um, gain, angle)
     for test, colors, style, suffix in _tests(result):
         for run in test.runs:
             color = colors[run.direction]
@@ -186,6 +160,46 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
     polar.set_title(title, fontsize=10)
     if ax is None:
         fig.suptitle(f"Circular test (ISO 230-4): {result.source}", fontsize=11)
+    _style_deviation_view(line)
+    if ax is None:
+        _room_below(fig, polar)
+    return finish(fig, [polar, line], artists, path, own=ax is None)
+
+
+def _draw_rings(polar, step_um: float, gain: float, angle: np.ndarray) -> None:
+    """The polar view's scale: the nominal circle (bold), ``RINGS`` deviation rings either
+    side labelled in um, the axis lines and their +X, +Y, -X, -Y labels."""
+    for k in range(-RINGS, RINGS + 1):
+        rho = NOMINAL + k * step_um / UM_PER_IN * gain
+        polar.plot(
+            rho * np.cos(angle),
+            rho * np.sin(angle),
+            color="0.25" if k == 0 else "0.85",
+            lw=1.2 if k == 0 else 0.6,
+            ls="-" if k == 0 else ":",
+            zorder=1,
+        )
+        if k:
+            polar.text(
+                rho * math.cos(math.radians(120)),
+                rho * math.sin(math.radians(120)),
+                f"{k * step_um:+g}",
+                fontsize=7,
+                color="0.45",
+                ha="center",
+                va="center",
+            )
+    for deg in (0, 90, 180, 270):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        polar.plot([0.35 * c, 1.55 * c], [0.35 * s, 1.55 * s], color="0.85", lw=0.6, zorder=1)
+    for deg, text in ((0, "+X"), (90, "+Y"), (180, "-X"), (270, "-Y")):
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        polar.text(1.62 * c, 1.62 * s, text, ha="center", va="center", fontsize=9, color="0.3")
+
+
+def _style_deviation_view(line) -> None:
+    """The deviation-against-angle view's axes: quadrant lines, the zero line, degrees
+    along, um (left) and mils (right) up, its legend below and its title."""
     for deg in (90, 180, 270):
         line.axvline(deg, color="0.8", lw=0.6)
     line.axhline(0.0, color="0.25", lw=0.8)
@@ -198,9 +212,6 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
     line.grid(alpha=0.3)
     line.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)
     line.set_title("radial deviation against angle (about the nominal centre)", fontsize=10)
-    if ax is None:
-        _room_below(fig, polar)
-    return finish(fig, [polar, line], artists, path, own=ax is None)
 
 
 def _room_below(fig, polar, margin_in: float = 0.08) -> None:

@@ -164,14 +164,7 @@ def identify(
         if global_evaluations is None
         else global_evaluations
     )
-    found = fit(problem, evaluations, seed)
-    # the motors' places in the backlash were chosen on the starting machine: chosen
-    # again on the fitted one, and the values fitted again from there, until they stay
-    for _ in range(GAP_ROUNDS):
-        if problem.choose_start_gaps(found["theta"], refine=True) <= GAP_CHANGE:
-            break
-        again = fit(problem, 0, seed, theta0=found["theta"], from_start=False)
-        found = {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
+    found = _fit_with_gaps(problem, evaluations, seed)
     theta, cov = found["theta"], found["cov"]
     identified = problem.machine_at(theta)
     stability = stability_check(identified, [e.design for e in problem.experiments])
@@ -184,22 +177,8 @@ def identify(
     identified = identified.model_copy(
         update={"name": f"{start_machine.name}-identified", "description": description}
     )
-    estimates = tuple(
-        ParameterEstimate(
-            p.name,
-            float(math.exp(theta[i])),
-            p.start,
-            (float(math.exp(lo)), float(math.exp(hi))),
-            found["methods"][i],
-            p.low,
-            p.high,
-        )
-        for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"]))
-    )
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sd = np.sqrt(np.diag(cov))
-        correlation = cov / np.outer(sd, sd)
-    correlation[~np.isfinite(correlation)] = np.nan
+    estimates = _estimates(parameters, theta, found)
+    correlation = _correlation(cov)
     experiment_info, curves = _experiment_summaries(problem, theta)
     dt_check = _time_step_check(problem, identified, dt)
     notes = _warnings(estimates, correlation, parameters)
@@ -253,6 +232,45 @@ def identify(
         curves=tuple(curves),
     )
     return result
+
+
+def _fit_with_gaps(problem: Fit, evaluations: int, seed: int | None) -> dict:
+    """The fit (a global stage of ``evaluations``, then the local one); the motors' places
+    in the backlash were chosen on the starting machine: chosen again on the fitted one,
+    and the values fitted again from there, until they stay (``GAP_ROUNDS`` at most)."""
+    found = fit(problem, evaluations, seed)
+    for _ in range(GAP_ROUNDS):
+        if problem.choose_start_gaps(found["theta"], refine=True) <= GAP_CHANGE:
+            break
+        again = fit(problem, 0, seed, theta0=found["theta"], from_start=False)
+        found = {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
+    return found
+
+
+def _estimates(parameters, theta: np.ndarray, found: dict) -> tuple[ParameterEstimate, ...]:
+    """Each fitted parameter's value, start, 95 % interval, how the interval was found
+    and bounds (the fit works on logarithms)."""
+    return tuple(
+        ParameterEstimate(
+            p.name,
+            float(math.exp(theta[i])),
+            p.start,
+            (float(math.exp(lo)), float(math.exp(hi))),
+            found["methods"][i],
+            p.low,
+            p.high,
+        )
+        for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"]))
+    )
+
+
+def _correlation(cov: np.ndarray) -> np.ndarray:
+    """The estimates' correlation from their covariance (NaN where undefined)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sd = np.sqrt(np.diag(cov))
+        correlation = cov / np.outer(sd, sd)
+    correlation[~np.isfinite(correlation)] = np.nan
+    return correlation
 
 
 def _time_step_check(problem: Fit, machine: Machine, dt: float) -> dict:

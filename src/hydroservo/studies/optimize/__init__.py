@@ -270,38 +270,10 @@ def optimize(
         unreadable design, a run folder of another run or a resume with other settings.
     """
     optimizer = get(method)
-    if not isinstance(stability, (StabilityRequirement, type(None))):
-        raise InputError(
-            f"stability: expected a StabilityRequirement or None, got {type(stability).__name__}"
-        )
-    options.count(max_evals, "max_evals", MIN_EVALS, options.MAX_EVALS)
-    options.seed(seed, "seed")
-    settings = optimizer.settings_type() if settings is None else settings
-    if not isinstance(settings, optimizer.settings_type):
-        raise InputError(
-            f"settings: {method} takes {optimizer.settings_type.__name__}, "
-            f"got {type(settings).__name__}"
-        )
-    if space is not None and (start is not None or bounds is not None or compensations):
-        raise InputError(
-            "optimize: give a start design (and bounds) or a ParameterSpace, "
-            "not both (the space holds its start and bounds)"
-        )
-    if space is None:
-        if start is None:
-            raise InputError("optimize: give a start design or a ParameterSpace")
-        start = as_design(start)
-        tuned = compensation_extra(
-            parse_options(",".join(compensations)),
-            start,
-            simulation.machine
-            if simulation is not None
-            else (machine if hasattr(machine, "axes") else load_machine(machine)),
-        )
-        space = ParameterSpace.around(start, bounds, bound_factor, tuned)
-        given_bounds, factor = dict(bounds or {}), bound_factor
-    else:
-        given_bounds, factor = None, None
+    settings = _checked_settings(optimizer, method, stability, max_evals, seed, settings)
+    space, given_bounds, factor = _search_space(
+        start, space, bounds, bound_factor, compensations, simulation, machine
+    )
     stability = stability or StabilityRequirement(enabled=False)
     if simulation is None:
         simulation = Simulation(machine, contour, index, dt)
@@ -341,16 +313,7 @@ def optimize(
             command_builder,
             stage,
         )
-        began = time.perf_counter()
-        try:
-            message = optimizer.run(problem, seed, settings)
-        except Problem.Budget:
-            message = "evaluation budget used up"
-        finally:
-            problem.close()
-        result = _result(
-            problem, method, message, simulation, objective, time.perf_counter() - began, seed
-        )
+        result = _run(optimizer, problem, method, seed, settings, simulation, objective)
         if folder is not None:
             result.save(folder.path)
             folder.finish()
@@ -358,6 +321,85 @@ def optimize(
         if folder is not None:
             folder.release()  # a run that did not finish: the folder stays marked
     return result
+
+
+def _run(
+    optimizer: Optimizer,
+    problem: Problem,
+    method: str,
+    seed: int | None,
+    settings: Any,
+    simulation: SimulationLike,
+    objective,
+) -> OptimizationResult:
+    """The method run on ``problem`` until it stops or the budget is used up."""
+    began = time.perf_counter()
+    try:
+        message = optimizer.run(problem, seed, settings)
+    except Problem.Budget:
+        message = "evaluation budget used up"
+    finally:
+        problem.close()
+    return _result(
+        problem, method, message, simulation, objective, time.perf_counter() - began, seed
+    )
+
+
+def _checked_settings(
+    optimizer: Optimizer,
+    method: str,
+    stability: StabilityRequirement | None,
+    max_evals: int,
+    seed: int | None,
+    settings: Any,
+) -> Any:
+    """The method's settings (its defaults when None), after the stability requirement,
+    the budget and the seed are checked; a wrong type or value raises ``InputError``."""
+    if not isinstance(stability, (StabilityRequirement, type(None))):
+        raise InputError(
+            f"stability: expected a StabilityRequirement or None, got {type(stability).__name__}"
+        )
+    options.count(max_evals, "max_evals", MIN_EVALS, options.MAX_EVALS)
+    options.seed(seed, "seed")
+    settings = optimizer.settings_type() if settings is None else settings
+    if not isinstance(settings, optimizer.settings_type):
+        raise InputError(
+            f"settings: {method} takes {optimizer.settings_type.__name__}, "
+            f"got {type(settings).__name__}"
+        )
+    return settings
+
+
+def _search_space(
+    start: Design | Mapping[str, float] | str | Path | None,
+    space: ParameterSpace | None,
+    bounds: Mapping[str, tuple[float, float]] | None,
+    bound_factor: float,
+    compensations: Sequence[str],
+    simulation: SimulationLike | None,
+    machine,
+) -> tuple[ParameterSpace, dict | None, float | None]:
+    """The space searched: ``space`` as given, or the one around ``start`` (its bounds,
+    the tuned compensations); with the bounds and the factor given (None with ``space``)."""
+    if space is not None and (start is not None or bounds is not None or compensations):
+        raise InputError(
+            "optimize: give a start design (and bounds) or a ParameterSpace, "
+            "not both (the space holds its start and bounds)"
+        )
+    if space is not None:
+        return space, None, None
+    if start is None:
+        raise InputError("optimize: give a start design or a ParameterSpace")
+    start = as_design(start)
+    tuned = compensation_extra(
+        parse_options(",".join(compensations)),
+        start,
+        simulation.machine
+        if simulation is not None
+        else (machine if hasattr(machine, "axes") else load_machine(machine)),
+    )
+    space = ParameterSpace.around(start, bounds, bound_factor, tuned)
+    return space, dict(bounds or {}), bound_factor
 
 
 def _result(
