@@ -183,6 +183,49 @@ def _hz(w: float) -> str:
     return "—" if not math.isfinite(w) else f"{w:.1f} ({w / (2 * math.pi):.2f} Hz)"
 
 
+def _required_margins(mag, phase, req) -> None:
+    """The required margins on the Bode plots: dashed lines at -GM dB and -180 + PM deg,
+    and a label saying what the bars are."""
+    mag.add_layout(
+        Span(
+            location=-req.gain_margin_db,
+            dimension="width",
+            line_color="#999",
+            line_dash="dashed",
+        )
+    )
+    phase.add_layout(
+        Span(
+            location=-180 + req.phase_margin_deg,
+            dimension="width",
+            line_color="#999",
+            line_dash="dashed",
+        )
+    )
+    mag.add_layout(
+        Label(
+            x=5,
+            y=5,
+            x_units="screen",
+            y_units="screen",
+            text_font_size="8pt",
+            text="bars: gain margin at the phase crossover "
+            f"(dashed: -{req.gain_margin_db:g} dB required)",
+        )
+    )
+    phase.add_layout(
+        Label(
+            x=5,
+            y=5,
+            x_units="screen",
+            y_units="screen",
+            text_font_size="8pt",
+            text="bars: phase margin at the gain crossover "
+            f"(dashed: {req.phase_margin_deg:g} deg required)",
+        )
+    )
+
+
 class PageFigures:
     """The plots of one page and its margins table.
 
@@ -227,6 +270,16 @@ class PageFigures:
             _hide_empty_legend_items(fig)
 
     def _build_plots(self) -> None:
+        """Every plot but the circular test's, and the ones whose legends follow the data."""
+        self._build_error_plot()
+        self._build_path_plot()
+        self._build_bode_plots()
+        self._build_step_plot()
+        self.with_legends = (self.error_fig, self.path_fig, self.bode_mag_fig, self.step_fig)
+
+    def _build_error_plot(self) -> None:
+        """Path error against time: the design's, the compared one's, the anticipated
+        command's, the contour's peak windows (shaded) and its peaks."""
         self.error_source = ColumnDataSource(_empty("t_s", "e_mils"), name="hs-path-error")
         self.ref_error_source = ColumnDataSource(_empty("t_s", "e_mils"))
         self.anticipated_source = ColumnDataSource(_empty("t_s", "e_mils"))
@@ -279,6 +332,8 @@ class PageFigures:
         err.legend.click_policy = "hide"
         self.error_fig = err
 
+    def _build_path_plot(self) -> None:
+        """The contour (command and rapids) and the tool's path, its error magnified."""
         self.tool_source = ColumnDataSource(_empty("x_in", "y_in"), name="hs-contour")
         self.ref_tool_source = ColumnDataSource(_empty("x_in", "y_in"))
         path = _figure("Contour, error magnified", "x (in)", "y (in)", match_aspect=True)
@@ -306,6 +361,9 @@ class PageFigures:
         path.legend.label_text_font_size = "8pt"
         self.path_fig = path
 
+    def _build_bode_plots(self) -> None:
+        """Bode magnitude and phase of the four open loops, their margins as bars and the
+        requirement (dashed)."""
         req = self.tuner.requirement
         mag = _figure(
             "Bode magnitude of the open loops", "ω (rad/s)", "gain (dB)", x_axis_type="log"
@@ -357,46 +415,11 @@ class PageFigures:
         mag.add_layout(Span(location=0, dimension="width", line_color="#999"))
         phase.add_layout(Span(location=-180, dimension="width", line_color="#999"))
         if req.enabled:
-            mag.add_layout(
-                Span(
-                    location=-req.gain_margin_db,
-                    dimension="width",
-                    line_color="#999",
-                    line_dash="dashed",
-                )
-            )
-            phase.add_layout(
-                Span(
-                    location=-180 + req.phase_margin_deg,
-                    dimension="width",
-                    line_color="#999",
-                    line_dash="dashed",
-                )
-            )
-            mag.add_layout(
-                Label(
-                    x=5,
-                    y=5,
-                    x_units="screen",
-                    y_units="screen",
-                    text_font_size="8pt",
-                    text="bars: gain margin at the phase crossover "
-                    f"(dashed: -{req.gain_margin_db:g} dB required)",
-                )
-            )
-            phase.add_layout(
-                Label(
-                    x=5,
-                    y=5,
-                    x_units="screen",
-                    y_units="screen",
-                    text_font_size="8pt",
-                    text="bars: phase margin at the gain crossover "
-                    f"(dashed: {req.phase_margin_deg:g} deg required)",
-                )
-            )
+            _required_margins(mag, phase, req)
         self.bode_mag_fig, self.bode_phase_fig = mag, phase
 
+    def _build_step_plot(self) -> None:
+        """Step response of the closed position loops (and the compared design's)."""
         step = _figure(
             "Step response of the closed position loop (linear)", "t (s)", "position / step"
         )
@@ -432,7 +455,6 @@ class PageFigures:
         )
         step.add_layout(Span(location=1, dimension="width", line_color="#999"))
         self.step_fig = step
-        self.with_legends = (err, path, mag, step)
 
     def _build_circle(self, circle: bool) -> None:
         fig = _figure(
