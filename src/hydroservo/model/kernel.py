@@ -635,6 +635,11 @@ def simulate(
     the next chunk starts from step ``k_stop`` (its sample is written again there) where
     this one ended.
 
+    This function is long because it is the compiled (numba) kernel's time loop, kept
+    whole: its state lives in local scalars and tuples from one grid step to the next,
+    and a split would pass them through calls on the hot path whose speed
+    ``benchmarks/bench_evaluate.py`` measures.
+
     Parameters
     ----------
     params : ndarray, shape (2, NPAR)
