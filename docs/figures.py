@@ -21,6 +21,7 @@ Run:
     python docs/figures.py --write NAME     # put NAME's recomputed values into the documents
     python docs/figures.py NAME --save v.json      # keep the values measured, and later
     python docs/figures.py --values v.json --write # compare or write them without rerunning
+    python docs/figures.py --markdown FILE  # the registry as the docs' table (nothing run)
 Exit status 1 when a quoted number disagrees with its recomputed value.
 """
 
@@ -297,6 +298,48 @@ def selected(figures: list[Figure], names: list[str], run: str) -> list[Figure]:
     return [f for f in figures if RUNS.index(f.run) <= level]
 
 
+RUN_SAYS = {
+    "quick": "every test run",
+    "slow": "CI's slow step",
+    "demand": "by hand",
+}
+
+
+def _page(file: str) -> str:
+    """A document of the registry as a link of the documentation's pages."""
+    if not file.startswith("docs/"):
+        return file
+    docname = file.removeprefix("docs/").removesuffix(".md")
+    return f"{{doc}}`/{docname}`"
+
+
+def markdown_table(figures: list[Figure] | None = None, root: Path = ROOT) -> str:
+    """The registry as a Markdown (MyST) table: each figure, what measures it, when it is
+    recomputed, and the numbers the documents quote (the values ``--write`` last put
+    there; timings marked), with the pages that quote them."""
+    figures = load_registry() if figures is None else figures
+    lines = [
+        "| figure | measured by | recomputed | quoted values | quoted in |",
+        "|---|---|---|---|---|",
+    ]
+    for figure in figures:
+        quotes, _ = find_quotes(figure, root)
+        values, pages = [], []
+        for q in quotes:
+            mark = " (timing)" if figure.is_timing(q.name) else ""
+            value = f"`{q.name}` {q.text}{mark}"
+            if value not in values:
+                values.append(value)
+            if _page(q.file) not in pages:
+                pages.append(_page(q.file))
+        source = figure.command or figure.source
+        lines.append(
+            f"| `{figure.name}` | `{source}` | {RUN_SAYS[figure.run]} | "
+            f"{'; '.join(values)} | {', '.join(pages)} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("names", nargs="*", help="figures to recompute (default: by --run)")
@@ -310,8 +353,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--values", type=Path, help="compare (or --write) values saved by --save, not run"
     )
+    parser.add_argument(
+        "--markdown", type=Path, help="write the registry as a Markdown table and stop"
+    )
     args = parser.parse_args(argv)
     figures = load_registry()
+    if args.markdown:
+        args.markdown.write_text(markdown_table(figures), encoding="utf-8")
+        return 0
     if args.passages:
         problems = [p for f in figures for p in find_quotes(f)[1]]
         print("\n".join(problems) or f"every passage of {len(figures)} figures found once")

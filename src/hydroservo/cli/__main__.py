@@ -2,4 +2,5 @@
 
 from hydroservo.cli import main
 
-main()
+if __name__ == "__main__":  # importing the module (the docs' API reference) runs nothing
+    main()

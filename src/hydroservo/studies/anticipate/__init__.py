@@ -5,9 +5,11 @@ Every method yields a command table for the servo, so any result can be handed t
 machine as a part program's command; path error and index are always measured against
 the original contour.
 
-Methods (each one module that registers an :class:`AnticipationMethod`; adding a module
-to this package that calls ``registry.register`` adds a method)
--------------------------------------------------------------------------------------------
+Each method is one module that registers an :class:`AnticipationMethod`; adding a module
+to this package that calls ``registry.register`` adds a method.
+
+Methods
+-------
 learning (default)
     Iterative learning on the nonlinear simulation through the regularised inverse of the
     linearised closed loop, on the geometric error, with a line search (``learning``).

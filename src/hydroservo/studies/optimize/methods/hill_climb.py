@@ -4,7 +4,7 @@ At a base point the gradient of the objective is taken by perturbing each scaled
 coordinate in turn (forward differences). The step goes along the negative gradient by
 the length that would, to first order, lower the objective by a fraction lambda of its
 value. The actual change is compared with the desired one: the greater the improvement,
-the more lambda grows (lambda *= 1 + ratio, capped); no change leaves it; a worse point is
+the more lambda grows (``lambda *= 1 + ratio``, capped); no change leaves it; a worse point is
 not kept and lambda shrinks. The search ends when the improvement stalls.
 
 Constraints (the stability margins and the bounds) are handled so that the search can move
