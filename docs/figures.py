@@ -1,4 +1,4 @@
-"""Recompute the figures that README.md and docs/model.md quote, and compare them.
+"""Recompute the figures that README.md and the pages of docs/ quote, and compare them.
 
 Every measured number in the documents is registered in ``docs/figures.toml``: a figure
 names the function that measures it (in ``benchmarks/`` or ``docs/measured/``), how long

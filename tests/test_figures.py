@@ -1,6 +1,6 @@
 """Issue 20: every figure the documents quote comes from a script, and agrees with it.
 
-docs/figures.toml registers each figure of README.md and docs/model.md: the function (in
+docs/figures.toml registers each figure of README.md and the pages of docs/: the function (in
 benchmarks/ or docs/measured/) that measures it and the passages that quote it. Here:
 every passage is found (so a number cannot be edited, or a passage reworded, without the
 registry noticing), every source exists, and the quick figures, recomputed, agree with the
@@ -108,3 +108,13 @@ def test_a_changed_number_is_found_and_written_back_as_the_document_writes_it(tm
     # a passage that no longer matches is reported, not skipped
     doc.write_text("It reaches I = 0.0780 after 1,018 runs.\n")
     assert figures.find_quotes(figure, tmp_path)[1]
+
+
+def test_the_docs_table_of_figures_lists_every_figure_with_the_numbers_quoted():
+    table = figures.markdown_table()
+    rows = [line for line in table.splitlines() if line.startswith("| `")]
+    assert [re.match(r"\| `([^`]+)`", row).group(1) for row in rows] == [f.name for f in REGISTRY]
+    designs = next(row for row in rows if row.startswith("| `designs`"))
+    quotes, _ = figures.find_quotes(next(f for f in REGISTRY if f.name == "designs"))
+    assert all(q.text in designs for q in quotes)
+    assert "{doc}`/accuracy`" in designs  # the pages that quote it, as links
