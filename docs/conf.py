@@ -78,9 +78,12 @@ numpydoc_validation_exclude = {
     r"^hydroservo\.(evaluate|Simulation|Evaluation|DEFAULT_DT)(\.|$)",
     r"^hydroservo\.(margins|MarginsResult|StabilityRequirement)(\.|$)",
     r"^hydroservo\.(optimize|montecarlo|calibrate)$",
-    # a Protocol's call signature is documented by the protocol
-    r"^hydroservo\.ProgressCallback\.__call__$",
+    # a type alias has no docstring of its own: its ``#:`` comment is shown
+    r"^hydroservo\.ProgressCallback$",
 }
+# A class documents its fields under Parameters or, for a result the library builds,
+# under Attributes (tests/test_docs.py checks that every field is there).
+numpydoc_validation_overrides = {"PR01": [r"(?m)^\s*Attributes\s*\n\s*-{3,}\s*$"]}
 
 # --- the gallery --------------------------------------------------------------------------
 sphinx_gallery_conf = {

@@ -14,7 +14,9 @@ The README's commands are run in tests/test_readme.py.
 """
 
 import ast
+import dataclasses
 import importlib
+import inspect
 import re
 import shlex
 from pathlib import Path
@@ -321,6 +323,60 @@ def test_every_page_is_in_the_documentation_and_every_guide_of_issue_21_exists()
             continue
         short = page.relative_to(page.parent).with_suffix("").as_posix()
         assert name in entries or short in entries, name
+
+
+def _documented_names(doc: str) -> set[str]:
+    """The names a numpydoc docstring's Parameters and Attributes sections document
+    (``x, y : float`` documents both)."""
+    names: set[str] = set()
+    lines = inspect.cleandoc(doc or "").splitlines()
+    section = None
+    for i, line in enumerate(lines):
+        if i + 1 < len(lines) and re.fullmatch(r"-{3,}", lines[i + 1].strip()):
+            section = line.strip()
+            continue
+        if re.fullmatch(r"-{3,}", line.strip()):
+            continue
+        if section in ("Parameters", "Attributes") and line and not line[0].isspace():
+            head = line.split(" : ")[0]
+            names.update(n.strip().lstrip("*") for n in head.split(","))
+    return names
+
+
+def _fields(cls) -> list[str]:
+    if dataclasses.is_dataclass(cls):
+        return [f.name for f in dataclasses.fields(cls)]
+    return list(getattr(cls, "model_fields", {}))  # a pydantic model
+
+
+PUBLIC_CLASSES = [
+    name for name in hs.__all__ if inspect.isclass(getattr(hs, name)) and _fields(getattr(hs, name))
+]
+
+
+@pytest.mark.parametrize("name", PUBLIC_CLASSES)
+def test_every_field_of_a_public_class_is_documented(name):
+    # numpydoc's validation checks a class's Parameters; a result documents its fields as
+    # Attributes instead (docs/conf.py: numpydoc_validation_overrides), checked here
+    cls = getattr(hs, name)
+    assert sorted(set(_fields(cls)) - _documented_names(cls.__doc__)) == []
+
+
+def test_the_field_check_reads_both_sections_and_shared_lines():
+    doc = """What it is.
+
+    Parameters
+    ----------
+    a, b : float
+        Two.
+
+    Attributes
+    ----------
+    c : int
+    **d
+        More.
+    """
+    assert _documented_names(doc) == {"a", "b", "c", "d"}
 
 
 # --- the shipped example files work with the commands the guides show ----------------------

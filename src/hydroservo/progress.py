@@ -47,6 +47,8 @@ class Progress:
     item: Any = None
 
 
+#: What a long operation's ``progress=`` takes: a callable that receives each
+#: :class:`Progress` event (``print`` will do).
 ProgressCallback = Callable[[Progress], None]
 
 

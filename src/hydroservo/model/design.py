@@ -27,6 +27,8 @@ __all__ = [
 # Strict: a number, never a boolean or a string (see ``files.Positive``).
 Positive = files.Positive
 
+#: The five design parameters the optimizers adjust, in their order: ``K1`` (ma/in),
+#: ``T1``, ``T2`` (s), ``K3`` (ma/V), ``Lm`` ((in³/s)/psi).
 DESIGN_KEYS = ("K1", "T1", "T2", "K3", "Lm")
 
 # The compensations' keys (docs/model.md section 12), 0 = off; and the keys each option of
@@ -52,7 +54,8 @@ COMPENSATION_OPTIONS = {
 
 
 class Design(BaseModel):
-    """One servo design: the five parameters the optimizer adjusts.
+    """One servo design: the five parameters the optimizer adjusts, and the controller's
+    compensations (all off by default). Load one with :func:`load_design`; frozen.
 
     Attributes
     ----------
@@ -68,10 +71,10 @@ class Design(BaseModel):
         Velocity and acceleration feedforward, added to the velocity command ve (where
         the tachometer signal enters), as fractions of each axis's ideal values Kv, Ka
         (docs/model.md section 12); 0 = off.
-    backlash_in : float
+    backlash_in, backlash_ramp_s : float
         Backlash compensation: the offset (in, at the slide) the motor is moved by on each
-        reversal of the command; 0 = off. ``backlash_ramp_s``: spread over this time, s
-        (0: within one time step).
+        reversal of the command, spread over ``backlash_ramp_s`` (s; 0: within one time
+        step); ``backlash_in`` 0 = off.
     quadrant_gain_s, quadrant_tau_s, quadrant_hold_s, quadrant_max_in_per_s : float
         Quadrant (friction) compensation: a velocity pulse at each reversal of an axis's
         command, of height ``quadrant_gain_s`` times the command's acceleration (in/s per
@@ -114,20 +117,50 @@ class Design(BaseModel):
         return {k: float(getattr(self, k)) for k in COMPENSATION_KEYS if getattr(self, k) != 0.0}
 
     def as_dict(self) -> dict[str, float]:
-        """The five values (and any compensation that is on) as a plain dict."""
+        """The design as a plain dict.
+
+        Returns
+        -------
+        dict
+            The five values, and any compensation that is on, by key.
+        """
         return {
             **{key: float(getattr(self, key)) for key in DESIGN_KEYS},
             **self.compensations,
         }
 
     def as_array(self) -> np.ndarray:
-        """The five values in the order of ``DESIGN_KEYS``."""
+        """The design as an array.
+
+        Returns
+        -------
+        ndarray, shape (5,)
+            The five values in the order of ``DESIGN_KEYS``.
+        """
         return np.array([getattr(self, key) for key in DESIGN_KEYS], dtype=np.float64)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], source: str = "design") -> Design:
-        """Validate a mapping with exactly the five keys (``name``/``description`` allowed),
-        and optionally compensation keys (``COMPENSATION_KEYS``)."""
+        """Build a design from a mapping (a design file's TOML).
+
+        Parameters
+        ----------
+        data : mapping
+            Exactly the five keys (``name`` and ``description`` allowed), and optionally
+            compensation keys (``COMPENSATION_KEYS``).
+        source : str
+            Where it came from, for messages.
+
+        Returns
+        -------
+        Design
+            The design, validated.
+
+        Raises
+        ------
+        InputError
+            For a missing or unknown key, or a value out of its range.
+        """
         for key in ("name", "description"):
             if key in data and not isinstance(data[key], str):
                 raise InputError(f"{source}: key '{key}': must be a string, got {data[key]!r}")
@@ -136,7 +169,24 @@ class Design(BaseModel):
 
 
 def load_design(name_or_path: str | Path) -> Design:
-    """Load a design file by shipped name (``"A"``, ``"B"``) or path."""
+    """Load a design file by shipped name or path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A shipped design (``"A"``: the paper-like classical start, ``"B"``: the
+        margin-constrained optimum) or a TOML file with the five keys.
+
+    Returns
+    -------
+    Design
+        The design, validated.
+
+    Raises
+    ------
+    InputError
+        If the file is missing or malformed, or a key is missing, unknown or invalid.
+    """
     path = files.resolve(name_or_path, "designs")
     return Design.from_mapping(files.read_toml(path), source=str(path))
 

@@ -34,8 +34,57 @@ Limit = Annotated[float, AfterValidator(files.finite), Field(strict=True, gt=0)]
 class AxisMachine(BaseModel):
     """Fixed values of one hydraulic servo axis (units: in, s, psi, in-lb, rad, ma).
 
-    See docs/model.md section 1 for the meaning of each key; the units of each are
-    listed in the shipped ``data/machines/paper.toml``.
+    The meaning of each value is in docs/model.md section 1; the shipped
+    ``data/machines/paper.toml`` holds the paper's values (Sec. V). Frozen: change values
+    with :meth:`replace`.
+
+    Parameters
+    ----------
+    SQ : float
+        Flow limit, in³/s (``inf``: none).
+    SH : float
+        Supply pressure, the pressure bound, psi (``inf``: none).
+    K4 : float
+        Valve flow gain, (in³/s)/ma.
+    K5 : float
+        Tachometer gain, ma/(rad/s).
+    KG : float
+        Gears and lead screw, in/rad.
+    KH : float
+        Multiplier coefficient of the pressure-dependent valve (``multiplier = "pressure"``).
+    KQ : float
+        Multiplier coefficient of the fixed valve (``multiplier = "fixed"``).
+    KS : float
+        Shaft spring, in-lb/rad.
+    B : float
+        Bulk modulus of the oil, psi.
+    V : float
+        Compressed oil volume, in³.
+    JM : float
+        Motor inertia, in-lb-s².
+    JL : float
+        Load inertia, in-lb-s².
+    dm : float
+        Motor displacement, in³/rad.
+    alpha : float
+        Motor viscous friction, in-lb/(rad/s).
+    alphaB : float
+        Gearbox viscous friction, in-lb/(rad/s).
+    thetaD : float
+        One half of the total backlash, rad.
+    TF : float
+        Coulomb friction of the load, in-lb.
+    Trf : float
+        Ripple filter time constant, s.
+    TV : float
+        Valve time constant, s.
+    multiplier : {"fixed", "pressure"}
+        The valve's flow multiplier: fixed (the paper's choice) or pressure-dependent.
+    max_velocity_in_per_s, max_acceleration_in_per_s2, max_jerk_in_per_s3 : float, optional
+        Motion limits of the trajectory planner (in/s, in/s², in/s³); a machine without
+        them (the paper's) is commanded exactly as programmed.
+    blend_tolerance_in : float, optional
+        The planner's path blending tolerance (G64 P), in.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -78,7 +127,18 @@ class AxisMachine(BaseModel):
         return data
 
     def replace(self, **changes: Any) -> AxisMachine:
-        """A copy with some values changed (validated)."""
+        """Change some values.
+
+        Parameters
+        ----------
+        **changes
+            New values by key (``TF=30.0``), in the units of the fields.
+
+        Returns
+        -------
+        AxisMachine
+            A copy with the values changed, validated.
+        """
         return files.validate(AxisMachine, {**self.model_dump(), **changes}, "machine")
 
 
@@ -213,7 +273,22 @@ class GeometricErrors(BaseModel):
 
 class Machine(BaseModel):
     """A two-axis machine: an :class:`AxisMachine` for x and one for y, and the
-    :class:`GeometricErrors` between the slides and the tool (none by default)."""
+    :class:`GeometricErrors` between the slides and the tool (none by default).
+
+    Load one with :func:`load_machine`; frozen (change values with :meth:`replace`).
+
+    Parameters
+    ----------
+    name : str
+        A short name (the file's stem, or ``"paper"``).
+    description : str
+        One line saying what machine it is.
+    x, y : AxisMachine
+        The values of each axis.
+    geometric_errors : GeometricErrors
+        Scale, squareness and cyclic errors between the slides and the tool (docs/model.md
+        section 9); all zero by default.
+    """
 
     model_config = ConfigDict(frozen=True)
 
@@ -238,7 +313,18 @@ class Machine(BaseModel):
         return (self.x, self.y)
 
     def replace(self, **changes: Any) -> Machine:
-        """A copy with the same values changed on both axes."""
+        """Change some values, the same on both axes.
+
+        Parameters
+        ----------
+        **changes
+            New values by key (``TF=30.0``), as :meth:`AxisMachine.replace` takes them.
+
+        Returns
+        -------
+        Machine
+            A copy with the values changed on x and y.
+        """
         return Machine(
             name=self.name,
             description=self.description,
@@ -252,12 +338,31 @@ class Machine(BaseModel):
         friction (``TF = 0``), unbounded flow and pressure (``SQ = SH = inf``); what stays
         is the linear system of :func:`hydroservo.model.linear.axis_state_space` (the limit the
         linear theory describes, docs/model.md section 1). Motion limits and geometric
-        errors are kept."""
+        errors are kept.
+
+        Returns
+        -------
+        Machine
+            The linear machine (the shipped machine ``linear`` is the paper's).
+        """
         linear = self.replace(thetaD=0.0, TF=0.0, SQ=math.inf, SH=math.inf)
         return linear.model_copy(update={"description": f"{self.name} without nonlinearities"})
 
     def scaled(self, key: str, factor: float) -> Machine:
-        """A copy with one value multiplied by ``factor`` on each axis (each its own value)."""
+        """Multiply one value on each axis (each axis its own value).
+
+        Parameters
+        ----------
+        key : str
+            The value's key (one of ``MACHINE_KEYS``).
+        factor : float
+            What to multiply it by.
+
+        Returns
+        -------
+        Machine
+            A copy with the value scaled on x and y.
+        """
         return Machine(
             name=self.name,
             description=self.description,
@@ -354,6 +459,16 @@ def load_machine(name_or_path: str | Path = "paper") -> Machine:
     path relative to the file) and give only the values that differ; its ``[x]``/``[y]``
     tables still override per axis. The units of every key are listed in the shipped
     ``data/machines/paper.toml`` (docs/model.md section 1).
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A shipped machine's name (``"paper"``, ``"linear"``) or a TOML file.
+
+    Returns
+    -------
+    Machine
+        The machine, validated.
 
     Raises
     ------

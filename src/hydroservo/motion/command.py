@@ -23,9 +23,11 @@ __all__ = ["CommandTable", "load_command", "command_from_contour"]
 
 @dataclass(frozen=True)
 class CommandTable:
-    """Command positions of both axes at increasing times.
+    """Command positions of both axes at increasing times: what the servo is told to
+    follow, interpolated linearly and held after its last row (``hydroservo evaluate
+    --command``, :func:`load_command`).
 
-    Attributes
+    Parameters
     ----------
     t : ndarray
         Times, s, strictly increasing.
@@ -53,16 +55,40 @@ class CommandTable:
         object.__setattr__(self, "yc", yc)
 
     def at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Commands at the given times (held beyond the ends)."""
+        """Interpolate the commands at some times.
+
+        Parameters
+        ----------
+        times : ndarray
+            Times, s; before the first row and after the last the command holds.
+
+        Returns
+        -------
+        xc, yc : ndarray
+            The x and y commands at ``times``, in.
+        """
         return np.interp(times, self.t, self.xc), np.interp(times, self.t, self.yc)
 
     def start_velocity(self) -> tuple[float, float]:
-        """Velocity of the first interval (the steady-state start follows it)."""
+        """The command's velocity over its first interval (the servo starts in the steady
+        state of following it).
+
+        Returns
+        -------
+        vx, vy : float
+            Velocities of the x and y command, in/s.
+        """
         h = self.t[1] - self.t[0]
         return ((self.xc[1] - self.xc[0]) / h, (self.yc[1] - self.yc[0]) / h)
 
     def max_axis_speed(self) -> tuple[float, float]:
-        """Largest |dxc/dt| and |dyc/dt| over the table, in/s."""
+        """The command's largest axis speeds, from its finite differences.
+
+        Returns
+        -------
+        vx, vy : float
+            Largest |dxc/dt| and |dyc/dt| over the table, in/s.
+        """
         h = np.diff(self.t)
         return (
             float(np.max(np.abs(np.diff(self.xc) / h))),
@@ -102,7 +128,13 @@ class CommandTable:
 
     def write_csv(self, path: str | Path) -> None:
         """Write the table as CSV with the header ``t_s,xc_in,yc_in`` (s, in), put in place
-        with the other outputs (:func:`hydroservo.io.files.written`)."""
+        with the other outputs (:func:`hydroservo.io.files.written`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file to write; :func:`load_command` reads it back.
+        """
         from hydroservo.io.files import written
 
         with written(path) as staged:
@@ -128,6 +160,16 @@ def load_command(path: str | Path) -> CommandTable:
     time: seconds from the
     start of the run (0 or later, strictly increasing) and the x and y commands in inches
     (finite, within the contour coordinate range). Blank lines are skipped.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Returns
+    -------
+    CommandTable
+        The table, checked.
 
     Raises
     ------

@@ -138,15 +138,48 @@ class Segment:
         raise NotImplementedError
 
     def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points at path distance ``s`` (array, 0..length) from the start."""
+        """Points along the segment.
+
+        Parameters
+        ----------
+        s : ndarray
+            Path distances from the start, in (0 .. length).
+
+        Returns
+        -------
+        x, y : ndarray
+            The points at those distances, in.
+        """
         raise NotImplementedError
 
     def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Unit travel directions at path distance ``s`` (array, 0..length)."""
+        """Travel directions along the segment.
+
+        Parameters
+        ----------
+        s : ndarray
+            Path distances from the start, in (0 .. length).
+
+        Returns
+        -------
+        tx, ty : ndarray
+            The unit travel directions at those distances.
+        """
         raise NotImplementedError
 
     def tangent(self, at_end: bool) -> tuple[float, float]:
-        """Unit travel direction at the start or the end."""
+        """Travel direction at one end of the segment.
+
+        Parameters
+        ----------
+        at_end : bool
+            The end's direction (True) or the start's (False).
+
+        Returns
+        -------
+        tx, ty : float
+            The unit travel direction there.
+        """
         raise NotImplementedError
 
     @property
@@ -156,21 +189,49 @@ class Segment:
         return 0.0
 
     def reversal_distances(self) -> list[float]:
-        """Path distances from the start (in) where an axis reverses along the segment."""
+        """Find where an axis reverses along the segment (an arc's quadrant points).
+
+        Returns
+        -------
+        list of float
+            Path distances from the start, in (none on a line).
+        """
         return []
 
     def chords(self) -> int:
-        """Chords of the segment in the command table at constant speed (1 if straight)."""
+        """Count the chords of the segment in the command table at constant speed.
+
+        Returns
+        -------
+        int
+            1 for a straight segment; an arc's chords keep the table within its tolerance.
+        """
         return 1
 
     def samples(self, n: int) -> np.ndarray:
-        """Path distances at which to draw the segment with up to ``n`` points (its two
-        ends when it is straight)."""
+        """Choose where to draw the segment.
+
+        Parameters
+        ----------
+        n : int
+            The most points to draw it with.
+
+        Returns
+        -------
+        ndarray
+            Path distances from the start, in (its two ends when it is straight).
+        """
         return np.linspace(0.0, self.length, 2)
 
     def geometry_row(self) -> np.ndarray:
-        """The segment's row of the compiled path-error table (columns ``GEO``); the
-        contour fills the columns that depend on its neighbours (T0, T1, SIDE, S0)."""
+        """Write the segment's row of the compiled path-error table.
+
+        Returns
+        -------
+        ndarray
+            The row (columns ``GEO``); the contour fills the columns that depend on its
+            neighbours (T0, T1, SIDE, S0).
+        """
         row = np.zeros(GEO_COLUMNS)
         row[GEO["KIND"]] = self.geo_kind
         row[GEO["SX"]], row[GEO["SY"]] = self.start
@@ -183,9 +244,22 @@ class Segment:
         return row
 
     def same_path(self, other: Segment, tolerance_in: float) -> bool:
-        """Whether ``other`` is the same kind of segment, its defining points within
-        ``tolerance_in``, with the same speed (``PATH_MATCH_SPEED`` relative), rapid flag,
-        dwell and profile."""
+        """Compare the segment with another.
+
+        Parameters
+        ----------
+        other : Segment
+            The segment to compare with.
+        tolerance_in : float
+            How far apart the defining points may lie, in.
+
+        Returns
+        -------
+        bool
+            Whether ``other`` is the same kind of segment, its defining points within
+            ``tolerance_in``, with the same speed (``PATH_MATCH_SPEED`` relative), rapid
+            flag, dwell and profile.
+        """
         if type(self) is not type(other) or self.rapid != other.rapid:
             return False
         if any(
@@ -215,7 +289,18 @@ class Segment:
         return self.length / self.speed + self.speed / self.accel
 
     def distance_at(self, tau: np.ndarray) -> np.ndarray:
-        """Path distance covered after time tau into the segment (0 .. motion_time)."""
+        """Follow the segment's motion profile in time.
+
+        Parameters
+        ----------
+        tau : ndarray
+            Times since the command entered the segment, s (0 .. ``motion_time``).
+
+        Returns
+        -------
+        ndarray
+            The path distances covered by then, in.
+        """
         tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.motion_time)
         if self.accel <= 0:
             return self.speed * tau
@@ -371,10 +456,17 @@ class Arc(Segment):
 
 @dataclass(frozen=True)
 class PeakWindow:
-    """A time window in which an error peak is reported (``end=None``: up to t_f).
+    """A time window in which an error peak is reported (the paper's Table 1 has six).
 
-    ``kind``: the largest e_p ("max"), the most negative ("min"), or the largest in size
-    with its sign ("abs").
+    Parameters
+    ----------
+    start : float
+        Start of the window, s.
+    end : float or None
+        End of the window, s; None: up to the end of the run (t_f).
+    kind : {"max", "min", "abs"}
+        Which peak: the largest e_p ("max"), the most negative ("min"), or the largest in
+        size with its sign ("abs").
     """
 
     start: float
@@ -389,14 +481,22 @@ def _turn(t_in: tuple[float, float], t_out: tuple[float, float]) -> float:
 
 @dataclass(frozen=True)
 class Contour:
-    """A chain of line and arc segments traversed at their feed speeds.
+    """A chain of line and arc segments traversed at their feed speeds: the path the
+    tool should follow, and the command the servo is given (load one with
+    :func:`hydroservo.load_contour`).
 
-    Attributes
+    Parameters
     ----------
     segments : sequence of Segment
+        The :class:`Line` and :class:`Arc` pieces, in order, each starting where the one
+        before ends; the first and the last are feed moves.
     name : str
+        A short name (the file's stem, or ``"paper"``).
+    description : str
+        One line saying what contour it is.
     peaks : sequence of PeakWindow
-        Windows of the error peaks to report (the paper's Table 1 for its contour).
+        Windows of the error peaks to report (the paper's Table 1 for its contour); none:
+        one peak per corner.
     """
 
     segments: Sequence[Segment]
@@ -456,6 +556,7 @@ class Contour:
         Parameters
         ----------
         other : Contour
+            The contour to compare with.
         tolerance_in : float
             Largest difference of an end point or arc centre, in; feed speeds must agree
             to ``PATH_MATCH_SPEED`` relative, and rapids, dwells and profiles exactly.
@@ -551,8 +652,14 @@ class Contour:
         return np.array([0.0 if s.rapid else 1.0 for s in self.segments])
 
     def reversal_points(self) -> list[float]:
-        """Path positions (in) on arcs where an axis reverses (the tangent is parallel to
-        the other axis): where flat spots form."""
+        """Find where an axis reverses on the contour's arcs (the tangent is parallel to the
+        other axis): where flat spots form.
+
+        Returns
+        -------
+        list of float
+            Path positions from the contour's start, in, in order.
+        """
         points = []
         for i, seg in enumerate(self.segments):
             if not seg.rapid:
@@ -580,7 +687,13 @@ class Contour:
         return np.asarray(sorted(list(self.times[1:]) + stops), dtype=np.float64)
 
     def command_rows(self) -> int:
-        """Rows of :meth:`command_table` (arcs are sampled finely), without building it."""
+        """Count the rows of :meth:`command_table` without building it.
+
+        Returns
+        -------
+        int
+            The number of rows (arcs are sampled finely).
+        """
         rows = 2
         for seg in self.segments:
             rows += PROFILE_SAMPLES if seg.accel > 0 else seg.chords()
@@ -588,10 +701,20 @@ class Contour:
         return rows
 
     def command_table(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The command as a table (t, xc, yc) for linear interpolation, up to ``t_end``.
+        """The command as a table for linear interpolation.
 
         Lines are exact; arcs are sampled so that no chord strays more than
         ``ARC_SAGITTA_TOLERANCE`` from the arc. Past the end, the last tangent is followed.
+
+        Parameters
+        ----------
+        t_end : float
+            How long the table runs, s (past the contour's end: the lead-out).
+
+        Returns
+        -------
+        t, xc, yc : ndarray
+            Times (s) and the x and y commands (in).
         """
         ts, xs, ys = [], [], []
         for i, seg in enumerate(self.segments):
@@ -624,7 +747,21 @@ class Contour:
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], source: str = "contour") -> Contour:
-        """Build from the TOML layout of ``data/contours/paper.toml`` (a parsed mapping)."""
+        """Build a contour from the TOML layout of ``data/contours/paper.toml``.
+
+        Parameters
+        ----------
+        data : dict
+            The parsed TOML: ``name``, ``description``, the segments (lines, arcs and
+            rapids with their feeds) and optional peak windows.
+        source : str
+            Where it came from, for messages.
+
+        Returns
+        -------
+        Contour
+            The contour, checked.
+        """
         return _parse_contour(data, source)
 
 

@@ -114,11 +114,23 @@ class MotionLimits:
 
     @classmethod
     def from_machine(cls, machine, **overrides: Any) -> MotionLimits | None:
-        """The limits a machine gives (its ``max_*`` and ``blend_tolerance_in`` keys), with
-        ``overrides`` (velocity, acceleration, jerk, tolerance; None: the machine's).
+        """Read the limits a machine gives (its ``max_*`` and ``blend_tolerance_in`` keys).
 
-        Returns None when, after the overrides, no acceleration or jerk limit is given (a
-        machine without motion limits is commanded as programmed)."""
+        Parameters
+        ----------
+        machine : Machine
+            The machine (both axes' values).
+        **overrides
+            ``velocity`` (in/s), ``acceleration`` (in/s²), ``jerk`` (in/s³) and
+            ``tolerance`` (in) to use instead of the machine's, on both axes; None: the
+            machine's.
+
+        Returns
+        -------
+        MotionLimits or None
+            The limits; None when, after the overrides, no acceleration or jerk limit is
+            given (a machine without motion limits is commanded as programmed).
+        """
         keys = {
             "velocity": "max_velocity_in_per_s",
             "acceleration": "max_acceleration_in_per_s2",
@@ -148,7 +160,14 @@ class MotionLimits:
         return cls(tolerance=tolerance, **values)
 
     def to_dict(self) -> dict[str, Any]:
-        """The limits as plain numbers (inf as None)."""
+        """The limits as plain numbers.
+
+        Returns
+        -------
+        dict
+            ``max_velocity_in_per_s``, ``max_acceleration_in_per_s2``,
+            ``max_jerk_in_per_s3`` (per axis; no limit as None) and ``tolerance_in``.
+        """
 
         from hydroservo.io.files import json_ready
 
@@ -479,7 +498,9 @@ class PlannedCommand:
     contour : Contour
         The programmed path.
     limits : MotionLimits
+        The limits it was planned within.
     exact_stop : bool
+        Whether it stops at every corner (G61).
     t, xc, yc : ndarray
         The command on its own time grid (spacing ``spacing``, <= 1 ms).
     spacing : float
@@ -520,8 +541,19 @@ class PlannedCommand:
         return float(np.max(self.deviation))
 
     def to_command_table(self, max_spacing_s: float = DEFAULT_SPACING) -> CommandTable:
-        """The command as a table with rows at most ``max_spacing_s`` apart (every m-th
-        point of the plan's grid, the end held so that the last row is on the grid)."""
+        """The command as a table for ``--command`` or ``evaluate(command=...)``.
+
+        Parameters
+        ----------
+        max_spacing_s : float
+            The most time between two rows, s: every m-th point of the plan's grid, the end
+            held so that the last row is on the grid (a finer spacing plans again).
+
+        Returns
+        -------
+        CommandTable
+            The timed command (s, in).
+        """
         if not (math.isfinite(max_spacing_s) and max_spacing_s > 0):
             raise InputError(f"max_spacing_s: must be a positive number, got {max_spacing_s}")
         if max_spacing_s < self.spacing * (1 - 1e-9):
@@ -541,7 +573,14 @@ class PlannedCommand:
         return table_extremes(self.to_command_table())
 
     def to_dict(self) -> dict[str, Any]:
-        """The plan's numbers, JSON-ready."""
+        """The plan's numbers, JSON-ready (``hydroservo plan --json``).
+
+        Returns
+        -------
+        dict
+            Cycle time (s), the largest velocity, acceleration and jerk per axis, the
+            largest deviation from the path (in), corners, the limits and the notices.
+        """
         ext = self.extremes
         return {
             "contour": self.contour.name,

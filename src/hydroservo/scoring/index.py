@@ -80,7 +80,50 @@ class Goals(BaseModel):
 
 
 class IndexWeights(BaseModel):
-    """Weights and shape parameters of the performance index (the paper's Sec. V names)."""
+    """Weights and shape parameters of the performance index (the paper's Sec. V names;
+    docs/model.md section 4). Load them with :func:`load_index`.
+
+    The index is I = integral of (f1 + f2 + f3 + f4) dt over the run: each term below
+    is per second of it, so I is a number.
+
+    Parameters
+    ----------
+    name : str
+        A short name (``"paper"``, ``"reversals"``, ``"circle-gb"``).
+    description : str
+        One line saying what the weights are for.
+    phi1 : float
+        Weight of the squared path error, f1 = phi1 e_p², 1/(in² s).
+    e0 : float
+        Offset of the overshoot term, in: f2 = phi2 ((s e_p - e0)/de)^(2 g2).
+    phi2 : float
+        Weight of the overshoot term f2, 1/s.
+    g2 : float
+        Exponent of the overshoot term (its steepness).
+    de : float
+        Scale of the overshoot term, in.
+    phi3 : float
+        Weight of the squared velocity error, f3 = phi3 |v - v_d|², s/in².
+    phi4 : float
+        Weight of the flat-spot term, f4 = phi4 (e_p/df)^(2 g4), 1/s.
+    g4 : float
+        Exponent of the flat-spot term.
+    df : float
+        Scale of the flat-spot term, in.
+    xa, xb : float
+        The paper's f4 window, xa <= xd <= xb, in (``f4_window = "x"``).
+    f4_window : {"x", "reversals"}
+        Where f4 counts: the paper's x-window, or ``f4_length`` of path after every axis
+        reversal on an arc (any contour).
+    f4_length : float
+        Length of path after a reversal where f4 counts, in.
+    goals : Goals, optional
+        The paper's Fig. 3 goals (in, in/s) that e0, de and df follow from.
+    score : {"integral", "G_b"}
+        What the index is: the integral of the terms (the paper's), or the circular test's
+        circular deviation G_b over the contour's full circles (the terms are still
+        integrated and reported).
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -140,10 +183,19 @@ class IndexWeights(BaseModel):
         return self
 
     def windows(self, contour) -> np.ndarray:
-        """The f4 windows as rows [low, high] of the window coordinate (xd, or path position).
+        """The windows where the flat-spot term f4 counts.
 
-        Shape (m, 2); m = 0 (no f4 at all) for ``f4_window = "reversals"`` on a contour
-        without an axis reversal on an arc.
+        Parameters
+        ----------
+        contour : Contour
+            The contour scored (its reversal points, for ``f4_window = "reversals"``).
+
+        Returns
+        -------
+        ndarray, shape (m, 2)
+            Rows [low, high] of the window coordinate (xd, or path position), in; m = 0
+            (no f4 at all) for ``f4_window = "reversals"`` on a contour without an axis
+            reversal on an arc.
         """
         if self.f4_window == "x":
             return np.array([[self.xa, self.xb]], dtype=np.float64)
@@ -154,7 +206,13 @@ class IndexWeights(BaseModel):
         return windows
 
     def as_array(self) -> np.ndarray:
-        """The values in the order the compiled integrator expects."""
+        """The weights as the compiled integrator takes them.
+
+        Returns
+        -------
+        ndarray
+            The values in the order the compiled integrator expects.
+        """
         return np.array(
             [
                 self.phi1,
@@ -174,7 +232,23 @@ class IndexWeights(BaseModel):
 
 
 def load_index(name_or_path: str | Path = "paper") -> IndexWeights:
-    """Load index weights by shipped name (``"paper"``) or path."""
+    """Load index weights by shipped name or path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A shipped index (``"paper"``, ``"reversals"``, ``"circle-gb"``) or a TOML file.
+
+    Returns
+    -------
+    IndexWeights
+        The weights, validated.
+
+    Raises
+    ------
+    InputError
+        If the file is missing or malformed, or a key is unknown or invalid.
+    """
     path = files.resolve(name_or_path, "indices")
     data = files.read_toml(path)
     data.setdefault("name", path.stem)

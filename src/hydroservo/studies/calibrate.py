@@ -241,7 +241,14 @@ class CalibrationResult:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready data (the CLI's ``--json``; :meth:`from_dict` loads it back)."""
+        """The result as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            What the CLI's ``--json`` prints and ``result.json`` holds (errors in mils,
+            times in s); :meth:`from_dict` loads it back.
+        """
         return json_ready(
             {
                 "design": self.design.as_dict(),
@@ -259,7 +266,18 @@ class CalibrationResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> CalibrationResult:
-        """The result :meth:`to_dict` (or ``result.json``) describes."""
+        """Rebuild a result from :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned (or ``result.json`` read back).
+
+        Returns
+        -------
+        CalibrationResult
+            The same result.
+        """
         num = lambda v: math.inf if v is None else float(v)  # noqa: E731
         pairs = lambda rows: tuple((num(r["t_s"]), num(r["error_mils"])) for r in rows)  # noqa: E731
         return cls(
@@ -282,7 +300,18 @@ class CalibrationResult:
         )
 
     def save(self, folder: str | Path) -> list[Path]:
-        """Write ``calibrated.toml`` (the fitted design) and ``result.json`` into ``folder``."""
+        """Write ``calibrated.toml`` (the fitted design) and ``result.json``.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created; both files or none).
+
+        Returns
+        -------
+        list of Path
+            The files written.
+        """
         from hydroservo.io.files import outputs, write_text
         from hydroservo.model.design import write_design
 

@@ -137,9 +137,11 @@ class MonteCarloResult:
     Attributes
     ----------
     design : Design
+        The design every machine ran.
     uncertainty : str
         The uncertainty's name.
     seed : int
+        The seed the machines were drawn from.
     setup : dict
         ``machine``, ``contour``, ``index`` (names) and ``dt`` (s).
     statistics : dict
@@ -170,7 +172,13 @@ class MonteCarloResult:
         return len(self.results)
 
     def index_values(self) -> np.ndarray:
-        """The index of every scored sample (completed, not oscillating)."""
+        """Collect the index of the samples that were scored.
+
+        Returns
+        -------
+        ndarray
+            The index of every scored sample (completed, not oscillating), in order.
+        """
         return np.array([r["index"] for r in self.results if scored(r)], dtype=float)
 
     def __repr__(self) -> str:
@@ -184,8 +192,18 @@ class MonteCarloResult:
         )
 
     def to_dict(self, samples: bool = True) -> dict[str, Any]:
-        """JSON-ready: settings, ``statistics``, ``dt_check`` and (``samples``) the draws
-        and per-sample results."""
+        """The result as JSON-ready data (``result.json``).
+
+        Parameters
+        ----------
+        samples : bool
+            Include the draws and the per-sample results.
+
+        Returns
+        -------
+        dict
+            The settings, ``statistics`` and ``dt_check`` (and the samples).
+        """
         data = {
             "design": self.design.as_dict(),
             "uncertainty": self.uncertainty,
@@ -201,7 +219,18 @@ class MonteCarloResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MonteCarloResult:
-        """The result :meth:`to_dict` gave (with its samples)."""
+        """Rebuild a result from :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned with its samples (``result.json`` read back).
+
+        Returns
+        -------
+        MonteCarloResult
+            The same result.
+        """
         check = data.get("dt_check")
         return cls(
             Design(**data["design"]),
@@ -264,9 +293,15 @@ class MonteCarloResult:
         """Write summary.json (the statistics, and dt_check), result.json (everything) and
         histograms.png (when a sample was scored) into ``folder``.
 
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created).
+
         Returns
         -------
         list of Path
+            The files written.
         """
         folder = Path(folder)
         summary = dict(self.statistics)
@@ -283,7 +318,18 @@ class MonteCarloResult:
 
     @classmethod
     def load(cls, folder: str | Path) -> MonteCarloResult:
-        """The result :meth:`save` wrote into ``folder``."""
+        """Read a result :meth:`save` wrote.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder holding ``result.json``.
+
+        Returns
+        -------
+        MonteCarloResult
+            The result, with its samples.
+        """
         return cls.from_dict(json.loads((Path(folder) / RESULT_FILE).read_text()))
 
 

@@ -79,6 +79,11 @@ class StudyResult:
     meets_paper_reductions : bool or None
         Whether every peak's reduction is at least the paper's (None without an optimum
         or on a contour whose peaks are not the paper's six).
+    evaluations : tuple of Evaluation
+        The start's and the optimum's runs, with their traces (empty in a result loaded
+        from JSON).
+    machine : Machine or None
+        The machine of the study, for the Bode plots.
     """
 
     start_name: str
@@ -90,8 +95,8 @@ class StudyResult:
     reduction_percent: list | None
     index_reduction_factor: float | None
     meets_paper_reductions: bool | None
-    evaluations: tuple = field(default=(), repr=False, compare=False)  # start, optimum runs
-    machine: Any = field(default=None, repr=False, compare=False)  # for the Bode plots
+    evaluations: tuple = field(default=(), repr=False, compare=False)
+    machine: Any = field(default=None, repr=False, compare=False)
 
     @property
     def method(self) -> str:
@@ -113,7 +118,15 @@ class StudyResult:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready data (``result.json``; :meth:`from_dict` loads it back)."""
+        """The result as JSON-ready data.
+
+        Returns
+        -------
+        dict
+            What ``result.json`` holds: the start and the optimum, the optimizer's and the
+            calibration's results, the paper's Table 1 and the reductions;
+            :meth:`from_dict` loads it back.
+        """
         return json_ready(
             {
                 "start_name": self.start_name,
@@ -131,7 +144,18 @@ class StudyResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> StudyResult:
-        """The result :meth:`to_dict` (or ``result.json``) describes."""
+        """Rebuild a result from :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned (or ``result.json`` read back).
+
+        Returns
+        -------
+        StudyResult
+            The same result, without the runs (:meth:`plot` simulates them again).
+        """
         cal = data.get("calibration")
         return cls(
             data["start_name"],
@@ -146,7 +170,14 @@ class StudyResult:
         )
 
     def report(self) -> str:
-        """The Markdown report (``report.md``)."""
+        """Write the study's report.
+
+        Returns
+        -------
+        str
+            The Markdown of ``report.md``: the Table-1 comparison, the figures and the
+            margins of both designs.
+        """
         from hydroservo.studies.report import study_report
 
         return study_report(self)
@@ -198,6 +229,11 @@ class StudyResult:
         """Write ``result.json``, ``report.md``, ``best.toml`` and the figures
         (``fig9-path-error.png``, ``bode-start.png``, ``bode-optimum.png`` and the two
         overlaid, ``bode-start-optimum.png``) into ``folder``.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created).
 
         Returns
         -------

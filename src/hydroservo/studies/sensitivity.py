@@ -37,6 +37,7 @@ class SensitivityResult:
     Attributes
     ----------
     design : Design
+        The design the sensitivities are taken at.
     setup : dict
         ``machine``, ``contour``, ``index`` (names) and ``dt`` (s).
     step : float
@@ -61,7 +62,22 @@ class SensitivityResult:
     dt_check: TimeStepCheck | None = None
 
     def of(self, parameter: str, quantity: str = "index") -> float | None:
-        """The sensitivity of ``quantity`` to ``parameter``."""
+        """Look one sensitivity up.
+
+        Parameters
+        ----------
+        parameter : str
+            A design or machine key (``"TF"``, ``"K1"``).
+        quantity : str
+            One of :attr:`quantities` (``"index"``, ``"max_abs_error_mils"``,
+            ``"peak_3_mils"``).
+
+        Returns
+        -------
+        float or None
+            (dQ/Q) / (dp/p) of the quantity to the parameter; None where a run did not
+            complete.
+        """
         k = self.quantities.index(quantity)
         return next(r["values"][k] for r in self.rows if r["parameter"] == parameter)
 
@@ -74,7 +90,13 @@ class SensitivityResult:
         return f"SensitivityResult({len(self.rows)} parameters, largest on the index: {top})"
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: design, setup, step, quantities, base values and rows."""
+        """The result as JSON-ready data (``sensitivity.json``).
+
+        Returns
+        -------
+        dict
+            Design, setup, step, quantities, base values, rows and ``dt_check``.
+        """
         return json_ready(
             {
                 "design": self.design.as_dict(),
@@ -89,7 +111,18 @@ class SensitivityResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SensitivityResult:
-        """The result :meth:`to_dict` gave."""
+        """Rebuild a result from :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned (or ``sensitivity.json`` read back).
+
+        Returns
+        -------
+        SensitivityResult
+            The same result.
+        """
         return cls(
             Design(**data["design"]),
             dict(data["setup"]),
@@ -104,9 +137,21 @@ class SensitivityResult:
         """Tornado plot: horizontal bars of the index's sensitivities, largest at the top
         (orange: design parameters, blue: machine parameters).
 
+        Parameters
+        ----------
+        path : str or Path, optional
+            Write the figure there (format by suffix).
+        ax : matplotlib Axes, optional
+            Draw on it; default a new figure.
+        top : int
+            How many parameters to show, the largest.
+        title : str
+            The plot's title.
+
         Returns
         -------
         hydroservo.io.plots.Drawn
+            The figure, its axes and the bars.
         """
         from hydroservo.io.plots import figure_and_axes, finish
 
@@ -123,7 +168,18 @@ class SensitivityResult:
         return finish(fig, (axes,), list(bars.patches), path, own=ax is None)
 
     def save(self, folder: str | Path) -> list[Path]:
-        """Write sensitivity.json and tornado.png into ``folder`` (created)."""
+        """Write sensitivity.json and tornado.png.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created; both files or none).
+
+        Returns
+        -------
+        list of Path
+            The files written.
+        """
         from hydroservo.io.files import outputs, write_text
 
         folder = Path(folder)
@@ -135,7 +191,18 @@ class SensitivityResult:
 
     @classmethod
     def load(cls, folder: str | Path) -> SensitivityResult:
-        """The result :meth:`save` wrote into ``folder``."""
+        """Read a result :meth:`save` wrote.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder holding ``sensitivity.json``.
+
+        Returns
+        -------
+        SensitivityResult
+            The result.
+        """
         return cls.from_dict(json.loads((Path(folder) / RESULT_FILE).read_text()))
 
 
@@ -156,6 +223,7 @@ def sensitivity(
     Parameters
     ----------
     design : Design, mapping, name or path
+        The design at which the sensitivities are taken.
     machine, contour, index, dt
         As for :func:`hydroservo.evaluate` (unless ``simulation`` is given).
     simulation : Simulation, optional

@@ -166,10 +166,21 @@ class Distribution(BaseModel):
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Distributions of machine parameters.
+    """Distributions of machine parameters: how the machines a design will run on
+    differ from the nominal one (an uncertainty file, :func:`load_uncertainty`).
 
     ``source`` (the file, named in errors) is a plain attribute, not a field: it is not
     part of the uncertainty's content.
+
+    Parameters
+    ----------
+    parameters : dict
+        ``{machine key: Distribution}``: normal, uniform or lognormal, in the key's own
+        units or relative to the nominal value, with optional bounds.
+    independent_axes : bool
+        Draw x and y separately (default: one draw for both axes).
+    name : str
+        A short name (the file's stem).
     """
 
     parameters: dict[str, Distribution]
@@ -178,10 +189,24 @@ class Uncertainty:
     source: ClassVar[str] = "uncertainty"
 
     def sample(self, machine: Machine, n: int, seed: int) -> list[dict[str, dict[str, float]]]:
-        """n sampled parameter sets: ``[{"x": {key: value}, "y": {...}}, ...]``.
+        """Draw machines.
 
         Every draw is valid for a machine file (e.g. JL > 0, TF >= 0): draws outside the
         valid range are drawn again, like draws outside the bounds.
+
+        Parameters
+        ----------
+        machine : Machine
+            The nominal machine (relative distributions are about its values).
+        n : int
+            How many machines.
+        seed : int
+            The random generator's seed: the same seed draws the same machines.
+
+        Returns
+        -------
+        list of dict
+            n parameter sets, ``[{"x": {key: value}, "y": {...}}, ...]``.
         """
         from hydroservo.io import options
 
@@ -208,7 +233,24 @@ class Uncertainty:
 
 
 def load_uncertainty(path: str | Path) -> Uncertainty:
-    """Read an uncertainty file; errors name the file and the parameter."""
+    """Read an uncertainty file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file (see ``examples/uncertainty-10pct.toml``), or a shipped name
+        (``"10pct"``, ``"perturbations"``).
+
+    Returns
+    -------
+    Uncertainty
+        The distributions, checked.
+
+    Raises
+    ------
+    InputError
+        For a bad file or distribution, naming the file and the parameter.
+    """
     path = files.resolve(path, "uncertainties") if not Path(path).is_file() else Path(path)
     data = files.read_toml(path)
     independent = data.pop("independent_axes", False)

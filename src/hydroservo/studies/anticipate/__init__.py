@@ -101,6 +101,8 @@ def anticipate(
     Parameters
     ----------
     design : Design, mapping or str
+        The servo the command is for (a Design, the five values, or a design's name or
+        path).
     method : str
         A registered method (``METHODS``: learning, preshape, reversal, feedforward,
         optimal).

@@ -54,6 +54,8 @@ class AnticipationResult:
         None when not asked for.
     before, after : Evaluation or None
         The two runs with their traces (None in a result loaded from JSON).
+    contour : Contour or None
+        The contour the command follows (None in a result loaded from JSON).
     """
 
     method: str
@@ -104,8 +106,15 @@ class AnticipationResult:
     # --- robustness in words -------------------------------------------------------------
 
     def robustness_summary(self) -> dict[str, Any] | None:
-        """Counts over the perturbed machines: ``beats`` (largest |e_p| cut by at least
-        ``MIN_CUT_PERCENT``), ``lowers_index``, ``machines`` and the ``worst`` row."""
+        """Count how the command does on the perturbed machines.
+
+        Returns
+        -------
+        dict or None
+            ``machines`` (how many), ``beats`` (on how many the largest |e_p| is cut by at
+            least ``MIN_CUT_PERCENT``), ``lowers_index`` and the ``worst`` row; None when
+            the robustness was not computed.
+        """
         if not self.robustness:
             return None
         rows = self.robustness
@@ -117,7 +126,13 @@ class AnticipationResult:
         }
 
     def robustness_markdown(self) -> str:
-        """The robustness table as Markdown (``robustness.md``)."""
+        """Write the robustness table as Markdown.
+
+        Returns
+        -------
+        str
+            The text of ``robustness.md``: the nominal, perturbed and sampled machines.
+        """
         from hydroservo.studies.anticipate.robustness import robustness_markdown
 
         return robustness_markdown(
@@ -130,9 +145,19 @@ class AnticipationResult:
     # --- JSON ------------------------------------------------------------------------------
 
     def to_dict(self, command: bool = True) -> dict[str, Any]:
-        """JSON-ready: method, settings, designs, ``without`` and ``with`` summaries, their
-        ratio and cut, details, ``dt_check``, ``robustness`` and (``command``) the command
-        table as ``{"t_s", "xc_in", "yc_in"}``."""
+        """The result as JSON-ready data (``result.json``).
+
+        Parameters
+        ----------
+        command : bool
+            Include the command table, as ``{"t_s", "xc_in", "yc_in"}`` (s, in).
+
+        Returns
+        -------
+        dict
+            Method, settings, designs, the ``without`` and ``with`` summaries, their ratio
+            and cut, details, ``dt_check`` and ``robustness``.
+        """
         data = {
             "method": self.method,
             "settings": dict(self.settings),
@@ -158,7 +183,20 @@ class AnticipationResult:
     def from_dict(
         cls, data: dict[str, Any], command: CommandTable | None = None
     ) -> AnticipationResult:
-        """The result :meth:`to_dict` gave (``command`` given when the dict has none)."""
+        """Rebuild a result from :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned (or ``result.json`` read back).
+        command : CommandTable, optional
+            The command, when ``data`` holds none (``to_dict(command=False)``).
+
+        Returns
+        -------
+        AnticipationResult
+            Without the traces, so it does not :meth:`plot`.
+        """
         if command is None:
             table = data["command"]
             command = CommandTable(
@@ -180,7 +218,18 @@ class AnticipationResult:
 
     @classmethod
     def load(cls, folder: str | Path) -> AnticipationResult:
-        """The result :meth:`save` wrote into ``folder`` (result.json and command.csv)."""
+        """Read a result :meth:`save` wrote.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder holding ``result.json`` and ``command.csv``.
+
+        Returns
+        -------
+        AnticipationResult
+            Without the traces, so it does not :meth:`plot`.
+        """
         folder = Path(folder)
         data = json.loads((folder / RESULT_FILE).read_text())
         return cls.from_dict(data, load_command(folder / COMMAND_FILE))
@@ -188,8 +237,23 @@ class AnticipationResult:
     # --- plots and files -------------------------------------------------------------------
 
     def plot(self, path: str | Path | None = None, *, ax=None, magnification: float | None = None):
-        """Path error against time and the magnified path, without and with anticipation
-        (see :func:`hydroservo.io.plots.plot_evaluations`; ``ax``: a pair of Axes)."""
+        """Plot the path error against time and the magnified path, without and with
+        anticipation (see :func:`hydroservo.io.plots.plot_evaluations`).
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Write the figure there (format by suffix).
+        ax : pair of matplotlib Axes, optional
+            Draw on these; default a new figure.
+        magnification : float, optional
+            How many times the error is magnified on the path (default: automatic).
+
+        Returns
+        -------
+        Drawn
+            The figure, its axes and the artists of the data.
+        """
         if self.before is None or self.after is None:
             raise ValueError(
                 "this result has no traces to draw (loaded from JSON): run "
@@ -210,8 +274,21 @@ class AnticipationResult:
         )
 
     def plot_command(self, path: str | Path | None = None, *, ax=None):
-        """The command change against the command it replaces (the contour's own, or the
-        planned one on a machine with motion limits), per axis, in mils."""
+        """Plot the command change against the command it replaces (the contour's own, or
+        the planned one on a machine with motion limits), per axis, in mils.
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Write the figure there (format by suffix).
+        ax : matplotlib Axes, optional
+            Draw on it; default a new figure.
+
+        Returns
+        -------
+        Drawn
+            The figure, its axes and the artists of the data.
+        """
         if self.contour is None:
             raise ValueError("this result has no contour to draw against (loaded from JSON)")
         from hydroservo.io.plots import plot_command_change
@@ -238,6 +315,11 @@ class AnticipationResult:
         """Write command.csv, result.json, path-error.png and command-change.png (when the
         traces are at hand), robustness.md (when computed) and design.toml (when the method
         retuned the servo) into ``folder`` (created).
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created; every file or none).
 
         Returns
         -------

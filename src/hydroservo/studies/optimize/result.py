@@ -88,9 +88,18 @@ class OptimizationResult(OptimizeResult):
     __str__ = __repr__
 
     def to_dict(self, history: bool = False) -> dict[str, Any]:
-        """JSON-ready data (non-finite numbers as None); ``history=True`` adds every trial.
+        """The result as JSON-ready data (``result.json``; non-finite numbers as None).
 
-        :meth:`from_dict` loads it back.
+        Parameters
+        ----------
+        history : bool
+            Add every trial of the run.
+
+        Returns
+        -------
+        dict
+            The scalars of the result, ``x`` and its ``names``, the ``parameters``, the
+            margins, the dt check and the optimum's trial; :meth:`from_dict` loads it back.
         """
         data = {k: self.get(k) for k in _SCALARS}
         data["success"] = bool(data["success"])
@@ -107,7 +116,18 @@ class OptimizationResult(OptimizeResult):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> OptimizationResult:
-        """The result :meth:`to_dict` (or ``result.json``) describes."""
+        """Rebuild a result from :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned (or ``result.json`` read back).
+
+        Returns
+        -------
+        OptimizationResult
+            The same result.
+        """
         from hydroservo.studies.optimize.problem import Trial
 
         x = data.get("x")
@@ -135,11 +155,29 @@ class OptimizationResult(OptimizeResult):
 
     @classmethod
     def load(cls, folder: str | Path) -> OptimizationResult:
-        """The result a :meth:`save` wrote into ``folder``."""
+        """Read a result :meth:`save` wrote.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder holding ``result.json`` (a run folder, ``--out``).
+
+        Returns
+        -------
+        OptimizationResult
+            The result.
+        """
         return cls.from_dict(json.loads((Path(folder) / RESULT_FILE).read_text()))
 
     def save(self, folder: str | Path, **extra: Any) -> list[Path]:
-        """Write ``result.json`` (``extra`` keys added to it) and, on success, ``best.toml``.
+        """Write ``result.json`` and, on success, ``best.toml`` (the optimum design).
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created).
+        **extra
+            Keys added to ``result.json``.
 
         Returns
         -------

@@ -120,16 +120,21 @@ def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
 
 @dataclass(frozen=True)
 class ParameterSpace:
-    """Log-scaled coordinates around a start design, with per-parameter bounds.
+    """Log-scaled coordinates around a start design, with per-parameter bounds: where
+    the optimizers search (u = ln(p/p_start) for each design value).
+
+    Build one with :meth:`from_bounds` (or :meth:`around`), which checks the bounds.
 
     Parameters
     ----------
     start : Design
-    bounds : mapping, optional
-        ``{key: (low, high)}`` in the parameters' own units; a key left out gets
-        ``start / factor .. start * factor``.
-    factor : float
-        Default bound factor (10).
+        The design at u = 0.
+    lower, upper : ndarray
+        Bounds of each coordinate (scaled: ln(bound/start) for the design's values).
+    extra : tuple of tuple
+        Parameters beyond the design, each ``(name, start value[, scale])``: linear
+        coordinates, value = start + scale*u (scale 1 unless given; the compensations'
+        coordinates are fractions of their range).
     """
 
     start: Design
@@ -151,7 +156,19 @@ class ParameterSpace:
         return tuple(self.parameters(np.zeros(self.dimension)))
 
     def extras(self, u: np.ndarray) -> dict[str, float]:
-        """Values of the extra parameters at u (start value + coordinate)."""
+        """The values of the extra parameters at some coordinates.
+
+        Parameters
+        ----------
+        u : ndarray
+            Scaled coordinates: u = ln(p/p_start) for the design's values, then the extra
+            parameters' linear coordinates.
+
+        Returns
+        -------
+        dict
+            Each extra parameter's value (start value + scale * coordinate).
+        """
         n = len(DESIGN_KEYS)
         return {
             e[0]: float(e[1] + (e[2] if len(e) > 2 else 1.0) * u[n + i])
@@ -164,18 +181,54 @@ class ParameterSpace:
         return any(e[0] not in COMPENSATION_KEYS for e in self.extra)
 
     def command_extras(self, u: np.ndarray) -> dict[str, float]:
-        """The extra parameters at u that a command builder takes (not compensations)."""
+        """The extra parameters a command builder takes (not compensations).
+
+        Parameters
+        ----------
+        u : ndarray
+            Scaled coordinates: u = ln(p/p_start) for the design's values, then the extra
+            parameters' linear coordinates.
+
+        Returns
+        -------
+        dict
+            Their values by name.
+        """
         return {k: v for k, v in self.extras(u).items() if k not in COMPENSATION_KEYS}
 
     def parameters(self, u: np.ndarray) -> dict[str, float]:
-        """Every parameter's value at u, in :attr:`names` order (own units)."""
+        """Every parameter's value at some coordinates.
+
+        Parameters
+        ----------
+        u : ndarray
+            Scaled coordinates: u = ln(p/p_start) for the design's values, then the extra
+            parameters' linear coordinates.
+
+        Returns
+        -------
+        dict
+            The values by name, in :attr:`names` order, in their own units.
+        """
         design = self.design(u)
         extras = self.extras(u)
         fixed = {k: v for k, v in design.compensations.items() if k not in extras}
         return {**{k: float(getattr(design, k)) for k in DESIGN_KEYS}, **fixed, **extras}
 
     def values(self, u: np.ndarray) -> np.ndarray:
-        """The parameter values at u as an array in :attr:`names` order."""
+        """Every parameter's value at some coordinates, as an array.
+
+        Parameters
+        ----------
+        u : ndarray
+            Scaled coordinates: u = ln(p/p_start) for the design's values, then the extra
+            parameters' linear coordinates.
+
+        Returns
+        -------
+        ndarray
+            The values in :attr:`names` order, in their own units.
+        """
         return np.array(list(self.parameters(u).values()), dtype=float)
 
     @classmethod
@@ -186,7 +239,26 @@ class ParameterSpace:
         factor: float = DEFAULT_FACTOR,
         extra: Mapping[str, tuple[float, float, float]] | None = None,
     ) -> ParameterSpace:
-        """The space around ``start`` (a Design, mapping, name or path): see :meth:`around`."""
+        """Build the space around a start given in any form.
+
+        Parameters
+        ----------
+        start : Design, mapping, str or Path
+            The start design (a Design, the five values, or a design's name or path).
+        bounds : mapping, optional
+            ``{key: (low, high)}`` in the parameters' own units; a key left out gets
+            ``start / factor .. start * factor``.
+        factor : float
+            Default bound factor.
+        extra : mapping, optional
+            Parameters beyond the design, ``{name: (start, low, high[, scale])}`` (see
+            :meth:`around`).
+
+        Returns
+        -------
+        ParameterSpace
+            The space; see :meth:`around`.
+        """
         from hydroservo.model.design import as_design
 
         return cls.around(as_design(start), bounds, factor, extra)
@@ -199,11 +271,31 @@ class ParameterSpace:
         factor: float = DEFAULT_FACTOR,
         extra: Mapping[str, tuple[float, float, float]] | None = None,
     ) -> ParameterSpace:
-        """Build the space; bad bounds raise ``InputError`` naming the parameter.
+        """Build the space around a start design.
 
-        ``extra`` adds parameters beyond the design, ``{name: (start, low, high)}``, in
-        linear coordinates (e.g. a feedforward gain that starts at 0); a fourth value is
-        the coordinate's scale (value = start + scale*u).
+        Parameters
+        ----------
+        start : Design
+            The design at u = 0.
+        bounds : mapping, optional
+            ``{key: (low, high)}`` in the parameters' own units; a key left out gets
+            ``start / factor .. start * factor``.
+        factor : float
+            Default bound factor (> 1).
+        extra : mapping, optional
+            Parameters beyond the design, ``{name: (start, low, high)}``, in linear
+            coordinates (e.g. a feedforward gain that starts at 0); a fourth value is the
+            coordinate's scale (value = start + scale*u).
+
+        Returns
+        -------
+        ParameterSpace
+            The space.
+
+        Raises
+        ------
+        InputError
+            For a bad bound or an unknown parameter, naming it.
         """
         bounds = dict(bounds or {})
         for key in bounds:
@@ -237,10 +329,24 @@ class ParameterSpace:
         return cls(start, lower, upper, tuple(extras))
 
     def design(self, u: np.ndarray) -> Design:
-        """The design at scaled coordinates u (with the start's compensations, and those
-        the extra coordinates tune). ``math.exp`` element by element: numpy's own SIMD
-        exp (AVX-512 machines) rounds otherwise than the C library, and a design must not
-        depend on the CPU (see :mod:`hydroservo.studies.optimize.exact`)."""
+        """The design at some coordinates.
+
+        ``math.exp`` element by element: numpy's own SIMD exp (AVX-512 machines) rounds
+        otherwise than the C library, and a design must not depend on the CPU (see
+        :mod:`hydroservo.studies.optimize.exact`).
+
+        Parameters
+        ----------
+        u : ndarray
+            Scaled coordinates: u = ln(p/p_start) for the design's values, then the extra
+            parameters' linear coordinates.
+
+        Returns
+        -------
+        Design
+            The design there, with the start's compensations and those the extra
+            coordinates tune.
+        """
         scaled = np.asarray(u, dtype=float)[: len(DESIGN_KEYS)]
         values = self.start.as_array() * np.array([math.exp(x) for x in scaled])
         tuned = {k: v for k, v in self.extras(u).items() if k in COMPENSATION_KEYS}
@@ -249,15 +355,44 @@ class ParameterSpace:
         )
 
     def coordinates(self, design: Design) -> np.ndarray:
-        """Scaled coordinates of a design (``math.log``: the same bits on every CPU)."""
+        """The scaled coordinates of a design (``math.log``: the same bits on every CPU).
+
+        Parameters
+        ----------
+        design : Design
+            A design of the space.
+
+        Returns
+        -------
+        ndarray
+            u = ln(p/p_start) of its five values.
+        """
         return np.array([math.log(r) for r in design.as_array() / self.start.as_array()])
 
     def clip(self, u: np.ndarray) -> np.ndarray:
-        """u moved into the bounds."""
+        """Move coordinates into the bounds.
+
+        Parameters
+        ----------
+        u : ndarray
+            Scaled coordinates: u = ln(p/p_start) for the design's values, then the extra
+            parameters' linear coordinates.
+
+        Returns
+        -------
+        ndarray
+            ``u`` with each coordinate clipped to its bounds.
+        """
         return np.minimum(np.maximum(u, self.lower), self.upper)
 
     def bounds_dict(self) -> dict[str, list[float]]:
-        """Bounds in the parameters' own units."""
+        """The bounds of the design's values.
+
+        Returns
+        -------
+        dict
+            ``{key: [low, high]}`` in the parameters' own units.
+        """
         p0 = self.start.as_array()
         return {
             k: [float(p0[i] * math.exp(self.lower[i])), float(p0[i] * math.exp(self.upper[i]))]
