@@ -48,7 +48,12 @@ myst_heading_anchors = 3  # [text](page.md#a-section) links to sections
 # --- the API reference --------------------------------------------------------------------
 autosummary_generate = True
 autosummary_imported_members = False
-autodoc_default_options = {"members": True, "member-order": "bysource"}
+autodoc_default_options = {
+    "members": True,
+    "member-order": "bysource",
+    # pydantic's own machinery on the models (Design, Machine, ...)
+    "exclude-members": "model_config, model_fields, model_computed_fields",
+}
 autodoc_typehints = "none"  # numpydoc's Parameters and Returns say the types
 add_module_names = False
 numpydoc_show_class_members = False  # the class template lists the members itself
@@ -105,6 +110,7 @@ html_title = f"hydroservo {release}"
 html_static_path: list[str] = []
 html_theme_options = {
     "navigation_with_keys": False,
+    "header_links_before_dropdown": 6,
     "show_toc_level": 2,
     "secondary_sidebar_items": ["page-toc"],
     "footer_start": ["copyright"],

@@ -21,7 +21,7 @@ Run:
     python docs/figures.py --write NAME     # put NAME's recomputed values into the documents
     python docs/figures.py NAME --save v.json      # keep the values measured, and later
     python docs/figures.py --values v.json --write # compare or write them without rerunning
-    python docs/figures.py --markdown FILE  # the registry as the docs' table (nothing run)
+    python docs/figures.py --markdown FILE  # the registry as the docs' page lists it
 Exit status 1 when a quoted number disagrees with its recomputed value.
 """
 
@@ -299,9 +299,9 @@ def selected(figures: list[Figure], names: list[str], run: str) -> list[Figure]:
 
 
 RUN_SAYS = {
-    "quick": "every test run",
-    "slow": "CI's slow step",
-    "demand": "by hand",
+    "quick": "at every test run",
+    "slow": "in CI's slow step",
+    "demand": "by hand (on demand)",
 }
 
 
@@ -313,15 +313,12 @@ def _page(file: str) -> str:
     return f"{{doc}}`/{docname}`"
 
 
-def markdown_table(figures: list[Figure] | None = None, root: Path = ROOT) -> str:
-    """The registry as a Markdown (MyST) table: each figure, what measures it, when it is
-    recomputed, and the numbers the documents quote (the values ``--write`` last put
-    there; timings marked), with the pages that quote them."""
+def markdown_registry(figures: list[Figure] | None = None, root: Path = ROOT) -> str:
+    """The registry as Markdown (a MyST definition list): each figure, what measures it,
+    when it is recomputed, the pages that quote it and the numbers they quote (the values
+    ``--write`` last put there; timings marked)."""
     figures = load_registry() if figures is None else figures
-    lines = [
-        "| figure | measured by | recomputed | quoted values | quoted in |",
-        "|---|---|---|---|---|",
-    ]
+    lines = []
     for figure in figures:
         quotes, _ = find_quotes(figure, root)
         values, pages = [], []
@@ -333,11 +330,15 @@ def markdown_table(figures: list[Figure] | None = None, root: Path = ROOT) -> st
             if _page(q.file) not in pages:
                 pages.append(_page(q.file))
         source = figure.command or figure.source
-        lines.append(
-            f"| `{figure.name}` | `{source}` | {RUN_SAYS[figure.run]} | "
-            f"{'; '.join(values)} | {', '.join(pages)} |"
-        )
-    return "\n".join(lines) + "\n"
+        lines += [
+            f"`{figure.name}`",
+            f": measured by `{source}`, recomputed {RUN_SAYS[figure.run]}; quoted in "
+            f"{', '.join(pages)}.",
+            "",
+            f"  {' · '.join(values)}",
+            "",
+        ]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -354,12 +355,12 @@ def main(argv: list[str] | None = None) -> int:
         "--values", type=Path, help="compare (or --write) values saved by --save, not run"
     )
     parser.add_argument(
-        "--markdown", type=Path, help="write the registry as a Markdown table and stop"
+        "--markdown", type=Path, help="write the registry as Markdown (the docs' list) and stop"
     )
     args = parser.parse_args(argv)
     figures = load_registry()
     if args.markdown:
-        args.markdown.write_text(markdown_table(figures), encoding="utf-8")
+        args.markdown.write_text(markdown_registry(figures), encoding="utf-8")
         return 0
     if args.passages:
         problems = [p for f in figures for p in find_quotes(f)[1]]

@@ -316,7 +316,11 @@ def test_every_page_is_in_the_documentation_and_every_guide_of_issue_21_exists()
         for p in PAGES
         for block in re.findall(r"```\{toctree\}\n(.*?)```", p.read_text(encoding="utf-8"), re.S)
     )
-    entries = {line.strip() for line in toctrees.splitlines() if line and ":" not in line}
+    entries = {  # "title <page>" or "page"
+        re.sub(r".*<(.+)>$", r"\1", line.strip())
+        for line in toctrees.splitlines()
+        if line.strip() and not line.startswith(":")
+    }
     for page in PAGES:
         name = page.relative_to(DOCS).with_suffix("").as_posix()
         if name == "index":

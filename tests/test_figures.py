@@ -110,11 +110,11 @@ def test_a_changed_number_is_found_and_written_back_as_the_document_writes_it(tm
     assert figures.find_quotes(figure, tmp_path)[1]
 
 
-def test_the_docs_table_of_figures_lists_every_figure_with_the_numbers_quoted():
-    table = figures.markdown_table()
-    rows = [line for line in table.splitlines() if line.startswith("| `")]
-    assert [re.match(r"\| `([^`]+)`", row).group(1) for row in rows] == [f.name for f in REGISTRY]
-    designs = next(row for row in rows if row.startswith("| `designs`"))
+def test_the_docs_list_of_figures_names_every_figure_with_the_numbers_quoted():
+    text = figures.markdown_registry()
+    names = re.findall(r"^`([^`]+)`$", text, re.M)
+    assert names == [f.name for f in REGISTRY]
+    designs = text.split("`designs`\n", 1)[1].split("\n\n", 1)[0]
     quotes, _ = figures.find_quotes(next(f for f in REGISTRY if f.name == "designs"))
     assert all(q.text in designs for q in quotes)
     assert "{doc}`/accuracy`" in designs  # the pages that quote it, as links

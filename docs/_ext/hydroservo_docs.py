@@ -5,7 +5,7 @@
   without pyplot (so it never switches a notebook's backend), which sphinx-gallery's
   matplotlib scraper does not see: this one saves each such figure, or ``Drawn``, that an
   example keeps in a variable (``drawn = ev.plot()``).
-- the measured-figures table: at each build, ``docs/_generated/figures-table.md`` is
+- the measured-figures list: at each build, ``docs/_generated/figures-registry.md`` is
   written from ``docs/figures.toml`` and the numbers the documents quote (the values
   ``python docs/figures.py --write`` last put there), and included by ``docs/figures.md``.
 - :func:`escape_bars`: the docstrings write magnitudes as ``|e_p|`` and ``|T(jw)|``, which
@@ -153,7 +153,7 @@ def layers_table() -> str:
 
 def write_generated(app) -> None:
     """Write the generated tables the pages include (before the pages are read)."""
-    _write("figures-table.md", _figures_runner().markdown_table())
+    _write("figures-registry.md", _figures_runner().markdown_registry())
     _write("layers.md", layers_table())
 
 
