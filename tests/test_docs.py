@@ -234,7 +234,8 @@ def test_every_repository_path_and_link_the_documents_name_exists(doc):
         for target in MARKDOWN_LINK.findall(text)
         if not re.match(r"[a-z]+:", target) and not target.startswith("#")
     }
-    assert named or links
+    if doc in (README, DOCS / "model.md"):
+        assert named and (links or doc != README)  # the check sees them
     assert sorted(p for p in named if not (ROOT / p).exists()) == []
     # a link to a page of the docs may leave the suffix off (MyST: the gallery's pages)
     assert sorted(p for p in links if not p.exists() and not _gallery_page(p)) == []

@@ -114,7 +114,7 @@ def test_the_docs_list_of_figures_names_every_figure_with_the_numbers_quoted():
     text = figures.markdown_registry()
     names = re.findall(r"^`([^`]+)`$", text, re.M)
     assert names == [f.name for f in REGISTRY]
-    designs = text.split("`designs`\n", 1)[1].split("\n\n", 1)[0]
+    designs = text.split("`designs`\n", 1)[1].split("\n\n`", 1)[0]  # up to the next figure
     quotes, _ = figures.find_quotes(next(f for f in REGISTRY if f.name == "designs"))
     assert all(q.text in designs for q in quotes)
     assert "{doc}`/accuracy`" in designs  # the pages that quote it, as links
