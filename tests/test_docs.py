@@ -29,6 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 DOCS = ROOT / "docs"
 GENERATED = ("_build", "_generated", "auto_examples", "api/generated", "api/layers")
+# What the docs build writes (a fresh clone has none of it; .gitignore lists it).
+BUILT = tuple(f"docs/{folder}" for folder in GENERATED)
 PAGES = sorted(
     p
     for p in DOCS.rglob("*.md")
@@ -96,6 +98,9 @@ def _check_command(args: list[str], written: set[Path]) -> list[str]:
     writes to ``written``."""
     missing = []
     reads, writes = [], []
+    if args[:3] == ["python3", "-m", "sphinx"]:  # sphinx ... SOURCE OUTPUT
+        writes.append(args[-1])
+        args = args[:-1]
     i = 1
     while i < len(args):
         arg = args[i]
@@ -223,6 +228,10 @@ def test_the_command_check_finds_a_file_that_is_neither_shipped_nor_written():
     assert _check_command(["hydroservo", "evaluate", "--command", "ant/command.csv"], written) == []
     _check_command(["hydroservo", "experiment", "--out", "rev.nc"], written)
     assert _check_command(["hydroservo", "evaluate", "--command", "rev.csv"], written) == []
+    # the docs build writes its output folder (not there in a fresh clone)
+    build = ["python3", "-m", "sphinx", "-W", "-b", "html", "docs", "docs/no-such-build"]
+    assert _check_command(build, written) == []
+    assert (ROOT / "docs/no-such-build").resolve() in written
 
 
 @pytest.mark.parametrize("doc", DOCUMENTS, ids=_ids)
@@ -236,7 +245,7 @@ def test_every_repository_path_and_link_the_documents_name_exists(doc):
     }
     if doc in (README, DOCS / "model.md"):
         assert named and (links or doc != README)  # the check sees them
-    assert sorted(p for p in named if not (ROOT / p).exists()) == []
+    assert sorted(p for p in named if not (ROOT / p).exists() and not p.startswith(BUILT)) == []
     # a link to a page of the docs may leave the suffix off (MyST: the gallery's pages)
     assert sorted(p for p in links if not p.exists() and not _gallery_page(p)) == []
 

@@ -138,48 +138,15 @@ class Segment:
         raise NotImplementedError
 
     def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points along the segment.
-
-        Parameters
-        ----------
-        s : ndarray
-            Path distances from the start, in (0 .. length).
-
-        Returns
-        -------
-        x, y : ndarray
-            The points at those distances, in.
-        """
+        """Points at path distance ``s`` (array, 0..length) from the start."""
         raise NotImplementedError
 
     def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Travel directions along the segment.
-
-        Parameters
-        ----------
-        s : ndarray
-            Path distances from the start, in (0 .. length).
-
-        Returns
-        -------
-        tx, ty : ndarray
-            The unit travel directions at those distances.
-        """
+        """Unit travel directions at path distance ``s`` (array, 0..length)."""
         raise NotImplementedError
 
     def tangent(self, at_end: bool) -> tuple[float, float]:
-        """Travel direction at one end of the segment.
-
-        Parameters
-        ----------
-        at_end : bool
-            The end's direction (True) or the start's (False).
-
-        Returns
-        -------
-        tx, ty : float
-            The unit travel direction there.
-        """
+        """Unit travel direction at the start or the end."""
         raise NotImplementedError
 
     @property
@@ -189,49 +156,21 @@ class Segment:
         return 0.0
 
     def reversal_distances(self) -> list[float]:
-        """Find where an axis reverses along the segment (an arc's quadrant points).
-
-        Returns
-        -------
-        list of float
-            Path distances from the start, in (none on a line).
-        """
+        """Path distances from the start (in) where an axis reverses along the segment."""
         return []
 
     def chords(self) -> int:
-        """Count the chords of the segment in the command table at constant speed.
-
-        Returns
-        -------
-        int
-            1 for a straight segment; an arc's chords keep the table within its tolerance.
-        """
+        """Chords of the segment in the command table at constant speed (1 if straight)."""
         return 1
 
     def samples(self, n: int) -> np.ndarray:
-        """Choose where to draw the segment.
-
-        Parameters
-        ----------
-        n : int
-            The most points to draw it with.
-
-        Returns
-        -------
-        ndarray
-            Path distances from the start, in (its two ends when it is straight).
-        """
+        """Path distances at which to draw the segment with up to ``n`` points (its two
+        ends when it is straight)."""
         return np.linspace(0.0, self.length, 2)
 
     def geometry_row(self) -> np.ndarray:
-        """Write the segment's row of the compiled path-error table.
-
-        Returns
-        -------
-        ndarray
-            The row (columns ``GEO``); the contour fills the columns that depend on its
-            neighbours (T0, T1, SIDE, S0).
-        """
+        """The segment's row of the compiled path-error table (columns ``GEO``); the
+        contour fills the columns that depend on its neighbours (T0, T1, SIDE, S0)."""
         row = np.zeros(GEO_COLUMNS)
         row[GEO["KIND"]] = self.geo_kind
         row[GEO["SX"]], row[GEO["SY"]] = self.start
@@ -244,22 +183,9 @@ class Segment:
         return row
 
     def same_path(self, other: Segment, tolerance_in: float) -> bool:
-        """Compare the segment with another.
-
-        Parameters
-        ----------
-        other : Segment
-            The segment to compare with.
-        tolerance_in : float
-            How far apart the defining points may lie, in.
-
-        Returns
-        -------
-        bool
-            Whether ``other`` is the same kind of segment, its defining points within
-            ``tolerance_in``, with the same speed (``PATH_MATCH_SPEED`` relative), rapid
-            flag, dwell and profile.
-        """
+        """Whether ``other`` is the same kind of segment, its defining points within
+        ``tolerance_in``, with the same speed (``PATH_MATCH_SPEED`` relative), rapid flag,
+        dwell and profile."""
         if type(self) is not type(other) or self.rapid != other.rapid:
             return False
         if any(
@@ -289,18 +215,7 @@ class Segment:
         return self.length / self.speed + self.speed / self.accel
 
     def distance_at(self, tau: np.ndarray) -> np.ndarray:
-        """Follow the segment's motion profile in time.
-
-        Parameters
-        ----------
-        tau : ndarray
-            Times since the command entered the segment, s (0 .. ``motion_time``).
-
-        Returns
-        -------
-        ndarray
-            The path distances covered by then, in.
-        """
+        """Path distance covered after time tau into the segment (0 .. motion_time)."""
         tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.motion_time)
         if self.accel <= 0:
             return self.speed * tau
@@ -652,14 +567,8 @@ class Contour:
         return np.array([0.0 if s.rapid else 1.0 for s in self.segments])
 
     def reversal_points(self) -> list[float]:
-        """Find where an axis reverses on the contour's arcs (the tangent is parallel to the
-        other axis): where flat spots form.
-
-        Returns
-        -------
-        list of float
-            Path positions from the contour's start, in, in order.
-        """
+        """Path positions (in) on arcs where an axis reverses (the tangent is parallel to
+        the other axis): where flat spots form."""
         points = []
         for i, seg in enumerate(self.segments):
             if not seg.rapid:
@@ -687,13 +596,7 @@ class Contour:
         return np.asarray(sorted(list(self.times[1:]) + stops), dtype=np.float64)
 
     def command_rows(self) -> int:
-        """Count the rows of :meth:`command_table` without building it.
-
-        Returns
-        -------
-        int
-            The number of rows (arcs are sampled finely).
-        """
+        """Rows of :meth:`command_table` (arcs are sampled finely), without building it."""
         rows = 2
         for seg in self.segments:
             rows += PROFILE_SAMPLES if seg.accel > 0 else seg.chords()
