@@ -127,5 +127,7 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version", "theme-version"],
 }
+# pages without a section of their own need no section navigation
+html_sidebars = {"index": [], "getting-started": [], "model": []}
 html_show_sourcelink = False
 html_context = {"default_mode": "light"}
