@@ -1,4 +1,4 @@
-"""Recompute the figures that README.md and docs/model.md quote, and compare them.
+"""Recompute the figures that README.md and the pages of docs/ quote, and compare them.
 
 Every measured number in the documents is registered in ``docs/figures.toml``: a figure
 names the function that measures it (in ``benchmarks/`` or ``docs/measured/``), how long
@@ -21,6 +21,7 @@ Run:
     python docs/figures.py --write NAME     # put NAME's recomputed values into the documents
     python docs/figures.py NAME --save v.json      # keep the values measured, and later
     python docs/figures.py --values v.json --write # compare or write them without rerunning
+    python docs/figures.py --markdown FILE  # the registry as the docs' page lists it
 Exit status 1 when a quoted number disagrees with its recomputed value.
 """
 
@@ -297,6 +298,49 @@ def selected(figures: list[Figure], names: list[str], run: str) -> list[Figure]:
     return [f for f in figures if RUNS.index(f.run) <= level]
 
 
+RUN_SAYS = {
+    "quick": "at every test run",
+    "slow": "in CI's slow step",
+    "demand": "by hand (on demand)",
+}
+
+
+def _page(file: str) -> str:
+    """A document of the registry as a link of the documentation's pages."""
+    if not file.startswith("docs/"):
+        return file
+    docname = file.removeprefix("docs/").removesuffix(".md")
+    return f"{{doc}}`/{docname}`"
+
+
+def markdown_registry(figures: list[Figure] | None = None, root: Path = ROOT) -> str:
+    """The registry as Markdown (a MyST definition list): each figure, what measures it,
+    when it is recomputed, the pages that quote it and the numbers they quote (the values
+    ``--write`` last put there; timings marked)."""
+    figures = load_registry() if figures is None else figures
+    lines = []
+    for figure in figures:
+        quotes, _ = find_quotes(figure, root)
+        values, pages = [], []
+        for q in quotes:
+            mark = " (timing)" if figure.is_timing(q.name) else ""
+            value = f"`{q.name}` {q.text}{mark}"
+            if value not in values:
+                values.append(value)
+            if _page(q.file) not in pages:
+                pages.append(_page(q.file))
+        source = figure.command or figure.source
+        lines += [
+            f"`{figure.name}`",
+            f": measured by `{source}`, recomputed {RUN_SAYS[figure.run]}; quoted in "
+            f"{', '.join(pages)}.",
+            "",
+            f"  {' · '.join(values)}",
+            "",
+        ]
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("names", nargs="*", help="figures to recompute (default: by --run)")
@@ -310,8 +354,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--values", type=Path, help="compare (or --write) values saved by --save, not run"
     )
+    parser.add_argument(
+        "--markdown", type=Path, help="write the registry as Markdown (the docs' list) and stop"
+    )
     args = parser.parse_args(argv)
     figures = load_registry()
+    if args.markdown:
+        args.markdown.write_text(markdown_registry(figures), encoding="utf-8")
+        return 0
     if args.passages:
         problems = [p for f in figures for p in find_quotes(f)[1]]
         print("\n".join(problems) or f"every passage of {len(figures)} figures found once")

@@ -371,10 +371,17 @@ class Arc(Segment):
 
 @dataclass(frozen=True)
 class PeakWindow:
-    """A time window in which an error peak is reported (``end=None``: up to t_f).
+    """A time window in which an error peak is reported (the paper's Table 1 has six).
 
-    ``kind``: the largest e_p ("max"), the most negative ("min"), or the largest in size
-    with its sign ("abs").
+    Parameters
+    ----------
+    start : float
+        Start of the window, s.
+    end : float or None
+        End of the window, s; None: up to the end of the run (t_f).
+    kind : {"max", "min", "abs"}
+        Which peak: the largest e_p ("max"), the most negative ("min"), or the largest in
+        size with its sign ("abs").
     """
 
     start: float
@@ -389,14 +396,22 @@ def _turn(t_in: tuple[float, float], t_out: tuple[float, float]) -> float:
 
 @dataclass(frozen=True)
 class Contour:
-    """A chain of line and arc segments traversed at their feed speeds.
+    """A chain of line and arc segments traversed at their feed speeds: the path the
+    tool should follow, and the command the servo is given (load one with
+    :func:`hydroservo.load_contour`).
 
-    Attributes
+    Parameters
     ----------
     segments : sequence of Segment
+        The :class:`Line` and :class:`Arc` pieces, in order, each starting where the one
+        before ends; the first and the last are feed moves.
     name : str
+        A short name (the file's stem, or ``"paper"``).
+    description : str
+        One line saying what contour it is.
     peaks : sequence of PeakWindow
-        Windows of the error peaks to report (the paper's Table 1 for its contour).
+        Windows of the error peaks to report (the paper's Table 1 for its contour); none:
+        one peak per corner.
     """
 
     segments: Sequence[Segment]
@@ -456,6 +471,7 @@ class Contour:
         Parameters
         ----------
         other : Contour
+            The contour to compare with.
         tolerance_in : float
             Largest difference of an end point or arc centre, in; feed speeds must agree
             to ``PATH_MATCH_SPEED`` relative, and rapids, dwells and profiles exactly.
@@ -588,10 +604,20 @@ class Contour:
         return rows
 
     def command_table(self, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The command as a table (t, xc, yc) for linear interpolation, up to ``t_end``.
+        """The command as a table for linear interpolation.
 
         Lines are exact; arcs are sampled so that no chord strays more than
         ``ARC_SAGITTA_TOLERANCE`` from the arc. Past the end, the last tangent is followed.
+
+        Parameters
+        ----------
+        t_end : float
+            How long the table runs, s (past the contour's end: the lead-out).
+
+        Returns
+        -------
+        t, xc, yc : ndarray
+            Times (s) and the x and y commands (in).
         """
         ts, xs, ys = [], [], []
         for i, seg in enumerate(self.segments):
@@ -624,7 +650,21 @@ class Contour:
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], source: str = "contour") -> Contour:
-        """Build from the TOML layout of ``data/contours/paper.toml`` (a parsed mapping)."""
+        """Build a contour from the TOML layout of ``data/contours/paper.toml``.
+
+        Parameters
+        ----------
+        data : dict
+            The parsed TOML: ``name``, ``description``, the segments (lines, arcs and
+            rapids with their feeds) and optional peak windows.
+        source : str
+            Where it came from, for messages.
+
+        Returns
+        -------
+        Contour
+            The contour, checked.
+        """
         return _parse_contour(data, source)
 
 
