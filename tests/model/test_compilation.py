@@ -14,7 +14,7 @@ def test_warm_cache_is_not_cold():
 
 def test_empty_cache_is_cold_and_announced_once(tmp_path):
     code = (
-        "import io; from hydroservo import compilation as c; s = io.StringIO(); "
+        "import io; from hydroservo.model import compilation as c; s = io.StringIO(); "
         "print(c.cache_is_cold(), c.announce_compilation(s), c.announce_compilation(s)); "
         "print(s.getvalue(), end='')"
     )
