@@ -88,12 +88,6 @@ numpydoc_validation_exclude = {
     # only the public API is held to the checks (the layer modules' pages are documented
     # as they are)
     rf"^hydroservo\.(?!(?:{_PUBLIC})(?:\.|$))",
-    # names that live in files other helpers of issue 21 are rewriting (simulation/*,
-    # model/stability.py, the long functions): their missing sections are listed in the
-    # issue, and these exclusions go once they are written
-    r"^hydroservo\.(evaluate|Simulation|Evaluation|DEFAULT_DT)(\.|$)",
-    r"^hydroservo\.(margins|MarginsResult|StabilityRequirement)(\.|$)",
-    r"^hydroservo\.(optimize|montecarlo|calibrate)$",
     # a type alias has no docstring of its own: its ``#:`` comment is shown
     r"^hydroservo\.ProgressCallback$",
 }

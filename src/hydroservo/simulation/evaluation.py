@@ -287,8 +287,19 @@ class Evaluation:
         return list(self._peaks)
 
     def peak_spans(self) -> list[tuple[float, float]]:
-        """For each peak, the first and last time (s) its value is held: an axis stuck
-        by friction holds e_p constant; ``(t, t)`` for an ordinary peak."""
+        """For each of :meth:`peaks`, the time span over which its value is held.
+
+        An axis stuck by friction holds e_p constant for a while, so its peak has no single
+        time; the span shows how long it lasts. Needs the run's samples (a long run keeps
+        them only with ``keep_trace``).
+
+        Returns
+        -------
+        list of (float, float)
+            The first and last time, s, at which each peak's e_p is held, in the order
+            of :meth:`peaks`: ``(t, t)`` for an ordinary peak at t, ``(nan, nan)`` for a
+            window the run never reached.
+        """
         self._need_trace("peak_spans")
         tr = self.trace
         return [held_span(tr.t, tr.path_error, t, e, self.t_end) for t, e in self.peaks()]
@@ -325,15 +336,48 @@ class Evaluation:
         )
 
     def write_trace(self, path: str | Path) -> None:
-        """Write the samples as CSV (``Trace.write_csv``: header
-        ``t_s,x_in,y_in,xc_in,yc_in,e_p_in``)."""
+        """Write the run's samples as a CSV file (:meth:`Trace.write_csv`).
+
+        The header is ``t_s,x_in,y_in,xc_in,yc_in,e_p_in``: time (s), the tool and the
+        command (in), and the path error e_p (in), one row per sample.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file to write (its folder must exist; an existing file is replaced).
+
+        Raises
+        ------
+        InputError
+            If the run kept no samples (a long run without ``keep_trace``).
+        """
         self._need_trace("write_trace")
         self.trace.write_csv(path)
 
     def save(self, folder: str | Path) -> Path:
-        """Write ``evaluation.json`` (``to_dict``) and ``trace.csv`` into ``folder``
-        (created if needed; no trace.csv for a long run that kept no samples); returns
-        the folder."""
+        """Write the result into a folder: ``evaluation.json`` and ``trace.csv``.
+
+        ``evaluation.json`` holds :meth:`to_dict`; ``trace.csv`` the samples
+        (:meth:`write_trace`), left out for a long run that kept none.
+
+        Parameters
+        ----------
+        folder : str or Path
+            The folder to write into (created, with its parents, if needed; files of the
+            same names are replaced).
+
+        Returns
+        -------
+        Path
+            ``folder``.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> folder = hs.evaluate("A").save("out/design-a")  # doctest: +SKIP
+        >>> sorted(p.name for p in folder.iterdir())  # doctest: +SKIP
+        ['evaluation.json', 'trace.csv']
+        """
         folder = Path(folder)
         with files.outputs():
             text = json.dumps(self.to_dict(), indent=2) + "\n"
@@ -343,9 +387,29 @@ class Evaluation:
         return folder
 
     def to_dict(self) -> dict[str, Any]:
-        """Summary as plain JSON-ready values (non-finite numbers as None, so ``index``
-        is None if not completed); keys carry their unit where they have one. A run
-        planned within a machine's motion limits says so (``"command": "planned"``)."""
+        """The result's summary as plain values that :func:`json.dumps` accepts.
+
+        Non-finite numbers become None, so ``index`` is None for a run that did not
+        complete. A run planned within a machine's motion limits says so
+        (``"command": "planned"``).
+
+        Returns
+        -------
+        dict
+            ``design`` (the five parameters), ``index``, ``terms`` (the integrals of
+            f1..f4), ``t_f_s`` (s), ``completed``, ``oscillating``, ``reason``,
+            ``index_weights`` (their name), ``max_abs_error_mils`` (mils), ``peaks`` (each
+            ``{"t_s": s, "error_mils": mils}``), ``events`` (friction events), ``dt_s``
+            (s) and ``notices`` (what the contour's reader said). Keys carry their unit
+            where they have one.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> summary = hs.evaluate("A").to_dict()
+        >>> summary["completed"], round(summary["t_f_s"], 3)
+        (True, 0.833)
+        """
         planned = {} if self.segment_times is None else {"command": "planned"}
         return json_ready(
             {
@@ -367,9 +431,33 @@ class Evaluation:
         )
 
     def plot(self, path: str | Path | None = None, **options: Any):
-        """Plot path error against time and the contour with the error magnified.
+        """Plot the path error against time and the contour with the error magnified.
 
-        See :func:`hydroservo.io.plots.plot_evaluations`.
+        The left panel draws e_p(t) in mils; the right one the contour and the tool, at
+        the nearest point plus ``magnification`` times the error. Needs the run's samples
+        (a long run keeps them only with ``keep_trace``).
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Write the figure there (PNG, SVG or PDF, by suffix); None: only draw it.
+        **options
+            Passed to :func:`hydroservo.io.plots.plot_evaluations`: ``labels`` (the legend
+            entry), ``magnification`` (of the error on the path; default from the largest
+            error and the contour's size), ``reference_peaks`` (``(t_s, mils)`` pairs to
+            mark, e.g. the paper's Table 1), ``reference_label``, ``title`` and ``ax`` (a
+            pair of matplotlib Axes to draw on).
+
+        Returns
+        -------
+        Drawn
+            The figure, its two axes and the lines drawn
+            (:class:`hydroservo.io.plots.Drawn`).
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> drawn = hs.evaluate("A").plot("design-a.png")  # doctest: +SKIP
         """
         from hydroservo.io.plots import plot_evaluations
 

@@ -83,7 +83,32 @@ class Simulation(PreparedRun):
     """
 
     def with_machine(self, machine: Machine) -> Simulation:
-        """The same contour, index and step on another machine (shares the prepared command)."""
+        """The same contour, index and time step on another machine.
+
+        The prepared command is shared, so swapping the machine costs nothing beside it:
+        how a study runs one design on many machines (a Monte Carlo draw, an identified
+        machine). A machine with other motion limits plans its own command, so it gets a
+        new set-up.
+
+        Parameters
+        ----------
+        machine : Machine
+            The machine to simulate on (its axes' parameters in their units: in, s, psi,
+            ma, ...; see :class:`hydroservo.Machine`).
+
+        Returns
+        -------
+        Simulation
+            A new simulation; this one is unchanged.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> sim = hs.Simulation()
+        >>> frictionless = sim.machine.replace(TF=0.0)  # no Coulomb friction on x and y
+        >>> round(sim.with_machine(frictionless).run("A").index, 2)
+        0.12
+        """
         if limits_of(machine) != limits_of(self.machine):  # another plan
             return Simulation(
                 machine,
@@ -101,7 +126,27 @@ class Simulation(PreparedRun):
         return other
 
     def with_dt(self, dt: float) -> Simulation:
-        """The same set-up at another time step."""
+        """The same machine, contour and index at another time step.
+
+        Used to check a result against a finer step (:mod:`hydroservo.simulation.timestep`).
+
+        Parameters
+        ----------
+        dt : float
+            The time step, s.
+
+        Returns
+        -------
+        Simulation
+            A new simulation, prepared anew for that step; this one is unchanged.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> sim = hs.Simulation()
+        >>> round(sim.with_dt(sim.dt / 4).run("A").index, 2)
+        1.37
+        """
         return Simulation(
             self.machine,
             self.contour,
@@ -121,11 +166,14 @@ class Simulation(PreparedRun):
         states: bool = False,
         fused: bool = True,
     ) -> Evaluation:
-        """Evaluate one design.
+        """Simulate one design on this set-up and score it with the performance index.
 
         Parameters
         ----------
         design : Design, mapping or str
+            The five parameters ``K1, T1, T2, K3, Lm`` (a Design, a dict of them, a shipped
+            design's name such as ``"A"``, or a design file's path): the servo's gains and
+            time constants, in their units (docs/model.md section 2).
         command : CommandTable, optional
             Command the servos follow instead of the contour's own; path error, desired
             velocity, overshoot side and index still refer to the contour.
@@ -141,6 +189,11 @@ class Simulation(PreparedRun):
             False: step by step in Python as before that pass existed, the reference
             that ``benchmarks/bench_evaluate.py`` and ``tests/scoring/test_fused.py`` compare it
             with (the same results, bit for bit).
+
+        Returns
+        -------
+        Evaluation
+            The index, its terms, t_f (s), how the run ended, its peaks and its samples.
 
         Raises
         ------
@@ -294,11 +347,29 @@ class Simulation(PreparedRun):
         start_velocity: tuple[float, float] | None = None,
         initial=None,
     ) -> tuple[dict[str, np.ndarray], str]:
-        """The slides' samples following a command to ``t_end`` (no finish, no scoring):
-        what a measured experiment is compared with (:mod:`hydroservo.studies.identify`).
-        ``start_velocity`` (in/s per axis): the steady state the run starts in (default
-        the command's first interval's); ``initial``: instead, a function of the
-        kernel's parameter rows (2, NPAR) giving the start states and friction modes.
+        """The slides' samples following a command to ``t_end``, neither finished nor scored.
+
+        What a measured experiment is compared with (:mod:`hydroservo.studies.identify`):
+        the run goes on to ``t_end`` whether or not the tool passes the contour's end.
+
+        Parameters
+        ----------
+        design : Design
+            The five parameters ``K1, T1, T2, K3, Lm`` of the servo.
+        command : CommandTable
+            The timed command the servos follow (s, in).
+        t_end : float
+            Simulate up to this time, s (at most the set-up's ``time_limit``).
+        states : bool, optional
+            Also return the servo states (the rows of ``kernel.STATE_OUTPUT_NAMES``:
+            pressure, psi; valve current, ma; flow-limit flag; friction mode).
+        start_velocity : (float, float), optional
+            The steady state the run starts in: the velocity of each axis, in/s (default:
+            that of the command's first interval).
+        initial : callable, optional
+            Instead of a steady state: a function of the kernel's parameter rows (an array
+            of shape (2, NPAR)) that returns the start states (2, NSTATE) and the friction
+            modes (2,) of both axes, e.g. an axis at rest, stuck by friction.
 
         Returns
         -------

@@ -417,7 +417,14 @@ def montecarlo(
     Parameters
     ----------
     design : Design, mapping, name or path
+        The design run on every sampled machine: its five parameters ``K1, T1, T2, K3,
+        Lm`` (a Design, a dict of them, a shipped design's name such as ``"A"``, or a
+        design file), as for :func:`hydroservo.evaluate`.
     uncertainty : Uncertainty, name or path
+        How the machines differ from the nominal one: a distribution per machine
+        parameter, in the parameter's own units or relative to its nominal value
+        (:class:`hydroservo.Uncertainty`; a shipped name or an uncertainty TOML file,
+        :func:`hydroservo.load_uncertainty`).
     samples : int
         Number of sampled machines (>= 1).
     seed : int

@@ -126,7 +126,10 @@ class StabilityRequirement:
 
     Attributes
     ----------
-    gain_margin_db, phase_margin_deg : float
+    gain_margin_db : float
+        The smallest gain margin each loop must keep, dB.
+    phase_margin_deg : float
+        The smallest phase margin each loop must keep, deg.
     enabled : bool
         False switches the stability constraint off.
     """
@@ -144,8 +147,29 @@ class StabilityRequirement:
         )
 
     def slack(self, axes: Sequence[AxisMargins]) -> np.ndarray:
-        """Constraint values c >= 0 when met, normalised by the requirement:
-        [GM_v, PM_v, GM_p, PM_p] of the worst axis. An unstable closed loop gives -1."""
+        """How far the margins are from the requirement: the optimizers' constraint values.
+
+        Each value is the worst axis's margin less the minimum, over the minimum (or over
+        1 dB or 1 deg for a smaller minimum): c >= 0 where it is met. An unstable closed
+        loop gives -1 or less.
+
+        Parameters
+        ----------
+        axes : sequence of AxisMargins
+            The margins of each axis (a :class:`~hydroservo.MarginsResult` is one).
+
+        Returns
+        -------
+        ndarray of shape (4,)
+            The normalised slack of the velocity loop's gain margin (dB) and phase margin
+            (deg), then of the position loop's, each that of the worst axis (no unit).
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> hs.StabilityRequirement().slack(hs.margins("A")).round(2)
+        array([1.61, 0.4 , 1.25, 0.52])
+        """
         worst = np.full(4, np.inf)
         for axis in axes:
             for i, loop in enumerate((axis.velocity, axis.position)):
@@ -161,11 +185,51 @@ class StabilityRequirement:
         return worst
 
     def met(self, axes: Sequence[AxisMargins]) -> bool:
-        """Whether every loop of every axis meets the requirement."""
+        """Whether every loop of every axis meets the requirement.
+
+        Parameters
+        ----------
+        axes : sequence of AxisMargins
+            The margins of each axis (a :class:`~hydroservo.MarginsResult` is one).
+
+        Returns
+        -------
+        bool
+            True if every closed loop is stable with at least the minimum gain (dB) and
+            phase (deg) margins, or if the requirement is not ``enabled``.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> result = hs.margins("A")  # velocity loop: 63 deg of phase margin
+        >>> hs.StabilityRequirement().met(result)  # 6 dB and 45 deg
+        True
+        >>> hs.StabilityRequirement(phase_margin_deg=65.0).met(result)
+        False
+        """
         return (not self.enabled) or bool(np.all(self.slack(axes) >= 0.0))
 
     def loop_met(self, loop: LoopMargins) -> bool:
-        """Whether one loop meets the requirement (stable, both margins at least the minimum)."""
+        """Whether one loop meets the requirement.
+
+        Parameters
+        ----------
+        loop : LoopMargins
+            The margins of one loop (e.g. :meth:`MarginsResult.loop`).
+
+        Returns
+        -------
+        bool
+            True if its closed loop is stable and both margins are at least the minimum
+            (dB, deg), or if the requirement is not ``enabled``.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> velocity = hs.margins("A").loop("x", "velocity")  # 63 deg of phase margin
+        >>> hs.StabilityRequirement(phase_margin_deg=65.0).loop_met(velocity)
+        False
+        """
         return (not self.enabled) or (
             loop.closed_loop_stable
             and loop.gain_margin_db >= self.gain_margin_db
@@ -173,12 +237,34 @@ class StabilityRequirement:
         )
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``gain_margin_db``, ``phase_margin_deg``, ``enabled``."""
+        """The requirement as plain values that :func:`json.dumps` accepts.
+
+        Returns
+        -------
+        dict
+            ``gain_margin_db`` (dB), ``phase_margin_deg`` (deg) and ``enabled``.
+        """
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict) -> StabilityRequirement:
-        """The requirement :meth:`to_dict` gave."""
+        """Read back a requirement that :meth:`to_dict` wrote.
+
+        Parameters
+        ----------
+        data : dict
+            ``gain_margin_db`` (dB) and ``phase_margin_deg`` (deg); ``enabled`` is
+            optional (default True).
+
+        Returns
+        -------
+        StabilityRequirement
+
+        Raises
+        ------
+        InputError
+            If a margin is negative or beyond its upper bound.
+        """
         return cls(
             float(data["gain_margin_db"]),
             float(data["phase_margin_deg"]),

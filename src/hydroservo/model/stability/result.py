@@ -116,7 +116,37 @@ class MarginsResult(Sequence):
         return variant
 
     def loop(self, axis: str, loop: str, variant: str | None = None) -> LoopMargins:
-        """One loop: ``axis`` "x" or "y", ``loop`` "velocity" or "position"."""
+        """The gain and phase margins of one open loop of one axis.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The axis (either, for a machine whose axes are the same).
+        loop : {"velocity", "position"}
+            The velocity loop (cut at the tachometer) or the position loop (cut at the
+            position feedback, the velocity loop closed).
+        variant : {"rigid", "spring"}, optional
+            The rigid shaft or the shaft-spring variant (default: :attr:`primary`; the
+            other is there only if it was computed, ``compare=True``).
+
+        Returns
+        -------
+        LoopMargins
+            Gain margin (dB), phase margin (deg), their crossovers (rad/s), the closed
+            loop's stability and poles.
+
+        Raises
+        ------
+        ValueError
+            If the result has no such variant.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> position = hs.margins("A").loop("x", "position")
+        >>> round(position.gain_margin_db, 1), round(position.phase_margin_deg, 1)
+        (13.5, 68.4)
+        """
         axes = getattr(self, self._variant(variant))
         return getattr(axes[self._axis_index(axis)], loop)
 
@@ -138,9 +168,42 @@ class MarginsResult(Sequence):
         return self._cache["feed"]
 
     def closed_loop(self, axis: str, loop: str, variant: str | None = None) -> ClosedLoopFigures:
-        """Bandwidth, error constants, resonance peaks and disk margins of one closed loop
-        (``axis`` "x" or "y", ``loop`` "velocity" or "position"; see
-        :func:`closed_loop_figures`)."""
+        """What one loop of one axis does closed, T = L/(1+L).
+
+        The figures servo engineers read beside the margins (see
+        :func:`~hydroservo.model.stability.closed_loop.closed_loop_figures`), computed
+        when first asked for (about 1 ms) and kept.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The axis (either, for a machine whose axes are the same).
+        loop : {"velocity", "position"}
+            The velocity loop or the position loop (the velocity loop closed inside it).
+        variant : {"rigid", "spring"}, optional
+            The rigid shaft or the shaft-spring variant (default: :attr:`primary`).
+
+        Returns
+        -------
+        ClosedLoopFigures
+            Bandwidth (rad/s; ``bandwidth_hz`` in Hz), the static gain, the velocity error
+            constant Kv (1/s), the resonance peaks and the disk margins (dB, deg).
+
+        Raises
+        ------
+        InputError
+            If ``axis`` or ``loop`` is not one of those named.
+        ValueError
+            If the result has no such variant, or no machine to analyse (a result read
+            back by :meth:`from_dict` has only the figures it was written with).
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> figures = hs.margins("A").closed_loop("x", "position")
+        >>> round(figures.kv, 2), round(figures.bandwidth_hz, 1)
+        (31.37, 7.8)
+        """
         variant = self._variant(variant)
         if loop not in LOOP_NAMES:
             raise InputError(f"loop must be one of {', '.join(LOOP_NAMES)}, got {loop!r}")
@@ -160,8 +223,29 @@ class MarginsResult(Sequence):
         return self._cache[key]
 
     def following_error_in(self, axis: str, variant: str | None = None) -> float:
-        """Steady following error of one axis moving alone at :attr:`feed_in_per_s`, in:
-        the feed over the position loop's Kv (linear: no friction or backlash)."""
+        """The steady following error of one axis moving alone at the contour's feed.
+
+        The lag behind a ramp command at :attr:`feed_in_per_s` of the linear position
+        loop (no friction or backlash): the feed over the loop's Kv.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The axis (either, for a machine whose axes are the same).
+        variant : {"rigid", "spring"}, optional
+            The rigid shaft or the shaft-spring variant (default: :attr:`primary`).
+
+        Returns
+        -------
+        float
+            The following error, in (multiply by 1e3 for mils).
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> round(1e3 * hs.margins("A").following_error_in("x"), 2)  # mils at 24 in/min
+        12.75
+        """
         return self.closed_loop(axis, "position", variant).following_error_in(self.feed_in_per_s)
 
     def __repr__(self) -> str:
@@ -177,14 +261,33 @@ class MarginsResult(Sequence):
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: design, machine, requirement, ``meets_requirement``,
-        ``feed_in_per_s``, ``axes_identical`` (both axes the same machine: ``y`` repeats
-        ``x``) and, per variant (``rigid``, ``spring``), axis (``x``, ``y``) and loop, the
-        loop's margins (dB, deg; crossovers in rad/s and Hz) and poles, whether it meets
-        the requirement (``meets_requirement``) and its closed-loop figures
-        (:meth:`ClosedLoopFigures.to_dict`: ``bandwidth_rad_s``, ``bandwidth_hz``,
-        ``kv_per_s``, ``dc_gain``, ``resonance_peaks``, disk margins); the position loop
-        also gives ``following_error_in`` and ``following_error_mil`` at the feed."""
+        """The whole result as plain values that :func:`json.dumps` accepts.
+
+        Computes every closed-loop figure and following error not asked for yet (and so
+        needs the feed). :meth:`from_dict` reads it back.
+
+        Returns
+        -------
+        dict
+            ``design``, ``machine`` (its name), ``requirement``
+            (:meth:`StabilityRequirement.to_dict`), ``primary``, ``meets_requirement``,
+            ``feed_in_per_s`` (in/s), ``axes_identical`` (both axes the same machine:
+            ``y`` repeats ``x``) and, per variant (``rigid``, ``spring``; None if not
+            computed), axis (``x``, ``y``) and loop (``velocity``, ``position``): the
+            loop's margins (dB, deg; crossovers in rad/s and Hz) and poles, whether it
+            meets the requirement (``meets_requirement``) and its closed-loop figures
+            (:meth:`ClosedLoopFigures.to_dict`: ``bandwidth_rad_s``, ``bandwidth_hz``,
+            ``kv_per_s``, ``dc_gain``, ``resonance_peaks``, disk margins); the position
+            loop also gives ``following_error_in`` (in) and ``following_error_mil``
+            (mils) at the feed. Non-finite numbers are None.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> data = hs.margins("A").to_dict()
+        >>> data["meets_requirement"], data["feed_in_per_s"]
+        (True, 0.4)
+        """
 
         def loop_entry(variant, name, loop):
             margins_ = self.loop(name, loop, variant)
@@ -224,8 +327,30 @@ class MarginsResult(Sequence):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MarginsResult:
-        """The result :meth:`to_dict` gave (without the machine object; its closed-loop
-        figures and feed are read back, not recomputed)."""
+        """Read back a result that :meth:`to_dict` wrote.
+
+        The margins, closed-loop figures and feed are read back, not recomputed; the
+        result has no machine object, so it cannot compute more (:meth:`plot` and
+        :meth:`closed_loop` of a figure not written raise ValueError).
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`to_dict` returned (or its JSON, parsed).
+
+        Returns
+        -------
+        MarginsResult
+            The result, its ``machine`` None.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> data = hs.margins("A").to_dict()
+        >>> again = hs.MarginsResult.from_dict(data)
+        >>> again.meets_requirement, round(again.closed_loop("x", "position").kv, 2)
+        (True, 31.37)
+        """
 
         names = tuple(next(b for b in (data["rigid"], data["spring"]) if b is not None))
         if data.get("axes_identical", False):
@@ -269,9 +394,40 @@ class MarginsResult(Sequence):
         hz: bool = False,
         closed_loop: bool = False,
     ):
-        """Bode plot of both loops of every axis (see :func:`bode_plot`); ``spring``
-        adds the shaft-spring variant (default: when it was computed), ``hz`` draws
-        against Hz, ``closed_loop`` adds the closed loops."""
+        """Draw the Bode plot of both open loops of every axis, the margins marked.
+
+        See :func:`~hydroservo.model.stability.bode.bode_plot`: gain (dB) and phase (deg)
+        against frequency, one curve per loop and axis.
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Write the figure there (PNG, SVG or PDF, by suffix); None: only draw it.
+        ax : pair of matplotlib Axes, optional
+            The gain and the phase axes to draw on (default: a new figure).
+        spring : bool, optional
+            Add the shaft-spring variant, dotted (default: when it was computed).
+        hz : bool, optional
+            Frequencies in Hz (default rad/s).
+        closed_loop : bool, optional
+            Add the closed loops T = L/(1+L), dash-dotted.
+
+        Returns
+        -------
+        Drawn
+            The figure, its two axes and the response curves
+            (:class:`hydroservo.io.plots.Drawn`).
+
+        Raises
+        ------
+        ValueError
+            If the result has no machine to draw (read back by :meth:`from_dict`).
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> drawn = hs.margins("A").plot("bode.png", hz=True)  # doctest: +SKIP
+        """
         if self.machine is None:
             raise ValueError("this result has no machine to draw (loaded from JSON)")
         with_spring = self.spring is not None if spring is None else spring

@@ -178,7 +178,11 @@ def optimize(
         As for :func:`hydroservo.evaluate` (with ``simulation``, ``machine``, ``contour``
         and ``index`` only name in run.json where its inputs came from).
     bounds : mapping, optional
-        ``{key: (low, high)}`` per design parameter; others get ``bound_factor`` either way.
+        ``{key: (low, high)}`` per design parameter, in the parameter's own units; others
+        get ``bound_factor`` either way.
+    bound_factor : float
+        The bounds of a parameter ``bounds`` leaves out: from its start value divided by
+        this factor to the start times it (no unit; default 10); not with ``space``.
     compensations : sequence of str, optional
         The controller's compensations to tune too (``design.COMPENSATION_OPTIONS``:
         ``ff``, ``backlash``, ``quadrant``, ``ccc``; docs/model.md section 12), as extra
@@ -213,6 +217,9 @@ def optimize(
         the Trial, ``best`` the best feasible objective, ``total`` the budget).
     stage : str
         The stage name in the progress events.
+    folder_option : str
+        The command-line option that named ``out`` (``"--out"``, ``"--resume"``), so that
+        a message about the run folder names the option the user gave.
 
     Returns
     -------
