@@ -178,11 +178,9 @@ def optimize(
         As for :func:`hydroservo.evaluate` (with ``simulation``, ``machine``, ``contour``
         and ``index`` only name in run.json where its inputs came from).
     bounds : mapping, optional
-        ``{key: (low, high)}`` per design parameter, in the parameter's own units; others
-        get ``bound_factor`` either way.
+        ``{key: (low, high)}`` per design parameter; others get ``bound_factor`` either way.
     bound_factor : float
-        The bounds of a parameter ``bounds`` leaves out: from its start value divided by
-        this factor to the start times it (no unit; default 10); not with ``space``.
+        Others' bounds: start value / factor to start value * factor (no unit; default 10).
     compensations : sequence of str, optional
         The controller's compensations to tune too (``design.COMPENSATION_OPTIONS``:
         ``ff``, ``backlash``, ``quadrant``, ``ccc``; docs/model.md section 12), as extra
@@ -218,8 +216,7 @@ def optimize(
     stage : str
         The stage name in the progress events.
     folder_option : str
-        The command-line option that named ``out`` (``"--out"``, ``"--resume"``), so that
-        a message about the run folder names the option the user gave.
+        The command-line option that named ``out`` (``--out``, ``--resume``), for messages.
 
     Returns
     -------
