@@ -93,8 +93,9 @@ def use_base(commit: str, folder: str) -> bool:
     """Point the reference path (``fused=False``) at ``commit``'s path error, index and
     peak search; False (and a line saying why) if git cannot give them."""
     contour = {"from .contour import": "from hydroservo.motion.contour import"}
+    segments = {"from .contour import": "from hydroservo.motion.segments import"}  # GEO, LINE
     try:
-        old_path_error = _load_base_module(commit, "path_error", folder, contour)
+        old_path_error = _load_base_module(commit, "path_error", folder, segments)
         old_index = _load_base_module(
             commit, "index", folder, {"from . import files": "from hydroservo.io import files"}
         )

@@ -26,7 +26,8 @@ ARC_SPEED = 0.67  # in/s: 47 ms per semicircle, as the issue's 20,000 arcs in 94
 
 def zigzag(n: int):
     """n short lines, alternately 30 deg above and below the x axis."""
-    from hydroservo.motion.contour import Contour, Line
+    from hydroservo.motion.contour import Contour
+    from hydroservo.motion.segments import Line
 
     dx, dy = ZIGZAG_STEP * math.cos(math.pi / 6), ZIGZAG_STEP * math.sin(math.pi / 6)
     segments, x, y = [], 0.0, 0.0
@@ -39,7 +40,8 @@ def zigzag(n: int):
 
 def arcs(n: int):
     """n small semicircles along x, alternately above and below (an S-chain)."""
-    from hydroservo.motion.contour import Arc, Contour
+    from hydroservo.motion.contour import Contour
+    from hydroservo.motion.segments import Arc
 
     segments, x = [], 0.0
     for i in range(n):

@@ -12,8 +12,8 @@ import pytest
 import hydroservo as hs
 from hydroservo.errors import Notice
 from hydroservo.model.design import as_design
-from hydroservo.motion.contour import Arc, Line
 from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.motion.segments import Arc, Line
 from hydroservo.scoring.index import load_index
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -34,7 +34,7 @@ _EXPORTS: dict[str, str] = {
     "AxisMachine": ".model.machine",
     "load_machine": ".model.machine",
     "Contour": ".motion.contour",
-    "Segment": ".motion.contour",
+    "Segment": ".motion.segments",
     "PeakWindow": ".motion.contour",
     "load_contour": ".motion.loaders",
     "IndexWeights": ".scoring.index",

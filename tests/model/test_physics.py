@@ -8,7 +8,7 @@ from scipy import signal
 
 import hydroservo as hs
 from hydroservo.model.linear import axis_state_space
-from hydroservo.motion.contour import Line
+from hydroservo.motion.segments import Line
 
 FEED = 0.4
 

@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydroservo.errors import InputError
-from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.contour import Contour
 from hydroservo.motion.cutter_compensation import CompensationError, offset_path
+from hydroservo.motion.segments import Arc, Line
 from hydroservo.scoring.path_error import nearest_point
 
 F = 1.0

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 import hydroservo as hs
 from hydroservo.motion import loaders
-from hydroservo.motion.contour import Arc, Line
 from hydroservo.motion.gcode.interpreter import Interpreter, parse_gcode
+from hydroservo.motion.segments import Arc, Line
 from hydroservo.scoring.path_error import REACH_MIN, nearest_point
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -675,7 +675,8 @@ def test_the_contour_module_knows_no_reader_but_its_own():
         return {m for m in imports(module) for n in names if m == n or m.startswith(n + ".")}
 
     gcode, loaders = "hydroservo.motion.gcode", "hydroservo.motion.loaders"
-    assert not reaches(hs.motion.contour, [gcode, loaders])
+    for model in (hs.motion.contour, hs.motion.segments):
+        assert not reaches(model, [gcode, loaders])
     assert not reaches(hs.motion.gcode.interpreter, [loaders])
 
 

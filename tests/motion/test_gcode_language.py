@@ -16,7 +16,6 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import Notice
-from hydroservo.motion.contour import Arc
 from hydroservo.motion.gcode.expressions import ExprError, Parameters, Reader
 from hydroservo.motion.gcode.interpreter import (
     RAPID_SETTLE_TIME,
@@ -24,6 +23,7 @@ from hydroservo.motion.gcode.interpreter import (
     parse_gcode,
     read_gcode,
 )
+from hydroservo.motion.segments import Arc
 
 PROGRAMS = Path(__file__).parents[1] / "data" / "gcode" / "language"
 S = RAPID_SETTLE_TIME

@@ -12,9 +12,10 @@ import pytest
 from hydroservo.errors import InputError, Notice
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.motion.command import load_command
-from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.contour import Contour
 from hydroservo.motion.loaders import load_contour
 from hydroservo.motion.planner import MotionLimits, plan, planned_command
+from hydroservo.motion.segments import Arc, Line
 from hydroservo.scoring.path_error import nearest_point
 
 EXAMPLES = Path(__file__).parents[2] / "examples"

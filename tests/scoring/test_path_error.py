@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hydroservo as hs
-from hydroservo.motion.contour import Arc, Line
+from hydroservo.motion.segments import Arc, Line
 from hydroservo.scoring.path_error import nearest_point
 
 PAPER = hs.load_contour("paper")

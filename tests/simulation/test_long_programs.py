@@ -10,8 +10,9 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.errors import InputError
-from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.contour import Contour
 from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.motion.segments import Arc, Line
 
 FIELDS = ("t", "x", "y", "xc", "yc", "path_error", "xd", "yd", "vxd", "vyd", "seg")
 

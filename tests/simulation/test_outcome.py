@@ -11,8 +11,9 @@ import pytest
 import hydroservo as hs
 from hydroservo.model.design import as_design
 from hydroservo.model.machine import Machine, load_machine
-from hydroservo.motion.contour import Arc, Contour, Line
+from hydroservo.motion.contour import Contour
 from hydroservo.motion.gcode.interpreter import read_gcode
+from hydroservo.motion.segments import Arc, Line
 from hydroservo.simulation.batch import summarize
 from hydroservo.simulation.outcome import first_flag
 from hydroservo.studies.circle import circle_contour

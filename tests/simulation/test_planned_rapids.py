@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 
 import hydroservo as hs
 from hydroservo.model.machine import load_machine
-from hydroservo.motion.contour import Contour, Line
+from hydroservo.motion.contour import Contour
 from hydroservo.motion.gcode.interpreter import parse_gcode
+from hydroservo.motion.segments import Line
 from hydroservo.studies.anticipate.residuals import SampleResiduals
 
 ROOT = Path(__file__).parents[2]

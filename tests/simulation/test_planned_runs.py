@@ -104,7 +104,8 @@ def test_learning_runs_on_a_machine_with_limits(limited):
 
 def test_a_program_too_long_is_refused_before_it_is_planned():
     from hydroservo.errors import InputError
-    from hydroservo.motion.contour import Contour, Line
+    from hydroservo.motion.contour import Contour
+    from hydroservo.motion.segments import Line
 
     very_long = Contour([Line((0.0, 0.0), (100.0, 0.0), 0.001)])  # 100000 s as programmed
     with pytest.raises(InputError, match="max_time"):

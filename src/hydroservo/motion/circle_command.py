@@ -14,7 +14,8 @@ import re
 import numpy as np
 
 from hydroservo.errors import InputError
-from hydroservo.motion.contour import Arc, Contour
+from hydroservo.motion.contour import Contour
+from hydroservo.motion.segments import Arc
 
 __all__ = [
     "DIRECTIONS",

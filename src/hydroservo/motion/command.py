@@ -176,7 +176,7 @@ def load_command(path: str | Path) -> CommandTable:
     InputError
         One line naming the file and the line of the first problem.
     """
-    from hydroservo.motion.contour import MAX_COORDINATE
+    from hydroservo.motion.segments import MAX_COORDINATE
 
     path = Path(path)
     rows = files.read_csv_rows(path)

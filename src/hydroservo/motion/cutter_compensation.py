@@ -2,8 +2,8 @@
 
 A part program written with G41 (tool left of the path) or G42 (tool right of it) gives
 the part's outline; the controller moves the tool centre at the tool radius ``r`` from it.
-:func:`offset_path` computes that tool path from the programmed :class:`~.contour.Line`
-and :class:`~.contour.Arc` segments, as LinuxCNC does (its interpreter's rules for the
+:func:`offset_path` computes that tool path from the programmed :class:`~.segments.Line`
+and :class:`~.segments.Arc` segments, as LinuxCNC does (its interpreter's rules for the
 entry move, corners and refusals are the reference).
 
 Rules
@@ -64,7 +64,7 @@ Examples
 A G-code reader collects the moves from the G41/G42 block to the one after G40, and maps
 each tool-path element back to its block with :func:`offset_path_with_sources`:
 
->>> from hydroservo.motion.contour import Line
+>>> from hydroservo.motion.segments import Line
 >>> moves = [Line((-1.0, 0.0), (0.0, 0.0), 1.0), Line((0.0, 0.0), (1.0, 0.0), 1.0),
 ...          Line((1.0, 0.0), (1.0, -1.0), 1.0), Line((1.0, -1.0), (2.0, -2.0), 1.0)]
 >>> for i, s in offset_path_with_sources(moves, "left", 0.1):
@@ -84,7 +84,7 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 from hydroservo.errors import InputError
-from hydroservo.motion.contour import Arc, Line, Segment
+from hydroservo.motion.segments import Arc, Line, Segment
 
 __all__ = ["CompensationError", "offset_path", "offset_path_with_sources"]
 

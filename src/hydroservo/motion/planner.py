@@ -36,7 +36,8 @@ from numba import njit
 from hydroservo.errors import InputError, Notice
 from hydroservo.io import limits as run_limits
 from hydroservo.motion.command import CommandTable
-from hydroservo.motion.contour import Arc, Contour, Line, build_contour
+from hydroservo.motion.contour import Contour, build_contour
+from hydroservo.motion.segments import Arc, Line
 
 __all__ = [
     "MOTION_LIMIT_BOUNDS",

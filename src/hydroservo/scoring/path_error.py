@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hydroservo.motion.contour import GEO, LINE
+from hydroservo.motion.segments import GEO, LINE
 
 __all__ = ["nearest_point", "path_errors"]
 

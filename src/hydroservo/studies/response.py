@@ -121,7 +121,8 @@ def _simulate(
     from hydroservo.model import kernel
     from hydroservo.model.linear import axis_state_space
     from hydroservo.motion.command import CommandTable
-    from hydroservo.motion.contour import Contour, Line
+    from hydroservo.motion.contour import Contour
+    from hydroservo.motion.segments import Line
     from hydroservo.simulation.run import Simulation
 
     a = _axis_index(axis)

@@ -19,12 +19,12 @@ import math
 import numpy as np
 
 from hydroservo.errors import InputError
-from hydroservo.motion.contour import Arc, Line, Segment
 from hydroservo.motion.cutter_compensation import CompensationError, offset_path_with_sources
 from hydroservo.motion.gcode.curves import _arc_angles
 from hydroservo.motion.gcode.moves import feed_speed
 from hydroservo.motion.gcode.state import PLANE_AXES, Compensation, Handler, ReaderState
 from hydroservo.motion.gcode.words import Block, LineError, Word
+from hydroservo.motion.segments import Arc, Line, Segment
 
 __all__ = ["compensate"]
 

@@ -19,10 +19,10 @@ import warnings
 import numpy as np
 
 from hydroservo.errors import Notice
-from hydroservo.motion.contour import ARC_RADIUS_TOLERANCE, MAX_COORDINATE, Arc
 from hydroservo.motion.gcode.moves import end_z, move_time, offset, offset_z, trace
 from hydroservo.motion.gcode.state import MM, PLANE_AXES, PLANES, ReaderState
 from hydroservo.motion.gcode.words import Block, LineError, Word
+from hydroservo.motion.segments import ARC_RADIUS_TOLERANCE, MAX_COORDINATE, Arc
 from hydroservo.motion.splines import bezier, chord_points, clamped_uniform_knots, nurbs
 
 __all__ = [

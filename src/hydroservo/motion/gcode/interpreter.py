@@ -71,7 +71,7 @@ from typing import Any, ClassVar
 
 from hydroservo.errors import InputError
 from hydroservo.io import files
-from hydroservo.motion.contour import Arc, Contour, Segment, build_contour
+from hydroservo.motion.contour import Contour, build_contour
 from hydroservo.motion.gcode import codes as gcode_codes
 from hydroservo.motion.gcode.compensation import compensate
 from hydroservo.motion.gcode.expressions import Parameters
@@ -113,6 +113,7 @@ from hydroservo.motion.gcode.words import (
     program_lines,
     tokenize,
 )
+from hydroservo.motion.segments import Arc, Segment
 from hydroservo.motion.splines import SPLINE_TOLERANCE
 
 __all__ = [

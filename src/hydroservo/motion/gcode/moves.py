@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
-from hydroservo.motion.contour import MAX_COORDINATE, Line
 from hydroservo.motion.gcode.state import PLANE_AXES, PLANES, ReaderState
 from hydroservo.motion.gcode.words import Block, LineError
+from hydroservo.motion.segments import MAX_COORDINATE, Line
 
 __all__ = [
     "offset",

@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydroservo.errors import Notice
-from hydroservo.motion.contour import Segment
 from hydroservo.motion.gcode.expressions import Evaluator, Parameters
 from hydroservo.motion.gcode.words import Block, LineError, Word
+from hydroservo.motion.segments import Segment
 
 __all__ = [
     "ReaderState",

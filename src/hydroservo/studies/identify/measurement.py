@@ -383,7 +383,7 @@ def _measurement(path, columns, values, lines, header_line) -> Measurement:
             f"{path}: line {lines[k]}: time {t[k]:g} s does not increase "
             f"(previous row {t[k - 1]:g} s)"
         )
-    from hydroservo.motion.contour import MAX_COORDINATE
+    from hydroservo.motion.segments import MAX_COORDINATE
 
     notes = []
     xc, yc = col("xc"), col("yc")

@@ -14,7 +14,8 @@ from hydroservo.model import kernel
 from hydroservo.model.design import Design
 from hydroservo.model.machine import MOTION_KEYS, Machine
 from hydroservo.motion.command import CommandTable
-from hydroservo.motion.contour import Contour, Line
+from hydroservo.motion.contour import Contour
+from hydroservo.motion.segments import Line
 from hydroservo.scoring.path_error import path_errors
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT
