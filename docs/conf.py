@@ -47,17 +47,6 @@ myst_heading_anchors = 3  # [text](page.md#a-section) links to sections
 
 # --- the API reference --------------------------------------------------------------------
 autosummary_generate = True
-# Members a public class's page leaves to its module's page (api/layers): the geometry
-# protocol of a contour's pieces and the tables the simulation builds from a contour, one
-# line each there. (motion/contour.py is at the house's 900-line limit: their numpydoc
-# sections wait for it to split.)
-autosummary_context = {
-    "plumbing": {
-        "Segment": "point_at, tangent_at, tangent, reversal_distances, chords, samples, "
-        "geometry_row, same_path, distance_at",
-        "Contour": "reversal_points, command_rows",
-    }
-}
 autosummary_imported_members = False
 autodoc_default_options = {
     "members": True,

@@ -246,8 +246,26 @@ class Contour:
         return np.array([0.0 if s.rapid else 1.0 for s in self.segments])
 
     def reversal_points(self) -> list[float]:
-        """Path positions (in) on arcs where an axis reverses (the tangent is parallel to
-        the other axis): where flat spots form."""
+        """Where an axis reverses along the contour: where flat spots form.
+
+        An axis reverses where the travel direction is parallel to the other axis: on an
+        arc, at each multiple of 90 deg about its centre
+        (:meth:`Segment.reversal_distances`). Rapids are left out. An index whose f4
+        windows are ``"reversals"`` (the index of a contour other than the paper's)
+        counts the flat-spot term from each of these points on
+        (:meth:`hydroservo.IndexWeights.windows`).
+
+        Returns
+        -------
+        list of float
+            Path positions from the contour's start, in, in ascending order.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> hs.load_contour("paper").reversal_points()  # x reverses at the arc's top
+        [0.15999978034088524]
+        """
         points = []
         for i, seg in enumerate(self.segments):
             if not seg.rapid:
@@ -275,7 +293,23 @@ class Contour:
         return np.asarray(sorted(list(self.times[1:]) + stops), dtype=np.float64)
 
     def command_rows(self) -> int:
-        """Rows of :meth:`command_table` (arcs are sampled finely), without building it."""
+        """How many rows :meth:`command_table` has, without building it.
+
+        What sizes a run before it is simulated (its memory is checked beforehand): each
+        segment's chords (:meth:`Segment.chords`; an arc has many), the samples of a
+        rapid's profile, a row per dwell and the two rows of the lead-out.
+
+        Returns
+        -------
+        int
+            The number of rows of the table, any ``t_end``.
+
+        Examples
+        --------
+        >>> import hydroservo as hs
+        >>> hs.load_contour("paper").command_rows()
+        5611
+        """
         rows = 2
         for seg in self.segments:
             rows += PROFILE_SAMPLES if seg.accel > 0 else seg.chords()

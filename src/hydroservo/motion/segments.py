@@ -102,6 +102,14 @@ class Segment:
         machine's. Only a trajectory planner uses it.
     exact_stop : bool
         The program asks for an exact stop at the segment's end (G61, G61.1).
+
+    Examples
+    --------
+    >>> from hydroservo.motion.segments import Arc, Line
+    >>> line = Line((0.0, 0.0), (0.3, 0.4), 0.4)  # 0.5 in at 0.4 in/s (24 in/min)
+    >>> half = Arc((1.0, 0.0), (-1.0, 0.0), 0.4, (0.0, 0.0), "ccw")  # radius 1 in
+    >>> line.length, round(half.length, 4), line.motion_time
+    (0.5, 3.1416, 1.25)
     """
 
     start: tuple[float, float]
@@ -131,15 +139,74 @@ class Segment:
         raise NotImplementedError
 
     def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points at path distance ``s`` (array, 0..length) from the start."""
+        """The points of the segment at some path distances from its start.
+
+        Parameters
+        ----------
+        s : ndarray
+            Path distances from the start, in (0 to :attr:`length`).
+
+        Returns
+        -------
+        x, y : ndarray
+            The points' coordinates, in, each of the shape of ``s``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from hydroservo.motion.segments import Line
+        >>> x, y = Line((0.0, 0.0), (0.3, 0.4), 0.4).point_at(np.array([0.0, 0.25, 0.5]))
+        >>> x, y
+        (array([0.  , 0.15, 0.3 ]), array([0. , 0.2, 0.4]))
+        """
         raise NotImplementedError
 
     def tangent_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Unit travel directions at path distance ``s`` (array, 0..length)."""
+        """The direction of travel at some path distances from the start.
+
+        Parameters
+        ----------
+        s : ndarray
+            Path distances from the start, in (0 to :attr:`length`).
+
+        Returns
+        -------
+        ux, uy : ndarray
+            The unit tangent's components (no unit), each of the shape of ``s``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from hydroservo.motion.segments import Arc
+        >>> half = Arc((1.0, 0.0), (-1.0, 0.0), 0.4, (0.0, 0.0), "ccw")
+        >>> ux, uy = half.tangent_at(np.array([0.0, np.pi / 2]))  # the start; the top
+        >>> ux.round(6), uy.round(6)
+        (array([-0., -1.]), array([1., 0.]))
+        """
         raise NotImplementedError
 
     def tangent(self, at_end: bool) -> tuple[float, float]:
-        """Unit travel direction at the start or the end."""
+        """The direction of travel at the segment's start or its end.
+
+        What the joins of a contour compare: the turn from one segment's end tangent to
+        the next one's start tangent is a corner.
+
+        Parameters
+        ----------
+        at_end : bool
+            The end's direction (True) or the start's (False).
+
+        Returns
+        -------
+        (float, float)
+            The unit tangent ``(ux, uy)`` (no unit).
+
+        Examples
+        --------
+        >>> from hydroservo.motion.segments import Line
+        >>> Line((0.0, 0.0), (0.3, 0.4), 0.4).tangent(at_end=False)
+        (0.6, 0.8)
+        """
         raise NotImplementedError
 
     @property
@@ -149,21 +216,95 @@ class Segment:
         return 0.0
 
     def reversal_distances(self) -> list[float]:
-        """Path distances from the start (in) where an axis reverses along the segment."""
+        """Where an axis reverses along the segment: where flat spots form.
+
+        An axis reverses where the travel direction is parallel to the other axis: on an
+        arc, where the angle about its centre is a multiple of 90 deg; never on a line.
+        :meth:`Contour.reversal_points` gathers them along a contour.
+
+        Returns
+        -------
+        list of float
+            Path distances from the start, in, in order of travel; the segment's own ends
+            excluded (empty for a line).
+
+        Examples
+        --------
+        >>> from hydroservo.motion.segments import Arc
+        >>> half = Arc((1.0, 0.0), (-1.0, 0.0), 0.4, (0.0, 0.0), "ccw")
+        >>> half.reversal_distances()  # x reverses at the top, a quarter turn along
+        [1.5707963267948966]
+        """
         return []
 
     def chords(self) -> int:
-        """Chords of the segment in the command table at constant speed (1 if straight)."""
+        """How many chords stand for the segment in the command table.
+
+        The command table (:meth:`Contour.command_table`) is interpolated linearly, so an
+        arc is cut into chords that stray at most ``ARC_SAGITTA_TOLERANCE`` (1e-9 in)
+        from it; a line is one chord. (A segment with a rapid's profile, ``accel`` > 0,
+        is sampled in time instead.)
+
+        Returns
+        -------
+        int
+            The number of chords, at least 1.
+
+        Examples
+        --------
+        >>> from hydroservo.motion.segments import Arc, Line
+        >>> Line((0.0, 0.0), (0.3, 0.4), 0.4).chords()
+        1
+        >>> Arc((1.0, 0.0), (-1.0, 0.0), 0.4, (0.0, 0.0), "ccw").chords()  # radius 1 in
+        35125
+        """
         return 1
 
     def samples(self, n: int) -> np.ndarray:
-        """Path distances at which to draw the segment with up to ``n`` points (its two
-        ends when it is straight)."""
+        """The path distances at which to draw the segment.
+
+        Parameters
+        ----------
+        n : int
+            The most points to draw it with (a curve uses them all).
+
+        Returns
+        -------
+        ndarray
+            Path distances from the start to the end, in: ``n`` of them evenly spaced on
+            an arc, the two ends on a line.
+
+        Examples
+        --------
+        >>> from hydroservo.motion.segments import Line
+        >>> Line((0.0, 0.0), (0.3, 0.4), 0.4).samples(100)
+        array([0. , 0.5])
+        """
         return np.linspace(0.0, self.length, 2)
 
     def geometry_row(self) -> np.ndarray:
-        """The segment's row of the compiled path-error table (columns ``GEO``); the
-        contour fills the columns that depend on its neighbours (T0, T1, SIDE, S0)."""
+        """The segment's row of the compiled path-error table (:attr:`Contour.geometry`).
+
+        The compiled code that finds the path error (:mod:`hydroservo.scoring.path_error`)
+        reads the segments as one float table; ``GEO`` names its columns. The segment
+        fills what is its own: its kind, end points (in), length (in), speed (in/s), end
+        tangents, rapid flag and, for an arc, its centre (in), radius (in), orientation,
+        start angle and sweep (rad). The contour fills the columns that depend on the
+        segments before it: the times T0 and T1 (s), the overshoot side SIDE and the path
+        position of the start S0 (in).
+
+        Returns
+        -------
+        ndarray of shape (GEO_COLUMNS,)
+            The row; the columns the contour fills are 0.
+
+        Examples
+        --------
+        >>> from hydroservo.motion.segments import GEO, Arc
+        >>> row = Arc((1.0, 0.0), (-1.0, 0.0), 0.4, (0.0, 0.0), "ccw").geometry_row()
+        >>> float(row[GEO["R"]]), float(row[GEO["SPEED"]])  # in, in/s
+        (1.0, 0.4)
+        """
         row = np.zeros(GEO_COLUMNS)
         row[GEO["KIND"]] = self.geo_kind
         row[GEO["SX"]], row[GEO["SY"]] = self.start
@@ -176,9 +317,31 @@ class Segment:
         return row
 
     def same_path(self, other: Segment, tolerance_in: float) -> bool:
-        """Whether ``other`` is the same kind of segment, its defining points within
-        ``tolerance_in``, with the same speed (``PATH_MATCH_SPEED`` relative), rapid flag,
-        dwell and profile."""
+        """Whether another segment commands the same path at the same speed.
+
+        The same kind of segment (and an arc's direction), its end points (and an arc's
+        centre) within ``tolerance_in``, its speed within ``PATH_MATCH_SPEED`` (1e-6)
+        relative, and the same rapid flag, dwell and profile: how a contour written in
+        other words (in mm, incremental) is recognised (:meth:`Contour.same_path`).
+
+        Parameters
+        ----------
+        other : Segment
+            The segment to compare with.
+        tolerance_in : float
+            The largest distance between corresponding points, in.
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        >>> from hydroservo.motion.segments import Line
+        >>> mm = Line((0.0, 0.0), (7.62 / 25.4, 10.16 / 25.4), 609.6 / 25.4 / 60)
+        >>> Line((0.0, 0.0), (0.3, 0.4), 0.4).same_path(mm, tolerance_in=1e-5)
+        True
+        """
         if type(self) is not type(other) or self.rapid != other.rapid:
             return False
         if any(
@@ -208,7 +371,32 @@ class Segment:
         return self.length / self.speed + self.speed / self.accel
 
     def distance_at(self, tau: np.ndarray) -> np.ndarray:
-        """Path distance covered after time tau into the segment (0 .. motion_time)."""
+        """The path distance the command has covered some time into the segment.
+
+        At constant ``speed``, or, for a segment with a rapid's profile (``accel`` > 0),
+        along its trapezoidal speed profile from rest to rest (:attr:`motion_time`).
+
+        Parameters
+        ----------
+        tau : ndarray
+            Times since the command entered the segment, s (clipped to 0 ..
+            :attr:`motion_time`; the dwell after it is not part of it).
+
+        Returns
+        -------
+        ndarray
+            Path distances from the start, in, of the shape of ``tau``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from hydroservo.motion.segments import Line
+        >>> rapid = Line((0.0, 0.0), (1.0, 0.0), 2.0, rapid=True, accel=10.0)  # in/s, in/s^2
+        >>> rapid.motion_time
+        0.7
+        >>> rapid.distance_at(np.array([0.0, 0.1, 0.2, 0.6, 0.7]))
+        array([0.  , 0.05, 0.2 , 0.95, 1.  ])
+        """
         tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.motion_time)
         if self.accel <= 0:
             return self.speed * tau
