@@ -142,6 +142,7 @@ class Evaluation:
     Attributes
     ----------
     design : Design
+        The design simulated: the servo's five parameters ``K1, T1, T2, K3, Lm``.
     index : float
         The performance index I (``inf`` if the run did not complete; docs/model.md
         section 4).

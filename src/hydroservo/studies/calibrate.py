@@ -218,7 +218,9 @@ class CalibrationResult:
     nfev : int
         Evaluations of the search and the polish together.
     method : str
+        The global search's method (``cma-es`` by default), polished by Nelder-Mead.
     seed : int or None
+        The search's seed (it changes only a stochastic method's run, CMA-ES's).
     message : str
         Why the search (and the polish) stopped.
     """

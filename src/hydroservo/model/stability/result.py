@@ -56,7 +56,9 @@ class MarginsResult(Sequence):
     Attributes
     ----------
     design : Design
+        The design analysed: the servo's five parameters ``K1, T1, T2, K3, Lm``.
     machine_name : str
+        The machine's name (``"paper"``, a file's stem).
     axis_names : tuple of str
         ``("x",)`` for a machine whose axes are the same, else ``("x", "y")``.
     rigid, spring : tuple of AxisMargins or None

@@ -32,6 +32,8 @@ class AnticipationResult:
     Attributes
     ----------
     method : str
+        The registered method that computed the command (one of
+        ``hydroservo.studies.anticipate.METHODS``: ``learning``, ``feedforward``, ...).
     settings : dict
         The method's settings (its settings object as a dict).
     command : CommandTable

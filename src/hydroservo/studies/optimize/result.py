@@ -49,6 +49,7 @@ class OptimizationResult(OptimizeResult):
     dt_check : dict
         The optimum's objective at dt and dt/4 and their relative difference.
     method : str
+        The registered method that ran (``hill-climb``, ``nelder-mead``, ...).
     seed : int or None
         The seed given; it changes the run only for stochastic methods (CMA-ES).
     seconds : float
