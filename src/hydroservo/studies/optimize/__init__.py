@@ -179,6 +179,8 @@ def optimize(
         and ``index`` only name in run.json where its inputs came from).
     bounds : mapping, optional
         ``{key: (low, high)}`` per design parameter; others get ``bound_factor`` either way.
+    bound_factor : float
+        Others' bounds: start value / factor to start value * factor (no unit; default 10).
     compensations : sequence of str, optional
         The controller's compensations to tune too (``design.COMPENSATION_OPTIONS``:
         ``ff``, ``backlash``, ``quadrant``, ``ccc``; docs/model.md section 12), as extra
@@ -213,6 +215,8 @@ def optimize(
         the Trial, ``best`` the best feasible objective, ``total`` the budget).
     stage : str
         The stage name in the progress events.
+    folder_option : str
+        The command-line option that named ``out`` (``--out``, ``--resume``), for messages.
 
     Returns
     -------
