@@ -1,7 +1,10 @@
 """The first-run compile notice: said once, only when numba's cache is cold."""
 
+import os
 import subprocess
 import sys
+
+import pytest
 
 import hydroservo as hs
 from hydroservo.model import compilation
@@ -12,16 +15,35 @@ def test_warm_cache_is_not_cold():
     assert not compilation.cache_is_cold()
 
 
+def in_fresh_cache(code: str, cache) -> list[str]:
+    """The lines ``code`` prints in a process of its own, numba's cache in ``cache``."""
+    env = {"NUMBA_CACHE_DIR": str(cache), "PATH": "/usr/bin:/bin"}
+    if "PYTHONPATH" in os.environ:  # a source tree put first
+        env["PYTHONPATH"] = os.environ["PYTHONPATH"]
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
+    return done.stdout.splitlines()
+
+
+@pytest.mark.slow
+def test_one_plain_run_warms_the_cache(tmp_path):
+    # kernels only an index with goals calls must not leave it cold (the notice would be
+    # said on every run): one evaluation compiles all the others
+    code = (
+        "import hydroservo as hs; from hydroservo.model import compilation as c; "
+        "hs.evaluate('A'); print(c.cache_is_cold())"
+    )
+    assert in_fresh_cache(code, tmp_path) == ["False"]
+
+
 def test_empty_cache_is_cold_and_announced_once(tmp_path):
     code = (
         "import io; from hydroservo.model import compilation as c; s = io.StringIO(); "
         "print(c.cache_is_cold(), c.announce_compilation(s), c.announce_compilation(s)); "
         "print(s.getvalue(), end='')"
     )
-    env = {"NUMBA_CACHE_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
-    ).stdout.splitlines()
+    out = in_fresh_cache(code, tmp_path)
     assert out[0] == "True True False"
     assert out[1:] == [
         f"compiling the simulation kernel (first run after installing, about "

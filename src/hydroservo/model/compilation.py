@@ -22,6 +22,11 @@ KERNEL_MODULES = (
     "scoring.oscillation",
     "scoring.one_pass",
 )
+# Kernels a plain run never calls (an index with goals compiles them when it first runs):
+# they do not make the cache cold, or the notice would be said on every run without goals.
+ON_DEMAND = frozenset(
+    {("hydroservo.scoring.one_pass", "goal_maxima"), ("hydroservo.scoring.one_pass", "_in_any")}
+)
 COMPILE_SECONDS = 10  # measured: 8-9 s of a first `hydroservo evaluate` with an empty cache
 
 _announced = False
@@ -40,6 +45,7 @@ def _dispatchers():
                 and value.__module__ == module.__name__
                 and value.targetoptions.get("inline", "never") == "never"
                 and isinstance(value._cache, FunctionCache)
+                and (module.__name__, value.__name__) not in ON_DEMAND
             ):
                 yield value
 
