@@ -11,7 +11,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, model_validator
 
 from hydroservo.errors import InputError
-from hydroservo.io import files
+from hydroservo.io import files, units
 from hydroservo.model import physical
 
 __all__ = [
@@ -132,6 +132,8 @@ class Design(BaseModel):
             if key in data and not isinstance(data[key], str):
                 raise InputError(f"{source}: key '{key}': must be a string, got {data[key]!r}")
         values = {k: v for k, v in data.items() if k not in ("name", "description")}
+        # backlash_mm, quadrant_max_mm_per_s...: in the model's inches (hydroservo.io.units)
+        values = units.accept_spellings(values, cls.model_fields, source, tables=False)
         return files.validate(cls, values, source)
 
 

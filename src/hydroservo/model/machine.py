@@ -10,7 +10,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_serializer, model_validator
 
 from hydroservo.errors import InputError
-from hydroservo.io import files
+from hydroservo.io import files, units
 from hydroservo.model import physical
 
 __all__ = [
@@ -332,8 +332,12 @@ def _base_path(base: Any, path: Path) -> Path:
     )
 
 
+# The keys whose lengths and speeds a file may spell in any unit (hydroservo.io.units).
+SPELLED_KEYS = (*AxisMachine.model_fields, *GeometricErrors.model_fields)
+
+
 def _load(path: Path, chain: tuple[Path, ...]) -> Machine:
-    data = files.read_toml(path)
+    data = units.accept_spellings(files.read_toml(path), SPELLED_KEYS, str(path))
     base = None
     if "base" in data:
         base_path = _base_path(data.pop("base"), path)
