@@ -1,6 +1,6 @@
 """Units at the edges (hydroservo.io.units): every spelling of a length, speed or limit
 key reads to the same model value; two spellings of one key, or an unknown unit, are
-refused in one line; reports in mm rename the inch keys and multiply by 25.4."""
+refused in one line; reports in mm rename the inch keys (and mils) _mm, in mm."""
 
 import pytest
 
@@ -144,7 +144,7 @@ def test_a_key_that_is_no_spelling_is_left_to_the_model():
     assert units.accept_spellings(data, known, "f") == data
 
 
-def test_the_mm_report_renames_inch_keys_and_multiplies_by_25_4():
+def test_the_mm_report_renames_inch_and_mil_keys_mm_in_mm():
     inch = {
         "t_f_s": 0.8,
         "max_abs_error_mils": 2.0,
@@ -157,8 +157,8 @@ def test_the_mm_report_renames_inch_keys_and_multiplies_by_25_4():
     mm = units.report_dict(inch, "mm", lengths=("G_b",))
     assert mm == {
         "t_f_s": 0.8,
-        "max_abs_error_um": 2.0 * 25.4,
-        "peaks": [{"t_s": 0.1, "error_um": -25.4}],
+        "max_abs_error_mm": 2.0 * 0.0254,
+        "peaks": [{"t_s": 0.1, "error_mm": -0.0254}],
         "limits": {"max_velocity_mm_per_s": [2.0 * 25.4, None], "blend_tolerance_mm": 0.0254},
         "mean_radius_change": {"mm": 1e-4 * 25.4, "method": "text"},
         "G_b": 1e-3 * 25.4,

@@ -44,33 +44,143 @@ ContourOption = typer.Option("paper", help="Contour file or shipped name.")
 ToolRadiusOption = typer.Option(
     None,
     "--tool-radius",
-    help="Tool radius, in, up to 10, for cutter compensation (G41/G42) in a G-code "
-    "--contour (inches whatever the program's units; a --tool-table entry for the D word "
-    "wins).",
+    help="Tool radius, in, up to 10 (mm with --units mm, up to 254), for cutter "
+    "compensation (G41/G42) in a G-code --contour (in the command's units whatever the "
+    "program's; a --tool-table entry for the D word wins).",
 )
 
 ToolTableOption = typer.Option(
     None,
     "--tool-table",
-    help="LinuxCNC tool table (lines 'T1 P1 D0.25 ;comment', diameter D in inches) for "
-    "the D word of G41/G42 in a G-code --contour.",
+    help="LinuxCNC tool table (lines 'T1 P1 D0.25 ;comment', diameter D in the command's "
+    "units: in, or mm with --units mm) for the D word of G41/G42 in a G-code --contour.",
+)
+
+UnitsOption = typer.Option(
+    None,
+    "--units",
+    metavar="mm|in",
+    help="Units of the command's lengths and speeds, inputs and reports alike: mm or in "
+    "(JSON keys renamed _mm, _um, _mm_per_s; default: the machine file's units, inches "
+    "for the paper's; reports in mm for a G21 program).",
 )
 
 
-def contour_from_options(contour: str, tool_radius: float | None, tool_table: Path | None):
+def units_option(units: str | None, machine: Any = None, contour: Any = None):
+    """``--units``: the units of this command's inputs and of its reports (the report
+    units are put in force for the command: :func:`hydroservo.io.units.report_units`).
+
+    Without ``--units`` the inputs are in the machine file's units (inches for the paper's
+    machine, mm for an SI one: as a CNC reads its settings in machine units) and the
+    reports too, or in mm for a G21 program (or a contour file in mm).
+
+    Parameters
+    ----------
+    units : str or None
+        The option's value: ``mm`` or ``in`` (any case).
+    machine, contour : str, Machine, Contour or None
+        The command's machine and contour, for the defaults (a file that cannot be read
+        is left to the command to refuse: the default is then inches).
+
+    Returns
+    -------
+    CommandUnits
+    """
+    from typer._click.globals import get_current_context
+
+    from hydroservo.io import units as unit_systems
+
+    if units is not None:
+        chosen = unit_systems.check_report_units(str(units).lower(), "--units")
+        inputs = reports = chosen
+    else:
+        inputs = _machine_units(machine)
+        reports = "mm" if _contour_units(contour) == "mm" else inputs
+    get_current_context().with_resource(unit_systems.report_units(reports))
+    return CommandUnits(unit_systems.REPORTS[inputs], unit_systems.REPORTS[reports])
+
+
+class CommandUnits:
+    """The units of one command: ``inputs`` (its options' lengths and speeds) and
+    ``reports`` (what it prints and writes), each a
+    :class:`hydroservo.io.units.ReportUnits`."""
+
+    def __init__(self, inputs, reports):
+        self.inputs, self.reports = inputs, reports
+
+    def inches(self, value: float | None, power: int = 0, per_minute: bool = False):
+        """An input length (``power`` 0) or speed (1, per second; ``per_minute``),
+        acceleration (2), jerk (3) in inches (per second to the power); None stays None."""
+        from hydroservo.io.units import from_report_units
+
+        if value is None:
+            return None
+        return from_report_units(value, self.inputs.name, power, per_minute)
+
+    def bound(self, inches: float) -> float:
+        """An option's largest value in inches, in the input units (for its check)."""
+        return inches * self.inputs.length
+
+
+def _machine_units(machine: Any) -> str:
+    """The report units of a machine (name, path or Machine): mm for an SI machine."""
+    from hydroservo.io.units import system_report_units
+
+    if machine is None:
+        return "in"
+    if isinstance(machine, str | Path):
+        from hydroservo.model.machine import load_machine
+
+        try:
+            machine = load_machine(machine)
+        except InputError:
+            return "in"  # the command refuses it, in its own words
+    return system_report_units(getattr(machine, "units", None))
+
+
+def _contour_units(contour: Any) -> str:
+    """The units a contour was written in: mm for a G21 program or a contour file in mm.
+    A G-code or TOML file given by name is read here for it (once more by the command:
+    give --units to skip it)."""
+    if contour is None or hasattr(contour, "units"):
+        return getattr(contour, "units", "in")
+    path = Path(str(contour))
+    if not path.is_file():
+        return "in"  # a shipped name (in inches) or a spec (circle:R=...,units=mm)
+    from hydroservo.motion.loaders import load_contour
+
+    try:
+        return load_contour(path).units
+    except InputError:
+        return "in"  # the command refuses it, in its own words
+
+
+def contour_from_options(
+    contour: str,
+    tool_radius: float | None,
+    tool_table: Path | None,
+    units: CommandUnits | None = None,
+):
     """The --contour as given, or read with the cutter-compensation options when any is
-    given (a Contour, which every command takes in place of the name). The reader options
-    before the command (--hal, --subroutine-path, --block-skip) reach every program read
-    during the command (``gcode.reader_defaults``)."""
+    given (a Contour, which every command takes in place of the name). ``units``: the
+    command's (:func:`units_option`): the tool radius and the tool table's diameters are
+    in its input units (inches without). The reader options before the command (--hal,
+    --subroutine-path, --block-skip) reach every program read during the command
+    (``gcode.reader_defaults``)."""
     if tool_radius is None and tool_table is None:
         return contour
     from hydroservo.io import options
     from hydroservo.motion.loaders import load_contour
+    from hydroservo.motion.tool_table import read_tool_table
 
+    inputs = "in" if units is None else units.inputs.name
     if tool_radius is not None:
-        options.at_most(tool_radius, "--tool-radius", options.MAX_TOOL_RADIUS_IN, "in")
+        largest = options.MAX_TOOL_RADIUS_IN * (1.0 if units is None else units.inputs.length)
+        options.at_most(tool_radius, "--tool-radius", largest, inputs)
         options.non_negative(tool_radius, "--tool-radius")
-    return load_contour(contour, tool_radius=tool_radius, tool_table=tool_table)
+        tool_radius = tool_radius if units is None else units.inches(tool_radius)
+    table = None if tool_table is None else read_tool_table(tool_table, inputs)
+    return load_contour(contour, tool_radius=tool_radius, tool_table=table)
 
 
 def _reader_options(
@@ -207,7 +317,10 @@ def parse_settings(settings: list[str] | None, option: str = "--set") -> dict[st
 
 def design_from_options(design: str | None, settings: list[str] | None) -> Design:
     """The design given by ``--design`` and/or ``--set`` options."""
-    overrides = parse_settings(settings)
+    from hydroservo.io.units import accept_spellings
+
+    # --set backlash_mm=0.1 overrides a design's backlash_in (hydroservo.io.units)
+    overrides = accept_spellings(parse_settings(settings), Design.model_fields, "--set", False)
     if design is None and not overrides:
         raise InputError("no design: give --design FILE (or A, B) or --set K1=... for all five")
     if design is None:
@@ -218,8 +331,13 @@ def design_from_options(design: str | None, settings: list[str] | None) -> Desig
     return Design.from_mapping({**base.as_dict(), **overrides}, source=f"{design} with --set")
 
 
-def print_json(data: Any) -> None:
-    """Print JSON to standard output (non-finite numbers become null)."""
+def print_json(data: Any, lengths: tuple[str, ...] = ()) -> None:
+    """Print JSON to standard output (non-finite numbers become null), in the report
+    units in force (in mm the inch keys renamed: :func:`hydroservo.io.units.report_dict`;
+    ``lengths``: keys of inch lengths without a unit in their names)."""
+    from hydroservo.io.units import report_dict
+
+    data = report_dict(data, lengths=lengths)
     sys.stdout.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 

@@ -19,6 +19,7 @@ from hydroservo.cli.common import (
     SetOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _fmt,
     app,
     console,
@@ -28,10 +29,12 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
+from hydroservo.io.units import current_report_units
 
 
 def print_evaluation(ev) -> None:
@@ -46,16 +49,18 @@ def print_evaluation(ev) -> None:
         table.add_row("command", "planned within the machine's motion limits")
     table.add_row("completed", "yes" if ev.completed else Text(f"no ({ev.reason})"))
     table.add_row("oscillating", Text(f"YES: {ev.reason}" if ev.oscillating else "no"))
-    table.add_row("max |e_p| (mils)", _fmt(ev.max_abs_error * 1e3, ".4f"))
+    shown = current_report_units()  # mils, or um in mm
+    small = f"{shown.small_label}"
+    table.add_row(f"max |e_p| ({small})", _fmt(ev.max_abs_error * shown.small, ".4f"))
     console.print(table)
     peaks = ev.peaks()
     if peaks:
         pt = Table(title="Error peaks")
         pt.add_column("#")
         pt.add_column("t (s)", justify="right")
-        pt.add_column("e_p (mils)", justify="right")
+        pt.add_column(f"e_p ({small})", justify="right")
         for i, (t, e) in enumerate(peaks, 1):
-            pt.add_row(str(i), _fmt(t, ".4f"), _fmt(e * 1e3, "+.3f"))
+            pt.add_row(str(i), _fmt(t, ".4f"), _fmt(e * shown.small, "+.3f"))
         console.print(pt)
 
 
@@ -89,13 +94,15 @@ def evaluate(
     command: Path | None = typer.Option(
         None,
         help="Follow this command table (CSV "
-        "t_s,xc_in,yc_in: s, in) instead of the contour's "
+        "t_s,xc_in,yc_in: s, in; or t_s,xc_mm,yc_mm) instead of the contour's "
         "own command.",
     ),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Simulate one design on a contour and print its index, terms, t_f and error peaks."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     import sys
 
     time_step_option(dt)
@@ -114,7 +121,7 @@ def evaluate(
 
     run = {
         "machine": machine,
-        "contour": contour_from_options(contour, tool_radius, tool_table),
+        "contour": contour_from_options(contour, tool_radius, tool_table, chosen_units),
         "index": index,
         "command": command,
     }

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from hydroservo.io.units import current_report_units
+
 __all__ = [
     "Drawn",
     "auto_magnification",
@@ -116,7 +118,8 @@ def plot_evaluations(
     title: str | None = None,
     ax=None,
 ) -> Drawn:
-    """Draw e_p(t) in mils and the contour with each tool path's error magnified.
+    """Draw e_p(t) in mils and the contour with each tool path's error magnified (in um
+    and mm when the report units in force are mm: :mod:`hydroservo.io.units`).
 
     Parameters
     ----------
@@ -141,6 +144,8 @@ def plot_evaluations(
         The figure, the two axes and the lines of the evaluations.
     """
     fig, (ax_err, ax_path) = figure_and_axes(ax, (1, 2), (13, 4.6))
+    shown = current_report_units()  # lengths in in or mm, errors in mils or um
+    size = shown.length
     artists = []
     labels = labels or [f"design, I={ev.index:.4g}" for ev in evaluations]
     contour = evaluations[0].contour
@@ -150,7 +155,7 @@ def plot_evaluations(
         raise ValueError(f"magnification must be a positive number, got {magnification!r}")
     last = len(contour.segments) - 1
     for ev, label in zip(evaluations, labels):
-        artists += ax_err.plot(ev.trace.t, ev.trace.path_error * 1e3, label=label, lw=1.4)
+        artists += ax_err.plot(ev.trace.t, ev.trace.path_error * shown.small, label=label, lw=1.4)
         gx = ev.trace.xd + magnification * (ev.trace.x - ev.trace.xd)
         gy = ev.trace.yd + magnification * (ev.trace.y - ev.trace.yd)
         # the path error is not counted on rapids: no magnified tool there (gaps); where
@@ -163,22 +168,27 @@ def plot_evaluations(
         gx[hidden] = np.nan
         gy[hidden] = np.nan
         artists += ax_path.plot(
-            gx, gy, lw=1.1, label=f"tool, {label.split(',')[0]}, error x{magnification:g}"
+            gx * size,
+            gy * size,
+            lw=1.1,
+            label=f"tool, {label.split(',')[0]}, error x{magnification:g}",
         )
     if reference_peaks:
         t_ref, e_ref = zip(*reference_peaks)
+        e_ref = np.asarray(e_ref) * (shown.small / 1e3)  # the table's mils
         ax_err.plot(t_ref, e_ref, "k^", ms=7, label=reference_label)
     times = evaluations[0].segment_times
     for t_corner in (contour.times if times is None else times)[1:-1]:
         ax_err.axvline(t_corner, color="0.8", lw=0.8, zorder=0)
     ax_err.axhline(0.0, color="0.6", lw=0.6)
     ax_err.set_xlabel("t (s)")
-    ax_err.set_ylabel("path error e_p (mils), + = tool left")
+    ax_err.set_ylabel(f"path error e_p ({shown.small_label}), + = tool left")
     ax_err.grid(alpha=0.3)
     ax_err.legend(fontsize=8)
     for seg in contour.segments:
         s = seg.samples(200)
         px, py = seg.point_at(s)
+        px, py = px * size, py * size
         if seg.rapid:
             ax_path.plot(px, py, "--", color="0.55", lw=0.7)
         else:
@@ -186,8 +196,8 @@ def plot_evaluations(
     ax_path.plot([], [], "k-", lw=1.0, label="command")
     if any(seg.rapid for seg in contour.segments):
         ax_path.plot([], [], "--", color="0.55", lw=0.7, label="rapid (not contoured, to scale)")
-    ax_path.set_xlabel("x (in)")
-    ax_path.set_ylabel("y (in)")
+    ax_path.set_xlabel(f"x ({shown.length_label})")
+    ax_path.set_ylabel(f"y ({shown.length_label})")
     ax_path.set_aspect("equal", adjustable="datalim")
     ax_path.grid(alpha=0.3)
     ax_path.legend(fontsize=8)
@@ -205,7 +215,8 @@ def plot_command_change(
     reference=None,
     corner_times=None,
 ) -> Drawn:
-    """The anticipated command minus the contour's own command, per axis, in mils.
+    """The anticipated command minus the contour's own command, per axis, in mils (um
+    when the report units in force are mm).
 
     Parameters
     ----------
@@ -235,13 +246,14 @@ def plot_command_change(
         ct, cx, cy = reference.t, reference.xc, reference.yc
     t = command.t if t_end is None else command.t[command.t <= t_end]
     xc, yc = command.at(t)
-    artists = ax.plot(t, (xc - np.interp(t, ct, cx)) * 1e3, label="x: xc* - xc")
-    artists += ax.plot(t, (yc - np.interp(t, ct, cy)) * 1e3, label="y: yc* - yc")
+    shown = current_report_units()
+    artists = ax.plot(t, (xc - np.interp(t, ct, cx)) * shown.small, label="x: xc* - xc")
+    artists += ax.plot(t, (yc - np.interp(t, ct, cy)) * shown.small, label="y: yc* - yc")
     corners = contour.times if corner_times is None else corner_times
     for t_corner in corners[1:-1]:
         ax.axvline(t_corner, color="0.8", lw=0.8, zorder=0)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("command change (mils)")
+    ax.set_ylabel(f"command change ({shown.small_label})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return finish(fig, (ax,), artists, path, own=own)

@@ -16,10 +16,11 @@ Every conversion between the two happens here:
 * **Reports** (:func:`report_dict`, :class:`ReportUnits`): in mm, the JSON keys that end
   in an inch unit are renamed and their values converted: ``_in`` -> ``_mm``,
   ``_in_per_s`` -> ``_mm_per_s`` (and per minute, per s^2, per s^3), ``_mils``/``_mil``
-  -> ``_um`` (a mil is 25.4 um: every number is the inch report's times 25.4). Printed
-  figures and plots' axis labels take their scale and label from :func:`report_units`,
-  the units in force (the command line sets them for each command from ``--units``).
-  In inches nothing is renamed: the inch keys stay the default.
+  -> ``_mm`` too: every length of a mm report is in mm, its number the inch one's times
+  25.4. Printed figures and plots' axis labels take their scale and label from
+  :func:`report_units`, the units in force (the command line sets them for each command
+  from ``--units``): lengths in mm, path errors in um (mils in inches). In inches
+  nothing is renamed: the inch keys stay the default.
 
 Plain factors, not ``pint``: the conversions are a handful of exact, fixed factors (a
 length unit to the metre, a minute to 60 s), applied where a file is read or a report
@@ -42,6 +43,7 @@ from hydroservo.errors import InputError
 __all__ = [
     "LENGTHS",
     "MM_PER_IN",
+    "REPORTS",
     "REPORT_UNITS",
     "SYSTEMS",
     "TIMES",
@@ -50,6 +52,8 @@ __all__ = [
     "accept_spellings",
     "check_report_units",
     "check_system",
+    "one_spelling",
+    "coordinate_unit",
     "current_report_units",
     "from_report_units",
     "parse_spelling",
@@ -61,7 +65,8 @@ __all__ = [
 MM_PER_IN = 25.4  # exact, by definition of the inch (1959)
 
 # Length units, in metres; time units, in seconds.
-LENGTHS = {"in": 0.0254, "mm": 1e-3, "m": 1.0, "um": 1e-6}
+LENGTHS = {"in": 0.0254, "mm": 1e-3, "m": 1.0, "um": 1e-6, "mil": 2.54e-5, "mils": 2.54e-5}
+SHOWN_LENGTHS = ("in", "mm", "m", "um")  # the spellings a message offers
 TIMES = {"s": 1.0, "min": 60.0}
 
 # Each model's unit system and the length unit it works in.
@@ -130,10 +135,9 @@ class Spelling:
 
     def spellings(self) -> str:
         """The accepted spellings, for a message: ``backlash_in, backlash_mm, ...``."""
+        names = [self.key(u, "s") for u in SHOWN_LENGTHS]
         if self.power == 1:
-            names = [self.key(u, "s") for u in LENGTHS] + [self.key("mm", "min")]
-        else:
-            names = [self.key(u, "s") for u in LENGTHS]
+            names.append(self.key("mm", "min"))
         return ", ".join(names)
 
 
@@ -235,12 +239,68 @@ def _target(key: str, known: tuple[str, ...], stems: dict[str, Spelling], source
     return model.key(model.length, model.time), spelling.factor_to(model)
 
 
+def one_spelling(
+    data: Mapping[str, Any], stem: str, unit: str, source: str
+) -> tuple[str | None, float]:
+    """Which spelling of one length key a file gives: ``stem`` itself (in ``unit``) or
+    ``stem_<length unit>`` (``peaks_um``), and the factor to ``unit``.
+
+    Returns
+    -------
+    (key, factor) : (str or None, float)
+        The key given (None if none is) and what its lengths are multiplied by.
+
+    Raises
+    ------
+    InputError
+        One line naming ``source``: two spellings, or an unknown unit.
+    """
+    model = Spelling(stem, unit, None, 0)
+    given = []
+    for key in data:
+        spelling = parse_spelling(key) if key != stem else model
+        if spelling is None or spelling.stem != stem:
+            continue
+        if not spelling.known:
+            raise InputError(
+                f"{source}: key '{key}': unknown unit '{spelling.length}' (give {stem} in "
+                f"{unit}, or one of {model.spellings()})"
+            )
+        given.append((key, spelling.factor_to(model)))
+    if len(given) > 1:
+        raise InputError(
+            f"{source}: keys '{given[0][0]}' and '{given[1][0]}' are one value in two "
+            "spellings; give one"
+        )
+    return given[0] if given else (None, 1.0)
+
+
 def _scaled(value: Any, factor: float) -> Any:
     """``value * factor`` for a number (a boolean or a string is left for the model to
     refuse); the value itself when the factor is 1 (bit for bit)."""
     if factor == 1.0 or isinstance(value, bool) or not isinstance(value, int | float):
         return value
     return value * factor
+
+
+# A contour file's ``units`` (the unit of its coordinates) -> the length unit.
+COORDINATE_UNITS = {"inch": "in", "in": "in", "mm": "mm", "m": "m"}
+
+
+def coordinate_unit(value: Any, where: str) -> tuple[str, float]:
+    """A contour file's ``units`` (``"inch"``, ``"in"``, ``"mm"`` or ``"m"``): the length
+    unit and the inches in one of it (exactly 1 for inches).
+
+    Raises
+    ------
+    InputError
+        One line naming ``where`` for anything else.
+    """
+    if not isinstance(value, str) or value not in COORDINATE_UNITS:
+        known = ", ".join(f"'{u}'" for u in COORDINATE_UNITS)
+        raise InputError(f"{where}: must be one of {known}, got {value!r}")
+    unit = COORDINATE_UNITS[value]
+    return unit, 1.0 if unit == "in" else LENGTHS[unit] / LENGTHS["in"]
 
 
 def check_system(value: Any, source: str) -> str:
@@ -314,13 +374,14 @@ class ReportUnits:
         return f"{self.length_label}/{per}" + ("" if power == 1 else f"^{power}")
 
     def key(self, inch_key: str) -> str:
-        """The report's name of an inch key (``max_abs_error_mils`` -> ``_um`` in mm)."""
+        """The report's name of an inch key (``max_abs_error_mils`` -> ``_mm`` in mm)."""
         return inch_key if self.is_inch else _report_key(inch_key)[0]
 
 
 INCH = ReportUnits("in", 1.0, "in", 1e3, "mils")
 MM = ReportUnits("mm", MM_PER_IN, "mm", MM_PER_IN * 1e3, "um")
-_BY_NAME = {"in": INCH, "mm": MM}
+REPORTS = {"in": INCH, "mm": MM}
+_BY_NAME = REPORTS
 _in_force: list[ReportUnits] = [INCH]
 
 
@@ -353,11 +414,11 @@ _REPORT_SUFFIXES = (
     ("_in_per_s2", "_mm_per_s2", MM_PER_IN),
     ("_in_per_s3", "_mm_per_s3", MM_PER_IN),
     ("_in_per_s", "_mm_per_s", MM_PER_IN),
-    ("_mils", "_um", MM_PER_IN),
-    ("_mil", "_um", MM_PER_IN),
+    ("_mils", "_mm", MM_PER_IN / 1e3),
+    ("_mil", "_mm", MM_PER_IN / 1e3),
     ("_in", "_mm", MM_PER_IN),
 )
-_REPORT_WORDS = {"in": ("mm", MM_PER_IN), "mils": ("um", MM_PER_IN)}
+_REPORT_WORDS = {"in": ("mm", MM_PER_IN), "mils": ("mm", MM_PER_IN / 1e3)}
 
 
 def _report_key(key: str) -> tuple[str, float]:
@@ -386,9 +447,9 @@ def report_dict(
     data: Any, units: str | ReportUnits | None = None, lengths: Iterable[str] = ()
 ) -> Any:
     """A JSON-ready report in ``units`` (default: those in force): in mm, every key that
-    ends in an inch unit renamed (``_in`` -> ``_mm``, ``_mils`` -> ``_um``, speeds,
-    accelerations, jerks) and its numbers (in lists and tables too) times 25.4; in
-    inches the report itself.
+    ends in an inch unit renamed (``_in`` and ``_mils`` -> ``_mm``, speeds,
+    accelerations, jerks) and its numbers (in lists and tables too) in mm; in inches the
+    report itself.
 
     Parameters
     ----------
@@ -425,5 +486,7 @@ def _converted(data: Any, lengths: frozenset[str]) -> Any:
         name, factor = _report_key(key) if isinstance(key, str) else (key, 1.0)
         if key in lengths:
             factor = MM_PER_IN
+        if name in out:  # following_error_in and following_error_mil: one length in mm
+            continue
         out[name] = _times(value, factor) if factor != 1.0 else _converted(value, lengths)
     return out

@@ -3,8 +3,9 @@
 A table is interpolated linearly between its rows. Before its first row the command is
 its first row; after its last row the command holds its last row (the machine stops
 there), so a table that ends short of the contour leaves the run incomplete. Tables are
-written as CSV with the header ``t_s,xc_in,yc_in`` (seconds, inches) and read with that
-header or the older ``t,xc,yc``.
+written as CSV with the header ``t_s,xc_in,yc_in`` (seconds, inches; ``t_s,xc_mm,yc_mm``
+in mm) and read with such a header (any length unit of :mod:`hydroservo.io.units`) or the
+older ``t,xc,yc`` (inches).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from hydroservo.errors import InputError
 from hydroservo.io import files
+from hydroservo.io.units import LENGTHS, MM_PER_IN, parse_spelling
 
 __all__ = ["CommandTable", "load_command", "command_from_contour"]
 
@@ -100,17 +102,19 @@ class CommandTable:
             speeds.append(float(np.max(np.abs(np.diff(filtered))) / h0))
         return tuple(speeds)
 
-    def write_csv(self, path: str | Path) -> None:
-        """Write the table as CSV with the header ``t_s,xc_in,yc_in`` (s, in), put in place
-        with the other outputs (:func:`hydroservo.io.files.written`)."""
+    def write_csv(self, path: str | Path, units: str = "in") -> None:
+        """Write the table as CSV with the header ``t_s,xc_in,yc_in`` (s, in; in mm with
+        ``units="mm"``: ``t_s,xc_mm,yc_mm``), put in place with the other outputs
+        (:func:`hydroservo.io.files.written`)."""
         from hydroservo.io.files import written
 
+        scale = 1.0 if units == "in" else MM_PER_IN
         with written(path) as staged:
             np.savetxt(
                 staged,
-                np.column_stack([self.t, self.xc, self.yc]),
+                np.column_stack([self.t, self.xc * scale, self.yc * scale]),
                 delimiter=",",
-                header=",".join(HEADER),
+                header=",".join(HEADER if units == "in" else ["t_s", f"xc_{units}", f"yc_{units}"]),
                 comments="",
                 fmt="%.12g",
             )
@@ -119,6 +123,22 @@ class CommandTable:
 # The header written, with units; the unit-less header of earlier versions is read too.
 HEADER = ["t_s", "xc_in", "yc_in"]
 HEADERS = (HEADER, ["t", "xc", "yc"])
+
+
+def _header_scale(header: list[str]) -> float | None:
+    """Inches per unit of a header's commands: 1 for ``t,xc,yc`` and ``t_s,xc_in,yc_in``,
+    1/25.4 for ``t_s,xc_mm,yc_mm`` (any length unit of :mod:`hydroservo.io.units`); None
+    for any other header."""
+    if header in HEADERS:
+        return 1.0
+    if len(header) != 3 or header[0] != "t_s":
+        return None
+    x, y = (parse_spelling(name) for name in header[1:])
+    if x is None or y is None or (x.stem, y.stem) != ("xc", "yc") or x.length != y.length:
+        return None
+    if not (x.known and x.power == 0):
+        return None
+    return LENGTHS[x.length] / LENGTHS["in"]
 
 
 def load_command(path: str | Path) -> CommandTable:
@@ -141,10 +161,11 @@ def load_command(path: str | Path) -> CommandTable:
     if not rows:
         raise InputError(f"{path}: line 1: empty file; expected the header t,xc,yc")
     header = [c.strip() for c in rows[0]]
-    if header not in HEADERS:
+    scale = _header_scale(header)
+    if scale is None:
         raise InputError(
-            f"{path}: line 1: expected the header t,xc,yc or t_s,xc_in,yc_in, "
-            f"got {','.join(rows[0])[:60]!r}"
+            f"{path}: line 1: expected the header t,xc,yc or t_s,xc_in,yc_in "
+            f"(or xc_mm,yc_mm), got {','.join(rows[0])[:60]!r}"
         )
     values, lines = [], []
     last_line = 1
@@ -166,6 +187,8 @@ def load_command(path: str | Path) -> CommandTable:
             raise InputError(
                 f"{path}: line {number}: time {numbers[0]} s is negative (the run starts at t = 0)"
             )
+        if scale != 1.0:
+            numbers[1:] = [v * scale for v in numbers[1:]]
         if max(abs(numbers[1]), abs(numbers[2])) > MAX_COORDINATE:
             raise InputError(f"{path}: line {number}: command beyond +-{MAX_COORDINATE:g} in")
         if values and numbers[0] <= values[-1][0]:

@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from hydroservo.errors import InputError
-from hydroservo.io import files
+from hydroservo.io import files, units
 
 __all__ = [
     "GEO",
@@ -409,6 +409,10 @@ class Contour:
     # What its reader told the user about it (a G-code program's notices: what runs outside
     # the timing, axes ignored); set by ``build_contour``, not part of its content either.
     notices: ClassVar[tuple[str, ...]] = ()
+    # The units its file was written in: "mm" for a G21 program or a contour file in mm,
+    # else "in"; what the reports default to (hydroservo.io.units). Set by
+    # ``build_contour``; the contour itself is in inches whatever its file's units.
+    units: ClassVar[str] = "in"
 
     def __post_init__(self):
         where = f"contour {self.name}"
@@ -633,7 +637,8 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def _point(value: Any, where: str) -> tuple[float, float]:
+def _point(value: Any, where: str, scale: float = 1.0) -> tuple[float, float]:
+    """A point [x, y] of the file, in inches (``scale``: inches per unit of the file)."""
     if (
         not isinstance(value, (list, tuple))
         or len(value) != 2
@@ -642,12 +647,15 @@ def _point(value: Any, where: str) -> tuple[float, float]:
         raise InputError(
             f"{where}: must be a pair of finite numbers [x, y], got {files.shown(value)}"
         )
-    if max(abs(v) for v in value) > MAX_COORDINATE:
+    if max(abs(v) for v in value) * scale > MAX_COORDINATE:
+        unit = "in" if scale == 1.0 else f"({max(value, key=abs) * scale:.6g} in)"
         raise InputError(
-            f"{where}: coordinate {max(value, key=abs)!r} in is beyond "
+            f"{where}: coordinate {max(value, key=abs)!r} {unit} is beyond "
             f"+-{MAX_COORDINATE:g} in (the path error could not be resolved)"
         )
-    return (float(value[0]), float(value[1]))
+    if scale == 1.0:
+        return (float(value[0]), float(value[1]))
+    return (float(value[0]) * scale, float(value[1]) * scale)
 
 
 def _positive(value: Any, where: str) -> float:
@@ -663,6 +671,8 @@ def _text(data: dict[str, Any], key: str, default: str, where: str) -> str:
     return value
 
 
+FEED_KEYS = ("feed_in_per_min",)  # the feed's spelling in the model (in/min)
+
 SEGMENT_KEYS = {
     "line": {"type", "end", "feed_in_per_min"},
     "rapid": {"type", "end", "feed_in_per_min"},
@@ -677,17 +687,15 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
             raise InputError(f"{source}: unknown key '{key}'")
     name = _text(data, "name", Path(source).stem, source)
     description = _text(data, "description", "", source)
-    if data.get("units", "inch") != "inch":
-        raise InputError(
-            f"{source}: key 'units': only 'inch' is supported in contour files, "
-            f"got {files.shown(data['units'])}"
-        )
+    # the coordinates' unit; the feeds in any spelling (feed_mm_per_min, hydroservo.io.units)
+    unit, scale = units.coordinate_unit(data.get("units", "inch"), f"{source}: key 'units'")
+    data = units.accept_spellings(data, FEED_KEYS, source, tables=False)
     if "feed_in_per_min" not in data:
-        raise InputError(f"{source}: missing key 'feed_in_per_min'")
+        raise InputError(f"{source}: missing key 'feed_in_per_min' (or feed_mm_per_min)")
     feed = _positive(data["feed_in_per_min"], f"{source}: key 'feed_in_per_min'") / 60.0
     if "start" not in data:
         raise InputError(f"{source}: missing key 'start'")
-    point = _point(data["start"], f"{source}: key 'start'")
+    point = _point(data["start"], f"{source}: key 'start'", scale)
     raw_segments = data.get("segments")
     if not isinstance(raw_segments, list) or not raw_segments:
         raise InputError(f"{source}: key 'segments': needs at least one [[segments]] table")
@@ -696,6 +704,7 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
         where = f"{source}: segments[{i + 1}]"
         if not isinstance(raw, dict):
             raise InputError(f"{where}: must be a table")
+        raw = units.accept_spellings(raw, FEED_KEYS, where, tables=False)
         kind = raw.get("type")
         if kind not in SEGMENT_KEYS:
             if "type" not in raw:
@@ -713,7 +722,7 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
         for key in ("end", "center", "direction") if kind == "arc" else ("end",):
             if key not in raw:
                 raise InputError(f"{where}: missing key '{key}'")
-        end = _point(raw["end"], f"{where} key 'end'")
+        end = _point(raw["end"], f"{where} key 'end'", scale)
         speed = (
             _positive(raw["feed_in_per_min"], f"{where} key 'feed_in_per_min'") / 60.0
             if "feed_in_per_min" in raw
@@ -724,7 +733,7 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
                 raise InputError(f"{where}: zero-length line (its end is its start)")
             seg = Line(point, end, speed, rapid=kind == "rapid")
         else:
-            center = _point(raw["center"], f"{where} key 'center'")
+            center = _point(raw["center"], f"{where} key 'center'", scale)
             direction = raw.get("direction")
             if direction not in ("cw", "ccw"):
                 raise InputError(
@@ -741,12 +750,21 @@ def _parse_contour(data: dict[str, Any], source: str) -> Contour:
         point = end
     peaks = _parse_peaks(data.get("peaks", []), source)
     return build_contour(
-        source, tuple(segments), name=name, description=description, peaks=tuple(peaks)
+        source,
+        tuple(segments),
+        name=name,
+        description=description,
+        peaks=tuple(peaks),
+        units="mm" if unit == "mm" else "in",
     )
 
 
 def build_contour(
-    source: str, segments: Sequence[Segment], notices: Sequence[str] = (), **options: Any
+    source: str,
+    segments: Sequence[Segment],
+    notices: Sequence[str] = (),
+    units: str = "in",
+    **options: Any,
 ) -> Contour:
     """``Contour(segments, **options)``, its errors naming ``source`` (the file).
 
@@ -757,6 +775,8 @@ def build_contour(
     segments : sequence of Segment
     notices : tuple of str
         What the reader told the user about the file (kept as ``contour.notices``).
+    units : {"in", "mm"}
+        The units the file was written in (kept as ``contour.units``).
     **options
         ``name``, ``description``, ``peaks`` as for :class:`Contour`.
     """
@@ -767,6 +787,7 @@ def build_contour(
         raise InputError(f"{source}: {problem}") from None
     object.__setattr__(contour, "source", source)
     object.__setattr__(contour, "notices", tuple(notices))
+    object.__setattr__(contour, "units", units)
     return contour
 
 

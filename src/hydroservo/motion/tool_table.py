@@ -7,7 +7,9 @@ One tool a line, words as in LinuxCNC's ``tool.tbl``::
 
 ``T`` (the tool number) is required, ``D`` is the diameter (0 if not given); ``P`` (the
 pocket), the offsets ``X Y Z A B C U V W``, ``I J Q`` (lathe) are read and not used.
-Everything after ``;`` is a comment. Diameters are in inches (hydroservo's unit).
+Everything after ``;`` is a comment. Diameters are in inches (hydroservo's unit), or in
+the units the reader is told (``units="mm"``: the command's ``--units``; a CNC reads its
+tool table in its machine units).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 from hydroservo.errors import InputError
 from hydroservo.io import files
+from hydroservo.io.units import from_report_units
 
 __all__ = ["read_tool_table", "parse_tool_table"]
 
@@ -25,8 +28,11 @@ _WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)")
 _LETTERS = set("TPDXYZABCUVWIJQ")
 
 
-def parse_tool_table(text: str, source: str = "tool table") -> dict[int, float]:
-    """Tool number -> diameter (in) from a tool table's text.
+def parse_tool_table(
+    text: str, source: str = "tool table", units: str = "in"
+) -> dict[int, float]:
+    """Tool number -> diameter (in) from a tool table's text, its diameters in ``units``
+    (``"in"`` or ``"mm"``).
 
     Raises
     ------
@@ -66,11 +72,12 @@ def parse_tool_table(text: str, source: str = "tool table") -> dict[int, float]:
         d_text, d = words.get("D", ("D", 0.0))
         if d < 0:
             raise InputError(f"{where}: word '{d_text}': the diameter must be >= 0")
-        tools[int(t)] = d
+        tools[int(t)] = d if units == "in" else from_report_units(d, units)
     return tools
 
 
-def read_tool_table(path: str | Path) -> dict[int, float]:
-    """Tool number -> diameter (in) from a LinuxCNC tool-table file (see the module)."""
+def read_tool_table(path: str | Path, units: str = "in") -> dict[int, float]:
+    """Tool number -> diameter (in) from a LinuxCNC tool-table file (see the module), its
+    diameters in ``units`` (``"in"`` or ``"mm"``)."""
     path = Path(path)
-    return parse_tool_table(files.read_text(path, "tool table"), str(path))
+    return parse_tool_table(files.read_text(path, "tool table"), str(path), units)

@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hydroservo.errors import InputError, SearchFailed
-from hydroservo.io import files
+from hydroservo.io import files, units
 from hydroservo.io.files import json_ready
 from hydroservo.io.runfolder import source_label
 from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS, Design, as_design
@@ -67,7 +67,8 @@ def load_peak_table(name_or_path: str | Path = "table1-initial") -> PeakTable:
     """Load a peak table by shipped name (``table1-initial``, ``table1-optimized``) or path.
 
     The file has ``peaks = [[t, mils], ...]`` (t in s, >= 0; finite numbers, booleans and
-    strings refused) and optionally ``reduction_percent`` (one number per peak), ``name``
+    strings refused; or the errors in another unit: ``peaks_um``, ``peaks_mm``,
+    ``peaks_in``) and optionally ``reduction_percent`` (one number per peak), ``name``
     and ``description`` (strings).
 
     Raises
@@ -77,6 +78,10 @@ def load_peak_table(name_or_path: str | Path = "table1-initial") -> PeakTable:
     """
     path = files.resolve(name_or_path, "peaks")
     data = files.read_toml(path)
+    # the errors in mils, or in the unit a spelling names (peaks_um, hydroservo.io.units)
+    spelled, factor = units.one_spelling(data, "peaks", "mils", str(path))
+    if spelled not in (None, "peaks"):
+        data["peaks"] = data.pop(spelled)
     unknown = set(data) - {"name", "description", "peaks", "reduction_percent"}
     if unknown:
         raise InputError(f"{path}: unknown key '{sorted(unknown)[0]}'")
@@ -111,7 +116,7 @@ def load_peak_table(name_or_path: str | Path = "table1-initial") -> PeakTable:
             )
     table = PeakTable(
         data.get("name", path.stem),
-        tuple((float(t), float(e)) for t, e in raw),
+        tuple((float(t), float(e) if factor == 1.0 else float(e) * factor) for t, e in raw),
         tuple(float(r) for r in reduction) if reduction else None,
     )
     object.__setattr__(table, "source", str(path))

@@ -544,6 +544,7 @@ class Interpreter:
             name=Path(reader.source).stem,
             description=f"G-code {reader.source}",
             notices=tuple(reader.notices),
+            units="in" if reader.state.units == 1.0 else "mm",  # G20 or G21 at the end
         )
 
 
