@@ -28,9 +28,7 @@ _WORD = re.compile(r"([A-Za-z])\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)")
 _LETTERS = set("TPDXYZABCUVWIJQ")
 
 
-def parse_tool_table(
-    text: str, source: str = "tool table", units: str = "in"
-) -> dict[int, float]:
+def parse_tool_table(text: str, source: str = "tool table", units: str = "in") -> dict[int, float]:
     """Tool number -> diameter (in) from a tool table's text, its diameters in ``units``
     (``"in"`` or ``"mm"``).
 
