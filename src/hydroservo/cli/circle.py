@@ -22,11 +22,33 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units, report_dict
 
 MM = 25.4
+
+
+def _figure_lengths(result) -> tuple[str, ...]:
+    """The circular test's figures that are inch lengths without a unit in their names."""
+    return (
+        *(f"{f}_{d}" for d in result.directions for f in ("F_max", "F_min", "G")),
+        "G_b",
+        "H",
+    )
+
+
+def report(result) -> dict:
+    """``result.to_dict()`` in the report units in force (in mm: every length in mm, the
+    inch keys renamed ``_mm``)."""
+    data = result.to_dict()
+    if current_report_units().is_inch:
+        return data
+    data = report_dict(data, lengths=_figure_lengths(result))
+    data["units"] = data["units"].replace("lengths in inches", "lengths in mm")
+    return data
 
 
 def _length_rows(figures: dict, directions) -> list[tuple[str, float]]:
@@ -64,10 +86,11 @@ def _backlash_note(backlash: dict, units: str) -> str:
 
 
 def _resolution_note(resolution: dict) -> str:
+    shown = current_report_units()
     radial_um = resolution["radial_in"] * MM * 1e3
-    pitch = resolution["cyclic_pitch_in"]
+    pitch = resolution["cyclic_pitch_in"] * shown.length
     cyclic = (
-        f"cyclic pitches from {pitch:.3g} in looked for"
+        f"cyclic pitches from {pitch:.3g} {shown.length_label} looked for"
         if math.isfinite(pitch)
         else "too far apart for any cyclic pitch"
     )
@@ -161,8 +184,13 @@ def circle(
     directions: str = typer.Option(
         "ccw,cw", help="Directions to run (simulated test): ccw, cw or ccw,cw."
     ),
-    units: str = typer.Option(
-        "in", help="in or mm: the units of --radius, --feed and of unlabelled data columns."
+    units: str | None = typer.Option(
+        None,
+        "--units",
+        metavar="mm|in",
+        help="mm or in: the units of --radius, --feed, --pitch, of unlabelled data columns "
+        "and of the report (JSON keys _mm in mm; default: the machine file's units, in for "
+        "the paper's).",
     ),
     data: list[Path] | None = typer.Option(
         None,
@@ -201,7 +229,7 @@ def circle(
     from hydroservo.studies.circle import measured_circular_test, simulate_circular_test
     from hydroservo.studies.circle.result import with_compare
 
-    units = options.choice(units.lower(), "--units", ("in", "mm"))
+    units = units_option(units, machine if not data or compare else None).inputs.name
     factor = 1.0 / MM if units == "mm" else 1.0
     radius_in = options.positive(radius, "--radius", 100.0 / factor, units) * factor
     feed_in = options.positive(feed, "--feed", 1e4 / factor, f"{units}/min") * factor
@@ -263,17 +291,17 @@ def circle(
         if out is not None:
             import json
 
-            write_text(out / "circle.json", json.dumps(result.to_dict(), indent=2) + "\n")
+            write_text(out / "circle.json", json.dumps(report(result), indent=2) + "\n")
             if drawn:
                 result.plot(out / "circle.png", scale_um=scale)
         if plot is not None and drawn:
             result.plot(plot, scale_um=scale)
     if as_json:
-        print_json(result.to_dict())
+        print_json(report(result))
     elif not drawn:
         console.print(f"[red]the circular test did not complete:[/] {result.reasons}")
     else:
-        print_result(result, units)
+        print_result(result, current_report_units().name)
     written = ([out / "circle.json"] if out else []) + (
         ([out / "circle.png"] if out else []) + ([plot] if plot else []) if drawn else []
     )

@@ -14,14 +14,17 @@ from hydroservo.cli.common import (
     DesignOption,
     MachineOption,
     SetOption,
+    UnitsOption,
     _fmt,
     app,
     console,
     design_from_options,
     image_option,
     print_json,
+    units_option,
 )
 from hydroservo.errors import InputError
+from hydroservo.io.units import current_report_units
 
 LOOPS = ("velocity", "position")
 
@@ -52,6 +55,7 @@ def margins(
     as_json: bool = typer.Option(
         False, "--json", metavar=FLAG, help="Print the margins as JSON (rad/s and Hz)."
     ),
+    units: str | None = UnitsOption,
 ):
     """Gain and phase margins, crossovers, closed-loop poles, bandwidth, Kv, following
     error, resonance peaks and disk margins of the linearised loops."""
@@ -60,6 +64,7 @@ def margins(
     from hydroservo.simulation.margins import margins as loop_margins
 
     image_option(bode, "--bode")
+    units_option(units, machine, contour)
     requirement = _stability_option(False, gm_min, pm_min)
     chosen = design_from_options(design, set_)
     path_contour = load_contour(contour)
@@ -127,16 +132,23 @@ def _print_margins(result, requirement, scale: float, unit: str) -> None:
 def _print_closed_loops(result, scale: float, unit: str) -> None:
     table, columns = _loop_table("Closed loops T = L/(1+L) (rigid shaft)", result)
     figures = [result.closed_loop(a, loop, "rigid") for a, loop in columns]
-    feed = result.feed_in_per_s
+    shown = current_report_units()  # in/min and mils, or mm/min and um
+    feed = result.feed_in_per_s * shown.length
     errors = [
-        _fmt(1e3 * result.following_error_in(a, "rigid"), ".4g") if loop == "position" else "-"
+        _fmt(shown.small * result.following_error_in(a, "rigid"), ".4g")
+        if loop == "position"
+        else "-"
         for a, loop in columns
     ]
     rows = (
         (f"bandwidth, -3 dB ({unit})", [_fmt(f.bandwidth * scale, ".4g") for f in figures]),
         ("L(0)", ["inf" if f.dc_gain == math.inf else _fmt(f.dc_gain, ".4g") for f in figures]),
         ("Kv (1/s)", [_fmt(f.kv, ".4g") for f in figures]),
-        (f"following error at {feed * 60:g} in/min (mil)", errors),
+        (
+            f"following error at {feed * 60:g} {shown.speed_label('min')} "
+            f"({shown.small_label.removesuffix('s')})",
+            errors,
+        ),
         (
             f"resonance peaks (dB at {unit})",
             [

@@ -12,6 +12,7 @@ from hydroservo.cli.common import (
     MaxTimeOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _fmt,
     app,
     console,
@@ -19,6 +20,7 @@ from hydroservo.cli.common import (
     image_option,
     max_time_option,
     print_json,
+    units_option,
 )
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
@@ -33,18 +35,26 @@ def plan(
     velocity: float | None = typer.Option(
         None,
         "--velocity",
-        help="Largest axis velocity, in/s, up to 10000 (both axes; overrides the machine).",
+        help="Largest axis velocity, in/s, up to 10000 (mm/s with --units mm, up to 254000; "
+        "both axes; overrides the machine).",
     ),
     accel: float | None = typer.Option(
-        None, "--accel", help="Largest axis acceleration, in/s^2, up to 1e7 (both axes)."
+        None,
+        "--accel",
+        help="Largest axis acceleration, in/s^2, up to 1e7 (mm/s^2 with --units mm, up to "
+        "2.54e8; both axes).",
     ),
     jerk: float | None = typer.Option(
-        None, "--jerk", help="Largest axis jerk, in/s^3, up to 1e10 (both axes)."
+        None,
+        "--jerk",
+        help="Largest axis jerk, in/s^3, up to 1e10 (mm/s^3 with --units mm, up to 2.54e11; "
+        "both axes).",
     ),
     tolerance: float | None = typer.Option(
         None,
         "--tolerance",
-        help="Path blending tolerance, in, up to 1 (G64 P; default the machine's).",
+        help="Path blending tolerance, in, up to 1 (mm with --units mm, up to 25.4; G64 P; "
+        "default the machine's).",
     ),
     exact_stop: bool = typer.Option(
         False, "--exact-stop", metavar=FLAG, help="Stop at every corner (G61) instead of blending."
@@ -57,12 +67,15 @@ def plan(
         "command does), for a table to simulate with evaluate --command.",
     ),
     out: Path = typer.Option(
-        ..., "--out", help="Write the command table here (CSV t_s,xc_in,yc_in)."
+        ...,
+        "--out",
+        help="Write the command table here (CSV t_s,xc_in,yc_in; t_s,xc_mm,yc_mm in mm).",
     ),
     plot: Path | None = typer.Option(
         None, "--plot", help="Draw the feed along the path here (PNG, SVG or PDF)."
     ),
     as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the numbers as JSON."),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Plan the motion of a program like a CNC: jerk-limited feed, blended corners, the
@@ -74,19 +87,24 @@ def plan(
     from hydroservo.motion.planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
     from hydroservo.motion.planner import plan as plan_motion
 
+    chosen = units_option(units, machine, program)
+    shown = chosen.inputs  # the options' units
     overrides = {}
-    for name, value, option in (
-        ("velocity", velocity, "--velocity"),
-        ("acceleration", accel, "--accel"),
-        ("jerk", jerk, "--jerk"),
-        ("tolerance", tolerance, "--tolerance"),
+    for name, value, option, power in (
+        ("velocity", velocity, "--velocity", 1),
+        ("acceleration", accel, "--accel", 2),
+        ("jerk", jerk, "--jerk", 3),
+        ("tolerance", tolerance, "--tolerance", 0),
     ):
         if value is not None:
             largest, unit = MOTION_LIMIT_BOUNDS[name]
-            overrides[name] = options.positive(value, option, largest, unit)
+            if not shown.is_inch:
+                largest, unit = chosen.bound(largest), unit.replace("in", shown.length_label)
+            options.positive(value, option, largest, unit)
+            overrides[name] = chosen.inches(value, power)
     options.output_file(out, "--out", ("csv",))
     image_option(plot, "--plot")
-    contour = contour_from_options(program, tool_radius, tool_table)
+    contour = contour_from_options(program, tool_radius, tool_table, chosen)
     if isinstance(contour, str):
         contour = load_contour(program)
     limits = MotionLimits.from_machine(load_machine(machine), **overrides)
@@ -97,7 +115,8 @@ def plan(
         )
     path = with_lead_out(contour) if lead_out else contour
     result = plan_motion(path, limits, exact_stop=exact_stop)
-    result.to_command_table().write_csv(out)
+    report = chosen.reports
+    result.to_command_table().write_csv(out, report.name)
     if plot is not None:
         result.plot(path=plot)
     data = result.to_dict()
@@ -105,22 +124,23 @@ def plan(
         print_json(json_ready({**data, "table": str(out)}))
         return
     console.print(f"cycle time {data['cycle_time_s']:.4f} s ({contour.name})", highlight=False)
-    for label, key, unit in (
-        ("velocity", "max_velocity_in_per_s", "in/s"),
-        ("acceleration", "max_acceleration_in_per_s2", "in/s^2"),
-        ("jerk", "max_jerk_in_per_s3", "in/s^3"),
+    size = report.length  # the report's units per inch
+    for label, key, power in (
+        ("velocity", "max_velocity_in_per_s", 1),
+        ("acceleration", "max_acceleration_in_per_s2", 2),
+        ("jerk", "max_jerk_in_per_s3", 3),
     ):
-        x, y = data[key]
-        limit = data["limits"][key]
+        x, y = (v * size for v in data[key])
+        limit = [size * v if v else float("inf") for v in data["limits"][key]]
         console.print(
-            f"largest {label}: x {_fmt(x, '.5g')}, y {_fmt(y, '.5g')} {unit} "
-            f"(limits {_fmt(limit[0] or float('inf'), '.5g')}, "
-            f"{_fmt(limit[1] or float('inf'), '.5g')})",
+            f"largest {label}: x {_fmt(x, '.5g')}, y {_fmt(y, '.5g')} "
+            f"{report.speed_label('s', power)} "
+            f"(limits {_fmt(limit[0], '.5g')}, {_fmt(limit[1], '.5g')})",
             highlight=False,
         )
     console.print(
-        f"largest deviation from the programmed path: {data['max_deviation_in']:.3g} in "
-        f"(tolerance {limits.tolerance:g} in)",
+        f"largest deviation from the programmed path: {data['max_deviation_in'] * size:.3g} "
+        f"{report.length_label} (tolerance {limits.tolerance * size:g} {report.length_label})",
         highlight=False,
     )
     console.print(f"command table written to {out}", highlight=False)

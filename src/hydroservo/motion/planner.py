@@ -571,16 +571,18 @@ class PlannedCommand:
         plots.Drawn
         """
         from hydroservo.io.plots import figure_and_axes, finish
+        from hydroservo.io.units import current_report_units
 
+        shown = current_report_units()  # in/min, or mm/min
         fig, (axes,) = figure_and_axes(ax, (1, 1), (8, 3.5))
-        speed = np.hypot(np.diff(self.xc), np.diff(self.yc)) / self.spacing
+        speed = np.hypot(np.diff(self.xc), np.diff(self.yc)) / self.spacing * shown.length
         artists = axes.plot(0.5 * (self.t[1:] + self.t[:-1]), speed * 60.0, lw=1.0, label="feed")
         for k, tc in enumerate(self.corner_times):
             artists.append(
                 axes.axvline(tc, color="0.6", lw=0.6, ls=":", label="corner" if k == 0 else None)
             )
         axes.set_xlabel("time, s")
-        axes.set_ylabel("feed, in/min")
+        axes.set_ylabel(f"feed, {shown.speed_label('min')}")
         axes.set_title(f"planned feed: {self.contour.name} ({self.cycle_time:.3f} s)")
         axes.legend(loc="best", fontsize="small")
         return finish(fig, [axes], artists, path=path, own=ax is None)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from hydroservo.io.plots import figure_and_axes, finish
+from hydroservo.io.units import current_report_units
 from hydroservo.scoring.circular_deviation import least_squares_circle
 from hydroservo.studies.circle.resolution import figure_text
 
@@ -72,6 +73,7 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
     centre_dr = 0.0  # the nominal circle is the zero ring
     step_um = scale_um or nice_step(largest * UM_PER_IN / RINGS)
     gain = BAND / (RINGS * step_um / UM_PER_IN)  # plot units per inch of deviation
+    shown = current_report_units()  # R and F in in or mm; mils beside um in inches only
     artists = []
     angle = np.linspace(0, 2 * math.pi, 721)
     _draw_rings(polar, step_um, gain, angle)
@@ -97,7 +99,8 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
                 color=color,
                 lw=1.2,
                 ls=style,
-                label=f"{run.direction}{suffix}: G = {g * UM_PER_IN:.3g} {UM} ({g * 1e3:.3g} mils)",
+                label=f"{run.direction}{suffix}: G = {g * UM_PER_IN:.3g} {UM}"
+                + (f" ({g * 1e3:.3g} mils)" if shown.is_inch else ""),
             )
             if suffix:
                 continue
@@ -115,7 +118,8 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
             )
     _annotate_spikes(result, polar, line, gain, centre_dr)
     polar.plot([], [], color="0.4", lw=0.7, ls=(0, (4, 3)), label="least-squares circles")
-    polar.plot([], [], color="0.25", lw=1.2, label=f"nominal R = {result.radius_in:g} in")
+    radius = f"{result.radius_in * shown.length:g} {shown.length_label}"
+    polar.plot([], [], color="0.25", lw=1.2, label=f"nominal R = {radius}")
     polar.set_aspect("equal")
     polar.set_anchor("N")  # the room the square leaves goes below it, to the legend and text
     polar.set_xlim(-1.8, 1.8)
@@ -127,8 +131,8 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
         rows.append(("H", "H"))
     radial = f["resolution"]["radial_in"]
     summary = [
-        f"{name:<6}{figure_text(f[key], radial, UM_PER_IN, '.3g'):>8} \u00b5m "
-        f"{figure_text(f[key], radial, 1e3, '.3g'):>8} mils"
+        f"{name:<6}{figure_text(f[key], radial, UM_PER_IN, '.3g'):>8} \u00b5m"
+        + (f" {figure_text(f[key], radial, 1e3, '.3g'):>8} mils" if shown.is_inch else "")
         for name, key in rows
     ]
     # the legend below the polar view, outside it (inside, it covers the +Y labels), then
@@ -151,16 +155,14 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
             va="top",
             family="monospace",
         )
-    title = (
-        f"R = {result.radius_in:g} in, F = {result.feed_in_per_min:g} in/min; "
-        f"radial scale {step_um:g} \u00b5m per ring"
-    )
+    feed = f"{result.feed_in_per_min * shown.length:g} {shown.speed_label('min')}"
+    title = f"R = {radius}, F = {feed}; radial scale {step_um:g} \u00b5m per ring"
     if result.compare is not None:
         title += "\n" + textwrap.fill(f"dashed (compared): {result.compare.source}", LABEL_WIDTH)
     polar.set_title(title, fontsize=10)
     if ax is None:
         fig.suptitle(f"Circular test (ISO 230-4): {result.source}", fontsize=11)
-    _style_deviation_view(line)
+    _style_deviation_view(line, mils=shown.is_inch)
     if ax is None:
         _room_below(fig, polar)
     return finish(fig, [polar, line], artists, path, own=ax is None)
@@ -197,9 +199,10 @@ def _draw_rings(polar, step_um: float, gain: float, angle: np.ndarray) -> None:
         polar.text(1.62 * c, 1.62 * s, text, ha="center", va="center", fontsize=9, color="0.3")
 
 
-def _style_deviation_view(line) -> None:
+def _style_deviation_view(line, mils: bool = True) -> None:
     """The deviation-against-angle view's axes: quadrant lines, the zero line, degrees
-    along, um (left) and mils (right) up, its legend below and its title."""
+    along, um (left) and mils (right; not in a mm report) up, its legend below and its
+    title."""
     for deg in (90, 180, 270):
         line.axvline(deg, color="0.8", lw=0.6)
     line.axhline(0.0, color="0.25", lw=0.8)
@@ -207,8 +210,9 @@ def _style_deviation_view(line) -> None:
     line.set_xticks(range(0, 361, 45))
     line.set_xlabel("polar angle (deg)")
     line.set_ylabel("radial deviation |(x, y)| - R (\u00b5m)")
-    mils = line.secondary_yaxis("right", functions=(lambda u: u / 25.4, lambda m: m * 25.4))
-    mils.set_ylabel("mils")
+    if mils:
+        right = line.secondary_yaxis("right", functions=(lambda u: u / 25.4, lambda m: m * 25.4))
+        right.set_ylabel("mils")
     line.grid(alpha=0.3)
     line.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)
     line.set_title("radial deviation against angle (about the nominal centre)", fontsize=10)
