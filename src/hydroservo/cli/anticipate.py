@@ -22,6 +22,7 @@ from hydroservo.cli.common import (
     TimeStepDefaultOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _fmt,
     _ratio_words,
     app,
@@ -32,9 +33,11 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
+from hydroservo.io.units import current_report_units
 
 
 @app.command()
@@ -100,10 +103,12 @@ def anticipate(
     index: str = IndexOption,
     dt: float | None = TimeStepDefaultOption,
     as_json: bool = JsonResultOption,
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Pre-compensate the command (anticipation) so the tool follows the contour closer."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     from hydroservo.io.runfolder import claimed
     from hydroservo.studies.anticipate import anticipate as run_anticipate
 
@@ -127,7 +132,7 @@ def anticipate(
             chosen,
             method,
             machine=machine,
-            contour=contour_from_options(contour, tool_radius, tool_table),
+            contour=contour_from_options(contour, tool_radius, tool_table, chosen_units),
             index=index,
             dt=step,
             robust=robust,
@@ -176,18 +181,22 @@ def _print_result(result, method: str, written) -> None:
     from hydroservo.studies.anticipate.robustness import MIN_CUT_PERCENT
 
     w, a = result.without, result.with_
+    shown = current_report_units()  # mils, or um in a mm report
+    per_mil, small = shown.small / 1e3, shown.small_label
     table = Table(title=f"Anticipation: {method}")
     for col in ("", "without", "with"):
         table.add_column(col, justify="right")
     table.add_row("index", _fmt(w["index"]), _fmt(a["index"]))
     table.add_row(
-        "max |e_p| (mils)",
-        _fmt(w["max_abs_error_mils"], ".3f"),
-        _fmt(a["max_abs_error_mils"], ".3f"),
+        f"max |e_p| ({small})",
+        _fmt(w["max_abs_error_mils"] * per_mil, ".3f"),
+        _fmt(a["max_abs_error_mils"] * per_mil, ".3f"),
     )
     for i, (p0, p1) in enumerate(zip(w["peaks"], a["peaks"]), 1):
         table.add_row(
-            f"peak {i} (mils)", _fmt(p0["error_mils"], "+.3f"), _fmt(p1["error_mils"], "+.3f")
+            f"peak {i} ({small})",
+            _fmt(p0["error_mils"] * per_mil, "+.3f"),
+            _fmt(p1["error_mils"] * per_mil, "+.3f"),
         )
     console.print(table)
     cut = result.max_error_cut_percent

@@ -19,6 +19,7 @@ from hydroservo.cli.common import (
     TimeStepOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _stability_option,
     app,
     console,
@@ -27,9 +28,11 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units
 
 
 @app.command()
@@ -71,10 +74,12 @@ def calibrate(
         False, "--resume", metavar=FLAG, help="Continue the stopped fit in --out (same settings)."
     ),
     as_json: bool = JsonOption,
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Fit the five parameters so the six error peaks match a peak table (Table 1)."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     from hydroservo.studies.calibrate import calibrate as run_calibrate
     from hydroservo.studies.optimize import METHODS, MIN_EVALS
 
@@ -92,7 +97,7 @@ def calibrate(
             max_evals=max_evals,
             seed=seed,
             machine=machine,
-            contour=contour_from_options(contour, tool_radius, tool_table),
+            contour=contour_from_options(contour, tool_radius, tool_table, chosen_units),
             index=index,
             dt=time_step_option(dt),
             out=out,
@@ -106,20 +111,24 @@ def calibrate(
     console.print(
         "fitted design: " + "  ".join(f"{k}={v:.6g}" for k, v in result.design.as_dict().items())
     )
+    shown = current_report_units()  # mils, or um in a mm report
+    per_mil, small = shown.small / 1e3, shown.small_label
     pt = Table(title=f"Peaks: fit vs {result.target_name}")
     for col in (
         "#",
         "t fit (s)",
         "t target (s)",
-        "e_p fit (mils)",
-        "e_p target (mils)",
-        "difference (mils)",
+        f"e_p fit ({small})",
+        f"e_p target ({small})",
+        f"difference ({small})",
     ):
         pt.add_column(col, justify="right")
     for i, ((t, e), (tr, er)) in enumerate(zip(result.peaks, result.target), 1):
+        e, er = e * per_mil, er * per_mil
         pt.add_row(str(i), f"{t:.4f}", f"{tr:.3f}", f"{e:+.3f}", f"{er:+.3f}", f"{e - er:+.3f}")
     console.print(pt)
     console.print(
-        f"RMS peak difference {result.fit.rms_mils:.3f} mil; largest peak-time miss "
+        f"RMS peak difference {result.fit.rms_mils * per_mil:.3f} {shown.small_unit}; "
+        "largest peak-time miss "
         f"{result.fit.max_time_miss:.4f} s; {result.nfev} evaluations"
     )

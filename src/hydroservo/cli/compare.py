@@ -16,14 +16,17 @@ from hydroservo.cli.common import (
     MachineOption,
     MaxTimeOption,
     SetOption,
+    UnitsOption,
     app,
     console,
     design_from_options,
     err_console,
     max_time_option,
     print_json,
+    units_option,
 )
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units
 
 
 @app.command()
@@ -45,11 +48,13 @@ def compare(
         None, "--out", help="Write comparison.md, comparison.json and comparison.png here."
     ),
     as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the table as JSON."),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Design with none, optimal and learning commands, each compensation tuned, and all
     compensations: index and largest |e_p| on the nominal and the perturbed machines."""
     max_time_option(max_time)
+    units_option(units, machine, contour)
     from hydroservo.io.runfolder import claimed
     from hydroservo.simulation.run import Simulation
     from hydroservo.studies.comparison import compare as run_comparison
@@ -81,8 +86,10 @@ def compare(
     if as_json:
         print_json(result.to_dict())
         return
+    shown = current_report_units()  # mil, or um in a mm report
+    small = shown.small_unit
     table = Table(title=f"design {result.design}: nominal and worst of the perturbed machines")
-    for col in ("with", "I", "max |e_p| (mil)", "worst I", "worst max |e_p| (mil)"):
+    for col in ("with", "I", f"max |e_p| ({small})", "worst I", f"worst max |e_p| ({small})"):
         table.add_column(col, justify="left" if col == "with" else "right")
     for r in result.rows:
         label = r.label.split(" (`")[0]  # the command that makes the row: in comparison.md
@@ -92,9 +99,9 @@ def compare(
         table.add_row(
             label,
             f"{r.index:.4g}",
-            f"{r.max_error_in * 1e3:.3f}",
+            f"{r.max_error_in * shown.small:.3f}",
             f"{r.worst_index:.4g}",
-            f"{r.worst_max_error_in * 1e3:.3f}",
+            f"{r.worst_max_error_in * shown.small:.3f}",
         )
     console.print(table)
     for r in result.rows:

@@ -17,9 +17,42 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units
+
+# the signals in lengths and speeds (in, in/s inside): what a mm report converts
+LENGTH_SIGNALS = ("x", "y", "vx", "vy")
+
+
+def report(result) -> dict:
+    """``result.to_dict()`` in the report units in force: in mm, the noise, resolution and
+    residual RMS of the positions and velocities in mm and mm/s (and ``units`` says so)."""
+    data = result.to_dict()
+    shown = current_report_units()
+    if shown.is_inch:
+        return data
+    for info in data["experiments"]:
+        for table in ("noise", "residual_rms"):
+            values = info.get(table) or {}
+            for name in LENGTH_SIGNALS:
+                if isinstance(values.get(name), float):
+                    values[name] *= shown.length
+        for name, steps in (info.get("resolution") or {}).items():
+            if name in LENGTH_SIGNALS:
+                for key in ("step", "coarsest_step"):
+                    steps[key] *= shown.length
+    units = data["units"]
+    for name in LENGTH_SIGNALS:
+        units[name] = units[name].replace("in", shown.length_label)
+    return data
+
+
+def _shown_signal(name: str, value: float) -> float:
+    """A signal's value (its unit inside) in the report units (positions and speeds)."""
+    return value * current_report_units().length if name in LENGTH_SIGNALS else value
 
 
 def split_data(item: str, option: str) -> tuple[Path, str | None]:
@@ -70,7 +103,7 @@ def print_result(result) -> None:
         )
     console.print(table)
     for info in result.experiments:
-        rms = ", ".join(f"{k} {v:.3g}" for k, v in info["residual_rms"].items())
+        rms = ", ".join(f"{k} {_shown_signal(k, v):.3g}" for k, v in info["residual_rms"].items())
         console.print(f"{info['label']}: residual RMS {rms}", markup=False)
         steps = {
             k: r["step"] if r["coarsest_step"] <= r["step"] * 1.001 else r["coarsest_step"]
@@ -78,7 +111,7 @@ def print_result(result) -> None:
             if r["step"]
         }
         if steps:
-            shown = ", ".join(f"{k} {v:.3g}" for k, v in steps.items())
+            shown = ", ".join(f"{k} {_shown_signal(k, v):.3g}" for k, v in steps.items())
             console.print(f"{info['label']}: resolution (coarsest step) {shown}", markup=False)
     if not result.stable:
         console.print("identified machine: UNSTABLE (see the warning)", markup=False)
@@ -128,7 +161,11 @@ def identify(
         None, "--validate", help="A held-out measurement (FILE or FILE:DESIGN) to predict."
     ),
     units: str | None = typer.Option(
-        None, "--units", help="in or mm: the unit of positions without a unit of their own."
+        None,
+        "--units",
+        metavar="mm|in",
+        help="mm or in: the unit of positions without a unit of their own, and of the "
+        "report's positions and speeds (JSON in mm; default: the machine file's units).",
     ),
     noise: list[str] | None = typer.Option(
         None, "--noise", help="SIGNAL=LEVEL, a known noise level (default: from the data)."
@@ -155,8 +192,8 @@ def identify(
     from hydroservo.studies.identify.parameters import parse_bounds
 
     step = time_step_option(dt)
-    if units is not None:
-        options.choice(units, "--units", ("in", "mm"), "unit")
+    chosen = units_option(units, machine)
+    units = None if units is None and chosen.inputs.is_inch else chosen.inputs.name
     if out is not None:
         options.output_folder(out, "--out")
     options.at_most(global_evaluations, "--global-evaluations", options.MAX_EVALS)
@@ -196,7 +233,7 @@ def identify(
         if out is not None:
             result.save(out)
     if as_json:
-        print_json(result.to_dict())
+        print_json(report(result))
     else:
         print_result(result)
         if out is not None:

@@ -19,6 +19,7 @@ from hydroservo.cli.common import (
     SetOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _fmt,
     app,
     console,
@@ -27,9 +28,11 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
+from hydroservo.io.units import current_report_units
 
 
 @app.command()
@@ -78,10 +81,12 @@ def montecarlo(
     as_json: bool = typer.Option(
         False, "--json", metavar=FLAG, help="Print the statistics as JSON."
     ),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """How sure is this design? The index and peaks over machines drawn from an uncertainty file."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     from hydroservo.errors import InputError
     from hydroservo.studies.montecarlo import montecarlo as run_montecarlo
     from hydroservo.studies.uncertainty import load_uncertainty
@@ -109,7 +114,7 @@ def montecarlo(
             resume=resume,
             progress=bar,
             machine=machine,
-            contour=contour_from_options(contour, tool_radius, tool_table),
+            contour=contour_from_options(contour, tool_radius, tool_table, chosen_units),
             index=index,
             dt=step,
         )
@@ -125,17 +130,22 @@ def montecarlo(
     table = Table(title=f"Monte Carlo: {samples} machines from {uncertainty} (seed {seed})")
     for col in ("", "mean", "std", "p50", "p90", "max"):
         table.add_column(col, justify="right")
-    rows = [("index", stats["index"]), ("max |e_p| mils", stats["max_abs_error_mils"])]
+    shown = current_report_units()  # mils, or um in a mm report
+    per_mil = shown.small / 1e3
+    rows = [
+        ("index", stats["index"], 1.0),
+        (f"max |e_p| {shown.small_label}", stats["max_abs_error_mils"], per_mil),
+    ]
     rows += [
-        (f"|peak {k + 1}| mils", p)
+        (f"|peak {k + 1}| {shown.small_label}", p, per_mil)
         for k, p in enumerate(stats["peaks_mils"])
         if p["mean"] is not None
     ]
-    for name, s in rows:
+    for name, s, scale in rows:
         table.add_row(
             name,
             *(
-                _fmt(s[k]) if s[k] is not None else "-"
+                _fmt(s[k] * scale) if s[k] is not None else "-"
                 for k in ("mean", "std", "p50", "p90", "max")
             ),
         )

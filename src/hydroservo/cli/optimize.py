@@ -21,6 +21,7 @@ from hydroservo.cli.common import (
     TimeStepOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _stability_option,
     app,
     console,
@@ -31,6 +32,7 @@ from hydroservo.cli.common import (
     parse_settings,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
@@ -103,11 +105,13 @@ def optimize(
         None, help="Robust design: 'local' or tcp://host:port (Dask)."
     ),
     as_json: bool = JsonResultOption,
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Tune K1, T1, T2, K3, Lm (and with --options the compensations) to minimise the index
     under the stability constraint."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     from hydroservo.studies.optimize import optimize as run_optimize
 
     given = given_options(ctx)
@@ -135,7 +139,7 @@ def optimize(
     start, bounds = _start_and_bounds(v, given, out, resume, design, set_, bound)
     stability, tuned, step = _checked_settings(v, given, start, bounds, workers, scheduler)
     options.output_folder(out, "--out")
-    contour_used = contour_from_options(v["contour"], tool_radius, tool_table)
+    contour_used = contour_from_options(v["contour"], tool_radius, tool_table, chosen_units)
     simulation = _simulation(v, contour_used, step, workers, scheduler)
     robust = v["uncertainty"] is not None
     with ExitStack() as stack:

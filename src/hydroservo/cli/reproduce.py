@@ -19,6 +19,7 @@ from hydroservo.cli.common import (
     TimeStepOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _ratio_words,
     app,
     console,
@@ -27,9 +28,11 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units
 from hydroservo.model.design import as_design
 
 
@@ -65,10 +68,12 @@ def reproduce(
         help="Continue a stopped study in --out (same settings) without repeating its evaluations.",
     ),
     as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the summary as JSON."),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """The paper's study: start design, hill climbing, the Table-1 comparison and a report."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     from hydroservo.studies.optimize import METHODS, MIN_EVALS
     from hydroservo.studies.reproduce import CALIBRATED
     from hydroservo.studies.reproduce import reproduce as run_study
@@ -94,7 +99,7 @@ def reproduce(
             max_evals=max_evals,
             seed=seed,
             machine=machine,
-            contour=contour_from_options(contour, tool_radius, tool_table),
+            contour=contour_from_options(contour, tool_radius, tool_table, chosen_units),
             index=index,
             dt=time_step_option(dt),
             resume=resume,
@@ -121,7 +126,9 @@ def reproduce(
     if study.optimum is None:
         console.print("[red]no design met the stability requirement[/]")
         raise typer.Exit(1)
-    table = Table(title="Table 1: error peaks, start vs optimum (mils)")
+    shown = current_report_units()  # mils, or um in a mm report
+    per_mil = shown.small / 1e3
+    table = Table(title=f"Table 1: error peaks, start vs optimum ({shown.small_label})")
     for col in (
         "#",
         "start t (s)",
@@ -139,9 +146,9 @@ def reproduce(
         table.add_row(
             str(i),
             f"{p0['t_s']:.4f}",
-            f"{p0['error_mils']:+.3f}",
+            f"{p0['error_mils'] * per_mil:+.3f}",
             f"{p1['t_s']:.4f}",
-            f"{p1['error_mils']:+.3f}",
+            f"{p1['error_mils'] * per_mil:+.3f}",
             f"{r:.1f}",
             f"{paper[i - 1]:.1f}" if paper else "-",
         )

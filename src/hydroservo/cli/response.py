@@ -15,6 +15,7 @@ from hydroservo.cli.common import (
     MachineOption,
     MaxTimeOption,
     SetOption,
+    UnitsOption,
     _fmt,
     app,
     console,
@@ -24,9 +25,11 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units
 
 
 def _frequencies(text: str | None) -> list[float] | None:
@@ -63,8 +66,9 @@ def response(
     amplitude: float | None = typer.Option(
         None,
         "--amplitude",
-        help="Step height or sine amplitude, in, up to 0.5 (default 0.01); ramp speed, "
-        "in/s, up to 1000 (default the contour's feed).",
+        help="Step height or sine amplitude, in, up to 0.5 (mm with --units mm, up to 12.7; "
+        "default 0.01 in); ramp speed, in/s, up to 1000 (mm/s, up to 25400; default the "
+        "contour's feed).",
     ),
     axis: str = typer.Option("x", "--axis", help="The axis commanded: x or y."),
     machine: str = MachineOption,
@@ -97,6 +101,7 @@ def response(
     as_json: bool = typer.Option(
         False, "--json", metavar=FLAG, help="Print the response as JSON (with its samples)."
     ),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """Simulate one axis of the nonlinear machine (a step, a ramp or stepped sines) and
@@ -120,6 +125,12 @@ def response(
         raise InputError(f"--axis: must be x or y, got {axis!r}")
     given = given_options(ctx)
     options.applies("--contour", "contour" in given, kind == "ramp", "to --kind ramp (its speed)")
+    chosen_units = units_option(units, machine, contour if kind == "ramp" else None)
+    if amplitude is not None:  # in the input units: checked there, then in inches
+        largest, unit = (MAX_RAMP_SPEED, "in/s") if kind == "ramp" else (MAX_AMPLITUDE_IN, "in")
+        label = unit.replace("in", chosen_units.inputs.length_label)
+        options.positive(amplitude, "--amplitude", chosen_units.bound(largest), label)
+        amplitude = chosen_units.inches(amplitude, 1 if kind == "ramp" else 0)
     options.applies("--hz", in_hz, kind == "frequency", "to --kind frequency")
     from hydroservo.motion.loaders import load_contour
 
@@ -142,13 +153,8 @@ def response(
             settings["amplitude"] = amplitude
         else:
             settings["amplitude"] = DEFAULT_STEP_IN if amplitude is None else amplitude
-    largest = {
-        "amplitude": (MAX_RAMP_SPEED, "in/s") if kind == "ramp" else (MAX_AMPLITUDE_IN, "in"),
-        "duration": (MAX_DURATION_S, "s"),
-    }
-    for name, (maximum, unit) in largest.items():
-        if settings.get(name) is not None:
-            options.positive(settings[name], f"--{name}", maximum, unit)
+    if settings.get("duration") is not None:
+        options.positive(settings["duration"], "--duration", MAX_DURATION_S, "s")
     result = simulate_response(chosen, kind, machine, **settings)
     if plot is not None:
         if kind == "frequency":
@@ -167,9 +173,11 @@ def response(
 
 
 def _print_time(result) -> None:
-    unit = "in" if result.kind == "step" else "in/s"
+    shown = current_report_units()
+    unit = shown.length_label if result.kind == "step" else shown.speed_label()
     console.print(
-        f"{result.kind} of {result.amplitude:g} {unit} on the {result.axis} axis, machine "
+        f"{result.kind} of {result.amplitude * shown.length:g} {unit} on the {result.axis} "
+        "axis, machine "
         f"{result.machine_name!r}: {result.reason}"
     )
     metrics = result.metrics()
@@ -184,7 +192,9 @@ def _print_time(result) -> None:
             ("settling time 2 % (ms)", "settling_time_s", 1e3, ".4g"),
         )
     else:
-        rows = (("final following error (mil)", "final_lag_in", 1e3, ".5g"),)
+        rows = (
+            (f"final following error ({shown.small_unit})", "final_lag_in", shown.small, ".5g"),
+        )
     for label, key, scale, spec in rows:
         table.add_row(
             label,
@@ -193,10 +203,12 @@ def _print_time(result) -> None:
         )
     console.print(table)
     if result.kind == "ramp":
-        console.print(f"linear steady lag v/Kv: {1e3 * result.steady_lag_linear:.5g} mil")
+        console.print(
+            f"linear steady lag v/Kv: {shown.small_text(result.steady_lag_linear, '.5g')}"
+        )
     console.print(
-        f"largest |nonlinear - linear|: {1e3 * result.departure_in:.4g} mil = "
-        f"{100 * result.relative_departure:.3g} % of {1e3 * result.scale_in:.4g} mil"
+        f"largest |nonlinear - linear|: {shown.small_text(result.departure_in, '.4g')} = "
+        f"{100 * result.relative_departure:.3g} % of {shown.small_text(result.scale_in, '.4g')}"
     )
 
 
@@ -206,7 +218,8 @@ def _print_sweep(result, in_hz: bool) -> None:
     unit = "Hz" if in_hz else "rad/s"
     freqs = result.frequencies_hz if in_hz else result.frequencies
     table = Table(
-        title=f"x/xc of the {result.axis} axis, sines of {1e3 * result.amplitude:g} mil: "
+        title=f"x/xc of the {result.axis} axis, sines of "
+        f"{current_report_units().small_text(result.amplitude, 'g')}: "
         f"{result.machine_name!r} measured, linear model"
     )
     for col in (

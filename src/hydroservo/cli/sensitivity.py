@@ -20,6 +20,7 @@ from hydroservo.cli.common import (
     TimeStepDefaultOption,
     ToolRadiusOption,
     ToolTableOption,
+    UnitsOption,
     _fmt,
     app,
     console,
@@ -29,6 +30,7 @@ from hydroservo.cli.common import (
     max_time_option,
     print_json,
     time_step_option,
+    units_option,
 )
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
@@ -53,10 +55,12 @@ def sensitivity(
     as_json: bool = typer.Option(
         False, "--json", metavar=FLAG, help="Print the sensitivities as JSON."
     ),
+    units: str | None = UnitsOption,
     max_time: float | None = MaxTimeOption,
 ):
     """What matters most? Normalised sensitivities of the index and peaks to every parameter."""
     max_time_option(max_time)
+    chosen_units = units_option(units, machine, contour)
     from hydroservo.io.runfolder import claimed
     from hydroservo.studies.sensitivity import sensitivity as run_sensitivity
 
@@ -69,7 +73,7 @@ def sensitivity(
         result = run_sensitivity(
             chosen,
             machine=machine,
-            contour=contour_from_options(contour, tool_radius, tool_table),
+            contour=contour_from_options(contour, tool_radius, tool_table, chosen_units),
             index=index,
             dt=step,
             progress=bar,

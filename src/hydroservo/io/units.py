@@ -369,6 +369,19 @@ class ReportUnits:
         """Whether the report is in inches (its keys as they always were)."""
         return self.name == "in"
 
+    @property
+    def small_unit(self) -> str:
+        """The small length's unit after a number: ``"mil"`` or ``"um"``."""
+        return self.small_label.removesuffix("s")
+
+    def small_text(self, inches: float, spec: str = ".3g") -> str:
+        """A small length (inches) as text in mils or um: ``"12.7 mil"``, ``"323 um"``."""
+        return f"{inches * self.small:{spec}} {self.small_unit}"
+
+    def length_text(self, inches: float, spec: str = "g") -> str:
+        """A length (inches) as text in in or mm: ``"1 in"``, ``"25.4 mm"``."""
+        return f"{inches * self.length:{spec}} {self.length_label}"
+
     def speed_label(self, per: str = "s", power: int = 1) -> str:
         """``"in/s"``, ``"mm/min"``, ``"mm/s^2"``."""
         return f"{self.length_label}/{per}" + ("" if power == 1 else f"^{power}")

@@ -321,12 +321,14 @@ class CalibrationResult:
         """
         from hydroservo.io.plots import figure_and_axes, finish
 
+        shown = units.current_report_units()  # mils, or um in a mm report
+        per_mil = shown.small / 1e3
         own = ax is None
         fig, (ax,) = figure_and_axes(ax, (1, 1), (7, 4))
         artists = [
             ax.scatter(
                 [t for t, _ in self.target],
-                [e for _, e in self.target],
+                [e * per_mil for _, e in self.target],
                 marker="o",
                 facecolors="none",
                 edgecolors="C0",
@@ -334,14 +336,14 @@ class CalibrationResult:
             ),
             ax.scatter(
                 [t for t, _ in self.peaks],
-                [e for _, e in self.peaks],
+                [e * per_mil for _, e in self.peaks],
                 marker="x",
                 color="C1",
-                label=f"fit (RMS {self.fit.rms_mils:.3f} mil)",
+                label=f"fit (RMS {self.fit.rms_mils * per_mil:.3f} {shown.small_unit})",
             ),
         ]
         ax.set_xlabel("t (s)")
-        ax.set_ylabel("path error peak (mils)")
+        ax.set_ylabel(f"path error peak ({shown.small_label})")
         ax.legend()
         return finish(fig, [ax], artists, path, own=own)
 

@@ -229,14 +229,20 @@ class MonteCarloResult:
         hydroservo.io.plots.Drawn
         """
         from hydroservo.io.plots import figure_and_axes, finish
+        from hydroservo.io.units import current_report_units
 
+        shown = current_report_units()  # mils, or um in a mm report
+        per_mil = shown.small / 1e3
         fig, (ax_index, ax_peaks) = figure_and_axes(ax, (1, 2), (11, 4))
         done = [r for r in self.results if scored(r)]
         artists = []
         if done:
             artists += list(ax_index.hist([r["index"] for r in done], bins=40, color="tab:blue")[2])
-            peaks = np.array(
-                [[abs(p) if p is not None else np.nan for p in r["peaks_mils"]] for r in done]
+            peaks = (
+                np.array(
+                    [[abs(p) if p is not None else np.nan for p in r["peaks_mils"]] for r in done]
+                )
+                * per_mil
             )
             if peaks.size and peaks.shape[1]:
                 box = ax_peaks.boxplot([col[np.isfinite(col)] for col in peaks.T])
@@ -245,14 +251,16 @@ class MonteCarloResult:
                     range(1, peaks.shape[1] + 1), [str(k + 1) for k in range(peaks.shape[1])]
                 )
                 ax_peaks.set_xlabel("peak")
-                ax_peaks.set_ylabel("|e_p| (mils)")
+                ax_peaks.set_ylabel(f"|e_p| ({shown.small_label})")
             else:
                 artists += list(
                     ax_peaks.hist(
-                        [r["max_abs_error_mils"] for r in done], bins=40, color="tab:orange"
+                        [r["max_abs_error_mils"] * per_mil for r in done],
+                        bins=40,
+                        color="tab:orange",
                     )[2]
                 )
-                ax_peaks.set_xlabel("max |e_p| (mils)")
+                ax_peaks.set_xlabel(f"max |e_p| ({shown.small_label})")
         ax_index.set_xlabel("index I")
         ax_index.set_ylabel("samples")
         ax_index.set_title(

@@ -305,9 +305,11 @@ class TimeResponse:
         hydroservo.io.plots.Drawn
         """
         from hydroservo.io.plots import figure_and_axes, finish
+        from hydroservo.io.units import current_report_units
 
         fig, (top, bottom) = figure_and_axes(ax, (2, 1), (8, 6), sharex=True)
-        mil = 1e3
+        shown = current_report_units()  # mil, or um in a mm report
+        mil, small = shown.small, shown.small_unit
         x0 = self.command[0]
         artists = []
         artists += top.plot(self.t, mil * (self.command - x0), color="0.5", lw=1, label="command")
@@ -321,10 +323,11 @@ class TimeResponse:
             lw=1.2,
             label=f"simulated, machine {self.machine_name!r}",
         )
-        top.set_ylabel(f"{self.axis} - {self.axis}(0) (mil)")
-        unit = "in" if self.kind == "step" else "in/s"
+        top.set_ylabel(f"{self.axis} - {self.axis}(0) ({small})")
+        unit = shown.length_label if self.kind == "step" else shown.speed_label()
         top.set_title(
-            f"{self.kind} of {self.amplitude:g} {unit} on the {self.axis} axis: machine "
+            f"{self.kind} of {self.amplitude * shown.length:g} {unit} on the {self.axis} axis: "
+            "machine "
             f"{self.machine_name!r} against its linear limit (departure "
             f"{100 * self.relative_departure:.3g} %)",
             fontsize=9,
@@ -336,7 +339,7 @@ class TimeResponse:
                 color="C3",
                 label="simulated - linear model",
             )
-            bottom.set_ylabel("departure (mil)")
+            bottom.set_ylabel(f"departure ({small})")
         else:
             artists += bottom.plot(
                 self.t, mil * (self.command - self.linear), "--", color="C0", label="linear model"
@@ -353,9 +356,9 @@ class TimeResponse:
                     color="0.4",
                     lw=0.8,
                     ls=":",
-                    label=f"v/Kv = {mil * self.steady_lag_linear:.3g} mil",
+                    label=f"v/Kv = {mil * self.steady_lag_linear:.3g} {small}",
                 )
-            bottom.set_ylabel("following error (mil)")
+            bottom.set_ylabel(f"following error ({small})")
         bottom.axhline(0, color="0.6", lw=0.6)
         bottom.set_xlabel("time (s)")
         for a in (top, bottom):
@@ -648,6 +651,7 @@ class FrequencyResponse:
         hydroservo.io.plots.Drawn
         """
         from hydroservo.io.plots import figure_and_axes, finish
+        from hydroservo.io.units import current_report_units
 
         fig, (mag, phase) = figure_and_axes(ax, (2, 1), (8, 6), sharex=True)
         scale = 1 / (2 * math.pi) if hz else 1.0
@@ -664,7 +668,7 @@ class FrequencyResponse:
             "o",
             color="C3",
             label=f"simulated, machine {self.machine_name!r}, "
-            f"sines of {1e3 * self.amplitude:g} mil",
+            f"sines of {current_report_units().small_text(self.amplitude, 'g')}",
         )
         artists += phase.semilogx(w, measured, "o", color="C3")
         mag.set_ylabel("gain x/xc (dB)")
