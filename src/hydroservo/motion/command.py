@@ -164,8 +164,8 @@ def load_command(path: str | Path) -> CommandTable:
     scale = _header_scale(header)
     if scale is None:
         raise InputError(
-            f"{path}: line 1: expected the header t,xc,yc or t_s,xc_in,yc_in "
-            f"(or xc_mm,yc_mm), got {','.join(rows[0])[:60]!r}"
+            f"{path}: line 1: expected the header t,xc,yc or t_s,xc_in,yc_in, "
+            f"got {','.join(rows[0])[:60]!r} (or in mm: t_s,xc_mm,yc_mm)"
         )
     values, lines = [], []
     last_line = 1
