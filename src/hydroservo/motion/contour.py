@@ -682,14 +682,15 @@ SEGMENT_KEYS = {
 
 def _parse_contour(data: dict[str, Any], source: str) -> Contour:
     known = {"name", "description", "units", "feed_in_per_min", "start", "segments", "peaks"}
+    # the feeds in any spelling (feed_mm_per_min, hydroservo.io.units), the coordinates in
+    # the file's units
+    data = units.accept_spellings(data, FEED_KEYS, source, tables=False)
     for key in data:
         if key not in known:
             raise InputError(f"{source}: unknown key '{key}'")
     name = _text(data, "name", Path(source).stem, source)
     description = _text(data, "description", "", source)
-    # the coordinates' unit; the feeds in any spelling (feed_mm_per_min, hydroservo.io.units)
     unit, scale = units.coordinate_unit(data.get("units", "inch"), f"{source}: key 'units'")
-    data = units.accept_spellings(data, FEED_KEYS, source, tables=False)
     if "feed_in_per_min" not in data:
         raise InputError(f"{source}: missing key 'feed_in_per_min' (or feed_mm_per_min)")
     feed = _positive(data["feed_in_per_min"], f"{source}: key 'feed_in_per_min'") / 60.0
