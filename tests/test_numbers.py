@@ -101,10 +101,12 @@ def test_explicit_paper_index_on_another_contour_says_what_it_does(cli):
 @pytest.mark.parametrize("name", PAPER_PROGRAMS)
 def test_paper_program_gives_the_six_table_1_peaks(name, reference, cli):
     # The six peaks of docs/model.md's independent reference implementation, within the 0.006
-    # mil the built-in contour meets (tests/simulation/test_golden.py).
+    # mil the built-in contour meets (tests/simulation/test_golden.py); in mils (a G21
+    # program reports in mm unless told: --units in).
     run = cli(
-        "evaluate", "--design", "A", "--contour", EXAMPLES / name, "--index", "paper", "--json"
-    )
+        "evaluate", "--design", "A", "--contour", EXAMPLES / name, "--index", "paper", "--json",
+        "--units", "in",
+    )  # fmt: skip
     assert run.returncode == 0, run.stderr
     peaks = json.loads(run.stdout)["peaks"]
     assert len(peaks) == 6
