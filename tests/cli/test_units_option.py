@@ -38,27 +38,31 @@ def _pairs(inch, mm, path="") -> list[tuple[str, float, float]]:
     return []
 
 
+INCH_SUFFIXES = ("_in", "_in_per_s", "_in_per_s2", "_in_per_s3", "_in_per_min")
+MM_SUFFIXES = ("_mm", "_mm_per_s", "_mm_per_s2", "_mm_per_s3", "_mm_per_min")
+
+
+def _factor(inch_key: str) -> float:
+    if inch_key.endswith(("_mils", "_mil")) or inch_key == "mils":
+        return MM / 1e3
+    return MM if inch_key.endswith(INCH_SUFFIXES) or inch_key == "in" else 1.0
+
+
 def _check_mm_report(inch: dict, mm: dict, rel: float = 1e-9) -> int:
-    """Every number with an inch key is 25.4 times (a mil one 0.0254 times) in mm under
-    the key renamed _mm; every other number is the same. Returns how many were lengths."""
+    """Every number under an inch key (itself, or in its table or list) is 25.4 times (a
+    mil one 0.0254 times) in mm under the key renamed _mm; every other number and key is
+    the same. Returns how many numbers were lengths."""
     lengths = 0
     for path, a, b in _pairs(inch, mm):
-        inch_key, mm_key = path.rsplit(".", 1)[-1].split("[")[0].split("|")
-        if inch_key.endswith(("_mils", "_mil")) or inch_key == "mils":
-            factor = MM / 1e3
-        elif inch_key.endswith(("_in", "_in_per_s", "_in_per_s2", "_in_per_s3", "_in_per_min")):
-            factor = MM
-        else:
-            factor = 1.0
-        if factor != 1.0:
-            lengths += 1
-            assert (
-                "_in" not in mm_key
-                and "mil" not in mm_key
-                and mm_key.endswith(("_mm", "_mm_per_s", "_mm_per_s2", "_mm_per_s3", "_mm_per_min"))
-            ), path
-        else:
-            assert inch_key == mm_key, path
+        names = [part.split("[")[0].split("|") for part in path.split(".")[1:]]
+        factor = 1.0
+        for inch_key, mm_key in names:
+            if _factor(inch_key) != 1.0:
+                factor = _factor(inch_key)
+                assert mm_key.endswith(MM_SUFFIXES) or mm_key == "mm", path
+            else:
+                assert inch_key == mm_key, path
+        lengths += factor != 1.0
         assert b == pytest.approx(a * factor, rel=rel, abs=1e-12), path
     return lengths
 
@@ -254,3 +258,27 @@ def test_every_command_but_the_tuner_takes_units():
 
 def _options(command) -> set[str]:
     return {opt for param in command.params for opt in param.opts}
+
+
+def test_montecarlo_in_mm(cli, tmp_path):
+    args = ("montecarlo", "--design", "B", "--uncertainty", EXAMPLES / "uncertainty-10pct.toml")
+    args += ("--samples", "3", "--workers", "1")
+    inch = _json(cli, *args)
+    mm = _json(cli, *args, "--units", "mm")
+    assert "peaks_mm" in mm and "max_abs_error_mm" in mm
+    assert _check_mm_report(inch, mm) >= 8 * 7  # max |e_p| and the six peaks' statistics
+    text = cli(*args, "--units", "mm").stdout
+    assert "max |e_p| um" in text and "mils" not in text
+
+
+def test_experiment_in_mm(cli, tmp_path):
+    inch = _json(cli, "experiment", "--kind", "step", "--out", tmp_path / "in.nc")
+    mm = _json(
+        cli, "experiment", "--kind", "step", "--out", tmp_path / "mm.nc", "--units", "mm",
+        "--amplitude", str(0.01 * MM), "--feed", str(60 * MM),
+    )  # fmt: skip
+    assert mm["duration_s"] == pytest.approx(inch["duration_s"])
+    assert (tmp_path / "mm.nc").read_text() == (tmp_path / "in.nc").read_text()  # G20 both
+    a, b = hs.load_command(tmp_path / "in.csv"), hs.load_command(tmp_path / "mm.csv")
+    assert (tmp_path / "mm.csv").read_text().startswith("t_s,xc_mm,yc_mm\n")
+    assert max(abs(a.xc - b.xc).max(), abs(a.yc - b.yc).max()) < 1e-9
