@@ -158,15 +158,21 @@ class Comparison:
         return "\n".join(lines + (["", *flags] if flags else [])) + "\n"
 
     def plot(self, path=None, *, ax=None):
-        """Bars of the largest |e_p| (mil) and of the index, nominal and worst perturbed,
-        one pair per row (two axes)."""
+        """Bars of the largest |e_p| (mil; um in a mm report) and of the index, nominal and
+        worst perturbed, one pair per row (two axes)."""
+        from hydroservo.io.units import current_report_units
+
+        shown = current_report_units()
         fig, axes = figure_and_axes(ax, (1, 2), (11.0, 0.55 * len(self.rows) + 1.8), sharey=True)
         rows = [r for r in self.rows if not r.note]
         y = list(range(len(rows)))
         artists = []
         for a, (what, scale, label) in zip(
             axes,
-            (("max_error_in", 1e3, "largest |e_p| (mil)"), ("index", 1.0, "index I")),
+            (
+                ("max_error_in", shown.small, f"largest |e_p| ({shown.small_unit})"),
+                ("index", 1.0, "index I"),
+            ),
         ):
             nominal = a.barh([i - 0.2 for i in y], [getattr(r, what) * scale for r in rows], 0.4)
             worst_of = "worst_max_error_in" if what == "max_error_in" else "worst_index"
