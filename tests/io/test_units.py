@@ -177,3 +177,13 @@ def test_report_units_in_force_and_refused_values():
         units.check_report_units("cm")
     with pytest.raises(InputError, match="key 'units': must be one of"):
         units.check_system("metric", "m.toml")
+
+
+def test_the_shipped_mm_example_is_the_inch_one():
+    from pathlib import Path
+
+    examples = Path(__file__).parents[2] / "examples"
+    inch = load_machine(examples / "machine-limits.toml")
+    mm = load_machine(examples / "machine-limits-mm.toml")
+    for key in LIMITS:
+        assert getattr(mm.x, key) == pytest.approx(getattr(inch.x, key), rel=1e-12), key
