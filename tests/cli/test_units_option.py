@@ -282,3 +282,14 @@ def test_experiment_in_mm(cli, tmp_path):
     a, b = hs.load_command(tmp_path / "in.csv"), hs.load_command(tmp_path / "mm.csv")
     assert (tmp_path / "mm.csv").read_text().startswith("t_s,xc_mm,yc_mm\n")
     assert max(abs(a.xc - b.xc).max(), abs(a.yc - b.yc).max()) < 1e-9
+
+
+def test_a_program_read_for_its_units_tells_its_notices_once_and_not_before_an_error(cli, tmp_path):
+    program = tmp_path / "p.nc"
+    program.write_text("G21 F600\nG0 X0 Y0\nG4 P1\nG1 X25.4\nG1 Y25.4\nM2\n")
+    result = cli("evaluate", "--design", "A", "--contour", program, "--dt", "0")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result
+    result = cli("evaluate", "--design", "A", "--contour", program, "--json")
+    notices = [line for line in result.stderr.splitlines() if line.startswith("notice:")]
+    assert result.returncode == 0 and len(notices) == 1, result
+    assert "max_abs_error_mm" in json.loads(result.stdout)

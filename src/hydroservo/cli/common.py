@@ -147,10 +147,14 @@ def _contour_units(contour: Any) -> str:
     path = Path(str(contour))
     if not path.is_file():
         return "in"  # a shipped name (in inches) or a spec (circle:R=...,units=mm)
+    import warnings
+
     from hydroservo.motion.loaders import load_contour
 
     try:
-        return load_contour(path).units
+        with warnings.catch_warnings():  # its notices: when the command reads it
+            warnings.simplefilter("ignore")
+            return load_contour(path).units
     except InputError:
         return "in"  # the command refuses it, in its own words
 
