@@ -293,3 +293,14 @@ def test_a_program_read_for_its_units_tells_its_notices_once_and_not_before_an_e
     notices = [line for line in result.stderr.splitlines() if line.startswith("notice:")]
     assert result.returncode == 0 and len(notices) == 1, result
     assert "max_abs_error_mm" in json.loads(result.stdout)
+
+
+def test_an_si_machine_reports_in_mm_by_default():
+    from types import SimpleNamespace
+
+    from hydroservo.cli.common import _machine_units
+
+    assert _machine_units(SimpleNamespace(units="SI")) == "mm"
+    assert _machine_units(SimpleNamespace(units="paper")) == "in"
+    assert _machine_units("paper") == "in" and _machine_units(None) == "in"
+    assert _machine_units("no-such-machine.toml") == "in"  # the command refuses it itself

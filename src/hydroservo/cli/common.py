@@ -61,8 +61,8 @@ UnitsOption = typer.Option(
     "--units",
     metavar="mm|in",
     help="Units of the command's lengths and speeds, inputs and reports alike: mm or in "
-    "(JSON keys renamed _mm, _um, _mm_per_s; default: the machine file's units, inches "
-    "for the paper's; reports in mm for a G21 program).",
+    "(JSON keys _in and _mils renamed _mm, _in_per_s _mm_per_s; default: the machine "
+    "file's units, inches for the paper's; reports in mm for a G21 program).",
 )
 
 
