@@ -285,10 +285,11 @@ def test_cli_json_plot_and_out(cli, tmp_path):
     )
     assert mm.returncode == 0, mm
     assert "mils" not in mm.stdout and "um" in mm.stdout
-    saved = json.loads((out / "circle.json").read_text())
-    assert saved["radius_in"] == pytest.approx(1.0) and saved["feed_in_per_min"] == pytest.approx(
-        40
+    saved = json.loads((out / "circle.json").read_text())  # in mm, as asked
+    assert saved["radius_mm"] == pytest.approx(25.4) and saved["feed_mm_per_min"] == pytest.approx(
+        1016
     )
+    assert saved["units"].startswith("lengths in mm") and "G_b" in saved
     assert (out / "circle.png").is_file()
 
 
