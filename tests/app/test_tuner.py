@@ -308,6 +308,7 @@ def test_a_design_with_compensations_loads_saves_compares_and_exports(tmp_path, 
     assert [p.name for p in tuner.export("figs")] == ["path-error.png", "bode.png"]
 
 
+@pytest.mark.slow
 def test_optimize_holds_the_compensations_or_tunes_them_too(tuner_a):
     tuner = tuner_a.copy()
     tuner.set("ccc_gain", 0.3)
@@ -334,6 +335,7 @@ class _InPlace:
         self.target(*self.args)
 
 
+@pytest.mark.slow
 def test_the_compensations_card_without_a_browser(tuner_a, monkeypatch):
     from types import SimpleNamespace
 
@@ -377,6 +379,7 @@ def test_the_compensations_card_without_a_browser(tuner_a, monkeypatch):
     assert float(control.text.value) == page.tuner.design.ccc_gain
 
 
+@pytest.mark.slow
 def test_the_circular_test_polar_plot_is_the_circle_modules_test():
     from hydroservo.app.circle_view import polar_plot_data
     from hydroservo.studies.circle import simulate_circular_test

@@ -128,6 +128,7 @@ def test_plot_writes_the_file_named_first(kind, tmp_path):
     _writes(result, tmp_path)
 
 
+@pytest.mark.slow
 def test_anticipation_command_plot_is_drawn_the_same_way(tmp_path):
     result = _quietly(RESULTS["AnticipationResult"])
     drawn = result.plot_command()

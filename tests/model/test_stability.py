@@ -306,6 +306,7 @@ def test_closed_loop_figures_round_trip_through_json():
     assert again.to_dict() == result.to_dict()
 
 
+@pytest.mark.slow
 def test_bode_plot_marks_margins_and_overlays_designs():
     from hydroservo.model.stability.bode import bode_plot
 

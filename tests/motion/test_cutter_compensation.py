@@ -415,6 +415,7 @@ def _interior_half_angle(pts, k):
 
 @settings(max_examples=60, deadline=None)
 @given(convex_polygons())
+@pytest.mark.slow
 def test_convex_polygon_offset_vertices_are_at_the_tool_radius(polygon):
     pts, r = polygon
     n = len(pts)

@@ -142,6 +142,7 @@ class Shift:
         return MethodOutput(command, {"offset_in": settings.offset_in})
 
 
+@pytest.mark.slow
 def test_a_registered_method_runs_like_the_shipped_ones(cli, tmp_path):
     registry.register(Shift())
     try:

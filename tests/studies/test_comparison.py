@@ -22,6 +22,7 @@ def quick():
         return compare("B", evals=40, anticipation=False)
 
 
+@pytest.mark.slow
 def test_every_row_is_scored_on_the_nominal_and_the_perturbed_machines(quick):
     labels = [r.label for r in quick.rows]
     assert labels == [

@@ -228,6 +228,7 @@ def _robust_problem(setup, machines, **settings):
     return problem, x, r, problem.jacobian(x, w, [ev.t_f for ev in evs])
 
 
+@pytest.mark.slow
 def test_shared_jacobian_of_a_sampled_machine(setup):
     """A sampled machine's knot columns borrowed from the nominal machine's (its own run
     plus the nominal trial's change) are its own columns when the machines are the same;
@@ -247,6 +248,7 @@ def test_shared_jacobian_of_a_sampled_machine(setup):
     assert errors[0] <= 1e-9 and errors[1] < 0.9, errors
 
 
+@pytest.mark.slow
 def test_hinge_only_machine_normal_equations(setup):
     """With robust_index_weight = 0 a sampled machine's index rows are zero (only its
     largest |e_p| counts) and its sparse panels still give J'J and J'r exactly."""

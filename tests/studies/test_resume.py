@@ -239,6 +239,7 @@ def calibrated(tmp_path_factory):
         (["--no-stability"], "--no-stability"),
     ],
 )
+@pytest.mark.slow
 def test_calibrate_resume_refuses_another_setting(cli, tmp_path, given, option, calibrated):
     out = tmp_path / "fit"
     shutil.copytree(calibrated, out)  # the same finished run, made once for all cases
