@@ -12,6 +12,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_seriali
 from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.model import physical
+from hydroservo.model.axes import PAPER, DriveAxis, drive_axis
 
 __all__ = [
     "AxisMachine",
@@ -212,15 +213,17 @@ class GeometricErrors(BaseModel):
 
 
 class Machine(BaseModel):
-    """A two-axis machine: an :class:`AxisMachine` for x and one for y, and the
+    """A two-axis machine: an :class:`AxisMachine` for x and one for y (the paper's
+    hydraulic servo, the default), or a :class:`~hydroservo.model.axes.DriveAxis` each (an
+    SI plant under its controller, ``plant = "ballscrew"``...), and the
     :class:`GeometricErrors` between the slides and the tool (none by default)."""
 
     model_config = ConfigDict(frozen=True)
 
     name: str = "machine"
     description: str = ""
-    x: AxisMachine
-    y: AxisMachine
+    x: AxisMachine | DriveAxis
+    y: AxisMachine | DriveAxis
     geometric_errors: GeometricErrors = GeometricErrors()
 
     @model_serializer(mode="wrap")
@@ -236,6 +239,17 @@ class Machine(BaseModel):
     def axes(self) -> tuple[AxisMachine, AxisMachine]:
         """The two axes, x first."""
         return (self.x, self.y)
+
+    @property
+    def drive(self) -> bool:
+        """Whether the axes are SI drives (:class:`~hydroservo.model.axes.DriveAxis`), not
+        the paper's servo."""
+        return isinstance(self.x, DriveAxis)
+
+    @property
+    def units(self) -> str:
+        """The units of its values: ``"paper"`` (in, lb, s of the paper's servo) or ``"SI"``."""
+        return "SI" if self.drive else "paper"
 
     def replace(self, **changes: Any) -> Machine:
         """A copy with the same values changed on both axes."""
@@ -253,7 +267,12 @@ class Machine(BaseModel):
         is the linear system of :func:`hydroservo.model.linear.axis_state_space` (the limit the
         linear theory describes, docs/model.md section 1). Motion limits and geometric
         errors are kept."""
-        linear = self.replace(thetaD=0.0, TF=0.0, SQ=math.inf, SH=math.inf)
+        if self.drive:
+            linear = self.model_copy(
+                update={"x": self.x.linear_limit(), "y": self.y.linear_limit()}
+            )
+        else:
+            linear = self.replace(thetaD=0.0, TF=0.0, SQ=math.inf, SH=math.inf)
         return linear.model_copy(update={"description": f"{self.name} without nonlinearities"})
 
     def scaled(self, key: str, factor: float) -> Machine:
@@ -261,8 +280,8 @@ class Machine(BaseModel):
         return Machine(
             name=self.name,
             description=self.description,
-            x=self.x.replace(**{key: getattr(self.x, key) * factor}),
-            y=self.y.replace(**{key: getattr(self.y, key) * factor}),
+            x=self.x.replace(**{key: _value(self.x, key) * factor}),
+            y=self.y.replace(**{key: _value(self.y, key) * factor}),
             geometric_errors=self.geometric_errors,
         )
 
@@ -303,17 +322,53 @@ class Machine(BaseModel):
                 raise InputError(f"{source}: key '{key}': must be a string, got {data[key]!r}")
         name = data.pop("name", Path(source).stem)
         description = data.pop("description", "" if base is None else f"based on {base.name}")
-        axes = {}
         for axis in ("x", "y"):
             override = data.get(axis, {})
             if not isinstance(override, dict):
                 raise InputError(f"{source}: key '{axis}' must be a table of per-axis values")
+        units = data.pop("units", None)
         common = {k: v for k, v in data.items() if k not in ("x", "y")}
+        axes = {}
         for axis in ("x", "y"):
-            start = {} if base is None else getattr(base, axis).model_dump()
+            start = {} if base is None else axis_table(getattr(base, axis))
             values = {**start, **common, **data.get(axis, {})}
-            axes[axis] = files.validate(AxisMachine, values, f"{source} [{axis} axis]")
+            axes[axis] = _axis(values, units, f"{source} [{axis} axis]")
         return cls(name=name, description=description, geometric_errors=errors, **axes)
+
+
+def _value(axis, key: str) -> float:
+    """A machine value of an axis by key (an SI drive's plant values)."""
+    return getattr(axis.plant if isinstance(axis, DriveAxis) else axis, key)
+
+
+def axis_table(axis) -> dict[str, Any]:
+    """An axis's values as a machine file's table gives them."""
+    return axis.as_table() if isinstance(axis, DriveAxis) else axis.model_dump()
+
+
+UNITS = ("paper", "SI")
+
+
+def _axis(values: dict[str, Any], units: Any, where: str):
+    """One axis of a machine file: the paper's servo (``plant`` left out or ``"paper"``,
+    in the paper's units) or an SI drive (:func:`hydroservo.model.axes.drive_axis`)."""
+    plant = values.get("plant", PAPER)
+    if units is not None and units not in UNITS:
+        raise InputError(f'{where}: key \'units\': must be "SI" or "paper", got {units!r}')
+    if plant == PAPER:
+        controller = values.pop("controller", PAPER)
+        values.pop("plant", None)
+        if controller != PAPER:
+            raise InputError(
+                f"{where}: key 'controller': the paper's plant runs under the paper's "
+                f"controller, not {controller!r}"
+            )
+        if units not in (None, "paper"):
+            raise InputError(f"{where}: key 'units': the paper's plant takes units = \"paper\"")
+        return files.validate(AxisMachine, values, where)
+    if units not in (None, "SI"):
+        raise InputError(f"{where}: key 'units': plant {plant!r} takes units = \"SI\"")
+    return drive_axis(values, where)
 
 
 def _base_path(base: Any, path: Path) -> Path:
@@ -377,9 +432,11 @@ def write_machine(machine: Machine, path: str | Path) -> Path:
     """
     import tomli_w
 
-    x, y = machine.x.model_dump(), machine.y.model_dump()
+    x, y = axis_table(machine.x), axis_table(machine.y)
     common = {k: v for k, v in x.items() if k in y and y[k] == v}
     data: dict[str, Any] = {"name": machine.name, "description": machine.description}
+    if machine.drive:
+        data["units"] = "SI"
     data.update(common)
     for axis, values in (("x", x), ("y", y)):
         own = {k: v for k, v in values.items() if k not in common}

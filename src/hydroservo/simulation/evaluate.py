@@ -9,7 +9,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from hydroservo.io import limits
-from hydroservo.model.design import Design, as_design
+from hydroservo.model.design import Design
 from hydroservo.model.machine import Machine
 from hydroservo.motion.command import CommandTable, load_command
 from hydroservo.motion.contour import Contour
@@ -47,8 +47,10 @@ def evaluate(
 
     Parameters
     ----------
-    design : Design, mapping or str
-        The five parameters ``K1, T1, T2, K3, Lm`` (a dict, a Design, or a design file).
+    design : Design, mapping, str or None
+        The five parameters ``K1, T1, T2, K3, Lm`` (a dict, a Design, or a design file); on
+        a machine of SI drive axes its controllers' values (a mapping, a design file, a
+        ``DriveDesign``; None: the machine's own start values).
     machine, contour, index : object, name or path, optional
         Defaults: the paper's machine (Sec. V) and test contour (Fig. 2); the index that
         fits the contour (None or ``"auto"``: the paper's weights on the paper's contour,
@@ -80,7 +82,6 @@ def evaluate(
     >>> round(ev.index, 2)
     1.37
     """
-    design = as_design(design)
     if command is not None and not isinstance(command, CommandTable):
         command = load_command(command)
     if command is not None and time_limit is None:

@@ -20,7 +20,6 @@ from hydroservo.io import limits
 from hydroservo.model import kernel
 from hydroservo.model.compilation import announce_compilation
 from hydroservo.model.design import Design
-from hydroservo.model.linear import fastest_rate
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.motion.contour import Contour, PeakWindow
 from hydroservo.motion.loaders import load_contour
@@ -33,6 +32,7 @@ from hydroservo.scoring.index import (
     score_index,
 )
 from hydroservo.scoring.path_error import path_errors
+from hydroservo.simulation.axis_runs import axis_runs
 from hydroservo.simulation.evaluation import Evaluation
 from hydroservo.simulation.outcome import run_outcome
 from hydroservo.simulation.planned_clock import planned_timing
@@ -164,7 +164,7 @@ class PreparedRun:
                 [times[last] + FINISH_CHECK_FRACTION * (times[last + 1] - times[last])],
             ]
         )
-        self._machine_rows = kernel.machine_rows(self.machine)
+        self.axes = axis_runs(self.machine)  # the paper's servo or SI drives
         self._geometry = self.contour.geometry
         self._seg_t0 = np.ascontiguousarray(times[:-1])
         self._sides = np.ascontiguousarray(self.contour.overshoot_sides)
@@ -333,9 +333,10 @@ class PreparedRun:
         """The kernel's parameter table (2, NPAR) for a design on this machine.
 
         Row 0 holds the x axis, row 1 the y axis, in the order of
-        ``kernel.PARAMETER_NAMES`` (filled by name, see ``kernel.parameter_rows``).
+        ``kernel.PARAMETER_NAMES`` (filled by name, see ``kernel.parameter_rows``); on SI
+        drive axes the drive kernel's rows (``model.axes.parameter_rows``).
         """
-        return kernel.parameter_rows(design, base=self._machine_rows)
+        return self.axes.rows(design)
 
     def substeps(self, design: Design, params: np.ndarray, reuse: bool = True) -> int:
         """RK4 steps per time step for a design (``kernel.stable_substeps`` of the fastest
@@ -350,27 +351,21 @@ class PreparedRun:
         last = self._last_substeps
         if reuse and last is not None and last[0] is self.machine and last[1] == key:
             return last[2]
-        machine = self.machine
-        axes = machine.axes if machine.x != machine.y else (machine.x,)
-        rate = max(fastest_rate(axis, design) for axis in axes)
-        substeps = kernel.stable_substeps(rate, self.dt)
-        self._last_substeps = (machine, key, substeps)
+        substeps = self.axes.substeps(design, self.dt)
+        self._last_substeps = (self.machine, key, substeps)
         return substeps
 
     def initial_state(
-        self, params: np.ndarray, velocity=None, start=None
+        self, params: np.ndarray, velocity=None, start=None, design=None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Steady-state start (docs/model.md section 1) of both axes: states and friction modes.
 
-        By default the axes follow the contour's first segment from its start point.
+        By default the axes follow the contour's first segment from its start point. SI
+        drive axes need the ``design`` (their controllers' memory starts settled too).
         """
         velocity = self.contour.start_velocity if velocity is None else velocity
         start = self.contour.segments[0].start if start is None else start
-        y0 = np.empty((2, kernel.NSTATE))
-        modes = np.empty(2, dtype=np.int64)
-        for a in range(2):
-            y0[a], modes[a] = kernel.steady_state(params[a], velocity[a], start[a])
-        return y0, modes
+        return self.axes.initial_state(params, velocity, start, design)
 
     def _evaluation(
         self, design, status, t_f, terms, oscillation, trace, events, summary=None, fused=True

@@ -15,11 +15,12 @@ import numpy as np
 from hydroservo.errors import Notice
 from hydroservo.io import limits
 from hydroservo.model import kernel
-from hydroservo.model.design import Design, as_design
+from hydroservo.model.design import Design
 from hydroservo.model.machine import Machine
 from hydroservo.motion.command import CommandTable
 from hydroservo.scoring import one_pass as scoring
 from hydroservo.scoring import oscillation as osc
+from hydroservo.simulation.axis_runs import axis_runs
 from hydroservo.simulation.evaluation import Evaluation
 from hydroservo.simulation.limit_cycle import (
     SETTLE_EDGE_STEPS,
@@ -97,7 +98,7 @@ class Simulation(PreparedRun):
             )
         other = copy.copy(self)
         other.machine = machine
-        other._machine_rows = kernel.machine_rows(machine)
+        other.axes = axis_runs(machine)
         return other
 
     def with_dt(self, dt: float) -> Simulation:
@@ -147,7 +148,7 @@ class Simulation(PreparedRun):
         InputError
             If the design has a missing or unknown key or an invalid value.
         """
-        design = as_design(design)
+        design = self.axes.design(design)
         if command is None:
             command = self.planned_table  # None: the contour's own command
         if self.streamed and run_until is None:
@@ -377,7 +378,7 @@ class Simulation(PreparedRun):
             breaks = np.empty(0)
             velocity = command.start_velocity() if start_velocity is None else start_velocity
             start = (float(command.xc[0]), float(command.yc[0]))
-        y0, modes = self.initial_state(params, velocity, start)
+        y0, modes = self.initial_state(params, velocity, start, design)
         finish = self._slide_finish()
         if not stop_at_finish:
             finish = finish.copy()
@@ -387,8 +388,8 @@ class Simulation(PreparedRun):
         n_max = self._n_max
         out = np.empty((kernel.NOUT, n_max))
         substeps = self.substeps(design, params, reuse_substeps)
-        kept = np.empty((kernel.NSTATE_OUT, n_max)) if states else None
-        n, status, events = kernel.simulate(
+        kept = np.empty((len(self.axes.state_output_names), n_max)) if states else None
+        n, status, events = self.axes.simulate(
             params,
             y0,
             modes,
@@ -414,5 +415,5 @@ class Simulation(PreparedRun):
         )
         if kept is None:
             return t, x, y, vx, vy, xc, yc, status, events
-        rows = dict(zip(kernel.STATE_OUTPUT_NAMES, kept[:, :n]))
+        rows = dict(zip(self.axes.state_output_names, kept[:, :n]))
         return t, x, y, vx, vy, xc, yc, status, events, rows

@@ -149,7 +149,7 @@ class StreamedRun:
         self.sim, self.design, self.command = sim, design, command
         self.states = states
         self.fused = fused  # scored by the compiled steps (False: the reference, in Python)
-        self.state_rows = kernel.STATE_OUTPUT_NAMES if states else ()
+        self.state_rows = sim.axes.state_output_names if states else ()
         contour = sim.contour
         self.windows = list(sim._peak_windows) + list(ERROR_WINDOWS)
         self.starts = np.array([w.start for w in self.windows], dtype=np.float64)
@@ -214,12 +214,12 @@ class StreamedRun:
         ``y0``, ``modes`` and the compensations' ``memory`` carry over from chunk to chunk."""
         sim = self.sim
         out = np.empty((kernel.NOUT, sim._chunk + 1))
-        kept = np.empty((kernel.NSTATE_OUT, sim._chunk + 1)) if self.states else None
+        kept = np.empty((len(self.state_rows), sim._chunk + 1)) if self.states else None
         events = 0
         while True:
             k_stop = k0 + sim._chunk
             ct, cxy, grid, breaks, path = self._command(k0, k_stop, t_end)
-            n, status, ev = kernel.simulate(
+            n, status, ev = sim.axes.simulate(
                 params,
                 y0,
                 modes,
@@ -266,7 +266,7 @@ class StreamedRun:
         else:
             velocity = command.start_velocity()
             start = (float(command.xc[0]), float(command.yc[0]))
-        y0, modes = sim.initial_state(params, velocity, start)
+        y0, modes = sim.initial_state(params, velocity, start, design)
         self.substeps = sim.substeps(design, params, self.fused)
         self.status = kernel.RUNNING
         self.memory = np.zeros((3, kernel.NMEMORY))

@@ -1,0 +1,1 @@
+"""Compiled kernels of the sampled drive axes (:mod:`~hydroservo.model.kernels.drive`)."""

@@ -1,0 +1,340 @@
+"""The compiled simulation of two sampled drive axes (a plant and a controller each, SI
+inside, the contour's length unit outside); arrays in, arrays out, as
+:func:`hydroservo.model.kernel.simulate` (the paper's servo) takes and gives them.
+
+:func:`drive_kernel` builds one kernel per (plant, controller) pair of each axis: the
+kinds are constants of the compiled closure, so only their own plant and controller code
+is in it (numba caches it on disk; the closure's constants key the cache, and a stamp of
+the sources it calls makes a changed plant or controller compile anew). Each axis is a
+continuous plant (:mod:`hydroservo.model.plants`) under a sampled controller
+(:mod:`hydroservo.model.controllers`): at each of its cycles the controller reads the
+plant and the command and sets the plant's input, held over the cycle; between the
+cycles and the output grid ``t_k = k dt`` the plant is integrated with classical
+Runge-Kutta (steps of at most ``cycle/substeps``), its friction events located inside
+the steps (Illinois on the step length) and the mode switched there. Nothing is
+allocated in the time loop.
+
+Parameters of an axis: one row of ``layout.NPAR`` floats, the plant's block, the
+controller's, then the common slots ``layout.K_*``; its state: one row of
+``layout.NSTATE`` floats, the plant's state, then the controller's memory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import math
+from functools import cache
+
+import numpy as np
+from numba import njit
+
+from hydroservo.model import kernel as paper_kernel
+from hydroservo.model.controllers import cascade as cascade_controller
+from hydroservo.model.kernels import (
+    ballscrew,
+    cascade,
+    controller_step,
+    friction,
+    layout,
+    linear_motor,
+    plant_step,
+)
+from hydroservo.model.kernels.layout import K_CYCLE, K_RATIO, K_UNIT, NCSTATE, NPS
+from hydroservo.model.plants import ballscrew as ballscrew_plant
+from hydroservo.model.plants import friction as fr
+from hydroservo.model.plants import linear_motor as linear_motor_plant
+
+__all__ = ["STATE_OUTPUT_NAMES", "drive_kernel"]
+
+# Rows of the optional state output: motor current (A), the current limit reached (1.0)
+# and the friction mode (0 stuck, +-1 sliding) of each axis.
+STATE_OUTPUT_NAMES = ("ix", "iy", "isat_x", "isat_y", "mode_x", "mode_y")
+
+RUNNING, COMPLETED, DIVERGED, TIMEOUT, CHATTER = (
+    paper_kernel.RUNNING,
+    paper_kernel.COMPLETED,
+    paper_kernel.DIVERGED,
+    paper_kernel.TIMEOUT,
+    paper_kernel.CHATTER,
+)
+O_T, O_X, O_Y, O_VX, O_VY, O_XC, O_YC = (
+    paper_kernel.O_T,
+    paper_kernel.O_X,
+    paper_kernel.O_Y,
+    paper_kernel.O_VX,
+    paper_kernel.O_VY,
+    paper_kernel.O_XC,
+    paper_kernel.O_YC,
+)
+TIME_TOLERANCE = 1e-10  # s: a cycle and a grid point closer than this are one instant
+EVENT_TOLERANCE = 1e-13  # s: bracket width at which an event is taken as found
+MAX_EVENTS_PER_CYCLE = 64
+_interp = paper_kernel._interp  # the command table's interpolation, as the paper's kernel's
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _axpy(s, h, k):
+    """s + h*k for the plant's state tuples."""
+    return (
+        s[0] + h * k[0],
+        s[1] + h * k[1],
+        s[2] + h * k[2],
+        s[3] + h * k[3],
+        s[4] + h * k[4],
+        s[5] + h * k[5],
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rk4(kind, h, s, mode, p, u):
+    """One classical Runge-Kutta step of plant ``kind`` under the held input u."""
+    k1 = plant_step.rhs(kind, s, mode, p, u)
+    k2 = plant_step.rhs(kind, _axpy(s, 0.5 * h, k1), mode, p, u)
+    k3 = plant_step.rhs(kind, _axpy(s, 0.5 * h, k2), mode, p, u)
+    k4 = plant_step.rhs(kind, _axpy(s, h, k3), mode, p, u)
+    w = h / 6.0
+    return (
+        s[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        s[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        s[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        s[3] + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        s[4] + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+        s[5] + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _switch(kind, s, mode, p):
+    """State and friction mode after an event at s (a sliding table stops there)."""
+    if mode != 0:
+        s = (s[0], 0.0, s[2], s[3], s[4], s[5])
+    return s, friction.new_mode(plant_step.drive_force(kind, s, p), p)
+
+
+@njit(cache=True, error_model="numpy")
+def _locate(kind, h, s, mode, p, u, g_hi):
+    """The step length (<= h) at which the friction event of the step from s happens
+    (Illinois, modified regula falsi); ``g_hi`` the event function at h."""
+    lo, hi = 0.0, h
+    g_lo = min(plant_step.event(kind, s, mode, p), 0.0)
+    side = 0
+    for _ in range(100):
+        if hi - lo < EVENT_TOLERANCE:
+            break
+        hm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+        if not (lo < hm < hi):
+            hm = 0.5 * (lo + hi)
+        gm = plant_step.event(kind, _rk4(kind, hm, s, mode, p, u), mode, p)
+        if gm > 0.0:
+            hi, g_hi = hm, gm
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+        else:
+            lo, g_lo = hm, gm
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+    return hi
+
+
+@njit(cache=True, error_model="numpy")
+def _advance(kind, t0, t1, s, mode, p, u, h_max):
+    """Integrate one plant from t0 to t1 under the held input u, locating friction
+    events. Returns (state, mode, events); events = -1 if they chattered."""
+    events = 0
+    t = t0
+    while t1 - t > EVENT_TOLERANCE:
+        n = math.ceil((t1 - t) / h_max - 1e-9)
+        h = (t1 - t) / max(n, 1)
+        s_new = _rk4(kind, h, s, mode, p, u)
+        g = plant_step.event(kind, s_new, mode, p)
+        if g > 0.0:
+            h = _locate(kind, h, s, mode, p, u, g)
+            s, mode = _switch(kind, _rk4(kind, h, s, mode, p, u), mode, p)
+            events += 1
+            if events > MAX_EVENTS_PER_CYCLE:
+                return s, mode, -1
+        else:
+            s = s_new
+        t += h
+    return s, mode, events
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _finite(s):
+    ok = True
+    for j in range(NPS):
+        ok = ok and math.isfinite(s[j])
+    return ok
+
+
+def _sources_stamp() -> int:
+    """A number that changes with the source of every module the kernel calls (numba's
+    cache sees only the kernel's own file)."""
+    digest = hashlib.sha256()
+    modules = (
+        paper_kernel,
+        layout,
+        fr,
+        friction,
+        ballscrew_plant,
+        ballscrew,
+        linear_motor_plant,
+        linear_motor,
+        plant_step,
+        cascade_controller,
+        cascade,
+        controller_step,
+    )
+    for module in modules:
+        digest.update(inspect.getsource(module).encode())
+    digest.update(inspect.getsource(_advance.py_func).encode())
+    return int(digest.hexdigest()[:12], 16)
+
+
+@cache
+def drive_kernel(plant_x: int, controller_x: int, plant_y: int, controller_y: int):
+    """The compiled kernel of two axes of these kinds (``plants.step``, ``controllers.step``).
+
+    Returns
+    -------
+    simulate : numba dispatcher
+        With the signature and the meaning of :func:`hydroservo.model.kernel.simulate`:
+        ``params`` (2, NPAR), ``y0`` (2, NSTATE), ``substeps`` Runge-Kutta steps per
+        controller cycle at most; ``memory`` and ``path`` are taken and not used (the
+        paper's compensations are not part of these controllers), ``states`` gets the
+        rows of ``STATE_OUTPUT_NAMES``.
+    """
+    stamp = _sources_stamp()
+    return _make(plant_x, controller_x, plant_y, controller_y, stamp)
+
+
+def _make(plant_x, controller_x, plant_y, controller_y, stamp):
+    @njit(cache=True, error_model="numpy")
+    def simulate(
+        params,
+        y0,
+        mode0,
+        ct,
+        cxy,
+        grid_cmd,
+        breaks,
+        dt,
+        substeps,
+        t_max,
+        finish,
+        max_deviation,
+        out,
+        k0=0,
+        k_stop=-1,
+        states=None,
+        memory=None,
+        path=None,
+    ):
+        """The drive axes' time loop (see :func:`drive_kernel`). Long because it is the
+        compiled kernel's hot loop, kept whole: the plants' states live in local tuples
+        from one cycle to the next."""
+        if stamp == 0:  # the sources' stamp keys the cache; never 0
+            return 0, DIVERGED, 0
+        px, py = params[0], params[1]
+        mem = y0[:, NPS:].copy()  # the controllers' memory, written back at a chunk end
+        sx = (y0[0, 0], y0[0, 1], y0[0, 2], y0[0, 3], y0[0, 4], y0[0, 5])
+        sy = (y0[1, 0], y0[1, 1], y0[1, 2], y0[1, 3], y0[1, 4], y0[1, 5])
+        mx, my = mode0[0], mode0[1]
+        ux, uy = mem[0, cascade_controller.X_IA], mem[1, cascade_controller.X_IA]
+        unit_x, unit_y = px[K_UNIT], py[K_UNIT]
+        cycle_x, cycle_y = px[K_CYCLE], py[K_CYCLE]
+        ratio_x, ratio_y = int(px[K_RATIO]), int(py[K_RATIO])
+        h_max = min(cycle_x, cycle_y) / substeps
+        cur_x = np.zeros(1, dtype=np.int64)
+        cur_y = np.zeros(1, dtype=np.int64)
+        cvx, cvy = cxy[0], cxy[1]
+        # the next cycle of each axis (from t = 0; the one at the start is still due)
+        t = k0 * dt
+        jx = max(math.ceil(t / cycle_x - 1e-9), 0)
+        jy = max(math.ceil(t / cycle_y - 1e-9), 0)
+        tx, ty = jx * cycle_x, jy * cycle_y
+        n_max = out.shape[1]
+        status = RUNNING
+        events = 0
+        k = k0
+        while True:
+            t = k * dt
+            i = k - k0
+            out[O_T, i] = t
+            xc = grid_cmd[0, 2 * i]
+            yc = grid_cmd[1, 2 * i]
+            out[O_XC, i] = xc
+            out[O_YC, i] = yc
+            x_out = sx[fr.S_X] / unit_x
+            y_out = sy[fr.S_X] / unit_y
+            out[O_X, i] = x_out
+            out[O_Y, i] = y_out
+            out[O_VX, i] = sx[fr.S_V] / unit_x
+            out[O_VY, i] = sy[fr.S_V] / unit_y
+            if states is not None:
+                states[0, i] = plant_step.current(plant_x, sx)
+                states[1, i] = plant_step.current(plant_y, sy)
+                states[2, i] = 1.0 if abs(ux) >= px[fr.P_IMAX] else 0.0
+                states[3, i] = 1.0 if abs(uy) >= py[fr.P_IMAX] else 0.0
+                states[4, i] = mx
+                states[5, i] = my
+            k += 1
+            if status != RUNNING:
+                break
+            if not (_finite(sx) and _finite(sy)) or math.hypot(xc - x_out, yc - y_out) > (
+                max_deviation
+            ):
+                status = DIVERGED
+                break
+            if (
+                t >= finish[4]
+                and (x_out - finish[0]) * finish[2] + (y_out - finish[1]) * finish[3] >= 0.0
+            ):
+                status = COMPLETED
+                break
+            if k - 1 == k_stop:
+                break
+            if t >= t_max or k - k0 >= n_max:
+                status = TIMEOUT
+                break
+            t_next = k * dt
+            tau = t
+            while t_next - tau > TIME_TOLERANCE:
+                if tx - tau <= TIME_TOLERANCE:
+                    command = _interp(tx, ct, cvx, cur_x) * unit_x
+                    ux = controller_step.sample(
+                        controller_x, plant_x, sx, mem[0], px, command, jx % ratio_x == 0
+                    )
+                    jx += 1
+                    tx = jx * cycle_x
+                if ty - tau <= TIME_TOLERANCE:
+                    command = _interp(ty, ct, cvy, cur_y) * unit_y
+                    uy = controller_step.sample(
+                        controller_y, plant_y, sy, mem[1], py, command, jy % ratio_y == 0
+                    )
+                    jy += 1
+                    ty = jy * cycle_y
+                t_end = min(tx, ty, t_next)
+                if t_next - t_end <= TIME_TOLERANCE:
+                    t_end = t_next
+                sx, mx, ev_x = _advance(plant_x, tau, t_end, sx, mx, px, ux, h_max)
+                sy, my, ev_y = _advance(plant_y, tau, t_end, sy, my, py, uy, h_max)
+                if ev_x < 0 or ev_y < 0:
+                    status = CHATTER
+                else:
+                    events += ev_x + ev_y
+                tau = t_end
+        if k_stop >= 0:  # a chunk: the next one starts from here
+            for j in range(NPS):
+                y0[0, j] = sx[j]
+                y0[1, j] = sy[j]
+            for j in range(NCSTATE):
+                y0[0, NPS + j] = mem[0, j]
+                y0[1, NPS + j] = mem[1, j]
+            mode0[0], mode0[1] = mx, my
+        return k - k0, status, events
+
+    return simulate

@@ -1,0 +1,55 @@
+"""The compiled plant functions by kind, for the drive kernel
+(:mod:`~hydroservo.model.kernels.drive`): each takes the plant's kind (a constant of the
+compiled kernel, so every branch but one folds away) and calls that plant's own."""
+
+from __future__ import annotations
+
+from numba import njit
+
+from hydroservo.model.kernels import ballscrew, linear_motor
+from hydroservo.model.kernels import friction as kf
+from hydroservo.model.plants import ballscrew as ballscrew_plant
+from hydroservo.model.plants import friction as fr
+from hydroservo.model.plants import linear_motor as linear_motor_plant
+
+__all__ = ["BALLSCREW", "LINEAR_MOTOR", "rhs", "drive_force", "motor_position", "current"]
+
+BALLSCREW, LINEAR_MOTOR = ballscrew_plant.KIND, linear_motor_plant.KIND
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rhs(kind, s, mode, p, u):
+    """State derivatives of plant ``kind`` under its set point u."""
+    if kind == BALLSCREW:
+        return ballscrew.rhs(s, mode, p, u)
+    return linear_motor.rhs(s, mode, p, u)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def drive_force(kind, s, p):
+    """The force that drives the table against its friction (N)."""
+    if kind == BALLSCREW:
+        return ballscrew.spring_force(s, p)
+    return linear_motor.drive_force(s, p)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def motor_position(kind, s):
+    """The motor's position (rad for a rotary motor, m for a linear one)."""
+    if kind == BALLSCREW:
+        return ballscrew.motor_position(s)
+    return linear_motor.motor_position(s)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def current(kind, s):
+    """The motor current (A)."""
+    if kind == BALLSCREW:
+        return ballscrew.current(s)
+    return linear_motor.current(s)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def event(kind, s, mode, p):
+    """> 0 once the friction mode must change (``friction.event``)."""
+    return kf.event(s[fr.S_V], mode, drive_force(kind, s, p), p)
