@@ -331,8 +331,15 @@ class Machine(BaseModel):
         axes = {}
         for axis in ("x", "y"):
             start = {} if base is None else axis_table(getattr(base, axis))
-            values = {**start, **common, **data.get(axis, {})}
+            own = {**common, **data.get(axis, {})}
+            if own.get("plant", start.get("plant", PAPER)) != start.get("plant", PAPER):
+                start = {}  # another plant: none of the base's values apply
+            values = {**start, **own}
             axes[axis] = _axis(values, units, f"{source} [{axis} axis]")
+        if isinstance(axes["x"], DriveAxis) != isinstance(axes["y"], DriveAxis):
+            raise InputError(
+                f"{source}: key 'plant': both axes must be the paper's servo or both SI drives"
+            )
         return cls(name=name, description=description, geometric_errors=errors, **axes)
 
 

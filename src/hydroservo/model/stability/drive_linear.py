@@ -1,0 +1,256 @@
+"""The linearisation of an SI drive axis under its sampled cascade controller: discrete,
+exact for the linear limit (no Coulomb or Stribeck friction, no backlash, no current
+limit, no cogging).
+
+The plant's continuous state space (``plant.state_space()``) is held over each velocity
+cycle (zero-order hold, the matrix exponential); the controller's equations
+(:mod:`hydroservo.model.controllers.cascade`, written here again as matrices, not taken
+from the compiled kernel, so the two check each other) update its memory at each cycle.
+One velocity cycle is an affine map of ``[plant state, controller memory, xc, w]``, with
+the command ``xc`` (m) sampled at the cycle and ``w`` a signal injected where a loop is
+cut; a position cycle is ``ratio`` velocity cycles, the first one with the position
+loop's update (:func:`cycle_maps`). The loops:
+
+- velocity loop, cut at the current set point (between the velocity controller and its
+  computation delay), the position loop open: linear time-invariant at the velocity
+  cycle, ``L_v(z) = -z/w``;
+- position loop, cut at the velocity set point, the velocity loop closed: lifted to the
+  position cycle, ``L_p(z) = -z/w``;
+- the closed position loop from ``xc`` to the table position, at the position cycle.
+
+Frequencies are in rad/s; a discrete loop's poles are given as ``log(z)/T`` (1/s), so
+they read as a continuous loop's (stable: real part < 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydroservo.model.controllers import cascade as cc
+
+__all__ = ["DriveLoops", "drive_loops", "drive_margins", "cycle_maps", "linear_response"]
+
+NC = cc.NCSTATE
+
+
+def _hold(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation (Ad, Bd) of x' = A x + B u over ``period``."""
+    from scipy.linalg import expm
+
+    n, m = b.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:] = a * period, b * period
+    e = expm(big)
+    return e[:n, :n], e[:n, n:]
+
+
+def cycle_maps(plant, controller, cut: str | None = None):
+    """One velocity cycle of the linear axis as affine maps.
+
+    Parameters
+    ----------
+    plant : BallScrew or LinearMotor
+        Its linear limit is used.
+    controller : Cascade
+    cut : {None, "velocity", "position"}
+        Where the loop is cut: the current set point (``"velocity"``) or the velocity set
+        point (``"position"``) is then the injected ``w``, and the signal the controller
+        computed for it is the output ``z``.
+
+    Returns
+    -------
+    with_position, without_position : ndarray, shape (n + 2, n + 2)
+        The cycle with the position loop's update and without it, on
+        ``[plant state (n_p), memory (NCSTATE), xc, w]`` (xc, w held).
+    z_rows : (ndarray, ndarray)
+        The output ``z`` of each (a row on the same vector; zero without a cut).
+    n_plant : int
+    """
+    plant = plant.linear_limit()
+    a, b, c_out = plant.state_space()
+    tv = controller.cycle_velocity
+    ad, bd = _hold(a, b, tv)
+    n_p = a.shape[0]
+    n = n_p + NC
+    maps, zs = [], []
+    for position in (True, False):
+        rows, z = _cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut)
+        maps.append(rows)
+        zs.append(z)
+    return maps[0], maps[1], (zs[0], zs[1]), n_p
+
+
+def _cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
+    """The rows of one velocity cycle (see :func:`cycle_maps`); each signal is a row
+    vector over ``[X, xc, w]``."""
+    size = n + 2
+    XC, W = n, n + 1
+
+    def var(i):
+        e = np.zeros(size)
+        e[i] = 1.0
+        return e
+
+    def mem(i):
+        return var(n_p + i)
+
+    gain = cc.motor_per_table(plant)
+    tv, tp = controller.cycle_velocity, controller.ratio * controller.cycle_velocity
+    table = np.append(c_out[0], [0.0] * (NC + 2))
+    motor = np.append(c_out[1], [0.0] * (NC + 2))
+    measured = motor / gain if controller.position_feedback == "motor" else table
+    new = [var(i) for i in range(size)]
+    z = np.zeros(size)
+    if position:
+        v_ff = (var(XC) - mem(cc.X_XCP)) / tp
+        a_ff = (v_ff - mem(cc.X_VFFP)) / tp
+        v_set, i_ff = mem(cc.X_VSN), mem(cc.X_IFN)
+        v_next = controller.Kv * (var(XC) - measured) + controller.ff_velocity * v_ff
+        if cut == "position":
+            z, v_next = v_next, var(W)
+        new[n_p + cc.X_VSET], new[n_p + cc.X_IFF] = v_set, i_ff
+        new[n_p + cc.X_VSN] = v_next
+        new[n_p + cc.X_IFN] = controller.ff_accel * plant.current_per_acceleration * a_ff
+        new[n_p + cc.X_XCP], new[n_p + cc.X_VFFP] = var(XC), v_ff
+    else:
+        v_set, i_ff = mem(cc.X_VSET), mem(cc.X_IFF)
+    speed = (motor - mem(cc.X_PP)) / tv
+    new[n_p + cc.X_PP] = motor
+    wf = mem(cc.X_WF) + controller.setpoint_coefficient * (gain * v_set - mem(cc.X_WF))
+    new[n_p + cc.X_WF] = wf
+    e = wf - speed
+    integral = mem(cc.X_INT) + tv * e
+    new[n_p + cc.X_INT] = integral
+    inv_tn = 0.0 if math.isinf(controller.Tn) else 1.0 / controller.Tn
+    x = controller.Kp * (e + inv_tn * integral) + i_ff
+    for k, (b0, b1, b2, a1, a2) in enumerate(controller.notches()):
+        z1, z2 = n_p + cc.X_NOTCH0 + 2 * k, n_p + cc.X_NOTCH0 + 2 * k + 1
+        y = b0 * x + var(z1)
+        new[z1] = b1 * x - a1 * y + var(z2)
+        new[z2] = b2 * x - a2 * y
+        x = y
+    if cut == "velocity":
+        z, x = x, var(W)
+    applied = mem(cc.X_IN)
+    new[n_p + cc.X_IA], new[n_p + cc.X_IN] = applied, x
+    plant_rows = np.zeros((n_p, size))
+    plant_rows[:, :n_p] = ad
+    plant_rows += np.outer(bd[:, 0], applied)
+    rows = np.vstack([plant_rows, np.array(new[n_p:])])
+    return rows, z
+
+
+@dataclass(frozen=True)
+class DriveLoops:
+    """The discrete loops of one drive axis (python-control systems).
+
+    Attributes
+    ----------
+    velocity : control.StateSpace
+        ``L_v`` at the velocity cycle (the position loop open).
+    position : control.StateSpace
+        ``L_p`` at the position cycle (the velocity loop closed).
+    closed : control.StateSpace
+        From the command (m, sampled at the position cycle) to the table position (m).
+    """
+
+    velocity: object
+    position: object
+    closed: object
+    velocity_closed_a: np.ndarray = None  # the closed velocity loop's matrix (position open)
+
+
+def _lift(first: np.ndarray, rest: np.ndarray, ratio: int) -> np.ndarray:
+    """One position cycle: the first velocity cycle, then ``ratio - 1`` without update."""
+    lifted = first
+    for _ in range(ratio - 1):
+        lifted = rest @ lifted
+    return lifted
+
+
+def _system(m: np.ndarray, z_row: np.ndarray, n: int, column: int, period: float, c=None):
+    """A discrete system of the affine map ``m`` from input ``column`` to output ``-z``
+    (a loop) or to ``c`` (given)."""
+    import control
+
+    a, b = m[:n, :n], m[:n, column : column + 1]
+    if c is None:
+        return control.ss(a, b, -z_row[None, :n], -z_row[None, column : column + 1], period)
+    return control.ss(a, b, c[None, :n], np.zeros((1, 1)), period)
+
+
+def drive_loops(plant, controller) -> DriveLoops:
+    """The loops of one drive axis in its linear limit (see the module docstring)."""
+    ratio = controller.ratio
+    tv = controller.cycle_velocity
+    tp = ratio * tv
+    _, rest, (_, z_rest), n_p = cycle_maps(plant, controller, "velocity")
+    n = n_p + NC
+    velocity = _system(rest, z_rest, n, n + 1, tv)
+    first, rest, (z_first, _), _ = cycle_maps(plant, controller, "position")
+    position = _system(_lift(first, rest, ratio), z_first, n, n + 1, tp)
+    first, rest, _, _ = cycle_maps(plant, controller)
+    table = np.zeros(n)
+    table[:n_p] = plant.linear_limit().state_space()[2][0]
+    closed = _system(_lift(first, rest, ratio), None, n, n, tp, c=table)
+    return DriveLoops(velocity, position, closed, _free_of_held(rest[:n, :n]))
+
+
+def _free_of_held(a: np.ndarray) -> np.ndarray:
+    """``a`` without the states it only holds (rows that are unit vectors: the position
+    loop's registers while it is open, the memory of notches not used); their poles at
+    z = 1 are not the loop's."""
+    held = [i for i in range(a.shape[0]) if a[i, i] == 1.0 and np.count_nonzero(a[i]) == 1]
+    keep = [i for i in range(a.shape[0]) if i not in held]
+    return a[np.ix_(keep, keep)]
+
+
+def drive_margins(plant, controller):
+    """The margins of both loops of one drive axis in its linear limit.
+
+    Returns
+    -------
+    AxisMargins
+        The velocity loop at the velocity cycle (the position loop open; its free
+        position, the pole at z = 1, left out of its stability), the position loop at the
+        position cycle (see :func:`~hydroservo.model.stability.discrete.discrete_margins`).
+    """
+    from hydroservo.model.stability.discrete import discrete_margins
+    from hydroservo.model.stability.margins import AxisMargins
+
+    loops = drive_loops(plant, controller)
+    return AxisMargins(
+        discrete_margins(loops.velocity, loops.velocity_closed_a, rigid=1),
+        discrete_margins(loops.position, _free_of_held(np.asarray(loops.closed.A))),
+    )
+
+
+def linear_response(plant, controller, command: np.ndarray, start=None) -> np.ndarray:
+    """The table position (m) of the linear axis at each velocity cycle, following the
+    command ``command`` (m, one value per cycle, from cycle 0: a position cycle).
+
+    Parameters
+    ----------
+    start : ndarray, optional
+        The state ``[plant, memory]`` at cycle 0 (default: all at rest at 0).
+
+    Returns
+    -------
+    ndarray
+        The table position at the start of each cycle (before its sample acts).
+    """
+    first, rest, _, n_p = cycle_maps(plant, controller)
+    n = n_p + NC
+    x = np.zeros(n + 2)
+    if start is not None:
+        x[:n] = start
+    table = plant.linear_limit().state_space()[2][0]
+    out = np.empty(command.size)
+    for j, xc in enumerate(command):
+        out[j] = table @ x[:n_p]
+        x[n] = xc
+        x = (first if j % controller.ratio == 0 else rest) @ x
+    return out
