@@ -29,9 +29,10 @@ from hydroservo.model.machine import Machine
 
 __all__ = ["PaperRuns", "DriveRuns", "axis_runs", "ACCURATE_RATE_STEP"]
 
-# |lambda| h at most this in the drive kernel's Runge-Kutta steps: RK4's error per step
-# is then 3e-4 of the fastest mode's decay (the current loop's), so a run matches the
-# exact discretisation of its linear limit (tests/model/test_drive_linear.py).
+# |lambda| h at most this in the drive kernel's Runge-Kutta steps (of the mechanics: the
+# current loop is integrated exactly): RK4's error per step is then 3e-4 of the fastest
+# mode's change, so a run matches the exact discretisation of its linear limit
+# (tests/model/test_drive_linear.py).
 ACCURATE_RATE_STEP = 0.5
 
 
@@ -112,12 +113,11 @@ class DriveRuns:
         return axes.initial_state(self.machine, design, velocity, start)
 
     def substeps(self, design: axes.DriveDesign, dt: float) -> int:
-        """RK4 steps per controller cycle: the fastest mode of the plants times the step at
-        most ``ACCURATE_RATE_STEP``."""
+        """RK4 steps per controller cycle: the fastest mode of the plants' mechanics
+        (``plant.integration_rate``) times the step at most ``ACCURATE_RATE_STEP``."""
         steps = 1
         for axis, controller in zip(self.machine.axes, design.axes):
-            a = axis.plant.linear_limit().state_space()[0]
-            rate = float(np.max(np.abs(np.linalg.eigvals(a))))
+            rate = axis.plant.integration_rate()
             steps = max(steps, math.ceil(rate * controller.cycle_velocity / ACCURATE_RATE_STEP))
         return min(steps, kernel.MAX_SUBSTEPS)
 

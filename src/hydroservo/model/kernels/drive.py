@@ -10,7 +10,8 @@ continuous plant (:mod:`hydroservo.model.plants`) under a sampled controller
 (:mod:`hydroservo.model.controllers`): at each of its cycles the controller reads the
 plant and the command and sets the plant's input, held over the cycle; between the
 cycles and the output grid ``t_k = k dt`` the plant is integrated with classical
-Runge-Kutta (steps of at most ``cycle/substeps``), its friction events located inside
+Runge-Kutta (steps of at most ``cycle/substeps``; the current loop, the fastest mode,
+exactly), its friction events located inside
 the steps (Illinois on the step length) and the mode switched there. Nothing is
 allocated in the time loop.
 
@@ -88,13 +89,20 @@ def _axpy(s, h, k):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _rk4(kind, h, s, mode, p, u):
-    """One classical Runge-Kutta step of plant ``kind`` under the held input u."""
+    """One classical Runge-Kutta step of plant ``kind`` under the held input u, its
+    current loop exact (``plant_step.current_loop``: each stage sees the current at its
+    time, the step ends on the exact current)."""
+    _, i_half, i_end = plant_step.current_loop(kind, s, p, u, h)
     k1 = plant_step.rhs(kind, s, mode, p, u)
-    k2 = plant_step.rhs(kind, _axpy(s, 0.5 * h, k1), mode, p, u)
-    k3 = plant_step.rhs(kind, _axpy(s, 0.5 * h, k2), mode, p, u)
-    k4 = plant_step.rhs(kind, _axpy(s, h, k3), mode, p, u)
+    k2 = plant_step.rhs(
+        kind, plant_step.with_current(kind, _axpy(s, 0.5 * h, k1), i_half), mode, p, u
+    )
+    k3 = plant_step.rhs(
+        kind, plant_step.with_current(kind, _axpy(s, 0.5 * h, k2), i_half), mode, p, u
+    )
+    k4 = plant_step.rhs(kind, plant_step.with_current(kind, _axpy(s, h, k3), i_end), mode, p, u)
     w = h / 6.0
-    return (
+    out = (
         s[0] + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
         s[1] + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
         s[2] + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
@@ -102,6 +110,7 @@ def _rk4(kind, h, s, mode, p, u):
         s[4] + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
         s[5] + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
     )
+    return plant_step.with_current(kind, out, i_end)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -4,6 +4,8 @@ compiled kernel, so every branch but one folds away) and calls that plant's own.
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 from hydroservo.model.kernels import ballscrew, linear_motor
@@ -12,7 +14,16 @@ from hydroservo.model.plants import ballscrew as ballscrew_plant
 from hydroservo.model.plants import friction as fr
 from hydroservo.model.plants import linear_motor as linear_motor_plant
 
-__all__ = ["BALLSCREW", "LINEAR_MOTOR", "rhs", "drive_force", "motor_position", "current"]
+__all__ = [
+    "BALLSCREW",
+    "LINEAR_MOTOR",
+    "rhs",
+    "drive_force",
+    "motor_position",
+    "current",
+    "with_current",
+    "current_loop",
+]
 
 BALLSCREW, LINEAR_MOTOR = ballscrew_plant.KIND, linear_motor_plant.KIND
 
@@ -53,3 +64,23 @@ def current(kind, s):
 def event(kind, s, mode, p):
     """> 0 once the friction mode must change (``friction.event``)."""
     return kf.event(s[fr.S_V], mode, drive_force(kind, s, p), p)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def with_current(kind, s, i):
+    """The state s with its motor current set to i (A)."""
+    if kind == BALLSCREW:
+        return (s[0], s[1], s[2], s[3], i, s[5])
+    return (s[0], s[1], i, s[3], s[4], s[5])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def current_loop(kind, s, p, u, h):
+    """The current loop over a step h under the held set point u, exactly (a first-order
+    lag): the current at the step's start, middle and end, A. The Runge-Kutta stages of
+    the mechanics take these (the loop is the plant's fastest mode, 2 pi 1-2 kHz: exact,
+    it leaves the steps to the mechanics)."""
+    target = min(max(u, -p[fr.P_IMAX]), p[fr.P_IMAX])
+    decay = math.exp(-0.5 * h * p[fr.P_OMEGA_C])
+    start = current(kind, s)
+    return start, target + (start - target) * decay, target + (start - target) * decay * decay

@@ -148,6 +148,16 @@ class BallScrew(Friction):
         s[S_I] = r * force / self.torque_constant
         return s, mode
 
+    def integration_rate(self) -> float:
+        """The rate the kernel's Runge-Kutta steps must resolve, 1/s: the fastest mode of
+        the linear limit's mechanics, or half the current loop's bandwidth (the kernel
+        integrates the loop exactly; its stages only take the current's change within a
+        step by Simpson's rule, 1e-4 of it at this rate), whichever is faster."""
+        a = self.linear_limit().state_space()[0]
+        keep = [k for k in range(a.shape[0]) if k != S_I]
+        mechanics = float(np.max(np.abs(np.linalg.eigvals(a[np.ix_(keep, keep)]))))
+        return max(mechanics, math.pi * self.current_bandwidth_hz)
+
     def motor_position(self, state: np.ndarray) -> float:
         """The motor's position (rad), what a motor encoder reads."""
         return float(state[S_TH])
