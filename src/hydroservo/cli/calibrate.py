@@ -83,7 +83,7 @@ def calibrate(
     options.seed(seed, "--seed")
     if resume and out is None:
         raise InputError("--resume: give --out DIR, the folder of the fit to continue")
-    start = design_from_options(design, set_)
+    start = design_from_options(design, set_, machine)
     with ProgressBar("best mismatch", quiet=as_json) as bar:
         result = run_calibrate(
             target,

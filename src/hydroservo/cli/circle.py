@@ -255,7 +255,7 @@ def circle(
                 )
                 result = with_compare(result, simulated)
         else:
-            chosen = design_from_options(design, set_)
+            chosen = design_from_options(design, set_, machine)
             result = simulate_circular_test(
                 chosen, machine, radius_in, feed_in, directions, dt, name=design or "given by --set"
             )

@@ -205,9 +205,19 @@ def parse_settings(settings: list[str] | None, option: str = "--set") -> dict[st
     return values
 
 
-def design_from_options(design: str | None, settings: list[str] | None) -> Design:
-    """The design given by ``--design`` and/or ``--set`` options."""
+def design_from_options(design: str | None, settings: list[str] | None, machine=None) -> Design:
+    """The design given by ``--design`` and/or ``--set`` options; on a ``--machine`` of SI
+    drive axes its controllers' design (``model.axes.drive_design``): the machine's own
+    start values, the design file's over them, ``--set``'s over those."""
     overrides = parse_settings(settings)
+    drive = _drive_machine(machine)
+    if drive is not None:
+        from hydroservo.model.axes import as_drive_design, drive_design
+
+        if design is None:
+            return drive_design(drive, overrides, "--set")
+        base = as_drive_design(drive, design)
+        return base if not overrides else base.replace(**overrides)
     if design is None and not overrides:
         raise InputError("no design: give --design FILE (or A, B) or --set K1=... for all five")
     if design is None:
@@ -216,6 +226,16 @@ def design_from_options(design: str | None, settings: list[str] | None) -> Desig
     if not overrides:
         return base
     return Design.from_mapping({**base.as_dict(), **overrides}, source=f"{design} with --set")
+
+
+def _drive_machine(machine):
+    """The ``--machine`` loaded if it is one of SI drive axes, else None (the paper's)."""
+    if machine is None:
+        return None
+    from hydroservo.model.machine import Machine, load_machine
+
+    loaded = machine if isinstance(machine, Machine) else load_machine(machine)
+    return loaded if loaded.drive else None
 
 
 def print_json(data: Any) -> None:

@@ -59,7 +59,7 @@ def compare(
     options.seed(seed, "--seed")
     if out is not None:
         options.output_folder(out, "--out")
-    chosen = design_from_options(design or ("B" if not set_ else None), set_)
+    chosen = design_from_options(design or ("B" if not set_ else None), set_, machine)
     Simulation(machine, contour)  # read both now: a bad file is refused before the run
 
     def shown(row) -> None:  # progress, on standard error beside the table

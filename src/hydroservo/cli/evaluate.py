@@ -109,7 +109,7 @@ def evaluate(
         if plot is None:
             raise InputError("--magnification: applies to the plot only; give --plot FILE")
     options.same_file({"--trace": trace, "--plot": plot, "--command": command})
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     from hydroservo.simulation.evaluate import evaluate_checked  # the kernels: after parsing
 
     run = {

@@ -61,7 +61,7 @@ def margins(
 
     image_option(bode, "--bode")
     requirement = _stability_option(False, gm_min, pm_min)
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     path_contour = load_contour(contour)
     try:
         result = loop_margins(

@@ -124,7 +124,7 @@ def response(
     from hydroservo.motion.loaders import load_contour
 
     image_option(plot, "--plot")
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     feed_contour = load_contour(contour)
     step = time_step_option(dt, MAX_DT)
     settings: dict = {"axis": axis, "dt": step}

@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hydroservo.errors import InputError
+from hydroservo.io import files
 from hydroservo.model import contracts
+from hydroservo.model import drive_layout as layout
 from hydroservo.model.controllers import cascade
 from hydroservo.model.controllers.cascade import Cascade
-from hydroservo.model.kernels import layout
 from hydroservo.model.plants import ballscrew, linear_motor
 from hydroservo.model.plants.ballscrew import BallScrew
 from hydroservo.model.plants.linear_motor import LinearMotor
@@ -35,6 +37,7 @@ __all__ = [
     "DriveDesign",
     "drive_axis",
     "drive_design",
+    "as_drive_design",
     "parameter_rows",
     "initial_state",
 ]
@@ -259,6 +262,27 @@ def drive_design(machine, values: Mapping[str, Any] | None = None, where: str = 
         axis.controller(given, f"{where} ({name} axis)") for name, axis in zip("xy", machine.axes)
     )
     return DriveDesign(names.pop(), x, y)
+
+
+def as_drive_design(machine, design=None) -> DriveDesign:
+    """The controllers' design of an SI drive machine (:func:`drive_design`) from what a
+    caller gives: a DriveDesign, a mapping of controller values, a design file (name or
+    path: its values) or None (the machine's start values alone).
+
+    Raises
+    ------
+    InputError
+        As :func:`drive_design`; or a design of another kind (the paper's Design).
+    """
+    if isinstance(design, (str, Path)):
+        path = files.resolve(design, "designs")
+        return drive_design(machine, files.read_toml(path), str(path))
+    if design is None or isinstance(design, (Mapping, DriveDesign)):
+        return drive_design(machine, design)
+    raise InputError(
+        f"machine {machine.name} runs under its {machine.x.controller_name} controller: "
+        f"give its values (a mapping or a design file), not a {type(design).__name__}"
+    )
 
 
 def parameter_rows(machine, design: DriveDesign) -> np.ndarray:

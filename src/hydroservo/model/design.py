@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, model_validator
 from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.model import physical
+from hydroservo.model.axes import DriveDesign
 
 __all__ = [
     "Design",
@@ -142,8 +143,9 @@ def load_design(name_or_path: str | Path) -> Design:
 
 
 def as_design(design: Design | Mapping[str, Any] | str | Path) -> Design:
-    """Accept a Design, a mapping of the five values, or a design name/path."""
-    if isinstance(design, Design):
+    """Accept a Design, a mapping of the five values, or a design name/path (a design of
+    SI drive axes' controllers, ``model.axes.DriveDesign``, passes as it is)."""
+    if isinstance(design, (Design, DriveDesign)):
         return design
     if isinstance(design, Mapping):
         return Design.from_mapping(design)

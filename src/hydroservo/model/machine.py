@@ -12,7 +12,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_seriali
 from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.model import physical
-from hydroservo.model.axes import PAPER, DriveAxis, drive_axis
+from hydroservo.model.axes import LENGTH_UNIT_M, PAPER, DriveAxis, drive_axis
 
 __all__ = [
     "AxisMachine",
@@ -23,6 +23,7 @@ __all__ = [
     "MACHINE_KEYS",
     "MOTION_KEYS",
     "valid_range",
+    "lost_motion_in",
 ]
 
 # Strict numbers (a boolean or a string is refused, see ``files.Positive``).
@@ -346,6 +347,14 @@ class Machine(BaseModel):
 def _value(axis, key: str) -> float:
     """A machine value of an axis by key (an SI drive's plant values)."""
     return getattr(axis.plant if isinstance(axis, DriveAxis) else axis, key)
+
+
+def lost_motion_in(axis) -> float:
+    """The axis's backlash at the slide, in: the paper's gear gap ``2 thetaD KG``, an SI
+    drive's ``backlash`` (0 for a plant without one)."""
+    if isinstance(axis, DriveAxis):
+        return getattr(axis.plant, "backlash", 0.0) / LENGTH_UNIT_M
+    return 2 * axis.thetaD * axis.KG
 
 
 def axis_table(axis) -> dict[str, Any]:

@@ -14,16 +14,13 @@ axis.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
 
 from hydroservo.errors import InputError
-from hydroservo.io import files
 from hydroservo.model import axes, kernel
+from hydroservo.model import drive_layout as layout
 from hydroservo.model.design import Design, as_design
-from hydroservo.model.kernels import layout
 from hydroservo.model.linear import fastest_rate
 from hydroservo.model.machine import Machine
 
@@ -91,18 +88,8 @@ class DriveRuns:
         self.state_output_names = drive.STATE_OUTPUT_NAMES
 
     def design(self, design) -> axes.DriveDesign:
-        """The controllers' design (``model.axes.drive_design``) from a DriveDesign, a
-        mapping of controller values, a design file (name or path) or None (the machine's
-        start values alone)."""
-        if isinstance(design, (str, Path)):
-            path = files.resolve(design, "designs")
-            return axes.drive_design(self.machine, files.read_toml(path), str(path))
-        if design is None or isinstance(design, (Mapping, axes.DriveDesign)):
-            return axes.drive_design(self.machine, design)
-        raise InputError(
-            f"machine {self.machine.name} runs under its {self.machine.x.controller_name} "
-            f"controller: give its values (a mapping or a design file), not {type(design).__name__}"
-        )
+        """The controllers' design (``model.axes.as_drive_design``)."""
+        return axes.as_drive_design(self.machine, design)
 
     def rows(self, design: axes.DriveDesign) -> np.ndarray:
         """The drive kernel's parameter rows (2, ``layout.NPAR``)."""

@@ -30,18 +30,18 @@ from functools import cache
 import numpy as np
 from numba import njit
 
+from hydroservo.model import drive_layout as layout
 from hydroservo.model import kernel as paper_kernel
 from hydroservo.model.controllers import cascade as cascade_controller
+from hydroservo.model.drive_layout import K_CYCLE, K_RATIO, K_UNIT, NCSTATE, NPS
 from hydroservo.model.kernels import (
     ballscrew,
     cascade,
     controller_step,
     friction,
-    layout,
     linear_motor,
     plant_step,
 )
-from hydroservo.model.kernels.layout import K_CYCLE, K_RATIO, K_UNIT, NCSTATE, NPS
 from hydroservo.model.plants import ballscrew as ballscrew_plant
 from hydroservo.model.plants import friction as fr
 from hydroservo.model.plants import linear_motor as linear_motor_plant

@@ -12,7 +12,13 @@ import numpy as np
 from hydroservo.io.files import json_ready
 from hydroservo.model.stability.loops import hz
 
-__all__ = ["ResonancePeak", "ClosedLoopFigures", "closed_loop_figures", "disk_margins"]
+__all__ = [
+    "ResonancePeak",
+    "ClosedLoopFigures",
+    "closed_loop_figures",
+    "response_figures",
+    "disk_margins",
+]
 
 # A bandwidth is where |T| has fallen this far below |T(0)| (the -3 dB point), dB.
 BANDWIDTH_DROP_DB = 3.0
@@ -174,9 +180,10 @@ def _closed_loop_gain(num, den, omega) -> np.ndarray:
     return np.abs(np.polyval(num, s) / np.polyval(np.polyadd(den, num), s))
 
 
-def _bandwidth(num, den, omega, gain, reference) -> float:
+def _bandwidth(closed_gain, omega, gain, reference) -> float:
     """The first frequency of the grid interval where |T| crosses reference - 3 dB,
-    refined by root finding (nan if it never does)."""
+    refined by root finding (nan if it never does); ``closed_gain(w)``: |T| at the
+    frequencies w."""
     from scipy.optimize import brentq
 
     level = reference * 10.0 ** (-BANDWIDTH_DROP_DB / 20.0)
@@ -187,7 +194,7 @@ def _bandwidth(num, den, omega, gain, reference) -> float:
     return float(
         math.exp(
             brentq(
-                lambda u: _closed_loop_gain(num, den, [math.exp(u)])[0] - level,
+                lambda u: closed_gain([math.exp(u)])[0] - level,
                 math.log(omega[k - 1]),
                 math.log(omega[k]),
                 xtol=1e-12,
@@ -196,7 +203,7 @@ def _bandwidth(num, den, omega, gain, reference) -> float:
     )
 
 
-def _resonance_peaks(num, den, omega, gain, reference) -> tuple:
+def _resonance_peaks(closed_gain, omega, gain, reference) -> tuple:
     """Local maxima of |T| on the grid (prominence ``PEAK_PROMINENCE_DB``), each refined
     between its grid neighbours."""
     from scipy.optimize import minimize_scalar
@@ -207,15 +214,13 @@ def _resonance_peaks(num, den, omega, gain, reference) -> tuple:
     peaks = []
     for k in found:
         best = minimize_scalar(
-            lambda u: -_closed_loop_gain(num, den, [math.exp(u)])[0],
+            lambda u: -closed_gain([math.exp(u)])[0],
             bounds=(math.log(omega[k - 1]), math.log(omega[k + 1])),
             method="bounded",
             options={"xatol": 1e-10},
         )
         w = math.exp(best.x)
-        peaks.append(
-            ResonancePeak(w, 20.0 * math.log10(_closed_loop_gain(num, den, [w])[0] / reference))
-        )
+        peaks.append(ResonancePeak(w, 20.0 * math.log10(closed_gain([w])[0] / reference)))
     return tuple(peaks)
 
 
@@ -239,15 +244,20 @@ def disk_margins(num, den, omega) -> tuple[float, float, float]:
     alpha, gain_margin_db, phase_margin_deg : float
         inf for the margins when alpha >= 2 (every gain tolerated).
     """
+    return _disk_margins(lambda w: _balanced_distance(num, den, w), omega)
+
+
+def _disk_margins(distance_of, omega) -> tuple[float, float, float]:
+    """:func:`disk_margins` of a loop whose ``|S(jw) - 1/2|`` is ``distance_of(w)``."""
     from scipy.optimize import minimize_scalar
 
     omega = np.asarray(omega, dtype=float)
-    distance = _balanced_distance(num, den, omega)
+    distance = distance_of(omega)
     k = int(np.argmax(distance))
     worst = float(distance[k])
     if 0 < k < omega.size - 1:
         best = minimize_scalar(
-            lambda u: -_balanced_distance(num, den, [math.exp(u)])[0],
+            lambda u: -distance_of([math.exp(u)])[0],
             bounds=(math.log(omega[k - 1]), math.log(omega[k + 1])),
             method="bounded",
             options={"xatol": 1e-10},
@@ -260,6 +270,46 @@ def disk_margins(num, den, omega) -> tuple[float, float, float]:
     g_max = 1.0 / g_min
     cos_pm = (1 + g_min * g_max) / (g_min + g_max)
     return alpha, 20 * math.log10(g_max), math.degrees(math.acos(min(cos_pm, 1.0)))
+
+
+def response_figures(open_loop, omega, dc: float, kv: float, stable: bool) -> ClosedLoopFigures:
+    """:func:`closed_loop_figures` of a loop given by its frequency response (a sampled
+    loop, :mod:`~hydroservo.model.stability.drive_linear`).
+
+    Parameters
+    ----------
+    open_loop : callable
+        ``open_loop(w)``: L at the frequencies w (rad/s), complex.
+    omega : ndarray
+        The grid the figures are searched on, rad/s (up to the Nyquist frequency).
+    dc, kv : float
+        L(0) and lim s->0 s L(s) (inf for a loop with more integrators).
+    stable : bool
+        Whether the closed loop is stable.
+    """
+    if not stable:
+        return ClosedLoopFigures(math.nan, dc, kv, (), 0.0, 0.0, 0.0)
+
+    def closed_gain(w):
+        value = open_loop(np.asarray(w, dtype=float))
+        return np.abs(value / (1.0 + value))
+
+    def distance(w):
+        return np.abs(1.0 / (1.0 + open_loop(np.asarray(w, dtype=float))) - 0.5)
+
+    gain = closed_gain(omega)
+    reference = dc / (1.0 + dc) if math.isfinite(dc) else 1.0
+    reference = abs(reference) if reference != 0 else float(gain[0])
+    alpha, disk_gm, disk_pm = _disk_margins(distance, omega)
+    return ClosedLoopFigures(
+        _bandwidth(closed_gain, omega, gain, reference),
+        dc,
+        kv,
+        _resonance_peaks(closed_gain, omega, gain, reference),
+        float(alpha),
+        float(disk_gm),
+        float(disk_pm),
+    )
 
 
 def closed_loop_figures(num, den, stable: bool | None = None) -> ClosedLoopFigures:
@@ -291,11 +341,15 @@ def closed_loop_figures(num, den, stable: bool | None = None) -> ClosedLoopFigur
     reference = dc / (1.0 + dc) if math.isfinite(dc) else 1.0
     reference = abs(reference) if reference != 0 else float(gain[0])
     alpha, disk_gm, disk_pm = disk_margins(num, den, omega)
+
+    def closed_gain(w):
+        return _closed_loop_gain(num, den, w)
+
     return ClosedLoopFigures(
-        _bandwidth(num, den, omega, gain, reference),
+        _bandwidth(closed_gain, omega, gain, reference),
         dc,
         kv,
-        _resonance_peaks(num, den, omega, gain, reference),
+        _resonance_peaks(closed_gain, omega, gain, reference),
         float(alpha),
         float(disk_gm),
         float(disk_pm),

@@ -17,7 +17,7 @@ import numpy as np
 
 from hydroservo.model.stability.margins import MARGIN_CAP_DB, MARGIN_CAP_DEG, LoopMargins
 
-__all__ = ["frequency_response", "discrete_margins", "discrete_poles", "GRID_POINTS"]
+__all__ = ["frequency_response", "discrete_margins", "discrete_poles", "grid", "GRID_POINTS"]
 
 GRID_POINTS = 3000
 LOWEST_HZ = 1e-3  # the grid starts here (a loop's crossovers lie far above)
@@ -47,7 +47,8 @@ def frequency_response(system, omega) -> np.ndarray:
     return (c[None] @ x)[:, 0, 0] + d[0, 0]
 
 
-def _grid(period: float) -> np.ndarray:
+def grid(period: float) -> np.ndarray:
+    """The frequencies the loops are searched on, rad/s: log-spaced up to Nyquist."""
     nyquist = math.pi / period
     return np.geomspace(2 * math.pi * LOWEST_HZ, nyquist * (1 - 1e-9), GRID_POINTS)
 
@@ -123,7 +124,7 @@ def discrete_margins(loop, closed_a: np.ndarray, rigid: int = 0) -> LoopMargins:
         Whether the closed loop is stable is its poles' word (``closed_loop_stable``).
     """
     period = float(loop.dt)
-    omega = _grid(period)
+    omega = grid(period)
     response = frequency_response(loop, omega)
     magnitude = np.abs(response)
 

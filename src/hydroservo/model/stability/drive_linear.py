@@ -31,7 +31,14 @@ import numpy as np
 
 from hydroservo.model.controllers import cascade as cc
 
-__all__ = ["DriveLoops", "drive_loops", "drive_margins", "cycle_maps", "linear_response"]
+__all__ = [
+    "DriveLoops",
+    "drive_loops",
+    "drive_margins",
+    "drive_closed_loop",
+    "cycle_maps",
+    "linear_response",
+]
 
 NC = cc.NCSTATE
 
@@ -254,3 +261,34 @@ def linear_response(plant, controller, command: np.ndarray, start=None) -> np.nd
         x[n] = xc
         x = (first if j % controller.ratio == 0 else rest) @ x
     return out
+
+
+def _error_constants(loop) -> tuple[float, float]:
+    """L(0) and lim s->0 s L(s) of a discrete loop, from its response two and three
+    decades below its lowest crossover scale (inf for more integrators than one)."""
+    from hydroservo.model.stability.discrete import frequency_response
+
+    nyquist = math.pi / float(loop.dt)
+    w1, w2 = nyquist * 1e-7, nyquist * 1e-6
+    l1, l2 = frequency_response(loop, [w1, w2])
+    s1, s2 = w1 * abs(l1), w2 * abs(l2)
+    if s1 > 5.0 * s2:  # s L grows toward 0: two integrators or more
+        return math.inf, math.inf
+    if s1 < 0.2 * s2:  # s L vanishes: no integrator
+        return float(l1.real), 0.0
+    return math.inf, float(s1)
+
+
+def drive_closed_loop(plant, controller, loop: str, stable: bool):
+    """The closed-loop figures (:class:`~hydroservo.model.stability.closed_loop.
+    ClosedLoopFigures`) of one loop of a drive axis, ``loop`` "velocity" or "position",
+    from its discrete frequency response up to the Nyquist frequency."""
+    from hydroservo.model.stability.closed_loop import response_figures
+    from hydroservo.model.stability.discrete import frequency_response, grid
+
+    loops = drive_loops(plant, controller)
+    system = loops.velocity if loop == "velocity" else loops.position
+    dc, kv = _error_constants(system)
+    return response_figures(
+        lambda w: frequency_response(system, w), grid(float(system.dt)), dc, kv, stable
+    )

@@ -15,10 +15,12 @@ import numpy as np
 
 from hydroservo.errors import InputError
 from hydroservo.io.files import json_ready
+from hydroservo.model.axes import as_drive_design
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.model.stability.bode import bode_plot
 from hydroservo.model.stability.closed_loop import ClosedLoopFigures, closed_loop_figures
+from hydroservo.model.stability.drive_linear import drive_closed_loop, drive_margins
 from hydroservo.model.stability.loops import LOOP_NAMES, loop_polynomials
 from hydroservo.model.stability.margins import (
     AxisMargins,
@@ -31,15 +33,24 @@ __all__ = ["MarginsResult", "margins_at_feed"]
 
 
 def _axis_margins(design: Design, machine: Machine, spring: bool) -> tuple[AxisMargins, ...]:
-    axes = (machine.x,) if machine.x == machine.y else machine.axes
+    axes = (machine.x,) if _same_axes(machine, design) else machine.axes
     names = ("x", "y") if len(axes) == 2 else ("x",)
     out = []
     for name, axis in zip(names, axes):
         try:
+            if machine.drive:  # one linear model, the two-mass (spring or not)
+                controller = design.x if name == "x" else design.y
+                out.append(drive_margins(axis.plant, controller))
+                continue
             out.append(axis_margins(axis, design, spring))
         except InputError as exc:
             raise InputError(f"machine {machine.name} ({name} axis): {exc}") from None
     return tuple(out)
+
+
+def _same_axes(machine: Machine, design) -> bool:
+    """Whether both axes are the same (machine, and the controllers of a drive design)."""
+    return machine.x == machine.y and (not machine.drive or design.x == design.y)
 
 
 @dataclass(frozen=True)
@@ -150,6 +161,11 @@ class MarginsResult(Sequence):
             if self.machine is None:
                 raise ValueError("this result has no machine to analyse (loaded from JSON)")
             axis_machine = self.machine.x if name == "x" else self.machine.y
+            if self.machine.drive:
+                controller = self.design.x if name == "x" else self.design.y
+                stable = self.loop(name, loop, variant).closed_loop_stable
+                self._cache[key] = drive_closed_loop(axis_machine.plant, controller, loop, stable)
+                return self._cache[key]
             num, den = loop_polynomials(axis_machine, self.design, variant == "spring")[
                 LOOP_NAMES.index(loop)
             ]
@@ -330,9 +346,9 @@ def margins_at_feed(
         A bad design or machine, or an analysis that fails numerically for an axis (see
         :func:`~hydroservo.model.stability.margins.axis_margins`).
     """
-    design = as_design(design)
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
-    names = ("x",) if machine.x == machine.y else ("x", "y")
+    design = as_drive_design(machine, design) if machine.drive else as_design(design)
+    names = ("x",) if _same_axes(machine, design) else ("x", "y")
     rigid = _axis_margins(design, machine, False) if (compare or not spring) else None
     with_spring = _axis_margins(design, machine, True) if (compare or spring) else None
     return MarginsResult(

@@ -167,7 +167,7 @@ def simulate_circular_test(
     CircularTestResult
     """
     from hydroservo.model.design import as_design
-    from hydroservo.model.machine import Machine, load_machine
+    from hydroservo.model.machine import Machine, load_machine, lost_motion_in
     from hydroservo.simulation.timestep import DEFAULT_DT
 
     chosen = _directions(directions)
@@ -201,8 +201,8 @@ def simulate_circular_test(
     figures = analyse_runs(runs, feed_in_per_min, pitch, diagnosis)[0] if runs else {}
     if "backlash" in figures:  # what the ballbar's step is to the drive's gap
         figures["backlash"].update(
-            gear_gap_x_in=2 * machine.x.thetaD * machine.x.KG,
-            gear_gap_y_in=2 * machine.y.thetaD * machine.y.KG,
+            gear_gap_x_in=lost_motion_in(machine.x),
+            gear_gap_y_in=lost_motion_in(machine.y),
             gear_gap_method="the machine's backlash in the drive, 2 thetaD KG at the slide: "
             "the position loop, closed on the slide, takes it up at each reversal; x_in and "
             "y_in are what the tool still loses there",
