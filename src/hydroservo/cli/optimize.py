@@ -75,6 +75,13 @@ def optimize(
         help="Also tune the controller's compensations, comma-separated: ff (FF1, FF2), "
         "backlash, quadrant, ccc (docs/model.md section 12).",
     ),
+    parameters: str | None = typer.Option(
+        None,
+        "--parameters",
+        help="On a machine of SI drive axes: the controller values to tune, comma "
+        "separated (default Kv,Kp,Tn; any positive ones, e.g. ff_velocity once it starts "
+        "above 0), the same on both axes.",
+    ),
     no_stability: bool = typer.Option(
         False, "--no-stability", metavar=FLAG, help="Switch the margin constraint off."
     ),
@@ -105,8 +112,9 @@ def optimize(
     as_json: bool = JsonResultOption,
     max_time: float | None = MaxTimeOption,
 ):
-    """Tune K1, T1, T2, K3, Lm (and with --options the compensations) to minimise the index
-    under the stability constraint."""
+    """Tune K1, T1, T2, K3, Lm (and with --options the compensations), or on a machine of SI
+    drive axes its controller's values (--parameters), to minimise the index under the
+    stability constraint."""
     max_time_option(max_time)
     from hydroservo.studies.optimize import optimize as run_optimize
 
@@ -127,6 +135,7 @@ def optimize(
         "uncertainty": uncertainty,
         "robust_samples": robust_samples,
         "statistic": statistic,
+        "parameters": _parameter_names(parameters),
     }
     if out is None:
         raise InputError(
@@ -134,6 +143,7 @@ def optimize(
         )
     start, bounds = _start_and_bounds(v, given, out, resume, design, set_, bound)
     stability, tuned, step = _checked_settings(v, given, start, bounds, workers, scheduler)
+    keys = v["parameters"]
     options.output_folder(out, "--out")
     contour_used = contour_from_options(v["contour"], tool_radius, tool_table)
     simulation = _simulation(v, contour_used, step, workers, scheduler)
@@ -152,6 +162,7 @@ def optimize(
             bounds=bounds,
             bound_factor=v["bound_factor"],
             compensations=tuned,
+            parameters=keys,
             stability=stability,
             max_evals=v["max_evals"],
             seed=v["seed"],
@@ -173,9 +184,17 @@ def _start_and_bounds(
 ) -> tuple[Design, dict]:
     """The start design and the bounds: from the options, or on ``--resume`` from the
     stored run for the options not given (``v`` is updated with the stored values)."""
+    from hydroservo.cli.common import _drive_machine
     from hydroservo.io.runfolder import RunFolder
-    from hydroservo.studies.optimize.space import parse_bounds
+    from hydroservo.studies.optimize.space import design_keys, parse_bounds
 
+    if _drive_machine(v["machine"]) is not None:  # an SI drive's controller
+        if resume:
+            raise InputError("--resume: not yet for a machine of SI drive axes; start anew")
+        start = design_from_options(design, set_, v["machine"])
+        return start, parse_bounds(bound, v["parameters"] or design_keys(start))
+    if v["parameters"] is not None:
+        raise InputError("--parameters: the paper's design tunes its five keys K1 ... Lm")
     if not resume:
         return design_from_options(design, set_), parse_bounds(bound)
     # Options not given take the stored values; given ones must match (the library's
@@ -241,10 +260,20 @@ def _checked_settings(
                     "design (with --uncertainty)"
                 )
     try:
-        ParameterSpace.around(start, bounds, v["bound_factor"])
+        ParameterSpace.around(start, bounds, v["bound_factor"], keys=v["parameters"])
     except InputError as exc:
         raise InputError(f"--bound: {exc}") from None
     return stability, tuned, step
+
+
+def _parameter_names(text: str | None) -> tuple[str, ...] | None:
+    """``--parameters Kv,Kp`` -> ("Kv", "Kp"); None when not given."""
+    if text is None:
+        return None
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    if not names:
+        raise InputError("--parameters: name at least one value, e.g. Kv,Kp,Tn")
+    return names
 
 
 def _simulation(v: dict, contour, step: float, workers: int | None, scheduler: str | None):

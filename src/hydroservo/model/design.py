@@ -153,12 +153,19 @@ def as_design(design: Design | Mapping[str, Any] | str | Path) -> Design:
 
 
 def write_design(
-    design: Design, path: str | Path, name: str = "design", description: str = ""
+    design: Design | DriveDesign | Mapping[str, Any],
+    path: str | Path,
+    name: str = "design",
+    description: str = "",
 ) -> None:
-    """Write a design file that every command can load (``--design PATH``)."""
+    """Write a design file that every command can load (``--design PATH``): a Design, an
+    SI drive design (its values, ``DriveDesign.as_table``) or a mapping of values."""
     import tomli_w
 
     from hydroservo.io.files import write_text
 
-    data = {"name": name, "description": description, **design.as_dict()}
+    values = design if isinstance(design, Mapping) else None
+    if values is None:
+        values = design.as_table() if isinstance(design, DriveDesign) else design.as_dict()
+    data = {"name": name, "description": description, **values}
     write_text(path, tomli_w.dumps(data))

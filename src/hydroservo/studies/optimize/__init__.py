@@ -21,6 +21,7 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.io.runfolder import source_label
+from hydroservo.model.axes import as_drive_design
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import load_machine
 from hydroservo.model.stability.margins import StabilityRequirement
@@ -145,6 +146,7 @@ def optimize(
     bounds: Mapping[str, tuple[float, float]] | None = None,
     bound_factor: float = 10.0,
     compensations: Sequence[str] = (),
+    parameters: Sequence[str] | None = None,
     stability: StabilityRequirement | None = DEFAULT_STABILITY,
     max_evals: int = 2000,
     seed: int | None = 0,
@@ -183,6 +185,11 @@ def optimize(
         The controller's compensations to tune too (``design.COMPENSATION_OPTIONS``:
         ``ff``, ``backlash``, ``quadrant``, ``ccc``; docs/model.md section 12), as extra
         linear coordinates (``space.compensation_extra``); not with ``space``.
+    parameters : sequence of str, optional
+        On a machine of SI drive axes, the controller values tuned (default
+        ``space.DRIVE_KEYS``: Kv, Kp, Tn; any positive values of the controller, e.g.
+        ``ff_velocity`` once it starts above 0), the same on both axes; the start (None:
+        the machine's own values) as :func:`hydroservo.model.axes.as_drive_design`.
     stability : StabilityRequirement or None
         Margins every reported optimum must meet (default 6 dB, 45 deg on both loops);
         None or ``StabilityRequirement(enabled=False)`` switches the constraint off.
@@ -229,7 +236,7 @@ def optimize(
     optimizer = get(method)
     settings = _checked_settings(optimizer, method, stability, max_evals, seed, settings)
     space, given_bounds, factor = _search_space(
-        start, space, bounds, bound_factor, compensations, simulation, machine
+        start, space, bounds, bound_factor, compensations, simulation, machine, parameters
     )
     stability = stability or StabilityRequirement(enabled=False)
     if simulation is None:
@@ -335,6 +342,7 @@ def _search_space(
     compensations: Sequence[str],
     simulation: SimulationLike | None,
     machine,
+    parameters: Sequence[str] | None = None,
 ) -> tuple[ParameterSpace, dict | None, float | None]:
     """The space searched: ``space`` as given, or the one around ``start`` (its bounds,
     the tuned compensations); with the bounds and the factor given (None with ``space``)."""
@@ -345,17 +353,21 @@ def _search_space(
         )
     if space is not None:
         return space, None, None
-    if start is None:
-        raise InputError("optimize: give a start design or a ParameterSpace")
-    start = as_design(start)
-    tuned = compensation_extra(
-        parse_options(",".join(compensations)),
-        start,
+    loaded = (
         simulation.machine
         if simulation is not None
-        else (machine if hasattr(machine, "axes") else load_machine(machine)),
+        else (machine if hasattr(machine, "axes") else load_machine(machine))
     )
-    space = ParameterSpace.around(start, bounds, bound_factor, tuned)
+    if loaded.drive:  # an SI drive's controller: the machine completes the start
+        start = as_drive_design(loaded, start)
+    elif start is None:
+        raise InputError("optimize: give a start design or a ParameterSpace")
+    elif parameters is not None:
+        raise InputError("optimize: parameters: the paper's design tunes its five keys")
+    start = as_design(start)
+    tuned = compensation_extra(parse_options(",".join(compensations)), start, loaded)
+    keys = None if parameters is None else tuple(parameters)
+    space = ParameterSpace.around(start, bounds, bound_factor, tuned, keys)
     return space, dict(bounds or {}), bound_factor
 
 

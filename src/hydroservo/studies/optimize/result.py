@@ -65,12 +65,15 @@ class OptimizationResult(OptimizeResult):
         return {k: float(v) for k, v in zip(self.names, self.x)}
 
     @property
-    def design(self) -> Design | None:
+    def design(self) -> Design | dict[str, float] | None:
         """The optimum's design with its compensations (other extra parameters left out),
-        or None."""
+        or None; of an SI drive's controller, the tuned values (a mapping its machine's
+        ``as_drive_design`` completes: ``--set`` them, or give the file ``best.toml``)."""
         p = self.parameters
         if p is None:
             return None
+        if "K1" not in p:
+            return dict(p)
         return Design(**{k: p[k] for k in (*DESIGN_KEYS, *COMPENSATION_KEYS) if k in p})
 
     def __repr__(self) -> str:

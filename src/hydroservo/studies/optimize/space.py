@@ -18,7 +18,14 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.model.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
 
-__all__ = ["ParameterSpace", "parse_bounds", "parse_options", "compensation_extra"]
+__all__ = [
+    "ParameterSpace",
+    "parse_bounds",
+    "parse_options",
+    "compensation_extra",
+    "design_keys",
+    "DRIVE_KEYS",
+]
 
 DEFAULT_FACTOR = 10.0
 
@@ -60,7 +67,14 @@ def compensation_extra(
     Each starts at the start design's value when it is on there, else off (``ramp`` and
     ``tau`` at 0.05 s); ``backlash_in`` spans 0 .. 1.5 times the machine's lost motion.
     """
-    lost = 2.0 * machine.x.thetaD * machine.x.KG if machine is not None else 0.004
+    from hydroservo.model.machine import lost_motion_in
+
+    if options and not isinstance(start, Design):
+        raise InputError(
+            "--options: the paper's compensations tune the paper's controller; an SI "
+            "drive's cascade has its own feedforward (--parameters ff_velocity,...)"
+        )
+    lost = lost_motion_in(machine.x) if machine is not None else 0.004
     extra = {}
     for option in options:
         for key in COMPENSATION_OPTIONS[option]:
@@ -72,13 +86,34 @@ def compensation_extra(
     return extra
 
 
-def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
+def _start_values(start, keys) -> np.ndarray:
+    """The start's values of the log-scaled keys (each positive and finite)."""
+    if isinstance(start, Design):
+        return start.as_array()
+    p0 = []
+    for key in keys:
+        try:
+            value = _value(start, key)
+        except (AttributeError, TypeError):
+            raise InputError(f"parameters: '{key}' is not a number of the design") from None
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(
+                f"parameters: '{key}' starts at {value:g}: only positive finite values are "
+                "tuned (log-scaled)"
+            )
+        p0.append(value)
+    return np.array(p0, dtype=np.float64)
+
+
+def parse_bounds(items: list[str] | None, keys=DESIGN_KEYS) -> dict[str, tuple[float, float]]:
     """``["K3=100:10000", ...]`` -> ``{"K3": (100.0, 10000.0)}`` (CLI ``--bound``).
 
     Parameters
     ----------
     items : list of str, optional
         ``KEY=LOW:HIGH`` items: a design key, positive finite numbers, LOW below HIGH.
+    keys : tuple of str
+        The keys bounds may be given for (default the paper's five).
 
     Returns
     -------
@@ -104,9 +139,9 @@ def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
             raise InputError(
                 f"--bound {item!r}: expected KEY=LOW:HIGH, e.g. K3=100:10000"
             ) from None
-        if key not in DESIGN_KEYS:
+        if key not in keys:
             raise InputError(
-                f"--bound {item!r}: unknown parameter '{key}' (known: {', '.join(DESIGN_KEYS)})"
+                f"--bound {item!r}: unknown parameter '{key}' (known: {', '.join(keys)})"
             )
         if key in bounds:
             raise InputError(f"--bound {item!r}: bounds of '{key}' given twice")
@@ -118,18 +153,41 @@ def parse_bounds(items: list[str] | None) -> dict[str, tuple[float, float]]:
     return bounds
 
 
+# The controller values an SI drive design tunes by default (``--parameters``): the
+# cascade's position gain and its velocity loop's gain and integral time.
+DRIVE_KEYS = ("Kv", "Kp", "Tn")
+
+
+def design_keys(design) -> tuple[str, ...]:
+    """The keys a space around ``design`` tunes by default: the paper's five, or an SI
+    drive controller's ``DRIVE_KEYS``."""
+    return DESIGN_KEYS if isinstance(design, Design) else DRIVE_KEYS
+
+
+def _value(design, key: str) -> float:
+    """A design's value by key (an SI drive design's: its x axis's controller's)."""
+    return float(getattr(design if isinstance(design, Design) else design.x, key))
+
+
+def _values(design, keys) -> np.ndarray:
+    return np.array([_value(design, k) for k in keys], dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class ParameterSpace:
     """Log-scaled coordinates around a start design, with per-parameter bounds.
 
     Parameters
     ----------
-    start : Design
+    start : Design or DriveDesign
     bounds : mapping, optional
         ``{key: (low, high)}`` in the parameters' own units; a key left out gets
         ``start / factor .. start * factor``.
     factor : float
         Default bound factor (10).
+    keys : tuple of str
+        The log-scaled coordinates: the paper's five design keys, or an SI drive
+        controller's positive values (default ``DRIVE_KEYS``; set on both axes alike).
     """
 
     start: Design
@@ -138,11 +196,12 @@ class ParameterSpace:
     # (name, start value[, scale]): linear coordinates, value = start + scale*u (scale 1
     # unless given; the compensations' coordinates are fractions of their range)
     extra: tuple[tuple, ...] = ()
+    keys: tuple[str, ...] = DESIGN_KEYS
 
     @property
     def dimension(self) -> int:
         """Number of coordinates (the design parameters plus any extra ones)."""
-        return len(DESIGN_KEYS) + len(self.extra)
+        return len(self.keys) + len(self.extra)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -152,7 +211,7 @@ class ParameterSpace:
 
     def extras(self, u: np.ndarray) -> dict[str, float]:
         """Values of the extra parameters at u (start value + coordinate)."""
-        n = len(DESIGN_KEYS)
+        n = len(self.keys)
         return {
             e[0]: float(e[1] + (e[2] if len(e) > 2 else 1.0) * u[n + i])
             for i, e in enumerate(self.extra)
@@ -172,7 +231,7 @@ class ParameterSpace:
         design = self.design(u)
         extras = self.extras(u)
         fixed = {k: v for k, v in design.compensations.items() if k not in extras}
-        return {**{k: float(getattr(design, k)) for k in DESIGN_KEYS}, **fixed, **extras}
+        return {**{k: _value(design, k) for k in self.keys}, **fixed, **extras}
 
     def values(self, u: np.ndarray) -> np.ndarray:
         """The parameter values at u as an array in :attr:`names` order."""
@@ -185,11 +244,12 @@ class ParameterSpace:
         bounds: Mapping[str, tuple[float, float]] | None = None,
         factor: float = DEFAULT_FACTOR,
         extra: Mapping[str, tuple[float, float, float]] | None = None,
+        keys: tuple[str, ...] | None = None,
     ) -> ParameterSpace:
         """The space around ``start`` (a Design, mapping, name or path): see :meth:`around`."""
         from hydroservo.model.design import as_design
 
-        return cls.around(as_design(start), bounds, factor, extra)
+        return cls.around(as_design(start), bounds, factor, extra, keys)
 
     @classmethod
     def around(
@@ -198,24 +258,28 @@ class ParameterSpace:
         bounds: Mapping[str, tuple[float, float]] | None = None,
         factor: float = DEFAULT_FACTOR,
         extra: Mapping[str, tuple[float, float, float]] | None = None,
+        keys: tuple[str, ...] | None = None,
     ) -> ParameterSpace:
         """Build the space; bad bounds raise ``InputError`` naming the parameter.
 
         ``extra`` adds parameters beyond the design, ``{name: (start, low, high)}``, in
         linear coordinates (e.g. a feedforward gain that starts at 0); a fourth value is
-        the coordinate's scale (value = start + scale*u).
+        the coordinate's scale (value = start + scale*u). ``keys``: the log-scaled
+        coordinates (default ``design_keys(start)``; an SI drive design may name any of
+        its controller's values that are positive and finite at the start).
         """
+        keys = design_keys(start) if keys is None else tuple(keys)
+        if isinstance(start, Design) and keys != DESIGN_KEYS:
+            raise InputError(f"parameters: the paper's design tunes {', '.join(DESIGN_KEYS)}")
         bounds = dict(bounds or {})
         for key in bounds:
-            if key not in DESIGN_KEYS:
-                raise InputError(
-                    f"bounds: unknown parameter '{key}' (known: {', '.join(DESIGN_KEYS)})"
-                )
+            if key not in keys:
+                raise InputError(f"bounds: unknown parameter '{key}' (known: {', '.join(keys)})")
         if not (math.isfinite(factor) and factor > 1.0):
             raise InputError(f"bound_factor: must be a number > 1, got {factor!r}")
-        p0 = start.as_array()
-        lower, upper = np.empty(len(DESIGN_KEYS)), np.empty(len(DESIGN_KEYS))
-        for i, key in enumerate(DESIGN_KEYS):
+        p0 = _start_values(start, keys)
+        lower, upper = np.empty(len(keys)), np.empty(len(keys))
+        for i, key in enumerate(keys):
             low, high = bounds.get(key, (p0[i] / factor, p0[i] * factor))
             if not (math.isfinite(low) and math.isfinite(high) and low > 0 and high > 0):
                 raise InputError(f"bounds of '{key}': must be positive numbers, got {low}:{high}")
@@ -234,15 +298,17 @@ class ParameterSpace:
             extras.append((name, float(value), scale) if scaled else (name, float(value)))
             lower = np.append(lower, (low - value) / scale)
             upper = np.append(upper, (high - value) / scale)
-        return cls(start, lower, upper, tuple(extras))
+        return cls(start, lower, upper, tuple(extras), keys)
 
     def design(self, u: np.ndarray) -> Design:
         """The design at scaled coordinates u (with the start's compensations, and those
         the extra coordinates tune). ``math.exp`` element by element: numpy's own SIMD
         exp (AVX-512 machines) rounds otherwise than the C library, and a design must not
         depend on the CPU (see :mod:`hydroservo.studies.optimize.exact`)."""
-        scaled = np.asarray(u, dtype=float)[: len(DESIGN_KEYS)]
-        values = self.start.as_array() * np.array([math.exp(x) for x in scaled])
+        scaled = np.asarray(u, dtype=float)[: len(self.keys)]
+        values = _values(self.start, self.keys) * np.array([math.exp(x) for x in scaled])
+        if not isinstance(self.start, Design):  # an SI drive design: both axes alike
+            return self.start.replace(**dict(zip(self.keys, map(float, values))))
         tuned = {k: v for k, v in self.extras(u).items() if k in COMPENSATION_KEYS}
         return Design(
             **dict(zip(DESIGN_KEYS, map(float, values))), **{**self.start.compensations, **tuned}
@@ -250,7 +316,8 @@ class ParameterSpace:
 
     def coordinates(self, design: Design) -> np.ndarray:
         """Scaled coordinates of a design (``math.log``: the same bits on every CPU)."""
-        return np.array([math.log(r) for r in design.as_array() / self.start.as_array()])
+        ratios = _values(design, self.keys) / _values(self.start, self.keys)
+        return np.array([math.log(r) for r in ratios])
 
     def clip(self, u: np.ndarray) -> np.ndarray:
         """u moved into the bounds."""
@@ -258,8 +325,8 @@ class ParameterSpace:
 
     def bounds_dict(self) -> dict[str, list[float]]:
         """Bounds in the parameters' own units."""
-        p0 = self.start.as_array()
+        p0 = _values(self.start, self.keys)
         return {
             k: [float(p0[i] * math.exp(self.lower[i])), float(p0[i] * math.exp(self.upper[i]))]
-            for i, k in enumerate(DESIGN_KEYS)
+            for i, k in enumerate(self.keys)
         }
