@@ -65,3 +65,11 @@ def test_the_cli_evaluates_a_drive_machine(cli):
     assert '"Kv": 60.0' in r.stdout
     r = cli("evaluate", "--machine", "ballscrew", "--set", "Kv=-1")
     assert r.returncode == 2 and "key 'Kv': -1 1/s is not physical" in r.stderr
+
+
+def test_the_cli_margins_of_a_drive_machine_with_its_bode_plot(cli, tmp_path):
+    plot = tmp_path / "bode.png"
+    r = cli("margins", "--machine", "ballscrew", "--bode", plot, "--json")
+    assert r.returncode == 0, r
+    assert plot.stat().st_size > 10_000
+    assert '"kv_per_s": 40.0' in r.stdout  # the position loop's Kv is the design's

@@ -290,6 +290,12 @@ class MarginsResult(Sequence):
         against Hz, ``closed_loop`` adds the closed loops."""
         if self.machine is None:
             raise ValueError("this result has no machine to draw (loaded from JSON)")
+        if self.machine.drive:
+            from hydroservo.model.stability.drive_bode import drive_bode_plot
+
+            return drive_bode_plot(
+                self.design, self.machine, path, ax=ax, hz=hz, closed_loop=closed_loop
+            )
         with_spring = self.spring is not None if spring is None else spring
         return bode_plot(
             self.design,
