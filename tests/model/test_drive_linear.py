@@ -10,6 +10,7 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.model import axes
+from hydroservo.model.machine import Machine
 from hydroservo.model.stability.discrete import frequency_response
 from hydroservo.model.stability.drive_linear import drive_loops, drive_margins, linear_response
 from hydroservo.simulation.axis_runs import DriveRuns
@@ -39,23 +40,23 @@ def linear_machine(name="ballscrew"):
     return hs.load_machine(name).linear_limit()
 
 
-def simulate(machine, design, command_m, status=3):
+def simulate(machine, design, command_m, status=3, cycle=CYCLE):
     """The table position (m) of the x axis at each controller cycle, the compiled
     kernel following ``command_m`` (one value per cycle) from rest at 0; it must end
     with ``status`` (3: at its time limit, 2: diverged)."""
     runs = DriveRuns(machine)
     n = command_m.size
-    t = np.arange(n) * CYCLE
+    t = np.arange(n) * cycle
     xy = np.vstack([command_m / INCH, np.zeros(n)])
-    half = 0.5 * CYCLE * np.arange(2 * n + 1)
+    half = 0.5 * cycle * np.arange(2 * n + 1)
     grid = np.vstack([np.interp(half, t, xy[0]), np.interp(half, t, xy[1])])
     rows = runs.rows(design)
     y0, modes = runs.initial_state(rows, (0.0, 0.0), (0.0, 0.0), design)
     out = np.empty((7, n))
     finish = np.array([0.0, 0.0, 1.0, 0.0, math.inf])
-    args = (rows, y0, modes, t, xy, grid, np.empty(0), CYCLE, runs.substeps(design, CYCLE))
+    args = (rows, y0, modes, t, xy, grid, np.empty(0), cycle, runs.substeps(design, cycle))
     count, ended, _ = runs.simulate(
-        *args, (n - 1) * CYCLE, finish, 1.0, out, 0, -1, None, np.zeros((3, 6)), grid
+        *args, (n - 1) * cycle, finish, 1.0, out, 0, -1, None, np.zeros((3, 6)), grid
     )
     assert ended == status and (count == n or status != 3)
     return out[1, :count] * INCH
@@ -148,3 +149,39 @@ def test_too_much_velocity_gain_is_unstable_in_both():
     assert not margins.velocity.closed_loop_stable
     got = simulate(machine, design, np.full(8000, 1e-6), status=2)
     assert np.max(np.abs(got)) > 0.02  # the run grows (1 in off the command) and diverges
+
+
+PID = {
+    "linear_motor": {"P": 23000.0, "I": 3e5, "D": 250.0, "FF1": 150.0, "FF2": 1.5},
+    "ballscrew": {"P": 4000.0, "I": 2e4, "D": 160.0, "position_feedback": "motor"},
+}
+
+
+def pid_machine(name, period):
+    values = {"controller": "pid", "servo_period": period, **PID[name]}
+    return Machine.from_mapping(values, source="pid.toml", base=linear_machine(name))
+
+
+@pytest.mark.parametrize("name", ["linear_motor", "ballscrew"])
+def test_linuxcnc_pid_follows_its_linearisation(name):
+    period = 2.5e-4
+    machine = pid_machine(name, period)
+    design = axes.drive_design(machine)
+    margins = drive_margins(machine.x.plant, design.x)
+    assert margins.position.closed_loop_stable and margins.position.phase_margin_deg > 20
+    n = 2000
+    step = np.full(n, 1e-4)
+    step[0] = 0.0
+    ramp = 0.01 * period * np.arange(n)
+    for command in (step, ramp):
+        expected = linear_response(machine.x.plant, design.x, command)
+        got = simulate(machine, design, command, cycle=period)
+        scale = max(1e-4 if command is step else np.max(np.abs(command - expected)), 1e-9)
+        assert np.max(np.abs(got - expected)) / scale < 0.005
+
+
+def test_a_pid_the_linearisation_calls_unstable_oscillates():
+    machine = pid_machine("ballscrew", 1e-3)
+    design = axes.drive_design(machine, {"D": 300.0, "P": 14000.0, "position_feedback": "table"})
+    assert not drive_margins(machine.x.plant, design.x).position.closed_loop_stable
+    simulate(machine, design, np.full(4000, 1e-6), status=2, cycle=1e-3)

@@ -73,3 +73,16 @@ def test_the_cli_margins_of_a_drive_machine_with_its_bode_plot(cli, tmp_path):
     assert r.returncode == 0, r
     assert plot.stat().st_size > 10_000
     assert '"kv_per_s": 40.0' in r.stdout  # the position loop's Kv is the design's
+
+
+def test_a_linuxcnc_pid_axis_runs_the_papers_contour():
+    from hydroservo.model.machine import Machine
+
+    values = {"controller": "pid", "P": 23000.0, "I": 3e5, "D": 250.0, "servo_period": 1e-3}
+    machine = Machine.from_mapping(values, source="pid.toml", base=hs.load_machine("linear_motor"))
+    assert machine.x.controller_start == tuple(
+        sorted({k: v for k, v in values.items() if k != "controller"}.items())
+    )
+    ev = hs.evaluate(None, machine=machine)
+    assert ev.completed and not ev.oscillating and ev.max_abs_error < 1e-2
+    assert hs.margins(None, machine=machine).meets_requirement

@@ -22,8 +22,9 @@ from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.model import contracts
 from hydroservo.model import drive_layout as layout
-from hydroservo.model.controllers import cascade
+from hydroservo.model.controllers import cascade, pid
 from hydroservo.model.controllers.cascade import Cascade
+from hydroservo.model.controllers.pid import Pid
 from hydroservo.model.plants import ballscrew, linear_motor
 from hydroservo.model.plants.ballscrew import BallScrew
 from hydroservo.model.plants.linear_motor import LinearMotor
@@ -36,6 +37,7 @@ __all__ = [
     "DriveAxis",
     "DriveDesign",
     "drive_axis",
+    "without_controller",
     "drive_design",
     "as_drive_design",
     "parameter_rows",
@@ -50,9 +52,10 @@ PLANTS: dict[str, tuple[type, int]] = {
 }
 CONTROLLERS: dict[str, tuple[type, int]] = {
     "cascade": (Cascade, cascade.KIND),
+    "pid": (Pid, pid.KIND),
 }
 # The controllers each plant runs under (the first: its default).
-PLANT_CONTROLLERS = {"ballscrew": ("cascade",), "linear_motor": ("cascade",)}
+PLANT_CONTROLLERS = {"ballscrew": ("cascade", "pid"), "linear_motor": ("cascade", "pid")}
 # The contour's and command's length unit (in), in m: the drive kernel works in SI.
 LENGTH_UNIT_M = 0.0254
 # Motion limits of the planner an SI axis may give too (in the planner's units).
@@ -118,6 +121,16 @@ class DriveAxis:
         contract = CONTROLLERS[self.controller_name][0]
         table = {**dict(self.controller_start), **dict(values or {})}
         return contracts.from_table(contract, table, where, f"controller {self.controller_name}")
+
+
+def without_controller(table: Mapping[str, Any]) -> dict[str, Any]:
+    """An SI axis's table without its controller and the controller's values (what a
+    machine file keeps of a base whose axis runs under another controller)."""
+    name = table.get("controller")
+    if name not in CONTROLLERS:
+        return dict(table)
+    keys = set(contracts.keys(CONTROLLERS[name][0])) | {"controller"}
+    return {k: v for k, v in table.items() if k not in keys}
 
 
 def drive_axis(table: Mapping[str, Any], where: str) -> DriveAxis:

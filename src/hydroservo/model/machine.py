@@ -12,7 +12,13 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_seriali
 from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.model import physical
-from hydroservo.model.axes import LENGTH_UNIT_M, PAPER, DriveAxis, drive_axis
+from hydroservo.model.axes import (
+    LENGTH_UNIT_M,
+    PAPER,
+    DriveAxis,
+    drive_axis,
+    without_controller,
+)
 
 __all__ = [
     "AxisMachine",
@@ -335,6 +341,8 @@ class Machine(BaseModel):
             own = {**common, **data.get(axis, {})}
             if own.get("plant", start.get("plant", PAPER)) != start.get("plant", PAPER):
                 start = {}  # another plant: none of the base's values apply
+            elif own.get("controller", start.get("controller")) != start.get("controller"):
+                start = without_controller(start)  # another controller: its values go
             values = {**start, **own}
             axes[axis] = _axis(values, units, f"{source} [{axis} axis]")
         if isinstance(axes["x"], DriveAxis) != isinstance(axes["y"], DriveAxis):

@@ -207,9 +207,15 @@ class Cascade:
 
     def measured(self, plant, state) -> float:
         """The position the loop reads (m): the table's or the motor's through the screw."""
-        if self.position_feedback == "motor":
-            return plant.motor_position(state) / motor_per_table(plant)
-        return float(state[fr.S_X])
+        return measured_position(plant, state, self.position_feedback)
+
+
+def measured_position(plant, state, feedback: str) -> float:
+    """The position a loop reads (m) with ``feedback`` "table" (the table's) or "motor"
+    (the motor's through the screw)."""
+    if feedback == "motor":
+        return plant.motor_position(state) / motor_per_table(plant)
+    return float(state[fr.S_X])
 
 
 def motor_per_table(plant) -> float:

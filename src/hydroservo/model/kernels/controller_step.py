@@ -6,14 +6,17 @@ from __future__ import annotations
 from numba import njit
 
 from hydroservo.model.controllers import cascade as cascade_controller
-from hydroservo.model.kernels import cascade
+from hydroservo.model.controllers import pid as pid_controller
+from hydroservo.model.kernels import cascade, pid
 
-__all__ = ["CASCADE", "sample"]
+__all__ = ["CASCADE", "PID", "sample"]
 
-CASCADE = cascade_controller.KIND
+CASCADE, PID = cascade_controller.KIND, pid_controller.KIND
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def sample(kind, plant, s, m, p, xc, position_sample):
     """One cycle of controller ``kind`` on plant ``plant`` (its set point, held)."""
+    if kind == PID:
+        return pid.sample(plant, s, m, p, xc)
     return cascade.sample(plant, s, m, p, xc, position_sample)

@@ -33,6 +33,7 @@ from numba import njit
 from hydroservo.model import drive_layout as layout
 from hydroservo.model import kernel as paper_kernel
 from hydroservo.model.controllers import cascade as cascade_controller
+from hydroservo.model.controllers import pid as pid_controller
 from hydroservo.model.drive_layout import K_CYCLE, K_RATIO, K_UNIT, NCSTATE, NPS
 from hydroservo.model.kernels import (
     ballscrew,
@@ -40,6 +41,7 @@ from hydroservo.model.kernels import (
     controller_step,
     friction,
     linear_motor,
+    pid,
     plant_step,
 )
 from hydroservo.model.plants import ballscrew as ballscrew_plant
@@ -195,6 +197,8 @@ def _sources_stamp() -> int:
         plant_step,
         cascade_controller,
         cascade,
+        pid_controller,
+        pid,
         controller_step,
     )
     for module in modules:
@@ -252,6 +256,7 @@ def _make(plant_x, controller_x, plant_y, controller_y, stamp):
         sx = (y0[0, 0], y0[0, 1], y0[0, 2], y0[0, 3], y0[0, 4], y0[0, 5])
         sy = (y0[1, 0], y0[1, 1], y0[1, 2], y0[1, 3], y0[1, 4], y0[1, 5])
         mx, my = mode0[0], mode0[1]
+        # the set points held since the last cycle (the same slot for every controller)
         ux, uy = mem[0, cascade_controller.X_IA], mem[1, cascade_controller.X_IA]
         unit_x, unit_y = px[K_UNIT], py[K_UNIT]
         cycle_x, cycle_y = px[K_CYCLE], py[K_CYCLE]

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroservo.model.controllers import cascade as cc
+from hydroservo.model.controllers.pid import Pid
 
 __all__ = [
     "DriveLoops",
@@ -83,8 +84,9 @@ def cycle_maps(plant, controller, cut: str | None = None):
     n_p = a.shape[0]
     n = n_p + NC
     maps, zs = [], []
+    cycle = _pid_cycle if isinstance(controller, Pid) else _cycle
     for position in (True, False):
-        rows, z = _cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut)
+        rows, z = cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut)
         maps.append(rows)
         zs.append(z)
     return maps[0], maps[1], (zs[0], zs[1]), n_p
@@ -148,6 +150,50 @@ def _cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
     plant_rows += np.outer(bd[:, 0], applied)
     rows = np.vstack([plant_rows, np.array(new[n_p:])])
     return rows, z
+
+
+def _pid_cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
+    """The rows of one servo period of LinuxCNC's PID (its deadband and output limit, the
+    nonlinearities, left out); the loop is cut at its output (``cut`` "velocity" or
+    "position" alike: it has one loop). See :func:`_cycle`."""
+    from hydroservo.model.controllers import pid
+
+    size = n + 2
+    XC, W = n, n + 1
+
+    def var(i):
+        e = np.zeros(size)
+        e[i] = 1.0
+        return e
+
+    def mem(i):
+        return var(n_p + i)
+
+    period = controller.servo_period
+    gain = cc.motor_per_table(plant)
+    table = np.append(c_out[0], [0.0] * (NC + 2))
+    motor = np.append(c_out[1], [0.0] * (NC + 2))
+    measured = motor / gain if controller.position_feedback == "motor" else table
+    new = [var(i) for i in range(size)]
+    e = var(XC) - measured
+    integral = mem(pid.X_INT) + period * e
+    e_d = (e - mem(pid.X_E)) / period
+    c_d = (var(XC) - mem(pid.X_CMD)) / period
+    c_dd = (c_d - mem(pid.X_CMD_D)) / period
+    c_ddd = (c_dd - mem(pid.X_CMD_DD)) / period
+    new[n_p + pid.X_INT], new[n_p + pid.X_E] = integral, e
+    new[n_p + pid.X_CMD], new[n_p + pid.X_CMD_D], new[n_p + pid.X_CMD_DD] = var(XC), c_d, c_dd
+    c = controller
+    out = c.P * e + c.I * integral + c.D * e_d
+    out = out + c.FF0 * var(XC) + c.FF1 * c_d + c.FF2 * c_dd + c.FF3 * c_ddd
+    z = np.zeros(size)
+    if cut is not None:
+        z, out = out, var(W)
+    new[n_p + pid.X_HELD] = out
+    plant_rows = np.zeros((n_p, size))
+    plant_rows[:, :n_p] = ad
+    plant_rows += np.outer(bd[:, 0], out)  # applied at once, held over the period
+    return np.vstack([plant_rows, np.array(new[n_p:])]), z
 
 
 @dataclass(frozen=True)
@@ -223,15 +269,19 @@ def drive_margins(plant, controller):
     AxisMargins
         The velocity loop at the velocity cycle (the position loop open; its free
         position, the pole at z = 1, left out of its stability), the position loop at the
-        position cycle (see :func:`~hydroservo.model.stability.discrete.discrete_margins`).
+        position cycle (see :func:`~hydroservo.model.stability.discrete.discrete_margins`);
+        for the PID, its one loop (cut at its output) in both.
     """
     from hydroservo.model.stability.discrete import discrete_margins
     from hydroservo.model.stability.margins import AxisMargins
 
     loops = drive_loops(plant, controller)
+    position = discrete_margins(loops.position, _free_of_held(np.asarray(loops.closed.A)))
+    if isinstance(controller, Pid):  # one loop: both entries are it
+        return AxisMargins(position, position)
     return AxisMargins(
         discrete_margins(loops.velocity, loops.velocity_closed_a, rigid=1),
-        discrete_margins(loops.position, _free_of_held(np.asarray(loops.closed.A))),
+        position,
     )
 
 
