@@ -22,11 +22,13 @@ from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.model import contracts
 from hydroservo.model import drive_layout as layout
-from hydroservo.model.controllers import cascade, pid
+from hydroservo.model.controllers import cascade, p_ff, pid
 from hydroservo.model.controllers.cascade import Cascade
+from hydroservo.model.controllers.p_ff import PFF
 from hydroservo.model.controllers.pid import Pid
-from hydroservo.model.plants import ballscrew, linear_motor
+from hydroservo.model.plants import ballscrew, cylinder, linear_motor
 from hydroservo.model.plants.ballscrew import BallScrew
+from hydroservo.model.plants.cylinder import Cylinder
 from hydroservo.model.plants.linear_motor import LinearMotor
 
 __all__ = [
@@ -49,13 +51,19 @@ PAPER = "paper"
 PLANTS: dict[str, tuple[type, int]] = {
     "ballscrew": (BallScrew, ballscrew.KIND),
     "linear_motor": (LinearMotor, linear_motor.KIND),
+    "cylinder": (Cylinder, cylinder.KIND),
 }
 CONTROLLERS: dict[str, tuple[type, int]] = {
     "cascade": (Cascade, cascade.KIND),
     "pid": (Pid, pid.KIND),
+    "p_ff": (PFF, p_ff.KIND),
 }
 # The controllers each plant runs under (the first: its default).
-PLANT_CONTROLLERS = {"ballscrew": ("cascade", "pid"), "linear_motor": ("cascade", "pid")}
+PLANT_CONTROLLERS = {
+    "ballscrew": ("cascade", "pid"),
+    "linear_motor": ("cascade", "pid"),
+    "cylinder": ("p_ff",),
+}
 # The contour's and command's length unit (in), in m: the drive kernel works in SI.
 LENGTH_UNIT_M = 0.0254
 # Motion limits of the planner an SI axis may give too (in the planner's units).

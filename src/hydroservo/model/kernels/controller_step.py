@@ -6,12 +6,13 @@ from __future__ import annotations
 from numba import njit
 
 from hydroservo.model.controllers import cascade as cascade_controller
+from hydroservo.model.controllers import p_ff as p_ff_controller
 from hydroservo.model.controllers import pid as pid_controller
-from hydroservo.model.kernels import cascade, pid
+from hydroservo.model.kernels import cascade, p_ff, pid
 
-__all__ = ["CASCADE", "PID", "sample"]
+__all__ = ["CASCADE", "PID", "P_FF", "sample"]
 
-CASCADE, PID = cascade_controller.KIND, pid_controller.KIND
+CASCADE, PID, P_FF = cascade_controller.KIND, pid_controller.KIND, p_ff_controller.KIND
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -19,4 +20,6 @@ def sample(kind, plant, s, m, p, xc, position_sample):
     """One cycle of controller ``kind`` on plant ``plant`` (its set point, held)."""
     if kind == PID:
         return pid.sample(plant, s, m, p, xc)
+    if kind == P_FF:
+        return p_ff.sample(s, m, p, xc)
     return cascade.sample(plant, s, m, p, xc, position_sample)

@@ -33,18 +33,22 @@ from numba import njit
 from hydroservo.model import drive_layout as layout
 from hydroservo.model import kernel as paper_kernel
 from hydroservo.model.controllers import cascade as cascade_controller
+from hydroservo.model.controllers import p_ff as p_ff_controller
 from hydroservo.model.controllers import pid as pid_controller
 from hydroservo.model.drive_layout import K_CYCLE, K_RATIO, K_UNIT, NCSTATE, NPS
 from hydroservo.model.kernels import (
     ballscrew,
     cascade,
     controller_step,
+    cylinder,
     friction,
     linear_motor,
+    p_ff,
     pid,
     plant_step,
 )
 from hydroservo.model.plants import ballscrew as ballscrew_plant
+from hydroservo.model.plants import cylinder as cylinder_plant
 from hydroservo.model.plants import friction as fr
 from hydroservo.model.plants import linear_motor as linear_motor_plant
 
@@ -194,11 +198,15 @@ def _sources_stamp() -> int:
         ballscrew,
         linear_motor_plant,
         linear_motor,
+        cylinder_plant,
+        cylinder,
         plant_step,
         cascade_controller,
         cascade,
         pid_controller,
         pid,
+        p_ff_controller,
+        p_ff,
         controller_step,
     )
     for module in modules:

@@ -8,15 +8,17 @@ import math
 
 from numba import njit
 
-from hydroservo.model.kernels import ballscrew, linear_motor
+from hydroservo.model.kernels import ballscrew, cylinder, linear_motor
 from hydroservo.model.kernels import friction as kf
 from hydroservo.model.plants import ballscrew as ballscrew_plant
+from hydroservo.model.plants import cylinder as cylinder_plant
 from hydroservo.model.plants import friction as fr
 from hydroservo.model.plants import linear_motor as linear_motor_plant
 
 __all__ = [
     "BALLSCREW",
     "LINEAR_MOTOR",
+    "CYLINDER",
     "rhs",
     "drive_force",
     "motor_position",
@@ -26,6 +28,7 @@ __all__ = [
 ]
 
 BALLSCREW, LINEAR_MOTOR = ballscrew_plant.KIND, linear_motor_plant.KIND
+CYLINDER = cylinder_plant.KIND
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -33,6 +36,8 @@ def rhs(kind, s, mode, p, u):
     """State derivatives of plant ``kind`` under its set point u."""
     if kind == BALLSCREW:
         return ballscrew.rhs(s, mode, p, u)
+    if kind == CYLINDER:
+        return cylinder.rhs(s, mode, p, u)
     return linear_motor.rhs(s, mode, p, u)
 
 
@@ -41,6 +46,8 @@ def drive_force(kind, s, p):
     """The force that drives the table against its friction (N)."""
     if kind == BALLSCREW:
         return ballscrew.spring_force(s, p)
+    if kind == CYLINDER:
+        return cylinder.drive_force(s, p)
     return linear_motor.drive_force(s, p)
 
 
@@ -49,6 +56,8 @@ def motor_position(kind, s):
     """The motor's position (rad for a rotary motor, m for a linear one)."""
     if kind == BALLSCREW:
         return ballscrew.motor_position(s)
+    if kind == CYLINDER:
+        return cylinder.motor_position(s)
     return linear_motor.motor_position(s)
 
 
@@ -57,6 +66,8 @@ def current(kind, s):
     """The motor current (A)."""
     if kind == BALLSCREW:
         return ballscrew.current(s)
+    if kind == CYLINDER:
+        return cylinder.current(s)
     return linear_motor.current(s)
 
 
@@ -68,7 +79,10 @@ def event(kind, s, mode, p):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def with_current(kind, s, i):
-    """The state s with its motor current set to i (A)."""
+    """The state s with its motor current set to i (A); a cylinder's as it is (its valve
+    is integrated with the rest)."""
+    if kind == CYLINDER:
+        return s
     if kind == BALLSCREW:
         return (s[0], s[1], s[2], s[3], i, s[5])
     return (s[0], s[1], i, s[3], s[4], s[5])

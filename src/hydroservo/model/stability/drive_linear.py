@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroservo.model.controllers import cascade as cc
+from hydroservo.model.controllers.p_ff import PFF
 from hydroservo.model.controllers.pid import Pid
 
 __all__ = [
@@ -55,7 +56,7 @@ def _hold(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.n
     return e[:n, :n], e[:n, n:]
 
 
-def cycle_maps(plant, controller, cut: str | None = None):
+def cycle_maps(plant, controller, cut: str | None = None, operating=None):
     """One velocity cycle of the linear axis as affine maps.
 
     Parameters
@@ -67,6 +68,10 @@ def cycle_maps(plant, controller, cut: str | None = None):
         Where the loop is cut: the current set point (``"velocity"``) or the velocity set
         point (``"position"``) is then the injected ``w``, and the signal the controller
         computed for it is the output ``z``.
+    operating : mapping, optional
+        The operating point of a plant linearised about one (the cylinder's ``position``
+        from mid-stroke and ``direction``, +1 extending, -1 retracting: its
+        ``state_space`` arguments).
 
     Returns
     -------
@@ -78,13 +83,13 @@ def cycle_maps(plant, controller, cut: str | None = None):
     n_plant : int
     """
     plant = plant.linear_limit()
-    a, b, c_out = plant.state_space()
+    a, b, c_out = plant.state_space(**dict(operating or {}))
     tv = controller.cycle_velocity
     ad, bd = _hold(a, b, tv)
     n_p = a.shape[0]
     n = n_p + NC
     maps, zs = [], []
-    cycle = _pid_cycle if isinstance(controller, Pid) else _cycle
+    cycle = {Pid: _pid_cycle, PFF: _pff_cycle}.get(type(controller), _cycle)
     for position in (True, False):
         rows, z = cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut)
         maps.append(rows)
@@ -196,6 +201,48 @@ def _pid_cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
     return np.vstack([plant_rows, np.array(new[n_p:])]), z
 
 
+def _pff_cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
+    """The rows of one cycle of the cylinder's P + feedforward controller (its load
+    pressure's feedback linear as it is); the loop is cut at its output (both cuts alike:
+    it has one loop). See :func:`_cycle`."""
+    from hydroservo.model.controllers import p_ff
+    from hydroservo.model.plants.cylinder import S_PA, S_PB
+
+    size = n + 2
+    XC, W = n, n + 1
+
+    def var(i):
+        e = np.zeros(size)
+        e[i] = 1.0
+        return e
+
+    def mem(i):
+        return var(n_p + i)
+
+    c = controller
+    table = np.append(c_out[0], [0.0] * (NC + 2))
+    new = [var(i) for i in range(size)]
+    v_ff = (var(XC) - mem(p_ff.X_XCP)) / c.cycle
+    new[n_p + p_ff.X_XCP] = var(XC)
+    load = var(S_PA) - plant.area_b / plant.area_a * var(S_PB)
+    if c.pressure_filter_s <= 0.0:
+        feedback = load
+    else:
+        feedback = load - mem(p_ff.X_LP)
+        new[n_p + p_ff.X_LP] = mem(p_ff.X_LP) + c.filter_coefficient * (load - mem(p_ff.X_LP))
+    rated = plant.rated_velocity(1)
+    u = (c.Kv * (var(XC) - table) + c.ff_velocity * v_ff) / rated - c.pressure_gain * feedback
+    z = np.zeros(size)
+    if cut is not None:
+        z, u = u, var(W)
+    applied = mem(p_ff.X_NEXT)
+    new[n_p + p_ff.X_HELD], new[n_p + p_ff.X_NEXT] = applied, u
+    plant_rows = np.zeros((n_p, size))
+    plant_rows[:, :n_p] = ad
+    plant_rows += np.outer(bd[:, 0], applied)
+    return np.vstack([plant_rows, np.array(new[n_p:])]), z
+
+
 @dataclass(frozen=True)
 class DriveLoops:
     """The discrete loops of one drive axis (python-control systems).
@@ -235,19 +282,21 @@ def _system(m: np.ndarray, z_row: np.ndarray, n: int, column: int, period: float
     return control.ss(a, b, c[None, :n], np.zeros((1, 1)), period)
 
 
-def drive_loops(plant, controller) -> DriveLoops:
-    """The loops of one drive axis in its linear limit (see the module docstring)."""
+def drive_loops(plant, controller, operating=None) -> DriveLoops:
+    """The loops of one drive axis in its linear limit (see the module docstring), a
+    cylinder's at its ``operating`` point (:func:`cycle_maps`; default mid-stroke,
+    extending)."""
     ratio = controller.ratio
     tv = controller.cycle_velocity
     tp = ratio * tv
-    _, rest, (_, z_rest), n_p = cycle_maps(plant, controller, "velocity")
+    _, rest, (_, z_rest), n_p = cycle_maps(plant, controller, "velocity", operating)
     n = n_p + NC
     velocity = _system(rest, z_rest, n, n + 1, tv)
-    first, rest, (z_first, _), _ = cycle_maps(plant, controller, "position")
+    first, rest, (z_first, _), _ = cycle_maps(plant, controller, "position", operating)
     position = _system(_lift(first, rest, ratio), z_first, n, n + 1, tp)
-    first, rest, _, _ = cycle_maps(plant, controller)
+    first, rest, _, _ = cycle_maps(plant, controller, None, operating)
     table = np.zeros(n)
-    table[:n_p] = plant.linear_limit().state_space()[2][0]
+    table[:n_p] = plant.linear_limit().state_space(**dict(operating or {}))[2][0]
     closed = _system(_lift(first, rest, ratio), None, n, n, tp, c=table)
     return DriveLoops(velocity, position, closed, _free_of_held(rest[:n, :n]))
 
@@ -261,7 +310,7 @@ def _free_of_held(a: np.ndarray) -> np.ndarray:
     return a[np.ix_(keep, keep)]
 
 
-def drive_margins(plant, controller):
+def drive_margins(plant, controller, operating=None):
     """The margins of both loops of one drive axis in its linear limit.
 
     Returns
@@ -275,9 +324,12 @@ def drive_margins(plant, controller):
     from hydroservo.model.stability.discrete import discrete_margins
     from hydroservo.model.stability.margins import AxisMargins
 
-    loops = drive_loops(plant, controller)
-    position = discrete_margins(loops.position, _free_of_held(np.asarray(loops.closed.A)))
-    if isinstance(controller, Pid):  # one loop: both entries are it
+    loops = drive_loops(plant, controller, operating)
+    neutral = getattr(plant, "neutral_modes", 0)  # poles at z = 1 no position sees
+    position = discrete_margins(
+        loops.position, _free_of_held(np.asarray(loops.closed.A)), rigid=neutral
+    )
+    if isinstance(controller, (Pid, PFF)):  # one loop: both entries are it
         return AxisMargins(position, position)
     return AxisMargins(
         discrete_margins(loops.velocity, loops.velocity_closed_a, rigid=1),
@@ -285,7 +337,9 @@ def drive_margins(plant, controller):
     )
 
 
-def linear_response(plant, controller, command: np.ndarray, start=None) -> np.ndarray:
+def linear_response(
+    plant, controller, command: np.ndarray, start=None, operating=None
+) -> np.ndarray:
     """The table position (m) of the linear axis at each velocity cycle, following the
     command ``command`` (m, one value per cycle, from cycle 0: a position cycle).
 
@@ -299,12 +353,12 @@ def linear_response(plant, controller, command: np.ndarray, start=None) -> np.nd
     ndarray
         The table position at the start of each cycle (before its sample acts).
     """
-    first, rest, _, n_p = cycle_maps(plant, controller)
+    first, rest, _, n_p = cycle_maps(plant, controller, None, operating)
     n = n_p + NC
     x = np.zeros(n + 2)
     if start is not None:
         x[:n] = start
-    table = plant.linear_limit().state_space()[2][0]
+    table = plant.linear_limit().state_space(**dict(operating or {}))[2][0]
     out = np.empty(command.size)
     for j, xc in enumerate(command):
         out[j] = table @ x[:n_p]
@@ -329,14 +383,14 @@ def _error_constants(loop) -> tuple[float, float]:
     return math.inf, float(s1)
 
 
-def drive_closed_loop(plant, controller, loop: str, stable: bool):
+def drive_closed_loop(plant, controller, loop: str, stable: bool, operating=None):
     """The closed-loop figures (:class:`~hydroservo.model.stability.closed_loop.
     ClosedLoopFigures`) of one loop of a drive axis, ``loop`` "velocity" or "position",
     from its discrete frequency response up to the Nyquist frequency."""
     from hydroservo.model.stability.closed_loop import response_figures
     from hydroservo.model.stability.discrete import frequency_response, grid
 
-    loops = drive_loops(plant, controller)
+    loops = drive_loops(plant, controller, operating)
     system = loops.velocity if loop == "velocity" else loops.position
     dc, kv = _error_constants(system)
     return response_figures(
