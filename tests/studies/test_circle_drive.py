@@ -3,6 +3,7 @@ limit with the feedforward off, against its discrete closed position loop (issue
 
 import math
 
+import numpy as np
 import pytest
 
 import hydroservo as hs
@@ -32,3 +33,28 @@ def test_friction_gives_the_quadrant_spikes_a_ballbar_shows():
     assert [s["angle_deg"] for s in spikes] == [0.0, 90.0, 180.0, 270.0]
     assert all(s["height_in"] > 50 * s["noise_in"] > 0 for s in spikes)  # stick-slip, outward
     assert result.completed and not math.isnan(result.figures["G_b"])
+
+
+def test_a_single_rod_cylinders_circle_bulges_where_both_rods_extend():
+    """Each axis lags v/Kv extending and 1.405 times that retracting (docs/axes.md): the
+    tool errs by |d_lag| |v| toward the extended side on both axes, so the ballbar sees
+    |d_lag| R w sin(2 theta): out in the quadrant where both extend, in opposite."""
+    from hydroservo.model.machine import Machine
+
+    press = hs.load_machine("press_cylinder").linear_limit()
+    design = axes.drive_design(press, {"pressure_gain": 0.0})
+    plant = press.x.plant
+    lag_out = 1.0 / design.x.Kv
+    lag_in = lag_out * plant.rated_velocity(1) / plant.rated_velocity(-1)
+    bulge = 0.5 * (lag_in - lag_out) * 40.0 / 60.0  # in: |d_lag| R w, R = 1 in
+    run = simulate_circular_test(design, press, 1.0, 40.0, "ccw").runs[0]
+    quadrant = (np.degrees(run.theta) % 360 // 90).astype(int)
+    assert run.dr_in[quadrant == 0].max() == pytest.approx(bulge, rel=0.2)
+    assert run.dr_in[quadrant == 2].min() == pytest.approx(-bulge, rel=0.25)
+    assert max(abs(run.dr_in[quadrant == q]).max() for q in (1, 3)) < 0.5 * bulge
+    equal = {"area_b": plant.area_a}  # a double-rod cylinder: no direction to tell
+    double = Machine.from_mapping(equal, source="double.toml", base=press)
+    round_ = simulate_circular_test(
+        axes.drive_design(double, {"pressure_gain": 0.0}), double, 1.0, 40.0, "ccw"
+    )
+    assert round_.figures["G_b"] < 0.05 * bulge
