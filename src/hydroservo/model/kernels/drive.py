@@ -254,9 +254,10 @@ def _make(plant_x, controller_x, plant_y, controller_y, stamp):
         memory=None,
         path=None,
     ):
-        """The drive axes' time loop (see :func:`drive_kernel`). Long because it is the
-        compiled kernel's hot loop, kept whole: the plants' states live in local tuples
-        from one cycle to the next."""
+        """The drive axes' time loop (see :func:`drive_kernel`).
+
+        This function is long because it is the compiled kernel's hot loop, kept whole:
+        the plants' states live in local tuples from one cycle to the next."""
         if stamp == 0:  # the sources' stamp keys the cache; never 0
             return 0, DIVERGED, 0
         px, py = params[0], params[1]
