@@ -186,10 +186,8 @@ def optimize(
         ``ff``, ``backlash``, ``quadrant``, ``ccc``; docs/model.md section 12), as extra
         linear coordinates (``space.compensation_extra``); not with ``space``.
     parameters : sequence of str, optional
-        On a machine of SI drive axes, the controller values tuned (default
-        ``space.DRIVE_KEYS``: Kv, Kp, Tn; any positive values of the controller, e.g.
-        ``ff_velocity`` once it starts above 0), the same on both axes; the start (None:
-        the machine's own values) as :func:`hydroservo.model.axes.as_drive_design`.
+        On SI drive axes, the controller values tuned (default Kv, Kp, Tn), the start
+        :func:`hydroservo.model.axes.as_drive_design`'s (None: the machine's values).
     stability : StabilityRequirement or None
         Margins every reported optimum must meet (default 6 dB, 45 deg on both loops);
         None or ``StabilityRequirement(enabled=False)`` switches the constraint off.
