@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, model_validator
 from hydroservo.errors import InputError
 from hydroservo.io import files, units
 from hydroservo.model import physical
+from hydroservo.model.axes import DriveDesign
 
 __all__ = [
     "Design",
@@ -194,8 +195,9 @@ def load_design(name_or_path: str | Path) -> Design:
 
 
 def as_design(design: Design | Mapping[str, Any] | str | Path) -> Design:
-    """Accept a Design, a mapping of the five values, or a design name/path."""
-    if isinstance(design, Design):
+    """Accept a Design, a mapping of the five values, or a design name/path (a design of
+    SI drive axes' controllers, ``model.axes.DriveDesign``, passes as it is)."""
+    if isinstance(design, (Design, DriveDesign)):
         return design
     if isinstance(design, Mapping):
         return Design.from_mapping(design)
@@ -203,12 +205,19 @@ def as_design(design: Design | Mapping[str, Any] | str | Path) -> Design:
 
 
 def write_design(
-    design: Design, path: str | Path, name: str = "design", description: str = ""
+    design: Design | DriveDesign | Mapping[str, Any],
+    path: str | Path,
+    name: str = "design",
+    description: str = "",
 ) -> None:
-    """Write a design file that every command can load (``--design PATH``)."""
+    """Write a design file that every command can load (``--design PATH``): a Design, an
+    SI drive design (its values, ``DriveDesign.as_table``) or a mapping of values."""
     import tomli_w
 
     from hydroservo.io.files import write_text
 
-    data = {"name": name, "description": description, **design.as_dict()}
+    values = design if isinstance(design, Mapping) else None
+    if values is None:
+        values = design.as_table() if isinstance(design, DriveDesign) else design.as_dict()
+    data = {"name": name, "description": description, **values}
     write_text(path, tomli_w.dumps(data))
