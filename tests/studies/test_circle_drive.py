@@ -36,7 +36,7 @@ def test_friction_gives_the_quadrant_spikes_a_ballbar_shows():
 
 
 def test_a_single_rod_cylinders_circle_bulges_where_both_rods_extend():
-    """Each axis lags v/Kv extending and 1.405 times that retracting (docs/axes.md): the
+    """Each axis lags v/Kv extending and 1.405 times that retracting (docs/guides/axes.md): the
     tool errs by |d_lag| |v| toward the extended side on both axes, so the ballbar sees
     |d_lag| R w sin(2 theta): out in the quadrant where both extend, in opposite."""
     from hydroservo.model.machine import Machine

@@ -133,6 +133,14 @@ def optimize_folder(
     return RunFolder(out, "optimize", settings, content, free=("max_evals",), option=option)
 
 
+def _input_labels(machine, contour, index) -> dict[str, str]:
+    """Where a run's machine, contour and index came from, as run.json names them."""
+    return {name: source_label(value) for name, value in zip(INPUTS, (machine, contour, index))}
+
+
+INPUTS = ("machine", "contour", "index")
+
+
 def optimize(
     start: Design | Mapping[str, float] | str | Path | None = None,
     method: str = "hill-climb",
@@ -253,11 +261,7 @@ def optimize(
             stability,
             max_evals,
             seed,
-            {
-                "machine": source_label(machine),
-                "contour": source_label(contour),
-                "index": source_label(index),
-            },
+            _input_labels(machine, contour, index),
             objective,
             folder_option,
             factor,
