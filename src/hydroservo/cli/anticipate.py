@@ -30,6 +30,7 @@ from hydroservo.cli.common import (
     design_from_options,
     given_options,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -119,7 +120,8 @@ def anticipate(
     method_options = _method_options(method, flags, given_options(ctx))
     step = time_step_option(dt)
     options.output_folder(out, "--out")
-    chosen = design_from_options(design, set_, machine)
+    paper_axes_only(machine, "anticipate")
+    chosen = design_from_options(design, set_)
     # the lowest index of the runs so far: optimal's result trades some of it for the
     # largest |e_p|, so the final index can be higher
     with claimed(out, "anticipate"), ProgressBar("lowest I run", quiet=as_json) as bar:

@@ -25,6 +25,7 @@ from hydroservo.cli.common import (
     contour_from_options,
     design_from_options,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -83,7 +84,8 @@ def calibrate(
     options.seed(seed, "--seed")
     if resume and out is None:
         raise InputError("--resume: give --out DIR, the folder of the fit to continue")
-    start = design_from_options(design, set_, machine)
+    paper_axes_only(machine, "calibrate")
+    start = design_from_options(design, set_)
     with ProgressBar("best mismatch", quiet=as_json) as bar:
         result = run_calibrate(
             target,

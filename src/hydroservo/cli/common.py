@@ -238,6 +238,17 @@ def _drive_machine(machine):
     return loaded if loaded.drive else None
 
 
+def paper_axes_only(machine, command: str) -> None:
+    """Refuse a ``--machine`` of SI drive axes for a command that runs on the paper's
+    servo alone (one line naming the command and the plant)."""
+    drive = _drive_machine(machine)
+    if drive is not None:
+        raise InputError(
+            f"{command} --machine {machine}: not yet for SI drive axes (plant "
+            f"{drive.x.plant_name}); evaluate, margins, circle and optimize run on them"
+        )
+
+
 def print_json(data: Any) -> None:
     """Print JSON to standard output (non-finite numbers become null)."""
     sys.stdout.write(json.dumps(data, indent=2, allow_nan=False) + "\n")

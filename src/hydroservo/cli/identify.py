@@ -15,6 +15,7 @@ from hydroservo.cli.common import (
     app,
     console,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -155,6 +156,7 @@ def identify(
     from hydroservo.studies.identify.parameters import parse_bounds
 
     step = time_step_option(dt)
+    paper_axes_only(machine, "identify")
     if units is not None:
         options.choice(units, "--units", ("in", "mm"), "unit")
     if out is not None:

@@ -25,6 +25,7 @@ from hydroservo.cli.common import (
     contour_from_options,
     design_from_options,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -94,7 +95,8 @@ def montecarlo(
     options.scheduler(scheduler, "--scheduler")
     options.workers_or_scheduler(workers, scheduler, ("--workers", "--scheduler"))
     step = time_step_option(dt)
-    chosen = design_from_options(design, set_, machine)
+    paper_axes_only(machine, "montecarlo")
+    chosen = design_from_options(design, set_)
     spread = load_uncertainty(uncertainty)
     options.scheduler_reachable(scheduler, "--scheduler")
     with ProgressBar("lowest I", quiet=as_json) as bar:

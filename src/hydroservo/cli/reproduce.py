@@ -25,6 +25,7 @@ from hydroservo.cli.common import (
     contour_from_options,
     design_from_options,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -76,13 +77,14 @@ def reproduce(
     options.choice(method, "--method", METHODS, "method")
     options.count(max_evals, "--max-evals", MIN_EVALS, options.MAX_EVALS)
     options.seed(seed, "--seed")
+    paper_axes_only(machine, "reproduce")
     if design == CALIBRATED:
         if set_:
             raise InputError("--set: applies to a design, not to --design calibrated")
         start = CALIBRATED
     else:
         try:
-            start = design_from_options(design, set_, machine) if set_ else design
+            start = design_from_options(design, set_) if set_ else design
             as_design(start)
         except InputError as exc:
             raise InputError(f"--design: {exc}") from None

@@ -22,6 +22,7 @@ from hydroservo.cli.common import (
     given_options,
     image_option,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -124,7 +125,8 @@ def response(
     from hydroservo.motion.loaders import load_contour
 
     image_option(plot, "--plot")
-    chosen = design_from_options(design, set_, machine)
+    paper_axes_only(machine, "response")
+    chosen = design_from_options(design, set_)
     feed_contour = load_contour(contour)
     step = time_step_option(dt, MAX_DT)
     settings: dict = {"axis": axis, "dt": step}

@@ -27,6 +27,7 @@ from hydroservo.cli.common import (
     design_from_options,
     image_option,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
 )
@@ -64,7 +65,8 @@ def sensitivity(
     image_option(plot, "--plot")
     if out is not None:
         options.output_folder(out, "--out")
-    chosen = design_from_options(design, set_, machine)
+    paper_axes_only(machine, "sensitivity")
+    chosen = design_from_options(design, set_)
     with claimed(out, "sensitivity"), ProgressBar(quiet=as_json) as bar:
         result = run_sensitivity(
             chosen,

@@ -19,6 +19,7 @@ from hydroservo.cli.common import (
     _stability_option,
     app,
     design_from_options,
+    paper_axes_only,
     time_step_option,
 )
 from hydroservo.io import options
@@ -70,7 +71,8 @@ def tune(
     and its files (save, load, compare, export) lie in the working folder."""
     began = time.perf_counter()
     requirement = _stability_option(False, gm_min, pm_min)
-    chosen = design_from_options(design, set_, machine) if (design or set_) else "A"
+    paper_axes_only(machine, "tune")
+    chosen = design_from_options(design, set_) if (design or set_) else "A"
     from hydroservo.app.model import Tuner
     from hydroservo.app.server import check_port, listening_address, page_url
     from hydroservo.app.workdir import WorkingFolder
