@@ -51,6 +51,12 @@ def test_the_cli_tunes_the_named_parameters(cli, tmp_path):
     assert "Kv =" in best and "Kp =" in best and "Tn =" not in best
     r = cli("evaluate", "--machine", "ballscrew", "--design", out / "best.toml")
     assert r.returncode == 0 and "index I" in r.stdout
+    r = cli("optimize", "--out", out, "--resume", "--max-evals", "10")  # stored settings
+    assert r.returncode == 0, r
+    assert len((out / "history.jsonl").read_text().splitlines()) == 10
+    assert "Tn =" not in (out / "best.toml").read_text()
+    r = cli("optimize", "--out", out, "--resume", "--max-evals", "12", "--parameters", "Kv")
+    assert r.returncode == 2 and "--parameters differs from the stored run" in r.stderr
     r = cli(
         "optimize",
         "--machine",

@@ -186,24 +186,23 @@ def _start_and_bounds(
     stored run for the options not given (``v`` is updated with the stored values)."""
     from hydroservo.cli.common import _drive_machine
     from hydroservo.io.runfolder import RunFolder
-    from hydroservo.studies.optimize.space import design_keys, parse_bounds
+    from hydroservo.studies.optimize.space import parse_bounds
 
-    if _drive_machine(v["machine"]) is not None:  # an SI drive's controller
-        if resume:
-            raise InputError("--resume: not yet for a machine of SI drive axes; start anew")
-        start = design_from_options(design, set_, v["machine"])
-        return start, parse_bounds(bound, v["parameters"] or design_keys(start))
+    kept: dict = {}
+    if resume:  # options not given take the stored values; given ones must match (the
+        # library's run folder checks the fingerprint)
+        stored = RunFolder.stored(out, "optimize", option="--out")
+        if stored is None:
+            raise InputError(f"--out {out}: no run to resume (no run.json)")
+        kept = stored["settings"]
+        v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
+    drive = _drive_machine(v["machine"])
+    if drive is not None:  # an SI drive's controller
+        return _drive_start_and_bounds(v, given, kept, drive, design, set_, bound, out)
     if v["parameters"] is not None:
         raise InputError("--parameters: the paper's design tunes its five keys K1 ... Lm")
     if not resume:
         return design_from_options(design, set_), parse_bounds(bound)
-    # Options not given take the stored values; given ones must match (the library's
-    # run folder checks the fingerprint).
-    stored = RunFolder.stored(out, "optimize", option="--out")
-    if stored is None:
-        raise InputError(f"--out {out}: no run to resume (no run.json)")
-    kept = stored["settings"]
-    v.update({k: kept[k] for k in v if k not in given and kept.get(k) is not None})
     if "compensations" not in given:  # the stored run's tuned compensations
         from hydroservo.model.design import COMPENSATION_OPTIONS
 
@@ -221,6 +220,26 @@ def _start_and_bounds(
         else {k: tuple(b) for k, b in (kept.get("bound") or {}).items()}
     )
     return start, bounds
+
+
+def _drive_start_and_bounds(v, given, kept, drive, design, set_, bound, out):
+    """:func:`_start_and_bounds` on a machine of SI drive axes: the start from the machine
+    with ``--design``/``--set`` over it, or on ``--resume`` from the stored run (its
+    design's values, its tuned ``--parameters``, its bounds)."""
+    from hydroservo.model.axes import drive_design
+    from hydroservo.studies.optimize.space import design_keys, parse_bounds
+
+    stored_bounds = {k: tuple(b) for k, b in (kept.get("bound") or {}).items()}
+    if kept and "parameters" not in given:
+        v["parameters"] = tuple(kept.get("parameters") or ()) or None
+    if not kept or "design" in given:
+        start = design_from_options(design, set_, drive)
+    else:
+        values = {k: x for k, x in kept.get("design", {}).items() if "." not in k}
+        start = drive_design(drive, {**values, **parse_settings(set_)}, f"{out / 'run.json'}")
+    if kept and "bound" not in given:
+        return start, stored_bounds
+    return start, parse_bounds(bound, v["parameters"] or design_keys(start))
 
 
 def _checked_settings(

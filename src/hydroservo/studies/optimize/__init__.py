@@ -22,7 +22,7 @@ from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.io.runfolder import source_label
 from hydroservo.model.axes import as_drive_design
-from hydroservo.model.design import Design, as_design
+from hydroservo.model.design import DESIGN_KEYS, Design, as_design
 from hydroservo.model.machine import load_machine
 from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.progress import ProgressCallback
@@ -121,6 +121,8 @@ def optimize_folder(
         "objective": getattr(objective, "__name__", type(objective).__name__),
         "extra": [list(e) for e in space.extra],
     }
+    if space.keys != DESIGN_KEYS:  # an SI drive's controller values (a paper run as before)
+        settings["parameters"] = list(space.keys)
     content = {
         "machine": simulation.machine,
         "contour": getattr(simulation, "contour", None),
