@@ -39,3 +39,23 @@ def test_nothing_said_when_warm(monkeypatch, capsys):
     monkeypatch.setattr(compilation, "_announced", False)
     assert compilation.announce_compilation(stream) is False
     assert stream.getvalue() == ""
+
+
+def test_a_cold_drive_kernel_is_announced_once_per_pair():
+    import io
+    from types import SimpleNamespace
+
+    def kernel(index):
+        return SimpleNamespace(
+            _cache=SimpleNamespace(_cache_file=SimpleNamespace(_load_index=lambda: index))
+        )
+
+    stream = io.StringIO()
+    cold, warm = kernel({}), kernel({"signature": "entry"})
+    assert compilation.announce_drive_kernel(cold, "test plant + test controller", stream)
+    assert not compilation.announce_drive_kernel(cold, "test plant + test controller", stream)
+    assert not compilation.announce_drive_kernel(warm, "warm plant + controller", stream)
+    assert stream.getvalue() == (
+        "compiling the drive kernel for test plant + test controller (its first run, "
+        f"about {compilation.DRIVE_COMPILE_SECONDS} s)...\n"
+    )

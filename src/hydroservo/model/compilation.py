@@ -12,7 +12,14 @@ from __future__ import annotations
 import importlib
 import sys
 
-__all__ = ["KERNEL_MODULES", "COMPILE_SECONDS", "announce_compilation", "cache_is_cold"]
+__all__ = [
+    "KERNEL_MODULES",
+    "COMPILE_SECONDS",
+    "DRIVE_COMPILE_SECONDS",
+    "announce_compilation",
+    "announce_drive_kernel",
+    "cache_is_cold",
+]
 
 KERNEL_MODULES = (
     "model.kernel",
@@ -23,6 +30,9 @@ KERNEL_MODULES = (
     "scoring.one_pass",
 )
 COMPILE_SECONDS = 10  # measured: 8-9 s of a first `hydroservo evaluate` with an empty cache
+# measured: 20-30 s for the first run of a (plant, controller) pair on a loaded machine
+DRIVE_COMPILE_SECONDS = 20
+_drive_announced: set = set()
 
 _announced = False
 
@@ -86,6 +96,37 @@ def announce_compilation(stream=None) -> bool:
     stream.write(
         f"compiling the simulation kernel (first run after installing, "
         f"about {COMPILE_SECONDS} s)...\n"
+    )
+    stream.flush()
+    return True
+
+
+def announce_drive_kernel(dispatcher, what: str, stream=None) -> bool:
+    """One line before a drive kernel (:mod:`hydroservo.model.kernels.drive`, one per
+    pair of a plant and a controller) compiles, once per pair and process, when its
+    cache is cold; on standard error only when it is a terminal (as
+    :func:`announce_compilation`).
+
+    Returns
+    -------
+    bool
+        Whether the line was written.
+    """
+    if what in _drive_announced:
+        return False
+    _drive_announced.add(what)
+    if stream is None:
+        stream = sys.stderr
+        if not (hasattr(stream, "isatty") and stream.isatty()):
+            return False
+    try:
+        if dispatcher._cache._cache_file._load_index():
+            return False
+    except Exception:  # numba internals changed, or caching is off: say nothing
+        return False
+    stream.write(
+        f"compiling the drive kernel for {what} (its first run, about "
+        f"{DRIVE_COMPILE_SECONDS} s)...\n"
     )
     stream.flush()
     return True

@@ -20,6 +20,7 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.model import axes, kernel
 from hydroservo.model import drive_layout as layout
+from hydroservo.model.compilation import announce_drive_kernel
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.linear import fastest_rate
 from hydroservo.model.machine import Machine
@@ -86,6 +87,8 @@ class DriveRuns:
 
         self.simulate = drive.drive_kernel(*axes.kinds(machine))
         self.state_output_names = drive.STATE_OUTPUT_NAMES
+        pairs = {f"{a.plant_name} + {a.controller_name}" for a in machine.axes}
+        announce_drive_kernel(self.simulate, ", ".join(sorted(pairs)))
 
     def design(self, design) -> axes.DriveDesign:
         """The controllers' design (``model.axes.as_drive_design``)."""
