@@ -15,6 +15,7 @@ from hydroservo.cli.common import (
     app,
     console,
     max_time_option,
+    paper_axes_only,
     print_json,
     time_step_option,
     units_option,
@@ -192,6 +193,7 @@ def identify(
     from hydroservo.studies.identify.parameters import parse_bounds
 
     step = time_step_option(dt)
+    paper_axes_only(machine, "identify")
     chosen = units_option(units, machine)
     units = None if units is None and chosen.inputs.is_inch else chosen.inputs.name
     if out is not None:
