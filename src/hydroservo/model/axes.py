@@ -321,17 +321,6 @@ def parameter_rows(machine, design: DriveDesign) -> np.ndarray:
     return rows
 
 
-def kinds(machine) -> tuple[int, int, int, int]:
-    """The (plant, controller) kinds of x and y, the key of the compiled kernel."""
-    x, y = machine.axes
-    return (
-        PLANTS[x.plant_name][1],
-        CONTROLLERS[x.controller_name][1],
-        PLANTS[y.plant_name][1],
-        CONTROLLERS[y.controller_name][1],
-    )
-
-
 def initial_state(machine, design: DriveDesign, velocity, start) -> tuple[np.ndarray, np.ndarray]:
     """Both axes following the command's first move since long (``velocity`` in/s per
     axis) with the command at ``start`` (in): states (2, ``layout.NSTATE``) and modes."""

@@ -108,9 +108,9 @@ def announce_compilation(stream=None) -> bool:
 
 
 def announce_drive_kernel(dispatcher, what: str, stream=None) -> bool:
-    """One line before a drive kernel (:mod:`hydroservo.model.kernels.drive`, one per
-    pair of a plant and a controller) compiles, once per pair and process, when its
-    cache is cold; on standard error only when it is a terminal (as
+    """One line before the drive kernel (:mod:`hydroservo.model.kernels.drive`, one for
+    every plant and controller) compiles, when its cache is cold, naming the axes ``what``
+    (once per ``what`` and process); on standard error only when it is a terminal (as
     :func:`announce_compilation`).
 
     Returns

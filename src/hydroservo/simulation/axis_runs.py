@@ -85,7 +85,7 @@ class DriveRuns:
         self.machine = machine
         from hydroservo.model.kernels import drive  # numba: once a run is set up
 
-        self.simulate = drive.drive_kernel(*axes.kinds(machine))
+        self.simulate = drive.drive_kernel()
         self.state_output_names = drive.STATE_OUTPUT_NAMES
         pairs = {f"{a.plant_name} + {a.controller_name}" for a in machine.axes}
         announce_drive_kernel(self.simulate, ", ".join(sorted(pairs)))

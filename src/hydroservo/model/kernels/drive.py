@@ -2,10 +2,12 @@
 inside, the contour's length unit outside); arrays in, arrays out, as
 :func:`hydroservo.model.kernel.simulate` (the paper's servo) takes and gives them.
 
-:func:`drive_kernel` builds one kernel per (plant, controller) pair of each axis: the
-kinds are constants of the compiled closure, so only their own plant and controller code
-is in it (numba caches it on disk; the closure's constants key the cache, and a stamp of
-the sources it calls makes a changed plant or controller compile anew). Each axis is a
+:func:`drive_kernel` builds one kernel for every plant and controller: each axis's
+kinds are read from its parameter row at run time, so the kernel is compiled once (about
+a minute of CPU; numba caches it on disk), not once per pair as a closure over the kinds
+was (each pair a minute again: the test suite's budget on a fresh clone). A stamp of the
+sources it calls, a constant of the compiled closure, keys the cache, so a changed plant
+or controller compiles anew (numba's cache sees only the kernel's own file). Each axis is a
 continuous plant (:mod:`hydroservo.model.plants`) under a sampled controller
 (:mod:`hydroservo.model.controllers`): at each of its cycles the controller reads the
 plant and the command and sets the plant's input, held over the cycle; between the
@@ -35,7 +37,15 @@ from hydroservo.model import kernel as paper_kernel
 from hydroservo.model.controllers import cascade as cascade_controller
 from hydroservo.model.controllers import p_ff as p_ff_controller
 from hydroservo.model.controllers import pid as pid_controller
-from hydroservo.model.drive_layout import K_CYCLE, K_RATIO, K_UNIT, NCSTATE, NPS
+from hydroservo.model.drive_layout import (
+    K_CONTROLLER,
+    K_CYCLE,
+    K_PLANT,
+    K_RATIO,
+    K_UNIT,
+    NCSTATE,
+    NPS,
+)
 from hydroservo.model.kernels import (
     ballscrew,
     cascade,
@@ -216,8 +226,9 @@ def _sources_stamp() -> int:
 
 
 @cache
-def drive_kernel(plant_x: int, controller_x: int, plant_y: int, controller_y: int):
-    """The compiled kernel of two axes of these kinds (``plants.step``, ``controllers.step``).
+def drive_kernel():
+    """The compiled kernel of two drive axes, whatever their plants and controllers (their
+    kinds are read from each axis's parameter row, ``layout.K_PLANT``/``K_CONTROLLER``).
 
     Returns
     -------
@@ -228,11 +239,10 @@ def drive_kernel(plant_x: int, controller_x: int, plant_y: int, controller_y: in
         paper's compensations are not part of these controllers), ``states`` gets the
         rows of ``STATE_OUTPUT_NAMES``.
     """
-    stamp = _sources_stamp()
-    return _make(plant_x, controller_x, plant_y, controller_y, stamp)
+    return _make(_sources_stamp())
 
 
-def _make(plant_x, controller_x, plant_y, controller_y, stamp):
+def _make(stamp):
     @njit(cache=True, error_model="numpy")
     def simulate(
         params,
@@ -261,6 +271,8 @@ def _make(plant_x, controller_x, plant_y, controller_y, stamp):
         if stamp == 0:  # the sources' stamp keys the cache; never 0
             return 0, DIVERGED, 0
         px, py = params[0], params[1]
+        plant_x, controller_x = int(px[K_PLANT]), int(px[K_CONTROLLER])
+        plant_y, controller_y = int(py[K_PLANT]), int(py[K_CONTROLLER])
         mem = y0[:, NPS:].copy()  # the controllers' memory, written back at a chunk end
         sx = (y0[0, 0], y0[0, 1], y0[0, 2], y0[0, 3], y0[0, 4], y0[0, 5])
         sy = (y0[1, 0], y0[1, 1], y0[1, 2], y0[1, 3], y0[1, 4], y0[1, 5])
