@@ -14,6 +14,10 @@ from hydroservo.model.machine import Machine
 from hydroservo.model.stability.drive_linear import drive_closed_loop, linear_response
 from hydroservo.simulation.axis_runs import DriveRuns
 
+# every test here runs the drive kernel: its first compilation takes about a minute of
+# CPU on a fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 INCH = 0.0254
 
 

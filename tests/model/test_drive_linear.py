@@ -15,6 +15,10 @@ from hydroservo.model.stability.discrete import frequency_response
 from hydroservo.model.stability.drive_linear import drive_loops, drive_margins, linear_response
 from hydroservo.simulation.axis_runs import DriveRuns
 
+# every test here runs the drive kernel: its first compilation takes about a minute of
+# CPU on a fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 INCH = 0.0254
 CYCLE = 125e-6
 

@@ -9,6 +9,10 @@ import pytest
 import hydroservo as hs
 from hydroservo.model import axes
 
+# every test here runs the drive kernel: its first compilation takes about a minute of
+# CPU on a fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize("name", ["ballscrew", "linear_motor"])
 def test_a_drive_machine_runs_the_papers_contour(name):

@@ -12,6 +12,10 @@ from hydroservo.model.stability.discrete import frequency_response
 from hydroservo.model.stability.drive_linear import drive_loops
 from hydroservo.studies.circle import simulate_circular_test
 
+# every test here runs the drive kernel: its first compilation takes about a minute of
+# CPU on a fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(("radius_in", "feed_in_per_min"), [(1.0, 40.0), (0.5, 200.0)])
 def test_mean_radius_change_is_the_closed_position_loop_gain(radius_in, feed_in_per_min):

@@ -6,6 +6,10 @@ import hydroservo as hs
 from hydroservo.model import axes
 from hydroservo.studies.optimize.space import DRIVE_KEYS, ParameterSpace
 
+# every test here runs the drive kernel: its first compilation takes about a minute of
+# CPU on a fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 
 def test_the_space_of_a_drive_design_is_its_controllers_values():
     start = axes.drive_design(hs.load_machine("ballscrew"))
