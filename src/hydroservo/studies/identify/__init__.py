@@ -7,6 +7,11 @@ weighted least squares (:mod:`.fit`), with 95 % intervals, their correlation, wa
 for what the data cannot separate (naming the experiment of :mod:`.experiments` that
 would), checks that the model explains the data and that the identified machine's loops
 are stable (:mod:`.checks`), and a validation on a held-out measurement.
+
+On an SI drive machine (``plant = "ballscrew"``, ...) the same fit runs over the plant's
+and the controller's values (:mod:`.drive_parameters`), in SI, each experiment simulated
+on the drive kernel (:mod:`.drive_model`); its experiments (a chirp up past the
+resonance, reversals) are those :mod:`.experiments` writes for the plant.
 """
 
 from __future__ import annotations
@@ -21,11 +26,17 @@ from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.identify.checks import cross_validation, stability_check, whiteness
+from hydroservo.studies.identify.drive_model import DriveExperiment
+from hydroservo.studies.identify.drive_parameters import (
+    CONTROLLER,
+    DRIVE_DEFAULT_FIT,
+    fittable_keys,
+)
 from hydroservo.studies.identify.experiments import separating_experiment
 from hydroservo.studies.identify.fit import Fit, fit
 from hydroservo.studies.identify.measurement import Measurement, load_measurement
 from hydroservo.studies.identify.model import Experiment
-from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters
+from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters, machine_with
 from hydroservo.studies.identify.result import IdentificationResult, ParameterEstimate
 
 __all__ = [
@@ -49,16 +60,34 @@ GAP_CHANGE = 0.05
 GAP_ROUNDS = 3
 
 
-def _experiments(data, design, dt) -> list[Experiment]:
+def _experiments(data, design, dt, machine: Machine | None = None) -> list[Experiment]:
+    """The experiments of measurements (paths or Measurements, or ``(either, design)``
+    with a design of their own), each with its design: the paper's ``Design``, or on a
+    drive ``machine`` its controllers' (``model.axes.as_drive_design``: a design file,
+    a mapping, or None for the machine's own controller values)."""
+    from hydroservo.model.axes import as_drive_design
+
     out = []
     for item in data:
         own = None
         if isinstance(item, tuple):
             item, own = item
         m = item if isinstance(item, Measurement) else load_measurement(item)
-        chosen = as_design(own if own is not None else design)
-        out.append(Experiment(m, chosen, Path(m.source).name, dt))
+        given = own if own is not None else design
+        if machine is not None and machine.drive:
+            chosen = as_drive_design(machine, given)
+            out.append(DriveExperiment(m, chosen, Path(m.source).name, dt))
+        else:
+            out.append(Experiment(m, as_design(given), Path(m.source).name, dt))
     return out
+
+
+def default_fit(machine: Machine) -> tuple[str, ...]:
+    """What ``identify`` fits unless told: the paper's ``DEFAULT_FIT``, or a drive
+    plant's mechanics and friction (``drive_parameters.DRIVE_DEFAULT_FIT``)."""
+    if machine.drive:
+        return DRIVE_DEFAULT_FIT.get(machine.x.plant_name, ("mass", "friction_coulomb"))
+    return DEFAULT_FIT
 
 
 def nrmse_fit(measured: np.ndarray, simulated: np.ndarray) -> float:
@@ -97,7 +126,7 @@ def identify(
     data: Sequence,
     design: Design | str | Path | None = None,
     machine: Machine | str | Path = "paper",
-    fit_names: Sequence[str] = DEFAULT_FIT,
+    fit_names: Sequence[str] | None = None,
     per_axis: bool = False,
     bounds: dict[str, tuple[float, float]] | None = None,
     noise: dict[str, float] | None = None,
@@ -114,11 +143,14 @@ def identify(
         Measurements: each a path, a :class:`Measurement`, or ``(either, design)`` for an
         experiment run with its own controller settings.
     design : Design, name or path
-        The design the experiments ran with (unless their own is given).
+        The design the experiments ran with (unless their own is given); on a drive
+        machine its controllers' values (a design file or a mapping; default the
+        machine's own).
     machine : Machine, name or path
         The starting machine; values not fitted stay as they are.
-    fit_names : sequence of str
-        Machine keys to fit (``TF``), or one axis's (``TF.x``).
+    fit_names : sequence of str, optional
+        Machine keys to fit (``TF``), or one axis's (``TF.x``); on a drive machine its
+        plant's and controller's keys (``mass``, ``Kp``). Default :func:`default_fit`.
     per_axis : bool
         Fit each key on x and y separately.
     bounds : dict, optional
@@ -150,14 +182,20 @@ def identify(
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
     start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
-    parameters = fit_parameters(fit_names, start_machine, per_axis, bounds)
-    own_designs = [*data, *([] if validate is None else [validate])]
-    if design is None and any(not isinstance(d, tuple) for d in own_designs):
-        from hydroservo.errors import InputError
+    fit_names = default_fit(start_machine) if fit_names is None else fit_names
+    if start_machine.drive:
+        start_machine, parameters, experiments, held_out = _drive_problem(
+            data, design, start_machine, fit_names, per_axis, bounds, validate, dt
+        )
+    else:
+        parameters = fit_parameters(fit_names, start_machine, per_axis, bounds)
+        own_designs = [*data, *([] if validate is None else [validate])]
+        if design is None and any(not isinstance(d, tuple) for d in own_designs):
+            from hydroservo.errors import InputError
 
-        raise InputError("identify: no design: give --design (or file.csv:design.toml)")
-    experiments = _experiments(data, design, dt)
-    held_out = None if validate is None else _experiments([validate], design, dt)[0]
+            raise InputError("identify: no design: give --design (or file.csv:design.toml)")
+        experiments = _experiments(data, design, dt)
+        held_out = None if validate is None else _experiments([validate], design, dt)[0]
     problem = Fit(experiments, start_machine, parameters, noise)
     evaluations = (
         DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
@@ -167,7 +205,7 @@ def identify(
     found = _fit_with_gaps(problem, evaluations, seed)
     theta, cov = found["theta"], found["cov"]
     identified = problem.machine_at(theta)
-    stability = stability_check(identified, [e.design for e in problem.experiments])
+    stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
     description = (
         f"{start_machine.name} with {', '.join(p.name for p in parameters)} "
         f"identified from {', '.join(e.label for e in experiments)}"
@@ -232,6 +270,31 @@ def identify(
         curves=tuple(curves),
     )
     return result
+
+
+def _drive_problem(data, design, machine, fit_names, per_axis, bounds, validate, dt):
+    """A drive machine's fit: its experiments (designs resolved on the machine, starts
+    chosen on it: ``DriveExperiment.choose_starts``), the parameters (a controller key
+    starting from the first experiment's design), the starting machine with the fitted
+    controller keys' starts as its controller start, and the experiments taking those
+    keys from the machine.
+
+    Returns
+    -------
+    machine, parameters, experiments, held_out
+    """
+    experiments = [e.choose_starts(machine) for e in _experiments(data, design, dt, machine)]
+    held_out = None
+    if validate is not None:
+        held_out = _experiments([validate], design, dt, machine)[0].choose_starts(machine)
+    parameters = fit_parameters(fit_names, machine, per_axis, bounds, experiments[0].design)
+    controller = [p for p in parameters if fittable_keys(machine)[p.key] == CONTROLLER]
+    keys = sorted({p.key for p in controller})
+    if keys:
+        machine = machine_with(machine, controller, [p.start for p in controller])
+        experiments = [e.fitting(keys) for e in experiments]
+        held_out = None if held_out is None else held_out.fitting(keys)
+    return machine, parameters, experiments, held_out
 
 
 def _fit_with_gaps(problem: Fit, evaluations: int, seed: int | None) -> dict:

@@ -17,8 +17,9 @@ Three checks, each reported in the result (``identify.json``: ``residual_checks`
   rest (an F test on the two chi-squares per sample, at ``CROSS_VALIDATION_LEVEL``).
 - **Stability** (:func:`stability_check`): the identified machine's velocity and
   position loops with each experiment's design (:func:`hydroservo.margins`,
-  rigid and shaft-spring), since a machine that ran the experiments following its
-  command had stable loops: an identified machine whose loop is unstable is not it.
+  rigid and shaft-spring; a drive's own discrete linearisation), since a machine that
+  ran the experiments following its command had stable loops: an identified machine
+  whose loop is unstable is not it.
 """
 
 from __future__ import annotations
@@ -258,7 +259,8 @@ def stability_check(machine: Machine, designs: list[Design]) -> dict:
             out["stable"] = out["meets_requirement"] = False
             out["designs"].append(entry)
             continue
-        for variant in ("rigid", "spring"):
+        # a drive's linearisation is one (its "rigid" and "spring" are the same)
+        for variant in ("rigid",) if machine.drive else ("rigid", "spring"):
             axes = getattr(result, variant)
             entry[variant] = {
                 axis: margin.to_dict() for axis, margin in zip(result.axis_names, axes)
@@ -267,7 +269,13 @@ def stability_check(machine: Machine, designs: list[Design]) -> dict:
                 for loop_name in ("velocity", "position"):
                     loop = getattr(margin, loop_name)
                     if not loop.closed_loop_stable or loop.phase_margin_deg < 0:
-                        shaft = "rigid shaft" if variant == "rigid" else "shaft spring"
+                        shaft = (
+                            "linearised"
+                            if machine.drive
+                            else "rigid shaft"
+                            if variant == "rigid"
+                            else "shaft spring"
+                        )
                         where = "" if len(result.axis_names) == 1 else f"{axis} axis, "
                         entry["unstable"].append(
                             f"{loop_name} loop ({where}{shaft}): phase margin "

@@ -5,6 +5,14 @@ Each kind is a short G-code program (G20, G90, G1 moves at their own feeds, G4 d
 or a G2 circle); its command table is that program's own command, so running the
 G-code on the machine and logging the command and the slides gives the measurement that
 ``identify`` fits.
+
+For an SI drive machine (``make_motion(..., machine=...)``, ``experiment --machine``)
+the kinds suit its plant: a ball screw's chirp rises from a twentieth of its axial
+resonance to 1.5 times it (the two-mass resonance shows), in chords of
+``DRIVE_CHORD_S`` (at least 20 per period up to the 200 Hz a chirp may reach), its
+amplitude small enough that the commanded acceleration at the top frequency asks at
+most ``CHIRP_CURRENT_FRACTION`` of the current limit (so that even full acceleration
+feedforward stays linear); the notes name the plant's values each kind identifies.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ __all__ = [
     "NOTES",
     "EXCITES",
     "USES",
+    "DRIVE_NOTES",
     "ExperimentMotion",
     "make_motion",
     "separating_experiment",
@@ -47,6 +56,24 @@ NOTES = {
     "reversal": "slow back-and-forth moves on each axis with settles: Coulomb friction TF "
     "and backlash thetaD (the lost motion and the stick at every reversal)",
 }
+# What each kind identifies on an SI drive (its plant's and controller's keys).
+DRIVE_NOTES = {
+    "step": "small fast moves with settles: the loops' dynamics and the mechanics "
+    "(J_motor, mass, torque_constant; large steps reach the current limit current_max)",
+    "ramp": "moves at several constant feeds out and back: the friction law "
+    "(friction_coulomb against friction_viscous from the force at each speed)",
+    "chirp": "a circle at a frequency rising up past the plant's resonance, each axis a "
+    "swept sine: the mechanics (J_motor against mass through k_axial, c_axial) and the "
+    "loops' lags (Kp, Tn, Kv)",
+    "circle": "a full circle at one feed: both axes reverse twice (quadrant glitches of "
+    "friction and backlash); the usual held-out validation",
+    "reversal": "slow back-and-forth moves on each axis with settles: Coulomb and "
+    "Stribeck friction (friction_coulomb, friction_stribeck) and backlash at every "
+    "reversal",
+}
+DRIVE_CHORD_S = 2e-4  # the chirp's chords on a drive, s
+CHIRP_CURRENT_FRACTION = 0.5  # of current_max at the chirp's top frequency, rigid axis
+DRIVE_CHIRP_AMPLITUDE_IN = 0.02 / 25.4  # the drive chirp's largest default, in (20 um)
 # Which kinds excite each machine key best (first is best).
 EXCITES = {
     "TF": ("reversal", "ramp"),
@@ -68,6 +95,26 @@ EXCITES = {
     "K5": ("ramp", "chirp"),
     "KG": ("ramp",),
     "dm": ("ramp", "chirp"),
+    # SI drives' plants and controllers
+    "mass": ("chirp", "step"),
+    "J_motor": ("chirp", "step"),
+    "k_axial": ("chirp",),
+    "c_axial": ("chirp",),
+    "lead": ("ramp",),
+    "torque_constant": ("step", "chirp"),
+    "force_constant": ("step", "chirp"),
+    "current_max": ("step",),
+    "current_bandwidth_hz": ("chirp", "step"),
+    "friction_coulomb": ("reversal", "ramp"),
+    "friction_stribeck": ("reversal",),
+    "stribeck_velocity": ("reversal",),
+    "friction_viscous": ("ramp", "chirp"),
+    "backlash": ("reversal", "circle"),
+    "cogging_force": ("ramp",),
+    "cogging_pitch": ("ramp",),
+    "Kv": ("step", "chirp"),
+    "Kp": ("chirp", "step"),
+    "Tn": ("chirp", "step"),
 }
 
 
@@ -136,9 +183,9 @@ def _fmt(v: float) -> str:
     return f"{v:.6f}".rstrip("0").rstrip(".") if v != 0 else "0"
 
 
-def _program(kind: str, moves: list[str], start: tuple[float, float]) -> str:
+def _program(kind: str, moves: list[str], start: tuple[float, float], note: str) -> str:
     lines = [
-        f"(hydroservo experiment --kind {kind}: {NOTES[kind]})",
+        f"(hydroservo experiment --kind {kind}: {note})",
         "G20 G17 G90",
         f"G0 X{_fmt(start[0])} Y{_fmt(start[1])}",
         *moves,
@@ -165,6 +212,7 @@ def make_motion(
     cycles: int | None = None,
     frequencies: tuple[float, float] | None = None,
     duration: float | None = None,
+    machine=None,
 ) -> ExperimentMotion:
     """Build a test motion of one kind.
 
@@ -181,9 +229,13 @@ def make_motion(
     cycles : int, optional
         Repeats (steps, reversals; default 2).
     frequencies : (float, float), optional
-        Chirp: start and end frequency, Hz (default 2 to 40).
+        Chirp: start and end frequency, Hz (default 2 to 40; on a drive machine with a
+        resonance, a twentieth of it to 1.5 times it).
     duration : float, optional
         Chirp: its length, s (default 2).
+    machine : Machine, optional
+        The machine it is for: on an SI drive the defaults and notes suit its plant
+        (the module's description); the paper's machine (or none) as before.
 
     Returns
     -------
@@ -206,10 +258,14 @@ def make_motion(
             raise InputError(
                 f"--{name}: --kind {kind} does not use it (it uses --amplitude, {uses})"
             )
+    drive = machine is not None and machine.drive
     cycles = 2 if cycles is None else cycles
-    frequencies = (2.0, 40.0) if frequencies is None else frequencies
+    if frequencies is None:
+        frequencies = drive_chirp_band(machine) if drive else (2.0, 40.0)
     duration = 2.0 if duration is None else duration
     defaults = {"step": 0.01, "ramp": 0.1, "chirp": 0.005, "circle": 0.1, "reversal": 0.05}
+    if drive:
+        defaults["chirp"] = drive_chirp_amplitude(machine, frequencies[1])
     feeds = {"step": 60.0, "ramp": 24.0, "chirp": 0.0, "circle": 24.0, "reversal": 6.0}
     a = defaults[kind] if amplitude is None else float(amplitude)
     f = feeds[kind] if feed is None else float(feed)
@@ -238,24 +294,10 @@ def make_motion(
     elif kind == "circle":
         start = (a, 0.0)
         moves = [f"G2 X{_fmt(a)} Y0 I{_fmt(-a)} J0 F{_fmt(f)}"]
-    else:  # chirp: a circle at a rising frequency, in chords of 2 ms
-        f0, f1 = frequencies
-        if not (MIN_CHIRP_HZ <= f0 < f1 <= 200):
-            raise InputError(
-                f"--frequencies: need {MIN_CHIRP_HZ:g} <= start < end <= 200 Hz, got {f0}:{f1}"
-            )
-        low, high = options.CHIRP_SECONDS
-        if not (low <= duration <= high):
-            raise InputError(f"--duration: must be {low:g} .. {high:g} s, got {duration:g}")
-        t = np.arange(0.0, duration + 1e-12, 0.002)
-        phase = 2 * math.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t**2)
-        x, y = a * np.sin(phase), a * np.cos(phase) - a
-        start = (0.0, 0.0)
-        for k in range(1, t.size):
-            step = math.hypot(x[k] - x[k - 1], y[k] - y[k - 1])
-            speed = 60.0 * step / (t[k] - t[k - 1])
-            moves.append(f"G1 X{x[k]:.7f} Y{y[k]:.7f} F{speed:.4f}")
-    text = _program(kind, moves, start)
+    else:  # chirp: a circle at a rising frequency, in chords of 2 ms (a drive's finer)
+        moves = _chirp_moves(a, frequencies, duration, DRIVE_CHORD_S if drive else 0.002, drive)
+    note = DRIVE_NOTES[kind] if drive else NOTES[kind]
+    text = _program(kind, moves, start, note)
     contour = parse_gcode(text, f"experiment --kind {kind}")
     # a slow feed over a long way: refused before its command table is sampled
     limits.check_motion_time(
@@ -270,4 +312,57 @@ def make_motion(
         np.append(cx[keep], end[0]),
         np.append(cy[keep], end[1]),
     )
-    return ExperimentMotion(kind, text, contour, command, NOTES[kind])
+    return ExperimentMotion(kind, text, contour, command, note)
+
+
+def _chirp_moves(
+    a: float, frequencies: tuple[float, float], duration: float, chord: float, fine: bool
+) -> list[str]:
+    """The chirp's G1 chords: a circle of radius ``a`` (in) from (0, 0) whose frequency
+    rises linearly over ``duration``, one chord every ``chord`` s (``fine``: positions
+    and feeds with more digits, for a drive's micrometres)."""
+    f0, f1 = frequencies
+    if not (MIN_CHIRP_HZ <= f0 < f1 <= 200):
+        raise InputError(
+            f"--frequencies: need {MIN_CHIRP_HZ:g} <= start < end <= 200 Hz, got {f0}:{f1}"
+        )
+    low, high = options.CHIRP_SECONDS
+    if not (low <= duration <= high):
+        raise InputError(f"--duration: must be {low:g} .. {high:g} s, got {duration:g}")
+    t = np.arange(0.0, duration + 1e-12, chord)
+    phase = 2 * math.pi * (f0 * t + 0.5 * (f1 - f0) / duration * t**2)
+    x, y = a * np.sin(phase), a * np.cos(phase) - a
+    places, feed_places = (9, 7) if fine else (7, 4)
+    moves = []
+    for k in range(1, t.size):
+        step = math.hypot(x[k] - x[k - 1], y[k] - y[k - 1])
+        speed = 60.0 * step / (t[k] - t[k - 1])
+        moves.append(f"G1 X{x[k]:.{places}f} Y{y[k]:.{places}f} F{speed:.{feed_places}f}")
+    return moves
+
+
+def drive_chirp_band(machine) -> tuple[float, float]:
+    """A drive chirp's default frequencies, Hz: a twentieth of the plant's resonance to
+    1.5 times it (at most 200 Hz), for a plant with one (a ball screw's two-mass
+    resonance); else 2 to 40."""
+    plant = machine.x.plant
+    if not hasattr(plant, "resonance"):
+        return (2.0, 40.0)
+    f = max(plant.resonance()) / (2 * math.pi)
+    return (max(MIN_CHIRP_HZ, float(f"{f / 20:.2g}")), min(200.0, float(f"{1.5 * f:.3g}")))
+
+
+def drive_chirp_amplitude(machine, top_hz: float) -> float:
+    """A drive chirp's default amplitude, in: ``DRIVE_CHIRP_AMPLITUDE_IN``, or less so
+    that the commanded acceleration at ``top_hz`` asks ``CHIRP_CURRENT_FRACTION`` of the
+    current limit of the rigid axis (of the slower axis), rounded down to 2 digits."""
+    a = DRIVE_CHIRP_AMPLITUDE_IN
+    for axis in machine.axes:
+        plant = axis.plant
+        limit = getattr(plant, "current_max", math.inf)
+        per_accel = getattr(plant, "current_per_acceleration", 0.0)
+        if math.isfinite(limit) and per_accel > 0:
+            accel = CHIRP_CURRENT_FRACTION * limit / per_accel  # m/s^2
+            a = min(a, accel / (2 * math.pi * top_hz) ** 2 / 0.0254)
+    digits = 10.0 ** (math.floor(math.log10(a)) - 1)
+    return math.floor(a / digits) * digits

@@ -149,8 +149,11 @@ class Fit:
         Returns
         -------
         float
-            The largest change of a place (0 if none changed).
+            The largest change of a place (0 if none changed; always on a drive machine,
+            whose start is its steady state).
         """
+        if self.machine.drive:
+            return 0.0
         machine = self.machine_at(theta)
         moved = 0.0
         for n, e in enumerate(self.experiments):

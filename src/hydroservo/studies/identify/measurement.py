@@ -2,12 +2,13 @@
 
 A measurement is a CSV file with a header row. Required columns: ``t`` (s), ``xc, yc``
 (the commanded slide positions) and ``x, y`` (the measured ones); optional: ``vx, vy``
-(slide velocity), ``px, py`` (load pressure) and ``ix, iy`` (valve current), each fitted
-when present. A column name may carry its unit as a suffix, as the tool's own traces
-write them (``t_s``, ``x_in``, ``x_mm``, ``vx_in_per_s``, ``px_psi``, ``ix_ma``); or the
-second row may give the units (``s,in,in,mm,mm``); or ``units="mm"`` (``--units mm``)
-says that positions and velocities are in millimetres. The columns the tool's traces
-also write but the model does not fit (``e_p``, ``qsat_x``, ``mode_x``, ...) are read past.
+(slide velocity), ``px, py`` (load pressure) and ``ix, iy`` (valve current; a drive's
+motor current, in A as ``ix_a``), each fitted when present. A column name may carry its
+unit as a suffix, as the tool's own traces write them (``t_s``, ``x_in``, ``x_mm``,
+``vx_in_per_s``, ``px_psi``, ``ix_ma``); or the second row may give the units
+(``s,in,in,mm,mm``); or ``units="mm"`` (``--units mm``) says that positions and
+velocities are in millimetres. The columns the tool's traces also write but the model
+does not fit (``e_p``, ``qsat_x``, ``mode_x``, ...) are read past.
 
 What a real measurement holds is handled: uneven sampling (the simulation is read at the
 measured times), a gap (a notice: the command is taken as linear across it), an empty or
@@ -71,7 +72,7 @@ _UNITS = {
     "length": {"in": 1.0, "mm": MM},
     "speed": {"in/s": 1.0, "in_per_s": 1.0, "mm/s": MM, "mm_per_s": MM},
     "pressure": {"psi": 1.0, "bar": 14.503773773},
-    "current": {"ma": 1.0},
+    "current": {"ma": 1.0, "a": 1e3},  # a drive's motor current in A
 }
 # Columns of the tool's own traces (``evaluate --trace --trace-states``) not fitted.
 READ_PAST = ("e_p", "qsat_x", "qsat_y", "mode_x", "mode_y")

@@ -107,6 +107,11 @@ class Experiment:
         other.starts = starts
         return other
 
+    def design_on(self, machine: Machine) -> Design:
+        """The design the experiment runs with on ``machine`` (its own: the paper's
+        machine keys are no controller values)."""
+        return self.design
+
     @property
     def start_velocity(self) -> tuple[float, float]:
         """The steady-state velocity each axis starts in, in/s (0: at rest)."""
