@@ -6,7 +6,14 @@ from pathlib import Path
 
 import typer
 
-from hydroservo.cli.common import FLAG, MaxTimeOption, app, console, max_time_option, print_json
+from hydroservo.cli.common import (
+    FLAG,
+    MaxTimeOption,
+    app,
+    console,
+    max_time_option,
+    print_json,
+)
 from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.io.files import write_text
@@ -18,6 +25,11 @@ def experiment(
         ...,
         "--kind",
         help="step, ramp, chirp, circle or reversal (what each identifies: see the printed note).",
+    ),
+    machine: str = typer.Option(
+        "paper",
+        help="The machine it is for (file or shipped name): on an SI drive the defaults "
+        "suit its plant (a ball screw's chirp rises past its resonance).",
     ),
     out: Path = typer.Option(..., "--out", help="Write the G-code here (e.g. test.nc)."),
     command: Path | None = typer.Option(
@@ -62,7 +74,7 @@ def experiment(
             ) from None
         if not sep:
             raise InputError(f"--frequencies: expected START:END in Hz, got {frequencies!r}")
-    motion = make_motion(kind, amplitude, feed, cycles, band, duration)
+    motion = make_motion(kind, amplitude, feed, cycles, band, duration, machine=machine)
     write_text(out, motion.gcode)  # both put in place together, or neither
     motion.command.write_csv(table)
     summary = {**motion.to_dict(), "gcode": str(out), "command": str(table)}

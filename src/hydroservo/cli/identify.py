@@ -62,7 +62,7 @@ def print_result(result) -> None:
         table.add_column(column, justify="left" if column in ("parameter", "from") else "right")
     for p in result.parameters:
         table.add_row(
-            p.name,
+            f"{p.name} ({p.unit})" if p.unit else p.name,
             _fmt(p.start),
             _fmt(p.value),
             f"[{_fmt(p.ci95[0])}, {_fmt(p.ci95[1])}]",
@@ -112,11 +112,19 @@ def identify(
         "vx,vy,px,py,ix,iy; FILE:DESIGN for one run with its own design (repeatable).",
     ),
     design: str | None = typer.Option(
-        None, "--design", "-d", help="The design the experiments ran with (file or A, B)."
+        None,
+        "--design",
+        "-d",
+        help="The design the experiments ran with (file or A, B; on an SI drive machine "
+        "its controller values, default the machine file's).",
     ),
     machine: str = MachineOption,
-    fit: str = typer.Option(
-        "TF,thetaD,JL,B", "--fit", help="Machine keys to fit, comma-separated (TF.x: one axis)."
+    fit: str | None = typer.Option(
+        None,
+        "--fit",
+        help="Machine keys to fit, comma-separated (TF.x: one axis; default TF,thetaD,JL,B; "
+        "on an SI drive its plant's and controller's keys, default e.g. "
+        "mass,k_axial,friction_coulomb,J_motor for a ball screw).",
     ),
     bound: list[str] | None = typer.Option(
         None, "--bound", help="NAME=LOW:HIGH (default: a factor 10 of the start; repeatable)."
@@ -149,7 +157,6 @@ def identify(
     """Fit machine parameters to measured traces, with 95 % intervals and validation."""
     max_time_option(max_time)
     from hydroservo.io.runfolder import claimed
-    from hydroservo.model.design import as_design
     from hydroservo.studies.identify import identify as run_identify
     from hydroservo.studies.identify.measurement import load_measurement
     from hydroservo.studies.identify.parameters import parse_bounds
@@ -163,26 +170,24 @@ def identify(
     if global_evaluations is not None:
         options.count(global_evaluations, "--global-evaluations", minimum=0)
     options.seed(seed, "--seed")
-    names = [n for n in fit.split(",") if n.strip()]
-    if not names:
+    names = None if fit is None else [n for n in fit.split(",") if n.strip()]
+    if names is not None and not names:
         raise InputError("--fit: give at least one machine key, e.g. --fit TF,thetaD")
+    # designs are read by the study, on the machine (a drive's are its controller values)
     experiments = []
     for item in data:
         path, own = split_data(item, "--data")
         m = load_measurement(path, units)
-        experiments.append((m, as_design(own)) if own else m)
+        experiments.append((m, own) if own else m)
     held_out = None
     if validate is not None:
         path, own = split_data(validate, "--validate")
         m = load_measurement(path, units)
-        held_out = (m, as_design(own)) if own else m
-    own_designs = [*experiments, *([] if held_out is None else [held_out])]
-    if design is None and any(not isinstance(e, tuple) for e in own_designs):
-        raise InputError("no design: give --design FILE (or A, B), or --data FILE:DESIGN")
+        held_out = (m, own) if own else m
     with claimed(out, "identify"):  # held, and marked incomplete until written
         result = run_identify(
             experiments,
-            design=None if design is None else as_design(design),
+            design=design,
             machine=machine,
             fit_names=names,
             per_axis=per_axis,

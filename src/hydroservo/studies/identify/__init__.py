@@ -283,10 +283,8 @@ def _drive_problem(data, design, machine, fit_names, per_axis, bounds, validate,
     -------
     machine, parameters, experiments, held_out
     """
-    experiments = [e.choose_starts(machine) for e in _experiments(data, design, dt, machine)]
-    held_out = None
-    if validate is not None:
-        held_out = _experiments([validate], design, dt, machine)[0].choose_starts(machine)
+    experiments = _experiments(data, design, dt, machine)
+    held_out = None if validate is None else _experiments([validate], design, dt, machine)[0]
     parameters = fit_parameters(fit_names, machine, per_axis, bounds, experiments[0].design)
     controller = [p for p in parameters if fittable_keys(machine)[p.key] == CONTROLLER]
     keys = sorted({p.key for p in controller})
@@ -294,6 +292,8 @@ def _drive_problem(data, design, machine, fit_names, per_axis, bounds, validate,
         machine = machine_with(machine, controller, [p.start for p in controller])
         experiments = [e.fitting(keys) for e in experiments]
         held_out = None if held_out is None else held_out.fitting(keys)
+    experiments = [e.choose_starts(machine) for e in experiments]
+    held_out = None if held_out is None else held_out.choose_starts(machine)
     return machine, parameters, experiments, held_out
 
 
@@ -322,6 +322,7 @@ def _estimates(parameters, theta: np.ndarray, found: dict) -> tuple[ParameterEst
             found["methods"][i],
             p.low,
             p.high,
+            p.unit,
         )
         for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"]))
     )

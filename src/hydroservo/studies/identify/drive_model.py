@@ -8,13 +8,14 @@ the design takes it from the machine's controller start, where the fit sets it
 (:func:`~hydroservo.studies.identify.drive_parameters.drive_machine_with`).
 
 Each axis starts at rest, settled on its command, or in the steady state of following
-its command's first interval's velocity. An axis whose command moves slower than
-``REST_FRACTION`` of its top speed at first starts at rest; one whose command sets off
-at once may have been at rest (a test motion from ``hydroservo experiment`` starts from
-rest) or moving since long (a trace taken in the middle of a motion): the start whose
-simulation on the starting machine fits that axis's signals better is taken
-(:meth:`DriveExperiment.choose_starts`), since the two differ at first by the whole
-following error, far more than the values still to fit change.
+its command's first interval's velocity. An axis whose command moves at first may have
+been at rest (a test motion from ``hydroservo experiment`` starts from rest) or moving
+since long (a trace taken in the middle of a motion, or a run of the tool's own, which
+starts in the steady state): the start whose simulation on the starting machine fits
+that axis's signals better is taken (:meth:`DriveExperiment.choose_starts`), since the
+two differ at first by the whole following error, or by the friction the loop holds,
+far more than the values still to fit change. Until chosen an axis starts moving unless
+its command creeps slower than ``REST_FRACTION`` of its top speed.
 """
 
 from __future__ import annotations
@@ -40,6 +41,14 @@ __all__ = ["DriveExperiment", "DriveStart", "DRIVE_SIGNALS", "AMPERE"]
 # The signals a drive's simulation gives: table positions and velocities, motor currents.
 DRIVE_SIGNALS = ("x", "y", "vx", "vy", "ix", "iy")
 _STATE_SIGNALS = ("ix", "iy")
+_MOVING = (
+    "moving (the steady state of its command's first velocity: it fits the signals better "
+    "than a start at rest)"
+)
+_AT_REST = (
+    "at rest on its command (its command sets off at once; a start at rest fits its "
+    "signals better than one moving)"
+)
 AMPERE = 1e3  # a measurement's currents are in ma inside: a drive's A times this
 
 
@@ -118,6 +127,7 @@ class DriveExperiment(Experiment):
             )
             for axis, v in zip("xy", start_velocity(self.command))
         )
+        self._creep = tuple(float(v) for v in self.command.start_velocity())
         self._simulation: Simulation | None = None
 
     def _with_starts(self, starts: tuple[DriveStart, DriveStart]) -> DriveExperiment:
@@ -128,37 +138,33 @@ class DriveExperiment(Experiment):
         return other
 
     def choose_starts(self, machine: Machine) -> DriveExperiment:
-        """The experiment with each axis whose command sets off at once started at rest
-        or moving, whichever fits that axis's measured signals better on ``machine``
-        (their squared residuals over each signal's noise level; module description)."""
-        moving = [s.axis for s in self.starts if not s.at_rest]
-        if not moving:
+        """The experiment with each axis whose command moves at first started at rest or
+        moving, whichever fits that axis's measured signals better on ``machine`` (their
+        squared residuals over each signal's noise level; module description)."""
+        moves = [s.axis for s, v in zip(self.starts, self._creep) if v != 0.0]
+        if not moves:
             return self
-        resting = self._with_starts(
-            tuple(
-                DriveStart(
-                    s.axis,
-                    0.0,
-                    "at rest on its command (its command sets off at once; a start at "
-                    "rest fits its signals better than one moving)",
-                )
-                if s.axis in moving
-                else s
-                for s in self.starts
-            )
-        )
+        other = []
+        for s, v in zip(self.starts, self._creep):
+            if s.axis not in moves:
+                other.append(s)
+            elif s.at_rest:
+                other.append(DriveStart(s.axis, v, _MOVING))
+            else:
+                other.append(DriveStart(s.axis, 0.0, _AT_REST))
+        alternative = self._with_starts((other[0], other[1]))
         noise = self.measurement.noise()
         costs = []
-        for candidate in (self, resting):
+        for candidate in (self, alternative):
             simulated, _status = candidate.simulate(machine)
             costs.append(
-                {axis: _axis_cost(self.measurement, simulated, noise, axis) for axis in moving}
+                {axis: _axis_cost(self.measurement, simulated, noise, axis) for axis in moves}
             )
         chosen = tuple(
-            rest if s.axis in moving and costs[1][s.axis] < costs[0][s.axis] else s
-            for s, rest in zip(self.starts, resting.starts)
+            b if s.axis in moves and costs[1][s.axis] < costs[0][s.axis] else s
+            for s, b in zip(self.starts, alternative.starts)
         )
-        return self._with_starts(chosen)
+        return self._with_starts((chosen[0], chosen[1]))
 
     def at_dt(self, dt: float) -> DriveExperiment:
         """The same experiment (and starts) simulated at another output step."""

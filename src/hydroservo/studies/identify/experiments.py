@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -233,7 +234,7 @@ def make_motion(
         resonance, a twentieth of it to 1.5 times it).
     duration : float, optional
         Chirp: its length, s (default 2).
-    machine : Machine, optional
+    machine : Machine, name or path, optional
         The machine it is for: on an SI drive the defaults and notes suit its plant
         (the module's description); the paper's machine (or none) as before.
 
@@ -258,6 +259,10 @@ def make_motion(
             raise InputError(
                 f"--{name}: --kind {kind} does not use it (it uses --amplitude, {uses})"
             )
+    if isinstance(machine, (str, Path)):
+        from hydroservo.model.machine import load_machine
+
+        machine = load_machine(machine)
     drive = machine is not None and machine.drive
     cycles = 2 if cycles is None else cycles
     if frequencies is None:

@@ -178,7 +178,7 @@ def write_report(result, folder: Path) -> Path:
         lines.append(
             _row(
                 [
-                    p.name,
+                    f"{p.name} ({p.unit})" if p.unit else p.name,
                     f"{p.start:.6g}",
                     f"{p.value:.6g}",
                     f"[{p.ci95[0]:.6g}, {p.ci95[1]:.6g}]",

@@ -33,6 +33,8 @@ class ParameterEstimate:
         How it was found: "jacobian", "profile likelihood", or "none: ...".
     low, high : float
         The bounds of the fit.
+    unit : str
+        An SI drive key's unit (``"kg"``; "" for the paper's keys).
     """
 
     name: str
@@ -42,6 +44,7 @@ class ParameterEstimate:
     interval: str
     low: float
     high: float
+    unit: str = ""
 
     @property
     def at_bound(self) -> bool:
@@ -129,6 +132,7 @@ class IdentificationResult:
                         "start": p.start,
                         "interval": p.interval,
                         "bounds": [p.low, p.high],
+                        **({"unit": p.unit} if p.unit else {}),
                     }
                     for p in self.parameters
                 },
