@@ -1,8 +1,9 @@
 """identify on an SI drive: a ball screw's mass, k_axial, friction_coulomb and J_motor
 recovered from a chirp up past its axial resonance and a reversal, both written by
-``hydroservo experiment --machine ballscrew``, run on a "measured" ball screw (the shipped
-one with those four values changed by 20-27 %, ``evaluate --trace``) with 0.1 um of
-Gaussian noise on the table positions, and fitted from the shipped ball screw."""
+``hydroservo experiment --machine ballscrew``, run on a "measured" ball screw
+(examples/ballscrew-worn.toml: the shipped one with those four values changed by
+20-27 %, ``evaluate --trace``) with 0.1 um of Gaussian noise on the table positions, and
+fitted from the shipped ball screw; a circle is the held-out validation."""
 
 import json
 import math
@@ -20,8 +21,7 @@ from hydroservo.studies.identify.experiments import (
 )
 from hydroservo.studies.identify.measurement import Measurement
 
-DATA = Path(__file__).parents[1] / "data" / "identify"
-TRUTH = DATA / "ballscrew-truth.toml"
+TRUTH = Path(__file__).parents[2] / "examples" / "ballscrew-worn.toml"
 FITTED = ("mass", "k_axial", "friction_coulomb", "J_motor")
 UNITS = {"mass": "kg", "k_axial": "N/m", "friction_coulomb": "N", "J_motor": "kg m^2"}
 NOISE_IN = 0.1e-6 / 0.0254  # 0.1 um, in
@@ -46,14 +46,15 @@ def _noisy_copy(trace: Path, out: Path, seed: int) -> Path:
 
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):
-    """The chirp and the reversal ``experiment --machine ballscrew`` writes, run on the
-    truth machine with ``evaluate --trace`` and made noisy."""
+    """The chirp, the reversal and the circle ``experiment --machine ballscrew`` writes,
+    run on the truth machine with ``evaluate --trace`` and made noisy."""
     from hydroservo.cli import main
 
     work = tmp_path_factory.mktemp("identify-drive")
     kinds = {
         "chirp": [],
         "reversal": ["--amplitude", "0.02", "--feed", "12", "--cycles", "1"],
+        "circle": ["--amplitude", "0.05"],
     }
     paths = {}
     for kind, options in kinds.items():
@@ -82,6 +83,8 @@ def test_recovers_the_ball_screw_from_a_chirp_and_a_reversal_with_noise(measured
         str(measured["reversal"]),
         "--fit",
         ",".join(FITTED),
+        "--validate",
+        str(measured["circle"]),
         "--out",
         str(out),
         "--json",
@@ -99,6 +102,11 @@ def test_recovers_the_ball_screw_from_a_chirp_and_a_reversal_with_noise(measured
         assert p["unit"] == UNITS[key]
     assert found["chi2_per_dof"] < 1.5  # the identified machine explains the data
     assert found["stable"]
+    v = found["validation"]  # and predicts the held-out circle better than the start
+    print({k: v[k] for k in v if "fit_pct" in k})
+    for what in ("following_error", "path_error"):
+        assert v[f"{what}_fit_pct_after"] > v[f"{what}_fit_pct_before"]
+    assert v["path_error_fit_pct_after"] > 99
     # the identified machine is an SI machine file every command reads
     identified = load_machine(out / "machine.toml")
     assert identified.drive and identified.x.plant_name == "ballscrew"
