@@ -220,7 +220,7 @@ def test_a_controller_gain_is_fitted_with_the_plant(tmp_path):
         p = result[key]
         assert abs(p.value / true - 1) < 0.02 or p.ci95[0] <= true <= p.ci95[1], p
     assert result["Kp"].start == pytest.approx(1.5)
-    assert result["Kp"].unit.startswith("A s/rad")
+    assert result["Kp"].unit == "A s/rad"  # of a rotary motor
     result.save(tmp_path)
     identified = load_machine(tmp_path / "machine.toml")
     assert dict(identified.x.controller_start)["Kp"] == pytest.approx(result["Kp"].value)

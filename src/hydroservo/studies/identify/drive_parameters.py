@@ -107,8 +107,17 @@ def key_range(machine: Machine, key: str) -> tuple[float, float, bool]:
 
 
 def key_unit(machine: Machine, key: str) -> str:
-    """A key's SI unit as its contract names it (``"kg"``, ``"N/m"``)."""
-    return str(_contracts(machine)[key][1].metadata["unit"])
+    """A key's SI unit as its contract names it (``"kg"``, ``"N/m"``); of a unit that
+    depends on the motor (``"A s/rad (rotary), A s/m (linear)"``), the machine's."""
+    unit = str(_contracts(machine)[key][1].metadata["unit"])
+    kinds = {}  # "A s/rad (rotary)" -> {"rotary": "A s/rad"}
+    for part in unit.split(","):
+        name, _, kind = part.strip().partition(" (")
+        if kind:
+            kinds[kind.rstrip(")")] = name
+    if {"rotary", "linear"} <= kinds.keys():
+        return kinds["rotary" if machine.x.plant.rotary else "linear"]
+    return unit
 
 
 def start_value(machine: Machine, key: str, axis: int, design=None) -> float:
