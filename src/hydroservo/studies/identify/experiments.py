@@ -75,6 +75,28 @@ DRIVE_NOTES = {
 DRIVE_CHORD_S = 2e-4  # the chirp's chords on a drive, s
 CHIRP_CURRENT_FRACTION = 0.5  # of current_max at the chirp's top frequency, rigid axis
 DRIVE_CHIRP_AMPLITUDE_IN = 0.02 / 25.4  # the drive chirp's largest default, in (20 um)
+# ... and each key of an SI drive's plant and controller.
+DRIVE_EXCITES = {
+    "mass": ("chirp", "step"),
+    "J_motor": ("chirp", "step"),
+    "k_axial": ("chirp",),
+    "c_axial": ("chirp",),
+    "lead": ("ramp",),
+    "torque_constant": ("step", "chirp"),
+    "force_constant": ("step", "chirp"),
+    "current_max": ("step",),
+    "current_bandwidth_hz": ("chirp", "step"),
+    "friction_coulomb": ("reversal", "ramp"),
+    "friction_stribeck": ("reversal",),
+    "stribeck_velocity": ("reversal",),
+    "friction_viscous": ("ramp", "chirp"),
+    "backlash": ("reversal", "circle"),
+    "cogging_force": ("ramp",),
+    "cogging_pitch": ("ramp",),
+    "Kv": ("step", "chirp"),
+    "Kp": ("chirp", "step"),
+    "Tn": ("chirp", "step"),
+}
 # Which kinds excite each machine key best (first is best).
 EXCITES = {
     "TF": ("reversal", "ramp"),
@@ -96,26 +118,7 @@ EXCITES = {
     "K5": ("ramp", "chirp"),
     "KG": ("ramp",),
     "dm": ("ramp", "chirp"),
-    # SI drives' plants and controllers
-    "mass": ("chirp", "step"),
-    "J_motor": ("chirp", "step"),
-    "k_axial": ("chirp",),
-    "c_axial": ("chirp",),
-    "lead": ("ramp",),
-    "torque_constant": ("step", "chirp"),
-    "force_constant": ("step", "chirp"),
-    "current_max": ("step",),
-    "current_bandwidth_hz": ("chirp", "step"),
-    "friction_coulomb": ("reversal", "ramp"),
-    "friction_stribeck": ("reversal",),
-    "stribeck_velocity": ("reversal",),
-    "friction_viscous": ("ramp", "chirp"),
-    "backlash": ("reversal", "circle"),
-    "cogging_force": ("ramp",),
-    "cogging_pitch": ("ramp",),
-    "Kv": ("step", "chirp"),
-    "Kp": ("chirp", "step"),
-    "Tn": ("chirp", "step"),
+    **DRIVE_EXCITES,
 }
 
 
@@ -125,10 +128,11 @@ def separating_experiment(key: str, other: str | None = None) -> str:
     if {key, other} == {"B", "V"}:
         return "no experiment separates B from V (the model has only B/V): fit one"
     first = EXCITES.get(key, ("chirp",))
+    notes = DRIVE_NOTES if key in DRIVE_EXCITES else NOTES
     if other is None:
         return (
             f"measure `hydroservo experiment --kind {first[0]}` and add it with --data "
-            f"({NOTES[first[0]].split(':')[0]})"
+            f"({notes[first[0]].split(':')[0]})"
         )
     second = EXCITES.get(other, ("chirp",))
     if first[0] != second[0]:
