@@ -28,6 +28,11 @@ def experiment(
         "--kind",
         help="step, ramp, chirp, circle or reversal (what each identifies: see the printed note).",
     ),
+    machine: str = typer.Option(
+        "paper",
+        help="The machine it is for (file or shipped name): on an SI drive the defaults "
+        "suit its plant (a ball screw's chirp rises past its resonance).",
+    ),
     out: Path = typer.Option(..., "--out", help="Write the G-code here (e.g. test.nc)."),
     command: Path | None = typer.Option(
         None,
@@ -83,7 +88,7 @@ def experiment(
             ) from None
         if not sep:
             raise InputError(f"--frequencies: expected START:END in Hz, got {frequencies!r}")
-    motion = make_motion(kind, amplitude, feed, cycles, band, duration)
+    motion = make_motion(kind, amplitude, feed, cycles, band, duration, machine=machine)
     write_text(out, motion.gcode)  # both put in place together, or neither
     motion.command.write_csv(table, chosen.reports.name)
     summary = {**motion.to_dict(), "gcode": str(out), "command": str(table)}
