@@ -15,7 +15,6 @@ from hydroservo.cli.common import (
     app,
     console,
     max_time_option,
-    paper_axes_only,
     print_json,
     time_step_option,
     units_option,
@@ -200,9 +199,9 @@ def identify(
     from hydroservo.studies.identify.parameters import parse_bounds
 
     step = time_step_option(dt)
-    paper_axes_only(machine, "identify")
     chosen = units_option(units, machine)
-    units = None if units is None and chosen.inputs.is_inch else chosen.inputs.name
+    # not given: the columns' own units decide (xc_in, x_mm; a unitless column in inches)
+    units = None if units is None else chosen.inputs.name
     if out is not None:
         options.output_folder(out, "--out")
     options.at_most(global_evaluations, "--global-evaluations", options.MAX_EVALS)
