@@ -84,7 +84,12 @@ def response(
         "--duration",
         help="Simulated time of a step or ramp, s, up to 3600 (default: settled).",
     ),
-    dt: float | None = typer.Option(None, "--dt", help="Time step, s, up to 0.01 (default 2e-4)."),
+    dt: float | None = typer.Option(
+        None,
+        "--dt",
+        help="Time step, s, up to 0.01 (default 2e-4; on an SI drive axis its position "
+        "cycle, and a whole number of velocity cycles).",
+    ),
     plot: Path | None = typer.Option(
         None, "--plot", help="Draw the overlay here (PNG, SVG or PDF)."
     ),
@@ -126,7 +131,7 @@ def response(
     image_option(plot, "--plot")
     chosen = design_from_options(design, set_, machine)
     feed_contour = load_contour(contour)
-    step = time_step_option(dt, MAX_DT)
+    step = None if dt is None else time_step_option(dt, MAX_DT)  # None: the axis's default
     settings: dict = {"axis": axis, "dt": step}
     if kind == "frequency":
         if duration is not None:
@@ -193,7 +198,14 @@ def _print_time(result) -> None:
         )
     console.print(table)
     if result.kind == "ramp":
-        console.print(f"linear steady lag v/Kv: {1e3 * result.steady_lag_linear:.5g} mil")
+        from hydroservo.model.design import Design
+
+        what = (
+            "v/Kv"
+            if isinstance(result.design, Design)
+            else "of the closed loop, its feedforward on"
+        )
+        console.print(f"linear steady lag {what}: {1e3 * result.steady_lag_linear:.5g} mil")
     console.print(
         f"largest |nonlinear - linear|: {1e3 * result.departure_in:.4g} mil = "
         f"{100 * result.relative_departure:.3g} % of {1e3 * result.scale_in:.4g} mil"

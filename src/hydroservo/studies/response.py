@@ -2,15 +2,19 @@
 overlaid on the linear prediction.
 
 The nonlinear axis is :class:`hydroservo.Simulation` following a command table along one
-axis (the other holds still); the linear prediction is the same command through
-:func:`hydroservo.model.linear.axis_state_space` of the machine's linear limit
-(:meth:`hydroservo.model.machine.Machine.linear_limit`: no backlash, friction, flow or pressure
-limit), by ``scipy.signal.lsim`` from the linear limit's steady state. On a machine that is
-its own linear limit (the shipped ``linear``) the two agree; where they part is where the
-backlash, the friction and the flow limit act. Frequency responses are measured on the
-nonlinear model by stepped sines: at each frequency, after the transient has settled,
-amplitude and phase come from a Fourier fit over whole periods; the linear prediction is
-the closed loop x/xc of the state-space model at that frequency.
+axis (the other holds still); the linear prediction is the same command through the linear
+model of the machine's linear limit (:meth:`hydroservo.model.machine.Machine.linear_limit`:
+no backlash, friction, flow, pressure or current limit), each kind of axis its own
+(:mod:`hydroservo.studies.response_linear`): the paper's servo continuous, by
+``scipy.signal.lsim`` of :func:`hydroservo.model.linear.axis_state_space` from the linear
+limit's steady state; an SI drive axis (ball screw, linear motor) under its sampled
+controller discrete, by :mod:`hydroservo.model.stability.drive_linear` cycle by cycle (its
+time step a whole number of velocity cycles, by default the position cycle). On a machine
+that is its own linear limit (the shipped ``linear``) the two agree; where they part is
+where the backlash, the friction and the flow or current limit act. Frequency responses
+are measured on the nonlinear model by stepped sines: at each frequency, after the
+transient has settled, amplitude and phase come from a Fourier fit over whole periods; the
+linear prediction is the closed loop x/xc of the linear model at that frequency.
 
 Units: inches and seconds; frequencies in rad/s with Hz beside them.
 """
@@ -28,7 +32,13 @@ from hydroservo.errors import InputError
 from hydroservo.io import limits
 from hydroservo.io.files import json_ready
 from hydroservo.model.design import Design, as_design
-from hydroservo.model.machine import AxisMachine, Machine, load_machine
+from hydroservo.model.machine import Machine, load_machine
+from hydroservo.studies.response_linear import (
+    DriveLinearAxis,
+    PaperLinearAxis,
+    linear_axis,
+    settling_time,
+)
 
 __all__ = [
     "RESPONSE_KINDS",
@@ -53,9 +63,6 @@ DEFAULT_SINE_IN = 0.01
 MAX_AMPLITUDE_IN = 0.5
 # The command holds still this long before a step or a ramp starts, s.
 LEAD_IN_S = 0.01
-# The transient is taken as settled after this many time constants of the slowest
-# closed-loop pole of the linear axis (e^-8 = 0.03 %).
-SETTLING_TIME_CONSTANTS = 8.0
 # A sine is fitted over this many whole periods after settling (and after at least
 # SETTLE_PERIODS periods).
 FIT_PERIODS = 4
@@ -87,17 +94,6 @@ def _amplitude(value: float, name: str, largest: float) -> float:
     return float(value)
 
 
-def settling_time(axis: AxisMachine, design: Design) -> float:
-    """Time for the linear axis's transients to settle, s: ``SETTLING_TIME_CONSTANTS``
-    time constants of its slowest closed-loop pole (inf if a pole is not stable)."""
-    from hydroservo.model.linear import axis_state_space
-
-    rates = -np.linalg.eigvals(axis_state_space(axis, design)[0]).real
-    if np.any(rates <= 0):
-        return math.inf
-    return SETTLING_TIME_CONSTANTS / float(rates.min())
-
-
 @dataclass(frozen=True)
 class _Run:
     """One axis simulated on the nonlinear machine and predicted by the linear model."""
@@ -112,14 +108,11 @@ class _Run:
 
 
 def _simulate(
-    design: Design, machine: Machine, axis: str, t_rows, x_rows, t_end: float, dt: float
+    design, machine: Machine, model, axis: str, t_rows, x_rows, t_end: float, dt: float
 ) -> _Run:
     """Follow the command table (t_rows, x_rows) on one axis of the nonlinear machine and
-    through the linear model of its linear limit, sampled every dt up to t_end."""
-    from scipy import signal
-
-    from hydroservo.model import kernel
-    from hydroservo.model.linear import axis_state_space
+    through ``model``, the linear model of its linear limit (:func:`linear_axis`), sampled
+    every dt up to t_end."""
     from hydroservo.motion.command import CommandTable
     from hydroservo.motion.contour import Contour, Line
     from hydroservo.simulation.run import Simulation
@@ -142,17 +135,10 @@ def _simulate(
         else f"stopped at t = {t[-1]:.4g} s: the tool went 1 in off the command (unstable "
         "or out of its limits)"
     )
-    linear_machine = machine.linear_limit()
-    linear_axis = linear_machine.axes[a]
-    linear_stable = math.isfinite(settling_time(linear_axis, design))
+    linear_stable = math.isfinite(model.settling_time())
     if not linear_stable:
         reason += "; the linear model is unstable (its prediction grows without bound)"
-    rows_linear = kernel.parameter_rows(design, base=kernel.machine_rows(linear_machine))
-    y0, _ = kernel.steady_state(rows_linear[a], command.start_velocity()[a], float(x_rows[0]))
-    system = signal.StateSpace(*axis_state_space(linear_axis, design))
-    with np.errstate(all="ignore"):
-        _, linear, _ = signal.lsim(system, commanded, t, X0=y0, interp=True)
-    linear = np.asarray(linear, dtype=float)
+    linear = model.predict(t, commanded, t_rows, x_rows, command.start_velocity()[a])
     return _Run(t, commanded, nonlinear, linear, completed, reason, linear_stable)
 
 
@@ -206,7 +192,9 @@ class TimeResponse:
     reason : str
         Says so, and whether the linear model is unstable.
     steady_lag_linear : float
-        The linear position loop's steady lag behind a ramp, v/Kv, in (nan for a step).
+        The linear position loop's steady lag behind a ramp, in (nan for a step): v/Kv;
+        on an SI drive axis the closed loop's with its feedforward (v (1 - ff_velocity)/Kv
+        under the cascade).
     """
 
     kind: str
@@ -364,10 +352,10 @@ class TimeResponse:
         return finish(fig, (top, bottom), artists, path, own=ax is None)
 
 
-def _time_grid_end(axis: AxisMachine, design: Design, duration: float | None) -> float:
+def _time_grid_end(model, duration: float | None) -> float:
     if duration is not None:
         return _amplitude(duration, "duration", MAX_DURATION_S)
-    settle = settling_time(axis, design)
+    settle = model.settling_time()
     return LEAD_IN_S + (1.0 if not math.isfinite(settle) else max(0.2, 1.5 * settle))
 
 
@@ -376,15 +364,21 @@ def _on_grid(t: float, dt: float) -> float:
     return math.ceil(t / dt - 1e-9) * dt
 
 
-def _resolve(design, machine, axis: str, dt: float | None) -> tuple[Design, Machine, int, float]:
-    """The design and machine loaded, the axis's index and the time step (default the
-    simulation's converged ``DEFAULT_DT``), each checked."""
+def _resolve(design, machine, axis: str, dt: float | None):
+    """The design and machine loaded, the axis's index, its linear model
+    (:func:`linear_axis`) and the time step, each checked: by default the simulation's
+    converged ``DEFAULT_DT``, on an SI drive axis its position cycle."""
+    from hydroservo.model.axes import as_drive_design
     from hydroservo.simulation.timestep import DEFAULT_DT
 
-    design = as_design(design)
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    design = as_drive_design(machine, design) if machine.drive else as_design(design)
     a = _axis_index(axis)
-    return design, machine, a, DEFAULT_DT if dt is None else _amplitude(dt, "dt", MAX_DT)
+    model = linear_axis(machine, design, a)
+    if dt is None:
+        controller = design.axes[a] if machine.drive else None  # its position cycle
+        dt = controller.ratio * controller.cycle_velocity if controller else DEFAULT_DT
+    return design, machine, a, model, model.check_dt(_amplitude(dt, "dt", MAX_DT))
 
 
 def step_response(
@@ -415,13 +409,13 @@ def step_response(
     -------
     TimeResponse
     """
-    design, machine, a, dt = _resolve(design, machine, axis, dt)
+    design, machine, _, model, dt = _resolve(design, machine, axis, dt)
     amplitude = _amplitude(amplitude, "step amplitude (in)", MAX_AMPLITUDE_IN)
-    t_end = _on_grid(_time_grid_end(machine.axes[a], design, duration), dt)
+    t_end = _on_grid(_time_grid_end(model, duration), dt)
     t0 = round(LEAD_IN_S / dt) * dt  # on the grid: both models see the same ramp
     t_rows = np.array([0.0, t0, t0 + dt, max(t_end, t0 + 2 * dt)])
     x_rows = np.array([0.0, 0.0, amplitude, amplitude])
-    run = _simulate(design, machine, axis, t_rows, x_rows, float(t_rows[-1]), dt)
+    run = _simulate(design, machine, model, axis, t_rows, x_rows, float(t_rows[-1]), dt)
     return TimeResponse(
         "step",
         axis,
@@ -470,22 +464,19 @@ def ramp_response(
     Returns
     -------
     TimeResponse
-        With ``steady_lag_linear`` = v/Kv of the linear position loop.
+        With ``steady_lag_linear`` = v/Kv of the linear position loop (of an SI drive
+        axis: its closed loop's, the feedforward on).
     """
-    from hydroservo.model.stability.closed_loop import closed_loop_figures
-    from hydroservo.model.stability.loops import loop_polynomials
-
-    design, machine, a, dt = _resolve(design, machine, axis, dt)
+    design, machine, _, model, dt = _resolve(design, machine, axis, dt)
     speed = _feed_of(contour) if amplitude is None else amplitude
     speed = _amplitude(speed, "ramp speed (in/s)", MAX_RAMP_SPEED)
-    t_end = _on_grid(_time_grid_end(machine.axes[a], design, duration), dt)
+    t_end = _on_grid(_time_grid_end(model, duration), dt)
     t0 = round(LEAD_IN_S / dt) * dt
     t_end = max(t_end, t0 + 2 * dt)
     t_rows = np.array([0.0, t0, t_end])
     x_rows = np.array([0.0, 0.0, speed * (t_end - t0)])
-    run = _simulate(design, machine, axis, t_rows, x_rows, t_end, dt)
-    lp = loop_polynomials(machine.linear_limit().axes[a], design)[1]
-    lag = closed_loop_figures(*lp, stable=True).following_error_in(speed)
+    run = _simulate(design, machine, model, axis, t_rows, x_rows, t_end, dt)
+    lag = model.ramp_lag(speed)
     return TimeResponse(
         "ramp",
         axis,
@@ -682,23 +673,12 @@ class FrequencyResponse:
         return finish(fig, (mag, phase), artists, path, own=ax is None)
 
 
-def _linear_closed_loop(axis: AxisMachine, design: Design, omega) -> np.ndarray:
-    """x/xc of the linear state-space model at the frequencies (rad/s)."""
-    from hydroservo.model.linear import axis_state_space
-
-    A, B, C, D = axis_state_space(axis, design)
-    eye = np.eye(A.shape[0])
-    return np.array([complex((C @ np.linalg.solve(1j * w * eye - A, B) + D)[0, 0]) for w in omega])
-
-
-def default_frequencies_hz(axis: AxisMachine, design: Design) -> np.ndarray:
+def default_frequencies_hz(model: PaperLinearAxis | DriveLinearAxis) -> np.ndarray:
     """``SWEEP_POINTS`` frequencies, Hz, log-spaced over ``SWEEP_SPAN`` times the linear
-    position loop's closed-loop bandwidth (1 to 30 Hz if it has none)."""
-    from hydroservo.model.stability.closed_loop import closed_loop_figures
-    from hydroservo.model.stability.loops import loop_polynomials
-
-    figures = closed_loop_figures(*loop_polynomials(axis, design)[1])
-    band = figures.bandwidth_hz if math.isfinite(figures.bandwidth) else 10.0
+    position loop's closed-loop bandwidth (1 to 30 Hz if it has none) of ``model``
+    (:func:`linear_axis`)."""
+    band = model.bandwidth_hz()
+    band = band if math.isfinite(band) else 10.0
     low, high = SWEEP_SPAN
     return np.logspace(math.log10(low * band), math.log10(high * band), SWEEP_POINTS)
 
@@ -733,11 +713,10 @@ def sine_sweep(
     -------
     FrequencyResponse
     """
-    design, machine, a, dt = _resolve(design, machine, axis, dt)
+    design, machine, _, model, dt = _resolve(design, machine, axis, dt)
     amplitude = _amplitude(amplitude, "sine amplitude (in)", MAX_AMPLITUDE_IN)
-    linear_axis = machine.linear_limit().axes[a]
     if frequencies_hz is None:
-        frequencies_hz = default_frequencies_hz(linear_axis, design)
+        frequencies_hz = default_frequencies_hz(model)
     freqs = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
     nyquist = 1.0 / (2 * dt)
     if freqs.size == 0 or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0):
@@ -749,7 +728,7 @@ def sine_sweep(
         )
     if freqs.size > MAX_FREQUENCIES:
         raise InputError(f"frequencies: at most {MAX_FREQUENCIES} (one run each), got {freqs.size}")
-    settle = settling_time(linear_axis, design)
+    settle = model.settling_time()
     omega = 2 * math.pi * freqs
     measured = np.full(freqs.size, np.nan + 0j)
     distortion = np.full(freqs.size, np.nan)
@@ -771,7 +750,7 @@ def sine_sweep(
         t_rows = np.arange(0.0, t_end + 2 * h, h)
         x_rows = amplitude * (1.0 - np.cos(w * t_rows))
         x_rows[1] = 0.0  # the first interval at rest: the start is the axis at rest
-        run = _simulate(design, machine, axis, t_rows, x_rows, t_end, dt)
+        run = _simulate(design, machine, model, axis, t_rows, x_rows, t_end, dt)
         if not run.completed:
             completed = False
             continue
@@ -779,7 +758,8 @@ def sine_sweep(
         phasor, rest = fourier_fit(run.t[window], run.nonlinear[window], w)
         measured[k] = phasor / (-1j * amplitude)  # the command -A cos(wt) = Im(-iA e^iwt)
         distortion[k] = rest / (abs(phasor) / math.sqrt(2)) if phasor else math.inf
-    curve = np.logspace(math.log10(omega.min() / 3), math.log10(omega.max() * 3), 300)
+    highest = min(omega.max() * 3, model.highest_frequency)
+    curve = np.logspace(math.log10(omega.min() / 3), math.log10(highest), 300)
     return FrequencyResponse(
         axis,
         amplitude,
@@ -787,12 +767,12 @@ def sine_sweep(
         machine.name,
         omega,
         measured,
-        _linear_closed_loop(linear_axis, design, omega),
+        model.closed_loop(omega),
         distortion,
         completed,
         math.isfinite(settle),
         curve,
-        _linear_closed_loop(linear_axis, design, curve),
+        model.closed_loop(curve),
     )
 
 
