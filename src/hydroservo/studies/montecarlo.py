@@ -20,11 +20,12 @@ from hydroservo.errors import InputError, WorkersLost
 from hydroservo.io import files, limits, options
 from hydroservo.io.files import json_ready
 from hydroservo.io.runfolder import MARKER, JsonLines, RunFolder
-from hydroservo.model.design import Design, as_design
+from hydroservo.model.design import Design
 from hydroservo.progress import ProgressCallback, Reporter
 from hydroservo.simulation.batch import BatchRunner, probe_scheduler
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT, TimeStepCheck
+from hydroservo.studies.machine_values import design_from_dict
 from hydroservo.studies.uncertainty import Uncertainty, load_uncertainty, sample_machines
 
 __all__ = [
@@ -204,7 +205,7 @@ class MonteCarloResult:
         """The result :meth:`to_dict` gave (with its samples)."""
         check = data.get("dt_check")
         return cls(
-            Design(**data["design"]),
+            design_from_dict(data["design"]),
             data["uncertainty"],
             int(data["seed"]),
             dict(data["setup"]),
@@ -406,7 +407,6 @@ def montecarlo(
     WorkersLost
         The workers were lost; finished samples are kept in ``out``.
     """
-    design = as_design(design)
     if not isinstance(uncertainty, Uncertainty):
         uncertainty = load_uncertainty(uncertainty)
     options.count(samples, "samples", 1, options.MAX_SAMPLES)
@@ -415,6 +415,7 @@ def montecarlo(
     options.scheduler(scheduler, "scheduler")
     options.workers_or_scheduler(workers, scheduler)
     simulation = simulation or Simulation(machine, contour, index, dt)
+    design = simulation.axes.design(design)  # the paper's Design, or an SI drive's
     folder = None
     if out is not None:
         folder = run_folder(out, design, uncertainty, samples, seed, simulation)

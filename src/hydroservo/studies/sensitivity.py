@@ -1,6 +1,8 @@
 """Normalised sensitivities of the index and of each peak to every machine and design
 parameter at a design, (dQ/Q) / (dp/p) by central differences of +-1 %, and a tornado plot.
-Parameters whose value is 0 (nothing to scale) get sensitivity 0."""
+Parameters whose value is 0 or inf (nothing to scale) get sensitivity 0. On a machine of SI
+drive axes the parameters are its plant's values (SI) and its controllers' (but their
+sampling periods), :mod:`hydroservo.studies.machine_values`."""
 
 from __future__ import annotations
 
@@ -13,11 +15,18 @@ import numpy as np
 
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
-from hydroservo.model.design import DESIGN_KEYS, Design, as_design
-from hydroservo.model.machine import MACHINE_KEYS
+from hydroservo.model.design import Design
 from hydroservo.progress import ProgressCallback, Reporter
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT, TimeStepCheck, check_time_step
+from hydroservo.studies.machine_values import (
+    axis_value,
+    design_from_dict,
+    design_keys,
+    design_value,
+    scaled_design,
+    value_keys,
+)
 
 __all__ = ["SensitivityResult", "sensitivity", "STEP"]
 
@@ -36,7 +45,8 @@ class SensitivityResult:
 
     Attributes
     ----------
-    design : Design
+    design : Design or DriveDesign
+        (of a result read from JSON on SI drive axes: the controller's values, a mapping)
     setup : dict
         ``machine``, ``contour``, ``index`` (names) and ``dt`` (s).
     step : float
@@ -91,7 +101,7 @@ class SensitivityResult:
     def from_dict(cls, data: dict[str, Any]) -> SensitivityResult:
         """The result :meth:`to_dict` gave."""
         return cls(
-            Design(**data["design"]),
+            design_from_dict(data["design"]),
             dict(data["setup"]),
             float(data["step"]),
             tuple(data["quantities"]),
@@ -156,6 +166,7 @@ def sensitivity(
     Parameters
     ----------
     design : Design, mapping, name or path
+        On a machine of SI drive axes its controllers' values (None: the machine's own).
     machine, contour, index, dt
         As for :func:`hydroservo.evaluate` (unless ``simulation`` is given).
     simulation : Simulation, optional
@@ -172,23 +183,24 @@ def sensitivity(
     SensitivityResult
         With ``dt_check`` when the time step is not the default.
     """
-    design = as_design(design)
     options.positive(step, "step")
     if step >= 1:
         from hydroservo.errors import InputError
 
         raise InputError(f"step: must be below 1 (a relative step), got {step}")
     simulation = simulation or Simulation(machine, contour, index, dt)
-    keys = DESIGN_KEYS + MACHINE_KEYS
+    design = simulation.axes.design(design)  # the paper's Design, or an SI drive's
+    machine_ = simulation.machine
+    design_part = design_keys(design)
+    keys = design_part + value_keys(machine_)
     report = Reporter(progress, total=1 + 2 * len(keys), stage="sensitivity")
     base = _quantities(simulation.run(design))
     report()
     names = ["index", "max_abs_error_mils"] + [f"peak_{k + 1}_mils" for k in range(base.size - 2)]
     rows = []
-    machine_ = simulation.machine
     for key in keys:
-        is_design = key in DESIGN_KEYS
-        value = getattr(design, key) if is_design else getattr(machine_.x, key)
+        is_design = key in design_part
+        value = design_value(design, key) if is_design else axis_value(machine_.x, key)
         kind = "design" if is_design else "machine"
         if value == 0 or not np.isfinite(value):
             rows.append({"parameter": key, "kind": kind, "values": [0.0] * base.size})
@@ -197,7 +209,7 @@ def sensitivity(
         out = []
         for factor in (1 + step, 1 - step):
             if is_design:
-                ev = simulation.run(design.model_copy(update={key: value * factor}))
+                ev = simulation.run(scaled_design(design, key, factor))
             else:
                 ev = simulation.with_machine(machine_.scaled(key, factor)).run(design)
             out.append(_quantities(ev))

@@ -13,7 +13,11 @@ An uncertainty file (TOML) has one table per machine key::
     upper = 0.14
 
 A lognormal takes ``median`` (default: the machine's value) and ``sigma`` (of the log) or
-``std_percent`` (sigma = ln(1 + std_percent/100)). The same draw applies to both axes
+``std_percent`` (sigma = ln(1 + std_percent/100)). The keys are the machine's values: the
+paper's servo's (``JL``, ``TF``, ...) or an SI drive plant's (``mass``, ``k_axial``,
+``friction_coulomb``, ``J_motor``, ... in SI units, see
+:mod:`hydroservo.studies.machine_values`); a key the machine's plant does not have is
+refused when the file is applied to it. The same draw applies to both axes
 unless ``independent_axes = true`` is given at the top. All samples are drawn from one seed
 before anything runs, so the results do not depend on how the runs are spread out.
 """
@@ -30,7 +34,14 @@ from pydantic import BaseModel, ConfigDict, model_validator
 
 from hydroservo.errors import InputError
 from hydroservo.io import files
-from hydroservo.model.machine import MACHINE_KEYS, AxisMachine, Machine, valid_range
+from hydroservo.model.machine import MACHINE_KEYS, AxisMachine, Machine
+from hydroservo.studies.machine_values import (
+    ALL_KEYS,
+    PLANT_KEYS,
+    axis_value,
+    check_keys,
+    valid_range,
+)
 
 __all__ = ["Distribution", "Uncertainty", "load_uncertainty", "sample_machines"]
 
@@ -182,8 +193,15 @@ class Uncertainty:
 
         Every draw is valid for a machine file (e.g. JL > 0, TF >= 0): draws outside the
         valid range are drawn again, like draws outside the bounds.
+
+        Raises
+        ------
+        InputError
+            A key the machine's plant does not have (one line naming the file).
         """
         from hydroservo.io import options
+
+        check_keys(machine, self.parameters, self.source)
 
         options.count(n, "samples", 1, options.MAX_SAMPLES * 32)  # spread picks of 32
         options.seed(seed, "seed")
@@ -195,10 +213,10 @@ class Uncertainty:
                     columns["y"][key] = columns["x"][key]
                     continue
                 columns[axis][key] = dist.draw(
-                    getattr(getattr(machine, axis), key),
+                    axis_value(getattr(machine, axis), key),
                     rng,
                     n,
-                    valid_range(key),
+                    valid_range(key, machine),
                     f"{self.source} [{key}]",
                 )
         return [
@@ -220,9 +238,11 @@ def load_uncertainty(path: str | Path) -> Uncertainty:
         raise InputError(f"{path}: key 'independent_axes': must be true or false")
     parameters = {}
     for key, table in data.items():
-        if key not in MACHINE_KEYS:
+        if key not in ALL_KEYS:
+            plants = "; ".join(f"{name}: {', '.join(keys)}" for name, keys in PLANT_KEYS.items())
             raise InputError(
-                f"{path}: unknown parameter '{key}' (machine keys: {', '.join(MACHINE_KEYS)})"
+                f"{path}: unknown parameter '{key}' (machine keys: {', '.join(MACHINE_KEYS)}; "
+                f"SI plants' keys, {plants})"
             )
         if not isinstance(table, dict):
             raise InputError(f"{path}: '{key}' must be a table with a distribution")
@@ -249,6 +269,8 @@ def sample_machines(machine: Machine, values: list[dict]) -> list[Machine]:
     InputError
         If a sampled value is not valid for a machine (naming the sample and the key).
     """
+    if machine.drive:
+        return [_sampled_drive(machine, i, v) for i, v in enumerate(values)]
     out = []
     for i, v in enumerate(values):
         axes = {
@@ -261,3 +283,14 @@ def sample_machines(machine: Machine, values: list[dict]) -> list[Machine]:
         }
         out.append(machine.model_copy(update=axes))  # all else kept (geometric errors)
     return out
+
+
+def _sampled_drive(machine: Machine, i: int, values: dict) -> Machine:
+    """An SI drive machine with sample ``i``'s plant values in place (checked)."""
+    axes = {}
+    for axis in ("x", "y"):
+        try:
+            axes[axis] = getattr(machine, axis).replace(**values[axis])
+        except InputError as exc:
+            raise InputError(f"sampled machine {i + 1} [{axis} axis]: {exc}") from None
+    return machine.model_copy(update=axes)

@@ -15,6 +15,7 @@ from hydroservo.io.files import json_ready
 from hydroservo.model.design import Design
 from hydroservo.motion.command import CommandTable, load_command
 from hydroservo.simulation.timestep import TimeStepCheck
+from hydroservo.studies.machine_values import design_from_dict
 
 __all__ = ["AnticipationResult", "COMMAND_FILE", "RESULT_FILE"]
 
@@ -169,8 +170,8 @@ class AnticipationResult:
             data["method"],
             dict(data["settings"]),
             command,
-            Design(**data["design"]),
-            Design(**data["start_design"]),
+            design_from_dict(data["design"]),
+            design_from_dict(data["start_design"]),
             data["without"],
             data["with"],
             data["details"],
