@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -191,10 +192,13 @@ def _print_result(result, method: str, written) -> None:
         )
     console.print(table)
     cut = result.max_error_cut_percent
+    limits = result.details["flow_limited_speed_in_per_s"]
+    within = "yes" if result.details["within_flow_limit"] else "NO"
+    if not any(v is not None and math.isfinite(v) for v in limits):  # an SI drive's
+        within = "no flow limit (SI drive)"
     console.print(
         f"max |e_p| cut {_fmt(cut, '.1f')} %, index "
-        f"{_ratio_words(result.index_ratio)}; command within the flow limit: "
-        f"{'yes' if result.details['within_flow_limit'] else 'NO'}"
+        f"{_ratio_words(result.index_ratio)}; command within the flow limit: {within}"
     )
     for label, side in (("without", w), ("with", a)):
         if side.get("oscillating") or not side["completed"]:

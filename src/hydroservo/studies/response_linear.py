@@ -166,6 +166,25 @@ class DriveLinearAxis:
         return drive_loops(self.plant, self.controller)
 
     @cached_property
+    def _closed(self):
+        """The closed position loop without the states it only holds (unit rows of A with
+        no input: the memory of notches not used), which stay 0 and whose poles at z = 1
+        would make its response at z = 1 (0 Hz) singular."""
+        import control
+
+        closed = self._loops.closed
+        a, b, c = (np.asarray(m, dtype=float) for m in (closed.A, closed.B, closed.C))
+        held = [
+            i
+            for i in range(a.shape[0])
+            if a[i, i] == 1.0 and np.count_nonzero(a[i]) == 1 and b[i, 0] == 0.0
+        ]
+        keep = [i for i in range(a.shape[0]) if i not in held]
+        return control.ss(
+            a[np.ix_(keep, keep)], b[keep], c[:, keep], np.asarray(closed.D), closed.dt
+        )
+
+    @cached_property
     def _margins(self):
         from hydroservo.model.stability.drive_linear import drive_margins
 
@@ -212,7 +231,7 @@ class DriveLinearAxis:
         """x/xc of the discrete closed position loop at the frequencies (rad/s)."""
         from hydroservo.model.stability.discrete import frequency_response
 
-        return frequency_response(self._loops.closed, omega)
+        return frequency_response(self._closed, omega)
 
     def ramp_lag(self, speed: float) -> float:
         """The steady lag behind a ramp at ``speed`` in/s, in, of the closed loop with its

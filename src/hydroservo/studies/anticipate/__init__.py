@@ -34,7 +34,6 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from hydroservo.model.design import as_design
 from hydroservo.progress import ProgressCallback, Reporter
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT
@@ -44,10 +43,11 @@ from hydroservo.studies.anticipate.base import (
     MethodOutput,
     Reference,
     flow_limited_speed,
+    ripple_time_constants,
     settings_from,
 )
 from hydroservo.studies.anticipate.result import AnticipationResult
-from hydroservo.studies.anticipate.robustness import PERTURBATIONS, robustness
+from hydroservo.studies.anticipate.robustness import PERTURBATIONS, perturbations_of, robustness
 
 for _module in pkgutil.iter_modules(__path__):  # each method module registers itself
     importlib.import_module(f"{__name__}.{_module.name}")
@@ -110,7 +110,8 @@ def anticipate(
         ``PreshapeSettings``, ``ReversalSettings``, ``FeedforwardSettings``,
         ``OptimalSettings``).
     robust : bool
-        Also run the command on the perturbed machines of ``PERTURBATIONS``.
+        Also run the command on the perturbed machines (``PERTURBATIONS``; an SI drive's
+        plant's, ``robustness.perturbations_of``).
     progress : callable, optional
         Receives a :class:`hydroservo.progress.Progress` after every simulation (stage
         ``"anticipate (METHOD)"``, then ``"time-step check"`` and ``"robustness"``).
@@ -132,8 +133,10 @@ def anticipate(
     """
     chosen = registry.get(method)
     values = settings_from(chosen, settings, **method_options)
-    design = as_design(design)
     sim = Simulation(machine, contour, index, dt, keep_trace=True)  # methods read the trace
+    design = sim.axes.design(design)  # the paper's Design, or an SI drive's controllers
+    if hasattr(chosen, "check"):  # a method that cannot apply refuses before any run
+        chosen.check(design, values)
     ref = Reference(sim, sim.duration + HORIZON_AFTER_END)  # planned clock if limits
     report = Reporter(progress, stage=f"anticipate ({method})")
 
@@ -152,7 +155,7 @@ def anticipate(
 
     dt_check = check_time_step(servo, sim, command=table, coarse=after)
     report()
-    speeds = list(table.servo_speed(tuple(ax.Trf for ax in sim.machine.axes)))
+    speeds = list(table.servo_speed(ripple_time_constants(sim.machine)))
     limits = flow_limited_speed(sim)
     details = {
         **output.details,
@@ -162,7 +165,7 @@ def anticipate(
     }
     rows = None
     if robust:
-        report.stage_to("robustness", len(PERTURBATIONS))
+        report.stage_to("robustness", len(perturbations_of(sim.machine)))
         rows = tuple(
             robustness(sim, servo, table, baseline_design=design, progress=lambda row: report(row))
         )

@@ -15,7 +15,15 @@ from hydroservo.motion.command import CommandTable
 from hydroservo.simulation.evaluation import Evaluation
 from hydroservo.simulation.run import Simulation
 
-__all__ = ["AnticipationMethod", "MethodOutput", "Reference", "flow_limited_speed", "settings_from"]
+__all__ = [
+    "AnticipationMethod",
+    "MethodOutput",
+    "Reference",
+    "flow_limited_speed",
+    "ripple_time_constants",
+    "axis_designs",
+    "settings_from",
+]
 
 
 class AnticipationMethod(Protocol):
@@ -32,6 +40,10 @@ class AnticipationMethod(Protocol):
     settings_type : type
         A frozen dataclass of the method's own settings (defaults for every field); the
         keyword options of :func:`~hydroservo.studies.anticipate.anticipate` are its fields.
+
+    A method may also have ``check(design, settings)``, called before anything runs: it
+    raises ``InputError`` (one line) where the method cannot apply to the design (an SI
+    drive's controller it has no meaning for).
     """
 
     name: str
@@ -109,8 +121,31 @@ def settings_from(method: AnticipationMethod, settings: Any = None, **options: A
 
 
 def flow_limited_speed(simulation: Simulation) -> tuple[float, float]:
-    """Largest slide speed each axis's flow limit allows (SQ KQ KG / dm), in/s."""
+    """Largest slide speed each axis's flow limit allows (SQ KQ KG / dm), in/s; an SI
+    drive has no flow limit (inf: its current limit bounds the acceleration, which the
+    simulation has)."""
+    if simulation.machine.drive:
+        return (math.inf, math.inf)
     return tuple(a.SQ * a.KQ * a.KG / a.dm for a in simulation.machine.axes)
+
+
+# An SI drive's position loop reads the command as it is (no ripple filter): its time
+# constant, s, as good as none.
+NO_RIPPLE_FILTER_S = 1e-12
+
+
+def ripple_time_constants(machine) -> tuple[float, float]:
+    """Each axis's command ripple filter time constant ``Trf``, s (an SI drive has none:
+    ``NO_RIPPLE_FILTER_S``), as ``CommandTable.servo_speed`` takes them."""
+    if machine.drive:
+        return (NO_RIPPLE_FILTER_S, NO_RIPPLE_FILTER_S)
+    return tuple(axis.Trf for axis in machine.axes)
+
+
+def axis_designs(design) -> tuple:
+    """The design of each axis, x first: the paper's one Design for both, or an SI drive
+    design's controllers (``DriveDesign.axes``)."""
+    return (design, design) if isinstance(design, Design) else tuple(design.axes)
 
 
 @dataclass
@@ -142,9 +177,7 @@ class Reference:
     def within_speed(self, command: np.ndarray, limits) -> bool:
         """Whether each axis of a grid command, seen through its own ripple filter, stays
         below its speed limit."""
-        speeds = self.table(command).servo_speed(
-            tuple(axis.Trf for axis in self.simulation.machine.axes)
-        )
+        speeds = self.table(command).servo_speed(ripple_time_constants(self.simulation.machine))
         return all(s <= l for s, l in zip(speeds, limits))
 
     def path_error_vector(self, ev: Evaluation) -> np.ndarray:

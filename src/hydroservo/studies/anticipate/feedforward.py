@@ -5,6 +5,12 @@ would give; Kff = 1 is full velocity feedforward) added where the velocity error
 formed is the same, for the servo, as the command xc + (1 + Trf s) u_ff / K1: the ripple
 filter and K1 are linear. So the result is a command table, and Kff is a parameter that
 the optimizers tune alone or jointly with the five servo parameters.
+
+An SI drive's cascade has this feedforward in itself (``ff_velocity``, the share of the
+commanded speed added to its speed set point): the method tunes that value on the index
+and leaves the command as it is (the result's design carries it). LinuxCNC's PID takes
+its feedforward as gains in amperes (``FF1``, ``FF2``), which the optimizer tunes with
+the loop (``optimize --parameters``): the method refuses it.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ __all__ = [
 ]
 
 KFF_BOUNDS = (0.0, 1.5)
+CASCADE_FF_BOUNDS = (0.0, 1.0)  # ff_velocity: none to the ideal (beyond: it leads)
 
 
 def feedforward_command(ref: Reference, design: Design, gain: float) -> np.ndarray:
@@ -135,15 +142,60 @@ class FeedforwardSettings:
         options.count(self.joint_evals, "joint_evals", 1, options.MAX_EVALS)
 
 
+def tune_cascade(ref: Reference, design, progress=None) -> MethodOutput:
+    """An SI drive cascade's own velocity feedforward ``ff_velocity`` (both axes alike)
+    that minimises the index, the command unchanged (bounded search)."""
+    from scipy.optimize import minimize_scalar
+
+    sim = ref.simulation
+    table = ref.table(ref.r)
+
+    def index(gain: float) -> float:
+        ev = sim.run(design.replace(ff_velocity=float(gain)), table)
+        if progress:
+            progress(ev)
+        return ev.index if ev.completed else 1e9
+
+    best = minimize_scalar(
+        index, bounds=CASCADE_FF_BOUNDS, method="bounded", options={"xatol": 1e-3}
+    )
+    gain = float(best.x)
+    return MethodOutput(ref.r.copy(), {"ff_velocity": gain}, design.replace(ff_velocity=gain))
+
+
+def check_drive(design, settings) -> None:
+    """On an SI drive the method tunes the cascade's ``ff_velocity``: the PID and the
+    joint tuning are refused (InputError, one line)."""
+    if design.controller != "cascade":
+        raise InputError(
+            f"method feedforward: the {design.controller} controller takes its feedforward "
+            "as gains (FF1, FF2 in A s/m, A s^2/m): give them with --set, or tune them "
+            "with optimize --set FF1=... --parameters P,I,D,FF1"
+        )
+    if settings.joint:
+        raise InputError(
+            "joint: on an SI drive the cascade's feedforward is one of its values: tune it "
+            "with the loop by optimize --set ff_velocity=0.5 --parameters Kv,Kp,Tn,ff_velocity"
+        )
+
+
 class Feedforward:
     """Velocity feedforward as its equivalent command, the gain alone or jointly tuned."""
 
     name = "feedforward"
     settings_type = FeedforwardSettings
 
+    def check(self, design, settings: FeedforwardSettings) -> None:
+        """Refuse what does not apply to an SI drive's controller (:func:`check_drive`)."""
+        if not isinstance(design, Design):
+            check_drive(design, settings)
+
     def compute(
         self, reference: Reference, design: Design, settings: FeedforwardSettings, progress
     ) -> MethodOutput:
+        if not isinstance(design, Design):  # an SI drive's cascade: its ff_velocity
+            check_drive(design, settings)
+            return tune_cascade(reference, design, progress)
         if settings.joint:
             return tune_jointly(
                 reference, design, settings.joint_method, settings.joint_evals, progress

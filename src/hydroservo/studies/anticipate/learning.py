@@ -23,7 +23,12 @@ from hydroservo.io import options
 from hydroservo.model.design import Design
 from hydroservo.simulation.evaluation import Evaluation
 from hydroservo.studies.anticipate import registry
-from hydroservo.studies.anticipate.base import MethodOutput, Reference, flow_limited_speed
+from hydroservo.studies.anticipate.base import (
+    MethodOutput,
+    Reference,
+    axis_designs,
+    flow_limited_speed,
+)
 from hydroservo.studies.anticipate.inverse import apply_filter, inverse_filter
 
 __all__ = ["learn", "Learning", "LearningSettings"]
@@ -105,7 +110,8 @@ def learn(
     """Learn a command (2, n) on the reference grid; returns it and the iteration record."""
     sim = ref.simulation
     filters = [
-        inverse_filter(a, design, ref.fft_length, ref.dt, beta, cutoff_hz) for a in sim.machine.axes
+        inverse_filter(a, servo, ref.fft_length, ref.dt, beta, cutoff_hz)
+        for a, servo in zip(sim.machine.axes, axis_designs(design))
     ]
     speed_limit = speed_margin * np.asarray(flow_limited_speed(sim))
     command = ref.r.copy() if initial is None else initial.copy()

@@ -50,7 +50,9 @@ from hydroservo.studies.anticipate.base import MethodOutput, Reference, flow_lim
 from hydroservo.studies.anticipate.learning import learn
 from hydroservo.studies.anticipate.panels import PanelJacobian
 from hydroservo.studies.anticipate.residuals import HINGE_ROW, ROWS, SampleResiduals
+from hydroservo.studies.anticipate.robustness import perturbations_of
 from hydroservo.studies.anticipate.rollout import Rollout, Samples
+from hydroservo.studies.machine_values import axis_value, value_keys
 
 __all__ = ["Optimal", "OptimalSettings", "optimize_command"]
 
@@ -70,6 +72,7 @@ SPREAD_CANDIDATES = 32  # draws per sampled machine that sampling "spread" picks
 # machine keys whose sampled values the side-by-side rows report (as factors)
 NORMAL_MATRIX_BYTES = 24.0  # per entry of J'J: it, its factor and the step's system
 SAMPLED_KEYS = ("JL", "TF", "thetaD", "B", "V", "JM", "KS", "alpha", "alphaB")
+DEFAULT_UNCERTAINTY = "perturbations"
 
 
 @dataclass(frozen=True)
@@ -99,7 +102,8 @@ class OptimalSettings:
         Sampled machines optimised together with the nominal one (0: nominal only).
     uncertainty : str
         Uncertainty file or shipped name the machines are sampled from (default
-        ``perturbations``: the robustness report's spread).
+        ``perturbations``: the robustness report's spread; on an SI drive its plant's,
+        :func:`drive_spread`).
     sampling : {"random", "spread", "vertices"}
         How the machines are drawn: at random from the uncertainty; spread out (of
         ``SPREAD_CANDIDATES`` random draws per machine, each in turn the one farthest
@@ -150,7 +154,7 @@ class OptimalSettings:
     max_error_target: float = 0.0
     robust_target: float = 0.0
     robust_machines: int = 0
-    uncertainty: str = "perturbations"
+    uncertainty: str = DEFAULT_UNCERTAINTY
     sampling: str = "spread"
     seed: int = 1
     robust_weight: float = 1.0
@@ -208,6 +212,21 @@ class OptimalSettings:
         load_uncertainty(self.uncertainty)  # a bad file is refused before anything runs
 
 
+def drive_spread(machine):
+    """The default uncertainty of an SI drive's sampled machines: uniform over the
+    robustness report's perturbations of its plant (``robustness.perturbations_of``), as
+    the shipped ``perturbations`` file is the paper servo's."""
+    from hydroservo.studies.uncertainty import Distribution, Uncertainty
+
+    percent: dict[str, float] = {}
+    for key, factor in perturbations_of(machine):
+        percent[key] = max(percent.get(key, 0.0), 100 * abs(factor - 1.0))
+    return Uncertainty(
+        {k: Distribution(distribution="uniform", percent=v) for k, v in percent.items()},
+        name=f"{machine.x.plant_name} perturbations",
+    )
+
+
 class Optimal:
     """Optimal commands: least squares on the nonlinear simulation."""
 
@@ -229,9 +248,12 @@ def _sampled_machines(simulation: Simulation, settings: OptimalSettings) -> list
         return []
     from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
-    spread = load_uncertainty(settings.uncertainty)
-    n = settings.robust_machines
     machine = simulation.machine
+    if machine.drive and settings.uncertainty == DEFAULT_UNCERTAINTY:
+        spread = drive_spread(machine)  # the robustness report's, as the paper's default
+    else:
+        spread = load_uncertainty(settings.uncertainty)
+    n = settings.robust_machines
     if settings.sampling == "random":
         values = spread.sample(machine, n, settings.seed)
     else:
@@ -249,7 +271,7 @@ def _vertices(spread, machine) -> list[dict]:
     ends = {}
     for key, dist in spread.parameters.items():
         for axis in ("x", "y") if spread.independent_axes else ("x",):
-            nominal = getattr(getattr(machine, axis), key)
+            nominal = axis_value(getattr(machine, axis), key)
             if dist.distribution == "uniform":
                 p = (dist.percent or 0.0) / 100
                 low = nominal * (1 - p) if dist.lower is None else dist.lower
@@ -286,7 +308,7 @@ def _spread_out(candidates: list[dict], machine, n: int) -> list[int]:
     keys = [(axis, key) for axis in ("x", "y") for key in candidates[0][axis]]
     points = np.array(
         [
-            [c[axis][key] / getattr(getattr(machine, axis), key) - 1.0 for axis, key in keys]
+            [c[axis][key] / axis_value(getattr(machine, axis), key) - 1.0 for axis, key in keys]
             for c in candidates
         ]
     )
@@ -795,14 +817,16 @@ def _record(ev: Evaluation, objective: float) -> dict:
 def _machine_rows(members, without, with_) -> list[dict]:
     """Nominal and sampled machines side by side: the sampled values (as factors of the
     nominal x axis's), largest |e_p| and index without and with the command."""
-    nominal = members[0].sim.machine.x
+    machine = members[0].sim.machine
+    nominal = machine.x
+    keys = value_keys(machine) if machine.drive else SAMPLED_KEYS
     rows = []
     for i, (m, a, b) in enumerate(zip(members, without, with_)):
         axis = m.sim.machine.x
         factors = {
-            key: getattr(axis, key) / getattr(nominal, key)
-            for key in SAMPLED_KEYS
-            if getattr(nominal, key) and getattr(axis, key) != getattr(nominal, key)
+            key: axis_value(axis, key) / axis_value(nominal, key)
+            for key in keys
+            if axis_value(nominal, key) and axis_value(axis, key) != axis_value(nominal, key)
         }
         rows.append(
             {

@@ -17,7 +17,12 @@ from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.model.design import Design
 from hydroservo.studies.anticipate import registry
-from hydroservo.studies.anticipate.base import MethodOutput, Reference, flow_limited_speed
+from hydroservo.studies.anticipate.base import (
+    MethodOutput,
+    Reference,
+    axis_designs,
+    flow_limited_speed,
+)
 from hydroservo.studies.anticipate.inverse import inverse_filter
 
 __all__ = ["preshape_command", "preshape", "Preshape", "PreshapeSettings"]
@@ -40,9 +45,9 @@ def preshape_command(
     sim = ref.simulation
     taps = round(preview / ref.dt)
     out = np.empty_like(ref.r)
-    for a, axis in enumerate(sim.machine.axes):
+    for a, (axis, servo) in enumerate(zip(sim.machine.axes, axis_designs(design))):
         h = _fir(
-            inverse_filter(axis, design, ref.fft_length, ref.dt, beta, cutoff_hz),
+            inverse_filter(axis, servo, ref.fft_length, ref.dt, beta, cutoff_hz),
             ref.fft_length,
             taps,
         )

@@ -3,10 +3,10 @@ backlash step and a friction (quadrant-glitch) pulse added to that axis's comman
 
 The position feedback is taken from the slide (full closed loop), so a lasting command
 offset would move the slide: the backlash compensation is a transient push of the size of
-the backlash, 2 thetaD KG, that rushes the motor across it and then dies away (a pulse
-x e^(1-x) of width tau_b); the friction compensation is a second, narrower pulse. Sized
-from the machine, then both heights and widths and a common lead are tuned on the index
-by Nelder-Mead. The flat spot at the arc's top is exactly this error.
+the backlash, 2 thetaD KG (an SI drive's ``backlash``), that rushes the motor across it
+and then dies away (a pulse x e^(1-x) of width tau_b); the friction compensation is a
+second, narrower pulse. Sized from the machine, then both heights and widths and a common
+lead are tuned on the index by Nelder-Mead. The flat spot at the arc's top is exactly this error.
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ from itertools import pairwise
 import numpy as np
 
 from hydroservo.io import options
+from hydroservo.model.axes import DriveAxis
 from hydroservo.model.design import Design
+from hydroservo.model.machine import lost_motion_in
 from hydroservo.studies.anticipate import registry
 from hydroservo.studies.anticipate.base import MethodOutput, Reference
 
@@ -56,7 +58,11 @@ def reversal_command(
     """Command (2, n) with a backlash push and a friction pulse at every reversal."""
     out = ref.r.copy()
     for a, axis in enumerate(ref.simulation.machine.axes):
-        backlash = step_scale * 2 * axis.thetaD * axis.KG
+        backlash = (
+            step_scale * lost_motion_in(axis)
+            if isinstance(axis, DriveAxis)
+            else step_scale * 2 * axis.thetaD * axis.KG
+        )
         for t_r, direction in reversals(ref, a):
             s = ref.t - (t_r - lead)
             out[a] += direction * (

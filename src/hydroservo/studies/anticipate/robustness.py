@@ -1,5 +1,7 @@
 """Robustness of an anticipated command: the same command on machines that differ from the
-model it was tuned on (+-10 % in JL, TF, thetaD, B and +-20 % backlash)."""
+model it was tuned on (+-10 % in JL, TF, thetaD, B and +-20 % backlash; on an SI drive its
+plant's mass, stiffness, inertia, motor constant and friction +-10 %, backlash and
+cogging +-20 %: :func:`perturbations_of`)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,14 @@ from hydroservo.model.design import Design
 from hydroservo.motion.command import CommandTable
 from hydroservo.simulation.run import Simulation
 
-__all__ = ["MIN_CUT_PERCENT", "PERTURBATIONS", "robustness", "robustness_markdown"]
+__all__ = [
+    "MIN_CUT_PERCENT",
+    "PERTURBATIONS",
+    "DRIVE_PERTURBATIONS",
+    "perturbations_of",
+    "robustness",
+    "robustness_markdown",
+]
 
 # A command beats no anticipation on a machine when it cuts the largest |e_p| by at least
 # this much (a difference in the last digits is no improvement) and does not oscillate.
@@ -31,15 +40,44 @@ PERTURBATIONS: tuple[tuple[str, float], ...] = (
 )
 
 
+def _both_ways(keys: tuple[str, ...], spread: float) -> tuple[tuple[str, float], ...]:
+    return tuple((key, factor) for key in keys for factor in (1 - spread, 1 + spread))
+
+
+# An SI drive plant's perturbations by plant: what varies between machines of one build
+# and over a machine's life.
+DRIVE_PERTURBATIONS: dict[str, tuple[tuple[str, float], ...]] = {
+    "ballscrew": _both_ways(("mass", "k_axial", "J_motor", "friction_coulomb"), 0.1)
+    + _both_ways(("backlash",), 0.2),
+    "linear_motor": _both_ways(("mass", "force_constant", "friction_coulomb"), 0.1)
+    + _both_ways(("cogging_force",), 0.2),
+}
+
+
+def perturbations_of(machine) -> tuple[tuple[str, float], ...]:
+    """The perturbed machines' (key, factor) for ``machine``: ``PERTURBATIONS`` for the
+    paper's servo; its plant's ``DRIVE_PERTURBATIONS`` for an SI drive, without the values
+    it does not have (0: a preloaded nut, no cogging), which scaling would not change."""
+    if not machine.drive:
+        return PERTURBATIONS
+    plant = machine.x.plant
+    return tuple(
+        (key, factor)
+        for key, factor in DRIVE_PERTURBATIONS[machine.x.plant_name]
+        if getattr(plant, key) != 0.0
+    )
+
+
 def robustness(
     simulation: Simulation,
     design: Design,
     command: CommandTable,
-    perturbations: Sequence[tuple[str, float]] = PERTURBATIONS,
+    perturbations: Sequence[tuple[str, float]] | None = None,
     baseline_design: Design | None = None,
     progress=None,
 ) -> list[dict[str, Any]]:
-    """Max |e_p| and index without and with the command on each perturbed machine.
+    """Max |e_p| and index without and with the command on each perturbed machine
+    (``perturbations``: default :func:`perturbations_of` the simulation's machine).
 
     ``baseline_design`` is the servo without anticipation (default: ``design``). Per row:
     ``beats_no_anticipation`` (the largest |e_p| cut by at least ``MIN_CUT_PERCENT``,
@@ -49,6 +87,8 @@ def robustness(
     """
     rows = []
     base_design = baseline_design or design
+    if perturbations is None:
+        perturbations = perturbations_of(simulation.machine)
     for key, factor in perturbations:
         sim = simulation.with_machine(simulation.machine.scaled(key, factor))
         without, with_ = sim.run(base_design), sim.run(design, command)

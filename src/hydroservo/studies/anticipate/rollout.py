@@ -4,7 +4,8 @@ correction that changes the command only after a knot is simulated from that kno
 a window of time (the finite-difference columns of ``optimal``'s Jacobian).
 
 The compiled kernel simulates a chunk from any grid step and writes back the state it
-ended in (``kernel.simulate`` with ``k0``, ``k_stop``); a run resumed from a saved state
+ended in (``kernel.simulate`` with ``k0``, ``k_stop``; an SI drive's kernel, which takes
+and gives the same, through the simulation's ``axes``); a run resumed from a saved state
 is the same run, sample for sample, as one simulated from the start.
 """
 
@@ -17,7 +18,6 @@ import numpy as np
 
 from hydroservo.model import kernel
 from hydroservo.model.design import Design
-from hydroservo.model.linear import fastest_rate
 from hydroservo.motion.command import CommandTable
 from hydroservo.simulation.prepared import MAX_DEVIATION, path_history_steps
 from hydroservo.simulation.run import Simulation
@@ -83,14 +83,14 @@ class Rollout:
         self.simulation, self.design = simulation, design
         self.n, self.knot_steps, self.dt = int(n), int(knot_steps), simulation.dt
         self.params = simulation.parameters(design)
-        machine = simulation.machine
-        axes = machine.axes if machine.x != machine.y else (machine.x,)
-        rate = max(fastest_rate(axis, design) for axis in axes)
-        self.substeps = kernel.stable_substeps(rate, self.dt)
+        self.substeps = simulation.substeps(design, self.params)
         self.t_max = (self.n - 1) * self.dt * (1 + 1e-12)
         # (state, friction modes, the compensations' memory) at every knot
         self.knot_states: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        self.coupled = design.ccc_gain != 0.0 or design.ccc_integral_per_s != 0.0
+        self.coupled = (  # an SI drive's design has no cross-coupling
+            getattr(design, "ccc_gain", 0.0) != 0.0
+            or getattr(design, "ccc_integral_per_s", 0.0) != 0.0
+        )
         self.samples: Samples | None = None
         self._rows = [kernel.OUTPUT_NAMES.index(k) for k in ("t", "x", "y", "vx", "vy")]
 
@@ -98,7 +98,7 @@ class Rollout:
         """The steady-state start that the simulation gives this command."""
         velocity = command.start_velocity()
         return self.simulation.initial_state(
-            self.params, velocity, (float(command.xc[0]), float(command.yc[0]))
+            self.params, velocity, (float(command.xc[0]), float(command.yc[0])), self.design
         )
 
     def _simulate(self, ct, cxy, y0, modes, memory, k0: int, k_stop: int, out: np.ndarray):
@@ -107,7 +107,7 @@ class Rollout:
         history = min(k0, path_history_steps(self.dt)) if self.coupled else 0
         path = kernel.grid_command(ct, cxy, self.dt, k_stop - k0 + history, k0 - history)
         grid = np.ascontiguousarray(path[:, 2 * history :]) if history else path
-        n, status, _ = kernel.simulate(
+        n, status, _ = self.simulation.axes.simulate(
             self.params,
             y0,
             modes,
