@@ -50,6 +50,7 @@ def compare(
     """Design with none, optimal and learning commands, each compensation tuned, and all
     compensations: index and largest |e_p| on the nominal and the perturbed machines."""
     max_time_option(max_time)
+    from hydroservo.cli.common import _drive_machine
     from hydroservo.io.runfolder import claimed
     from hydroservo.simulation.run import Simulation
     from hydroservo.studies.comparison import compare as run_comparison
@@ -59,7 +60,8 @@ def compare(
     options.seed(seed, "--seed")
     if out is not None:
         options.output_folder(out, "--out")
-    chosen = design_from_options(design or ("B" if not set_ else None), set_, machine)
+    default = None if _drive_machine(machine) is not None else "B"  # a drive: its own start
+    chosen = design_from_options(design or (default if not set_ else None), set_, machine)
     Simulation(machine, contour)  # read both now: a bad file is refused before the run
 
     def shown(row) -> None:  # progress, on standard error beside the table
@@ -75,7 +77,7 @@ def compare(
             seed,
             anticipation,
             progress=shown,
-            name=design or ("given by --set" if set_ else "B"),
+            name=design or ("given by --set" if set_ else default or "the machine's start"),
         )
         written = result.save(out) if out is not None else []
     if as_json:

@@ -2,6 +2,11 @@
 design with none, optimal commands, learning, each compensation of the controller and
 the best combination (docs/model.md sections 11 and 12).
 
+On a machine of SI drive axes the rows are its own: none, the optimal and learning
+commands, the cascade's velocity feedforward tuned (``anticipate --method feedforward``)
+and the loop's gains tuned for the largest |e_p| under the margins (the cascade's Kv, Kp,
+Tn; the PID's P, I, D); the paper's compensations are the paper controller's.
+
 Each compensation's gains are tuned by the optimizer (CMA-ES, objective the largest
 |e_p|) with the design's five values held; feedforward, backlash and quadrant
 compensation leave the loops alone, cross-coupling must keep the design's own margins
@@ -28,7 +33,7 @@ from hydroservo.simulation.margins import margins
 from hydroservo.simulation.outcome import first_flag
 from hydroservo.simulation.run import Simulation
 from hydroservo.studies.anticipate import anticipate
-from hydroservo.studies.anticipate.robustness import PERTURBATIONS
+from hydroservo.studies.anticipate.robustness import perturbations_of
 
 __all__ = ["ComparisonRow", "Comparison", "acting_keys", "compare", "same_margins", "tuned"]
 
@@ -54,6 +59,13 @@ ANTICIPATION_ROWS = (
     ),
     ("learning commands (`anticipate --method learning`)", "learning", {}),
 )
+
+
+# An SI drive's rows after the commands: the cascade's own feedforward, and the loop's
+# gains tuned (of those that start above 0: the search is log-scaled).
+DRIVE_FEEDFORWARD_LABEL = "velocity feedforward (`anticipate --method feedforward`)"
+DRIVE_LOOP_LABEL = "loop gains tuned for max |e_p| (`optimize --parameters`)"
+DRIVE_LOOP_KEYS = {"cascade": ("Kv", "Kp", "Tn"), "pid": ("P", "I", "D")}
 
 
 @dataclass(frozen=True)
@@ -255,7 +267,10 @@ def tuned(
 
 def acting_keys(design: Design) -> dict[str, float]:
     """The compensation keys that act (a pulse's shape without its gain, a ramp without a
-    backlash, are left out)."""
+    backlash, are left out); none of an SI drive's design (its own values are what its
+    rows tune)."""
+    if not isinstance(design, Design):
+        return {}
     inert = {
         **dict.fromkeys(
             ("quadrant_tau_s", "quadrant_hold_s", "quadrant_max_in_per_s"),
@@ -273,7 +288,7 @@ def compare(
     evals: int = 400,
     seed: int = 0,
     anticipation: bool = True,
-    perturbations=PERTURBATIONS,
+    perturbations=None,
     progress: Callable[[ComparisonRow], None] | None = None,
     name: str | None = None,
 ) -> Comparison:
@@ -284,14 +299,16 @@ def compare(
     design, machine, contour
         As for :func:`hydroservo.evaluate`; of the design only its five values count (its
         compensations, if any, are left out with a notice: every row starts from none).
+        On a machine of SI drive axes its controllers' values (None: the machine's own).
     evals : int
         Simulation budget of each compensation's tuning.
     seed : int
         Seed of the tunings.
     anticipation : bool
         Include the optimal and learning commands (False: the compensations only).
-    perturbations : sequence of (key, factor)
-        The perturbed machines (default: the robustness report's ten).
+    perturbations : sequence of (key, factor), optional
+        The perturbed machines (default: the robustness report's ten; an SI drive's
+        plant's, ``robustness.perturbations_of``).
     progress : callable, optional
         Called with each row as it is done.
     name : str, optional
@@ -301,16 +318,21 @@ def compare(
     -------
     Comparison
     """
-    given = as_design(design)
-    start = Design(**{k: getattr(given, k) for k in DESIGN_KEYS})
-    if given.compensations:
-        warnings.warn(
-            f"compare: the design's compensations ({', '.join(given.compensations)}) are left "
-            "out: 'none' is its five values alone, and each row tunes its own",
-            Notice,
-            stacklevel=2,
-        )
     sim = Simulation(machine, contour)
+    if sim.machine.drive:
+        start = sim.axes.design(design)
+    else:
+        given = as_design(design)
+        start = Design(**{k: getattr(given, k) for k in DESIGN_KEYS})
+        if given.compensations:
+            warnings.warn(
+                f"compare: the design's compensations ({', '.join(given.compensations)}) are "
+                "left out: 'none' is its five values alone, and each row tunes its own",
+                Notice,
+                stacklevel=2,
+            )
+    if perturbations is None:
+        perturbations = perturbations_of(sim.machine)
     perturbed = [sim.with_machine(sim.machine.scaled(k, f)) for k, f in perturbations]
     rows = []
 
@@ -344,17 +366,12 @@ def compare(
                 began = time.perf_counter()
                 result = anticipate(start, method, machine=machine, contour=contour, **settings)
                 add(label, start, result.command, began)
-        margins_kept = same_margins(start, sim.machine)
-        off = StabilityRequirement(enabled=False)
-        for label, options, loops in COMPENSATION_ROWS:
-            began = time.perf_counter()
-            stability = margins_kept if loops else off
-            design_tuned = tuned(start, options, machine, contour, stability, evals, seed)
-            if design_tuned is None:
-                add(label, None, None, began, note="tuning found no design within the margins")
-            else:
-                add(label, design_tuned, None, began)
+        if sim.machine.drive:
+            _drive_rows(start, machine, contour, evals, seed, add)
+        else:
+            _compensation_rows(start, sim.machine, machine, contour, evals, seed, add)
     name = name or (design if isinstance(design, str) else "given")
+
     return Comparison(
         name,
         str(machine) if not hasattr(machine, "axes") else "given",
@@ -362,3 +379,48 @@ def compare(
         tuple(perturbations),
         tuple(rows),
     )
+
+
+def _compensation_rows(start, loaded, machine, contour, evals, seed, add) -> None:
+    """The paper controller's compensation rows, each tuned (``COMPENSATION_ROWS``)."""
+    margins_kept = same_margins(start, loaded)
+    off = StabilityRequirement(enabled=False)
+    for label, options, loops in COMPENSATION_ROWS:
+        began = time.perf_counter()
+        stability = margins_kept if loops else off
+        design_tuned = tuned(start, options, machine, contour, stability, evals, seed)
+        if design_tuned is None:
+            add(label, None, None, began, note="tuning found no design within the margins")
+        else:
+            add(label, design_tuned, None, began)
+
+
+def _drive_rows(start, machine, contour, evals, seed, add) -> None:
+    """An SI drive's rows: its cascade's velocity feedforward tuned, and its loop gains
+    tuned for the largest |e_p| under the default margins (CMA-ES)."""
+    from hydroservo.studies.optimize import optimize
+
+    began = time.perf_counter()
+    if start.controller == "cascade":
+        result = anticipate(start, "feedforward", machine=machine, contour=contour)
+        gain = result.details["ff_velocity"]
+        add(DRIVE_FEEDFORWARD_LABEL, result.design, None, began, keys={"ff_velocity": gain})
+    else:
+        add(DRIVE_FEEDFORWARD_LABEL, None, None, began, note="the cascade's (the PID's: FF1, FF2)")
+    began = time.perf_counter()
+    keys = tuple(k for k in DRIVE_LOOP_KEYS[start.controller] if getattr(start.x, k) > 0)
+    result = optimize(
+        start,
+        TUNER,
+        machine=machine,
+        contour=contour,
+        parameters=keys,
+        objective=_largest_error_mils,
+        max_evals=evals,
+        seed=seed,
+    )
+    if not result.success:
+        add(DRIVE_LOOP_LABEL, None, None, began, note="tuning found no design within the margins")
+        return
+    values = result.design
+    add(DRIVE_LOOP_LABEL, start.replace(**values), None, began, keys=values)

@@ -1,0 +1,41 @@
+"""The comparison table on the SI drive axes (issue 22): its rows are the drive's own (the
+commands, the cascade's feedforward, the loop's gains), scored on the plant's perturbed
+machines."""
+
+import json
+import math
+
+import pytest
+
+from drive_combinations import drive_machine, machine_file
+from hydroservo.studies.anticipate.robustness import perturbations_of
+from hydroservo.studies.comparison import DRIVE_FEEDFORWARD_LABEL, DRIVE_LOOP_LABEL, compare
+
+
+@pytest.mark.slow
+def test_the_rows_of_a_ball_screw_cascade():
+    machine = drive_machine("ballscrew", "cascade")
+    result = compare(None, machine, evals=12, anticipation=False)
+    labels = [r.label for r in result.rows]
+    assert labels == ["none", DRIVE_FEEDFORWARD_LABEL, DRIVE_LOOP_LABEL]
+    none, feedforward, loop = result.rows
+    assert set(feedforward.keys) == {"ff_velocity"} and feedforward.keys["ff_velocity"] > 0.5
+    assert set(loop.keys) == {"Kv", "Kp", "Tn"}
+    assert feedforward.max_error_in < 0.5 * none.max_error_in
+    assert loop.max_error_in <= none.max_error_in
+    assert result.perturbations == perturbations_of(machine)
+    for row in result.rows:  # the worst perturbed machine is no better than the nominal
+        assert row.worst_max_error_in >= 0.99 * row.max_error_in
+
+
+@pytest.mark.slow
+def test_a_pid_has_no_feedforward_row_and_a_command_on_the_command_line(cli, tmp_path):
+    machine = machine_file(tmp_path, "linear_motor", "pid")
+    done = cli("compare", "--machine", machine, "--evals", "8", "--no-anticipation", "--json")
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    rows = {r["label"]: r for r in data["rows"]}
+    assert rows[DRIVE_FEEDFORWARD_LABEL]["note"].startswith("the cascade's")
+    assert set(rows[DRIVE_LOOP_LABEL]["keys"]) == {"P", "I", "D"}
+    assert math.isfinite(rows["none"]["index"])
+    assert [p["key"] for p in data["perturbations"]][:2] == ["mass", "mass"]
