@@ -72,7 +72,8 @@ def anticipate(
         "perturbations",
         "--uncertainty",
         help="optimal: uncertainty file or shipped name the machines are sampled from "
-        "(default: perturbations, the robustness report's spread).",
+        "(default: perturbations, the robustness report's spread; on an SI drive its "
+        "plant's).",
     ),
     sampling: str = typer.Option(
         "spread",
