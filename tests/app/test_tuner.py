@@ -13,7 +13,8 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.app import Tuner
-from hydroservo.app.model import BOUND_FACTOR, parse_value, slider_value, step_response
+from hydroservo.app.controls import BOUND_FACTOR
+from hydroservo.app.model import parse_value, slider_value, step_response
 from hydroservo.app.workdir import WorkingFolder, WouldOverwrite
 from hydroservo.errors import InputError
 
@@ -338,7 +339,8 @@ def test_the_compensations_card_without_a_browser(tuner_a, monkeypatch):
     from types import SimpleNamespace
 
     from hydroservo.app import page as app
-    from hydroservo.app.page import COMPENSATION_GROUPS, TunerPage
+    from hydroservo.app.controls import COMPENSATION_GROUPS
+    from hydroservo.app.page import TunerPage
 
     monkeypatch.setattr(app, "threading", SimpleNamespace(Thread=_InPlace, Event=threading.Event))
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from hydroservo.app.model import design_key
+from hydroservo.app.controls import frame_key
 
 __all__ = ["polar_plot_data", "CircleWorker", "shutdown", "RADIUS_IN", "FEED_IN_PER_MIN"]
 
@@ -174,7 +174,7 @@ class CircleWorker:
         """Ask for the test of ``design`` on ``machine``: the quick one (``quick``: as
         soon as the worker is free) or the whole one (once no newer request came for
         ``rest_s``); nothing new if it is the last asked."""
-        key = (design_key(design), machine, quick)  # compensations too
+        key = (frame_key(design), machine, quick)  # compensations too
         with self._lock:
             if key == self._last:
                 return

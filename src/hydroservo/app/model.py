@@ -7,6 +7,10 @@ nonlinear run (path error, index and its terms, magnified contour) beside the li
 step response of the closed position loop). Nothing here needs a browser: the page
 (:mod:`hydroservo.app.page`) only copies a frame into its plots.
 
+On a machine of SI drive axes the sliders are its controller's values
+(:mod:`hydroservo.app.controls`), the Bode curves and the step response its discrete
+loops' (:mod:`hydroservo.app.drive_curves`), the machine's values its plant's (SI).
+
 >>> from hydroservo.app import Tuner
 >>> tuner = Tuner("A")
 >>> tuner.set("K1", "6.5")                     # a typed value; bad text raises InputError
@@ -27,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from hydroservo.app import controls as ctl
+from hydroservo.app.controls import BOUND_FACTOR, Control, frame_key, value_of
 from hydroservo.app.workdir import WorkingFolder
 from hydroservo.errors import InputError
 from hydroservo.io.plots import auto_magnification
@@ -38,7 +44,7 @@ from hydroservo.model.design import (
     as_design,
     write_design,
 )
-from hydroservo.model.machine import MACHINE_KEYS, Machine, load_machine
+from hydroservo.model.machine import Machine, load_machine
 from hydroservo.model.stability.loops import loop_frequency_response, loop_polynomials
 from hydroservo.model.stability.margins import LoopMargins, StabilityRequirement
 from hydroservo.model.stability.result import MarginsResult
@@ -47,6 +53,7 @@ from hydroservo.simulation.evaluation import Evaluation
 from hydroservo.simulation.margins import margins
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT
+from hydroservo.studies.machine_values import axis_value, value_keys
 from hydroservo.studies.optimize.space import COMPENSATION_RANGES, compensation_extra
 
 __all__ = [
@@ -55,40 +62,19 @@ __all__ = [
     "BodeCurve",
     "StepCurve",
     "SLIDER_DIGITS",
-    "BOUND_FACTOR",
-    "COMPENSATION_UNITS",
     "parse_value",
     "slider_value",
     "linear_slider_value",
     "compensation_bounds",
-    "design_key",
     "magnified_path",
 ]
 
-# A slider spans this factor either way of the start value (as the optimizers' default
-# bounds), on a logarithmic scale; a typed value outside widens it.
-BOUND_FACTOR = 10.0
 # A slider position is rounded to this many significant digits: the value shown is the
 # value simulated.
 SLIDER_DIGITS = 4
 BODE_OMEGA = np.logspace(0, 4.5, 300)  # rad/s, as stability.bode.bode_plot
 STEP_SAMPLES = 300
 LOOP_NAMES = ("velocity", "position")
-DESIGN_UNITS = {"K1": "ma/in", "T1": "s", "T2": "s", "K3": "ma/V", "Lm": "(in³/s)/psi"}
-# The compensations' units (their keys say most; FF1/FF2 are fractions of Kv, Ka).
-COMPENSATION_UNITS = {
-    "FF1": "× Kv",
-    "FF2": "× Ka",
-    "backlash_in": "in",
-    "backlash_ramp_s": "s",
-    "quadrant_gain_s": "s",
-    "quadrant_tau_s": "s",
-    "quadrant_hold_s": "s",
-    "quadrant_max_in_per_s": "in/s, 0 = no limit",
-    "ccc_gain": "Kc",
-    "ccc_integral_per_s": "Ki, 1/s",
-}
-SLIDER_KEYS = DESIGN_KEYS + COMPENSATION_KEYS
 
 
 def parse_value(text: str | float, name: str) -> float:
@@ -134,11 +120,6 @@ def compensation_bounds(machine: Machine) -> dict[str, tuple[float, float]]:
         key: (extra[key][1], extra[key][2]) if key in extra else COMPENSATION_RANGES[key][1:]
         for key in COMPENSATION_KEYS
     }
-
-
-def design_key(design: Design) -> tuple[float, ...]:
-    """Every value of a design (the five and the compensations): what tells frames apart."""
-    return tuple(float(getattr(design, key)) for key in SLIDER_KEYS)
 
 
 def magnified_path(ev: Evaluation, magnification: float) -> tuple[np.ndarray, np.ndarray]:
@@ -290,19 +271,29 @@ class Frame:
         return plot_evaluations(evaluations, labels, path=path, **options)
 
 
+def _axis_design(design, name: str):
+    """The design of one axis: the paper's for both, a drive design's controller."""
+    return design if isinstance(design, Design) else getattr(design, name)
+
+
 def _bode_curves(design: Design, machine: Machine, result: MarginsResult) -> tuple:
+    from hydroservo.app.drive_curves import loop_response
+
     curves = []
     for name, axis_margins in zip(result.axis_names, result.axes):
+        axis, servo = getattr(machine, name), _axis_design(design, name)
         for loop_name in LOOP_NAMES:
-            response = loop_frequency_response(
-                getattr(machine, name), design, BODE_OMEGA, loop_name
-            )
+            if machine.drive:  # the discrete loop, up to its Nyquist frequency
+                omega, response = loop_response(axis, servo, BODE_OMEGA, loop_name)
+            else:
+                omega = BODE_OMEGA
+                response = loop_frequency_response(axis, design, BODE_OMEGA, loop_name)
             loop = getattr(axis_margins, loop_name)
             curves.append(
                 BodeCurve(
                     name,
                     loop_name,
-                    BODE_OMEGA,
+                    omega,
                     20.0 * np.log10(np.abs(response)),
                     np.unwrap(np.angle(response)) * 180.0 / np.pi,
                     loop,
@@ -368,11 +359,19 @@ def _step_duration(poles) -> float:
 
 
 def _step_curves(design: Design, machine: Machine, result: MarginsResult) -> tuple:
+    from hydroservo.app.drive_curves import closed_step
+
     curves = []
     for name, axis_margins in zip(result.axis_names, result.axes):
+        duration = _step_duration(axis_margins.position.poles)
+        if machine.drive:  # the discrete closed position loop, cycle by cycle
+            axis, servo = getattr(machine, name), _axis_design(design, name)
+            t, position = closed_step(axis, servo, duration, STEP_SAMPLES)
+            curves.append(StepCurve(name, t, np.where(np.isfinite(position), position, np.nan)))
+            continue
         _, (num, den) = loop_polynomials(getattr(machine, name), design)
         closed_den = np.polyadd(den, num)  # unity feedback of the position loop
-        t = np.linspace(0.0, _step_duration(axis_margins.position.poles), STEP_SAMPLES)
+        t = np.linspace(0.0, duration, STEP_SAMPLES)
         with np.errstate(over="ignore", invalid="ignore"):
             position = step_response(num, closed_den, t)
         curves.append(StepCurve(name, t, np.where(np.isfinite(position), position, np.nan)))
@@ -393,8 +392,10 @@ class Tuner:
     Parameters
     ----------
     design : Design, mapping, name or path
-        The start (default ``"A"``); the five values' sliders span ``BOUND_FACTOR``
-        either way of it, the compensations' sliders :func:`compensation_bounds`.
+        The start (default ``"A"``; on a machine of SI drive axes its controller's values,
+        default the machine's own); the five values' sliders span ``BOUND_FACTOR`` either
+        way of it, the compensations' sliders :func:`compensation_bounds` (a drive
+        controller's: :func:`hydroservo.app.controls.start_bounds`).
     machine, contour, index, dt
         As for :func:`hydroservo.evaluate`.
     requirement : StabilityRequirement, optional
@@ -405,9 +406,11 @@ class Tuner:
 
     Attributes
     ----------
+    controls : tuple of Control
+        The sliders (:func:`hydroservo.app.controls.controls_of`).
     bounds : dict
         ``{key: (low, high)}`` of every slider: the five design values (logarithmic
-        sliders) and the compensation keys (linear; 0 = off).
+        sliders) and the compensation keys (linear; 0 = off), or a drive controller's.
 
     Raises
     ------
@@ -415,7 +418,7 @@ class Tuner:
         A bad design, machine, contour, index or dt (before anything is served).
     """
 
-    design: Any = "A"
+    design: Any = None
     machine: Any = "paper"
     contour: Any = "paper"
     index: Any = None
@@ -423,6 +426,7 @@ class Tuner:
     requirement: StabilityRequirement = field(default_factory=StabilityRequirement)
     workdir: Any = None
     bounds: dict = field(init=False)
+    controls: tuple = field(init=False, repr=False)
     simulation: Simulation = field(init=False, repr=False)
     reference: Frame | None = field(init=False, default=None, repr=False)
     reference_name: str = field(init=False, default="")
@@ -432,12 +436,18 @@ class Tuner:
     def __post_init__(self):
         if not isinstance(self.workdir, WorkingFolder):
             self.workdir = WorkingFolder(self.workdir)
-        self.design = as_design(self.design)
         if not isinstance(self.machine, Machine):
             self.machine = load_machine(self.machine)
+        if self.design is None and not self.machine.drive:
+            self.design = "A"
+        self.design = self._design(self.design)
         self.simulation = Simulation(self.machine, self.contour, self.index, self.dt)
         self.contour = self.simulation.contour
         self.index = self.simulation.index
+        self.controls = ctl.controls_of(self.design, self.machine)
+        if self.machine.drive:
+            self.bounds = ctl.start_bounds(self.design, self.machine, self.controls)
+            return
         self.bounds = {
             key: (
                 getattr(self.design, key) / BOUND_FACTOR,
@@ -448,12 +458,35 @@ class Tuner:
         self.bounds.update(compensation_bounds(self.machine))
         self._widen(self.design)
 
+    def _design(self, design):
+        """A design of the tuner's machine: the paper's (``as_design``) or its drive
+        controllers' (``model.axes.as_drive_design``)."""
+        if self.machine.drive:
+            from hydroservo.model.axes import as_drive_design
+
+            return as_drive_design(self.machine, design)
+        return as_design(design)
+
+    @property
+    def slider_keys(self) -> tuple[str, ...]:
+        """The keys of the sliders, in the page's order."""
+        return tuple(c.key for c in self.controls)
+
+    def control(self, key: str) -> Control:
+        """The slider of ``key``."""
+        return next(c for c in self.controls if c.key == key)
+
+    def value(self, key: str) -> float:
+        """The current design's value of a slider's key."""
+        return value_of(self.design, key)
+
     def _widen(self, design: Design) -> None:
         """Widen the sliders' bounds to hold every value of ``design``."""
-        for key in SLIDER_KEYS:
-            number = float(getattr(design, key))
+        for key in self.slider_keys:
+            number = value_of(design, key)
             low, high = self.bounds[key]
-            self.bounds[key] = (min(low, number), max(high, number))
+            if number > 0 or self.control(key).linear:
+                self.bounds[key] = (min(low, number), max(high, number))
 
     # --- the design and the machine ---------------------------------------------------
 
@@ -473,29 +506,48 @@ class Tuner:
             design value <= 0, a compensation < 0 where it must not be, a quadrant pulse
             without a width); the design is then unchanged.
         """
-        if key not in SLIDER_KEYS:
-            raise InputError(f"unknown design parameter {key!r} (one of {', '.join(SLIDER_KEYS)})")
+        if key not in self.slider_keys:
+            raise InputError(
+                f"unknown design parameter {key!r} (one of {', '.join(self.slider_keys)})"
+            )
         number = parse_value(value, key)
+        if self.machine.drive:
+            if not self.control(key).linear and number <= 0:
+                raise InputError(f"{key}: must be > 0 (a logarithmic slider), got {number:g}")
+            return self.use(ctl.with_value(self.design, key, number))
         values = {**self.design.as_dict(), key: number}
         if key == "quadrant_gain_s" and number > 0 and not self.design.quadrant_tau_s:
             values["quadrant_tau_s"] = COMPENSATION_RANGES["quadrant_tau_s"][0]
         return self.use(Design.from_mapping(values, source=key))
 
     def compensations_off(self) -> Design:
-        """Switch every compensation off (the five values kept): the paper's controller."""
+        """Switch every compensation off (the five values kept): the paper's controller.
+
+        Raises
+        ------
+        InputError
+            On a machine of SI drive axes (its controller has none of them).
+        """
+        if self.machine.drive:
+            raise InputError("the paper's compensations are the paper controller's")
         return self.use(Design(**{key: getattr(self.design, key) for key in DESIGN_KEYS}))
 
     def use(self, design: Design | Mapping[str, float] | str | Path) -> Design:
         """Make ``design`` (its compensations too) the current one, widening the bounds
         to hold it."""
-        design = as_design(design)
+        design = self._design(design)
         self._widen(design)
         self.design = design
         return design
 
     def per_axis(self, key: str) -> bool:
         """Whether a machine value differs between the axes (the page then shows x and y)."""
-        return getattr(self.machine.x, key) != getattr(self.machine.y, key)
+        return axis_value(self.machine.x, key) != axis_value(self.machine.y, key)
+
+    def machine_keys(self) -> tuple[str, ...]:
+        """The machine's values the page shows: the paper's ``MACHINE_KEYS`` or its SI
+        plant's."""
+        return value_keys(self.machine)
 
     def set_machine(self, key: str, value: str | float, axis: str | None = None) -> Machine:
         """Set one machine value on both axes (``axis=None``) or on ``"x"`` or ``"y"``.
@@ -505,8 +557,9 @@ class Tuner:
         InputError
             An unknown key or axis, text that is not a number, a value the machine refuses.
         """
-        if key not in MACHINE_KEYS:
-            raise InputError(f"unknown machine value {key!r}")
+        if key not in value_keys(self.machine):
+            known = ", ".join(value_keys(self.machine))
+            raise InputError(f"unknown machine value {key!r} (its values: {known})")
         if axis not in (None, "x", "y"):
             raise InputError(f"axis must be 'x' or 'y', got {axis!r}")
         number = parse_value(value, key)
@@ -524,7 +577,8 @@ class Tuner:
         self.simulation = self.simulation.with_machine(machine)
         self.machine = machine
         # the backlash compensation's range follows the lost motion (held values kept)
-        self.bounds["backlash_in"] = compensation_bounds(machine)["backlash_in"]
+        if not machine.drive:
+            self.bounds["backlash_in"] = compensation_bounds(machine)["backlash_in"]
         self._widen(self.design)
         self._cache.clear()
         self.anticipated = None  # it was for the machine before
@@ -540,8 +594,8 @@ class Tuner:
         A frame is remembered per design until the machine changes, so moving a slider
         back costs nothing.
         """
-        design = self.design if design is None else as_design(design)
-        key = design_key(design)
+        design = self.design if design is None else self._design(design)
+        key = frame_key(design)
         if key in self._cache:
             return self._cache[key]
         began = time.perf_counter()
@@ -586,7 +640,14 @@ class Tuner:
     def load(self, name: str) -> Design:
         """Load a design (a shipped name, or a ``.toml`` file in the working folder) and
         make it the current one (:meth:`WorkingFolder.read_design`)."""
-        return self.use(self.workdir.read_design(name, "load"))
+        return self.use(self._read(name, "load"))
+
+    def _read(self, name: str, action: str):
+        """A design file of the working folder (or a shipped name) as a design of the
+        tuner's machine."""
+        if not self.machine.drive:
+            return self.workdir.read_design(name, action)
+        return self.workdir.read_design(name, action, self._design)
 
     def compare(self, name: str | None) -> Frame | None:
         """Overlay a design (a shipped name, or a ``.toml`` file in the working folder);
@@ -594,7 +655,7 @@ class Tuner:
         if name is None or not str(name).strip():
             self.reference, self.reference_name = None, ""
             return None
-        design = self.workdir.read_design(name, "compare")
+        design = self._read(name, "compare")
         self.reference = self.evaluate(design)
         self.reference_name = str(name).strip()
         return self.reference
@@ -622,9 +683,15 @@ class Tuner:
 
         path, _ = self.export_folder(folder)
         frame, reference, design, machine = self.frame(), self.reference, self.design, self.machine
+
+        def bode(partial):
+            if machine.drive:  # the discrete loops (``MarginsResult.plot``)
+                return frame.margins.plot(partial)
+            return bode_plot(design, machine, partial)
+
         files = [
             (path / "path-error.png", lambda partial: frame.plot(partial, reference=reference)),
-            (path / "bode.png", lambda partial: bode_plot(design, machine, partial)),
+            (path / "bode.png", bode),
         ]
         return self.workdir.write(files, "export", overwrite)
 
@@ -672,6 +739,20 @@ class Tuner:
             if cancel is not None and cancel.is_set():
                 raise Problem.Budget()  # the optimizers stop on it and report the best
 
+        if self.machine.drive:  # the controller's logarithmic sliders, within them
+            if compensations:
+                raise InputError("compensations: the paper controller's, not a drive's")
+            keys = ctl.tuned_keys(self.controls)
+            return optimize(
+                self.design,
+                method,
+                simulation=self.simulation,
+                bounds={key: self.bounds[key] for key in keys},
+                parameters=keys,
+                stability=self.requirement,
+                max_evals=max_evals,
+                progress=notify,
+            )
         return optimize(
             self.design,
             method,

@@ -7,7 +7,10 @@ events while a frame is computed is drawn once, with the latest values. A redraw
 replaces the data of the Bokeh ``ColumnDataSource`` of every plot in place, in one
 message to the browser. The five design values have logarithmic sliders; the
 controller's compensations (docs/model.md section 12) linear ones in a card of their
-own. Optimization and anticipation run in a thread and report through the page's loop.
+own. On a machine of SI drive axes the sliders are its controller's
+(:mod:`hydroservo.app.controls`): logarithmic for its gains, linear from 0 for its
+feedforward and what starts off, in a card of their own. Optimization and anticipation
+run in a thread and report through the page's loop.
 """
 
 from __future__ import annotations
@@ -24,10 +27,9 @@ from bokeh.models import CustomJSTickFormatter, Slider
 from panel.io.state import set_curdoc
 
 from hydroservo.app.circle_view import CircleWorker
+from hydroservo.app.controls import COMPENSATION_GROUPS, DRIVE_GROUP
 from hydroservo.app.figures import BAD_COLOR, LiveText, PageFigures
 from hydroservo.app.model import (
-    COMPENSATION_UNITS,
-    DESIGN_UNITS,
     Frame,
     Tuner,
     linear_slider_value,
@@ -35,20 +37,12 @@ from hydroservo.app.model import (
 )
 from hydroservo.app.workdir import WouldOverwrite
 from hydroservo.errors import InputError, SearchFailed
-from hydroservo.model.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS
-from hydroservo.model.machine import MACHINE_KEYS
+from hydroservo.model.design import COMPENSATION_OPTIONS
+from hydroservo.studies.machine_values import axis_value
 
 __all__ = ["TunerPage", "SLIDER_STEPS"]
 
 SLIDER_STEPS = 400  # positions of a slider across its range
-# The compensations' card: a heading per compensation and its keys (the backlash's ramp
-# with the backlash, though ``optimize --options backlash`` tunes the offset only).
-COMPENSATION_GROUPS = {
-    "velocity and acceleration feedforward": ("FF1", "FF2"),
-    "backlash compensation": ("backlash_in", "backlash_ramp_s"),
-    "quadrant (friction) compensation": COMPENSATION_OPTIONS["quadrant"],
-    "cross-coupled contour control": COMPENSATION_OPTIONS["ccc"],
-}
 LOG_TICKS_JS = "return (10 ** tick).toPrecision(4)"
 LINEAR_TICKS_JS = "return String(Number(tick.toPrecision(4)))"
 PROGRESS_INTERVAL_S = 0.1  # the optimizer's progress is drawn at most this often
@@ -64,18 +58,19 @@ def _shown(value: float) -> str:
 
 class _ParameterControl:
     """One design parameter or compensation: a slider (logarithmic for the five design
-    values, linear for a compensation, whose 0 is off), its exact value, its bounds."""
+    values, linear for a compensation, whose 0 is off; a drive controller's as its
+    ``Control`` says), its exact value, its bounds."""
 
     def __init__(self, page: TunerPage, key: str):
         self.page, self.key = page, key
-        self.linear = key in COMPENSATION_KEYS
+        control = page.tuner.control(key)
+        self.linear = control.linear
         start, end = self._range()
-        units = COMPENSATION_UNITS if self.linear else DESIGN_UNITS
-        value = getattr(page.tuner.design, key)
+        value = page.tuner.value(key)
         # a Bokeh slider: its changes reach the page at once (a Panel widget's come
         # debounced by 50 ms); the page's own redraw scheduling is the throttle
         self.slider = Slider(
-            title=f"{key} ({units[key]})",
+            title=f"{key} ({control.unit})",
             start=start,
             end=end,
             value=self._position(value),
@@ -137,7 +132,7 @@ class _ParameterControl:
         except InputError as exc:
             self.page.fail(str(exc))
             with self.page.sync():
-                self.text.value = _shown(getattr(self.page.tuner.design, self.key))
+                self.text.value = _shown(self.page.tuner.value(self.key))
             return
         self.page.redraw()  # which moves the slider (a Bokeh model: only while drawing)
 
@@ -146,7 +141,7 @@ class _ParameterControl:
         differ (a slider already at the value, to the digits shown, is not moved: one
         being dragged would jump). Call while drawing (the document locked)."""
         start, end = self._range()
-        value = getattr(self.page.tuner.design, self.key)
+        value = self.page.tuner.value(self.key)
         with self.page.sync():
             if (self.slider.start, self.slider.end) != (start, end):
                 self.slider.update(start=start, end=end, step=(end - start) / SLIDER_STEPS)
@@ -196,9 +191,7 @@ class TunerPage:
             "", alert_type="danger", visible=False, css_classes=["hs-message"]
         )
         self.notice = pn.pane.HTML("", css_classes=["hs-notice"], sizing_mode="stretch_width")
-        self.controls = {
-            key: _ParameterControl(self, key) for key in DESIGN_KEYS + COMPENSATION_KEYS
-        }
+        self.controls = {key: _ParameterControl(self, key) for key in tuner.slider_keys}
         # a Bokeh Div, not a Panel HTML pane: a pane's update re-sends its styles (a walk
         # of the whole document, tens of ms); its text replaced in place (LiveText)
         self.summary = LiveText(105, "hs-summary")
@@ -344,18 +337,23 @@ class TunerPage:
         self._in_page(draw)
 
     def _build_machine(self) -> None:
+        units = (
+            "SI: m, kg, s, N, A (the plant's keys, docs/axes.md)"
+            if self.tuner.machine.drive
+            else "in, s, psi, in-lb, rad, ma (docs/model.md section 1)"
+        )
         rows = [
             pn.pane.HTML(
-                "<small>Units: in, s, psi, in-lb, rad, ma (docs/model.md section 1). A value "
-                "that differs between the axes has a field per axis.</small>"
+                f"<small>Units: {units}. A value that differs between the axes has a field "
+                "per axis.</small>"
             )
         ]
         self.machine_fields: dict[tuple[str, str | None], pn.widgets.TextInput] = {}
-        for key in MACHINE_KEYS:
+        for key in self.tuner.machine_keys():
             axes = ("x", "y") if self.tuner.per_axis(key) else (None,)
             fields = []
             for axis in axes:
-                value = getattr(
+                value = axis_value(
                     self.tuner.machine.x if axis is None else getattr(self.tuner.machine, axis), key
                 )
                 field = pn.widgets.TextInput(
@@ -375,6 +373,9 @@ class TunerPage:
         )
 
     def _build_compensations(self) -> None:
+        if self.tuner.machine.drive:
+            self._build_drive_card()
+            return
         rows = [
             pn.pane.HTML(
                 "<small>The controller's compensations (docs/model.md section 12): linear "
@@ -406,6 +407,27 @@ class TunerPage:
             css_classes=["hs-compensations"],
         )
 
+    def _build_drive_card(self) -> None:
+        """An SI drive controller's linear sliders (feedforward, filters, what starts off)
+        in a card of their own (no compensations: the paper controller's)."""
+        keys = [c.key for c in self.tuner.controls if c.group == DRIVE_GROUP]
+        rows = [
+            pn.pane.HTML(
+                "<small>The controller's feedforward and filters, and its values that start "
+                "off: linear sliders from 0 (off).</small>",
+                sizing_mode="stretch_width",
+            ),
+            *(self.controls[key].view for key in keys),
+        ]
+        self.compensations_off_button = None
+        self.compensation_card = pn.Card(
+            pn.Column(*rows, sizing_mode="stretch_width", margin=0),
+            title=DRIVE_GROUP[0].upper() + DRIVE_GROUP[1:],
+            collapsed=True,
+            sizing_mode="stretch_width",
+            css_classes=["hs-compensations"],
+        )
+
     def _compensations_off(self, event) -> None:
         self.changed()
         self.tuner.compensations_off()
@@ -422,7 +444,7 @@ class TunerPage:
             machine = self.tuner.machine
             with self.sync():
                 event.obj.value = _shown(
-                    getattr(machine.x if axis is None else getattr(machine, axis), key)
+                    axis_value(machine.x if axis is None else getattr(machine, axis), key)
                 )
             return
         self.redraw()
@@ -439,9 +461,10 @@ class TunerPage:
             label="evaluations", value="200", width=90, css_classes=["hs-max-evals"]
         )
         self.tune_compensations = pn.widgets.CheckBoxGroup(
-            options=list(COMPENSATION_OPTIONS),
+            options=[] if self.tuner.machine.drive else list(COMPENSATION_OPTIONS),
             value=[],
             inline=True,
+            visible=not self.tuner.machine.drive,  # the paper controller's compensations
             css_classes=["hs-tune-compensations"],
         )
         self.optimize_button = pn.widgets.Button(
@@ -698,9 +721,10 @@ class TunerPage:
             title,
             pn.pane.HTML(
                 "<b>Design</b> <small>(logarithmic sliders, bounds at the right; "
-                "type an exact value; the compensations below)</small>"
+                "type an exact value; "
+                f"{'the feedforward' if t.machine.drive else 'the compensations'} below)</small>"
             ),
-            *(self.controls[key].view for key in DESIGN_KEYS),
+            *(self.controls[c.key].view for c in t.controls if c.group is None),
             self.message,
             self.compensation_card,
             self.machine_card,

@@ -111,8 +111,11 @@ class WorkingFolder:
 
     # --- reading ------------------------------------------------------------------------
 
-    def read_design(self, name: str | Path, action: str = "load") -> Design:
+    def read_design(self, name: str | Path, action: str = "load", convert=None) -> Design:
         """The design of a shipped name (``A``, ``B``) or of a ``.toml`` file in the folder.
+
+        ``convert``: what makes a design of the file's values (or of a shipped name),
+        e.g. an SI drive machine's ``as_drive_design``; default the paper's Design.
 
         Raises
         ------
@@ -124,7 +127,7 @@ class WorkingFolder:
         text = str(name).strip()
         shipped = shipped_names("designs")
         if text in shipped:
-            return load_design(text)
+            return load_design(text) if convert is None else self._converted(convert, text, action)
         path = self.path(text, action)
         names = ", ".join(shipped)
         if path.suffix.lower() != ".toml":
@@ -151,10 +154,26 @@ class WorkingFolder:
             data = read_toml(path)
         except InputError:  # its message may quote the file
             raise InputError(f"{action}: {text}: not a UTF-8 TOML file ({why})") from None
+        if convert is not None:
+            return self._converted(convert, data, action, text)
         try:
             return Design.from_mapping(data, source=text)
         except InputError:  # its message quotes values of the file
             raise InputError(f"{action}: {text}: not a valid design file ({why})") from None
+
+    @staticmethod
+    def _converted(convert, values, action: str, text: str | None = None):
+        """``convert(values)``; its InputError as one line naming the design (a key the
+        controller does not know, a value out of its range), never the file's values."""
+        text = values if text is None else text
+        try:
+            return convert(values)
+        except InputError as exc:
+            key = str(exc).partition("key '")[2].partition("'")[0]
+            what = f" (key '{key}')" if key else ""
+            raise InputError(
+                f"{action}: {text}: not a design of this machine's controller{what}"
+            ) from None
 
     # --- writing ------------------------------------------------------------------------
 

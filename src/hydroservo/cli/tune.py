@@ -63,14 +63,16 @@ def tune(
         False, "--no-browser", metavar=FLAG, help="Serve without opening the browser."
     ),
 ):
-    """Tune live in the browser: sliders for K1, T1, T2, K3, Lm re-simulate the contour
-    while they move, beside the Bode plots, margins and step response of both loops.
+    """Tune live in the browser: sliders for K1, T1, T2, K3, Lm (on a machine of SI drive
+    axes, its controller's values) re-simulate the contour while they move, beside the
+    Bode plots, margins and step response of both loops.
 
     The page is served to this machine only, its websocket accepts only the page itself,
     and its files (save, load, compare, export) lie in the working folder."""
     began = time.perf_counter()
     requirement = _stability_option(False, gm_min, pm_min)
-    chosen = design_from_options(design, set_, machine) if (design or set_) else "A"
+    # without --design or --set: design A, or a drive machine's own start
+    chosen = design_from_options(design, set_, machine) if (design or set_) else None
     from hydroservo.app.model import Tuner
     from hydroservo.app.server import check_port, listening_address, page_url
     from hydroservo.app.workdir import WorkingFolder
