@@ -25,6 +25,7 @@ from hydroservo.cli.common import (
     contour_from_options,
     design_from_options,
     max_time_option,
+    paper_machine_only,
     print_json,
     time_step_option,
 )
@@ -83,6 +84,7 @@ def calibrate(
     options.seed(seed, "--seed")
     if resume and out is None:
         raise InputError("--resume: give --out DIR, the folder of the fit to continue")
+    paper_machine_only(machine, "calibrate fits the paper servo's K1 ... Lm to a peak table")
     start = design_from_options(design, set_, machine)
     with ProgressBar("best mismatch", quiet=as_json) as bar:
         result = run_calibrate(

@@ -228,6 +228,16 @@ def design_from_options(design: str | None, settings: list[str] | None, machine=
     return Design.from_mapping({**base.as_dict(), **overrides}, source=f"{design} with --set")
 
 
+def paper_machine_only(machine, what: str) -> None:
+    """Refuse (one line) a ``--machine`` of SI drive axes for a command that is the paper
+    servo's (``what`` says why)."""
+    if _drive_machine(machine) is not None:
+        raise InputError(
+            f"--machine {machine}: {what}; an SI drive's controller is tuned by optimize "
+            "(--parameters)"
+        )
+
+
 def _drive_machine(machine):
     """The ``--machine`` loaded if it is one of SI drive axes, else None (the paper's)."""
     if machine is None:

@@ -262,7 +262,9 @@ def _checked_settings(
     try:
         ParameterSpace.around(start, bounds, v["bound_factor"], keys=v["parameters"])
     except InputError as exc:
-        raise InputError(f"--bound: {exc}") from None
+        option = "--parameters" if str(exc).startswith("parameters:") else "--bound"
+        message = f"{option}: {exc}".replace("--parameters: parameters:", "--parameters:")
+        raise InputError(message) from None
     return stability, tuned, step
 
 

@@ -25,6 +25,7 @@ from hydroservo.cli.common import (
     contour_from_options,
     design_from_options,
     max_time_option,
+    paper_machine_only,
     print_json,
     time_step_option,
 )
@@ -76,6 +77,7 @@ def reproduce(
     options.choice(method, "--method", METHODS, "method")
     options.count(max_evals, "--max-evals", MIN_EVALS, options.MAX_EVALS)
     options.seed(seed, "--seed")
+    paper_machine_only(machine, "reproduce is the paper's study of its servo (Table 1)")
     if design == CALIBRATED:
         if set_:
             raise InputError("--set: applies to a design, not to --design calibrated")
