@@ -257,7 +257,13 @@ def circle(
         else:
             chosen = design_from_options(design, set_, machine)
             result = simulate_circular_test(
-                chosen, machine, radius_in, feed_in, directions, dt, name=design or "given by --set"
+                chosen,
+                machine,
+                radius_in,
+                feed_in,
+                directions,
+                dt,
+                name=design or ("given by --set" if set_ else "the machine's start"),
             )
         drawn = bool(result.runs)  # a design that diverged before any data arc: flagged, no plot
         if out is not None:
