@@ -146,6 +146,10 @@ def test_montecarlo_and_sensitivity_commands(cli, tmp_path):
     assert ran.returncode == 0, ran.stderr
     rows = {r["parameter"] for r in json.loads(ran.stdout)["rows"]}
     assert {"k_axial", "Kv"} <= rows and tornado.stat().st_size > 5000
+
+
+@pytest.mark.slow
+def test_the_robust_optimization_command(cli, tmp_path):
     robust = cli(
         "optimize",
         "--machine",
