@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -31,7 +32,6 @@ from hydroservo.cli.common import (
     design_from_options,
     given_options,
     max_time_option,
-    paper_axes_only,
     print_json,
     time_step_option,
     units_option,
@@ -75,7 +75,8 @@ def anticipate(
         "perturbations",
         "--uncertainty",
         help="optimal: uncertainty file or shipped name the machines are sampled from "
-        "(default: perturbations, the robustness report's spread).",
+        "(default: perturbations, the robustness report's spread; on an SI drive its "
+        "plant's).",
     ),
     sampling: str = typer.Option(
         "spread",
@@ -125,7 +126,6 @@ def anticipate(
     method_options = _method_options(method, flags, given_options(ctx))
     step = time_step_option(dt)
     options.output_folder(out, "--out")
-    paper_axes_only(machine, "anticipate")
     chosen = design_from_options(design, set_)
     # the lowest index of the runs so far: optimal's result trades some of it for the
     # largest |e_p|, so the final index can be higher
@@ -202,10 +202,13 @@ def _print_result(result, method: str, written) -> None:
         )
     console.print(table)
     cut = result.max_error_cut_percent
+    limits = result.details["flow_limited_speed_in_per_s"]
+    within = "yes" if result.details["within_flow_limit"] else "NO"
+    if not any(v is not None and math.isfinite(v) for v in limits):  # an SI drive's
+        within = "no flow limit (SI drive)"
     console.print(
         f"max |e_p| cut {_fmt(cut, '.1f')} %, index "
-        f"{_ratio_words(result.index_ratio)}; command within the flow limit: "
-        f"{'yes' if result.details['within_flow_limit'] else 'NO'}"
+        f"{_ratio_words(result.index_ratio)}; command within the flow limit: {within}"
     )
     for label, side in (("without", w), ("with", a)):
         if side.get("oscillating") or not side["completed"]:

@@ -346,6 +346,16 @@ def design_from_options(design: str | None, settings: list[str] | None, machine=
     return Design.from_mapping({**base.as_dict(), **overrides}, source=f"{design} with --set")
 
 
+def paper_machine_only(machine, what: str) -> None:
+    """Refuse (one line) a ``--machine`` of SI drive axes for a command that is the paper
+    servo's (``what`` says why)."""
+    if _drive_machine(machine) is not None:
+        raise InputError(
+            f"--machine {machine}: {what}; an SI drive's controller is tuned by optimize "
+            "(--parameters)"
+        )
+
+
 def _drive_machine(machine):
     """The ``--machine`` loaded if it is one of SI drive axes, else None (the paper's)."""
     if machine is None:
@@ -354,17 +364,6 @@ def _drive_machine(machine):
 
     loaded = machine if isinstance(machine, Machine) else load_machine(machine)
     return loaded if loaded.drive else None
-
-
-def paper_axes_only(machine, command: str) -> None:
-    """Refuse a ``--machine`` of SI drive axes for a command that runs on the paper's
-    servo alone (one line naming the command and the plant)."""
-    drive = _drive_machine(machine)
-    if drive is not None:
-        raise InputError(
-            f"{command} --machine {machine}: not yet for SI drive axes (plant "
-            f"{drive.x.plant_name}); evaluate, margins, circle and optimize run on them"
-        )
 
 
 def print_json(data: Any, lengths: tuple[str, ...] = ()) -> None:

@@ -23,7 +23,6 @@ from hydroservo.cli.common import (
     given_options,
     image_option,
     max_time_option,
-    paper_axes_only,
     print_json,
     time_step_option,
     units_option,
@@ -89,7 +88,12 @@ def response(
         "--duration",
         help="Simulated time of a step or ramp, s, up to 3600 (default: settled).",
     ),
-    dt: float | None = typer.Option(None, "--dt", help="Time step, s, up to 0.01 (default 2e-4)."),
+    dt: float | None = typer.Option(
+        None,
+        "--dt",
+        help="Time step, s, up to 0.01 (default 2e-4; on an SI drive axis its position "
+        "cycle, and a whole number of velocity cycles).",
+    ),
     plot: Path | None = typer.Option(
         None, "--plot", help="Draw the overlay here (PNG, SVG or PDF)."
     ),
@@ -136,10 +140,9 @@ def response(
     from hydroservo.motion.loaders import load_contour
 
     image_option(plot, "--plot")
-    paper_axes_only(machine, "response")
     chosen = design_from_options(design, set_)
     feed_contour = load_contour(contour)
-    step = time_step_option(dt, MAX_DT)
+    step = None if dt is None else time_step_option(dt, MAX_DT)  # None: the axis's default
     settings: dict = {"axis": axis, "dt": step}
     if kind == "frequency":
         if duration is not None:
@@ -205,8 +208,15 @@ def _print_time(result) -> None:
         )
     console.print(table)
     if result.kind == "ramp":
+        from hydroservo.model.design import Design
+
+        what = (
+            "v/Kv"
+            if isinstance(result.design, Design)
+            else "of the closed loop, its feedforward on"
+        )
         console.print(
-            f"linear steady lag v/Kv: {shown.small_text(result.steady_lag_linear, '.5g')}"
+            f"linear steady lag {what}: {shown.small_text(result.steady_lag_linear, '.5g')}"
         )
     console.print(
         f"largest |nonlinear - linear|: {shown.small_text(result.departure_in, '.4g')} = "
