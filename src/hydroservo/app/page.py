@@ -338,7 +338,7 @@ class TunerPage:
 
     def _build_machine(self) -> None:
         units = (
-            "SI: m, kg, s, N, A (the plant's keys, docs/axes.md)"
+            "SI: m, kg, s, N, A (the plant's keys, docs/guides/axes.md)"
             if self.tuner.machine.drive
             else "in, s, psi, in-lb, rad, ma (docs/model.md section 1)"
         )

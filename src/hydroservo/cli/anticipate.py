@@ -126,7 +126,7 @@ def anticipate(
     method_options = _method_options(method, flags, given_options(ctx))
     step = time_step_option(dt)
     options.output_folder(out, "--out")
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     # the lowest index of the runs so far: optimal's result trades some of it for the
     # largest |e_p|, so the final index can be higher
     with claimed(out, "anticipate"), ProgressBar("lowest I run", quiet=as_json) as bar:

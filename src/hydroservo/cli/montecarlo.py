@@ -99,7 +99,7 @@ def montecarlo(
     options.scheduler(scheduler, "--scheduler")
     options.workers_or_scheduler(workers, scheduler, ("--workers", "--scheduler"))
     step = time_step_option(dt)
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     spread = load_uncertainty(uncertainty)
     options.scheduler_reachable(scheduler, "--scheduler")
     with ProgressBar("lowest I", quiet=as_json) as bar:

@@ -89,7 +89,7 @@ def reproduce(
         start = CALIBRATED
     else:
         try:
-            start = design_from_options(design, set_) if set_ else design
+            start = design_from_options(design, set_, machine) if set_ else design
             as_design(start)
         except InputError as exc:
             raise InputError(f"--design: {exc}") from None

@@ -140,7 +140,7 @@ def response(
     from hydroservo.motion.loaders import load_contour
 
     image_option(plot, "--plot")
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     feed_contour = load_contour(contour)
     step = None if dt is None else time_step_option(dt, MAX_DT)  # None: the axis's default
     settings: dict = {"axis": axis, "dt": step}

@@ -68,7 +68,7 @@ def sensitivity(
     image_option(plot, "--plot")
     if out is not None:
         options.output_folder(out, "--out")
-    chosen = design_from_options(design, set_)
+    chosen = design_from_options(design, set_, machine)
     with claimed(out, "sensitivity"), ProgressBar(quiet=as_json) as bar:
         result = run_sensitivity(
             chosen,
