@@ -19,6 +19,10 @@ from hydroservo.app.workdir import WorkingFolder
 from hydroservo.errors import InputError
 from hydroservo.model.stability.drive_linear import linear_response
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 SLIDERS = {
     "cascade": (("Kv", "Kp", "Tn"), ("ff_velocity", "ff_accel", "setpoint_filter_s")),
     "pid": (("P", "I", "D", "FF1", "FF2"), ("FF0", "FF3", "deadband")),

@@ -9,6 +9,10 @@ from drive_combinations import PID, PID_PERIOD_S
 from hydroservo.motion.command import load_command
 from hydroservo.motion.planner import MotionLimits
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 LIMITS = """
 max_velocity_in_per_s = 20.0
 max_acceleration_in_per_s2 = 8.0

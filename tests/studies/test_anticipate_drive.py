@@ -17,6 +17,10 @@ from hydroservo.studies.anticipate.inverse import closed_loop_response
 from hydroservo.studies.anticipate.optimal import drive_spread
 from hydroservo.studies.anticipate.robustness import perturbations_of
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(("plant", "controller"), COMBINATIONS)
 def test_learning_lowers_the_index_on_each_combination(plant, controller):

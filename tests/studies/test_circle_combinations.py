@@ -15,6 +15,10 @@ from hydroservo.model.stability.drive_linear import drive_loops
 from hydroservo.simulation.run import Simulation
 from hydroservo.studies.circle import simulate_circular_test
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 FEEDFORWARD_OFF = {"ff_velocity": 0.0, "ff_accel": 0.0}
 
 

@@ -11,6 +11,10 @@ from drive_combinations import drive_machine, machine_file
 from hydroservo.studies.anticipate.robustness import perturbations_of
 from hydroservo.studies.comparison import DRIVE_FEEDFORWARD_LABEL, DRIVE_LOOP_LABEL, compare
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.slow
 def test_the_rows_of_a_ball_screw_cascade():

@@ -21,6 +21,10 @@ from hydroservo.studies.identify.experiments import (
 )
 from hydroservo.studies.identify.measurement import Measurement
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 TRUTH = Path(__file__).parents[2] / "examples" / "ballscrew-worn.toml"
 FITTED = ("mass", "k_axial", "friction_coulomb", "J_motor")
 UNITS = {"mass": "kg", "k_axial": "N/m", "friction_coulomb": "N", "J_motor": "kg m^2"}

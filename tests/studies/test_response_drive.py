@@ -17,6 +17,10 @@ from hydroservo.model.stability.discrete import frequency_response
 from hydroservo.model.stability.drive_linear import drive_loops
 from hydroservo.studies.response import ramp_response, sine_sweep, step_response
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 
 @pytest.mark.parametrize(("plant", "controller"), COMBINATIONS)
 def test_step_and_ramp_follow_the_linearisation_in_the_linear_limit(plant, controller):

@@ -15,6 +15,10 @@ from hydroservo.studies.robust import RobustSimulation
 from hydroservo.studies.sensitivity import sensitivity
 from hydroservo.studies.uncertainty import load_uncertainty, sample_machines
 
+# the drive kernel runs here: its first compilation takes about a minute of CPU on a
+# fresh clone, so these run in CI's second step (the fast suite's budget)
+pytestmark = pytest.mark.slow
+
 SPREAD = """
 [mass]
 distribution = "normal"
