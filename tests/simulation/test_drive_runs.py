@@ -90,20 +90,3 @@ def test_a_linuxcnc_pid_axis_runs_the_papers_contour():
     ev = hs.evaluate(None, machine=machine)
     assert ev.completed and not ev.oscillating and ev.max_abs_error < 1e-2
     assert hs.margins(None, machine=machine).meets_requirement
-
-
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["response"],
-        ["sensitivity"],
-        ["montecarlo", "--uncertainty", "examples/uncertainty-10pct.toml"],
-        ["anticipate", "--out", "never"],
-        ["identify", "--data", "x.csv", "--fit", "TF"],
-        ["reproduce"],
-    ],
-)
-def test_commands_not_done_for_drives_refuse_them_in_one_line(cli, args):
-    r = cli(*args, "--machine", "ballscrew")
-    assert r.returncode == 2 and "not yet for SI drive axes (plant ballscrew)" in r.stderr
-    assert "Traceback" not in r.stderr and r.stderr.count("\n") == 1

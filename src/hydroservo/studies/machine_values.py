@@ -1,6 +1,7 @@
 """The machine values a study varies (uncertainty, sensitivity, perturbations, the tuner),
-by key, for every kind of axis: the paper's servo (:data:`hydroservo.model.machine.
-MACHINE_KEYS`, inch-lb-s) or an SI drive plant (its contract's numeric values, SI).
+by key, for every kind of axis: the paper's servo
+(:data:`hydroservo.model.machine.MACHINE_KEYS`, inch-lb-s) or an SI drive plant (its
+contract's numeric values, SI).
 
 :func:`value_keys` lists the keys of a machine, :func:`axis_value` reads one,
 :func:`valid_range` gives its lowest allowed value, :func:`check_keys` refuses in one line

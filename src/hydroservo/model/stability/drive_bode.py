@@ -1,6 +1,6 @@
-"""Bode plot of a drive axis's discrete loops (:mod:`~hydroservo.model.stability.
-drive_linear`): the open velocity and position loops up to their Nyquist frequencies,
-their margins marked, optionally the closed loops."""
+"""Bode plot of a drive axis's discrete loops: the open velocity and position loops up to
+their Nyquist frequencies, their margins marked, optionally the closed loops
+(:mod:`~hydroservo.model.stability.drive_linear`)."""
 
 from __future__ import annotations
 

@@ -313,6 +313,8 @@ class ParameterSpace:
         extra : mapping, optional
             Parameters beyond the design, ``{name: (start, low, high[, scale])}`` (see
             :meth:`around`).
+        keys : tuple of str, optional
+            The log-scaled coordinates (see :meth:`around`).
 
         Returns
         -------
