@@ -150,19 +150,23 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
-def _quiet_dask_logs() -> Callable[[], None]:
+def _quiet_dask_logs() -> Callable[..., None]:
     """Silence Dask's log lines in this process (a lost worker, reconnection attempts): what
-    they report surfaces as one WorkersLost line. Returns what restores the levels."""
-    names = ["distributed"] + [
+    they report surfaces as one WorkersLost line. Returns what restores the levels; after
+    a cluster lost its workers asyncio stays quiet (the client's tasks that ended with
+    AllExit are collected later and would log "Task exception was never retrieved" with
+    their traceback)."""
+    names = ["distributed", "asyncio"] + [
         n for n in logging.root.manager.loggerDict if n.startswith("distributed.")
     ]
     levels = {n: logging.getLogger(n).level for n in names}
     for n in names:
         logging.getLogger(n).setLevel(logging.CRITICAL)
 
-    def restore() -> None:
+    def restore(lost: bool = False) -> None:
         for n, level in levels.items():
-            logging.getLogger(n).setLevel(level)
+            if not (lost and n == "asyncio"):
+                logging.getLogger(n).setLevel(level)
 
     return restore
 
@@ -283,7 +287,7 @@ class BatchRunner:
         self._client = None
         self._cluster = None
         self._sim_future = None
-        self._restore_logs: Callable[[], None] | None = None
+        self._restore_logs: Callable[..., None] | None = None
 
     def __enter__(self) -> Self:
         if self.scheduler:
@@ -358,7 +362,7 @@ class BatchRunner:
             self._cluster.close()
             self._cluster = None
         if self._restore_logs is not None:
-            self._restore_logs()
+            self._restore_logs(exc_type is not None and issubclass(exc_type, WorkersLost))
             self._restore_logs = None
 
     def __call__(
