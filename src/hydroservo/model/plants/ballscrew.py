@@ -27,6 +27,7 @@ import numpy as np
 
 from hydroservo.model.contracts import parameter
 from hydroservo.model.plants import friction as fr
+from hydroservo.model.plants.electric import CurrentDriven
 from hydroservo.model.plants.friction import S_V, S_X, Friction
 
 __all__ = ["BallScrew"]
@@ -37,8 +38,10 @@ S_TH, S_W, S_I = 2, 3, 4
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class BallScrew(Friction):
+class BallScrew(CurrentDriven, Friction):
     """The ball-screw plant's parameters (SI), see the module docstring."""
+
+    CURRENT_STATE = S_I
 
     J_motor: float = parameter(
         "kg m^2", 0.0, 10.0, low_open=True, doc="motor, coupling and screw inertia"
@@ -148,20 +151,6 @@ class BallScrew(Friction):
         s[S_I] = r * force / self.torque_constant
         return s, mode
 
-    def integration_rate(self) -> float:
-        """The rate the kernel's Runge-Kutta steps must resolve, 1/s: the fastest mode of
-        the linear limit's mechanics, or half the current loop's bandwidth (the kernel
-        integrates the loop exactly; its stages only take the current's change within a
-        step by Simpson's rule, 1e-4 of it at this rate), whichever is faster."""
-        a = self.linear_limit().state_space()[0]
-        keep = [k for k in range(a.shape[0]) if k != S_I]
-        mechanics = float(np.max(np.abs(np.linalg.eigvals(a[np.ix_(keep, keep)]))))
-        return max(mechanics, math.pi * self.current_bandwidth_hz)
-
     def motor_position(self, state: np.ndarray) -> float:
         """The motor's position (rad), what a motor encoder reads."""
         return float(state[S_TH])
-
-    def current(self, state: np.ndarray) -> float:
-        """The motor current (A)."""
-        return float(state[S_I])

@@ -18,6 +18,7 @@ import numpy as np
 
 from hydroservo.model.contracts import parameter
 from hydroservo.model.plants import friction as fr
+from hydroservo.model.plants.electric import CurrentDriven
 from hydroservo.model.plants.friction import S_V, S_X, Friction
 
 __all__ = ["LinearMotor"]
@@ -28,8 +29,10 @@ S_I = 2
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class LinearMotor(Friction):
+class LinearMotor(CurrentDriven, Friction):
     """The linear-motor plant's parameters (SI), see the module docstring."""
+
+    CURRENT_STATE = S_I
 
     mass: float = parameter("kg", 0.0, 1e5, low_open=True, doc="moving mass (slide and coil)")
     force_constant: float = parameter("N/A", 0.0, 1e4, low_open=True, doc="motor k_F")
@@ -117,20 +120,6 @@ class LinearMotor(Friction):
         s[S_I] = self.friction_force(velocity) / self.force_constant
         return s, mode
 
-    def integration_rate(self) -> float:
-        """The rate the kernel's Runge-Kutta steps must resolve, 1/s: the fastest mode of
-        the linear limit's mechanics, or half the current loop's bandwidth (the kernel
-        integrates the loop exactly; its stages only take the current's change within a
-        step by Simpson's rule, 1e-4 of it at this rate), whichever is faster."""
-        a = self.linear_limit().state_space()[0]
-        keep = [k for k in range(a.shape[0]) if k != S_I]
-        mechanics = float(np.max(np.abs(np.linalg.eigvals(a[np.ix_(keep, keep)]))))
-        return max(mechanics, math.pi * self.current_bandwidth_hz)
-
     def motor_position(self, state: np.ndarray) -> float:
         """The motor's position (m): the table's."""
         return float(state[S_X])
-
-    def current(self, state: np.ndarray) -> float:
-        """The motor current (A)."""
-        return float(state[S_I])
