@@ -159,3 +159,61 @@ def test_a_notch_has_its_depth_at_its_frequency_and_unit_gain_at_dc():
     z = cmath.exp(1j * 2 * math.pi * 150.0 * period)
     gain = abs((b0 * z * z + b1 * z + b2) / (z * z + a1 * z + a2))
     assert 20 * math.log10(gain) == pytest.approx(-20.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", tuple(axes.PLANTS))
+def test_every_plant_declares_what_the_studies_read_of_it(name):
+    """A new plant cannot be forgotten by a study: each registered plant class declares
+    its controllers (and why no other), its perturbed values and its default fit, each a
+    key of its own contract (the studies read these, never a table keyed by plant)."""
+    cls = axes.PLANTS[name][0]
+    keys = set(contracts.keys(cls))
+    for attribute in axes.PLANT_DECLARES:
+        assert getattr(cls, attribute, None), (name, attribute)
+    assert set(cls.CONTROLLERS) <= set(axes.CONTROLLERS) and cls.CONTROLLERS_WHY
+    assert {key for key, _ in cls.PERTURBED} <= keys and set(cls.IDENTIFIED) <= keys
+    assert all(0 < spread < 1 for _, spread in cls.PERTURBED)
+
+
+@pytest.mark.parametrize("name", tuple(axes.CONTROLLERS))
+def test_every_controller_declares_its_periods_gains_and_feedforward(name):
+    cls = axes.CONTROLLERS[name][0]
+    keys = set(contracts.keys(cls))
+    assert set(cls.PERIODS) <= keys and set(cls.LOOP_GAINS) <= keys and cls.LOOP_GAINS
+    assert cls.FEEDFORWARD is None or cls.FEEDFORWARD in keys
+    assert any(name in plant.CONTROLLERS for plant, _ in axes.PLANTS.values())
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        (
+            {"base": "press_cylinder", "controller": "cascade"},
+            "plant cylinder runs under p_ff, not 'cascade': its command is the servo valve's",
+        ),
+        (
+            {"base": "press_cylinder", "controller": "pid"},
+            "plant cylinder runs under p_ff, not 'pid': its command is the servo valve's",
+        ),
+        (
+            {"base": "ballscrew", "controller": "p_ff"},
+            "plant ballscrew runs under cascade, pid, not 'p_ff': a motor's current",
+        ),
+        (
+            {"base": "linear_motor", "controller": "p_ff"},
+            "plant linear_motor runs under cascade, pid, not 'p_ff': a motor's current",
+        ),
+        (
+            {"base": "paper", "controller": "cascade"},
+            "the paper's plant runs under the paper's controller, not 'cascade': the paper's",
+        ),
+    ],
+)
+def test_a_combination_without_physical_sense_is_refused_with_its_reason(tmp_path, table, message):
+    """Refused in one line when the machine file is read (every command reads it first)."""
+    path = tmp_path / "m.toml"
+    path.write_text("".join(f'{k} = "{v}"\n' for k, v in table.items()))
+    with pytest.raises(hs.InputError) as info:
+        hs.load_machine(path)
+    text = str(info.value)
+    assert message in text and "\n" not in text and str(path) in text, text

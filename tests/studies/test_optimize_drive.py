@@ -4,17 +4,19 @@ import pytest
 
 import hydroservo as hs
 from hydroservo.model import axes
-from hydroservo.studies.optimize.space import DRIVE_KEYS, ParameterSpace
+from hydroservo.studies.optimize.space import ParameterSpace
 
 # every test here runs the drive kernel: its first compilation takes about a minute of
 # CPU on a fresh clone, so these run in CI's second step (the fast suite's budget)
 pytestmark = pytest.mark.slow
 
+CASCADE_GAINS = ("Kv", "Kp", "Tn")  # what the cascade tunes by default (Cascade.LOOP_GAINS)
+
 
 def test_the_space_of_a_drive_design_is_its_controllers_values():
     start = axes.drive_design(hs.load_machine("ballscrew"))
     space = ParameterSpace.around(start)
-    assert space.keys == DRIVE_KEYS and space.dimension == 3
+    assert space.keys == CASCADE_GAINS and space.dimension == 3
     moved = space.design([0.1, 0.0, -0.1])
     assert moved.x.Kv == pytest.approx(40.0 * 1.1051709, rel=1e-6) and moved.x == moved.y
     assert space.coordinates(moved) == pytest.approx([0.1, 0.0, -0.1])
@@ -29,7 +31,7 @@ def test_optimize_lowers_the_index_of_the_ballscrew_within_the_margins(tmp_path)
     result = hs.optimize(None, machine="ballscrew", method="nelder-mead", max_evals=14)
     start = hs.evaluate(None, machine="ballscrew").index
     assert result.success and result.fun < start
-    assert set(result.parameters) == set(DRIVE_KEYS)
+    assert set(result.parameters) == set(CASCADE_GAINS)
     margins = hs.margins(result.design, machine="ballscrew")
     assert margins.meets_requirement
 

@@ -35,6 +35,9 @@ __all__ = [
     "PLANTS",
     "CONTROLLERS",
     "PAPER",
+    "PLANT_CONTROLLERS",
+    "PLANT_DECLARES",
+    "CONTROLLER_DECLARES",
     "LENGTH_UNIT_M",
     "DriveAxis",
     "DriveDesign",
@@ -58,12 +61,17 @@ CONTROLLERS: dict[str, tuple[type, int]] = {
     "pid": (Pid, pid.KIND),
     "p_ff": (PFF, p_ff.KIND),
 }
+# What every plant class declares (class constants; tests/model/test_axes.py checks each
+# registered plant): its controllers, the first its default, and why no other
+# (``CONTROLLERS``, ``CONTROLLERS_WHY``), the values that differ between machines
+# (``PERTURBED``: (key, relative spread)) and those identify fits by default
+# (``IDENTIFIED``). Every controller class: its sampling periods (``PERIODS``), the gains
+# tuned by default (``LOOP_GAINS``) and its velocity feedforward fraction
+# (``FEEDFORWARD``, or None). A study reads these, never a table keyed by a plant's name.
+PLANT_DECLARES = ("CONTROLLERS", "CONTROLLERS_WHY", "PERTURBED", "IDENTIFIED")
+CONTROLLER_DECLARES = ("PERIODS", "LOOP_GAINS", "FEEDFORWARD")
 # The controllers each plant runs under (the first: its default).
-PLANT_CONTROLLERS = {
-    "ballscrew": ("cascade", "pid"),
-    "linear_motor": ("cascade", "pid"),
-    "cylinder": ("p_ff",),
-}
+PLANT_CONTROLLERS = {name: cls.CONTROLLERS for name, (cls, _) in PLANTS.items()}
 # The contour's and command's length unit (in), in m: the drive kernel works in SI.
 LENGTH_UNIT_M = 0.0254
 # Motion limits of the planner an SI axis may give too (in the planner's units).
@@ -167,7 +175,7 @@ def drive_axis(table: Mapping[str, Any], where: str) -> DriveAxis:
         known = ", ".join(PLANT_CONTROLLERS[plant_name])
         raise InputError(
             f"{where}: key 'controller': plant {plant_name} runs under {known}, "
-            f"not {controller_name!r}"
+            f"not {controller_name!r}: {PLANTS[plant_name][0].CONTROLLERS_WHY}"
         )
     plant_cls, controller_cls = PLANTS[plant_name][0], CONTROLLERS[controller_name][0]
     plant_keys, controller_keys = contracts.keys(plant_cls), contracts.keys(controller_cls)

@@ -490,7 +490,8 @@ def _axis(values: dict[str, Any], units: Any, where: str):
         if controller != PAPER:
             raise InputError(
                 f"{where}: key 'controller': the paper's plant runs under the paper's "
-                f"controller, not {controller!r}"
+                f"controller, not {controller!r}: the paper's model is its valve, motor and "
+                "loops in one (an SI plant takes the others)"
             )
         if units not in (None, "paper"):
             raise InputError(f"{where}: key 'units': the paper's plant takes units = \"paper\"")

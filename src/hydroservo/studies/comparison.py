@@ -65,7 +65,6 @@ ANTICIPATION_ROWS = (
 # gains tuned (of those that start above 0: the search is log-scaled).
 DRIVE_FEEDFORWARD_LABEL = "velocity feedforward (`anticipate --method feedforward`)"
 DRIVE_LOOP_LABEL = "loop gains tuned for max |e_p| (`optimize --parameters`)"
-DRIVE_LOOP_KEYS = {"cascade": ("Kv", "Kp", "Tn"), "pid": ("P", "I", "D")}
 
 
 @dataclass(frozen=True)
@@ -402,19 +401,20 @@ def _compensation_rows(start, loaded, machine, contour, evals, seed, add) -> Non
 
 
 def _drive_rows(start, machine, contour, evals, seed, add) -> None:
-    """An SI drive's rows: its cascade's velocity feedforward tuned, and its loop gains
+    """An SI drive's rows: its controller's velocity feedforward tuned, and its loop gains
     tuned for the largest |e_p| under the default margins (CMA-ES)."""
     from hydroservo.studies.optimize import optimize
+    from hydroservo.studies.optimize.space import design_keys
 
     began = time.perf_counter()
-    if start.controller == "cascade":
+    if type(start.x).FEEDFORWARD is not None:
         result = anticipate(start, "feedforward", machine=machine, contour=contour)
         gain = result.details["ff_velocity"]
         add(DRIVE_FEEDFORWARD_LABEL, result.design, None, began, keys={"ff_velocity": gain})
     else:
         add(DRIVE_FEEDFORWARD_LABEL, None, None, began, note="the cascade's (the PID's: FF1, FF2)")
     began = time.perf_counter()
-    keys = tuple(k for k in DRIVE_LOOP_KEYS[start.controller] if getattr(start.x, k) > 0)
+    keys = design_keys(start)  # the loop gains the controller declares
     result = optimize(
         start,
         TUNER,

@@ -110,18 +110,16 @@ def check_keys(machine, keys: Iterable[str], where: str) -> None:
 
 
 # --- a design's values, for the paper's servo or an SI drive's controllers -------------
-# A drive controller's sampling periods are the drive's, not values to vary.
-PERIOD_KEYS = ("cycle_position", "cycle_velocity", "servo_period")
-
-
 def design_keys(design) -> tuple[str, ...]:
     """The keys of a design's values a study may vary: the paper's ``DESIGN_KEYS``, or an
-    SI drive controller's numeric values but its sampling periods."""
+    SI drive controller's numeric values but its sampling periods (its class's
+    ``PERIODS``: the drive's settings, not values to vary)."""
     from hydroservo.model.design import DESIGN_KEYS, Design
 
     if isinstance(design, Design):
         return DESIGN_KEYS
-    return tuple(k for k in _numeric_fields(type(design.x)) if k not in PERIOD_KEYS)
+    periods = type(design.x).PERIODS
+    return tuple(k for k in _numeric_fields(type(design.x)) if k not in periods)
 
 
 def design_value(design, key: str) -> float:

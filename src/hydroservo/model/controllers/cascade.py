@@ -82,6 +82,14 @@ NCSTATE = X_NOTCH0 + 2 * MAX_NOTCHES
 class Cascade:
     """The cascade controller's parameters (SI), see the module docstring."""
 
+    # The registry's declarations every controller makes (hydroservo.model.axes): its
+    # sampling periods (the drive's settings: not fitted, varied or tuned), the loop gains
+    # ``optimize`` and ``compare`` tune by default, and the fraction of the ideal velocity
+    # feedforward that ``anticipate --method feedforward`` tunes (None: none such).
+    PERIODS = ("cycle_position", "cycle_velocity")
+    LOOP_GAINS = ("Kv", "Kp", "Tn")
+    FEEDFORWARD = "ff_velocity"
+
     Kv: float = parameter("1/s", 0.0, 1e4, low_open=True, doc="position-loop gain")
     Kp: float = parameter(
         "A s/rad (rotary), A s/m (linear)", 0.0, 1e7, low_open=True, doc="velocity-loop gain"

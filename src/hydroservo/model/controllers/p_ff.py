@@ -40,6 +40,12 @@ X_HELD = cascade.X_IA
 class PFF:
     """The cylinder's P + feedforward controller (SI), see the module docstring."""
 
+    # The registry's declarations (see Cascade's): the position gain and the delta-p
+    # damping's gain are the loop's.
+    PERIODS = ("cycle",)
+    LOOP_GAINS = ("Kv", "pressure_gain")
+    FEEDFORWARD = "ff_velocity"
+
     Kv: float = parameter("1/s", 0.0, 1e4, low_open=True, doc="position-loop gain")
     ff_velocity: float = parameter("1", 0.0, 2.0, default=0.0, doc="velocity feedforward")
     pressure_gain: float = parameter(

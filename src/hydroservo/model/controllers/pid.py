@@ -59,6 +59,11 @@ assert X_HELD >= 6 and cascade.NCSTATE > X_HELD
 class Pid:
     """LinuxCNC's PID on the current set point (SI), see the module docstring."""
 
+    # The registry's declarations (see Cascade's): its feedforward is gains (FF1, FF2).
+    PERIODS = ("servo_period",)
+    LOOP_GAINS = ("P", "I", "D")
+    FEEDFORWARD = None
+
     P: float = parameter("A/m", 0.0, 1e9, doc="proportional gain")
     I: float = parameter("A/(m s)", 0.0, 1e12, default=0.0, doc="integral gain")
     D: float = parameter("A s/m", 0.0, 1e7, default=0.0, doc="derivative gain")

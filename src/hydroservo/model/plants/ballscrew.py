@@ -42,6 +42,20 @@ class BallScrew(CurrentDriven, Friction):
     """The ball-screw plant's parameters (SI), see the module docstring."""
 
     CURRENT_STATE = S_I
+    # The registry's declarations every plant makes (hydroservo.model.axes): its
+    # controllers (the first its default) and why no other, what differs between machines
+    # of one build and over a machine's life (key, relative spread: the studies' perturbed
+    # machines), what ``identify`` fits by default (the mechanics and the friction).
+    CONTROLLERS = ("cascade", "pid")
+    CONTROLLERS_WHY = "a motor's current is its command (p_ff opens a valve)"
+    PERTURBED = (
+        ("mass", 0.1),
+        ("k_axial", 0.1),
+        ("J_motor", 0.1),
+        ("friction_coulomb", 0.1),
+        ("backlash", 0.2),
+    )
+    IDENTIFIED = ("mass", "k_axial", "friction_coulomb", "J_motor")
 
     J_motor: float = parameter(
         "kg m^2", 0.0, 10.0, low_open=True, doc="motor, coupling and screw inertia"

@@ -47,6 +47,21 @@ S_PA, S_PB, S_XV, S_WV = 2, 3, 4, 5
 class Cylinder(Friction):
     """The cylinder plant's parameters (SI), see the module docstring."""
 
+    # The registry's declarations (see BallScrew's). The oil's effective bulk modulus
+    # (entrained air, hoses, temperature) is the least known value: 20 %.
+    CONTROLLERS = ("p_ff",)
+    CONTROLLERS_WHY = (
+        "its command is the servo valve's opening, not a motor current (cascade and pid "
+        "command a current)"
+    )
+    PERTURBED = (
+        ("mass", 0.1),
+        ("bulk_modulus", 0.2),
+        ("friction_coulomb", 0.1),
+        ("supply_pressure", 0.1),
+    )
+    IDENTIFIED = ("bulk_modulus", "mass", "friction_coulomb")
+
     area_a: float = parameter("m^2", 0.0, 1.0, low_open=True, doc="piston side area")
     area_b: float = parameter("m^2", 0.0, 1.0, low_open=True, doc="rod side area")
     stroke: float = parameter("m", 0.0, 10.0, low_open=True, doc="stroke")

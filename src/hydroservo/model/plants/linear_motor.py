@@ -33,6 +33,16 @@ class LinearMotor(CurrentDriven, Friction):
     """The linear-motor plant's parameters (SI), see the module docstring."""
 
     CURRENT_STATE = S_I
+    # The registry's declarations (see BallScrew's).
+    CONTROLLERS = ("cascade", "pid")
+    CONTROLLERS_WHY = "a motor's current is its command (p_ff opens a valve)"
+    PERTURBED = (
+        ("mass", 0.1),
+        ("force_constant", 0.1),
+        ("friction_coulomb", 0.1),
+        ("cogging_force", 0.2),
+    )
+    IDENTIFIED = ("mass", "friction_coulomb", "friction_viscous")
 
     mass: float = parameter("kg", 0.0, 1e5, low_open=True, doc="moving mass (slide and coil)")
     force_constant: float = parameter("N/A", 0.0, 1e4, low_open=True, doc="motor k_F")

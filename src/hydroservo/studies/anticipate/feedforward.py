@@ -164,9 +164,10 @@ def tune_cascade(ref: Reference, design, progress=None) -> MethodOutput:
 
 
 def check_drive(design, settings) -> None:
-    """On an SI drive the method tunes the cascade's ``ff_velocity``: the PID and the
-    joint tuning are refused (InputError, one line)."""
-    if design.controller != "cascade":
+    """On an SI drive the method tunes the controller's ``ff_velocity`` (the cascade's,
+    the cylinder's p_ff: a controller whose class declares ``FEEDFORWARD``): the PID and
+    the joint tuning are refused (InputError, one line)."""
+    if type(design.x).FEEDFORWARD is None:
         raise InputError(
             f"method feedforward: the {design.controller} controller takes its feedforward "
             "as gains (FF1, FF2 in A s/m, A s^2/m): give them with --set, or tune them "

@@ -1,7 +1,7 @@
 """Robustness of an anticipated command: the same command on machines that differ from the
-model it was tuned on (+-10 % in JL, TF, thetaD, B and +-20 % backlash; on an SI drive its
-plant's mass, stiffness, inertia, motor constant and friction +-10 %, backlash and
-cogging +-20 %: :func:`perturbations_of`)."""
+model it was tuned on (+-10 % in JL, TF, thetaD, B and +-20 % backlash; on an SI drive
+what its plant declares: a ball screw's mass, stiffness, inertia and friction +-10 %,
+backlash +-20 %, a cylinder's bulk modulus +-20 %, ...: :func:`perturbations_of`)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ from hydroservo.simulation.run import Simulation
 __all__ = [
     "MIN_CUT_PERCENT",
     "PERTURBATIONS",
-    "DRIVE_PERTURBATIONS",
     "perturbations_of",
     "robustness",
     "robustness_markdown",
@@ -40,31 +39,20 @@ PERTURBATIONS: tuple[tuple[str, float], ...] = (
 )
 
 
-def _both_ways(keys: tuple[str, ...], spread: float) -> tuple[tuple[str, float], ...]:
-    return tuple((key, factor) for key in keys for factor in (1 - spread, 1 + spread))
-
-
-# An SI drive plant's perturbations by plant: what varies between machines of one build
-# and over a machine's life.
-DRIVE_PERTURBATIONS: dict[str, tuple[tuple[str, float], ...]] = {
-    "ballscrew": _both_ways(("mass", "k_axial", "J_motor", "friction_coulomb"), 0.1)
-    + _both_ways(("backlash",), 0.2),
-    "linear_motor": _both_ways(("mass", "force_constant", "friction_coulomb"), 0.1)
-    + _both_ways(("cogging_force",), 0.2),
-}
-
-
 def perturbations_of(machine) -> tuple[tuple[str, float], ...]:
     """The perturbed machines' (key, factor) for ``machine``: ``PERTURBATIONS`` for the
-    paper's servo; its plant's ``DRIVE_PERTURBATIONS`` for an SI drive, without the values
-    it does not have (0: a preloaded nut, no cogging), which scaling would not change."""
+    paper's servo; for an SI drive each value its plant class declares as varying
+    (``PERTURBED``: key and spread, :mod:`hydroservo.model.axes`) less and more by its
+    spread, without the values it does not have (0: a preloaded nut, no cogging), which
+    scaling would not change."""
     if not machine.drive:
         return PERTURBATIONS
     plant = machine.x.plant
     return tuple(
         (key, factor)
-        for key, factor in DRIVE_PERTURBATIONS[machine.x.plant_name]
+        for key, spread in type(plant).PERTURBED
         if getattr(plant, key) != 0.0
+        for factor in (1 - spread, 1 + spread)
     )
 
 

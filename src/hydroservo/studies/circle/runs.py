@@ -16,8 +16,10 @@ __all__ = ["CircleRun", "COVERAGE_FLOOR", "COVERAGE_STEPS", "GRID_STEP_DEG", "RO
 # The polar-angle grid the hysteresis and the diagnostics are taken on, deg.
 GRID_STEP_DEG = 0.1
 # A run goes once round if the gap it leaves (from its last sample back to its first) is
-# at most this many of its typical (median) steps, or this share of the circle: a file
-# need not repeat its first angle.
+# at most this many of its typical (median) steps, or this share of the circle (a file
+# need not repeat its first angle), and its angle never falls back by more than this many
+# steps (an axis stuck in its friction at a reversal while the other creeps on turns the
+# tool's angle back by a fraction of a step: a single-rod cylinder's circle).
 COVERAGE_STEPS = 1.5
 COVERAGE_FLOOR = 0.001
 # The radial resolution of simulated positions: their floating-point round-off, as a share
@@ -36,7 +38,8 @@ class CircleRun:
         Nominal radius R, in.
     theta : ndarray
         Polar angle of each sample about the nominal centre, rad, unwrapped along the
-        travel (increasing for ccw, decreasing for cw), spanning 360 deg.
+        travel (increasing for ccw, decreasing for cw, back by at most ``COVERAGE_STEPS``
+        steps where an axis sticks), spanning 360 deg.
     dr_in : ndarray
         Radial deviation |(x, y)| - R about the nominal centre, in.
     x_in, y_in : ndarray
@@ -110,15 +113,20 @@ class CircleRun:
         if theta.size < 16:
             raise InputError(f"{where}: {theta.size} samples; a circular test needs more")
         turn = 1.0 if direction == "ccw" else -1.0
-        steps = turn * np.diff(theta)
-        sweep = float(turn * (theta[-1] - theta[0]))
-        allowed = max(COVERAGE_STEPS * float(np.median(steps)), COVERAGE_FLOOR * 2 * math.pi)
-        if np.any(steps < 0) or 2 * math.pi - sweep > allowed:
+        along = turn * theta
+        sweep = float(along[-1] - along[0])
+        spacing = float(np.median(np.diff(along)))
+        allowed = max(COVERAGE_STEPS * spacing, COVERAGE_FLOOR * 2 * math.pi)
+        # how far the angle falls back behind the furthest it reached: 0 on a smooth path;
+        # a little where one axis sticks in its friction while the other still creeps
+        back = float(np.max(np.maximum.accumulate(along) - along))
+        if back > COVERAGE_STEPS * max(spacing, 0.0) or 2 * math.pi - sweep > allowed:
             raise InputError(
                 f"{where}: the samples must go once round the circle {direction} "
-                f"(polar angle steadily {'increasing' if turn > 0 else 'decreasing'}, "
-                f"360 deg in all, to within {COVERAGE_STEPS:g} sample spacings); they sweep "
-                f"{math.degrees(sweep):.1f} deg"
+                f"(polar angle {'increasing' if turn > 0 else 'decreasing'}, never back by "
+                f"more than {COVERAGE_STEPS:g} sample spacings, 360 deg in all, to within "
+                f"as many); they sweep {math.degrees(sweep):.1f} deg"
+                + (f", back by {math.degrees(back):.3g} deg" if back > 0 else "")
             )
         if np.any(np.abs(dr) > 0.5 * radius_in):
             raise InputError(

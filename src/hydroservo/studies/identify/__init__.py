@@ -29,7 +29,7 @@ from hydroservo.studies.identify.checks import cross_validation, stability_check
 from hydroservo.studies.identify.drive_model import DriveExperiment
 from hydroservo.studies.identify.drive_parameters import (
     CONTROLLER,
-    DRIVE_DEFAULT_FIT,
+    drive_default_fit,
     fittable_keys,
 )
 from hydroservo.studies.identify.experiments import separating_experiment
@@ -84,9 +84,9 @@ def _experiments(data, design, dt, machine: Machine | None = None) -> list[Exper
 
 def default_fit(machine: Machine) -> tuple[str, ...]:
     """What ``identify`` fits unless told: the paper's ``DEFAULT_FIT``, or a drive
-    plant's mechanics and friction (``drive_parameters.DRIVE_DEFAULT_FIT``)."""
+    plant's mechanics and friction (its class's ``IDENTIFIED``)."""
     if machine.drive:
-        return DRIVE_DEFAULT_FIT.get(machine.x.plant_name, ("mass", "friction_coulomb"))
+        return drive_default_fit(machine)
     return DEFAULT_FIT
 
 

@@ -25,8 +25,7 @@ from hydroservo.model.machine import Machine
 __all__ = [
     "PLANT",
     "CONTROLLER",
-    "NOT_FITTED",
-    "DRIVE_DEFAULT_FIT",
+    "drive_default_fit",
     "fittable_keys",
     "check_key",
     "key_range",
@@ -36,13 +35,12 @@ __all__ = [
 ]
 
 PLANT, CONTROLLER = "plant", "controller"
-# Sampling periods: what the drive is set to run at, not a value a measurement shows.
-NOT_FITTED = ("cycle_position", "cycle_velocity", "servo_period")
-# What ``identify`` fits by default, per plant: the mechanics and the friction.
-DRIVE_DEFAULT_FIT = {
-    "ballscrew": ("mass", "k_axial", "friction_coulomb", "J_motor"),
-    "linear_motor": ("mass", "friction_coulomb", "friction_viscous"),
-}
+
+
+def drive_default_fit(machine: Machine) -> tuple[str, ...]:
+    """What ``identify`` fits by default on a drive machine: what its plant class
+    declares (``IDENTIFIED``: the mechanics and the friction)."""
+    return tuple(PLANTS[machine.x.plant_name][0].IDENTIFIED)
 
 
 def _numbers(cls) -> dict[str, dataclasses.Field]:
@@ -60,7 +58,7 @@ def _contracts(machine: Machine) -> dict[str, tuple[str, dataclasses.Field]]:
     out = {
         key: (CONTROLLER, f)
         for key, f in _numbers(CONTROLLERS[axis.controller_name][0]).items()
-        if key not in NOT_FITTED
+        if key not in CONTROLLERS[axis.controller_name][0].PERIODS
     }
     out.update({key: (PLANT, f) for key, f in _numbers(PLANTS[axis.plant_name][0]).items()})
     return out
@@ -84,7 +82,7 @@ def check_key(machine: Machine, key: str) -> str:
         period.
     """
     axis = machine.x
-    if key in NOT_FITTED:
+    if key in CONTROLLERS[axis.controller_name][0].PERIODS:
         raise InputError(
             f"--fit {key}: a sampling period of controller {axis.controller_name} is the "
             f"drive's setting, not a value to fit"

@@ -24,7 +24,6 @@ __all__ = [
     "parse_options",
     "compensation_extra",
     "design_keys",
-    "DRIVE_KEYS",
 ]
 
 DEFAULT_FACTOR = 10.0
@@ -153,15 +152,15 @@ def parse_bounds(items: list[str] | None, keys=DESIGN_KEYS) -> dict[str, tuple[f
     return bounds
 
 
-# The controller values an SI drive design tunes by default (``--parameters``): the
-# cascade's position gain and its velocity loop's gain and integral time.
-DRIVE_KEYS = ("Kv", "Kp", "Tn")
-
-
 def design_keys(design) -> tuple[str, ...]:
-    """The keys a space around ``design`` tunes by default: the paper's five, or an SI
-    drive controller's ``DRIVE_KEYS``."""
-    return DESIGN_KEYS if isinstance(design, Design) else DRIVE_KEYS
+    """The keys a space around ``design`` tunes by default: the paper's five, or the loop
+    gains an SI drive controller declares (its class's ``LOOP_GAINS``: the cascade's Kv,
+    Kp, Tn, the PID's P, I, D, the cylinder's Kv and pressure_gain) of those that start
+    above 0 and finite (the search is log-scaled)."""
+    if isinstance(design, Design):
+        return DESIGN_KEYS
+    gains = type(design.x).LOOP_GAINS
+    return tuple(k for k in gains if 0 < getattr(design.x, k) < math.inf)
 
 
 def _value(design, key: str) -> float:
