@@ -141,6 +141,11 @@ class Cylinder(Friction):
         stiffness = self.bulk_modulus * (self.area_a**2 / va + self.area_b**2 / vb)
         return math.sqrt(stiffness / self.mass)
 
+    def resonance(self) -> tuple[float]:
+        """The hydraulic natural frequency at mid-stroke, rad/s (as the ball screw's
+        ``resonance``: what a chirp must pass to show the oil's stiffness)."""
+        return (self.natural_frequency(0.0),)
+
     def operating_pressures(self, velocity: float, direction: int = 1) -> tuple[float, float]:
         """The chamber pressures (Pa) moving steadily at ``velocity`` (m/s; at rest: in
         the limit of a slow move in ``direction``, +1 extending, -1 retracting), leakage

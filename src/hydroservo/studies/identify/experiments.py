@@ -64,8 +64,9 @@ DRIVE_NOTES = {
     "ramp": "moves at several constant feeds out and back: the friction law "
     "(friction_coulomb against friction_viscous from the force at each speed)",
     "chirp": "a circle at a frequency rising up past the plant's resonance, each axis a "
-    "swept sine: the mechanics (J_motor against mass through k_axial, c_axial) and the "
-    "loops' lags (Kp, Tn, Kv)",
+    "swept sine: the mechanics (J_motor against mass through k_axial, c_axial; a "
+    "cylinder's mass against its oil stiffness, bulk_modulus) and the loops' lags (Kp, "
+    "Tn, Kv)",
     "circle": "a full circle at one feed: both axes reverse twice (quadrant glitches of "
     "friction and backlash); the usual held-out validation",
     "reversal": "slow back-and-forth moves on each axis with settles: Coulomb and "
@@ -96,6 +97,23 @@ DRIVE_EXCITES = {
     "Kv": ("step", "chirp"),
     "Kp": ("chirp", "step"),
     "Tn": ("chirp", "step"),
+    # the cylinder's: the oil's stiffness against the mass rings at its natural frequency
+    # (the chirp passes it); the valve's flow and the pressures set the speed per opening
+    "bulk_modulus": ("chirp", "step"),
+    "dead_volume_a": ("chirp",),
+    "dead_volume_b": ("chirp",),
+    "area_a": ("ramp", "chirp"),
+    "area_b": ("ramp", "chirp"),
+    "stroke": ("chirp",),
+    "supply_pressure": ("ramp", "step"),
+    "tank_pressure": ("ramp",),
+    "valve_rated_flow": ("ramp", "step"),
+    "valve_rated_drop": ("ramp", "step"),
+    "valve_bandwidth_hz": ("chirp",),
+    "valve_damping": ("chirp",),
+    "leakage": ("ramp", "step"),
+    "pressure_gain": ("chirp", "step"),
+    "pressure_filter_s": ("chirp", "step"),
 }
 # Which kinds excite each machine key best (first is best).
 EXCITES = {
