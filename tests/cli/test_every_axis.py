@@ -79,8 +79,7 @@ def test_evaluate_margins_and_response(cli, axis):
 
 def test_circle(cli, axis):
     machine = axis[0]
-    # R 1 in at 100 in/min: above the cylinder's seal friction's Stribeck creep (a slower
-    # circle hunts, and the run says so: docs/guides/axes.md)
+    # R 1 in at 100 in/min on every axis
     circle = _json(cli, "circle", "--machine", machine, "--units", "in", "--feed", "100")
     assert circle["completed"], circle["reasons"]
     g_b, change = circle["G_b"], circle["mean_radius_change"]["in"]

@@ -48,7 +48,9 @@ class Cylinder(Friction):
     """The cylinder plant's parameters (SI), see the module docstring."""
 
     # The registry's declarations (see BallScrew's). The oil's effective bulk modulus
-    # (entrained air, hoses, temperature) is the least known value: 20 %.
+    # (entrained air, hoses, temperature) is the least known value: 20 %. identify fits it
+    # and the seals' friction by default; the moving mass (known from the drawings) only
+    # when asked, within bounds: positions show the oil's stiffness only over the mass.
     CONTROLLERS = ("p_ff",)
     CONTROLLERS_WHY = (
         "its command is the servo valve's opening, not a motor current (cascade and pid "
@@ -60,7 +62,7 @@ class Cylinder(Friction):
         ("friction_coulomb", 0.1),
         ("supply_pressure", 0.1),
     )
-    IDENTIFIED = ("bulk_modulus", "mass", "friction_coulomb")
+    IDENTIFIED = ("bulk_modulus", "friction_coulomb")
 
     area_a: float = parameter("m^2", 0.0, 1.0, low_open=True, doc="piston side area")
     area_b: float = parameter("m^2", 0.0, 1.0, low_open=True, doc="rod side area")
