@@ -382,6 +382,10 @@ class ReportUnits:
         """A length (inches) as text in in or mm: ``"1 in"``, ``"25.4 mm"``."""
         return f"{inches * self.length:{spec}} {self.length_label}"
 
+    def speed_text(self, inches_per_s: float, spec: str = ".3g") -> str:
+        """A speed (in/s) as text in in/s or mm/s: ``"0.0148 in/s"``, ``"0.376 mm/s"``."""
+        return f"{inches_per_s * self.length:{spec}} {self.speed_label()}"
+
     def speed_label(self, per: str = "s", power: int = 1) -> str:
         """``"in/s"``, ``"mm/min"``, ``"mm/s^2"``."""
         return f"{self.length_label}/{per}" + ("" if power == 1 else f"^{power}")

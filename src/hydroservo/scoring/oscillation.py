@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from hydroservo.io.units import current_report_units
+
 __all__ = [
     "CONFIRM_REVERSALS",
     "EXTENSION_HALF_PERIODS",
@@ -66,7 +68,8 @@ class Oscillation:
     ----------
     axis : {"x", "y"}
     amplitude : float
-        Largest velocity error |v - dxc/dt| where it was confirmed, in/s.
+        Largest velocity error |v - dxc/dt| where it was confirmed, in/s (the contour's
+        length unit; :attr:`description` shows it in the report units in force).
     period : float
         Mean period over the reversals seen there, s (nan if it grew until it diverged).
     where : str
@@ -88,7 +91,8 @@ class Oscillation:
             )
         return (
             f"in a sustained oscillation (limit cycle): the {self.axis}-axis velocity "
-            f"still swings by {self.amplitude:.3g} in/s (period {self.period:.3g} s) "
+            f"still swings by {current_report_units().speed_text(self.amplitude)} "
+            f"(period {self.period:.3g} s) "
             f"{self.where}"
         )
 

@@ -32,6 +32,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from hydroservo.errors import InputError
+from hydroservo.io.units import current_report_units
 from hydroservo.model import kernel
 from hydroservo.model.machine import Machine
 from hydroservo.studies.identify.measurement import NOISE_FLOOR
@@ -161,7 +162,8 @@ class Fit:
             sliding = {
                 s.axis: (
                     s.gap,
-                    f"sliding at its command's creep of {s.creep:.3g} in/s (its lag "
+                    f"sliding at its command's creep of "
+                    f"{current_report_units().speed_text(s.creep)} (its lag "
                     f"holds more pressure than friction)",
                 )
                 for a, s in enumerate(e.starts)
