@@ -47,6 +47,7 @@ _EXPORTS: dict[str, str] = {
     "margins": ".simulation.margins",
     "MarginsResult": ".model.stability.result",
     "StabilityRequirement": ".model.stability.margins",
+    "OperatingPoint": ".model.stability.operating",
     "optimize": ".studies.optimize",
     "OptimizationResult": ".studies.optimize",
     "ParameterSpace": ".studies.optimize",

@@ -26,8 +26,6 @@ from hydroservo.cli.common import (
 from hydroservo.errors import InputError
 from hydroservo.io.units import current_report_units
 
-LOOPS = ("velocity", "position")
-
 
 @app.command()
 def margins(
@@ -56,21 +54,49 @@ def margins(
         False, "--json", metavar=FLAG, help="Print the margins as JSON (rad/s and Hz)."
     ),
     units: str | None = UnitsOption,
+    piston_position: str | None = typer.Option(
+        None,
+        "--piston-position",
+        help="A cylinder axis: where it is linearised, a fraction of the stroke from the "
+        "retracted end (0 to 1, default 0.5: mid-stroke) or a length from it with its unit "
+        "(120mm, 4in).",
+    ),
+    direction: str | None = typer.Option(
+        None,
+        "--direction",
+        metavar="extend|retract",
+        help="A cylinder axis: the direction of the slow move it is linearised in (its "
+        "valve's flow gains; default extend).",
+    ),
 ):
     """Gain and phase margins, crossovers, closed-loop poles, bandwidth, Kv, following
-    error, resonance peaks and disk margins of the linearised loops."""
+    error, resonance peaks and disk margins of the linearised loops: each controller's
+    own (the paper's and the cascade's velocity and position loops; a PID's or a
+    cylinder's position loop), discrete where it is sampled, a cylinder's at a stated
+    piston position and direction."""
     from hydroservo.cli.common import _stability_option
+    from hydroservo.model.machine import load_machine
+    from hydroservo.model.stability.operating import parse_operating_point
     from hydroservo.motion.loaders import load_contour
     from hydroservo.simulation.margins import margins as loop_margins
 
     image_option(bode, "--bode")
     units_option(units, machine, contour)
     requirement = _stability_option(False, gm_min, pm_min)
+    operating = None
+    if piston_position is not None or direction is not None:
+        operating = parse_operating_point(piston_position, direction)
+        _check_operating(load_machine(machine), operating, piston_position is not None)
     chosen = design_from_options(design, set_, machine)
     path_contour = load_contour(contour)
     try:
         result = loop_margins(
-            chosen, machine, requirement=requirement, compare=True, contour=path_contour
+            chosen,
+            machine,
+            requirement=requirement,
+            compare=not _drive(machine),
+            contour=path_contour,
+            operating=operating,
         )
         data = result.to_dict()  # every figure computed before anything is written
     except InputError as exc:
@@ -87,9 +113,54 @@ def margins(
         console.print(f"Bode plot written to {bode}")
 
 
+def _drive(machine: str) -> bool:
+    from hydroservo.model.machine import load_machine
+
+    return load_machine(machine).drive
+
+
+def _check_operating(machine, operating, position_given: bool) -> None:
+    """Refuse (one line naming the option) an operating point on a machine without a
+    cylinder axis, or a piston position outside a cylinder's stroke."""
+    from hydroservo.model.stability.operating import is_cylinder
+
+    option = "--piston-position" if position_given else "--direction"
+    cylinders = [a.plant for a in machine.axes if machine.drive and is_cylinder(a.plant)]
+    if not cylinders:
+        kind = machine.x.plant_name if machine.drive else "the paper's servo"
+        raise InputError(
+            f"{option}: applies to a cylinder axis (machine {machine.name}: {kind}, one "
+            "linearisation)"
+        )
+    for plant in cylinders:
+        try:
+            operating.arguments(plant)
+        except InputError as exc:
+            raise InputError(f"{option}: {str(exc).removeprefix('piston position: ')}") from None
+
+
+def _linearisation(result) -> str:
+    """What the loops are the linearisation of: a drive's own discrete model, and a
+    cylinder's operating point (in the report units)."""
+    if result.machine is None or not result.machine.drive:
+        return "rigid shaft; shaft spring for comparison"
+    points = result.operating_points()
+    if not points:
+        return f"discrete linearisation of the {result.machine.x.plant_name} axis"
+    shown = current_report_units()
+    point = points["x"]
+    where = shown.length_text(point["piston_position_in"], ".4g")
+    return (
+        f"discrete linearisation with the piston at {where} from the retracted end "
+        f"({100 * point['piston_position_fraction']:.4g} % of the stroke), "
+        f"{point['direction']}ing; hydraulic natural frequency there "
+        f"{point['natural_frequency_rad_s']:.4g} rad/s ({point['natural_frequency_hz']:.4g} Hz)"
+    )
+
+
 def _loop_table(title: str, result) -> tuple[Table, list[tuple[str, str]]]:
-    """A table with one column per axis and loop (rows: quantities)."""
-    columns = [(a, loop) for a in result.axis_names for loop in LOOPS]
+    """A table with one column per axis and loop the controller has (rows: quantities)."""
+    columns = [(a, loop) for a in result.axis_names for loop in result.loops]
     if result.axis_names == ("x",):
         title += "; both axes are the same machine (y as x)"
     table = Table(title=title)
@@ -100,28 +171,32 @@ def _loop_table(title: str, result) -> tuple[Table, list[tuple[str, str]]]:
 
 
 def _print_margins(result, requirement, scale: float, unit: str) -> None:
-    table, columns = _loop_table("Loop margins (rigid shaft; shaft spring for comparison)", result)
+    table, columns = _loop_table(f"Loop margins ({_linearisation(result)})", result)
     rigid = [result.loop(a, loop, "rigid") for a, loop in columns]
-    spring = [result.loop(a, loop, "spring") for a, loop in columns]
-    rows = (
+    rows = [
         ("gain margin (dB)", [f"{m.gain_margin_db:.2f}" for m in rigid]),
         ("phase margin (deg)", [f"{m.phase_margin_deg:.2f}" for m in rigid]),
         (f"gain crossover ({unit})", [_fmt(m.gain_crossover * scale, ".4g") for m in rigid]),
         (f"phase crossover ({unit})", [_fmt(m.phase_crossover * scale, ".4g") for m in rigid]),
         ("closed loop", ["stable" if m.closed_loop_stable else "UNSTABLE" for m in rigid]),
         ("meets requirement", ["yes" if requirement.loop_met(m) else "NO" for m in rigid]),
-        ("shaft spring: GM (dB)", [f"{m.gain_margin_db:.2f}" for m in spring]),
-        ("shaft spring: PM (deg)", [f"{m.phase_margin_deg:.2f}" for m in spring]),
-    )
+    ]
+    if result.spring is not None:  # the paper's servo: its shaft-spring variant
+        spring = [result.loop(a, loop, "spring") for a, loop in columns]
+        rows += [
+            ("shaft spring: GM (dB)", [f"{m.gain_margin_db:.2f}" for m in spring]),
+            ("shaft spring: PM (deg)", [f"{m.phase_margin_deg:.2f}" for m in spring]),
+        ]
     for label, cells in rows:
         table.add_row(label, *cells)
     console.print(table)
+    every = "both loops" if len(result.loops) == 2 else "its loop"
     console.print(
         f"meets {requirement.gain_margin_db:g} dB / {requirement.phase_margin_deg:g} "
-        "deg on both loops: " + ("yes" if result.meets_requirement else "[red]no[/]")
+        f"deg on {every}: " + ("yes" if result.meets_requirement else "[red]no[/]")
     )
     for a in result.axis_names:
-        for loop in LOOPS:
+        for loop in result.loops:
             poles = sorted(result.loop(a, loop, "rigid").poles, key=lambda p: -p.real)[:4]
             console.print(
                 f"{a} {loop} loop, slowest closed-loop poles: "
@@ -130,7 +205,8 @@ def _print_margins(result, requirement, scale: float, unit: str) -> None:
 
 
 def _print_closed_loops(result, scale: float, unit: str) -> None:
-    table, columns = _loop_table("Closed loops T = L/(1+L) (rigid shaft)", result)
+    what = "rigid shaft" if result.spring is not None else "the same linearisation"
+    table, columns = _loop_table(f"Closed loops T = L/(1+L) ({what})", result)
     figures = [result.closed_loop(a, loop, "rigid") for a, loop in columns]
     shown = current_report_units()  # in/min and mils, or mm/min and um
     feed = result.feed_in_per_s * shown.length

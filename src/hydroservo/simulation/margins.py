@@ -13,6 +13,7 @@ from pathlib import Path
 from hydroservo.model.design import Design
 from hydroservo.model.machine import Machine
 from hydroservo.model.stability.margins import StabilityRequirement
+from hydroservo.model.stability.operating import OperatingPoint
 from hydroservo.model.stability.result import MarginsResult, margins_at_feed
 from hydroservo.motion.contour import Contour
 from hydroservo.motion.loaders import load_contour
@@ -45,6 +46,7 @@ def margins(
     requirement: StabilityRequirement | None = None,
     compare: bool = False,
     contour: Contour | str | Path | None = None,
+    operating: OperatingPoint | None = None,
 ) -> MarginsResult:
     """Margins of each axis (one entry when both axes are the same machine).
 
@@ -64,6 +66,10 @@ def margins(
     contour : Contour, name or path, optional
         Whose feed the following error is taken at (default: the paper's, 24 in/min);
         read only when the following error is first asked for.
+    operating : OperatingPoint, optional
+        Where a cylinder axis is linearised: the piston's position (a fraction of the
+        stroke, or a length from the retracted end) and the direction of a slow move
+        (default mid-stroke, extending; stated in the result: ``operating_points()``).
 
     Returns
     -------
@@ -93,4 +99,5 @@ def margins(
         requirement=requirement,
         compare=compare,
         feed=partial(contour_feed, contour),
+        operating=operating,
     )

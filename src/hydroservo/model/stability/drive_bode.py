@@ -9,13 +9,19 @@ import math
 import numpy as np
 
 from hydroservo.model.stability.discrete import frequency_response, grid
-from hydroservo.model.stability.drive_linear import drive_loops, drive_margins
+from hydroservo.model.stability.drive_linear import drive_loops, drive_margins, loop_names
+from hydroservo.model.stability.operating import OperatingPoint, is_cylinder, operating_arguments
 
 __all__ = ["drive_bode_plot"]
 
 
-def drive_bode_plot(design, machine, path=None, ax=None, *, hz: bool = False, closed_loop=False):
-    """Bode plot of the loops of every axis of a machine of SI drive axes.
+def drive_bode_plot(
+    design, machine, path=None, ax=None, *, hz: bool = False, closed_loop=False, operating=None
+):
+    """Bode plot of the loops of every axis of a machine of SI drive axes: the cascade's
+    velocity and position loops, a one-loop controller's position loop (LinuxCNC's PID,
+    the cylinder's P + feedforward); a cylinder's at its operating point (its position
+    and direction in the title).
 
     Parameters
     ----------
@@ -30,6 +36,8 @@ def drive_bode_plot(design, machine, path=None, ax=None, *, hz: bool = False, cl
         Frequencies in Hz (default rad/s).
     closed_loop : bool
         Add the closed loops T = L/(1+L) (dash-dotted).
+    operating : OperatingPoint, optional
+        Where a cylinder axis is linearised (default mid-stroke, extending).
 
     Returns
     -------
@@ -45,14 +53,16 @@ def drive_bode_plot(design, machine, path=None, ax=None, *, hz: bool = False, cl
     scale = 1 / (2 * math.pi) if hz else 1.0
     artists = []
     for a, (name, axis, controller) in enumerate(axes):
-        loops = drive_loops(axis.plant, controller)
-        margins = drive_margins(axis.plant, controller)
-        for k, (label, system, m) in enumerate(
-            (
-                ("velocity loop", loops.velocity, margins.velocity),
-                ("position loop", loops.position, margins.position),
-            )
-        ):
+        point = operating_arguments(axis.plant, operating)
+        loops = drive_loops(axis.plant, controller, point)
+        margins = drive_margins(axis.plant, controller, point)
+        shown = (
+            ("velocity loop", loops.velocity, margins.velocity),
+            ("position loop", loops.position, margins.position),
+        )
+        for k, (label, system, m) in enumerate(shown):
+            if label.split()[0] not in loop_names(controller):
+                continue
             omega = grid(float(system.dt))
             response = frequency_response(system, omega)
             color = f"C{2 * a + k}"
@@ -78,13 +88,28 @@ def drive_bode_plot(design, machine, path=None, ax=None, *, hz: bool = False, cl
     ax_mag.set_ylabel("gain (dB)")
     ax_phase.set_ylabel("phase (deg)")
     ax_phase.set_xlabel("frequency (Hz)" if hz else "frequency (rad/s)")
-    ax_mag.set_title(
-        "discrete open loops (velocity loop cut at the current set point, position loop at "
-        "the velocity set point); dotted: gain crossovers",
-        fontsize=9,
-    )
+    ax_mag.set_title(_title(design, machine, operating), fontsize=9)
     ax_mag.set_ylim(max(ax_mag.get_ylim()[0], -120.0), ax_mag.get_ylim()[1])
     ax_mag.legend(fontsize=7, loc="lower left")
     ax_mag.grid(alpha=0.3, which="both")
     ax_phase.grid(alpha=0.3, which="both")
     return finish(fig, (ax_mag, ax_phase), artists, path, own=ax is None)
+
+
+def _title(design, machine, operating) -> str:
+    """What the curves are: where each loop is cut, and a cylinder's operating point."""
+    if loop_names(design.x) == ("position",):
+        title = "discrete open position loop (cut at the controller's output)"
+    else:
+        title = (
+            "discrete open loops (velocity loop cut at the current set point, position "
+            "loop at the velocity set point)"
+        )
+    if is_cylinder(machine.x.plant):
+        point = (operating or OperatingPoint()).describe(machine.x.plant)
+        title += (
+            f"\npiston at {100 * point['piston_position_fraction']:.4g} % of the stroke, "
+            f"{point['direction']}ing; hydraulic natural frequency "
+            f"{point['natural_frequency_hz']:.4g} Hz"
+        )
+    return title + "; dotted: gain crossovers"

@@ -40,6 +40,7 @@ __all__ = [
     "drive_closed_loop",
     "cycle_maps",
     "linear_response",
+    "loop_names",
 ]
 
 NC = cc.NCSTATE
@@ -241,6 +242,12 @@ def _pff_cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
     plant_rows[:, :n_p] = ad
     plant_rows += np.outer(bd[:, 0], applied)
     return np.vstack([plant_rows, np.array(new[n_p:])]), z
+
+
+def loop_names(controller) -> tuple[str, ...]:
+    """The loops a drive controller closes: the cascade's velocity and position loops;
+    LinuxCNC's PID and the cylinder's P + feedforward close one, on the position."""
+    return ("position",) if isinstance(controller, (Pid, PFF)) else ("velocity", "position")
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,14 @@ import numpy as np
 
 from hydroservo.errors import InputError
 from hydroservo.io.files import json_ready
-from hydroservo.model.axes import as_drive_design
+from hydroservo.io.units import MM_PER_IN
+from hydroservo.model import contracts
+from hydroservo.model.axes import CONTROLLERS, DriveDesign, as_drive_design
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.model.stability.bode import bode_plot
 from hydroservo.model.stability.closed_loop import ClosedLoopFigures, closed_loop_figures
-from hydroservo.model.stability.drive_linear import drive_closed_loop, drive_margins
+from hydroservo.model.stability.drive_linear import drive_closed_loop, drive_margins, loop_names
 from hydroservo.model.stability.loops import LOOP_NAMES, loop_polynomials
 from hydroservo.model.stability.margins import (
     AxisMargins,
@@ -28,19 +30,27 @@ from hydroservo.model.stability.margins import (
     StabilityRequirement,
     axis_margins,
 )
+from hydroservo.model.stability.operating import (
+    OperatingPoint,
+    is_cylinder,
+    operating_arguments,
+)
 
 __all__ = ["MarginsResult", "margins_at_feed"]
 
 
-def _axis_margins(design: Design, machine: Machine, spring: bool) -> tuple[AxisMargins, ...]:
+def _axis_margins(
+    design: Design, machine: Machine, spring: bool, operating: OperatingPoint | None = None
+) -> tuple[AxisMargins, ...]:
     axes = (machine.x,) if _same_axes(machine, design) else machine.axes
     names = ("x", "y") if len(axes) == 2 else ("x",)
     out = []
     for name, axis in zip(names, axes):
         try:
-            if machine.drive:  # one linear model, the two-mass (spring or not)
+            if machine.drive:  # the axis's own discrete linearisation (one model)
                 controller = design.x if name == "x" else design.y
-                out.append(drive_margins(axis.plant, controller))
+                point = operating_arguments(axis.plant, operating)
+                out.append(drive_margins(axis.plant, controller, point))
                 continue
             out.append(axis_margins(axis, design, spring))
         except InputError as exc:
@@ -86,6 +96,14 @@ class MarginsResult(Sequence):
         that gives it when first asked for (:func:`hydroservo.margins` passes its
         contour's, so the contour is read only if a following error is asked for); None:
         no feed (a result read back from JSON keeps the one it was written with).
+    loops : tuple of str
+        The loops the axes' controller has: ``("velocity", "position")`` for the paper's
+        servo and the cascade, ``("position",)`` for LinuxCNC's PID and the cylinder's
+        P + feedforward (one loop, closed on the position). What the reports show; a
+        one-loop controller's ``"velocity"`` entry is its one loop too.
+    operating : OperatingPoint or None
+        Where a cylinder axis is linearised (the piston's position and the direction;
+        :mod:`~hydroservo.model.stability.operating`); None for the other axes.
     """
 
     design: Design
@@ -97,6 +115,8 @@ class MarginsResult(Sequence):
     primary: str = "rigid"
     machine: Machine | None = field(default=None, repr=False, compare=False)
     feed: float | Callable[[], float] | None = field(default=None, repr=False, compare=False)
+    loops: tuple = LOOP_NAMES
+    operating: OperatingPoint | None = None
 
     @property
     def axes(self) -> tuple:
@@ -229,7 +249,13 @@ class MarginsResult(Sequence):
             if self.machine.drive:
                 controller = self.design.x if name == "x" else self.design.y
                 stable = self.loop(name, loop, variant).closed_loop_stable
-                self._cache[key] = drive_closed_loop(axis_machine.plant, controller, loop, stable)
+                self._cache[key] = drive_closed_loop(
+                    axis_machine.plant,
+                    controller,
+                    loop,
+                    stable,
+                    operating_arguments(axis_machine.plant, self.operating),
+                )
                 return self._cache[key]
             num, den = loop_polynomials(axis_machine, self.design, variant == "spring")[
                 LOOP_NAMES.index(loop)
@@ -268,7 +294,7 @@ class MarginsResult(Sequence):
 
     def __repr__(self) -> str:
         worst = min(
-            (getattr(a, lp).phase_margin_deg for a in self.axes for lp in LOOP_NAMES),
+            (getattr(a, lp).phase_margin_deg for a in self.axes for lp in self.loops),
             default=math.nan,
         )
         return (
@@ -297,7 +323,15 @@ class MarginsResult(Sequence):
             (:meth:`ClosedLoopFigures.to_dict`: ``bandwidth_rad_s``, ``bandwidth_hz``,
             ``kv_per_s``, ``dc_gain``, ``resonance_peaks``, disk margins); the position
             loop also gives ``following_error_in`` (in) and ``following_error_mil``
-            (mils) at the feed. Non-finite numbers are None.
+            (mils) at the feed. Non-finite numbers are None. ``loops`` names the
+            controller's loops (the entries per axis: a PID's or a cylinder's one loop
+            is ``position`` alone). On a machine of SI drive axes ``design`` is every
+            controller value (:meth:`DriveDesign.as_table`), ``controller`` its name,
+            ``spring`` None (the paper's shaft-spring variant is the paper servo's), and
+            on a cylinder ``operating_point`` per axis says where it was linearised
+            (:meth:`OperatingPoint.describe`: the piston's position from the retracted
+            end, its fraction of the stroke, the direction, the hydraulic natural
+            frequency there).
 
         Examples
         --------
@@ -324,24 +358,41 @@ class MarginsResult(Sequence):
             if getattr(self, variant) is None:
                 return None
             entries = {
-                name: {loop: loop_entry(variant, name, loop) for loop in LOOP_NAMES}
+                name: {loop: loop_entry(variant, name, loop) for loop in self.loops}
                 for name in self.axis_names
             }
             return {name: entries.get(name, entries["x"]) for name in ("x", "y")}
 
-        return json_ready(
-            {
-                "design": self.design.as_dict(),
-                "machine": self.machine_name,
-                "requirement": self.requirement.to_dict(),
-                "primary": self.primary,
-                "meets_requirement": self.meets_requirement,
-                "feed_in_per_s": self.feed_in_per_s,
-                "axes_identical": self.axis_names == ("x",),
-                "rigid": block("rigid"),
-                "spring": block("spring"),
-            }
-        )
+        drive = isinstance(self.design, DriveDesign)
+        data = {
+            "design": self.design.as_table() if drive else self.design.as_dict(),
+            **({"controller": self.design.controller} if drive else {}),
+            "machine": self.machine_name,
+            "requirement": self.requirement.to_dict(),
+            "primary": self.primary,
+            "meets_requirement": self.meets_requirement,
+            "feed_in_per_s": self.feed_in_per_s,
+            "axes_identical": self.axis_names == ("x",),
+            "loops": list(self.loops),
+            "rigid": block("rigid"),
+            "spring": block("spring"),
+        }
+        points = self.operating_points()
+        if points:
+            data["operating_point"] = points
+        return json_ready(data)
+
+    def operating_points(self) -> dict[str, dict] | None:
+        """Where each cylinder axis was linearised (:meth:`OperatingPoint.describe`, by
+        axis ``x``, ``y``); None for a machine without cylinders or a result read back
+        from JSON without its machine (its :attr:`operating` says what was asked)."""
+        if self.operating is None or self.machine is None:
+            return self._cache.get("operating_points")
+        return {
+            name: self.operating.describe(getattr(self.machine, name).plant)
+            for name in ("x", "y")
+            if is_cylinder(getattr(self.machine, name).plant)
+        } or None
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MarginsResult:
@@ -373,30 +424,40 @@ class MarginsResult(Sequence):
         names = tuple(next(b for b in (data["rigid"], data["spring"]) if b is not None))
         if data.get("axes_identical", False):
             names = ("x",)
+        loops = tuple(data.get("loops", LOOP_NAMES))
+
+        def axis(entries) -> AxisMargins:
+            position = LoopMargins.from_dict(entries["position"])
+            if "velocity" not in loops:  # one loop: both entries are it
+                return AxisMargins(position, position)
+            return AxisMargins(LoopMargins.from_dict(entries["velocity"]), position)
 
         def variant(block):
-            if block is None:
-                return None
-            return tuple(
-                AxisMargins(*(LoopMargins.from_dict(block[name][loop]) for loop in LOOP_NAMES))
-                for name in names
-            )
+            return None if block is None else tuple(axis(block[name]) for name in names)
 
+        points = data.get("operating_point")
         result = cls(
-            Design(**data["design"]),
+            _design_from_dict(data),
             data["machine"],
             names,
             variant(data["rigid"]),
             variant(data["spring"]),
             StabilityRequirement.from_dict(data["requirement"]),
             data.get("primary", "rigid"),
+            loops=loops,
+            operating=OperatingPoint.from_dict(points["x" if "x" in points else "y"])
+            if points
+            else None,
         )
-        if data.get("feed_in_per_s") is not None:
-            result._cache["feed"] = float(data["feed_in_per_s"])
+        feed = _feed_from_dict(data)
+        if feed is not None:
+            result._cache["feed"] = feed
+        if points:
+            result._cache["operating_points"] = points
         for kind in ("rigid", "spring"):
             for name in names if data[kind] is not None else ():
                 loops_ = data[kind][name]
-                for loop in LOOP_NAMES:
+                for loop in loops:
                     if "kv_per_s" in loops_[loop]:
                         result._cache[(kind, name, loop)] = ClosedLoopFigures.from_dict(
                             loops_[loop]
@@ -452,7 +513,13 @@ class MarginsResult(Sequence):
             from hydroservo.model.stability.drive_bode import drive_bode_plot
 
             return drive_bode_plot(
-                self.design, self.machine, path, ax=ax, hz=hz, closed_loop=closed_loop
+                self.design,
+                self.machine,
+                path,
+                ax=ax,
+                hz=hz,
+                closed_loop=closed_loop,
+                operating=self.operating,
             )
         with_spring = self.spring is not None if spring is None else spring
         return bode_plot(
@@ -466,6 +533,38 @@ class MarginsResult(Sequence):
         )
 
 
+def _design_from_dict(data: dict[str, Any]):
+    """The design of a result's JSON: the paper's five values (and compensations), or a
+    drive controller's values (``controller`` named; ``x.KEY``, ``y.KEY`` where the axes
+    differ)."""
+    if "controller" not in data:
+        return Design(**data["design"])
+    name = data["controller"]
+    if name not in CONTROLLERS:
+        raise InputError(f"margins JSON: unknown controller {name!r}")
+    # json_ready wrote inf (a limit switched off: max_output) as None
+    table = {k: math.inf if v is None else v for k, v in data["design"].items()}
+
+    def axis(prefix: str):
+        own = {k: v for k, v in table.items() if "." not in k}
+        own.update({k[2:]: v for k, v in table.items() if k.startswith(prefix + ".")})
+        return contracts.from_table(
+            CONTROLLERS[name][0], own, f"margins JSON ({prefix} axis)", f"controller {name}"
+        )
+
+    return DriveDesign(name, axis("x"), axis("y"))
+
+
+def _feed_from_dict(data: dict[str, Any]) -> float | None:
+    """The feed of a result's JSON, in/s: its ``feed_in_per_s``, or the ``feed_mm_per_s``
+    of a report in mm (``margins --json`` on an SI machine)."""
+    if data.get("feed_in_per_s") is not None:
+        return float(data["feed_in_per_s"])
+    if data.get("feed_mm_per_s") is not None:
+        return float(data["feed_mm_per_s"]) / MM_PER_IN
+    return None
+
+
 def margins_at_feed(
     design: Design | str | Path | dict,
     machine: Machine | str | Path = "paper",
@@ -474,6 +573,7 @@ def margins_at_feed(
     requirement: StabilityRequirement | None = None,
     compare: bool = False,
     feed: float | Callable[[], float] | None = None,
+    operating: OperatingPoint | None = None,
 ) -> MarginsResult:
     """Margins of each axis (one entry when both axes are the same machine), with the
     feed the following error is taken at given by the caller.
@@ -497,6 +597,9 @@ def margins_at_feed(
     feed : float or callable, optional
         The contour's feed, in/s, or a function of no arguments giving it, called when
         the following error is first asked for (:attr:`MarginsResult.feed`).
+    operating : OperatingPoint, optional
+        Where a cylinder axis is linearised (default mid-stroke, extending); refused on
+        a machine without a cylinder axis.
 
     Returns
     -------
@@ -508,21 +611,56 @@ def margins_at_feed(
     ------
     InputError
         A bad design or machine, or an analysis that fails numerically for an axis (see
-        :func:`~hydroservo.model.stability.margins.axis_margins`).
+        :func:`~hydroservo.model.stability.margins.axis_margins`); on a machine of SI
+        drive axes the shaft-spring variant (``spring``: the paper servo's), an operating
+        point on a machine without a cylinder, one outside a cylinder's stroke.
     """
     machine = machine if isinstance(machine, Machine) else load_machine(machine)
-    design = as_drive_design(machine, design) if machine.drive else as_design(design)
-    names = ("x",) if _same_axes(machine, design) else ("x", "y")
-    rigid = _axis_margins(design, machine, False) if (compare or not spring) else None
-    with_spring = _axis_margins(design, machine, True) if (compare or spring) else None
+    if not machine.drive:
+        if operating is not None:
+            raise InputError(
+                f"machine {machine.name}: an operating point (piston position, direction) "
+                "is a cylinder axis's"
+            )
+        design = as_design(design)
+        names = ("x",) if _same_axes(machine, design) else ("x", "y")
+        rigid = _axis_margins(design, machine, False) if (compare or not spring) else None
+        with_spring = _axis_margins(design, machine, True) if (compare or spring) else None
+        return MarginsResult(
+            design,
+            machine.name,
+            names,
+            rigid,
+            with_spring,
+            requirement or StabilityRequirement(),
+            "spring" if spring else "rigid",
+            machine,
+            feed,
+        )
+    design = as_drive_design(machine, design)
+    if spring:
+        raise InputError(
+            f"machine {machine.name}: the shaft-spring variant is the paper servo's (an SI "
+            "drive axis has one linearisation, its own plant's)"
+        )
+    cylinders = [is_cylinder(axis.plant) for axis in machine.axes]
+    if operating is not None and not any(cylinders):
+        raise InputError(
+            f"machine {machine.name}: an operating point (piston position, direction) is a "
+            f"cylinder axis's; its {machine.x.plant_name} axes have one linearisation"
+        )
+    if any(cylinders) and operating is None:
+        operating = OperatingPoint()
     return MarginsResult(
         design,
         machine.name,
-        names,
-        rigid,
-        with_spring,
+        ("x",) if _same_axes(machine, design) else ("x", "y"),
+        _axis_margins(design, machine, False, operating),
+        None,
         requirement or StabilityRequirement(),
-        "spring" if spring else "rigid",
+        "rigid",
         machine,
         feed,
+        loop_names(design.x),
+        operating,
     )
