@@ -34,8 +34,8 @@ def test_a_frame_is_the_evaluation_and_margins_of_the_design(tuner_a):
     assert frame.margins.meets_requirement == margins.meets_requirement
     assert frame.margins.to_dict() == margins.to_dict()
     data = frame.path_error()
-    assert np.array_equal(data["e_mils"], expected.trace.path_error * 1e3)
-    assert frame.peaks()["e_mils"] == [1e3 * e for _, e in expected.peaks()]
+    assert np.array_equal(data["e"], expected.trace.path_error * 1e3)
+    assert frame.peaks()["e"] == [1e3 * e for _, e in expected.peaks()]
     windows = frame.peak_windows()
     assert windows["left_s"] == [w.start for w in expected.contour.peak_windows]
     assert windows["right_s"][-1] == expected.t_f  # the last window ends at t_f
@@ -228,7 +228,7 @@ def test_the_page_logic_without_a_browser(tuner_a):
     page.file.value = "B"
     page._file_action("compare")
     assert "compared with B" in page.summary.text
-    assert len(page.figures.ref_error_source.data["e_mils"]) > 0
+    assert len(page.figures.ref_error_source.data["e"]) > 0
 
 
 def test_compensations_are_set_linear_checked_and_in_the_frame_and_margins(tuner_a):
@@ -725,3 +725,47 @@ def test_tune_listens_on_this_machine_only_unless_told(cli, tmp_path, monkeypatc
     monkeypatch.setenv("BOKEH_ALLOW_WS_ORIGIN", "*")
     result = cli("tune", "--port", "0", "--no-browser")
     assert result.returncode == 2 and "BOKEH_ALLOW_WS_ORIGIN is set" in result.stderr
+
+
+def test_the_page_shows_lengths_in_the_chosen_units(tuner_a):
+    """``tune --units mm`` on the paper's axis: path errors in um, the contour and the
+    circular test in mm, the backlash compensation's slider in mm (its value kept in the
+    model's inches); inches by default."""
+    from hydroservo.app.page import TunerPage
+    from hydroservo.io.units import REPORTS
+
+    assert tuner_a.units.name == "in"
+    tuner = tuner_a.copy()
+    tuner.units = REPORTS["mm"]
+    page = TunerPage(tuner, circle=True, connected=False)  # no circular test run
+    figures = page.figures
+    assert figures.error_fig.yaxis[0].axis_label == "e_p (um)"
+    assert figures.path_fig.xaxis[0].axis_label == "x (mm)"
+    assert figures.circle_fig.title.text == "Circular test, R 25.4 mm, F 1016 mm/min"
+    frame = tuner.frame()
+    trace = frame.evaluation.trace
+    assert np.allclose(figures.error_source.data["e"], trace.path_error * 25400, rtol=1e-6)
+    inches = frame.magnified(REPORTS["in"])["x"]
+    assert np.allclose(figures.tool_source.data["x"], 25.4 * inches, rtol=1e-6, equal_nan=True)
+    assert f"max |e_p| = {25400 * frame.evaluation.max_abs_error:.4g} um" in page.summary.text
+    assert "mm/min, um</th>" in figures.margins_table.text
+    figures.draw_circle(
+        {
+            "rings": ([], []),
+            "runs": {},
+            "G_b_in": 1e-4,
+            "completed": True,
+            "spike_in": None,
+            "step_um": 1.0,
+        },
+        None,
+    )
+    assert figures.circle_figures.text.startswith("G_b = 2.54 µm\n")  # no mils in mm
+    backlash = page.controls["backlash_in"]
+    assert backlash.slider.title == "backlash_mm (mm)"
+    low, high = tuner.bounds["backlash_in"]
+    assert (backlash.slider.start, backlash.slider.end) == pytest.approx((25.4 * low, 25.4 * high))
+    backlash.text.value = "0.0254"
+    assert tuner.design.backlash_in == pytest.approx(1e-3, rel=1e-12)
+    assert backlash.text.value == "0.0254" and not page.message.visible
+    assert page.controls["K1"].slider.title == "K1 (ma/in)"  # the paper's design values

@@ -11,6 +11,11 @@ drive controller's value that is positive at the start has a logarithmic slider
 :data:`ZERO_SPANS` (a scale from the plant and the loop: the ideal acceleration
 feedforward twice, the proportional gain times a time); its sampling periods, lists
 (notches), choices and values at inf (no output limit) have none.
+
+:func:`shown_unit` says how the page shows a value in the units the tuner reports in
+(``hydroservo tune --units mm|in``): a length or a speed (a key's unit ``m``, ``m/s``,
+``m/rev``, ``in``, ``in/s``) in mm or in, every other value in its model's unit (a gain
+in A s/m, a mass in kg), so that a slider, a field and its label say the same.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import math
 from collections.abc import Callable
 
 from hydroservo.errors import InputError
+from hydroservo.io.units import LENGTHS, ReportUnits
 from hydroservo.model.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
 from hydroservo.studies.machine_values import design_keys, design_value
 
@@ -36,6 +42,9 @@ __all__ = [
     "with_value",
     "frame_key",
     "tuned_keys",
+    "Shown",
+    "shown_unit",
+    "machine_unit",
 ]
 
 # A logarithmic slider spans this factor either way of the start value (as the
@@ -177,3 +186,45 @@ def frame_key(design) -> tuple:
 def tuned_keys(controls) -> tuple[str, ...]:
     """The keys the tuner's optimizer tunes of a drive design: its logarithmic sliders'."""
     return tuple(c.key for c in controls if not c.linear)
+
+
+# A model unit that is a length (or a length per second, per revolution) and the length
+# unit it is in; the rest of the unit after it.
+_LENGTH_UNITS = {"m": "m", "m/s": "m", "m/rev": "m", "in": "in", "in/s": "in"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Shown:
+    """How the page shows one value: its unit's label and the factor from the model's
+    value to the one shown (1: shown as the model has it)."""
+
+    label: str
+    factor: float
+
+    def shown(self, value: float) -> float:
+        """The model's value as shown (12 significant digits: 0.0123 m is 12.3 mm)."""
+        return value if self.factor == 1.0 else float(f"{value * self.factor:.12g}")
+
+    def model(self, value: float) -> float:
+        """A value shown (typed, slid) as the model's."""
+        return value if self.factor == 1.0 else value / self.factor
+
+
+def shown_unit(unit: str, units: ReportUnits) -> Shown:
+    """How a value of ``unit`` (a contract's or :data:`COMPENSATION_UNITS`' text, e.g.
+    ``"m/rev"``, ``"in/s, 0 = no limit"``) is shown in the report units ``units``: a length
+    or speed in mm or in, anything else as it is."""
+    head, _, note = unit.partition(", ")
+    length = _LENGTH_UNITS.get(head)
+    if length is None:
+        return Shown(unit, 1.0)
+    label = units.length_label + head[len(length) :] + (f", {note}" if note else "")
+    return Shown(label, LENGTHS[length] / LENGTHS[units.length_label])
+
+
+def machine_unit(machine, key: str) -> str:
+    """The unit of one of the machine's values: an SI plant contract's (``"m/rev"``), ``""``
+    for the paper's machine keys (its units are the paper's, docs/model.md section 1)."""
+    if not machine.drive:
+        return ""
+    return _field(machine.x.plant, key).metadata["unit"]

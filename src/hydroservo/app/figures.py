@@ -226,6 +226,22 @@ def _required_margins(mag, phase, req) -> None:
     )
 
 
+def _linearisation_html(result, shown) -> str:
+    """Where a cylinder's loop is linearised (its piston's position and direction), in
+    the page's units; nothing for the other axes."""
+    points = result.operating_points()
+    if not points:
+        return ""
+    point = points["x"]
+    where = shown.length_text(point["piston_position_in"], ".4g")
+    return (
+        '<br><small class="hs-operating-point">linearised with the piston at '
+        f"{where} from the retracted end ({100 * point['piston_position_fraction']:.4g} % of "
+        f"the stroke), {point['direction']}ing: hydraulic natural frequency "
+        f"{point['natural_frequency_hz']:.4g} Hz</small>"
+    )
+
+
 class PageFigures:
     """The plots of one page and its margins table.
 
@@ -239,16 +255,18 @@ class PageFigures:
 
     def __init__(self, tuner: Tuner, circle: bool = True):
         self.tuner = tuner
+        self.units = tuner.units  # lengths in in or mm, path errors in mils or um
         self.margins_table = LiveText(130, "hs-margins")
         self._build_plots()
         self._build_circle(circle)
 
     def draw(self, frame: Frame) -> None:
         """Copy a frame (and the tuner's comparison and anticipation) into the plots."""
-        _send(self.error_source, frame.path_error())
+        units = self.units
+        _send(self.error_source, frame.path_error(units))
         _send(self.window_source, frame.peak_windows())
-        _send(self.peak_source, frame.peaks())
-        _send(self.tool_source, frame.magnified())
+        _send(self.peak_source, frame.peaks(units))
+        _send(self.tool_source, frame.magnified(units))
         self.path_fig.title.text = f"Contour, error magnified x{frame.magnification:g}"
         self._draw_bode(frame, self.bode_sources, self.margin_sources)
         self._draw_step(frame, self.step_sources)
@@ -258,10 +276,10 @@ class PageFigures:
             after = kept.result.after
             _send(
                 self.anticipated_source,
-                {"t_s": after.trace.t, "e_mils": np.asarray(after.trace.path_error) * 1e3},
+                {"t_s": after.trace.t, "e": np.asarray(after.trace.path_error) * units.small},
             )
         else:
-            _send(self.anticipated_source, _empty("t_s", "e_mils"))
+            _send(self.anticipated_source, _empty("t_s", "e"))
         self.margins_table.set(self._margins_html(frame))
         one_axis = len(frame.margins.axis_names) == 1
         for axis, item in self.step_legend.items():
@@ -280,20 +298,20 @@ class PageFigures:
     def _build_error_plot(self) -> None:
         """Path error against time: the design's, the compared one's, the anticipated
         command's, the contour's peak windows (shaded) and its peaks."""
-        self.error_source = ColumnDataSource(_empty("t_s", "e_mils"), name="hs-path-error")
-        self.ref_error_source = ColumnDataSource(_empty("t_s", "e_mils"))
-        self.anticipated_source = ColumnDataSource(_empty("t_s", "e_mils"))
+        self.error_source = ColumnDataSource(_empty("t_s", "e"), name="hs-path-error")
+        self.ref_error_source = ColumnDataSource(_empty("t_s", "e"))
+        self.anticipated_source = ColumnDataSource(_empty("t_s", "e"))
         self.window_source = ColumnDataSource(_empty("left_s", "right_s"))
-        self.peak_source = ColumnDataSource(_empty("t_s", "e_mils"))
+        self.peak_source = ColumnDataSource(_empty("t_s", "e"))
         err = _figure(
-            "Path error against time (shaded: the contour's peak windows)", "t (s)", "e_p (mils)"
+            "Path error against time (shaded: the contour's peak windows)",
+            "t (s)",
+            f"e_p ({self.units.small_label})",
         )
-        line = err.line(
-            "t_s", "e_mils", source=self.error_source, line_width=1.6, legend_label="design"
-        )
+        line = err.line("t_s", "e", source=self.error_source, line_width=1.6, legend_label="design")
         ref = err.line(
             "t_s",
-            "e_mils",
+            "e",
             source=self.ref_error_source,
             color="#777",
             line_dash="dashed",
@@ -301,7 +319,7 @@ class PageFigures:
         )
         ant = err.line(
             "t_s",
-            "e_mils",
+            "e",
             source=self.anticipated_source,
             color="#ff7f0e",
             legend_label="anticipated command",
@@ -319,7 +337,7 @@ class PageFigures:
         )
         err.scatter(
             "t_s",
-            "e_mils",
+            "e",
             source=self.peak_source,
             size=8,
             marker="triangle",
@@ -334,24 +352,27 @@ class PageFigures:
 
     def _build_path_plot(self) -> None:
         """The contour (command and rapids) and the tool's path, its error magnified."""
-        self.tool_source = ColumnDataSource(_empty("x_in", "y_in"), name="hs-contour")
-        self.ref_tool_source = ColumnDataSource(_empty("x_in", "y_in"))
-        path = _figure("Contour, error magnified", "x (in)", "y (in)", match_aspect=True)
+        self.tool_source = ColumnDataSource(_empty("x", "y"), name="hs-contour")
+        self.ref_tool_source = ColumnDataSource(_empty("x", "y"))
+        length = self.units.length_label
+        path = _figure(
+            "Contour, error magnified", f"x ({length})", f"y ({length})", match_aspect=True
+        )
         feed, rapid = self._command_path()
         path.line(feed[0], feed[1], color="black", line_width=1, legend_label="command")
         if rapid is not None:
             path.line(rapid[0], rapid[1], color="#888", line_dash="dashed", line_width=0.7)
         path.line(
-            "x_in",
-            "y_in",
+            "x",
+            "y",
             source=self.tool_source,
             color=COLORS[0],
             line_width=1.4,
             legend_label="tool",
         )
         path.line(
-            "x_in",
-            "y_in",
+            "x",
+            "y",
             source=self.ref_tool_source,
             color="#777",
             line_dash="dashed",
@@ -457,8 +478,10 @@ class PageFigures:
         self.step_fig = step
 
     def _build_circle(self, circle: bool) -> None:
+        shown = self.units
         fig = _figure(
-            f"Circular test, R {RADIUS_IN:g} in, F {FEED_IN_PER_MIN:g} in/min"
+            f"Circular test, R {shown.length_text(RADIUS_IN, '.4g')}, "
+            f"F {FEED_IN_PER_MIN * shown.length:.4g} {shown.speed_label('min')}"
             if circle
             else "Circular test: off",
             "",
@@ -506,10 +529,11 @@ class PageFigures:
         self.circle_fig = fig
 
     def _command_path(self):
-        """The contour's feed moves and rapids as NaN-separated polylines, in."""
+        """The contour's feed moves and rapids as NaN-separated polylines, in the page's
+        length (in or mm)."""
         feed_x, feed_y, rapid_x, rapid_y = [], [], [], []
         for seg in self.tuner.contour.segments:
-            px, py = seg.point_at(seg.samples(200))
+            px, py = (np.asarray(p) * self.units.length for p in seg.point_at(seg.samples(200)))
             xs, ys = (rapid_x, rapid_y) if seg.rapid else (feed_x, feed_y)
             xs += [*px, math.nan]
             ys += [*py, math.nan]
@@ -578,14 +602,15 @@ class PageFigures:
     def _draw_reference(self, magnification: float) -> None:
         ref = self.tuner.reference
         if ref is None:
-            _send(self.ref_error_source, _empty("t_s", "e_mils"))
-            _send(self.ref_tool_source, _empty("x_in", "y_in"))
+            _send(self.ref_error_source, _empty("t_s", "e"))
+            _send(self.ref_tool_source, _empty("x", "y"))
             for source in (*self.ref_bode_sources.values(), *self.ref_step_sources.values()):
                 _send(source, {k: [] for k in source.data})
             return
-        _send(self.ref_error_source, ref.path_error())
+        _send(self.ref_error_source, ref.path_error(self.units))
         gx, gy = magnified_path(ref.evaluation, magnification)  # the design's scale
-        _send(self.ref_tool_source, {"x_in": gx, "y_in": gy})
+        length = self.units.length
+        _send(self.ref_tool_source, {"x": gx * length, "y": gy * length})
         self._draw_bode(ref, self.ref_bode_sources, None)
         self._draw_step(ref, self.ref_step_sources)
 
@@ -593,6 +618,7 @@ class PageFigures:
         """The margins table: red where a loop misses the requirement."""
         result = frame.margins
         req = result.requirement
+        shown = self.units
         rows = []
         for curve in frame.bode:
             m = curve.margins
@@ -600,7 +626,7 @@ class PageFigures:
             gm_ok = m.closed_loop_stable and m.gain_margin_db >= req.gain_margin_db
             pm_ok = m.closed_loop_stable and m.phase_margin_deg >= req.phase_margin_deg
             lag = (
-                f"{1e3 * result.following_error_in(curve.axis):.3g}"
+                f"{shown.small * result.following_error_in(curve.axis):.3g}"
                 if curve.loop == "position"
                 else "—"
             )
@@ -616,15 +642,18 @@ class PageFigures:
         verdict = (
             f'<b style="color:{OK_COLOR if met else BAD_COLOR}">'
             f"{'meets' if met else 'VIOLATES'} the stability requirement "
-            f"(GM ≥ {req.gain_margin_db:g} dB, PM ≥ {req.phase_margin_deg:g} deg on both loops)</b>"
+            f"(GM ≥ {req.gain_margin_db:g} dB, PM ≥ {req.phase_margin_deg:g} deg on "
+            f"{'both loops' if len(result.loops) == 2 else 'its loop'})</b>"
         )
+        feed = result.feed_in_per_s * 60 * shown.length
+        model = "discrete" if self.tuner.machine.drive else "rigid shaft"
         return (
-            f'<div style="font-size:10pt">{verdict}<table class="hs-margins-table">'
-            "<tr><th>loop (rigid shaft)</th><th>GM dB</th><th>PM deg</th>"
+            f'<div style="font-size:10pt">{verdict}{_linearisation_html(result, shown)}'
+            '<table class="hs-margins-table">'
+            f"<tr><th>loop ({model})</th><th>GM dB</th><th>PM deg</th>"
             "<th>w_pc rad/s</th><th>w_gc rad/s</th><th>bandwidth rad/s</th><th>Kv 1/s</th>"
-            f"<th>lag at {result.feed_in_per_s:g} in/s, mils</th><th>closed loop</th></tr>"
-            + "".join(rows)
-            + "</table></div>"
+            f"<th>lag at {feed:.4g} {shown.speed_label('min')}, {shown.small_label}</th>"
+            "<th>closed loop</th></tr>" + "".join(rows) + "</table></div>"
         )
 
     # --- plots --------------------------------------------------------------------------
@@ -647,6 +676,7 @@ class PageFigures:
             x, y = data["runs"].get(direction, ([], []))
             _send(source, {"x": x, "y": y})
         g = data["G_b_in"]
+        mils = f" ({1e3 * g:.3g} mils)" if self.units.is_inch else ""
         state = "" if data["completed"] else " (a run oscillates)"
         spike = data["spike_in"]
         spike_text = (
@@ -655,6 +685,6 @@ class PageFigures:
             else f"largest reversal spike {spike * UM_PER_IN:.3g} µm"
         )
         self.circle_figures.text = (
-            f"G_b = {g * UM_PER_IN:.3g} µm ({1e3 * g:.3g} mils){state}\n"
+            f"G_b = {g * UM_PER_IN:.3g} µm{mils}{state}\n"
             f"{spike_text}, {data['step_um']:g} µm per ring"
         )

@@ -36,6 +36,13 @@ from hydroservo.app.controls import BOUND_FACTOR, Control, frame_key, value_of
 from hydroservo.app.workdir import WorkingFolder
 from hydroservo.errors import InputError
 from hydroservo.io.plots import auto_magnification
+from hydroservo.io.units import (
+    INCH,
+    REPORTS,
+    ReportUnits,
+    check_report_units,
+    system_report_units,
+)
 from hydroservo.model.design import (
     COMPENSATION_KEYS,
     COMPENSATION_OPTIONS,
@@ -221,10 +228,11 @@ class Frame:
             f"{self.margins.meets_requirement}, {1e3 * self.seconds:.1f} ms)"
         )
 
-    def path_error(self) -> dict[str, np.ndarray]:
-        """``{"t_s", "e_mils"}``: the path error against time."""
+    def path_error(self, units: ReportUnits = INCH) -> dict[str, np.ndarray]:
+        """``{"t_s", "e"}``: the path error against time, in the small length of ``units``
+        (mils, or um in mm)."""
         tr = self.evaluation.trace
-        return {"t_s": np.asarray(tr.t), "e_mils": np.asarray(tr.path_error) * 1e3}
+        return {"t_s": np.asarray(tr.t), "e": np.asarray(tr.path_error) * units.small}
 
     def peak_windows(self) -> dict[str, list]:
         """The contour's peak windows on the run's clock: ``left_s``, ``right_s``
@@ -236,15 +244,17 @@ class Frame:
             "right_s": [ev.t_end if w.end is None else w.end for w in windows],
         }
 
-    def peaks(self) -> dict[str, list]:
-        """The error peaks: ``t_s``, ``e_mils`` (windows the run never reached left out)."""
+    def peaks(self, units: ReportUnits = INCH) -> dict[str, list]:
+        """The error peaks: ``t_s``, ``e`` in the small length of ``units`` (windows the
+        run never reached left out)."""
         found = [(t, e) for t, e in self.evaluation.peaks() if math.isfinite(t)]
-        return {"t_s": [t for t, _ in found], "e_mils": [1e3 * e for _, e in found]}
+        return {"t_s": [t for t, _ in found], "e": [units.small * e for _, e in found]}
 
-    def magnified(self) -> dict[str, np.ndarray]:
-        """``{"x_in", "y_in"}``: the tool path with the error magnified."""
+    def magnified(self, units: ReportUnits = INCH) -> dict[str, np.ndarray]:
+        """``{"x", "y"}``: the tool path with the error magnified, in the length of
+        ``units`` (in or mm)."""
         gx, gy = magnified_path(self.evaluation, self.magnification)
-        return {"x_in": gx, "y_in": gy}
+        return {"x": gx * units.length, "y": gy * units.length}
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: the evaluation's summary, the margins, the frame time."""
@@ -282,9 +292,11 @@ def _bode_curves(design: Design, machine: Machine, result: MarginsResult) -> tup
     curves = []
     for name, axis_margins in zip(result.axis_names, result.axes):
         axis, servo = getattr(machine, name), _axis_design(design, name)
-        for loop_name in LOOP_NAMES:
+        for loop_name in result.loops:  # the controller's own (a PID's: its one)
             if machine.drive:  # the discrete loop, up to its Nyquist frequency
-                omega, response = loop_response(axis, servo, BODE_OMEGA, loop_name)
+                omega, response = loop_response(
+                    axis, servo, BODE_OMEGA, loop_name, result.operating
+                )
             else:
                 omega = BODE_OMEGA
                 response = loop_frequency_response(axis, design, BODE_OMEGA, loop_name)
@@ -366,7 +378,7 @@ def _step_curves(design: Design, machine: Machine, result: MarginsResult) -> tup
         duration = _step_duration(axis_margins.position.poles)
         if machine.drive:  # the discrete closed position loop, cycle by cycle
             axis, servo = getattr(machine, name), _axis_design(design, name)
-            t, position = closed_step(axis, servo, duration, STEP_SAMPLES)
+            t, position = closed_step(axis, servo, duration, STEP_SAMPLES, result.operating)
             curves.append(StepCurve(name, t, np.where(np.isfinite(position), position, np.nan)))
             continue
         _, (num, den) = loop_polynomials(getattr(machine, name), design)
@@ -403,6 +415,11 @@ class Tuner:
     workdir : WorkingFolder, str or Path, optional
         The one folder :meth:`save`, :meth:`load`, :meth:`compare` and :meth:`export`
         read and write in, by names relative to it (default: the current directory).
+    units : {"mm", "in"} or ReportUnits, optional
+        The units the page shows lengths and speeds in, its figures' and its fields'
+        (``hydroservo tune --units``; default the machine's: mm for an SI machine, in for
+        the paper's). The tuner's own values (:meth:`set`, :meth:`value`, the design
+        files) stay in the model's units.
 
     Attributes
     ----------
@@ -425,6 +442,7 @@ class Tuner:
     dt: float = DEFAULT_DT
     requirement: StabilityRequirement = field(default_factory=StabilityRequirement)
     workdir: Any = None
+    units: Any = None
     bounds: dict = field(init=False)
     controls: tuple = field(init=False, repr=False)
     simulation: Simulation = field(init=False, repr=False)
@@ -438,6 +456,9 @@ class Tuner:
             self.workdir = WorkingFolder(self.workdir)
         if not isinstance(self.machine, Machine):
             self.machine = load_machine(self.machine)
+        if not isinstance(self.units, ReportUnits):
+            default = system_report_units(getattr(self.machine, "units", None))
+            self.units = REPORTS[check_report_units(self.units or default)]
         if self.design is None and not self.machine.drive:
             self.design = "A"
         self.design = self._design(self.design)

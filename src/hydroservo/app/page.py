@@ -27,12 +27,13 @@ from bokeh.models import CustomJSTickFormatter, Slider
 from panel.io.state import set_curdoc
 
 from hydroservo.app.circle_view import CircleWorker
-from hydroservo.app.controls import COMPENSATION_GROUPS, DRIVE_GROUP
+from hydroservo.app.controls import COMPENSATION_GROUPS, DRIVE_GROUP, machine_unit, shown_unit
 from hydroservo.app.figures import BAD_COLOR, LiveText, PageFigures
 from hydroservo.app.model import (
     Frame,
     Tuner,
     linear_slider_value,
+    parse_value,
     slider_value,
 )
 from hydroservo.app.workdir import WouldOverwrite
@@ -59,18 +60,22 @@ def _shown(value: float) -> str:
 class _ParameterControl:
     """One design parameter or compensation: a slider (logarithmic for the five design
     values, linear for a compensation, whose 0 is off; a drive controller's as its
-    ``Control`` says), its exact value, its bounds."""
+    ``Control`` says), its exact value, its bounds; a length or speed in the page's units
+    (``shown_unit``: slider, field and bounds alike), the tuner's value in the model's."""
 
     def __init__(self, page: TunerPage, key: str):
         self.page, self.key = page, key
         control = page.tuner.control(key)
         self.linear = control.linear
+        self.unit = shown_unit(control.unit, page.tuner.units)
+        converted = self.unit.factor != 1.0
+        name = page.tuner.units.key(key) if converted else key  # backlash_in -> backlash_mm
         start, end = self._range()
-        value = page.tuner.value(key)
+        value = self._shown_value()
         # a Bokeh slider: its changes reach the page at once (a Panel widget's come
         # debounced by 50 ms); the page's own redraw scheduling is the throttle
         self.slider = Slider(
-            title=f"{key} ({control.unit})",
+            title=f"{name} ({self.unit.label})",
             start=start,
             end=end,
             value=self._position(value),
@@ -96,19 +101,31 @@ class _ParameterControl:
     def _position(self, value: float) -> float:
         return value if self.linear else math.log10(value)
 
+    def _shown_value(self) -> float:
+        """The tuner's value, as shown."""
+        return self.unit.shown(self.page.tuner.value(self.key))
+
+    def _shown_bounds(self) -> tuple[float, float]:
+        low, high = self.page.tuner.bounds[self.key]
+        return self.unit.shown(low), self.unit.shown(high)
+
     def _range(self) -> tuple[float, float]:
         """The slider's ends (positions) at the tuner's bounds."""
-        low, high = self.page.tuner.bounds[self.key]
+        low, high = self._shown_bounds()
         return (low, high) if self.linear else (math.log10(low), math.log10(high))
 
     def _value(self, position: float) -> float:
-        """The value at a slider position, as simulated and shown."""
+        """The value at a slider position, as simulated and shown (in the page's units)."""
         if self.linear:
-            return linear_slider_value(position, *self.page.tuner.bounds[self.key], SLIDER_STEPS)
+            return linear_slider_value(position, *self._shown_bounds(), SLIDER_STEPS)
         return slider_value(position)
 
+    def _set(self, shown: float) -> None:
+        """Set the tuner's value from one shown (slid or typed)."""
+        self.page.tuner.set(self.key, self.unit.model(shown))
+
     def _bounds_html(self) -> str:
-        low, high = self.page.tuner.bounds[self.key]
+        low, high = self._shown_bounds()
         return f'<span style="font-size:9pt;color:#555">{low:.4g} … {high:.4g}</span>'
 
     def _released(self, attr: str, old: float, new: float) -> None:
@@ -120,7 +137,7 @@ class _ParameterControl:
             return
         self.page.dragging = True
         self.page.changed()
-        self.page.tuner.set(self.key, self._value(new))
+        self._set(self._value(new))
         self.page.redraw()  # which shows the value in the field (in the frame's message)
 
     def _typed(self, event) -> None:
@@ -128,11 +145,11 @@ class _ParameterControl:
             return
         self.page.changed()
         try:
-            self.page.tuner.set(self.key, event.new)
+            self._set(parse_value(event.new, self.key))
         except InputError as exc:
             self.page.fail(str(exc))
             with self.page.sync():
-                self.text.value = _shown(self.page.tuner.value(self.key))
+                self.text.value = _shown(self._shown_value())
             return
         self.page.redraw()  # which moves the slider (a Bokeh model: only while drawing)
 
@@ -141,7 +158,7 @@ class _ParameterControl:
         differ (a slider already at the value, to the digits shown, is not moved: one
         being dragged would jump). Call while drawing (the document locked)."""
         start, end = self._range()
-        value = self.page.tuner.value(self.key)
+        value = self._shown_value()
         with self.page.sync():
             if (self.slider.start, self.slider.end) != (start, end):
                 self.slider.update(start=start, end=end, step=(end - start) / SLIDER_STEPS)
@@ -315,7 +332,8 @@ class TunerPage:
             f'<span id="hs-index" data-index="{ev.index!r}" data-ms="{shown_ms}" '
             f'style="font-size:20pt;font-weight:bold">{ev.index:.6g}</span> '
             f"= f1 + f2 + f3 + f4 &nbsp; {state}, t_f = {ev.t_f:.4g} s, "
-            f"max |e_p| = {1e3 * ev.max_abs_error:.4g} mils{self._compensations_html(frame)}"
+            f"max |e_p| = {self.tuner.units.small * ev.max_abs_error:.4g} "
+            f"{self.tuner.units.small_label}{self._compensations_html(frame)}"
             f'<table style="font-size:10pt"><tr>{terms}</tr></table>'
             f'<small style="color:#666">frame computed in {1e3 * frame.seconds:.1f} ms{timing}'
             f"</small>{compared}{anticipated}</div>"
@@ -336,9 +354,16 @@ class TunerPage:
 
         self._in_page(draw)
 
+    def _machine_shown(self, key: str):
+        """How a machine value is shown (a drive plant's length or speed in the page's
+        units; the paper machine's values in the paper's)."""
+        return shown_unit(machine_unit(self.tuner.machine, key), self.tuner.units)
+
     def _build_machine(self) -> None:
+        length = self.tuner.units.length_label
         units = (
-            "SI: m, kg, s, N, A (the plant's keys, docs/guides/axes.md)"
+            f"SI (lengths and speeds in {length}): kg, s, N, A, Pa (the plant's keys, "
+            "docs/guides/axes.md)"
             if self.tuner.machine.drive
             else "in, s, psi, in-lb, rad, ma (docs/model.md section 1)"
         )
@@ -352,14 +377,16 @@ class TunerPage:
         for key in self.tuner.machine_keys():
             axes = ("x", "y") if self.tuner.per_axis(key) else (None,)
             fields = []
+            shown = self._machine_shown(key)
+            unit = f" ({shown.label})" if shown.factor != 1.0 else ""
             for axis in axes:
                 value = axis_value(
                     self.tuner.machine.x if axis is None else getattr(self.tuner.machine, axis), key
                 )
                 field = pn.widgets.TextInput(
-                    value=_shown(value),
+                    value=_shown(shown.shown(value)),
                     width=110,
-                    label=key if axis is None else f"{key} ({axis})",
+                    label=f"{key}{unit}" if axis is None else f"{key} ({axis}){unit}",
                     css_classes=[f"hs-machine-{key}" + ("" if axis is None else f"-{axis}")],
                 )
                 field.param.watch(partial(self._machine_typed, key, axis), "value")
@@ -437,14 +464,17 @@ class TunerPage:
         if self.syncing:
             return
         self.changed()
+        shown = self._machine_shown(key)
         try:
-            self.tuner.set_machine(key, event.new, axis)
+            self.tuner.set_machine(key, shown.model(parse_value(event.new, key)), axis)
         except InputError as exc:
             self.fail(str(exc))
             machine = self.tuner.machine
             with self.sync():
                 event.obj.value = _shown(
-                    axis_value(machine.x if axis is None else getattr(machine, axis), key)
+                    shown.shown(
+                        axis_value(machine.x if axis is None else getattr(machine, axis), key)
+                    )
                 )
             return
         self.redraw()
@@ -714,7 +744,8 @@ class TunerPage:
         title = pn.pane.HTML(
             f"<h2 style='margin:4px 0'>hydroservo tune</h2><small>machine {t.machine.name}, "
             f"contour {t.contour.name}, index {t.index.name if hasattr(t.index, 'name') else ''}, "
-            f"dt {t.dt:g} s; files in <span class='hs-workdir'>{html.escape(str(t.workdir.root))}"
+            f"dt {t.dt:g} s, lengths in <span class='hs-units'>{t.units.length_label}</span>; "
+            f"files in <span class='hs-workdir'>{html.escape(str(t.workdir.root))}"
             "</span></small>"
         )
         controls = pn.Column(

@@ -16,10 +16,12 @@ from hydroservo.cli.common import (
     IndexOption,
     MachineOption,
     SetOption,
+    UnitsOption,
     _stability_option,
     app,
     design_from_options,
     time_step_option,
+    units_option,
 )
 from hydroservo.io import options
 
@@ -62,14 +64,21 @@ def tune(
     no_browser: bool = typer.Option(
         False, "--no-browser", metavar=FLAG, help="Serve without opening the browser."
     ),
+    units: str | None = UnitsOption,
 ):
     """Tune live in the browser: sliders for K1, T1, T2, K3, Lm (on a machine of SI drive
     axes, its controller's values) re-simulate the contour while they move, beside the
     Bode plots, margins and step response of both loops.
 
     The page is served to this machine only, its websocket accepts only the page itself,
-    and its files (save, load, compare, export) lie in the working folder."""
+    and its files (save, load, compare, export) lie in the working folder.
+
+    The page shows lengths and speeds in --units (path errors in um or mils, the contour
+    and the circular test in mm or in, a plant's lengths and the compensations' too; its
+    design files keep the model's units), default the machine file's: mm for an SI
+    machine or a G21 program."""
     began = time.perf_counter()
+    chosen_units = units_option(units, machine, contour)
     requirement = _stability_option(False, gm_min, pm_min)
     # without --design or --set: design A, or a drive machine's own start
     chosen = design_from_options(design, set_, machine) if (design or set_) else None
@@ -87,6 +96,7 @@ def tune(
         time_step_option(dt),
         requirement,
         folder,
+        chosen_units.reports,
     )
     tuner.frame()  # compiles and checks the set-up before anything is served
     check_port(address, port)
