@@ -28,15 +28,9 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import re
-import shutil
 import socket
-import subprocess
-import sys
-import tempfile
 import threading
-import time
 from functools import partial
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -47,135 +41,28 @@ import pytest
 import hydroservo as hs
 from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS
 from hydroservo.studies.circle import simulate_circular_test
+from tuner_browser import STARTUP_HANG_S, VIEWPORT, WATCH_JS, launched_browser, report
+from tuner_browser import screenshot as _screenshot
+from tuner_browser import shown_index as _shown_index
+from tuner_browser import tune as _tune
+from tuner_browser import type_into as _type
+from tuner_browser import wait_for_plots as _wait_for_plots
+from tuner_browser import wait_index_change as _wait_index_change
 
 pytestmark = pytest.mark.slow
-
-# The README's screenshots are made by this run with HYDROSERVO_SCREENSHOTS=docs/screenshots;
-# otherwise they go to a temporary folder (the tree stays as checked out).
-SCREENSHOTS = Path(
-    os.environ.get("HYDROSERVO_SCREENSHOTS") or tempfile.mkdtemp(prefix="tuner-screenshots-")
-)
-STARTUP_HANG_S = 300.0  # a hang guard only: how long start-up takes is reported, not tested
-VIEWPORT = {"width": 1500, "height": 1000}
 LATENCY_MOVES = 20
-
-# In the page: a poller that records when the shown index changes (checked every
-# animation frame, so the time is that of the first frame painted with the new value)
-# and when the pointer last moved. Elements are found through the shadow roots.
-WATCH_JS = """
-() => {
-  const deep = (root, sel) => {
-    const hit = root.querySelector(sel);
-    if (hit) return hit;
-    for (const el of root.querySelectorAll('*')) {
-      if (el.shadowRoot) { const found = deep(el.shadowRoot, sel); if (found) return found; }
-    }
-    return null;
-  };
-  window.hsChanges = []; window.hsMoves = [];
-  let last = null, node = null;
-  window.addEventListener('pointermove', () => window.hsMoves.push(performance.now()), true);
-  const tick = () => {
-    if (!node || !node.isConnected) node = deep(document, '#hs-index');
-    const now = node ? node.dataset.index : null;
-    if (now !== last) { window.hsChanges.push([performance.now(), now]); last = now; }
-    requestAnimationFrame(tick);
-  };
-  tick();
-}
-"""
-
-
-def _browser_missing() -> str | None:
-    """Why the browser tests cannot run here, or None."""
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        return "playwright is not installed (pip install -e '.[test]')"
-    if _chromium() is None:
-        return "chromium is not installed (apt-get install -y chromium; .ci/run does it)"
-    return None
-
-
-def _chromium() -> str | None:
-    for name in ("chromium", "chromium-browser"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
 
 
 @pytest.fixture(scope="module")
 def browser():
-    missing = _browser_missing()
-    if missing is not None:
-        if os.environ.get("CI"):
-            pytest.fail(f"CI: the browser tests must run, but {missing}")
-        pytest.skip(missing)
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        chromium = playwright.chromium.launch(
-            executable_path=_chromium(), args=["--no-sandbox", "--disable-gpu"]
-        )
+    with launched_browser() as chromium:
         yield chromium
-        chromium.close()
 
 
 def _free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
-
-
-def _serving_line(process: subprocess.Popen, timeout_s: float) -> tuple[str, str]:
-    """The line where the process says it serves, and all it printed before; a failure if
-    it stops or says nothing of the kind in ``timeout_s``. The rest of its output is read
-    and dropped (a full pipe would stop the server)."""
-    lines: list[str] = []
-    found = threading.Event()
-
-    def read() -> None:
-        for line in process.stdout:
-            if not found.is_set():
-                lines.append(line)
-                if "serving http" in line:
-                    found.set()
-        found.set()  # it stopped
-
-    threading.Thread(target=read, daemon=True).start()
-    if not found.wait(timeout_s):
-        process.kill()
-        pytest.fail(f"hydroservo tune did not serve in {timeout_s:.0f} s: {''.join(lines)}")
-    return (lines[-1] if lines else ""), "".join(lines)
-
-
-@contextlib.contextmanager
-def _tune(folder: Path, port: int):
-    """``hydroservo tune --no-browser --port PORT`` run in ``folder``; yields its URL (as
-    it printed it) and the seconds until it answered."""
-    began = time.perf_counter()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "hydroservo.cli", "tune", "--no-browser", "--port", str(port)],
-        cwd=folder,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        line, output = _serving_line(process, STARTUP_HANG_S)  # "...: serving URL (s)"
-        started = time.perf_counter() - began
-        found = re.search(r"serving (http://127\.0\.0\.1:(\d+)/) ", line)
-        assert found, output
-        assert port == 0 or int(found.group(2)) == port
-        yield found.group(1), started
-    finally:
-        process.terminate()
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
 
 
 @contextlib.contextmanager
@@ -263,24 +150,6 @@ def page(loaded_page):
     assert not errors, f"errors in the page: {errors}"
 
 
-def _wait_for_plots(page) -> None:
-    """Until every Bokeh plot has drawn its canvas (the document comes over the websocket)."""
-    page.wait_for_function(
-        """() => {
-          const plots = [];
-          const walk = (root) => root.querySelectorAll('*').forEach((el) => {
-            if (el.classList && el.classList.contains('bk-Figure')) plots.push(el);
-            if (el.shadowRoot) walk(el.shadowRoot);
-          });
-          walk(document);
-          return plots.length >= 6 && plots.every((p) => p.getBoundingClientRect().height > 100);
-        }""",
-        timeout=20_000,
-    )
-
-
-# The values of the compensations' fields in the browser's document (a collapsed card
-# takes its fields out of the page: their models hold what they show when opened).
 FIELD_VALUES_JS = """() => {
   const out = {};
   for (const model of Bokeh.documents[0].all_models) {
@@ -299,32 +168,6 @@ def _shown_design(page) -> dict[str, float]:
     fields = page.evaluate(FIELD_VALUES_JS)
     on = {key: float(fields[key]) for key in COMPENSATION_KEYS if float(fields[key]) != 0.0}
     return {**shown, **on}
-
-
-def _shown_index(page) -> float:
-    return float(page.locator("#hs-index").get_attribute("data-index"))
-
-
-def _wait_index_change(page, old: float, timeout: float = 10_000) -> float:
-    page.wait_for_function(
-        "(old) => window.hsChanges.length && window.hsChanges.at(-1)[1] !== old",
-        arg=repr(old),
-        timeout=timeout,
-    )
-    return _shown_index(page)
-
-
-def _type(page, selector: str, text: str) -> None:
-    field = page.locator(f"{selector} input")
-    field.fill(text)
-    field.press("Enter")
-
-
-def _screenshot(page, name: str) -> Path:
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    path = SCREENSHOTS / name
-    page.screenshot(path=str(path), full_page=True)
-    return path
 
 
 def test_served_and_loads_with_all_plots(page, server, capsys):
@@ -699,9 +542,3 @@ def test_a_page_of_another_origin_cannot_drive_the_tuner(
     assert result["documents"] == 0 and not result["shown"]
     assert framed_bokeh == "undefined"  # the tuner refuses to be framed
     assert sorted(p.name for p in folder.iterdir()) == before
-
-
-def report(capsys, text: str) -> None:
-    """Print past pytest's capture (seen with ``-s`` or without xdist workers)."""
-    with capsys.disabled():
-        print(f"\n[tuner] {text}")

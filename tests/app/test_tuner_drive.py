@@ -49,6 +49,8 @@ def test_the_sliders_are_the_controllers_values(tuners, plant, controller):
         assert low == pytest.approx(value / BOUND_FACTOR) and high <= value * BOUND_FACTOR
     assert all(tuner.bounds[key][0] == 0.0 < tuner.bounds[key][1] for key in linear)
     assert not {"cycle_position", "cycle_velocity", "servo_period"} & set(tuner.slider_keys)
+    if controller == "cascade":  # the velocity loop's gain in the motor's own unit
+        assert tuner.control("Kp").unit == ("A s/rad" if plant == "ballscrew" else "A s/m")
 
 
 @pytest.mark.parametrize(("plant", "controller"), COMBINATIONS)
@@ -58,7 +60,8 @@ def test_a_frame_is_the_drives_evaluation_margins_and_discrete_loops(tuners, pla
     machine = tuner.machine
     assert frame.evaluation.index == hs.evaluate(None, machine=machine).index
     assert frame.margins.to_dict() == hs.margins(None, machine).to_dict()
-    assert [(c.axis, c.loop) for c in frame.bode] == [("x", "velocity"), ("x", "position")]
+    loops = ("velocity", "position") if controller == "cascade" else ("position",)
+    assert [(c.axis, c.loop) for c in frame.bode] == [("x", loop) for loop in loops]
     for curve in frame.bode:  # the curves cross where the margins say
         m = curve.margins
         log_w = np.log(curve.omega_rad_s)
@@ -110,6 +113,7 @@ def test_the_machine_values_are_the_plants(tuners):
     assert tuner.per_axis("mass") and tuner.machine.y.plant.mass == 700.0
     frame = tuner.frame()
     assert frame.margins.axis_names == ("x", "y") and len(frame.bode) == 4
+    assert "shaft" not in hs_page_margins(tuner, frame)
     assert frame.evaluation.index == hs.evaluate(None, machine=tuner.machine).index
     with pytest.raises(InputError, match="unknown machine value 'JL'"):
         tuner.set_machine("JL", "1")
@@ -202,3 +206,53 @@ def test_tune_refuses_a_paper_design_on_a_drive_before_serving(cli, tmp_path):
     pid = machine_file(tmp_path, "linear_motor", "pid")
     result = cli("tune", "--machine", pid, "--set", "P=-1", "--no-browser")
     assert result.returncode == 2 and "'P'" in result.stderr
+
+
+def hs_page_margins(tuner, frame) -> str:
+    """The margins table the page shows for ``frame``."""
+    from hydroservo.app.figures import PageFigures
+
+    return PageFigures(tuner, circle=False)._margins_html(frame)
+
+
+def test_the_page_shows_a_drives_lengths_in_the_chosen_units(tuners, tmp_path):
+    """An SI machine's page in mm by default (its lead in mm/rev, a PID's deadband in
+    mm), in inches with ``units="in"``; the tuner's values and its design file in SI."""
+    from hydroservo.app.page import TunerPage
+    from hydroservo.io.units import REPORTS
+
+    tuner = tuners["ballscrew", "pid"].copy()
+    assert tuner.units.name == "mm"
+    page = TunerPage(tuner, circle=False)
+    lead = page.machine_fields[("lead", None)]
+    assert lead.label == "lead (mm/rev)"
+    assert float(lead.value) == pytest.approx(1e3 * tuner.machine.x.plant.lead)
+    lead.value = "16"
+    assert tuner.machine.x.plant.lead == pytest.approx(0.016, rel=1e-12)
+    assert page.machine_fields[("mass", None)].label == "mass (kg)"  # as the model has it
+    deadband = page.controls["deadband"]
+    assert deadband.slider.title == "deadband (mm)"
+    deadband.text.value = "0.002"
+    assert tuner.design.x.deadband == pytest.approx(2e-6, rel=1e-12)
+    assert page.controls["P"].slider.title == "P (A/m)"  # a gain: the controller's unit
+    assert page.figures.error_fig.yaxis[0].axis_label == "e_p (um)"
+    tuner.workdir = WorkingFolder(tmp_path)
+    tuner.save("pid.toml")
+    assert hs.margins(tmp_path / "pid.toml", tuner.machine).design.x.deadband == pytest.approx(
+        2e-6, rel=1e-12
+    )
+    inches = tuners["ballscrew", "cascade"].copy()
+    inches.units = REPORTS["in"]
+    page = TunerPage(inches, circle=False)
+    assert page.machine_fields[("lead", None)].label == "lead (in/rev)"
+    assert page.figures.path_fig.xaxis[0].axis_label == "x (in)"
+    assert "mils" in page.summary.text
+
+
+def test_the_cylinders_page_states_its_operating_point():
+    tuner = Tuner(machine="press_cylinder")
+    frame = tuner.frame()
+    assert [(c.axis, c.loop) for c in frame.bode] == [("x", "position")]
+    table = hs_page_margins(tuner, frame)
+    assert "piston at 200 mm from the retracted end (50 % of the stroke), extending" in table
+    assert "64.59 Hz" in table and "its loop" in table

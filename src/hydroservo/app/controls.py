@@ -45,6 +45,7 @@ __all__ = [
     "Shown",
     "shown_unit",
     "machine_unit",
+    "plant_unit",
 ]
 
 # A logarithmic slider spans this factor either way of the start value (as the
@@ -113,19 +114,29 @@ def _field(controller, key: str) -> dataclasses.Field:
     return next(f for f in dataclasses.fields(controller) if f.name == key)
 
 
+def plant_unit(unit: str, plant) -> str:
+    """A contract's unit as it is on ``plant``: of ``"A s/rad (rotary), A s/m (linear)"``
+    the rotary one for a motor on a screw, the linear one for a linear motor."""
+    rotary, found, linear = unit.partition(" (rotary), ")
+    if not found:
+        return unit
+    return rotary if plant.rotary else linear.removesuffix(" (linear)")
+
+
 def _drive_controls(design, plant) -> tuple[Control, ...]:
     controller = design.x
     out = []
     for key in design_keys(design):
         value, meta = getattr(controller, key), _field(controller, key).metadata
+        unit = plant_unit(meta["unit"], plant)
         if not math.isfinite(value):
             continue  # off at inf (no output limit): nothing to slide
         if meta["unit"] == "1" or value == 0.0:
             if meta["unit"] != "1" and key not in ZERO_SPANS:
                 continue
-            out.append(Control(key, meta["unit"], True, DRIVE_GROUP))
+            out.append(Control(key, unit, True, DRIVE_GROUP))
         else:
-            out.append(Control(key, meta["unit"], False))
+            out.append(Control(key, unit, False))
     return tuple(out)
 
 

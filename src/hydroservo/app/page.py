@@ -378,7 +378,7 @@ class TunerPage:
             axes = ("x", "y") if self.tuner.per_axis(key) else (None,)
             fields = []
             shown = self._machine_shown(key)
-            unit = f" ({shown.label})" if shown.factor != 1.0 else ""
+            unit = f" ({shown.label})" if shown.label else ""  # a drive plant's: every value
             for axis in axes:
                 value = axis_value(
                     self.tuner.machine.x if axis is None else getattr(self.tuner.machine, axis), key
@@ -764,6 +764,7 @@ class TunerPage:
             pn.Row(
                 pn.pane.HTML("<small>also tune</small>", margin=(8, 5, 5, 10)),
                 self.tune_compensations,
+                visible=not t.machine.drive,  # the paper controller's compensations
             ),
             pn.Row(self.optimize_button, self.cancel_button),
             self.progress,

@@ -1,0 +1,173 @@
+"""The tuner's page on a drive axis in a real headless browser (issue 22):
+``hydroservo tune --machine ballscrew --no-browser --port 0``, the system Chromium driven
+by Playwright (tests/tuner_browser.py; skipped without them, but in CI).
+
+The page shows the cascade's sliders (Kv, Kp, Tn; its feedforward and filter in a card),
+its lengths in mm (the SI machine's default units: path errors in um, the contour in mm,
+the screw's lead in mm/rev); moving Kv re-simulates and shows that design's index and
+margins; a saved design file is what ``hydroservo evaluate --machine ballscrew --design
+FILE`` reads back. Slow: the server's start and the drive kernel's first compilation (a
+minute of CPU on a fresh clone).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+
+import pytest
+
+import hydroservo as hs
+from tuner_browser import (
+    VIEWPORT,
+    WATCH_JS,
+    launched_browser,
+    report,
+    screenshot,
+    shown_index,
+    tune,
+    type_into,
+    wait_for_plots,
+    wait_index_change,
+)
+
+pytestmark = pytest.mark.slow
+
+CASCADE = ("Kv", "Kp", "Tn")
+CARD = ("ff_velocity", "ff_accel", "setpoint_filter_s")
+# Every axis label, widget title and text (a plot's title) in the document.
+LABELS_JS = """() => {
+  const out = {axes: [], titles: [], texts: []};
+  for (const model of Bokeh.documents[0].all_models) {
+    if (model.axis_label) out.axes.push(model.axis_label);
+    if (typeof model.title === 'string' && model.title) out.titles.push(model.title);
+    if (typeof model.text === 'string' && model.text) out.texts.push(model.text);
+  }
+  return out;
+}"""
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with launched_browser() as chromium:
+        yield chromium
+
+
+@pytest.fixture(scope="module")
+def drive_page(browser, tmp_path_factory):
+    """The page of ``hydroservo tune --machine ballscrew`` (one for the module), its
+    working folder and the seconds the server took to answer."""
+    folder = tmp_path_factory.mktemp("tune-drive")
+    with tune(folder, 0, "--machine", "ballscrew") as (url, started):
+        page = browser.new_page(viewport=VIEWPORT)
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.goto(url)
+        page.locator("#hs-index").wait_for(timeout=60_000)
+        wait_for_plots(page)
+        page.evaluate(WATCH_JS)
+        yield page, folder, started
+        assert not errors, f"errors in the page: {errors}"
+        page.close()
+
+
+def _shown(page, key: str) -> float:
+    return float(page.locator(f".hs-value-{key} input").input_value())
+
+
+def _settled(page, key: str, timeout_s: float = 30.0) -> tuple[float, float]:
+    """The value of ``key`` and the index shown once both stay the same for half a
+    second (a loaded machine may draw the slider's release late)."""
+    last, ends = None, time.monotonic() + timeout_s
+    while time.monotonic() < ends:
+        now = (_shown(page, key), shown_index(page))
+        if now == last:
+            return now
+        last = now
+        page.wait_for_timeout(500)
+    pytest.fail(f"{key} and the index did not settle in {timeout_s:g} s")
+
+
+def test_the_page_is_the_cascades_in_mm(drive_page, capsys):
+    page, _, started = drive_page
+    report(capsys, f"hydroservo tune --machine ballscrew answered in {started:.1f} s")
+    design = hs.margins(None, "ballscrew").design.x
+    for key in CASCADE:
+        assert page.locator(f".hs-slider-{key}").is_visible()
+        assert _shown(page, key) == getattr(design, key)
+    assert not page.locator(".hs-slider-K1").count()  # no paper sliders
+    assert not page.locator(".hs-compensations-off").count()
+    assert not page.locator(".hs-tune-compensations").is_visible()
+    labels = page.evaluate(LABELS_JS)
+    assert {"e_p (um)", "x (mm)", "y (mm)"} <= set(labels["axes"])
+    titles = set(labels["titles"])
+    assert {"Kv (1/s)", "Kp (A s/rad)", "Tn (s)", "ff_velocity (1)"} <= titles
+    assert {"lead (mm/rev)", "mass (kg)", "k_axial (N/m)"} <= titles  # the machine's fields
+    assert "Circular test, R 25.4 mm, F 1016 mm/min" in labels["texts"]  # the plot's title
+    assert page.locator(".hs-units").inner_text() == "mm"
+    assert shown_index(page) == pytest.approx(hs.evaluate(None, machine="ballscrew").index)
+    summary = page.locator(".hs-summary")
+    summary.get_by_text(re.compile(r"max \|e_p\| = [0-9.]+ um")).wait_for()
+    margins = page.locator(".hs-margins")
+    for text in ("x velocity loop", "x position loop", re.compile("mm/min, um")):
+        margins.get_by_text(text).first.wait_for()
+    assert margins.get_by_text("shaft").count() == 0
+    card = page.locator(".hs-compensations")
+    card.locator(".card-header").first.click()  # the feedforward card
+    for key in CARD:
+        page.locator(f".hs-slider-{key}").wait_for()
+    screenshot(page, "tuner-ballscrew.png")
+    card.locator(".card-header").first.click()
+    assert not page.get_by_text("also tune").is_visible()  # the paper controller's row
+    machine = page.locator(".card-header").filter(has_text="Machine parameters").first
+    machine.click()
+    page.locator(".hs-machine-lead input").wait_for()
+    lead = hs.load_machine("ballscrew").x.plant.lead
+    assert float(page.locator(".hs-machine-lead input").input_value()) == 1e3 * lead
+    screenshot(page, "tuner-ballscrew-machine.png")
+    machine.click()
+
+
+def test_moving_kv_resimulates_and_shows_that_design(drive_page):
+    page, _, _ = drive_page
+    start = shown_index(page)
+    handle = page.locator(".hs-slider-Kv .noUi-handle")
+    box = handle.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 30, y, steps=3)
+    page.mouse.up()
+    wait_index_change(page, start, timeout=30_000)
+    kv, index = _settled(page, "Kv")  # the release's own value, if any, drawn
+    assert kv > hs.margins(None, "ballscrew").design.x.Kv
+    assert index != start
+    assert index == pytest.approx(hs.evaluate({"Kv": kv}, machine="ballscrew").index, rel=1e-12)
+    gm = hs.margins({"Kv": kv}, "ballscrew").loop("x", "position").gain_margin_db
+    page.locator(".hs-margins").get_by_text(f"{gm:.2f}").first.wait_for()
+    before = hs.margins(None, "ballscrew").loop("x", "position").gain_margin_db
+    assert f"{gm:.2f}" != f"{before:.2f}"  # the margins shown moved with Kv
+    page.mouse.move(x + 400, y + 300)  # the slider's tooltip away
+    screenshot(page, "tuner-ballscrew-kv.png")
+
+
+def test_a_saved_design_is_what_evaluate_reads_back(drive_page, cli):
+    page, folder, _ = drive_page
+    before = shown_index(page)
+    type_into(page, ".hs-value-Tn", "0.004")
+    wait_index_change(page, before, timeout=30_000)
+    type_into(page, ".hs-file", "drive.toml")
+    page.locator(".hs-save button").click()
+    page.locator(".hs-notice").get_by_text("design saved to drive.toml").wait_for()
+    shown = {key: _shown(page, key) for key in CASCADE}
+    assert shown["Tn"] == 0.004
+    run = cli(
+        "evaluate", "--machine", "ballscrew", "--design", str(folder / "drive.toml"), "--json"
+    )
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)
+    assert {key: data["design"][key] for key in CASCADE} == shown
+    assert data["index"] == pytest.approx(shown_index(page), rel=1e-12)
+    assert math.isfinite(data["index"])
