@@ -527,6 +527,8 @@ def test_tune_refuses_bad_input_before_serving(cli):
     assert result.returncode == 2 and result.stderr.startswith("error:")
     result = cli("tune", "--port", "70000", "--no-browser")
     assert result.returncode == 2 and "--port 70000" in result.stderr
+    result = cli("tune", "--units", "cm", "--no-browser")
+    assert result.returncode == 2 and "--units: must be mm or in, got 'cm'" in result.stderr
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
