@@ -48,7 +48,7 @@ def double_rod(**changes) -> Machine:
 
 @pytest.mark.parametrize(("plant", "controller"), PLANTS)
 def test_the_json_reads_back_for_every_plant(plant, controller):
-    result = hs.margins(None, machine_of(plant, controller))
+    result = hs.margins(None, machine_of(plant, controller), compare=True)
     data = json.loads(json.dumps(result.to_dict()))
     again = MarginsResult.from_dict(data)
     assert again == result and again.to_dict() == data
@@ -61,6 +61,34 @@ def test_the_json_reads_back_for_every_plant(plant, controller):
     assert figures == result.closed_loop("x", "position")
     assert again.following_error_in("x") == result.following_error_in("x")
     assert ("operating_point" in data) == (plant == "cylinder")
+    assert ("rigid_screw" in data) == (plant == "ballscrew")  # its comparison
+    assert again.rigid_screw == result.rigid_screw
+
+
+def test_the_ball_screw_is_compared_with_its_screw_rigid():
+    """The two-mass model beside the same axis with a rigid screw: the compliance costs
+    the shipped screw's position loop 10 dB of gain margin, and a screw so stiff (500
+    times, undamped, under a light table of 5 kg) that its resonance lies far above the
+    Nyquist frequency has the rigid screw's margins within 0.1 dB and 0.1 deg."""
+    machine = hs.load_machine("ballscrew")
+    result = hs.margins(None, machine, compare=True)
+    (screw,) = result.rigid_screw
+    two_mass = result.loop("x", "position")
+    assert screw.position.gain_margin_db > two_mass.gain_margin_db + 10.0
+    assert hs.margins(None, machine).rigid_screw is None  # only when compared
+    stiff = Machine.from_mapping(
+        {"k_axial": 1e11, "c_axial": 0.0, "mass": 5.0}, source="stiff.toml", base=machine
+    )
+    compared = hs.margins(None, stiff, compare=True)
+    for loop in ("velocity", "position"):
+        rigid = getattr(compared.rigid_screw[0], loop)
+        assert compared.loop("x", loop).gain_margin_db == pytest.approx(
+            rigid.gain_margin_db, abs=0.1
+        )
+        assert compared.loop("x", loop).phase_margin_deg == pytest.approx(
+            rigid.phase_margin_deg, abs=0.1
+        )
+    assert hs.margins(None, "linear_motor", compare=True).rigid_screw is None
 
 
 def test_a_one_loop_controllers_loop_is_both_entries():
@@ -161,9 +189,10 @@ def test_margins_cli_names_each_controllers_loops(cli, tmp_path):
     screw = cli("margins", "--machine", "ballscrew")
     assert screw.returncode == 0, screw.stderr
     assert "x velocity" in screw.stdout and "x position" in screw.stdout
-    assert "shaft spring" not in screw.stdout
+    assert "shaft spring" not in screw.stdout and "rigid screw: GM (dB)" in screw.stdout
     pid = cli("margins", "--machine", machine_file(tmp_path, "linear_motor", "pid"))
     assert pid.returncode == 0 and "x velocity" not in pid.stdout
+    assert "rigid screw" not in pid.stdout  # a linear motor: one mass, nothing to compare
     paper = cli("margins", "--design", "A")
     assert "shaft spring: GM (dB)" in paper.stdout and "x velocity" in paper.stdout
 

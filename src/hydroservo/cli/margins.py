@@ -94,7 +94,7 @@ def margins(
             chosen,
             machine,
             requirement=requirement,
-            compare=not _drive(machine),
+            compare=True,
             contour=path_contour,
             operating=operating,
         )
@@ -111,12 +111,6 @@ def margins(
     _print_closed_loops(result, scale, unit)
     if bode is not None:
         console.print(f"Bode plot written to {bode}")
-
-
-def _drive(machine: str) -> bool:
-    from hydroservo.model.machine import load_machine
-
-    return load_machine(machine).drive
 
 
 def _check_operating(machine, operating, position_given: bool) -> None:
@@ -145,6 +139,8 @@ def _linearisation(result) -> str:
     if result.machine is None or not result.machine.drive:
         return "rigid shaft; shaft spring for comparison"
     points = result.operating_points()
+    if result.rigid_screw is not None:
+        return "discrete linearisation of the two-mass ball screw; rigid screw for comparison"
     if not points:
         return f"discrete linearisation of the {result.machine.x.plant_name} axis"
     shown = current_report_units()
@@ -186,6 +182,13 @@ def _print_margins(result, requirement, scale: float, unit: str) -> None:
         rows += [
             ("shaft spring: GM (dB)", [f"{m.gain_margin_db:.2f}" for m in spring]),
             ("shaft spring: PM (deg)", [f"{m.phase_margin_deg:.2f}" for m in spring]),
+        ]
+    if result.rigid_screw is not None:  # a ball screw: its screw made rigid
+        names = list(result.axis_names)
+        screw = [getattr(result.rigid_screw[names.index(a)], loop) for a, loop in columns]
+        rows += [
+            ("rigid screw: GM (dB)", [f"{m.gain_margin_db:.2f}" for m in screw]),
+            ("rigid screw: PM (deg)", [f"{m.phase_margin_deg:.2f}" for m in screw]),
         ]
     for label, cells in rows:
         table.add_row(label, *cells)

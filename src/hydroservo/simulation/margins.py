@@ -62,7 +62,8 @@ def margins(
     requirement : StabilityRequirement, optional
         Minimum margins (default 6 dB and 45 deg).
     compare : bool
-        Also compute the other variant (``result.rigid`` and ``result.spring``).
+        Also compute the other variant (``result.rigid`` and ``result.spring``); on a
+        ball-screw machine the rigid-screw comparison (``result.rigid_screw``).
     contour : Contour, name or path, optional
         Whose feed the following error is taken at (default: the paper's, 24 in/min);
         read only when the following error is first asked for.

@@ -41,6 +41,8 @@ __all__ = [
     "cycle_maps",
     "linear_response",
     "loop_names",
+    "RigidScrew",
+    "rigid_screw_margins",
 ]
 
 NC = cc.NCSTATE
@@ -242,6 +244,57 @@ def _pff_cycle(plant, controller, ad, bd, c_out, n_p, n, position, cut):
     plant_rows[:, :n_p] = ad
     plant_rows += np.outer(bd[:, 0], applied)
     return np.vstack([plant_rows, np.array(new[n_p:])]), z
+
+
+class RigidScrew:
+    """A ball screw's linear limit with its screw, nut and bearings infinitely stiff:
+    motor, screw and table one inertia ``J_motor + mass r^2`` (``r = lead/(2 pi)``), the
+    table's viscous friction ``r^2 friction_viscous`` at the motor; states
+    ``[theta, omega, i]``, the table at ``r theta``. What ``margins`` compares the
+    two-mass model with (how much the axial compliance costs). Every other value is the
+    screw's."""
+
+    def __init__(self, screw):
+        self.screw = screw.linear_limit()
+
+    def __getattr__(self, name: str):
+        return getattr(self.screw, name)
+
+    def linear_limit(self) -> RigidScrew:
+        return self
+
+    def state_space(self):
+        """The rigid axis's state space from the current set point (A).
+
+        Returns
+        -------
+        A : ndarray, shape (3, 3)
+        B : ndarray, shape (3, 1)
+        C : ndarray, shape (2, 3)
+            Rows: the table position (m) and the motor position (rad).
+        """
+        p = self.screw
+        r = p.radius
+        inertia = p.J_motor + p.mass * r * r
+        wc = 2.0 * math.pi * p.current_bandwidth_hz
+        A = np.zeros((3, 3))
+        A[0, 1] = 1.0
+        A[1, 1] = -p.friction_viscous * r * r / inertia
+        A[1, 2] = p.torque_constant / inertia
+        A[2, 2] = -wc
+        B = np.array([[0.0], [0.0], [wc]])
+        C = np.array([[r, 0.0, 0.0], [1.0, 0.0, 0.0]])
+        return A, B, C
+
+
+def rigid_screw_margins(plant, controller):
+    """The margins of a ball-screw axis were its screw rigid (:class:`RigidScrew`); None
+    for the other plants (their one model has no axial compliance to compare)."""
+    from hydroservo.model.plants.ballscrew import BallScrew
+
+    if not isinstance(plant, BallScrew):
+        return None
+    return drive_margins(RigidScrew(plant), controller)
 
 
 def loop_names(controller) -> tuple[str, ...]:

@@ -20,9 +20,15 @@ from hydroservo.model import contracts
 from hydroservo.model.axes import CONTROLLERS, DriveDesign, as_drive_design
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
+from hydroservo.model.plants.ballscrew import BallScrew
 from hydroservo.model.stability.bode import bode_plot
 from hydroservo.model.stability.closed_loop import ClosedLoopFigures, closed_loop_figures
-from hydroservo.model.stability.drive_linear import drive_closed_loop, drive_margins, loop_names
+from hydroservo.model.stability.drive_linear import (
+    drive_closed_loop,
+    drive_margins,
+    loop_names,
+    rigid_screw_margins,
+)
 from hydroservo.model.stability.loops import LOOP_NAMES, loop_polynomials
 from hydroservo.model.stability.margins import (
     AxisMargins,
@@ -104,6 +110,10 @@ class MarginsResult(Sequence):
     operating : OperatingPoint or None
         Where a cylinder axis is linearised (the piston's position and the direction;
         :mod:`~hydroservo.model.stability.operating`); None for the other axes.
+    rigid_screw : tuple of AxisMargins or None
+        A ball-screw machine's comparison (``compare=True``): the margins its axes would
+        have were the screw rigid (:class:`~hydroservo.model.stability.drive_linear.
+        RigidScrew`), beside its two-mass model's; None otherwise.
     """
 
     design: Design
@@ -117,6 +127,7 @@ class MarginsResult(Sequence):
     feed: float | Callable[[], float] | None = field(default=None, repr=False, compare=False)
     loops: tuple = LOOP_NAMES
     operating: OperatingPoint | None = None
+    rigid_screw: tuple | None = None
 
     @property
     def axes(self) -> tuple:
@@ -380,7 +391,23 @@ class MarginsResult(Sequence):
         points = self.operating_points()
         if points:
             data["operating_point"] = points
+        if self.rigid_screw is not None:
+            data["rigid_screw"] = self._rigid_screw_block()
         return json_ready(data)
+
+    def _rigid_screw_block(self) -> dict:
+        """The rigid-screw comparison's margins by axis and loop (as the JSON has them)."""
+        entries = {
+            name: {
+                loop: {
+                    **getattr(axis, loop).to_dict(),
+                    "meets_requirement": self.requirement.loop_met(getattr(axis, loop)),
+                }
+                for loop in self.loops
+            }
+            for name, axis in zip(self.axis_names, self.rigid_screw)
+        }
+        return {name: entries.get(name, entries["x"]) for name in ("x", "y")}
 
     def operating_points(self) -> dict[str, dict] | None:
         """Where each cylinder axis was linearised (:meth:`OperatingPoint.describe`, by
@@ -436,6 +463,7 @@ class MarginsResult(Sequence):
             return None if block is None else tuple(axis(block[name]) for name in names)
 
         points = data.get("operating_point")
+        screw = data.get("rigid_screw")
         result = cls(
             _design_from_dict(data),
             data["machine"],
@@ -448,6 +476,7 @@ class MarginsResult(Sequence):
             operating=OperatingPoint.from_dict(points["x" if "x" in points else "y"])
             if points
             else None,
+            rigid_screw=None if screw is None else variant(screw),
         )
         feed = _feed_from_dict(data)
         if feed is not None:
@@ -593,7 +622,8 @@ def margins_at_feed(
     requirement : StabilityRequirement, optional
         Minimum margins (default 6 dB and 45 deg).
     compare : bool
-        Also compute the other variant (``result.rigid`` and ``result.spring``).
+        Also compute the other variant (``result.rigid`` and ``result.spring``); on a
+        ball-screw machine the rigid-screw comparison (``result.rigid_screw``).
     feed : float or callable, optional
         The contour's feed, in/s, or a function of no arguments giving it, called when
         the following error is first asked for (:attr:`MarginsResult.feed`).
@@ -651,6 +681,12 @@ def margins_at_feed(
         )
     if any(cylinders) and operating is None:
         operating = OperatingPoint()
+    screws = None
+    if compare and all(isinstance(axis.plant, BallScrew) for axis in machine.axes):
+        screws = tuple(
+            rigid_screw_margins(getattr(machine, name).plant, getattr(design, name))
+            for name in ("x", "y")[: 1 if _same_axes(machine, design) else 2]
+        )
     return MarginsResult(
         design,
         machine.name,
@@ -663,4 +699,5 @@ def margins_at_feed(
         feed,
         loop_names(design.x),
         operating,
+        screws,
     )
