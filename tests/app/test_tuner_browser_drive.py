@@ -149,8 +149,6 @@ def test_moving_kv_resimulates_and_shows_that_design(drive_page):
     page.locator(".hs-margins").get_by_text(f"{gm:.2f}").first.wait_for()
     before = hs.margins(None, "ballscrew").loop("x", "position").gain_margin_db
     assert f"{gm:.2f}" != f"{before:.2f}"  # the margins shown moved with Kv
-    page.mouse.move(x + 400, y + 300)  # the slider's tooltip away
-    screenshot(page, "tuner-ballscrew-kv.png")
 
 
 def test_a_saved_design_is_what_evaluate_reads_back(drive_page, cli):

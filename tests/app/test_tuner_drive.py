@@ -251,6 +251,7 @@ def test_the_page_shows_a_drives_lengths_in_the_chosen_units(tuners, tmp_path):
 
 def test_the_cylinders_page_states_its_operating_point():
     tuner = Tuner(machine="press_cylinder")
+    assert set(tuner.slider_keys) == {"Kv", "pressure_gain", "pressure_filter_s", "ff_velocity"}
     frame = tuner.frame()
     assert [(c.axis, c.loop) for c in frame.bode] == [("x", "position")]
     table = hs_page_margins(tuner, frame)

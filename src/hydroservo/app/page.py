@@ -385,7 +385,7 @@ class TunerPage:
                 )
                 field = pn.widgets.TextInput(
                     value=_shown(shown.shown(value)),
-                    width=110,
+                    width=130 if unit else 110,  # room for the unit in the label
                     label=f"{key}{unit}" if axis is None else f"{key} ({axis}){unit}",
                     css_classes=[f"hs-machine-{key}" + ("" if axis is None else f"-{axis}")],
                 )

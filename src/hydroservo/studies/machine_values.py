@@ -111,7 +111,7 @@ def check_keys(machine, keys: Iterable[str], where: str) -> None:
 
 # --- a design's values, for the paper's servo or an SI drive's controllers -------------
 # A drive controller's sampling periods are the drive's, not values to vary.
-PERIOD_KEYS = ("cycle_position", "cycle_velocity", "servo_period")
+PERIOD_KEYS = ("cycle_position", "cycle_velocity", "servo_period", "cycle")  # p_ff: "cycle"
 
 
 def design_keys(design) -> tuple[str, ...]:
