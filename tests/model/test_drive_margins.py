@@ -248,3 +248,16 @@ def test_margins_cli_refuses_a_bad_operating_point(cli, args, message):
     run = cli("margins", *args)
     assert run.returncode == 2 and run.stderr.count("\n") == 1, run.stderr
     assert re.search(message, run.stderr), run.stderr
+
+
+def test_the_bode_plot_is_the_controllers_loops_at_the_operating_point():
+    point = OperatingPoint(0.2, direction="retract")
+    drawn = hs.margins(None, "press_cylinder", operating=point).plot()
+    title = drawn.axes[0].get_title()
+    assert "open position loop" in title and "velocity loop" not in title
+    assert "piston at 20 % of the stroke, retracting" in title
+    labels = [line.get_label() for line in drawn.axes[0].get_lines()]
+    assert "position loop" in labels and "velocity loop" not in labels
+    screw = hs.margins(None, "ballscrew").plot().axes[0]
+    labels = [line.get_label() for line in screw.get_lines()]
+    assert {"velocity loop", "position loop"} <= set(labels)
