@@ -65,6 +65,22 @@ def test_the_json_reads_back_for_every_plant(plant, controller):
     assert again.rigid_screw == result.rigid_screw
 
 
+def test_a_per_axis_drive_design_reads_back():
+    machine = Machine.from_mapping(
+        {"y": {"Kv": 30.0, "mass": 700.0}},
+        source="per-axis.toml",
+        base=hs.load_machine("ballscrew"),
+    )
+    result = hs.margins(None, machine, compare=True)
+    data = json.loads(json.dumps(result.to_dict()))
+    assert result.axis_names == ("x", "y") and (data["design"]["x.Kv"], data["design"]["y.Kv"]) == (
+        40.0,
+        30.0,
+    )
+    again = MarginsResult.from_dict(data)
+    assert again == result and again.design.y.Kv == 30.0 and len(again.rigid_screw) == 2
+
+
 def test_the_ball_screw_is_compared_with_its_screw_rigid():
     """The two-mass model beside the same axis with a rigid screw: the compliance costs
     the shipped screw's position loop 10 dB of gain margin, and a screw so stiff (500

@@ -178,7 +178,8 @@ class BodeCurve:
 
 @dataclass(frozen=True, eq=False)
 class StepCurve:
-    """Unit step response of one axis's closed position loop (linear, rigid shaft).
+    """Unit step response of one axis's closed position loop (linear: the paper's rigid
+    shaft, a drive's discrete loop).
 
     Attributes
     ----------
@@ -204,7 +205,8 @@ class Frame:
     evaluation : Evaluation
         The nonlinear run on the tuner's machine and contour.
     margins : MarginsResult
-        Rigid-shaft margins of both loops per axis, against the tuner's requirement.
+        The margins of every loop per axis (the paper's rigid shaft; a drive's discrete
+        loops, a cylinder's at its operating point), against the tuner's requirement.
     bode : tuple of BodeCurve
         Velocity and position loop of every axis.
     step : tuple of StepCurve

@@ -68,7 +68,7 @@ def tune(
 ):
     """Tune live in the browser: sliders for K1, T1, T2, K3, Lm (on a machine of SI drive
     axes, its controller's values) re-simulate the contour while they move, beside the
-    Bode plots, margins and step response of both loops.
+    Bode plots, margins and step response of its loops (a PID's or a cylinder's one).
 
     The page is served to this machine only, its websocket accepts only the page itself,
     and its files (save, load, compare, export) lie in the working folder.
