@@ -771,3 +771,37 @@ def test_the_page_shows_lengths_in_the_chosen_units(tuner_a):
     assert tuner.design.backlash_in == pytest.approx(1e-3, rel=1e-12)
     assert backlash.text.value == "0.0254" and not page.message.visible
     assert page.controls["K1"].slider.title == "K1 (ma/in)"  # the paper's design values
+
+
+SERVED: list = []  # the tuners ``tune`` handed to its server (_Served)
+
+
+class _Served:
+    """In place of the tuner's server: keeps the tuner ``tune`` made, serves nothing."""
+
+    def __init__(self, tuner, **options):
+        SERVED.append(tuner)
+        self.port = 1
+
+    def start(self):
+        pass
+
+    def stop(self):
+        pass
+
+    class io_loop:  # the server's loop: Ctrl+C at once
+        @staticmethod
+        def start():
+            raise KeyboardInterrupt
+
+
+def test_tune_hands_its_units_to_the_page(cli, monkeypatch):
+    from hydroservo.app import server
+
+    monkeypatch.setattr(server, "serve", _Served)
+    monkeypatch.setattr(server, "check_port", lambda address, port: None)
+    SERVED.clear()
+    for args, units in (((), "in"), (("--units", "mm"), "mm"), (("--units", "IN"), "in")):
+        result = cli("tune", "--no-browser", *args)
+        assert result.returncode == 0, result.stderr
+        assert SERVED[-1].units.name == units
