@@ -242,14 +242,14 @@ def test_a_bad_units_value_is_refused_in_one_line(cli, tmp_path, monkeypatch, co
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv"]
 
 
-def test_every_command_but_the_tuner_takes_units():
+def test_every_command_takes_units():
     import typer
 
     from hydroservo.cli import app
 
     commands = typer.main.get_command(app).commands
     without = {name for name, c in commands.items() if "--units" not in _options(c)}
-    assert without == {"tune"}
+    assert without == set()  # the tuner's page too (tests/app/test_tuner.py)
     for name, c in commands.items():
         for param in c.params:
             if "--units" in param.opts:  # documented: its values and what it changes
