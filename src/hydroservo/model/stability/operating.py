@@ -90,7 +90,23 @@ class OperatingPoint:
         return DIRECTIONS[self.direction]
 
     def from_retracted_m(self, plant) -> float:
-        """The piston's distance from the retracted end, m, on ``plant`` (checked)."""
+        """The piston's distance from the retracted end on a cylinder.
+
+        Parameters
+        ----------
+        plant : Cylinder
+            Whose stroke the position is of.
+
+        Returns
+        -------
+        float
+            The distance, m (0 to the stroke).
+
+        Raises
+        ------
+        InputError
+            A length outside the stroke.
+        """
         distance = self.fraction * plant.stroke if self.length_m is None else self.length_m
         if not 0.0 <= distance <= plant.stroke:
             raise InputError(
@@ -100,15 +116,39 @@ class OperatingPoint:
         return distance
 
     def arguments(self, plant) -> dict[str, Any]:
-        """The plant's ``state_space`` arguments: the position from mid-stroke (m) and
-        the direction's sign (checked against the plant's stroke)."""
+        """The cylinder's ``state_space`` arguments at this operating point.
+
+        Parameters
+        ----------
+        plant : Cylinder
+            Whose stroke the position is of.
+
+        Returns
+        -------
+        dict
+            ``position`` from mid-stroke (m) and ``direction`` (+1 or -1), checked
+            against the plant's stroke (:meth:`from_retracted_m`).
+        """
         position = self.from_retracted_m(plant) - 0.5 * plant.stroke
         return {"position": position, "direction": self.sign}
 
     def describe(self, plant) -> dict[str, Any]:
-        """JSON-ready: the position from the retracted end (in, as every length of the
-        margins' JSON: ``_mm`` in a mm report), its fraction of the stroke, the stroke,
-        the direction, and the hydraulic natural frequency there (the valve closed)."""
+        """What a report states of this operating point on a cylinder.
+
+        Parameters
+        ----------
+        plant : Cylinder
+            Whose stroke, chambers and oil the operating point is on.
+
+        Returns
+        -------
+        dict
+            JSON-ready: ``piston_position_in`` from the retracted end (in, as every
+            length of the margins' JSON: ``_mm`` in a mm report), its
+            ``piston_position_fraction`` of the stroke, ``stroke_in``, ``direction``,
+            and the hydraulic natural frequency there, the valve closed
+            (``natural_frequency_rad_s``, ``natural_frequency_hz``).
+        """
         distance = self.from_retracted_m(plant)
         omega = plant.natural_frequency(distance - 0.5 * plant.stroke)
         return {
@@ -122,7 +162,18 @@ class OperatingPoint:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> OperatingPoint:
-        """The operating point :meth:`describe` wrote (by its fraction of the stroke)."""
+        """The operating point :meth:`describe` wrote.
+
+        Parameters
+        ----------
+        data : dict
+            What :meth:`describe` returned (in a report in inches or in mm: it is read
+            by its fraction of the stroke).
+
+        Returns
+        -------
+        OperatingPoint
+        """
         return cls(float(data["piston_position_fraction"]), None, data["direction"])
 
 

@@ -410,9 +410,14 @@ class MarginsResult(Sequence):
         return {name: entries.get(name, entries["x"]) for name in ("x", "y")}
 
     def operating_points(self) -> dict[str, dict] | None:
-        """Where each cylinder axis was linearised (:meth:`OperatingPoint.describe`, by
-        axis ``x``, ``y``); None for a machine without cylinders or a result read back
-        from JSON without its machine (its :attr:`operating` says what was asked)."""
+        """Where each cylinder axis was linearised.
+
+        Returns
+        -------
+        dict or None
+            :meth:`OperatingPoint.describe` by axis (``x``, ``y``); None for a machine
+            without cylinders (a result read back from JSON: what it was written with).
+        """
         if self.operating is None or self.machine is None:
             return self._cache.get("operating_points")
         return {
