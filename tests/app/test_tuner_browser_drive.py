@@ -121,6 +121,7 @@ def test_the_page_is_the_cascades_in_mm(drive_page, capsys):
     screenshot(page, "tuner-ballscrew.png")
     card.locator(".card-header").first.click()
     assert not page.get_by_text("also tune").is_visible()  # the paper controller's row
+    assert "design file (.toml, in the working folder)" in titles  # no shipped A, B
     machine = page.locator(".card-header").filter(has_text="Machine parameters").first
     machine.click()
     page.locator(".hs-machine-lead input").wait_for()

@@ -523,8 +523,9 @@ class TunerPage:
         )
         self.anticipate_button.on_click(self._anticipate)
 
+        shipped = "" if self.tuner.machine.drive else " or shipped name (A, B)"  # the paper's
         self.file = pn.widgets.TextInput(
-            label="design file (.toml, in the working folder) or shipped name (A, B)",
+            label=f"design file (.toml, in the working folder){shipped}",
             value="tuned.toml",
             sizing_mode="stretch_width",
             css_classes=["hs-file"],
