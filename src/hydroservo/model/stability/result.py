@@ -342,7 +342,8 @@ class MarginsResult(Sequence):
             on a cylinder ``operating_point`` per axis says where it was linearised
             (:meth:`OperatingPoint.describe`: the piston's position from the retracted
             end, its fraction of the stroke, the direction, the hydraulic natural
-            frequency there).
+            frequency there); a ball screw's ``rigid_screw`` (with ``compare``) the
+            margins by axis and loop of the same axis with its screw rigid.
 
         Examples
         --------
