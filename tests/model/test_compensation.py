@@ -10,6 +10,7 @@ import pytest
 import hydroservo as hs
 from hydroservo.errors import InputError
 from hydroservo.model import kernel
+from hydroservo.model.kernels import compensation
 from hydroservo.motion.command import CommandTable
 
 MISMATCHED = "tests/data/mismatched_axes.toml"
@@ -211,7 +212,7 @@ def test_pulse_area_is_the_integral_of_the_held_then_decaying_shape():
     shape = lambda s: 1.0 if s < hold else np.exp(-(s - hold) / tau)  # noqa: E731
     for age in (-0.01, 0.0, 0.03, 0.05, 0.08, 0.5):
         exact = quad(shape, 0.0, age, points=[hold])[0] if age > 0 else 0.0
-        assert kernel.pulse_area(age, tau, hold) == pytest.approx(exact, rel=1e-9, abs=1e-15)
+        assert compensation.pulse_area(age, tau, hold) == pytest.approx(exact, rel=1e-9, abs=1e-15)
 
 
 def test_cross_coupling_in_chunks_at_a_fine_step_keeps_the_lagging_tools_path():

@@ -30,6 +30,8 @@ import numpy as np
 from numba import njit
 
 from hydroservo.model.design import COMPENSATION_KEYS
+from hydroservo.model.kernels import compensation
+from hydroservo.model.kernels.compensation import NMEMORY
 
 __all__ = [
     "PARAMETER_NAMES",
@@ -437,39 +439,6 @@ def _advance(t0, t1, s, mode, p, ct, cv, cur, breaks, grid_cmd, k, h_max, u, d):
     return s, mode, events
 
 
-# Per-axis memory of the compensations (a row of ``memory`` in :func:`simulate`): the
-# command's velocity over the last step (in/s), its direction (+1, -1; 0 before it first
-# moves), the backlash offset applied so far (in), the filtered command acceleration
-# (in/s^2), the quadrant pulse's sign (0 while none acts) and its age at the step's middle (s).
-M_V, M_DIR, M_OFFSET, M_ACC, M_PULSE, M_AGE = range(6)
-NMEMORY = 6
-MOVING = 1e-9  # in/s: a command slower than this is at rest (its direction is kept)
-PULSE_END = 40.0  # the quadrant pulse ends this many time constants after its reversal
-
-
-@njit(cache=True, error_model="numpy")
-def _start_memory(p, mem, v):
-    """Memory of an axis whose command moves at v (in/s) since long: settled."""
-    mem[M_V] = v
-    mem[M_DIR] = 0.0 if abs(v) <= MOVING else (1.0 if v > 0.0 else -1.0)
-    mem[M_OFFSET] = 0.5 * p[BACKLASH] * mem[M_DIR]
-    mem[M_ACC] = 0.0
-    mem[M_PULSE] = 0.0
-    mem[M_AGE] = 0.0
-
-
-@njit(cache=True, error_model="numpy")
-def pulse_area(age, tau, hold):
-    """The quadrant pulse's shape integrated from its reversal to ``age`` s after it, s
-    (docs/model.md section 12): the shape is 1 for ``hold`` s, then exp(-(age - hold)/tau);
-    0 before the reversal."""
-    if age <= 0.0:
-        return 0.0
-    if age <= hold:
-        return age
-    return hold + tau * -math.expm1(-(age - hold) / tau)
-
-
 @njit(cache=True, error_model="numpy")
 def _compensation_current(p, mem, v, dt):
     """Velocity command (ma, added to ve) of feedforward, backlash and quadrant compensation of one
@@ -481,72 +450,16 @@ def _compensation_current(p, mem, v, dt):
     ``quadrant_gain_s*|a_f|`` (in/s; a_f the acceleration filtered over quadrant_tau_s),
     held for quadrant_hold_s after the reversal t_r (where the command's velocity crosses
     zero, linear between the middles of two steps) and then decaying with quadrant_tau_s,
-    acts through Kv: its shape's mean over each step (``pulse_area``).
+    acts through Kv: its shape's mean over each step (``compensation.pulse``).
     """
-    v_last = mem[M_V]
-    acc = (v - v_last) / dt
-    mem[M_V] = v
+    acc = compensation.track(mem, v, dt, p[QGAIN], p[QTAU])
     u = p[FF1] * p[C_KV] * v + p[FF2] * p[C_KA] * acc
-    tau = p[QTAU]
-    if tau > 0.0:
-        mem[M_ACC] += (1.0 - math.exp(-dt / tau)) * (acc - mem[M_ACC])
-    if abs(v) > MOVING:
-        direction = 1.0 if v > 0.0 else -1.0
-        if direction != mem[M_DIR]:
-            if mem[M_DIR] != 0.0 and tau > 0.0 and p[QGAIN] > 0.0:
-                # the zero crossing, linear between the middles of the last step and this one
-                crossed = v_last / (v_last - v) if v_last * v < 0.0 else 1.0
-                mem[M_PULSE] = direction
-                mem[M_AGE] = (1.0 - crossed) * dt  # at this step's middle
-            mem[M_DIR] = direction
     size = p[BACKLASH]
     if size != 0.0:
-        step = size * dt / max(p[BACKLASH_RAMP], dt)
-        move = min(max(0.5 * size * mem[M_DIR] - mem[M_OFFSET], -step), step)
-        mem[M_OFFSET] += move
-        u += p[C_KV] * move / dt
-    if mem[M_PULSE] != 0.0:  # the shape's mean over the step, whose middle is M_AGE after t_r
-        age, hold = mem[M_AGE], p[QHOLD]
-        mean = (pulse_area(age + 0.5 * dt, tau, hold) - pulse_area(age - 0.5 * dt, tau, hold)) / dt
-        height = p[QGAIN] * abs(mem[M_ACC])
-        if p[QMAX] > 0.0:
-            height = min(height, p[QMAX])
-        u += p[C_KV] * mem[M_PULSE] * height * mean
-        mem[M_AGE] += dt
-        if mem[M_AGE] > hold + PULSE_END * tau:
-            mem[M_PULSE] = 0.0
+        u += p[C_KV] * compensation.backlash_move(mem, size, p[BACKLASH_RAMP], dt) / dt
+    if mem[compensation.M_PULSE] != 0.0:
+        u += compensation.pulse(mem, dt, p[C_KV], p[QGAIN], p[QTAU], p[QHOLD], p[QMAX])
     return u
-
-
-@njit(cache=True, error_model="numpy")
-def _segment_point(grid_cmd, r, px, py):
-    """The point of the command's polyline segment r (samples r, r+1) nearest (px, py)."""
-    ax, ay = grid_cmd[0, 2 * r], grid_cmd[1, 2 * r]
-    tx, ty = grid_cmd[0, 2 * r + 2] - ax, grid_cmd[1, 2 * r + 2] - ay
-    length2 = tx * tx + ty * ty
-    w = 0.0 if length2 == 0.0 else min(max(((px - ax) * tx + (py - ay) * ty) / length2, 0.0), 1.0)
-    return ax + w * tx, ay + w * ty
-
-
-@njit(cache=True, error_model="numpy")
-def _nearest_segment(grid_cmd, r, i, px, py):
-    """The segment (from r on, before sample i) of the sampled command nearest the tool at
-    (px, py): r moves on while the next segment is no farther (docs/model.md section 12)."""
-    qx, qy = _segment_point(grid_cmd, r, px, py)
-    best = math.hypot(qx - px, qy - py)
-    while r + 1 < i:
-        qx, qy = _segment_point(grid_cmd, r + 1, px, py)
-        d = math.hypot(qx - px, qy - py)
-        if d > best:
-            break
-        best = d
-        r += 1
-    return r
-
-
-# Row 2 of the compensations' memory: cross-coupling's segment cursor, the integral of
-# the contour error across the path (in s) and the path's unit normal.
-M_CURSOR, M_INTEGRAL, M_NX, M_NY = range(4)
 
 
 @njit(cache=True, error_model="numpy")
@@ -572,19 +485,10 @@ def _controller(cx, cy, mem, grid_cmd, path, base, history, i, j, px, py, dt):
     ccc, ccc_i = cx[CCC], cx[CCC_I]
     if ccc == 0.0 and ccc_i == 0.0:
         return ux, uy, 0.0, 0.0
-    m = mem[2]
-    r = _nearest_segment(path, max(int(m[M_CURSOR]) - base, 0), i + history, px, py)
-    m[M_CURSOR] = r + base
-    qx, qy = _segment_point(path, r, px, py)
-    tx = path[0, 2 * r + 2] - path[0, 2 * r]
-    ty = path[1, 2 * r + 2] - path[1, 2 * r]
-    length = math.hypot(tx, ty)
-    if length > MOVING * dt:
-        m[M_NX], m[M_NY] = -ty / length, tx / length
-    ex, ey = qx - px, qy - py  # the contour error: tool to the nearest point of the path
-    m[M_INTEGRAL] += (m[M_NX] * ex + m[M_NY] * ey) * dt
-    across = ccc_i * m[M_INTEGRAL]
-    return ux, uy, ccc * ex + across * m[M_NX], ccc * ey + across * m[M_NY]
+    dxc, dyc = compensation.contour_correction(
+        mem[2], path, base, i + history, px, py, dt, dt, ccc, ccc_i
+    )
+    return ux, uy, dxc, dyc
 
 
 @njit(cache=True, error_model="numpy")
@@ -717,8 +621,8 @@ def simulate(
     base = k0 - history  # the step of cg's first sample
     if comp and (memory is None or k0 == 0):
         mem[2, :] = 0.0
-        _start_memory(cx, mem[0], (grid_cmd[0, 2] - grid_cmd[0, 0]) / dt)
-        _start_memory(cy, mem[1], (grid_cmd[1, 2] - grid_cmd[1, 0]) / dt)
+        compensation.start_memory(mem[0], (grid_cmd[0, 2] - grid_cmd[0, 0]) / dt, cx[BACKLASH])
+        compensation.start_memory(mem[1], (grid_cmd[1, 2] - grid_cmd[1, 0]) / dt, cy[BACKLASH])
     k = k0
     while True:
         t = k * dt
