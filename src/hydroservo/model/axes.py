@@ -19,11 +19,12 @@ from typing import Any
 import numpy as np
 
 from hydroservo.errors import InputError
-from hydroservo.io import files
+from hydroservo.io import files, units
 from hydroservo.model import contracts
 from hydroservo.model import drive_layout as layout
 from hydroservo.model.controllers import cascade, p_ff, pid
 from hydroservo.model.controllers.cascade import Cascade
+from hydroservo.model.controllers.compensation import DriveCompensation
 from hydroservo.model.controllers.p_ff import PFF
 from hydroservo.model.controllers.pid import Pid
 from hydroservo.model.plants import ballscrew, cylinder, linear_motor
@@ -42,6 +43,7 @@ __all__ = [
     "without_controller",
     "drive_design",
     "as_drive_design",
+    "split_compensation",
     "parameter_rows",
     "initial_state",
 ]
@@ -206,13 +208,16 @@ class DriveDesign:
     ----------
     controller : str
         Its name (a key of :data:`CONTROLLERS`).
-    x, y : Cascade
+    x, y : Cascade, Pid or PFF
         Each axis's controller values.
+    compensation : DriveCompensation
+        The compensations of both axes (all off by default).
     """
 
     controller: str
     x: Any
     y: Any
+    compensation: DriveCompensation = dataclasses.field(default_factory=DriveCompensation)
 
     @property
     def axes(self) -> tuple:
@@ -221,8 +226,9 @@ class DriveDesign:
 
     @property
     def compensations(self) -> dict[str, float]:
-        """None of the paper's compensations (feedforward is the controller's own)."""
-        return {}
+        """The compensation keys that are on (``DriveCompensation``), with their values
+        (feedforward is each controller's own)."""
+        return self.compensation.on()
 
     def as_dict(self) -> dict[str, float]:
         """The numbers of the design (as a Design's: what reports print): those both axes
@@ -241,16 +247,34 @@ class DriveDesign:
                 data[key] = value
             else:
                 data[f"x.{key}"], data[f"y.{key}"] = value, y[key]
-        return data
+        return {**data, **self.compensations}
 
     def replace(self, **changes: Any) -> DriveDesign:
-        """A copy with the same values changed on both axes (checked)."""
+        """A copy with the same values changed on both axes, controller values and
+        compensations alike (checked; ``backlash_mm``... in any spelling)."""
         what = f"controller {self.controller}"
+        values, compensation = split_compensation(changes, "design")
+        if compensation:
+            compensation = contracts.replace_checked(
+                self.compensation, compensation, "design", "compensations"
+            )
         return DriveDesign(
             self.controller,
-            contracts.replace_checked(self.x, changes, "design", what),
-            contracts.replace_checked(self.y, changes, "design", what),
+            contracts.replace_checked(self.x, values, "design", what) if values else self.x,
+            contracts.replace_checked(self.y, values, "design", what) if values else self.y,
+            compensation or self.compensation,
         )
+
+
+def split_compensation(
+    values: Mapping[str, Any], where: str
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A design's values split into the controller's and the compensations' (these in
+    the spelling ``DriveCompensation`` knows: ``backlash_mm`` read as ``backlash_m``)."""
+    keys = contracts.keys(DriveCompensation)
+    given = units.accept_spellings(values, keys, where, tables=False)
+    controller = {k: v for k, v in given.items() if k not in keys}
+    return controller, {k: v for k, v in given.items() if k in keys}
 
 
 def drive_design(machine, values: Mapping[str, Any] | None = None, where: str = "design"):
@@ -279,10 +303,12 @@ def drive_design(machine, values: Mapping[str, Any] | None = None, where: str = 
     if len(names) != 1:
         raise InputError(f"machine {machine.name}: both axes must run under one controller")
     given = {k: v for k, v in dict(values or {}).items() if k not in ("name", "description")}
+    given, compensation = split_compensation(given, where)
     x, y = (
         axis.controller(given, f"{where} ({name} axis)") for name, axis in zip("xy", machine.axes)
     )
-    return DriveDesign(names.pop(), x, y)
+    checked = contracts.from_table(DriveCompensation, compensation, where, "compensations")
+    return DriveDesign(names.pop(), x, y, checked)
 
 
 def as_drive_design(machine, design=None) -> DriveDesign:
@@ -318,6 +344,10 @@ def parameter_rows(machine, design: DriveDesign) -> np.ndarray:
         rows[a, layout.K_RATIO] = controller.ratio
         rows[a, layout.K_PLANT] = PLANTS[axis.plant_name][1]
         rows[a, layout.K_CONTROLLER] = CONTROLLERS[axis.controller_name][1]
+        start = layout.K_COMPENSATION
+        rows[a, start : start + layout.NCOMPENSATION] = design.compensation.pack()
+        at_motor = getattr(controller, "position_feedback", "table") == "motor"
+        rows[a, layout.K_AT_MOTOR] = 1.0 if at_motor else 0.0
     return rows
 
 

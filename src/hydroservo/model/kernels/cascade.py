@@ -51,10 +51,17 @@ def _notches(p, m, x):
 
 
 @njit(cache=True, error_model="numpy")
-def sample(kind, s, m, p, xc, position_sample):
+def sample(kind, s, m, p, xc, position_sample, offset, speed_add):
     """One velocity cycle of the controller at the plant's state ``s`` (plant ``kind``),
     the command at ``xc`` (m); a position cycle too if ``position_sample``. Updates the
-    memory ``m`` and returns the current set point in effect until the next cycle (A)."""
+    memory ``m`` and returns the current set point in effect until the next cycle (A).
+
+    The compensations (:mod:`.compensation`) add ``offset`` (m) to the position set point
+    (not to the command the feedforward differentiates) and ``speed_add`` (m/s) to the
+    speed set point, where a CNC's quadrant (friction) compensation adds its pulse (Siemens'
+    quadrant error compensation, Heidenhain's): a speed pulse at the reversal lets the
+    velocity loop's own gain and integral make the torque that breaks the table loose,
+    at once, instead of waiting for the position error to build up."""
     if position_sample:
         tp = p[C_TP]
         if p[C_MOTOR_FEEDBACK] != 0.0:
@@ -64,14 +71,14 @@ def sample(kind, s, m, p, xc, position_sample):
         v_ff = (xc - m[X_XCP]) / tp
         a_ff = (v_ff - m[X_VFFP]) / tp
         m[X_VSET], m[X_IFF] = m[X_VSN], m[X_IFN]
-        m[X_VSN] = p[C_KV] * (xc - xm) + p[C_FFV] * v_ff
+        m[X_VSN] = p[C_KV] * (xc + offset - xm) + p[C_FFV] * v_ff
         m[X_IFN] = p[C_FFA] * a_ff
         m[X_XCP], m[X_VFFP] = xc, v_ff
     tv = p[C_TV]
     position = plant_step.motor_position(kind, s)
     speed = (position - m[X_PP]) / tv
     m[X_PP] = position
-    m[X_WF] += p[C_AF] * (p[C_VEL_GAIN] * m[X_VSET] - m[X_WF])
+    m[X_WF] += p[C_AF] * (p[C_VEL_GAIN] * (m[X_VSET] + speed_add) - m[X_WF])
     e = m[X_WF] - speed
     integral = m[X_INT] + tv * e
     i = _notches(p, m, p[C_KP] * (e + p[C_INV_TN] * integral) + m[X_IFF])

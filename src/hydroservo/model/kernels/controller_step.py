@@ -16,10 +16,11 @@ CASCADE, PID, P_FF = cascade_controller.KIND, pid_controller.KIND, p_ff_controll
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def sample(kind, plant, s, m, p, xc, position_sample):
-    """One cycle of controller ``kind`` on plant ``plant`` (its set point, held)."""
+def sample(kind, plant, s, m, p, xc, position_sample, offset, speed_add):
+    """One cycle of controller ``kind`` on plant ``plant`` (its set point, held); the
+    compensations' ``offset`` of the position set point (m) and ``speed_add`` (m/s)."""
     if kind == PID:
-        return pid.sample(plant, s, m, p, xc)
+        return pid.sample(plant, s, m, p, xc, offset, speed_add)
     if kind == P_FF:
-        return p_ff.sample(s, m, p, xc)
-    return cascade.sample(plant, s, m, p, xc, position_sample)
+        return p_ff.sample(s, m, p, xc, offset, speed_add)
+    return cascade.sample(plant, s, m, p, xc, position_sample, offset, speed_add)

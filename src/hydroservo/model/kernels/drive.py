@@ -38,9 +38,19 @@ from hydroservo.model.controllers import cascade as cascade_controller
 from hydroservo.model.controllers import p_ff as p_ff_controller
 from hydroservo.model.controllers import pid as pid_controller
 from hydroservo.model.drive_layout import (
+    K_AT_MOTOR,
+    K_BACKLASH,
+    K_BACKLASH_RAMP,
+    K_CCC,
+    K_CCC_I,
+    K_COMPENSATION,
     K_CONTROLLER,
     K_CYCLE,
     K_PLANT,
+    K_QGAIN,
+    K_QHOLD,
+    K_QMAX,
+    K_QTAU,
     K_RATIO,
     K_UNIT,
     NCSTATE,
@@ -49,6 +59,7 @@ from hydroservo.model.drive_layout import (
 from hydroservo.model.kernels import (
     ballscrew,
     cascade,
+    compensation,
     controller_step,
     cylinder,
     friction,
@@ -187,6 +198,71 @@ def _advance(kind, t0, t1, s, mode, p, u, h_max):
     return s, mode, events
 
 
+@njit(cache=True, error_model="numpy")
+def _compensated(params):
+    """True if a compensation of either axis is on (its slots, ``layout.K_BACKLASH`` ..)."""
+    on = False
+    for a in range(2):
+        for j in range(K_COMPENSATION, K_AT_MOTOR):
+            on = on or params[a, j] != 0.0
+    return on
+
+
+@njit(cache=True, error_model="numpy")
+def _start(params, mem, grid_cmd, dt):
+    """The compensations' memory settled for commands that move at their first grid
+    step's velocity since long (m/s), cross-coupling's last correction one cycle ago."""
+    mem[2, :] = 0.0
+    mem[2, compensation.M_LAST] = -min(params[0, K_CYCLE], params[1, K_CYCLE])
+    for a in range(2):
+        v = (grid_cmd[a, 2] - grid_cmd[a, 0]) / dt * params[a, K_UNIT]
+        compensation.start_memory(mem[a], v, params[a, K_BACKLASH])
+
+
+@njit(cache=True, error_model="numpy")
+def _compensation(p, mem, t, command, ct, cv, cur):
+    """The backlash and quadrant compensation of one axis at its cycle at t (its command
+    there ``command``, m): the offset of its position set point (m) and the speed added
+    to its speed set point (m/s).
+
+    The command's velocity over the cycle ahead (the interpolator's, known in advance)
+    is tracked for its reversals (:func:`compensation.track`). The backlash offset (the
+    paper's, ``compensation.backlash_move``) goes to the position set point, as a CNC
+    adds it, where the loop reads the motor (``layout.K_AT_MOTOR``): the motor is moved
+    across the gap the table lags it by. Where the loop reads the table (a linear scale)
+    an offset would shift the table itself; there, as in the paper's servo, only the
+    offset's rate goes to the speed set point, which turns the motor across the gap
+    without the position loop seeing it. The quadrant pulse adds to the speed."""
+    cycle, unit = p[K_CYCLE], p[K_UNIT]
+    v = (_interp(t + cycle, ct, cv, cur) * unit - command) / cycle
+    compensation.track(mem, v, cycle, p[K_QGAIN], p[K_QTAU])
+    offset = speed = 0.0
+    if p[K_BACKLASH] != 0.0:
+        move = compensation.backlash_move(mem, p[K_BACKLASH], p[K_BACKLASH_RAMP], cycle)
+        if p[K_AT_MOTOR] != 0.0:
+            offset = mem[compensation.M_OFFSET]
+        else:
+            speed = move / cycle
+    speed += compensation.pulse(mem, cycle, 1.0, p[K_QGAIN], p[K_QTAU], p[K_QHOLD], p[K_QMAX])
+    return offset, speed
+
+
+@njit(cache=True, error_model="numpy")
+def _contour(p, mem, path, base, last, x, y, t, dt):
+    """Cross-coupling's offsets of both axes' position set points (m) at t, the tool at
+    (x, y) (the contour's unit; ``path`` its samples every ``dt``, from grid step ``base``
+    on): ``compensation.contour_correction``, its integral over the time since the last
+    correction (once per instant, whichever axis samples)."""
+    if p[K_CCC] == 0.0 and p[K_CCC_I] == 0.0:
+        return 0.0, 0.0
+    h = t - mem[compensation.M_LAST]
+    mem[compensation.M_LAST] = t
+    dx, dy = compensation.contour_correction(
+        mem, path, base, last, x, y, dt, h, p[K_CCC], p[K_CCC_I]
+    )
+    return dx * p[K_UNIT], dy * p[K_UNIT]
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _finite(s):
     ok = True
@@ -218,6 +294,7 @@ def _sources_stamp() -> int:
         p_ff_controller,
         p_ff,
         controller_step,
+        compensation,
     )
     for module in modules:
         digest.update(inspect.getsource(module).encode())
@@ -235,9 +312,9 @@ def drive_kernel():
     simulate : numba dispatcher
         With the signature and the meaning of :func:`hydroservo.model.kernel.simulate`:
         ``params`` (2, NPAR), ``y0`` (2, NSTATE), ``substeps`` Runge-Kutta steps per
-        controller cycle at most; ``memory`` and ``path`` are taken and not used (the
-        paper's compensations are not part of these controllers), ``states`` gets the
-        rows of ``STATE_OUTPUT_NAMES``.
+        controller cycle at most; ``memory`` and ``path`` the compensations' (as the
+        paper's kernel takes them: :func:`_compensation`, :func:`_contour`), ``states``
+        gets the rows of ``STATE_OUTPUT_NAMES``.
     """
     return _make(_sources_stamp())
 
@@ -286,6 +363,19 @@ def _make(stamp):
         cur_x = np.zeros(1, dtype=np.int64)
         cur_y = np.zeros(1, dtype=np.int64)
         cvx, cvy = cxy[0], cxy[1]
+        comp = _compensated(params)
+        if memory is None:  # the compensations' memory: x, y, cross-coupling
+            cm = np.zeros((3, compensation.NMEMORY))
+        else:
+            cm = memory
+        if path is None:
+            cg = grid_cmd
+        else:
+            cg = path
+        history = (cg.shape[1] - grid_cmd.shape[1]) // 2  # cg's steps before the chunk
+        if comp and (memory is None or k0 == 0):
+            _start(params, cm, grid_cmd, dt)
+        off_x = off_y = speed_x = speed_y = ccc_x = ccc_y = 0.0
         # the next cycle of each axis (from t = 0; the one at the start is still due)
         t = k0 * dt
         jx = max(math.ceil(t / cycle_x - 1e-9), 0)
@@ -338,17 +428,52 @@ def _make(stamp):
             t_next = k * dt
             tau = t
             while t_next - tau > TIME_TOLERANCE:
-                if tx - tau <= TIME_TOLERANCE:
+                due_x, due_y = tx - tau <= TIME_TOLERANCE, ty - tau <= TIME_TOLERANCE
+                if comp and (due_x or due_y):
+                    ccc_x, ccc_y = _contour(
+                        px,
+                        cm[2],
+                        cg,
+                        k0 - history,
+                        i + history,
+                        sx[fr.S_X] / unit_x,
+                        sy[fr.S_X] / unit_y,
+                        tau,
+                        dt,
+                    )
+                if due_x:
                     command = _interp(tx, ct, cvx, cur_x) * unit_x
+                    if comp:
+                        off_x, speed_x = _compensation(px, cm[0], tx, command, ct, cvx, cur_x)
+                        off_x += ccc_x
                     ux = controller_step.sample(
-                        controller_x, plant_x, sx, mem[0], px, command, jx % ratio_x == 0
+                        controller_x,
+                        plant_x,
+                        sx,
+                        mem[0],
+                        px,
+                        command,
+                        jx % ratio_x == 0,
+                        off_x,
+                        speed_x,
                     )
                     jx += 1
                     tx = jx * cycle_x
-                if ty - tau <= TIME_TOLERANCE:
+                if due_y:
                     command = _interp(ty, ct, cvy, cur_y) * unit_y
+                    if comp:
+                        off_y, speed_y = _compensation(py, cm[1], ty, command, ct, cvy, cur_y)
+                        off_y += ccc_y
                     uy = controller_step.sample(
-                        controller_y, plant_y, sy, mem[1], py, command, jy % ratio_y == 0
+                        controller_y,
+                        plant_y,
+                        sy,
+                        mem[1],
+                        py,
+                        command,
+                        jy % ratio_y == 0,
+                        off_y,
+                        speed_y,
                     )
                     jy += 1
                     ty = jy * cycle_y

@@ -33,14 +33,21 @@ __all__ = ["sample"]
 
 
 @njit(cache=True, error_model="numpy")
-def sample(kind, s, m, p, xc):
+def sample(kind, s, m, p, xc, offset, speed_add):
     """One servo period at the plant's state ``s`` (plant ``kind``), the command at
-    ``xc`` (m): updates the memory ``m`` and returns the current set point (A)."""
+    ``xc`` (m): updates the memory ``m`` and returns the current set point (A).
+
+    The compensations (:mod:`.compensation`) add ``offset`` (m) to the error (not to the
+    command the feedforward differentiates) and ``speed_add`` (m/s) to its output through
+    ``D``: the output is the torque set point, and ``D`` (A s/m) the loop's velocity gain
+    (LinuxCNC's current-mode tuning), so a speed pulse acts on the torque as it does
+    through a cascade's velocity loop (its proportional part), the place of a CNC's
+    quadrant compensation; without ``D`` a pulse does nothing."""
     if p[C_MOTOR_FEEDBACK] != 0.0:
         xm = plant_step.motor_position(kind, s) * p[C_TABLE_PER_MOTOR]
     else:
         xm = s[fr.S_X]
-    e = xc - xm
+    e = xc + offset - xm
     band = p[C_DEADBAND]
     if e > band:
         e -= band
@@ -59,6 +66,7 @@ def sample(kind, s, m, p, xc):
     m[X_CMD], m[X_CMD_D], m[X_CMD_DD] = xc, c_d, c_dd
     out = p[C_P] * e + p[C_I] * m[X_INT] + p[C_D] * e_d
     out += p[C_FF0] * xc + p[C_FF1] * c_d + p[C_FF2] * c_dd + p[C_FF3] * c_ddd
+    out += p[C_D] * speed_add
     limit = p[C_MAX]
     m[X_LIMIT] = 0.0
     if out > limit:
