@@ -74,8 +74,10 @@ def optimize(
     compensations: str | None = typer.Option(
         None,
         "--options",
+        "--compensations",
         help="Also tune the controller's compensations, comma-separated: ff (FF1, FF2), "
-        "backlash, quadrant, ccc (docs/model.md section 12).",
+        "backlash, quadrant, ccc (docs/model.md section 12); on an SI drive backlash, "
+        "quadrant, ccc (docs/guides/drives.md).",
     ),
     parameters: str | None = typer.Option(
         None,

@@ -3,7 +3,8 @@
 u_i = ln(p_i / p_i,start): the parameters span six orders of magnitude, so steps are
 relative. Bounds default to a factor 10 either way of the start. Extra parameters are
 linear coordinates; those named in ``design.COMPENSATION_KEYS`` (``--options
-ff,backlash,quadrant,ccc``, :func:`compensation_extra`) are the controller's compensations
+ff,backlash,quadrant,ccc``, :func:`compensation_extra`; on an SI drive the keys of
+``controllers.compensation.COMPENSATION_OPTIONS``) are the controller's compensations
 and go into the design, the others to a command builder.
 """
 
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroservo.errors import InputError
+from hydroservo.model.controllers.compensation import COMPENSATION_OPTIONS as DRIVE_OPTIONS
 from hydroservo.model.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
 
 __all__ = [
@@ -43,6 +45,21 @@ COMPENSATION_RANGES = {
     "ccc_gain": (0.0, 0.0, 1.0),
     "ccc_integral_per_s": (0.0, 0.0, 50.0),
 }
+# The same on an SI drive (m, s, m/s): the backlash compensation's bounds are fractions
+# of the x axis's plant backlash (``DRIVE_BACKLASH_M`` where it has none), the pulse's
+# within the drive's faster loops (tau 1 ms .. 0.1 s, at most 5 mm/s).
+DRIVE_COMPENSATION_RANGES = {
+    "backlash_m": (0.0, 0.0, 1.5),  # x backlash
+    "quadrant_gain_s": (0.0, 0.0, 1.0),
+    "quadrant_tau_s": (0.01, 0.001, 0.1),
+    "quadrant_hold_s": (0.0, 0.0, 0.1),
+    "quadrant_max_m_per_s": (0.0, 0.0, 0.005),
+    "ccc_gain": (0.0, 0.0, 1.0),
+    "ccc_integral_per_s": (0.0, 0.0, 50.0),
+}
+DRIVE_BACKLASH_M = 20e-6  # a worn nut's lost motion, the range of a plant without any
+# Every compensation key (the paper's and the drives'): extra coordinates of the design.
+TUNED_KEYS = frozenset(COMPENSATION_KEYS) | {k for ks in DRIVE_OPTIONS.values() for k in ks}
 
 
 def parse_options(text: str | None) -> tuple[str, ...]:
@@ -66,14 +83,14 @@ def compensation_extra(
 
     Each starts at the start design's value when it is on there, else off (``ramp`` and
     ``tau`` at 0.05 s); ``backlash_in`` spans 0 .. 1.5 times the machine's lost motion.
+    On an SI drive (``DriveDesign``) the options are ``backlash``, ``quadrant`` and
+    ``ccc`` (:data:`DRIVE_COMPENSATION_RANGES`; ``backlash_m`` up to 1.5 times the x
+    axis's plant backlash); its feedforward is its controller's own.
     """
     from hydroservo.model.machine import lost_motion_in
 
-    if options and not isinstance(start, Design):
-        raise InputError(
-            "--options: the paper's compensations tune the paper's controller; an SI "
-            "drive's cascade has its own feedforward (--parameters ff_velocity,...)"
-        )
+    if not isinstance(start, Design):
+        return _drive_extra(options, start, machine)
     lost = lost_motion_in(machine.x) if machine is not None else 0.004
     extra = {}
     for option in options:
@@ -82,6 +99,26 @@ def compensation_extra(
             if key == "backlash_in":
                 low, high = low * lost, high * lost
             value = float(getattr(start, key)) or off
+            extra[key] = (min(max(value, low), high), low, high, high - low)
+    return extra
+
+
+def _drive_extra(options, start, machine) -> dict[str, tuple[float, float, float, float]]:
+    """:func:`compensation_extra` of an SI drive's design."""
+    extra = {}
+    for option in options:
+        if option not in DRIVE_OPTIONS:
+            raise InputError(
+                f"--options: '{option}' is one of the paper's compensations; an SI drive "
+                f"tunes {', '.join(DRIVE_OPTIONS)} (its feedforward is its controller's: "
+                "--parameters ff_velocity,...)"
+            )
+        for key in DRIVE_OPTIONS[option]:
+            off, low, high = DRIVE_COMPENSATION_RANGES[key]
+            if key == "backlash_m":
+                gap = getattr(machine.x.plant, "backlash", 0.0) if machine is not None else 0.0
+                low, high = low * (gap or DRIVE_BACKLASH_M), high * (gap or DRIVE_BACKLASH_M)
+            value = float(getattr(start.compensation, key)) or off
             extra[key] = (min(max(value, low), high), low, high, high - low)
     return extra
 
@@ -237,7 +274,7 @@ class ParameterSpace:
     @property
     def command_extra(self) -> bool:
         """True if some extra parameter is for a command builder (not a compensation)."""
-        return any(e[0] not in COMPENSATION_KEYS for e in self.extra)
+        return any(e[0] not in TUNED_KEYS for e in self.extra)
 
     def command_extras(self, u: np.ndarray) -> dict[str, float]:
         """The extra parameters a command builder takes (not compensations).
@@ -253,7 +290,7 @@ class ParameterSpace:
         dict
             Their values by name.
         """
-        return {k: v for k, v in self.extras(u).items() if k not in COMPENSATION_KEYS}
+        return {k: v for k, v in self.extras(u).items() if k not in TUNED_KEYS}
 
     def parameters(self, u: np.ndarray) -> dict[str, float]:
         """Every parameter's value at some coordinates.
@@ -417,9 +454,9 @@ class ParameterSpace:
         """
         scaled = np.asarray(u, dtype=float)[: len(self.keys)]
         values = _values(self.start, self.keys) * np.array([math.exp(x) for x in scaled])
+        tuned = {k: v for k, v in self.extras(u).items() if k in TUNED_KEYS}
         if not isinstance(self.start, Design):  # an SI drive design: both axes alike
-            return self.start.replace(**dict(zip(self.keys, map(float, values))))
-        tuned = {k: v for k, v in self.extras(u).items() if k in COMPENSATION_KEYS}
+            return self.start.replace(**dict(zip(self.keys, map(float, values))), **tuned)
         return Design(
             **dict(zip(DESIGN_KEYS, map(float, values))), **{**self.start.compensations, **tuned}
         )
