@@ -3,9 +3,11 @@ design with none, optimal commands, learning, each compensation of the controlle
 the best combination (docs/model.md sections 11 and 12).
 
 On a machine of SI drive axes the rows are its own: none, the optimal and learning
-commands, the cascade's velocity feedforward tuned (``anticipate --method feedforward``)
-and the loop's gains tuned for the largest |e_p| under the margins (the cascade's Kv, Kp,
-Tn; the PID's P, I, D); the paper's compensations are the paper controller's.
+commands, the cascade's velocity feedforward tuned (``anticipate --method feedforward``),
+the loop's gains tuned for the largest |e_p| under the margins (the cascade's Kv, Kp,
+Tn; the PID's P, I, D), and the drive's compensations (``DRIVE_COMPENSATION_ROWS``:
+backlash and quadrant compensation, cross-coupling, the three together), each tuned with
+the controller's values held.
 
 Each compensation's gains are tuned by the optimizer (CMA-ES, objective the largest
 |e_p|) with the design's five values held; feedforward, backlash and quadrant
@@ -16,6 +18,7 @@ the perturbed machines of the anticipation robustness report.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -26,6 +29,7 @@ from typing import Any
 from hydroservo.errors import Notice
 from hydroservo.io.files import json_ready
 from hydroservo.io.plots import figure_and_axes, finish
+from hydroservo.model.controllers.compensation import DriveCompensation
 from hydroservo.model.design import DESIGN_KEYS, Design, as_design
 from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.simulation.evaluation import Evaluation
@@ -66,6 +70,14 @@ ANTICIPATION_ROWS = (
 DRIVE_FEEDFORWARD_LABEL = "velocity feedforward (`anticipate --method feedforward`)"
 DRIVE_LOOP_LABEL = "loop gains tuned for max |e_p| (`optimize --parameters`)"
 DRIVE_LOOP_KEYS = {"cascade": ("Kv", "Kp", "Tn"), "pid": ("P", "I", "D")}
+# An SI drive's compensation rows (model.controllers.compensation), tuned as the paper's;
+# its margins do not see cross-coupling (model.stability's drive loops are each axis's),
+# so no row is held to them beyond the default requirement.
+DRIVE_COMPENSATION_ROWS = (
+    ("backlash + quadrant compensation", ("backlash", "quadrant")),
+    ("cross-coupled control", ("ccc",)),
+    ("all three compensations", ("backlash", "quadrant", "ccc")),
+)
 
 
 @dataclass(frozen=True)
@@ -250,39 +262,44 @@ def tuned(
 ) -> Design | None:
     """``start`` with the compensations ``options`` tuned for the largest |e_p| (CMA-ES),
     its five values held (``hold``; False: tuned too, within the default bounds); None
-    when no design met the margins ``stability``."""
+    when no design met the margins ``stability``. An SI drive's design (``DriveDesign``)
+    keeps its controller's values (``hold`` only)."""
     from hydroservo.studies.optimize import optimize
 
+    drive = not isinstance(start, Design)
     # held within 1 ppm (CMA-ES needs a lower bound below the upper)
-    five = start.as_dict()
-    held = {k: (five[k] * (1 - 1e-6), five[k] * (1 + 1e-6)) for k in DESIGN_KEYS}
+    five = {} if drive else start.as_dict()
+    held = {k: (five[k] * (1 - 1e-6), five[k] * (1 + 1e-6)) for k in five if k in DESIGN_KEYS}
     result = optimize(
         start,
         TUNER,
         machine=machine,
         contour=contour,
-        bounds=held if hold else None,
+        bounds=held if hold and not drive else None,
         compensations=options,
+        parameters=() if drive else None,
         objective=_largest_error_mils,
         stability=stability,
         max_evals=evals,
         seed=seed,
     )
-    return result.design if result.success else None
+    if not result.success:
+        return None
+    return start.replace(**result.design) if drive else result.design
 
 
 def acting_keys(design: Design) -> dict[str, float]:
     """The compensation keys that act (a pulse's shape without its gain, a ramp without a
-    backlash, are left out); none of an SI drive's design (its own values are what its
-    rows tune)."""
-    if not isinstance(design, Design):
-        return {}
+    backlash, are left out); of an SI drive's design its compensations (its controller's
+    values are what its other rows tune)."""
+    values = design.compensation if not isinstance(design, Design) else design
+    backlash = design.backlash_in if isinstance(design, Design) else values.backlash_m
     inert = {
         **dict.fromkeys(
-            ("quadrant_tau_s", "quadrant_hold_s", "quadrant_max_in_per_s"),
-            design.quadrant_gain_s == 0,
+            ("quadrant_tau_s", "quadrant_hold_s", "quadrant_max_in_per_s", "quadrant_max_m_per_s"),
+            values.quadrant_gain_s == 0,
         ),
-        "backlash_ramp_s": not design.backlash_in,
+        "backlash_ramp_s": not backlash,
     }
     return {k: v for k, v in design.compensations.items() if not inert.get(k, False)}
 
@@ -325,18 +342,18 @@ def compare(
     Comparison
     """
     sim = Simulation(machine, contour)
+    given = sim.axes.design(design) if sim.machine.drive else as_design(design)
     if sim.machine.drive:
-        start = sim.axes.design(design)
+        start = dataclasses.replace(given, compensation=DriveCompensation())
     else:
-        given = as_design(design)
         start = Design(**{k: getattr(given, k) for k in DESIGN_KEYS})
-        if given.compensations:
-            warnings.warn(
-                f"compare: the design's compensations ({', '.join(given.compensations)}) are "
-                "left out: 'none' is its five values alone, and each row tunes its own",
-                Notice,
-                stacklevel=2,
-            )
+    if given.compensations:
+        warnings.warn(
+            f"compare: the design's compensations ({', '.join(given.compensations)}) are "
+            "left out: 'none' is the design without them, and each row tunes its own",
+            Notice,
+            stacklevel=2,
+        )
     if perturbations is None:
         perturbations = perturbations_of(sim.machine)
     perturbed = [sim.with_machine(sim.machine.scaled(k, f)) for k, f in perturbations]
@@ -427,6 +444,13 @@ def _drive_rows(start, machine, contour, evals, seed, add) -> None:
     )
     if not result.success:
         add(DRIVE_LOOP_LABEL, None, None, began, note="tuning found no design within the margins")
-        return
-    values = result.design
-    add(DRIVE_LOOP_LABEL, start.replace(**values), None, began, keys=values)
+    else:
+        values = result.design
+        add(DRIVE_LOOP_LABEL, start.replace(**values), None, began, keys=values)
+    for label, options in DRIVE_COMPENSATION_ROWS:
+        began = time.perf_counter()
+        design_tuned = tuned(start, options, machine, contour, None, evals, seed)
+        if design_tuned is None:
+            add(label, None, None, began, note="tuning found no design within the margins")
+        else:
+            add(label, design_tuned, None, began)
