@@ -58,7 +58,7 @@ def test_what_does_not_fit_is_refused_in_one_line(ballscrew, values, message):
 def test_the_optimizers_tune_them_within_their_si_ranges(ballscrew):
     start = axes.drive_design(ballscrew)
     extra = compensation_extra(("backlash", "quadrant", "ccc"), start, ballscrew)
-    assert extra["backlash_m"][1:3] == (0.0, 1.5 * DRIVE_BACKLASH_M)  # no backlash: 20 um
+    assert extra["backlash_m"][1:3] == (0.0, 2.0 * DRIVE_BACKLASH_M)  # no backlash: 20 um
     assert set(extra) == {
         "backlash_m",
         "quadrant_gain_s",

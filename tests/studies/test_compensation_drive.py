@@ -72,3 +72,14 @@ def test_each_controller_takes_the_compensations(controller):
     pulsed = sim.run(axes.drive_design(machine, {**PULSE, "backlash_m": GAP_M}))
     assert pulsed.completed
     assert not np.array_equal(pulsed.trace.y, none.trace.y)
+
+
+def test_a_run_in_chunks_carries_the_compensations_memory_across_them():
+    worn = {"backlash": GAP_M, "position_feedback": "motor", "y": {"Kv": 25.0}}
+    machine = Machine.from_mapping(worn, source="worn.toml", base=hs.load_machine("ballscrew"))
+    all_on = {**PULSE, "backlash_m": GAP_M, "ccc_gain": 0.5, "ccc_integral_per_s": 10.0}
+    design = axes.drive_design(machine, all_on)
+    whole = hs.Simulation(machine, "paper", keep_trace=True, chunk_steps=10**7).run(design)
+    chunked = hs.Simulation(machine, "paper", keep_trace=True, chunk_steps=500).run(design)
+    assert chunked.index == whole.index
+    np.testing.assert_array_equal(chunked.trace.x, whole.trace.x)

@@ -31,6 +31,24 @@ from numba import njit
 
 from hydroservo.model.design import COMPENSATION_KEYS
 from hydroservo.model.kernels import compensation
+from hydroservo.model.kernels.common import (
+    CHATTER,
+    COMPLETED,
+    DIVERGED,
+    NOUT,
+    O_T,
+    O_VX,
+    O_VY,
+    O_X,
+    O_XC,
+    O_Y,
+    O_YC,
+    OUTPUT_NAMES,
+    RUNNING,
+    STATUS,
+    TIMEOUT,
+)
+from hydroservo.model.kernels.common import interp as _interp
 from hydroservo.model.kernels.compensation import NMEMORY
 
 __all__ = [
@@ -39,6 +57,7 @@ __all__ = [
     "COMPENSATION_PARAMETERS",
     "MACHINE_PARAMETERS",
     "OUTPUT_NAMES",
+    "NOUT",
     "STATE_OUTPUT_NAMES",
     "parameter_rows",
     "simulate",
@@ -101,12 +120,8 @@ CCC, CCC_I = _PAR["ccc_gain"], _PAR["ccc_integral_per_s"]
 DESIGN_INDEX = np.array([_PAR[name] for name in DESIGN_PARAMETERS], dtype=np.int64)
 COMPENSATION_INDEX = np.array([_PAR[name] for name in COMPENSATION_PARAMETERS], dtype=np.int64)
 
-# Rows of the kernel's output array ``out`` (shape (len(OUTPUT_NAMES), n_max)): time (s),
-# tool position (in), tool velocity (in/s) and command (in), sampled on the grid.
-OUTPUT_NAMES = ("t", "x", "y", "vx", "vy", "xc", "yc")
-_OUT = {name: i for i, name in enumerate(OUTPUT_NAMES)}
-O_T, O_X, O_Y, O_VX, O_VY, O_XC, O_YC = (_OUT[name] for name in OUTPUT_NAMES)
-NOUT = len(OUTPUT_NAMES)
+# Rows of the kernel's output array ``out`` (``kernels.common.OUTPUT_NAMES``, shape
+# (NOUT, n_max)): time (s), tool position (in), tool velocity (in/s) and command (in).
 
 # Rows of the optional state output ``states`` of :func:`simulate` (shape
 # (len(STATE_OUTPUT_NAMES), n_max)), asked for by a trace that keeps the states: load
@@ -171,35 +186,10 @@ def parameter_rows(design, machine=None, base: np.ndarray | None = None) -> np.n
 EF, Z, IV, P, WM, THM, WL, THL = range(8)
 NSTATE = 8
 
-STATUS = {
-    0: "running",
-    1: "completed",
-    2: "diverged",
-    3: "time limit reached",
-    4: "friction events chattered (too many in one step)",
-}
-RUNNING, COMPLETED, DIVERGED, TIMEOUT, CHATTER = 0, 1, 2, 3, 4
+# The run's statuses: ``kernels.common.STATUS``, RUNNING .. CHATTER.
 
 MAX_EVENTS_PER_STEP = 64
 EVENT_TIME_TOLERANCE = 1e-12  # s, bracket width at which an event time is taken as found
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _interp(t, ct, cv, cur):
-    """Linear interpolation of the command table at t; ``cur[0]`` caches the interval."""
-    n = ct.shape[0]
-    i = cur[0]
-    while i < n - 2 and t >= ct[i + 1]:
-        i += 1
-    while i > 0 and t < ct[i]:
-        i -= 1
-    cur[0] = i
-    if t <= ct[0]:
-        return cv[0]
-    if t >= ct[n - 1]:
-        return cv[n - 1]
-    w = (t - ct[i]) / (ct[i + 1] - ct[i])
-    return cv[i] + w * (cv[i + 1] - cv[i])
 
 
 @njit(cache=True, error_model="numpy")

@@ -33,7 +33,6 @@ import numpy as np
 from numba import njit
 
 from hydroservo.model import drive_layout as layout
-from hydroservo.model import kernel as paper_kernel
 from hydroservo.model.controllers import cascade as cascade_controller
 from hydroservo.model.controllers import p_ff as p_ff_controller
 from hydroservo.model.controllers import pid as pid_controller
@@ -59,6 +58,7 @@ from hydroservo.model.drive_layout import (
 from hydroservo.model.kernels import (
     ballscrew,
     cascade,
+    common,
     compensation,
     controller_step,
     cylinder,
@@ -67,6 +67,20 @@ from hydroservo.model.kernels import (
     p_ff,
     pid,
     plant_step,
+)
+from hydroservo.model.kernels.common import (
+    CHATTER,
+    COMPLETED,
+    DIVERGED,
+    O_T,
+    O_VX,
+    O_VY,
+    O_X,
+    O_XC,
+    O_Y,
+    O_YC,
+    RUNNING,
+    TIMEOUT,
 )
 from hydroservo.model.plants import ballscrew as ballscrew_plant
 from hydroservo.model.plants import cylinder as cylinder_plant
@@ -79,26 +93,10 @@ __all__ = ["STATE_OUTPUT_NAMES", "drive_kernel"]
 # and the friction mode (0 stuck, +-1 sliding) of each axis.
 STATE_OUTPUT_NAMES = ("ix", "iy", "isat_x", "isat_y", "mode_x", "mode_y")
 
-RUNNING, COMPLETED, DIVERGED, TIMEOUT, CHATTER = (
-    paper_kernel.RUNNING,
-    paper_kernel.COMPLETED,
-    paper_kernel.DIVERGED,
-    paper_kernel.TIMEOUT,
-    paper_kernel.CHATTER,
-)
-O_T, O_X, O_Y, O_VX, O_VY, O_XC, O_YC = (
-    paper_kernel.O_T,
-    paper_kernel.O_X,
-    paper_kernel.O_Y,
-    paper_kernel.O_VX,
-    paper_kernel.O_VY,
-    paper_kernel.O_XC,
-    paper_kernel.O_YC,
-)
 TIME_TOLERANCE = 1e-10  # s: a cycle and a grid point closer than this are one instant
 EVENT_TOLERANCE = 1e-13  # s: bracket width at which an event is taken as found
 MAX_EVENTS_PER_CYCLE = 64
-_interp = paper_kernel._interp  # the command table's interpolation, as the paper's kernel's
+_interp = common.interp  # the command table's interpolation, as the paper's kernel's
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -276,7 +274,7 @@ def _sources_stamp() -> int:
     cache sees only the kernel's own file)."""
     digest = hashlib.sha256()
     modules = (
-        paper_kernel,
+        common,
         layout,
         fr,
         friction,
@@ -320,6 +318,11 @@ def drive_kernel():
 
 
 def _make(stamp):
+    """The compiled kernel, its cache keyed by ``stamp`` (see :func:`drive_kernel`).
+
+    This function is long because it holds the kernel's hot loop (``simulate``), kept
+    whole, as a closure over the stamp."""
+
     @njit(cache=True, error_model="numpy")
     def simulate(
         params,

@@ -46,10 +46,11 @@ COMPENSATION_RANGES = {
     "ccc_integral_per_s": (0.0, 0.0, 50.0),
 }
 # The same on an SI drive (m, s, m/s): the backlash compensation's bounds are fractions
-# of the x axis's plant backlash (``DRIVE_BACKLASH_M`` where it has none), the pulse's
+# of the x axis's plant backlash (``DRIVE_BACKLASH_M`` where it has none; up to twice it: an
+# axis read at the motor loses the screw's stretch under the friction too), the pulse's
 # within the drive's faster loops (tau 1 ms .. 0.1 s, at most 5 mm/s).
 DRIVE_COMPENSATION_RANGES = {
-    "backlash_m": (0.0, 0.0, 1.5),  # x backlash
+    "backlash_m": (0.0, 0.0, 2.0),  # x backlash (read at the motor: with the stretch)
     "quadrant_gain_s": (0.0, 0.0, 1.0),
     "quadrant_tau_s": (0.01, 0.001, 0.1),
     "quadrant_hold_s": (0.0, 0.0, 0.1),
@@ -84,7 +85,7 @@ def compensation_extra(
     Each starts at the start design's value when it is on there, else off (``ramp`` and
     ``tau`` at 0.05 s); ``backlash_in`` spans 0 .. 1.5 times the machine's lost motion.
     On an SI drive (``DriveDesign``) the options are ``backlash``, ``quadrant`` and
-    ``ccc`` (:data:`DRIVE_COMPENSATION_RANGES`; ``backlash_m`` up to 1.5 times the x
+    ``ccc`` (:data:`DRIVE_COMPENSATION_RANGES`; ``backlash_m`` up to twice the x
     axis's plant backlash); its feedforward is its controller's own.
     """
     from hydroservo.model.machine import lost_motion_in
