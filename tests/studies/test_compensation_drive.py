@@ -83,3 +83,15 @@ def test_a_run_in_chunks_carries_the_compensations_memory_across_them():
     chunked = hs.Simulation(machine, "paper", keep_trace=True, chunk_steps=500).run(design)
     assert chunked.index == whole.index
     np.testing.assert_array_equal(chunked.trace.x, whole.trace.x)
+
+
+def test_optimize_tunes_them_on_the_command_line_and_resumes(cli, tmp_path):
+    out = tmp_path / "run"
+    args = ("optimize", "--machine", "ballscrew", "--out", out)
+    first = cli(*args, "--compensations", "quadrant,ccc", "--max-evals", "12")
+    assert first.returncode == 0, first.stderr
+    best = axes.as_drive_design(hs.load_machine("ballscrew"), out / "best.toml")
+    assert best.compensation.quadrant_tau_s > 0  # the tuned keys in its design file
+    again = cli(*args, "--resume", "--max-evals", "16", "--json")  # the stored compensations
+    assert again.returncode == 0, again.stderr
+    assert '"ccc_gain"' in again.stdout

@@ -233,11 +233,15 @@ def _drive_start_and_bounds(v, given, kept, drive, design, set_, bound, out):
     with ``--design``/``--set`` over it, or on ``--resume`` from the stored run (its
     design's values, its tuned ``--parameters``, its bounds)."""
     from hydroservo.model.axes import drive_design
+    from hydroservo.model.controllers.compensation import COMPENSATION_OPTIONS
     from hydroservo.studies.optimize.space import design_keys, parse_bounds
 
     stored_bounds = {k: tuple(b) for k, b in (kept.get("bound") or {}).items()}
     if kept and "parameters" not in given:
         v["parameters"] = tuple(kept.get("parameters") or ()) or None
+    if kept and "compensations" not in given:  # the stored run's tuned compensations
+        names = {e[0] for e in kept.get("extra") or []}
+        v["options"] = ",".join(o for o, ks in COMPENSATION_OPTIONS.items() if names & set(ks))
     if not kept or "design" in given:
         start = design_from_options(design, set_, drive)
     else:

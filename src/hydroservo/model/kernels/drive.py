@@ -14,8 +14,10 @@ plant and the command and sets the plant's input, held over the cycle; between t
 cycles and the output grid ``t_k = k dt`` the plant is integrated with classical
 Runge-Kutta (steps of at most ``cycle/substeps``; the current loop, the fastest mode,
 exactly), its friction events located inside
-the steps (Illinois on the step length) and the mode switched there. Nothing is
-allocated in the time loop.
+the steps (Illinois on the step length) and the mode switched there. The compensations
+(backlash, quadrant, cross-coupling: :mod:`hydroservo.model.controllers.compensation`)
+are computed at each controller cycle, once any is on, with the paper kernel's helpers
+(:mod:`.compensation`). Nothing is allocated in the time loop.
 
 Parameters of an axis: one row of ``layout.NPAR`` floats, the plant's block, the
 controller's, then the common slots ``layout.K_*``; its state: one row of
