@@ -13,12 +13,12 @@ from pathlib import Path
 from hydroservo.model.design import Design
 from hydroservo.model.machine import Machine
 from hydroservo.model.stability.margins import StabilityRequirement
-from hydroservo.model.stability.operating import OperatingPoint
+from hydroservo.model.stability.operating import OperatingPoint, constraint_points
 from hydroservo.model.stability.result import MarginsResult, margins_at_feed
 from hydroservo.motion.contour import Contour
 from hydroservo.motion.loaders import load_contour
 
-__all__ = ["margins", "contour_feed"]
+__all__ = ["constraint_margins", "margins", "contour_feed"]
 
 
 def contour_feed(contour: Contour | str | Path | None = None) -> float:
@@ -102,3 +102,22 @@ def margins(
         feed=partial(contour_feed, contour),
         operating=operating,
     )
+
+
+def constraint_margins(design, machine: Machine) -> list[MarginsResult]:
+    """The margins the optimizers' stability constraint holds a design to: the one
+    linearisation's, or on a cylinder those at each of its
+    :func:`~hydroservo.model.stability.operating.constraint_points` (the stroke's ends,
+    middle and softest position, each direction); the constraint is met where all are.
+
+    Parameters
+    ----------
+    design : Design, DriveDesign or mapping
+        As for :func:`margins`.
+    machine : Machine
+
+    Returns
+    -------
+    list of MarginsResult
+    """
+    return [margins(design, machine, operating=p) for p in constraint_points(machine)]

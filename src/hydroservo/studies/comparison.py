@@ -33,7 +33,7 @@ from hydroservo.model.controllers.compensation import DriveCompensation
 from hydroservo.model.design import DESIGN_KEYS, Design, as_design
 from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.simulation.evaluation import Evaluation
-from hydroservo.simulation.margins import margins
+from hydroservo.simulation.margins import constraint_margins
 from hydroservo.simulation.outcome import first_flag
 from hydroservo.simulation.run import Simulation
 from hydroservo.studies.anticipate import anticipate
@@ -238,8 +238,14 @@ class Comparison:
 
 def same_margins(design: Design, machine) -> StabilityRequirement:
     """The design's own worst gain and phase margins (velocity and position loops, both
-    axes), at most 6 dB and 45 deg: what a compensation that changes the loops must keep."""
-    loops = [loop for axis in margins(design, machine) for loop in (axis.velocity, axis.position)]
+    axes; on a cylinder over its stroke and directions, ``constraint_margins``), at most 6 dB
+    and 45 deg: what a compensation that changes the loops must keep."""
+    loops = [
+        loop
+        for result in constraint_margins(design, machine)
+        for axis in result
+        for loop in (axis.velocity, axis.position)
+    ]
     gm = min(loop.gain_margin_db for loop in loops) - MARGIN_SLACK[0]
     pm = min(loop.phase_margin_deg for loop in loops) - MARGIN_SLACK[1]
     return StabilityRequirement(gain_margin_db=min(6.0, gm), phase_margin_deg=min(45.0, pm))

@@ -143,6 +143,21 @@ class Cylinder(Friction):
         stiffness = self.bulk_modulus * (self.area_a**2 / va + self.area_b**2 / vb)
         return math.sqrt(stiffness / self.mass)
 
+    def softest_position(self) -> float:
+        """Where along the stroke the oil columns are softest, m from mid-stroke: the
+        piston position of the lowest natural frequency. The stiffness
+        ``bulk_modulus (area_a^2/V_a + area_b^2/V_b)`` is convex in the position, least
+        where ``V_a/V_b = (area_a/area_b)^(3/2)`` (mid-stroke for equal areas and dead
+        volumes; towards the extended end for a single rod), clamped to the stroke."""
+        half = 0.5 * self.stroke
+        ratio = (self.area_a / self.area_b) ** 1.5
+        position = (
+            ratio * (self.dead_volume_b + self.area_b * half)
+            - self.dead_volume_a
+            - self.area_a * half
+        ) / (self.area_a + ratio * self.area_b)
+        return min(max(position, -half), half)
+
     def resonance(self) -> tuple[float]:
         """The hydraulic natural frequency at mid-stroke, rad/s (as the ball screw's
         ``resonance``: what a chirp must pass to show the oil's stiffness)."""

@@ -24,7 +24,9 @@ from hydroservo.errors import InputError
 from hydroservo.io.units import LENGTHS
 
 __all__ = [
+    "CONSTRAINT_FRACTIONS",
     "OperatingPoint",
+    "constraint_points",
     "DIRECTIONS",
     "parse_operating_point",
     "is_cylinder",
@@ -36,9 +38,33 @@ DIRECTIONS = {"extend": 1, "retract": -1}
 _LENGTH = re.compile(r"^\s*(?P<number>[-+0-9.eE]+)\s*(?P<unit>[a-z]+)\s*$")
 
 
+# The piston positions (fractions of the stroke) the optimizers' constraint is held at.
+CONSTRAINT_FRACTIONS = (0.1, 0.5, 0.9)  # and the softest position (constraint_points)
+
+
 def is_cylinder(plant) -> bool:
     """Whether a drive axis's plant is linearised about an operating point (a cylinder)."""
     return hasattr(plant, "volumes") and hasattr(plant, "stroke")
+
+
+def constraint_points(machine) -> tuple[OperatingPoint | None, ...]:
+    """Where a design's margins must hold for the optimizers' stability constraint: on a
+    machine with a cylinder axis, in each direction, near both ends of the stroke
+    (:data:`CONSTRAINT_FRACTIONS`), at mid-stroke and where its oil columns are softest
+    (:meth:`~hydroservo.model.plants.cylinder.Cylinder.softest_position`, the lowest
+    natural frequency): the loop's gain and resonance change along the stroke and a
+    single-rod cylinder's flow gains differ by direction. Elsewhere the one
+    linearisation (``(None,)``)."""
+    plants = [axis.plant for axis in machine.axes if is_cylinder(getattr(axis, "plant", None))]
+    if not plants:
+        return (None,)
+    softest = [(p.softest_position() + 0.5 * p.stroke) / p.stroke for p in plants]
+    fractions = sorted({*CONSTRAINT_FRACTIONS, *(round(f, 6) for f in softest)})
+    return tuple(
+        OperatingPoint(fraction, None, direction)
+        for fraction in fractions
+        for direction in DIRECTIONS
+    )
 
 
 def operating_arguments(plant, operating: OperatingPoint | None) -> dict[str, Any] | None:

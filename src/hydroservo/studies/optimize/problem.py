@@ -25,7 +25,7 @@ from hydroservo.io.runfolder import JsonLines
 from hydroservo.model.stability.margins import StabilityRequirement
 from hydroservo.progress import ProgressCallback, Reporter
 from hydroservo.simulation.evaluation import Evaluation
-from hydroservo.simulation.margins import margins
+from hydroservo.simulation.margins import constraint_margins
 from hydroservo.studies.optimize.space import ParameterSpace
 
 __all__ = ["Trial", "Problem", "SimulationLike", "index_objective"]
@@ -194,14 +194,16 @@ class Problem:
         return tuple(float(x) for x in u)
 
     def slack(self, u: np.ndarray) -> np.ndarray:
-        """Normalised stability-constraint values at u (>= 0 when met); cheap, no simulation."""
+        """Normalised stability-constraint values at u (>= 0 when met; on a cylinder the
+        least over its stroke and directions:
+        :func:`~hydroservo.simulation.margins.constraint_margins`); cheap, no simulation."""
         key = self._key(u)
         if key not in self._slack_cache:
             if not self.stability.enabled:
                 self._slack_cache[key] = np.full(4, np.inf)
             else:
-                axes = margins(self.space.design(u), self.simulation.machine)
-                self._slack_cache[key] = self.stability.slack(axes)
+                every = constraint_margins(self.space.design(u), self.simulation.machine)
+                self._slack_cache[key] = np.min([self.stability.slack(m) for m in every], 0)
         return self._slack_cache[key]
 
     def trial(self, u: np.ndarray) -> Trial:
