@@ -394,6 +394,12 @@ class ReportUnits:
         """The report's name of an inch key (``max_abs_error_mils`` -> ``_mm`` in mm)."""
         return inch_key if self.is_inch else _report_key(inch_key)[0]
 
+    def keyed(self, inch_key: str) -> tuple[str, float]:
+        """The report's name of an inch key and the factor its values are multiplied by
+        (``("max_abs_error_mm", 0.0254)`` for ``max_abs_error_mils`` in mm; the key
+        itself and 1 in inches or for a key without a length unit)."""
+        return (inch_key, 1.0) if self.is_inch else _report_key(inch_key)
+
 
 INCH = ReportUnits("in", 1.0, "in", 1e3, "mils")
 MM = ReportUnits("mm", MM_PER_IN, "mm", MM_PER_IN * 1e3, "um")

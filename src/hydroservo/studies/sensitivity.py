@@ -15,6 +15,7 @@ import numpy as np
 
 from hydroservo.io import options
 from hydroservo.io.files import json_ready
+from hydroservo.io.units import REPORTS, current_report_units
 from hydroservo.model.design import Design
 from hydroservo.progress import ProgressCallback, Reporter
 from hydroservo.simulation.run import Simulation
@@ -104,15 +105,19 @@ class SensitivityResult:
         Returns
         -------
         dict
-            Design, setup, step, quantities, base values, rows and ``dt_check``.
+            Design, setup, step, quantities, base values, rows and ``dt_check``; the
+            quantities' names and base values in the report units in force (in mm
+            ``max_abs_error_mm``, ``peak_K_mm``; the sensitivities have no unit).
         """
+        shown = current_report_units()
+        keyed = [shown.keyed(q) for q in self.quantities]
         return json_ready(
             {
                 "design": self.design.as_dict(),
                 "setup": dict(self.setup),
                 "step": self.step,
-                "quantities": list(self.quantities),
-                "base": list(self.base),
+                "quantities": [name for name, _ in keyed],
+                "base": [value * factor for value, (_, factor) in zip(self.base, keyed)],
                 "rows": [dict(r) for r in self.rows],
                 "dt_check": None if self.dt_check is None else self.dt_check.to_dict(),
             }
@@ -130,14 +135,19 @@ class SensitivityResult:
         Returns
         -------
         SensitivityResult
-            The same result.
+            The same result (a mm report's quantities back in mils).
         """
+        names, base = [], []
+        for name, value in zip(data["quantities"], data["base"]):
+            inch = name.removesuffix("_mm") + "_mils" if name.endswith("_mm") else name
+            names.append(inch)
+            base.append(value / REPORTS["mm"].keyed(inch)[1] if inch != name else value)
         return cls(
             design_from_dict(data["design"]),
             dict(data["setup"]),
             float(data["step"]),
-            tuple(data["quantities"]),
-            tuple(data["base"]),
+            tuple(names),
+            tuple(base),
             tuple(dict(r) for r in data["rows"]),
             None if data.get("dt_check") is None else TimeStepCheck.from_dict(data["dt_check"]),
         )
