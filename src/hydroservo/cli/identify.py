@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
+from hydroservo.cli import measured
 from hydroservo.cli.common import (
     FLAG,
     MachineOption,
@@ -56,13 +57,17 @@ def _shown_signal(name: str, value: float) -> float:
 
 
 def split_data(item: str, option: str) -> tuple[Path, str | None]:
-    """``file.csv`` or ``file.csv:design.toml`` -> (path, design or None)."""
-    if Path(item).is_file():
-        return Path(item), None
-    path, sep, design = item.rpartition(":")
-    if sep and path and Path(path).is_file():
-        return Path(path), design
-    raise InputError(f"{option} {item}: no such measurement file")
+    """``file.csv`` or ``file.csv:design.toml`` -> (path, design or None); a shipped
+    measurement's name (``michigan_mill_01``) stands for its file."""
+    from hydroservo.io.column_map import shipped_measurement, shipped_measurements
+
+    for path, design in ((item, None), item.rpartition(":")[::2]):
+        if path and Path(path).is_file():
+            return Path(path), design
+        if path and shipped_measurement(path) is not None:
+            return shipped_measurement(path), design
+    shipped = ", ".join(shipped_measurements())
+    raise InputError(f"{option} {item}: no such measurement file (shipped: {shipped})")
 
 
 def parse_noise(items: list[str] | None) -> dict[str, float]:
@@ -142,8 +147,15 @@ def identify(
         ...,
         "--data",
         help="A measured experiment: CSV t,xc,yc,x,y (s, in) with optional "
-        "vx,vy,px,py,ix,iy; FILE:DESIGN for one run with its own design (repeatable).",
+        "vx,vy,px,py,ix,iy, any table with --columns, or a shipped one (michigan_mill_01); "
+        "FILE:DESIGN for one run with its own design (repeatable: each its own experiment).",
     ),
+    columns: str | None = measured.ColumnsOption,
+    sample_period: float | None = measured.SamplePeriodOption,
+    rate: float | None = measured.RateOption,
+    scale: list[str] | None = measured.ScaleOption,
+    window: str | None = measured.WindowOption,
+    rows: str | None = measured.RowsOption,
     design: str | None = typer.Option(
         None,
         "--design",
@@ -197,6 +209,7 @@ def identify(
     from hydroservo.studies.identify import identify as run_identify
     from hydroservo.studies.identify.measurement import load_measurement
     from hydroservo.studies.identify.parameters import parse_bounds
+    from hydroservo.studies.identify.reading import summary_lines
 
     step = time_step_option(dt)
     chosen = units_option(units, machine)
@@ -208,6 +221,7 @@ def identify(
     if global_evaluations is not None:
         options.count(global_evaluations, "--global-evaluations", minimum=0)
     options.seed(seed, "--seed")
+    reading = measured.reading(columns, sample_period, rate, scale, window, rows)
     names = None if fit is None else [n for n in fit.split(",") if n.strip()]
     if names is not None and not names:
         raise InputError("--fit: give at least one machine key, e.g. --fit TF,thetaD")
@@ -215,13 +229,17 @@ def identify(
     experiments = []
     for item in data:
         path, own = split_data(item, "--data")
-        m = load_measurement(path, units)
+        m = load_measurement(path, units, measured.for_file(reading, path))
         experiments.append((m, own) if own else m)
     held_out = None
     if validate is not None:
         path, own = split_data(validate, "--validate")
-        m = load_measurement(path, units)
+        m = load_measurement(path, units, measured.for_file(reading, path))
         held_out = (m, own) if own else m
+    if not as_json:
+        for m in [e[0] if isinstance(e, tuple) else e for e in experiments]:
+            for line in summary_lines(m.summary()):
+                console.print(line, markup=False, highlight=False)
     with claimed(out, "identify"):  # held, and marked incomplete until written
         result = run_identify(
             experiments,

@@ -382,6 +382,7 @@ def _experiment_summaries(problem: Fit, theta: np.ndarray):
                 "start": {s.axis: s.to_dict() for s in e.starts},
                 "residual_rms": rms,
                 "notes": list(m.notes),
+                "read": m.summary(),
             }
         )
         curves.append(

@@ -40,44 +40,21 @@ from hydroservo.io.data_files import check_data_file_size
 from hydroservo.io.quantisation import Resolution, detect_resolution
 from hydroservo.io.spikes import isolated_spikes
 from hydroservo.motion.command import CommandTable
+from hydroservo.studies.identify.reading import GAP_FACTOR, Reading, read_mapped, summary
+from hydroservo.studies.identify.signals import KIND, REQUIRED, SIGNAL_UNITS, SIGNALS, UNITS, factor
 
 __all__ = [
     "Measurement",
+    "Reading",
     "load_measurement",
     "noise_level",
     "SIGNALS",
     "SIGNAL_UNITS",
 ]
 
-# The signals fitted when present, with their unit inside (in, s, psi, ma).
-SIGNALS = ("x", "y", "vx", "vy", "px", "py", "ix", "iy")
-SIGNAL_UNITS = {
-    "x": "in",
-    "y": "in",
-    "vx": "in/s",
-    "vy": "in/s",
-    "px": "psi",
-    "py": "psi",
-    "ix": "ma",
-    "iy": "ma",
-}
-REQUIRED = ("t", "xc", "yc", "x", "y")
-# Each column's kind, and the units each kind is accepted in (factor to the unit inside).
-_KIND = {"t": "time", "xc": "length", "yc": "length", "x": "length", "y": "length"}
-_KIND.update({"vx": "speed", "vy": "speed", "px": "pressure", "py": "pressure"})
-_KIND.update({"ix": "current", "iy": "current"})
-MM = 1.0 / 25.4
-_UNITS = {
-    "time": {"s": 1.0, "ms": 1e-3},
-    "length": {"in": 1.0, "mm": MM},
-    "speed": {"in/s": 1.0, "in_per_s": 1.0, "mm/s": MM, "mm_per_s": MM},
-    "pressure": {"psi": 1.0, "bar": 14.503773773},
-    "current": {"ma": 1.0, "a": 1e3},  # a drive's motor current in A
-}
 # Columns of the tool's own traces (``evaluate --trace --trace-states``) not fitted.
 READ_PAST = ("e_p", "qsat_x", "qsat_y", "mode_x", "mode_y")
 MIN_ROWS = 10
-GAP_FACTOR = 20.0  # a sample spacing this many times the median one is a gap
 NOISE_FLOOR = 1e-7  # of a signal's range: the noise of a noise-free (simulated) signal
 OUTLIER_FLOOR = 5e-3  # a spike is at least this fraction of the signal's range off
 MAX_OUTLIER_FRACTION = 0.01
@@ -137,6 +114,10 @@ class Measurement:
         Each signal's :class:`~hydroservo.io.quantisation.Resolution`, found in the file's
         own unit on reading; a signal without one (a measurement made in code) has it
         found from its values when asked (:meth:`resolutions`).
+    read : dict
+        How the file was read: its data rows (``file_rows``), the part read
+        (``selection``), how the rows are timed (``time``), each signal's column, unit
+        and scale (``columns``); :meth:`summary` adds what the rows show.
     """
 
     source: str
@@ -148,6 +129,7 @@ class Measurement:
     t0_s: float = 0.0
     notes: tuple[str, ...] = field(default=())
     resolution: dict[str, Resolution] = field(default_factory=dict)
+    read: dict[str, Any] = field(default_factory=dict)
 
     def __repr__(self) -> str:
         names = ",".join(self.signals)
@@ -195,6 +177,11 @@ class Measurement:
             for name, resolution in self.resolutions().items()
         }
 
+    def summary(self) -> dict[str, Any]:
+        """What was read: rows, rate (or its spread), span, resolution per signal in the
+        units read, gaps (:func:`hydroservo.studies.identify.reading.summary`)."""
+        return summary(self)
+
     def to_dict(self) -> dict[str, Any]:
         """What was read, JSON-ready (no samples)."""
         return files.json_ready(
@@ -208,39 +195,29 @@ class Measurement:
                     name: r.to_dict(self.signals[name]) for name, r in self.resolutions().items()
                 },
                 "notes": list(self.notes),
+                "read": self.summary(),
             }
         )
 
 
-def _column(name: str, unit_row: str | None, units: str | None, where: str) -> tuple[str, float]:
-    """The base name of a header cell and its factor to the unit inside."""
+def _column(name: str, unit_row: str | None, units: str | None, where: str):
+    """The base name of a header cell, its factor to the unit inside and that unit."""
     base, suffix = name, None
-    if name not in _KIND and name not in READ_PAST:
-        for known in sorted((*_KIND, *READ_PAST), key=len, reverse=True):
+    if name not in KIND and name not in READ_PAST:
+        for known in sorted((*KIND, *READ_PAST), key=len, reverse=True):
             if name.startswith(known + "_"):
                 base, suffix = known, name[len(known) + 1 :]
                 break
     if base in READ_PAST:
-        return base, math.nan
-    if base not in _KIND:
+        return base, math.nan, ""
+    if base not in KIND:
         expected = ", ".join((*REQUIRED, *SIGNALS[2:]))
-        raise InputError(f"{where}: unknown column {name!r} (expected {expected})")
-    kind = _KIND[base]
-    accepted = _UNITS[kind]
+        raise InputError(
+            f"{where}: unknown column {name!r} (expected {expected}; a file of other "
+            f"columns: map them with --columns SIGNAL=COLUMN,...)"
+        )
     unit = suffix if suffix is not None else unit_row
-    if unit is not None:
-        unit = unit.strip().strip("[]()").strip().lower()
-        if unit not in accepted:
-            raise InputError(
-                f"{where}: column {name!r}: unit {unit!r} not known for a {kind} "
-                f"(accepted: {', '.join(accepted)})"
-            )
-        if units == "mm" and kind in ("length", "speed") and accepted[unit] != MM:
-            raise InputError(f"{where}: column {name!r} says {unit!r} but --units mm was given")
-        return base, accepted[unit]
-    if units == "mm" and kind in ("length", "speed"):
-        return base, MM
-    return base, 1.0
+    return (base, *factor(base, unit, units, f"{where}: column {name!r}"))
 
 
 def _number(text: str) -> float:
@@ -251,14 +228,20 @@ def _number(text: str) -> float:
     return float(text)
 
 
-def load_measurement(path: str | Path, units: str | None = None) -> Measurement:
-    """Read a measurement CSV (see the module's description for the layout).
+def load_measurement(
+    path: str | Path, units: str | None = None, reading: Reading | None = None
+) -> Measurement:
+    """Read a measurement: a CSV named as the module says, or any table with a column map.
 
     Parameters
     ----------
     path : str or Path
     units : {None, "in", "mm"}, optional
-        The unit of positions and velocities without a unit of their own (default in).
+        The unit of positions and velocities without a unit of their own (default in;
+        over a column map's ``units``).
+    reading : Reading, optional
+        A column map (``--columns``), a sample period for a file without time, scales,
+        the rows or time window read (:class:`~hydroservo.studies.identify.reading.Reading`).
 
     Returns
     -------
@@ -267,11 +250,29 @@ def load_measurement(path: str | Path, units: str | None = None) -> Measurement:
     Raises
     ------
     InputError
-        One line naming the file and the line of the first problem.
+        One line naming the file and the line of the first problem, or the option.
     """
     if units not in (None, "in", "mm"):
         raise InputError(f"--units: must be in or mm, got {units!r}")
     path = Path(path)
+    reading = reading or Reading()
+    if reading.columns is not None:
+        columns, values, lines, header_line, facts = read_mapped(path, units, reading)
+    else:
+        columns, values, lines, header_line, facts = _read_named(path, units, reading)
+    facts["file_rows"] = int(lines.size)
+    facts["selection"] = reading.selection.describe()
+    if reading.selection:
+        i, to_seconds = columns["t"]
+        t = (values[:, i] - values[0, i]) * to_seconds if lines.size else values[:, i]
+        keep = reading.selection.keep(t, str(path))
+        values, lines = values[keep], lines[keep]
+    return _measurement(path, columns, values, lines, header_line, facts)
+
+
+def _read_named(path: Path, units: str | None, reading: Reading):
+    """A CSV whose header names its columns (``t,xc,yc,x,y``, with unit suffixes or a
+    row of units): its columns, values, lines, header line and what was read."""
     check_data_file_size(path, "measurement")
     text = files.read_text(path, "CSV")
     rows = _rows(csv.reader(io.StringIO(text, newline="")), path)
@@ -291,21 +292,36 @@ def load_measurement(path: str | Path, units: str | None = None) -> Measurement:
         unit_row = [c.strip() or None for c in cells]
         pending = None
     columns: dict[str, tuple[int, float]] = {}
+    described = {}
     for i, name in enumerate(names):
-        base, factor = _column(name, unit_row[i], units, f"{path}: line {header_line}")
+        base, to_inside, unit = _column(name, unit_row[i], units, f"{path}: line {header_line}")
         if base in columns:
             raise InputError(f"{path}: line {header_line}: column {base!r} given twice")
-        columns[base] = (i, factor)
-    missing = [c for c in REQUIRED if c not in columns]
+        scale = reading.scale(base)
+        columns[base] = (i, to_inside * scale)
+        if base not in READ_PAST:
+            described[base] = {"column": name, "unit": unit, "scale": scale}
+    unknown = sorted(set(reading.scales) - set(described))
+    if unknown:
+        raise InputError(f"--scale {unknown[0]}: {path} has no signal {unknown[0]!r}")
+    period = reading.period
+    if period is not None and "t" in columns:
+        raise InputError(
+            f"{path}: line {header_line}: has a time column t; --sample-period and --rate "
+            f"are for files without one"
+        )
+    missing = [c for c in REQUIRED if c not in columns and not (c == "t" and period)]
     if missing:
         raise InputError(
             f"{path}: line {header_line}: missing column(s) {', '.join(missing)} "
-            f"(expected the header t,xc,yc,x,y with optional vx,vy,px,py,ix,iy)"
+            f"(expected the header t,xc,yc,x,y with optional vx,vy,px,py,ix,iy; without a "
+            f"time column give --sample-period; other names: --columns)"
         )
     # the rows parsed one at a time into one array (a row is never more than a line)
     most = text.count("\n") + 1
     del text
-    values = np.empty((most, len(names)))
+    width = len(names) + (period is not None)
+    values = np.empty((most, width))
     lines = np.empty(most, dtype=np.int64)
     k = 0
     for number, row in rows if pending is None else _chain(pending, rows):
@@ -315,7 +331,7 @@ def load_measurement(path: str | Path, units: str | None = None) -> Measurement:
                 f"got {len(row)}"
             )
         try:
-            values[k] = [_number(c) for c in row]
+            values[k, : len(names)] = [_number(c) for c in row]
         except ValueError:
             raise InputError(
                 f"{path}: line {number}: not a number in {','.join(row)[:60]!r}"
@@ -323,10 +339,16 @@ def load_measurement(path: str | Path, units: str | None = None) -> Measurement:
         lines[k] = number
         k += 1
     values, lines = values[:k], lines[:k]
+    if period is not None:
+        values[:, -1] = np.arange(k) * period
+        columns["t"] = (width - 1, 1.0)
+        time = f"no time column: rows every {period:g} s"
+    else:
+        time = f"column {described['t']['column']!r}, in {described['t']['unit']}"
     infinite = np.flatnonzero(np.isinf(values).any(axis=1))
     if infinite.size:
         raise InputError(f"{path}: line {lines[infinite[0]]}: values must be finite numbers")
-    return _measurement(path, columns, values, lines, header_line)
+    return columns, values, lines, header_line, {"time": time, "columns": described}
 
 
 def _rows(reader, path: Path):
@@ -352,7 +374,7 @@ def _chain(first, rest):
 
 def _is_unit_row(cells: list[str]) -> bool:
     """A row of unit names: no cell is a number, and some are known units."""
-    known = {u for kind in _UNITS.values() for u in kind}
+    known = {u for kind in UNITS.values() for u in kind}
     words = [c.strip().strip("[]()").strip().lower() for c in cells]
     for word in words:
         try:
@@ -363,7 +385,7 @@ def _is_unit_row(cells: list[str]) -> bool:
     return any(w in known for w in words)
 
 
-def _measurement(path, columns, values, lines, header_line) -> Measurement:
+def _measurement(path, columns, values, lines, header_line, read=None) -> Measurement:
     """Checks on the rows read and what is handled (gaps, NaN, outliers)."""
     if len(lines) < MIN_ROWS:
         last = int(lines[-1]) if len(lines) else header_line
@@ -464,6 +486,7 @@ def _measurement(path, columns, values, lines, header_line) -> Measurement:
         t0_s=float(t[0]),
         notes=tuple(notes),
         resolution=resolution,
+        read=read or {},
     )
 
 

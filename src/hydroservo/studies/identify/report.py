@@ -9,6 +9,7 @@ import numpy as np
 from hydroservo.io.files import write_text
 from hydroservo.io.plots import Drawn, figure_and_axes, finish
 from hydroservo.studies.identify.measurement import SIGNAL_UNITS
+from hydroservo.studies.identify.reading import summary_lines
 
 __all__ = ["plot_curves", "write_report", "KINDS_OF_PLOT"]
 
@@ -162,6 +163,8 @@ def write_report(result, folder: Path) -> Path:
     """Write ``report.md`` and its plots (``<kind>-<n>.png`` per experiment)."""
     folder = Path(folder)
     lines = ["# Identification report", ""]
+    for info in (i for i in result.experiments if "read" in i):  # what was read, first
+        lines += ["    " + line for line in summary_lines(info["read"])] + [""]
     lines += [
         f"Machine started from: `{result.start_machine.name}`; identified machine: "
         f"`machine.toml`. Chi-square {result.chi2:.6g} over "
