@@ -115,7 +115,7 @@ def read_mapped(path: Path, units: str | None, reading: Reading):
     lines = np.asarray(table.lines, dtype=np.int64)
     names = list(mapping.columns)
     values = np.empty((lines.size, len(names) + (period is not None)))
-    columns, described = {}, {}
+    columns, described, t0 = {}, {}, 0.0
     where_file = f"{path}"
     for k, signal in enumerate(names):
         mapped = mapping.columns[signal]
@@ -142,8 +142,9 @@ def read_mapped(path: Path, units: str | None, reading: Reading):
                         f"{text.strip()[:40]!r} is not a number"
                     ) from None
             if signal == "t":
-                first = values[0, k] if lines.size else 0.0
-                time = f"column {mapped.column!r}, {describe_numbers(first * scale, unit)}"
+                t0 = values[0, k] * to_inside * scale if lines.size else 0.0
+                time = f"column {mapped.column!r}, {describe_numbers(t0 / to_inside, unit)}"
+                values[:, k] -= values[0, k] if lines.size else 0.0  # exact for epoch times
         columns[signal] = (k, to_inside * scale)
         described[signal] = {"column": mapped.column, "unit": unit, "scale": scale}
     if period is not None:
@@ -154,6 +155,7 @@ def read_mapped(path: Path, units: str | None, reading: Reading):
     if infinite.size:
         raise InputError(f"{where_file}: line {lines[infinite[0]]}: values must be finite numbers")
     facts = {"time": time, "columns": described, "delimiter": table.delimiter}
+    facts["t_origin_s"] = float(t0) if "t" in mapping.columns else 0.0
     return columns, values, lines, table.header_line, facts
 
 
