@@ -4,6 +4,7 @@ the rows are timed, scales, and the part of the file read (``identify --columns 
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import typer
 
@@ -16,7 +17,9 @@ from hydroservo.io.column_map import (
     parse_scales,
 )
 from hydroservo.io.time_column import MAX_ROWS, Selection, parse_rows, parse_window, sample_period
-from hydroservo.studies.identify.reading import Reading
+
+if TYPE_CHECKING:  # the study loads the fit's libraries: imported when a file is read
+    from hydroservo.studies.identify.reading import Reading
 
 __all__ = [
     "ColumnsOption",
@@ -82,6 +85,8 @@ def reading(
 ) -> Reading:
     """The options' :class:`~hydroservo.studies.identify.reading.Reading` (each checked:
     one line naming the option)."""
+    from hydroservo.studies.identify.reading import Reading
+
     if columns is not None and not columns.strip():
         raise InputError("--columns: give SIGNAL=COLUMN,..., a .toml map or a shipped map")
     mapping = None if columns is None else column_map(columns)

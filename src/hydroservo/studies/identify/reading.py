@@ -257,7 +257,8 @@ def summary_lines(info: dict) -> list[str]:
         lines.append(f"  columns: {columns}")
     spacing = info["spacing_s"]
     if info["even"]:
-        rate = f"{info['rate_hz']:.4g} Hz (every {spacing['median']:.4g} s)"
+        every = "" if "rows every" in info["time"] else f" (every {spacing['median']:.4g} s)"
+        rate = f"{info['rate_hz']:.4g} Hz{every}"
     else:
         rate = (
             f"uneven, {info['rate_hz']:.4g} Hz median (spacing {spacing['min']:.4g} to "
