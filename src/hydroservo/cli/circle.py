@@ -26,6 +26,7 @@ from hydroservo.cli.common import (
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.column_map import column_map
 from hydroservo.io.units import current_report_units, report_dict
 
 MM = 25.4
@@ -198,6 +199,12 @@ def circle(
         help="Analyse a measured run (CSV t,x,y or angle_deg,dr or t,dr; repeat for the "
         "other direction) instead of simulating.",
     ),
+    columns: str | None = typer.Option(
+        None,
+        "--columns",
+        help="With --data: which column is which, t=Time:ms,x=X1:mm,y=Y1:mm or "
+        "angle_deg=A,dr=R:um (t in s or ms or ISO 8601 timestamps), or a TOML column map.",
+    ),
     compare: str | None = typer.Option(
         None, "--compare", help="With --data: overlay the simulated test of this design."
     ),
@@ -254,6 +261,8 @@ def circle(
         not data,
         "to a simulated test (measured data give their own directions)",
     )
+    options.applies("--columns", columns is not None, bool(data), "to measured data (--data)")
+    mapping = None if columns is None else column_map(columns)
     for name in ("dt", "machine"):
         options.applies(
             f"--{name}", name in given, not data or compare is not None, f"to {simulated}"
@@ -276,7 +285,7 @@ def circle(
     with claimed(out, "circle"):  # held, and marked incomplete until written
         if data:
             pitches = (None, None) if pitch is None else (pitch * factor, pitch * factor)
-            result = measured_circular_test(data, radius_in, feed_in, units, pitches)
+            result = measured_circular_test(data, radius_in, feed_in, units, pitches, mapping)
             if compare is not None:
                 simulated = simulate_circular_test(
                     compare, machine, radius_in, feed_in, result.directions, dt, name=compare

@@ -1,5 +1,7 @@
 """Measured circular tests: encoder positions (``t,x,y``) or a ballbar's radial deviation
-(``angle_deg,dr`` or ``t,dr``) from CSV files, in inches or millimetres.
+(``angle_deg,dr`` or ``t,dr``) from CSV files, in inches or millimetres; or any table
+whose columns a column map names (``circle --columns t=Time:ms,x=X:mm,y=Y:mm``,
+:mod:`hydroservo.io.column_map`).
 
 A file has one header line naming its columns (``t``, ``x``, ``y``, ``angle_deg``, ``dr``,
 optionally with a unit suffix such as ``x_in``, ``dr_mm``, ``t_s``), then numbers. Which
@@ -47,19 +49,84 @@ def _header(line: str, path: Path) -> list[tuple[str, str | None]]:
     return names
 
 
-def read_circle_data(path: str | Path, radius_in: float, feed_in_per_min: float, units: str = "in"):
+_LENGTH = {"in": 1.0, "mm": 1.0 / MM_PER_IN, "um": 1e-3 / MM_PER_IN}
+_TIME = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+
+
+def _named(path: Path, text: str):
+    """A file whose header names its columns: ``[(name, unit)]``, values, line numbers."""
+    lines = [(i + 1, line) for i, line in enumerate(text.splitlines()) if line.strip()]
+    if not lines:
+        raise InputError(f"{path}: empty file (expected a header such as t,x,y)")
+    columns = _header(lines[0][1], path)
+    rows = []
+    for number, line in lines[1:]:
+        cells = line.split(",")
+        if len(cells) != len(columns):
+            raise InputError(f"{path}: line {number}: {len(cells)} values, expected {len(columns)}")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise InputError(f"{path}: line {number}: not a number in {line.strip()!r}") from None
+    return columns, np.array(rows).reshape(len(rows), len(columns)), [n for n, _ in lines[1:]]
+
+
+def _mapped(path: Path, mapping):
+    """A table read through a column map (:mod:`hydroservo.io.column_map`): the signals
+    t (s, ms; ISO 8601 timestamps; or the map's sample period), x, y, angle_deg, dr, each
+    scaled, in the ``[(name, unit)]``, values, line numbers of :func:`_named`."""
+    from hydroservo.io.table import read_table
+    from hydroservo.io.time_column import is_timestamp, timestamps
+
+    known = ("t", "x", "y", "angle_deg", "dr")
+    for signal, m in mapping.columns.items():
+        if signal not in known:
+            raise InputError(f"{m.where}: unknown signal {signal!r} (known: {', '.join(known)})")
+    table = read_table(path, [m.column for m in mapping.columns.values()], "circular-test data")
+    numbers, columns, values = table.lines, [], []
+    for signal, m in mapping.columns.items():
+        cells, unit = table.cells[m.column], (m.unit or "").lower() or None
+        accepted = _TIME if signal == "t" else {"deg": 1.0} if signal == "angle_deg" else _LENGTH
+        if unit is not None and unit not in accepted:
+            raise InputError(f"{m.where} {signal}: unit {unit!r} not one of {', '.join(accepted)}")
+        if signal == "t" and cells and is_timestamp(cells[0]):
+            column = timestamps(cells, f"{path}: column {m.column!r}", numbers)[0]
+        else:
+            column = np.empty(len(cells))
+            for k, text in enumerate(cells):
+                try:
+                    column[k] = float(text)
+                except ValueError:
+                    raise InputError(
+                        f"{path}: line {numbers[k]}: column {m.column!r} ({signal}): "
+                        f"{text.strip()[:40]!r} is not a number"
+                    ) from None
+            column = column * mapping.scale(signal) * (_TIME[unit or "s"] if signal == "t" else 1)
+        columns.append((signal, None if signal == "t" else unit))
+        values.append(column)
+    if mapping.sample_period is not None and "t" not in mapping.columns:
+        columns.append(("t", None))
+        values.append(np.arange(len(numbers)) * mapping.sample_period)
+    return columns, np.column_stack(values) if values else np.empty((0, 0)), numbers
+
+
+def read_circle_data(
+    path: str | Path, radius_in: float, feed_in_per_min: float, units: str = "in", columns=None
+):
     """One run of a measured circular test.
 
     Parameters
     ----------
     path : str or Path
-        The CSV file.
+        The CSV file (or, with ``columns``, any CSV or whitespace table).
     radius_in : float
         Nominal radius R, in.
     feed_in_per_min : float
         Feed, in/min (places ``t,dr`` samples in angle).
     units : {"in", "mm"}
         Units of lengths whose column has no unit suffix.
+    columns : ColumnMap, optional
+        Which column is which of t, x, y, angle_deg, dr (``circle --columns``).
 
     Returns
     -------
@@ -72,11 +139,10 @@ def read_circle_data(path: str | Path, radius_in: float, feed_in_per_min: float,
     """
     path = Path(path)
     check_data_file_size(path, "circular-test data")
-    lines = files.read_text(path, "circular-test data").splitlines()
-    lines = [(i + 1, line) for i, line in enumerate(lines) if line.strip()]
-    if not lines:
-        raise InputError(f"{path}: empty file (expected a header such as t,x,y)")
-    columns = _header(lines[0][1], path)
+    if columns is None:
+        columns, table, numbers = _named(path, files.read_text(path, "circular-test data"))
+    else:
+        columns, table, numbers = _mapped(path, columns)
     names = [n for n, _ in columns]
     if len(set(names)) != len(names):
         raise InputError(f"{path}: line 1: a column is named twice")
@@ -86,27 +152,17 @@ def read_circle_data(path: str | Path, radius_in: float, feed_in_per_min: float,
             f"{path}: line 1: columns {','.join(names)}: need t,x,y (encoders) or "
             "angle_deg,dr or t,dr (ballbar)"
         )
-    rows = []
-    for number, line in lines[1:]:
-        cells = line.split(",")
-        if len(cells) != len(columns):
-            raise InputError(f"{path}: line {number}: {len(cells)} values, expected {len(columns)}")
-        try:
-            values = [float(c) for c in cells]
-        except ValueError:
-            raise InputError(f"{path}: line {number}: not a number in {line.strip()!r}") from None
-        if not all(math.isfinite(v) for v in values):
-            raise InputError(f"{path}: line {number}: a value is not finite")
-        rows.append(values)
-    if len(rows) < 16:
-        raise InputError(f"{path}: {len(rows)} samples; a circular test needs more")
-    table = np.array(rows)
+    if not np.isfinite(table).all():
+        k = int(np.flatnonzero(~np.isfinite(table).all(axis=1))[0])
+        raise InputError(f"{path}: line {numbers[k]}: a value is not finite")
+    if len(table) < 16:
+        raise InputError(f"{path}: {len(table)} samples; a circular test needs more")
     data, quantum = {}, {}
     for k, (name, unit) in enumerate(columns):
         scale = 1.0
         if name in ("x", "y", "dr"):
             unit = unit or units
-            scale = {"in": 1.0, "mm": 1.0 / MM_PER_IN, "um": 1e-3 / MM_PER_IN}.get(unit)
+            scale = _LENGTH.get(unit)
             if scale is None:
                 raise InputError(f"{path}: line 1: {name} in {unit}? lengths are in, mm or um")
             quantum[name] = decimal_quantum(table[:, k]) * scale
@@ -115,7 +171,6 @@ def read_circle_data(path: str | Path, radius_in: float, feed_in_per_min: float,
     if t is not None and np.any(np.diff(t) <= 0):
         raise InputError(f"{path}: column t: times must increase from line to line")
     label = str(path)
-    numbers = [number for number, _ in lines[1:]]
     if "x" in data:
         theta = np.unwrap(np.arctan2(data["y"], data["x"]))
         turn = 1.0 if theta[-1] >= theta[0] else -1.0

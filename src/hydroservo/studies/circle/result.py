@@ -224,6 +224,7 @@ def measured_circular_test(
     feed_in_per_min: float,
     units: str = "in",
     pitch_in: tuple[float | None, float | None] = (None, None),
+    columns=None,
 ) -> CircularTestResult:
     """Analyse a measured circular test: one or two files (one per direction).
 
@@ -237,13 +238,15 @@ def measured_circular_test(
         Lengths of columns without a unit suffix.
     pitch_in : (float or None, float or None)
         The lead-screw pitches, in, if known (else scanned).
+    columns : ColumnMap, optional
+        Which column of the files is which of t, x, y, angle_deg, dr.
     """
     from hydroservo.studies.circle.data import read_circle_data
 
     circle_contour(radius_in, feed_in_per_min, "ccw")  # validates R and F
     if not 1 <= len(paths) <= 2:
         raise InputError(f"--data: one or two files (one per direction), got {len(paths)}")
-    runs = [read_circle_data(p, radius_in, feed_in_per_min, units) for p in paths]
+    runs = [read_circle_data(p, radius_in, feed_in_per_min, units, columns) for p in paths]
     if len(runs) == 2 and runs[0].direction == runs[1].direction:
         raise InputError(
             f"--data {paths[0]} and {paths[1]}: both run {runs[0].direction}; "

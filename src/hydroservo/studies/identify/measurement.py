@@ -1,4 +1,10 @@
-"""Measured traces of a machine: the CSV reader of ``hydroservo identify``.
+"""Measured traces of a machine: the reader of ``hydroservo identify``.
+
+Any table is read through a column map (``--columns``, :mod:`.reading` with
+:mod:`hydroservo.io.column_map`, :mod:`hydroservo.io.table` and
+:mod:`hydroservo.io.time_column`: time in s or ms, epoch or ISO 8601 timestamps, or rows
+evenly spaced; scales; a row range and a time window); without one, the header names the
+columns as follows.
 
 A measurement is a CSV file with a header row. Required columns: ``t`` (s), ``xc, yc``
 (the commanded slide positions) and ``x, y`` (the measured ones); optional: ``vx, vy``
