@@ -170,6 +170,17 @@ def print_result(result, units: str) -> None:
         console.print(f"[red]runs not completed cleanly:[/] {result.reasons}")
 
 
+def _check_data(data, compare, designed: bool) -> None:
+    """--data and --compare go together as they must; every --data file exists."""
+    if compare is not None and not data:
+        raise InputError("--compare: overlays a simulated test on measured data; give --data")
+    if data and designed and compare is None:
+        raise InputError("--data: analyses measured runs; use --compare DESIGN to overlay one")
+    for path in data or []:
+        if not Path(path).is_file():
+            raise InputError(f"--data {path}: no such file")
+
+
 @app.command()
 def circle(
     ctx: typer.Context,
@@ -275,13 +286,7 @@ def circle(
     )
     if out is not None:
         options.output_folder(out, "--out")
-    if compare is not None and not data:
-        raise InputError("--compare: overlays a simulated test on measured data; give --data")
-    if data and (design is not None or set_) and compare is None:
-        raise InputError("--data: analyses measured runs; use --compare DESIGN to overlay one")
-    for path in data or []:
-        if not Path(path).is_file():
-            raise InputError(f"--data {path}: no such file")
+    _check_data(data, compare, design is not None or bool(set_))
     with claimed(out, "circle"):  # held, and marked incomplete until written
         if data:
             pitches = (None, None) if pitch is None else (pitch * factor, pitch * factor)

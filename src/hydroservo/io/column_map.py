@@ -41,6 +41,8 @@ from hydroservo.io import files
 __all__ = [
     "ColumnMap",
     "MappedColumn",
+    "MAX_RATE",
+    "MAX_SAMPLE_PERIOD",
     "MAX_SCALE",
     "column_map",
     "parse_scales",

@@ -27,6 +27,8 @@ __all__ = [
     "TIME_UNITS",
     "MAX_ROWS",
     "Selection",
+    "describe_numbers",
+    "is_timestamp",
     "parse_rows",
     "parse_window",
     "sample_period",
