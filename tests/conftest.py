@@ -62,6 +62,8 @@ NO_KERNEL_MODULES = (
     "test_api",
     "test_experiment",
     "test_cutter_compensation",
+    "test_column_map",
+    "test_measurement_files",
 )
 
 
