@@ -164,3 +164,16 @@ def test_the_shipped_michigan_record_is_read_with_its_own_map():
     assert "read michigan_mill_01.csv: 321 of 1055 rows (window 3:35 s)" in summary_lines(
         layer.summary()
     )
+
+
+def test_the_guide_shows_what_is_read_of_the_shipped_window():
+    from pathlib import Path
+
+    guide = Path(__file__).parents[2] / "docs" / "guides" / "measured-machine.md"
+    block = guide.read_text().split("```text\n", 1)[1].split("```", 1)[0]
+    layer = _read(
+        shipped_measurement("michigan_mill_01"),
+        "michigan_mill",
+        selection=Selection(window=(3.0, 35.0)),
+    )
+    assert block.splitlines() == summary_lines(layer.summary())
