@@ -177,3 +177,18 @@ def test_the_guide_shows_what_is_read_of_the_shipped_window():
         selection=Selection(window=(3.0, 35.0)),
     )
     assert block.splitlines() == summary_lines(layer.summary())
+
+
+def test_the_tools_own_header_without_time_reads_with_a_sample_period(tmp_path):
+    path = tmp_path / "untimed.csv"
+    path.write_text(
+        "xc_mm,yc_mm,x_mm,y_mm\n"
+        + "\n".join(f"{XC[k]:.6f},{YC[k]:.6f},{X[k]:.3f},{Y[k]:.3f}" for k in range(N))
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Notice)
+        m = load_measurement(path, reading=Reading(sample_period=0.01))
+    np.testing.assert_allclose(m.t, T, atol=1e-12)
+    assert m.read["time"] == "no time column: rows every 0.01 s"
+    with pytest.raises(InputError, match=r"missing column\(s\) t .*give --sample-period"):
+        load_measurement(path)
