@@ -26,6 +26,7 @@ from hydroservo.cli.common import (
 )
 from hydroservo.errors import InputError
 from hydroservo.io import options
+from hydroservo.io.column_map import column_map
 from hydroservo.io.units import current_report_units, report_dict
 
 MM = 25.4
@@ -169,6 +170,17 @@ def print_result(result, units: str) -> None:
         console.print(f"[red]runs not completed cleanly:[/] {result.reasons}")
 
 
+def _check_data(data, compare, designed: bool) -> None:
+    """--data and --compare go together as they must; every --data file exists."""
+    if compare is not None and not data:
+        raise InputError("--compare: overlays a simulated test on measured data; give --data")
+    if data and designed and compare is None:
+        raise InputError("--data: analyses measured runs; use --compare DESIGN to overlay one")
+    for path in data or []:
+        if not Path(path).is_file():
+            raise InputError(f"--data {path}: no such file")
+
+
 @app.command()
 def circle(
     ctx: typer.Context,
@@ -197,6 +209,12 @@ def circle(
         "--data",
         help="Analyse a measured run (CSV t,x,y or angle_deg,dr or t,dr; repeat for the "
         "other direction) instead of simulating.",
+    ),
+    columns: str | None = typer.Option(
+        None,
+        "--columns",
+        help="With --data: which column is which, t=Time:ms,x=X1:mm,y=Y1:mm or "
+        "angle_deg=A,dr=R:um (t in s or ms or ISO 8601 timestamps), or a TOML column map.",
     ),
     compare: str | None = typer.Option(
         None, "--compare", help="With --data: overlay the simulated test of this design."
@@ -254,6 +272,8 @@ def circle(
         not data,
         "to a simulated test (measured data give their own directions)",
     )
+    options.applies("--columns", columns is not None, bool(data), "to measured data (--data)")
+    mapping = None if columns is None else column_map(columns)
     for name in ("dt", "machine"):
         options.applies(
             f"--{name}", name in given, not data or compare is not None, f"to {simulated}"
@@ -266,17 +286,11 @@ def circle(
     )
     if out is not None:
         options.output_folder(out, "--out")
-    if compare is not None and not data:
-        raise InputError("--compare: overlays a simulated test on measured data; give --data")
-    if data and (design is not None or set_) and compare is None:
-        raise InputError("--data: analyses measured runs; use --compare DESIGN to overlay one")
-    for path in data or []:
-        if not Path(path).is_file():
-            raise InputError(f"--data {path}: no such file")
+    _check_data(data, compare, design is not None or bool(set_))
     with claimed(out, "circle"):  # held, and marked incomplete until written
         if data:
             pitches = (None, None) if pitch is None else (pitch * factor, pitch * factor)
-            result = measured_circular_test(data, radius_in, feed_in, units, pitches)
+            result = measured_circular_test(data, radius_in, feed_in, units, pitches, mapping)
             if compare is not None:
                 simulated = simulate_circular_test(
                     compare, machine, radius_in, feed_in, result.directions, dt, name=compare
