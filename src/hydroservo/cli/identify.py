@@ -186,7 +186,7 @@ def identify(
     seed: int = typer.Option(0, "--seed", help="Seed of the global stage, 0 to 4294967294."),
     dt: float | None = typer.Option(None, help="Simulation time step, s, up to 0.1."),
     out: Path | None = typer.Option(
-        None, "--out", help="Write machine.toml, identify.json, report.md here."
+        None, "--out", help="Write machine.toml, uncertainty.toml, identify.json, report.md here."
     ),
     as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print identify.json."),
     max_time: float | None = MaxTimeOption,
@@ -243,4 +243,6 @@ def identify(
     else:
         print_result(result)
         if out is not None:
-            console.print(f"written to {out}: machine.toml, identify.json, report.md")
+            console.print(
+                f"written to {out}: machine.toml, uncertainty.toml, identify.json, report.md"
+            )

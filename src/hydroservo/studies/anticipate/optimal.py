@@ -269,8 +269,9 @@ def _vertices(spread, machine) -> list[dict]:
     uniform's bounds; mean or median -+ ``VERTEX_SIGMAS`` standard deviations of a
     normal or lognormal, within its bounds)."""
     ends = {}
-    for key, dist in spread.parameters.items():
-        for axis in ("x", "y") if spread.independent_axes else ("x",):
+    for name, key, axes in spread.variables():  # one axis's own key (TF.x) on it alone
+        dist = spread.parameters[name]
+        for axis in axes[:1]:  # a key both axes share: about x's value
             nominal = axis_value(getattr(machine, axis), key)
             if dist.distribution == "uniform":
                 p = (dist.percent or 0.0) / 100
@@ -289,14 +290,13 @@ def _vertices(spread, machine) -> list[dict]:
                     low, high = (centre * math.exp(k * VERTEX_SIGMAS * sigma) for k in (-1, 1))
                 low = low if dist.lower is None else max(low, dist.lower)
                 high = high if dist.upper is None else min(high, dist.upper)
-            ends[axis, key] = (low, high)
+            ends[axes, key] = (low, high)
     corners = []
     for choice in itertools.product((0, 1), repeat=len(ends)):
         corner: dict[str, dict[str, float]] = {"x": {}, "y": {}}
-        for (axis, key), pick in zip(ends, choice):
-            corner[axis][key] = ends[axis, key][pick]
-        if not spread.independent_axes:
-            corner["y"] = dict(corner["x"])
+        for (axes, key), pick in zip(ends, choice):
+            for axis in axes:
+                corner[axis][key] = ends[axes, key][pick]
         corners.append(corner)
     return corners
 

@@ -155,14 +155,17 @@ class IdentificationResult:
         )
 
     def save(self, folder: str | Path) -> Path:
-        """Write ``machine.toml``, ``identify.json`` and ``report.md`` (with its plots)
+        """Write ``machine.toml``, ``uncertainty.toml`` (the fitted values' distribution:
+        :mod:`.uncertainty_file`), ``identify.json`` and ``report.md`` (with its plots)
         into ``folder`` (created if needed); returns the folder."""
         from hydroservo.io.files import outputs, write_text
         from hydroservo.studies.identify.report import write_report
+        from hydroservo.studies.identify.uncertainty_file import write_identified_uncertainty
 
         folder = Path(folder)
-        with outputs():  # all three, or none
+        with outputs():  # all of them, or none
             write_machine(self.machine, folder / "machine.toml")
+            write_identified_uncertainty(self, folder)
             write_text(folder / "identify.json", json.dumps(self.to_dict(), indent=2) + "\n")
             write_report(self, folder)
         return folder
