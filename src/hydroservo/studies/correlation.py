@@ -131,23 +131,24 @@ def read_correlation(table, parameters: Sequence[str], where: str) -> Correlatio
     return Correlation(tuple(names), tuple(tuple(float(v) for v in row) for row in matrix))
 
 
-def _known(name, parameters: Sequence[str], at: str, key: str) -> str:
+def _known(name, parameters: Sequence[str], at: str) -> str:
+    """A parameter of the file (``at`` names the file, table and key)."""
     if not isinstance(name, str):
-        raise InputError(f"{at}: key '{key}': a parameter name must be a string, got {name!r}")
+        raise InputError(f"{at}: a parameter name must be a string, got {name!r}")
     if name not in parameters:
         raise InputError(
-            f"{at}: key '{key}': '{name}' is not a parameter of this file (its parameters: "
+            f"{at}: '{name}' is not a parameter of this file (its parameters: "
             f"{', '.join(parameters)})"
         )
     return name
 
 
-def _number(value, at: str, key: str) -> float:
+def _number(value, at: str) -> float:
     """A finite number within [-1, 1] (a boolean or a string refused)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{at}: key '{key}': a correlation must be a number, got {value!r}")
+        raise InputError(f"{at}: a correlation must be a number, got {value!r}")
     if not (math.isfinite(value) and -1.0 <= value <= 1.0):
-        raise InputError(f"{at}: key '{key}': correlation {value!r} is outside [-1, 1]")
+        raise InputError(f"{at}: correlation {value!r} is outside [-1, 1]")
     return float(value)
 
 
@@ -158,15 +159,15 @@ def _from_pairs(pairs, parameters: Sequence[str], at: str) -> tuple[list[str], n
     given: dict[frozenset, float] = {}
     names: list[str] = []
     for i, pair in enumerate(pairs, 1):
-        key = f"pairs' item {i}"
+        item = f"{at}: key 'pairs', item {i}"
         if not (isinstance(pair, list) and len(pair) == 3):
-            raise InputError(f"{at}: key 'pairs': item {i}: expected [name, name, correlation]")
-        a, b = (_known(n, parameters, at, key) for n in pair[:2])
+            raise InputError(f"{item}: expected [name, name, correlation], got {pair!r}")
+        a, b = (_known(n, parameters, item) for n in pair[:2])
         if a == b:
-            raise InputError(f"{at}: key '{key}': '{a}' with itself (its correlation is 1)")
+            raise InputError(f"{item}: '{a}' with itself (its correlation is 1)")
         if frozenset((a, b)) in given:
-            raise InputError(f"{at}: key '{key}': the pair {a}, {b} is given twice")
-        given[frozenset((a, b))] = _number(pair[2], at, key)
+            raise InputError(f"{item}: the pair {a}, {b} is given twice")
+        given[frozenset((a, b))] = _number(pair[2], item)
         names += [n for n in (a, b) if n not in names]
     matrix = np.eye(len(names))
     for pair, rho in given.items():
@@ -178,7 +179,7 @@ def _from_pairs(pairs, parameters: Sequence[str], at: str) -> tuple[list[str], n
 def _names(names, parameters: Sequence[str], at: str) -> list[str]:
     if not isinstance(names, list) or not names:
         raise InputError(f"{at}: key 'names': a list of the file's parameter names")
-    out = [_known(n, parameters, at, "names") for n in names]
+    out = [_known(n, parameters, f"{at}: key 'names'") for n in names]
     twice = [n for i, n in enumerate(out) if n in out[:i]]
     if twice:
         raise InputError(f"{at}: key 'names': '{twice[0]}' is named twice")
@@ -192,18 +193,19 @@ def _matrix(rows, names: Sequence[str], at: str) -> np.ndarray:
         isinstance(row, list) and len(row) == n for row in rows
     ):
         raise InputError(f"{at}: key 'matrix': must be {n} rows of {n} numbers (one per name)")
-    matrix = np.array([[_number(v, at, "matrix") for v in row] for row in rows])
+    matrix = np.array([[_number(v, f"{at}: key 'matrix'") for v in row] for row in rows])
     for i in range(n):
         if abs(matrix[i, i] - 1.0) > SYMMETRY_TOLERANCE:
             raise InputError(
                 f"{at}: key 'matrix': its diagonal must be 1 (a parameter with itself), "
-                f"{names[i]}'s is {matrix[i, i]!r}"
+                f"{names[i]}'s is {float(matrix[i, i])!r}"
             )
         for j in range(i):
             if abs(matrix[i, j] - matrix[j, i]) > SYMMETRY_TOLERANCE:
                 raise InputError(
                     f"{at}: key 'matrix': not symmetric: {names[i]}, {names[j]} is "
-                    f"{matrix[i, j]!r} but {names[j]}, {names[i]} is {matrix[j, i]!r}"
+                    f"{float(matrix[i, j])!r} but {names[j]}, {names[i]} is "
+                    f"{float(matrix[j, i])!r}"
                 )
     return matrix
 

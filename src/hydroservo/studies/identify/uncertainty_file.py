@@ -35,6 +35,7 @@ __all__ = ["identified_uncertainty", "write_identified_uncertainty", "UNCERTAINT
 
 UNCERTAINTY_FILE = "uncertainty.toml"
 Z_95 = 1.959963984540054  # the standard normal's 97.5 % quantile
+ROUNDING = 1e-12  # a correlation this small is the covariance's rounding: written as 0
 
 
 def identified_uncertainty(result) -> tuple[Uncertainty, str]:
@@ -70,6 +71,7 @@ def identified_uncertainty(result) -> tuple[Uncertainty, str]:
     correlation = None
     if len(names) > 1:
         matrix = np.clip(np.nan_to_num((matrix + matrix.T) / 2, nan=0.0), -1.0, 1.0)
+        matrix[np.abs(matrix) < ROUNDING] = 0.0  # two axes' keys: apart but for rounding
         np.fill_diagonal(matrix, 1.0)
         correlation = Correlation(names, tuple(tuple(float(v) for v in row) for row in matrix))
     comment = [
