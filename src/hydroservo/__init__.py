@@ -43,6 +43,7 @@ _EXPORTS: dict[str, str] = {
     "load_command": ".motion.command",
     "Uncertainty": ".studies.uncertainty",
     "load_uncertainty": ".studies.uncertainty",
+    "write_uncertainty": ".studies.uncertainty",
     # analyses and tuning
     "margins": ".simulation.margins",
     "MarginsResult": ".model.stability.result",

@@ -320,8 +320,15 @@ class Uncertainty:
         _check_axes(self.parameters, self.independent_axes, self.source)
 
     def variables(self) -> list[tuple[str, str, tuple[str, ...]]]:
-        """What is drawn, in drawing order: ``(name, key, axes)`` per drawn value (a key
-        of both axes twice, once per axis, with ``independent_axes``)."""
+        """What is drawn, in drawing order.
+
+        Returns
+        -------
+        list of (str, str, tuple of str)
+            ``(name, key, axes)`` per drawn value: ``("TF", "TF", ("x", "y"))`` for one
+            draw both axes take, ``("TF.x", "TF", ("x",))`` for one axis's own; a key of
+            both axes twice, once per axis, with ``independent_axes``.
+        """
         out = []
         for name in self.parameters:
             key, axis = split_name(name)
@@ -334,8 +341,15 @@ class Uncertainty:
         return out
 
     def model_dump(self) -> dict:
-        """The content a run folder fingerprints (``io.runfolder.plain``): a file without
-        correlations has the fingerprint it had before they existed."""
+        """The content a run folder fingerprints (``io.runfolder.plain``).
+
+        Returns
+        -------
+        dict
+            ``parameters``, ``independent_axes``, ``name`` and, only when there is one,
+            ``correlation``: a file without correlations has the fingerprint it had before
+            they existed.
+        """
         out = {
             "parameters": self.parameters,
             "independent_axes": self.independent_axes,
@@ -420,6 +434,12 @@ class Uncertainty:
             Lines written as TOML comments at the top.
         description : str
             The file's ``description``.
+
+        Returns
+        -------
+        str
+            TOML: the top-level keys, a table per parameter (``[TF.x]`` for one axis's),
+            then ``[correlation]`` in its matrix form, a row a line.
         """
         import tomli_w
 
@@ -460,7 +480,25 @@ def split_name(name: str) -> tuple[str, str]:
 def write_uncertainty(
     uncertainty: Uncertainty, path: str | Path, comment: str = "", description: str = ""
 ) -> Path:
-    """Write an uncertainty file (:meth:`Uncertainty.to_toml`); returns the path."""
+    """Write an uncertainty file (:meth:`Uncertainty.to_toml`), read back the same by
+    :func:`load_uncertainty`.
+
+    Parameters
+    ----------
+    uncertainty : Uncertainty
+        The distributions (and correlation) to write.
+    path : str or Path
+        The file.
+    comment : str
+        Lines written as TOML comments at the top.
+    description : str
+        The file's ``description``.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     return files.write_text(path, uncertainty.to_toml(comment, description))
 
 
