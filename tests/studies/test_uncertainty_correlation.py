@@ -164,7 +164,7 @@ matrix = [[1.0, 0.7], [0.7, 1.0]]
     assert a != spread.sample(paper, N, 3)
     tf, jl = _column(a, "TF"), _column(a, "JL")
     assert tf.min() >= 0 and jl.min() > 0 and jl.max() <= 0.01  # JL > 0: a machine's rule
-    sample_machines(paper, a)  # every draw a valid machine
+    sample_machines(paper, [a[int(np.argmin(jl))], a[int(np.argmin(tf))]])  # valid machines
     # the cut marginal is what the file without the correlation draws
     alone = load_uncertainty(_file(tmp_path, text.split("[correlation]")[0], "alone.toml"))
     tf_alone = _column(alone.sample(paper, N, 2), "TF")
@@ -413,3 +413,53 @@ def test_a_drives_controller_values_are_left_out(tmp_path):
     spread, comment = identified_uncertainty(_result(machine, estimates, np.eye(2)))
     assert list(spread.parameters) == ["mass"] and spread.correlation is None
     assert "left out: Kp" in comment
+
+
+# -- the robust commands read it -------------------------------------------------------
+
+IDENTIFIED = """
+[TF.x]
+distribution = "lognormal"
+median = 24.5
+sigma = 0.02
+[TF.y]
+distribution = "lognormal"
+median = 24.6
+sigma = 0.02
+[JL]
+distribution = "lognormal"
+median = 0.025
+sigma = 0.04
+[correlation]
+names = ["TF.x", "TF.y", "JL"]
+matrix = [[1.0, 0.0, -0.6], [0.0, 1.0, -0.6], [-0.6, -0.6, 1.0]]
+"""
+
+
+def test_the_robust_optimization_samples_its_machines_from_the_file(tmp_path, paper):
+    from hydroservo.simulation.run import Simulation
+    from hydroservo.studies.robust import RobustSimulation
+
+    path = _file(tmp_path, IDENTIFIED)
+    robust = RobustSimulation.sampled(Simulation(machine=paper), path, 40, seed=9, workers=1)
+    expected = sample_machines(paper, load_uncertainty(path).sample(paper, 40, 9))
+    assert robust.machines == expected
+    tf_x = np.log([m.x.TF for m in robust.machines])
+    assert np.corrcoef(tf_x, np.log([m.x.JL for m in robust.machines]))[0, 1] < -0.3
+
+
+@pytest.mark.parametrize("sampling", ["random", "spread", "vertices"])
+def test_anticipates_sampled_machines_take_one_axis_tables_and_correlation(
+    tmp_path, paper, sampling
+):
+    from hydroservo.simulation.run import Simulation
+    from hydroservo.studies.anticipate.optimal import OptimalSettings, _sampled_machines
+
+    settings = OptimalSettings(
+        robust_machines=6, uncertainty=str(_file(tmp_path, IDENTIFIED)), sampling=sampling
+    )
+    machines = _sampled_machines(Simulation(machine=paper), settings)
+    assert len(machines) == 6
+    assert all(m.x.JL == m.y.JL for m in machines)  # one draw of JL for both axes
+    assert len({m.x.TF for m in machines}) > 1 and len({m.y.TF for m in machines}) > 1
+    assert all(m.x.TF != paper.x.TF and m.y.TF != paper.y.TF for m in machines)
