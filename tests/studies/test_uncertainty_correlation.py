@@ -334,6 +334,17 @@ def test_independent_axes_with_one_axis_tables_is_refused(tmp_path, paper):
         Uncertainty({"TF.x": Distribution(distribution="uniform", percent=5)}, True)
 
 
+def test_a_correlation_built_in_code_is_checked_as_a_files():
+    normal = Distribution(distribution="normal", std_percent=10)
+    with pytest.raises(InputError, match="'B' is not a parameter of this file"):
+        Uncertainty({"JL": normal}, correlation=Correlation(("JL", "B"), ((1, 0), (0, 1))))
+    with pytest.raises(InputError, match="not symmetric"):
+        Uncertainty(
+            {"JL": normal, "B": normal},
+            correlation=Correlation(("JL", "B"), ((1.0, 0.2), (0.3, 1.0))),
+        )
+
+
 def test_a_one_axis_key_the_plant_does_not_have_is_refused(tmp_path):
     path = _file(tmp_path, '[TF.x]\ndistribution = "normal"\nstd_percent = 10\n')
     with pytest.raises(InputError, match=r"u\.toml: key 'TF' is not a value of plant ballscrew"):

@@ -234,7 +234,7 @@ class Distribution(BaseModel):
         lo = low if self.lower is None else max(low, self.lower)
         hi = math.inf if self.upper is None else self.upper
         if self.distribution == "uniform":
-            a, b = self._uniform_ends(nominal)
+            a, b = sorted(self._uniform_ends(nominal))  # a negative nominal's percent
             a, b = max(a, lo), min(b, hi)
             if b < a or (b == a and a == low and not inclusive):
                 raise self._no_valid_value(where, low, inclusive, nominal)
@@ -318,6 +318,8 @@ class Uncertainty:
 
     def __post_init__(self):
         _check_axes(self.parameters, self.independent_axes, self.source)
+        if self.correlation is not None:  # one built in code is checked as a file's
+            read_correlation(self.correlation.to_dict(), list(self.parameters), self.source)
 
     def variables(self) -> list[tuple[str, str, tuple[str, ...]]]:
         """What is drawn, in drawing order.

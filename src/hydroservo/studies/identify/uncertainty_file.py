@@ -21,9 +21,10 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy.special import ndtri
 
 from hydroservo.studies.correlation import Correlation
-from hydroservo.studies.machine_values import ALL_KEYS
+from hydroservo.studies.machine_values import value_keys
 from hydroservo.studies.uncertainty import (
     Distribution,
     Uncertainty,
@@ -34,7 +35,7 @@ from hydroservo.studies.uncertainty import (
 __all__ = ["identified_uncertainty", "write_identified_uncertainty", "UNCERTAINTY_FILE"]
 
 UNCERTAINTY_FILE = "uncertainty.toml"
-Z_95 = 1.959963984540054  # the standard normal's 97.5 % quantile
+Z_95 = float(ndtri(0.975))  # a 95 % interval is +-Z_95 standard deviations
 ROUNDING = 1e-12  # a correlation this small is the covariance's rounding: written as 0
 
 
@@ -53,9 +54,10 @@ def identified_uncertainty(result) -> tuple[Uncertainty, str]:
     parameters: dict[str, Distribution] = {}
     correlated: list[int] = []
     undetermined, left_out = [], []
+    machine_keys = value_keys(result.start_machine)
     for i, p in enumerate(result.parameters):
         key, _axis = split_name(p.name)
-        if key not in ALL_KEYS:
+        if key not in machine_keys:
             left_out.append(p.name)
             continue
         lo, hi = p.ci95
