@@ -33,13 +33,14 @@ def test_identify_writes_the_file_montecarlo_reads(cli, tmp_path):
     np.savetxt(measured, np.column_stack(columns), delimiter=",", header="t,xc,yc,x,y", comments="")
 
     out = tmp_path / "identified"
-    fit = ["--fit", "TF,JL", "--per-axis", "--global-evaluations", "0"]
+    fit = ["--fit", "TF,thetaD,JL", "--per-axis", "--global-evaluations", "0"]
     result = cli("identify", "--data", measured, "--design", "A", *fit, "--out", out)
     assert result.returncode == 0, result.stderr
     assert "uncertainty.toml" in result.stdout
     found = json.loads((out / "identify.json").read_text())
     spread = load_uncertainty(out / "uncertainty.toml")
-    assert list(spread.parameters) == ["TF.x", "TF.y", "JL.x", "JL.y"]
+    assert list(spread.parameters) == list(found["parameters"])
+    assert set(spread.parameters) == {f"{k}.{a}" for k in ("TF", "thetaD", "JL") for a in "xy"}
     for name, dist in spread.parameters.items():
         assert dist.median == found["parameters"][name]["value"]
     names = found["correlation"]["names"]
