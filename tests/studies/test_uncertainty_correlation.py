@@ -67,6 +67,17 @@ def test_a_file_without_correlations_draws_and_hashes_as_before(paper):
     assert digest(spread) == "04d3cdf791845ddfb6f9628f6287560fde1dbaba91c057771ea1b91ec371f19e"
 
 
+def test_the_example_file_draws_its_correlation_and_each_axiss_backlash(paper):
+    from pathlib import Path
+
+    example = Path(__file__).parents[2] / "examples" / "uncertainty-correlated.toml"
+    drawn = load_uncertainty(example).sample(paper, N, 1)
+    r = np.corrcoef(_column(drawn, "JL"), _column(drawn, "TF"))[0, 1]
+    assert r == pytest.approx(0.7, abs=TOLERANCE)
+    assert np.all(_column(drawn, "thetaD", "x") != _column(drawn, "thetaD", "y"))
+    assert np.all(_column(drawn, "JL", "x") == _column(drawn, "JL", "y"))
+
+
 def test_one_axis_tables_for_both_axes_draw_as_independent_axes(tmp_path, paper):
     """[TF.x] and [TF.y] are drawn as [TF] with independent_axes = true (x, then y)."""
     table = 'distribution = "normal"\nstd_percent = 10\n'
