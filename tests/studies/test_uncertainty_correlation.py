@@ -429,6 +429,17 @@ def test_identify_writes_lognormals_with_the_fits_correlation(tmp_path, paper):
     assert hi == pytest.approx(estimates[2].ci95[1], rel=0.03)
 
 
+def test_a_correlation_off_by_rounding_is_written_semidefinite(paper):
+    """A fit's correlation of exactly +-1 pairs can miss semi-definiteness by rounding:
+    identify still writes a file that reads back."""
+    estimates = [_estimate(k, v, 0.01) for k, v in (("JL", 0.02), ("B", 2e5), ("V", 1.4))]
+    almost = [[1.0, 1.0, -1.0], [1.0, 1.0, -0.9999], [-1.0, -0.9999, 1.0]]
+    spread, _ = identified_uncertainty(_result(paper, estimates, almost))
+    matrix = np.array(spread.correlation.matrix)
+    assert np.linalg.eigvalsh(matrix).min() >= -1e-9
+    assert np.allclose(matrix, almost, atol=1e-3) and np.all(np.diag(matrix) == 1.0)
+
+
 def test_a_drives_controller_values_are_left_out(tmp_path):
     machine = hs.load_machine("ballscrew")
     estimates = [_estimate("mass", 40.0, 0.01), _estimate("Kp", 50.0, 0.05)]

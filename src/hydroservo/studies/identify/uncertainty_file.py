@@ -74,7 +74,7 @@ def identified_uncertainty(result) -> tuple[Uncertainty, str]:
     if len(names) > 1:
         matrix = np.clip(np.nan_to_num((matrix + matrix.T) / 2, nan=0.0), -1.0, 1.0)
         matrix[np.abs(matrix) < ROUNDING] = 0.0  # two axes' keys: apart but for rounding
-        np.fill_diagonal(matrix, 1.0)
+        matrix = _semidefinite(matrix)
         correlation = Correlation(names, tuple(tuple(float(v) for v in row) for row in matrix))
     comment = [
         f"The distribution of the values identified for machine {result.start_machine.name}",
@@ -92,6 +92,19 @@ def identified_uncertainty(result) -> tuple[Uncertainty, str]:
         )
     uncertainty = Uncertainty(parameters, name="identified", correlation=correlation)
     return uncertainty, "\n".join(comment)
+
+
+def _semidefinite(matrix: np.ndarray) -> np.ndarray:
+    """A correlation matrix with unit diagonal and no negative eigenvalue: the fit's is
+    one by construction (``V diag(1/s^2) V^T``) but for rounding, which is taken out."""
+    values, vectors = np.linalg.eigh(matrix)
+    if values.min() < 0:
+        matrix = (vectors * np.clip(values, 0.0, None)) @ vectors.T
+        scale = np.sqrt(np.clip(np.diag(matrix), 1e-300, None))
+        matrix = matrix / np.outer(scale, scale)
+        matrix = (matrix + matrix.T) / 2
+    np.fill_diagonal(matrix, 1.0)
+    return np.clip(matrix, -1.0, 1.0)
 
 
 def write_identified_uncertainty(result, folder: Path) -> Path:
