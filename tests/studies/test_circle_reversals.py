@@ -213,10 +213,31 @@ def test_backlash_is_said_to_be_the_step_the_ballbar_sees():
         print_result(result, "in")
     text = " ".join(printed.get().split())
     assert "the machine's gear gap is x 101.6 um" in text, text
-    assert "the step is what the tool still loses" in text
+    assert "the step (x, y) is what the tool still loses" in text
 
 
 @pytest.mark.slow
+def test_a_drives_gear_gap_is_its_plants_backlash():
+    """On an SI drive the gap beside the ballbar's step is the plant's own ``backlash``
+    (not the paper's 2 thetaD KG), taken up by a loop on the table, not by one at the
+    motor; a plant without a gap says so."""
+    from hydroservo.model import axes
+    from hydroservo.studies.circle.result import gear_gap_method
+
+    paper = gear_gap_method(hs.load_machine("paper"), hs.load_design("A"))
+    assert "2 thetaD KG" in paper and "closed on the slide, takes it up" in paper
+    screw = hs.load_machine("ballscrew")
+    at_table = gear_gap_method(screw, axes.drive_design(screw))
+    at_motor = gear_gap_method(screw, axes.drive_design(screw, {"position_feedback": "motor"}))
+    for text in (at_table, at_motor):
+        assert "plant ballscrew's backlash" in text and "thetaD" not in text
+    assert "closed on the table (a linear scale), takes it up" in at_table
+    assert "closed at the motor" in at_motor and "does not see it" in at_motor
+    assert "backlash_m" in at_motor  # what takes it out there
+    motor = hs.load_machine("linear_motor")
+    assert "has no gap" in gear_gap_method(motor, axes.drive_design(motor))
+
+
 def test_compare_legend_is_clear_of_the_spike_labels(tmp_path):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 

@@ -79,10 +79,7 @@ def _backlash_note(backlash: dict, units: str) -> str:
         + ("" if units == "mm" else f" ({backlash[f'gear_gap_{axis}_in'] * 1e3:.4g} mils)")
         for axis in ("x", "y")
     ]
-    return (
-        f"{note}: the machine's gear gap is {', '.join(gaps)}; the position loop, closed on "
-        "the slide, takes it up at each reversal, and the step is what the tool still loses"
-    )
+    return f"{note}: the machine's gear gap is {', '.join(gaps)}, {backlash['gear_gap_method']}"
 
 
 def _resolution_note(resolution: dict) -> str:

@@ -15,7 +15,12 @@ from hydroservo.motion.circle_command import DIRECTIONS, circle_contour, on_segm
 from hydroservo.studies.circle.analysis import analyse_runs
 from hydroservo.studies.circle.runs import CircleRun
 
-__all__ = ["CircularTestResult", "simulate_circular_test", "measured_circular_test"]
+__all__ = [
+    "CircularTestResult",
+    "simulate_circular_test",
+    "measured_circular_test",
+    "gear_gap_method",
+]
 
 # The figures and estimates, in the order the JSON lists them.
 FIGURE_KEYS = (
@@ -203,9 +208,7 @@ def simulate_circular_test(
         figures["backlash"].update(
             gear_gap_x_in=lost_motion_in(machine.x),
             gear_gap_y_in=lost_motion_in(machine.y),
-            gear_gap_method="the machine's backlash in the drive, 2 thetaD KG at the slide: "
-            "the position loop, closed on the slide, takes it up at each reversal; x_in and "
-            "y_in are what the tool still loses there",
+            gear_gap_method=gear_gap_method(machine, design),
         )
     return CircularTestResult(
         radius_in=float(radius_in),
@@ -216,6 +219,42 @@ def simulate_circular_test(
         completed=completed,
         reasons=reasons,
     )
+
+
+def gear_gap_method(machine, design) -> str:
+    """What the drive's gap (``gear_gap_x_in``, ``gear_gap_y_in``) is and what the
+    ballbar's step is to it: the paper's gear gap 2 thetaD KG, taken up by the loop closed
+    on the slide; an SI drive's own gap, its plant's ``backlash``, taken up by a loop that
+    reads the table (a linear scale), not by one that reads the motor (an encoder through
+    the screw: the step is then the gap and the screw's stretch, less any compensation)."""
+    from hydroservo.model.axes import DriveAxis
+
+    if not isinstance(machine.x, DriveAxis):
+        return (
+            "2 thetaD KG at the slide, the gear's backlash: the position loop, closed on the "
+            f"slide, {_TAKEN_UP}"
+        )
+    plant = machine.x.plant_name
+    if not hasattr(machine.x.plant, "backlash"):
+        return (
+            f"none: plant {plant} has no gap (its key backlash); the step (x, y) is "
+            "what the tool loses at each reversal"
+        )
+    reads = [getattr(controller, "position_feedback", "table") for controller in design.axes]
+    loops = {"table": f"the position loop, closed on the table (a linear scale), {_TAKEN_UP}"}
+    loops["motor"] = (
+        "the position loop, closed at the motor (an encoder through the screw), does not see "
+        "it: the step (x, y) is the gap and the screw's stretch under the friction, "
+        "less the backlash compensation (backlash_m)"
+    )
+    if reads[0] == reads[1]:
+        how = loops[reads[0]]
+    else:
+        how = "; ".join(f"on the {axis} axis {loops[read]}" for axis, read in zip("xy", reads))
+    return f"the drive's own gap, plant {plant}'s backlash (nut and bearings): {how}"
+
+
+_TAKEN_UP = "takes it up at each reversal, and the step (x, y) is what the tool still loses"
 
 
 def measured_circular_test(
