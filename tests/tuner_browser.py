@@ -162,9 +162,6 @@ def wait_for_plots(page) -> None:
     )
 
 
-# The values of the compensations' fields in the browser's document (a collapsed card
-
-
 def shown_index(page) -> float:
     return float(page.locator("#hs-index").get_attribute("data-index"))
 

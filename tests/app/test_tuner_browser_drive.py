@@ -2,12 +2,13 @@
 ``hydroservo tune --machine ballscrew --no-browser --port 0``, the system Chromium driven
 by Playwright (tests/tuner_browser.py; skipped without them, but in CI).
 
-The page shows the cascade's sliders (Kv, Kp, Tn; its feedforward and filter in a card),
-its lengths in mm (the SI machine's default units: path errors in um, the contour in mm,
-the screw's lead in mm/rev); moving Kv re-simulates and shows that design's index and
-margins; a saved design file is what ``hydroservo evaluate --machine ballscrew --design
-FILE`` reads back. Slow: the server's start and the drive kernel's first compilation (a
-minute of CPU on a fresh clone).
+The page shows the cascade's sliders (Kv, Kp, Tn; its feedforward and filter in a card,
+the compensations in another), its lengths in mm (the SI machine's default units: path
+errors in um, the contour in mm, the screw's lead in mm/rev, the backlash offset in um);
+moving Kv or a compensation re-simulates and shows that design's index and margins; a
+saved design file, compensations and all, is what ``hydroservo evaluate --machine
+ballscrew --design FILE`` reads back. Slow: the server's start and the drive kernel's
+first compilation (a minute of CPU on a fresh clone).
 """
 
 from __future__ import annotations
@@ -98,12 +99,17 @@ def test_the_page_is_the_cascades_in_mm(drive_page, capsys):
         assert page.locator(f".hs-slider-{key}").is_visible()
         assert _shown(page, key) == getattr(design, key)
     assert not page.locator(".hs-slider-K1").count()  # no paper sliders
-    assert not page.locator(".hs-compensations-off").count()
-    assert not page.locator(".hs-tune-compensations").is_visible()
+    assert page.locator(".hs-tune-compensations").is_visible()  # "also tune"
+    assert page.locator(".hs-tune-compensations").inner_text().split() == [
+        "backlash",
+        "quadrant",
+        "ccc",
+    ]
     labels = page.evaluate(LABELS_JS)
     assert {"e_p (um)", "x (mm)", "y (mm)"} <= set(labels["axes"])
     titles = set(labels["titles"])
     assert {"Kv (1/s)", "Kp (A s/rad)", "Tn (s)", "ff_velocity (1)"} <= titles
+    assert {"backlash_um (um)", "quadrant_max_mm_per_s (mm/s, 0 = no limit)"} <= titles
     assert {"lead (mm/rev)", "mass (kg)", "k_axial (N/m)"} <= titles  # the machine's fields
     assert "Circular test, R 25.4 mm, F 1016 mm/min" in labels["texts"]  # the plot's title
     assert page.locator(".hs-units").inner_text() == "mm"
@@ -114,13 +120,12 @@ def test_the_page_is_the_cascades_in_mm(drive_page, capsys):
     for text in ("x velocity loop", "x position loop", re.compile("mm/min, um")):
         margins.get_by_text(text).first.wait_for()
     assert margins.get_by_text("shaft").count() == 0
-    card = page.locator(".hs-compensations")
+    card = page.locator(".hs-drive-card")
     card.locator(".card-header").first.click()  # the feedforward card
     for key in CARD:
         page.locator(f".hs-slider-{key}").wait_for()
     screenshot(page, "tuner-ballscrew.png")
     card.locator(".card-header").first.click()
-    assert not page.get_by_text("also tune").is_visible()  # the paper controller's row
     assert "design file (.toml, in the working folder)" in titles  # no shipped A, B
     machine = page.locator(".card-header").filter(has_text="Machine parameters").first
     machine.click()
@@ -170,3 +175,50 @@ def test_a_saved_design_is_what_evaluate_reads_back(drive_page, cli):
     assert {key: data["design"][key] for key in CASCADE} == shown
     assert data["index"] == pytest.approx(shown_index(page), rel=1e-12)
     assert math.isfinite(data["index"])
+
+
+def test_a_compensation_slider_shows_that_designs_index_and_is_saved(drive_page, cli):
+    """ccc_gain dragged, a backlash offset typed in um: the index shown is
+    ``hs.evaluate``'s of the design shown, and the saved file carries both."""
+    page, folder, _ = drive_page
+    card = page.locator(".hs-compensations")
+    card.locator(".card-header").first.click()  # open the Compensations card
+    start = shown_index(page)
+    handle = page.locator(".hs-slider-ccc_gain .noUi-handle")
+    handle.scroll_into_view_if_needed()
+    box = handle.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 40, y, steps=4)
+    page.mouse.up()
+    wait_index_change(page, start, timeout=30_000)
+    ccc, index = _settled(page, "ccc_gain")
+    assert 0.0 < ccc < 1.0 and index != start
+    design = {key: _shown(page, key) for key in CASCADE} | {"ccc_gain": ccc}
+    assert index == pytest.approx(hs.evaluate(design, machine="ballscrew").index, rel=1e-12)
+    page.locator(".hs-summary").get_by_text(f"compensations: ccc_gain {ccc:.4g}").wait_for()
+    before = index
+    type_into(page, ".hs-value-backlash_m", "3")  # um: the field's unit
+    wait_index_change(page, before, timeout=30_000)
+    design["backlash_um"] = 3.0
+    index = shown_index(page)
+    assert index == pytest.approx(hs.evaluate(design, machine="ballscrew").index, rel=1e-9)
+    page.mouse.move(x + 400, y)  # the slider's tooltip away
+    screenshot(page, "tuner-ballscrew-compensations.png")
+    type_into(page, ".hs-file", "compensated.toml")
+    page.locator(".hs-save button").click()
+    page.locator(".hs-notice").get_by_text("design saved to compensated.toml").wait_for()
+    run = cli(
+        "evaluate", "--machine", "ballscrew", "--design", str(folder / "compensated.toml"), "--json"
+    )
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)
+    assert data["design"]["ccc_gain"] == ccc
+    assert data["design"]["backlash_m"] == pytest.approx(3e-6, rel=1e-12)
+    assert data["index"] == pytest.approx(index, rel=1e-12)
+    page.locator(".hs-compensations-off button").click()
+    assert wait_index_change(page, index, timeout=30_000) == pytest.approx(
+        hs.evaluate({key: design[key] for key in CASCADE}, machine="ballscrew").index, rel=1e-12
+    )
+    card.locator(".card-header").first.click()  # closed again

@@ -14,7 +14,7 @@ import pytest
 import hydroservo as hs
 from drive_combinations import COMBINATIONS, drive_machine, machine_file
 from hydroservo.app import Tuner
-from hydroservo.app.controls import BOUND_FACTOR, DRIVE_GROUP
+from hydroservo.app.controls import BOUND_FACTOR, DRIVE_COMPENSATION_KEYS, DRIVE_GROUP
 from hydroservo.app.workdir import WorkingFolder
 from hydroservo.errors import InputError
 from hydroservo.model.stability.drive_linear import linear_response
@@ -41,8 +41,9 @@ def test_the_sliders_are_the_controllers_values(tuners, plant, controller):
     if plant == "ballscrew" and controller == "pid":  # no FF1, FF2 in its start: off
         logarithmic, linear = ("P", "I", "D"), ("FF0", "FF1", "FF2", "FF3", "deadband")
     assert tuple(c.key for c in tuner.controls if not c.linear) == logarithmic
-    assert tuple(c.key for c in tuner.controls if c.linear) == linear
-    assert all(c.group == DRIVE_GROUP for c in tuner.controls if c.linear)
+    assert tuple(c.key for c in tuner.controls if c.group == DRIVE_GROUP) == linear
+    compensations = tuple(c.key for c in tuner.controls if c.linear and c.group != DRIVE_GROUP)
+    assert compensations == DRIVE_COMPENSATION_KEYS  # under every controller
     for key in logarithmic:
         value = tuner.value(key)
         low, high = tuner.bounds[key]
@@ -102,8 +103,41 @@ def test_values_are_set_checked_and_widen_the_bounds(tuners):
         with pytest.raises(InputError, match=message):
             tuner.set(key, value)
     assert tuner.design.x.Kv == 1000.0 and tuner.design.x.ff_velocity == 0.5  # unchanged
-    with pytest.raises(InputError, match="paper controller"):
-        tuner.compensations_off()
+
+
+def test_the_compensations_have_sliders_from_the_plant_and_reach_the_simulation(tuners):
+    """backlash, the quadrant pulse and cross-coupling on a drive: linear sliders from 0
+    over the optimizer's ranges (the backlash offset's up to twice the plant's gap, 20 um
+    where it has none), set on both axes, in the frame as ``hs.evaluate`` runs them."""
+    from hydroservo.studies.optimize.space import DRIVE_BACKLASH_M
+
+    tuner = tuners["ballscrew", "cascade"].copy()
+    assert tuner.machine.x.plant.backlash == 0.0  # a preloaded nut: the default span
+    assert tuner.bounds["backlash_m"] == (0.0, 2 * DRIVE_BACKLASH_M)
+    assert tuner.bounds["quadrant_max_m_per_s"] == (0.0, 0.005)
+    assert tuner.bounds["backlash_ramp_s"] == (0.0, 0.1)
+    assert all(tuner.control(k).linear and tuner.value(k) == 0.0 for k in DRIVE_COMPENSATION_KEYS)
+    tuner.set_machine("backlash", "8e-6")
+    assert tuner.bounds["backlash_m"] == (0.0, pytest.approx(16e-6))  # follows the plant's gap
+    tuner.set("backlash_m", "8e-6")
+    tuner.set("quadrant_gain_s", 0.2)  # a pulse needs a width: the optimizer's start
+    assert tuner.design.compensation.quadrant_tau_s == 0.01
+    tuner.set("ccc_gain", 0.3)
+    assert tuner.design.compensations == {
+        "backlash_m": 8e-6,
+        "quadrant_gain_s": 0.2,
+        "quadrant_tau_s": 0.01,
+        "ccc_gain": 0.3,
+    }
+    values = tuner.design.as_table()
+    assert tuner.frame().evaluation.index == hs.evaluate(values, machine=tuner.machine).index
+    with pytest.raises(InputError, match="backlash_m"):
+        tuner.set("backlash_m", "-1e-6")
+    tuner.set("backlash_m", 1e-4)  # typed past the slider's end: it widens
+    assert tuner.bounds["backlash_m"][1] == 1e-4
+    kv = tuner.design.x.Kv
+    tuner.compensations_off()  # the controller alone, its values kept
+    assert tuner.design.compensations == {} and tuner.design.x.Kv == kv
 
 
 def test_the_machine_values_are_the_plants(tuners):
@@ -154,8 +188,10 @@ def test_optimize_from_here_tunes_the_gains_within_the_sliders(tuners):
         assert low <= value <= high
     tuner.use(result.design)
     assert tuner.frame().evaluation.index == pytest.approx(result.fun, rel=1e-12)
-    with pytest.raises(InputError, match="compensations"):
-        tuner.optimize("nelder-mead", 8, compensations=("ccc",))
+    tuned = tuner.optimize("nelder-mead", 8, compensations=("ccc",))  # "also tune"
+    assert set(tuned.design) == {"Kv", "Kp", "Tn", "ccc_gain", "ccc_integral_per_s"}
+    with pytest.raises(InputError, match="an SI drive tunes backlash, quadrant, ccc"):
+        tuner.optimize("nelder-mead", 8, compensations=("ff",))
 
 
 class _InPlace:
@@ -176,11 +212,23 @@ def test_the_page_logic_on_a_drive_without_a_browser(tuners, monkeypatch):
     monkeypatch.setattr(app, "threading", SimpleNamespace(Thread=_InPlace, Event=threading.Event))
     page = TunerPage(tuners["ballscrew", "cascade"].copy(), circle=False)
     assert sorted(page.controls) == sorted(page.tuner.slider_keys)
-    assert page.compensation_card.title.lower() == DRIVE_GROUP
-    assert page.compensations_off_button is None and not page.tune_compensations.visible
+    assert page.drive_card.title.lower() == DRIVE_GROUP
+    assert page.compensation_card.title == "Compensations"
+    assert page.tune_compensations.options == ["backlash", "quadrant", "ccc"]
     design_column = page.view[0].objects
     assert page.controls["Kv"].view in design_column
     assert page.controls["ff_velocity"].view not in design_column  # in the card
+    backlash = page.controls["backlash_m"]  # a small length: in um on an mm page
+    assert backlash.slider.title == "backlash_um (um)"
+    assert (backlash.slider.start, backlash.slider.end) == (0.0, 40.0)
+    backlash.slider.value = 12.0
+    assert page.tuner.design.compensation.backlash_m == pytest.approx(12e-6, rel=1e-12)
+    assert "compensations: backlash_um 12" in page.summary.text
+    assert page.controls["quadrant_max_m_per_s"].slider.title == (
+        "quadrant_max_mm_per_s (mm/s, 0 = no limit)"
+    )
+    page._compensations_off(None)
+    assert page.tuner.design.compensations == {} and backlash.slider.value == 0.0
     page.controls["Kv"].slider.value = math.log10(60.0)
     assert page.tuner.design.x.Kv == 60.0 and page.controls["Kv"].text.value == "60"
     index = hs.evaluate({"Kv": 60.0}, machine="ballscrew").index
@@ -247,11 +295,16 @@ def test_the_page_shows_a_drives_lengths_in_the_chosen_units(tuners, tmp_path):
     assert page.machine_fields[("lead", None)].label == "lead (in/rev)"
     assert page.figures.path_fig.xaxis[0].axis_label == "x (in)"
     assert "mils" in page.summary.text
+    assert page.controls["backlash_m"].slider.title == "backlash_mils (mils)"
+    assert page.controls["quadrant_max_m_per_s"].slider.title.startswith(
+        "quadrant_max_in_per_s (in/s"
+    )
 
 
 def test_the_cylinders_page_states_its_operating_point():
     tuner = Tuner(machine="press_cylinder")
-    assert set(tuner.slider_keys) == {"Kv", "pressure_gain", "pressure_filter_s", "ff_velocity"}
+    own = {"Kv", "pressure_gain", "pressure_filter_s", "ff_velocity"}
+    assert set(tuner.slider_keys) == own | set(DRIVE_COMPENSATION_KEYS)
     frame = tuner.frame()
     assert [(c.axis, c.loop) for c in frame.bode] == [("x", "position")]
     table = hs_page_margins(tuner, frame)

@@ -12,10 +12,22 @@ drive controller's value that is positive at the start has a logarithmic slider
 feedforward twice, the proportional gain times a time); its sampling periods, lists
 (notches), choices and values at inf (no output limit) have none.
 
+A drive's compensations (``controllers.compensation.DriveCompensation``: backlash,
+quadrant pulse, cross-coupling, all 0 = off) have linear sliders in a card of their own
+(:data:`DRIVE_COMPENSATION_GROUPS`), over the optimizer's ranges
+(``optimize.space.DRIVE_COMPENSATION_RANGES``, :func:`drive_compensation_bounds`): the
+backlash offset 0 .. twice the x axis's plant ``backlash`` (``DRIVE_BACKLASH_M``, 20 um,
+where it has none: a linear motor, a preloaded nut), its ramp 0 .. ``DRIVE_RAMP_S``
+(0.1 s, the drive's loops are faster than the paper's 0.3 s), the pulse's gain 0 .. 1 s,
+tau 1 ms .. 0.1 s, hold 0 .. 0.1 s, height limit 0 .. 5 mm/s, ``ccc_gain`` 0 .. 1 and
+``ccc_integral_per_s`` 0 .. 50 1/s; a value typed outside widens them.
+
 :func:`shown_unit` says how the page shows a value in the units the tuner reports in
 (``hydroservo tune --units mm|in``): a length or a speed (a key's unit ``m``, ``m/s``,
-``m/rev``, ``in``, ``in/s``) in mm or in, every other value in its model's unit (a gain
-in A s/m, a mass in kg), so that a slider, a field and its label say the same.
+``m/rev``, ``in``, ``in/s``) in mm or in, a small length (a drive's backlash offset,
+:attr:`Control.small`) in um or mils, every other value in its model's unit (a gain in
+A s/m, a mass in kg), so that a slider, a field and its label say the same;
+:meth:`Shown.key` names a key in the unit shown (``backlash_m`` as ``backlash_um``).
 """
 
 from __future__ import annotations
@@ -25,9 +37,16 @@ import math
 from collections.abc import Callable
 
 from hydroservo.errors import InputError
-from hydroservo.io.units import LENGTHS, ReportUnits
+from hydroservo.io.units import LENGTHS, ReportUnits, parse_spelling
+from hydroservo.model.controllers.compensation import COMPENSATION_OPTIONS as DRIVE_OPTIONS
+from hydroservo.model.controllers.compensation import DriveCompensation
 from hydroservo.model.design import COMPENSATION_KEYS, COMPENSATION_OPTIONS, DESIGN_KEYS, Design
 from hydroservo.studies.machine_values import design_keys, design_value
+from hydroservo.studies.optimize.space import (
+    COMPENSATION_RANGES,
+    DRIVE_COMPENSATION_RANGES,
+    compensation_extra,
+)
 
 __all__ = [
     "Control",
@@ -35,7 +54,14 @@ __all__ = [
     "DESIGN_UNITS",
     "COMPENSATION_UNITS",
     "COMPENSATION_GROUPS",
+    "DRIVE_COMPENSATION_UNITS",
+    "DRIVE_COMPENSATION_GROUPS",
+    "DRIVE_COMPENSATION_KEYS",
+    "DRIVE_RAMP_S",
     "ZERO_SPANS",
+    "drive_compensation_bounds",
+    "compensations_off",
+    "quadrant_width",
     "controls_of",
     "start_bounds",
     "value_of",
@@ -75,6 +101,24 @@ COMPENSATION_GROUPS = {
     "cross-coupled contour control": COMPENSATION_OPTIONS["ccc"],
 }
 DRIVE_GROUP = "feedforward, filters and what is off"  # a drive's linear sliders' card
+# A drive's compensations (SI; their card's headings and keys, as the paper's card).
+DRIVE_COMPENSATION_KEYS = tuple(f.name for f in dataclasses.fields(DriveCompensation))
+DRIVE_COMPENSATION_UNITS = {
+    "backlash_m": "m",  # shown in um or mils (``Control.small``)
+    "backlash_ramp_s": "s",
+    "quadrant_gain_s": "s",
+    "quadrant_tau_s": "s",
+    "quadrant_hold_s": "s",
+    "quadrant_max_m_per_s": "m/s, 0 = no limit",
+    "ccc_gain": "Kc",
+    "ccc_integral_per_s": "Ki, 1/s",
+}
+DRIVE_COMPENSATION_GROUPS = {
+    "backlash compensation": ("backlash_m", "backlash_ramp_s"),
+    "quadrant (friction) compensation": DRIVE_OPTIONS["quadrant"],
+    "cross-coupled contour control": DRIVE_OPTIONS["ccc"],
+}
+DRIVE_RAMP_S = 0.1  # s: the backlash offset's ramp slider's end (the optimizer tunes none)
 # A drive controller's value that starts at 0: its linear slider's end, from the
 # controller (its values ``c``) and the plant ``p``.
 ZERO_SPANS: dict[str, Callable] = {
@@ -102,12 +146,15 @@ class Control:
         A linear slider from 0 (off), else a logarithmic one.
     group : str or None
         The card it sits in (None: the design's own list).
+    small : bool
+        A small length (a drive's backlash offset): shown in um or mils.
     """
 
     key: str
     unit: str
     linear: bool
     group: str | None = None
+    small: bool = False
 
 
 def _field(controller, key: str) -> dataclasses.Field:
@@ -150,15 +197,52 @@ def controls_of(design, machine) -> tuple[Control, ...]:
         return own + tuple(
             Control(k, COMPENSATION_UNITS[k], True, group_of[k]) for k in COMPENSATION_KEYS
         )
-    return _drive_controls(design, machine.x.plant)
+    group_of = {k: g for g, keys in DRIVE_COMPENSATION_GROUPS.items() for k in keys}
+    return _drive_controls(design, machine.x.plant) + tuple(
+        Control(k, DRIVE_COMPENSATION_UNITS[k], True, group_of[k], small=k == "backlash_m")
+        for k in DRIVE_COMPENSATION_KEYS
+    )
+
+
+def drive_compensation_bounds(design, machine) -> dict[str, tuple[float, float]]:
+    """``{key: (low, high)}`` of a drive's compensation sliders: the optimizer's ranges
+    (``optimize --compensations``; the backlash offset's from the x axis's plant
+    ``backlash``), the ramp's 0 .. :data:`DRIVE_RAMP_S` (see the module docstring)."""
+    extra = compensation_extra(tuple(DRIVE_OPTIONS), design, machine)
+    bounds = {key: (low, high) for key, (_, low, high, _) in extra.items()}
+    return {"backlash_ramp_s": (0.0, DRIVE_RAMP_S), **bounds}
+
+
+def quadrant_width(design) -> dict[str, float]:
+    """What turning the quadrant pulse on needs besides its gain: a width (tau) where it
+    has none, the optimizer's start (the paper's 0.05 s, a drive's 0.01 s); else nothing."""
+    paper = isinstance(design, Design)
+    if (design if paper else design.compensation).quadrant_tau_s:
+        return {}
+    ranges = COMPENSATION_RANGES if paper else DRIVE_COMPENSATION_RANGES
+    return {"quadrant_tau_s": ranges["quadrant_tau_s"][0]}
+
+
+def compensations_off(design):
+    """The design with every compensation off (a paper design's five values, a drive
+    design's controllers kept)."""
+    if isinstance(design, Design):
+        return Design(**{key: getattr(design, key) for key in DESIGN_KEYS})
+    return dataclasses.replace(design, compensation=DriveCompensation())
 
 
 def start_bounds(design, machine, controls) -> dict[str, tuple[float, float]]:
-    """The sliders' ``{key: (low, high)}`` around a drive design's start (a paper design's
-    are the tuner's own: its five and the compensations' ranges)."""
+    """The sliders' ``{key: (low, high)}`` around a drive design's start, its
+    compensations' :func:`drive_compensation_bounds` (a paper design's are the tuner's
+    own: its five and the compensations' ranges)."""
     controller, plant = design.x, machine.x.plant
-    bounds = {}
+    bounds = drive_compensation_bounds(design, machine)
     for control in controls:
+        if control.key in bounds:
+            low, high = bounds[control.key]
+            value = value_of(design, control.key)
+            bounds[control.key] = (min(low, value), max(high, value))
+            continue
         meta = _field(controller, control.key).metadata
         value = getattr(controller, control.key)
         if control.linear:
@@ -173,15 +257,18 @@ def start_bounds(design, machine, controls) -> dict[str, tuple[float, float]]:
 
 
 def value_of(design, key: str) -> float:
-    """A design's value by key (a drive design's: its x axis's controller's)."""
+    """A design's value by key (a drive design's: its x axis's controller's, or its
+    compensations')."""
+    if not isinstance(design, Design) and key in DRIVE_COMPENSATION_KEYS:
+        return float(getattr(design.compensation, key))
     return design_value(design, key)
 
 
-def with_value(design, key: str, number: float):
-    """A drive design with ``key`` = ``number`` on both axes (checked: InputError naming
-    the key, the design unchanged)."""
+def with_value(design, key: str, number: float, **also: float):
+    """A drive design with ``key`` = ``number`` (and the values ``also``) on both axes
+    (checked: InputError naming the key, the design unchanged)."""
     try:
-        return design.replace(**{key: number})
+        return design.replace(**{key: number, **also})
     except InputError as exc:
         raise InputError(f"{key}: {exc}") from None
 
@@ -195,7 +282,8 @@ def frame_key(design) -> tuple:
 
 
 def tuned_keys(controls) -> tuple[str, ...]:
-    """The keys the tuner's optimizer tunes of a drive design: its logarithmic sliders'."""
+    """The keys the tuner's optimizer tunes of a drive design: its logarithmic sliders'
+    (its compensations only as "also tune" asks)."""
     return tuple(c.key for c in controls if not c.linear)
 
 
@@ -211,6 +299,16 @@ class Shown:
 
     label: str
     factor: float
+    length: str | None = None  # the length unit shown (mm, um, in, mils), if converted
+
+    def key(self, key: str) -> str:
+        """``key`` as named in the unit shown: one that carries its unit in its name
+        (``backlash_m``, ``quadrant_max_in_per_s``) in that unit (``backlash_um``,
+        ``quadrant_max_mm_per_s``, accepted spellings); any other as it is."""
+        spelling = parse_spelling(key)
+        if self.length is None or spelling is None or not spelling.known:
+            return key
+        return spelling.key(self.length, spelling.time)
 
     def shown(self, value: float) -> float:
         """The model's value as shown (12 significant digits: 0.0123 m is 12.3 mm)."""
@@ -221,16 +319,17 @@ class Shown:
         return value if self.factor == 1.0 else value / self.factor
 
 
-def shown_unit(unit: str, units: ReportUnits) -> Shown:
+def shown_unit(unit: str, units: ReportUnits, small: bool = False) -> Shown:
     """How a value of ``unit`` (a contract's or :data:`COMPENSATION_UNITS`' text, e.g.
     ``"m/rev"``, ``"in/s, 0 = no limit"``) is shown in the report units ``units``: a length
-    or speed in mm or in, anything else as it is."""
+    or speed in mm or in (a ``small`` length in um or mils), anything else as it is."""
     head, _, note = unit.partition(", ")
     length = _LENGTH_UNITS.get(head)
     if length is None:
         return Shown(unit, 1.0)
-    label = units.length_label + head[len(length) :] + (f", {note}" if note else "")
-    return Shown(label, LENGTHS[length] / LENGTHS[units.length_label])
+    shown = units.small_label if small and head == length else units.length_label
+    label = shown + head[len(length) :] + (f", {note}" if note else "")
+    return Shown(label, LENGTHS[length] / LENGTHS[shown], shown)
 
 
 def machine_unit(machine, key: str) -> str:

@@ -7,8 +7,8 @@ nonlinear run (path error, index and its terms, magnified contour) beside the li
 step response of the closed position loop). Nothing here needs a browser: the page
 (:mod:`hydroservo.app.page`) only copies a frame into its plots.
 
-On a machine of SI drive axes the sliders are its controller's values
-(:mod:`hydroservo.app.controls`), the Bode curves and the step response its discrete
+On a machine of SI drive axes the sliders are its controller's values and its
+compensations (:mod:`hydroservo.app.controls`), the Bode curves and the step response its discrete
 loops' (:mod:`hydroservo.app.drive_curves`), the machine's values its plant's (SI).
 
 >>> from hydroservo.app import Tuner
@@ -409,7 +409,8 @@ class Tuner:
         The start (default ``"A"``; on a machine of SI drive axes its controller's values,
         default the machine's own); the five values' sliders span ``BOUND_FACTOR`` either
         way of it, the compensations' sliders :func:`compensation_bounds` (a drive
-        controller's: :func:`hydroservo.app.controls.start_bounds`).
+        controller's: :func:`hydroservo.app.controls.start_bounds`, its compensations'
+        :func:`hydroservo.app.controls.drive_compensation_bounds`).
     machine, contour, index, dt
         As for :func:`hydroservo.evaluate`.
     requirement : StabilityRequirement, optional
@@ -429,7 +430,8 @@ class Tuner:
         The sliders (:func:`hydroservo.app.controls.controls_of`).
     bounds : dict
         ``{key: (low, high)}`` of every slider: the five design values (logarithmic
-        sliders) and the compensation keys (linear; 0 = off), or a drive controller's.
+        sliders) and the compensation keys (linear; 0 = off), or a drive controller's
+        and its compensations' (``controllers.compensation.DriveCompensation``).
 
     Raises
     ------
@@ -520,7 +522,8 @@ class Tuner:
 
         Turning the quadrant pulse on (``quadrant_gain_s`` > 0) while its width
         ``quadrant_tau_s`` is 0 gives the width the optimizer's start, 0.05 s
-        (``COMPENSATION_RANGES``): a pulse needs one.
+        (``COMPENSATION_RANGES``; on a drive 0.01 s, ``DRIVE_COMPENSATION_RANGES``): a
+        pulse needs one (:func:`hydroservo.app.controls.quadrant_width`).
 
         Raises
         ------
@@ -534,26 +537,18 @@ class Tuner:
                 f"unknown design parameter {key!r} (one of {', '.join(self.slider_keys)})"
             )
         number = parse_value(value, key)
+        width = ctl.quadrant_width(self.design) if key == "quadrant_gain_s" and number > 0 else {}
         if self.machine.drive:
             if not self.control(key).linear and number <= 0:
                 raise InputError(f"{key}: must be > 0 (a logarithmic slider), got {number:g}")
-            return self.use(ctl.with_value(self.design, key, number))
-        values = {**self.design.as_dict(), key: number}
-        if key == "quadrant_gain_s" and number > 0 and not self.design.quadrant_tau_s:
-            values["quadrant_tau_s"] = COMPENSATION_RANGES["quadrant_tau_s"][0]
+            return self.use(ctl.with_value(self.design, key, number, **width))
+        values = {**self.design.as_dict(), key: number, **width}
         return self.use(Design.from_mapping(values, source=key))
 
-    def compensations_off(self) -> Design:
-        """Switch every compensation off (the five values kept): the paper's controller.
-
-        Raises
-        ------
-        InputError
-            On a machine of SI drive axes (its controller has none of them).
-        """
-        if self.machine.drive:
-            raise InputError("the paper's compensations are the paper controller's")
-        return self.use(Design(**{key: getattr(self.design, key) for key in DESIGN_KEYS}))
+    def compensations_off(self):
+        """Switch every compensation off: the paper's controller (its five values kept),
+        or a drive's controllers alone (their values, feedforward too, kept)."""
+        return self.use(ctl.compensations_off(self.design))
 
     def use(self, design: Design | Mapping[str, float] | str | Path) -> Design:
         """Make ``design`` (its compensations too) the current one, widening the bounds
@@ -600,7 +595,10 @@ class Tuner:
         self.simulation = self.simulation.with_machine(machine)
         self.machine = machine
         # the backlash compensation's range follows the lost motion (held values kept)
-        if not machine.drive:
+        if machine.drive:
+            gap = ctl.drive_compensation_bounds(self.design, machine)["backlash_m"]
+            self.bounds["backlash_m"] = gap
+        else:
             self.bounds["backlash_in"] = compensation_bounds(machine)["backlash_in"]
         self._widen(self.design)
         self._cache.clear()
@@ -740,7 +738,8 @@ class Tuner:
         max_evals : int
         compensations : tuple of str
             Options of ``design.COMPENSATION_OPTIONS`` (``ff``, ``backlash``,
-            ``quadrant``, ``ccc``) to tune too, over the optimizer's ranges
+            ``quadrant``, ``ccc``; on a drive ``backlash``, ``quadrant``, ``ccc``, its
+            feedforward being its controller's) to tune too, over the optimizer's ranges
             (:func:`hydroservo.studies.optimize.optimize`'s ``compensations``); the others
             keep the current design's values.
         progress : callable, optional
@@ -762,26 +761,15 @@ class Tuner:
             if cancel is not None and cancel.is_set():
                 raise Problem.Budget()  # the optimizers stop on it and report the best
 
-        if self.machine.drive:  # the controller's logarithmic sliders, within them
-            if compensations:
-                raise InputError("compensations: the paper controller's, not a drive's")
-            keys = ctl.tuned_keys(self.controls)
-            return optimize(
-                self.design,
-                method,
-                simulation=self.simulation,
-                bounds={key: self.bounds[key] for key in keys},
-                parameters=keys,
-                stability=self.requirement,
-                max_evals=max_evals,
-                progress=notify,
-            )
+        # the design's logarithmic sliders, within them (a drive's: its controller's)
+        keys = ctl.tuned_keys(self.controls) if self.machine.drive else DESIGN_KEYS
         return optimize(
             self.design,
             method,
             simulation=self.simulation,
-            bounds={key: self.bounds[key] for key in DESIGN_KEYS},
+            bounds={key: self.bounds[key] for key in keys},
             compensations=tuple(compensations),
+            parameters=keys if self.machine.drive else None,
             stability=self.requirement,
             max_evals=max_evals,
             progress=notify,

@@ -9,8 +9,9 @@ message to the browser. The five design values have logarithmic sliders; the
 controller's compensations (docs/model.md section 12) linear ones in a card of their
 own. On a machine of SI drive axes the sliders are its controller's
 (:mod:`hydroservo.app.controls`): logarithmic for its gains, linear from 0 for its
-feedforward and what starts off, in a card of their own. Optimization and anticipation
-run in a thread and report through the page's loop.
+feedforward and what starts off, in a card of their own, and its compensations (backlash,
+quadrant pulse, cross-coupling; docs/guides/drives.md) in the compensations' card.
+Optimization and anticipation run in a thread and report through the page's loop.
 """
 
 from __future__ import annotations
@@ -27,7 +28,13 @@ from bokeh.models import CustomJSTickFormatter, Slider
 from panel.io.state import set_curdoc
 
 from hydroservo.app.circle_view import CircleWorker
-from hydroservo.app.controls import COMPENSATION_GROUPS, DRIVE_GROUP, machine_unit, shown_unit
+from hydroservo.app.controls import (
+    COMPENSATION_GROUPS,
+    DRIVE_COMPENSATION_GROUPS,
+    DRIVE_GROUP,
+    machine_unit,
+    shown_unit,
+)
 from hydroservo.app.figures import BAD_COLOR, LiveText, PageFigures
 from hydroservo.app.model import (
     Frame,
@@ -38,6 +45,7 @@ from hydroservo.app.model import (
 )
 from hydroservo.app.workdir import WouldOverwrite
 from hydroservo.errors import InputError, SearchFailed
+from hydroservo.model.controllers.compensation import COMPENSATION_OPTIONS as DRIVE_OPTIONS
 from hydroservo.model.design import COMPENSATION_OPTIONS
 from hydroservo.studies.machine_values import axis_value
 
@@ -47,6 +55,21 @@ SLIDER_STEPS = 400  # positions of a slider across its range
 LOG_TICKS_JS = "return (10 ** tick).toPrecision(4)"
 LINEAR_TICKS_JS = "return String(Number(tick.toPrecision(4)))"
 PROGRESS_INTERVAL_S = 0.1  # the optimizer's progress is drawn at most this often
+PAPER_CARD_TEXT = (
+    "<small>The controller's compensations (docs/model.md section 12): linear "
+    "sliders over the optimizer's ranges (the backlash offset's a fraction of the "
+    "machine's lost motion 2&nbsp;θD&nbsp;KG), 0 = off. The margins, Bode and step "
+    "plots include cross-coupling (the loop across the path, Lp (1 + Kc + Ki/s))."
+    "</small>"
+)
+DRIVE_CARD_TEXT = (
+    "<small>The compensations every drive controller takes (docs/guides/drives.md, "
+    "Compensations on drives): linear sliders over the optimizer's ranges (the backlash "
+    "offset's 0 to twice the plant's backlash, 20&nbsp;µm where it has none; its ramp "
+    "0 to 0.1&nbsp;s), 0 = off. The margins, Bode and step plots are each axis's own "
+    "loops, without cross-coupling (on identical axes it takes 20&nbsp;log10(1&nbsp;+&nbsp;"
+    "Kc) dB of the position loop's gain margin).</small>"
+)
 
 
 def _shown(value: float) -> str:
@@ -67,9 +90,8 @@ class _ParameterControl:
         self.page, self.key = page, key
         control = page.tuner.control(key)
         self.linear = control.linear
-        self.unit = shown_unit(control.unit, page.tuner.units)
-        converted = self.unit.factor != 1.0
-        name = page.tuner.units.key(key) if converted else key  # backlash_in -> backlash_mm
+        self.unit = shown_unit(control.unit, page.tuner.units, control.small)
+        name = self.unit.key(key)  # backlash_in -> backlash_mm, backlash_m -> backlash_um
         start, end = self._range()
         value = self._shown_value()
         # a Bokeh slider: its changes reach the page at once (a Panel widget's come
@@ -339,12 +361,15 @@ class TunerPage:
             f"</small>{compared}{anticipated}</div>"
         )
 
-    @staticmethod
-    def _compensations_html(frame: Frame) -> str:
+    def _compensations_html(self, frame: Frame) -> str:
+        """The compensations that are on, each named and valued as its slider shows it."""
         on = frame.design.compensations
         if not on:
             return ""
-        values = ", ".join(f"{key} {value:.4g}" for key, value in on.items())
+        shown = {key: self.controls[key].unit for key in on}
+        values = ", ".join(
+            f"{shown[key].key(key)} {shown[key].shown(value):.4g}" for key, value in on.items()
+        )
         return f'<br><small class="hs-compensations-on">compensations: {values}</small>'
 
     def _circle_done(self, data: dict | None, error: str | None) -> None:
@@ -400,26 +425,21 @@ class TunerPage:
         )
 
     def _build_compensations(self) -> None:
-        if self.tuner.machine.drive:
-            self._build_drive_card()
-            return
+        """The compensations' card (the paper controller's, or a drive's), and on a
+        drive the card of its controller's linear sliders (``drive_card``)."""
+        drive = self.tuner.machine.drive
+        self.drive_card = self._build_drive_card() if drive else None
         rows = [
-            pn.pane.HTML(
-                "<small>The controller's compensations (docs/model.md section 12): linear "
-                "sliders over the optimizer's ranges (the backlash offset's a fraction of the "
-                "machine's lost motion 2&nbsp;θD&nbsp;KG), 0 = off. The margins, Bode and step "
-                "plots include cross-coupling (the loop across the path, Lp (1 + Kc + Ki/s))."
-                "</small>",
-                sizing_mode="stretch_width",
-            )
+            pn.pane.HTML(DRIVE_CARD_TEXT if drive else PAPER_CARD_TEXT, sizing_mode="stretch_width")
         ]
-        for heading, keys in COMPENSATION_GROUPS.items():
+        for heading, keys in (DRIVE_COMPENSATION_GROUPS if drive else COMPENSATION_GROUPS).items():
             rows.append(
                 pn.pane.HTML(f"<b style='font-size:10pt'>{heading}</b>", margin=(6, 5, 0, 5))
             )
             rows.extend(self.controls[key].view for key in keys)
         self.compensations_off_button = pn.widgets.Button(
-            label="All off (the paper's controller)", css_classes=["hs-compensations-off"]
+            label="All off (the controller alone)" if drive else "All off (the paper's controller)",
+            css_classes=["hs-compensations-off"],
         )
         self.compensations_off_button.on_click(self._compensations_off)
         rows.append(self.compensations_off_button)
@@ -434,9 +454,9 @@ class TunerPage:
             css_classes=["hs-compensations"],
         )
 
-    def _build_drive_card(self) -> None:
+    def _build_drive_card(self) -> pn.Card:
         """An SI drive controller's linear sliders (feedforward, filters, what starts off)
-        in a card of their own (no compensations: the paper controller's)."""
+        in a card of their own."""
         keys = [c.key for c in self.tuner.controls if c.group == DRIVE_GROUP]
         rows = [
             pn.pane.HTML(
@@ -446,13 +466,12 @@ class TunerPage:
             ),
             *(self.controls[key].view for key in keys),
         ]
-        self.compensations_off_button = None
-        self.compensation_card = pn.Card(
+        return pn.Card(
             pn.Column(*rows, sizing_mode="stretch_width", margin=0),
             title=DRIVE_GROUP[0].upper() + DRIVE_GROUP[1:],
             collapsed=True,
             sizing_mode="stretch_width",
-            css_classes=["hs-compensations"],
+            css_classes=["hs-drive-card"],
         )
 
     def _compensations_off(self, event) -> None:
@@ -491,10 +510,10 @@ class TunerPage:
             label="evaluations", value="200", width=90, css_classes=["hs-max-evals"]
         )
         self.tune_compensations = pn.widgets.CheckBoxGroup(
-            options=[] if self.tuner.machine.drive else list(COMPENSATION_OPTIONS),
+            # a drive's feedforward is its controller's (a slider of its own card)
+            options=list(DRIVE_OPTIONS if self.tuner.machine.drive else COMPENSATION_OPTIONS),
             value=[],
             inline=True,
-            visible=not self.tuner.machine.drive,  # the paper controller's compensations
             css_classes=["hs-tune-compensations"],
         )
         self.optimize_button = pn.widgets.Button(
@@ -754,10 +773,12 @@ class TunerPage:
             pn.pane.HTML(
                 "<b>Design</b> <small>(logarithmic sliders, bounds at the right; "
                 "type an exact value; "
-                f"{'the feedforward' if t.machine.drive else 'the compensations'} below)</small>"
+                f"{'the feedforward and ' if t.machine.drive else ''}the compensations "
+                "below)</small>"
             ),
             *(self.controls[c.key].view for c in t.controls if c.group is None),
             self.message,
+            *([self.drive_card] if self.drive_card is not None else []),
             self.compensation_card,
             self.machine_card,
             pn.pane.HTML("<b>Optimize</b>"),
@@ -765,7 +786,6 @@ class TunerPage:
             pn.Row(
                 pn.pane.HTML("<small>also tune</small>", margin=(8, 5, 5, 10)),
                 self.tune_compensations,
-                visible=not t.machine.drive,  # the paper controller's compensations
             ),
             pn.Row(self.optimize_button, self.cancel_button),
             self.progress,
