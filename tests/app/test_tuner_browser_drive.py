@@ -74,20 +74,44 @@ def drive_page(browser, tmp_path_factory):
         page.close()
 
 
+# The index shown and its summary's text, read at once (one redraw writes both).
+FRAME_JS = """() => {
+  const deep = (root) => {
+    const hit = root.querySelector('#hs-index');
+    if (hit) return hit;
+    for (const el of root.querySelectorAll('*')) {
+      if (el.shadowRoot) { const found = deep(el.shadowRoot); if (found) return found; }
+    }
+    return null;
+  };
+  const node = deep(document);
+  return [node.dataset.index, node.parentElement.textContent];
+}"""
+
+
+def _frame(page) -> tuple[float, dict[str, float]]:
+    """The index shown and the compensations its summary says are on (as named and
+    valued on the page: ``backlash_um``), of one redraw."""
+    index, text = page.evaluate(FRAME_JS)
+    found = re.search(r"compensations: ((?:\w+ [-+.e0-9]+(?:, )?)+)", text)
+    pairs = found.group(1).split(", ") if found else []
+    return float(index), {key: float(value) for key, value in map(str.split, pairs)}
+
+
 def _shown(page, key: str) -> float:
     return float(page.locator(f".hs-value-{key} input").input_value())
 
 
-def _settled(page, key: str, timeout_s: float = 30.0) -> tuple[float, float]:
-    """The value of ``key`` and the index shown once both stay the same for half a
-    second (a loaded machine may draw the slider's release late)."""
+def _settled(page, key: str, timeout_s: float = 30.0, stable_s: float = 0.5) -> tuple[float, float]:
+    """The value of ``key`` and the index shown once both stay the same for ``stable_s``
+    (a loaded machine may draw the slider's release late)."""
     last, ends = None, time.monotonic() + timeout_s
     while time.monotonic() < ends:
         now = (_shown(page, key), shown_index(page))
         if now == last:
             return now
         last = now
-        page.wait_for_timeout(500)
+        page.wait_for_timeout(1e3 * stable_s)
     pytest.fail(f"{key} and the index did not settle in {timeout_s:g} s")
 
 
@@ -99,12 +123,10 @@ def test_the_page_is_the_cascades_in_mm(drive_page, capsys):
         assert page.locator(f".hs-slider-{key}").is_visible()
         assert _shown(page, key) == getattr(design, key)
     assert not page.locator(".hs-slider-K1").count()  # no paper sliders
-    assert page.locator(".hs-tune-compensations").is_visible()  # "also tune"
-    assert page.locator(".hs-tune-compensations").inner_text().split() == [
-        "backlash",
-        "quadrant",
-        "ccc",
-    ]
+    also_tune = page.locator(".hs-tune-compensations")  # "also tune": a drive's three
+    for name in ("backlash", "quadrant", "ccc"):
+        assert also_tune.get_by_text(name, exact=True).is_visible()
+    assert not also_tune.get_by_text("ff", exact=True).count()  # its controller's own
     labels = page.evaluate(LABELS_JS)
     assert {"e_p (um)", "x (mm)", "y (mm)"} <= set(labels["axes"])
     titles = set(labels["titles"])
@@ -179,7 +201,8 @@ def test_a_saved_design_is_what_evaluate_reads_back(drive_page, cli):
 
 def test_a_compensation_slider_shows_that_designs_index_and_is_saved(drive_page, cli):
     """ccc_gain dragged, a backlash offset typed in um: the index shown is
-    ``hs.evaluate``'s of the design shown, and the saved file carries both."""
+    ``hs.evaluate``'s of the design shown (its summary's compensations, read with it),
+    and the saved file carries both."""
     page, folder, _ = drive_page
     card = page.locator(".hs-compensations")
     card.locator(".card-header").first.click()  # open the Compensations card
@@ -193,17 +216,18 @@ def test_a_compensation_slider_shows_that_designs_index_and_is_saved(drive_page,
     page.mouse.move(x + 40, y, steps=4)
     page.mouse.up()
     wait_index_change(page, start, timeout=30_000)
-    ccc, index = _settled(page, "ccc_gain")
-    assert 0.0 < ccc < 1.0 and index != start
-    design = {key: _shown(page, key) for key in CASCADE} | {"ccc_gain": ccc}
-    assert index == pytest.approx(hs.evaluate(design, machine="ballscrew").index, rel=1e-12)
-    page.locator(".hs-summary").get_by_text(f"compensations: ccc_gain {ccc:.4g}").wait_for()
-    before = index
+    # a drive's frame takes most of a second on a loaded machine: the release's own
+    # value may be drawn seconds after the drag's last
+    ccc, _ = _settled(page, "ccc_gain", stable_s=3.0)
+    cascade = {key: _shown(page, key) for key in CASCADE}
+    index, on = _frame(page)
+    assert on == {"ccc_gain": ccc} and 0.0 < ccc < 1.0 and index != start
+    assert index == pytest.approx(hs.evaluate(cascade | on, machine="ballscrew").index, rel=1e-12)
     type_into(page, ".hs-value-backlash_m", "3")  # um: the field's unit
-    wait_index_change(page, before, timeout=30_000)
-    design["backlash_um"] = 3.0
-    index = shown_index(page)
-    assert index == pytest.approx(hs.evaluate(design, machine="ballscrew").index, rel=1e-9)
+    page.wait_for_function(f"() => ({FRAME_JS})()[1].includes('backlash_um 3,')", timeout=60_000)
+    index, on = _frame(page)
+    assert on == {"backlash_um": 3.0, "ccc_gain": ccc}
+    assert index == pytest.approx(hs.evaluate(cascade | on, machine="ballscrew").index, rel=1e-9)
     page.mouse.move(x + 400, y)  # the slider's tooltip away
     screenshot(page, "tuner-ballscrew-compensations.png")
     type_into(page, ".hs-file", "compensated.toml")
@@ -219,6 +243,6 @@ def test_a_compensation_slider_shows_that_designs_index_and_is_saved(drive_page,
     assert data["index"] == pytest.approx(index, rel=1e-12)
     page.locator(".hs-compensations-off button").click()
     assert wait_index_change(page, index, timeout=30_000) == pytest.approx(
-        hs.evaluate({key: design[key] for key in CASCADE}, machine="ballscrew").index, rel=1e-12
+        hs.evaluate(cascade, machine="ballscrew").index, rel=1e-12
     )
     card.locator(".card-header").first.click()  # closed again

@@ -188,8 +188,14 @@ def test_optimize_from_here_tunes_the_gains_within_the_sliders(tuners):
         assert low <= value <= high
     tuner.use(result.design)
     assert tuner.frame().evaluation.index == pytest.approx(result.fun, rel=1e-12)
+    tuner.set("ff_velocity", 0.9)
+    tuner.set("backlash_m", 2e-6)  # held: not tuned
     tuned = tuner.optimize("nelder-mead", 8, compensations=("ccc",))  # "also tune"
-    assert set(tuned.design) == {"Kv", "Kp", "Tn", "ccc_gain", "ccc_integral_per_s"}
+    assert set(tuned.design) == {"Kv", "Kp", "Tn", "backlash_m", "ccc_gain", "ccc_integral_per_s"}
+    tuner.use(tuner.optimum(tuned))  # the tuned values over the design it started from
+    assert tuner.design.x.ff_velocity == 0.9 and tuner.design.compensation.backlash_m == 2e-6
+    assert tuner.design.compensation.ccc_gain == tuned.design["ccc_gain"]
+    assert tuner.frame().evaluation.index == pytest.approx(tuned.fun, rel=1e-12)
     with pytest.raises(InputError, match="an SI drive tunes backlash, quadrant, ccc"):
         tuner.optimize("nelder-mead", 8, compensations=("ff",))
 

@@ -729,7 +729,8 @@ class Tuner:
         """Optimize from the current design (its compensations held, or tuned too)
         within the sliders' bounds, under the tuner's stability requirement (which, with
         cross-coupling on, is on the loop across the path). Does not change the tuner:
-        apply the result with :meth:`use` (the page moves the sliders so).
+        apply the result with ``use(optimum(result))`` (:meth:`optimum`; the page moves
+        the sliders so).
 
         Parameters
         ----------
@@ -774,6 +775,16 @@ class Tuner:
             max_evals=max_evals,
             progress=notify,
         )
+
+    def optimum(self, result, start=None):
+        """The design at the optimum of :meth:`optimize` run from ``start`` (default the
+        current design): the paper's ``result.design``; on a drive the values it tuned
+        over ``start``, so that the controller's other values (its feedforward) and the
+        compensations it held stay as they were (``result.design`` alone is a mapping
+        the machine's start values would complete)."""
+        if not self.machine.drive:
+            return result.design
+        return (self.design if start is None else start).replace(**result.design)
 
     def anticipate(self, method: str = "learning", progress: ProgressCallback | None = None):
         """Anticipate the contour for the current design (:func:`hydroservo.anticipate`)

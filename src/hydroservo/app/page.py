@@ -691,6 +691,7 @@ class TunerPage:
                 last[0] = now
                 self._in_page(self._show_progress, event.done, event.total, event.best)
 
+        start = self.tuner.design  # what the optimizer starts from (the sliders may move)
         try:
             result = self.tuner.optimize(
                 method, max_evals, progress, self._cancel, compensations=compensations
@@ -698,14 +699,14 @@ class TunerPage:
         except (InputError, SearchFailed) as exc:
             self._in_page(self._optimized, None, str(exc))
             return
-        self._in_page(self._optimized, result, None)
+        self._in_page(self._optimized, result, None, start)
 
     def _show_progress(self, done: int, total: int | None, best: float | None) -> None:
         self.progress.value = min(done, self.progress.max)
         best_text = "none feasible yet" if best is None else f"best I = {best:.6g}"
         self.progress_text.object = f"evaluation {done} of {total}: {best_text}"
 
-    def _optimized(self, result, error: str | None) -> None:
+    def _optimized(self, result, error: str | None, start=None) -> None:
         cancelled = self._cancel.is_set()
         self._busy_with(None)
         if error is not None:
@@ -715,7 +716,7 @@ class TunerPage:
         how = "cancelled" if cancelled else "finished"
         self.progress.value = min(result.nfev, self.progress.max)
         if result.success:
-            self.tuner.use(result.design)
+            self.tuner.use(self.tuner.optimum(result, start))
             self.progress_text.object = (
                 f'<span class="hs-optimized">optimization {how} after {result.nfev} evaluations: '
                 f"I = {result.fun:.6g}; the sliders moved to the optimum</span>"

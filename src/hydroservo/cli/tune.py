@@ -66,9 +66,10 @@ def tune(
     ),
     units: str | None = UnitsOption,
 ):
-    """Tune live in the browser: sliders for K1, T1, T2, K3, Lm (on a machine of SI drive
-    axes, its controller's values) re-simulate the contour while they move, beside the
-    Bode plots, margins and step response of its loops (a PID's or a cylinder's one).
+    """Tune live in the browser: sliders for K1, T1, T2, K3, Lm and the compensations (on
+    a machine of SI drive axes, its controller's values and the drive's compensations)
+    re-simulate the contour while they move, beside the Bode plots, margins and step
+    response of its loops (a PID's or a cylinder's one).
 
     The page is served to this machine only, its websocket accepts only the page itself,
     and its files (save, load, compare, export) lie in the working folder.
