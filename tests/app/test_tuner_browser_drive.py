@@ -169,7 +169,9 @@ def test_moving_kv_resimulates_and_shows_that_design(drive_page):
     page.mouse.move(x + 30, y, steps=3)
     page.mouse.up()
     wait_index_change(page, start, timeout=30_000)
-    kv, index = _settled(page, "Kv")  # the release's own value, if any, drawn
+    # the release's own value, if any, drawn (a drive's frame takes most of a second on
+    # a loaded machine: it may come seconds after the drag's last)
+    kv, index = _settled(page, "Kv", stable_s=3.0)
     assert kv > hs.margins(None, "ballscrew").design.x.Kv
     assert index != start
     assert index == pytest.approx(hs.evaluate({"Kv": kv}, machine="ballscrew").index, rel=1e-12)
@@ -216,9 +218,7 @@ def test_a_compensation_slider_shows_that_designs_index_and_is_saved(drive_page,
     page.mouse.move(x + 40, y, steps=4)
     page.mouse.up()
     wait_index_change(page, start, timeout=30_000)
-    # a drive's frame takes most of a second on a loaded machine: the release's own
-    # value may be drawn seconds after the drag's last
-    ccc, _ = _settled(page, "ccc_gain", stable_s=3.0)
+    ccc, _ = _settled(page, "ccc_gain", stable_s=3.0)  # the release's value drawn (as Kv's)
     cascade = {key: _shown(page, key) for key in CASCADE}
     index, on = _frame(page)
     assert on == {"ccc_gain": ccc} and 0.0 < ccc < 1.0 and index != start

@@ -24,9 +24,10 @@ tau 1 ms .. 0.1 s, hold 0 .. 0.1 s, height limit 0 .. 5 mm/s, ``ccc_gain`` 0 .. 
 
 :func:`shown_unit` says how the page shows a value in the units the tuner reports in
 (``hydroservo tune --units mm|in``): a length or a speed (a key's unit ``m``, ``m/s``,
-``m/rev``, ``in``, ``in/s``) in mm or in, a small length (a drive's backlash offset,
-:attr:`Control.small`) in um or mils, every other value in its model's unit (a gain in
-A s/m, a mass in kg), so that a slider, a field and its label say the same;
+``m/rev``, ``in``, ``in/s``) in mm or in, a small length (:data:`SMALL_LENGTHS`: a
+plant's ``backlash``, its compensation's offset, :attr:`Control.small`) in um or mils,
+every other value in its model's unit (a gain in A s/m, a mass in kg), so that a
+slider, a field and its label say the same;
 :meth:`Shown.key` names a key in the unit shown (``backlash_m`` as ``backlash_um``).
 """
 
@@ -58,6 +59,7 @@ __all__ = [
     "DRIVE_COMPENSATION_GROUPS",
     "DRIVE_COMPENSATION_KEYS",
     "DRIVE_RAMP_S",
+    "SMALL_LENGTHS",
     "ZERO_SPANS",
     "drive_compensation_bounds",
     "compensations_off",
@@ -119,6 +121,8 @@ DRIVE_COMPENSATION_GROUPS = {
     "cross-coupled contour control": DRIVE_OPTIONS["ccc"],
 }
 DRIVE_RAMP_S = 0.1  # s: the backlash offset's ramp slider's end (the optimizer tunes none)
+# The small lengths, shown in um or mils: a plant's gap and its compensation's offset.
+SMALL_LENGTHS = frozenset({"backlash", "backlash_m"})
 # A drive controller's value that starts at 0: its linear slider's end, from the
 # controller (its values ``c``) and the plant ``p``.
 ZERO_SPANS: dict[str, Callable] = {
@@ -199,7 +203,7 @@ def controls_of(design, machine) -> tuple[Control, ...]:
         )
     group_of = {k: g for g, keys in DRIVE_COMPENSATION_GROUPS.items() for k in keys}
     return _drive_controls(design, machine.x.plant) + tuple(
-        Control(k, DRIVE_COMPENSATION_UNITS[k], True, group_of[k], small=k == "backlash_m")
+        Control(k, DRIVE_COMPENSATION_UNITS[k], True, group_of[k], small=k in SMALL_LENGTHS)
         for k in DRIVE_COMPENSATION_KEYS
     )
 

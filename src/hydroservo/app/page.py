@@ -32,6 +32,7 @@ from hydroservo.app.controls import (
     COMPENSATION_GROUPS,
     DRIVE_COMPENSATION_GROUPS,
     DRIVE_GROUP,
+    SMALL_LENGTHS,
     machine_unit,
     shown_unit,
 )
@@ -382,7 +383,8 @@ class TunerPage:
     def _machine_shown(self, key: str):
         """How a machine value is shown (a drive plant's length or speed in the page's
         units; the paper machine's values in the paper's)."""
-        return shown_unit(machine_unit(self.tuner.machine, key), self.tuner.units)
+        unit = machine_unit(self.tuner.machine, key)
+        return shown_unit(unit, self.tuner.units, key in SMALL_LENGTHS)  # a gap in um
 
     def _build_machine(self) -> None:
         length = self.tuner.units.length_label
@@ -422,6 +424,7 @@ class TunerPage:
             pn.Column(rows[0], pn.GridBox(*rows[1:], ncols=3), margin=0),  # one child (below)
             title="Machine parameters",
             collapsed=True,
+            sizing_mode="stretch_width",  # its header as wide as the other cards'
         )
 
     def _build_compensations(self) -> None:
