@@ -286,6 +286,7 @@ def test_the_page_shows_a_drives_lengths_in_the_chosen_units(tuners, tmp_path):
     assert page.machine_fields[("mass", None)].label == "mass (kg)"  # as the model has it
     gap = page.machine_fields[("backlash", None)]  # a small length, as its compensation's
     assert gap.label == "backlash (um)"
+    assert "lengths and speeds in mm, backlash in um" in page.machine_card.objects[0][0].object
     gap.value = "4"
     assert tuner.machine.x.plant.backlash == pytest.approx(4e-6, rel=1e-12)
     assert tuner.bounds["backlash_m"] == (0.0, pytest.approx(8e-6))

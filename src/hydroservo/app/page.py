@@ -388,8 +388,10 @@ class TunerPage:
 
     def _build_machine(self) -> None:
         length = self.tuner.units.length_label
+        gap = SMALL_LENGTHS & set(self.tuner.machine_keys())  # a ball screw's backlash
+        small = f", {', '.join(sorted(gap))} in {self.tuner.units.small_label}" if gap else ""
         units = (
-            f"SI (lengths and speeds in {length}): kg, s, N, A, Pa (the plant's keys, "
+            f"SI (lengths and speeds in {length}{small}): kg, s, N, A, Pa (the plant's keys, "
             "docs/guides/axes.md)"
             if self.tuner.machine.drive
             else "in, s, psi, in-lb, rad, ma (docs/model.md section 1)"
