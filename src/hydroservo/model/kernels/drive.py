@@ -115,11 +115,11 @@ def _axpy(s, h, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rk4(kind, h, s, mode, p, u):
+def _rk4(kind, h, s, mode, p, u, decay):
     """One classical Runge-Kutta step of plant ``kind`` under the held input u, its
-    current loop exact (``plant_step.current_loop``: each stage sees the current at its
-    time, the step ends on the exact current)."""
-    _, i_half, i_end = plant_step.current_loop(kind, s, p, u, h)
+    current loop exact (``plant_step.current_loop``, ``decay`` its decay over the step:
+    each stage sees the current at its time, the step ends on the exact current)."""
+    _, i_half, i_end = plant_step.current_loop(kind, s, p, u, decay)
     k1 = plant_step.rhs(kind, s, mode, p, u)
     k2 = plant_step.rhs(
         kind, plant_step.with_current(kind, _axpy(s, 0.5 * h, k1), i_half), mode, p, u
@@ -161,7 +161,8 @@ def _locate(kind, h, s, mode, p, u, g_hi):
         hm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
         if not (lo < hm < hi):
             hm = 0.5 * (lo + hi)
-        gm = plant_step.event(kind, _rk4(kind, hm, s, mode, p, u), mode, p)
+        decay = plant_step.current_decay(p, hm)
+        gm = plant_step.event(kind, _rk4(kind, hm, s, mode, p, u, decay), mode, p)
         if gm > 0.0:
             hi, g_hi = hm, gm
             if side == 1:
@@ -177,24 +178,30 @@ def _locate(kind, h, s, mode, p, u, g_hi):
 
 @njit(cache=True, error_model="numpy")
 def _advance(kind, t0, t1, s, mode, p, u, h_max):
-    """Integrate one plant from t0 to t1 under the held input u, locating friction
-    events. Returns (state, mode, events); events = -1 if they chattered."""
+    """Integrate one plant from t0 to t1 under the held input u in equal steps of at most
+    h_max, locating friction events (the steps after one equal again). Returns (state,
+    mode, events); events = -1 if they chattered."""
     events = 0
     t = t0
     while t1 - t > EVENT_TOLERANCE:
-        n = math.ceil((t1 - t) / h_max - 1e-9)
-        h = (t1 - t) / max(n, 1)
-        s_new = _rk4(kind, h, s, mode, p, u)
-        g = plant_step.event(kind, s_new, mode, p)
-        if g > 0.0:
-            h = _locate(kind, h, s, mode, p, u, g)
-            s, mode = _switch(kind, _rk4(kind, h, s, mode, p, u), mode, p)
-            events += 1
-            if events > MAX_EVENTS_PER_CYCLE:
-                return s, mode, -1
-        else:
+        n = max(math.ceil((t1 - t) / h_max - 1e-9), 1)
+        h = (t1 - t) / n
+        decay = plant_step.current_decay(p, h)
+        for j in range(n):
+            s_new = _rk4(kind, h, s, mode, p, u, decay)
+            g = plant_step.event(kind, s_new, mode, p)
+            if g > 0.0:
+                h_event = _locate(kind, h, s, mode, p, u, g)
+                decay_event = plant_step.current_decay(p, h_event)
+                s_event = _rk4(kind, h_event, s, mode, p, u, decay_event)
+                s, mode = _switch(kind, s_event, mode, p)
+                events += 1
+                if events > MAX_EVENTS_PER_CYCLE:
+                    return s, mode, -1
+                t += h_event
+                break
             s = s_new
-        t += h
+            t = t1 if j == n - 1 else t + h
     return s, mode, events
 
 

@@ -11,12 +11,21 @@ from hydroservo.model.plants.friction import P_FC, P_FS, P_FSTATIC, P_FV, P_INV_
 
 __all__ = ["friction_force", "event", "new_mode"]
 
+# (v/stribeck_velocity)**2 beyond which the Stribeck term is left out: exp(-40) = 4e-18
+# of friction_stribeck, below the round-off of the forces it would be added to (the
+# exponential is most of a sliding step's cost, and a table on a contour slides well
+# beyond its Stribeck velocity most of the time)
+NEGLIGIBLE_STRIBECK = 40.0
+
 
 @njit(cache=True, inline="always", error_model="numpy")
 def friction_force(v, mode, p):
     """Sliding friction (N) at velocity v in direction ``mode``."""
     excess = v * p[P_INV_VS]
-    return mode * (p[P_FC] + p[P_FS] * math.exp(-excess * excess)) + p[P_FV] * v
+    squared = excess * excess
+    if squared > NEGLIGIBLE_STRIBECK:
+        return mode * p[P_FC] + p[P_FV] * v
+    return mode * (p[P_FC] + p[P_FS] * math.exp(-squared)) + p[P_FV] * v
 
 
 @njit(cache=True, inline="always", error_model="numpy")

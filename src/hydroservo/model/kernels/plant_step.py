@@ -24,6 +24,7 @@ __all__ = [
     "motor_position",
     "current",
     "with_current",
+    "current_decay",
     "current_loop",
 ]
 
@@ -89,12 +90,18 @@ def with_current(kind, s, i):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def current_loop(kind, s, p, u, h):
-    """The current loop over a step h under the held set point u, exactly (a first-order
-    lag): the current at the step's start, middle and end, A. The Runge-Kutta stages of
-    the mechanics take these (the loop is the plant's fastest mode, 2 pi 1-2 kHz: exact,
-    it leaves the steps to the mechanics)."""
+def current_decay(p, h):
+    """The current loop's decay over half a step h: exp(-omega_c h / 2)."""
+    return math.exp(-0.5 * h * p[fr.P_OMEGA_C])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def current_loop(kind, s, p, u, decay):
+    """The current loop over a step under the held set point u, exactly (a first-order
+    lag; ``decay`` its :func:`current_decay` over the step, computed once for a run of
+    equal steps): the current at the step's start, middle and end, A. The Runge-Kutta
+    stages of the mechanics take these (the loop is the plant's fastest mode, 2 pi 1-2
+    kHz: exact, it leaves the steps to the mechanics)."""
     target = min(max(u, -p[fr.P_IMAX]), p[fr.P_IMAX])
-    decay = math.exp(-0.5 * h * p[fr.P_OMEGA_C])
     start = current(kind, s)
     return start, target + (start - target) * decay, target + (start - target) * decay * decay
