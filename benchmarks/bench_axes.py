@@ -1,11 +1,14 @@
 """One evaluation on the paper's contour, a ball-screw axis under the cascade at a 125 us
 cycle against the paper's hydraulic axis (design A), as a ratio in one run.
 
-Run: python benchmarks/bench_axes.py [--calls N] [--cycle S]
+Run: python benchmarks/bench_axes.py [--repeats N] [--cycle S] [--wall]
 
-Both run in this process on one core, warm (the kernels compiled or loaded first), in
-turn, call by call, so both see the same machine load; a time is the best single call of
-N (the machine is shared: the best call is the one no other process interrupted). The
+Both run in this process on one core, warm (the kernels compiled or loaded first),
+interleaved: each repeat times every case once, in turn, so all see the same machine
+load. A time is the CPU time of this thread (``time.thread_time``: what another process
+takes of a shared core is not counted; ``--wall`` for wall-clock time); printed are the
+median over the repeats and the spread (the 10th and 90th percentile), and the ratio's
+median over the repeats with its spread, each repeat's ratio from the same round. The
 ball screw is the shipped ``ballscrew`` machine (data/machines/ballscrew.toml) with its
 position and velocity loops at ``--cycle`` (default 125 us). Issue 22's target: at most
 3x the paper axis's time. Also printed: the kernel alone of each (no scoring).
@@ -22,6 +25,7 @@ import hydroservo as hs
 from hydroservo.simulation.prepared import MAX_DEVIATION
 
 TARGET_RATIO = 3.0
+SPREAD = (10, 90)  # percentiles printed as the spread
 
 
 def _kernel_only(sim, design):
@@ -58,9 +62,19 @@ def _kernel_only(sim, design):
     return run
 
 
-def measure(calls: int = 50, cycle: float = 125e-6, report=print) -> dict[str, float]:
-    """Best times (s) of one evaluation on each axis and their ratio (``ratio``), and of
+def _summary(values: np.ndarray) -> tuple[float, float, float]:
+    """Median and the spread's percentiles."""
+    low, high = np.percentile(values, SPREAD)
+    return float(np.median(values)), float(low), float(high)
+
+
+def measure(
+    repeats: int = 60, cycle: float = 125e-6, wall: bool = False, report=print
+) -> dict[str, float]:
+    """Median times (s) of one evaluation on each axis over interleaved repeats and the
+    median of their ratio (``ratio``, its spread ``ratio_low``/``ratio_high``), the same of
     the kernels alone (``kernel_ratio``); printed through ``report``."""
+    clock = time.perf_counter if wall else time.thread_time
     paper = hs.Simulation()
     ballscrew = hs.Simulation(machine="ballscrew")
     drive = {"cycle_position": cycle, "cycle_velocity": cycle}
@@ -72,35 +86,44 @@ def measure(calls: int = 50, cycle: float = 125e-6, report=print) -> dict[str, f
     }
     for run in cases.values():  # compile or load, and warm
         run()
-    best = dict.fromkeys(cases, float("inf"))
-    for _ in range(calls):
-        for name, run in cases.items():
-            start = time.perf_counter()
+        run()
+    times = np.empty((repeats, len(cases)))
+    for r in range(repeats):
+        for c, run in enumerate(cases.values()):
+            start = clock()
             run()
-            best[name] = min(best[name], time.perf_counter() - start)
-    names = list(cases)
+            times[r, c] = clock() - start
+    unit = "wall-clock" if wall else "CPU (this thread)"
+    report(f"{repeats} interleaved repeats, {unit} time: median [p{SPREAD[0]}, p{SPREAD[1]}]")
+    for name, column in zip(cases, times.T):
+        median, low, high = _summary(column)
+        report(f"  {name:36s} {median * 1e3:7.3f} ms [{low * 1e3:.3f}, {high * 1e3:.3f}]")
+    ratio, ratio_low, ratio_high = _summary(times[:, 1] / times[:, 0])
+    kernel_ratio, _, _ = _summary(times[:, 3] / times[:, 2])
     out = {
-        "paper_s": best[names[0]],
-        "ballscrew_s": best[names[1]],
-        "ratio": best[names[1]] / best[names[0]],
-        "kernel_ratio": best[names[3]] / best[names[2]],
+        "paper_s": float(np.median(times[:, 0])),
+        "ballscrew_s": float(np.median(times[:, 1])),
+        "ratio": ratio,
+        "ratio_low": ratio_low,
+        "ratio_high": ratio_high,
+        "kernel_ratio": kernel_ratio,
     }
-    for name in names:
-        report(f"{name:36s} {best[name] * 1e3:8.3f} ms")
-    verdict = "meets" if out["ratio"] <= TARGET_RATIO else "misses"
+    verdict = "meets" if ratio_high <= TARGET_RATIO else "misses"
     report(
-        f"ratio ballscrew/paper: {out['ratio']:.2f} (kernels alone {out['kernel_ratio']:.2f}); "
-        f"{verdict} the target of at most {TARGET_RATIO:g}x"
+        f"ratio ballscrew/paper: {ratio:.2f} [{ratio_low:.2f}, {ratio_high:.2f}] "
+        f"(kernels alone {kernel_ratio:.2f}); {verdict} the target of at most "
+        f"{TARGET_RATIO:g}x"
     )
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--calls", type=int, default=50)
+    parser.add_argument("--repeats", type=int, default=60)
     parser.add_argument("--cycle", type=float, default=125e-6)
+    parser.add_argument("--wall", action="store_true", help="wall-clock time, not CPU time")
     args = parser.parse_args()
-    measure(args.calls, args.cycle)
+    measure(args.repeats, args.cycle, args.wall)
 
 
 if __name__ == "__main__":

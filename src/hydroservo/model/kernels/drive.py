@@ -206,6 +206,29 @@ def _advance(kind, t0, t1, s, mode, p, u, h_max):
 
 
 @njit(cache=True, error_model="numpy")
+def _advance_pair(kind_x, kind_y, t0, t1, sx, mx, px, ux, sy, my, py, uy, h_max):
+    """Both plants from t0 to t1 (each as :func:`_advance`), their steps taken side by side
+    while neither meets a friction event: the two chains of Runge-Kutta stages are
+    independent, and the processor overlaps them. From a step in which either meets one,
+    each goes on alone (:func:`_advance`). Returns (state, mode, events) of x, then of y."""
+    n = max(math.ceil((t1 - t0) / h_max - 1e-9), 1)
+    h = (t1 - t0) / n
+    decay_x = plant_step.current_decay(px, h)
+    decay_y = plant_step.current_decay(py, h)
+    t = t0
+    for j in range(n):
+        nx = _rk4(kind_x, h, sx, mx, px, ux, decay_x)
+        ny = _rk4(kind_y, h, sy, my, py, uy, decay_y)
+        if plant_step.event(kind_x, nx, mx, px) > 0.0 or plant_step.event(kind_y, ny, my, py) > 0.0:
+            sx, mx, ev_x = _advance(kind_x, t, t1, sx, mx, px, ux, h_max)
+            sy, my, ev_y = _advance(kind_y, t, t1, sy, my, py, uy, h_max)
+            return sx, mx, ev_x, sy, my, ev_y
+        sx, sy = nx, ny
+        t = t1 if j == n - 1 else t + h
+    return sx, mx, 0, sy, my, 0
+
+
+@njit(cache=True, error_model="numpy")
 def _compensated(params):
     """True if a compensation of either axis is on (its slots, ``layout.K_BACKLASH`` ..)."""
     on = False
@@ -492,8 +515,9 @@ def _make(stamp):
                 t_end = min(tx, ty, t_next)
                 if t_next - t_end <= TIME_TOLERANCE:
                     t_end = t_next
-                sx, mx, ev_x = _advance(plant_x, tau, t_end, sx, mx, px, ux, h_max)
-                sy, my, ev_y = _advance(plant_y, tau, t_end, sy, my, py, uy, h_max)
+                sx, mx, ev_x, sy, my, ev_y = _advance_pair(
+                    plant_x, plant_y, tau, t_end, sx, mx, px, ux, sy, my, py, uy, h_max
+                )
                 if ev_x < 0 or ev_y < 0:
                     status = CHATTER
                 else:
