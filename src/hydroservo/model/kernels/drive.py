@@ -140,6 +140,14 @@ def _rk4(kind, h, s, mode, p, u, decay):
     return plant_step.with_current(kind, out, i_end)
 
 
+@njit(cache=True, error_model="numpy")
+def _rk4_step(kind, h, s, mode, p, u, decay):
+    """:func:`_rk4`, compiled once for the paths a friction event takes (its location, the
+    steps after it): only the steps side by side (:func:`_advance_pair`) copy its code
+    in, which keeps the kernel's compilation as short as it was before them."""
+    return _rk4(kind, h, s, mode, p, u, decay)
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _switch(kind, s, mode, p):
     """State and friction mode after an event at s (a sliding table stops there)."""
@@ -162,7 +170,7 @@ def _locate(kind, h, s, mode, p, u, g_hi):
         if not (lo < hm < hi):
             hm = 0.5 * (lo + hi)
         decay = plant_step.current_decay(p, hm)
-        gm = plant_step.event(kind, _rk4(kind, hm, s, mode, p, u, decay), mode, p)
+        gm = plant_step.event(kind, _rk4_step(kind, hm, s, mode, p, u, decay), mode, p)
         if gm > 0.0:
             hi, g_hi = hm, gm
             if side == 1:
@@ -188,12 +196,12 @@ def _advance(kind, t0, t1, s, mode, p, u, h_max):
         h = (t1 - t) / n
         decay = plant_step.current_decay(p, h)
         for j in range(n):
-            s_new = _rk4(kind, h, s, mode, p, u, decay)
+            s_new = _rk4_step(kind, h, s, mode, p, u, decay)
             g = plant_step.event(kind, s_new, mode, p)
             if g > 0.0:
                 h_event = _locate(kind, h, s, mode, p, u, g)
                 decay_event = plant_step.current_decay(p, h_event)
-                s_event = _rk4(kind, h_event, s, mode, p, u, decay_event)
+                s_event = _rk4_step(kind, h_event, s, mode, p, u, decay_event)
                 s, mode = _switch(kind, s_event, mode, p)
                 events += 1
                 if events > MAX_EVENTS_PER_CYCLE:
