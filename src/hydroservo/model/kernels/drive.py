@@ -14,7 +14,9 @@ plant and the command and sets the plant's input, held over the cycle; between t
 cycles and the output grid ``t_k = k dt`` the plant is integrated with classical
 Runge-Kutta (steps of at most ``cycle/substeps``; the current loop, the fastest mode,
 exactly), its friction events located inside
-the steps (Illinois on the step length) and the mode switched there. The compensations
+the steps (Illinois on the step length) and the mode switched there. The two axes' steps
+are taken side by side while neither meets an event (:func:`_advance_pair`: the
+processor overlaps the two chains of stages). The compensations
 (backlash, quadrant, cross-coupling: :mod:`hydroservo.model.controllers.compensation`)
 are computed at each controller cycle, once any is on, with the paper kernel's helpers
 (:mod:`.compensation`). Nothing is allocated in the time loop.
