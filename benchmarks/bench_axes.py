@@ -17,6 +17,7 @@ position and velocity loops at ``--cycle`` (default 125 us). Issue 22's target: 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -26,6 +27,8 @@ from hydroservo.simulation.prepared import MAX_DEVIATION
 
 TARGET_RATIO = 3.0
 SPREAD = (10, 90)  # percentiles printed as the spread
+# the cases' keys in measure's results: paper_ms, paper_low_ms, paper_high_ms, ...
+CASE_KEYS = ("paper", "ballscrew", "paper_kernel", "ballscrew_kernel")
 
 
 def _kernel_only(sim, design):
@@ -71,9 +74,11 @@ def _summary(values: np.ndarray) -> tuple[float, float, float]:
 def measure(
     repeats: int = 60, cycle: float = 125e-6, wall: bool = False, report=print
 ) -> dict[str, float]:
-    """Median times (s) of one evaluation on each axis over interleaved repeats and the
-    median of their ratio (``ratio``, its spread ``ratio_low``/``ratio_high``), the same of
-    the kernels alone (``kernel_ratio``); printed through ``report``."""
+    """Median times of one evaluation on each axis and of each kernel alone over
+    interleaved repeats, with their spreads (ms: ``paper_ms``, ``paper_low_ms``,
+    ``paper_high_ms``, the same for ``ballscrew``, ``paper_kernel``, ``ballscrew_kernel``),
+    the median of the runs' ratio (``ratio``, its spread ``ratio_low``/``ratio_high``) and
+    of the kernels' (``kernel_ratio``); printed through ``report``."""
     clock = time.perf_counter if wall else time.thread_time
     paper = hs.Simulation()
     ballscrew = hs.Simulation(machine="ballscrew")
@@ -95,19 +100,16 @@ def measure(
             times[r, c] = clock() - start
     unit = "wall-clock" if wall else "CPU (this thread)"
     report(f"{repeats} interleaved repeats, {unit} time: median [p{SPREAD[0]}, p{SPREAD[1]}]")
-    for name, column in zip(cases, times.T):
+    out = {}
+    for key, name, column in zip(CASE_KEYS, cases, times.T):
         median, low, high = _summary(column)
+        out.update({f"{key}_ms": median * 1e3, f"{key}_low_ms": low * 1e3})
+        out[f"{key}_high_ms"] = high * 1e3
         report(f"  {name:36s} {median * 1e3:7.3f} ms [{low * 1e3:.3f}, {high * 1e3:.3f}]")
     ratio, ratio_low, ratio_high = _summary(times[:, 1] / times[:, 0])
     kernel_ratio, _, _ = _summary(times[:, 3] / times[:, 2])
-    out = {
-        "paper_s": float(np.median(times[:, 0])),
-        "ballscrew_s": float(np.median(times[:, 1])),
-        "ratio": ratio,
-        "ratio_low": ratio_low,
-        "ratio_high": ratio_high,
-        "kernel_ratio": kernel_ratio,
-    }
+    out.update(ratio=ratio, ratio_low=ratio_low, ratio_high=ratio_high)
+    out["kernel_ratio"] = kernel_ratio
     verdict = "meets" if ratio_high <= TARGET_RATIO else "misses"
     report(
         f"ratio ballscrew/paper: {ratio:.2f} [{ratio_low:.2f}, {ratio_high:.2f}] "
@@ -115,6 +117,12 @@ def measure(
         f"{TARGET_RATIO:g}x"
     )
     return out
+
+
+def figures() -> dict[str, float]:
+    """The figures docs/guides/axes.md and drives.md quote (docs/figures.toml): the
+    medians and spreads of :func:`measure` (ms) and its ratios, with the machine's load."""
+    return {**measure(report=lambda _line: None), "load": os.getloadavg()[0]}
 
 
 def main() -> None:
