@@ -14,7 +14,9 @@ plant and the command and sets the plant's input, held over the cycle; between t
 cycles and the output grid ``t_k = k dt`` the plant is integrated with classical
 Runge-Kutta (steps of at most ``cycle/substeps``; the current loop, the fastest mode,
 exactly), its friction events located inside
-the steps (Illinois on the step length) and the mode switched there. The compensations
+the steps (Illinois on the step length) and the mode switched there. The two axes' steps
+are taken side by side while neither meets an event (:func:`_advance_pair`: the
+processor overlaps the two chains of stages). The compensations
 (backlash, quadrant, cross-coupling: :mod:`hydroservo.model.controllers.compensation`)
 are computed at each controller cycle, once any is on, with the paper kernel's helpers
 (:mod:`.compensation`). Nothing is allocated in the time loop.
@@ -115,11 +117,11 @@ def _axpy(s, h, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rk4(kind, h, s, mode, p, u):
+def _rk4(kind, h, s, mode, p, u, decay):
     """One classical Runge-Kutta step of plant ``kind`` under the held input u, its
-    current loop exact (``plant_step.current_loop``: each stage sees the current at its
-    time, the step ends on the exact current)."""
-    _, i_half, i_end = plant_step.current_loop(kind, s, p, u, h)
+    current loop exact (``plant_step.current_loop``, ``decay`` its decay over the step:
+    each stage sees the current at its time, the step ends on the exact current)."""
+    _, i_half, i_end = plant_step.current_loop(kind, s, p, u, decay)
     k1 = plant_step.rhs(kind, s, mode, p, u)
     k2 = plant_step.rhs(
         kind, plant_step.with_current(kind, _axpy(s, 0.5 * h, k1), i_half), mode, p, u
@@ -138,6 +140,14 @@ def _rk4(kind, h, s, mode, p, u):
         s[5] + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
     )
     return plant_step.with_current(kind, out, i_end)
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_step(kind, h, s, mode, p, u, decay):
+    """:func:`_rk4`, compiled once for the paths a friction event takes (its location, the
+    steps after it): only the steps side by side (:func:`_advance_pair`) copy its code
+    in, which keeps the kernel's compilation as short as it was before them."""
+    return _rk4(kind, h, s, mode, p, u, decay)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -161,7 +171,8 @@ def _locate(kind, h, s, mode, p, u, g_hi):
         hm = hi - g_hi * (hi - lo) / (g_hi - g_lo)
         if not (lo < hm < hi):
             hm = 0.5 * (lo + hi)
-        gm = plant_step.event(kind, _rk4(kind, hm, s, mode, p, u), mode, p)
+        decay = plant_step.current_decay(p, hm)
+        gm = plant_step.event(kind, _rk4_step(kind, hm, s, mode, p, u, decay), mode, p)
         if gm > 0.0:
             hi, g_hi = hm, gm
             if side == 1:
@@ -177,25 +188,54 @@ def _locate(kind, h, s, mode, p, u, g_hi):
 
 @njit(cache=True, error_model="numpy")
 def _advance(kind, t0, t1, s, mode, p, u, h_max):
-    """Integrate one plant from t0 to t1 under the held input u, locating friction
-    events. Returns (state, mode, events); events = -1 if they chattered."""
+    """Integrate one plant from t0 to t1 under the held input u in equal steps of at most
+    h_max, locating friction events (the steps after one equal again). Returns (state,
+    mode, events); events = -1 if they chattered."""
     events = 0
     t = t0
     while t1 - t > EVENT_TOLERANCE:
-        n = math.ceil((t1 - t) / h_max - 1e-9)
-        h = (t1 - t) / max(n, 1)
-        s_new = _rk4(kind, h, s, mode, p, u)
-        g = plant_step.event(kind, s_new, mode, p)
-        if g > 0.0:
-            h = _locate(kind, h, s, mode, p, u, g)
-            s, mode = _switch(kind, _rk4(kind, h, s, mode, p, u), mode, p)
-            events += 1
-            if events > MAX_EVENTS_PER_CYCLE:
-                return s, mode, -1
-        else:
+        n = max(math.ceil((t1 - t) / h_max - 1e-9), 1)
+        h = (t1 - t) / n
+        decay = plant_step.current_decay(p, h)
+        for j in range(n):
+            s_new = _rk4_step(kind, h, s, mode, p, u, decay)
+            g = plant_step.event(kind, s_new, mode, p)
+            if g > 0.0:
+                h_event = _locate(kind, h, s, mode, p, u, g)
+                decay_event = plant_step.current_decay(p, h_event)
+                s_event = _rk4_step(kind, h_event, s, mode, p, u, decay_event)
+                s, mode = _switch(kind, s_event, mode, p)
+                events += 1
+                if events > MAX_EVENTS_PER_CYCLE:
+                    return s, mode, -1
+                t += h_event
+                break
             s = s_new
-        t += h
+            t = t1 if j == n - 1 else t + h
     return s, mode, events
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_pair(kind_x, kind_y, t0, t1, sx, mx, px, ux, sy, my, py, uy, h_max):
+    """Both plants from t0 to t1 (each as :func:`_advance`), their steps taken side by side
+    while neither meets a friction event: the two chains of Runge-Kutta stages are
+    independent, and the processor overlaps them. From a step in which either meets one,
+    each goes on alone (:func:`_advance`). Returns (state, mode, events) of x, then of y."""
+    n = max(math.ceil((t1 - t0) / h_max - 1e-9), 1)
+    h = (t1 - t0) / n
+    decay_x = plant_step.current_decay(px, h)
+    decay_y = plant_step.current_decay(py, h)
+    t = t0
+    for j in range(n):
+        nx = _rk4(kind_x, h, sx, mx, px, ux, decay_x)
+        ny = _rk4(kind_y, h, sy, my, py, uy, decay_y)
+        if plant_step.event(kind_x, nx, mx, px) > 0.0 or plant_step.event(kind_y, ny, my, py) > 0.0:
+            sx, mx, ev_x = _advance(kind_x, t, t1, sx, mx, px, ux, h_max)
+            sy, my, ev_y = _advance(kind_y, t, t1, sy, my, py, uy, h_max)
+            return sx, mx, ev_x, sy, my, ev_y
+        sx, sy = nx, ny
+        t = t1 if j == n - 1 else t + h
+    return sx, mx, 0, sy, my, 0
 
 
 @njit(cache=True, error_model="numpy")
@@ -485,8 +525,9 @@ def _make(stamp):
                 t_end = min(tx, ty, t_next)
                 if t_next - t_end <= TIME_TOLERANCE:
                     t_end = t_next
-                sx, mx, ev_x = _advance(plant_x, tau, t_end, sx, mx, px, ux, h_max)
-                sy, my, ev_y = _advance(plant_y, tau, t_end, sy, my, py, uy, h_max)
+                sx, mx, ev_x, sy, my, ev_y = _advance_pair(
+                    plant_x, plant_y, tau, t_end, sx, mx, px, ux, sy, my, py, uy, h_max
+                )
                 if ev_x < 0 or ev_y < 0:
                     status = CHATTER
                 else:
