@@ -1,11 +1,14 @@
 """One evaluation on the paper's contour, a ball-screw axis under the cascade at a 125 us
 cycle against the paper's hydraulic axis (design A), as a ratio in one run.
 
-Run: python benchmarks/bench_axes.py [--calls N] [--cycle S]
+Run: python benchmarks/bench_axes.py [--repeats N] [--cycle S] [--wall]
 
-Both run in this process on one core, warm (the kernels compiled or loaded first), in
-turn, call by call, so both see the same machine load; a time is the best single call of
-N (the machine is shared: the best call is the one no other process interrupted). The
+Both run in this process on one core, warm (the kernels compiled or loaded first),
+interleaved: each repeat times every case once, in turn, so all see the same machine
+load. A time is the CPU time of this thread (``time.thread_time``: what another process
+takes of a shared core is not counted; ``--wall`` for wall-clock time); printed are the
+median over the repeats and the spread (the 10th and 90th percentile), and the ratio's
+median over the repeats with its spread, each repeat's ratio from the same round. The
 ball screw is the shipped ``ballscrew`` machine (data/machines/ballscrew.toml) with its
 position and velocity loops at ``--cycle`` (default 125 us). Issue 22's target: at most
 3x the paper axis's time. Also printed: the kernel alone of each (no scoring).
@@ -14,6 +17,7 @@ position and velocity loops at ``--cycle`` (default 125 us). Issue 22's target: 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -22,6 +26,9 @@ import hydroservo as hs
 from hydroservo.simulation.prepared import MAX_DEVIATION
 
 TARGET_RATIO = 3.0
+SPREAD = (10, 90)  # percentiles printed as the spread
+# the cases' keys in measure's results: paper_ms, paper_low_ms, paper_high_ms, ...
+CASE_KEYS = ("paper", "ballscrew", "paper_kernel", "ballscrew_kernel")
 
 
 def _kernel_only(sim, design):
@@ -58,9 +65,21 @@ def _kernel_only(sim, design):
     return run
 
 
-def measure(calls: int = 50, cycle: float = 125e-6, report=print) -> dict[str, float]:
-    """Best times (s) of one evaluation on each axis and their ratio (``ratio``), and of
-    the kernels alone (``kernel_ratio``); printed through ``report``."""
+def _summary(values: np.ndarray) -> tuple[float, float, float]:
+    """Median and the spread's percentiles."""
+    low, high = np.percentile(values, SPREAD)
+    return float(np.median(values)), float(low), float(high)
+
+
+def measure(
+    repeats: int = 60, cycle: float = 125e-6, wall: bool = False, report=print
+) -> dict[str, float]:
+    """Median times of one evaluation on each axis and of each kernel alone over
+    interleaved repeats, with their spreads (ms: ``paper_ms``, ``paper_low_ms``,
+    ``paper_high_ms``, the same for ``ballscrew``, ``paper_kernel``, ``ballscrew_kernel``),
+    the median of the runs' ratio (``ratio``, its spread ``ratio_low``/``ratio_high``) and
+    of the kernels' (``kernel_ratio``); printed through ``report``."""
+    clock = time.perf_counter if wall else time.thread_time
     paper = hs.Simulation()
     ballscrew = hs.Simulation(machine="ballscrew")
     drive = {"cycle_position": cycle, "cycle_velocity": cycle}
@@ -72,35 +91,47 @@ def measure(calls: int = 50, cycle: float = 125e-6, report=print) -> dict[str, f
     }
     for run in cases.values():  # compile or load, and warm
         run()
-    best = dict.fromkeys(cases, float("inf"))
-    for _ in range(calls):
-        for name, run in cases.items():
-            start = time.perf_counter()
+        run()
+    times = np.empty((repeats, len(cases)))
+    for r in range(repeats):
+        for c, run in enumerate(cases.values()):
+            start = clock()
             run()
-            best[name] = min(best[name], time.perf_counter() - start)
-    names = list(cases)
-    out = {
-        "paper_s": best[names[0]],
-        "ballscrew_s": best[names[1]],
-        "ratio": best[names[1]] / best[names[0]],
-        "kernel_ratio": best[names[3]] / best[names[2]],
-    }
-    for name in names:
-        report(f"{name:36s} {best[name] * 1e3:8.3f} ms")
-    verdict = "meets" if out["ratio"] <= TARGET_RATIO else "misses"
+            times[r, c] = clock() - start
+    unit = "wall-clock" if wall else "CPU (this thread)"
+    report(f"{repeats} interleaved repeats, {unit} time: median [p{SPREAD[0]}, p{SPREAD[1]}]")
+    out = {}
+    for key, name, column in zip(CASE_KEYS, cases, times.T):
+        median, low, high = _summary(column)
+        out.update({f"{key}_ms": median * 1e3, f"{key}_low_ms": low * 1e3})
+        out[f"{key}_high_ms"] = high * 1e3
+        report(f"  {name:36s} {median * 1e3:7.3f} ms [{low * 1e3:.3f}, {high * 1e3:.3f}]")
+    ratio, ratio_low, ratio_high = _summary(times[:, 1] / times[:, 0])
+    kernel_ratio, _, _ = _summary(times[:, 3] / times[:, 2])
+    out.update(ratio=ratio, ratio_low=ratio_low, ratio_high=ratio_high)
+    out["kernel_ratio"] = kernel_ratio
+    verdict = "meets" if ratio_high <= TARGET_RATIO else "misses"
     report(
-        f"ratio ballscrew/paper: {out['ratio']:.2f} (kernels alone {out['kernel_ratio']:.2f}); "
-        f"{verdict} the target of at most {TARGET_RATIO:g}x"
+        f"ratio ballscrew/paper: {ratio:.2f} [{ratio_low:.2f}, {ratio_high:.2f}] "
+        f"(kernels alone {kernel_ratio:.2f}); {verdict} the target of at most "
+        f"{TARGET_RATIO:g}x"
     )
     return out
 
 
+def figures() -> dict[str, float]:
+    """The figures docs/guides/axes.md and drives.md quote (docs/figures.toml): the
+    medians and spreads of :func:`measure` (ms) and its ratios, with the machine's load."""
+    return {**measure(report=lambda _line: None), "load": os.getloadavg()[0]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--calls", type=int, default=50)
+    parser.add_argument("--repeats", type=int, default=60)
     parser.add_argument("--cycle", type=float, default=125e-6)
+    parser.add_argument("--wall", action="store_true", help="wall-clock time, not CPU time")
     args = parser.parse_args()
-    measure(args.calls, args.cycle)
+    measure(args.repeats, args.cycle, args.wall)
 
 
 if __name__ == "__main__":
