@@ -16,6 +16,7 @@ from hydroservo.cli import (  # noqa: F401  (each module registers its command)
     anticipate,
     calibrate,
     circle,
+    commission,
     compare,
     evaluate,
     experiment,

@@ -92,6 +92,13 @@ def anticipate(
     seed: int = typer.Option(
         1, "--seed", help="optimal: seed of the sampled machines, 0 to 4294967294."
     ),
+    measured: Path | None = typer.Option(
+        None,
+        "--measured",
+        help="learning: the trace of the run just made on the machine (t_s, xc_in, yc_in, "
+        "x_in, y_in; mm spellings too): write the next run's command into --out (its "
+        "learning.json keeps the record; --machine is the identified machine).",
+    ),
     robust: bool = typer.Option(
         True,
         "--robust/--no-robust",
@@ -111,6 +118,9 @@ def anticipate(
     """Pre-compensate the command (anticipation) so the tool follows the contour closer."""
     max_time_option(max_time)
     chosen_units = units_option(units, machine, contour)
+    if measured is not None:
+        _learn_from_run(ctx, method, measured, design, set_, machine, contour, out, as_json)
+        return
     from hydroservo.io.runfolder import claimed
     from hydroservo.studies.anticipate import anticipate as run_anticipate
 
@@ -150,6 +160,40 @@ def anticipate(
         print_json(json_ready(result.to_dict(command=False)))
         return
     _print_result(result, method, written)
+
+
+def _learn_from_run(ctx, method, measured, design, set_, machine, contour, out, as_json):
+    """``--measured``: one step of learning from measured runs (docs/guides/commission.md)."""
+    from hydroservo.errors import InputError
+    from hydroservo.io.runfolder import claimed
+    from hydroservo.studies.anticipate.measured import learn_from_run, write_step
+
+    if method != "learning":
+        raise InputError("--measured: applies to --method learning (learning from measured runs)")
+    extra = given_options(ctx) & {"iterations", "robust_machines", "joint", "uncertainty"}
+    if extra:
+        raise InputError(f"--{sorted(extra)[0].replace('_', '-')}: does not apply with --measured")
+    options.output_folder(out, "--out")
+    chosen = design_from_options(design, set_, machine)
+    with claimed(out, "anticipate"):
+        step = learn_from_run(measured, chosen, machine, contour, out)
+        written = write_step(step, measured, out)
+    if as_json:
+        print_json(json_ready(step.to_dict()))
+        return
+    shown = current_report_units()
+    per_mil, small = shown.small / 1e3, shown.small_label
+    verdict = "rejected (worse than the best run): from the best run again" if step.rejected else ""
+    console.print(
+        f"run {len(step.runs)}: largest measured |e_p| {step.run_max_mils * per_mil:.4f} "
+        f"{small} (best {step.best_max_mils * per_mil:.4f}) {verdict}"
+    )
+    console.print(
+        f"next command: step {step.step:g}, predicted largest |e_p| "
+        f"{step.predicted_max_mils * per_mil:.4f} {small}"
+        + ("" if step.step else " (no step helps: the best run's command again)")
+    )
+    console.print(Text("written: " + ", ".join(str(p) for p in written)))
 
 
 def _method_options(method: str, flags: dict, given: set[str]) -> dict:

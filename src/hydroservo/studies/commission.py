@@ -46,7 +46,11 @@ __all__ = [
     "commission",
     "drawn_machines",
     "measure",
+    "measured_learning",
     "proposed_experiments",
+    "save",
+    "score_on",
+    "write_experiments",
     "write_run",
 ]
 
@@ -117,6 +121,7 @@ def measure(
     rate_hz: float = LOG_RATE_HZ,
     seed: int = 0,
     until: float | None = None,
+    source: str = "simulated run",
 ):
     """The stand-in for the shop floor: run ``command`` on the "real" machine ``truth``,
     log it at ``rate_hz`` with Gaussian noise of ``noise`` in on x and y.
@@ -129,15 +134,16 @@ def measure(
         The servo it runs with.
     command : CommandTable
         What it is commanded (an experiment's, or a part's).
-    contour : Contour, optional
-        The contour the run is scored against (default: the command's own path is not
-        needed; the paper's contour).
+    contour : Contour, name or path, optional
+        The contour the run is scored against (default the paper's).
     noise, rate_hz : float
         The measurement: noise (in, standard deviation) and logging rate (Hz).
     seed : int
         Seed of the noise.
     until : float, optional
         Log to this time (s); default the whole run.
+    source : str
+        The measurement's name (identify labels its experiment by it).
 
     Returns
     -------
@@ -158,7 +164,7 @@ def measure(
         "x": trace.x[keep] + rng.normal(0.0, noise, t.size),
         "y": trace.y[keep] + rng.normal(0.0, noise, t.size),
     }
-    m = Measurement("simulated run", t, trace.xc[keep], trace.yc[keep], signals, np.arange(t.size))
+    m = Measurement(source, t, trace.xc[keep], trace.yc[keep], signals, np.arange(t.size))
     return m, ev
 
 
@@ -191,12 +197,15 @@ class CommissionResult:
     on_truth : dict or None
         With a known "real" machine: its largest |e_p| (mil) with the plain command and
         with the command, and the cut (%); and the identified keys' errors (%).
+    measurements : tuple of Measurement
+        The measured experiments the fit used.
     """
 
     identification: Any
     anticipation: Any
     experiments: tuple
     on_truth: dict | None = field(default=None)
+    measurements: tuple = field(default=(), repr=False)
 
     @property
     def cut_percent(self) -> float | None:
@@ -275,7 +284,15 @@ def commission(
         real = truth if isinstance(truth, Machine) else load_machine(truth)
         data = []
         for k, motion in enumerate(proposed_experiments()):
-            m, _ = measure(real, design, motion.command, motion.contour, noise=noise, seed=seed + k)
+            m, _ = measure(
+                real,
+                design,
+                motion.command,
+                motion.contour,
+                noise=noise,
+                seed=seed + k,
+                source=f"{motion.kind}.csv",
+            )
             data.append(m)
     from hydroservo.studies.identify.measurement import Measurement, load_measurement
 
@@ -300,7 +317,41 @@ def commission(
             key: 100 * (getattr(found.machine.x, key) / getattr(real.x, key) - 1)
             for key in DRAWN_KEYS
         }
-    return CommissionResult(found, command, experiments, on_truth)
+    return CommissionResult(found, command, experiments, on_truth, tuple(data))
+
+
+def write_experiments(folder: str | Path) -> list[Path]:
+    """Write the proposed experiments into ``folder``: each kind's G-code
+    (``KIND.nc``) and command table (``KIND-command.csv``), to run and log on the machine."""
+    from hydroservo.io.files import write_text
+
+    folder = Path(folder)
+    written = []
+    for motion in proposed_experiments():
+        written += [folder / f"{motion.kind}.nc", folder / f"{motion.kind}-command.csv"]
+        write_text(written[-2], motion.gcode)
+        motion.command.write_csv(written[-1])
+    return written
+
+
+def save(result: CommissionResult, folder: str | Path) -> list[Path]:
+    """Write a commissioning into ``folder``: the measured runs (``KIND.csv``, when
+    simulated), ``identify/`` (the fit, ``identify/machine.toml``), ``command/`` (the
+    optimal command, ``command/command.csv``) and ``commission.json``."""
+    import json
+
+    from hydroservo.io.files import write_text
+
+    folder = Path(folder)
+    written = []
+    for m in result.measurements:
+        if m.source.endswith(".csv") and not Path(m.source).exists():  # simulated here
+            written.append(write_run(m, folder / m.source))
+    written.append(result.identification.save(folder / "identify"))
+    written += result.anticipation.save(folder / "command")
+    written.append(folder / "commission.json")
+    write_text(written[-1], json.dumps(result.to_dict(), indent=2) + "\n")
+    return written
 
 
 def score_on(machine: Machine, design, command: CommandTable, contour="paper") -> dict:
@@ -364,6 +415,9 @@ def measured_learning(
     sim = Simulation(truth, contour)
     plain = sim.run(design).max_abs_error
     command = start if start is not None else CommandTable(*sim.command_table())
+    folder.mkdir(parents=True, exist_ok=True)
+    command.write_csv(folder / "command.csv")  # the first run's, as a user puts it there
+    command = load_command(folder / "command.csv")
     out = []
     for k in range(runs):
         m, _ = measure(

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydroservo.errors import InputError
 from hydroservo.io import options
 from hydroservo.motion.command import CommandTable
 from hydroservo.scoring.path_error import path_errors
@@ -57,6 +58,10 @@ __all__ = [
 
 STATE_FILE = "learning.json"
 BEST_RUN = "best-run.csv"
+BEST_COMMAND = "best-command.csv"
+COMMAND_FILE = "command.csv"
+# in: a command file in DIR is the run's when it agrees with the run's xc, yc this well
+SAME_COMMAND_IN = 1e-6
 HORIZON_AFTER_END = 0.05  # s: as the simulated learning's (anticipate.HORIZON_AFTER_END)
 
 
@@ -76,6 +81,12 @@ class MeasuredLearningSettings:
         A run worse than the best by more than this (mil) is rejected.
     speed_margin : float
         Share of each axis's flow-limited speed the command may ask for.
+    learn : {"mismatch", "error"}
+        What is learned: the part of the measured path error the identified model does
+        not predict for the run's command (``e - e_model``: from the model's own best
+        command, commissioning's, the runs remove what the model misses), or the whole
+        measured error (``e``: from the plain command; the linear inverse cannot learn
+        the reversal spikes, so this stalls near a 50 % cut of the largest |e_p|).
     """
 
     beta: float = 1e-3
@@ -83,10 +94,13 @@ class MeasuredLearningSettings:
     min_step: float = 1.0 / 16
     tolerance_mils: float = 0.01
     speed_margin: float = 0.9
+    learn: str = "mismatch"
 
     def __post_init__(self):
         for name in ("beta", "cutoff_hz", "min_step", "tolerance_mils", "speed_margin"):
             options.positive(getattr(self, name), name)
+        if self.learn not in ("mismatch", "error"):
+            raise InputError(f"learn: 'mismatch' or 'error', got {self.learn!r}")
 
 
 @dataclass(frozen=True)
@@ -144,6 +158,23 @@ def _on_grid(ref: Reference, t: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.vstack([np.interp(ref.t, t, v) for v in values])
 
 
+def _command_of(measured, ref: Reference, folder, name: str) -> tuple[np.ndarray, str]:
+    """The command a run was made with, on the grid: the file ``name`` in ``folder`` (the
+    command this learning wrote, exact) when it agrees with the run's own ``xc, yc`` to
+    ``SAME_COMMAND_IN``; else the run's ``xc, yc`` (sampled at the log's rate)."""
+    from hydroservo.motion.command import load_command
+
+    logged = np.vstack([measured.xc, measured.yc])
+    path = None if folder is None else Path(folder) / name
+    if path is not None and path.exists():
+        table = load_command(path)
+        ok = np.isfinite(logged).all(axis=0)
+        at_rows = np.vstack([np.interp(measured.t[ok], table.t, v) for v in (table.xc, table.yc)])
+        if at_rows.size and np.abs(at_rows - logged[:, ok]).max() <= SAME_COMMAND_IN:
+            return _on_grid(ref, table.t, np.vstack([table.xc, table.yc])), str(path)
+    return _on_grid(ref, measured.t, logged), "the run's xc, yc"
+
+
 def _largest(e: np.ndarray) -> float:
     return float(np.hypot(e[0], e[1]).max())
 
@@ -186,13 +217,13 @@ def learn_from_run(
     ref = Reference(sim, sim.duration + HORIZON_AFTER_END)
     runs, best = _record(folder)
     e_run = _on_grid(ref, *measured_path_error(measured, sim.contour, ref.horizon))
-    u_run = _on_grid(ref, measured.t, np.vstack([measured.xc, measured.yc]))
+    u_run, source = _command_of(measured, ref, folder, COMMAND_FILE)
     run_max = 1e3 * _largest(e_run)
     rejected = best is not None and run_max > runs[best]["max_mils"] + settings.tolerance_mils
     if rejected:
         base = load_measurement(Path(folder) / BEST_RUN)
         e_base = _on_grid(ref, *measured_path_error(base, sim.contour, ref.horizon))
-        u_base = _on_grid(ref, base.t, np.vstack([base.xc, base.yc]))
+        u_base, _ = _command_of(base, ref, folder, BEST_COMMAND)
         step = runs[-1]["step"] / 2
     else:
         e_base, u_base = e_run, u_run
@@ -202,15 +233,18 @@ def learn_from_run(
         inverse_filter(a, servo, ref.fft_length, ref.dt, settings.beta, settings.cutoff_hz)
         for a, servo in zip(sim.machine.axes, axis_designs(design))
     ]
-    correction = np.vstack([apply_filter(e_base[a], filters[a], ref.fft_length) for a in (0, 1)])
     speed_limit = settings.speed_margin * np.asarray(flow_limited_speed(sim))
-    model_base = ref.path_error_vector(sim.run(design, ref.table(u_base), run_until=ref.horizon))
+    base_run = sim.run(design, ref.table(u_base), run_until=ref.horizon)
+    model_base = ref.path_error_vector(base_run)
+    learned = e_base - model_base if settings.learn == "mismatch" else e_base
+    correction = np.vstack([apply_filter(learned[a], filters[a], ref.fft_length) for a in (0, 1)])
     chosen, predicted = 0.0, best_max
     while step >= settings.min_step:
         trial = u_base + step * correction
         if ref.within_speed(trial, speed_limit):
             ev = sim.run(design, ref.table(trial), run_until=ref.horizon)
-            if ev.completed:
+            growth = 1e3 * (ev.max_abs_error - base_run.max_abs_error)
+            if ev.completed and growth <= settings.tolerance_mils / 2:
                 guess = 1e3 * _largest(e_base + ref.path_error_vector(ev) - model_base)
                 if guess <= best_max:
                     chosen, predicted = step, guess
@@ -218,6 +252,7 @@ def learn_from_run(
         step /= 2
     runs = [*runs, {"run": str(measured.source), "max_mils": run_max, "step": chosen}]
     runs[-1]["rejected"] = rejected
+    runs[-1]["command_from"] = source
     return MeasuredStep(
         ref.table(u_base + chosen * correction),
         run_max,
@@ -249,13 +284,16 @@ def write_step(step: MeasuredStep, run, folder: str | Path) -> list[Path]:
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    written = [folder / "command.csv", folder / STATE_FILE]
-    step.command.write_csv(written[0])
-    write_text(written[1], json.dumps(step.to_dict(), indent=2) + "\n")
+    written = [folder / COMMAND_FILE, folder / STATE_FILE]
     accepted = [r for r in step.runs if not r["rejected"]]
     if not step.rejected and step.runs[-1]["max_mils"] == min(r["max_mils"] for r in accepted):
+        if (folder / COMMAND_FILE).exists():  # the command this best run was made with
+            written.append(folder / BEST_COMMAND)
+            shutil.copyfile(folder / COMMAND_FILE, written[-1])
         written.append(folder / BEST_RUN)
         shutil.copyfile(run, written[-1])
+    step.command.write_csv(written[0])
+    write_text(written[1], json.dumps(step.to_dict(), indent=2) + "\n")
     return written
 
 
