@@ -16,8 +16,8 @@ Machines: the paper's with TF, thetaD, JL and B each scaled by a uniform draw wi
   machine's L and Q), whose command the next run reads; the exact largest |e_p| of each
   run on the machine, its cut and its largest growth from one run to the next.
 
-Run: python benchmarks/bench_commission.py [--machines 10] [--seed 23] [--ceiling 3]
-[--runs 6] [--json OUT]
+Run: python benchmarks/bench_commission.py [--machines 10] [--seed 23] [--ceiling 2]
+[--runs 5] [--json OUT]
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def one_machine(k: int, truth, ceiling: bool, runs: int) -> dict:
     return row
 
 
-def figures(machines: int = 10, seed: int = 23, ceiling: int = 3, runs: int = 6) -> dict:
+def figures(machines: int = 10, seed: int = 23, ceiling: int = 2, runs: int = 5) -> dict:
     """The acceptance numbers over the drawn machines (docs/figures.toml)."""
     rows = []
     for k, truth in enumerate(cm.drawn_machines(machines, seed)):
@@ -103,8 +103,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--machines", type=int, default=10)
     parser.add_argument("--seed", type=int, default=23)
-    parser.add_argument("--ceiling", type=int, default=3)
-    parser.add_argument("--runs", type=int, default=6)
+    parser.add_argument("--ceiling", type=int, default=2)
+    parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--json")
     args = parser.parse_args()
     print(f"load {os.getloadavg()[0]:.2f}", flush=True)

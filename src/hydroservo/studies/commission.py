@@ -4,9 +4,8 @@
 identified machine, as one workflow (``hydroservo commission``; docs/guides/commission.md).
 
 1. The tool proposes the experiments (:func:`proposed_experiments`): the reversal test
-   (Coulomb friction TF and backlash thetaD at every reversal; the lag it leaves shows JL
-   and B) and a short chirp (the resonances, JL against the oil stiffness B/V), 3.9 s of
-   motion in all, logged at 1 kHz.
+   (Coulomb friction TF and backlash thetaD at every reversal; the lag and the settling
+   between them show JL and B), 1.9 s of motion, logged at 1 kHz.
 2. They are measured: on the shop floor by running the G-code and logging
    ``t_s, xc_in, yc_in, x_in, y_in``; here, as the stand-in for the shop floor, by
    simulating a "real" machine given as a machine file and adding Gaussian noise
@@ -60,10 +59,9 @@ NOISE_IN = 2e-6  # in: the measurement noise of the acceptance (Gaussian, on x a
 LOG_RATE_HZ = 1000.0  # the rate the measurements are logged at
 MEASURED_COLUMNS = ("t_s", "xc_in", "yc_in", "x_in", "y_in")
 # The experiments the tool proposes: (kind, make_motion options).
-PROPOSED = (
-    ("reversal", {"amplitude": 0.02, "feed": 12.0, "cycles": 1}),
-    ("chirp", {"amplitude": 0.005, "frequencies": (2.0, 40.0), "duration": 2.0}),
-)
+# A chirp (2-40 Hz, 2 s) beside it made the fit worse, not better: its residuals stayed
+# 200 times the noise and the estimates went 2-15 % off (docs/guides/commission.md).
+PROPOSED = (("reversal", {"amplitude": 0.02, "feed": 12.0, "cycles": 1}),)
 # The optimal command's settings for commissioning (OptimalSettings' fields).
 COMMISSION_SETTINGS = {"start": "learning"}
 

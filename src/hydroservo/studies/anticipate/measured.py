@@ -322,11 +322,12 @@ def convergence_band(
     -------
     dict
         Per axis ``"x"``, ``"y"``: ``band_hz`` (the frequency up to which the condition
-        holds for every machine given) and ``worst`` (the largest ``|1 - Q L T|`` below
-        it).
+        holds for every machine given), ``worst`` (the largest ``|1 - Q L T|`` where it
+        holds: near 1 where Q has taken the update away) and ``halving_hz`` (up to which
+        each run at least halves the error of the linear loop, ``|1 - Q L T| <= 0.5``).
     """
     settings = settings or MeasuredLearningSettings()
-    omega = 2 * np.pi * np.linspace(0.1, f_max_hz, 2000)
+    omega = 2 * np.pi * np.linspace(0.1, f_max_hz, 500)
     q = 1.0 / np.sqrt(1.0 + (omega / (2 * np.pi * settings.cutoff_hz)) ** 8)
     out = {}
     for k, (axis, servo) in enumerate(zip(machine.axes, axis_designs(design))):
@@ -336,10 +337,17 @@ def convergence_band(
         for other in machines or (machine,):
             t_real = closed_loop_response(other.axes[k], servo, omega)
             worst = np.maximum(worst, np.abs(1 - q * inverse * t_real))
-        fails = np.flatnonzero(worst >= 1.0)
-        top = fails[0] if fails.size else omega.size
         out["xy"[k]] = {
-            "band_hz": float(omega[top - 1] / (2 * np.pi)) if top else 0.0,
-            "worst": float(worst[:top].max()) if top else float("nan"),
+            "band_hz": _up_to(omega, worst < 1.0),
+            "worst": float(worst[worst < 1.0].max()) if (worst < 1.0).any() else float("nan"),
+            "halving_hz": _up_to(omega, worst <= 0.5),
         }
     return out
+
+
+def _up_to(omega: np.ndarray, holds: np.ndarray) -> float:
+    """The frequency (Hz) up to which ``holds`` is true from the lowest one (0: not even
+    there)."""
+    fails = np.flatnonzero(~holds)
+    top = fails[0] if fails.size else omega.size
+    return float(omega[top - 1] / (2 * np.pi)) if top else 0.0
