@@ -16,7 +16,7 @@ Machines: the paper's with TF, thetaD, JL and B each scaled by a uniform draw wi
   machine's L and Q), whose command the next run reads; the exact largest |e_p| of each
   run on the machine, its cut and its largest growth from one run to the next.
 
-Run: python benchmarks/bench_commission.py [--machines 10] [--seed 23] [--ceiling 2]
+Run: python benchmarks/bench_commission.py [--machines 10] [--seed 23] [--ceiling 1]
 [--runs 5] [--json OUT]
 """
 
@@ -63,7 +63,7 @@ def one_machine(k: int, truth, ceiling: bool, runs: int) -> dict:
         row["learning_max_growth_mils"] = max(b - a for a, b in itertools.pairwise(maxima))
         row["learning_best_cut_percent"] = max(row["learning_cut_percent"])
     if ceiling:
-        for label, settings in (("ceiling", cm.COMMISSION_SETTINGS), ("default", {})):
+        for label, settings in (("ceiling", cm.COMMISSION_SETTINGS[0]), ("default", {})):
             r = anticipate("B", "optimal", machine=truth, **settings)
             row[f"{label}_cut_percent"] = cm.score_on(truth, "B", r.command)["cut_percent"]
         r = anticipate("B", "optimal", machine=result.identification.machine)
@@ -72,7 +72,7 @@ def one_machine(k: int, truth, ceiling: bool, runs: int) -> dict:
     return row
 
 
-def figures(machines: int = 10, seed: int = 23, ceiling: int = 2, runs: int = 5) -> dict:
+def figures(machines: int = 10, seed: int = 23, ceiling: int = 1, runs: int = 5) -> dict:
     """The acceptance numbers over the drawn machines (docs/figures.toml)."""
     rows = []
     for k, truth in enumerate(cm.drawn_machines(machines, seed)):
@@ -103,7 +103,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--machines", type=int, default=10)
     parser.add_argument("--seed", type=int, default=23)
-    parser.add_argument("--ceiling", type=int, default=2)
+    parser.add_argument("--ceiling", type=int, default=1)
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--json")
     args = parser.parse_args()

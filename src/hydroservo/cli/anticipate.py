@@ -99,6 +99,13 @@ def anticipate(
         "x_in, y_in; mm spellings too): write the next run's command into --out (its "
         "learning.json keeps the record; --machine is the identified machine).",
     ),
+    learn: str = typer.Option(
+        "mismatch",
+        "--learn",
+        help="--measured: what is learned: mismatch (the part of the measured error the "
+        "--machine model does not predict; from commissioning's command, default) or error "
+        "(the whole measured error; from the plain command).",
+    ),
     robust: bool = typer.Option(
         True,
         "--robust/--no-robust",
@@ -119,8 +126,9 @@ def anticipate(
     max_time_option(max_time)
     chosen_units = units_option(units, machine, contour)
     if measured is not None:
-        _learn_from_run(ctx, method, measured, design, set_, machine, contour, out, as_json)
+        _learn_from_run(ctx, method, measured, learn, design, set_, machine, contour, out, as_json)
         return
+    options.applies("--learn", "learn" in given_options(ctx), False, "with --measured RUN.csv")
     from hydroservo.io.runfolder import claimed
     from hydroservo.studies.anticipate import anticipate as run_anticipate
 
@@ -162,11 +170,15 @@ def anticipate(
     _print_result(result, method, written)
 
 
-def _learn_from_run(ctx, method, measured, design, set_, machine, contour, out, as_json):
+def _learn_from_run(ctx, method, measured, learn, design, set_, machine, contour, out, as_json):
     """``--measured``: one step of learning from measured runs (docs/guides/commission.md)."""
     from hydroservo.errors import InputError
     from hydroservo.io.runfolder import claimed
-    from hydroservo.studies.anticipate.measured import learn_from_run, write_step
+    from hydroservo.studies.anticipate.measured import (
+        MeasuredLearningSettings,
+        learn_from_run,
+        write_step,
+    )
 
     if method != "learning":
         raise InputError("--measured: applies to --method learning (learning from measured runs)")
@@ -174,9 +186,11 @@ def _learn_from_run(ctx, method, measured, design, set_, machine, contour, out, 
     if extra:
         raise InputError(f"--{sorted(extra)[0].replace('_', '-')}: does not apply with --measured")
     options.output_folder(out, "--out")
+    options.choice(learn, "--learn", ("mismatch", "error"), "what is learned")
+    settings = MeasuredLearningSettings(learn=learn)
     chosen = design_from_options(design, set_, machine)
     with claimed(out, "anticipate"):
-        step = learn_from_run(measured, chosen, machine, contour, out)
+        step = learn_from_run(measured, chosen, machine, contour, out, settings)
         written = write_step(step, measured, out)
     if as_json:
         print_json(json_ready(step.to_dict()))

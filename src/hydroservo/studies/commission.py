@@ -11,10 +11,11 @@ identified machine, as one workflow (``hydroservo commission``; docs/guides/comm
    simulating a "real" machine given as a machine file and adding Gaussian noise
    (:func:`measure`).
 3. ``identify`` fits the default keys (TF, thetaD, JL, B) from the paper's machine.
-4. The optimal command for the design is computed on the identified machine, with
-   ``COMMISSION_SETTINGS`` (started from the learned command: the Levenberg-Marquardt
-   search from the contour's own command stops at 80-88 % on some machines, from the
-   learned one it goes further, docs/guides/commission.md).
+4. The optimal command for the design is computed on the identified machine, started
+   from the learned command and, if that cuts the identified machine's largest |e_p| by
+   less than ``GOOD_CUT_PERCENT``, from the contour's own too, the better kept
+   (``COMMISSION_SETTINGS``: the Levenberg-Marquardt search ends in a local minimum that
+   depends on the machine and its start, docs/guides/commission.md).
 
 When the "real" machine is known (the simulated stand-in) the command is also scored on
 it, against the plain command on the same machine: the cut the acceptance judges.
@@ -62,8 +63,12 @@ MEASURED_COLUMNS = ("t_s", "xc_in", "yc_in", "x_in", "y_in")
 # A chirp (2-40 Hz, 2 s) beside it made the fit worse, not better: its residuals stayed
 # 200 times the noise and the estimates went 2-15 % off (docs/guides/commission.md).
 PROPOSED = (("reversal", {"amplitude": 0.02, "feed": 12.0, "cycles": 1}),)
-# The optimal command's settings for commissioning (OptimalSettings' fields).
-COMMISSION_SETTINGS = {"start": "learning"}
+# The optimal command's settings for commissioning (OptimalSettings' fields), tried in turn
+# until one cuts the identified machine's largest |e_p| by GOOD_CUT_PERCENT (the best kept):
+# the Levenberg-Marquardt search ends in a local minimum that depends on the machine and
+# its start (docs/guides/commission.md)
+COMMISSION_SETTINGS = ({"start": "learning"}, {"start": "reference"})
+GOOD_CUT_PERCENT = 90.0
 
 
 def drawn_machines(
@@ -263,7 +268,9 @@ def commission(
     seed : int
         Seed of the stand-in's noise.
     settings : dict, optional
-        The optimal command's settings (default ``COMMISSION_SETTINGS``).
+        The optimal command's settings (default: each of ``COMMISSION_SETTINGS`` in
+        turn until one cuts the identified machine's largest |e_p| by
+        ``GOOD_CUT_PERCENT``, the best of those tried kept).
     progress : callable, optional
         Passed to :func:`hydroservo.studies.anticipate.anticipate`.
 
@@ -296,15 +303,15 @@ def commission(
 
     data = [d if isinstance(d, Measurement) else load_measurement(d) for d in data]
     found = identify(data, design=design, machine=machine)
-    chosen = dict(COMMISSION_SETTINGS if settings is None else settings)
-    command = anticipate(
-        design,
-        "optimal",
-        machine=found.machine,
-        contour=contour,
-        progress=progress,
-        **chosen,
-    )
+    command = None
+    for chosen in COMMISSION_SETTINGS if settings is None else (settings,):
+        tried = anticipate(
+            design, "optimal", machine=found.machine, contour=contour, progress=progress, **chosen
+        )
+        if command is None or _largest(tried) < _largest(command):
+            command = tried
+        if command.max_error_cut_percent >= GOOD_CUT_PERCENT:
+            break
     experiments = tuple(
         {"source": m.source, "duration_s": m.duration, "samples": int(m.t.size)} for m in data
     )
@@ -350,6 +357,12 @@ def save(result: CommissionResult, folder: str | Path) -> list[Path]:
     written.append(folder / "commission.json")
     write_text(written[-1], json.dumps(result.to_dict(), indent=2) + "\n")
     return written
+
+
+def _largest(result) -> float:
+    """An anticipation's largest |e_p| with its command (inf if its run did not end)."""
+    value = result.with_["max_abs_error_mils"]
+    return math.inf if value is None else value
 
 
 def score_on(machine: Machine, design, command: CommandTable, contour="paper") -> dict:
