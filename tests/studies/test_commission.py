@@ -65,6 +65,10 @@ def test_measured_learning_refuses_what_it_cannot_use(cli, tmp_path):
     assert out.returncode == 2 and "--method learning" in out.stderr
     out = cli("anticipate", "--measured", run, "--iterations", "3", "--out", tmp_path / "o")
     assert out.returncode == 2 and "--iterations" in out.stderr
+    out = cli("anticipate", "--measured", run, "--learn", "all", "--out", tmp_path / "o")
+    assert out.returncode == 2 and "--learn" in out.stderr
+    out = cli("anticipate", "--learn", "error", "--out", tmp_path / "o")
+    assert out.returncode == 2 and "--measured" in out.stderr
 
 
 @pytest.mark.slow
