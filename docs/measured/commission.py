@@ -39,3 +39,30 @@ def plain_learning() -> dict[str, float]:
             truth, "B", truth, folder, runs=10, settings=MeasuredLearningSettings(learn="error")
         )
     return {"best_cut_pct": max(r["cut_percent"] for r in rows)}
+
+
+def sensitivity() -> dict[str, float]:
+    """How much identification error the command tolerates: the optimal command of the
+    first drawn machine (``examples/drawn-machine.toml``, started from the learned
+    command), run on that machine with one of TF, thetaD, JL, B changed by 1 % and by 5 %
+    either way; the lowest cut of the largest |e_p| (%) per key and size, and the cut on
+    the machine itself."""
+    from pathlib import Path
+
+    from hydroservo.model.machine import load_machine
+    from hydroservo.studies.anticipate import anticipate
+    from hydroservo.studies.commission import DRAWN_KEYS, score_on
+
+    machine = load_machine(Path(__file__).resolve().parents[2] / "examples/drawn-machine.toml")
+    command = anticipate("B", "optimal", machine=machine, start="learning").command
+    out = {"own_cut_pct": score_on(machine, "B", command)["cut_percent"]}
+    for key in DRAWN_KEYS:
+        for size in (1, 5):
+            cuts = [
+                score_on(machine.replace(**{key: getattr(machine.x, key) * f}), "B", command)[
+                    "cut_percent"
+                ]
+                for f in (1 - size / 100, 1 + size / 100)
+            ]
+            out[f"{key}.{size}pct"] = min(cuts)
+    return out
