@@ -3,20 +3,25 @@
 
 Each call reads the trace of the run just made (``t_s, xc_in, yc_in, x_in, y_in``; mm
 spellings too, :func:`~hydroservo.studies.identify.measurement.load_measurement`) and
-writes the command of the next run. The previous command is the run's own ``xc, yc``
-columns (what the machine was commanded), so nothing but measured files passes between
-runs; DIR keeps the learning's record (``learning.json``: each run's largest measured
-|e_p| and the step) and a copy of the best run so far (``best-run.csv``).
+writes the command of the next run; nothing but measured files passes between runs. The
+previous command is ``DIR/command.csv`` (the command this learning wrote, exact) when it
+agrees with the run's own ``xc, yc`` columns to ``SAME_COMMAND_IN``, else the run's
+``xc, yc`` (what the machine was commanded, at the log's rate). DIR also keeps the
+learning's record (``learning.json``: each run's largest measured |e_p|, the step and
+where its command was read from) and the best run so far (``best-run.csv``, with its
+command ``best-command.csv``).
 
 The update, per axis::
 
-    u_{k+1} = u_b + s Q L e_b
+    u_{k+1} = u_b + s Q L d_b
 
-with ``b`` the best run so far (the last one, unless it was worse), ``e_b`` its measured
-path error vector (nearest contour point minus slide position) on the command's grid,
-``L = conj(T) / (|T|^2 + beta)`` the regularised inverse of the identified machine's
-linearised closed loop ``T(jw)`` (``inverse``) and ``Q`` a zero-phase low-pass at
-``cutoff_hz``. Convergence: the error of the linear loop follows
+with ``b`` the best run so far (the last one, unless it was worse), ``d_b`` what is
+learned from its measured path error vector ``e_b`` (nearest contour point minus slide
+position, on the command's grid): by default the part the identified model does not
+predict for that run's command, ``e_b - e_model(u_b)`` (``learn = "mismatch"``), else
+``e_b`` itself (``"error"``); ``L = conj(T) / (|T|^2 + beta)`` the regularised inverse of
+the identified machine's linearised closed loop ``T(jw)`` (``inverse``) and ``Q`` a
+zero-phase low-pass at ``cutoff_hz``. Convergence: the error of the linear loop follows
 ``E_{k+1}(jw) = (1 - s Q L T_real)(jw) E_k(jw)``, which shrinks where
 ``|1 - s Q(w) L(jw) T_real(jw)| < 1``; :func:`convergence_band` gives the band where this
 holds for the identified model and machines near it (the classic ILC condition; above
@@ -25,7 +30,8 @@ the band Q takes the update away, so the error there is left as it is).
 Monotonic-convergence safeguard: the step ``s`` (1 at first) is the largest of 1, 1/2,
 1/4, ... for which the identified model predicts no growth: the measured error plus the
 change the model predicts from ``u_b`` to ``u_{k+1}`` (nonlinear simulation of both) has
-a largest |e_p| no higher than the best run's. A run that came out worse by more than
+a largest |e_p| no higher than the best run's, and the model's own largest |e_p| grows by
+at most half the tolerance. A run that came out worse by more than
 ``tolerance_mils`` anyway is rejected: the next command starts from the best run again
 with half the step.
 """
