@@ -11,11 +11,12 @@ identified machine, as one workflow (``hydroservo commission``; docs/guides/comm
    simulating a "real" machine given as a machine file and adding Gaussian noise
    (:func:`measure`).
 3. ``identify`` fits the default keys (TF, thetaD, JL, B) from the paper's machine.
-4. The optimal command for the design is computed on the identified machine, started
-   from the learned command and, if that cuts the identified machine's largest |e_p| by
-   less than ``GOOD_CUT_PERCENT``, from the contour's own too, the better kept
-   (``COMMISSION_SETTINGS``: the Levenberg-Marquardt search ends in a local minimum that
-   depends on the machine and its start, docs/guides/commission.md).
+4. The optimal command for the design is computed on the identified machine, with each
+   of ``COMMISSION_SETTINGS`` in turn (starts and weights of the largest |e_p|) until one
+   cuts the identified machine's largest |e_p| by ``GOOD_CUT_PERCENT``, the best kept: the
+   Levenberg-Marquardt search ends in a local minimum that depends on the machine and its
+   start, and the identified machine's cut predicts the real one's to about 0.1 points
+   when the fit is good (docs/guides/commission.md).
 
 When the "real" machine is known (the simulated stand-in) the command is also scored on
 it, against the plain command on the same machine: the cut the acceptance judges.
@@ -67,7 +68,12 @@ PROPOSED = (("reversal", {"amplitude": 0.02, "feed": 12.0, "cycles": 1}),)
 # until one cuts the identified machine's largest |e_p| by GOOD_CUT_PERCENT (the best kept):
 # the Levenberg-Marquardt search ends in a local minimum that depends on the machine and
 # its start (docs/guides/commission.md)
-COMMISSION_SETTINGS = ({"start": "learning"}, {"start": "reference"})
+COMMISSION_SETTINGS = (
+    {"start": "learning"},
+    {"start": "learning", "max_weight": 0.5},
+    {"start": "reference"},
+    {"start": "learning", "max_weight": 2.0},
+)
 GOOD_CUT_PERCENT = 90.0
 
 
