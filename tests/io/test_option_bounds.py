@@ -18,6 +18,7 @@ BASE = {
     "anticipate": ["--design", "B", "--out", "{tmp}/out"],
     "calibrate": ["--out", "{tmp}/out"],
     "circle": ["--design", "A"],
+    "commission": ["--design", "B", "--out", "{tmp}/out"],
     "compare": ["--out", "{tmp}/out"],
     "evaluate": ["--design", "A"],
     "experiment": ["--kind", "step", "--out", "{tmp}/t.nc"],
@@ -36,6 +37,8 @@ CONTEXT = {
     ("anticipate", "--robust-machines"): ["--method", "optimal"],
     ("anticipate", "--robust-weight"): ["--method", "optimal", "--robust-machines", "1"],
     ("anticipate", "--seed"): ["--method", "optimal", "--robust-machines", "1"],
+    ("commission", "--noise"): ["--machine", "paper"],
+    ("commission", "--seed"): ["--machine", "paper"],
     ("experiment", "--duration"): ["--kind", "chirp"],
     ("optimize", "--robust-samples"): ["--uncertainty", SPREAD],
 }

@@ -10,16 +10,23 @@ from rich.text import Text
 from hydroservo.cli.common import (
     DesignOption,
     JsonResultOption,
+    UnitsOption,
     app,
     console,
     design_from_options,
+    given_options,
     print_json,
+    units_option,
 )
 from hydroservo.io import options
+from hydroservo.io.units import current_report_units
+
+MAX_NOISE_IN = 0.01  # in: the stand-in's largest measurement noise
 
 
 @app.command()
 def commission(
+    ctx: typer.Context,
     design: str | None = DesignOption,
     real: str | None = typer.Option(
         None,
@@ -41,23 +48,35 @@ def commission(
     ),
     contour: str = typer.Option("paper", "--contour", help="The contour the command is for."),
     noise: float = typer.Option(
-        2e-6, "--noise", help="--machine: the measurement noise, in (Gaussian, on x and y)."
+        2e-6,
+        "--noise",
+        help="--machine: the measurement noise (Gaussian, on x and y), in (mm with --units "
+        "mm), above 0 up to 0.01 in.",
     ),
-    seed: int = typer.Option(0, "--seed", help="--machine: seed of the measurement noise."),
+    seed: int = typer.Option(
+        0, "--seed", help="--machine: seed of the measurement noise, 0 to 4294967294."
+    ),
     out: Path = typer.Option(
         ...,
         "--out",
         help="Folder for the experiments, the measured runs, identify/ and command/.",
     ),
     as_json: bool = JsonResultOption,
+    units: str | None = UnitsOption,
 ):
     """Commission a machine: measure the proposed experiments, identify, and compute the
     optimal command on the identified machine (docs/guides/commission.md)."""
     from hydroservo.io.runfolder import claimed
     from hydroservo.studies import commission as cm
 
+    chosen_units = units_option(units, real or start, contour)
+    noise = options.positive(chosen_units.inches(noise), "--noise", MAX_NOISE_IN, "in")
+    options.seed(seed, "--seed")
+    given = given_options(ctx)
+    for name in ("noise", "seed"):
+        options.applies(f"--{name}", name in given, real is not None, "with --machine")
+    options.applies("--data", bool(data), real is None, "without --machine")
     options.output_folder(out, "--out")
-    options.positive(noise, "--noise")
     chosen = design_from_options(design, None, start)
     if real is None and not data:
         with claimed(out, "commission"):
@@ -88,15 +107,20 @@ def _print(result, written) -> None:
     for p in result.identification.parameters:
         console.print(f"identified {p.name} = {p.value:.6g} (start {p.start:.6g})")
     a = result.anticipation
+    shown = current_report_units()
+    per_mil, small = shown.small / 1e3, shown.small_label
     console.print(
-        f"on the identified machine: largest |e_p| {a.without['max_abs_error_mils']:.4f} -> "
-        f"{a.with_['max_abs_error_mils']:.4f} mil ({a.max_error_cut_percent:.1f} % cut)"
+        f"on the identified machine: largest |e_p| "
+        f"{a.without['max_abs_error_mils'] * per_mil:.4f} -> "
+        f"{a.with_['max_abs_error_mils'] * per_mil:.4f} {small} "
+        f"({a.max_error_cut_percent:.1f} % cut)"
     )
     if result.on_truth is not None:
         t = result.on_truth
         errors = ", ".join(f"{k} {v:+.2f} %" for k, v in t["identified_error_percent"].items())
         console.print(
-            f"on the real machine: {t['plain_max_mils']:.4f} -> {t['max_mils']:.4f} mil "
-            f"({t['cut_percent']:.1f} % cut); identified against real: {errors}"
+            f"on the real machine: {t['plain_max_mils'] * per_mil:.4f} -> "
+            f"{t['max_mils'] * per_mil:.4f} {small} ({t['cut_percent']:.1f} % cut); "
+            f"identified against real: {errors}"
         )
     console.print(Text("written: " + ", ".join(str(p) for p in written)))
