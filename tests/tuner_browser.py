@@ -192,3 +192,17 @@ def report(capsys, text: str) -> None:
     """Print past pytest's capture (seen with ``-s`` or without xdist workers)."""
     with capsys.disabled():
         print(f"\n[tuner] {text}")
+
+
+def drag_slider(page, key: str, dx: float, steps: int = 4) -> tuple[float, float]:
+    """Drag the handle of ``key``'s slider ``dx`` pixels to the right with the mouse (as a
+    user does: press, move in ``steps``, release); the handle's start (x, y), px."""
+    handle = page.locator(f".hs-slider-{key} .noUi-handle")
+    handle.scroll_into_view_if_needed()
+    box = handle.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + dx, y, steps=steps)
+    page.mouse.up()
+    return x, y

@@ -41,7 +41,7 @@ import pytest
 import hydroservo as hs
 from hydroservo.model.design import COMPENSATION_KEYS, DESIGN_KEYS
 from hydroservo.studies.circle import simulate_circular_test
-from tuner_browser import STARTUP_HANG_S, VIEWPORT, WATCH_JS, launched_browser, report
+from tuner_browser import STARTUP_HANG_S, VIEWPORT, WATCH_JS, drag_slider, launched_browser, report
 from tuner_browser import screenshot as _screenshot
 from tuner_browser import shown_index as _shown_index
 from tuner_browser import tune as _tune
@@ -266,14 +266,7 @@ def test_a_compensation_slider_shows_the_index_of_that_design(page):
     start = _shown_index(page)
     card = page.locator(".hs-compensations")
     card.locator(".card-header").first.click()  # open the Compensations card
-    handle = page.locator(".hs-slider-ccc_gain .noUi-handle")
-    handle.scroll_into_view_if_needed()
-    box = handle.bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
-    page.mouse.down()
-    page.mouse.move(x + 40, y, steps=4)
-    page.mouse.up()
+    x, y = drag_slider(page, "ccc_gain", 40, steps=4)
     _wait_index_change(page, start)
     page.wait_for_timeout(300)  # the release's own value, if any, drawn
     design = _shown_design(page)

@@ -24,6 +24,7 @@ import hydroservo as hs
 from tuner_browser import (
     VIEWPORT,
     WATCH_JS,
+    drag_slider,
     launched_browser,
     report,
     screenshot,
@@ -161,13 +162,7 @@ def test_the_page_is_the_cascades_in_mm(drive_page, capsys):
 def test_moving_kv_resimulates_and_shows_that_design(drive_page):
     page, _, _ = drive_page
     start = shown_index(page)
-    handle = page.locator(".hs-slider-Kv .noUi-handle")
-    box = handle.bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
-    page.mouse.down()
-    page.mouse.move(x + 30, y, steps=3)
-    page.mouse.up()
+    drag_slider(page, "Kv", 30, steps=3)
     wait_index_change(page, start, timeout=30_000)
     # the release's own value, if any, drawn (a drive's frame takes most of a second on
     # a loaded machine: it may come seconds after the drag's last)
@@ -209,14 +204,7 @@ def test_a_compensation_slider_shows_that_designs_index_and_is_saved(drive_page,
     card = page.locator(".hs-compensations")
     card.locator(".card-header").first.click()  # open the Compensations card
     start = shown_index(page)
-    handle = page.locator(".hs-slider-ccc_gain .noUi-handle")
-    handle.scroll_into_view_if_needed()
-    box = handle.bounding_box()
-    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-    page.mouse.move(x, y)
-    page.mouse.down()
-    page.mouse.move(x + 40, y, steps=4)
-    page.mouse.up()
+    x, y = drag_slider(page, "ccc_gain", 40, steps=4)
     wait_index_change(page, start, timeout=30_000)
     ccc, _ = _settled(page, "ccc_gain", stable_s=3.0)  # the release's value drawn (as Kv's)
     cascade = {key: _shown(page, key) for key in CASCADE}
