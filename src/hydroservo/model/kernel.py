@@ -499,7 +499,8 @@ def _finite(s):
     return ok
 
 
-@njit(cache=True, error_model="numpy")
+# nogil: a fit runs simulations in threads at once (studies/identify/fit.py)
+@njit(cache=True, error_model="numpy", nogil=True)
 def simulate(
     params,
     y0,

@@ -347,6 +347,7 @@ class Simulation(PreparedRun):
         states: bool = False,
         start_velocity: tuple[float, float] | None = None,
         initial=None,
+        grid: np.ndarray | None = None,
     ) -> tuple[dict[str, np.ndarray], str]:
         """The slides' samples following a command to ``t_end``, neither finished nor scored.
 
@@ -371,6 +372,9 @@ class Simulation(PreparedRun):
             Instead of a steady state: a function of the kernel's parameter rows (an array
             of shape (2, NPAR)) that returns the start states (2, NSTATE) and the friction
             modes (2,) of both axes, e.g. an axis at rest, stuck by friction.
+        grid : ndarray, optional
+            The command sampled on this set-up's grid (:meth:`command_grid` of it), if
+            the caller keeps it: a command followed many times (a fit) is sampled once.
 
         Returns
         -------
@@ -392,11 +396,18 @@ class Simulation(PreparedRun):
                 states=states,
                 start_velocity=start_velocity,
                 initial=initial,
+                grid=grid,
             ),
             *(() if states else ({},)),
         )
         samples = dict(zip(("t", "x", "y", "vx", "vy", "xc", "yc"), rows))
         return {**samples, **kept}, kernel.STATUS[status]
+
+    def command_grid(self, command: CommandTable) -> np.ndarray:
+        """A command sampled on this set-up's grid, every half step (what :meth:`follow`
+        takes as ``grid``: ``kernel.grid_command``)."""
+        cxy = np.vstack([command.xc, command.yc])
+        return kernel.grid_command(command.t, cxy, self.dt, self._n_max)
 
     def _trajectory(
         self,
@@ -408,11 +419,13 @@ class Simulation(PreparedRun):
         start_velocity: tuple[float, float] | None = None,
         reuse_substeps: bool = True,
         initial=None,
+        grid: np.ndarray | None = None,
     ) -> tuple:
         """Simulate both axes up to ``t_max`` (or until the tool passes the end), from the
         steady state of ``start_velocity`` if given (a command's own otherwise), or from
         ``initial(params)`` (states, modes); ``reuse_substeps``: as :meth:`substeps` (the
-        reference path computes them anew).
+        reference path computes them anew); ``grid``: ``command`` sampled on the grid
+        (:meth:`command_grid`), if prepared.
 
         Returns
         -------
@@ -445,7 +458,8 @@ class Simulation(PreparedRun):
         else:
             ct = np.ascontiguousarray(command.t, dtype=np.float64)  # one compiled layout
             cxy = np.ascontiguousarray(np.vstack([command.xc, command.yc]))
-            grid = kernel.grid_command(ct, cxy, self.dt, self._n_max)
+            if grid is None:
+                grid = kernel.grid_command(ct, cxy, self.dt, self._n_max)
             breaks = np.empty(0)
             velocity = command.start_velocity() if start_velocity is None else start_velocity
             start = (float(command.xc[0]), float(command.yc[0]))

@@ -325,7 +325,7 @@ def _make(stamp):
     This function is long because it holds the kernel's hot loop (``simulate``), kept
     whole, as a closure over the stamp."""
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy", nogil=True)  # a fit runs it in threads
     def simulate(
         params,
         y0,

@@ -33,7 +33,7 @@ from hydroservo.studies.identify.drive_parameters import (
     fittable_keys,
 )
 from hydroservo.studies.identify.experiments import separating_experiment
-from hydroservo.studies.identify.fit import Fit, fit
+from hydroservo.studies.identify.fit import Fit, FitStrategy, fit, time_step_difference
 from hydroservo.studies.identify.measurement import Measurement, load_measurement
 from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters, machine_with
@@ -133,7 +133,8 @@ def identify(
     validate=None,
     global_evaluations: int | None = None,
     seed: int | None = 0,
-    dt: float = DEFAULT_DT,
+    dt: float | None = None,
+    strategy: FitStrategy | None = None,
 ) -> IdentificationResult:
     """Fit machine parameters to measured experiments.
 
@@ -164,8 +165,12 @@ def identify(
         local fit only, from the start).
     seed : int, optional
         Seed of the global stage.
-    dt : float
-        Simulation time step, s.
+    dt : float, optional
+        Simulation time step, s (default: chosen from the data,
+        :meth:`Fit.choose_time_step`, or ``DEFAULT_DT`` if the strategy does not choose).
+    strategy : FitStrategy, optional
+        How the fit spends its simulations (default ``FitStrategy()``; the fit as it was
+        before: ``fit.REFERENCE_STRATEGY``).
 
     Returns
     -------
@@ -181,6 +186,9 @@ def identify(
     seed = options.seed(seed, "seed")
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
+    strategy = FitStrategy() if strategy is None else strategy
+    chosen_dt = dt is None and strategy.choose_time_step
+    dt = DEFAULT_DT if dt is None else dt
     start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
     fit_names = default_fit(start_machine) if fit_names is None else fit_names
     if start_machine.drive:
@@ -196,7 +204,10 @@ def identify(
             raise InputError("identify: no design: give --design (or file.csv:design.toml)")
         experiments = _experiments(data, design, dt)
         held_out = None if validate is None else _experiments([validate], design, dt)[0]
-    problem = Fit(experiments, start_machine, parameters, noise)
+    problem = Fit(experiments, start_machine, parameters, noise, strategy)
+    if chosen_dt:
+        dt = problem.choose_time_step(dt, DT_CHECK_TOLERANCE)
+        held_out = None if held_out is None else held_out.at_dt(dt)
     evaluations = (
         DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
         if global_evaluations is None
@@ -340,16 +351,7 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
 def _time_step_check(problem: Fit, machine: Machine, dt: float) -> dict:
     """The identified machine simulated at dt and at dt/4: the largest RMS difference of a
     signal over its noise level (the estimates are converged in dt if it is small)."""
-    worst = 0.0
-    for e, sigmas, masks in zip(problem.experiments, problem.sigmas, problem.masks):
-        fine = e.at_dt(dt / 4)
-        a, _ = e.simulate(machine)
-        b, _ = fine.simulate(machine)
-        for name in e.measurement.signals:
-            ok = masks[name]
-            if ok.any():
-                ratio = (a[name][ok] - b[name][ok]) / sigmas[name]
-                worst = max(worst, float(np.sqrt(np.mean(ratio**2))))
+    worst = time_step_difference(problem, problem.experiments, machine)
     return {
         "dt_s": dt,
         "rms_over_noise": worst,

@@ -33,7 +33,7 @@ from hydroservo.model.machine import Machine
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.identify.measurement import Measurement
-from hydroservo.studies.identify.model import Experiment, _still, command_path
+from hydroservo.studies.identify.model import Experiment, _still, command_path, first_seconds
 from hydroservo.studies.identify.start import REST_FRACTION, start_velocity
 
 __all__ = ["DriveExperiment", "DriveStart", "DRIVE_SIGNALS", "AMPERE"]
@@ -129,6 +129,8 @@ class DriveExperiment(Experiment):
         )
         self._creep = tuple(float(v) for v in self.command.start_velocity())
         self._simulation: Simulation | None = None
+        self._grid: np.ndarray | None = None
+        self.reuse_grid = True
 
     def _with_starts(self, starts: tuple[DriveStart, DriveStart]) -> DriveExperiment:
         """The same experiment from other starts (shares the prepared simulation)."""
@@ -169,6 +171,13 @@ class DriveExperiment(Experiment):
     def at_dt(self, dt: float) -> DriveExperiment:
         """The same experiment (and starts) simulated at another output step."""
         other = DriveExperiment(self.measurement, self.design, self.label, dt, self.fitted)
+        other.starts = self.starts
+        return other
+
+    def window(self, seconds: float) -> DriveExperiment:
+        """The same experiment (starts, step) on its first ``seconds`` of data."""
+        cut = first_seconds(self.measurement, seconds)
+        other = DriveExperiment(cut, self.design, self.label, self.dt, self.fitted)
         other.starts = self.starts
         return other
 
@@ -234,6 +243,7 @@ class DriveExperiment(Experiment):
             self.measurement.duration + self.dt,
             self.needs_states,
             start_velocity=self.start_velocity,
+            grid=self.command_grid(sim),
         )
         for name in _STATE_SIGNALS:
             if name in samples:

@@ -24,9 +24,12 @@ fitted again, until the cost has risen by the chi-square quantile).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -40,7 +43,7 @@ from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import FitParameter, machine_with
 from hydroservo.studies.identify.start import GAP_GRID, GAP_SIDES, PRESSING
 
-__all__ = ["Fit", "fit", "CHI2_95", "FD_STEP"]
+__all__ = ["Fit", "fit", "FitStrategy", "REFERENCE_STRATEGY", "CHI2_95", "FD_STEP"]
 
 FD_STEP = 1e-3  # central-difference step in log(value): 0.1 %
 SINGULAR = 1e-8  # a singular value below this fraction of the largest is none
@@ -50,6 +53,61 @@ Z_95 = 1.959963984540054
 # the interval is trusted if the cost at its ends rises within this factor of 3.84
 TRUST_RANGE = (0.5, 2.0)
 DIVERGED_RESIDUAL = 1e6  # per sample of a run that diverged before the end
+
+
+# the local stage stops once a step changes the chi-square by less than this (absolute,
+# in units of the residual variance): far inside the 3.84 an interval's end rises by
+TOLERANCE_CHI2 = 0.01
+# time steps tried for a fit (multiples of the default, the largest first), at most the
+# data's sample period: the largest whose run agrees with the run at a quarter of it
+# within TIME_STEP_MARGIN of identify's dt-check tolerance is taken
+TIME_STEP_FACTORS = (8, 4, 2)
+TIME_STEP_MARGIN = 0.5
+# the global stage searches this much of each experiment's start, s (its moves show the
+# basin; the local fit on the whole record then finds the optimum)
+GLOBAL_WINDOW_S = 20.0
+
+
+@dataclass(frozen=True)
+class FitStrategy:
+    """How a fit spends its simulations.
+
+    Attributes
+    ----------
+    workers : int
+        Simulations run at once, in threads (the compiled kernels release the GIL): the
+        Jacobian's columns and the global stage's population.
+    global_window_s : float or None
+        The global stage (CMA-ES) searches the first this many seconds of each
+        experiment, then one local fit on the whole runs from the best of its best and
+        the start; None: the global stage on the whole, then local fits from its best
+        and from the start, the better kept.
+    tolerance : {"intervals", "tight"}
+        The local stage's stop: "intervals", once a step changes the chi-square by less
+        than ``TOLERANCE_CHI2`` (a hundredth of a sigma's worth); "tight", at 1e-10 of it.
+    choose_time_step : bool
+        When no time step is given: the largest of ``TIME_STEP_FACTORS`` times the
+        default (at most the sample period) whose run on the starting machine agrees with
+        the run at a quarter of it (:meth:`Fit.choose_time_step`); else the default.
+    reuse_grid : bool
+        Sample each experiment's command on the simulation grid once, not at every run.
+    """
+
+    workers: int = 2
+    global_window_s: float | None = GLOBAL_WINDOW_S
+    tolerance: str = "intervals"
+    choose_time_step: bool = True
+    reuse_grid: bool = True
+
+
+# The fit as it was before issue 23 (benchmarks/bench_identify_long.py times it).
+REFERENCE_STRATEGY = FitStrategy(
+    workers=1,
+    global_window_s=None,
+    tolerance="tight",
+    choose_time_step=False,
+    reuse_grid=False,
+)
 
 
 class Fit:
@@ -64,6 +122,8 @@ class Fit:
     noise : dict, optional
         A given noise level per signal name (``{"x": 2e-6}``, in the signal's unit);
         the others estimated from each experiment's samples.
+    strategy : FitStrategy, optional
+        How the simulations are spent (default ``FitStrategy()``).
     """
 
     def __init__(
@@ -72,8 +132,12 @@ class Fit:
         machine: Machine,
         parameters: Sequence[FitParameter],
         noise: dict[str, float] | None = None,
+        strategy: FitStrategy | None = None,
     ):
+        self.strategy = FitStrategy() if strategy is None else strategy
         self.experiments = list(experiments)
+        for e in self.experiments:
+            e.reuse_grid = self.strategy.reuse_grid
         self.machine = machine
         self.parameters = list(parameters)
         self.low = np.log([p.low for p in self.parameters])
@@ -218,21 +282,72 @@ class Fit:
             self.experiments[n] = e.with_gaps({**update, **sliding})
         return moved
 
+    def choose_time_step(self, default: float, tolerance: float) -> float:
+        """The time step the fit simulates with (``FitStrategy.choose_time_step``): the
+        largest of ``TIME_STEP_FACTORS`` times ``default``, at most the finest sample
+        period of the data, whose run on the starting machine differs from the run at a
+        quarter of it by at most ``TIME_STEP_MARGIN * tolerance`` of the noise (the RMS
+        of each signal's difference over its noise, the check identify makes at the
+        optimum); ``default`` if none does. The experiments are set to it.
+
+        The step the data need is set by what they resolve: a coarse record's residuals
+        do not see the fast modes a fine step resolves, while its simulation still has
+        as many Runge-Kutta sub-steps as stability needs (``kernel.stable_substeps``).
+        """
+        period = min(float(np.median(np.diff(e.measurement.t))) for e in self.experiments)
+        machine = self.machine_at(self.start)
+        for factor in TIME_STEP_FACTORS:
+            dt = default * factor
+            if dt > period * (1 + 1e-9):
+                continue
+            trial = [e.at_dt(dt) for e in self.experiments]
+            if time_step_difference(self, trial, machine) <= TIME_STEP_MARGIN * tolerance:
+                self._set_experiments(trial)
+                return dt
+        return default
+
+    def window(self, seconds: float) -> Fit:
+        """The same problem on the first ``seconds`` of each experiment (its starts and
+        time step; itself if none is longer)."""
+        if all(e.measurement.duration <= seconds for e in self.experiments):
+            return self
+        experiments = [e.window(seconds) for e in self.experiments]
+        return Fit(experiments, self.machine, self.parameters, self.given_noise, self.strategy)
+
+    def _set_experiments(self, experiments: Sequence[Experiment]) -> None:
+        for e in experiments:
+            e.reuse_grid = self.strategy.reuse_grid
+        self.experiments = list(experiments)
+
     def machine_at(self, theta: np.ndarray) -> Machine:
         """The machine with the parameters at log-values ``theta``."""
         return machine_with(self.machine, self.parameters, np.exp(theta))
 
     def simulated(self, theta: np.ndarray) -> list[tuple[dict[str, np.ndarray], str]]:
         """Every experiment simulated at ``theta`` (signals at the measured times, status)."""
-        machine = self.machine_at(theta)
         self.evaluations += 1
+        return self._simulated(theta)
+
+    def _simulated(self, theta: np.ndarray) -> list[tuple[dict[str, np.ndarray], str]]:
+        machine = self.machine_at(theta)
         return [e.simulate(machine) for e in self.experiments]
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """Weighted residuals of every measured sample, ``(simulated - measured) / noise``."""
+        self.evaluations += 1
+        return self._residuals(theta)
+
+    def residuals_many(self, thetas: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """:meth:`residuals` at several points, ``strategy.workers`` of them at once."""
+        self.evaluations += len(thetas)
+        if self.strategy.workers < 2 or len(thetas) < 2:
+            return [self._residuals(theta) for theta in thetas]
+        return list(_pool(self.strategy.workers).map(self._residuals, thetas))
+
+    def _residuals(self, theta: np.ndarray) -> np.ndarray:
         parts = []
         for e, (sim, status), sigmas, masks in zip(
-            self.experiments, self.simulated(theta), self.sigmas, self.masks
+            self.experiments, self._simulated(theta), self.sigmas, self.masks
         ):
             for name, measured in e.measurement.signals.items():
                 ok = masks[name]
@@ -247,14 +362,18 @@ class Fit:
         r = self.residuals(theta)
         return float(r @ r)
 
-    def jacobian(self, theta: np.ndarray) -> np.ndarray:
-        """d residuals / d log(value) by central differences over ``FD_STEP``."""
-        columns = []
-        for i in range(theta.size):
+    def jacobian(self, theta: np.ndarray, free: Sequence[int] | None = None) -> np.ndarray:
+        """d residuals / d log(value) by central differences over ``FD_STEP`` (the
+        columns of ``free`` only, if given; the runs ``strategy.workers`` at once)."""
+        free = range(theta.size) if free is None else free
+        points = []
+        for i in free:
             up, down = theta.copy(), theta.copy()
             up[i] += FD_STEP
             down[i] -= FD_STEP
-            columns.append((self.residuals(up) - self.residuals(down)) / (2 * FD_STEP))
+            points += [up, down]
+        r = self.residuals_many(points)
+        columns = [(r[2 * k] - r[2 * k + 1]) / (2 * FD_STEP) for k in range(len(r) // 2)]
         return np.column_stack(columns)
 
     # -- stages ---------------------------------------------------------------------------
@@ -283,7 +402,8 @@ class Fit:
         es = cma.CMAEvolutionStrategy(z0, 0.2, options)
         while not es.stop():
             zs = es.ask()
-            costs = [self.cost(self.low + np.asarray(z) * span) for z in zs]
+            rs = self.residuals_many([self.low + np.asarray(z) * span for z in zs])
+            costs = [float(r @ r) for r in rs]
             es.tell(zs, costs)
             k = int(np.argmin(costs))
             if costs[k] < best:
@@ -322,8 +442,13 @@ class Fit:
         u0 = np.clip(theta0[free], lo + 1e-12, hi - 1e-12)
 
         def jac(u):
-            return self.jacobian(full(u))[:, free]
+            return self.jacobian(full(u), free)
 
+        if self.strategy.tolerance == "tight":
+            tolerances = {"xtol": 1e-9, "ftol": 1e-10, "gtol": 1e-10}
+        else:  # a step that changes the chi-square by TOLERANCE_CHI2 or less: done
+            ftol = min(1e-6, TOLERANCE_CHI2 / max(self.size, 1))
+            tolerances = {"xtol": 1e-8, "ftol": ftol, "gtol": 1e-10}
         result = least_squares(
             lambda u: self.residuals(full(u)),
             u0,
@@ -331,10 +456,8 @@ class Fit:
             bounds=(lo, hi),
             method="trf",
             x_scale=1.0,
-            xtol=1e-9,
-            ftol=1e-10,
-            gtol=1e-10,
             max_nfev=60,
+            **tolerances,
         )
         return full(result.x), float(2 * result.cost), result.fun, result.jac
 
@@ -384,11 +507,8 @@ class Fit:
         at ``theta``."""
         sd = math.sqrt(cov[i, i])
         direction = cov[:, i] / sd
-        ratios = []
-        for sign in (-1.0, 1.0):
-            end = np.clip(theta + sign * Z_95 * direction, self.low, self.high)
-            ratios.append((self.cost(end) - base) / scale / CHI2_95)
-        return ratios
+        ends = [np.clip(theta + sign * Z_95 * direction, self.low, self.high) for sign in (-1, 1)]
+        return [float(r @ r - base) / scale / CHI2_95 for r in self.residuals_many(ends)]
 
     def profile_interval(
         self, theta: np.ndarray, cov: np.ndarray, i: int, scale: float, steps: int = 6
@@ -507,11 +627,16 @@ def fit(
     """
     started = time.perf_counter()
     start_cost = problem.cost(problem.start)
-    theta_g, global_cost = problem.global_start(global_evaluations, seed)
-    candidates = [problem.local(problem.start)] if from_start or theta0 is None else []
-    for other in (theta_g, theta0):
-        if other is not None and not (candidates and np.allclose(other, problem.start)):
-            candidates.append(problem.local(other))
+    if problem.strategy.global_window_s is not None:
+        candidates, global_cost = _windowed_search(
+            problem, global_evaluations, seed, theta0, from_start, start_cost
+        )
+    else:
+        theta_g, global_cost = problem.global_start(global_evaluations, seed)
+        candidates = [problem.local(problem.start)] if from_start or theta0 is None else []
+        for other in (theta_g, theta0):
+            if other is not None and not (candidates and np.allclose(other, problem.start)):
+                candidates.append(problem.local(other))
     theta, cost, r, jac = min(candidates, key=lambda c: c[1])
     jac = problem.jacobian(theta) if jac is None else jac
     cov, s2, factor, residuals = problem.covariance(theta, r, jac)
@@ -545,3 +670,55 @@ def fit(
         "evaluations": problem.evaluations,
         "elapsed_s": time.perf_counter() - started,
     }
+
+
+def _windowed_search(
+    problem: Fit,
+    global_evaluations: int,
+    seed: int | None,
+    theta0,
+    from_start: bool,
+    start_cost: float,
+) -> tuple[list, float]:
+    """``FitStrategy.global_window_s``: the global stage on the first seconds of each
+    experiment (:meth:`Fit.window`), then one local fit on the whole from the best, on
+    the whole, of its best, the start (unless not ``from_start``) and ``theta0``.
+    Returns the local fit's result (in a list) and the global best's cost on the whole
+    (``start_cost`` if the global stage did not run)."""
+    firsts = [problem.start] if from_start or theta0 is None else []
+    if theta0 is not None:
+        firsts.append(theta0)
+    global_cost = start_cost
+    if global_evaluations >= 2:
+        window = problem.window(problem.strategy.global_window_s)
+        theta_g, _ = window.global_start(global_evaluations, seed)
+        if window is not problem:
+            problem.evaluations += window.evaluations
+        firsts.append(theta_g)
+    costs = [float(r @ r) for r in problem.residuals_many(firsts)]
+    if global_evaluations >= 2:
+        global_cost = costs[-1]
+    best = firsts[int(np.argmin(costs))]
+    return [problem.local(best)], global_cost
+
+
+@functools.cache
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """The threads that run a fit's simulations at once (one pool per size, kept)."""
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="identify")
+
+
+def time_step_difference(problem: Fit, experiments: Sequence[Experiment], machine) -> float:
+    """The largest RMS difference over its noise of a measured signal between the
+    ``experiments`` simulated on ``machine`` at their step and at a quarter of it (each
+    its own noise levels: ``problem.sigmas``, ``problem.masks``)."""
+    worst = 0.0
+    for e, sigmas, masks in zip(experiments, problem.sigmas, problem.masks):
+        a, _ = e.simulate(machine)
+        b, _ = e.at_dt(e.dt / 4).simulate(machine)
+        for name in e.measurement.signals:
+            ok = masks[name]
+            if ok.any():
+                ratio = (a[name][ok] - b[name][ok]) / sigmas[name]
+                worst = max(worst, float(np.sqrt(np.mean(ratio**2))))
+    return worst

@@ -5,6 +5,7 @@ measured times."""
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -22,7 +23,7 @@ from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.identify.measurement import Measurement
 from hydroservo.studies.identify.start import AxisStart, measured_starts, rest_state, start_velocity
 
-__all__ = ["Experiment", "command_path", "start_velocity", "STATE_SIGNALS"]
+__all__ = ["Experiment", "command_path", "first_seconds", "start_velocity", "STATE_SIGNALS"]
 
 # Measured signals the simulation gives only with the servo states.
 STATE_SIGNALS = ("px", "py", "ix", "iy")
@@ -91,6 +92,8 @@ class Experiment:
         self.needs_states = any(s in measurement.signals for s in STATE_SIGNALS)
         self.starts = measured_starts(measurement, self.command) if starts is None else starts
         self._simulation: Simulation | None = None
+        self._grid: np.ndarray | None = None
+        self.reuse_grid = True
 
     def __repr__(self) -> str:
         return f"Experiment({self.label}: {self.measurement!r})"
@@ -98,6 +101,12 @@ class Experiment:
     def at_dt(self, dt: float) -> Experiment:
         """The same experiment (and start) simulated at another time step."""
         return Experiment(self.measurement, self.design, self.label, dt, self.starts)
+
+    def window(self, seconds: float) -> Experiment:
+        """The same experiment (start, time step) on its first ``seconds`` of data."""
+        return Experiment(
+            first_seconds(self.measurement, seconds), self.design, self.label, self.dt, self.starts
+        )
 
     def with_gaps(self, gaps: dict[str, tuple[float, str]]) -> Experiment:
         """The same experiment with the motor's place in the backlash of axes at rest
@@ -150,6 +159,16 @@ class Experiment:
             return self._simulation
         return self._simulation.with_machine(machine)
 
+    def command_grid(self, simulation: Simulation) -> np.ndarray | None:
+        """The measured command sampled on the simulation's grid, once for every machine
+        (None if ``reuse_grid`` is off: sampled anew at each run, as the reference fit
+        did)."""
+        if not self.reuse_grid:
+            return None
+        if self._grid is None:
+            self._grid = simulation.command_grid(self.command)
+        return self._grid
+
     def simulate(self, machine: Machine) -> tuple[dict[str, np.ndarray], str]:
         """The experiment's signals simulated on ``machine`` at the measured times.
 
@@ -167,6 +186,7 @@ class Experiment:
             self.measurement.duration + self.dt,
             self.needs_states,
             initial=self._initial,
+            grid=self.command_grid(sim),
         )
         t = self.measurement.t
         names = (*self.measurement.signals, "xc", "yc")
@@ -186,6 +206,20 @@ class Experiment:
         out = np.full(x.shape, np.nan)
         out[ok] = err
         return out
+
+
+def first_seconds(measurement: Measurement, seconds: float) -> Measurement:
+    """The measurement's rows up to ``seconds`` (its resolutions as found on the whole)."""
+    keep = measurement.t <= seconds
+    return dataclasses.replace(
+        measurement,
+        t=measurement.t[keep],
+        xc=measurement.xc[keep],
+        yc=measurement.yc[keep],
+        signals={name: v[keep] for name, v in measurement.signals.items()},
+        lines=measurement.lines[keep],
+        resolution=measurement.resolutions(),
+    )
 
 
 def _still(command: CommandTable) -> Contour:
