@@ -87,7 +87,7 @@ def motion(duration: float = 100.0, step: float = FINE_STEP_S) -> CommandTable:
     x = y = 0.0
 
     def hold(seconds):
-        n = int(round(seconds / step))
+        n = round(seconds / step)
         xs.append(np.full(n, x))
         ys.append(np.full(n, y))
 
@@ -128,7 +128,7 @@ def motion(duration: float = 100.0, step: float = FINE_STEP_S) -> CommandTable:
         total = sum(a.size for a in xs) * step
         rounds += 1
     xc, yc = np.concatenate(xs), np.concatenate(ys)
-    n = int(round(duration / step)) + 1
+    n = round(duration / step) + 1
     t = step * np.arange(n)
     return CommandTable(t, xc[:n], yc[:n])
 
@@ -171,7 +171,7 @@ def measurement(name: str, rate_hz: float, duration: float = 100.0, seed: int = 
 
     truth = truth_machine(name)
     fine = motion(duration)
-    every = max(1, int(round(1.0 / (rate_hz * FINE_STEP_S))))
+    every = max(1, round(1.0 / (rate_hz * FINE_STEP_S)))
     t, xc, yc = fine.t[::every], fine.xc[::every], fine.yc[::every]
     coarse = rate_hz < 100
     names = ("x", "y", "vx", "vy") if coarse else ("x", "y")
@@ -271,16 +271,16 @@ def run(
     return rows
 
 
+def _estimated(ref: dict) -> str:
+    return f" (est. from {ref['seconds_of_data']:g} s)" if ref["estimated"] else ""
+
+
 def _line(row: dict) -> str:
     ref = row.get("reference")
     reference = (
         ""
         if ref is None
-        else (
-            f"  reference {ref['wall_s_scaled']:7.1f} s"
-            f"{' (est. from ' + format(ref['seconds_of_data'], 'g') + ' s)' if ref['estimated'] else ''}"
-            f"  x{row['speed_up']:.1f}"
-        )
+        else (f"  reference {ref['wall_s_scaled']:7.1f} s{_estimated(ref)}  x{row['speed_up']:.1f}")
     )
     values = ", ".join(
         f"{k} {v['error_pct']:+.2f} % {'in' if v['covered'] else 'OUT of'} CI"

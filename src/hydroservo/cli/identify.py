@@ -184,7 +184,9 @@ def identify(
         help="CMA-ES evaluations, 0 to 1000000 (default 40 per parameter).",
     ),
     seed: int = typer.Option(0, "--seed", help="Seed of the global stage, 0 to 4294967294."),
-    dt: float | None = typer.Option(None, help="Simulation time step, s, up to 0.1 (default: the largest the data need)."),
+    dt: float | None = typer.Option(
+        None, help="Simulation time step, s, up to 0.1 (default: the largest the data need)."
+    ),
     out: Path | None = typer.Option(
         None, "--out", help="Write machine.toml, identify.json, report.md here."
     ),
