@@ -33,7 +33,13 @@ from hydroservo.studies.identify.drive_parameters import (
     fittable_keys,
 )
 from hydroservo.studies.identify.experiments import separating_experiment
-from hydroservo.studies.identify.fit import Fit, FitStrategy, fit, time_step_difference
+from hydroservo.studies.identify.fit import (
+    Fit,
+    FitStrategy,
+    converged_in_time_step,
+    fit,
+    time_step_difference,
+)
 from hydroservo.studies.identify.measurement import Measurement, load_measurement
 from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters, machine_with
@@ -214,6 +220,9 @@ def identify(
         else global_evaluations
     )
     found = _fit_with_gaps(problem, evaluations, seed)
+    if chosen_dt:  # the values must not move with the step: refined until they do not
+        found, dt = converged_in_time_step(problem, found, seed, DEFAULT_DT, _refit)
+        held_out = None if held_out is None else held_out.at_dt(dt)
     theta, cov = found["theta"], found["cov"]
     identified = problem.machine_at(theta)
     stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
@@ -319,6 +328,12 @@ def _fit_with_gaps(problem: Fit, evaluations: int, seed: int | None) -> dict:
         again = fit(problem, 0, seed, theta0=found["theta"], from_start=False)
         found = {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
     return found
+
+
+def _refit(problem: Fit, found: dict) -> dict:
+    """The fit made again from its optimum (no global stage), its stages' costs kept."""
+    again = fit(problem, 0, None, theta0=found["theta"], from_start=False)
+    return {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
 
 
 def _estimates(parameters, theta: np.ndarray, found: dict) -> tuple[ParameterEstimate, ...]:

@@ -63,6 +63,9 @@ TOLERANCE_CHI2 = 0.01
 # within TIME_STEP_MARGIN of identify's dt-check tolerance is taken
 TIME_STEP_FACTORS = (8, 4, 2)
 TIME_STEP_MARGIN = 0.5
+# ... and at the optimum the step's error may move the fitted values by at most this
+# fraction of their standard deviations (else the fit is made again at half the step)
+TIME_STEP_SHIFT = 0.1
 # the global stage searches this much of each experiment's start, s (its moves show the
 # basin; the local fit on the whole record then finds the optimum)
 GLOBAL_WINDOW_S = 20.0
@@ -344,11 +347,12 @@ class Fit:
             return [self._residuals(theta) for theta in thetas]
         return list(_pool(self.strategy.workers).map(self._residuals, thetas))
 
-    def _residuals(self, theta: np.ndarray) -> np.ndarray:
+    def _residuals(self, theta: np.ndarray, experiments=None) -> np.ndarray:
+        experiments = self.experiments if experiments is None else experiments
+        machine = self.machine_at(theta)
+        simulated = [e.simulate(machine) for e in experiments]
         parts = []
-        for e, (sim, status), sigmas, masks in zip(
-            self.experiments, self._simulated(theta), self.sigmas, self.masks
-        ):
+        for e, (sim, status), sigmas, masks in zip(experiments, simulated, self.sigmas, self.masks):
             for name, measured in e.measurement.signals.items():
                 ok = masks[name]
                 r = (sim[name][ok] - measured[ok]) / sigmas[name]
@@ -695,11 +699,9 @@ def _windowed_search(
         if window is not problem:
             problem.evaluations += window.evaluations
         firsts.append(theta_g)
-    costs = [float(r @ r) for r in problem.residuals_many(firsts)]
     if global_evaluations >= 2:
-        global_cost = costs[-1]
-    best = firsts[int(np.argmin(costs))]
-    return [problem.local(best)], global_cost
+        global_cost = problem.cost(theta_g)
+    return [problem.local(theta) for theta in firsts], global_cost
 
 
 @functools.cache
@@ -722,3 +724,40 @@ def time_step_difference(problem: Fit, experiments: Sequence[Experiment], machin
                 ratio = (a[name][ok] - b[name][ok]) / sigmas[name]
                 worst = max(worst, float(np.sqrt(np.mean(ratio**2))))
     return worst
+
+
+def time_step_shift(problem: Fit, found: dict) -> float:
+    """How far the time step's error moves the fitted values: the change, to first order
+    (the Jacobian at the optimum), between fits of the simulation at the experiments'
+    step and at a quarter of it, in standard deviations of the values; the largest."""
+    theta, jac, cov = found["theta"], found["jacobian"], found["cov"]
+    fine = [e.at_dt(e.dt / 4) for e in problem.experiments]
+    problem.evaluations += 1
+    difference = found["residuals"] - problem._residuals(theta, fine)
+    shift = np.linalg.lstsq(jac, difference, rcond=None)[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.abs(shift) / np.sqrt(np.diag(cov))
+    ratio = ratio[np.isfinite(ratio)]
+    return float(ratio.max(initial=0.0))
+
+
+def converged_in_time_step(
+    problem: Fit, found: dict, seed: int | None, finest: float, refit
+) -> tuple[dict, float]:
+    """A fit whose values the time step does not move (:func:`time_step_shift` at most
+    ``TIME_STEP_SHIFT``): while it does, the fit is made again from its optimum
+    (``refit(problem, found)``, no global stage) at half the step, down to ``finest``.
+
+    Returns
+    -------
+    found : dict
+        The fit (``fit``'s keys).
+    dt : float
+        Its time step, s.
+    """
+    dt = problem.experiments[0].dt
+    while dt > finest * (1 + 1e-9) and time_step_shift(problem, found) > TIME_STEP_SHIFT:
+        dt = max(dt / 2, finest)
+        problem._set_experiments([e.at_dt(dt) for e in problem.experiments])
+        found = refit(problem, found)
+    return found, dt
