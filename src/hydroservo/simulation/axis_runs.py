@@ -102,13 +102,16 @@ class DriveRuns:
         """Both axes following the first move since long (``model.axes.initial_state``)."""
         return axes.initial_state(self.machine, design, velocity, start)
 
-    def substeps(self, design: axes.DriveDesign, dt: float) -> int:
+    def substeps(
+        self, design: axes.DriveDesign, dt: float, rate_step: float = ACCURATE_RATE_STEP
+    ) -> int:
         """RK4 steps per controller cycle: the fastest mode of the plants' mechanics
-        (``plant.integration_rate``) times the step at most ``ACCURATE_RATE_STEP``."""
+        (``plant.integration_rate``) times the step at most ``rate_step`` (default
+        ``ACCURATE_RATE_STEP``; a fit checks a coarser one against a quarter of it)."""
         steps = 1
         for axis, controller in zip(self.machine.axes, design.axes):
             rate = axis.plant.integration_rate()
-            steps = max(steps, math.ceil(rate * controller.cycle_velocity / ACCURATE_RATE_STEP))
+            steps = max(steps, math.ceil(rate * controller.cycle_velocity / rate_step))
         return min(steps, kernel.MAX_SUBSTEPS)
 
 

@@ -172,6 +172,9 @@ class PreparedRun:
         self._pass_start = _pass_starts(self._counted)
         self._rapids = not bool(self._counted.all())  # the command's segment matters then
         self._last_substeps: tuple | None = None  # (machine, parameter bytes, substeps)
+        # a drive's |lambda| h bound of its Runge-Kutta steps (None: ACCURATE_RATE_STEP);
+        # a fit sets a coarser one and checks it against a quarter of it
+        self.rate_step: float | None = None
         self._windows = self.index.windows(self.contour)
         self._weights = self.index.as_array()
         self.duration = self.contour.duration
@@ -351,7 +354,10 @@ class PreparedRun:
         last = self._last_substeps
         if reuse and last is not None and last[0] is self.machine and last[1] == key:
             return last[2]
-        substeps = self.axes.substeps(design, self.dt)
+        if self.rate_step is None:
+            substeps = self.axes.substeps(design, self.dt)
+        else:
+            substeps = self.axes.substeps(design, self.dt, self.rate_step)
         self._last_substeps = (self.machine, key, substeps)
         return substeps
 

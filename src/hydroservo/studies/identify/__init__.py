@@ -212,7 +212,7 @@ def identify(
         held_out = None if validate is None else _experiments([validate], design, dt)[0]
     problem = Fit(experiments, start_machine, parameters, noise, strategy)
     if chosen_dt:
-        dt = problem.choose_time_step(dt, DT_CHECK_TOLERANCE)
+        dt = problem.choose_time_step(dt)
         held_out = None if held_out is None else held_out.at_dt(dt)
     evaluations = (
         DEFAULT_GLOBAL_EVALUATIONS * len(parameters)

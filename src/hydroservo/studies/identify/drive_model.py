@@ -30,6 +30,7 @@ from hydroservo.errors import InputError, Notice
 from hydroservo.model import contracts
 from hydroservo.model.axes import MOTION_KEYS, DriveDesign
 from hydroservo.model.machine import Machine
+from hydroservo.simulation.axis_runs import ACCURATE_RATE_STEP
 from hydroservo.simulation.run import Simulation
 from hydroservo.simulation.timestep import DEFAULT_DT
 from hydroservo.studies.identify.measurement import Measurement
@@ -50,6 +51,7 @@ _AT_REST = (
     "signals better than one moving)"
 )
 AMPERE = 1e3  # a measurement's currents are in ma inside: a drive's A times this
+STABLE_RATE_STEP = 2.0  # |lambda| h of RK4 within its stability (2.785 on the real axis)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,6 +133,7 @@ class DriveExperiment(Experiment):
         self._simulation: Simulation | None = None
         self._grid: np.ndarray | None = None
         self.reuse_grid = True
+        self.rate_step = fit_rate_step(dt)
 
     def _with_starts(self, starts: tuple[DriveStart, DriveStart]) -> DriveExperiment:
         """The same experiment from other starts (shares the prepared simulation)."""
@@ -169,9 +172,17 @@ class DriveExperiment(Experiment):
         return self._with_starts((chosen[0], chosen[1]))
 
     def at_dt(self, dt: float) -> DriveExperiment:
-        """The same experiment (and starts) simulated at another output step."""
+        """The same experiment (and starts) simulated at another output step (and its
+        Runge-Kutta steps' bound, :func:`fit_rate_step`)."""
         other = DriveExperiment(self.measurement, self.design, self.label, dt, self.fitted)
         other.starts = self.starts
+        return other
+
+    def finer(self) -> DriveExperiment:
+        """The same experiment with every step a quarter: the output step and the
+        Runge-Kutta steps' bound (what the time-step checks compare with)."""
+        other = self.at_dt(self.dt / 4)
+        other.rate_step = self.rate_step / 4
         return other
 
     def window(self, seconds: float) -> DriveExperiment:
@@ -222,6 +233,7 @@ class DriveExperiment(Experiment):
                 self._simulation = Simulation(
                     machine, contour, dt=self.dt, time_limit=self.measurement.duration + self.dt
                 )
+            self._simulation.rate_step = self.rate_step
             return self._simulation
         return self._simulation.with_machine(machine)
 
@@ -255,6 +267,15 @@ class DriveExperiment(Experiment):
     def with_gaps(self, gaps) -> DriveExperiment:
         """No backlash place to choose (the drive's start is its steady state)."""
         return self
+
+
+def fit_rate_step(dt: float) -> float:
+    """The bound of ``|lambda| h`` of a fit's Runge-Kutta steps at output step ``dt``:
+    ``ACCURATE_RATE_STEP`` at the default step (a run's own), in proportion to a coarser
+    step up to ``STABLE_RATE_STEP`` (RK4's stability, with a margin): a coarse record's
+    fit resolves the plant's fastest mode no finer than it samples, and checks that
+    against a quarter of it (:meth:`DriveExperiment.finer`)."""
+    return min(STABLE_RATE_STEP, ACCURATE_RATE_STEP * max(dt / DEFAULT_DT, 1.0))
 
 
 def _axis_cost(measurement: Measurement, simulated: dict, noise: dict, axis: str) -> float:

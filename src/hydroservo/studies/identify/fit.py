@@ -59,12 +59,10 @@ DIVERGED_RESIDUAL = 1e6  # per sample of a run that diverged before the end
 # in units of the residual variance): far inside the 3.84 an interval's end rises by
 TOLERANCE_CHI2 = 0.01
 # time steps tried for a fit (multiples of the default, the largest first), at most the
-# data's sample period: the largest whose run agrees with the run at a quarter of it
-# within TIME_STEP_MARGIN of identify's dt-check tolerance is taken
+# data's sample period; the step's error may move the fitted values by at most
+# TIME_STEP_SHIFT of their standard deviations (near the start to choose it; at the
+# optimum, else the fit is made again at half the step)
 TIME_STEP_FACTORS = (8, 4, 2)
-TIME_STEP_MARGIN = 0.5
-# ... and at the optimum the step's error may move the fitted values by at most this
-# fraction of their standard deviations (else the fit is made again at half the step)
 TIME_STEP_SHIFT = 0.1
 # the global stage searches this much of each experiment's start, s (its moves show the
 # basin; the local fit on the whole record then finds the optimum)
@@ -285,28 +283,31 @@ class Fit:
             self.experiments[n] = e.with_gaps({**update, **sliding})
         return moved
 
-    def choose_time_step(self, default: float, tolerance: float) -> float:
+    def choose_time_step(self, default: float) -> float:
         """The time step the fit simulates with (``FitStrategy.choose_time_step``): the
         largest of ``TIME_STEP_FACTORS`` times ``default``, at most the finest sample
-        period of the data, whose run on the starting machine differs from the run at a
-        quarter of it by at most ``TIME_STEP_MARGIN * tolerance`` of the noise (the RMS
-        of each signal's difference over its noise, the check identify makes at the
-        optimum); ``default`` if none does. The experiments are set to it.
+        period of the data, whose error would move values fitted near the start by at
+        most ``TIME_STEP_SHIFT`` of their standard deviations (:func:`time_step_shift`
+        at the start, its Jacobian there, the noise levels as estimated); ``default`` if
+        none does. The experiments are set to it (the optimum is checked again:
+        :func:`converged_in_time_step`).
 
         The step the data need is set by what they resolve: a coarse record's residuals
         do not see the fast modes a fine step resolves, while its simulation still has
         as many Runge-Kutta sub-steps as stability needs (``kernel.stable_substeps``).
         """
         period = min(float(np.median(np.diff(e.measurement.t))) for e in self.experiments)
-        machine = self.machine_at(self.start)
+        original = self.experiments
         for factor in TIME_STEP_FACTORS:
             dt = default * factor
             if dt > period * (1 + 1e-9):
                 continue
-            trial = [e.at_dt(dt) for e in self.experiments]
-            if time_step_difference(self, trial, machine) <= TIME_STEP_MARGIN * tolerance:
-                self._set_experiments(trial)
+            self._set_experiments([e.at_dt(dt) for e in original])
+            r, jac = self.residuals(self.start), self.jacobian(self.start)
+            cov = np.linalg.pinv(jac.T @ jac)
+            if time_step_shift(self, self.start, r, jac, cov) <= TIME_STEP_SHIFT:
                 return dt
+        self._set_experiments(original)
         return default
 
     def window(self, seconds: float) -> Fit:
@@ -699,9 +700,10 @@ def _windowed_search(
         if window is not problem:
             problem.evaluations += window.evaluations
         firsts.append(theta_g)
+    costs = [float(r @ r) for r in problem.residuals_many(firsts)]
     if global_evaluations >= 2:
-        global_cost = problem.cost(theta_g)
-    return [problem.local(theta) for theta in firsts], global_cost
+        global_cost = costs[-1]
+    return [problem.local(firsts[int(np.argmin(costs))])], global_cost
 
 
 @functools.cache
@@ -717,7 +719,7 @@ def time_step_difference(problem: Fit, experiments: Sequence[Experiment], machin
     worst = 0.0
     for e, sigmas, masks in zip(experiments, problem.sigmas, problem.masks):
         a, _ = e.simulate(machine)
-        b, _ = e.at_dt(e.dt / 4).simulate(machine)
+        b, _ = e.finer().simulate(machine)
         for name in e.measurement.signals:
             ok = masks[name]
             if ok.any():
@@ -726,14 +728,16 @@ def time_step_difference(problem: Fit, experiments: Sequence[Experiment], machin
     return worst
 
 
-def time_step_shift(problem: Fit, found: dict) -> float:
+def time_step_shift(
+    problem: Fit, theta: np.ndarray, residuals: np.ndarray, jac: np.ndarray, cov: np.ndarray
+) -> float:
     """How far the time step's error moves the fitted values: the change, to first order
-    (the Jacobian at the optimum), between fits of the simulation at the experiments'
-    step and at a quarter of it, in standard deviations of the values; the largest."""
-    theta, jac, cov = found["theta"], found["jacobian"], found["cov"]
-    fine = [e.at_dt(e.dt / 4) for e in problem.experiments]
+    (the Jacobian ``jac`` at ``theta``, where the residuals are ``residuals``), between
+    fits of the simulation at the experiments' step and at a quarter of it, in standard
+    deviations (``cov``'s) of the values; the largest."""
+    fine = [e.finer() for e in problem.experiments]
     problem.evaluations += 1
-    difference = found["residuals"] - problem._residuals(theta, fine)
+    difference = residuals - problem._residuals(theta, fine)
     shift = np.linalg.lstsq(jac, difference, rcond=None)[0]
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.abs(shift) / np.sqrt(np.diag(cov))
@@ -756,8 +760,12 @@ def converged_in_time_step(
         Its time step, s.
     """
     dt = problem.experiments[0].dt
-    while dt > finest * (1 + 1e-9) and time_step_shift(problem, found) > TIME_STEP_SHIFT:
+    while dt > finest * (1 + 1e-9) and time_step_shift(problem, *_at(found)) > TIME_STEP_SHIFT:
         dt = max(dt / 2, finest)
         problem._set_experiments([e.at_dt(dt) for e in problem.experiments])
         found = refit(problem, found)
     return found, dt
+
+
+def _at(found: dict) -> tuple:
+    return found["theta"], found["residuals"], found["jacobian"], found["cov"]

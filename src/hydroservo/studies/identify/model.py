@@ -102,6 +102,11 @@ class Experiment:
         """The same experiment (and start) simulated at another time step."""
         return Experiment(self.measurement, self.design, self.label, dt, self.starts)
 
+    def finer(self) -> Experiment:
+        """The same experiment at a quarter of the time step (what the time-step checks
+        compare with)."""
+        return self.at_dt(self.dt / 4)
+
     def window(self, seconds: float) -> Experiment:
         """The same experiment (start, time step) on its first ``seconds`` of data."""
         return Experiment(
