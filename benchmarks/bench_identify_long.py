@@ -21,7 +21,8 @@ issue 23), in the same process; the reference's time for a long record may be es
 from a shorter one (``--reference-seconds``: the same motion cut to that length, its time
 scaled by the length ratio), and is marked so. The table gives wall time, the ratio, the
 fitted values against the truth with their 95 % intervals, and chi-square per degree of
-freedom.
+freedom. The CPU time (of every thread) is printed beside the wall time: on a machine
+others load, the wall time of the two threads grows with their load.
 """
 
 from __future__ import annotations
@@ -211,11 +212,11 @@ def _truth_value(truth, key: str) -> float:
 def fit_case(name: str, rate_hz: float, duration: float, strategy: FitStrategy) -> dict:
     """One fit of a case: wall time, the values against the truth."""
     m, truth = measurement(name, rate_hz, duration)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Notice)
         result = identify([m], design=DESIGN[name], machine=name, strategy=strategy)
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, time.process_time() - cpu
     values = {}
     for p in result.parameters:
         true = _truth_value(truth, p.name.partition(".")[0])
@@ -232,6 +233,7 @@ def fit_case(name: str, rate_hz: float, duration: float, strategy: FitStrategy) 
         "seconds_of_data": duration,
         "samples": int(m.t.size),
         "wall_s": wall,
+        "cpu_s": cpu,
         "evaluations": result.fit_info["cost_evaluations"],
         "dt_s": result.fit_info["dt_s"],
         "chi2_per_dof": result.s2,
@@ -288,6 +290,7 @@ def _line(row: dict) -> str:
     )
     return (
         f"{row['case']:16s} {row['samples']:7d} rows  {row['wall_s']:6.1f} s "
+        f"(cpu {row['cpu_s']:.0f} s) "
         f"({row['evaluations']} evaluations, dt {row['dt_s']:g} s){reference}\n"
         f"{'':16s} chi2/dof {row['chi2_per_dof']:.3g}; {values}"
     )
