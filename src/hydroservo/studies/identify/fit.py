@@ -6,7 +6,13 @@ quantised signal's samples at least the quantisation noise of their own resoluti
 the cost is a chi-square. The parameters are fitted as logarithms within their bounds:
 a global stage (CMA-ES over the whole box, so that a start a factor 2 off still finds
 the basin), then a local finish (``scipy.optimize.least_squares``, trust-region
-reflective) from the global best and from the start, the better kept.
+reflective) from the global best and from the start, the better kept. How the
+simulations are spent on a long record is a :class:`FitStrategy`: by default in two
+threads, the global stage on the first ``GLOBAL_WINDOW_S`` of each experiment and one
+local fit from the better of its best and the start, stopped at ``TOLERANCE_CHI2``, at a
+time step chosen from the data and checked at the optimum (:func:`time_step_shift`);
+``REFERENCE_STRATEGY`` is the fit as it was before (one thread, the global stage on the
+whole record, two local fits to 1e-10, the default step).
 
 Coulomb friction and backlash make the simulated signals piecewise smooth in TF and
 thetaD (a friction event comes and goes as a parameter moves), so the Jacobian is taken
