@@ -172,11 +172,9 @@ def identify(
     seed : int, optional
         Seed of the global stage.
     dt : float, optional
-        Simulation time step, s (default: chosen from the data,
-        :meth:`Fit.choose_time_step`, or ``DEFAULT_DT`` if the strategy does not choose).
+        Simulation time step, s (default: chosen from the data, ``Fit.choose_time_step``).
     strategy : FitStrategy, optional
-        How the fit spends its simulations (default ``FitStrategy()``; the fit as it was
-        before: ``fit.REFERENCE_STRATEGY``).
+        How the fit spends its simulations (default ``FitStrategy()``).
 
     Returns
     -------
@@ -192,9 +190,7 @@ def identify(
     seed = options.seed(seed, "seed")
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
-    strategy = FitStrategy() if strategy is None else strategy
-    chosen_dt = dt is None and strategy.choose_time_step
-    dt = DEFAULT_DT if dt is None else dt
+    given_dt, dt = dt, DEFAULT_DT if dt is None else dt
     start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
     fit_names = default_fit(start_machine) if fit_names is None else fit_names
     if start_machine.drive:
@@ -211,18 +207,10 @@ def identify(
         experiments = _experiments(data, design, dt)
         held_out = None if validate is None else _experiments([validate], design, dt)[0]
     problem = Fit(experiments, start_machine, parameters, noise, strategy)
-    if chosen_dt:
-        dt = problem.choose_time_step(dt)
-        held_out = None if held_out is None else held_out.at_dt(dt)
-    evaluations = (
-        DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
-        if global_evaluations is None
-        else global_evaluations
-    )
-    found = _fit_with_gaps(problem, evaluations, seed)
-    if chosen_dt:  # the values must not move with the step: refined until they do not
-        found, dt = converged_in_time_step(problem, found, seed, DEFAULT_DT, _refit)
-        held_out = None if held_out is None else held_out.at_dt(dt)
+    evaluations = DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
+    evaluations = evaluations if global_evaluations is None else global_evaluations
+    found, dt = _fit_in_time(problem, evaluations, seed, dt, given_dt is None)
+    held_out = None if held_out is None or held_out.dt == dt else held_out.at_dt(dt)
     theta, cov = found["theta"], found["cov"]
     identified = problem.machine_at(theta)
     stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
@@ -328,6 +316,20 @@ def _fit_with_gaps(problem: Fit, evaluations: int, seed: int | None) -> dict:
         again = fit(problem, 0, seed, theta0=found["theta"], from_start=False)
         found = {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
     return found
+
+
+def _fit_in_time(problem: Fit, evaluations: int, seed, dt: float, not_given: bool):
+    """The fit (:func:`_fit_with_gaps`) at ``dt``, or, ``not_given`` and if the strategy
+    chooses it, with the step chosen from the data (``Fit.choose_time_step``) and refined
+    at the optimum until the values do not move with it (``fit.converged_in_time_step``).
+    Returns the fit and its step."""
+    chosen = not_given and problem.strategy.choose_time_step
+    if chosen:
+        dt = problem.choose_time_step(dt)
+    found = _fit_with_gaps(problem, evaluations, seed)
+    if chosen:
+        found, dt = converged_in_time_step(problem, found, seed, DEFAULT_DT, _refit)
+    return found, dt
 
 
 def _refit(problem: Fit, found: dict) -> dict:
