@@ -210,7 +210,7 @@ def identify(
     evaluations = DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
     evaluations = evaluations if global_evaluations is None else global_evaluations
     found, dt = _fit_in_time(problem, evaluations, seed, dt, given_dt is None)
-    held_out = None if held_out is None or held_out.dt == dt else held_out.at_dt(dt)
+    held_out = held_out if held_out is None or held_out.dt == dt else held_out.at_dt(dt)
     theta, cov = found["theta"], found["cov"]
     identified = problem.machine_at(theta)
     stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
