@@ -33,7 +33,13 @@ from hydroservo.studies.identify.drive_parameters import (
     fittable_keys,
 )
 from hydroservo.studies.identify.experiments import separating_experiment
-from hydroservo.studies.identify.fit import Fit, fit
+from hydroservo.studies.identify.fit import (
+    Fit,
+    FitStrategy,
+    converged_in_time_step,
+    fit,
+    time_step_difference,
+)
 from hydroservo.studies.identify.measurement import Measurement, load_measurement
 from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters, machine_with
@@ -133,7 +139,8 @@ def identify(
     validate=None,
     global_evaluations: int | None = None,
     seed: int | None = 0,
-    dt: float = DEFAULT_DT,
+    dt: float | None = None,
+    strategy: FitStrategy | None = None,
 ) -> IdentificationResult:
     """Fit machine parameters to measured experiments.
 
@@ -164,8 +171,10 @@ def identify(
         local fit only, from the start).
     seed : int, optional
         Seed of the global stage.
-    dt : float
-        Simulation time step, s.
+    dt : float, optional
+        Simulation time step, s (default: chosen from the data, ``Fit.choose_time_step``).
+    strategy : FitStrategy, optional
+        How the fit spends its simulations (default ``FitStrategy()``).
 
     Returns
     -------
@@ -181,6 +190,7 @@ def identify(
     seed = options.seed(seed, "seed")
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
+    given_dt, dt = dt, DEFAULT_DT if dt is None else dt
     start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
     fit_names = default_fit(start_machine) if fit_names is None else fit_names
     if start_machine.drive:
@@ -196,13 +206,11 @@ def identify(
             raise InputError("identify: no design: give --design (or file.csv:design.toml)")
         experiments = _experiments(data, design, dt)
         held_out = None if validate is None else _experiments([validate], design, dt)[0]
-    problem = Fit(experiments, start_machine, parameters, noise)
-    evaluations = (
-        DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
-        if global_evaluations is None
-        else global_evaluations
-    )
-    found = _fit_with_gaps(problem, evaluations, seed)
+    problem = Fit(experiments, start_machine, parameters, noise, strategy)
+    evaluations = DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
+    evaluations = evaluations if global_evaluations is None else global_evaluations
+    found, dt = _fit_in_time(problem, evaluations, seed, dt, given_dt is None)
+    held_out = held_out if held_out is None or held_out.dt == dt else held_out.at_dt(dt)
     theta, cov = found["theta"], found["cov"]
     identified = problem.machine_at(theta)
     stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
@@ -310,6 +318,26 @@ def _fit_with_gaps(problem: Fit, evaluations: int, seed: int | None) -> dict:
     return found
 
 
+def _fit_in_time(problem: Fit, evaluations: int, seed, dt: float, not_given: bool):
+    """The fit (:func:`_fit_with_gaps`) at ``dt``, or, ``not_given`` and if the strategy
+    chooses it, with the step chosen from the data (``Fit.choose_time_step``) and refined
+    at the optimum until the values do not move with it (``fit.converged_in_time_step``).
+    Returns the fit and its step."""
+    chosen = not_given and problem.strategy.choose_time_step
+    if chosen:
+        dt = problem.choose_time_step(dt)
+    found = _fit_with_gaps(problem, evaluations, seed)
+    if chosen:
+        found, dt = converged_in_time_step(problem, found, seed, DEFAULT_DT, _refit)
+    return found, dt
+
+
+def _refit(problem: Fit, found: dict) -> dict:
+    """The fit made again from its optimum (no global stage), its stages' costs kept."""
+    again = fit(problem, 0, None, theta0=found["theta"], from_start=False)
+    return {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
+
+
 def _estimates(parameters, theta: np.ndarray, found: dict) -> tuple[ParameterEstimate, ...]:
     """Each fitted parameter's value, start, 95 % interval, how the interval was found
     and bounds (the fit works on logarithms)."""
@@ -340,16 +368,7 @@ def _correlation(cov: np.ndarray) -> np.ndarray:
 def _time_step_check(problem: Fit, machine: Machine, dt: float) -> dict:
     """The identified machine simulated at dt and at dt/4: the largest RMS difference of a
     signal over its noise level (the estimates are converged in dt if it is small)."""
-    worst = 0.0
-    for e, sigmas, masks in zip(problem.experiments, problem.sigmas, problem.masks):
-        fine = e.at_dt(dt / 4)
-        a, _ = e.simulate(machine)
-        b, _ = fine.simulate(machine)
-        for name in e.measurement.signals:
-            ok = masks[name]
-            if ok.any():
-                ratio = (a[name][ok] - b[name][ok]) / sigmas[name]
-                worst = max(worst, float(np.sqrt(np.mean(ratio**2))))
+    worst = time_step_difference(problem, problem.experiments, machine)
     return {
         "dt_s": dt,
         "rms_over_noise": worst,
