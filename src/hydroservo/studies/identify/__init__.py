@@ -25,6 +25,7 @@ import numpy as np
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.simulation.timestep import DEFAULT_DT
+from hydroservo.studies.identify.bootstrap import MAX_BOOTSTRAP, bootstrap_fit
 from hydroservo.studies.identify.checks import cross_validation, stability_check, whiteness
 from hydroservo.studies.identify.drive_model import DriveExperiment
 from hydroservo.studies.identify.drive_parameters import (
@@ -33,7 +34,13 @@ from hydroservo.studies.identify.drive_parameters import (
     fittable_keys,
 )
 from hydroservo.studies.identify.experiments import separating_experiment
-from hydroservo.studies.identify.fit import Fit, fit
+from hydroservo.studies.identify.fit import Z_95, Fit, fit
+from hydroservo.studies.identify.information import (
+    add_record_statistics,
+    determinability,
+    machine_modes,
+    weak_directions,
+)
 from hydroservo.studies.identify.measurement import Measurement, load_measurement
 from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters, machine_with
@@ -134,6 +141,8 @@ def identify(
     global_evaluations: int | None = None,
     seed: int | None = 0,
     dt: float = DEFAULT_DT,
+    bootstrap: int = 0,
+    progress=None,
 ) -> IdentificationResult:
     """Fit machine parameters to measured experiments.
 
@@ -166,6 +175,11 @@ def identify(
         Seed of the global stage.
     dt : float
         Simulation time step, s.
+    bootstrap : int
+        Block-bootstrap refits (:mod:`.bootstrap`, seeded by ``seed``; 0: none), their
+        intervals beside the Jacobian's and the profile's.
+    progress : callable, optional
+        Receives a :class:`hydroservo.progress.Progress` after each bootstrap refit.
 
     Returns
     -------
@@ -179,6 +193,7 @@ def identify(
     from hydroservo.io import options
 
     seed = options.seed(seed, "seed")
+    options.count(bootstrap, "bootstrap", minimum=0, maximum=MAX_BOOTSTRAP)
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
     start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
@@ -215,11 +230,16 @@ def identify(
     identified = identified.model_copy(
         update={"name": f"{start_machine.name}-identified", "description": description}
     )
-    estimates = _estimates(parameters, theta, found)
+    resampled = bootstrap_fit(problem, found, bootstrap, seed, progress) if bootstrap else None
+    estimates = _estimates(parameters, theta, found, resampled)
     correlation = _correlation(cov)
     experiment_info, curves = _experiment_summaries(problem, theta)
+    modes = machine_modes(identified, [e.design_on(identified) for e in problem.experiments])
+    add_record_statistics(experiment_info, curves, problem, found, modes)
+    determined = determinability(problem, found, estimates, modes)
     dt_check = _time_step_check(problem, identified, dt)
     notes = _warnings(estimates, correlation, parameters)
+    notes += [entry["line"] for entry in determined if not entry["determined"]]
     free = ", ".join(p.name for p in parameters)
     if found["s2"] > MISFIT_LIMIT:
         notes.append(
@@ -268,6 +288,14 @@ def identify(
             "dt_check": dt_check,
         },
         curves=tuple(curves),
+        information={
+            "parameters": determined,
+            "modes": modes,
+            **weak_directions(found, [p.name for p in parameters]),
+        },
+        bootstrap=None
+        if resampled is None
+        else {k: v for k, v in resampled.items() if k != "intervals"},
     )
     return result
 
@@ -310,22 +338,36 @@ def _fit_with_gaps(problem: Fit, evaluations: int, seed: int | None) -> dict:
     return found
 
 
-def _estimates(parameters, theta: np.ndarray, found: dict) -> tuple[ParameterEstimate, ...]:
+def _estimates(
+    parameters, theta: np.ndarray, found: dict, resampled: dict | None = None
+) -> tuple[ParameterEstimate, ...]:
     """Each fitted parameter's value, start, 95 % interval, how the interval was found
-    and bounds (the fit works on logarithms)."""
-    return tuple(
-        ParameterEstimate(
-            p.name,
-            float(math.exp(theta[i])),
-            p.start,
-            (float(math.exp(lo)), float(math.exp(hi))),
-            found["methods"][i],
-            p.low,
-            p.high,
-            p.unit,
+    and bounds (the fit works on logarithms); beside it the Jacobian's interval and the
+    bootstrap's (``resampled``, :func:`.bootstrap.bootstrap_fit`), if run."""
+    out = []
+    for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"])):
+        sd = math.sqrt(found["cov"][i, i])
+        jacobian = (
+            (float(math.exp(theta[i] - Z_95 * sd)), float(math.exp(theta[i] + Z_95 * sd)))
+            if math.isfinite(sd)
+            else (math.nan, math.nan)
         )
-        for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"]))
-    )
+        boot = None if resampled is None else resampled["intervals"][p.name]
+        out.append(
+            ParameterEstimate(
+                p.name,
+                float(math.exp(theta[i])),
+                p.start,
+                (float(math.exp(lo)), float(math.exp(hi))),
+                found["methods"][i],
+                p.low,
+                p.high,
+                p.unit,
+                jacobian_ci95=jacobian,
+                bootstrap_ci95=None if boot is None else tuple(boot["ci95"]),
+            )
+        )
+    return tuple(out)
 
 
 def _correlation(cov: np.ndarray) -> np.ndarray:
@@ -399,7 +441,7 @@ def _experiment_summaries(problem: Fit, theta: np.ndarray):
 
 
 def _warnings(estimates, correlation, parameters) -> list[str]:
-    """Pairs the data do not separate, intervals wider than the value, values at a bound."""
+    """Pairs the data do not separate, values at a bound."""
     out = []
     names = [p.name for p in estimates]
     keys = [p.key for p in parameters]
@@ -412,14 +454,7 @@ def _warnings(estimates, correlation, parameters) -> list[str]:
                     f"{names[i]} and {names[j]} are correlated {c:+.3f}: these data do not "
                     f"separate them; {separating_experiment(keys[i], keys[j])}"
                 )
-    for p, key in zip(estimates, keys):
-        lo, hi = p.ci95
-        if not (np.isfinite(lo) and np.isfinite(hi)) or hi - lo > p.value:
-            out.append(
-                f"{p.name}: its 95 % interval [{lo:.4g}, {hi:.4g}] is wider than the value "
-                f"{p.value:.4g}: not identifiable from these data; "
-                f"{separating_experiment(key)}"
-            )
+    for p in estimates:  # an interval wider than the value: .information's lines
         if p.at_bound:
             out.append(
                 f"{p.name} = {p.value:.4g} sits on its bound [{p.low:.4g}, {p.high:.4g}]: "

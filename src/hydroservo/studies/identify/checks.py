@@ -37,6 +37,8 @@ from hydroservo.studies.identify.fit import Fit
 __all__ = [
     "ljung_box",
     "whiteness",
+    "segments",
+    "signal_sensitivities",
     "cross_validation",
     "stability_check",
     "LJUNG_BOX_LAGS",
@@ -77,7 +79,7 @@ def ljung_box(r: np.ndarray, lags: int = LJUNG_BOX_LAGS) -> tuple[float, float, 
     return q, float(stats.chi2.sf(q, lags)), lags
 
 
-def _segments(problem: Fit):
+def segments(problem: Fit):
     """(experiment index, signal, slice of the residual vector) in the order
     :meth:`Fit.residuals` lays them out."""
     start = 0
@@ -86,6 +88,19 @@ def _segments(problem: Fit):
             size = int(masks[name].sum())
             yield n, name, slice(start, start + size)
             start += size
+
+
+def signal_sensitivities(problem: Fit, jacobian: np.ndarray) -> list[dict[str, np.ndarray]]:
+    """Per experiment and signal, d simulated / d log(parameter) at every sample, shape
+    (samples, parameters): the fit's Jacobian (of the residuals over the noise) times
+    the noise; NaN at the samples left out of the fit."""
+    out: list[dict[str, np.ndarray]] = [{} for _ in problem.experiments]
+    for n, name, part in segments(problem):
+        ok = problem.masks[n][name]
+        rows = np.full((ok.size, jacobian.shape[1]), np.nan)
+        rows[ok] = jacobian[part] * problem.sigmas[n][name][:, None]
+        out[n][name] = rows
+    return out
 
 
 def whiteness(problem: Fit, residuals: np.ndarray) -> list[dict]:
@@ -110,7 +125,7 @@ def whiteness(problem: Fit, residuals: np.ndarray) -> list[dict]:
     from hydroservo.studies.identify.measurement import noise_level
 
     out = []
-    for n, name, part in _segments(problem):
+    for n, name, part in segments(problem):
         r = residuals[part]
         if r.size == 0:
             continue
@@ -150,7 +165,7 @@ def whiteness(problem: Fit, residuals: np.ndarray) -> list[dict]:
 def _held_out_mask(problem: Fit) -> np.ndarray:
     """True for the residuals of each experiment's last ``HELD_OUT_FRACTION``."""
     parts = []
-    for n, name, _part in _segments(problem):
+    for n, name, _part in segments(problem):
         e = problem.experiments[n]
         t = e.measurement.t[problem.masks[n][name]]
         parts.append(t > (1.0 - HELD_OUT_FRACTION) * e.measurement.duration)

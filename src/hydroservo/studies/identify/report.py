@@ -8,6 +8,7 @@ import numpy as np
 
 from hydroservo.io.files import write_text
 from hydroservo.io.plots import Drawn, figure_and_axes, finish
+from hydroservo.studies.identify.lag import Z_95
 from hydroservo.studies.identify.measurement import SIGNAL_UNITS
 
 __all__ = ["plot_curves", "write_report", "KINDS_OF_PLOT"]
@@ -158,6 +159,107 @@ def _checks_section(result) -> list[str]:
     return lines
 
 
+def _interval(pair) -> str:
+    if pair is None:
+        return "-"
+    lo, hi = pair
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "none"
+    return f"[{lo:.6g}, {hi:.6g}]"
+
+
+def _parameter_table(result) -> list[str]:
+    """The estimates with their intervals: the one kept (and how it was found), the
+    Jacobian's beside it, and the bootstrap's if run."""
+    boot = result.bootstrap
+    head = ["parameter", "start", "estimate", "95 % interval", "interval from", "Jacobian"]
+    if boot is not None:
+        head.append(f"bootstrap ({boot['samples']} refits, {boot['method']})")
+    lines = [_row(head), _row(["---"] * len(head))]
+    for p in result.parameters:
+        cells = [
+            f"{p.name} ({p.unit})" if p.unit else p.name,
+            f"{p.start:.6g}",
+            f"{p.value:.6g}",
+            _interval(p.ci95),
+            p.interval,
+            _interval(p.jacobian_ci95),
+        ]
+        if boot is not None:
+            cells.append(_interval(p.bootstrap_ci95))
+        lines.append(_row(cells))
+    return lines
+
+
+def _determined_section(result) -> list[str]:
+    """Whether the data determine each value: its sensitivity, and why not."""
+    entries = result.information.get("parameters", [])
+    if not entries:
+        return []
+    lines = [
+        "",
+        "## What these data determine",
+        "",
+        _row(["parameter", "determined", "doubling it moves the signals by", "why not"]),
+        _row(["---"] * 4),
+    ]
+    for e in entries:
+        lines.append(
+            _row(
+                [
+                    e["name"],
+                    "yes" if e["determined"] else "**no**",
+                    f"{e['sensitivity']:.3g} noise levels ({e['sensitivity_rms']:.2g} per sample)",
+                    e["reason"] or "-",
+                ]
+            )
+        )
+    return lines
+
+
+def _seconds(value) -> str:
+    if value is None or not np.isfinite(value):
+        return "-"
+    return f"{value * 1e3:.4g} ms"
+
+
+def _record_section(info: dict) -> list[str]:
+    """What one experiment's record says directly: its information limit, its lag
+    beside the identified machine's, and the residuals against the noise floor."""
+    lines = []
+    limit = info.get("information_limit")
+    if limit:
+        lines += ["", f"Information limit: {limit['statement']}."]
+    lags = info.get("following_lag") or {}
+    if lags:
+        lines += [
+            "",
+            _row(["axis", "lag from the data", "identified machine's lag", "agree"]),
+            _row(["---"] * 4),
+        ]
+        for axis, c in lags.items():
+            data = c["data"]
+            if "model" not in c:
+                lines.append(_row([axis, f"- ({c.get('reason', '')})", "-", "-"]))
+                continue
+            shown = (
+                f"{_seconds(data['lag_s'])} +- {_seconds(Z_95 * data['sd_s'])} "
+                f"({data['samples']} steady samples)"
+            )
+            model = c["model"]
+            lines.append(
+                _row(
+                    [
+                        axis,
+                        shown,
+                        f"{_seconds(model['lag_s'])} +- {_seconds(Z_95 * model['sd_s'])}",
+                        "yes" if c["agrees"] else f"**no** (z = {c['z']:.3g})",
+                    ]
+                )
+            )
+    return lines
+
+
 def write_report(result, folder: Path) -> Path:
     """Write ``report.md`` and its plots (``<kind>-<n>.png`` per experiment)."""
     folder = Path(folder)
@@ -171,25 +273,13 @@ def write_report(result, folder: Path) -> Path:
         "",
         "## Parameters",
         "",
-        _row(["parameter", "start", "estimate", "95 % interval", "interval from"]),
-        _row(["---"] * 5),
+        *_parameter_table(result),
     ]
-    for p in result.parameters:
-        lines.append(
-            _row(
-                [
-                    f"{p.name} ({p.unit})" if p.unit else p.name,
-                    f"{p.start:.6g}",
-                    f"{p.value:.6g}",
-                    f"[{p.ci95[0]:.6g}, {p.ci95[1]:.6g}]",
-                    p.interval,
-                ]
-            )
-        )
     names = [p.name for p in result.parameters]
     lines += ["", "## Correlation", "", _row(["", *names]), _row(["---"] * (len(names) + 1))]
     for name, row in zip(names, result.correlation):
         lines.append(_row([name, *(f"{v:+.3f}" for v in row)]))
+    lines += _determined_section(result)
     lines += ["", "## Warnings", ""]
     lines += [f"- {w}" for w in result.warnings] or ["None."]
     lines += _checks_section(result)
@@ -211,21 +301,28 @@ def write_report(result, folder: Path) -> Path:
     for n, info in enumerate(result.experiments):
         lines += ["", f"## Experiment {n + 1}: {info['label']}", ""]
         lines += [
-            _row(["signal", "noise", "resolution", "residual RMS", "unit"]),
-            _row(["---"] * 5),
+            _row(["signal", "noise", "resolution", "noise floor", "residual RMS", "unit"]),
+            _row(["---"] * 6),
         ]
+        floors = info.get("noise_floor", {})
+        ratios = info.get("residual_over_noise_floor", {})
         for name, rms in info["residual_rms"].items():
+            floor = floors.get(name)
+            ratio = ratios.get(name)
             lines.append(
                 _row(
                     [
                         name,
                         f"{info['noise'][name]:.3g}",
                         _resolution(info.get("resolution", {}).get(name)),
-                        f"{rms:.3g}",
+                        "-" if floor is None else f"{floor:.3g}",
+                        f"{rms:.3g}"
+                        + ("" if ratio is None or not np.isfinite(ratio) else f" ({ratio:.3g}x)"),
                         SIGNAL_UNITS[name],
                     ]
                 )
             )
+        lines += _record_section(info)
         for axis, start in info.get("start", {}).items():
             lines.append(f"\nStart of the {axis} axis: {start['how']}.")
         for note in info["notes"]:

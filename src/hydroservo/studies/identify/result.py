@@ -35,6 +35,12 @@ class ParameterEstimate:
         The bounds of the fit.
     unit : str
         An SI drive key's unit (``"kg"``; "" for the paper's keys).
+    jacobian_ci95 : (float, float)
+        The Jacobian's 95 % interval (the covariance at the optimum), beside ``ci95``
+        when that came from the profile likelihood (nan: not determined).
+    bootstrap_ci95 : (float, float) or None
+        The block bootstrap's 95 % interval (:mod:`.bootstrap`; None: not run, or the
+        value not determined).
     """
 
     name: str
@@ -45,6 +51,8 @@ class ParameterEstimate:
     low: float
     high: float
     unit: str = ""
+    jacobian_ci95: tuple[float, float] = (float("nan"), float("nan"))
+    bootstrap_ci95: tuple[float, float] | None = None
 
     @property
     def at_bound(self) -> bool:
@@ -65,7 +73,12 @@ class IdentificationResult:
         The identified machine and the one the fit started from.
     experiments : tuple of dict
         Per experiment: ``label``, ``source``, ``design``, ``noise`` (per signal),
-        ``residual_rms`` (per signal, the signal's unit), ``samples``.
+        ``residual_rms`` (per signal, the signal's unit), ``samples``; what the record
+        says directly (:mod:`.information`): ``noise_floor`` and
+        ``residual_over_noise_floor`` per signal, ``following_lag`` per axis (the
+        data's, :mod:`.lag`, beside the identified machine's) and
+        ``information_limit`` (the Nyquist frequency, the smallest lag and time
+        constant the record shows, the machine's modes above it).
     chi2, s2, autocorrelation_factor : float
         The fit's chi-square, its value per degree of freedom and the AR(1) widening of
         the intervals.
@@ -84,6 +97,14 @@ class IdentificationResult:
     curves : tuple of dict
         For plots: per experiment ``t`` and per signal ``measured``, ``start``,
         ``identified`` arrays (not in ``to_dict``).
+    information : dict
+        Whether each value is determined (``parameters``: per value ``determined``,
+        ``reason``, ``sensitivity``, the ``experiment`` that would determine it), the
+        identified machine's ``modes``, the Jacobian's scaled ``singular_values`` and
+        ``weak_directions`` (:mod:`.information`).
+    bootstrap : dict or None
+        The bootstrap's ``samples``, ``method``, ``iterations``, ``simulations``,
+        ``block_lengths`` (None: not run).
     """
 
     parameters: tuple[ParameterEstimate, ...]
@@ -100,6 +121,8 @@ class IdentificationResult:
     curves: tuple[dict[str, Any], ...] = ()
     residual_checks: dict[str, Any] = field(default_factory=dict)
     stability: dict[str, Any] = field(default_factory=dict)
+    information: dict[str, Any] = field(default_factory=dict)
+    bootstrap: dict[str, Any] | None = None
 
     @property
     def stable(self) -> bool:
@@ -121,7 +144,9 @@ class IdentificationResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: ``parameters: {name: {value, ci95: [lo, hi], start, interval,
-        bounds}}``, correlation, noise and residual RMS per signal, validation, warnings."""
+        bounds, jacobian_ci95, bootstrap_ci95}}``, correlation, per experiment noise,
+        noise floor and residual RMS per signal, the following lag and the information
+        limit, ``information``, ``bootstrap``, validation, warnings."""
         names = [p.name for p in self.parameters]
         return json_ready(
             {
@@ -132,6 +157,10 @@ class IdentificationResult:
                         "start": p.start,
                         "interval": p.interval,
                         "bounds": [p.low, p.high],
+                        "jacobian_ci95": list(p.jacobian_ci95),
+                        "bootstrap_ci95": None
+                        if p.bootstrap_ci95 is None
+                        else list(p.bootstrap_ci95),
                         **({"unit": p.unit} if p.unit else {}),
                     }
                     for p in self.parameters
@@ -148,6 +177,8 @@ class IdentificationResult:
                 "stable": self.stable,
                 "stability": self.stability,
                 "residual_checks": self.residual_checks,
+                "information": self.information,
+                "bootstrap": self.bootstrap,
                 "validation": self.validation,
                 "fit": self.fit_info,
                 "units": dict(SIGNAL_UNITS),
