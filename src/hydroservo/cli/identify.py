@@ -11,6 +11,7 @@ from hydroservo.cli.common import (
     FLAG,
     MachineOption,
     MaxTimeOption,
+    ProgressBar,
     _fmt,
     app,
     console,
@@ -35,7 +36,7 @@ def report(result) -> dict:
     if shown.is_inch:
         return data
     for info in data["experiments"]:
-        for table in ("noise", "residual_rms"):
+        for table in ("noise", "noise_floor", "residual_rms"):
             values = info.get(table) or {}
             for name in LENGTH_SIGNALS:
                 if isinstance(values.get(name), float):
@@ -91,16 +92,23 @@ def _number(text: str, option: str) -> float:
 def print_result(result) -> None:
     """The estimates, their intervals, warnings and validation, readably."""
     table = Table(title="Identified parameters")
-    for column in ("parameter", "start", "estimate", "95 % interval", "from"):
+    columns = ["parameter", "start", "estimate", "95 % interval", "from"]
+    if result.bootstrap is not None:
+        columns.append(f"bootstrap ({result.bootstrap['samples']})")
+    for column in columns:
         table.add_column(column, justify="left" if column in ("parameter", "from") else "right")
     for p in result.parameters:
-        table.add_row(
+        cells = [
             f"{p.name} ({p.unit})" if p.unit else p.name,
             _fmt(p.start),
             _fmt(p.value),
             f"[{_fmt(p.ci95[0])}, {_fmt(p.ci95[1])}]",
             p.interval,
-        )
+        ]
+        if result.bootstrap is not None:
+            boot = p.bootstrap_ci95
+            cells.append("-" if boot is None else f"[{_fmt(boot[0])}, {_fmt(boot[1])}]")
+        table.add_row(*cells)
     console.print(table)
     for info in result.experiments:
         rms = ", ".join(f"{k} {_shown_signal(k, v):.3g}" for k, v in info["residual_rms"].items())
@@ -113,6 +121,16 @@ def print_result(result) -> None:
         if steps:
             shown = ", ".join(f"{k} {_shown_signal(k, v):.3g}" for k, v in steps.items())
             console.print(f"{info['label']}: resolution (coarsest step) {shown}", markup=False)
+        for axis, lag in info.get("following_lag", {}).items():
+            if "model" in lag:
+                data, model = lag["data"], lag["model"]
+                console.print(
+                    f"{info['label']}: {axis} lag {1e3 * data['lag_s']:.4g} +- "
+                    f"{1e3 * 1.96 * data['sd_s']:.2g} ms from the data, "
+                    f"{1e3 * model['lag_s']:.4g} ms identified"
+                    + ("" if lag["agrees"] else " (they DISAGREE)"),
+                    markup=False,
+                )
     if not result.stable:
         console.print("identified machine: UNSTABLE (see the warning)", markup=False)
     v = result.validation
@@ -183,7 +201,15 @@ def identify(
         "--global-evaluations",
         help="CMA-ES evaluations, 0 to 1000000 (default 40 per parameter).",
     ),
-    seed: int = typer.Option(0, "--seed", help="Seed of the global stage, 0 to 4294967294."),
+    seed: int = typer.Option(
+        0, "--seed", help="Seed of the global stage and the bootstrap, 0 to 4294967294."
+    ),
+    bootstrap: int = typer.Option(
+        0,
+        "--bootstrap",
+        help=f"Block-bootstrap refits, 0 to {options.MAX_BOOTSTRAP} (default 0: none; 20 shows "
+        f"intervals beside the Jacobian's, 100 or more their quantiles).",
+    ),
     dt: float | None = typer.Option(None, help="Simulation time step, s, up to 0.1."),
     out: Path | None = typer.Option(
         None, "--out", help="Write machine.toml, identify.json, report.md here."
@@ -208,6 +234,7 @@ def identify(
     if global_evaluations is not None:
         options.count(global_evaluations, "--global-evaluations", minimum=0)
     options.seed(seed, "--seed")
+    options.count(bootstrap, "--bootstrap", minimum=0, maximum=options.MAX_BOOTSTRAP)
     names = None if fit is None else [n for n in fit.split(",") if n.strip()]
     if names is not None and not names:
         raise InputError("--fit: give at least one machine key, e.g. --fit TF,thetaD")
@@ -222,7 +249,7 @@ def identify(
         path, own = split_data(validate, "--validate")
         m = load_measurement(path, units)
         held_out = (m, own) if own else m
-    with claimed(out, "identify"):  # held, and marked incomplete until written
+    with claimed(out, "identify"), ProgressBar("cost", quiet=as_json) as bar:
         result = run_identify(
             experiments,
             design=design,
@@ -235,6 +262,8 @@ def identify(
             global_evaluations=global_evaluations,
             seed=seed,
             dt=step,
+            bootstrap=bootstrap,
+            progress=bar,
         )
         if out is not None:
             result.save(out)

@@ -56,6 +56,7 @@ MAX_EVALS = 1_000_000  # simulations of one search: hours at 10-50 ms each
 MAX_SAMPLES = 100_000  # sampled machines of a Monte Carlo run (a day of simulations)
 MAX_ROBUST_SAMPLES = 1_000  # sampled machines every robust evaluation runs
 MAX_ITERATIONS = 1_000  # iterations of a learning or optimal command
+MAX_BOOTSTRAP = 2_000  # refits of identify --bootstrap (a few simulations each)
 MAX_ROBUST_MACHINES = 64  # machines an optimal command is optimized on together (6: 30 s)
 WORKERS_PER_CORE = 4  # local worker processes per core at most (each holds a simulation)
 # Upper bounds of values, in the option's unit.

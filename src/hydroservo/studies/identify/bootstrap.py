@@ -14,9 +14,9 @@ the optimum (the first from the residuals already known, free; then
 
 The intervals are the 2.5 and 97.5 % quantiles of the refitted values' logarithms for
 ``PERCENTILE_SAMPLES`` refits or more; with fewer, the optimum plus or minus ``Z_95``
-standard deviations of them (quantiles of a few dozen values are themselves too
-uncertain). A value the data do not determine (an infinite variance at the optimum) has
-no bootstrap interval either: the chord steps cannot move it.
+standard deviations of them, within the bounds (quantiles of a few dozen values are
+themselves too uncertain). A value the data do not determine (an infinite variance at
+the optimum) has no bootstrap interval either: the chord steps cannot move it.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from hydroservo.io.options import MAX_BOOTSTRAP
 from hydroservo.studies.identify.lag import Z_95
 
 __all__ = [
@@ -39,7 +40,6 @@ __all__ = [
 
 BOOTSTRAP_ITERATIONS = 2  # chord steps of a refit, one simulation each
 PERCENTILE_SAMPLES = 100  # refits from which the quantiles are the interval
-MAX_BOOTSTRAP = 2000  # the most refits asked
 BLOCK_FACTOR = 2.0
 SINGULAR = 1e-8  # as the fit's: a singular value below this fraction of the largest is none
 
@@ -141,7 +141,7 @@ def block_bootstrap(
         lo, hi = np.quantile(thetas, [0.025, 0.975], axis=0)
         method = "percentile"
     else:
-        lo, hi = theta - Z_95 * sd, theta + Z_95 * sd
+        lo, hi = np.maximum(theta - Z_95 * sd, low), np.minimum(theta + Z_95 * sd, high)
         method = "normal"
     return {
         "thetas": thetas,

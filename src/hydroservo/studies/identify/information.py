@@ -14,9 +14,12 @@ lag. The lag itself is determined far more finely, from every steady sample at o
 at the optimum (of the weighted residuals, in the logarithm of each value), the
 value's sensitivity on its own (doubling it moves the signals by ``|J_i| ln 2`` noise
 levels in all) and its interval with the others free (the covariance). A value whose
-95 % interval is wider than the value is not determined: *below the noise* if even
-alone, the others known, its interval would be that wide (the data do not see it: a
-resonance above the Nyquist frequency, a friction that never acts); else *correlated*
+95 % interval is wider than the value (or spans as wide a factor, ``e^(2 asinh(1/2))
+= 2.62``, with the value at one end), or whose sensitivity alone is below the noise
+(its interval would be as wide even with the others known), is not determined:
+*below the noise* if even alone, the others known, its interval would be that wide
+(the data do not see it: a resonance above the Nyquist frequency, a friction that never
+acts); else *correlated*
 (the data see it only with another, named). Either way the line names the experiment
 that would determine it (:func:`experiment_for`): a chirp up past the mode the value
 sets most (found from the identified machine's linearised loops, the value moved by
@@ -203,12 +206,14 @@ def _seconds(value: float) -> str:
 def _mode_of(problem, theta: np.ndarray, i: int, modes: list[dict]) -> float | None:
     """The frequency (Hz) of the identified machine's mode that parameter ``i`` moves
     most (relatively, the value moved by ``MODE_STEP``); None if it moves none."""
+    if not modes:
+        return None
     moved = theta.copy()
     moved[i] += math.log1p(MODE_STEP)
     machine = problem.machine_at(moved)
     designs = [e.design_on(machine) for e in problem.experiments[:1]]
     others = machine_modes(machine, designs)
-    if not modes or len(others) != len(modes):
+    if len(others) != len(modes):
         return None
     change = [abs(b["frequency_hz"] / a["frequency_hz"] - 1) for a, b in zip(modes, others)]
     k = int(np.argmax(change))
@@ -247,7 +252,13 @@ def experiment_for(key: str, machine, mode_hz: float | None, period: float) -> s
         if not (period > 0) or 1.0 / period < rate:
             text += f", logged at {rate:.3g} Hz or faster (rows every {_seconds(1 / rate)} or less)"
     if kind == "chirp" and mode_hz is not None:
-        text += f" (a chirp up past the {mode_hz:.3g} Hz mode it sets)"
+        if CHIRP_TOP_FACTOR * mode_hz <= MAX_CHIRP_HZ:
+            text += f" (a chirp up past the {mode_hz:.3g} Hz mode it sets)"
+        else:
+            text += (
+                f" (a chirp as far toward the {mode_hz:.3g} Hz mode it sets as a chirp "
+                f"goes: its sensitivity grows toward the mode)"
+            )
     return text + ", and add it with --data"
 
 
@@ -285,7 +296,12 @@ def determinability(problem, found: dict, estimates, modes: list[dict]) -> list[
     for i, (p, estimate) in enumerate(zip(problem.parameters, estimates)):
         alone = scale / norms[i] if norms[i] > 0 else math.inf
         lo, hi = estimate.ci95
-        wide = not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > estimate.value
+        wide = (  # the interval is in the value's logarithm: judged there too
+            not (0 < lo <= hi < math.inf)
+            or hi - lo > estimate.value
+            or math.log(hi / lo) > 2 * WIDE_HALF_WIDTH  # as wide, the value at one end
+            or Z_95 * alone > WIDE_HALF_WIDTH  # its sensitivity alone below the noise
+        )
         entry = {
             "name": p.name,
             "determined": not wide,
@@ -328,26 +344,25 @@ def _partner(correlation: np.ndarray, i: int) -> int | None:
 
 
 def weak_directions(found: dict, names: list[str]) -> dict:
-    """The Jacobian's scaled singular values: per direction of the parameters'
-    logarithms (the columns scaled to unit length, so that units do not matter), the
-    standard deviation along it and its weights; the directions whose 95 % half-width
-    is over ``WIDE_HALF_WIDTH`` are the data's blind spots."""
+    """The Jacobian's singular values, scaled (each column to unit length, so that a
+    value's own sensitivity does not count: 1 for a value the others cannot stand in
+    for, near 0 for values the data see only together), and the data's blind spots:
+    the directions of the values' logarithms (the right singular vectors of the
+    Jacobian) along which the 95 % half-width is over ``WIDE_HALF_WIDTH``, each with its
+    standard deviation and its weights."""
     jac = found["jacobian"]
     scale = math.sqrt(max(found["s2"] * found["factor"], 1e-300))
     norms = np.linalg.norm(jac, axis=0)
-    safe = np.where(norms > 0, norms, 1.0)
-    _u, sv, vt = np.linalg.svd(jac / safe, full_matrices=False)
+    scaled = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    _u, sv, vt = np.linalg.svd(jac, full_matrices=False)
     directions = []
     for value, row in zip(sv, vt):
-        # along the unit direction u of the scaled columns, theta moves by u_i / |J_i|
-        length = float(np.linalg.norm(row / safe))
-        sd = scale / value * length if value > 0 else math.inf
+        sd = scale / value if value > sv.max(initial=0.0) * 1e-12 else math.inf
         if Z_95 * sd > WIDE_HALF_WIDTH:
-            weights = row / safe / length
-            directions.append(
-                {"sd_log": sd, "weights": {n: float(w) for n, w in zip(names, weights)}}
-            )
-    return {"singular_values": [float(v) for v in sv], "weak_directions": directions}
+            k = int(np.argmax(np.abs(row)))
+            row = row * np.sign(row[k])
+            directions.append({"sd_log": sd, "weights": dict(zip(names, row.tolist()))})
+    return {"singular_values": scaled.tolist(), "weak_directions": directions}
 
 
 def add_record_statistics(info: list[dict], curves: list[dict], problem, found: dict, modes):
