@@ -155,7 +155,8 @@ def test_b_and_v_together_are_warned_about(measured):
     text = " ".join(result.warnings)
     assert "B/V" in text
     # the two enter only as B/V: the Jacobian is singular, neither is determined
-    assert "V: its 95 % interval" in text and "not identifiable" in text
+    assert "V is not determined by these data: its 95 % interval" in text
+    assert "no experiment separates B from V" in text
     assert result["V"].interval.startswith("none")
 
 
@@ -293,10 +294,10 @@ def _trace(measured) -> np.ndarray:
 
 def _chi2_per_sample(problem: Fit) -> dict[str, float]:
     """Each signal's chi-square per sample at the problem's start."""
-    from hydroservo.studies.identify.checks import _segments
+    from hydroservo.studies.identify.checks import segments
 
     r = problem.residuals(problem.start)
-    return {name: float(r[part] @ r[part]) / r[part].size for _n, name, part in _segments(problem)}
+    return {name: float(r[part] @ r[part]) / r[part].size for _n, name, part in segments(problem)}
 
 
 def test_quantised_positions_fit_to_their_resolution_on_both_axes(measured, tmp_path):

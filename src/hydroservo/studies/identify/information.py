@@ -34,7 +34,12 @@ import math
 import numpy as np
 
 from hydroservo.io.quantisation import SQRT12
-from hydroservo.studies.identify.experiments import DRIVE_EXCITES, EXCITES, MIN_CHIRP_HZ
+from hydroservo.studies.identify.experiments import (
+    DRIVE_EXCITES,
+    EXCITES,
+    MIN_CHIRP_HZ,
+    separating_experiment,
+)
 from hydroservo.studies.identify.lag import Z_95, command_steps
 
 __all__ = [
@@ -325,8 +330,12 @@ def determinability(problem, found: dict, estimates, modes: list[dict]) -> list[
                 name, c = problem.parameters[partner].name, correlation[i, partner]
                 entry["reason"] = f"correlated with {name}"
                 why = f"these data see it only with {name} (correlated {c:+.3f})"
-            mode = _mode_of(problem, theta, i, modes)
-            entry["experiment"] = experiment_for(p.key, problem.machine, mode, period)
+            other = None if below or partner is None else problem.parameters[partner].key
+            if {p.key, other} == {"B", "V"}:  # one stiffness B/V: no experiment parts them
+                entry["experiment"] = separating_experiment(p.key, other)
+            else:
+                mode = _mode_of(problem, theta, i, modes)
+                entry["experiment"] = experiment_for(p.key, problem.machine, mode, period)
             entry["line"] = (
                 f"{p.name} is not determined by these data: its 95 % interval "
                 f"[{lo:.4g}, {hi:.4g}] is wider than its value {estimate.value:.4g}; {why}; "
