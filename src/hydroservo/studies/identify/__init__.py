@@ -234,33 +234,12 @@ def identify(
     estimates = _estimates(parameters, theta, found, resampled)
     correlation = _correlation(cov)
     experiment_info, curves = _experiment_summaries(problem, theta)
-    modes = machine_modes(identified, [e.design_on(identified) for e in problem.experiments])
-    add_record_statistics(experiment_info, curves, problem, found, modes)
-    determined = determinability(problem, found, estimates, modes)
+    information = _record_evidence(problem, found, estimates, identified, experiment_info, curves)
     dt_check = _time_step_check(problem, identified, dt)
     notes = _warnings(estimates, correlation, parameters)
-    notes += [entry["line"] for entry in determined if not entry["determined"]]
-    free = ", ".join(p.name for p in parameters)
-    if found["s2"] > MISFIT_LIMIT:
-        notes.append(
-            f"the residuals are {math.sqrt(found['s2']):.3g} times the noise (chi-square "
-            f"{found['s2']:.3g} per degree of freedom): the model with only {free} free "
-            f"does not explain these data, and the estimates and intervals carry that bias; "
-            f"fit more values (--fit) or check the starting machine and the design"
-        )
-    checks = {
-        "whiteness": whiteness(problem, found["residuals"]),
-        "cross_validation": cross_validation(
-            problem, theta, found["residuals"], found["jacobian"], found["factor"]
-        ),
-    }
-    notes += model_warnings(checks, free)
-    notes += stability_warnings(stability)
-    if not dt_check["passed"]:
-        notes.append(
-            f"the simulation at dt = {dt:g} s differs from the one at dt/4 by "
-            f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
-        )
+    notes += [e["line"] for e in information["parameters"] if not e["determined"]]
+    checks, more = _fit_checks(problem, found, parameters, stability, dt_check, dt)
+    notes += more
     result = IdentificationResult(
         parameters=estimates,
         correlation=correlation,
@@ -288,16 +267,55 @@ def identify(
             "dt_check": dt_check,
         },
         curves=tuple(curves),
-        information={
-            "parameters": determined,
-            "modes": modes,
-            **weak_directions(found, [p.name for p in parameters]),
-        },
+        information=information,
         bootstrap=None
         if resampled is None
         else {k: v for k, v in resampled.items() if k != "intervals"},
     )
     return result
+
+
+def _record_evidence(problem, found, estimates, identified, info, curves) -> dict:
+    """What the records say directly, added to each experiment's summary ``info``
+    (:func:`.information.add_record_statistics`), and whether the data determine each
+    value: ``parameters`` (:func:`.information.determinability`), the identified
+    machine's ``modes``, the Jacobian's scaled singular values and weak directions."""
+    modes = machine_modes(identified, [e.design_on(identified) for e in problem.experiments])
+    add_record_statistics(info, curves, problem, found, modes)
+    return {
+        "parameters": determinability(problem, found, estimates, modes),
+        "modes": modes,
+        **weak_directions(found, [p.name for p in problem.parameters]),
+    }
+
+
+def _fit_checks(problem, found, parameters, stability, dt_check, dt) -> tuple[dict, list]:
+    """The residual checks at the optimum (:mod:`.checks`) and the warnings of the fit's
+    checks that failed: a misfit, residuals not white or not predicting a held-out part,
+    an unstable identified loop, a time step too coarse."""
+    theta, notes = found["theta"], []
+    free = ", ".join(p.name for p in parameters)
+    if found["s2"] > MISFIT_LIMIT:
+        notes.append(
+            f"the residuals are {math.sqrt(found['s2']):.3g} times the noise (chi-square "
+            f"{found['s2']:.3g} per degree of freedom): the model with only {free} free "
+            f"does not explain these data, and the estimates and intervals carry that bias; "
+            f"fit more values (--fit) or check the starting machine and the design"
+        )
+    checks = {
+        "whiteness": whiteness(problem, found["residuals"]),
+        "cross_validation": cross_validation(
+            problem, theta, found["residuals"], found["jacobian"], found["factor"]
+        ),
+    }
+    notes += model_warnings(checks, free)
+    notes += stability_warnings(stability)
+    if not dt_check["passed"]:
+        notes.append(
+            f"the simulation at dt = {dt:g} s differs from the one at dt/4 by "
+            f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
+        )
+    return checks, notes
 
 
 def _drive_problem(data, design, machine, fit_names, per_axis, bounds, validate, dt):
