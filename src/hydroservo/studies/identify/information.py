@@ -330,9 +330,9 @@ def determinability(problem, found: dict, estimates, modes: list[dict]) -> list[
                 name, c = problem.parameters[partner].name, correlation[i, partner]
                 entry["reason"] = f"correlated with {name}"
                 why = f"these data see it only with {name} (correlated {c:+.3f})"
-            other = None if below or partner is None else problem.parameters[partner].key
-            if {p.key, other} == {"B", "V"}:  # one stiffness B/V: no experiment parts them
-                entry["experiment"] = separating_experiment(p.key, other)
+            both = {"B", "V"} <= {q.key for q in problem.parameters}
+            if p.key in ("B", "V") and both:  # one stiffness B/V: no experiment parts them
+                entry["experiment"] = separating_experiment("B", "V")
             else:
                 mode = _mode_of(problem, theta, i, modes)
                 entry["experiment"] = experiment_for(p.key, problem.machine, mode, period)
