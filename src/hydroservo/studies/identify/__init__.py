@@ -65,6 +65,7 @@ DEFAULT_GLOBAL_EVALUATIONS = 40  # per fitted parameter
 # fitted again from there
 GAP_CHANGE = 0.05
 GAP_ROUNDS = 3
+LARGEST_LOG = math.log(np.finfo(float).max)  # a Jacobian interval's end beyond: inf
 
 
 def _experiments(data, design, dt, machine: Machine | None = None) -> list[Experiment]:
@@ -365,8 +366,9 @@ def _estimates(
     out = []
     for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"])):
         sd = math.sqrt(found["cov"][i, i])
+        ends = (theta[i] - Z_95 * sd, theta[i] + Z_95 * sd)  # inf beyond a float's range
         jacobian = (
-            (float(math.exp(theta[i] - Z_95 * sd)), float(math.exp(theta[i] + Z_95 * sd)))
+            tuple(math.exp(v) if v < LARGEST_LOG else math.inf for v in ends)
             if math.isfinite(sd)
             else (math.nan, math.nan)
         )
