@@ -262,3 +262,12 @@ def test_a_bad_bootstrap_count_is_refused(cli, value):
     result = cli("identify", "--data", str(TRUTH), "--bootstrap", value)
     assert result.returncode == 2
     assert "--bootstrap" in result.stderr
+
+
+def test_a_jacobian_interval_beyond_a_floats_range_ends_at_infinity():
+    from hydroservo.studies.identify import _estimates
+
+    parameter = SimpleNamespace(name="KS", start=1.0, low=0.1, high=10.0, unit="")
+    found = {"cov": np.array([[1e6]]), "intervals": [(-2.3, 2.3)], "methods": ["jacobian"]}
+    (estimate,) = _estimates([parameter], np.zeros(1), found)
+    assert estimate.jacobian_ci95 == (0.0, math.inf)
