@@ -25,6 +25,7 @@ import numpy as np
 from hydroservo.model.design import Design, as_design
 from hydroservo.model.machine import Machine, load_machine
 from hydroservo.simulation.timestep import DEFAULT_DT
+from hydroservo.studies.identify.bootstrap import MAX_BOOTSTRAP, bootstrap_fit
 from hydroservo.studies.identify.checks import cross_validation, stability_check, whiteness
 from hydroservo.studies.identify.drive_model import DriveExperiment
 from hydroservo.studies.identify.drive_parameters import (
@@ -34,11 +35,18 @@ from hydroservo.studies.identify.drive_parameters import (
 )
 from hydroservo.studies.identify.experiments import separating_experiment
 from hydroservo.studies.identify.fit import (
+    Z_95,
     Fit,
     FitStrategy,
     converged_in_time_step,
     fit,
     time_step_difference,
+)
+from hydroservo.studies.identify.information import (
+    add_record_statistics,
+    determinability,
+    machine_modes,
+    weak_directions,
 )
 from hydroservo.studies.identify.measurement import Measurement, load_measurement
 from hydroservo.studies.identify.model import Experiment
@@ -64,6 +72,7 @@ DEFAULT_GLOBAL_EVALUATIONS = 40  # per fitted parameter
 # fitted again from there
 GAP_CHANGE = 0.05
 GAP_ROUNDS = 3
+LARGEST_LOG = math.log(np.finfo(float).max)  # a Jacobian interval's end beyond: inf
 
 
 def _experiments(data, design, dt, machine: Machine | None = None) -> list[Experiment]:
@@ -141,6 +150,8 @@ def identify(
     seed: int | None = 0,
     dt: float | None = None,
     strategy: FitStrategy | None = None,
+    bootstrap: int = 0,
+    progress=None,
 ) -> IdentificationResult:
     """Fit machine parameters to measured experiments.
 
@@ -175,6 +186,11 @@ def identify(
         Simulation time step, s (default: chosen from the data, ``Fit.choose_time_step``).
     strategy : FitStrategy, optional
         How the fit spends its simulations (default ``FitStrategy()``).
+    bootstrap : int
+        Block-bootstrap refits (:mod:`.bootstrap`, seeded by ``seed``; 0: none), their
+        intervals beside the Jacobian's and the profile's.
+    progress : callable, optional
+        Receives a :class:`hydroservo.progress.Progress` after each bootstrap refit.
 
     Returns
     -------
@@ -188,6 +204,7 @@ def identify(
     from hydroservo.io import options
 
     seed = options.seed(seed, "seed")
+    options.count(bootstrap, "bootstrap", minimum=0, maximum=MAX_BOOTSTRAP)
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
     given_dt, dt = dt, DEFAULT_DT if dt is None else dt
@@ -223,32 +240,16 @@ def identify(
     identified = identified.model_copy(
         update={"name": f"{start_machine.name}-identified", "description": description}
     )
-    estimates = _estimates(parameters, theta, found)
+    resampled = bootstrap_fit(problem, found, bootstrap, seed, progress) if bootstrap else None
+    estimates = _estimates(parameters, theta, found, resampled)
     correlation = _correlation(cov)
     experiment_info, curves = _experiment_summaries(problem, theta)
+    information = _record_evidence(problem, found, estimates, identified, experiment_info, curves)
     dt_check = _time_step_check(problem, identified, dt)
     notes = _warnings(estimates, correlation, parameters)
-    free = ", ".join(p.name for p in parameters)
-    if found["s2"] > MISFIT_LIMIT:
-        notes.append(
-            f"the residuals are {math.sqrt(found['s2']):.3g} times the noise (chi-square "
-            f"{found['s2']:.3g} per degree of freedom): the model with only {free} free "
-            f"does not explain these data, and the estimates and intervals carry that bias; "
-            f"fit more values (--fit) or check the starting machine and the design"
-        )
-    checks = {
-        "whiteness": whiteness(problem, found["residuals"]),
-        "cross_validation": cross_validation(
-            problem, theta, found["residuals"], found["jacobian"], found["factor"]
-        ),
-    }
-    notes += model_warnings(checks, free)
-    notes += stability_warnings(stability)
-    if not dt_check["passed"]:
-        notes.append(
-            f"the simulation at dt = {dt:g} s differs from the one at dt/4 by "
-            f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
-        )
+    notes += [e["line"] for e in information["parameters"] if not e["determined"]]
+    checks, more = _fit_checks(problem, found, parameters, stability, dt_check, dt)
+    notes += more
     result = IdentificationResult(
         parameters=estimates,
         correlation=correlation,
@@ -276,8 +277,55 @@ def identify(
             "dt_check": dt_check,
         },
         curves=tuple(curves),
+        information=information,
+        bootstrap=None
+        if resampled is None
+        else {k: v for k, v in resampled.items() if k != "intervals"},
     )
     return result
+
+
+def _record_evidence(problem, found, estimates, identified, info, curves) -> dict:
+    """What the records say directly, added to each experiment's summary ``info``
+    (:func:`.information.add_record_statistics`), and whether the data determine each
+    value: ``parameters`` (:func:`.information.determinability`), the identified
+    machine's ``modes``, the Jacobian's scaled singular values and weak directions."""
+    modes = machine_modes(identified, [e.design_on(identified) for e in problem.experiments])
+    add_record_statistics(info, curves, problem, found, modes)
+    return {
+        "parameters": determinability(problem, found, estimates, modes),
+        "modes": modes,
+        **weak_directions(found, [p.name for p in problem.parameters]),
+    }
+
+
+def _fit_checks(problem, found, parameters, stability, dt_check, dt) -> tuple[dict, list]:
+    """The residual checks at the optimum (:mod:`.checks`) and the warnings of the fit's
+    checks that failed: a misfit, residuals not white or not predicting a held-out part,
+    an unstable identified loop, a time step too coarse."""
+    theta, notes = found["theta"], []
+    free = ", ".join(p.name for p in parameters)
+    if found["s2"] > MISFIT_LIMIT:
+        notes.append(
+            f"the residuals are {math.sqrt(found['s2']):.3g} times the noise (chi-square "
+            f"{found['s2']:.3g} per degree of freedom): the model with only {free} free "
+            f"does not explain these data, and the estimates and intervals carry that bias; "
+            f"fit more values (--fit) or check the starting machine and the design"
+        )
+    checks = {
+        "whiteness": whiteness(problem, found["residuals"]),
+        "cross_validation": cross_validation(
+            problem, theta, found["residuals"], found["jacobian"], found["factor"]
+        ),
+    }
+    notes += model_warnings(checks, free)
+    notes += stability_warnings(stability)
+    if not dt_check["passed"]:
+        notes.append(
+            f"the simulation at dt = {dt:g} s differs from the one at dt/4 by "
+            f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
+        )
+    return checks, notes
 
 
 def _drive_problem(data, design, machine, fit_names, per_axis, bounds, validate, dt):
@@ -338,22 +386,37 @@ def _refit(problem: Fit, found: dict) -> dict:
     return {**again, "global_cost": found["global_cost"], "start_cost": found["start_cost"]}
 
 
-def _estimates(parameters, theta: np.ndarray, found: dict) -> tuple[ParameterEstimate, ...]:
+def _estimates(
+    parameters, theta: np.ndarray, found: dict, resampled: dict | None = None
+) -> tuple[ParameterEstimate, ...]:
     """Each fitted parameter's value, start, 95 % interval, how the interval was found
-    and bounds (the fit works on logarithms)."""
-    return tuple(
-        ParameterEstimate(
-            p.name,
-            float(math.exp(theta[i])),
-            p.start,
-            (float(math.exp(lo)), float(math.exp(hi))),
-            found["methods"][i],
-            p.low,
-            p.high,
-            p.unit,
+    and bounds (the fit works on logarithms); beside it the Jacobian's interval and the
+    bootstrap's (``resampled``, :func:`.bootstrap.bootstrap_fit`), if run."""
+    out = []
+    for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"])):
+        sd = math.sqrt(found["cov"][i, i])
+        ends = (theta[i] - Z_95 * sd, theta[i] + Z_95 * sd)  # inf beyond a float's range
+        jacobian = (
+            tuple(math.exp(v) if v < LARGEST_LOG else math.inf for v in ends)
+            if math.isfinite(sd)
+            else (math.nan, math.nan)
         )
-        for i, (p, (lo, hi)) in enumerate(zip(parameters, found["intervals"]))
-    )
+        boot = None if resampled is None else resampled["intervals"][p.name]
+        out.append(
+            ParameterEstimate(
+                p.name,
+                float(math.exp(theta[i])),
+                p.start,
+                (float(math.exp(lo)), float(math.exp(hi))),
+                found["methods"][i],
+                p.low,
+                p.high,
+                p.unit,
+                jacobian_ci95=jacobian,
+                bootstrap_ci95=None if boot is None else tuple(boot["ci95"]),
+            )
+        )
+    return tuple(out)
 
 
 def _correlation(cov: np.ndarray) -> np.ndarray:
@@ -419,7 +482,7 @@ def _experiment_summaries(problem: Fit, theta: np.ndarray):
 
 
 def _warnings(estimates, correlation, parameters) -> list[str]:
-    """Pairs the data do not separate, intervals wider than the value, values at a bound."""
+    """Pairs the data do not separate, values at a bound."""
     out = []
     names = [p.name for p in estimates]
     keys = [p.key for p in parameters]
@@ -432,14 +495,7 @@ def _warnings(estimates, correlation, parameters) -> list[str]:
                     f"{names[i]} and {names[j]} are correlated {c:+.3f}: these data do not "
                     f"separate them; {separating_experiment(keys[i], keys[j])}"
                 )
-    for p, key in zip(estimates, keys):
-        lo, hi = p.ci95
-        if not (np.isfinite(lo) and np.isfinite(hi)) or hi - lo > p.value:
-            out.append(
-                f"{p.name}: its 95 % interval [{lo:.4g}, {hi:.4g}] is wider than the value "
-                f"{p.value:.4g}: not identifiable from these data; "
-                f"{separating_experiment(key)}"
-            )
+    for p in estimates:  # an interval wider than the value: .information's lines
         if p.at_bound:
             out.append(
                 f"{p.name} = {p.value:.4g} sits on its bound [{p.low:.4g}, {p.high:.4g}]: "
