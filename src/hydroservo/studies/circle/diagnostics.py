@@ -14,6 +14,16 @@ radially by::
     cyclic error, pitch p     (a sin(2 pi x/p) + b cos(2 pi x/p)) cos(theta), x = R cos(theta)
                               (and the same in y with sin(theta))
 
+and, with ``extended`` (the fault analysis, :mod:`.faults`)::
+
+    lateral play px, py       -d px/2 (|sin theta| - 2/pi) + d py/2 (|cos theta| - 2/pi)
+    straightness (a bow)      -Sx/4 sin(3 theta) + Sy/4 cos(3 theta)
+
+(lateral play: at its reversal an axis's slide shifts by its play across its own motion,
+x's in y, y's in x; straightness: the bow S (1 - (x/R)^2) of x's path in y, and y's in x,
+S peak to valley over the test's diameter; both less what the mean radius and the centre
+take).
+
 with w = F/R. One direction alone cannot tell squareness from servo mismatch: its
 sin(2 theta) term is reported as squareness (and said so), the mismatch is not estimated.
 """
@@ -61,6 +71,11 @@ class Diagnosis:
     baselines : tuple of dict
         Per run, ``{"x": ..., "y": ...}``: the fit without that axis's backlash step (the
         baseline of the steps and spikes at that axis's reversals).
+    fit : dict or None
+        With ``extended``: the least squares itself, for :mod:`.faults`: ``names`` (the
+        columns), ``coef`` (their values), ``matrix`` (the columns on the stacked grids of
+        the runs), ``keep`` (the samples fitted), ``observed`` (the stacked radial
+        deviation, in) and ``pitches`` (in).
     """
 
     estimates: dict
@@ -68,19 +83,29 @@ class Diagnosis:
     fitted: tuple
     smooth: tuple
     baselines: tuple
+    fit: dict | None = None
 
 
-def _columns(run: CircleRun, angles: np.ndarray):
-    """Base columns of one run (name -> values)."""
+def _columns(run: CircleRun, angles: np.ndarray, extended: bool = False):
+    """Base columns of one run (name -> values); with ``extended`` lateral play and
+    straightness too."""
     d, radius = run.turn, run.radius_in
     c, s = np.cos(angles), np.sin(angles)
-    return {
+    columns = {
         "scale": 0.5 * radius * np.cos(2 * angles),
         "squareness": 0.5 * radius * np.sin(2 * angles),
         "mismatch": d * 0.5 * radius * np.sin(2 * angles),
         "backlash_x": d * 0.5 * np.sign(s) * c,
         "backlash_y": -d * 0.5 * np.sign(c) * s,
-    }, (np.ones_like(angles), c, s)
+    }
+    if extended:
+        columns.update(
+            lateral_x=-d * 0.5 * (np.abs(s) - 2 / math.pi),
+            lateral_y=d * 0.5 * (np.abs(c) - 2 / math.pi),
+            straight_x=-0.25 * np.sin(3 * angles),
+            straight_y=0.25 * np.cos(3 * angles),
+        )
+    return columns, (np.ones_like(angles), c, s)
 
 
 def _cyclic_columns(radius: float, angles: np.ndarray, pitch_x, pitch_y):
@@ -101,12 +126,12 @@ class _LeastSquares:
     each run's own mean radius and centre offset) are built and reduced once; a fit for
     given pitches adds only the cyclic columns."""
 
-    def __init__(self, runs, grids, keep):
+    def __init__(self, runs, grids, keep, extended=False):
         self.runs, self.grids, self.keep = runs, grids, keep
         count = len(runs)
         blocks, owns, own_names = [], [], []
         for i, (run, (angles, _)) in enumerate(zip(runs, grids)):
-            common, (one, c, s) = _columns(run, angles)
+            common, (one, c, s) = _columns(run, angles, extended)
             if count == 1:
                 del common["mismatch"]
             self.common_names = list(common)
@@ -139,6 +164,11 @@ class _LeastSquares:
         if not names:
             return np.zeros((self.observed.size, 0)), []
         return np.vstack([np.column_stack(list(p.values())) for p in parts]), names
+
+    def matrix(self, pitches):
+        """Every column on the stacked grids (all samples, kept or not) and their names."""
+        cyclic, cyclic_names = self._cyclic(pitches)
+        return np.hstack([self.fixed, cyclic]), self.names + cyclic_names
 
     def fit(self, pitches):
         """The coefficients (by name), the residual sum of squares, the fit everywhere,
@@ -235,6 +265,7 @@ def diagnose(
     runs: Sequence[CircleRun],
     feed_in_per_min: float,
     pitch_in: tuple[float | None, float | None] = (None, None),
+    extended: bool = False,
 ) -> Diagnosis:
     """Estimate backlash, squareness, scale mismatch, cyclic error and servo mismatch.
 
@@ -246,6 +277,10 @@ def diagnose(
         F, for the servo mismatch (w = F/R).
     pitch_in : (float or None, float or None)
         The lead-screw pitch of x and y, in, when known; else scanned (``PITCH_SCAN``).
+    extended : bool
+        Fit lateral play and straightness too (estimates ``lateral_play`` and
+        ``straightness``, in) and keep the least squares in ``Diagnosis.fit``; False: the
+        ballbar diagnostics as ``circle`` reports them.
 
     Returns
     -------
@@ -257,9 +292,9 @@ def diagnose(
     # the spikes' zones are left out (their tails would pass for ellipses, cyclic errors or
     # steps), then the samples that stand out from the fit
     calm = ~np.concatenate([spike_zones(run, angles) for run, (angles, _) in zip(runs, grids)])
-    residual = observed - _LeastSquares(runs, grids, calm).fit(pitch_in)[2]
+    residual = observed - _LeastSquares(runs, grids, calm, extended).fit(pitch_in)[2]
     keep = calm & _outliers_left_out(residual, calm)
-    problem = _LeastSquares(runs, grids, keep)
+    problem = _LeastSquares(runs, grids, keep, extended)
     pitches = list(pitch_in)
     shortest = shortest_pitch(radius, max(run.spacing_deg for run in runs))
     scanned = shortest < PITCH_SCAN[1] * radius  # else the samples are too far apart
@@ -271,7 +306,8 @@ def diagnose(
     if not any(pitch_in) and scanned:  # x again, now with y's cyclic error fitted
         pitches[0] = _refined_pitch(problem, pitches, 0)
     keep = calm & _outliers_left_out(observed - problem.fit(tuple(pitches))[2], calm)
-    coef, _, model, smooth, without = _LeastSquares(runs, grids, keep).fit(tuple(pitches))
+    final = _LeastSquares(runs, grids, keep, extended)
+    coef, _, model, smooth, without = final.fit(tuple(pitches))
     both = len(runs) == 2
     omega = feed_in_per_min / 60.0 / radius
     how_pitch = [
@@ -333,6 +369,18 @@ def diagnose(
             else "not estimated: needs both directions"
         ),
     )
+    fit = None
+    if extended:
+        estimates.update(_extended_estimates(coef, lsq))
+        matrix, names = final.matrix(tuple(pitches))
+        fit = dict(
+            names=names,
+            coef=np.array([coef[n] for n in names]),
+            matrix=matrix,
+            keep=keep,
+            observed=observed,
+            pitches=tuple(pitches),
+        )
     count = len(runs)
     parts = {axis: np.split(values, count) for axis, values in without.items()}
     return Diagnosis(
@@ -341,4 +389,25 @@ def diagnose(
         tuple(np.split(model, count)),
         tuple(np.split(smooth, count)),
         tuple({axis: parts[axis][i] for axis in parts} for i in range(count)),
+        fit,
+    )
+
+
+def _extended_estimates(coef: dict, lsq: str) -> dict:
+    """The lateral play and straightness of an extended fit (in, per axis)."""
+    return dict(
+        lateral_play={
+            "x_in": float(coef["lateral_x"]),
+            "y_in": float(coef["lateral_y"]),
+            "method": f"{lsq}: the shift of each axis's slide across its own motion at its "
+            "reversals (x's in y, y's in x), the radial |sin theta| (|cos theta|) shape it "
+            "gives, whose sign follows the direction",
+        },
+        straightness={
+            "x_in": float(coef["straight_x"]),
+            "y_in": float(coef["straight_y"]),
+            "method": f"{lsq}: a simple bow of each axis's path (x's in y, y's in x), peak to "
+            "valley over the test's diameter: the three-lobed sin(3 theta) (cos(3 theta)) "
+            "shape, the same both ways",
+        },
     )

@@ -41,6 +41,7 @@ __all__ = [
     "REVERSAL_ANGLES_DEG",
     "REVERSAL_METHOD",
     "reversal_spikes",
+    "spike_signature",
     "spike_zones",
 ]
 
@@ -105,8 +106,8 @@ def _local_samples(run: CircleRun, baseline):
 
 def _fit_at_shift(travel, lever, values, shift, shapes):
     """Least squares of the window's model with the reversal at ``shift`` (deg): the
-    coefficients, the residual variance and the baseline-and-step part of the model at
-    every sample of the window."""
+    coefficients, the residual variance, the baseline-and-step part of the model at
+    every sample of the window and its spike part (the decaying shapes)."""
     u = travel - shift
     after = u > 0
     columns = [lever, travel / 90.0, after * lever]
@@ -119,7 +120,7 @@ def _fit_at_shift(travel, lever, values, shift, shapes):
     coef = scaled / norm
     residual = values - a @ coef
     variance = float(residual @ residual) / max(values.size - a.shape[1], 1)
-    return coef, variance, a[:, :3] @ coef[:3]
+    return coef, variance, a[:, :3] @ coef[:3], a[:, 3:] @ coef[3:]
 
 
 def _best_shift(travel, lever, values, shapes, spacing):
@@ -140,7 +141,9 @@ def _best_shift(travel, lever, values, shapes, spacing):
     return best_of(fine[np.abs(fine) <= reach + 1e-9], coarse)
 
 
-def _one_reversal(run, angles, dr, spacing, reversal):
+def _one_reversal(run, angles, dr, spacing, reversal, shapes_out=None):
+    """The step and spike at one reversal; with ``shapes_out`` (a list), the window's
+    travel (deg) and the fitted spike there (in, zero for no spike) are appended to it."""
     axis = "x" if reversal in (0.0, 180.0) else "y"
     travel = np.mod(run.turn * (np.degrees(angles) - reversal) + 180.0, 360.0) - 180.0
     # the window, without the samples within half a spacing of the nominal reversal (one
@@ -163,7 +166,7 @@ def _one_reversal(run, angles, dr, spacing, reversal):
             "noise_in": math.nan,
             "resolved": False,
         }
-    shift, (coef, variance, base) = _best_shift(travel, lever, values, shapes, spacing)
+    shift, (coef, variance, base, spike) = _best_shift(travel, lever, values, shapes, spacing)
     noise = math.sqrt(variance)
     excess = values - base
     u = travel - shift
@@ -182,6 +185,8 @@ def _one_reversal(run, angles, dr, spacing, reversal):
         while hi < above.size - 1 and above[hi + 1]:
             hi += 1
         width = float(travel[hi] - travel[lo] + spacing)
+    if shapes_out is not None:
+        shapes_out.append((reversal, travel, spike if width > 0 else np.zeros_like(spike)))
     return {
         **found,
         "step_in": float(coef[2]),
@@ -216,11 +221,45 @@ def reversal_spikes(run: CircleRun, baselines: dict | None = None) -> list[dict]
         and ``resolved`` (False: narrower than the data can show). NaN where the data have
         too few samples near the reversal for the fit.
     """
+    return _reversals(run, baselines)
+
+
+def _reversals(run: CircleRun, baselines: dict | None, shapes_out: list | None = None):
     out = []
     for axis in ("x", "y"):
         baseline = None if baselines is None else baselines[axis]
         angles, dr, spacing = _local_samples(run, baseline)
         for reversal in REVERSAL_ANGLES_DEG:
             if (reversal in (0.0, 180.0)) == (axis == "x"):
-                out.append(_one_reversal(run, angles, dr, spacing, reversal))
+                out.append(_one_reversal(run, angles, dr, spacing, reversal, shapes_out))
     return sorted(out, key=lambda s: s["angle_deg"])
+
+
+def spike_signature(run: CircleRun, baselines: dict) -> tuple[list[dict], np.ndarray]:
+    """The reversals of one run (:func:`reversal_spikes`) and its spikes as fitted (the
+    decaying shapes; zero at a reversal whose spike is within the noise) on the 0.1 deg
+    polar-angle grid.
+
+    Parameters
+    ----------
+    run : CircleRun
+    baselines : dict
+        ``{"x": ..., "y": ...}`` as for :func:`reversal_spikes`.
+
+    Returns
+    -------
+    reversals : list of dict
+        As :func:`reversal_spikes` gives them.
+    signature : ndarray
+        The radial deviation the spikes add (in, > 0 outward) at the grid's angles
+        ``0 .. 360 - 0.1`` deg.
+    """
+    found: list = []
+    reversals = _reversals(run, baselines, found)
+    grid = np.radians(np.arange(0.0, 360.0, GRID_STEP_DEG))
+    out = np.zeros_like(grid)
+    for at, travel, spike in found:
+        along = np.mod(run.turn * (np.degrees(grid) - at) + 180.0, 360.0) - 180.0
+        inside = (along >= travel[0]) & (along <= travel[-1])
+        out[inside] += np.interp(along[inside], travel, spike)
+    return reversals, out
