@@ -17,10 +17,14 @@ squareness, servo mismatch, backlash, lateral play, straightness, cyclic error, 
   least-squares circle shows), its peak to valley (the largest over the runs), that as a
   percentage of the sum over the faults (the shares add to 100 %), and delta G: G_b less
   G_b of the data with that fault's signature taken out (in, both on the grid);
-- the **cross-talk**: the alias matrix of the least squares. For fault j, its signature is
-  fitted with the model without j's columns: what fault i's columns take of it is how
-  much of j the fit would attribute to i were j not told apart; its peak to valley over
-  the largest contribution's is the share, flagged above ``CROSS_TALK``. The spikes are
+- the **cross-talk**: for each pair (i, j) of the least-squares faults, fault j's fitted
+  signature fitted with fault i's columns alone (over the whole grid of every run, both
+  less what the mean radius and the centres take): what i's columns take of it is how
+  much of j a fit would attribute to i were the two not told apart by the rest of their
+  shapes (backlash of one axis, for one, has a sin(2 theta) part that is the servo
+  mismatch's). Its peak to valley over the largest contribution's is the share, flagged
+  above ``CROSS_TALK``: the joint fit still separates the pair, but its separation rests
+  on what the shapes do not share, and a misfit of one moves the other. The spikes are
   fitted apart, in the zones the global fit leaves out, and have none by construction.
 
 Lengths are in inches (as the circle code); ``to_dict`` puts the unit in every key.
@@ -185,18 +189,42 @@ class FaultAnalysis:
         return finish(fig, (bars, lines), list(drawn), path, own=ax is None)
 
 
-def _covariance(fit: dict) -> tuple[np.ndarray, float, int]:
-    """The coefficients' covariance (the residual as white noise), the residual rms (in)
-    and the count of samples fitted."""
-    x = fit["matrix"][fit["keep"]]
-    y = fit["observed"][fit["keep"]]
-    residual = y - x @ fit["coef"]
+def _pitch_columns(fit: dict, angles, radius: float, count: int, scanned) -> list:
+    """The derivative of the fit with respect to each scanned pitch (the least squares is
+    nonlinear in it), on the stacked grids: one column per scanned axis."""
+    coef = dict(zip(fit["names"], fit["coef"]))
+    out = []
+    for axis, pitch, lever in zip("xy", fit["pitches"], (np.cos(angles), np.sin(angles))):
+        if not scanned[axis] or f"cyc_{axis}s" not in coef:
+            continue
+        k = 2 * math.pi / pitch
+        a, b = coef[f"cyc_{axis}s"], coef[f"cyc_{axis}c"]
+        phase = k * radius * lever
+        # d/dp of (a sin(k R l) + b cos(k R l)) l, dk/dp = -k/p
+        column = (a * np.cos(phase) - b * np.sin(phase)) * radius * lever * lever * (-k / pitch)
+        out.append(np.tile(column, count))
+    return out
+
+
+def _covariance(fit: dict, extra: list) -> np.ndarray:
+    """The coefficients' covariance, the residual as noise: white, or an AR(1) of the
+    residual's lag-one correlation along each run (a misfit the model leaves is not
+    white), the ``extra`` columns (the pitches' derivatives) in the Jacobian so that a
+    scanned pitch's uncertainty counts; only the coefficients' block is returned."""
+    keep = fit["keep"]
+    x = np.column_stack([fit["matrix"], *extra])[keep]
+    y = fit["observed"][keep]
+    residual = y - fit["matrix"][keep] @ fit["coef"]
     dof = max(x.shape[0] - x.shape[1], 1)
     variance = float(residual @ residual) / dof
+    rho = float(residual[1:] @ residual[:-1]) / max(float(residual @ residual), 1e-300)
+    rho = min(max(rho, 0.0), 0.95)
+    inflation = (1 + rho) / (1 - rho)
     norm = np.linalg.norm(x, axis=0)
     norm[norm == 0] = 1.0
     scaled = np.linalg.pinv((x / norm).T @ (x / norm))
-    return variance * scaled / np.outer(norm, norm), math.sqrt(variance), x.shape[0]
+    n = fit["matrix"].shape[1]
+    return (inflation * variance * scaled / np.outer(norm, norm))[:n, :n]
 
 
 def _entry(value, se, unit, per_axis=None, **texts) -> dict:
@@ -335,10 +363,14 @@ def _diagnosis(estimates, coef, cov, names, reversals, both, omega) -> dict:
         out[name] = _entry(value, error, unit, per_axis, **words(name, estimates[name]["method"]))
     heights, errors = _spikes(reversals)
     value, error, per_axis = _axes(heights, errors, "in")
-    out["reversal_spikes"] = _entry(value, error, "in", per_axis, **words("reversal_spikes", (
+    how = (
         "the mean spike height over each axis's reversals (a reversal whose spike is within "
-        "the noise counts 0), its interval from their spread; " + REVERSAL_METHOD
-    )))
+        "the noise counts 0), its interval from their spread (the height is read at the "
+        "largest sample, which the noise biases high by up to about its rms); "
+    )
+    out["reversal_spikes"] = _entry(
+        value, error, "in", per_axis, **words("reversal_spikes", how + REVERSAL_METHOD)
+    )
     out["cyclic_error"] = _cyclic(estimates["cyclic_error"], coef, cov, names)
     out["cyclic_error"].update(words("cyclic_error", estimates["cyclic_error"]["method"]))
     scale = estimates["scale_mismatch"]
@@ -434,16 +466,15 @@ def _contributions(runs, angles, signatures) -> dict:
 def _cross_talk(fit: dict, signatures: dict, largest: float, count: int) -> list[dict]:
     """Per ordered pair (i, j) of the least-squares faults: the part of j's fitted
     signature that i's columns alone take (both less what each run's mean radius and
-    centre take, over the samples fitted), its peak to valley over the largest
+    centre take, over the whole grid of every run: what the two signatures share,
+    whichever samples the fit kept), its peak to valley over the largest
     contribution's."""
-    names, keep = fit["names"], fit["keep"]
-    matrix = fit["matrix"]
+    names, matrix = fit["names"], fit["matrix"]
     nuisance = [k for k, n in enumerate(names) if n.split("_")[0] in ("c0", "cx", "cy")]
-    basis, _ = np.linalg.qr(matrix[keep][:, nuisance])
+    basis, _ = np.linalg.qr(matrix[:, nuisance])
 
-    def clean(values):  # less the mean radius and centres, on the samples fitted
-        kept = values[keep]
-        return kept - basis @ (basis.T @ kept)
+    def clean(values):  # less the mean radius and centres
+        return values - basis @ (basis.T @ values)
 
     groups = {f: [names.index(c) for c in cols if c in names] for f, cols in COLUMNS.items()}
     groups = {f: g for f, g in groups.items() if g}
@@ -453,14 +484,11 @@ def _cross_talk(fit: dict, signatures: dict, largest: float, count: int) -> list
         for i, theirs in groups.items():
             if i == j:
                 continue
-            x = clean(matrix[:, theirs])
-            beta, *_ = np.linalg.lstsq(x, target, rcond=None)
-            taken = matrix[:, theirs] @ beta
+            beta, *_ = np.linalg.lstsq(clean(matrix[:, theirs]), target, rcond=None)
+            taken = clean(matrix[:, theirs] @ beta)
             size = max(float(np.ptp(part)) for part in np.split(taken, count))
             share = size / largest if largest > 0 else 0.0
-            out.append(
-                {"fault": i, "takes_from": j, "share": share, "flagged": share > CROSS_TALK}
-            )
+            out.append({"fault": i, "takes_from": j, "share": share, "flagged": share > CROSS_TALK})
     return sorted(out, key=lambda p: -p["share"])
 
 
@@ -493,7 +521,9 @@ def fault_analysis(
         listed, signature = spike_signature(run, baselines)
         reversals += listed
         spikes.append(signature)
-    cov, _, _ = _covariance(fit)
+    scanned = {axis: given is None for axis, given in zip("xy", pitch_in)}
+    extra = _pitch_columns(fit, found.angles, runs[0].radius_in, count, scanned)
+    cov = _covariance(fit, extra)
     coef = dict(zip(fit["names"], fit["coef"]))
     omega = feed_in_per_min / 60.0 / runs[0].radius_in
     both = len({run.direction for run in runs}) == 2
