@@ -145,3 +145,65 @@ def optimized() -> dict[str, float]:
         "optimize.after_mils": opt.fun * 1e3,
         "optimize.K1": opt.design.K1,
     }
+
+
+def _synthetic():
+    """The synthetic-test generator of the acceptance tests
+    (tests/studies/circle_faults_synthetic.py), loaded by path."""
+    import importlib.util
+
+    path = ROOT / "tests" / "studies" / "circle_faults_synthetic.py"
+    spec = importlib.util.spec_from_file_location("circle_faults_synthetic", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def faults() -> dict[str, float]:
+    """The fault analysis (``hydroservo.studies.circle.faults``) of issue 24's synthetic
+    test, every fault at once (R 50 mm, F1000 mm/min, 0.1 deg samples, 0.05 um noise,
+    ccw and cw; backlash 5 um, spikes 4 um, lateral play 3 um, cyclic error 2 um at 5 mm,
+    servo mismatch 0.3 ms, squareness 20 urad, scale mismatch 200 ppm, straightness 3 um):
+    the diagnosis (um, ms, urad, ppm; per axis x's, with its 95 % interval's half
+    width; and the largest error of
+    either axis, % of the injected value), the contributions (%), their delta G (um),
+    the flagged cross-talk shares (%), and the one-direction test of lateral play alone:
+    the share of it the scale mismatch takes (%)."""
+    from hydroservo.studies.circle.faults import fault_analysis
+
+    synthetic = _synthetic()
+    feed = 1000.0 / 25.4
+    found = fault_analysis(synthetic.synthetic_runs(synthetic.ISSUE_FAULTS), feed)
+    truth = {
+        "backlash": 5.0,
+        "reversal_spikes": 4.0,
+        "lateral_play": 3.0,
+        "cyclic_error": 2.0,
+        "servo_mismatch": 0.3,
+        "squareness": 20.0,
+        "scale_mismatch": 200.0,
+        "straightness": 3.0,
+    }
+    out: dict[str, float] = {}
+    worst = 0.0
+    for name, entry in found.diagnosis.items():
+        scale = UM if entry["unit"] == "in" else 1.0
+        values = [v["value"] for v in (entry["per_axis"] or {"": entry}).values()]
+        shown = (entry["per_axis"] or {"x": entry})["x"]
+        out[f"{name}.value"] = shown["value"] * scale
+        low, high = shown["ci95"]
+        out[f"{name}.ci95"] = 0.5 * (high - low) * scale
+        worst = max(worst, *(100 * abs(v * scale / truth[name] - 1) for v in values))
+    out["worst_pct"] = worst
+    for name, entry in found.contributions.items():
+        out[f"{name}.percent"] = entry["percent"]
+        out[f"{name}.delta_G_um"] = entry["delta_G_in"] * UM
+    for pair in found.flagged:
+        out[f"cross.{pair['fault']}.{pair['takes_from']}"] = 100 * pair["share"]
+    out["G_b_um"] = found.G_b_in * UM
+    one = fault_analysis(
+        synthetic.synthetic_runs({"lateral_um": (3.0, 3.0)}, directions=("ccw",)), feed
+    )
+    share = {(p["fault"], p["takes_from"]): p["share"] for p in one.cross_talk}
+    out["one_direction.scale_takes_lateral_pct"] = 100 * share["scale_mismatch", "lateral_play"]
+    return out

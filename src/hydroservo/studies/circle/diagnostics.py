@@ -395,19 +395,19 @@ def diagnose(
 
 def _extended_estimates(coef: dict, lsq: str) -> dict:
     """The lateral play and straightness of an extended fit (in, per axis)."""
-    return dict(
-        lateral_play={
-            "x_in": float(coef["lateral_x"]),
-            "y_in": float(coef["lateral_y"]),
-            "method": f"{lsq}: the shift of each axis's slide across its own motion at its "
-            "reversals (x's in y, y's in x), the radial |sin theta| (|cos theta|) shape it "
-            "gives, whose sign follows the direction",
-        },
-        straightness={
-            "x_in": float(coef["straight_x"]),
-            "y_in": float(coef["straight_y"]),
-            "method": f"{lsq}: a simple bow of each axis's path (x's in y, y's in x), peak to "
-            "valley over the test's diameter: the three-lobed sin(3 theta) (cos(3 theta)) "
-            "shape, the same both ways",
-        },
-    )
+    what = {
+        ("lateral_play", "lateral"): "the shift of each axis's slide across its own motion "
+        "at its reversals (x's in y, y's in x), the radial |sin theta| (|cos theta|) shape "
+        "it gives, whose sign follows the direction",
+        ("straightness", "straight"): "a simple bow of each axis's path (x's in y, y's in x), "
+        "peak to valley over the test's diameter: the three-lobed sin(3 theta) "
+        "(cos(3 theta)) shape, the same both ways",
+    }
+    return {
+        name: {
+            "x_in": float(coef[f"{column}_x"]),
+            "y_in": float(coef[f"{column}_y"]),
+            "method": f"{lsq}: {text}",
+        }
+        for (name, column), text in what.items()
+    }
