@@ -241,3 +241,26 @@ def test_contributions_sum_and_order_for_any_faults(sizes, seed):
         for b in sizes_um:
             if sizes_um[a] > 1.10 * sizes_um[b] + 0.1:
                 assert shares[a] > shares[b], (a, b, sizes_um, shares)
+
+
+def test_coarse_and_one_direction_data_are_analysed_with_what_they_cannot_tell(tmp_path):
+    from ballbar_files import ballbar_run, write_angle_dr
+
+    from hydroservo.studies.circle import measured_circular_test
+
+    paths = []
+    for direction in ("ccw", "cw"):  # a ballbar every 18 deg: too few near each reversal
+        angle, _, _, dr = ballbar_run(direction, 1.0, 18.0, (5.0, 5.0), sweep_deg=342.0)
+        paths.append(write_angle_dr(tmp_path / f"sparse-{direction}.csv", angle, dr, 0.001))
+    test = measured_circular_test(paths, 1.0, 40.0)
+    data = json.loads(json.dumps(fault_analysis(test.runs, 40.0).to_dict(), allow_nan=False))
+    # the steps interpolated on the 0.1 deg grid are ramps: near, and far less sure
+    backlash = data["diagnosis"]["backlash"]
+    assert backlash["x_in"] * UM_PER_IN == pytest.approx(5.0, abs=0.6)
+    low, high = backlash["x_ci95_in"]
+    assert (high - low) / 2 * UM_PER_IN > 0.2  # 0.017 um on the 0.1 deg test
+    assert data["diagnosis"]["reversal_spikes"]["value_in"] is None  # no reversal fit
+    assert data["diagnosis"]["cyclic_error"]["value_in"] is None  # no pitch looked for
+    assert sum(c["percent"] for c in data["contributions"].values()) == pytest.approx(100.0)
+    one = fault_analysis(test.runs[:1], 40.0).to_dict()
+    assert one["directions"] == ["ccw"] and one["diagnosis"]["servo_mismatch"]["value_ms"] is None

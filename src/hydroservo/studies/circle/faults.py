@@ -206,11 +206,13 @@ def _pitch_columns(fit: dict, angles, radius: float, count: int, scanned) -> lis
     return out
 
 
-def _covariance(fit: dict, extra: list) -> np.ndarray:
+def _covariance(fit: dict, extra: list, spacing_deg: float) -> np.ndarray:
     """The coefficients' covariance, the residual as noise: white, or an AR(1) of the
     residual's lag-one correlation along each run (a misfit the model leaves is not
-    white), the ``extra`` columns (the pitches' derivatives) in the Jacobian so that a
-    scanned pitch's uncertainty counts; only the coefficients' block is returned."""
+    white), and at least as many grid points to a sample as the data's spacing makes
+    (data coarser than the grid are interpolated on it: its points are not as many
+    readings); the ``extra`` columns (the pitches' derivatives) in the Jacobian so that
+    a scanned pitch's uncertainty counts. Only the coefficients' block is returned."""
     keep = fit["keep"]
     x = np.column_stack([fit["matrix"], *extra])[keep]
     y = fit["observed"][keep]
@@ -219,7 +221,7 @@ def _covariance(fit: dict, extra: list) -> np.ndarray:
     variance = float(residual @ residual) / dof
     rho = float(residual[1:] @ residual[:-1]) / max(float(residual @ residual), 1e-300)
     rho = min(max(rho, 0.0), 0.95)
-    inflation = (1 + rho) / (1 - rho)
+    inflation = max((1 + rho) / (1 - rho), spacing_deg / GRID_STEP_DEG)
     norm = np.linalg.norm(x, axis=0)
     norm[norm == 0] = 1.0
     scaled = np.linalg.pinv((x / norm).T @ (x / norm))
@@ -523,7 +525,7 @@ def fault_analysis(
         spikes.append(signature)
     scanned = {axis: given is None for axis, given in zip("xy", pitch_in)}
     extra = _pitch_columns(fit, found.angles, runs[0].radius_in, count, scanned)
-    cov = _covariance(fit, extra)
+    cov = _covariance(fit, extra, max(run.spacing_deg for run in runs))
     coef = dict(zip(fit["names"], fit["coef"]))
     omega = feed_in_per_min / 60.0 / runs[0].radius_in
     both = len({run.direction for run in runs}) == 2
