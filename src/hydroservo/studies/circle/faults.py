@@ -177,9 +177,10 @@ class FaultAnalysis:
         drawn = bars.barh(names, percent, color="#1f5fbf")
         for y, name in enumerate(names):
             delta = self.contributions[name]["delta_G_in"] * 25.4e3
-            bars.text(percent[y], y, f"  \u0394G {delta:.2g} \u00b5m", va="center", fontsize=8)
+            label = f"  {percent[y]:.1f} %, \u0394G {delta:.2g} \u00b5m"
+            bars.text(percent[y], y, label, va="center", fontsize=8)
         bars.set_xlabel("share of the faults' peak-to-valley effects, %")
-        bars.set_xlim(0, max([*percent, 1.0]) * 1.35)
+        bars.set_xlim(0, max([*percent, 1.0]) * 1.5)
         degrees = np.degrees(self.angles)
         for name in self.contributions:
             lines.plot(degrees, self.signatures[name][0] * 25.4e3, lw=1.0, label=name)
