@@ -6,7 +6,9 @@ of a measured test (:mod:`.data`); both give a :class:`CircularTestResult` with 
 figures (:mod:`.figures`: F, G, G_b, H, mean radius change), the step and the spike at
 each axis reversal (:mod:`.reversals`), the diagnostics (:mod:`.diagnostics`: backlash,
 squareness, scale mismatch, cyclic error, servo mismatch) and what the data resolve
-(:mod:`.resolution`). docs/model.md section 10 has the equations.
+(:mod:`.resolution`). :func:`.faults.fault_analysis` adds lateral play and straightness,
+the 95 % intervals, the ranked contributions and their cross-talk (an acceptance report's
+diagnosis). docs/model.md section 10 has the equations.
 """
 
 from hydroservo.motion.circle_command import circle_contour, parse_circle_spec
