@@ -13,6 +13,7 @@ from contextlib import contextmanager
 import typer
 
 from hydroservo.cli import (  # noqa: F401  (each module registers its command)
+    accept,
     anticipate,
     calibrate,
     circle,

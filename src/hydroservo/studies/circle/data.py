@@ -30,7 +30,7 @@ from hydroservo.motion.circle_command import MM_PER_IN
 from hydroservo.studies.circle.resolution import decimal_quantum
 from hydroservo.studies.circle.runs import COVERAGE_FLOOR, COVERAGE_STEPS, CircleRun
 
-__all__ = ["read_circle_data"]
+__all__ = ["nominal_from_data", "read_circle_data"]
 
 _COLUMN = re.compile(r"^(t|x|y|angle|angle_deg|dr)(?:_(s|in|mm|deg|um))?$")
 
@@ -138,6 +138,39 @@ def read_circle_data(
         Naming the file and line for anything it cannot read.
     """
     path = Path(path)
+    data, quantum, numbers = _signals(path, units, columns)
+    t = data.get("t")
+    label = str(path)
+    if "x" in data:
+        theta = np.unwrap(np.arctan2(data["y"], data["x"]))
+        turn = 1.0 if theta[-1] >= theta[0] else -1.0
+        keep = _data_arc(path, theta, turn, numbers)
+        direction = "ccw" if turn > 0 else "cw"
+        return CircleRun.from_xy(
+            direction,
+            radius_in,
+            data["x"][keep],
+            data["y"][keep],
+            None if t is None else t[keep],
+            label,
+            max(quantum["x"], quantum["y"]),
+        )
+    if "angle_deg" in data:
+        theta = np.unwrap(np.radians(data["angle_deg"]))
+        turn = 1.0 if theta[-1] >= theta[0] else -1.0
+    else:
+        turn = -1.0 if re.search(r"(^|[^c])cw", path.stem.lower()) else 1.0
+        theta = turn * (feed_in_per_min / 60.0 / radius_in) * (t - t[0])
+    direction = "ccw" if turn > 0 else "cw"
+    keep = _data_arc(path, theta, turn, numbers)
+    times = None if t is None else t[keep]
+    dr = data["dr"][keep]
+    return CircleRun.from_dr(direction, radius_in, theta[keep], dr, times, label, quantum["dr"])
+
+
+def _signals(path: Path, units: str, columns):
+    """A file's signals (lengths in inches, times in s, angles in deg), the radial
+    quantum of each length signal (in) and the samples' line numbers."""
     check_data_file_size(path, "circular-test data")
     if columns is None:
         columns, table, numbers = _named(path, files.read_text(path, "circular-test data"))
@@ -170,32 +203,56 @@ def read_circle_data(
     t = data.get("t")
     if t is not None and np.any(np.diff(t) <= 0):
         raise InputError(f"{path}: column t: times must increase from line to line")
-    label = str(path)
-    if "x" in data:
-        theta = np.unwrap(np.arctan2(data["y"], data["x"]))
-        turn = 1.0 if theta[-1] >= theta[0] else -1.0
-        keep = _data_arc(path, theta, turn, numbers)
-        direction = "ccw" if turn > 0 else "cw"
-        return CircleRun.from_xy(
-            direction,
-            radius_in,
-            data["x"][keep],
-            data["y"][keep],
-            None if t is None else t[keep],
-            label,
-            max(quantum["x"], quantum["y"]),
-        )
-    if "angle_deg" in data:
-        theta = np.unwrap(np.radians(data["angle_deg"]))
-        turn = 1.0 if theta[-1] >= theta[0] else -1.0
-    else:
-        turn = -1.0 if re.search(r"(^|[^c])cw", path.stem.lower()) else 1.0
-        theta = turn * (feed_in_per_min / 60.0 / radius_in) * (t - t[0])
-    direction = "ccw" if turn > 0 else "cw"
-    keep = _data_arc(path, theta, turn, numbers)
-    times = None if t is None else t[keep]
-    dr = data["dr"][keep]
-    return CircleRun.from_dr(direction, radius_in, theta[keep], dr, times, label, quantum["dr"])
+    return data, quantum, numbers
+
+
+def nominal_from_data(
+    path: str | Path, units: str = "in", columns=None, radius_in: float | None = None
+):
+    """The nominal radius and feed of a measured run, found from its data where they can be.
+
+    The radius: the median distance of encoder positions (``x``, ``y``) to the origin,
+    rounded to 0.1 mm (``units`` mm) or 0.005 in: the programmed radius of a test whose
+    deviations are far smaller. The feed: the median path speed between samples (positions
+    with times; or, ballbar ``angle_deg`` with ``t``, the angular speed times that radius),
+    to 3 significant figures in ``units``/min. A ballbar's ``dr`` does not give the radius,
+    nor ``t,dr`` the feed: those are None.
+
+    Parameters
+    ----------
+    path : str or Path
+    units : {"in", "mm"}
+        Of unlabelled columns, and the rounding of the results.
+    columns : ColumnMap, optional
+    radius_in : float, optional
+        The radius when known (in): ballbar ``angle_deg`` with ``t`` then give the feed.
+
+    Returns
+    -------
+    radius_in : float or None
+        Found from positions, else ``radius_in``.
+    feed_in_per_min : float or None
+    """
+    path = Path(path)
+    data, _, _ = _signals(path, units, columns)
+    per_in = MM_PER_IN if units == "mm" else 1.0
+    radius, feed = radius_in, None
+    if "x" in data and "y" in data:
+        found = float(np.median(np.hypot(data["x"], data["y"])))
+        step = 0.1 if units == "mm" else 0.005
+        radius = round(found * per_in / step) * step / per_in or None
+    t = data.get("t")
+    if t is not None and len(t) > 1:
+        if "x" in data and "y" in data:
+            speed = np.hypot(np.diff(data["x"]), np.diff(data["y"])) / np.diff(t)
+        elif "angle_deg" in data and radius is not None:
+            speed = radius * np.abs(np.radians(np.diff(data["angle_deg"]))) / np.diff(t)
+        else:
+            speed = None
+        if speed is not None and float(np.median(speed)) > 0:
+            per_min = float(np.median(speed)) * 60.0 * per_in
+            feed = float(f"{per_min:.3g}") / per_in
+    return radius, feed
 
 
 def _data_arc(path: Path, theta: np.ndarray, turn: float, numbers: list[int]) -> np.ndarray:

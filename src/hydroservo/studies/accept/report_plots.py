@@ -1,0 +1,40 @@
+"""The pictures of an acceptance report: each test's polar plot (magnified, the data and
+the least-squares circles: :func:`hydroservo.studies.circle.plot.plot_circular_test`) and
+its ranked contributions, drawn without pyplot."""
+
+from __future__ import annotations
+
+import base64
+import io
+
+__all__ = ["contributions_figure", "png_base64", "polar_figure"]
+
+
+def polar_figure(test):
+    """The polar plot and the deviation against angle of one test (a matplotlib Figure)."""
+    return test.result.plot().figure
+
+
+def contributions_figure(test, units):
+    """A horizontal bar per fault: its share of the faults' effects, %, largest on top."""
+    from matplotlib.figure import Figure
+
+    names = [n for n, c in test.contributions.items() if c["percent"] > 0][::-1]
+    fig = Figure(figsize=(6.5, 0.45 * max(len(names), 1) + 1.1))
+    ax = fig.subplots()
+    shares = [test.contributions[n]["percent"] for n in names]
+    ax.barh([n.replace("_", " ") for n in names], shares, color="#3b6ea8")
+    for k, share in enumerate(shares):
+        ax.text(share + 1, k, f"{share:.0f} %", va="center", fontsize=8)
+    ax.set_xlim(0, 110)
+    ax.set_xlabel("share of the faults' peak-to-valley effects, %")
+    ax.set_title(f"Ranked contributions: {test.label(units)}", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def png_base64(fig, dpi: int = 100) -> str:
+    """The figure as a base64 PNG (for an ``<img src="data:image/png;base64,...">``)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")

@@ -1,0 +1,48 @@
+"""The values of an acceptance report: the JSON's schema name, a model value (inches, or
+ms, urad, ppm) shown in the report's units with its key, and the conditions' table."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hydroservo.io.units import ReportUnits, report_dict
+
+__all__ = ["SCHEMA", "conditions_dict", "shown_value", "value_key"]
+
+SCHEMA = "hydroservo accept 1"
+
+
+def shown_value(value: float | None, unit: str, units: ReportUnits) -> tuple[float | None, str]:
+    """A model value in the report: an inch length in um (mm reports) or mils, others as
+    they are; the value and its unit's label."""
+    if value is None:
+        return None, units.small_label if unit == "in" else unit
+    if unit == "in":
+        return value * units.small, units.small_label
+    return value, unit
+
+
+def value_key(stem: str, unit: str, units: ReportUnits) -> str:
+    """``value_um``, ``G_b_mils``, ``limit_ppm``: a key with the report's unit."""
+    return f"{stem}_{shown_value(0.0, unit, units)[1]}"
+
+
+def conditions_dict(acceptance) -> dict[str, Any]:
+    """The conditions in the report's units (``radius_mm``...), with the tests run."""
+    units = acceptance.report_units
+    out: dict[str, Any] = {}
+    if acceptance.conditions is not None:
+        out = acceptance.conditions.to_dict()
+        if not units.is_inch:
+            out = report_dict(out, lengths=("centre_x_in", "centre_y_in", "radius_in"))
+    out["tests"] = [
+        {
+            "name": t.name,
+            f"radius_{units.length_label}": t.result.radius_in * units.length,
+            f"feed_{units.length_label}_per_min": t.result.feed_in_per_min * units.length,
+            "directions": list(t.result.directions),
+            "files": [run.label for run in t.result.runs],
+        }
+        for t in acceptance.tests
+    ]
+    return out
