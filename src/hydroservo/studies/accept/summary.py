@@ -21,12 +21,12 @@ def _failures(acceptance) -> list[str]:
             if e["pass"] is False:
                 v, label = shown_value(e["value_in"], "in", units)
                 limit = shown_value(e["limit_in"], "in", units)[0]
-                out.append(f"{name} {v:.3g} {label} > {limit:.3g}{where}")
+                out.append(f"{name} {v:.3g} {label} > {limit:.3g} {label}{where}")
         for name, e in test.diagnosis.items():
             if e["pass"] is False:
                 v, label = shown_value(abs(e["value"]), e["unit"], units)
                 limit = shown_value(e["limit"], e["unit"], units)[0]
-                out.append(f"{name.replace('_', ' ')} {v:.3g} {label} > {limit:.3g}{where}")
+                out.append(f"{name.replace('_', ' ')} {v:.3g} {label} > {limit:.3g} {label}{where}")
     return out
 
 

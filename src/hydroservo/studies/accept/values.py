@@ -17,8 +17,8 @@ def shown_value(value: float | None, unit: str, units: ReportUnits) -> tuple[flo
     they are; the value and its unit's label."""
     if value is None:
         return None, units.small_label if unit == "in" else unit
-    if unit == "in":
-        return value * units.small, units.small_label
+    if unit == "in":  # to 12 digits: a limit given in um comes back as it was given
+        return float(f"{value * units.small:.12g}"), units.small_label
     return value, unit
 
 

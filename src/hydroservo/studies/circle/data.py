@@ -138,7 +138,7 @@ def read_circle_data(
         Naming the file and line for anything it cannot read.
     """
     path = Path(path)
-    data, quantum, numbers = _signals(path, units, columns)
+    data, quantum, numbers, _ = _signals(path, units, columns)
     t = data.get("t")
     label = str(path)
     if "x" in data:
@@ -170,7 +170,8 @@ def read_circle_data(
 
 def _signals(path: Path, units: str, columns):
     """A file's signals (lengths in inches, times in s, angles in deg), the radial
-    quantum of each length signal (in) and the samples' line numbers."""
+    quantum of each length signal (in), the samples' line numbers and the unit of each
+    length signal in the file."""
     check_data_file_size(path, "circular-test data")
     if columns is None:
         columns, table, numbers = _named(path, files.read_text(path, "circular-test data"))
@@ -190,7 +191,7 @@ def _signals(path: Path, units: str, columns):
         raise InputError(f"{path}: line {numbers[k]}: a value is not finite")
     if len(table) < 16:
         raise InputError(f"{path}: {len(table)} samples; a circular test needs more")
-    data, quantum = {}, {}
+    data, quantum, given = {}, {}, {}
     for k, (name, unit) in enumerate(columns):
         scale = 1.0
         if name in ("x", "y", "dr"):
@@ -199,11 +200,12 @@ def _signals(path: Path, units: str, columns):
             if scale is None:
                 raise InputError(f"{path}: line 1: {name} in {unit}? lengths are in, mm or um")
             quantum[name] = decimal_quantum(table[:, k]) * scale
+            given[name] = unit
         data[name] = table[:, k] * scale
     t = data.get("t")
     if t is not None and np.any(np.diff(t) <= 0):
         raise InputError(f"{path}: column t: times must increase from line to line")
-    return data, quantum, numbers
+    return data, quantum, numbers, given
 
 
 def nominal_from_data(
@@ -212,17 +214,17 @@ def nominal_from_data(
     """The nominal radius and feed of a measured run, found from its data where they can be.
 
     The radius: the median distance of encoder positions (``x``, ``y``) to the origin,
-    rounded to 0.1 mm (``units`` mm) or 0.005 in: the programmed radius of a test whose
+    rounded to 0.1 mm (positions in mm or um) or 0.005 in (in inches): the programmed radius of a test whose
     deviations are far smaller. The feed: the median path speed between samples (positions
     with times; or, ballbar ``angle_deg`` with ``t``, the angular speed times that radius),
-    to 3 significant figures in ``units``/min. A ballbar's ``dr`` does not give the radius,
+    to 3 significant figures in those units per minute. A ballbar's ``dr`` does not give the radius,
     nor ``t,dr`` the feed: those are None.
 
     Parameters
     ----------
     path : str or Path
     units : {"in", "mm"}
-        Of unlabelled columns, and the rounding of the results.
+        Of unlabelled columns.
     columns : ColumnMap, optional
     radius_in : float, optional
         The radius when known (in): ballbar ``angle_deg`` with ``t`` then give the feed.
@@ -234,12 +236,12 @@ def nominal_from_data(
     feed_in_per_min : float or None
     """
     path = Path(path)
-    data, _, _ = _signals(path, units, columns)
-    per_in = MM_PER_IN if units == "mm" else 1.0
+    data, _, _, given = _signals(path, units, columns)
+    per_in = 1.0 if given.get("x", given.get("dr", units)) == "in" else MM_PER_IN
     radius, feed = radius_in, None
     if "x" in data and "y" in data:
         found = float(np.median(np.hypot(data["x"], data["y"])))
-        step = 0.1 if units == "mm" else 0.005
+        step = 0.005 if per_in == 1.0 else 0.1
         radius = round(found * per_in / step) * step / per_in or None
     t = data.get("t")
     if t is not None and len(t) > 1:
