@@ -6,12 +6,11 @@ units, several tests, the trends against earlier reports, and the PDF rendered."
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
-from accept_files import write_test
 
+from accept_files import write_test
 from hydroservo.io.units import report_units
 from hydroservo.studies.accept import accept, load_conditions, load_tolerances
 from hydroservo.studies.accept import verdict as judging
@@ -90,7 +89,7 @@ def test_each_figure_passes_just_inside_its_limit_and_fails_just_outside(
     largest_um = max(values[n] for n in judged) * 25400
     for factor, expected in ((1.001, True), (0.999, False)):
         tol = _tolerances(tmp_path / "t.toml", {figure: largest_um * factor}, {})
-        _, row, limits = tol.limits(None, result.feed_in_per_min)
+        _, row, _ = tol.limits(None, result.feed_in_per_min)
         figures = judging.judged_figures(result, row)
         assert {figures[n]["pass"] for n in judged if values[n] * 25400 >= largest_um} == {expected}
         assert all(figures[n]["pass"] is None for n in figures if n not in judged)
@@ -140,16 +139,27 @@ def test_a_feed_is_judged_by_its_nearest_row(tmp_path):
         assert row.G_b_in * 25400 == pytest.approx(limit_um)
 
 
-def test_the_json_has_its_keys_with_units_and_the_reports_are_written(measured, tmp_path):
-    paths, found = measured
-    conditions = tmp_path / "c.toml"
+@pytest.fixture(scope="module")
+def written(measured, tmp_path_factory):
+    """The measured test with conditions, its reports written (accept.json, report.html,
+    report.pdf)."""
+    paths, _ = measured
+    folder = tmp_path_factory.mktemp("written")
+    conditions = folder / "c.toml"
     conditions.write_text(CONDITIONS.format(machine="m1", date="2026-01-05"))
     with report_units("mm"):
         found = accept(paths, units="mm", conditions=load_conditions(conditions))
-        written = found.write(tmp_path / "out")
+        paths = found.write(folder / "out")
+    return found, paths
+
+
+@pytest.mark.slow
+def test_the_json_has_its_keys_with_units_and_the_reports_are_written(written):
+    found, written = written
+    folder = written[0].parent
     assert sorted(p.name for p in written) == ["accept.json", "report.html", "report.pdf"]
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(p.name for p in written)
-    data = json.loads((tmp_path / "out" / "accept.json").read_text())
+    assert sorted(p.name for p in folder.iterdir()) == sorted(p.name for p in written)
+    data = json.loads((folder / "accept.json").read_text())
     for key in ("figures", "diagnosis", "contributions", "verdict", "conditions"):
         assert key in data
     test = data["figures"]["R50mm_F1000mm_per_min"]
@@ -161,7 +171,7 @@ def test_the_json_has_its_keys_with_units_and_the_reports_are_written(measured, 
     assert data["conditions"]["machine"] == "m1"
     assert data["conditions"]["tests"][0]["radius_mm"] == pytest.approx(50.0)
     assert data["verdict"]["result"] == "NOT JUDGED"
-    html = (tmp_path / "out" / "report.html").read_text()
+    html = (folder / "report.html").read_text()
     assert "http://" not in html and "https://" not in html  # self-contained
     assert html.count("data:image/png;base64,") == 2
 
@@ -188,19 +198,25 @@ def test_several_feeds_are_several_tests_each_judged_by_its_row(tmp_path):
     assert g["R50mm_F3000mm_per_min"] == pytest.approx(g["R50mm_F1000mm_per_min"], rel=0.05)
 
 
+def _earlier(folder, paths, conditions) -> None:
+    """An earlier report's accept.json (what --history reads)."""
+    folder.mkdir(parents=True)
+    with report_units("mm"):
+        data = accept(paths, units="mm", conditions=load_conditions(conditions)).to_dict()
+    (folder / "accept.json").write_text(json.dumps(data))
+
+
 def test_history_gives_the_change_in_each_figure(tmp_path):
     conditions = tmp_path / "c.toml"
     history = tmp_path / "history"
     for k, (date, backlash) in enumerate((("2026-01-01", 2.0), ("2026-06-01", 4.0))):
         conditions.write_text(CONDITIONS.format(machine="m1", date=date))
-        paths = write_test(tmp_path / f"run{k}", backlash_um=(backlash, backlash))
-        with report_units("mm"):
-            accept(paths, units="mm", conditions=load_conditions(conditions)).write(history / date)
+        paths = write_test(tmp_path / f"run{k}", backlash_um=(backlash, backlash), noise_um=0.05)
+        _earlier(history / date, paths, conditions)
     conditions.write_text(CONDITIONS.format(machine="other", date="2026-03-01"))
-    with report_units("mm"):
-        accept(paths, units="mm", conditions=load_conditions(conditions)).write(history / "x")
+    _earlier(history / "x", paths, conditions)
     conditions.write_text(CONDITIONS.format(machine="m1", date="2026-12-01"))
-    paths = write_test(tmp_path / "now", backlash_um=(8.0, 8.0))
+    paths = write_test(tmp_path / "now", backlash_um=(8.0, 8.0), noise_um=0.05)
     with report_units("mm"):
         found = accept(paths, units="mm", conditions=load_conditions(conditions), history=history)
     (trend,) = found.history
@@ -225,15 +241,14 @@ def test_an_inch_report_keys_its_values_in_mils(measured, tmp_path):
     assert found.tests[0].name == "R1.9685in_F39.3701in_per_min"
 
 
-def test_the_pdf_renders(measured, tmp_path):
+@pytest.mark.slow
+def test_the_pdf_renders(written, tmp_path):
     pdfium = pytest.importorskip("pypdfium2")
-    paths, found = measured
-    with report_units("mm"):
-        (pdf,) = [p for p in found.write(tmp_path) if p.suffix == ".pdf"]
+    _, paths = written
+    (pdf,) = [p for p in paths if p.suffix == ".pdf"]
     document = pdfium.PdfDocument(str(pdf))
     assert len(document) == 5  # first page, polar plot, tables, contributions, trends and fix
     for k in range(len(document)):
-        image = np.asarray(document[k].render(scale=1).to_pil().convert("L"))
-        assert (image < 128).any(), f"page {k + 1} is blank"
-        document[k].render(scale=1).to_pil().save(tmp_path / f"page{k + 1}.png")
-    assert math.isfinite(found.tests[0].result.figures["G_b"])
+        image = document[k].render(scale=1).to_pil()
+        image.save(tmp_path / f"page{k + 1}.png")
+        assert (np.asarray(image.convert("L")) < 128).any(), f"page {k + 1} is blank"

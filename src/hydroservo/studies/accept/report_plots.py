@@ -6,12 +6,15 @@ from __future__ import annotations
 
 import base64
 import io
+from functools import lru_cache
 
 __all__ = ["contributions_figure", "png_base64", "polar_figure"]
 
 
+@lru_cache(maxsize=4)
 def polar_figure(test):
-    """The polar plot and the deviation against angle of one test (a matplotlib Figure)."""
+    """The polar plot and the deviation against angle of one test (a matplotlib Figure;
+    drawn once for the HTML and the PDF of a report: do not change it)."""
     return test.result.plot().figure
 
 
