@@ -15,6 +15,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.io.units import accept_spellings
 
@@ -68,6 +69,14 @@ class TestConditions(BaseModel):
     controller: Text | None = None
     compensation: Text | None = None
     notes: Annotated[str, Field(max_length=2000)] | None = None
+    path: str = Field(default="", exclude=True)  # the file read (for messages)
+
+    @field_validator("axes", mode="before")
+    @classmethod
+    def _two_axes(cls, value):
+        if value is not None and (not isinstance(value, list | tuple) or len(value) != 2):
+            raise ValueError('two axes, such as ["X", "Y"]')
+        return value
 
     @field_validator("plane")
     @classmethod
@@ -139,5 +148,7 @@ def load_conditions(path: str | Path) -> TestConditions:
     """
     path = Path(path)
     data = files.read_toml(path)
+    if "path" in data:
+        raise InputError(f"{path}: unknown key 'path'")
     data = accept_spellings(data, _LENGTH_KEYS, str(path), tables=False)
-    return files.validate(TestConditions, data, str(path))
+    return files.validate(TestConditions, {**data, "path": str(path)}, str(path))

@@ -227,7 +227,8 @@ def accept(
         )
     machine_class = None if conditions is None else conditions.machine_class
     if tolerances is not None:
-        machine_class = tolerances.chosen(machine_class)[0]
+        asked = None if conditions is None else f"{conditions.path}: key 'machine_class'"
+        machine_class = tolerances.chosen(machine_class, asked or "--conditions")[0]
     tests = []
     groups = _grouped(paths, radius_in, feed_in_per_min, units, columns)
     for (radius, feed), group in groups.items():

@@ -81,12 +81,14 @@ class MachineClass(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    feeds: tuple[FeedLimits, ...] = Field(min_length=1)
+    feeds: tuple[FeedLimits, ...]
     diagnosis: DiagnosisLimits = DiagnosisLimits()
 
     @model_validator(mode="after")
     def _one_row_per_feed(self):
         feeds = [f.feed_in_per_min for f in self.feeds]
+        if not feeds:
+            raise ValueError("feeds: give at least one row ([[classes.NAME.feeds]])")
         if None in feeds and len(feeds) > 1:
             raise ValueError("feeds: a row without feed_* applies to every feed: give it alone")
         if len(set(feeds)) < len(feeds):
@@ -103,8 +105,11 @@ class Tolerances(BaseModel):
     classes: dict[str, MachineClass] = Field(min_length=1)
     path: str = ""
 
-    def chosen(self, machine_class: str | None) -> tuple[str, MachineClass]:
-        """The class to judge by: the one named, or the file's only one.
+    def chosen(
+        self, machine_class: str | None, asked: str = "the conditions' machine_class"
+    ) -> tuple[str, MachineClass]:
+        """The class to judge by: the one named (by ``asked``, for messages), or the file's
+        only one.
 
         Raises
         ------
@@ -121,8 +126,7 @@ class Tolerances(BaseModel):
             )
         if machine_class not in self.classes:
             raise InputError(
-                f"{self.path}: no class {machine_class!r} (the conditions' machine_class; "
-                f"classes: {names})"
+                f"{asked}: {self.path} has no class {machine_class!r} (classes: {names})"
             )
         return machine_class, self.classes[machine_class]
 
