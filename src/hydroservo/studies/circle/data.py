@@ -214,8 +214,8 @@ def nominal_from_data(
     """The nominal radius and feed of a measured run, found from its data where they can be.
 
     The radius: the median distance of encoder positions (``x``, ``y``) to the origin,
-    rounded to 0.1 mm (positions in mm or um) or 0.005 in (in inches): the programmed radius of a test whose
-    deviations are far smaller. The feed: the median path speed between samples (positions
+    rounded to 0.1 mm (positions in mm or um) or 0.005 in (in inches): the programmed
+    radius of a test whose deviations are far smaller. The feed: the median path speed between samples (positions
     with times; or, ballbar ``angle_deg`` with ``t``, the angular speed times that radius),
     to 3 significant figures in those units per minute. A ballbar's ``dr`` does not give the radius,
     nor ``t,dr`` the feed: those are None.
