@@ -215,10 +215,10 @@ def nominal_from_data(
 
     The radius: the median distance of encoder positions (``x``, ``y``) to the origin,
     rounded to 0.1 mm (positions in mm or um) or 0.005 in (in inches): the programmed
-    radius of a test whose deviations are far smaller. The feed: the median path speed between samples (positions
-    with times; or, ballbar ``angle_deg`` with ``t``, the angular speed times that radius),
-    to 3 significant figures in those units per minute. A ballbar's ``dr`` does not give the radius,
-    nor ``t,dr`` the feed: those are None.
+    radius of a test whose deviations are far smaller. The feed: the median path speed
+    between samples (positions with times; or, ballbar ``angle_deg`` with ``t``, the
+    angular speed times that radius), to 3 significant figures in those units per minute.
+    A ballbar's ``dr`` does not give the radius, nor ``t,dr`` the feed: those are None.
 
     Parameters
     ----------
