@@ -25,10 +25,12 @@ def _edited(text: str, old: str, new: str) -> str:
 BAD_CONDITIONS = [
     ('machine = "', 'machinery = "', "missing key 'machine'"),
     ('plane = "XY"', 'plane = "XW"', "key 'plane'"),
-    ("radius_mm = 25.4", "radius_mm = -1.0", "key 'radius_in'"),
+    ("radius_mm = 25.4", "radius_mm = -1.0", "key 'radius_mm': a number > 0 (got -1.0)"),
+    ("centre_x_mm = 0.0", 'centre_x_mm = "middle"', "key 'centre_x_mm'"),
     ("radius_mm = 25.4", "radius_mm = 25.4\nradius_in = 1.0", "radius_mm"),
     ("radius_mm = 25.4", "radius_cm = 2.54", "radius_cm"),
-    ("feed_mm_per_min = 1016.0", "feed_mm_per_min = 0", "key 'feed_in_per_min'"),
+    ("feed_mm_per_min = 1016.0", "feed_mm_per_min = 0", "key 'feed_mm_per_min'"),
+    ("radius_mm = 25.4", "radius_mm = 2540.1", "key 'radius_in'"),
     ("capture_arc_deg = 360", "capture_arc_deg = 180", "key 'capture_arc_deg'"),
     ("overrun_deg = 90", 'overrun_deg = "lots"', "key 'overrun_deg'"),
     ("date = 2026-12-22", 'date = "yesterday"', "key 'date'"),
@@ -41,11 +43,11 @@ BAD_CONDITIONS = [
 ]
 BAD_TOLERANCES = [
     ("source = ", "sauce = ", "missing key 'source'"),
-    ("G_um = 30.0", "G_um = -1.0", "key 'classes.general.feeds.0.G_in'"),
-    ("G_b_um = 40.0", 'G_b_um = "tight"', "key 'classes.general.feeds.0.G_b_in'"),
+    ("G_um = 30.0", "G_um = -1.0", "[classes.general.feeds] row 1: key 'G_um': a number >= 0"),
+    ("G_b_um = 40.0", 'G_b_um = "tight"', "row 1: key 'G_b_um'"),
     ("H_um = 15.0", "H_cm = 1.5", "H_cm"),
     ("F_um = 20.0", "F_um = 20.0\nJ_um = 1.0", "unknown key 'classes.general.feeds.0.J_um'"),
-    ("backlash_um = 13.0", "backlash_um = nan", "key 'classes.general.diagnosis.backlash_in'"),
+    ("backlash_um = 13.0", "backlash_um = nan", "[classes.general.diagnosis]: key 'backlash_um'"),
     ("servo_mismatch_ms = 1.0", "servo_mismatch_s = 1.0", "servo_mismatch_s"),
     ("scale_mismatch_ppm = 150.0", "scale_mismatch_ppm = -5", "scale_mismatch_ppm"),
     (
@@ -53,7 +55,7 @@ BAD_TOLERANCES = [
         "feed_mm_per_min = 1000",
         "key 'classes.precision': Value error, feeds: two rows for one feed",
     ),
-    ("feed_mm_per_min = 3000", "feed_mm_per_min = -3000", "feed_in_per_min"),
+    ("feed_mm_per_min = 3000", "feed_mm_per_min = -3000", "row 2: key 'feed_mm_per_min'"),
     (
         "[[classes.general.feeds]]\nfeed_mm_per_min = 1000\nG_um = 30.0\nG_b_um = 40.0\n"
         "H_um = 15.0\nF_um = 20.0\n",

@@ -10,6 +10,7 @@ input is one line naming the file and the key.
 from __future__ import annotations
 
 import datetime as dt
+import math
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -18,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.io.units import accept_spellings
+from hydroservo.studies.accept.tolerances import checked_numbers
 
 __all__ = ["TestConditions", "load_conditions"]
 
@@ -150,5 +152,7 @@ def load_conditions(path: str | Path) -> TestConditions:
     data = files.read_toml(path)
     if "path" in data:
         raise InputError(f"{path}: unknown key 'path'")
+    checked_numbers(data, str(path), ("radius_", "feed_"), strict=True)
+    checked_numbers(data, str(path), ("centre_",), -math.inf)
     data = accept_spellings(data, _LENGTH_KEYS, str(path), tables=False)
     return files.validate(TestConditions, {**data, "path": str(path)}, str(path))

@@ -110,7 +110,7 @@ def figure_rows(data: dict, name: str) -> list[list[str]]:
             [
                 figure,
                 f"{number(entry[value_key_])} {unit}",
-                number(entry[limit_key]),
+                number(entry[limit_key], ".4g"),
                 mark(entry["pass"]),
             ]
         )
@@ -137,7 +137,7 @@ def diagnosis_rows(data: dict, name: str) -> list[list[str]]:
                 unit,
                 "-" if ci is None else f"{number(ci[0])} .. {number(ci[1])}",
                 axes or "-",
-                number(entry[f"limit_{unit}"]),
+                number(entry[f"limit_{unit}"], ".4g"),
                 mark(entry["pass"]),
                 caveat or "-",
             ]

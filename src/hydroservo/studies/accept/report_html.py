@@ -176,7 +176,9 @@ def html_report(acceptance) -> str:
         else f"{tolerances['file']}, class {tolerances['machine_class']}: {tolerances['source']}"
     )
     tests = "".join(_test_section(t, data, units) for t in acceptance.tests)
-    title = f"Circular test acceptance: {conditions[0][1]}"
+    title = "Circular test acceptance" + (
+        f": {acceptance.conditions.machine}" if acceptance.conditions is not None else ""
+    )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{escape(title)}</title>
 <style>{STYLE}</style></head><body>

@@ -32,7 +32,14 @@ from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.io.units import accept_spellings
 
-__all__ = ["DIAGNOSIS_UNITS", "FIGURES", "FeedLimits", "Tolerances", "load_tolerances"]
+__all__ = [
+    "DIAGNOSIS_UNITS",
+    "FIGURES",
+    "FeedLimits",
+    "Tolerances",
+    "checked_numbers",
+    "load_tolerances",
+]
 
 Limit = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 
@@ -143,6 +150,20 @@ class Tolerances(BaseModel):
         return name, min(chosen.feeds, key=distance), chosen.diagnosis
 
 
+def checked_numbers(table: dict, where: str, keys, minimum: float = 0.0, strict=False) -> None:
+    """Refuse, by the key as the user spelled it (before any unit is converted), a value
+    of ``keys`` (all keys if None) that is not a finite number at least (``strict``: above)
+    ``minimum``."""
+    for key, value in table.items():
+        if keys is not None and not key.startswith(tuple(keys)):
+            continue
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        low = number and (value <= minimum if strict else value < minimum)
+        if not number or not math.isfinite(value) or low:
+            bound = f"{'>' if strict else '>='} {minimum:g}"
+            raise InputError(f"{where}: key '{key}': a number {bound} (got {files.shown(value)})")
+
+
 def _spelled(data: dict, path: Path) -> dict:
     """Length keys in inches, in each feed row and the diagnosis table."""
     feed_keys = tuple(FeedLimits.model_fields)
@@ -158,13 +179,15 @@ def _spelled(data: dict, path: Path) -> dict:
         where = f"{path} [classes.{name}"
         table = dict(table)
         if isinstance(table.get("feeds"), list):
-            table["feeds"] = [
-                accept_spellings(row, feed_keys, f"{where}.feeds] row {k + 1}", tables=False)
-                if isinstance(row, dict)
-                else row
-                for k, row in enumerate(table["feeds"])
-            ]
+            rows = []
+            for k, row in enumerate(table["feeds"]):
+                if isinstance(row, dict):
+                    checked_numbers(row, f"{where}.feeds] row {k + 1}", None)
+                    row = accept_spellings(row, feed_keys, f"{where}.feeds] row {k + 1}", False)
+                rows.append(row)
+            table["feeds"] = rows
         if isinstance(table.get("diagnosis"), dict):
+            checked_numbers(table["diagnosis"], f"{where}.diagnosis]", None)
             table["diagnosis"] = accept_spellings(
                 table["diagnosis"], diagnosis_keys, f"{where}.diagnosis]", tables=False
             )
