@@ -151,3 +151,21 @@ def test_the_verdict_follows_the_tolerance_file_and_sets_the_exit_status(cli, tm
         assert data_["figures"][name]["G_b"]["pass"] is (verdict == "PASS")
         g_b = g_b or data_["figures"][name]["G_b"]["value_um"]
         assert data_["figures"][name]["G_b"]["value_um"] == pytest.approx(g_b)
+
+
+@pytest.mark.slow
+def test_the_guide_shows_what_its_command_prints(cli, tmp_path, monkeypatch):
+    import re
+    import shlex
+
+    guide = (Path(__file__).parents[2] / "docs" / "guides" / "accept.md").read_text()
+    command, printed = re.search(r"```bash\n(.*?)```\n\n.*?```text\n(.*?)```", guide, re.S).groups()
+    args = shlex.split(command.replace("\\\n", " "))
+    assert args[:2] == ["hydroservo", "accept"]
+    out = tmp_path / "acceptance"
+    args[args.index("--out") + 1] = str(out)
+    monkeypatch.chdir(Path(__file__).parents[2])  # the guide's paths are the clone's
+    done = cli(*args[1:])
+    assert done.returncode == 1, done  # the worn machine fails
+    summary = [line for line in done.stdout.splitlines() if not line.startswith("written:")]
+    assert summary == printed.strip().splitlines()
