@@ -84,22 +84,19 @@ def _refused(cli, args, out: Path, *named: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize(("old", "new", "named"), BAD_CONDITIONS)
-def test_a_bad_conditions_file_is_refused_in_one_line(cli, tmp_path, runs, old, new, named):
-    path = tmp_path / "conditions.toml"
-    path.write_text(_edited(CONDITIONS, old, new))
-    args = [*(a for p in runs for a in ("--data", p)), "--conditions", path]
-    args += ["--tolerances", EXAMPLES / "accept-tolerances.toml"]
-    _refused(cli, args, tmp_path / "out", str(path), named)
-
-
-@pytest.mark.parametrize(("old", "new", "named"), BAD_TOLERANCES)
-def test_a_bad_tolerance_file_is_refused_in_one_line(cli, tmp_path, runs, old, new, named):
-    path = tmp_path / "tolerances.toml"
-    path.write_text(_edited(TOLERANCES, old, new))
-    args = [*(a for p in runs for a in ("--data", p)), "--tolerances", path]
-    args += ["--conditions", EXAMPLES / "accept-conditions.toml"]
-    _refused(cli, args, tmp_path / "out", str(path), named)
+@pytest.mark.parametrize(
+    ("kind", "old", "new", "named"),
+    [("conditions", *case) for case in BAD_CONDITIONS]
+    + [("tolerances", *case) for case in BAD_TOLERANCES],
+)
+def test_a_bad_file_is_refused_in_one_line(cli, tmp_path, runs, kind, old, new, named):
+    texts = {"conditions": CONDITIONS, "tolerances": TOLERANCES}
+    files = {other: EXAMPLES / f"accept-{other}.toml" for other in texts}
+    files[kind] = tmp_path / f"{kind}.toml"
+    files[kind].write_text(_edited(texts[kind], old, new))
+    args = [a for p in runs for a in ("--data", p)]
+    args += [a for other, path in files.items() for a in (f"--{other}", path)]
+    _refused(cli, args, tmp_path / "out", str(files[kind]), named)
 
 
 def test_bad_options_and_files_are_refused_in_one_line(cli, tmp_path, runs):

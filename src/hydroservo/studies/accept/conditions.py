@@ -16,10 +16,9 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.io.units import accept_spellings
-from hydroservo.studies.accept.tolerances import checked_numbers
+from hydroservo.studies.accept.tolerances import checked_numbers, load_model
 
 __all__ = ["TestConditions", "load_conditions"]
 
@@ -148,11 +147,10 @@ def load_conditions(path: str | Path) -> TestConditions:
     InputError
         One line naming the file and the key.
     """
-    path = Path(path)
-    data = files.read_toml(path)
-    if "path" in data:
-        raise InputError(f"{path}: unknown key 'path'")
+    return load_model(path, TestConditions, _spelled)
+
+
+def _spelled(data: dict, path: Path) -> dict:
     checked_numbers(data, str(path), ("radius_", "feed_"), strict=True)
     checked_numbers(data, str(path), ("centre_",), -math.inf)
-    data = accept_spellings(data, _LENGTH_KEYS, str(path), tables=False)
-    return files.validate(TestConditions, {**data, "path": str(path)}, str(path))
+    return accept_spellings(data, _LENGTH_KEYS, str(path), tables=False)

@@ -38,6 +38,7 @@ __all__ = [
     "FeedLimits",
     "Tolerances",
     "checked_numbers",
+    "load_model",
     "load_tolerances",
 ]
 
@@ -195,6 +196,22 @@ def _spelled(data: dict, path: Path) -> dict:
     return out
 
 
+def load_model(path: str | Path, model, prepare):
+    """A TOML file read into a pydantic ``model`` that keeps the file's ``path`` (for
+    messages): ``prepare(data, path)`` checks and converts the keys first.
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the key.
+    """
+    path = Path(path)
+    data = files.read_toml(path)
+    if "path" in data:
+        raise InputError(f"{path}: unknown key 'path'")
+    return files.validate(model, {**prepare(data, path), "path": str(path)}, str(path))
+
+
 def load_tolerances(path: str | Path) -> Tolerances:
     """Read a tolerance TOML file.
 
@@ -203,8 +220,4 @@ def load_tolerances(path: str | Path) -> Tolerances:
     InputError
         One line naming the file and the key.
     """
-    path = Path(path)
-    data = _spelled(files.read_toml(path), path)
-    if "path" in data:
-        raise InputError(f"{path}: unknown key 'path'")
-    return files.validate(Tolerances, {**data, "path": str(path)}, str(path))
+    return load_model(path, Tolerances, _spelled)
