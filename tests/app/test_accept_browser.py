@@ -18,7 +18,7 @@ import pytest
 
 from accept_files import write_test
 from hydroservo.io.units import report_units
-from hydroservo.studies.accept import accept, load_tolerances
+from hydroservo.studies.accept import accept, load_conditions, load_tolerances
 from tuner_browser import VIEWPORT, launched_browser, screenshot
 
 pytestmark = pytest.mark.slow
@@ -60,8 +60,15 @@ def report(tmp_path_factory):
     tolerances = folder / "t.toml"
     tolerances.write_text(TOLERANCES)
     paths = write_test(folder / "runs", backlash_um=(5.0, 3.0), lag_ms=(0.3, 0.0), noise_um=0.05)
+    conditions = folder / "c.toml"
+    conditions.write_text('machine = "mill 7"\ndate = 2026-12-22\noperator = "tester"\n')
     with report_units("mm"):
-        accept(paths, units="mm", tolerances=load_tolerances(tolerances)).write(folder / "out")
+        accept(
+            paths,
+            units="mm",
+            conditions=load_conditions(conditions),
+            tolerances=load_tolerances(tolerances),
+        ).write(folder / "out")
     return folder / "out"
 
 
@@ -97,6 +104,14 @@ def test_the_report_opens_in_chromium_with_its_plot_table_and_marks(report):
         assert colour == "rgb(198, 40, 40)"  # the red of a FAIL
         assert page.locator("table.diagnosis .mark.pass").count() == 2  # backlash, squareness
         assert page.locator("#fixes").count() == 1
+        conditions = page.locator("table.conditions tr", has_text="machine").first
+        assert conditions.locator("td").all_inner_texts() == ["machine", "mill 7"]
+        assert (
+            page.locator("table.conditions", has_text="temperature")
+            .inner_text()
+            .count("not stated")
+            == 2
+        )  # the centre and the temperature
         assert not outside, outside  # self-contained: nothing fetched from elsewhere
         shot = screenshot(page, "accept-report.png")
         page.close()

@@ -18,6 +18,7 @@ from hydroservo.studies.accept.report_plots import (
     png_base64,
     polar_figure,
 )
+from hydroservo.studies.accept.values import stated_conditions
 
 __all__ = ["html_report"]
 
@@ -43,6 +44,14 @@ def _mark(text: str) -> str:
     return escape(text)
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _table(header: list[str], rows: list[list[str]], css: str, marks: int | None = None) -> str:
     head = "".join(f"<th>{escape(h)}</th>" for h in header)
     body = []
@@ -52,8 +61,7 @@ def _table(header: list[str], rows: list[list[str]], css: str, marks: int | None
             if k == marks:
                 cells.append(f"<td>{_mark(cell)}</td>")
             else:
-                numeric = cell.replace(".", "").replace("-", "").replace(" ", "").isalnum()
-                cls = ' class="num"' if numeric and k > 0 and any(c.isdigit() for c in cell) else ""
+                cls = ' class="num"' if _is_number(cell) else ""
                 cells.append(f"<td{cls}>{escape(cell)}</td>")
         body.append(f"<tr>{''.join(cells)}</tr>")
     return f'<table class="{css}"><tr>{head}</tr>{"".join(body)}</table>'
@@ -166,9 +174,7 @@ def html_report(acceptance) -> str:
     units = acceptance.report_units
     result = data["verdict"]["result"]
     summary = "".join(f"<li>{escape(line)}</li>" for line in data["summary"])
-    conditions = [
-        list(row) for row in (acceptance.conditions.stated(units) if acceptance.conditions else [])
-    ] or [["conditions", "not given (--conditions)"]]
+    conditions = stated_conditions(acceptance)
     tolerances = data["tolerances"]
     judged = (
         "no tolerance file: figures reported, not judged"

@@ -15,6 +15,7 @@ from hydroservo.studies.accept.report_data import (
     report_data,
 )
 from hydroservo.studies.accept.report_plots import contributions_figure, polar_figure
+from hydroservo.studies.accept.values import stated_conditions
 
 __all__ = ["write_pdf"]
 
@@ -55,7 +56,6 @@ def _table(fig, top: float, title: str, header, rows, marks: int | None = None, 
 
 def _first_page(acceptance, data):
     fig = _page()
-    units = acceptance.report_units
     result = data["verdict"]["result"]
     fig.text(0.06, 0.95, "Circular test acceptance (ISO 230-4)", fontsize=15, weight="bold")
     fig.text(
@@ -69,8 +69,7 @@ def _first_page(acceptance, data):
     )
     lines = [textwrap.fill(line, 100, subsequent_indent="  ") for line in data["summary"]]
     fig.text(0.06, 0.885, "\n".join(lines), fontsize=8.5, va="top", family="monospace")
-    rows = acceptance.conditions.stated(units) if acceptance.conditions else []
-    rows = [[k, textwrap.shorten(v, 90)] for k, v in rows] or [["conditions", "not given"]]
+    rows = [[k, textwrap.shorten(v, 90)] for k, v in stated_conditions(acceptance)]
     top = 0.885 - 0.018 * sum(line.count("\n") + 1 for line in lines) - 0.02
     bottom = _table(fig, top, "Test conditions", ["condition", "value"], rows)
     tolerances = data["tolerances"]

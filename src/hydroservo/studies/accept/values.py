@@ -7,7 +7,7 @@ from typing import Any
 
 from hydroservo.io.units import ReportUnits, report_dict
 
-__all__ = ["SCHEMA", "conditions_dict", "shown_value", "value_key"]
+__all__ = ["SCHEMA", "conditions_dict", "shown_value", "stated_conditions", "value_key"]
 
 SCHEMA = "hydroservo accept 1"
 
@@ -46,3 +46,29 @@ def conditions_dict(acceptance) -> dict[str, Any]:
         for t in acceptance.tests
     ]
     return out
+
+
+def stated_conditions(acceptance) -> list[list[str]]:
+    """The conditions table of the HTML and PDF reports: the conditions file's rows, the
+    radius and feed it leaves out taken from the tests as run, and the tests' directions."""
+    units = acceptance.report_units
+    tests = acceptance.tests
+    conditions = acceptance.conditions
+    rows = [list(row) for row in conditions.stated(units)] if conditions is not None else []
+    if not rows:
+        rows = [["conditions", "not given (--conditions)"], ["radius", ""], ["feed", ""]]
+    run = {
+        "radius": sorted({units.length_text(t.result.radius_in, ".6g") for t in tests}),
+        "feed": sorted(
+            {
+                f"{t.result.feed_in_per_min * units.length:.6g} {units.length_label}/min"
+                for t in tests
+            }
+        ),
+    }
+    for row in rows:
+        if row[0] in run and row[1] in ("", "not stated"):
+            row[1] = ", ".join(run[row[0]]) + " (as run: from the options or the data)"
+    directions = sorted({"+".join(t.result.directions) for t in tests})
+    rows.append(["directions", ", ".join(directions)])
+    return rows
