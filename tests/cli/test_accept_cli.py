@@ -109,6 +109,7 @@ def test_bad_options_and_files_are_refused_in_one_line(cli, tmp_path, runs):
     _refused(cli, [*data, "--conditions", tmp_path / "c.toml"], out, "--conditions", "no such")
     _refused(cli, [*data, "--tolerances", tmp_path / "t.toml"], out, "--tolerances", "no such")
     _refused(cli, [*data, "--history", tmp_path], out, "--history", "--conditions")
+    _refused(cli, [*data, "--machine", tmp_path / "m.toml"], out, "m.toml")
     several = tmp_path / "several.toml"
     several.write_text(_edited(CONDITIONS, 'machine_class = "general"', ""))
     _refused(

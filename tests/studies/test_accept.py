@@ -6,6 +6,7 @@ units, several tests, the trends against earlier reports, and the PDF rendered."
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from accept_files import write_test
 from hydroservo.io.units import report_units
 from hydroservo.studies.accept import accept, load_conditions, load_tolerances
 from hydroservo.studies.accept import verdict as judging
+from hydroservo.studies.accept.report_html import html_report
 from hydroservo.studies.accept.tolerances import DIAGNOSIS_UNITS, FIGURES
 
 FAULTS = {
@@ -228,6 +230,29 @@ def test_history_gives_the_change_in_each_figure(tmp_path):
         now - trend["reports"][0]["G_b_um"]
     )
     assert trend["change_since_last"]["G_b_um"] > 0  # more backlash, a larger G_b
+    html = html_report(found)
+    assert "Trends: earlier reports of this machine" in html
+    assert f'<td class="num">{trend["change_since_last"]["G_b_um"]:+.3g}</td>' in html
+
+
+def test_the_fixes_given_are_listed_in_the_report(measured):
+    _, found = measured
+    fix = {
+        "fault": "backlash",
+        "kind": "servo",
+        "setting": "BACKLASH (x)",
+        "value": 0.005,
+        "unit": "mm",
+        "note": "LinuxCNC [JOINT_0]",
+    }
+    with report_units("mm"):
+        given = replace(found, fixes=[fix], machine_file="examples/worn.toml")
+        html, data = html_report(given), given.to_dict()
+    assert data["fixes"] == [fix]
+    assert data["conditions"]["machine_file"] == "examples/worn.toml"
+    section = html[html.index('<section id="fixes">') :]
+    assert "<td>BACKLASH (x)</td>" in section and "<td>LinuxCNC [JOINT_0]</td>" in section
+    assert "No fix predicted" in html_report(found)
 
 
 def test_an_inch_report_keys_its_values_in_mils(measured, tmp_path):

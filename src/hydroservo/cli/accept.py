@@ -57,7 +57,10 @@ def accept(
         None, "--tolerances", help="The limits, TOML (examples/accept-tolerances.toml)."
     ),
     machine: str | None = typer.Option(
-        None, "--machine", help="The machine file (identified or designed), for the units."
+        None,
+        "--machine",
+        help="The machine file (identified or designed): named in the report, its units "
+        "the default.",
     ),
     history: Path | None = typer.Option(
         None, "--history", help="A folder of earlier reports (accept.json) of this machine."
@@ -122,6 +125,7 @@ def accept(
             columns=mapping,
             pitch_in=pitches,
             history=history,
+            machine_file=machine,
         )
         written = found.write(out)
     for line in found.summary():

@@ -84,6 +84,10 @@ class Acceptance:
     fixes : list of dict
         The predicted fixes, one per fault (``fault``, ``kind`` servo or mechanical,
         ``setting``, ``value``, ``unit``, ``note``; :mod:`.fix`): empty until computed.
+        The reports list them in their "Predicted fix" section, and accept.json under
+        ``fixes``.
+    machine_file : str or None
+        The machine file given (identified or designed), named in the conditions.
     """
 
     tests: tuple
@@ -94,6 +98,7 @@ class Acceptance:
     verdict: dict
     history: list = field(default_factory=list)
     fixes: list = field(default_factory=list)
+    machine_file: str | None = None
 
     @property
     def report_units(self) -> ReportUnits:
@@ -187,6 +192,7 @@ def accept(
     columns=None,
     pitch_in: tuple[float | None, float | None] = (None, None),
     history: str | Path | None = None,
+    machine_file: str | None = None,
 ) -> Acceptance:
     """Judge a machine by its measured circular tests.
 
@@ -207,6 +213,8 @@ def accept(
         Lead-screw pitches (in) for the cyclic error, if known.
     history : path, optional
         A folder of earlier accept.json of this machine (needs ``conditions``).
+    machine_file : str, optional
+        The machine file (identified or designed) named in the report.
 
     Returns
     -------
@@ -251,7 +259,15 @@ def accept(
     judged = judging.verdict(
         [{"name": t.name, "figures": t.figures, "diagnosis": t.diagnosis} for t in tests]
     )
-    found = Acceptance(tuple(tests), conditions, tolerances, machine_class, units, judged)
+    found = Acceptance(
+        tuple(tests),
+        conditions,
+        tolerances,
+        machine_class,
+        units,
+        judged,
+        machine_file=machine_file,
+    )
     if history is not None:
         from dataclasses import replace
 

@@ -35,6 +35,7 @@ def conditions_dict(acceptance) -> dict[str, Any]:
         out = acceptance.conditions.to_dict()
         if not units.is_inch:
             out = report_dict(out, lengths=("centre_x_in", "centre_y_in", "radius_in"))
+    out["machine_file"] = acceptance.machine_file
     out["tests"] = [
         {
             "name": t.name,
@@ -71,4 +72,6 @@ def stated_conditions(acceptance) -> list[list[str]]:
             row[1] = ", ".join(run[row[0]]) + " (as run: from the options or the data)"
     directions = sorted({"+".join(t.result.directions) for t in tests})
     rows.append(["directions", ", ".join(directions)])
+    if acceptance.machine_file is not None:
+        rows.append(["machine file", acceptance.machine_file])
     return rows
