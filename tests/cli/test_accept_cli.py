@@ -167,3 +167,14 @@ def test_the_guide_shows_what_its_command_prints(cli, tmp_path, monkeypatch):
     assert done.returncode == 1, done  # the worn machine fails
     summary = [line for line in done.stdout.splitlines() if not line.startswith("written:")]
     assert summary == printed.strip().splitlines()
+
+
+def test_a_folder_another_run_holds_is_refused_and_left_alone(cli, tmp_path, runs):
+    from hydroservo.io.runfolder import claimed
+
+    out = tmp_path / "out"
+    with claimed(out, "accept"):
+        done = cli("accept", *(a for p in runs for a in ("--data", p)), "--out", out)
+        assert done.returncode == 2, done
+        assert len(done.stderr.strip().splitlines()) == 1 and "--out" in done.stderr, done
+        assert sorted(p.name for p in out.iterdir()) == ["INCOMPLETE"]  # the holder's marker
