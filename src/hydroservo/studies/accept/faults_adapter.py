@@ -49,45 +49,57 @@ _LIMITS = {
 }
 
 
-def faults_of(result) -> tuple[dict, dict, str]:
+def faults_of(result, pitch_in=(None, None)) -> tuple[dict, dict, str]:
     """The diagnosis and contributions of one circular test.
 
     Parameters
     ----------
     result : CircularTestResult
         A measured test (its runs and figures).
+    pitch_in : (float or None, float or None)
+        The lead-screw pitches, in, when known (else scanned).
 
     Returns
     -------
     diagnosis : dict
         name -> ``{"value", "unit", "ci95", "per_axis", "method", "cannot_separate",
-        "separating_test"}`` for each of ``DIAGNOSIS_UNITS`` (value NaN: not estimated).
+        "separating_test"}`` for each of ``DIAGNOSIS_UNITS`` (value NaN: not estimated;
+        ``per_axis``: axis -> value).
     contributions : dict
-        name -> ``{"percent", "peak_to_valley_in", "delta_G_in"}``, largest first.
+        name -> ``{"percent", "peak_to_valley_in", "delta_G_in"}`` (delta G: G_b less
+        G_b of the data without that fault, in), and ``cross_talk`` (the faults it
+        cross-talks with, over the fault analysis's threshold) where there are any;
+        largest first.
     source : str
         Which analysis gave them.
     """
     if importlib.util.find_spec(FAULTS_MODULE) is not None:
-        return _from_fault_analysis(result)
+        return _from_fault_analysis(result, pitch_in)
     return _interim_diagnosis(result), _interim_contributions(result), INTERIM
 
 
-def _from_fault_analysis(result) -> tuple[dict, dict, str]:
+def _axis_values(per_axis) -> dict | None:
+    """Per axis, its value (the fault analysis gives ``{"value", "ci95"}`` per axis)."""
+    if not per_axis:
+        return None
+    return {a: v["value"] if isinstance(v, dict) else v for a, v in per_axis.items()}
+
+
+def _from_fault_analysis(result, pitch_in) -> tuple[dict, dict, str]:
     """The fault analysis's own diagnosis and contributions (studies/circle/faults.py)."""
     from importlib import import_module
 
-    analysis = import_module(FAULTS_MODULE).fault_analysis(result.runs, result.feed_in_per_min)
+    analysis = import_module(FAULTS_MODULE).fault_analysis(
+        result.runs, result.feed_in_per_min, pitch_in
+    )
     diagnosis = {}
     for name, unit in DIAGNOSIS_UNITS.items():
         found = dict(analysis.diagnosis.get(name, {}))
-        per_axis = found.get("per_axis") or (
-            {a: found[a] for a in ("x", "y")} if {"x", "y"} <= set(found) else None
-        )
         diagnosis[name] = _entry(
             found.get("value", math.nan),
             found.get("unit", unit),
             found.get("ci95"),
-            per_axis,
+            _axis_values(found.get("per_axis")),
             found.get("method", "not estimated by the fault analysis"),
             found.get("cannot_separate", ""),
             found.get("separating_test"),
@@ -100,11 +112,16 @@ def _from_fault_analysis(result) -> tuple[dict, dict, str]:
         }
         for name, c in analysis.contributions.items()
     }
-    flagged = getattr(analysis, "cross_talk", None) or {}
-    for pair in flagged:
-        for name in pair if isinstance(pair, tuple) else ():
-            if name in contributions:
-                contributions[name]["cross_talk"] = True
+    for pair in getattr(analysis, "cross_talk", None) or []:
+        if pair.get("flagged"):
+            for name, other in (
+                (pair["fault"], pair["takes_from"]),
+                (pair["takes_from"], pair["fault"]),
+            ):
+                if name in contributions:
+                    listed = contributions[name].setdefault("cross_talk", [])
+                    if other not in listed:
+                        listed.append(other)
     return diagnosis, _ranked(contributions), "the fault analysis (studies/circle/faults.py)"
 
 
@@ -184,14 +201,14 @@ def _without(run: CircleRun, signature: np.ndarray) -> CircleRun:
 
 
 def _interim_contributions(result) -> dict:
-    """Each fault's peak-to-valley effect, its share of their sum, and the change in G_b
-    when it alone is removed from the data (G_b without it minus G_b, in)."""
+    """Each fault's peak-to-valley effect, its share of their sum, and delta G: G_b less
+    G_b of the data with that fault alone removed, in."""
     g_b = result.figures["G_b"]
     found = {}
     for name, parts in _signatures(result).items():
         ptp = float(np.ptp(np.concatenate(parts)))
         removed = [_without(run, part) for run, part in zip(result.runs, parts)]
-        found[name] = (ptp, circle_figures.circular_deviation(removed)[0] - g_b)
+        found[name] = (ptp, g_b - circle_figures.circular_deviation(removed)[0])
     diagnosis = _interim_diagnosis(result)
     for name in ("reversal_spikes", "cyclic_error"):  # no signature kept: no change in G
         value = diagnosis[name]["value"]

@@ -48,7 +48,7 @@ def _contributions(test, units) -> dict:
             "percent": c["percent"],
             value_key("peak_to_valley", "in", units): c["peak_to_valley_in"] * units.small,
             value_key("delta_G_b", "in", units): c["delta_G_in"] * units.small,
-            **({"cross_talk": True} if c.get("cross_talk") else {}),
+            "cross_talk_with": list(c.get("cross_talk", [])),
         }
         for name, c in test.contributions.items()
     }

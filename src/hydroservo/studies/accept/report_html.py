@@ -76,8 +76,8 @@ def _test_section(test, data, units) -> str:
         [
             n.replace("_", " "),
             number(c["percent"], ".1f"),
-            *(number(v) for k, v in c.items() if k not in ("percent", "cross_talk")),
-            "yes" if c.get("cross_talk") else "-",
+            *(number(v) for k, v in c.items() if k not in ("percent", "cross_talk_with")),
+            ", ".join(n.replace("_", " ") for n in c["cross_talk_with"]) or "-",
         ]
         for n, c in data["contributions"][name].items()
     ]
@@ -110,11 +110,19 @@ faults from {escape(test.fault_source)}</p>
     }
 <h3>Ranked contributions</h3>
 <p class="note">each fault's fitted peak-to-valley effect on the radial deviation as a share
-of the sum of all faults' effects (the shares add to 100 %), and the change in G_b when that
-fault alone is removed from the data.</p>
+of the sum of all faults' effects (the shares add to 100 %), and G_b less G_b of the data
+with that fault alone removed; cross-talk: the faults whose fitted shapes overlap it by over
+10 % of the largest contribution (the fit separates them, but a misfit of one moves the
+other).</p>
 {
         _table(
-            ["fault", "share %", f"peak to valley {small}", f"change in G_b {small}", "cross-talk"],
+            [
+                "fault",
+                "share %",
+                f"peak to valley {small}",
+                f"G_b less G_b without it, {small}",
+                "cross-talk",
+            ],
             rows,
             "contributions",
         )

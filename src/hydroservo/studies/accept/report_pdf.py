@@ -102,11 +102,11 @@ def _test_page(test, data, units):
         [
             n.replace("_", " "),
             number(c["percent"], ".1f"),
-            *(number(v) for k, v in c.items() if k not in ("percent", "cross_talk")),
+            *(number(v) for k, v in c.items() if k not in ("percent", "cross_talk_with")),
         ]
         for n, c in data["contributions"][test.name].items()
     ]
-    header = ["fault", "share %", f"peak to valley {small}", f"change in G_b {small}"]
+    header = ["fault", "share %", f"peak to valley {small}", f"G_b less G_b without it, {small}"]
     _table(fig, top, "Ranked contributions", header, contributions)
     return fig
 

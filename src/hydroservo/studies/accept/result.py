@@ -40,7 +40,8 @@ class AcceptedTest:
         name -> value, unit, ci95, per_axis, method, cannot_separate, separating_test,
         limit, pass (:mod:`.faults_adapter`, :func:`.verdict.judged_diagnosis`).
     contributions : dict
-        name -> percent, peak_to_valley_in, delta_G_in, largest first.
+        name -> percent, peak_to_valley_in, delta_G_in (G_b less G_b without it),
+        cross_talk (the faults it cross-talks with, if any), largest first.
     fault_source : str
         Which analysis gave the diagnosis.
     feed_row_in_per_min : float or None
@@ -244,7 +245,7 @@ def accept(
         row = diag_limits = None
         if tolerances is not None:
             _, row, diag_limits = tolerances.limits(machine_class, feed)
-        diagnosis, contributions, source = faults_of(result)
+        diagnosis, contributions, source = faults_of(result, pitch_in)
         tests.append(
             AcceptedTest(
                 name=_test_name(radius, feed, shown),
