@@ -30,7 +30,7 @@ def _page():
     return fig
 
 
-def _table(fig, top: float, title: str, header, rows, marks: int | None = None, height=0.022):
+def _table(fig, top: float, title: str, header, rows, marks: int | None = None, height=0.018):
     """A table across the page from ``top`` (figure fraction) down; returns its bottom."""
     fig.text(0.06, top, title, fontsize=11, weight="bold", va="top")
     if not rows:
@@ -39,7 +39,7 @@ def _table(fig, top: float, title: str, header, rows, marks: int | None = None, 
     bottom = top - height * (len(rows) + 1)
     ax = fig.add_axes((0.06, bottom, 0.88, top - bottom))
     ax.axis("off")
-    table = ax.table(cellText=rows, colLabels=header, loc="upper left", cellLoc="left")
+    table = ax.table(cellText=rows, colLabels=header, cellLoc="left", bbox=(0, 0, 1, 1))
     table.auto_set_font_size(False)
     table.set_fontsize(7)
     table.auto_set_column_width(list(range(len(header))))
@@ -95,7 +95,7 @@ def _test_page(test, data, units):
         figure_rows(data, test.name),
         3,
     )
-    rows = [[textwrap.shorten(c, 48) for c in row] for row in diagnosis_rows(data, test.name)]
+    rows = [[textwrap.shorten(c, 75) for c in row] for row in diagnosis_rows(data, test.name)]
     header = ["fault", "value", "unit", "95 %", "per axis", "limit", "result", "cannot separate"]
     top = _table(fig, top, "Diagnosis", header, rows, 6)
     contributions = [
