@@ -15,6 +15,7 @@ LIMITS = str(EXAMPLES / "machine-limits.toml")
 
 # the smallest command line that reaches each command's option checks ({tmp}: a folder)
 BASE = {
+    "accept": ["--data", str(EXAMPLES / "ballbar-ccw.csv"), "--out", "{tmp}/out"],
     "anticipate": ["--design", "B", "--out", "{tmp}/out"],
     "calibrate": ["--out", "{tmp}/out"],
     "circle": ["--design", "A"],

@@ -230,13 +230,17 @@ def test_history_gives_the_change_in_each_figure(tmp_path):
         now - trend["reports"][0]["G_b_um"]
     )
     assert trend["change_since_last"]["G_b_um"] > 0  # more backlash, a larger G_b
-    html = html_report(found)
-    assert "Trends: earlier reports of this machine" in html
-    assert f'<td class="num">{trend["change_since_last"]["G_b_um"]:+.3g}</td>' in html
 
 
-def test_the_fixes_given_are_listed_in_the_report(measured):
+def test_the_trends_and_the_fixes_given_are_listed_in_the_report(measured):
     _, found = measured
+    trend = {
+        "test": found.tests[0].name,
+        "reports": [{"date": "2026-01-01", "file": "a/accept.json", "G_b_um": 1.0}],
+        "now": {"G_b_um": 3.0},
+        "change_since_last": {"G_b_um": 2.0},
+        "change_since_first": {"G_b_um": 2.0},
+    }
     fix = {
         "fault": "backlash",
         "kind": "servo",
@@ -246,13 +250,15 @@ def test_the_fixes_given_are_listed_in_the_report(measured):
         "note": "LinuxCNC [JOINT_0]",
     }
     with report_units("mm"):
-        given = replace(found, fixes=[fix], machine_file="examples/worn.toml")
+        given = replace(found, fixes=[fix], history=[trend], machine_file="examples/worn.toml")
         html, data = html_report(given), given.to_dict()
     assert data["fixes"] == [fix]
     assert data["conditions"]["machine_file"] == "examples/worn.toml"
     section = html[html.index('<section id="fixes">') :]
     assert "<td>BACKLASH (x)</td>" in section and "<td>LinuxCNC [JOINT_0]</td>" in section
     assert "No fix predicted" in html_report(found)
+    history = html[html.index("Trends: earlier reports of this machine") :]
+    assert '<td>change since last</td><td class="num">+2</td>' in history
 
 
 def test_an_inch_report_keys_its_values_in_mils(measured, tmp_path):

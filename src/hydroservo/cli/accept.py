@@ -76,7 +76,10 @@ def accept(
         None, "--columns", help="Which column is which (as circle --columns)."
     ),
     pitch: float | None = typer.Option(
-        None, "--pitch", help="Lead-screw pitch of both axes for the cyclic error (mm, or in)."
+        None,
+        "--pitch",
+        help="Lead-screw pitch of both axes for the cyclic error: mm, up to 254 (in with "
+        "--units in, up to 10).",
     ),
     out: Path = typer.Option(
         ..., "--out", help="Write report.html, report.pdf and accept.json into this folder."
