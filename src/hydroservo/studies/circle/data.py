@@ -30,7 +30,7 @@ from hydroservo.motion.circle_command import MM_PER_IN
 from hydroservo.studies.circle.resolution import decimal_quantum
 from hydroservo.studies.circle.runs import COVERAGE_FLOOR, COVERAGE_STEPS, CircleRun
 
-__all__ = ["read_circle_data"]
+__all__ = ["nominal_from_data", "read_circle_data"]
 
 _COLUMN = re.compile(r"^(t|x|y|angle|angle_deg|dr)(?:_(s|in|mm|deg|um))?$")
 
@@ -138,38 +138,8 @@ def read_circle_data(
         Naming the file and line for anything it cannot read.
     """
     path = Path(path)
-    check_data_file_size(path, "circular-test data")
-    if columns is None:
-        columns, table, numbers = _named(path, files.read_text(path, "circular-test data"))
-    else:
-        columns, table, numbers = _mapped(path, columns)
-    names = [n for n, _ in columns]
-    if len(set(names)) != len(names):
-        raise InputError(f"{path}: line 1: a column is named twice")
-    kinds = set(names)
-    if not (kinds >= {"x", "y"} or (kinds >= {"dr"} and kinds & {"t", "angle_deg"})):
-        raise InputError(
-            f"{path}: line 1: columns {','.join(names)}: need t,x,y (encoders) or "
-            "angle_deg,dr or t,dr (ballbar)"
-        )
-    if not np.isfinite(table).all():
-        k = int(np.flatnonzero(~np.isfinite(table).all(axis=1))[0])
-        raise InputError(f"{path}: line {numbers[k]}: a value is not finite")
-    if len(table) < 16:
-        raise InputError(f"{path}: {len(table)} samples; a circular test needs more")
-    data, quantum = {}, {}
-    for k, (name, unit) in enumerate(columns):
-        scale = 1.0
-        if name in ("x", "y", "dr"):
-            unit = unit or units
-            scale = _LENGTH.get(unit)
-            if scale is None:
-                raise InputError(f"{path}: line 1: {name} in {unit}? lengths are in, mm or um")
-            quantum[name] = decimal_quantum(table[:, k]) * scale
-        data[name] = table[:, k] * scale
+    data, quantum, numbers, _ = _signals(path, units, columns)
     t = data.get("t")
-    if t is not None and np.any(np.diff(t) <= 0):
-        raise InputError(f"{path}: column t: times must increase from line to line")
     label = str(path)
     if "x" in data:
         theta = np.unwrap(np.arctan2(data["y"], data["x"]))
@@ -196,6 +166,95 @@ def read_circle_data(
     times = None if t is None else t[keep]
     dr = data["dr"][keep]
     return CircleRun.from_dr(direction, radius_in, theta[keep], dr, times, label, quantum["dr"])
+
+
+def _signals(path: Path, units: str, columns):
+    """A file's signals (lengths in inches, times in s, angles in deg), the radial
+    quantum of each length signal (in), the samples' line numbers and the unit of each
+    length signal in the file."""
+    check_data_file_size(path, "circular-test data")
+    if columns is None:
+        columns, table, numbers = _named(path, files.read_text(path, "circular-test data"))
+    else:
+        columns, table, numbers = _mapped(path, columns)
+    names = [n for n, _ in columns]
+    if len(set(names)) != len(names):
+        raise InputError(f"{path}: line 1: a column is named twice")
+    kinds = set(names)
+    if not (kinds >= {"x", "y"} or (kinds >= {"dr"} and kinds & {"t", "angle_deg"})):
+        raise InputError(
+            f"{path}: line 1: columns {','.join(names)}: need t,x,y (encoders) or "
+            "angle_deg,dr or t,dr (ballbar)"
+        )
+    if not np.isfinite(table).all():
+        k = int(np.flatnonzero(~np.isfinite(table).all(axis=1))[0])
+        raise InputError(f"{path}: line {numbers[k]}: a value is not finite")
+    if len(table) < 16:
+        raise InputError(f"{path}: {len(table)} samples; a circular test needs more")
+    data, quantum, given = {}, {}, {}
+    for k, (name, unit) in enumerate(columns):
+        scale = 1.0
+        if name in ("x", "y", "dr"):
+            unit = unit or units
+            scale = _LENGTH.get(unit)
+            if scale is None:
+                raise InputError(f"{path}: line 1: {name} in {unit}? lengths are in, mm or um")
+            quantum[name] = decimal_quantum(table[:, k]) * scale
+            given[name] = unit
+        data[name] = table[:, k] * scale
+    t = data.get("t")
+    if t is not None and np.any(np.diff(t) <= 0):
+        raise InputError(f"{path}: column t: times must increase from line to line")
+    return data, quantum, numbers, given
+
+
+def nominal_from_data(
+    path: str | Path, units: str = "in", columns=None, radius_in: float | None = None
+):
+    """The nominal radius and feed of a measured run, found from its data where they can be.
+
+    The radius: the median distance of encoder positions (``x``, ``y``) to the origin,
+    rounded to 0.1 mm (positions in mm or um) or 0.005 in (in inches): the programmed
+    radius of a test whose deviations are far smaller. The feed: the median path speed
+    between samples (positions with times; or, ballbar ``angle_deg`` with ``t``, the
+    angular speed times that radius), to 3 significant figures in those units per minute.
+    A ballbar's ``dr`` does not give the radius, nor ``t,dr`` the feed: those are None.
+
+    Parameters
+    ----------
+    path : str or Path
+    units : {"in", "mm"}
+        Of unlabelled columns.
+    columns : ColumnMap, optional
+    radius_in : float, optional
+        The radius when known (in): ballbar ``angle_deg`` with ``t`` then give the feed.
+
+    Returns
+    -------
+    radius_in : float or None
+        Found from positions, else ``radius_in``.
+    feed_in_per_min : float or None
+    """
+    path = Path(path)
+    data, _, _, given = _signals(path, units, columns)
+    per_in = 1.0 if given.get("x", given.get("dr", units)) == "in" else MM_PER_IN
+    radius, feed = radius_in, None
+    if "x" in data and "y" in data:
+        found = float(np.median(np.hypot(data["x"], data["y"])))
+        step = 0.005 if per_in == 1.0 else 0.1
+        radius = round(found * per_in / step) * step / per_in or None
+    t = data.get("t")
+    if t is not None and len(t) > 1:
+        if "x" in data and "y" in data:
+            speed = np.hypot(np.diff(data["x"]), np.diff(data["y"])) / np.diff(t)
+        elif "angle_deg" in data and radius is not None:
+            speed = radius * np.abs(np.radians(np.diff(data["angle_deg"]))) / np.diff(t)
+        else:
+            speed = None
+        if speed is not None and float(np.median(speed)) > 0:
+            per_min = float(np.median(speed)) * 60.0 * per_in
+            feed = float(f"{per_min:.3g}") / per_in
+    return radius, feed
 
 
 def _data_arc(path: Path, theta: np.ndarray, turn: float, numbers: list[int]) -> np.ndarray:
