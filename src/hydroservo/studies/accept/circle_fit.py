@@ -21,7 +21,14 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.studies.circle.runs import GRID_STEP_DEG
 
-__all__ = ["CircleFit", "LAG_KEYS", "fit_machine_to_circle", "simulate_test", "lag_key"]
+__all__ = [
+    "CircleFit",
+    "LAG_KEYS",
+    "fit_machine_to_circle",
+    "simulate_test",
+    "lag_key",
+    "sampled_test",
+]
 
 # The controllers' position-loop gain, the key their lag follows (1/Kv at low frequency).
 LAG_KEYS = {"cascade": "Kv", "p_ff": "Kv"}
@@ -59,7 +66,12 @@ def simulate_test(machine, design, radius_in: float, feed_in_per_min: float, dir
     from hydroservo.studies.circle.result import simulate_circular_test
 
     return simulate_circular_test(
-        design, machine, radius_in, feed_in_per_min, directions, name="predicted",
+        design,
+        machine,
+        radius_in,
+        feed_in_per_min,
+        directions,
+        name="predicted",
         diagnosis=False,
     )
 
@@ -236,8 +248,14 @@ def fit_machine_to_circle(measured, machine, design, max_evaluations: int = 40) 
         return residual(full)
 
     found = least_squares(
-        sub, z0, bounds=(lo, hi), diff_step=1e-3, x_scale="jac", max_nfev=max_evaluations,
-        xtol=1e-3, ftol=1e-4,
+        sub,
+        z0,
+        bounds=(lo, hi),
+        diff_step=1e-3,
+        x_scale="jac",
+        max_nfev=max_evaluations,
+        xtol=1e-3,
+        ftol=1e-4,
     )
     values = dict(start)
     for i, z in zip(index, found.x):
@@ -259,3 +277,31 @@ def fit_machine_to_circle(measured, machine, design, max_evaluations: int = 40) 
             "diagnosis (servo mismatch, backlash step)"
         ),
     )
+
+
+def sampled_test(test, step_deg: float = GRID_STEP_DEG, noise_in: float = 0.0, seed: int = 0):
+    """A simulated test as an instrument would give it: each run sampled every
+    ``step_deg`` of polar angle along its travel, with Gaussian radial noise of rms
+    ``noise_in`` (in), and analysed as a measured test (its full diagnosis).
+
+    Returns
+    -------
+    CircularTestResult
+    """
+    from dataclasses import replace as changed
+
+    from hydroservo.studies.circle.analysis import analyse_runs
+    from hydroservo.studies.circle.runs import CircleRun
+
+    rng = np.random.default_rng(seed)
+    runs = []
+    for run in test.runs:
+        angles, dr = run.on_grid(step_deg)
+        travel = run.turn * angles
+        noisy = dr[
+            np.round(np.mod(travel, 2 * math.pi) / math.radians(step_deg)).astype(int) % angles.size
+        ]
+        noisy = noisy + rng.normal(0.0, noise_in, angles.size)
+        runs.append(CircleRun.from_dr(run.direction, run.radius_in, travel, noisy))
+    figures, _ = analyse_runs(runs, test.feed_in_per_min)
+    return changed(test, runs=tuple(runs), figures=figures, source=f"sampled {test.source}")
