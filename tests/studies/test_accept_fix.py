@@ -11,6 +11,7 @@ import pytest
 import hydroservo as hs
 from hydroservo.errors import InputError
 from hydroservo.model import axes
+from hydroservo.model.machine import GeometricErrors
 from hydroservo.studies.accept import circle_fit, fix
 from hydroservo.studies.circle.result import CircularTestResult
 from hydroservo.studies.circle.runs import CircleRun
@@ -58,6 +59,9 @@ def test_settings_go_to_their_axis_and_the_compensations_together():
     assert (changed.x.Kv, changed.y.Kv) == (design.x.Kv, 55.0)
     assert changed.compensation.quadrant_tau_s == fix.PULSE["quadrant_tau_s"]
     assert changed.compensation.backlash_m == 8e-6
+    units = fix.settings_units(changed, settings)
+    assert units["y.Kv"] == "1/s" and units["backlash_m"] == "m"
+    assert units["quadrant_max_m_per_s"] == "m/s"
     with pytest.raises(InputError, match="axis is x or y"):
         fix.apply_settings(design, {"z.Kv": 1.0})
     with pytest.raises(InputError, match="Kv"):
@@ -167,6 +171,23 @@ def test_each_fix_lowers_the_predicted_G_b_and_names_its_keys(small, tmp_path):
 
 
 @pytest.mark.slow
+def test_mechanical_faults_come_back_with_the_servo_share_taken_off():
+    """Squareness 20 urad and scale mismatch 200 ppm (split: a scale common to the axes
+    reads as a mean radius change, which the fit takes for lag) on a small, fast circle,
+    where the axes' different dynamic gains read as 5000 ppm of scale."""
+    machine, design = _slack()
+    errors = GeometricErrors(squareness_urad=20.0, scale_x_ppm=100.0, scale_y_ppm=-100.0)
+    bent = machine.model_copy(update={"geometric_errors": errors})
+    measured = _measured(10.0, 2000.0, bent, design)
+    assert abs(measured.figures["scale_mismatch"]["ppm"] - 200.0) > 1000.0  # the servo's share
+    found = fix.predict_fix(measured, *_wrong_start())
+    mechanical = found.mechanical
+    assert mechanical["squareness"]["compensation_urad"] == pytest.approx(-20.0, abs=1.0)
+    assert mechanical["scale_mismatch"]["x_compensation_ppm"] == pytest.approx(-200.0, rel=0.05)
+    assert found.identified.values["Kv_y_per_s"] == pytest.approx(25.0, rel=0.01)
+
+
+@pytest.mark.slow
 def test_applied_to_the_true_machine_the_fix_gives_the_predicted_G_b():
     """The issue's acceptance: quadrant glitches (600 N friction) and 10 um backlash, R 50
     mm, F 1000 mm/min, both directions, 0.1 deg samples, 0.05 um noise; the fix predicted
@@ -185,5 +206,9 @@ def test_applied_to_the_true_machine_the_fix_gives_the_predicted_G_b():
     )
     assert true.figures["G_b"] == pytest.approx(predicted, rel=0.10)
     assert predicted < 0.05 * measured.figures["G_b"]  # the fix does something
-    spikes = found.to_dict()["servo"]["reversal_spikes"]
+    out = found.to_dict()
+    spikes = out["servo"]["reversal_spikes"]
     assert spikes["spike_predicted_in"] < 0.5 * spikes["spike_before_in"]
+    mechanical = out["mechanical"]  # none on this machine: the ellipses are the servo's
+    assert abs(mechanical["squareness"]["mechanical_urad"]) < 1.0
+    assert abs(mechanical["scale_mismatch"]["mechanical_ppm"]) < 5.0

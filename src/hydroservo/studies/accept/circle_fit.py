@@ -9,6 +9,10 @@ each run's centre offset (cos, sin theta) and the ellipses common to both direct
 (cos, sin 2 theta: scale mismatch and squareness, mechanical) projected out: what is
 left is what the servo does (the mean radius of its lag, the ellipse that flips with the
 direction, the steps and spikes at the reversals).
+
+What it cannot separate: a scale error common to both axes (s ppm on each) moves the
+mean radius by s R, as the lag does (R (w tau)^2 / 2 on each axis): the fit takes it for
+lag. Only the scale *mismatch* (their difference) is projected out with the ellipses.
 """
 
 from __future__ import annotations

@@ -138,6 +138,7 @@ class PredictedFix:
             "G_b_predicted_in": self.after.figures["G_b"],
             "servo": {step.name: step.to_dict() for step in self.steps},
             "settings": self.settings,
+            "settings_units": settings_units(self.design, self.settings),
             "mechanical": dict(self.mechanical),
             "units": "lengths in inches (_in); settings in SI (_m, _s, _m_per_s, Kv 1/s); "
             "urad; ppm",
@@ -192,6 +193,19 @@ def apply_settings(design, settings: Mapping[str, float]):
     }
     design = replace(design, **changed) if changed else design
     return design.replace(**shared) if shared else design
+
+
+def settings_units(design, settings: Mapping[str, float]) -> dict[str, str]:
+    """The unit of each setting (``y.Kv`` -> ``1/s``), from its key's contract."""
+    import dataclasses
+
+    out = {}
+    for key in settings:
+        axis, _, name = key.rpartition(".")
+        owner = getattr(design, axis) if axis else design.compensation
+        known = {f.name: f for f in dataclasses.fields(owner)}
+        out[key] = known[name].metadata.get("unit", "") if name in known else ""
+    return out
 
 
 def _diagnosed(test):
