@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import hydroservo as hs
+from drive_combinations import machine_file
 from hydroservo.errors import InputError
 from hydroservo.model import axes
 from hydroservo.model.machine import GeometricErrors
@@ -68,7 +69,7 @@ def test_settings_go_to_their_axis_and_the_compensations_together():
         fix.apply_settings(design, {"y.Kv": -1.0})
 
 
-def test_a_machine_the_fix_cannot_simulate_is_refused_in_one_line():
+def test_a_machine_the_fix_cannot_simulate_is_refused_in_one_line(tmp_path):
     test = _stub_test({})
     with pytest.raises(InputError, match="paper's servo") as found:
         fix.predict_fix(test, "paper")
@@ -77,6 +78,13 @@ def test_a_machine_the_fix_cannot_simulate_is_refused_in_one_line():
         fix.predict_fix(test, units="in")  # the shipped machine inches suggest
     with pytest.raises(InputError, match="units"):
         fix.predict_fix(test, units="cm")
+    assert "paper's servo" in fix.fix_unavailable(units="in")  # a report says why, goes on
+    assert fix.fix_unavailable(units="mm") is None  # the shipped ball screw
+    assert fix.fix_unavailable(SLACK) is None
+    pid = machine_file(tmp_path, "ballscrew", "pid")  # its lag is not one key
+    assert "no single position-loop gain" in fix.fix_unavailable(pid)
+    with pytest.raises(InputError, match="no single position-loop gain"):
+        fix.predict_fix(test, pid)
 
 
 def test_servo_faults_are_fixed_only_above_their_floors():

@@ -42,26 +42,35 @@ BOUNDS = {"backlash": (0.0, 1e-3), "friction_coulomb": (0.0, 1e5), "Kv": (1.0, 1
 SCALES = {"backlash": 1e-6, "friction_coulomb": 10.0, "Kv": 1.0}
 
 
+def unsupported(machine) -> str | None:
+    """Why the predicted fix cannot simulate ``machine`` (None: it can): it simulates SI
+    drive machines under a controller with one position-loop gain (``LAG_KEYS``)."""
+    if not machine.drive:
+        return (
+            f"machine {machine.name}: the predicted fix simulates SI drive machines (a "
+            "machine file with plant = ...); the paper's servo is not yet supported"
+        )
+    name = machine.x.controller_name
+    if name not in LAG_KEYS:
+        return (
+            f"machine {machine.name}: controller {name} has no single position-loop gain; "
+            f"the predicted fix needs one of {', '.join(LAG_KEYS)}"
+        )
+    return None
+
+
 def lag_key(machine) -> str:
     """The controller key of an axis's lag (``LAG_KEYS``).
 
     Raises
     ------
     InputError
-        The machine is the paper's servo, or its controller has no one key for its lag.
+        The machine is one the fix cannot simulate (:func:`unsupported`).
     """
-    if not machine.drive:
-        raise InputError(
-            f"machine {machine.name}: the predicted fix simulates SI drive machines (a "
-            "machine file with plant = ...); the paper's servo is not yet supported"
-        )
-    name = machine.x.controller_name
-    if name not in LAG_KEYS:
-        raise InputError(
-            f"machine {machine.name}: controller {name} has no single position-loop gain; "
-            f"the predicted fix needs one of {', '.join(LAG_KEYS)}"
-        )
-    return LAG_KEYS[name]
+    reason = unsupported(machine)
+    if reason is not None:
+        raise InputError(reason)
+    return LAG_KEYS[machine.x.controller_name]
 
 
 def simulate_test(machine, design, radius_in: float, feed_in_per_min: float, directions):

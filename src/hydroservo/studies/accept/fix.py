@@ -42,9 +42,17 @@ from hydroservo.studies.accept.circle_fit import (
     fit_machine_to_circle,
     lag_key,
     simulate_test,
+    unsupported,
 )
 
-__all__ = ["FLOORS", "PULSE", "PredictedFix", "apply_settings", "predict_fix"]
+__all__ = [
+    "FLOORS",
+    "PULSE",
+    "PredictedFix",
+    "apply_settings",
+    "fix_unavailable",
+    "predict_fix",
+]
 
 UM_PER_IN = 25400.0
 M_PER_IN = 0.0254
@@ -440,15 +448,33 @@ def mechanical_corrections(measured, servo=None, diagnosis: Mapping | None = Non
     return json_ready(out)
 
 
-def _machine_and_design(machine, design, units: str):
-    from hydroservo.model.axes import as_drive_design
+def _machine(machine, units: str):
+    """The machine the fix is based on: the one given, else the shipped one of ``units``."""
     from hydroservo.model.machine import Machine, load_machine
 
     if machine is None:
         if units not in SHIPPED:
             raise InputError(f"units: mm or in, got {units!r}")
         machine = SHIPPED[units]
-    machine = machine if isinstance(machine, Machine) else load_machine(machine)
+    return machine if isinstance(machine, Machine) else load_machine(machine)
+
+
+def fix_unavailable(machine=None, units: str = "mm") -> str | None:
+    """Why :func:`predict_fix` cannot simulate this machine (one line), None if it can: a
+    report leaves its predicted fix out with this reason rather than fail.
+
+    Raises
+    ------
+    InputError
+        A machine file that cannot be read, or ``units`` not mm or in.
+    """
+    return unsupported(_machine(machine, units))
+
+
+def _machine_and_design(machine, design, units: str):
+    from hydroservo.model.axes import as_drive_design
+
+    machine = _machine(machine, units)
     lag_key(machine)  # refuses what the fix cannot simulate
     return machine, as_drive_design(machine, design)
 
