@@ -179,6 +179,19 @@ def test_each_fix_lowers_the_predicted_G_b_and_names_its_keys(small, tmp_path):
 
 
 @pytest.mark.slow
+def test_one_direction_has_no_mismatch_but_the_identified_lags_tell_it():
+    machine, design = _slack()
+    test = circle_fit.simulate_test(machine, design, 10 / 25.4, 2000 / 25.4, ("ccw",))
+    measured = circle_fit.sampled_test(test, 0.1, 0.05 * UM, 2)
+    assert math.isnan(measured.figures["servo_mismatch_ms"])
+    found = fix.predict_fix(measured, *_wrong_start())
+    assert found.settings["y.Kv"] == pytest.approx(40.0, rel=0.02)
+    step = found.to_dict()["servo"]["servo_mismatch"]
+    assert step["servo_mismatch_measured_ms"] is None
+    assert step["servo_mismatch_identified_ms"] == pytest.approx(1e3 / 40 - 1e3 / 25, rel=0.02)
+
+
+@pytest.mark.slow
 def test_mechanical_faults_come_back_with_the_servo_share_taken_off():
     """Squareness 20 urad and scale mismatch 200 ppm (split: a scale common to the axes
     reads as a mean radius change, which the fit takes for lag) on a small, fast circle,

@@ -270,7 +270,8 @@ def _mismatch_step(machine, design, before, measured):
         f"identified) raised to the {leading} axis's ({gains[leading]:.4g} 1/s), so both "
         "lag alike (the lag of a position loop is 1/Kv at the test's w = F/R)",
         {
-            "servo_mismatch_measured_ms": measured.figures.get("servo_mismatch_ms"),
+            "servo_mismatch_measured_ms": measured.figures.get("servo_mismatch_ms", math.nan),
+            "servo_mismatch_identified_ms": 1e3 * (1 / gains["x"] - 1 / gains["y"]),
             "servo_mismatch_predicted_ms": after.figures.get("servo_mismatch_ms"),
             f"{key}_{lagging}_before_per_s": gains[lagging],
         },
@@ -351,11 +352,18 @@ def _spike_step(machine, design, before, measured):
     return step, changed
 
 
-def _servo_faults(measured) -> list[str]:
-    """The servo faults the measured test shows above their floors, in fix order."""
+def _servo_faults(measured, fit: CircleFit | None = None) -> list[str]:
+    """The servo faults the measured test shows above their floors, in fix order. With
+    one direction the test has no servo mismatch: the identified machine's lags (``fit``)
+    tell it then."""
     f = measured.figures
     found = []
-    if abs(f.get("servo_mismatch_ms", math.nan)) > FLOORS["mismatch_ms"]:
+    mismatch = f.get("servo_mismatch_ms", math.nan)
+    if not math.isfinite(mismatch) and fit is not None:
+        key = lag_key(fit.machine)
+        gains = [getattr(controller, key) for controller in fit.design.axes]
+        mismatch = 1e3 * (1 / gains[0] - 1 / gains[1])
+    if abs(mismatch) > FLOORS["mismatch_ms"]:
         found.append("servo_mismatch")
     b = f.get("backlash", {})
     if max(abs(b.get("x_in", 0.0)), abs(b.get("y_in", 0.0))) > FLOORS["length_in"]:
@@ -523,7 +531,7 @@ def predict_fix(
     if fit is not None:
         machine, design = fit.machine, fit.design
     before = _diagnosed(_simulate(machine, design, measured))
-    faults = _servo_faults(measured)
+    faults = _servo_faults(measured, fit)
     makers = {"servo_mismatch": _mismatch_step, "backlash": _backlash_step}
     makers["reversal_spikes"] = _spike_step
     steps, current = [], before
