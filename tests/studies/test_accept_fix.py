@@ -171,6 +171,7 @@ def test_each_fix_lowers_the_predicted_G_b_and_names_its_keys(small, tmp_path):
     assert set(joints) == {"JOINT_0_BACKLASH_in", "JOINT_1_BACKLASH_in"}
     mean = 0.5 * sum(joints.values())
     assert mean * 0.0254 == pytest.approx(backlash["settings"]["backlash_m"], rel=1e-9)
+    assert backlash["paper_design"]["backlash_in"] * 0.0254 == backlash["settings"]["backlash_m"]
     assert out["servo"]["servo_mismatch"]["servo_mismatch_predicted_ms"] == pytest.approx(
         0.0, abs=0.05
     )
@@ -206,6 +207,9 @@ def test_mechanical_faults_come_back_with_the_servo_share_taken_off():
     assert mechanical["squareness"]["compensation_urad"] == pytest.approx(-20.0, abs=1.0)
     assert mechanical["scale_mismatch"]["x_compensation_ppm"] == pytest.approx(-200.0, rel=0.05)
     assert found.identified.values["Kv_y_per_s"] == pytest.approx(25.0, rel=0.01)
+    # the machine given with its geometric errors: simulated without them (the servo's share)
+    given = fix.predict_fix(measured, bent, design, identify=False).mechanical
+    assert given["squareness"]["compensation_urad"] == pytest.approx(-20.0, abs=1.0)
 
 
 @pytest.mark.slow
@@ -230,6 +234,8 @@ def test_applied_to_the_true_machine_the_fix_gives_the_predicted_G_b():
     out = found.to_dict()
     spikes = out["servo"]["reversal_spikes"]
     assert spikes["spike_predicted_in"] < 0.5 * spikes["spike_before_in"]
+    limit = spikes["settings"]["quadrant_max_m_per_s"]
+    assert spikes["paper_design"]["quadrant_max_in_per_s"] == pytest.approx(limit / 0.0254)
     mechanical = out["mechanical"]  # none on this machine: the ellipses are the servo's
     assert abs(mechanical["squareness"]["mechanical_urad"]) < 1.0
     assert abs(mechanical["scale_mismatch"]["mechanical_ppm"]) < 5.0

@@ -304,9 +304,11 @@ def _backlash_step(machine, design, before, measured):
         "each reversal of the command): the mean measured step of the axes, corrected by "
         "the step the identified machine still shows with it; LinuxCNC's BACKLASH per "
         "joint (JOINT_0 x, JOINT_1 y; the INI file's machine units: a mm report gives mm) "
-        "each axis's own step with the same correction",
+        "each axis's own step with the same correction; the paper's controller takes the "
+        "same value as its backlash_in",
         {
             "linuxcnc": joints,
+            "paper_design": {"backlash_in": value},
             "step_measured_x_in": per_axis["x"],
             "step_measured_y_in": per_axis["y"],
             "step_predicted_x_in": after.figures["backlash"]["x_in"],
@@ -344,6 +346,10 @@ def _spike_step(machine, design, before, measured):
         "m/s, bounded scalar search) for the smallest G_b of the identified machine's "
         "circle with the fixes before it",
         {
+            "paper_design": {
+                **PULSE,
+                "quadrant_max_in_per_s": settings["quadrant_max_m_per_s"] / M_PER_IN,
+            },
             "spike_measured_in": _largest_spike_in(measured.figures),
             "spike_before_in": _largest_spike_in(before.figures),
             "spike_predicted_in": _largest_spike_in(after.figures),
@@ -480,11 +486,15 @@ def fix_unavailable(machine=None, units: str = "mm") -> str | None:
 
 
 def _machine_and_design(machine, design, units: str):
+    """The machine (without geometric errors: the mechanical faults are the measured
+    test's, the simulated machine's ellipses the servo's share) and the design in use."""
     from hydroservo.model.axes import as_drive_design
+    from hydroservo.model.machine import GeometricErrors
 
     machine = _machine(machine, units)
     lag_key(machine)  # refuses what the fix cannot simulate
-    return machine, as_drive_design(machine, design)
+    design = as_drive_design(machine, design)
+    return machine.model_copy(update={"geometric_errors": GeometricErrors()}), design
 
 
 def predict_fix(
