@@ -38,7 +38,7 @@ def measured(tmp_path_factory):
     folder = tmp_path_factory.mktemp("accept")
     paths = write_test(folder, **FAULTS)
     with report_units("mm"):
-        return paths, accept(paths, units="mm")
+        return paths, accept(paths, units="mm", fix=False)
 
 
 def _tolerances(path, figures: dict, diagnosis: dict, feed=1000.0):
@@ -61,7 +61,9 @@ def test_radius_and_feed_are_found_from_the_data(measured):
     assert test.result.feed_in_per_min == pytest.approx(1000.0 / 25.4)
     assert test.name == "R50mm_F1000mm_per_min"
     with report_units("mm"):
-        given = accept(paths, units="mm", radius_in=50.1 / 25.4, feed_in_per_min=900 / 25.4)
+        given = accept(
+            paths, units="mm", radius_in=50.1 / 25.4, feed_in_per_min=900 / 25.4, fix=False
+        )
     assert given.tests[0].result.radius_in == pytest.approx(50.1 / 25.4)
     assert given.tests[0].result.feed_in_per_min == pytest.approx(900 / 25.4)
 
@@ -189,7 +191,7 @@ def test_several_feeds_are_several_tests_each_judged_by_its_row(tmp_path):
         "[[classes.a.feeds]]\nfeed_mm_per_min = 3000\nH_um = 0.1\n"
     )
     with report_units("mm"):
-        found = accept(paths, units="mm", tolerances=load_tolerances(tol))
+        found = accept(paths, units="mm", tolerances=load_tolerances(tol), fix=False)
     by_name = {t.name: t for t in found.tests}
     assert set(by_name) == {"R50mm_F1000mm_per_min", "R50mm_F3000mm_per_min"}
     assert by_name["R50mm_F1000mm_per_min"].figures["H"]["pass"] is True
@@ -204,7 +206,8 @@ def _earlier(folder, paths, conditions) -> None:
     """An earlier report's accept.json (what --history reads)."""
     folder.mkdir(parents=True)
     with report_units("mm"):
-        data = accept(paths, units="mm", conditions=load_conditions(conditions)).to_dict()
+        found = accept(paths, units="mm", conditions=load_conditions(conditions), fix=False)
+        data = found.to_dict()
     (folder / "accept.json").write_text(json.dumps(data))
 
 
@@ -220,7 +223,9 @@ def test_history_gives_the_change_in_each_figure(tmp_path):
     conditions.write_text(CONDITIONS.format(machine="m1", date="2026-12-01"))
     paths = write_test(tmp_path / "now", backlash_um=(8.0, 8.0), noise_um=0.05)
     with report_units("mm"):
-        found = accept(paths, units="mm", conditions=load_conditions(conditions), history=history)
+        found = accept(
+            paths, units="mm", conditions=load_conditions(conditions), history=history, fix=False
+        )
     (trend,) = found.history
     assert [r["date"] for r in trend["reports"]] == ["2026-01-01", "2026-06-01"]  # not "other"
     now = found.tests[0].figures["G_b"]["value_in"] * 25400
@@ -241,30 +246,89 @@ def test_the_trends_and_the_fixes_given_are_listed_in_the_report(measured):
         "change_since_last": {"G_b_um": 2.0},
         "change_since_first": {"G_b_um": 2.0},
     }
-    fix = {
+    row = {
         "fault": "backlash",
         "kind": "servo",
-        "setting": "BACKLASH (x)",
+        "setting": "[JOINT_0] BACKLASH",
         "value": 0.005,
         "unit": "mm",
-        "note": "LinuxCNC [JOINT_0]",
+        "G_b_before_um": 9.0,
+        "G_b_after_um": 4.0,
+        "note": "LinuxCNC INI",
     }
+    fix = {
+        "note": "based on m",
+        "machine": "m",
+        "G_b_measured_um": 10.0,
+        "G_b_simulated_um": 9.0,
+        "G_b_predicted_um": 4.0,
+        "rows": [row],
+    }
+    fixes = {found.tests[0].name: fix}
     with report_units("mm"):
-        given = replace(found, fixes=[fix], history=[trend], machine_file="examples/worn.toml")
+        given = replace(found, fixes=fixes, history=[trend], machine_file="examples/worn.toml")
         html, data = html_report(given), given.to_dict()
-    assert data["fixes"] == [fix]
+    assert data["fixes"] == fixes
     assert data["conditions"]["machine_file"] == "examples/worn.toml"
     section = html[html.index('<section id="fixes">') :]
-    assert "<td>BACKLASH (x)</td>" in section and "<td>LinuxCNC [JOINT_0]</td>" in section
+    assert "<td>[JOINT_0] BACKLASH</td>" in section and "<td>LinuxCNC INI</td>" in section
+    assert '<td class="num">9</td><td class="num">4</td>' in section  # G_b before, after
+    assert "predicted after the servo fixes 4 um" in section
     assert "No fix predicted" in html_report(found)
     history = html[html.index("Trends: earlier reports of this machine") :]
     assert '<td>change since last</td><td class="num">+2</td>' in history
 
 
+def test_cross_talk_over_a_tenth_of_the_largest_is_flagged_in_the_report(measured):
+    _, found = measured
+    (test,) = found.tests
+    # the injected backlash of one axis has the servo mismatch's sin 2 theta in it
+    assert "servo_mismatch" in test.contributions["backlash"]["cross_talk"]
+    with report_units("mm"):
+        html, data = html_report(found), found.to_dict()
+    shares = data["contributions"][test.name]
+    flagged = {n for n, c in shares.items() if c["cross_talk_with"]}
+    assert {"backlash", "servo_mismatch"} <= flagged
+    assert all(
+        n in shares[other]["cross_talk_with"]
+        for n in flagged
+        for other in shares[n]["cross_talk_with"]
+    )
+    table = html[html.index('<table class="contributions">') :]
+    table = table[: table.index("</table>")]
+    for name in flagged:
+        row = table[table.index(f"<tr><td>{name.replace('_', ' ')}</td>") :]
+        row = row[: row.index("</tr>")]
+        others = ", ".join(o.replace("_", " ") for o in shares[name]["cross_talk_with"])
+        assert row.endswith(f"<td>{others}</td>"), row
+    unflagged = [n for n in shares if n not in flagged]
+    assert unflagged and all(
+        table[table.index(f"<tr><td>{n.replace('_', ' ')}</td>") :]
+        .split("</tr>")[0]
+        .endswith("<td>-</td>")
+        for n in unflagged
+    )
+
+
+def test_a_machine_the_fix_cannot_simulate_is_said_in_one_line(measured):
+    paths, _ = measured
+    with report_units("mm"):
+        found = accept(paths, units="mm", machine_file="examples/worn.toml")
+        html, data = html_report(found), found.to_dict()
+    (test,) = found.tests
+    entry = data["fixes"][test.name]
+    assert test.fix is None and entry["rows"] == [] and entry["machine"] is None
+    assert entry["note"].startswith("no predicted fix: machine worn: ")
+    assert "--machine examples/worn.toml" in entry["note"] and "\n" not in entry["note"]
+    section = html[html.index('<section id="fixes">') :]
+    assert 'class="note fix-note"' in section and "paper&#x27;s servo" in section
+    assert '<img class="fix"' not in section
+
+
 def test_an_inch_report_keys_its_values_in_mils(measured, tmp_path):
     paths, _ = measured
     with report_units("in"):
-        found = accept(paths, units="in")
+        found = accept(paths, units="in", fix=False)
         data = found.to_dict()
     entry = data["figures"][found.tests[0].name]["G_b"]
     assert entry["value_mils"] == pytest.approx(found.tests[0].result.figures["G_b"] * 1e3)

@@ -59,8 +59,15 @@ def accept(
     machine: str | None = typer.Option(
         None,
         "--machine",
-        help="The machine file (identified or designed): named in the report, its units "
-        "the default.",
+        help="The machine file (identified or designed): named in the report, the "
+        "predicted fix's machine (default: the shipped ballscrew, identified from the "
+        "circle), its units the default.",
+    ),
+    fix: bool = typer.Option(
+        True,
+        "--fix/--no-fix",
+        help="Predict the fix of each test (about 35 s a test: the machine identified "
+        "from the measured circle, the servo faults' settings simulated).",
     ),
     history: Path | None = typer.Option(
         None, "--history", help="A folder of earlier reports (accept.json) of this machine."
@@ -89,6 +96,7 @@ def accept(
 
     Exits 1 when the verdict is FAIL (the report is written all the same).
     """
+    from hydroservo.cli.common import ProgressBar
     from hydroservo.io.runfolder import claimed
     from hydroservo.io.units import report_units
     from hydroservo.studies.accept import accept as run_accept
@@ -117,7 +125,11 @@ def accept(
     mapping = None if columns is None else column_map(columns)
     _machine_given(machine)
     options.output_folder(out, "--out")
-    with report_units(chosen), claimed(out, "accept"):  # held, INCOMPLETE until written
+    with (
+        report_units(chosen),
+        claimed(out, "accept"),  # held, INCOMPLETE until written
+        ProgressBar("simulated tests") as bar,
+    ):
         found = run_accept(
             data,
             radius_in=radius_in,
@@ -129,6 +141,8 @@ def accept(
             pitch_in=pitches,
             history=history,
             machine_file=machine,
+            fix=fix,
+            progress=bar,
         )
         written = found.write(out)
     for line in found.summary():

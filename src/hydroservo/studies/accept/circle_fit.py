@@ -18,6 +18,7 @@ lag. Only the scale *mismatch* (their difference) is projected out with the elli
 from __future__ import annotations
 
 import math
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -40,6 +41,9 @@ LAG_KEYS = {"cascade": "Kv", "p_ff": "Kv"}
 PLANT_KEYS = ("backlash", "friction_coulomb")
 BOUNDS = {"backlash": (0.0, 1e-3), "friction_coulomb": (0.0, 1e5), "Kv": (1.0, 1e4)}
 SCALES = {"backlash": 1e-6, "friction_coulomb": 10.0, "Kv": 1.0}
+# Called after each simulated test (a :class:`hydroservo.progress.Reporter`, set by
+# :func:`hydroservo.studies.accept.fix.predict_fix` while it runs): its progress.
+SIMULATED: ContextVar = ContextVar("simulated_tests", default=None)
 
 
 def unsupported(machine) -> str | None:
@@ -78,7 +82,7 @@ def simulate_test(machine, design, radius_in: float, feed_in_per_min: float, dir
     H), a :class:`~hydroservo.studies.circle.result.CircularTestResult`."""
     from hydroservo.studies.circle.result import simulate_circular_test
 
-    return simulate_circular_test(
+    test = simulate_circular_test(
         design,
         machine,
         radius_in,
@@ -87,6 +91,10 @@ def simulate_test(machine, design, radius_in: float, feed_in_per_min: float, dir
         name="predicted",
         diagnosis=False,
     )
+    notify = SIMULATED.get()
+    if notify is not None:
+        notify()
+    return test
 
 
 def with_values(machine, design, values: dict):

@@ -38,6 +38,7 @@ import numpy as np
 from hydroservo.errors import InputError
 from hydroservo.io.files import json_ready
 from hydroservo.studies.accept.circle_fit import (
+    SIMULATED,
     CircleFit,
     fit_machine_to_circle,
     lag_key,
@@ -505,6 +506,7 @@ def predict_fix(
     diagnosis: Mapping | None = None,
     identify: bool = True,
     units: str = "mm",
+    progress=None,
 ) -> PredictedFix:
     """Predict the fix of a measured circular test (module docstring).
 
@@ -525,6 +527,9 @@ def predict_fix(
         it as given.
     units : {"mm", "in"}
         The test's units (only for the default machine).
+    progress : callable, optional
+        Receives a :class:`hydroservo.progress.Progress` after each simulated test
+        (stage ``"predicted fix"``, about 40 to 70 of them; no total).
 
     Returns
     -------
@@ -536,7 +541,18 @@ def predict_fix(
         A machine the fix cannot simulate (the paper's servo, a controller without one
         position-loop gain), or one whose circle does not complete.
     """
+    from hydroservo.progress import Reporter
+
     machine, design = _machine_and_design(machine, design, units)
+    token = SIMULATED.set(Reporter(progress, stage="predicted fix") if progress else None)
+    try:
+        return _predicted(measured, machine, design, diagnosis, identify)
+    finally:
+        SIMULATED.reset(token)
+
+
+def _predicted(measured, machine, design, diagnosis, identify: bool) -> PredictedFix:
+    """:func:`predict_fix` on a machine and design it can simulate."""
     fit = fit_machine_to_circle(measured, machine, design) if identify else None
     if fit is not None:
         machine, design = fit.machine, fit.design

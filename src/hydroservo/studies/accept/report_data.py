@@ -10,7 +10,16 @@ from typing import Any
 
 from hydroservo.studies.accept.values import SCHEMA, conditions_dict, shown_value, value_key
 
-__all__ = ["diagnosis_rows", "figure_rows", "mark", "number", "report_data"]
+__all__ = [
+    "FIX_HEADER",
+    "diagnosis_rows",
+    "figure_rows",
+    "fix_rows",
+    "fix_summary",
+    "mark",
+    "number",
+    "report_data",
+]
 
 
 def _figures(test, units) -> dict:
@@ -143,3 +152,36 @@ def diagnosis_rows(data: dict, name: str) -> list[list[str]]:
             ]
         )
     return rows
+
+
+FIX_HEADER = ["fault", "kind", "setting", "value", "unit", "G_b before", "G_b after", "note"]
+
+
+def fix_rows(entry: dict, small: str) -> list[list[str]]:
+    """The predicted fix's table of one test (:func:`.fix_report.fix_data`'s rows)."""
+    return [
+        [
+            r["fault"].replace("_", " "),
+            r["kind"],
+            r["setting"],
+            number(r["value"], ".4g"),
+            r["unit"],
+            number(r[f"G_b_before_{small}"]),
+            number(r[f"G_b_after_{small}"]),
+            r["note"],
+        ]
+        for r in entry["rows"]
+    ]
+
+
+def fix_summary(entry: dict, small: str) -> str:
+    """One line: the machine and G_b measured, simulated on it, predicted after the fix."""
+    if entry["machine"] is None:
+        return entry["note"]
+    g = [number(entry[f"G_b_{k}_{small}"]) for k in ("measured", "simulated", "predicted")]
+    fitted = entry.get("identified")
+    rms = "" if not fitted else f" (its fit's residual {number(fitted['rms_um'])} um rms)"
+    return (
+        f"{entry['note']}; G_b measured {g[0]} {small}, simulated on that machine{rms} "
+        f"{g[1]} {small}, predicted after the servo fixes {g[2]} {small}"
+    )

@@ -8,13 +8,17 @@ from __future__ import annotations
 from html import escape
 
 from hydroservo.studies.accept.report_data import (
+    FIX_HEADER,
     diagnosis_rows,
     figure_rows,
+    fix_rows,
+    fix_summary,
     number,
     report_data,
 )
 from hydroservo.studies.accept.report_plots import (
     contributions_figure,
+    fix_figure,
     png_base64,
     polar_figure,
 )
@@ -156,24 +160,29 @@ def _history(data) -> str:
     return "\n".join(parts)
 
 
-def _fixes(data) -> str:
-    fixes = data["fixes"]
-    if not fixes:
-        body = '<p class="note">No fix predicted for this report.</p>'
-    else:
-        rows = [
-            [
-                str(f.get("fault", "")),
-                str(f.get("kind", "")),
-                str(f.get("setting", "")),
-                number(f.get("value")),
-                str(f.get("unit", "")),
-                str(f.get("note", "")),
-            ]
-            for f in fixes
-        ]
-        body = _table(["fault", "kind", "setting", "value", "unit", "note"], rows, "fixes")
-    return f'<h2>Predicted fix</h2><section id="fixes">{body}</section>'
+def _fixes(acceptance, data) -> str:
+    small = acceptance.report_units.small_label
+    if not data["fixes"]:
+        return (
+            '<h2>Predicted fix</h2><section id="fixes"><p class="note">No fix predicted '
+            "for this report.</p></section>"
+        )
+    parts = []
+    for test in acceptance.tests:
+        entry = data["fixes"][test.name]
+        label = escape(test.label(acceptance.report_units))
+        parts.append(f"<h3>{label}</h3>")
+        parts.append(f'<p class="note fix-note">{escape(fix_summary(entry, small))}</p>')
+        if entry["rows"]:
+            header = [h if "G_b" not in h else f"{h}, {small}" for h in FIX_HEADER]
+            parts.append(_table(header, fix_rows(entry, small), "fixes"))
+        figure = fix_figure(test)
+        if figure is not None:
+            parts.append(
+                f'<img class="fix" alt="predicted fix {label}" '
+                f'src="data:image/png;base64,{png_base64(figure, dpi=70)}">'
+            )
+    return f'<h2>Predicted fix</h2><section id="fixes">{"".join(parts)}</section>'
 
 
 def html_report(acceptance) -> str:
@@ -204,7 +213,7 @@ def html_report(acceptance) -> str:
 <p class="note">tolerances: {escape(judged)}</p>
 {tests}
 {_history(data)}
-{_fixes(data)}
+{_fixes(acceptance, data)}
 <p class="note">{escape(data["units"])}; made by hydroservo accept</p>
 </body></html>
 """

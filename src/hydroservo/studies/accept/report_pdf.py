@@ -9,12 +9,15 @@ import textwrap
 from pathlib import Path
 
 from hydroservo.studies.accept.report_data import (
+    FIX_HEADER,
     diagnosis_rows,
     figure_rows,
+    fix_rows,
+    fix_summary,
     number,
     report_data,
 )
-from hydroservo.studies.accept.report_plots import contributions_figure, polar_figure
+from hydroservo.studies.accept.report_plots import contributions_figure, fix_figure, polar_figure
 from hydroservo.studies.accept.values import stated_conditions
 
 __all__ = ["write_pdf"]
@@ -111,7 +114,7 @@ def _test_page(test, data, units):
     return fig
 
 
-def _last_page(data):
+def _last_page(acceptance, data):
     fig = _page()
     top = 0.96
     for trend in data["history"]:
@@ -122,21 +125,30 @@ def _last_page(data):
             ["since last", *(number(trend["change_since_last"].get(k), "+.3g") for k in keys)]
         )
         top = _table(fig, top, f"Trends: {trend['test']}", ["date", *keys], rows)
-    fixes = [
-        [
-            str(f.get(k, "")) if k != "value" else number(f.get(k))
-            for k in ("fault", "kind", "setting", "value", "unit", "note")
-        ]
-        for f in data["fixes"]
-    ]
-    if fixes:
-        _table(
-            fig, top, "Predicted fix", ["fault", "kind", "setting", "value", "unit", "note"], fixes
-        )
-    else:
+    _fix_tables(fig, top, acceptance, data)
+    return fig
+
+
+def _fix_tables(fig, top: float, acceptance, data) -> None:
+    """The predicted fix of each test: its one line and its table of settings."""
+    units = acceptance.report_units
+    small = units.small_label
+    if not data["fixes"]:
         fig.text(0.06, top, "Predicted fix", fontsize=11, weight="bold", va="top")
         fig.text(0.06, top - 0.025, "No fix predicted for this report.", fontsize=8.5, va="top")
-    return fig
+        return
+    header = [h if "G_b" not in h else f"{h}, {small}" for h in FIX_HEADER]
+    for test in acceptance.tests:
+        entry = data["fixes"][test.name]
+        fig.text(
+            0.06, top, f"Predicted fix: {test.label(units)}", fontsize=11, weight="bold", va="top"
+        )
+        line = textwrap.fill(fix_summary(entry, small), 125)
+        fig.text(0.06, top - 0.022, line, fontsize=7, va="top")
+        top -= 0.022 + 0.011 * (line.count("\n") + 1)
+        rows = [[textwrap.shorten(c, 45) for c in row] for row in fix_rows(entry, small)]
+        if rows:
+            top = _table(fig, top + 0.01, "", header, rows, height=0.016)
 
 
 def write_pdf(acceptance, target: str | Path) -> Path:
@@ -153,7 +165,11 @@ def write_pdf(acceptance, target: str | Path) -> Path:
             pdf.savefig(polar_figure(test))
             pdf.savefig(_test_page(test, data, units))
             pdf.savefig(contributions_figure(test, units))
-        pdf.savefig(_last_page(data))
+        pdf.savefig(_last_page(acceptance, data))
+        for test in acceptance.tests:
+            figure = fix_figure(test)
+            if figure is not None:
+                pdf.savefig(figure)
         info = pdf.infodict()
         info["Title"] = "Circular test acceptance (ISO 230-4)"
         info["Creator"] = "hydroservo accept"

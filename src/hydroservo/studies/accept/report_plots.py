@@ -8,7 +8,7 @@ import base64
 import io
 from functools import lru_cache
 
-__all__ = ["contributions_figure", "png_base64", "polar_figure"]
+__all__ = ["contributions_figure", "fix_figure", "png_base64", "polar_figure"]
 
 
 @lru_cache(maxsize=4)
@@ -16,6 +16,24 @@ def polar_figure(test):
     """The polar plot and the deviation against angle of one test (a matplotlib Figure;
     drawn once for the HTML and the PDF of a report: do not change it)."""
     return test.result.plot().figure
+
+
+@lru_cache(maxsize=4)
+def fix_figure(test):
+    """The predicted fix's polar plots (:meth:`.fix.PredictedFix.plot`): the measured test,
+    then the identified machine's predicted test after each servo fault's fix, one row
+    each (a matplotlib Figure, drawn once for the HTML and the PDF; None without a fix)."""
+    from matplotlib.figure import Figure
+
+    if test.fix is None:
+        return None
+    rows = 1 + len(test.fix.steps)
+    fig = Figure(figsize=(13.0, 5.6 * rows))
+    axes = fig.subplots(rows, 2, gridspec_kw={"width_ratios": [1.0, 1.25]})
+    test.fix.plot(ax=axes)
+    fig.suptitle(f"Predicted fix: {test.fix.machine}", fontsize=11)
+    fig.tight_layout()
+    return fig
 
 
 def contributions_figure(test, units):

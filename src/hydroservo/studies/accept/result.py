@@ -46,6 +46,11 @@ class AcceptedTest:
         Which analysis gave the diagnosis.
     feed_row_in_per_min : float or None
         The feed of the tolerance row it was judged by (None: the row for any feed).
+    fix : PredictedFix or None
+        The predicted fix (:mod:`.fix`, :mod:`.fix_report`); None: not asked for, or not
+        possible (``fix_note`` says why).
+    fix_note : str or None
+        The machine the fix is based on, or why there is none.
     """
 
     name: str
@@ -55,6 +60,8 @@ class AcceptedTest:
     contributions: dict
     fault_source: str
     feed_row_in_per_min: float | None = None
+    fix: Any = None
+    fix_note: str | None = None
 
     def label(self, units: ReportUnits) -> str:
         """``R 50 mm, F 1000 mm/min``."""
@@ -82,11 +89,13 @@ class Acceptance:
         :func:`.verdict.verdict`.
     history : list of dict
         Earlier reports of the machine and the change in each figure (:mod:`.history`).
-    fixes : list of dict
-        The predicted fixes, one per fault (``fault``, ``kind`` servo or mechanical,
-        ``setting``, ``value``, ``unit``, ``note``; :mod:`.fix`): empty until computed.
-        The reports list them in their "Predicted fix" section, and accept.json under
-        ``fixes``.
+    fixes : dict
+        Per test name, its predicted fix in the report's units
+        (:func:`.fix_report.fix_data`: the machine or why none, G_b measured, simulated
+        and predicted, and a row per setting: ``fault``, ``kind`` servo or mechanical,
+        ``setting``, ``value``, ``unit``, G_b before and after, ``note``); empty when
+        not asked for. The reports show them in their "Predicted fix" section, and
+        accept.json under ``fixes``.
     machine_file : str or None
         The machine file given (identified or designed), named in the conditions.
     """
@@ -98,7 +107,7 @@ class Acceptance:
     units: str
     verdict: dict
     history: list = field(default_factory=list)
-    fixes: list = field(default_factory=list)
+    fixes: dict = field(default_factory=dict)
     machine_file: str | None = None
 
     @property
@@ -177,6 +186,19 @@ def _grouped(paths, radius_in, feed_in, units, columns) -> dict[tuple, list[Path
     return groups
 
 
+def _with_fix(test: AcceptedTest, machine_file, units: str, progress) -> AcceptedTest:
+    """The test with its predicted fix (:func:`.fix_report.predicted_fix`)."""
+    from dataclasses import replace
+
+    from hydroservo.studies.accept.fix_report import predicted_fix
+
+    def staged(event):
+        progress(replace(event, stage=f"predicted fix: {test.name}"))
+
+    found, note = predicted_fix(test, machine_file, units, staged if progress else None)
+    return replace(test, fix=found, fix_note=note)
+
+
 def _test_name(radius_in: float, feed_in: float, units: ReportUnits) -> str:
     r, f = radius_in * units.length, feed_in * units.length
     return f"R{r:.6g}{units.length_label}_F{f:.6g}{units.length_label}_per_min"
@@ -194,6 +216,8 @@ def accept(
     pitch_in: tuple[float | None, float | None] = (None, None),
     history: str | Path | None = None,
     machine_file: str | None = None,
+    fix: bool = True,
+    progress=None,
 ) -> Acceptance:
     """Judge a machine by its measured circular tests.
 
@@ -215,7 +239,15 @@ def accept(
     history : path, optional
         A folder of earlier accept.json of this machine (needs ``conditions``).
     machine_file : str, optional
-        The machine file (identified or designed) named in the report.
+        The machine file (identified or designed) named in the report, and the one the
+        predicted fix is based on (default: the shipped ``ballscrew`` drive machine,
+        :mod:`.fix_report`).
+    fix : bool
+        Predict the fix of each test (:func:`.fix.predict_fix`: about 35 s a test, most
+        of it identifying the machine from the measured circle); False: leave it out.
+    progress : callable, optional
+        Receives a :class:`hydroservo.progress.Progress` after each simulated test of
+        the predicted fix (stage ``predicted fix: <test>``).
 
     Returns
     -------
@@ -246,17 +278,21 @@ def accept(
         if tolerances is not None:
             _, row, diag_limits = tolerances.limits(machine_class, feed)
         diagnosis, contributions, source = faults_of(result, pitch_in)
-        tests.append(
-            AcceptedTest(
-                name=_test_name(radius, feed, shown),
-                result=result,
-                figures=judging.judged_figures(result, row),
-                diagnosis=judging.judged_diagnosis(diagnosis, diag_limits),
-                contributions=contributions,
-                fault_source=source,
-                feed_row_in_per_min=None if row is None else row.feed_in_per_min,
-            )
+        test = AcceptedTest(
+            name=_test_name(radius, feed, shown),
+            result=result,
+            figures=judging.judged_figures(result, row),
+            diagnosis=judging.judged_diagnosis(diagnosis, diag_limits),
+            contributions=contributions,
+            fault_source=source,
+            feed_row_in_per_min=None if row is None else row.feed_in_per_min,
         )
+        tests.append(_with_fix(test, machine_file, units, progress) if fix else test)
+    fixes = {}
+    if fix:
+        from hydroservo.studies.accept.fix_report import fix_data
+
+        fixes = {t.name: fix_data(t, shown) for t in tests}
     judged = judging.verdict(
         [{"name": t.name, "figures": t.figures, "diagnosis": t.diagnosis} for t in tests]
     )
@@ -267,6 +303,7 @@ def accept(
         machine_class,
         units,
         judged,
+        fixes=fixes,
         machine_file=machine_file,
     )
     if history is not None:
