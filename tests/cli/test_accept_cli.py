@@ -137,7 +137,8 @@ def test_the_verdict_follows_the_tolerance_file_and_sets_the_exit_status(cli, tm
             f'source = "s"\n[classes.general]\n[[classes.general.feeds]]\nG_b_um = {limit}\n'
         )
         out = tmp_path / verdict
-        done = cli("accept", *data, *conditions, "--tolerances", tolerances, "--out", out)
+        args = (*data, *conditions, "--tolerances", tolerances, "--no-fix", "--out", out)
+        done = cli("accept", *args)
         assert done.returncode == status, done
         assert done.stdout.startswith(verdict), done.stdout
         files = sorted(p.name for p in out.iterdir())

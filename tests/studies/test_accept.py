@@ -177,7 +177,27 @@ def test_the_json_has_its_keys_with_units_and_the_reports_are_written(written):
     assert data["verdict"]["result"] == "NOT JUDGED"
     html = (folder / "report.html").read_text()
     assert "http://" not in html and "https://" not in html  # self-contained
-    assert html.count("data:image/png;base64,") == 2
+    assert html.count("data:image/png;base64,") == 3  # polar, contributions, the fix's
+    # the predicted fix: each servo fault's settings and G_b, the mechanical corrections
+    fix = data["fixes"]["R50mm_F1000mm_per_min"]
+    rows = {(r["fault"], r["setting"]): r for r in fix["rows"]}
+    assert {"servo_mismatch", "backlash"} <= {r["fault"] for r in fix["rows"]}
+    assert rows["servo_mismatch", "x.Kv"]["unit"] == "1/s"  # x lags: its gain raised
+    joints = [rows["backlash", f"[JOINT_{k}] BACKLASH"] for k in (0, 1)]
+    assert joints[0]["unit"] == "mm" and rows["backlash", "backlash_m"]["unit"] == "m"
+    # each joint its own step (5 and 3 um injected), the tool's key their mean, in m
+    assert joints[0]["value"] - joints[1]["value"] == pytest.approx(0.002, abs=0.0002)
+    mean_mm = 0.5 * (joints[0]["value"] + joints[1]["value"])
+    assert mean_mm == pytest.approx(rows["backlash", "backlash_m"]["value"] * 1e3, rel=1e-6)
+    for r in fix["rows"]:
+        if r["kind"] == "servo":
+            assert r["G_b_after_um"] < r["G_b_before_um"]
+    assert rows["squareness", "compensation"]["kind"] == "mechanical"
+    assert rows["squareness", "compensation"]["value"] == pytest.approx(-20.0, rel=0.05)
+    assert rows["scale_mismatch", "x_compensation"]["value"] == pytest.approx(-200.0, rel=0.05)
+    assert fix["G_b_predicted_um"] < 0.5 * fix["G_b_measured_um"]
+    section = html[html.index('<section id="fixes">') :]
+    assert section.count('<img class="fix"') == 1 and '<table class="fixes">' in section
 
 
 def test_several_feeds_are_several_tests_each_judged_by_its_row(tmp_path):
@@ -342,7 +362,8 @@ def test_the_pdf_renders(written, tmp_path):
     _, paths = written
     (pdf,) = [p for p in paths if p.suffix == ".pdf"]
     document = pdfium.PdfDocument(str(pdf))
-    assert len(document) == 5  # first page, polar plot, tables, contributions, trends and fix
+    # first page, polar plot, tables, contributions, trends and fix, the fix's polar plots
+    assert len(document) == 6
     for k in range(len(document)):
         image = document[k].render(scale=1).to_pil()
         image.save(tmp_path / f"page{k + 1}.png")

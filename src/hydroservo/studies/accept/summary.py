@@ -68,4 +68,13 @@ def summary_lines(acceptance) -> list[str]:
         failing = [n for n, _ in ranked if worst.diagnosis.get(n, {}).get("pass") is False]
         first = failing[0] if failing else ranked[0][0]
         lines.append(f"fix first: {first.replace('_', ' ')} (see the predicted fix)")
+    if worst.fix is not None and worst.fix.steps:
+        fixed = ", ".join(step.name.replace("_", " ") for step in worst.fix.steps)
+        after = shown_value(worst.fix.after.figures["G_b"], "in", units)
+        lines.append(
+            f"predicted fix: G_b {after[0]:.3g} {after[1]} with the settings for {fixed} "
+            f"({worst.fix.machine})"
+        )
+    elif worst.fix_note is not None and worst.fix is None:
+        lines.append(worst.fix_note)
     return lines
