@@ -104,6 +104,11 @@ def test_the_report_opens_in_chromium_with_its_plot_table_and_marks(report):
         assert colour == "rgb(198, 40, 40)"  # the red of a FAIL
         assert page.locator("table.diagnosis .mark.pass").count() == 2  # backlash, squareness
         assert page.locator("#fixes").count() == 1
+        # the predicted fix: its settings' table and its polar plots before and after
+        fixes = page.locator("table.fixes tr")
+        assert fixes.count() == len(data["fixes"][name]["rows"]) + 1 > 2
+        shown = page.locator("img.fix").evaluate("img => [img.complete, img.naturalWidth]")
+        assert shown[0] and shown[1] > 500, shown
         conditions = page.locator("table.conditions tr", has_text="machine").first
         assert conditions.locator("td").all_inner_texts() == ["machine", "mill 7"]
         assert (

@@ -195,7 +195,7 @@ def test_the_json_has_its_keys_with_units_and_the_reports_are_written(written):
     assert rows["squareness", "compensation"]["kind"] == "mechanical"
     assert rows["squareness", "compensation"]["value"] == pytest.approx(-20.0, rel=0.05)
     assert rows["scale_mismatch", "x_compensation"]["value"] == pytest.approx(-200.0, rel=0.05)
-    assert fix["G_b_predicted_um"] < 0.5 * fix["G_b_measured_um"]
+    assert fix["G_b_predicted_um"] < fix["G_b_simulated_um"]  # on the identified machine
     section = html[html.index('<section id="fixes">') :]
     assert section.count('<img class="fix"') == 1 and '<table class="fixes">' in section
 
