@@ -330,18 +330,22 @@ def test_cross_talk_over_a_tenth_of_the_largest_is_flagged_in_the_report(measure
     )
 
 
-def test_a_machine_the_fix_cannot_simulate_is_said_in_one_line(measured):
+def test_a_machine_the_fix_cannot_simulate_is_said_in_one_line(measured, tmp_path):
+    from drive_combinations import machine_file
+
     paths, _ = measured
+    pid = machine_file(tmp_path, "ballscrew", "pid")  # its lag is not one key
     with report_units("mm"):
-        found = accept(paths, units="mm", machine_file="examples/worn.toml")
+        found = accept(paths, units="mm", machine_file=pid)
         html, data = html_report(found), found.to_dict()
     (test,) = found.tests
     entry = data["fixes"][test.name]
     assert test.fix is None and entry["rows"] == [] and entry["machine"] is None
-    assert entry["note"].startswith("no predicted fix: machine worn: ")
-    assert "--machine examples/worn.toml" in entry["note"] and "\n" not in entry["note"]
+    assert entry["note"].startswith("no predicted fix: machine ballscrew_pid: controller pid")
+    assert f"--machine {pid}" in entry["note"] and "\n" not in entry["note"]
+    assert found.summary()[-1] == entry["note"]
     section = html[html.index('<section id="fixes">') :]
-    assert 'class="note fix-note"' in section and "paper&#x27;s servo" in section
+    assert 'class="note fix-note"' in section and "no single position-loop gain" in section
     assert '<img class="fix"' not in section
 
 

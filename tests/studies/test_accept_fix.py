@@ -71,20 +71,36 @@ def test_settings_go_to_their_axis_and_the_compensations_together():
 
 def test_a_machine_the_fix_cannot_simulate_is_refused_in_one_line(tmp_path):
     test = _stub_test({})
-    with pytest.raises(InputError, match="paper's servo") as found:
-        fix.predict_fix(test, "paper")
-    assert "\n" not in str(found.value)
-    with pytest.raises(InputError, match="paper's servo"):
-        fix.predict_fix(test, units="in")  # the shipped machine inches suggest
     with pytest.raises(InputError, match="units"):
         fix.predict_fix(test, units="cm")
-    assert "paper's servo" in fix.fix_unavailable(units="in")  # a report says why, goes on
+    assert fix.fix_unavailable(units="in") is None  # the paper's servo, taken as given
     assert fix.fix_unavailable(units="mm") is None  # the shipped ball screw
     assert fix.fix_unavailable(SLACK) is None
     pid = machine_file(tmp_path, "ballscrew", "pid")  # its lag is not one key
     assert "no single position-loop gain" in fix.fix_unavailable(pid)
-    with pytest.raises(InputError, match="no single position-loop gain"):
+    with pytest.raises(InputError, match="no single position-loop gain") as found:
         fix.predict_fix(test, pid)
+    assert "\n" not in str(found.value)
+    with pytest.raises(InputError, match="the paper's servo is taken as given"):
+        circle_fit.fit_machine_to_circle(test, hs.load_machine("paper"), None)
+
+
+def test_the_paper_servo_takes_its_own_keys():
+    design = hs.load_design("A")
+    settings = fix._own_keys(design, {"backlash_m": 0.0254e-3, "quadrant_max_m_per_s": 0.0254})
+    assert settings == pytest.approx({"backlash_in": 1e-3, "quadrant_max_in_per_s": 1.0})
+    changed = fix.apply_settings(
+        design, {**settings, "quadrant_gain_s": 0.5, "quadrant_tau_s": 0.02}
+    )
+    assert (
+        changed.backlash_in == 1e-3 and changed.quadrant_gain_s == 0.5 and changed.K1 == design.K1
+    )
+    assert fix.settings_units(design, settings) == {
+        "backlash_in": "in",
+        "quadrant_max_in_per_s": "in/s",
+    }
+    drive = axes.drive_design(hs.load_machine("ballscrew"))
+    assert fix._own_keys(drive, {"backlash_m": 1e-5}) == {"backlash_m": 1e-5}
 
 
 def test_servo_faults_are_fixed_only_above_their_floors():

@@ -51,8 +51,8 @@ def unsupported(machine) -> str | None:
     drive machines under a controller with one position-loop gain (``LAG_KEYS``)."""
     if not machine.drive:
         return (
-            f"machine {machine.name}: the predicted fix simulates SI drive machines (a "
-            "machine file with plant = ...); the paper's servo is not yet supported"
+            f"machine {machine.name}: a machine is identified from its circle only with SI "
+            "drive axes (a machine file with plant = ...); the paper's servo is taken as given"
         )
     name = machine.x.controller_name
     if name not in LAG_KEYS:

@@ -5,8 +5,12 @@ machine; for each mechanical fault its geometric correction.
 The machine is the one given (identified or designed; default: the shipped machine the
 units suggest, ``ballscrew`` for mm), identified from the measured circle itself
 (:mod:`.circle_fit`: its plants' backlash and friction, each axis's position-loop gain)
-unless ``identify`` is False. The servo faults are fixed one after the other on it, each
-test after a fix the next one's before:
+unless ``identify`` is False. The paper's servo (a machine of the paper's axes) is
+simulated as given under its Design (default ``PAPER_DESIGN``), not identified, and its
+compensations take its own keys (``backlash_in``, ``quadrant_max_in_per_s``); its one
+design for both axes has no per-axis gain, so it gets no servo mismatch fix. The servo
+faults are fixed one after the other on it, each test after a fix the next one's before,
+and a fix that does not lower the predicted G_b is not recommended:
 
 1. **servo mismatch** (the axes lag differently: the ellipse that flips with the
    direction): the lagging axis's position-loop gain raised to the other's, in the
@@ -67,6 +71,15 @@ PULSE_EVALUATIONS = 10
 # The shipped machine a test's units suggest.
 SHIPPED = {"mm": "ballscrew", "in": "paper"}
 SERVO_ORDER = ("servo_mismatch", "backlash", "reversal_spikes")
+# The paper's servo: simulated as given (not identified from the circle) under this design
+# unless one is given (the examples' measurements are design A's), its compensations in
+# its own keys (inches).
+PAPER_DESIGN = "A"
+PAPER_KEYS = {
+    "backlash_m": ("backlash_in", 1 / M_PER_IN),
+    "quadrant_max_m_per_s": ("quadrant_max_in_per_s", 1 / M_PER_IN),
+}
+PAPER_UNITS = {"backlash_in": "in", "quadrant_max_in_per_s": "in/s"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,13 +214,42 @@ def apply_settings(design, settings: Mapping[str, float]):
         for axis, values in axes.items()
     }
     design = replace(design, **changed) if changed else design
-    return design.replace(**shared) if shared else design
+    return _with(design, shared) if shared else design
+
+
+def _own_keys(design, settings: Mapping[str, float]) -> dict:
+    """The compensation settings (the drive's keys, SI) in the design's own keys: the
+    paper's Design takes ``backlash_in`` and ``quadrant_max_in_per_s`` (``PAPER_KEYS``)."""
+    from hydroservo.model.axes import DriveDesign
+
+    if isinstance(design, DriveDesign):
+        return dict(settings)
+    out = {}
+    for key, value in settings.items():
+        name, factor = PAPER_KEYS.get(key, (key, 1.0))
+        out[name] = value * factor
+    return out
+
+
+def _with(design, settings: Mapping[str, float]):
+    """``design`` with compensation settings in its own keys (a DriveDesign's or the
+    paper's Design's)."""
+    from hydroservo.model.axes import DriveDesign
+    from hydroservo.model.design import Design
+
+    if isinstance(design, DriveDesign):
+        return design.replace(**settings)
+    return Design.model_validate({**design.model_dump(), **settings})
 
 
 def settings_units(design, settings: Mapping[str, float]) -> dict[str, str]:
     """The unit of each setting (``y.Kv`` -> ``1/s``), from its key's contract."""
     import dataclasses
 
+    from hydroservo.model.axes import DriveDesign
+
+    if not isinstance(design, DriveDesign):  # the paper's: inches and seconds
+        return {key: PAPER_UNITS.get(key, "s") for key in settings}
     out = {}
     for key in settings:
         axis, _, name = key.rpartition(".")
@@ -286,11 +328,14 @@ def _backlash_step(machine, design, before, measured):
     steps = measured.figures["backlash"]
     per_axis = {axis: float(steps[f"{axis}_in"]) for axis in "xy"}
     first = max(0.5 * (per_axis["x"] + per_axis["y"]), 0.0)
-    trial = design.replace(backlash_m=first * M_PER_IN)
+    trial = _with(design, _own_keys(design, {"backlash_m": first * M_PER_IN}))
     left = _mean_step_in(_simulate(machine, trial, measured))
     value = max(first + left, 0.0)
-    changed = design.replace(backlash_m=value * M_PER_IN)
+    settings = _own_keys(design, {"backlash_m": value * M_PER_IN})
+    changed = _with(design, settings)
     after = _diagnosed(_simulate(machine, changed, measured))
+    if after.figures["G_b"] >= before.figures["G_b"]:  # it does not help: none
+        return None, design
     correction = value - first
     joints = {
         f"JOINT_{i}_BACKLASH_in": max(per_axis[axis] + correction, 0.0)
@@ -298,7 +343,7 @@ def _backlash_step(machine, design, before, measured):
     }
     step = FixStep(
         "backlash",
-        {"backlash_m": value * M_PER_IN},
+        settings,
         before,
         after,
         "the drive's backlash compensation, the whole backlash (an offset of +-value/2 at "
@@ -324,15 +369,17 @@ def _spike_step(machine, design, before, measured):
     from scipy.optimize import minimize_scalar
 
     def g_b(log_limit):
-        trial = design.replace(**PULSE, quadrant_max_m_per_s=math.exp(log_limit))
+        limit = {"quadrant_max_m_per_s": math.exp(log_limit)}
+        trial = _with(design, _own_keys(design, {**PULSE, **limit}))
         return _simulate(machine, trial, measured).figures["G_b"]
 
     lo, hi = (math.log(v) for v in PULSE_LIMITS_M_PER_S)
     found = minimize_scalar(
         g_b, bounds=(lo, hi), method="bounded", options={"maxiter": PULSE_EVALUATIONS}
     )
-    settings = {**PULSE, "quadrant_max_m_per_s": float(math.exp(found.x))}
-    changed = design.replace(**settings)
+    limit_m_per_s = float(math.exp(found.x))
+    settings = _own_keys(design, {**PULSE, "quadrant_max_m_per_s": limit_m_per_s})
+    changed = _with(design, settings)
     after = _diagnosed(_simulate(machine, changed, measured))
     if after.figures["G_b"] >= before.figures["G_b"]:  # the pulse does not help: none
         return None, design
@@ -349,7 +396,7 @@ def _spike_step(machine, design, before, measured):
         {
             "paper_design": {
                 **PULSE,
-                "quadrant_max_in_per_s": settings["quadrant_max_m_per_s"] / M_PER_IN,
+                "quadrant_max_in_per_s": limit_m_per_s / M_PER_IN,
             },
             "spike_measured_in": _largest_spike_in(measured.figures),
             "spike_before_in": _largest_spike_in(before.figures),
@@ -483,18 +530,23 @@ def fix_unavailable(machine=None, units: str = "mm") -> str | None:
     InputError
         A machine file that cannot be read, or ``units`` not mm or in.
     """
-    return unsupported(_machine(machine, units))
+    machine = _machine(machine, units)
+    return unsupported(machine) if machine.drive else None
 
 
 def _machine_and_design(machine, design, units: str):
     """The machine (without geometric errors: the mechanical faults are the measured
     test's, the simulated machine's ellipses the servo's share) and the design in use."""
     from hydroservo.model.axes import as_drive_design
+    from hydroservo.model.design import as_design
     from hydroservo.model.machine import GeometricErrors
 
     machine = _machine(machine, units)
-    lag_key(machine)  # refuses what the fix cannot simulate
-    design = as_drive_design(machine, design)
+    if machine.drive:
+        lag_key(machine)  # refuses what the fix cannot simulate
+        design = as_drive_design(machine, design)
+    else:  # the paper's servo, under its Design
+        design = as_design(PAPER_DESIGN if design is None else design)
     return machine.model_copy(update={"geometric_errors": GeometricErrors()}), design
 
 
@@ -538,8 +590,8 @@ def predict_fix(
     Raises
     ------
     InputError
-        A machine the fix cannot simulate (the paper's servo, a controller without one
-        position-loop gain), or one whose circle does not complete.
+        A machine the fix cannot simulate (a drive controller without one position-loop
+        gain, the PID), or one whose circle does not complete.
     """
     from hydroservo.progress import Reporter
 
@@ -553,11 +605,18 @@ def predict_fix(
 
 def _predicted(measured, machine, design, diagnosis, identify: bool) -> PredictedFix:
     """:func:`predict_fix` on a machine and design it can simulate."""
-    fit = fit_machine_to_circle(measured, machine, design) if identify else None
+    fit = fit_machine_to_circle(measured, machine, design) if identify and machine.drive else None
     if fit is not None:
         machine, design = fit.machine, fit.design
     before = _diagnosed(_simulate(machine, design, measured))
     faults = _servo_faults(measured, fit)
+    how = "identified from the measured circle" if fit else "as given"
+    if not machine.drive:  # one design for both axes: no gain of one axis to change
+        faults = [name for name in faults if name != "servo_mismatch"]
+        how = (
+            "as given (the paper's servo: simulated, not identified from the circle; its one "
+            "design for both axes has no per-axis gain for a servo mismatch)"
+        )
     makers = {"servo_mismatch": _mismatch_step, "backlash": _backlash_step}
     makers["reversal_spikes"] = _spike_step
     steps, current = [], before
@@ -570,7 +629,7 @@ def _predicted(measured, machine, design, diagnosis, identify: bool) -> Predicte
             current = step.after
     return PredictedFix(
         measured=measured,
-        machine=f"{machine.name}, {'identified from the measured circle' if fit else 'as given'}",
+        machine=f"{machine.name}, {how}",
         identified=fit,
         before=before,
         steps=tuple(steps),
