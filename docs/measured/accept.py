@@ -12,9 +12,9 @@ UM = 25.4e3  # um per in
 
 def worn_report() -> dict[str, float]:
     """``hydroservo accept`` of examples/ballbar-ccw.csv and ballbar-cw.csv with the
-    example conditions and tolerances: the reversal spikes (um), their limit (um) and
-    share (%), G_b measured and predicted after the fix (um), the fix's identified
-    machine's residual (um rms)."""
+    example conditions and tolerances, ``--machine examples/worn.toml``: the reversal
+    spikes (um), their limit (um) and share (%), G_b measured, simulated on the worn
+    machine and predicted after the fix (um)."""
     from hydroservo.io.units import report_units
     from hydroservo.studies.accept import accept, load_conditions, load_tolerances
 
@@ -23,6 +23,7 @@ def worn_report() -> dict[str, float]:
             [EXAMPLES / "ballbar-ccw.csv", EXAMPLES / "ballbar-cw.csv"],
             conditions=load_conditions(EXAMPLES / "accept-conditions.toml"),
             tolerances=load_tolerances(EXAMPLES / "accept-tolerances.toml"),
+            machine_file=str(EXAMPLES / "worn.toml"),
         )
     (test,) = found.tests
     spikes = test.diagnosis["reversal_spikes"]
@@ -32,5 +33,5 @@ def worn_report() -> dict[str, float]:
         "spikes_percent": test.contributions["reversal_spikes"]["percent"],
         "G_b_um": test.result.figures["G_b"] * UM,
         "predicted_G_b_um": test.fix.after.figures["G_b"] * UM,
-        "residual_um": test.fix.identified.rms_um,
+        "simulated_G_b_um": test.fix.before.figures["G_b"] * UM,
     }

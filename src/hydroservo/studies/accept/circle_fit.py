@@ -202,8 +202,8 @@ def start_values(measured, machine, design) -> dict:
         omega = measured.feed_in_per_min / 60.0 / measured.radius_in
         shrink = -measured.figures.get("mean_radius_change", {}).get("in", math.nan)
         squares = 4 * shrink / (measured.radius_in * omega**2) - 2 * half**2
-        if squares > 0:
-            mean = math.sqrt(0.5 * squares)
+        if squares > 0:  # within a factor 4 of the given machine's (a start, not a fit)
+            mean = min(max(math.sqrt(0.5 * squares), 0.25 * mean), 4.0 * mean)
         if mean - abs(half) > 0:
             values[f"{key}_x"], values[f"{key}_y"] = 1 / (mean + half), 1 / (mean - half)
     plant = machine.x.plant
@@ -253,7 +253,10 @@ def fit_machine_to_circle(measured, machine, design, max_evaluations: int = 40) 
     def residual(z):
         values = {**start, **{n: s * v for n, s, v in zip(names, scales, z)}}
         count[0] += 1
-        test = simulate_test(*with_values(machine, design, values), *args)
+        try:
+            test = simulate_test(*with_values(machine, design, values), *args)
+        except InputError:  # values whose circle is not one (the slide going back)
+            return np.full(target.size, 1e3)
         if len(test.runs) < len(measured.runs):
             return np.full(target.size, 1e3)
         return grid_deviation(test, q) - target

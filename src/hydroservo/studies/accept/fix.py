@@ -613,10 +613,7 @@ def _predicted(measured, machine, design, diagnosis, identify: bool) -> Predicte
     how = "identified from the measured circle" if fit else "as given"
     if not machine.drive:  # one design for both axes: no gain of one axis to change
         faults = [name for name in faults if name != "servo_mismatch"]
-        how = (
-            "as given (the paper's servo: simulated, not identified from the circle; its one "
-            "design for both axes has no per-axis gain for a servo mismatch)"
-        )
+        how = "as given (the paper's servo: not identified, no servo mismatch fix)"
     makers = {"servo_mismatch": _mismatch_step, "backlash": _backlash_step}
     makers["reversal_spikes"] = _spike_step
     steps, current = [], before
