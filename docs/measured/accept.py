@@ -98,6 +98,12 @@ def slack_fix() -> dict[str, float]:
             "backlash.step_y_um": backlash["step_measured_y_in"] * UM,
             "backlash.step_after_x_um": backlash["step_predicted_x_in"] * UM,
             "backlash.step_after_y_um": backlash["step_predicted_y_in"] * UM,
+            "backlash.step_um": 0.5
+            * (backlash["step_measured_x_in"] + backlash["step_measured_y_in"])
+            * UM,
+            "backlash.step_after_um": 0.5
+            * (backlash["step_predicted_x_in"] + backlash["step_predicted_y_in"])
+            * UM,
             "reversal_spikes.limit_mm_per_s": found.settings["quadrant_max_m_per_s"] * 1e3,
             "reversal_spikes.before_spike_um": spikes["spike_before_in"] * UM,
             "reversal_spikes.after_spike_um": spikes["spike_predicted_in"] * UM,
