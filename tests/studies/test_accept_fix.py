@@ -255,3 +255,25 @@ def test_applied_to_the_true_machine_the_fix_gives_the_predicted_G_b():
     mechanical = out["mechanical"]  # none on this machine: the ellipses are the servo's
     assert abs(mechanical["squareness"]["mechanical_urad"]) < 1.0
     assert abs(mechanical["scale_mismatch"]["mechanical_ppm"]) < 5.0
+
+
+@pytest.mark.slow
+def test_the_paper_servo_is_fixed_as_given_in_its_own_keys():
+    """The worn machine's ballbar files (examples/make_measurements.py: design A on
+    examples/worn.toml): the worn machine taken as given simulates the measured G_b, and
+    its fix is the quadrant pulse in the paper's keys (no servo mismatch fix, and no
+    backlash compensation where it would not lower G_b)."""
+    from hydroservo.studies.circle import measured_circular_test
+
+    files = ["examples/ballbar-ccw.csv", "examples/ballbar-cw.csv"]
+    measured = measured_circular_test(files, radius_in=1.0, feed_in_per_min=40.0)
+    found = fix.predict_fix(measured, "examples/worn.toml")
+    assert found.identified is None and "as given" in found.machine
+    assert found.before.figures["G_b"] == pytest.approx(measured.figures["G_b"], rel=0.05)
+    names = [step.name for step in found]
+    assert "servo_mismatch" not in names and "reversal_spikes" in names
+    assert set(found.settings) <= set(hs.load_design("A").model_dump())  # the paper's keys
+    assert "quadrant_max_in_per_s" in found.settings
+    assert found.to_dict()["settings_units"]["quadrant_max_in_per_s"] == "in/s"
+    for step in found:
+        assert step.after.figures["G_b"] < step.before.figures["G_b"]

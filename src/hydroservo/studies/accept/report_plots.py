@@ -32,7 +32,7 @@ def fix_figure(test):
     axes = fig.subplots(rows, 2, gridspec_kw={"width_ratios": [1.0, 1.25]})
     test.fix.plot(ax=axes)
     fig.suptitle(f"Predicted fix: {test.fix.machine}", fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()))  # room for the title
     return fig
 
 
