@@ -277,3 +277,32 @@ def test_the_paper_servo_is_fixed_as_given_in_its_own_keys():
     assert found.to_dict()["settings_units"]["quadrant_max_in_per_s"] == "in/s"
     for step in found:
         assert step.after.figures["G_b"] < step.before.figures["G_b"]
+
+
+def test_a_mechanical_fault_below_its_floor_gets_no_correction():
+    """Squareness 0.5 urad, scale 3 ppm, straightness 0.1 um: under the issue's floors (1
+    urad, 5 ppm, 0.2 um), so no correction is recommended; above them, one is."""
+    small = {
+        "squareness": {"value": 0.5, "unit": "urad"},
+        "scale_mismatch": {"value": 3.0, "unit": "ppm"},
+        "straightness": {"value": 0.1, "unit": "um"},
+    }
+    measured = _stub_test({"squareness": {"urad": 0.0}, "scale_mismatch": {"ppm": 0.0}})
+    found = fix.mechanical_corrections(measured, None, small)
+    for name, key in (
+        ("squareness", "compensation_urad"),
+        ("scale_mismatch", "x_compensation_ppm"),
+        ("straightness", "compensation_in"),
+    ):
+        assert found[name]["needed"] is False
+        assert found[name][key] == 0.0
+    large = {
+        "squareness": {"value": 1.5, "unit": "urad"},
+        "scale_mismatch": {"value": 6.0, "unit": "ppm"},
+        "straightness": {"value": 0.3, "unit": "um"},
+    }
+    found = fix.mechanical_corrections(measured, None, large)
+    assert found["squareness"]["compensation_urad"] == pytest.approx(-1.5)
+    assert found["scale_mismatch"]["x_compensation_ppm"] == pytest.approx(-6.0)
+    assert found["straightness"]["compensation_in"] == pytest.approx(-0.3 * UM)
+    assert all(found[n]["needed"] for n in ("squareness", "scale_mismatch", "straightness"))

@@ -52,6 +52,7 @@ from hydroservo.studies.accept.circle_fit import (
 
 __all__ = [
     "FLOORS",
+    "MECHANICAL_FLOORS",
     "PULSE",
     "PredictedFix",
     "apply_settings",
@@ -63,6 +64,9 @@ UM_PER_IN = 25400.0
 M_PER_IN = 0.0254
 # Below these a servo fault is not fixed: the issue's floors (0.2 um for lengths, 0.02 ms).
 FLOORS = {"length_in": 0.2 / UM_PER_IN, "mismatch_ms": 0.02}
+# Below these a mechanical fault gets no correction (the issue's floors: 1 urad, 5 ppm,
+# 0.2 um): its correction is 0 and ``needed`` false.
+MECHANICAL_FLOORS = {"urad": 1.0, "ppm": 5.0, "in": 0.2 / UM_PER_IN}
 # The quadrant pulse's shape (docs/guides/drives.md): gain s, decay s, hold s; its limit,
 # m/s, is tuned within ``PULSE_LIMITS_M_PER_S``.
 PULSE = {"quadrant_gain_s": 0.5, "quadrant_tau_s": 0.02, "quadrant_hold_s": 0.01}
@@ -469,7 +473,8 @@ def mechanical_corrections(measured, servo=None, diagnosis: Mapping | None = Non
         ``x_compensation_ppm`` (x's scale relative to y's, as a pitch/scale compensation
         takes it; ``y_compensation_ppm`` 0), ``straightness``'s ``compensation_in`` (a
         straightness table's amplitude; only when diagnosed). Each is minus the
-        mechanical value.
+        mechanical value where ``needed`` (the mechanical value above the issue's floor,
+        :data:`MECHANICAL_FLOORS`), else 0.
     """
     own = {} if servo is None else servo.figures
     rows = {
@@ -495,18 +500,28 @@ def mechanical_corrections(measured, servo=None, diagnosis: Mapping | None = Non
             "method": f"{how}: minus the mechanical value, the measured less the servo's share "
             "(the simulated machine's, without geometric errors)",
         }
-    out["squareness"]["compensation_urad"] = -out["squareness"]["mechanical_urad"]
-    out["scale_mismatch"]["x_compensation_ppm"] = -out["scale_mismatch"]["mechanical_ppm"]
-    out["scale_mismatch"]["y_compensation_ppm"] = 0.0
     straight = _diagnosed_value(diagnosis, "straightness", "in")
     if straight is not None:
         out["straightness"] = {
             "kind": "mechanical",
             "measured_in": straight,
-            "compensation_in": -straight,
+            "mechanical_in": straight,
             "method": "a straightness compensation table's amplitude (or re-scraping the "
             "guide): minus the measured",
         }
+    for name, key in (
+        ("squareness", "compensation_urad"),
+        ("scale_mismatch", "x_compensation_ppm"),
+        ("straightness", "compensation_in"),
+    ):
+        if name not in out:
+            continue
+        unit = key.rsplit("_", 1)[1]
+        value = out[name][f"mechanical_{unit}"]
+        needed = bool(abs(value) > MECHANICAL_FLOORS[unit])  # nan: not needed
+        out[name]["needed"] = needed
+        out[name][key] = -value if needed else 0.0
+    out["scale_mismatch"]["y_compensation_ppm"] = 0.0
     return json_ready(out)
 
 

@@ -131,7 +131,9 @@ def _mechanical_rows(fix, units) -> list[dict]:
                     "unit": unit,
                     "G_b_before": None,
                     "G_b_after": None,
-                    "note": "geometric correction (not simulated)",
+                    "note": "geometric correction (not simulated)"
+                    if entry.get("needed", True)
+                    else "none needed: below the floor (not simulated)",
                 }
             )
     return rows

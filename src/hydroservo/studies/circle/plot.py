@@ -13,6 +13,7 @@ from hydroservo.io.plots import figure_and_axes, finish
 from hydroservo.io.units import current_report_units
 from hydroservo.scoring.circular_deviation import least_squares_circle
 from hydroservo.studies.circle.resolution import figure_text
+from hydroservo.studies.circle.reversals import SPIKE_NOISE
 
 __all__ = ["plot_circular_test", "nice_step"]
 
@@ -259,8 +260,8 @@ def _diagnosis_lines(f) -> list[str]:
 
 
 def _annotate_spikes(result, polar, line, gain, centre_dr):
-    """Mark and label the reversal spikes that stand out (>= 1/4 of the largest, and
-    above 2 % of the figure's range)."""
+    """Mark and label the reversal spikes that stand out (>= 1/4 of the largest, above 2 %
+    of the figure's range, and above ``SPIKE_NOISE`` times their fit's residual rms)."""
     spikes = [s for s in result.figures.get("reversal_spikes", []) if math.isfinite(s["height_in"])]
     if not spikes:  # none, or the samples too far apart for any
         return
@@ -271,6 +272,8 @@ def _annotate_spikes(result, polar, line, gain, centre_dr):
         height = spike["height_in"]
         if abs(height) < max(0.25 * tallest, 0.02 * span) or height == 0:
             continue
+        if abs(height) <= SPIKE_NOISE * spike.get("noise_in", 0.0):  # nan: kept
+            continue  # within the noise of its reversal's fit
         run = runs[spike["direction"]]
         angles, dr = run.on_grid()
         k = round(spike["at_deg"] / 0.1) % angles.size
