@@ -12,10 +12,11 @@ identified machine, as one workflow (``hydroservo commission``; docs/guides/comm
    (:func:`measure`).
 3. ``identify`` fits the default keys (TF, thetaD, JL, B) from the paper's machine.
 4. The optimal command for the design is computed on the identified machine, with each
-   of ``COMMISSION_SETTINGS`` in turn (starts and weights of the largest |e_p|) until one
-   cuts the identified machine's largest |e_p| by ``GOOD_CUT_PERCENT``, the best kept: the
-   Levenberg-Marquardt search ends in a local minimum that depends on the machine and its
-   start, and the identified machine's cut predicts the real one's to about 0.1 points
+   of ``COMMISSION_SETTINGS`` in turn (starts, weights of the largest |e_p|,
+   finite-difference steps) until one cuts the identified machine's largest |e_p| by
+   ``GOOD_CUT_PERCENT``, the best kept: the Levenberg-Marquardt search ends in a local
+   minimum that depends on the machine, its start and its step, and the identified
+   machine's cut predicts the real one's to about 0.1 points
    when the fit is good (docs/guides/commission.md).
 
 When the "real" machine is known (the simulated stand-in) the command is also scored on
@@ -67,12 +68,18 @@ PROPOSED = (("reversal", {"amplitude": 0.02, "feed": 12.0, "cycles": 1}),)
 # The optimal command's settings for commissioning (OptimalSettings' fields), tried in turn
 # until one cuts the identified machine's largest |e_p| by GOOD_CUT_PERCENT (the best kept):
 # the Levenberg-Marquardt search ends in a local minimum that depends on the machine and
-# its start (docs/guides/commission.md)
+# its start, and on the finite-difference step (delta_in, default 2e-6 in) as much: on a
+# drawn machine two identified machines less than 1e-7 apart (relative) ended at 88.2 and
+# 77.8 % from the same start; delta_in 1e-6 and 4e-6 reach other minima
+# (docs/guides/commission.md)
 COMMISSION_SETTINGS = (
     {"start": "learning"},
     {"start": "learning", "max_weight": 0.5},
     {"start": "reference"},
     {"start": "learning", "max_weight": 2.0},
+    {"start": "learning", "delta_in": 1e-6},
+    {"start": "learning", "delta_in": 4e-6},
+    {"start": "learning", "max_weight": 0.25},
 )
 GOOD_CUT_PERCENT = 90.0
 
