@@ -37,7 +37,7 @@ def report(result) -> dict:
     if shown.is_inch:
         return data
     for info in data["experiments"]:
-        for table in ("noise", "noise_floor", "residual_rms"):
+        for table in ("noise", "noise_floor", "rounding_floor", "residual_rms"):
             values = info.get(table) or {}
             for name in LENGTH_SIGNALS:
                 if isinstance(values.get(name), float):
@@ -94,6 +94,25 @@ def _number(text: str, option: str) -> float:
         raise InputError(f"{option}: {text!r} is not a number") from None
 
 
+def _print_residuals(info: dict) -> None:
+    """One experiment's residual RMS per signal against its noise floor (the noise each
+    sample is fitted with) and its rounding's own ``q / sqrt(12)``, in the report units."""
+    from hydroservo.studies.identify.signals import SIGNAL_UNITS
+
+    floors, rounding = info.get("noise_floor", {}), info.get("rounding_floor", {})
+    for name, rms in info["residual_rms"].items():
+        unit = SIGNAL_UNITS[name]
+        if name in LENGTH_SIGNALS:
+            unit = unit.replace("in", current_report_units().length_label, 1)
+        line = f"{info['label']}: {name} residual RMS {_shown_signal(name, rms):.3g} {unit}"
+        floor = floors.get(name)
+        if floor:
+            line += f", {rms / floor:.3g}x its noise floor {_shown_signal(name, floor):.3g} {unit}"
+            if rounding.get(name):
+                line += f" (its rounding's q/sqrt(12) {_shown_signal(name, rounding[name]):.3g})"
+        console.print(line, markup=False)
+
+
 def print_result(result) -> None:
     """The estimates, their intervals, warnings and validation, readably."""
     table = Table(title="Identified parameters")
@@ -115,9 +134,10 @@ def print_result(result) -> None:
             cells.append("-" if boot is None else f"[{_fmt(boot[0])}, {_fmt(boot[1])}]")
         table.add_row(*cells)
     console.print(table)
+    from hydroservo.studies.identify.lag import Z_95
+
     for info in result.experiments:
-        rms = ", ".join(f"{k} {_shown_signal(k, v):.3g}" for k, v in info["residual_rms"].items())
-        console.print(f"{info['label']}: residual RMS {rms}", markup=False)
+        _print_residuals(info)
         steps = {
             k: r["step"] if r["coarsest_step"] <= r["step"] * 1.001 else r["coarsest_step"]
             for k, r in info.get("resolution", {}).items()
@@ -131,9 +151,9 @@ def print_result(result) -> None:
                 data, model = lag["data"], lag["model"]
                 console.print(
                     f"{info['label']}: {axis} lag {1e3 * data['lag_s']:.4g} +- "
-                    f"{1e3 * 1.96 * data['sd_s']:.2g} ms from the data, "
-                    f"{1e3 * model['lag_s']:.4g} ms identified"
-                    + ("" if lag["agrees"] else " (they DISAGREE)"),
+                    f"{1e3 * Z_95 * data['sd_s']:.2g} ms (95 %) from the data, "
+                    f"{1e3 * model['lag_s']:.4g} +- {1e3 * Z_95 * model['sd_s']:.2g} ms "
+                    f"identified: they " + ("agree" if lag["agrees"] else "DISAGREE"),
                     markup=False,
                 )
     if not result.stable:

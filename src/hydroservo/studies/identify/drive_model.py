@@ -174,8 +174,8 @@ class DriveExperiment(Experiment):
     def at_dt(self, dt: float) -> DriveExperiment:
         """The same experiment (and starts) simulated at another output step (and its
         Runge-Kutta steps' bound, :func:`fit_rate_step`)."""
-        other = DriveExperiment(self.measurement, self.design, self.label, dt, self.fitted)
-        other.starts = self.starts
+        other = self._at_step(dt)
+        other.rate_step = fit_rate_step(dt)
         return other
 
     def finer(self) -> DriveExperiment:

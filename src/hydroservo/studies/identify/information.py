@@ -377,7 +377,9 @@ def weak_directions(found: dict, names: list[str]) -> dict:
 def add_record_statistics(info: list[dict], curves: list[dict], problem, found: dict, modes):
     """Each experiment's summary (``info``, from the identification) with what its record
     says directly: ``noise_floor`` per signal (the RMS of the noise each sample is
-    fitted with: its noise, at least its rounding's), ``residual_over_noise_floor``,
+    fitted with: its noise, at least its rounding's), ``rounding_floor`` per signal (the
+    RMS of its rounding's own ``step / sqrt(12)`` over the same samples: 0 if it lies on
+    no grid), ``residual_over_noise_floor``,
     ``following_lag`` per axis (:func:`.lag.experiment_lags`, the data's beside the
     identified machine's, simulated in ``curves``) and ``information_limit``
     (:func:`information_limit`)."""
@@ -391,6 +393,9 @@ def add_record_statistics(info: list[dict], curves: list[dict], problem, found: 
             for name, sigmas in problem.sigmas[n].items()
         }
         entry["noise_floor"] = floor
+        entry["rounding_floor"] = _rounding_floor(
+            problem.experiments[n].measurement, problem.masks[n]
+        )
         entry["residual_over_noise_floor"] = {
             name: (rms / floor[name] if floor.get(name) else math.nan)
             for name, rms in entry["residual_rms"].items()
@@ -399,3 +404,13 @@ def add_record_statistics(info: list[dict], curves: list[dict], problem, found: 
         lags = experiment_lags(problem, n, simulated, sensitivities[n], found["cov"])
         entry["following_lag"] = lags
         entry["information_limit"] = information_limit(problem, n, lags, modes)
+
+
+def _rounding_floor(measurement, masks: dict) -> dict[str, float]:
+    """Each fitted signal's rounding noise: the RMS of ``step / sqrt(12)`` of its own
+    resolution over its fitted samples (``masks``), the signal's unit (0: no grid)."""
+    out = {}
+    for name, resolution in measurement.resolutions().items():
+        quanta = resolution.noise_floor(measurement.signals[name][masks[name]])
+        out[name] = float(np.sqrt(np.mean(quanta**2))) if quanta.size else 0.0
+    return out

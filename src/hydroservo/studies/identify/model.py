@@ -100,7 +100,18 @@ class Experiment:
 
     def at_dt(self, dt: float) -> Experiment:
         """The same experiment (and start) simulated at another time step."""
-        return Experiment(self.measurement, self.design, self.label, dt, self.starts)
+        return self._at_step(dt)
+
+    def _at_step(self, dt: float):
+        """A copy at time step ``dt``: its command, path and starts shared (they do not
+        depend on the step: the path's geometry, once computed, serves every step), the
+        simulation and the command's grid made anew at the step."""
+        other = type(self).__new__(type(self))
+        other.__dict__.update(self.__dict__)
+        other.dt = dt
+        other._simulation = None
+        other._grid = None
+        return other
 
     def finer(self) -> Experiment:
         """The same experiment at a quarter of the time step (what the time-step checks

@@ -304,10 +304,21 @@ def write_report(result, folder: Path) -> Path:
     for n, info in enumerate(result.experiments):
         lines += ["", f"## Experiment {n + 1}: {info['label']}", ""]
         lines += [
-            _row(["signal", "noise", "resolution", "noise floor", "residual RMS", "unit"]),
-            _row(["---"] * 6),
+            _row(
+                [
+                    "signal",
+                    "noise",
+                    "resolution",
+                    "rounding q/sqrt(12)",
+                    "noise floor",
+                    "residual RMS (x the floor)",
+                    "unit",
+                ]
+            ),
+            _row(["---"] * 7),
         ]
         floors = info.get("noise_floor", {})
+        rounding = info.get("rounding_floor", {})
         ratios = info.get("residual_over_noise_floor", {})
         for name, rms in info["residual_rms"].items():
             floor = floors.get(name)
@@ -318,6 +329,7 @@ def write_report(result, folder: Path) -> Path:
                         name,
                         f"{info['noise'][name]:.3g}",
                         _resolution(info.get("resolution", {}).get(name)),
+                        f"{rounding[name]:.3g}" if rounding.get(name) else "-",
                         "-" if floor is None else f"{floor:.3g}",
                         f"{rms:.3g}"
                         + ("" if ratio is None or not np.isfinite(ratio) else f" ({ratio:.3g}x)"),

@@ -74,8 +74,9 @@ class IdentificationResult:
     experiments : tuple of dict
         Per experiment: ``label``, ``source``, ``design``, ``noise`` (per signal),
         ``residual_rms`` (per signal, the signal's unit), ``samples``; what the record
-        says directly (:mod:`.information`): ``noise_floor`` and
-        ``residual_over_noise_floor`` per signal, ``following_lag`` per axis (the
+        says directly (:mod:`.information`): ``noise_floor``, ``rounding_floor`` (the
+        resolution's own ``q / sqrt(12)``) and ``residual_over_noise_floor`` per
+        signal, ``following_lag`` per axis (the
         data's, :mod:`.lag`, beside the identified machine's) and
         ``information_limit`` (the Nyquist frequency, the smallest lag and time
         constant the record shows, the machine's modes above it).
