@@ -4,10 +4,13 @@ was read comes first, each file is its own experiment, the fit is the shipped wi
 
 import csv
 import json
+import math
+import re
 
 import pytest
 
 from hydroservo.io.column_map import shipped_measurement
+from hydroservo.studies.identify.lag import Z_95
 
 pytestmark = pytest.mark.slow
 
@@ -57,3 +60,46 @@ def test_two_logger_files_with_one_map(cli, tmp_path):
     kv = data["parameters"]["Kv"]
     assert kv["value"] == pytest.approx(132.9, rel=0.01), kv
     assert (out / "report.md").read_text().startswith("# Identification report\n\n    read a.txt")
+
+
+def test_the_shipped_record_read_with_columns_gives_the_datas_lag_and_its_floor(cli, tmp_path):
+    """The guide's command on the shipped Michigan record, its map named by --columns: the
+    identified machine's following lag agrees with the lag the data show directly (their
+    difference within 1.96 standard deviations of it, each from its own uncertainty), and
+    each position's residual is reported against its noise floor and its rounding's
+    q/sqrt(12) (X lies on a 1 mm grid all through the layer)."""
+    out = tmp_path / "mill"
+    r = cli(
+        "identify", "--data", "michigan_mill_01", "--columns", "michigan_mill",
+        "--window", "3:35", "--machine", "ballscrew", "--fit", "Kv",
+        "--global-evaluations", "0", "--units", "mm", "--out", out,
+    )  # fmt: skip
+    assert r.returncode == 0, r
+    data = json.loads((out / "identify.json").read_text())
+    info = data["experiments"][0]
+    kv = data["parameters"]["Kv"]["value"]
+    for axis in ("x", "y"):
+        lag = info["following_lag"][axis]
+        found, model = lag["data"], lag["model"]
+        assert found["samples"] >= 50 and found["sd_s"] > 0, found
+        spread = math.hypot(found["sd_s"], model["sd_s"])
+        assert abs(model["lag_s"] - found["lag_s"]) <= Z_95 * spread, lag
+        assert lag["agrees"]
+        # the cascade's steady following lag is its position loop's 1/Kv, nearly
+        assert model["lag_s"] == pytest.approx(1.0 / kv, rel=0.1), (model, kv)
+        assert re.search(
+            rf"{axis} lag [\d.]+ \+- [\d.]+ ms \(95 %\) from the data, [\d.]+ \+- "
+            rf"[\d.]+ ms identified: they agree",
+            r.stdout,
+        ), r.stdout
+        floor, rounding = info["noise_floor"][axis], info["rounding_floor"][axis]
+        rms = info["residual_rms"][axis]
+        assert floor >= rounding > 0
+        assert info["residual_over_noise_floor"][axis] == pytest.approx(rms / floor)
+        assert f"{axis} residual RMS {25.4 * rms:.3g} mm, {rms / floor:.3g}x its noise floor" in (
+            r.stdout
+        )
+    assert info["rounding_floor"]["x"] == pytest.approx(1.0 / 25.4 / math.sqrt(12), rel=1e-6)
+    report = (out / "report.md").read_text()
+    assert "| axis | lag from the data | identified machine's lag | agree |" in report
+    assert "rounding q/sqrt(12)" in report
