@@ -10,6 +10,8 @@ from __future__ import annotations
 import time
 import warnings
 
+import numpy as np
+
 from hydroservo.errors import Notice
 from hydroservo.io.column_map import column_map, shipped_measurement
 from hydroservo.io.time_column import Selection
@@ -20,6 +22,7 @@ WINDOW = (3.0, 35.0)  # s: layer 1, up and down
 MACHINE = "ballscrew"
 FIT = ("Kv",)
 MM_PER_IN = 25.4
+NIL_IN = 1e-6  # a residual below this (in, 25 nm: far below the 0.1 mm step) is nil
 
 
 def _read(window=None):
@@ -47,17 +50,38 @@ def michigan_read() -> dict[str, float]:
 
 
 def michigan_fit() -> dict[str, float]:
-    """``identify --data michigan_mill_01 --window 3:35 --machine ballscrew --fit Kv
-    --global-evaluations 0``: Kv, its interval, the lag 1/Kv, the residual RMS (mm) beside
-    the resolution, the simulations and the time the fit took."""
+    """``identify --data michigan_mill_01 --columns michigan_mill --window 3:35 --machine
+    ballscrew --fit Kv --global-evaluations 0``: Kv, its interval, the lag 1/Kv, per axis
+    the following lag from the data and the identified machine's (ms, +- their 95 %), the
+    residual RMS (mm) beside the noise floor and the rounding's q/sqrt(12) (mm), the
+    simulations and the time the fit took."""
     from hydroservo.studies.identify import identify
+    from hydroservo.studies.identify.lag import Z_95
 
     started = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = identify([_read(WINDOW)], machine=MACHINE, fit_names=FIT, global_evaluations=0)
+        record = _read(WINDOW)
+        result = identify([record], machine=MACHINE, fit_names=FIT, global_evaluations=0)
     kv = result["Kv"]
-    rms = result.experiments[0]["residual_rms"]
+    info = result.experiments[0]
+    rms = info["residual_rms"]
+    lags = {}
+    for axis in ("x", "y"):
+        lag = info["following_lag"][axis]
+        lags[f"{axis}.lag_ms"] = 1e3 * lag["data"]["lag_s"]
+        lags[f"{axis}.lag_pm_ms"] = 1e3 * Z_95 * lag["data"]["sd_s"]
+        lags[f"{axis}.model_lag_ms"] = 1e3 * lag["model"]["lag_s"]
+        lags[f"{axis}.model_lag_pm_ms"] = 1e3 * Z_95 * lag["model"]["sd_s"]
+        lags[f"{axis}.floor_mm"] = info["noise_floor"][axis] * MM_PER_IN
+        lags[f"{axis}.rounding_mm"] = info["rounding_floor"][axis] * MM_PER_IN
+        lags[f"{axis}.over_floor"] = info["residual_over_noise_floor"][axis]
+        # rows whose rounded position is their rounded command, and whose residual is nil
+        signal = result.curves[0]["signals"][axis]
+        command = record.xc if axis == "x" else record.yc
+        lags[f"{axis}.equal_pct"] = 100 * np.mean(record.signals[axis] == command)
+        residual = np.asarray(signal["identified"]) - np.asarray(signal["measured"])
+        lags[f"{axis}.nil_pct"] = 100 * np.mean(np.abs(residual) < NIL_IN)
     return {
         "Kv.start": kv.start,
         "Kv": kv.value,
@@ -66,6 +90,7 @@ def michigan_fit() -> dict[str, float]:
         "lag_ms": 1e3 / kv.value,
         "x.rms_mm": rms["x"] * MM_PER_IN,
         "y.rms_mm": rms["y"] * MM_PER_IN,
+        **lags,
         "simulations": result.fit_info["cost_evaluations"],
         "fit_seconds": result.fit_info["elapsed_s"],
         "total_seconds": time.perf_counter() - started,
