@@ -20,8 +20,10 @@ Each case is fitted from the shipped machine by ``identify`` as it runs by defau
 issue 23), in the same process; the reference's time for a long record may be estimated
 from a shorter one (``--reference-seconds``: the same motion cut to that length, its time
 scaled by the length ratio), and is marked so. The table gives wall time, the ratio, the
-fitted values against the truth with their 95 % intervals, and chi-square per degree of
-freedom. The CPU time (of every thread) is printed beside the wall time: on a machine
+fitted values against the truth with their 95 % intervals, chi-square per degree of
+freedom, and the values' error taken together (its chi-square under the fit's covariance
+and the chance of one as large: one value of four outside its 95 % interval may be
+chance). The CPU time (of every thread) is printed beside the wall time: on a machine
 others load, the wall time of the two threads grows with their load.
 """
 
@@ -30,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import time
 import warnings
 
@@ -39,7 +42,7 @@ from hydroservo.errors import Notice
 from hydroservo.model.machine import load_machine
 from hydroservo.motion.command import CommandTable
 from hydroservo.studies.identify import identify
-from hydroservo.studies.identify.fit import REFERENCE_STRATEGY, FitStrategy
+from hydroservo.studies.identify.fit import REFERENCE_STRATEGY, Z_95, FitStrategy
 from hydroservo.studies.identify.measurement import Measurement
 
 MM = 25.4  # mm per in
@@ -228,6 +231,7 @@ def fit_case(name: str, rate_hz: float, duration: float, strategy: FitStrategy) 
             "ci95": [lo, hi],
             "covered": bool(lo <= true <= hi),
         }
+    joint_chi2, joint_p = _joint_error(result, truth)
     return {
         "case": f"{name} {rate_hz:g} Hz",
         "seconds_of_data": duration,
@@ -238,7 +242,26 @@ def fit_case(name: str, rate_hz: float, duration: float, strategy: FitStrategy) 
         "dt_s": result.fit_info["dt_s"],
         "chi2_per_dof": result.s2,
         "values": values,
+        "joint_chi2": joint_chi2,
+        "joint_p": joint_p,
     }
+
+
+def _joint_error(result, truth) -> tuple[float, float]:
+    """The fitted values' error from the truth taken together: its chi-square under the
+    fit's covariance (of the logarithms: the Jacobian intervals' standard deviations and
+    the correlation), and the chance of one as large (degrees of freedom: the values)."""
+    from scipy.stats import chi2
+
+    error, sd = [], []
+    for p in result.parameters:
+        error.append(math.log(p.value / _truth_value(truth, p.name.partition(".")[0])))
+        lo, hi = p.jacobian_ci95
+        sd.append(math.log(hi / lo) / (2 * Z_95))
+    error, sd = np.array(error), np.array(sd)
+    cov = np.asarray(result.correlation) * np.outer(sd, sd)
+    value = float(error @ np.linalg.solve(cov, error))
+    return value, float(chi2.sf(value, error.size))
 
 
 def _warm_up() -> None:
@@ -292,8 +315,40 @@ def _line(row: dict) -> str:
         f"{row['case']:16s} {row['samples']:7d} rows  {row['wall_s']:6.1f} s "
         f"(cpu {row['cpu_s']:.0f} s) "
         f"({row['evaluations']} evaluations, dt {row['dt_s']:g} s){reference}\n"
-        f"{'':16s} chi2/dof {row['chi2_per_dof']:.3g}; {values}"
+        f"{'':16s} chi2/dof {row['chi2_per_dof']:.3g}; {values}; the values' joint error "
+        f"chi-square {row['joint_chi2']:.3g} (p = {row['joint_p']:.2g})"
     )
+
+
+def figures() -> dict[str, float]:
+    """The identify guide's table (docs/figures.toml ``identify_long``): per case
+    (``paper_10``, ``paper_1000``, ``ballscrew_10``, ``ballscrew_1000``) the fit's wall
+    and CPU time (s), the reference's wall time scaled from 10 s (s), the simulations,
+    the time step (ms), the largest error of a fitted value over its 95 % interval's
+    half-width on that side (under 1: within it) and the chance of the values' joint
+    error (:func:`_joint_error`); and the load average while they ran."""
+    out = {}
+    cases = [(name, rate) for name in ("paper", "ballscrew") for rate in (10, 1000)]
+    for row, (name, rate) in zip(run(cases), cases):
+        key = f"{name}_{rate}"
+        worst = 0.0
+        for v in row["values"].values():
+            lo, hi = v["ci95"]
+            half = (hi - v["value"]) if v["truth"] >= v["value"] else (v["value"] - lo)
+            worst = max(worst, abs(v["truth"] - v["value"]) / half)
+        out.update(
+            {
+                f"{key}.wall_s": row["wall_s"],
+                f"{key}.cpu_s": row["cpu_s"],
+                f"{key}.reference_s": row["reference"]["wall_s_scaled"],
+                f"{key}.simulations": row["evaluations"],
+                f"{key}.dt_ms": 1e3 * row["dt_s"],
+                f"{key}.worst_of_interval": worst,
+                f"{key}.joint_p": row["joint_p"],
+            }
+        )
+    out["load"] = os.getloadavg()[0]
+    return out
 
 
 def main() -> None:
