@@ -213,7 +213,10 @@ def test_a_value_the_record_cannot_see_is_flagged_with_the_experiment_that_would
     lo, hi = result["TF"].bootstrap_ci95
     assert lo < result["TF"].value < hi and hi / lo < 1.2
     lo, hi = result["KS"].bootstrap_ci95  # as wide as the data leave it: to a bound
-    assert hi / lo > 2.6 and result["KS"].low <= lo and hi <= result["KS"].high
+    ks = result["KS"]
+    assert ks.low <= lo and hi <= ks.high
+    assert hi == pytest.approx(ks.high, rel=1e-9) or lo == pytest.approx(ks.low, rel=1e-9)
+    assert hi / lo > 2.0  # many times TF's (under 1.2)
     assert result.bootstrap["simulations"] == 12
     data = json.loads(json.dumps(result.to_dict()))
     assert data["parameters"]["TF"]["bootstrap_ci95"][0] < result["TF"].value

@@ -109,7 +109,8 @@ def _print_residuals(info: dict) -> None:
         if floor:
             line += f", {rms / floor:.3g}x its noise floor {_shown_signal(name, floor):.3g} {unit}"
             if rounding.get(name):
-                line += f" (its rounding's q/sqrt(12) {_shown_signal(name, rounding[name]):.3g})"
+                shown = _shown_signal(name, rounding[name])
+                line += f" (its rounding's q/sqrt(12) {shown:.3g} {unit})"
         console.print(line, markup=False)
 
 
