@@ -404,8 +404,19 @@ class Simulation(PreparedRun):
         return {**samples, **kept}, kernel.STATUS[status]
 
     def command_grid(self, command: CommandTable) -> np.ndarray:
-        """A command sampled on this set-up's grid, every half step (what :meth:`follow`
-        takes as ``grid``: ``kernel.grid_command``)."""
+        """A command sampled on this set-up's grid, every half step.
+
+        Parameters
+        ----------
+        command : CommandTable
+            The command, in.
+
+        Returns
+        -------
+        ndarray
+            Its x and y, in, every half time step (what :meth:`follow` takes as ``grid``:
+            ``kernel.grid_command``).
+        """
         cxy = np.vstack([command.xc, command.yc])
         return kernel.grid_command(command.t, cxy, self.dt, self._n_max)
 
