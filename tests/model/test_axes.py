@@ -181,6 +181,7 @@ def test_every_controller_declares_its_periods_gains_and_feedforward(name):
     keys = set(contracts.keys(cls))
     assert set(cls.PERIODS) <= keys and set(cls.LOOP_GAINS) <= keys and cls.LOOP_GAINS
     assert cls.FEEDFORWARD is None or cls.FEEDFORWARD in keys
+    assert cls.POSITION_GAIN is None or cls.POSITION_GAIN in set(cls.LOOP_GAINS)
     assert any(name in plant.CONTROLLERS for plant, _ in axes.PLANTS.values())
 
 

@@ -116,6 +116,8 @@ def _print_residuals(info: dict) -> None:
 
 def print_result(result) -> None:
     """The estimates, their intervals, warnings and validation, readably."""
+    for notice in result.notices:
+        console.print(f"notice: {notice}", markup=False)
     table = Table(title="Identified parameters")
     columns = ["parameter", "start", "estimate", "95 % interval", "from"]
     if result.bootstrap is not None:

@@ -68,10 +68,12 @@ CONTROLLERS: dict[str, tuple[type, int]] = {
 # (``CONTROLLERS``, ``CONTROLLERS_WHY``), the values that differ between machines
 # (``PERTURBED``: (key, relative spread)) and those identify fits by default
 # (``IDENTIFIED``). Every controller class: its sampling periods (``PERIODS``), the gains
-# tuned by default (``LOOP_GAINS``) and its velocity feedforward fraction
-# (``FEEDFORWARD``, or None). A study reads these, never a table keyed by a plant's name.
+# tuned by default (``LOOP_GAINS``), its velocity feedforward fraction
+# (``FEEDFORWARD``, or None) and the gain that sets its steady following lag
+# (``POSITION_GAIN``, 1/s, the lag about its inverse; None: no one gain does). A study
+# reads these, never a table keyed by a plant's name.
 PLANT_DECLARES = ("CONTROLLERS", "CONTROLLERS_WHY", "PERTURBED", "IDENTIFIED")
-CONTROLLER_DECLARES = ("PERIODS", "LOOP_GAINS", "FEEDFORWARD")
+CONTROLLER_DECLARES = ("PERIODS", "LOOP_GAINS", "FEEDFORWARD", "POSITION_GAIN")
 # The controllers each plant runs under (the first: its default).
 PLANT_CONTROLLERS = {name: cls.CONTROLLERS for name, (cls, _) in PLANTS.items()}
 # The contour's and command's length unit (in), in m: the drive kernel works in SI.

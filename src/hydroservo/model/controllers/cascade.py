@@ -89,6 +89,7 @@ class Cascade:
     PERIODS = ("cycle_position", "cycle_velocity")
     LOOP_GAINS = ("Kv", "Kp", "Tn")
     FEEDFORWARD = "ff_velocity"
+    POSITION_GAIN = "Kv"  # its steady following lag is about 1/Kv
 
     Kv: float = parameter("1/s", 0.0, 1e4, low_open=True, doc="position-loop gain")
     Kp: float = parameter(

@@ -45,6 +45,7 @@ class PFF:
     PERIODS = ("cycle",)
     LOOP_GAINS = ("Kv", "pressure_gain")
     FEEDFORWARD = "ff_velocity"
+    POSITION_GAIN = "Kv"  # its steady following lag is about 1/Kv
 
     Kv: float = parameter("1/s", 0.0, 1e4, low_open=True, doc="position-loop gain")
     ff_velocity: float = parameter("1", 0.0, 2.0, default=0.0, doc="velocity feedforward")

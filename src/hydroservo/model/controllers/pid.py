@@ -63,6 +63,7 @@ class Pid:
     PERIODS = ("servo_period",)
     LOOP_GAINS = ("P", "I", "D")
     FEEDFORWARD = None
+    POSITION_GAIN = None  # none: a PID on the current lags by its gains and plant together
 
     P: float = parameter("A/m", 0.0, 1e9, doc="proportional gain")
     I: float = parameter("A/(m s)", 0.0, 1e12, default=0.0, doc="integral gain")

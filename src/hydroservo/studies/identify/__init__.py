@@ -52,6 +52,7 @@ from hydroservo.studies.identify.measurement import Measurement, load_measuremen
 from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import DEFAULT_FIT, fit_parameters, machine_with
 from hydroservo.studies.identify.result import IdentificationResult, ParameterEstimate
+from hydroservo.studies.identify.start_lag import position_gain, start_lag_notice
 
 __all__ = [
     "identify",
@@ -208,22 +209,20 @@ def identify(
     if global_evaluations is not None:
         options.count(global_evaluations, "global_evaluations", minimum=0)
     given_dt, dt = dt, DEFAULT_DT if dt is None else dt
-    start_machine = machine if isinstance(machine, Machine) else load_machine(machine)
-    fit_names = default_fit(start_machine) if fit_names is None else fit_names
-    if start_machine.drive:
-        start_machine, parameters, experiments, held_out = _drive_problem(
-            data, design, start_machine, fit_names, per_axis, bounds, validate, dt
-        )
-    else:
-        parameters = fit_parameters(fit_names, start_machine, per_axis, bounds)
-        own_designs = [*data, *([] if validate is None else [validate])]
-        if design is None and any(not isinstance(d, tuple) for d in own_designs):
-            from hydroservo.errors import InputError
-
-            raise InputError("identify: no design: give --design (or file.csv:design.toml)")
-        experiments = _experiments(data, design, dt)
-        held_out = None if validate is None else _experiments([validate], design, dt)[0]
-    problem = Fit(experiments, start_machine, parameters, noise, strategy)
+    loaded = machine if isinstance(machine, Machine) else load_machine(machine)
+    names = default_fit(loaded) if fit_names is None else fit_names
+    given = (data, design, validate, dt, per_axis, bounds, noise, strategy)
+    problem, held_out = _problem(loaded, names, *given)
+    notices = []
+    if fit_names is None:  # the default fit: can it follow the record's lag?
+        notice, add = start_lag_notice(problem)
+        notices += [] if notice is None else [notice]
+        if add:
+            simulated = problem.evaluations
+            problem, held_out = _problem(loaded, (*names, position_gain(loaded)), *given)
+            problem.evaluations += simulated
+    start_machine, parameters = problem.machine, problem.parameters
+    experiments = problem.experiments
     evaluations = DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
     evaluations = evaluations if global_evaluations is None else global_evaluations
     found, dt = _fit_in_time(problem, evaluations, seed, dt, given_dt is None)
@@ -247,6 +246,13 @@ def identify(
     information = _record_evidence(problem, found, estimates, identified, experiment_info, curves)
     dt_check = _time_step_check(problem, identified, dt)
     notes = _warnings(estimates, correlation, parameters)
+    if problem.stopped:
+        notes.insert(
+            0,
+            f"{problem.stopped}: the values are where it stopped, their intervals the "
+            f"Jacobian's there, unchecked; fit fewer values (--fit: those the record shows) "
+            f"or bound them (--bound)",
+        )
     notes += [e["line"] for e in information["parameters"] if not e["determined"]]
     checks, more = _fit_checks(problem, found, parameters, stability, dt_check, dt)
     notes += more
@@ -260,6 +266,7 @@ def identify(
         s2=found["s2"],
         autocorrelation_factor=found["factor"],
         warnings=tuple(notes),
+        notices=tuple(notices),
         validation=None
         if held_out is None
         else validation_fit(held_out, start_machine, identified),
@@ -275,6 +282,8 @@ def identify(
             "samples": problem.size,
             "dt_s": dt,
             "dt_check": dt_check,
+            "budget": problem.budget,
+            "stopped_at_budget": bool(problem.stopped),
         },
         curves=tuple(curves),
         information=information,
@@ -326,6 +335,25 @@ def _fit_checks(problem, found, parameters, stability, dt_check, dt) -> tuple[di
             f"{dt_check['rms_over_noise']:.3g} times the noise: use a smaller --dt"
         )
     return checks, notes
+
+
+def _problem(machine, fit_names, data, design, validate, dt, per_axis, bounds, noise, strategy):
+    """The fit of ``fit_names`` on the loaded starting ``machine`` (a drive's:
+    :func:`_drive_problem`) and the held-out experiment (None without ``validate``)."""
+    if machine.drive:
+        machine, parameters, experiments, held_out = _drive_problem(
+            data, design, machine, fit_names, per_axis, bounds, validate, dt
+        )
+    else:
+        parameters = fit_parameters(fit_names, machine, per_axis, bounds)
+        own_designs = [*data, *([] if validate is None else [validate])]
+        if design is None and any(not isinstance(d, tuple) for d in own_designs):
+            from hydroservo.errors import InputError
+
+            raise InputError("identify: no design: give --design (or file.csv:design.toml)")
+        experiments = _experiments(data, design, dt)
+        held_out = None if validate is None else _experiments([validate], design, dt)[0]
+    return Fit(experiments, machine, parameters, noise, strategy), held_out
 
 
 def _drive_problem(data, design, machine, fit_names, per_axis, bounds, validate, dt):

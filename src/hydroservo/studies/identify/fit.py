@@ -49,7 +49,15 @@ from hydroservo.studies.identify.model import Experiment
 from hydroservo.studies.identify.parameters import FitParameter, machine_with
 from hydroservo.studies.identify.start import GAP_GRID, GAP_SIDES, PRESSING
 
-__all__ = ["Fit", "fit", "FitStrategy", "REFERENCE_STRATEGY", "CHI2_95", "FD_STEP"]
+__all__ = [
+    "Fit",
+    "fit",
+    "FitStrategy",
+    "REFERENCE_STRATEGY",
+    "CHI2_95",
+    "FD_STEP",
+    "BUDGET_PER_PARAMETER",
+]
 
 FD_STEP = 1e-3  # central-difference step in log(value): 0.1 %
 SINGULAR = 1e-8  # a singular value below this fraction of the largest is none
@@ -73,6 +81,11 @@ TIME_STEP_SHIFT = 0.1
 # the global stage searches this much of each experiment's start, s (its moves show the
 # basin; the local fit on the whole record then finds the optimum)
 GLOBAL_WINDOW_S = 20.0
+# the simulations a fit may spend, per fitted value (``FitStrategy.budget_per_parameter``);
+# a local stage whose best point presses on a bound may spend this fraction of them: a
+# fit whose values run to their bounds cannot reach the data inside them, and stops
+BUDGET_PER_PARAMETER = 100
+AT_BOUND_BUDGET = 0.25
 
 
 @dataclass(frozen=True)
@@ -98,6 +111,11 @@ class FitStrategy:
         the run at a quarter of it (:meth:`Fit.choose_time_step`); else the default.
     reuse_grid : bool
         Sample each experiment's command on the simulation grid once, not at every run.
+    budget_per_parameter : int or None
+        The simulations the fit may spend, per fitted value (None: no limit): once its
+        local stage has spent them (``AT_BOUND_BUDGET`` of them while its best point
+        presses on a bound), the fit stops where it is, its intervals the Jacobian's
+        there, and says so (``Fit.stopped``).
     """
 
     workers: int = 2
@@ -105,6 +123,7 @@ class FitStrategy:
     tolerance: str = "intervals"
     choose_time_step: bool = True
     reuse_grid: bool = True
+    budget_per_parameter: int | None = BUDGET_PER_PARAMETER
 
 
 # The fit as it was before issue 23 (benchmarks/bench_identify_long.py times it).
@@ -114,6 +133,7 @@ REFERENCE_STRATEGY = FitStrategy(
     tolerance="tight",
     choose_time_step=False,
     reuse_grid=False,
+    budget_per_parameter=None,
 )
 
 
@@ -183,6 +203,10 @@ class Fit:
                 "identify: nothing to fit: every measured signal keeps one value throughout"
             )
         self.evaluations = 0
+        per = self.strategy.budget_per_parameter
+        self.budget = None if per is None else per * len(self.parameters)
+        # why the fit stopped at its budget ("" while it has not)
+        self.stopped = ""
         self.choose_start_gaps(self.start)
 
     def _axis_costs(self, n: int, machine: Machine, gaps: dict[str, float]) -> dict:
@@ -452,7 +476,17 @@ class Fit:
         lo, hi = self.low[free], self.high[free]
         u0 = np.clip(theta0[free], lo + 1e-12, hi - 1e-12)
 
+        best: list = [math.inf, u0, None]  # the cost, where, its residuals
+
+        def residuals(u):
+            self._spend(1, full(best[1]), lo, hi)
+            r = self.residuals(full(u))
+            if float(r @ r) < best[0]:
+                best[:] = [float(r @ r), u, r]
+            return r
+
         def jac(u):
+            self._spend(2 * len(free), full(best[1]), lo, hi)
             return self.jacobian(full(u), free)
 
         if self.strategy.tolerance == "tight":
@@ -460,17 +494,50 @@ class Fit:
         else:  # a step that changes the chi-square by TOLERANCE_CHI2 or less: done
             ftol = min(1e-6, TOLERANCE_CHI2 / max(self.size, 1))
             tolerances = {"xtol": 1e-8, "ftol": ftol, "gtol": 1e-10}
-        result = least_squares(
-            lambda u: self.residuals(full(u)),
-            u0,
-            jac=jac,
-            bounds=(lo, hi),
-            method="trf",
-            x_scale=1.0,
-            max_nfev=60,
-            **tolerances,
-        )
+        try:
+            result = least_squares(
+                residuals,
+                u0,
+                jac=jac,
+                bounds=(lo, hi),
+                method="trf",
+                x_scale=1.0,
+                max_nfev=60,
+                **tolerances,
+            )
+        except BudgetSpent:  # where it was best
+            if best[2] is None:
+                return theta0.copy(), self.cost(theta0), None, None
+            return full(best[1]), best[0], best[2], None
         return full(result.x), float(2 * result.cost), result.fun, result.jac
+
+    def _spend(self, simulations: int, theta: np.ndarray, lo, hi) -> None:
+        """Raise ``BudgetSpent`` (and say why in ``stopped``) if the local stage's next
+        ``simulations`` would spend more than the budget (``AT_BOUND_BUDGET`` of it while
+        its best point ``theta`` presses on a bound); once stopped, the fit's finishing
+        runs are not limited."""
+        if self.budget is None or self.stopped:
+            return
+        pressing = [
+            p.name
+            for p, v, low, high in zip(self.parameters, theta, self.low, self.high)
+            if min(v - low, high - v) <= 1e-6 * (high - low)
+        ]
+        limit = self.budget * (AT_BOUND_BUDGET if pressing else 1.0)
+        if self.evaluations + simulations <= limit:
+            return
+        self.stopped = (
+            f"the fit stopped at {self.evaluations} simulations, its budget "
+            f"({self.strategy.budget_per_parameter} per fitted value"
+            + (
+                f", a quarter of it with {', '.join(pressing)} run to their bounds: the "
+                f"model with these values free cannot reach the data inside them"
+                if pressing
+                else ""
+            )
+            + ")"
+        )
+        raise BudgetSpent(self.stopped)
 
     def covariance(
         self, theta: np.ndarray, r: np.ndarray | None = None, jac: np.ndarray | None = None
@@ -563,6 +630,11 @@ class Fit:
                     b, fb = m, fm
             ends.append(theta[i] + sign * b)
         return ends[0], ends[1]
+
+
+class BudgetSpent(Exception):
+    """A fit's local stage would spend more simulations than its budget
+    (``FitStrategy.budget_per_parameter``)."""
 
 
 class GoldenSection:
@@ -659,6 +731,10 @@ def fit(
             methods.append("none: not determined by these data")
             continue
         half = Z_95 * math.sqrt(cov[i, i])
+        if problem.stopped:  # no profile: where the fit stopped is no optimum
+            intervals.append((theta[i] - half, theta[i] + half))
+            methods.append("jacobian (unchecked: stopped)")
+            continue
         ratios = problem.profile_ratio(theta, cov, i, scale, cost)
         if all(TRUST_RANGE[0] <= q <= TRUST_RANGE[1] for q in ratios):
             intervals.append((theta[i] - half, theta[i] + half))
@@ -766,7 +842,11 @@ def converged_in_time_step(
         Its time step, s.
     """
     dt = problem.experiments[0].dt
-    while dt > finest * (1 + 1e-9) and time_step_shift(problem, *_at(found)) > TIME_STEP_SHIFT:
+    while (
+        not problem.stopped
+        and dt > finest * (1 + 1e-9)
+        and time_step_shift(problem, *_at(found)) > TIME_STEP_SHIFT
+    ):
         dt = max(dt / 2, finest)
         problem._set_experiments([e.at_dt(dt) for e in problem.experiments])
         found = refit(problem, found)

@@ -284,7 +284,8 @@ def write_report(result, folder: Path) -> Path:
         lines.append(_row([name, *(f"{v:+.3f}" for v in row)]))
     lines += _determined_section(result)
     lines += ["", "## Warnings", ""]
-    lines += [f"- {w}" for w in result.warnings] or ["None."]
+    lines += [f"- notice: {n}" for n in result.notices]
+    lines += [f"- {w}" for w in result.warnings] or ([] if result.notices else ["None."])
     lines += _checks_section(result)
     if result.validation is not None:
         v = result.validation

@@ -106,6 +106,9 @@ class IdentificationResult:
     bootstrap : dict or None
         The bootstrap's ``samples``, ``method``, ``iterations``, ``simulations``,
         ``block_lengths`` (None: not run).
+    notices : tuple of str
+        What the fit chose itself (a default fit that the record's lag showed could not
+        follow it, with the position-loop gain fitted too: :mod:`.start_lag`).
     """
 
     parameters: tuple[ParameterEstimate, ...]
@@ -124,6 +127,7 @@ class IdentificationResult:
     stability: dict[str, Any] = field(default_factory=dict)
     information: dict[str, Any] = field(default_factory=dict)
     bootstrap: dict[str, Any] | None = None
+    notices: tuple[str, ...] = ()
 
     @property
     def stable(self) -> bool:
@@ -147,7 +151,7 @@ class IdentificationResult:
         """JSON-ready: ``parameters: {name: {value, ci95: [lo, hi], start, interval,
         bounds, jacobian_ci95, bootstrap_ci95}}``, correlation, per experiment noise,
         noise floor and residual RMS per signal, the following lag and the information
-        limit, ``information``, ``bootstrap``, validation, warnings."""
+        limit, ``information``, ``bootstrap``, validation, warnings, notices."""
         names = [p.name for p in self.parameters]
         return json_ready(
             {
@@ -175,6 +179,7 @@ class IdentificationResult:
                 "chi2_per_dof": self.s2,
                 "autocorrelation_factor": self.autocorrelation_factor,
                 "warnings": list(self.warnings),
+                "notices": list(self.notices),
                 "stable": self.stable,
                 "stability": self.stability,
                 "residual_checks": self.residual_checks,
