@@ -88,12 +88,15 @@ def test_a_machine_lagging_far_behind_the_record_gets_its_gain_fitted():
     """The record lags 8 ms, the starting machine 25 ms (a cascade at 40 1/s): Kv is
     fitted too, and the one-line notice gives both lags; a machine within the data's
     interval changes nothing; on the paper's machine only the notice."""
-    notice, add = start_lag_notice(_problem(0.025, 0.008))
+    notice, add, lags = start_lag_notice(_problem(0.025, 0.008))
+    assert [(a["axis"], a["disagree"]) for a in lags] == [("x", True)]
+    assert lags[0]["data_lag_s"] == pytest.approx(0.008, rel=0.05)
+    assert lags[0]["machine_lag_s"] == pytest.approx(0.025, rel=0.05)
     assert add and notice.endswith(": Kv fitted too; give --fit to choose"), notice
     assert notice.startswith("rec.csv x: the data lag 8"), notice
     assert "the machine 25 ms" in notice and "\n" not in notice
-    assert start_lag_notice(_problem(0.0082, 0.008)) == (None, False)
-    notice, add = start_lag_notice(_problem(0.025, 0.008, "paper"))
+    assert start_lag_notice(_problem(0.0082, 0.008))[:2] == (None, False)
+    notice, add, _ = start_lag_notice(_problem(0.025, 0.008, "paper"))
     assert not add and "no position-loop gain" in notice and "give --fit" in notice
 
 
@@ -116,21 +119,22 @@ def _spender(evaluations: int, values=(1.0, 2.0)):
 def test_the_local_stage_stops_at_its_budget_and_sooner_at_a_bound():
     budget = 2 * BUDGET_PER_PARAMETER
     fake, theta = _spender(budget - 5)
-    Fit._spend(fake, 5, theta, fake.low, fake.high)  # within it
+    Fit._spend(fake, 5, theta, 0)  # within it
     with pytest.raises(BudgetSpent):
-        Fit._spend(fake, 6, theta, fake.low, fake.high)
+        Fit._spend(fake, 6, theta, 0)
     assert (
         fake.stopped
         == f"the fit stopped at {budget - 5} simulations, its budget (100 per fitted value)"
     )
-    Fit._spend(fake, 10**6, theta, fake.low, fake.high)  # stopped: its finishing runs go on
-    at_bound = int(AT_BOUND_BUDGET * budget)
-    fake, theta = _spender(at_bound, values=(5.0, 2.0))  # mass pressing on its bound
+    Fit._spend(fake, 10**6, theta, 0)  # stopped: its finishing runs go on
+    at_bound = int(AT_BOUND_BUDGET * budget)  # the local stage's own, from 30 spent
+    fake, theta = _spender(30 + at_bound, values=(5.0, 2.0))  # mass pressing on its bound
+    Fit._spend(fake, 1, theta, 31)
     with pytest.raises(BudgetSpent):
-        Fit._spend(fake, 1, theta, fake.low, fake.high)
-    assert "with mass run to their bounds" in fake.stopped, fake.stopped
-    fake, theta = _spender(at_bound)  # the same spent, inside the bounds: goes on
-    Fit._spend(fake, 1, theta, fake.low, fake.high)
+        Fit._spend(fake, 1, theta, 30)
+    assert "stage with mass run to their bounds" in fake.stopped, fake.stopped
+    fake, theta = _spender(30 + at_bound)  # the same spent, inside the bounds: goes on
+    Fit._spend(fake, 1, theta, 30)
     assert not fake.stopped
 
 
@@ -157,5 +161,7 @@ def test_the_mills_default_fit_fits_kv_too_and_stays_within_its_budget(cli, tmp_
     assert fit["cost_evaluations"] <= fit["budget"] + 60, fit  # its finishing runs besides
     assert data["parameters"]["Kv"]["value"] > 2 * 40.0  # toward the record's lag
     assert data["notices"] and "Kv fitted too" in (out / "report.md").read_text()
+    lags = {a["axis"]: a for a in fit["start_lags"]}
+    assert lags["y"]["disagree"] and lags["y"]["machine_lag_s"] > 0.02, lags
     if fit["stopped_at_budget"]:
         assert any(w.startswith("the fit stopped at") for w in data["warnings"]), data

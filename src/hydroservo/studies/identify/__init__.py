@@ -213,9 +213,9 @@ def identify(
     names = default_fit(loaded) if fit_names is None else fit_names
     given = (data, design, validate, dt, per_axis, bounds, noise, strategy)
     problem, held_out = _problem(loaded, names, *given)
-    notices = []
+    notices, start_lags = [], None
     if fit_names is None:  # the default fit: can it follow the record's lag?
-        notice, add = start_lag_notice(problem)
+        notice, add, start_lags = start_lag_notice(problem)
         notices += [] if notice is None else [notice]
         if add:
             simulated = problem.evaluations
@@ -284,6 +284,7 @@ def identify(
             "dt_check": dt_check,
             "budget": problem.budget,
             "stopped_at_budget": bool(problem.stopped),
+            "start_lags": start_lags,
         },
         curves=tuple(curves),
         information=information,

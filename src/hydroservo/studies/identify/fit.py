@@ -82,8 +82,8 @@ TIME_STEP_SHIFT = 0.1
 # basin; the local fit on the whole record then finds the optimum)
 GLOBAL_WINDOW_S = 20.0
 # the simulations a fit may spend, per fitted value (``FitStrategy.budget_per_parameter``);
-# a local stage whose best point presses on a bound may spend this fraction of them: a
-# fit whose values run to their bounds cannot reach the data inside them, and stops
+# a local stage whose best point presses on a bound may spend this fraction of them (a
+# fit whose values run to their bounds cannot reach the data inside them), then stops
 BUDGET_PER_PARAMETER = 100
 AT_BOUND_BUDGET = 0.25
 
@@ -113,8 +113,8 @@ class FitStrategy:
         Sample each experiment's command on the simulation grid once, not at every run.
     budget_per_parameter : int or None
         The simulations the fit may spend, per fitted value (None: no limit): once its
-        local stage has spent them (``AT_BOUND_BUDGET`` of them while its best point
-        presses on a bound), the fit stops where it is, its intervals the Jacobian's
+        local stage has spent them (or ``AT_BOUND_BUDGET`` of them of its own while its
+        best point presses on a bound), the fit stops where it is, its intervals the Jacobian's
         there, and says so (``Fit.stopped``).
     """
 
@@ -477,16 +477,17 @@ class Fit:
         u0 = np.clip(theta0[free], lo + 1e-12, hi - 1e-12)
 
         best: list = [math.inf, u0, None]  # the cost, where, its residuals
+        started = self.evaluations
 
         def residuals(u):
-            self._spend(1, full(best[1]), lo, hi)
+            self._spend(1, full(best[1]), started)
             r = self.residuals(full(u))
             if float(r @ r) < best[0]:
                 best[:] = [float(r @ r), u, r]
             return r
 
         def jac(u):
-            self._spend(2 * len(free), full(best[1]), lo, hi)
+            self._spend(2 * len(free), full(best[1]), started)
             return self.jacobian(full(u), free)
 
         if self.strategy.tolerance == "tight":
@@ -511,11 +512,12 @@ class Fit:
             return full(best[1]), best[0], best[2], None
         return full(result.x), float(2 * result.cost), result.fun, result.jac
 
-    def _spend(self, simulations: int, theta: np.ndarray, lo, hi) -> None:
-        """Raise ``BudgetSpent`` (and say why in ``stopped``) if the local stage's next
-        ``simulations`` would spend more than the budget (``AT_BOUND_BUDGET`` of it while
-        its best point ``theta`` presses on a bound); once stopped, the fit's finishing
-        runs are not limited."""
+    def _spend(self, simulations: int, theta: np.ndarray, started: int) -> None:
+        """Raise ``BudgetSpent`` (and say why in ``stopped``) if a local stage's next
+        ``simulations`` would spend more than the budget, or, while its best point
+        ``theta`` presses on a bound, more than ``AT_BOUND_BUDGET`` of it since it
+        ``started`` (the fit's count then); once stopped, the fit's finishing runs are
+        not limited."""
         if self.budget is None or self.stopped:
             return
         pressing = [
@@ -523,14 +525,17 @@ class Fit:
             for p, v, low, high in zip(self.parameters, theta, self.low, self.high)
             if min(v - low, high - v) <= 1e-6 * (high - low)
         ]
-        limit = self.budget * (AT_BOUND_BUDGET if pressing else 1.0)
+        limit = self.budget
+        if pressing:
+            limit = min(limit, started + AT_BOUND_BUDGET * self.budget)
         if self.evaluations + simulations <= limit:
             return
         self.stopped = (
             f"the fit stopped at {self.evaluations} simulations, its budget "
             f"({self.strategy.budget_per_parameter} per fitted value"
             + (
-                f", a quarter of it with {', '.join(pressing)} run to their bounds: the "
+                f", a quarter of it in its local stage with {', '.join(pressing)} run to "
+                f"their bounds: the "
                 f"model with these values free cannot reach the data inside them"
                 if pressing
                 else ""

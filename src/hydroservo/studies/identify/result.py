@@ -94,7 +94,10 @@ class IdentificationResult:
     stability : dict
         The identified machine's loop margins with the experiments' designs, ``stable``.
     fit_info : dict
-        Costs of the stages, cost evaluations, elapsed seconds.
+        Costs of the stages, cost evaluations, elapsed seconds, the simulations'
+        ``budget`` and whether the fit stopped at it (``stopped_at_budget``), the record's
+        lags beside the starting machine's (``start_lags``, a default fit's:
+        :mod:`.start_lag`; None otherwise).
     curves : tuple of dict
         For plots: per experiment ``t`` and per signal ``measured``, ``start``,
         ``identified`` arrays (not in ``to_dict``).

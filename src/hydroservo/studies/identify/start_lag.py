@@ -57,7 +57,7 @@ def position_gain(machine: Machine) -> str | None:
     return CONTROLLERS[machine.x.controller_name][0].POSITION_GAIN
 
 
-def start_lag_notice(problem) -> tuple[str | None, bool]:
+def start_lag_notice(problem) -> tuple[str | None, bool, list[dict]]:
     """The record's lag against the starting machine's, each measured axis of each
     experiment of a fit (the start simulated once).
 
@@ -73,22 +73,36 @@ def start_lag_notice(problem) -> tuple[str | None, bool]:
         follows; None where none does.
     add : bool
         Whether to fit the machine's position-loop gain (:func:`position_gain`) too.
+    lags : list of dict
+        Per axis compared: ``experiment``, ``axis``, the data's ``data_lag_s`` and
+        ``data_sd_s``, the starting machine's ``machine_lag_s``, ``disagree``.
     """
     simulated = problem.simulated(problem.start)
-    found = []
+    found, lags = [], []
     for n, (sim, _status) in enumerate(simulated):
         label = problem.experiments[n].label
         for axis, lag in experiment_lags(problem, n, sim, {}, None).items():
             if "model" not in lag:
                 continue
             data, model = lag["data"], lag["model"]["lag_s"]
-            if lags_disagree(data["lag_s"], data["sd_s"], model):
+            disagree = lags_disagree(data["lag_s"], data["sd_s"], model)
+            lags.append(
+                {
+                    "experiment": label,
+                    "axis": axis,
+                    "data_lag_s": data["lag_s"],
+                    "data_sd_s": data["sd_s"],
+                    "machine_lag_s": model,
+                    "disagree": disagree,
+                }
+            )
+            if disagree:
                 found.append(
                     f"{label} {axis}: the data lag {1e3 * data['lag_s']:.3g} +- "
                     f"{1e3 * Z_95 * data['sd_s']:.2g} ms (95 %), the machine {1e3 * model:.3g} ms"
                 )
     if not found:
-        return None, False
+        return None, False, lags
     gain = position_gain(problem.machine)
     shown = "; ".join(found)
     if gain is None:
@@ -96,5 +110,6 @@ def start_lag_notice(problem) -> tuple[str | None, bool]:
             f"{shown}: the starting machine's controller has no position-loop gain identify "
             f"fits (check the design, --design, or the machine); give --fit to choose",
             False,
+            lags,
         )
-    return f"{shown}: {gain} fitted too; give --fit to choose", True
+    return f"{shown}: {gain} fitted too; give --fit to choose", True, lags
