@@ -1,8 +1,9 @@
 """Figures of the measured-machine guide (docs/guides/measured-machine.md): the shipped
-Michigan mill record read through its column map (what was read), and the ball screw's
-position-loop gain fitted to its first layer.
+Michigan mill record read through its column map (what was read), the ball screw's
+position-loop gain fitted to its first layer, and its default fit, which fits the gain
+too.
 
-``python docs/measured/measured_machine.py`` prints both.
+``python docs/measured/measured_machine.py`` prints them.
 """
 
 from __future__ import annotations
@@ -97,7 +98,44 @@ def michigan_fit() -> dict[str, float]:
     }
 
 
+def _default_fit(fit_names=None):
+    from hydroservo.studies.identify import identify
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return identify([_read(WINDOW)], machine=MACHINE, fit_names=fit_names)
+
+
+def michigan_default() -> dict[str, float]:
+    """The same command without ``--fit``: per axis the record's lag (ms, +- 95 %) beside
+    the starting machine's, which fits Kv too; mass and k_axial's correlation, the
+    simulations and time of the fit, Kv and the friction over the shipped one; and the
+    plant alone (``--fit mass,k_axial,friction_coulomb,J_motor``): its simulations and
+    time, stopped at its budget."""
+    from hydroservo.studies.identify.lag import Z_95
+
+    result = _default_fit()
+    lags = {}
+    for lag in result.fit_info["start_lags"]:
+        lags[f"{lag['axis']}.lag_ms"] = 1e3 * lag["data_lag_s"]
+        lags[f"{lag['axis']}.lag_pm_ms"] = 1e3 * Z_95 * lag["data_sd_s"]
+        lags[f"{lag['axis']}.machine_lag_ms"] = 1e3 * lag["machine_lag_s"]
+    names = [p.name for p in result.parameters]
+    friction = result["friction_coulomb"]
+    plant = _default_fit(names[:-1])
+    return {
+        **lags,
+        "correlation": result.correlation[names.index("mass"), names.index("k_axial")],
+        "simulations": result.fit_info["cost_evaluations"],
+        "fit_seconds": result.fit_info["elapsed_s"],
+        "Kv": result["Kv"].value,
+        "friction_factor": friction.value / friction.start,
+        "plant.simulations": plant.fit_info["cost_evaluations"],
+        "plant.fit_seconds": plant.fit_info["elapsed_s"],
+    }
+
+
 if __name__ == "__main__":
-    for figures in (michigan_read(), michigan_fit()):
+    for figures in (michigan_read(), michigan_fit(), michigan_default()):
         for name, value in figures.items():
             print(f"{name:16s} {value:.6g}")
