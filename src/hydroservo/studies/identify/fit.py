@@ -84,7 +84,7 @@ GLOBAL_WINDOW_S = 20.0
 # the simulations a fit may spend, per fitted value (``FitStrategy.budget_per_parameter``);
 # a local stage whose best point presses on a bound may spend this fraction of them (a
 # fit whose values run to their bounds cannot reach the data inside them), then stops
-BUDGET_PER_PARAMETER = 100
+BUDGET_PER_PARAMETER = 150
 AT_BOUND_BUDGET = 0.25
 
 
