@@ -124,7 +124,8 @@ def test_the_local_stage_stops_at_its_budget_and_sooner_at_a_bound():
         Fit._spend(fake, 6, theta, 0)
     assert (
         fake.stopped
-        == f"the fit stopped at {budget - 5} simulations, its budget ({BUDGET_PER_PARAMETER} per fitted value)"
+        == f"the fit stopped at {budget - 5} simulations, its budget "
+        f"({BUDGET_PER_PARAMETER} per fitted value)"
     )
     Fit._spend(fake, 10**6, theta, 0)  # stopped: its finishing runs go on
     at_bound = int(AT_BOUND_BUDGET * budget)  # the local stage's own, from 30 spent
@@ -142,8 +143,8 @@ def test_the_local_stage_stops_at_its_budget_and_sooner_at_a_bound():
 def test_the_mills_default_fit_fits_kv_too_and_stays_within_its_budget(cli, tmp_path):
     """The guide's record with the ball screw's default fit (its plant; the controller's
     Kv at the machine file's 40 1/s lags 25 ms, the mill 7-15 ms): the lag check fits Kv
-    too and says so, and the fit stays within its budget of simulations (BUDGET_PER_PARAMETER per fitted
-    value, 500 here: under 60 s of this record's simulations, 0.05-0.1 s each), Kv
+    too and says so, and the fit stays within its budget (``BUDGET_PER_PARAMETER`` simulations per
+    fitted value, 750 here: under 60 s of this record's simulations, 0.05-0.1 s each), Kv
     fitted up from the 40 1/s whose lag the record does not show."""
     out = tmp_path / "mill"
     r = cli(
