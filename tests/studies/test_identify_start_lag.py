@@ -123,8 +123,7 @@ def test_the_local_stage_stops_at_its_budget_and_sooner_at_a_bound():
     with pytest.raises(BudgetSpent):
         Fit._spend(fake, 6, theta, 0)
     assert (
-        fake.stopped
-        == f"the fit stopped at {budget - 5} simulations, its budget "
+        fake.stopped == f"the fit stopped at {budget - 5} simulations, its budget "
         f"({BUDGET_PER_PARAMETER} per fitted value)"
     )
     Fit._spend(fake, 10**6, theta, 0)  # stopped: its finishing runs go on
