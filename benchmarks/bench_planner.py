@@ -40,7 +40,7 @@ from hydroservo.motion.planner import MotionLimits, plan
 from hydroservo.motion.segments import Line
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import planner_reference as ref  # noqa: E402
+import planner_reference as ref
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 ISSUE_PROGRAMS = (
