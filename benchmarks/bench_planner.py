@@ -128,6 +128,7 @@ def move_rows(limits: MotionLimits) -> list[dict]:
                 "planner_s": planned.cycle_time,
                 "ruckig_s": t_ref,
                 "ratio": planned.cycle_time / t_ref,
+                "toppra_s": ref.toppra_time(planned),
                 **ref.checks(planned),
             }
         )
@@ -159,6 +160,7 @@ def program_rows(limits: MotionLimits) -> list[dict]:
             "toppra_s": t_ref,
             "ratio": planned.cycle_time / t_ref,
             "toppra_no_centripetal_s": ref.toppra_time(planned, centripetal=False),
+            "arc_speed_in_per_s": ref.speed_on_arcs(planned),
         }
         if all(not seg.rapid and seg.speed > 0 for seg in contour.segments) and all(
             type(seg) is Line for seg in contour.segments
@@ -185,25 +187,56 @@ def print_tables(moves: list[dict], programs: list[dict], limits: MotionLimits) 
         "v over limit (%) | a over limit (%) | j over limit (%) | feed over (%) "
         "| distance (0.001 in)"
     )
-    print(f"| move F120 | planner (s) | ruckig (s) | ratio | {checks} |")
-    print("|---" * 10 + "|")
+    print(f"| move F120 | planner (s) | ruckig (s) | ratio | TOPP-RA (s) | {checks} |")
+    print("|---" * 11 + "|")
     for r in moves:
         print(
             f"| {r['move']} | {r['planner_s']:.3f} | {r['ruckig_s']:.4f} | {r['ratio']:.3f} "
-            f"| {_check_cells(r)} |"
+            f"| {r['toppra_s']:.4f} | {_check_cells(r)} |"
         )
     print(
         f"\n| program | planner (s) | TOPP-RA (s) | ratio | TOPP-RA no centripetal (s) "
-        f"| ruckig exact stops (s) | {checks} |"
+        f"| ruckig exact stops (s) | speed on arcs (in/s) | {checks} |"
     )
-    print("|---" * 11 + "|")
+    print("|---" * 12 + "|")
     for r in programs:
         stops = r.get("ruckig_exact_stops_s")
         print(
             f"| {r['program']} | {r['planner_s']:.3f} | {r['toppra_s']:.3f} | {r['ratio']:.3f} "
             f"| {r['toppra_no_centripetal_s']:.3f} | {'' if stops is None else f'{stops:.3f}'} "
-            f"| {_check_cells(r)} |"
+            f"| {r['arc_speed_in_per_s']:.3f} | {_check_cells(r)} |"
         )
+
+
+def _key(name: str) -> str:
+    """A table's row as a figure name: ``x 0.05 in`` -> ``x0.05in``, ``star.nc`` -> ``star``."""
+    return (
+        Path(name).stem if name.endswith((".nc", ".ngc")) else name.split(" (")[0].replace(" ", "")
+    )
+
+
+def limit_figures() -> dict[str, float]:
+    """The guide's tables against ruckig and TOPP-RA (docs/figures.toml,
+    ``planner_limits``): ``MOVE.WHAT`` with MOVE ``x0.05in`` ... ``diagonal``, WHAT
+    ``planner_s``, ``ruckig_s``, ``ratio``, ``toppra_s``, ``a_pct`` (the largest axis
+    acceleration, % of the limit), ``j_pct``; ``PROGRAM.WHAT`` with PROGRAM the file's stem,
+    WHAT ``planner_s``, ``toppra_s``, ``ratio``, ``a_pct``, ``distance_mils`` (the largest
+    distance from the program, 0.001 in), ``arc_speed`` (in/s); ``star.ruckig_stops_s``."""
+    limits = machine_limits()
+    out: dict[str, float] = {}
+    rows_ = [(r["move"], r) for r in move_rows(limits)]
+    rows_ += [(r["program"], r) for r in program_rows(limits)]
+    for name, r in rows_:
+        key = _key(name)
+        for what in ("planner_s", "ratio", "toppra_s", "ruckig_s", "arc_speed_in_per_s"):
+            if what in r and r[what] == r[what]:  # NaN: a program without arcs
+                out[f"{key}.{what.replace('_in_per_s', '')}"] = r[what]
+        out[f"{key}.a_pct"] = 100.0 + r["acceleration_pct"]
+        out[f"{key}.j_pct"] = 100.0 + r["jerk_pct"]
+        out[f"{key}.distance_mils"] = 1e3 * r["distance_in"]
+        if "ruckig_exact_stops_s" in r:
+            out[f"{key}.ruckig_stops_s"] = r["ruckig_exact_stops_s"]
+    return out
 
 
 def print_servo_table() -> None:

@@ -106,6 +106,17 @@ def segment_feeds(planned: PlannedCommand) -> np.ndarray:
     return feeds[np.clip(k, 0, feeds.size - 1)]
 
 
+def speed_on_arcs(planned: PlannedCommand) -> float:
+    """The median path speed of the plan on the program's arcs, in/s (NaN: no arc)."""
+    from hydroservo.motion.segments import Arc
+
+    arcs = np.array([isinstance(seg, Arc) for seg in planned.contour.segments])
+    k = np.searchsorted(planned.segment_starts, planned.t[1:], side="right") - 1
+    on_arc = arcs[np.clip(k, 0, arcs.size - 1)]
+    speed = np.hypot(np.diff(planned.xc), np.diff(planned.yc)) / planned.spacing
+    return float(np.median(speed[on_arc])) if on_arc.any() else math.nan
+
+
 def _path_of(planned: PlannedCommand):
     """The table's path by arc length: positions s (in), points and the feed at each, the
     points thinned to at least the path length / GRID_POINTS apart (at rest the table's
