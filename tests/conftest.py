@@ -1,6 +1,7 @@
 """Shared fixtures: the reference results file and helpers."""
 
 import contextlib
+import importlib.util
 import io
 import tomllib
 from pathlib import Path
@@ -15,6 +16,21 @@ def reference():
     """docs/model.md's reference results (an independent implementation, dt -> 0)."""
     with open(DATA / "reference_results.toml", "rb") as f:
         return tomllib.load(f)
+
+
+def load_benchmark(name: str):
+    """The module benchmarks/NAME.py (benchmarks/ is no package): what its tests check."""
+    path = Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def benchmark_module():
+    """``load_benchmark`` as a fixture: ``benchmark_module("corpus_report")``."""
+    return load_benchmark
 
 
 class CliResult:

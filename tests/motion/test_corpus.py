@@ -4,7 +4,6 @@ for the reason a CNC would give; those that run also evaluate."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import tomllib
 import warnings
@@ -59,26 +58,17 @@ def test_program_is_refused_with_line_word_and_reason(name):
     assert expected["reason"] in message
 
 
-def _corpus_report():
-    spec = importlib.util.spec_from_file_location(
-        "corpus_report", Path(__file__).parents[2] / "benchmarks" / "corpus_report.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_corpus_reports_rule_classifies_each_program_as_expected():
+def test_the_corpus_reports_rule_classifies_each_program_as_expected(benchmark_module):
     """benchmarks/corpus_report.py's rule ("contours in XY", the acceptance's count) on
     programs whose answer is known from their text."""
-    report = _corpus_report()
+    report = benchmark_module("corpus_report")
     for name in PROGRAMS:
         assert report.contours_in_xy(CORPUS / name, []) == EXPECTED[name]["contours_in_xy"], name
 
 
-def test_the_corpus_report_counts_this_folder(capsys):
+def test_the_corpus_report_counts_this_folder(capsys, benchmark_module):
     with warnings.catch_warnings():  # the report silences the reader's notices
-        assert _corpus_report().main([str(CORPUS)]) == 0
+        assert benchmark_module("corpus_report").main([str(CORPUS)]) == 0
     out = capsys.readouterr().out
     runs = [n for n in PROGRAMS if EXPECTED[n]["contours_in_xy"]]
     assert f"contour in XY: {len(runs)}" in out

@@ -1,10 +1,8 @@
 """benchmarks/planner_reference.py, the planner's measuring stick (issue 25): ruckig's and
 TOPP-RA's times and the table checks on cases whose answer is known in closed form."""
 
-import importlib.util
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
@@ -17,13 +15,8 @@ LIMITS = MotionLimits(velocity=(V, V), acceleration=(A, A), jerk=(J, J), toleran
 
 
 @pytest.fixture(scope="module")
-def ref():
-    spec = importlib.util.spec_from_file_location(
-        "planner_reference", Path(__file__).parents[2] / "benchmarks" / "planner_reference.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def ref(benchmark_module):
+    return benchmark_module("planner_reference")
 
 
 @pytest.fixture(scope="module")
