@@ -222,23 +222,12 @@ def identify(
             problem, held_out = _problem(loaded, (*names, position_gain(loaded)), *given)
             problem.evaluations += simulated
     start_machine, parameters = problem.machine, problem.parameters
-    experiments = problem.experiments
     evaluations = DEFAULT_GLOBAL_EVALUATIONS * len(parameters)
     evaluations = evaluations if global_evaluations is None else global_evaluations
     found, dt = _fit_in_time(problem, evaluations, seed, dt, given_dt is None)
     held_out = held_out if held_out is None or held_out.dt == dt else held_out.at_dt(dt)
     theta, cov = found["theta"], found["cov"]
-    identified = problem.machine_at(theta)
-    stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
-    description = (
-        f"{start_machine.name} with {', '.join(p.name for p in parameters)} "
-        f"identified from {', '.join(e.label for e in experiments)}"
-    )
-    if not stability["stable"]:
-        description += " (UNSTABLE with the experiments' design: see identify.json)"
-    identified = identified.model_copy(
-        update={"name": f"{start_machine.name}-identified", "description": description}
-    )
+    identified, stability = _identified_machine(problem, theta)
     resampled = bootstrap_fit(problem, found, bootstrap, seed, progress) if bootstrap else None
     estimates = _estimates(parameters, theta, found, resampled)
     correlation = _correlation(cov)
@@ -293,6 +282,24 @@ def identify(
         else {k: v for k, v in resampled.items() if k != "intervals"},
     )
     return result
+
+
+def _identified_machine(problem: Fit, theta: np.ndarray):
+    """The machine at ``theta``, named and described (flagged if unstable with the
+    experiments' design), and its stability check."""
+    start, parameters = problem.machine, problem.parameters
+    identified = problem.machine_at(theta)
+    stability = stability_check(identified, [e.design_on(identified) for e in problem.experiments])
+    description = (
+        f"{start.name} with {', '.join(p.name for p in parameters)} "
+        f"identified from {', '.join(e.label for e in problem.experiments)}"
+    )
+    if not stability["stable"]:
+        description += " (UNSTABLE with the experiments' design: see identify.json)"
+    identified = identified.model_copy(
+        update={"name": f"{start.name}-identified", "description": description}
+    )
+    return identified, stability
 
 
 def _record_evidence(problem, found, estimates, identified, info, curves) -> dict:
