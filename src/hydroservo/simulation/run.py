@@ -417,6 +417,8 @@ class Simulation(PreparedRun):
             Its x and y, in, every half time step (what :meth:`follow` takes as ``grid``:
             ``kernel.grid_command``).
         """
+        if self.streamed:  # the grid keeps every step: sized before it is made
+            limits.check_run_size(self.contour, self.dt, self.time_limit, self.max_time)
         cxy = np.vstack([command.xc, command.yc])
         return kernel.grid_command(command.t, cxy, self.dt, self._n_max)
 
