@@ -266,6 +266,7 @@ def test_margins_cli_refuses_a_bad_operating_point(cli, args, message):
     assert re.search(message, run.stderr), run.stderr
 
 
+@pytest.mark.slow  # over a second of the fast suite
 def test_the_bode_plot_is_the_controllers_loops_at_the_operating_point():
     point = OperatingPoint(0.2, direction="retract")
     drawn = hs.margins(None, "press_cylinder", operating=point).plot()

@@ -231,6 +231,7 @@ def _earlier(folder, paths, conditions) -> None:
     (folder / "accept.json").write_text(json.dumps(data))
 
 
+@pytest.mark.slow  # over a second of the fast suite
 def test_history_gives_the_change_in_each_figure(tmp_path):
     conditions = tmp_path / "c.toml"
     history = tmp_path / "history"
@@ -257,6 +258,7 @@ def test_history_gives_the_change_in_each_figure(tmp_path):
     assert trend["change_since_last"]["G_b_um"] > 0  # more backlash, a larger G_b
 
 
+@pytest.mark.slow  # over a second of the fast suite
 def test_the_trends_and_the_fixes_given_are_listed_in_the_report(measured):
     _, found = measured
     trend = {

@@ -131,6 +131,7 @@ def test_every_diagnosis_says_what_it_cannot_separate(combined):
     assert "servo mismatch" in one.diagnosis["squareness"]["cannot_separate"]
 
 
+@pytest.mark.slow  # over a second of the fast suite
 def test_the_intervals_cover_the_truth_and_grow_with_the_noise():
     faults = {"backlash_um": (5.0, 5.0), "squareness_urad": 20.0, "lateral_um": (3.0, 3.0)}
     pitch = (PITCH_IN, PITCH_IN)  # known: the scan's tiny bias is not the noise's

@@ -238,6 +238,7 @@ def test_a_drives_gear_gap_is_its_plants_backlash():
     assert "has no gap" in gear_gap_method(motor, axes.drive_design(motor))
 
 
+@pytest.mark.slow  # over a second of the fast suite
 def test_compare_legend_is_clear_of_the_spike_labels(tmp_path):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
