@@ -19,7 +19,7 @@ from hydroservo.errors import InputError
 from hydroservo.io import files
 from hydroservo.io.data_files import check_data_file_size
 
-__all__ = ["Table", "read_table", "header_listing"]
+__all__ = ["Table", "header_listing", "read_table", "table_rows"]
 
 DELIMITERS = (",", ";", "\t")
 MAX_LISTED = 60  # header names listed in a message
@@ -65,8 +65,28 @@ def _delimiter(line: str) -> str:
     return "whitespace"
 
 
-def _rows(text: str, delimiter: str, path: Path) -> Iterator[tuple[int, list[str]]]:
-    """The non-blank, non-comment rows with their line numbers."""
+def table_rows(text: str, delimiter: str, path: Path) -> Iterator[tuple[int, list[str]]]:
+    """The non-blank, non-comment rows of a table's text with their line numbers.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    delimiter : str
+        A CSV delimiter, or ``"whitespace"``.
+    path : Path
+        The file, for messages.
+
+    Yields
+    ------
+    tuple of (int, list of str)
+        The line number (from 1) and the row's cells.
+
+    Raises
+    ------
+    InputError
+        For a malformed CSV row, naming its line.
+    """
     lines = io.StringIO(text, newline="")
     if delimiter == "whitespace":
         for number, line in enumerate(lines, 1):
@@ -113,7 +133,7 @@ def read_table(path: str | Path, wanted: list[str], what: str = "measurement") -
         (line for line in text.splitlines() if line.strip() and not line.startswith("#")), ""
     )
     delimiter = _delimiter(start)
-    rows = _rows(text, delimiter, path)
+    rows = table_rows(text, delimiter, path)
     first = next(rows, None)
     if first is None:
         raise InputError(f"{path}: empty file: expected a header row naming the columns")

@@ -30,8 +30,6 @@ its command moves, a file over the size limit) is refused with the line.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -45,6 +43,7 @@ from hydroservo.io import files
 from hydroservo.io.data_files import check_data_file_size
 from hydroservo.io.quantisation import Resolution, detect_resolution
 from hydroservo.io.spikes import isolated_spikes
+from hydroservo.io.table import table_rows
 from hydroservo.motion.command import CommandTable
 from hydroservo.studies.identify.reading import GAP_FACTOR, Reading, read_mapped, summary
 from hydroservo.studies.identify.signals import KIND, REQUIRED, SIGNAL_UNITS, SIGNALS, UNITS, factor
@@ -281,7 +280,7 @@ def _read_named(path: Path, units: str | None, reading: Reading):
     row of units): its columns, values, lines, header line and what was read."""
     check_data_file_size(path, "measurement")
     text = files.read_text(path, "CSV")
-    rows = _rows(csv.reader(io.StringIO(text, newline="")), path)
+    rows = table_rows(text, ",", path)
     first = next(rows, None)
     if first is None:
         raise InputError(f"{path}: line 1: empty file; expected the header t,xc,yc,x,y")
@@ -355,22 +354,6 @@ def _read_named(path: Path, units: str | None, reading: Reading):
     if infinite.size:
         raise InputError(f"{path}: line {lines[infinite[0]]}: values must be finite numbers")
     return columns, values, lines, header_line, {"time": time, "columns": described}
-
-
-def _rows(reader, path: Path):
-    """The non-blank rows of a CSV reader with their line numbers; a malformed file
-    becomes a one-line ``InputError`` naming the line."""
-    number = 0
-    while True:
-        try:
-            row = next(reader)
-        except StopIteration:
-            return
-        except csv.Error as exc:
-            raise InputError(f"{path}: line {number + 1}: malformed CSV: {exc}") from None
-        number += 1
-        if row and any(c.strip() for c in row):
-            yield number, row
 
 
 def _chain(first, rest):
