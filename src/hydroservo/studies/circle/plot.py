@@ -24,6 +24,7 @@ COMPARE_COLORS = {"ccw": "#7fa8e6", "cw": "#eb9a8f"}
 RINGS = 4  # rings of the deviation scale on either side of the nominal circle
 NOMINAL = 1.0  # the nominal circle's radius on the plot
 BAND = 0.45  # the rings span this share of the nominal radius either side
+TITLE_WIDTH = 120  # characters a line of the figure's title
 LABEL_WIDTH = 70  # characters a compared test's source is wrapped to in the title
 
 
@@ -162,7 +163,8 @@ def plot_circular_test(result, path: str | Path | None = None, *, scale_um=None,
         title += "\n" + textwrap.fill(f"dashed (compared): {result.compare.source}", LABEL_WIDTH)
     polar.set_title(title, fontsize=10)
     if ax is None:
-        fig.suptitle(f"Circular test (ISO 230-4): {result.source}", fontsize=11)
+        title = textwrap.fill(f"Circular test (ISO 230-4): {result.source}", TITLE_WIDTH)
+        fig.suptitle(title, fontsize=11)  # long file names wrapped, not cut off
     _style_deviation_view(line, mils=shown.is_inch)
     if ax is None:
         _room_below(fig, polar)
