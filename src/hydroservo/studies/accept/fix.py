@@ -174,17 +174,20 @@ class PredictedFix:
     def plot(self, path: str | Path | None = None, *, ax=None):
         """The polar plots before (measured) and after each fix (predicted), as
         :func:`~hydroservo.studies.circle.plot.plot_circular_test` draws them: one row
-        each, polar view and deviation against angle."""
+        each, polar view and deviation against angle, all at one radial scale."""
         from hydroservo.io.plots import figure_and_axes, finish
-        from hydroservo.studies.circle.plot import plot_circular_test
+        from hydroservo.studies.circle.plot import RINGS, nice_step, plot_circular_test
 
         tests = [("measured", self.measured)]
         tests += [(f"after the {step.name.replace('_', ' ')} fix", step.after) for step in self]
+        # one radial scale for all, so that before and after compare at a glance
+        largest = max(float(np.abs(r.dr_in).max()) for _, test in tests for r in test.runs)
+        scale_um = nice_step(largest * UM_PER_IN / RINGS)
         fig, axes = figure_and_axes(ax, (len(tests), 2), (13.0, 8.0 * len(tests)))
         artists = []
         for row, (label, test) in enumerate(tests):
             pair = axes[2 * row : 2 * row + 2]
-            drawn = plot_circular_test(test, ax=pair)
+            drawn = plot_circular_test(test, ax=pair, scale_um=scale_um)
             artists += drawn.artists
             g = test.figures["G_b"] * UM_PER_IN
             pair[1].set_title(f"{label}: G_b = {g:.3g} \u00b5m", fontsize=10)

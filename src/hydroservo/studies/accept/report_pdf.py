@@ -26,6 +26,9 @@ A4 = (8.27, 11.69)  # in
 COLOURS = {"PASS": "#2e7d32", "FAIL": "#c62828"}
 
 
+ROW_CHARACTERS = 115  # characters a table row holds across the page at 7 pt
+
+
 def _page():
     from matplotlib.figure import Figure
 
@@ -42,10 +45,16 @@ def _table(fig, top: float, title: str, header, rows, marks: int | None = None, 
     bottom = top - height * (len(rows) + 1)
     ax = fig.add_axes((0.06, bottom, 0.88, top - bottom))
     ax.axis("off")
-    table = ax.table(cellText=rows, colLabels=header, cellLoc="left", bbox=(0, 0, 1, 1))
+    # each column as wide as its longest text, the page's width shared so (no cell clipped)
+    longest = [max(len(str(r[k])) for r in [header, *rows]) + 2 for k in range(len(header))]
+    widths = [n / sum(longest) for n in longest]
+    table = ax.table(
+        cellText=rows, colLabels=header, cellLoc="left", colWidths=widths, bbox=(0, 0, 1, 1)
+    )
     table.auto_set_font_size(False)
-    table.set_fontsize(7)
-    table.auto_set_column_width(list(range(len(header))))
+    table.set_fontsize(min(7.0, 7.0 * ROW_CHARACTERS / sum(longest)))  # smaller, not clipped
+    for cell in table.get_celld().values():
+        cell.PAD = 0.02  # of the cell's width: the text near its left edge
     if marks is not None:
         for k, row in enumerate(rows):
             colour = COLOURS.get(row[marks])

@@ -67,7 +67,9 @@ def summary_lines(acceptance) -> list[str]:
         lines.append(f"largest faults (G_b {g_b[0]:.3g} {g_b[1]}): {shown}")
         failing = [n for n, _ in ranked if worst.diagnosis.get(n, {}).get("pass") is False]
         first = failing[0] if failing else ranked[0][0]
-        lines.append(f"fix first: {first.replace('_', ' ')} (see the predicted fix)")
+        predicted = worst.fix is not None and worst.fix.steps
+        see = " (see the predicted fix)" if predicted else ""
+        lines.append(f"fix first: {first.replace('_', ' ')}{see}")
     if worst.fix is not None and worst.fix.steps:
         fixed = ", ".join(step.name.replace("_", " ") for step in worst.fix.steps)
         after = shown_value(worst.fix.after.figures["G_b"], "in", units)
