@@ -52,7 +52,6 @@ from hydroservo.studies.accept.circle_fit import (
 
 __all__ = [
     "FLOORS",
-    "MECHANICAL_FLOORS",
     "PULSE",
     "PredictedFix",
     "apply_settings",
@@ -62,11 +61,9 @@ __all__ = [
 
 UM_PER_IN = 25400.0
 M_PER_IN = 0.0254
-# Below these a servo fault is not fixed: the issue's floors (0.2 um for lengths, 0.02 ms).
-FLOORS = {"length_in": 0.2 / UM_PER_IN, "mismatch_ms": 0.02}
-# Below these a mechanical fault gets no correction (the issue's floors: 1 urad, 5 ppm,
-# 0.2 um): its correction is 0 and ``needed`` false.
-MECHANICAL_FLOORS = {"urad": 1.0, "ppm": 5.0, "in": 0.2 / UM_PER_IN}
+# The issue's floors, by unit: below them a servo fault is not fixed and a mechanical
+# one gets no correction (0.2 um for lengths, 0.02 ms, 1 urad, 5 ppm).
+FLOORS = {"in": 0.2 / UM_PER_IN, "ms": 0.02, "urad": 1.0, "ppm": 5.0}
 # The quadrant pulse's shape (docs/guides/drives.md): gain s, decay s, hold s; its limit,
 # m/s, is tuned within ``PULSE_LIMITS_M_PER_S``.
 PULSE = {"quadrant_gain_s": 0.5, "quadrant_tau_s": 0.02, "quadrant_hold_s": 0.01}
@@ -424,12 +421,12 @@ def _servo_faults(measured, fit: CircleFit | None = None) -> list[str]:
         key = lag_key(fit.machine)
         gains = [getattr(controller, key) for controller in fit.design.axes]
         mismatch = 1e3 * (1 / gains[0] - 1 / gains[1])
-    if abs(mismatch) > FLOORS["mismatch_ms"]:
+    if abs(mismatch) > FLOORS["ms"]:
         found.append("servo_mismatch")
     b = f.get("backlash", {})
-    if max(abs(b.get("x_in", 0.0)), abs(b.get("y_in", 0.0))) > FLOORS["length_in"]:
+    if max(abs(b.get("x_in", 0.0)), abs(b.get("y_in", 0.0))) > FLOORS["in"]:
         found.append("backlash")
-    if _largest_spike_in(f) > FLOORS["length_in"]:
+    if _largest_spike_in(f) > FLOORS["in"]:
         found.append("reversal_spikes")
     return found
 
@@ -477,7 +474,7 @@ def mechanical_corrections(measured, servo=None, diagnosis: Mapping | None = Non
         takes it; ``y_compensation_ppm`` 0), ``straightness``'s ``compensation_in`` (a
         straightness table's amplitude; only when diagnosed). Each is minus the
         mechanical value where ``needed`` (the mechanical value above the issue's floor,
-        :data:`MECHANICAL_FLOORS`), else 0.
+        :data:`FLOORS`), else 0.
     """
     own = {} if servo is None else servo.figures
     rows = {
@@ -521,7 +518,7 @@ def mechanical_corrections(measured, servo=None, diagnosis: Mapping | None = Non
             continue
         unit = key.rsplit("_", 1)[1]
         value = out[name][f"mechanical_{unit}"]
-        needed = bool(abs(value) > MECHANICAL_FLOORS[unit])  # nan: not needed
+        needed = bool(abs(value) > FLOORS[unit])  # nan: not needed
         out[name]["needed"] = needed
         out[name][key] = -value if needed else 0.0
     out["scale_mismatch"]["y_compensation_ppm"] = 0.0
