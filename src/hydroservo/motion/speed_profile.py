@@ -147,21 +147,28 @@ def _pieces(s: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([s[first], [s[-1]]]), step[first]
 
 
+def _reach(v_from: float, length: float, cap: float, a: float, j: float) -> float:
+    """The largest speed up to ``cap`` (in/s) that a change from ``v_from`` (in/s) reaches
+    within ``length`` (in); a change's distance is the same both ways."""
+    return _largest_speed(
+        lambda v: change_distance(v_from, v, a, j) <= length, min(v_from, cap), cap
+    )
+
+
+def _ramps(v0: float, peak: float, v1: float, a: float, j: float) -> float:
+    """The distance (in) of the changes from v0 up to ``peak`` and down to v1 (in/s)."""
+    return change_distance(v0, peak, a, j) + change_distance(peak, v1, a, j)
+
+
 def _boundary_speeds(lengths, limits, a, j, v_start, v_end) -> np.ndarray:
     """The speed at each piece boundary: no more than either neighbour's limit and what a
     jerk-limited change (zero acceleration at both ends) reaches over each piece, forward
     and backward."""
     b = np.concatenate([[v_start], np.minimum(limits[1:], limits[:-1]), [v_end]])
     for k in range(lengths.size):  # forward: what the piece before reaches
-        start, length = b[k], lengths[k]
-        b[k + 1] = _largest_speed(
-            lambda v: change_distance(start, v, a, j) <= length, min(start, b[k + 1]), b[k + 1]
-        )
+        b[k + 1] = _reach(b[k], lengths[k], b[k + 1], a, j)
     for k in range(lengths.size - 1, -1, -1):  # backward: what the piece after leaves
-        end, length = b[k + 1], lengths[k]
-        b[k] = _largest_speed(
-            lambda v: change_distance(v, end, a, j) <= length, min(end, b[k]), b[k]
-        )
+        b[k] = _reach(b[k + 1], lengths[k], b[k], a, j)
     return b
 
 
@@ -207,13 +214,15 @@ def speed_profile(
     for k, length in enumerate(lengths):
         v0, v1 = b[k], b[k + 1]
 
-        def ramps(peak):
-            return change_distance(v0, peak, a, j) + change_distance(peak, v1, a, j)
-
-        peak = _largest_speed(lambda p: ramps(p) <= length, max(v0, v1), limits[k])
+        peak = _largest_speed(
+            lambda p, v0=v0, v1=v1, length=length: _ramps(v0, p, v1, a, j) <= length,
+            max(v0, v1),
+            limits[k],
+        )
         phases += _change_phases(v0, peak, a, j)
-        if peak > 0 and length - ramps(peak) > 0:
-            phases.append(((length - ramps(peak)) / peak, 0.0))
+        cruise = length - _ramps(v0, peak, v1, a, j)
+        if peak > 0 and cruise > 0:
+            phases.append((cruise / peak, 0.0))
         phases += _change_phases(peak, v1, a, j)
     durations = np.array([d for d, _ in phases if d > 0])
     jerks = np.array([jj for d, jj in phases if d > 0])
@@ -251,6 +260,7 @@ def speed_limits(
     with np.errstate(divide="ignore"):
         axis = np.min(np.where(u > 0, np.asarray(velocity, dtype=float) / u, np.inf), axis=1)
         centripetal = np.where(kappa > 0, np.sqrt(min(acceleration) / kappa), np.inf)
-    candidates = np.vstack([np.broadcast_to(np.asarray(feed, dtype=float), kappa.shape), axis,
-                            centripetal])
+    candidates = np.vstack(
+        [np.broadcast_to(np.asarray(feed, dtype=float), kappa.shape), axis, centripetal]
+    )
     return candidates.min(axis=0), candidates.argmin(axis=0)
