@@ -81,3 +81,24 @@ def test_bad_paths_are_refused():
         speed_profile([0.0, 0.0], [1.0, 1.0], A, J)
     with pytest.raises(InputError, match="speed profile"):
         speed_profile([0.0, 1.0], [1.0, 0.0], A, J)
+
+
+def _ruckig_between(length, v_start, v_end, v, a, j):
+    """ruckig's time over ``length`` (in) from ``v_start`` to ``v_end`` (in/s), both at zero
+    acceleration, within v (in/s), a (in/s²) and j (in/s³), s."""
+    from ruckig import InputParameter, Ruckig, Trajectory
+
+    inp = InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [length]
+    inp.current_velocity, inp.target_velocity = [v_start], [v_end]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    trajectory = Trajectory(1)
+    Ruckig(1).calculate(inp, trajectory)
+    return float(trajectory.duration)
+
+
+def test_a_drop_in_the_limit_costs_what_ruckig_says():
+    # 1 in at 2 in/s into 1 in at 0.5 in/s: ruckig to the drop at 0.5 in/s, then to rest
+    s, limit = np.array([0.0, 1.0, 1.0 + 1e-9, 2.0]), np.array([2.0, 2.0, 0.5, 0.5])
+    expected = _ruckig_between(1.0, 0.0, 0.5, 2.0, A, J) + _ruckig_between(1.0, 0.5, 0.0, 0.5, A, J)
+    assert speed_profile(s, limit, A, J).duration == pytest.approx(expected, rel=1e-6)
