@@ -1,23 +1,27 @@
-"""A jerk-limited speed profile along a path given by arc length (issue 25, a prototype).
+"""The fastest jerk-limited speed profile along a path cut into pieces (issue 25).
 
-The path is given as arc length s (in) with a speed limit at each point (in/s): the feed,
-the centripetal limit sqrt(a_n R) and the per-axis velocities projected on the tangent
-(:func:`speed_limits` builds it). :func:`speed_profile` computes the fastest rest-to-rest
-speed profile v(s) within that limit and a path acceleration (in/s²) and jerk (in/s³):
+The path is a chain of pieces, each with its length (in), its speed limit (in/s), and the
+path acceleration (in/s²) and jerk (in/s³) it allows (the planner derives them from the
+per-axis limits on the piece: :mod:`hydroservo.motion.path_limits`). The profile:
 
-1. The limit is cut into pieces of constant speed (consecutive points of one limit merged;
-   a piece between two points takes the smaller of their limits).
-2. A forward and a backward pass set the speed at each piece boundary: the largest the
-   neighbours can reach or leave with a jerk-limited change of speed that starts and ends
-   at zero acceleration (:func:`change_distance`).
-3. Within each piece the speed rises from its entry speed to a peak (the piece's limit or
-   the largest the piece's length allows), cruises and falls to its exit speed: ruckig's
-   seven-phase profile between two speeds at rest acceleration.
+1. A forward and a backward pass set the speed at each boundary between pieces: no more
+   than the limits on either side, and what the neighbouring piece can reach or leave with
+   the fastest jerk-limited change of speed that starts and ends at zero acceleration
+   (:func:`change_distance`). A boundary may also be held at rest (an exact stop, a dwell,
+   a rapid's end).
+2. Within each piece the speed rises from its entry speed to a peak (the piece's limit,
+   or the most its length allows), cruises, and falls to its exit speed: the seven-phase
+   profile of ruckig's time-optimal motion between two speeds at zero acceleration.
+3. Where the profile only passes a boundary (it touches neither side's limit there), the
+   pieces between two touching boundaries are also planned as one, within the smallest
+   of their limits; the faster of the two is kept. A boundary where the profile touches
+   a limit is at zero acceleration in the time-optimal profile too (the speed has a
+   minimum or a plateau there), so there is nothing to gain.
 
-On one straight move this is ruckig's time-optimal motion itself. Between pieces it holds
-the acceleration to zero at each boundary, which costs time where pieces are shorter than
-their speed ramps (a continuously varying limit, cut into many pieces): see
-docs/design/planner-25.md. Not wired into the planner yet.
+On a straight move from rest to rest this is ruckig's time-optimal motion itself. The
+profile is exact: a chain of phases of constant jerk, sampled in closed form
+(:meth:`SpeedProfile.sample`), so a table written from it keeps the limits up to rounding.
+An infinite jerk gives the acceleration-limited (TOPP-RA's) profile of the same pieces.
 """
 
 from __future__ import annotations
@@ -26,72 +30,283 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hydroservo.errors import InputError
 
-__all__ = ["SpeedProfile", "change_distance", "speed_limits", "speed_profile"]
+__all__ = ["BINDING_NAMES", "SpeedProfile", "change_distance", "speed_profile"]
 
-# Bisection steps of the speed solves (2^-60 of the speed range: below float rounding).
-_BISECTIONS = 60
+# Bisection steps of the speed solves (2^-64 of the speed range: below float rounding).
+_BISECTIONS = 64
+# Most phases a piece takes: up (3), cruise, down (3), and a hold at its end.
+_PHASES_PER_PIECE = 8
+# A boundary's speed within this share of a neighbour's limit touches it.
+_TOUCH = 1e-9
+# What limits the speed, by code (``SpeedProfile.binding``; the piece's own limit, or the
+# path's acceleration or jerk while the speed changes, or a stop).
+BINDING_NAMES = (
+    "feed",
+    "axis velocity",
+    "centripetal acceleration",
+    "curvature rate (jerk)",
+    "rapid",
+    "acceleration",
+    "jerk",
+    "stop",
+)
+_ACCELERATION, _JERK, _STOP = 5, 6, 7
 
 
-def _change_phases(v0: float, v1: float, a: float, j: float) -> list[tuple[float, float]]:
-    """The jerk phases (duration s, jerk in/s³) of the fastest change of speed from v0 to
-    v1 (in/s) that starts and ends at zero acceleration, within a (in/s²) and j (in/s³)."""
+@njit(cache=True)
+def _change_time(dv, a, j):
+    """Time (s) of the fastest change of speed by dv (in/s) from zero to zero acceleration
+    within a (in/s²) and j (in/s³; inf: no jerk limit)."""
+    if dv <= 0.0:
+        return 0.0
+    if a <= 0.0:
+        return np.inf
+    if dv >= a * a / j:
+        return dv / a + a / j
+    return 2.0 * math.sqrt(dv / j)
+
+
+@njit(cache=True)
+def _distance(v0, v1, a, j):
+    """Distance (in) of that change from v0 to v1 (in/s): its mean speed is (v0 + v1)/2."""
+    if v0 == v1:
+        return 0.0
+    return 0.5 * (v0 + v1) * _change_time(abs(v1 - v0), a, j)
+
+
+@njit(cache=True)
+def _reach(v_from, length, cap, a, j):
+    """The largest speed up to ``cap`` (in/s) that a change from ``v_from`` reaches within
+    ``length`` (in); a cap below ``v_from`` is returned as it is (the change's distance is
+    the same both ways: the other pass checks it)."""
+    if cap <= v_from or _distance(v_from, cap, a, j) <= length:
+        return cap
+    low, high = v_from, cap
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (low + high)
+        if _distance(v_from, mid, a, j) <= length:
+            low = mid
+        else:
+            high = mid
+    return low
+
+
+@njit(cache=True)
+def _peak(v0, v1, length, cap, a, j):
+    """The highest speed (in/s, up to ``cap``) a piece of ``length`` (in) reaches between
+    entry v0 and exit v1."""
+    low = max(v0, v1)
+    if cap <= low:
+        return low
+    if _distance(v0, cap, a, j) + _distance(cap, v1, a, j) <= length:
+        return cap
+    high = cap
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (low + high)
+        if _distance(v0, mid, a, j) + _distance(mid, v1, a, j) <= length:
+            low = mid
+        else:
+            high = mid
+    return low
+
+
+@njit(cache=True)
+def _piece_time(v0, v1, length, cap, a, j):
+    """Time (s) a piece takes from entry v0 to exit v1 (in/s); inf if it cannot."""
+    if _distance(v0, v1, a, j) > length * (1.0 + 1e-12) + 1e-15:
+        return np.inf
+    peak = _peak(v0, v1, length, cap, a, j)
+    cruise = length - _distance(v0, peak, a, j) - _distance(peak, v1, a, j)
+    time = _change_time(abs(peak - v0), a, j) + _change_time(abs(peak - v1), a, j)
+    if cruise > 0.0:
+        if peak <= 0.0:
+            return np.inf
+        time += cruise / peak
+    return time
+
+
+@njit(cache=True)
+def _boundary_speeds(lengths, caps, accels, jerks, rest):
+    """The speed at each boundary (n + 1): within both neighbours' limits, zero where
+    ``rest``, and what a change over each piece reaches, forward and backward."""
+    n = lengths.size
+    b = np.empty(n + 1)
+    b[0] = 0.0
+    b[n] = 0.0
+    for k in range(1, n):
+        b[k] = 0.0 if rest[k] else min(caps[k - 1], caps[k])
+    for k in range(n):
+        b[k + 1] = _reach(b[k], lengths[k], b[k + 1], accels[k], jerks[k])
+    for k in range(n - 1, -1, -1):
+        b[k] = _reach(b[k + 1], lengths[k], b[k], accels[k], jerks[k])
+    return b
+
+
+@njit(cache=True)
+def _spans(b, lengths, caps, accels, jerks, rest):
+    """Which boundaries the profile touches, and per piece the span it is planned in:
+    ``start[k]``, the first piece of its span, with the span's length, limit, acceleration
+    and jerk where planning the span as one piece is faster."""
+    n = lengths.size
+    touch = np.zeros(n + 1, dtype=np.bool_)
+    touch[0] = True
+    touch[n] = True
+    for k in range(1, n):
+        limit = min(caps[k - 1], caps[k])
+        touch[k] = rest[k] or b[k] >= (1.0 - _TOUCH) * limit or b[k] <= 0.0
+    first = np.arange(n)
+    span_len = lengths.copy()
+    span_cap = caps.copy()
+    span_acc = accels.copy()
+    span_jerk = jerks.copy()
+    p = 0
+    for q in range(1, n + 1):
+        if not touch[q]:
+            continue
+        if q - p >= 2:
+            length = 0.0
+            cap, acc, jerk, apart = np.inf, np.inf, np.inf, 0.0
+            for k in range(p, q):
+                length += lengths[k]
+                cap = min(cap, caps[k])
+                acc = min(acc, accels[k])
+                jerk = min(jerk, jerks[k])
+                apart += _piece_time(b[k], b[k + 1], lengths[k], caps[k], accels[k], jerks[k])
+            if cap >= max(b[p], b[q]):
+                together = _piece_time(b[p], b[q], length, cap, acc, jerk)
+                if together < apart:
+                    for k in range(p, q):
+                        first[k] = p
+                        span_len[k] = length
+                        span_cap[k] = cap
+                        span_acc[k] = acc
+                        span_jerk[k] = jerk
+        p = q
+    return touch, first, span_len, span_cap, span_acc, span_jerk
+
+
+@njit(cache=True)
+def _add_change(out_d, out_j, out_a, m, v0, v1, a, j):
+    """Append the phases of the change from v0 to v1 (duration s, jerk in/s³, acceleration
+    at its start in/s²); returns the new count."""
     dv = abs(v1 - v0)
-    if dv == 0.0:
-        return []
+    if dv <= 0.0:
+        return m
     sign = 1.0 if v1 > v0 else -1.0
     if dv >= a * a / j:  # the acceleration limit is reached: jerk up, hold a, jerk down
         ramp = a / j
-        return [(ramp, sign * j), (dv / a - ramp, 0.0), (ramp, -sign * j)]
+        if ramp > 0.0:
+            out_d[m], out_j[m], out_a[m] = ramp, sign * j, 0.0
+            m += 1
+        out_d[m], out_j[m], out_a[m] = dv / a - ramp, 0.0, sign * a
+        m += 1
+        if ramp > 0.0:
+            out_d[m], out_j[m], out_a[m] = ramp, -sign * j, sign * a
+            m += 1
+        return m
     ramp = math.sqrt(dv / j)
-    return [(ramp, sign * j), (ramp, -sign * j)]
+    out_d[m], out_j[m], out_a[m] = ramp, sign * j, 0.0
+    out_d[m + 1], out_j[m + 1], out_a[m + 1] = ramp, -sign * j, sign * j * ramp
+    return m + 2
 
 
-def change_distance(v0: float, v1: float, a: float, j: float) -> float:
-    """The distance (in) of the fastest jerk-limited change of speed from v0 to v1 (in/s)
-    at zero acceleration at both ends, within a (in/s²) and j (in/s³).
+@njit(cache=True)
+def _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds):
+    """The profile's phases: duration (s), jerk (in/s³), acceleration at the start (in/s²),
+    the piece each belongs to and whether it cruises (-1: a change, 1: a cruise, 2: a
+    hold)."""
+    n = first.size
+    size = _PHASES_PER_PIECE * n + 1
+    out_d, out_j, out_a = np.zeros(size), np.zeros(size), np.zeros(size)
+    piece = np.zeros(size, dtype=np.int64)
+    kind = np.zeros(size, dtype=np.int64)
+    m = 0
+    if holds[0] > 0.0:
+        out_d[m], kind[m] = holds[0], 2
+        m += 1
+    k = 0
+    while k < n:
+        p = first[k]
+        q = p + 1
+        while q < n and first[q] == p:
+            q += 1
+        v0, v1 = b[p], b[q]
+        length, cap, a, j = span_len[p], span_cap[p], span_acc[p], span_jerk[p]
+        peak = _peak(v0, v1, length, cap, a, j)
+        start = m
+        m = _add_change(out_d, out_j, out_a, m, v0, peak, a, j)
+        for i in range(start, m):
+            piece[i], kind[i] = p, -1
+        cruise = length - _distance(v0, peak, a, j) - _distance(peak, v1, a, j)
+        if cruise > 0.0 and peak > 0.0:
+            out_d[m], out_j[m], out_a[m], piece[m], kind[m] = cruise / peak, 0.0, 0.0, p, 1
+            m += 1
+        start = m
+        m = _add_change(out_d, out_j, out_a, m, peak, v1, a, j)
+        for i in range(start, m):
+            piece[i], kind[i] = q - 1, -1
+        if holds[q] > 0.0:
+            out_d[m], out_j[m], out_a[m], piece[m], kind[m] = holds[q], 0.0, 0.0, q - 1, 2
+            m += 1
+        k = q
+    return out_d[:m], out_j[:m], out_a[:m], piece[:m], kind[:m]
 
-    The profile is point-symmetric about its middle, so its mean speed is (v0 + v1) / 2.
+
+def change_distance(v0: float, v1: float, acceleration: float, jerk: float) -> float:
+    """The distance of the fastest jerk-limited change of speed from v0 to v1.
+
+    Parameters
+    ----------
+    v0, v1 : float
+        Speeds, in/s.
+    acceleration : float
+        Largest path acceleration, in/s².
+    jerk : float
+        Largest path jerk, in/s³ (inf: no jerk limit).
+
+    Returns
+    -------
+    float
+        The distance, in, of the change that starts and ends at zero acceleration (it is
+        point-symmetric about its middle, so its mean speed is (v0 + v1) / 2).
     """
-    duration = sum(d for d, _ in _change_phases(v0, v1, a, j))
-    return 0.5 * (v0 + v1) * duration
-
-
-def _largest_speed(fits, low: float, high: float) -> float:
-    """The largest speed in [low, high] (in/s) for which ``fits`` holds (monotone: true
-    at ``low``)."""
-    if fits(high):
-        return high
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (low + high)
-        low, high = (mid, high) if fits(mid) else (low, mid)
-    return low
+    return float(_distance(float(v0), float(v1), float(acceleration), float(jerk)))
 
 
 @dataclass(frozen=True)
 class SpeedProfile:
-    """A jerk-limited speed profile along a path, as jerk phases.
+    """A jerk-limited speed profile along a path of pieces, as phases of constant jerk.
 
     Attributes
     ----------
     durations : numpy.ndarray
         Each phase's duration, s.
     jerks : numpy.ndarray
-        Each phase's constant path jerk, in/s³.
+        Each phase's path jerk, in/s³.
+    accelerations : numpy.ndarray
+        The path acceleration at each phase's start, in/s².
+    piece : numpy.ndarray of int
+        The piece each phase is planned in.
+    binding : numpy.ndarray of int
+        What limits each phase (a code of :data:`BINDING_NAMES`): a cruise, its piece's
+        speed limit; a change, the acceleration (held at its limit) or the jerk; a hold,
+        a stop.
     piece_starts : numpy.ndarray
         Arc length at each piece's start and the path's end, in.
-    piece_limits : numpy.ndarray
-        Each piece's speed limit, in/s.
     boundary_speeds : numpy.ndarray
-        Speed at each piece boundary (first: the start, last: the end), in/s.
+        Speed at each piece boundary (the start first, the end last), in/s.
     """
 
     durations: np.ndarray
     jerks: np.ndarray
+    accelerations: np.ndarray
+    piece: np.ndarray
+    binding: np.ndarray
     piece_starts: np.ndarray
-    piece_limits: np.ndarray
     boundary_speeds: np.ndarray
 
     @property
@@ -99,17 +314,16 @@ class SpeedProfile:
         """The profile's time, s."""
         return float(np.sum(self.durations))
 
-    def _phase_starts(self) -> tuple[np.ndarray, ...]:
-        """Time (s), arc length (in), speed (in/s), acceleration (in/s²) at each phase's
-        start, exactly (each phase a cubic in time)."""
-        n = self.durations.size
-        t, s, v, a = (np.zeros(n + 1) for _ in range(4))
-        for k, (d, j) in enumerate(zip(self.durations, self.jerks)):
-            t[k + 1] = t[k] + d
-            s[k + 1] = s[k] + v[k] * d + a[k] * d**2 / 2 + j * d**3 / 6
-            v[k + 1] = v[k] + a[k] * d + j * d**2 / 2
-            a[k + 1] = a[k] + j * d
-        return t, s, v, a
+    def phase_starts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Time (s), arc length (in) and speed (in/s) at each phase's start and the end."""
+        d, j, a = self.durations, self.jerks, self.accelerations
+        n = d.size
+        t, s, v = (np.zeros(n + 1) for _ in range(3))
+        t[1:] = np.cumsum(d)
+        dv = a * d + 0.5 * j * d**2
+        v[1:] = np.cumsum(dv)
+        s[1:] = np.cumsum(v[:-1] * d + 0.5 * a * d**2 + j * d**3 / 6.0)
+        return t, s, v
 
     def sample(self, spacing: float) -> tuple[np.ndarray, ...]:
         """The profile on a uniform clock.
@@ -123,144 +337,97 @@ class SpeedProfile:
         -------
         t, s, v, a : numpy.ndarray
             Time (s), arc length (in), speed (in/s) and acceleration (in/s²); the last
-            sample at or just past the end (held there).
+            sample at or just past the end, held at the path's end.
+        phase : numpy.ndarray of int
+            The phase each sample is in.
         """
-        t0, s0, v0, a0 = self._phase_starts()
-        t = np.arange(math.ceil(self.duration / spacing) + 1) * spacing
-        k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, max(self.durations.size - 1, 0))
+        t0, s0, v0 = self.phase_starts()
+        count = math.ceil(self.duration / spacing - 1e-9)
+        t = np.arange(count + 1) * spacing
+        last = max(self.durations.size - 1, 0)
         if self.durations.size == 0:
-            return t, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
-        tau = np.minimum(t - t0[k], self.durations[k])
-        j = self.jerks[k]
-        s = s0[k] + v0[k] * tau + a0[k] * tau**2 / 2 + j * tau**3 / 6
-        v = v0[k] + a0[k] * tau + j * tau**2 / 2
-        a = np.where(t <= t0[-1], a0[k] + j * tau, 0.0)
-        return t, s, v, a
-
-
-def _pieces(s: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The path cut into pieces of constant speed limit: their starts (and the end), in,
-    and their limits, in/s."""
-    step = np.minimum(limit[1:], limit[:-1])
-    change = np.flatnonzero(step[1:] != step[:-1]) + 1
-    first = np.concatenate([[0], change])
-    return np.concatenate([s[first], [s[-1]]]), step[first]
-
-
-def _reach(v_from: float, length: float, cap: float, a: float, j: float) -> float:
-    """The largest speed up to ``cap`` (in/s) that a change from ``v_from`` (in/s) reaches
-    within ``length`` (in); a change's distance is the same both ways."""
-    return _largest_speed(
-        lambda v: change_distance(v_from, v, a, j) <= length, min(v_from, cap), cap
-    )
-
-
-def _ramps(v0: float, peak: float, v1: float, a: float, j: float) -> float:
-    """The distance (in) of the changes from v0 up to ``peak`` and down to v1 (in/s)."""
-    return change_distance(v0, peak, a, j) + change_distance(peak, v1, a, j)
-
-
-def _boundary_speeds(lengths, limits, a, j, v_start, v_end) -> np.ndarray:
-    """The speed at each piece boundary: no more than either neighbour's limit and what a
-    jerk-limited change (zero acceleration at both ends) reaches over each piece, forward
-    and backward."""
-    b = np.concatenate([[v_start], np.minimum(limits[1:], limits[:-1]), [v_end]])
-    for k in range(lengths.size):  # forward: what the piece before reaches
-        b[k + 1] = _reach(b[k], lengths[k], b[k + 1], a, j)
-    for k in range(lengths.size - 1, -1, -1):  # backward: what the piece after leaves
-        b[k] = _reach(b[k + 1], lengths[k], b[k], a, j)
-    return b
+            zero = np.zeros_like(t)
+            return t, zero, zero, zero, np.zeros(t.size, dtype=np.int64)
+        k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, last)
+        tau = np.clip(t - t0[k], 0.0, self.durations[k])
+        j, a0 = self.jerks[k], self.accelerations[k]
+        s = s0[k] + v0[k] * tau + 0.5 * a0 * tau**2 + j * tau**3 / 6.0
+        v = v0[k] + a0 * tau + 0.5 * j * tau**2
+        a = np.where(t < t0[-1], a0 + j * tau, 0.0)
+        end = self.piece_starts[-1]
+        s = np.minimum(np.maximum.accumulate(s), end)
+        s[-1] = end
+        return t, s, v, a, k
 
 
 def speed_profile(
-    s, limit, acceleration: float, jerk: float, v_start: float = 0.0, v_end: float = 0.0
+    lengths,
+    caps,
+    accelerations,
+    jerks,
+    *,
+    cap_binding=None,
+    rest=None,
+    holds=None,
 ) -> SpeedProfile:
-    """The fastest jerk-limited speed profile along a path within a speed limit per point.
+    """The fastest jerk-limited speed profile along a chain of pieces, from rest to rest.
 
     Parameters
     ----------
-    s : array_like
-        Arc length of the path's points, in, increasing.
-    limit : array_like
-        Speed limit at each point, in/s (positive).
-    acceleration : float
-        Largest path acceleration, in/s².
-    jerk : float
-        Largest path jerk, in/s³.
-    v_start, v_end : float
-        Speed at the start and the end, in/s (at zero acceleration).
+    lengths : array_like
+        Each piece's length, in (positive).
+    caps : array_like
+        Each piece's speed limit, in/s (positive).
+    accelerations : array_like
+        Each piece's largest path acceleration, in/s² (positive).
+    jerks : array_like
+        Each piece's largest path jerk, in/s³ (positive; inf: no jerk limit).
+    cap_binding : array_like of int, optional
+        What each piece's speed limit is (a code of :data:`BINDING_NAMES`; default: the
+        feed).
+    rest : array_like of bool, optional
+        Per boundary (n + 1): the profile stops there (the start and the end always).
+    holds : array_like, optional
+        Per boundary (n + 1): time held at rest there, s (a dwell).
 
     Returns
     -------
     SpeedProfile
-        Its jerk phases, pieces and boundary speeds.
 
     Raises
     ------
     InputError
-        The points do not increase, a limit is not positive, or the acceleration or jerk
-        is not a positive number.
+        A length, limit, acceleration or jerk is not a positive number, or the arrays
+        do not match.
     """
-    s, limit = np.asarray(s, dtype=float), np.asarray(limit, dtype=float)
-    if s.ndim != 1 or s.size < 2 or s.shape != limit.shape or np.any(np.diff(s) <= 0):
-        raise InputError("speed profile: s must increase over two or more points, one limit each")
-    if not np.all(limit > 0) or not (acceleration > 0 and jerk > 0):
-        raise InputError("speed profile: limits, acceleration and jerk must be positive")
-    starts, limits = _pieces(s, limit)
-    lengths = np.diff(starts)
-    a, j = float(acceleration), float(jerk)
-    b = _boundary_speeds(lengths, limits, a, j, min(v_start, limits[0]), min(v_end, limits[-1]))
-    phases: list[tuple[float, float]] = []
-    for k, length in enumerate(lengths):
-        v0, v1 = b[k], b[k + 1]
-
-        peak = _largest_speed(
-            lambda p, v0=v0, v1=v1, length=length: _ramps(v0, p, v1, a, j) <= length,
-            max(v0, v1),
-            limits[k],
-        )
-        phases += _change_phases(v0, peak, a, j)
-        cruise = length - _ramps(v0, peak, v1, a, j)
-        if peak > 0 and cruise > 0:
-            phases.append((cruise / peak, 0.0))
-        phases += _change_phases(peak, v1, a, j)
-    durations = np.array([d for d, _ in phases if d > 0])
-    jerks = np.array([jj for d, jj in phases if d > 0])
-    return SpeedProfile(durations, jerks, starts, limits, b)
-
-
-def speed_limits(
-    tangent, curvature, feed, velocity=(math.inf, math.inf), acceleration=(math.inf, math.inf)
-) -> tuple[np.ndarray, np.ndarray]:
-    """The speed limit at each point of a path and which limit binds there.
-
-    Parameters
-    ----------
-    tangent : array_like, shape (n, 2)
-        Unit tangent at each point.
-    curvature : array_like, shape (n,)
-        Curvature at each point, 1/in (0: straight).
-    feed : float or array_like
-        The programmed feed at each point, in/s.
-    velocity : (float, float)
-        Largest axis velocity, in/s.
-    acceleration : (float, float)
-        Largest axis acceleration, in/s²: the smaller holds the centripetal
-        acceleration kappa v².
-
-    Returns
-    -------
-    limit : numpy.ndarray
-        The smallest of the limits at each point, in/s.
-    binding : numpy.ndarray of int
-        Which binds: 0 the feed, 1 an axis velocity, 2 the centripetal acceleration.
-    """
-    u = np.abs(np.asarray(tangent, dtype=float))
-    kappa = np.abs(np.asarray(curvature, dtype=float))
-    with np.errstate(divide="ignore"):
-        axis = np.min(np.where(u > 0, np.asarray(velocity, dtype=float) / u, np.inf), axis=1)
-        centripetal = np.where(kappa > 0, np.sqrt(min(acceleration) / kappa), np.inf)
-    candidates = np.vstack(
-        [np.broadcast_to(np.asarray(feed, dtype=float), kappa.shape), axis, centripetal]
+    lengths = np.asarray(lengths, dtype=float)
+    n = lengths.size
+    caps, accels, jerks_ = (
+        np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()
+        for x in (caps, accelerations, jerks)
     )
-    return candidates.min(axis=0), candidates.argmin(axis=0)
+    if n == 0 or lengths.ndim != 1:
+        raise InputError("speed profile: give one or more pieces")
+    for name, values in (("lengths", lengths), ("limits", caps), ("accelerations", accels)):
+        if not np.all((values > 0) & np.isfinite(values)):
+            raise InputError(f"speed profile: {name} must be positive numbers")
+    if not np.all(jerks_ > 0):
+        raise InputError("speed profile: jerks must be positive (inf: no jerk limit)")
+    rest_ = np.zeros(n + 1, dtype=bool) if rest is None else np.asarray(rest, dtype=bool)
+    holds_ = np.zeros(n + 1) if holds is None else np.asarray(holds, dtype=float)
+    binding = np.zeros(n, dtype=np.int64) if cap_binding is None else np.asarray(cap_binding)
+    if rest_.shape != (n + 1,) or holds_.shape != (n + 1,) or binding.shape != (n,):
+        raise InputError("speed profile: rest and holds need one value per boundary (n + 1)")
+    rest_ = rest_ | (holds_ > 0)
+    b = _boundary_speeds(lengths, caps, accels, jerks_, rest_)
+    _, first, span_len, span_cap, span_acc, span_jerk = _spans(
+        b, lengths, caps, accels, jerks_, rest_
+    )
+    d, j, a, piece, kind = _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds_)
+    keep = d > 0
+    d, j, a, piece, kind = d[keep], j[keep], a[keep], piece[keep], kind[keep]
+    codes = np.where(j != 0.0, _JERK, _ACCELERATION)
+    codes = np.where(kind == 1, binding[piece], codes)
+    codes = np.where(kind == 2, _STOP, codes)
+    starts = np.concatenate([[0.0], np.cumsum(lengths)])
+    return SpeedProfile(d, j, a, piece, codes.astype(np.int64), starts, b)
