@@ -1,0 +1,167 @@
+"""What the per-axis limits allow along each piece of a blended path (issue 25).
+
+For each piece of a :class:`~hydroservo.motion.blended_path.BlendedPath` (a line, an arc, a
+corner blend or a curvature transition) this finds a speed limit V (in/s) and the path
+acceleration A (in/s²) and jerk J (in/s³) that keep every axis within its limits at every
+point of the piece while the speed stays at or below V. With the unit tangent t, the unit
+normal n, the curvature κ and its rate κ' = dκ/ds, an axis k sees, at path speed v,
+acceleration a and jerk j (Frenet):
+
+    velocity      v t_k
+    acceleration  a t_k + v² κ n_k
+    jerk          (j - κ² v³) t_k + (3 κ v a + κ' v³) n_k
+
+so with |t_k| A + V² |κ| |n_k| <= A_k and
+|t_k| (J + κ² V³) + |n_k| (3 |κ| V A + |κ'| V³) <= J_k at every sampled point, no axis
+leaves its limits. V is the smallest of the feed (a rapid: the axes' rapid velocities),
+each axis velocity over |t_k|, the centripetal speed sqrt(share A_k / (|κ| |n_k|)) and the
+curvature-rate speed (share J_k / (|κ'| |n_k|))^(1/3); where the acceleration or jerk left
+over is too small to change speed, V is lowered until it is not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["PieceLimits", "piece_limits"]
+
+# Share of an axis's acceleration the centripetal part may take at a piece's speed limit
+# (the rest changes speed along it), and of its jerk the curvature terms may take.
+CENTRIPETAL_SHARE = 0.95
+CURVATURE_JERK_SHARE = 0.8
+# Least share of the path acceleration and jerk left at a piece's speed limit.
+LEAST_ACCELERATION = 0.05
+LEAST_JERK = 0.1
+# Margin on the budgets for what falls between the sampled points.
+MARGIN = 0.998
+# Sampled points per piece: lines 2, blends BLEND_SAMPLES, arcs one per ARC_STEP of sweep.
+BLEND_SAMPLES = 65
+ARC_STEP = math.radians(2.0)
+# codes of BINDING_NAMES (hydroservo.motion.speed_profile)
+FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE, RAPID = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class PieceLimits:
+    """Per piece: its speed limit (in/s), path acceleration (in/s²) and jerk (in/s³), and
+    what limits its speed (a code of ``speed_profile.BINDING_NAMES``)."""
+
+    caps: np.ndarray
+    accelerations: np.ndarray
+    jerks: np.ndarray
+    binding: np.ndarray
+
+
+def _sample_positions(path) -> tuple[np.ndarray, np.ndarray]:
+    """Points inside every piece (its ends included) and the piece of each."""
+    starts = path.starts
+    lengths = np.diff(starts)
+    counts = np.full(lengths.size, 2, dtype=np.int64)
+    counts[path.kind == 2] = BLEND_SAMPLES
+    arcs = path.kind == 1
+    if np.any(arcs):
+        curvature = path.evaluate(starts[:-1][arcs] + 0.5 * lengths[arcs])[4]
+        sweep = lengths[arcs] * np.abs(curvature)
+        counts[arcs] = np.maximum(3, np.ceil(sweep / ARC_STEP).astype(np.int64) + 1)
+    piece = np.repeat(np.arange(lengths.size), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    fraction = (np.arange(piece.size) - first[piece]) / (counts[piece] - 1)
+    # just inside the ends, so that each point is evaluated on its own piece
+    inset = np.minimum(1e-9 * lengths[piece], 1e-12)
+    s = starts[piece] + inset + fraction * (lengths[piece] - 2 * inset)
+    return s, piece
+
+
+def piece_limits(
+    path,
+    speeds,
+    rapid,
+    velocity,
+    acceleration,
+    jerk,
+    rapid_velocity=None,
+) -> PieceLimits:
+    """The speed limit, path acceleration and jerk of each piece of a blended path.
+
+    Parameters
+    ----------
+    path : BlendedPath
+        The path (``starts``, ``kind``, ``evaluate``).
+    speeds : array_like
+        Each piece's programmed feed, in/s (after the feed override).
+    rapid : array_like of bool
+        Each piece is on a rapid (its speed: the axes' rapid velocities).
+    velocity, acceleration, jerk : (float, float)
+        Per-axis limits: in/s, in/s², in/s³ (jerk inf: no jerk limit).
+    rapid_velocity : (float, float), optional
+        Per-axis rapid velocity, in/s (default: ``velocity``).
+
+    Returns
+    -------
+    PieceLimits
+    """
+    s, piece = _sample_positions(path)
+    _, _, tx, ty, kappa, dkappa = path.evaluate(s)
+    t_abs = np.abs(np.column_stack([tx, ty]))
+    n_abs = t_abs[:, ::-1]
+    k_abs, dk_abs = np.abs(kappa), np.abs(dkappa)
+    v_axis = np.asarray(velocity, dtype=float)
+    a_axis = np.asarray(acceleration, dtype=float)
+    j_axis = np.asarray(jerk, dtype=float)
+    v_rapid = v_axis if rapid_velocity is None else np.asarray(rapid_velocity, dtype=float)
+    count = path.starts.size - 1
+    first = np.concatenate([[0], np.flatnonzero(np.diff(piece)) + 1])
+
+    def least(values: np.ndarray) -> np.ndarray:
+        return np.minimum.reduceat(values, first)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        axis_speed = least(np.min(np.where(t_abs > 0, v_axis / t_abs, np.inf), axis=1))
+        rapid_speed = least(np.min(np.where(t_abs > 0, v_rapid / t_abs, np.inf), axis=1))
+        bend = k_abs[:, None] * n_abs
+        centripetal = least(
+            np.min(np.where(bend > 0, np.sqrt(CENTRIPETAL_SHARE * a_axis / bend), np.inf), axis=1)
+        )
+        turn = dk_abs[:, None] * n_abs
+        rate = least(
+            np.min(np.where(turn > 0, np.cbrt(CURVATURE_JERK_SHARE * j_axis / turn), np.inf), axis=1)
+        )
+    rapid = np.asarray(rapid, dtype=bool)
+    feed = np.where(rapid, rapid_speed, np.asarray(speeds, dtype=float))
+    candidates = np.vstack([feed, axis_speed, centripetal, rate])
+    caps = candidates.min(axis=0)
+    binding = np.array([FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE])[candidates.argmin(axis=0)]
+    binding = np.where(rapid & (binding == FEED), RAPID, binding)
+    # a line's budgets are exact; a curved piece's are sampled: a margin for between them
+    margin = np.where(least(k_abs + dk_abs) > 0, MARGIN, 1.0)
+    a_least, j_least = LEAST_ACCELERATION * a_axis.min(), LEAST_JERK * j_axis.min()
+    accels = np.zeros(count)
+    jerks = np.zeros(count)
+    todo = np.ones(count, dtype=bool)
+    for _ in range(200):
+        v = caps[piece][:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a_left = np.where(t_abs > 0, (a_axis - v**2 * bend) / t_abs, np.inf)
+            a_t = least(np.min(a_left, axis=1)) * margin
+            a_here = a_t[piece][:, None]
+            j_left = np.where(
+                t_abs > 0,
+                (j_axis - n_abs * (3 * k_abs[:, None] * v * a_here + dk_abs[:, None] * v**3))
+                / t_abs
+                - (k_abs**2)[:, None] * v**3,
+                np.inf,
+            )
+            j_t = least(np.min(j_left, axis=1)) * margin
+        ok = (a_t >= a_least) & (j_t >= j_least)
+        fix = todo & ~ok
+        accels[todo & ok], jerks[todo & ok] = a_t[todo & ok], j_t[todo & ok]
+        todo = fix
+        if not todo.any():
+            break
+        caps[todo] *= 0.95
+    # a piece that leaves too little at any speed (a cusp): crawl through it
+    accels[todo], jerks[todo] = a_least, j_least
+    return PieceLimits(caps=caps, accelerations=accels, jerks=jerks, binding=binding)
