@@ -59,6 +59,15 @@ def plan(
     exact_stop: bool = typer.Option(
         False, "--exact-stop", metavar=FLAG, help="Stop at every corner (G61) instead of blending."
     ),
+    feed_override: float = typer.Option(
+        100.0,
+        "--feed-override",
+        help="The operator's feed override, % of the programmed feeds, 1 to 200 (the axes' "
+        "limits still hold).",
+    ),
+    rapid_override: float = typer.Option(
+        100.0, "--rapid-override", help="The rapid override, % of the rapid velocity, 1 to 100."
+    ),
     lead_out: bool = typer.Option(
         False,
         "--lead-out",
@@ -72,7 +81,10 @@ def plan(
         help="Write the command table here (CSV t_s,xc_in,yc_in; t_s,xc_mm,yc_mm in mm).",
     ),
     plot: Path | None = typer.Option(
-        None, "--plot", help="Draw the feed along the path here (PNG, SVG or PDF)."
+        None,
+        "--plot",
+        help="Draw the speed along the path, coloured by the limit that binds, here (PNG, "
+        "SVG or PDF).",
     ),
     as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Print the numbers as JSON."),
     units: str | None = UnitsOption,
@@ -84,7 +96,13 @@ def plan(
     from hydroservo.errors import InputError
     from hydroservo.model.machine import load_machine
     from hydroservo.motion.loaders import load_contour
-    from hydroservo.motion.planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
+    from hydroservo.motion.planner import (
+        FEED_OVERRIDE_RANGE,
+        MOTION_LIMIT_BOUNDS,
+        RAPID_OVERRIDE_RANGE,
+        MotionLimits,
+        with_lead_out,
+    )
     from hydroservo.motion.planner import plan as plan_motion
 
     chosen = units_option(units, machine, program)
@@ -102,6 +120,13 @@ def plan(
                 largest, unit = chosen.bound(largest), unit.replace("in", shown.length_label)
             options.positive(value, option, largest, unit)
             overrides[name] = chosen.inches(value, power)
+    for value, option, (low, high) in (
+        (feed_override, "--feed-override", FEED_OVERRIDE_RANGE),
+        (rapid_override, "--rapid-override", RAPID_OVERRIDE_RANGE),
+    ):
+        options.positive(value, option, 100.0 * high, "%")
+        if value < 100.0 * low:
+            raise InputError(f"{option}: must be at least {100.0 * low:g} %, got {value:g}")
     options.output_file(out, "--out", ("csv",))
     image_option(plot, "--plot")
     contour = contour_from_options(program, tool_radius, tool_table, chosen)
@@ -114,7 +139,13 @@ def plan(
             "(max_acceleration_in_per_s2, max_jerk_in_per_s3); give --accel and --jerk"
         )
     path = with_lead_out(contour) if lead_out else contour
-    result = plan_motion(path, limits, exact_stop=exact_stop)
+    result = plan_motion(
+        path,
+        limits,
+        exact_stop=exact_stop,
+        feed_override=feed_override / 100.0,
+        rapid_override=rapid_override / 100.0,
+    )
     report = chosen.reports
     result.to_command_table().write_csv(out, report.name)
     if plot is not None:
@@ -143,6 +174,8 @@ def plan(
         f"{report.length_label} (tolerance {limits.tolerance * size:g} {report.length_label})",
         highlight=False,
     )
+    shares = ", ".join(f"{name} {share:.0%}" for name, share in data["binding_shares"].items())
+    console.print(f"what limits the speed (share of the time): {shares}", highlight=False)
     console.print(f"command table written to {out}", highlight=False)
     if plot is not None:
-        console.print(f"feed plot written to {plot}", highlight=False)
+        console.print(f"speed plot written to {plot}", highlight=False)

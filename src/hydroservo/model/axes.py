@@ -81,6 +81,7 @@ LENGTH_UNIT_M = 0.0254
 # Motion limits of the planner an SI axis may give too (in the planner's units).
 MOTION_KEYS = (
     "max_velocity_in_per_s",
+    "max_feed_in_per_s",
     "max_acceleration_in_per_s2",
     "max_jerk_in_per_s3",
     "blend_tolerance_in",
@@ -107,6 +108,7 @@ class DriveAxis:
     plant: Any
     controller_start: tuple = ()
     max_velocity_in_per_s: float | None = None
+    max_feed_in_per_s: float | None = None
     max_acceleration_in_per_s2: float | None = None
     max_jerk_in_per_s3: float | None = None
     blend_tolerance_in: float | None = None

@@ -91,6 +91,9 @@ class AxisMachine(BaseModel):
     max_velocity_in_per_s, max_acceleration_in_per_s2, max_jerk_in_per_s3 : float, optional
         Motion limits of the trajectory planner (in/s, in/s², in/s³); a machine without
         them (the paper's) is commanded exactly as programmed.
+    max_feed_in_per_s : float, optional
+        The axis's largest velocity on a feed move (a CNC's cutting-feed limit), in/s;
+        rapids move at ``max_velocity_in_per_s`` (the rapid traverse rate).
     blend_tolerance_in : float, optional
         The planner's path blending tolerance (G64 P), in.
     """
@@ -120,6 +123,7 @@ class AxisMachine(BaseModel):
     # Motion limits of the trajectory planner (hydroservo.motion.planner), optional: a machine
     # without them (the paper's) is commanded exactly as programmed.
     max_velocity_in_per_s: Positive | None = None
+    max_feed_in_per_s: Positive | None = None  # the cutting-feed limit (rapids: velocity)
     max_acceleration_in_per_s2: Positive | None = None
     max_jerk_in_per_s3: Positive | None = None
     blend_tolerance_in: Positive | None = None  # the path blending tolerance (G64 P)
@@ -153,6 +157,7 @@ class AxisMachine(BaseModel):
 # The planner's motion limits: optional, not servo values (no sensitivity, no uncertainty).
 MOTION_KEYS = (
     "max_velocity_in_per_s",
+    "max_feed_in_per_s",
     "max_acceleration_in_per_s2",
     "max_jerk_in_per_s3",
     "blend_tolerance_in",

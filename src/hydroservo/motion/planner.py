@@ -270,11 +270,12 @@ class PlannedCommand:
     feed_override: float = 1.0
     rapid_override: float = 1.0
     jerk_limited: bool = True
+    end_time: float = math.nan
 
     @property
     def cycle_time(self) -> float:
         """Time from the start to the stop at the program's end, s."""
-        return float(self.t[-1])
+        return float(self.end_time) if math.isfinite(self.end_time) else float(self.t[-1])
 
     @property
     def max_deviation(self) -> float:
@@ -342,17 +343,32 @@ class PlannedCommand:
             "exact_stop": self.exact_stop,
             "limits": self.limits.to_dict(),
             "notices": [*self.contour.notices, *self.notices],  # the program's, the plan's
+            "feed_override": self.feed_override,
+            "rapid_override": self.rapid_override,
+            "jerk_limited": self.jerk_limited,
+            "binding_shares": self.binding_shares(),
+        }
+
+    def binding_shares(self) -> dict[str, float]:
+        """The share of the cycle time each limit binds, by name (summing to 1)."""
+        from hydroservo.motion.speed_profile import BINDING_NAMES
+
+        if self.binding.size == 0:
+            return {}
+        counts = np.bincount(self.binding, minlength=len(BINDING_NAMES))
+        return {
+            name: float(c / self.binding.size) for name, c in zip(BINDING_NAMES, counts) if c
         }
 
     def plot(self, path=None, *, ax=None):
-        """Plot the feed (path speed) against time, the corners marked.
+        """Plot the speed along the path coloured by the limit that binds, and the path.
 
         Parameters
         ----------
-        ax : matplotlib Axes, optional
-            Draw here (else on a new figure).
         path : str or Path, optional
             Write the figure here (format by suffix).
+        ax : sequence of two matplotlib Axes, optional
+            Draw here (else on a new figure): the speed, then the path in the plane.
 
         Returns
         -------
@@ -360,20 +376,54 @@ class PlannedCommand:
         """
         from hydroservo.io.plots import figure_and_axes, finish
         from hydroservo.io.units import current_report_units
+        from hydroservo.motion.speed_profile import BINDING_NAMES
 
         shown = current_report_units()  # in/min, or mm/min
-        fig, (axes,) = figure_and_axes(ax, (1, 1), (8, 3.5))
-        speed = np.hypot(np.diff(self.xc), np.diff(self.yc)) / self.spacing * shown.length
-        artists = axes.plot(0.5 * (self.t[1:] + self.t[:-1]), speed * 60.0, lw=1.0, label="feed")
-        for k, tc in enumerate(self.corner_times):
+        fig, (speed_ax, plane) = figure_and_axes(
+            ax, (1, 2), (11, 4), gridspec_kw={"width_ratios": [2.2, 1]}
+        )
+        size = shown.length
+        speed = np.hypot(np.diff(self.xc), np.diff(self.yc)) / self.spacing * size * 60.0
+        along = 0.5 * (self.path_position[1:] + self.path_position[:-1]) * size
+        binding = self.binding[:-1] if self.binding.size else np.zeros(speed.size, dtype=int)
+        colours = {
+            "feed": "tab:blue",
+            "axis velocity": "tab:cyan",
+            "centripetal acceleration": "tab:red",
+            "curvature rate (jerk)": "tab:purple",
+            "rapid": "tab:gray",
+            "acceleration": "tab:orange",
+            "jerk": "tab:green",
+            "stop": "black",
+        }
+        artists = []
+        for code, name in enumerate(BINDING_NAMES):
+            mask = binding == code
+            if not mask.any():
+                continue
+            shown_speed = np.where(mask, speed, np.nan)  # gaps where another binds
+            artists += speed_ax.plot(along, shown_speed, lw=1.6, color=colours[name], label=name)
             artists.append(
-                axes.axvline(tc, color="0.6", lw=0.6, ls=":", label="corner" if k == 0 else None)
+                plane.scatter(
+                    self.xc[:-1][mask] * size,
+                    self.yc[:-1][mask] * size,
+                    s=1.0,
+                    color=colours[name],
+                )
             )
-        axes.set_xlabel("time, s")
-        axes.set_ylabel(f"feed, {shown.speed_label('min')}")
-        axes.set_title(f"planned feed: {self.contour.name} ({self.cycle_time:.3f} s)")
-        axes.legend(loc="best", fontsize="small")
-        return finish(fig, [axes], artists, path=path, own=ax is None)
+        speed_ax.set_xlabel(f"along the path, {shown.length_label}")
+        speed_ax.set_ylabel(f"path speed, {shown.speed_label('min')}")
+        speed_ax.set_title(
+            f"{self.contour.name}: {self.cycle_time:.3f} s, coloured by the limit that binds",
+            fontsize="medium",
+        )
+        speed_ax.legend(loc="best", fontsize="small")
+        speed_ax.set_ylim(bottom=0.0)
+        plane.set_aspect("equal", adjustable="datalim")
+        plane.set_xlabel(f"x, {shown.length_label}")
+        plane.set_ylabel(f"y, {shown.length_label}")
+        plane.set_title("the path, same colours", fontsize="medium")
+        return finish(fig, [speed_ax, plane], artists, path=path, own=ax is None)
 
 
 def plan(
@@ -484,6 +534,7 @@ def plan(
         feed_override=feed_override,
         rapid_override=rapid_override,
         jerk_limited=jerk_limited,
+        end_time=profile.duration,
     )
 
 

@@ -342,7 +342,7 @@ class SpeedProfile:
             The phase each sample is in.
         """
         t0, s0, v0 = self.phase_starts()
-        count = math.ceil(self.duration / spacing - 1e-9)
+        count = math.ceil(self.duration / spacing - 1e-9) + 1  # and one held at the end
         t = np.arange(count + 1) * spacing
         last = max(self.durations.size - 1, 0)
         if self.durations.size == 0:
