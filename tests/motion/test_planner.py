@@ -39,7 +39,7 @@ def differences(table):
 def within_limits(table, v, a, j):
     for axis in differences(table):
         for d, limit in zip(axis, (v, a, j)):
-            assert np.max(np.abs(d)) <= 1.01 * limit
+            assert np.max(np.abs(d)) <= 1.005 * limit  # the 0.5 %
 
 
 def path_distance(contour, table):
@@ -62,7 +62,8 @@ def test_examples_within_limits_and_tolerance(program, tmp_path):
     assert math.dist((table.xc[-1], table.yc[-1]), end) < 1e-9
     last = math.dist((table.xc[-2], table.yc[-2]), end) / (table.t[-1] - table.t[-2])
     assert last < 1e-5  # comes to rest there (in/s)
-    assert result.cycle_time == pytest.approx(table.t[-1])
+    # the table ends held on the grid: one step after the first at the end
+    assert result.cycle_time <= table.t[-1] < result.cycle_time + 2e-3 + 1e-9
     assert result.max_deviation <= TOL
 
 
@@ -174,7 +175,7 @@ def test_plan_command(cli, tmp_path):
     within_limits(table, math.inf, 20, 500)
     result = cli("plan", star, *limits, "--out", str(out), "--json")
     data = json.loads(result.stdout)
-    assert data["cycle_time_s"] == pytest.approx(table.t[-1])
+    assert data["cycle_time_s"] <= table.t[-1] < data["cycle_time_s"] + 2e-3 + 1e-9
     assert data["max_deviation_in"] <= 0.001
     result = cli("plan", star, "--out", str(out))  # the paper machine has no limits
     assert result.returncode == 2 and "--accel" in result.stderr

@@ -15,7 +15,7 @@ from hydroservo.studies.anticipate.base import Reference
 
 EXAMPLES = Path(__file__).parents[2] / "examples"
 LIMITED = EXAMPLES / "machine-limits.toml"
-A_MAX = 20.0  # in/s^2, the example's
+A_MAX = 15.0  # in/s^2, the example's
 
 
 @pytest.fixture(scope="module")

@@ -29,12 +29,13 @@ import numpy as np
 __all__ = ["PieceLimits", "piece_limits"]
 
 # Share of an axis's acceleration the centripetal part may take at a piece's speed limit
-# (the rest changes speed along it), and of its jerk the curvature terms may take.
+# (the rest changes speed along it), and of its jerk the curvature-rate term may take; a
+# piece the profile rides at its limit from end to end needs little to change speed, and
+# takes the larger RIDDEN shares.
 CENTRIPETAL_SHARE = 0.95
 CURVATURE_JERK_SHARE = 0.8
-# Least share of the path acceleration and jerk left at a piece's speed limit.
-LEAST_ACCELERATION = 0.05
-LEAST_JERK = 0.1
+RIDDEN_CENTRIPETAL_SHARE = 0.995
+RIDDEN_CURVATURE_JERK_SHARE = 0.95
 # Margin on the budgets for what falls between the sampled points.
 MARGIN = 0.998
 # Sampled points per piece: lines 2, blends BLEND_SAMPLES, arcs one per ARC_STEP of sweep.
@@ -83,6 +84,7 @@ def piece_limits(
     acceleration,
     jerk,
     rapid_velocity=None,
+    ridden=None,
 ) -> PieceLimits:
     """The speed limit, path acceleration and jerk of each piece of a blended path.
 
@@ -98,6 +100,9 @@ def piece_limits(
         Per-axis limits: in/s, in/s², in/s³ (jerk inf: no jerk limit).
     rapid_velocity : (float, float), optional
         Per-axis rapid velocity, in/s (default: ``velocity``).
+    ridden : array_like of bool, optional
+        Pieces the profile rides at their limit from end to end: their centripetal and
+        curvature-rate terms may take the larger shares (``RIDDEN_*``).
 
     Returns
     -------
@@ -118,26 +123,30 @@ def piece_limits(
     def least(values: np.ndarray) -> np.ndarray:
         return np.minimum.reduceat(values, first)
 
+    ridden = np.zeros(count, dtype=bool) if ridden is None else np.asarray(ridden, dtype=bool)
+    share_a = np.where(ridden, RIDDEN_CENTRIPETAL_SHARE, CENTRIPETAL_SHARE)
+    share_j = np.where(ridden, RIDDEN_CURVATURE_JERK_SHARE, CURVATURE_JERK_SHARE)
+    # the least share of the acceleration and jerk left to change speed
+    least_a = 0.99 * (1.0 - share_a) * a_axis.min()
+    least_j = 0.99 * (1.0 - share_j) * j_axis.min()
     with np.errstate(divide="ignore", invalid="ignore"):
         axis_speed = least(np.min(np.where(t_abs > 0, v_axis / t_abs, np.inf), axis=1))
         rapid_speed = least(np.min(np.where(t_abs > 0, v_rapid / t_abs, np.inf), axis=1))
         bend = k_abs[:, None] * n_abs
-        centripetal = least(
-            np.min(np.where(bend > 0, np.sqrt(CENTRIPETAL_SHARE * a_axis / bend), np.inf), axis=1)
-        )
+        reach_a = np.sqrt(share_a[piece][:, None] * a_axis / bend)
+        centripetal = least(np.min(np.where(bend > 0, reach_a, np.inf), axis=1))
         turn = dk_abs[:, None] * n_abs
-        rate = least(
-            np.min(np.where(turn > 0, np.cbrt(CURVATURE_JERK_SHARE * j_axis / turn), np.inf), axis=1)
-        )
+        reach_j = np.cbrt(share_j[piece][:, None] * j_axis / turn)
+        rate = least(np.min(np.where(turn > 0, reach_j, np.inf), axis=1))
     rapid = np.asarray(rapid, dtype=bool)
     feed = np.where(rapid, rapid_speed, np.asarray(speeds, dtype=float))
     candidates = np.vstack([feed, axis_speed, centripetal, rate])
     caps = candidates.min(axis=0)
-    binding = np.array([FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE])[candidates.argmin(axis=0)]
+    codes = np.array([FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE])
+    binding = codes[candidates.argmin(axis=0)]
     binding = np.where(rapid & (binding == FEED), RAPID, binding)
     # a line's budgets are exact; a curved piece's are sampled: a margin for between them
     margin = np.where(least(k_abs + dk_abs) > 0, MARGIN, 1.0)
-    a_least, j_least = LEAST_ACCELERATION * a_axis.min(), LEAST_JERK * j_axis.min()
     accels = np.zeros(count)
     jerks = np.zeros(count)
     todo = np.ones(count, dtype=bool)
@@ -155,7 +164,7 @@ def piece_limits(
                 np.inf,
             )
             j_t = least(np.min(j_left, axis=1)) * margin
-        ok = (a_t >= a_least) & (j_t >= j_least)
+        ok = (a_t >= least_a) & (j_t >= least_j)
         fix = todo & ~ok
         accels[todo & ok], jerks[todo & ok] = a_t[todo & ok], j_t[todo & ok]
         todo = fix
@@ -163,5 +172,5 @@ def piece_limits(
             break
         caps[todo] *= 0.95
     # a piece that leaves too little at any speed (a cusp): crawl through it
-    accels[todo], jerks[todo] = a_least, j_least
+    accels[todo], jerks[todo] = least_a[todo], least_j[todo]
     return PieceLimits(caps=caps, accelerations=accels, jerks=jerks, binding=binding)

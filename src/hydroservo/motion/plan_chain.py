@@ -25,7 +25,7 @@ from numba import njit
 
 from hydroservo.motion.blended_path import BlendedPath, blend_path
 from hydroservo.motion.contour import Contour
-from hydroservo.motion.path_limits import AXIS_VELOCITY, piece_limits
+from hydroservo.motion.path_limits import AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE, piece_limits
 from hydroservo.motion.segments import Arc
 from hydroservo.motion.speed_profile import SpeedProfile, speed_profile
 
@@ -35,6 +35,8 @@ __all__ = ["Chain", "build_chain", "segment_tolerances"]
 CORNER_TURN = 1e-9
 # Pieces shorter than this (in) are left out of the speed profile.
 SHORTEST_PIECE = 1e-12
+# Path positions this close (in) are one (the phases' sums round).
+POSITION_EPS = 1e-12
 # Bisection steps of a time along a phase.
 _BISECTIONS = 60
 
@@ -96,7 +98,10 @@ def _times_at(profile: SpeedProfile, s: np.ndarray, leaving: bool) -> np.ndarray
     (``leaving``) the last time it is there (after a hold)."""
     t0, s0, v0 = profile.phase_starts()
     d, j, a = profile.durations, profile.jerks, profile.accelerations
-    k = np.searchsorted(s0[:-1], s, side="right" if leaving else "left") - 1
+    if leaving:  # the last phase that starts there or before
+        k = np.searchsorted(s0[:-1], s + POSITION_EPS, side="right") - 1
+    else:  # the first phase that ends there or after
+        k = np.searchsorted(s0[1:], s - POSITION_EPS, side="left")
     k = np.clip(k, 0, d.size - 1)
     low, high = np.zeros(s.size), d[k].copy()
     for _ in range(_BISECTIONS):
@@ -241,6 +246,7 @@ def build_chain(
     feed_override: float,
     rapid_override: float,
     jerk: tuple[float, float],
+    grid: float | None = None,
 ) -> Chain:
     """Blend the path, find what each piece allows, and plan the speed along it.
 
@@ -256,6 +262,8 @@ def build_chain(
         Shares of the programmed feeds and of the rapid velocities.
     jerk : (float, float)
         The per-axis jerk limits to plan within, in/s³ (inf: none).
+    grid : float, optional
+        The table's time step, s: stops end on it (``speed_profile``'s ``grid``).
 
     Returns
     -------
@@ -289,25 +297,38 @@ def build_chain(
     nxt = np.minimum(path.segment + 1, len(segs) - 1)
     piece_feed = np.where(blend, np.minimum(piece_feed, feeds[nxt]), piece_feed)
     piece_rapid = rapid[path.segment] | (blend & rapid[nxt])
-    lim = piece_limits(
-        path,
-        piece_feed,
-        piece_rapid,
-        feed_axes,
-        limits.acceleration,
-        jerk,
-        rapid_velocity=rapid_override * velocity,
-    )
     rest, hold = _boundary_flags(path, keep, stops, holds, segs[-1].dwell)
-    profile = speed_profile(
-        lengths[keep],
-        lim.caps[keep],
-        lim.accelerations[keep],
-        lim.jerks[keep],
-        cap_binding=lim.binding[keep],
-        rest=rest,
-        holds=hold,
-    )
+    ridden = np.zeros(lengths.size, dtype=bool)
+    for _ in range(2):  # again, the pieces it rides at their limit given the larger shares
+        lim = piece_limits(
+            path,
+            piece_feed,
+            piece_rapid,
+            feed_axes,
+            limits.acceleration,
+            jerk,
+            rapid_velocity=rapid_override * velocity,
+            ridden=ridden,
+        )
+        profile = speed_profile(
+            lengths[keep],
+            lim.caps[keep],
+            lim.accelerations[keep],
+            lim.jerks[keep],
+            cap_binding=lim.binding[keep],
+            rest=rest,
+            holds=hold,
+            grid=grid,
+        )
+        b = profile.boundary_speeds
+        caps = lim.caps[keep]
+        at_limit = (b[:-1] >= (1 - 1e-9) * caps) & (b[1:] >= (1 - 1e-9) * caps)
+        curved = np.isin(lim.binding[keep], (CENTRIPETAL, CURVATURE_RATE))
+        more = np.zeros(lengths.size, dtype=bool)
+        more[keep] = at_limit & curved
+        if not (more & ~ridden).any():
+            break
+        ridden |= more
     notices = _clamp_notices(path, keep, lim.binding[keep], lim.caps[keep], feeds)
     return Chain(
         contour=contour,

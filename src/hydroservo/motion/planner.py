@@ -498,6 +498,7 @@ def plan(
         feed_override=feed_override,
         rapid_override=rapid_override,
         jerk=jerk,
+        grid=h,
     )
     profile = chain.profile
     run_limits.check_motion_time(

@@ -215,7 +215,7 @@ def _add_change(out_d, out_j, out_a, m, v0, v1, a, j):
 
 
 @njit(cache=True)
-def _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds):
+def _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds, rest):
     """The profile's phases: duration (s), jerk (in/s³), acceleration at the start (in/s²),
     the piece each belongs to and whether it cruises (-1: a change, 1: a cruise, 2: a
     hold)."""
@@ -249,11 +249,22 @@ def _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds):
         m = _add_change(out_d, out_j, out_a, m, peak, v1, a, j)
         for i in range(start, m):
             piece[i], kind[i] = q - 1, -1
-        if holds[q] > 0.0:
+        if holds[q] > 0.0 or (rest[q] and q < n):
             out_d[m], out_j[m], out_a[m], piece[m], kind[m] = holds[q], 0.0, 0.0, q - 1, 2
             m += 1
         k = q
     return out_d[:m], out_j[:m], out_a[:m], piece[:m], kind[:m]
+
+
+def _align_stops(durations: np.ndarray, kind: np.ndarray, grid: float) -> None:
+    """Lengthen each hold (``kind`` 2) in place so that it ends on a multiple of ``grid``."""
+    ends = np.cumsum(durations)
+    shift = 0.0
+    for k in np.flatnonzero(kind == 2):
+        end = ends[k] + shift
+        aligned = math.ceil(end / grid - 1e-9) * grid
+        durations[k] += aligned - end
+        shift += aligned - end
 
 
 def change_distance(v0: float, v1: float, acceleration: float, jerk: float) -> float:
@@ -369,6 +380,7 @@ def speed_profile(
     cap_binding=None,
     rest=None,
     holds=None,
+    grid=None,
 ) -> SpeedProfile:
     """The fastest jerk-limited speed profile along a chain of pieces, from rest to rest.
 
@@ -389,6 +401,9 @@ def speed_profile(
         Per boundary (n + 1): the profile stops there (the start and the end always).
     holds : array_like, optional
         Per boundary (n + 1): time held at rest there, s (a dwell).
+    grid : float, optional
+        A time step, s: every hold at rest is lengthened (by less than a step) so that the
+        motion moves off on the grid, and a table on it holds the stop's point exactly.
 
     Returns
     -------
@@ -423,8 +438,12 @@ def speed_profile(
     _, first, span_len, span_cap, span_acc, span_jerk = _spans(
         b, lengths, caps, accels, jerks_, rest_
     )
-    d, j, a, piece, kind = _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds_)
-    keep = d > 0
+    d, j, a, piece, kind = _phases(
+        b, first, span_len, span_cap, span_acc, span_jerk, holds_, rest_
+    )
+    if grid is not None:
+        _align_stops(d, kind, float(grid))
+    keep = (d > 0) | (kind == 2)
     d, j, a, piece, kind = d[keep], j[keep], a[keep], piece[keep], kind[keep]
     codes = np.where(j != 0.0, _JERK, _ACCELERATION)
     codes = np.where(kind == 1, binding[piece], codes)
