@@ -149,26 +149,28 @@ def piece_limits(
     margin = np.where(least(k_abs + dk_abs) > 0, MARGIN, 1.0)
     accels = np.zeros(count)
     jerks = np.zeros(count)
-    todo = np.ones(count, dtype=bool)
+    todo = np.arange(count)
     for _ in range(200):
-        v = caps[piece][:, None]
+        # the budgets of the pieces still to do, at their speed limits
+        rows = np.flatnonzero(np.isin(piece, todo)) if todo.size < count else np.arange(s.size)
+        own = piece[rows]
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(own)) + 1])
+        v = caps[own][:, None]
+        ta, na, ka, dka = t_abs[rows], n_abs[rows], k_abs[rows][:, None], dk_abs[rows][:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
-            a_left = np.where(t_abs > 0, (a_axis - v**2 * bend) / t_abs, np.inf)
-            a_t = least(np.min(a_left, axis=1)) * margin
-            a_here = a_t[piece][:, None]
+            a_left = np.where(ta > 0, (a_axis - v**2 * ka * na) / ta, np.inf)
+            a_t = np.minimum.reduceat(np.min(a_left, axis=1), starts) * margin[todo]
+            a_here = np.repeat(a_t, np.diff(np.append(starts, own.size)))[:, None]
             j_left = np.where(
-                t_abs > 0,
-                (j_axis - n_abs * (3 * k_abs[:, None] * v * a_here + dk_abs[:, None] * v**3))
-                / t_abs
-                - (k_abs**2)[:, None] * v**3,
+                ta > 0,
+                (j_axis - na * (3 * ka * v * a_here + dka * v**3)) / ta - ka**2 * v**3,
                 np.inf,
             )
-            j_t = least(np.min(j_left, axis=1)) * margin
-        ok = (a_t >= least_a) & (j_t >= least_j)
-        fix = todo & ~ok
-        accels[todo & ok], jerks[todo & ok] = a_t[todo & ok], j_t[todo & ok]
-        todo = fix
-        if not todo.any():
+            j_t = np.minimum.reduceat(np.min(j_left, axis=1), starts) * margin[todo]
+        ok = (a_t >= least_a[todo]) & (j_t >= least_j[todo])
+        accels[todo[ok]], jerks[todo[ok]] = a_t[ok], j_t[ok]
+        todo = todo[~ok]
+        if todo.size == 0:
             break
         caps[todo] *= 0.95
     # a piece that leaves too little at any speed (a cusp): crawl through it
