@@ -41,6 +41,8 @@ MARGIN = 0.998
 # Sampled points per piece: lines 2, blends BLEND_SAMPLES, arcs one per ARC_STEP of sweep.
 BLEND_SAMPLES = 65
 ARC_STEP = math.radians(2.0)
+# Pieces whose points are sampled at once (bounds the memory on long programs).
+CHUNK_PIECES = 4096
 # codes of BINDING_NAMES (hydroservo.motion.speed_profile)
 FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE, RAPID = 0, 1, 2, 3, 4
 
@@ -56,13 +58,15 @@ class PieceLimits:
     binding: np.ndarray
 
 
-def _sample_positions(path) -> tuple[np.ndarray, np.ndarray]:
-    """Points inside every piece (its ends included) and the piece of each."""
-    starts = path.starts
+def _sample_positions(path, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points inside every piece lo..hi-1 (its ends included) and the piece of each
+    (counted from lo)."""
+    starts = path.starts[lo : hi + 1]
     lengths = np.diff(starts)
     counts = np.full(lengths.size, 2, dtype=np.int64)
-    counts[path.kind == 2] = BLEND_SAMPLES
-    arcs = path.kind == 1
+    kind = path.kind[lo:hi]
+    counts[kind == 2] = BLEND_SAMPLES
+    arcs = kind == 1
     if np.any(arcs):
         curvature = path.evaluate(starts[:-1][arcs] + 0.5 * lengths[arcs])[4]
         sweep = lengths[arcs] * np.abs(curvature)
@@ -108,22 +112,42 @@ def piece_limits(
     -------
     PieceLimits
     """
-    s, piece = _sample_positions(path)
+    count = path.starts.size - 1
+    speeds = np.broadcast_to(np.asarray(speeds, dtype=float), (count,))
+    rapid = np.broadcast_to(np.asarray(rapid, dtype=bool), (count,))
+    ridden = np.zeros(count, dtype=bool) if ridden is None else np.asarray(ridden, dtype=bool)
+    v_axis = np.asarray(velocity, dtype=float)
+    v_rapid = v_axis if rapid_velocity is None else np.asarray(rapid_velocity, dtype=float)
+    parts = [
+        _chunk_limits(
+            path,
+            lo,
+            min(lo + CHUNK_PIECES, count),
+            speeds,
+            rapid,
+            (v_axis, v_rapid, np.asarray(acceleration, dtype=float), np.asarray(jerk, float)),
+            ridden,
+        )
+        for lo in range(0, count, CHUNK_PIECES)
+    ]
+    return PieceLimits(*(np.concatenate(values) for values in zip(*parts)))
+
+
+def _chunk_limits(path, lo, hi, speeds, rapid, axes, ridden):
+    """piece_limits of the pieces lo..hi-1: (caps, accelerations, jerks, binding)."""
+    v_axis, v_rapid, a_axis, j_axis = axes
+    speeds, rapid, ridden = speeds[lo:hi], rapid[lo:hi], ridden[lo:hi]
+    s, piece = _sample_positions(path, lo, hi)
     _, _, tx, ty, kappa, dkappa = path.evaluate(s)
     t_abs = np.abs(np.column_stack([tx, ty]))
     n_abs = t_abs[:, ::-1]
     k_abs, dk_abs = np.abs(kappa), np.abs(dkappa)
-    v_axis = np.asarray(velocity, dtype=float)
-    a_axis = np.asarray(acceleration, dtype=float)
-    j_axis = np.asarray(jerk, dtype=float)
-    v_rapid = v_axis if rapid_velocity is None else np.asarray(rapid_velocity, dtype=float)
-    count = path.starts.size - 1
+    count = hi - lo
     first = np.concatenate([[0], np.flatnonzero(np.diff(piece)) + 1])
 
     def least(values: np.ndarray) -> np.ndarray:
         return np.minimum.reduceat(values, first)
 
-    ridden = np.zeros(count, dtype=bool) if ridden is None else np.asarray(ridden, dtype=bool)
     share_a = np.where(ridden, RIDDEN_CENTRIPETAL_SHARE, CENTRIPETAL_SHARE)
     share_j = np.where(ridden, RIDDEN_CURVATURE_JERK_SHARE, CURVATURE_JERK_SHARE)
     # the least share of the acceleration and jerk left to change speed
@@ -138,8 +162,7 @@ def piece_limits(
         turn = dk_abs[:, None] * n_abs
         reach_j = np.cbrt(share_j[piece][:, None] * j_axis / turn)
         rate = least(np.min(np.where(turn > 0, reach_j, np.inf), axis=1))
-    rapid = np.asarray(rapid, dtype=bool)
-    feed = np.where(rapid, rapid_speed, np.asarray(speeds, dtype=float))
+    feed = np.where(rapid, rapid_speed, speeds)
     candidates = np.vstack([feed, axis_speed, centripetal, rate])
     caps = candidates.min(axis=0)
     codes = np.array([FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE])
@@ -175,4 +198,4 @@ def piece_limits(
         caps[todo] *= 0.95
     # a piece that leaves too little at any speed (a cusp): crawl through it
     accels[todo], jerks[todo] = least_a[todo], least_j[todo]
-    return PieceLimits(caps=caps, accelerations=accels, jerks=jerks, binding=binding)
+    return caps, accels, jerks, binding

@@ -212,11 +212,12 @@ def _boundary_flags(path: BlendedPath, keep: np.ndarray, stops, holds, last_dwel
     hold = np.zeros(bounds.size)
     forced = np.zeros(stops.size, dtype=bool)
     forced[np.asarray(path.forced_stops, dtype=np.int64)] = True
-    for join in np.flatnonzero(stops | forced):
-        where = path.segment_positions[join + 1]
-        k = int(np.argmin(np.abs(bounds - where)))
-        rest[k] = True
-        hold[k] += holds[join]
+    joins = np.flatnonzero(stops | forced)
+    where = np.asarray(path.segment_positions, dtype=float)[joins + 1]
+    k = np.clip(np.searchsorted(bounds, where), 1, bounds.size - 1)
+    k = np.where(np.abs(bounds[k - 1] - where) < np.abs(bounds[k] - where), k - 1, k)
+    rest[k] = True
+    np.add.at(hold, k, holds[joins])
     hold[-1] += last_dwell
     return rest, hold
 
