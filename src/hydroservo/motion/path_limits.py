@@ -101,7 +101,7 @@ def piece_limits(
     rapid : array_like of bool
         Each piece is on a rapid (its speed: the axes' rapid velocities).
     velocity, acceleration, jerk : (float, float)
-        Per-axis limits: in/s, in/s², in/s³ (jerk inf: no jerk limit).
+        Per-axis limits: in/s (on feed moves), in/s², in/s³ (jerk inf: no jerk limit).
     rapid_velocity : (float, float), optional
         Per-axis rapid velocity, in/s (default: ``velocity``).
     ridden : array_like of bool, optional
@@ -162,7 +162,10 @@ def _chunk_limits(path, lo, hi, speeds, rapid, axes, ridden):
         turn = dk_abs[:, None] * n_abs
         reach_j = np.cbrt(share_j[piece][:, None] * j_axis / turn)
         rate = least(np.min(np.where(turn > 0, reach_j, np.inf), axis=1))
-    feed = np.where(rapid, rapid_speed, speeds)
+    # a rapid: at the axes' rapid velocities (its feed is the program's rapid speed only
+    # where the axes have no velocity limit); a feed move at the axes' feed limits
+    feed = np.where(rapid, np.minimum(rapid_speed, speeds), speeds)
+    axis_speed = np.where(rapid, np.inf, axis_speed)
     candidates = np.vstack([feed, axis_speed, centripetal, rate])
     caps = candidates.min(axis=0)
     codes = np.array([FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE])
