@@ -29,18 +29,20 @@ import numpy as np
 from hydroservo.motion.contour import Contour
 
 __all__ = [
-    "ALPHA",
-    "BETA",
+    "SHAPE_ALPHA",
+    "SHAPE_BETA",
+    "SHAPE_TURNS",
     "BlendedPath",
     "blend_path",
 ]
 
-# Shape ratios of a blend, as fractions of its half-length ell: P1 = P0 + ALPHA ell T0,
-# P2 = P1 + BETA ell T0 + gamma N0 (and the mirror at the end). Chosen on symmetric
-# line-line corners of 90 and 144 deg at a given deviation (benchmarks/blend_shapes.py
-# measures the grid): see blend_path's notes for the numbers.
-ALPHA = 0.40
-BETA = 0.30
+# Shape ratios of a blend, as fractions of its half-length ell: P1 = P0 + alpha ell T0,
+# P2 = P1 + beta ell T0 + gamma N0 (and the mirror at the end), interpolated linearly in
+# the turn between the best of a grid on symmetric line-line corners of 90 and 144 deg at
+# a given deviation (benchmarks/blend_shapes.py), held outside them.
+SHAPE_TURNS = (90.0, 144.0)  # deg
+SHAPE_ALPHA = (0.40, 0.30)
+SHAPE_BETA = (0.30, 0.15)
 # Two tangents differing by more than this (no unit, |T1 - T0|) make a corner.
 CORNER_TANGENT = 1e-9
 # Two curvatures differing by more than this relative (of the larger, 1/in) step.
@@ -146,11 +148,19 @@ class _Segments:
 
 
 # --- quintic Bezier blends ----------------------------------------------------------------
-def _control_points(segs: _Segments, joins: np.ndarray, ell: np.ndarray) -> np.ndarray:
-    """Control points (J, 6, 2) of the G2 blends at ``joins`` with half-lengths ``ell``."""
+def _shape(turn: np.ndarray) -> np.ndarray:
+    """Shape ratios (alpha, beta) (J, 2) of blends at joins turning by ``turn`` (rad)."""
+    deg = np.degrees(np.abs(turn))
+    return np.stack([np.interp(deg, SHAPE_TURNS, SHAPE_ALPHA),
+                     np.interp(deg, SHAPE_TURNS, SHAPE_BETA)], -1)  # fmt: skip
+
+
+def _control_points(segs: _Segments, joins: np.ndarray, ell: np.ndarray, shape) -> np.ndarray:
+    """Control points (J, 6, 2) of the G2 blends at ``joins`` with half-lengths ``ell`` and
+    shape ratios ``shape`` (J, 2)."""
     x0, y0, tx0, ty0, k0 = segs.frame(joins, segs.length[joins] - ell)
     x5, y5, tx5, ty5, k5 = segs.frame(joins + 1, ell)
-    a, b = (ALPHA * ell)[:, None], (BETA * ell)[:, None]
+    a, b = (shape[:, 0] * ell)[:, None], (shape[:, 1] * ell)[:, None]
     t0, n0 = np.stack([tx0, ty0], -1), np.stack([-ty0, tx0], -1)
     t5, n5 = np.stack([tx5, ty5], -1), np.stack([-ty5, tx5], -1)
     p = np.empty((len(joins), 6, 2))
@@ -223,13 +233,13 @@ def _deviation(segs: _Segments, joins: np.ndarray, control: np.ndarray, samples:
     return np.maximum(d.max(axis=1), _blend_distance(segs, joins, control, fine).max(axis=1))
 
 
-def _size(segs, joins, ell, tol, grow: bool) -> np.ndarray:
+def _size(segs, joins, ell, tol, grow: bool, shape) -> np.ndarray:
     """Half-lengths (in) of the blends at ``joins``: ``ell`` if its deviation is within
     ``tol`` (in), else the one whose deviation is TOLERANCE_TARGET of it (secant on log
     ell). ``grow``: ``ell`` is a cap and a corner wants the largest within the tolerance;
     a transition (not ``grow``) only shrinks."""
     ell = ell.copy()
-    dev = _deviation(segs, joins, _control_points(segs, joins, ell), DEVIATION_SAMPLES)
+    dev = _deviation(segs, joins, _control_points(segs, joins, ell, shape), DEVIATION_SAMPLES)
     todo = np.flatnonzero(dev > tol)
     power = np.full(todo.size, 1.0 if grow else 2.0)  # deviation ~ ell^power
     for _ in range(12):
@@ -237,7 +247,7 @@ def _size(segs, joins, ell, tol, grow: bool) -> np.ndarray:
             break
         goal = TOLERANCE_TARGET * tol[todo]
         new = ell[todo] * (goal / np.maximum(dev[todo], 1e-300)) ** (1.0 / power)
-        new_dev = _deviation(segs, joins[todo], _control_points(segs, joins[todo], new),
+        new_dev = _deviation(segs, joins[todo], _control_points(segs, joins[todo], new, shape[todo]),
                              DEVIATION_SAMPLES)  # fmt: skip
         with np.errstate(divide="ignore", invalid="ignore"):
             slope = np.log(new_dev / dev[todo]) / np.log(new / ell[todo])
@@ -250,7 +260,7 @@ def _size(segs, joins, ell, tol, grow: bool) -> np.ndarray:
         if over.size == 0:
             break
         ell[over] *= 0.95
-        dev[over] = _deviation(segs, joins[over], _control_points(segs, joins[over], ell[over]),
+        dev[over] = _deviation(segs, joins[over], _control_points(segs, joins[over], ell[over], shape[over]),
                                DEVIATION_SAMPLES)  # fmt: skip
     return np.where(dev > tol, 0.0, ell)
 
@@ -265,7 +275,7 @@ def _joins(segs: _Segments):
     turn = np.arctan2(tx0 * ty1 - ty0 * tx1, tx0 * tx1 + ty0 * ty1)
     dk = np.abs(k1 - k0)
     dk = np.where(dk > CURVATURE_STEP * np.maximum(np.abs(k0), np.abs(k1)) + 1e-15, dk, 0.0)
-    return corner, dk, corner & (np.abs(turn) > math.pi - REVERSAL_MARGIN)
+    return corner, dk, turn
 
 
 def blend_path(
@@ -307,11 +317,14 @@ def blend_path(
     neighbouring segment's length, so that two blends never meet. A tangent join where the
     curvature steps gets ``ell = max(1e-5, 1.5 |delta kappa| v^3 / jerk)``, v the smaller
     of the two speeds (the curvature-rate term v^3 dkappa/ds near 2/3 of the jerk), limited
-    the same way. Shape ratios alpha = 0.40 ell, beta = 0.30 ell: on symmetric line-line
-    corners of 90 and 144 deg at a given deviation they gave, of the grid measured
-    (alpha, beta in 0.1 .. 0.6 by 0.05), a peak curvature within a few percent of the
-    lowest and a peak curvature rate among the lowest (benchmarks/blend_shapes.py prints
-    the grid).
+    the same way. Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
+    90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
+    between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
+    on symmetric line-line corners, each is the best at its corner by the worse of
+    kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes as
+    kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds x1.01
+    of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
+    at one of them (benchmarks/blend_shapes.py prints the grid).
 
     Examples
     --------
@@ -330,7 +343,9 @@ def blend_path(
     stops = np.asarray(stops, dtype=bool).reshape(-1)
     if stops.size != n - 1:
         raise ValueError(f"blend_path: stops has {stops.size} entries, the contour {n - 1} joins")
-    corner, dk, reversal = _joins(segs)
+    corner, dk, turn = _joins(segs)
+    reversal = corner & (np.abs(turn) > math.pi - REVERSAL_MARGIN)
+    shape = _shape(turn)
     want = (corner | (dk > 0)) & ~stops
     cap = SEGMENT_SHARE * np.minimum(segs.length[:-1], segs.length[1:])
     tol = tolerances[:-1]
@@ -343,18 +358,18 @@ def blend_path(
         else:
             v = np.minimum(speeds[joins], speeds[joins + 1])
             start = np.minimum(cap[joins], np.maximum(TRANSITION_MIN, 1.5 * dk[joins] * v**3 / jerk))
-        ell[joins] = _size(segs, joins, start, tol[joins], grow)
+        ell[joins] = _size(segs, joins, start, tol[joins], grow, shape[joins])
     forced |= want & (ell < ELL_MIN)
     blended = want & ~forced
     ell = np.where(blended, ell, 0.0)
-    return _assemble(segs, ell, blended, np.flatnonzero(forced))
+    return _assemble(segs, ell, blended, np.flatnonzero(forced), shape)
 
 
-def _assemble(segs: _Segments, ell: np.ndarray, blended: np.ndarray, forced) -> BlendedPath:
+def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
     """The pieces of the path: each segment's part between its blends, then its blend."""
     n = len(segs.kind)
     joins = np.flatnonzero(blended)
-    control = _control_points(segs, joins, ell[joins])
+    control = _control_points(segs, joins, ell[joins], shape[joins])
     coef = _coefficients(control)
     panels = _panel_lengths(coef)
     head = np.concatenate([[0.0], ell])  # taken off each segment's start by a blend
