@@ -32,6 +32,7 @@ __all__ = [
     "SHAPE_ALPHA",
     "SHAPE_BETA",
     "SHAPE_TURNS",
+    "TRANSITION_SHAPE",
     "BlendedPath",
     "blend_path",
 ]
@@ -43,6 +44,10 @@ __all__ = [
 SHAPE_TURNS = (90.0, 144.0)  # deg
 SHAPE_ALPHA = (0.40, 0.30)
 SHAPE_BETA = (0.30, 0.15)
+# The shape ratios of a curvature transition (a tangent join): of the same grid on a line
+# meeting an arc, the one with the lowest peak curvature rate, 1.125 |delta kappa| / ell
+# (the curvature overshoots the arc's by 8 %).
+TRANSITION_SHAPE = (0.40, 0.40)
 # Two tangents differing by more than this (no unit, |T1 - T0|) make a corner.
 CORNER_TANGENT = 1e-9
 # Two curvatures differing by more than this relative (of the larger, 1/in) step.
@@ -148,11 +153,14 @@ class _Segments:
 
 
 # --- quintic Bezier blends ----------------------------------------------------------------
-def _shape(turn: np.ndarray) -> np.ndarray:
-    """Shape ratios (alpha, beta) (J, 2) of blends at joins turning by ``turn`` (rad)."""
+def _shape(turn: np.ndarray, corner: np.ndarray) -> np.ndarray:
+    """Shape ratios (alpha, beta) (J, 2) of blends at joins turning by ``turn`` (rad): a
+    corner's by its turn, a tangent join's TRANSITION_SHAPE."""
     deg = np.degrees(np.abs(turn))
-    return np.stack([np.interp(deg, SHAPE_TURNS, SHAPE_ALPHA),
-                     np.interp(deg, SHAPE_TURNS, SHAPE_BETA)], -1)  # fmt: skip
+    shape = np.stack([np.interp(deg, SHAPE_TURNS, SHAPE_ALPHA),
+                      np.interp(deg, SHAPE_TURNS, SHAPE_BETA)], -1)  # fmt: skip
+    shape[~corner] = TRANSITION_SHAPE
+    return shape
 
 
 def _control_points(segs: _Segments, joins: np.ndarray, ell: np.ndarray, shape) -> np.ndarray:
@@ -266,7 +274,7 @@ def _size(segs, joins, ell, tol, grow: bool, shape) -> np.ndarray:
 
 
 def _joins(segs: _Segments):
-    """Per join: corner (bool), curvature step |delta kappa| (1/in), reversal (bool)."""
+    """Per join: corner (bool), curvature step |delta kappa| (1/in), turn (rad, left > 0)."""
     n = len(segs.kind)
     i = np.arange(n - 1)
     _, _, tx0, ty0, k0 = segs.frame(i, segs.length[i])
@@ -316,8 +324,10 @@ def blend_path(
     a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
     neighbouring segment's length, so that two blends never meet. A tangent join where the
     curvature steps gets ``ell = max(1e-5, 1.5 |delta kappa| v^3 / jerk)``, v the smaller
-    of the two speeds (the curvature-rate term v^3 dkappa/ds near 2/3 of the jerk), limited
-    the same way. Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
+    of the two speeds, limited the same way; with its shape (alpha = beta = 0.40) the
+    blend's peak curvature rate is 1.125 |delta kappa| / ell, so the curvature-rate term
+    v^3 dkappa/ds peaks at 0.75 of the jerk budget (the brief's "about 2/3" assumed a peak
+    of |delta kappa| / ell). Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
     90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
     between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
     on symmetric line-line corners, each is the best at its corner by the worse of
@@ -345,7 +355,7 @@ def blend_path(
         raise ValueError(f"blend_path: stops has {stops.size} entries, the contour {n - 1} joins")
     corner, dk, turn = _joins(segs)
     reversal = corner & (np.abs(turn) > math.pi - REVERSAL_MARGIN)
-    shape = _shape(turn)
+    shape = _shape(turn, corner)
     want = (corner | (dk > 0)) & ~stops
     cap = SEGMENT_SHARE * np.minimum(segs.length[:-1], segs.length[1:])
     tol = tolerances[:-1]
@@ -408,6 +418,7 @@ def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
         panel_lengths=panels,
         corner_positions=corner_pos,
         segment_positions=np.concatenate([[0.0], corner_pos]),
+        half_lengths=ell,
         forced_stops=np.asarray(forced, dtype=int),
     )
 
@@ -443,6 +454,9 @@ class BlendedPath:
     segment_positions : ndarray
         Per program segment: the arc length where the path starts along it (a blend at its
         start: the blend's middle), in.
+    half_lengths : ndarray
+        Per join: how far before and after it (along the two segments, in) its blend
+        leaves and joins the program; 0 where it is kept sharp.
     forced_stops : ndarray of int
         Joins the path kept sharp though no stop was asked (the motion must stop there).
     """
@@ -457,6 +471,7 @@ class BlendedPath:
     panel_lengths: np.ndarray
     corner_positions: np.ndarray
     segment_positions: np.ndarray
+    half_lengths: np.ndarray
     forced_stops: np.ndarray
 
     @property
@@ -464,13 +479,16 @@ class BlendedPath:
         """The path's length, in."""
         return float(self.starts[-1])
 
-    def evaluate(self, s: np.ndarray):
+    def evaluate(self, s: np.ndarray, side: str = "right"):
         """Position, unit tangent, curvature and its rate at arc lengths ``s``.
 
         Parameters
         ----------
         s : ndarray
             Arc lengths along the path, in, sorted or not, any size (clipped to the path).
+        side : {"right", "left"}
+            At a piece boundary, the piece that starts there ("right") or the one that
+            ends there ("left"): the values just after or just before a sharp corner.
 
         Returns
         -------
@@ -484,7 +502,8 @@ class BlendedPath:
             Its rate d kappa / ds, 1/in^2.
         """
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        piece = np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0, len(self.kind) - 1)
+        piece = np.searchsorted(self.starts, s, side="left" if side == "left" else "right")
+        piece = np.clip(piece - 1, 0, len(self.kind) - 1)
         loc = s - self.starts[piece]
         out = [np.zeros(s.shape) for _ in range(6)]
         p = self.params[piece]
