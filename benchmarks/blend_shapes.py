@@ -56,9 +56,9 @@ def main() -> None:
         score = np.maximum(table[:, 3] / kbest, np.sqrt(table[:, 4] / dkbest))
         for r, sc in zip(table, score):
             worst[r[0], r[1]] = max(worst.get((r[0], r[1]), 0.0), sc)
-        for r, sc in sorted(zip(table, score), key=lambda x: x[1])[:6]:
-            print(f"  alpha {r[0]:.2f} beta {r[1]:.2f}: ell {r[2]:.5f} in, kappa x{r[3] / kbest:.3f}, "
-                  f"dkappa/ds x{r[4] / dkbest:.3f}")  # fmt: skip
+        for r in table[np.argsort(score)[:6]]:
+            print(f"  alpha {r[0]:.2f} beta {r[1]:.2f}: ell {r[2]:.5f} in, "
+                  f"kappa x{r[3] / kbest:.3f}, dkappa/ds x{r[4] / dkbest:.3f}")  # fmt: skip
     print("both corners, the worse of max(kappa ratio, sqrt(dkappa/ds ratio)):")
     for (a, b), sc in sorted(worst.items(), key=lambda x: x[1])[:6]:
         print(f"  alpha {a:.2f} beta {b:.2f}: x{sc:.3f}")

@@ -5,6 +5,7 @@ line, to an arc), not with the module's own code.
 """
 
 import math
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ D1 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0.0, 4 / 5, -1 / 5, 4 / 105, -1
 def stops_of(contour):
     segs = contour.segments
     return np.array(
-        [a.rapid or b.rapid or a.exact_stop or a.dwell > 0 for a, b in zip(segs, segs[1:])],
+        [a.rapid or b.rapid or a.exact_stop or a.dwell > 0 for a, b in pairwise(segs)],
         dtype=bool,
     )
 
@@ -70,10 +71,6 @@ def blends(path):
         yield i, path.starts[i], path.starts[i + 1], int(path.segment[i])
 
 
-def corner_turn(path):
-    return [float(path.starts[i + 1] - path.starts[i]) for i, *_ in blends(path)]
-
-
 @pytest.mark.parametrize("name", list(PROGRAMS))
 def test_g2_at_every_piece_boundary(name):
     contour = load(name)
@@ -93,7 +90,7 @@ def test_blends_within_tolerance_and_use_it(name):
     contour = load(name)
     path = build(contour)
     segs = contour.segments
-    for i, s0, s1, k in blends(path):
+    for _, s0, s1, k in blends(path):
         x, y, *_ = path.evaluate(np.linspace(s0, s1, 4001))
         d = np.minimum(distance(segs[k], x, y), distance(segs[k + 1], x, y))
         assert d.max() <= TOL * (1 + 1e-9)
@@ -147,7 +144,7 @@ def test_arc_length_map_has_unit_speed(name):
         inside = (s - 4 * h > s0) & (s + 4 * h < s1)  # the stencil within the blend
         assert np.abs(np.hypot(dx, dy) - 1)[inside].max() <= 1e-10
         _, _, tx, ty, *_ = path.evaluate(s)
-        assert np.abs(dx - tx)[inside].max() <= 1e-10
+        assert np.abs(np.hypot(dx - tx, dy - ty))[inside].max() <= 1e-10
 
 
 def test_third_differences_match_the_analytic_jerk_direction():
@@ -156,7 +153,7 @@ def test_third_differences_match_the_analytic_jerk_direction():
     _, s0, s1, _ = next(blends(path))
     h = (s1 - s0) / 200
     s = np.arange(s0, s1, h)
-    x, y, tx, ty, k, dk = path.evaluate(s)
+    x, *_ = path.evaluate(s)
     third = np.diff(x, 3) / h**3
     mid = s[:-3] + 1.5 * h
     _, _, tx, ty, k, dk = path.evaluate(mid)
@@ -175,6 +172,7 @@ def test_full_circle_is_one_exact_arc():
     s = np.linspace(0, path.length, 7)
     x, y, tx, ty, k, dk = path.evaluate(s)
     np.testing.assert_allclose(x, np.cos(s), atol=1e-15)
+    np.testing.assert_allclose(ty, np.cos(s), atol=1e-15)
     np.testing.assert_allclose(y, np.sin(s), atol=1e-15)
     np.testing.assert_allclose(tx, -np.sin(s), atol=1e-15)
     assert np.all(k == 1.0) and np.all(dk == 0.0)

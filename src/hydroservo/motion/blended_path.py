@@ -65,8 +65,9 @@ TOLERANCE_TARGET = 0.995
 # Gauss-Legendre panels per blend (equal in the Bezier parameter) and nodes per panel.
 PANELS = 8
 NODES = 10
-# Newton steps of the arc-length map (from a cubic Hermite first guess).
-NEWTON_STEPS = 3
+# Newton steps of the arc-length map from a cubic Hermite first guess (two reach 1e-16 in
+# on the star, the lines-and-arcs program and an S-curve of arcs; one 8e-12 in).
+NEWTON_STEPS = 2
 # Samples of a blend when its deviation is measured, and of the refinement at its peak.
 DEVIATION_SAMPLES = 96
 REFINE_SAMPLES = 24
@@ -255,8 +256,12 @@ def _size(segs, joins, ell, tol, grow: bool, shape) -> np.ndarray:
             break
         goal = TOLERANCE_TARGET * tol[todo]
         new = ell[todo] * (goal / np.maximum(dev[todo], 1e-300)) ** (1.0 / power)
-        new_dev = _deviation(segs, joins[todo], _control_points(segs, joins[todo], new, shape[todo]),
-                             DEVIATION_SAMPLES)  # fmt: skip
+        new_dev = _deviation(
+            segs,
+            joins[todo],
+            _control_points(segs, joins[todo], new, shape[todo]),
+            DEVIATION_SAMPLES,
+        )
         with np.errstate(divide="ignore", invalid="ignore"):
             slope = np.log(new_dev / dev[todo]) / np.log(new / ell[todo])
         power = np.where(np.isfinite(slope), np.clip(slope, 0.5, 4.0), power)
@@ -268,8 +273,8 @@ def _size(segs, joins, ell, tol, grow: bool, shape) -> np.ndarray:
         if over.size == 0:
             break
         ell[over] *= 0.95
-        dev[over] = _deviation(segs, joins[over], _control_points(segs, joins[over], ell[over], shape[over]),
-                               DEVIATION_SAMPLES)  # fmt: skip
+        control = _control_points(segs, joins[over], ell[over], shape[over])
+        dev[over] = _deviation(segs, joins[over], control, DEVIATION_SAMPLES)
     return np.where(dev > tol, 0.0, ell)
 
 
@@ -367,7 +372,9 @@ def blend_path(
             start = cap[joins]
         else:
             v = np.minimum(speeds[joins], speeds[joins + 1])
-            start = np.minimum(cap[joins], np.maximum(TRANSITION_MIN, 1.5 * dk[joins] * v**3 / jerk))
+            start = np.minimum(
+                cap[joins], np.maximum(TRANSITION_MIN, 1.5 * dk[joins] * v**3 / jerk)
+            )
         ell[joins] = _size(segs, joins, start, tol[joins], grow, shape[joins])
     forced |= want & (ell < ELL_MIN)
     blended = want & ~forced
@@ -523,7 +530,9 @@ class BlendedPath:
             out[k][arc] = value
         blend = self.kind[piece] == BLEND_PIECE
         if blend.any():
-            for k, value in enumerate(self._blend_frame(self.blend_index[piece[blend]], loc[blend])):
+            for k, value in enumerate(
+                self._blend_frame(self.blend_index[piece[blend]], loc[blend])
+            ):
                 out[k][blend] = value
         return tuple(out)
 
