@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroservo.motion.contour import Contour
+from hydroservo.motion.segments import ARC, GEO, GEO_COLUMNS
 
 __all__ = [
     "SHAPE_ALPHA",
@@ -111,20 +112,20 @@ class _Segments:
 
     @classmethod
     def of(cls, contour: Contour) -> _Segments:
-        rows = []
-        for seg in contour.segments:
-            if hasattr(seg, "center"):
-                r, o = seg.radius, seg.orient
-                rows.append(
-                    (1, *seg.start, 0.0, 0.0, *seg.center, r, o, seg.start_angle,
-                     seg.sweep, seg.length, o / r)
-                )  # fmt: skip
-            else:
-                length = seg.length
-                ux, uy = seg.tangent(False) if length > 0 else (1.0, 0.0)
-                rows.append((0, *seg.start, ux, uy, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, length, 0.0))
-        table = np.array(rows, dtype=float).reshape(-1, 13)
-        return cls(table[:, 0].astype(np.int8), *table[:, 1:].T)
+        """The arrays from each segment's own row of the geometry table (columns GEO)."""
+        g = np.array([seg.geometry_row() for seg in contour.segments]).reshape(-1, GEO_COLUMNS)
+        arc = g[:, GEO["KIND"]] == ARC
+        radius = np.where(arc, g[:, GEO["R"]], 0.0)
+        orient = np.where(arc, g[:, GEO["ORIENT"]], 0.0)
+        return cls(
+            kind=arc.astype(np.int8),
+            **{k: g[:, GEO[c]] for k, c in (("sx", "SX"), ("sy", "SY"), ("ux", "TSX"),
+                                            ("uy", "TSY"), ("cx", "CX"), ("cy", "CY"),
+                                            ("a0", "A0"), ("sweep", "SWEEP"), ("length", "LEN"))},
+            radius=radius,
+            orient=orient,
+            kappa=np.divide(orient, radius, out=np.zeros_like(radius), where=arc),
+        )  # fmt: skip
 
     def frame(self, i: np.ndarray, s: np.ndarray):
         """Point, unit tangent and curvature of segments ``i`` at distances ``s`` (in)."""
@@ -189,6 +190,14 @@ def _coefficients(control: np.ndarray) -> np.ndarray:
     return coef
 
 
+def _horner(c: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The polynomial with coefficients ``c`` (..., D + 1), lowest first, at ``u`` (..., K)."""
+    value = c[..., -1, None] * u + c[..., -2, None]
+    for k in range(c.shape[-1] - 3, -1, -1):
+        value = value * u + c[..., k, None]
+    return value
+
+
 def _derivatives(coef: np.ndarray, u: np.ndarray, order: int) -> list:
     """B(u) - P0 and its derivatives up to ``order``.
 
@@ -197,21 +206,15 @@ def _derivatives(coef: np.ndarray, u: np.ndarray, order: int) -> list:
     out = []
     c = coef
     for _ in range(order + 1):
-        deg = c.shape[-2] - 1
-        x = np.broadcast_to(c[..., deg, 0][..., None], u.shape).copy()
-        y = np.broadcast_to(c[..., deg, 1][..., None], u.shape).copy()
-        for k in range(deg - 1, -1, -1):
-            x = x * u + c[..., k, 0][..., None]
-            y = y * u + c[..., k, 1][..., None]
-        out.append((x, y))
-        c = c[..., 1:, :] * np.arange(1, deg + 1)[:, None]
+        out.append((_horner(c[..., 0], u), _horner(c[..., 1], u)))
+        c = c[..., 1:, :] * np.arange(1, c.shape[-2])[:, None]
     return out
 
 
 def _speed(coef: np.ndarray, u: np.ndarray) -> np.ndarray:
     """|dB/du| (in) at ``u`` (..., K) of blends ``coef`` (..., 6, 2)."""
-    dx, dy = _derivatives(coef, u, 1)[1]
-    return np.hypot(dx, dy)
+    d = coef[..., 1:, :] * np.arange(1.0, 6.0)[:, None]
+    return np.hypot(_horner(d[..., 0], u), _horner(d[..., 1], u))
 
 
 def _panel_lengths(coef: np.ndarray) -> np.ndarray:
@@ -300,56 +303,57 @@ def blend_path(
 ) -> BlendedPath:
     """Blend a contour's corners and curvature steps into a G2 path.
 
-    Parameters
-    ----------
-    contour : Contour
-        The program: its lines and arcs (``contour.segments``), in.
-    tolerances : ndarray
-        Per segment, the largest distance from the program (in) a blend at the segment's
-        END may take (G64 P).
-    stops : ndarray of bool
-        Per join (``len(segments) - 1``): True where the motion stops (exact stop, a rapid
-        on either side, a dwell). No blend there: the corner is kept sharp.
-    jerk : float
-        The path jerk budget, in/s^3 (the smaller axis jerk limit).
-    speeds : ndarray
-        Per segment, the speed it may be run at (its feed, at most the centripetal limit),
-        in/s.
+        Parameters
+        ----------
+        contour : Contour
+            The program: its lines and arcs (``contour.segments``), in.
+        tolerances : ndarray
+            Per segment, the largest distance from the program (in) a blend at the segment's
+            END may take (G64 P).
+        stops : ndarray of bool
+            Per join (``len(segments) - 1``): True where the motion stops (exact stop, a rapid
+            on either side, a dwell). No blend there: the corner is kept sharp.
+        jerk : float
+            The path jerk budget, in/s^3 (the smaller axis jerk limit).
+        speeds : ndarray
+            Per segment, the speed it may be run at (its feed, at most the centripetal limit),
+            in/s.
 
-    Returns
-    -------
-    BlendedPath
-        The path, with ``forced_stops``: the joins it kept sharp though no stop was asked
-        (a reversal, a tolerance of 0, a segment too short for a blend).
+        Returns
+        -------
+        BlendedPath
+            The path, with ``forced_stops``: the joins it kept sharp though no stop was asked
+            (a reversal, a tolerance of 0, a segment too short for a blend).
 
-    Notes
-    -----
-    A corner (unit tangents differing by more than 1e-9) gets the largest half-length
-    ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
-    a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
-    neighbouring segment's length, so that two blends never meet. A tangent join where the
-    curvature steps gets ``ell = max(1e-5, 1.5 |delta kappa| v^3 / jerk)``, v the smaller
-    of the two speeds, limited the same way; with its shape (alpha = beta = 0.40) the
-    blend's peak curvature rate is 1.125 |delta kappa| / ell, so the curvature-rate term
-    v^3 dkappa/ds peaks at 0.75 of the jerk budget (the brief's "about 2/3" assumed a peak
-    of |delta kappa| / ell). Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
-    90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
-    between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
-    on symmetric line-line corners, each is the best at its corner by the worse of
-    kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes as
-    kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds x1.01
-    of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
-    at one of them (benchmarks/blend_shapes.py prints the grid).
+        Notes
+        -----
+        A corner (unit tangents differing by more than 1e-9) gets the largest half-length
+        ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
+        a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
+        neighbouring segment's length, so that two blends never meet. A tangent join where the
+        curvature steps gets ``ell = max(1e-5, 1.5 |delta kappa| v^3 / jerk)``, v the smaller
+        of the two speeds, limited the same way; with its shape (alpha = beta = 0.40) the
+        blend's peak curvature rate is 1.125 |delta kappa| / ell, so the curvature-rate term
+        v^3 dkappa/ds peaks at 0.75 of the jerk budget (the brief's "about 2/3" assumed a peak
+        of |delta kappa| / ell). Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
+        90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
+        between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
+        on symmetric line-line corners, each is the best at its corner by the worse of
+        kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes as
+        kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds x1.01
+        of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
+        at one of them (benchmarks/blend_shapes.py prints the grid).
 
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from hydroservo.motion.contour import Contour
-    >>> from hydroservo.motion.segments import Line
-    >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
-    >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
-    >>> path.kind.tolist(), bool(path.length < 2.0)
-    ([0, 2, 0], True)
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from hydroservo.motion.contour import Contour
+    from hydroservo.motion.segments import ARC, GEO, GEO_COLUMNS
+        >>> from hydroservo.motion.segments import Line
+        >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
+        >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
+        >>> path.kind.tolist(), bool(path.length < 2.0)
+        ([0, 2, 0], True)
     """
     segs = _Segments.of(contour)
     n = len(segs.kind)
