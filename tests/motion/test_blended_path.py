@@ -147,21 +147,31 @@ def test_arc_length_map_has_unit_speed(name):
         assert np.abs(np.hypot(dx - tx, dy - ty))[inside].max() <= 1e-10
 
 
-def test_third_differences_match_the_analytic_jerk_direction():
-    """x''' = dkappa N - kappa^2 T along s: third differences on a fine grid agree."""
-    path = build(load("star"))
-    _, s0, s1, _ = next(blends(path))
-    h = (s1 - s0) / 200
-    s = np.arange(s0, s1, h)
-    x, *_ = path.evaluate(s)
-    third = np.diff(x, 3) / h**3
-    mid = s[:-3] + 1.5 * h
-    _, _, tx, ty, k, dk = path.evaluate(mid)
-    analytic = dk * -ty - k**2 * tx
-    assert np.abs(third - analytic).max() <= 2e-3 * np.abs(analytic).max()
-    # no roughness: the fourth differences stay smooth (no step of the arc-length map)
-    fourth = np.diff(third)
-    assert np.abs(np.diff(fourth)).max() <= 0.05 * np.abs(fourth).max()
+@pytest.mark.parametrize(("name", "speed"), [("star", 0.4), ("lines-and-arcs", 2.0)])
+def test_jerk_of_a_1ms_table_matches_the_analytic_one(name, speed):
+    """The planner's check: third divided differences of x(s(t)) sampled every 1 ms (here at
+    constant speed, in/s) against the exact jerk v^3 (dkappa N - kappa^2 T). A divided
+    difference is the quadratic B-spline average of the derivative, so the two agree but
+    for the path's own evaluation error amplified by 1 / h^3 = 1e9."""
+    path = build(load(name))
+    h = 1e-3
+    t = np.arange(0.0, path.length / speed, h)
+    x, y, *_ = path.evaluate(speed * t)
+    piece = np.searchsorted(path.starts, speed * t, side="right")
+    inside = (piece[:-3] == piece[3:]) & (
+        path.kind[np.minimum(piece[:-3], len(path.kind)) - 1] == 2
+    )
+    gx, gw = np.polynomial.legendre.leggauss(10)
+    average = np.zeros((2, inside.sum()))
+    for a in range(3):  # the three quadratic pieces of the B-spline on [0, 3 h]
+        for xi, wi in zip(a + 0.5 * (gx + 1), 0.5 * gw):
+            spline = (xi**2, -2 * xi**2 + 6 * xi - 3, (3 - xi) ** 2)[a] / 2
+            _, _, tx, ty, k, dk = path.evaluate(speed * (t[:-3][inside] + h * xi))
+            jerk = speed**3 * np.stack([-dk * ty - k**2 * tx, dk * tx - k**2 * ty])
+            average += wi * spline * jerk
+    third = np.stack([np.diff(x, 3), np.diff(y, 3)])[:, inside] / h**3
+    assert inside.sum() > 20
+    assert np.abs(third - average).max() <= 1e-3 * 0.005 * JERK  # in/s^3
 
 
 def test_full_circle_is_one_exact_arc():
