@@ -308,3 +308,21 @@ def test_arc_to_arc_of_the_other_direction_is_g2():
     right = np.array(path.evaluate(path.starts[1:-1]))
     assert np.abs(left[:5] - right[:5]).max() <= 1e-9
     assert path.max_deviation(contour)[0] <= TOL
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"tolerances": np.full(3, TOL)}, "tolerances"),
+        ({"stops": np.zeros(2, bool)}, "stops"),
+        ({"speeds": np.zeros(2)}, "speeds"),
+        ({"jerk": 0.0}, "jerk"),
+    ],
+)
+def test_bad_input_is_one_line_naming_it(change, message):
+    contour = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
+    args = {"tolerances": np.full(2, TOL), "stops": np.zeros(1, bool), "jerk": JERK}
+    args["speeds"] = np.full(2, 2.0)
+    with pytest.raises(ValueError, match=message) as error:
+        blend_path(contour, **(args | change))
+    assert "\n" not in str(error.value)

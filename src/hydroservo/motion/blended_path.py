@@ -294,6 +294,14 @@ def _joins(segs: _Segments):
     return corner, dk, turn
 
 
+def _per(values, n: int, what: str, dtype) -> np.ndarray:
+    """``values`` as an array of ``n`` (one per segment or join), else a one-line error."""
+    array = np.asarray(values, dtype=dtype).reshape(-1)
+    if array.size != n:
+        raise ValueError(f"blend_path: {what} has {array.size} entries, the contour needs {n}")
+    return array
+
+
 def blend_path(
     contour: Contour,
     tolerances: np.ndarray,
@@ -357,11 +365,13 @@ def blend_path(
     """
     segs = _Segments.of(contour)
     n = len(segs.kind)
-    tolerances = np.broadcast_to(np.asarray(tolerances, dtype=float), (n,))
-    speeds = np.broadcast_to(np.asarray(speeds, dtype=float), (n,))
-    stops = np.asarray(stops, dtype=bool).reshape(-1)
-    if stops.size != n - 1:
-        raise ValueError(f"blend_path: stops has {stops.size} entries, the contour {n - 1} joins")
+    tolerances = _per(tolerances, n, "tolerances (in)", float)
+    speeds = _per(speeds, n, "speeds (in/s)", float)
+    stops = _per(stops, n - 1, "stops", bool)
+    if not (jerk > 0 and math.isfinite(jerk)):
+        raise ValueError(f"blend_path: jerk must be > 0 in/s^3, got {jerk}")
+    if not np.all(speeds > 0) or not np.all(tolerances >= 0):
+        raise ValueError("blend_path: speeds (in/s) must be > 0 and tolerances (in) >= 0")
     corner, dk, turn = _joins(segs)
     reversal = corner & (np.abs(turn) > math.pi - REVERSAL_MARGIN)
     shape = _shape(turn, corner)
