@@ -195,9 +195,10 @@ def test_line_into_a_full_circle_gets_a_curvature_transition():
     path = build(contour)
     assert path.kind.tolist() == [0, 2, 1]
     ell = 0.5 * (path.starts[2] - path.starts[1])
-    assert ell == pytest.approx(1.5 * 1.0 * 2.0**3 / JERK, rel=1e-3)  # 1.5 dk v^3 / j
+    assert ell == pytest.approx(2.0 * 1.0 * 2.0**3 / JERK, rel=1e-3)  # 2 dk v^3 / j
     _, _, _, _, k, dk = path.evaluate(np.linspace(path.starts[1], path.starts[2], 201))
     assert k[0] == pytest.approx(0, abs=1e-9) and k[-1] == pytest.approx(1, abs=1e-9)
+    assert k.max() <= 1.0 + 1e-9  # no overshoot of the arc's curvature
     # the curvature-rate term v^3 dkappa/ds: 0.75 of the jerk budget at its peak
     assert np.abs(dk).max() * 2.0**3 == pytest.approx(0.75 * JERK, rel=0.01)
 
@@ -246,7 +247,8 @@ def test_path_length_close_to_the_programs(name):
     path = build(contour)
     program = sum(seg.length for seg in contour.segments)
     cut = 2 * path.half_lengths.sum()  # the program's length the blends replace
-    assert program - cut - 1e-12 <= path.length <= program + 1e-12
+    # a transition may be a little longer than the line and arc it replaces
+    assert program - cut - 1e-12 <= path.length <= program + 1e-5
     assert program - path.length <= 0.03 * program
 
 

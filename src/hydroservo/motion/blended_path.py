@@ -46,9 +46,13 @@ SHAPE_TURNS = (90.0, 144.0)  # deg
 SHAPE_ALPHA = (0.40, 0.30)
 SHAPE_BETA = (0.30, 0.15)
 # The shape ratios of a curvature transition (a tangent join): of the same grid on a line
-# meeting an arc, the one with the lowest peak curvature rate, 1.125 |delta kappa| / ell
-# (the curvature overshoots the arc's by 8 %).
-TRANSITION_SHAPE = (0.40, 0.40)
+# meeting an arc, the one with the lowest peak curvature rate, 1.49 |delta kappa| / ell,
+# whose curvature does not overshoot the arc's ((0.40, 0.40) peaks at 1.125 but overshoots
+# by 8 %, which costs 4 % of the speed where the centripetal limit binds on the arc).
+TRANSITION_SHAPE = (0.40, 0.45)
+# A transition's half-length per |delta kappa| v^3 / jerk: its curvature-rate term
+# v^3 dkappa/ds peaks at 1.49 / TRANSITION_LENGTH = 0.75 of the jerk.
+TRANSITION_LENGTH = 2.0
 # Two tangents differing by more than this (no unit, |T1 - T0|) make a corner.
 CORNER_TANGENT = 1e-9
 # Two curvatures differing by more than this relative (of the larger, 1/in) step.
@@ -339,11 +343,10 @@ def blend_path(
         ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
         a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
         neighbouring segment's length, so that two blends never meet. A tangent join where the
-        curvature steps gets ``ell = max(1e-5, 1.5 |delta kappa| v^3 / jerk)``, v the smaller
-        of the two speeds, limited the same way; with its shape (alpha = beta = 0.40) the
-        blend's peak curvature rate is 1.125 |delta kappa| / ell, so the curvature-rate term
-        v^3 dkappa/ds peaks at 0.75 of the jerk budget (the brief's "about 2/3" assumed a peak
-        of |delta kappa| / ell). Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
+        curvature steps gets ``ell = max(1e-5, 2 |delta kappa| v^3 / jerk)``, v the smaller
+        of the two speeds, limited the same way; with its shape (alpha 0.40, beta 0.45) the
+        blend's peak curvature rate is 1.49 |delta kappa| / ell, so the curvature-rate term
+        v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
         90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
         between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
         on symmetric line-line corners, each is the best at its corner by the worse of
@@ -368,7 +371,7 @@ def blend_path(
     tolerances = _per(tolerances, n, "tolerances (in)", float)
     speeds = _per(speeds, n, "speeds (in/s)", float)
     stops = _per(stops, n - 1, "stops", bool)
-    if not (jerk > 0 and math.isfinite(jerk)):
+    if not jerk > 0:  # inf: no jerk limit (transitions at their shortest)
         raise ValueError(f"blend_path: jerk must be > 0 in/s^3, got {jerk}")
     if not np.all(speeds > 0) or not np.all(tolerances >= 0):
         raise ValueError("blend_path: speeds (in/s) must be > 0 and tolerances (in) >= 0")
@@ -387,7 +390,7 @@ def blend_path(
         else:
             v = np.minimum(speeds[joins], speeds[joins + 1])
             start = np.minimum(
-                cap[joins], np.maximum(TRANSITION_MIN, 1.5 * dk[joins] * v**3 / jerk)
+                cap[joins], np.maximum(TRANSITION_MIN, TRANSITION_LENGTH * dk[joins] * v**3 / jerk)
             )
         ell[joins] = _size(segs, joins, start, tol[joins], grow, shape[joins])
     forced |= want & (ell < ELL_MIN)

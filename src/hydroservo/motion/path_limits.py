@@ -184,14 +184,16 @@ def _chunk_limits(path, lo, hi, speeds, rapid, axes, ridden):
         v = caps[own][:, None]
         ta, na, ka, dka = t_abs[rows], n_abs[rows], k_abs[rows][:, None], dk_abs[rows][:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
+            # each axis's jerk left after the curvature terms (kappa' v^3 on the normal,
+            # kappa^2 v^3 on the tangent), shared between the coupling 3 kappa v a of the
+            # acceleration (at most half) and the path jerk
+            left = j_axis - na * dka * v**3 - ta * ka**2 * v**3
+            coupling = 3.0 * ka * v * na
             a_left = np.where(ta > 0, (a_axis - v**2 * ka * na) / ta, np.inf)
+            a_left = np.minimum(a_left, np.where(coupling > 0, 0.5 * left / coupling, np.inf))
             a_t = np.minimum.reduceat(np.min(a_left, axis=1), starts) * margin[todo]
             a_here = np.repeat(a_t, np.diff(np.append(starts, own.size)))[:, None]
-            j_left = np.where(
-                ta > 0,
-                (j_axis - na * (3 * ka * v * a_here + dka * v**3)) / ta - ka**2 * v**3,
-                np.inf,
-            )
+            j_left = np.where(ta > 0, (left - coupling * a_here) / ta, np.inf)
             j_t = np.minimum.reduceat(np.min(j_left, axis=1), starts) * margin[todo]
         ok = (a_t >= least_a[todo]) & (j_t >= least_j[todo])
         accels[todo[ok]], jerks[todo[ok]] = a_t[ok], j_t[ok]
