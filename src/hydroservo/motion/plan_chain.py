@@ -27,7 +27,13 @@ from hydroservo.motion.blended_path import BlendedPath, blend_path
 from hydroservo.motion.contour import Contour
 from hydroservo.motion.path_limits import AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE, piece_limits
 from hydroservo.motion.segments import Arc
-from hydroservo.motion.speed_profile import SpeedProfile, speed_profile
+from hydroservo.motion.speed_profile import (
+    SpeedProfile,
+    change_distance,
+    change_time,
+    reach_from_rest,
+    speed_profile,
+)
 
 __all__ = ["Chain", "build_chain", "segment_tolerances"]
 
@@ -239,6 +245,144 @@ def _clamp_notices(path: BlendedPath, keep, binding, caps, feeds) -> tuple[str, 
     )
 
 
+@dataclass(frozen=True)
+class _Setting:
+    """What every build of the chain shares: the program's feeds, the axes' limits."""
+
+    contour: Contour
+    feeds: np.ndarray  # per segment, in/s (a rapid: inf where the axes limit it)
+    rapid: np.ndarray  # per segment
+    speeds: np.ndarray  # per segment: the speed a blend is sized for, in/s
+    tolerances: np.ndarray  # per segment, in
+    feed_axes: np.ndarray  # per axis, in/s
+    rapid_axes: np.ndarray  # per axis, in/s
+    acceleration: tuple[float, float]
+    jerk: tuple[float, float]
+    holds: np.ndarray  # per join, s
+    grid: float | None
+
+
+def _setting(contour, limits, feed_override, rapid_override, jerk, grid, holds) -> _Setting:
+    segs = contour.segments
+    velocity = np.asarray(limits.velocity, dtype=float)
+    feed_axes = np.minimum(velocity, np.asarray(limits.feed, dtype=float))
+    rapid = np.array([seg.rapid for seg in segs])
+    bounded = bool(np.all(np.isfinite(velocity)))
+    feeds = np.array(
+        [
+            (math.inf if bounded else seg.speed * rapid_override)
+            if seg.rapid
+            else seg.speed * feed_override
+            for seg in segs
+        ]
+    )
+    speeds = np.minimum(feeds, np.where(rapid, rapid_override * velocity.min(), feed_axes.max()))
+    a_min = min(limits.acceleration)
+    for i, seg in enumerate(segs):
+        if isinstance(seg, Arc):
+            speeds[i] = min(speeds[i], math.sqrt(a_min * seg.radius))
+    return _Setting(
+        contour,
+        feeds,
+        rapid,
+        speeds,
+        segment_tolerances(contour, limits),
+        feed_axes,
+        rapid_override * velocity,
+        tuple(limits.acceleration),
+        tuple(jerk),
+        holds,
+        grid,
+    )
+
+
+def _limits_on(path: BlendedPath, st: _Setting, ridden=None):
+    """Each piece's limits on the path (``piece_limits``), its feed and rapid from its
+    segment (a blend: the slower of the two it joins)."""
+    last = len(st.contour.segments) - 1
+    blend = path.kind == 2
+    nxt = np.minimum(path.segment + 1, last)
+    feed = np.where(
+        blend, np.minimum(st.feeds[path.segment], st.feeds[nxt]), st.feeds[path.segment]
+    )
+    rapid = st.rapid[path.segment] | (blend & st.rapid[nxt])
+    return piece_limits(
+        path,
+        feed,
+        rapid,
+        st.feed_axes,
+        st.acceleration,
+        st.jerk,
+        rapid_velocity=st.rapid_axes,
+        ridden=ridden,
+    )
+
+
+def _profile_on(path: BlendedPath, st: _Setting, stops: np.ndarray):
+    """The speed profile on the path (the pieces it rides at their limit planned again at
+    the larger shares), its pieces' limits and the pieces it keeps."""
+    lengths = np.diff(path.starts)
+    keep = np.flatnonzero(lengths > SHORTEST_PIECE)
+    rest, hold = _boundary_flags(path, keep, stops, st.holds, st.contour.segments[-1].dwell)
+    ridden = np.zeros(lengths.size, dtype=bool)
+    for _ in range(2):
+        lim = _limits_on(path, st, ridden)
+        profile = speed_profile(
+            lengths[keep],
+            lim.caps[keep],
+            lim.accelerations[keep],
+            lim.jerks[keep],
+            cap_binding=lim.binding[keep],
+            rest=rest,
+            holds=hold,
+            grid=st.grid,
+        )
+        b = profile.boundary_speeds
+        caps = lim.caps[keep]
+        at_limit = (b[:-1] >= (1 - 1e-9) * caps) & (b[1:] >= (1 - 1e-9) * caps)
+        curved = np.isin(lim.binding[keep], (CENTRIPETAL, CURVATURE_RATE))
+        more = np.zeros(lengths.size, dtype=bool)
+        more[keep] = at_limit & curved
+        if not (more & ~ridden).any():
+            break
+        ridden |= more
+    return profile, lim, keep
+
+
+def _lost(v: float, v_to: float, a: float, j: float) -> float:
+    """Time (s) a change from v to v_to and back costs against cruising its distance at v."""
+    if v <= v_to:
+        return 0.0
+    return change_time(v - v_to, a, j) - change_distance(v, v_to, a, j) / v
+
+
+def _stops_faster(path: BlendedPath, lim, corners: np.ndarray) -> np.ndarray:
+    """The corners where stopping is faster than the blend: with a jerk limit a sharp
+    corner's blend is so tight that its speed (the jerk's kappa^2 v^3 term) is near zero,
+    and crossing it costs more than a stop. Each side's speed is what its piece allows
+    (and reaches from rest over its length); each option's time against cruising at it."""
+    lengths = np.diff(path.starts)
+    faster = []
+    blends = np.flatnonzero(path.kind == 2)
+    corner = np.zeros(path.segment.max() + 2, dtype=bool)
+    corner[corners] = True
+    for p in blends:
+        join = int(path.segment[p])
+        if not corner[join] or p == 0 or p == lengths.size - 1:
+            continue
+        a = min(lim.accelerations[p - 1], lim.accelerations[p + 1])
+        j = min(lim.jerks[p - 1], lim.jerks[p + 1])
+        v_b, ell = lim.caps[p], path.half_lengths[join]
+        stop, blend = 0.0, lengths[p] / v_b
+        for side in (p - 1, p + 1):
+            v = min(lim.caps[side], reach_from_rest(lengths[side], lim.caps[side], a, j))
+            stop += _lost(v, 0.0, a, j) + ell / v
+            blend += _lost(v, v_b, a, j)
+        if stop < blend:
+            faster.append(join)
+    return np.array(faster, dtype=np.int64)
+
+
 def build_chain(
     contour: Contour,
     limits,
@@ -270,74 +414,31 @@ def build_chain(
     -------
     Chain
     """
-    segs = contour.segments
-    tolerances = segment_tolerances(contour, limits)
     stops, holds = _stops_and_holds(contour, exact_stop)
-    velocity = np.asarray(limits.velocity, dtype=float)
-    feed_axes = np.minimum(velocity, np.asarray(limits.feed, dtype=float))
-    a_min = min(limits.acceleration)
-    rapid = np.array([seg.rapid for seg in segs])
-    bounded = bool(np.all(np.isfinite(velocity)))
-    feeds = np.array(
-        [
-            (math.inf if bounded else seg.speed * rapid_override)
-            if seg.rapid
-            else seg.speed * feed_override
-            for seg in segs
-        ]
-    )
-    speeds = np.minimum(feeds, np.where(rapid, rapid_override * velocity.min(), feed_axes.max()))
-    for i, seg in enumerate(segs):
-        if isinstance(seg, Arc):
-            speeds[i] = min(speeds[i], math.sqrt(a_min * seg.radius))
-    path = blend_path(contour, tolerances, stops, jerk=min(jerk), speeds=speeds)
-    lengths = np.diff(path.starts)
-    keep = np.flatnonzero(lengths > SHORTEST_PIECE)
-    piece_feed = feeds[path.segment]
-    blend = path.kind == 2
-    nxt = np.minimum(path.segment + 1, len(segs) - 1)
-    piece_feed = np.where(blend, np.minimum(piece_feed, feeds[nxt]), piece_feed)
-    piece_rapid = rapid[path.segment] | (blend & rapid[nxt])
-    rest, hold = _boundary_flags(path, keep, stops, holds, segs[-1].dwell)
-    ridden = np.zeros(lengths.size, dtype=bool)
-    for _ in range(2):  # again, the pieces it rides at their limit given the larger shares
-        lim = piece_limits(
-            path,
-            piece_feed,
-            piece_rapid,
-            feed_axes,
-            limits.acceleration,
-            jerk,
-            rapid_velocity=rapid_override * velocity,
-            ridden=ridden,
-        )
-        profile = speed_profile(
-            lengths[keep],
-            lim.caps[keep],
-            lim.accelerations[keep],
-            lim.jerks[keep],
-            cap_binding=lim.binding[keep],
-            rest=rest,
-            holds=hold,
-            grid=grid,
-        )
-        b = profile.boundary_speeds
-        caps = lim.caps[keep]
-        at_limit = (b[:-1] >= (1 - 1e-9) * caps) & (b[1:] >= (1 - 1e-9) * caps)
-        curved = np.isin(lim.binding[keep], (CENTRIPETAL, CURVATURE_RATE))
-        more = np.zeros(lengths.size, dtype=bool)
-        more[keep] = at_limit & curved
-        if not (more & ~ridden).any():
-            break
-        ridden |= more
-    notices = _clamp_notices(path, keep, lim.binding[keep], lim.caps[keep], feeds)
+    st = _setting(contour, limits, feed_override, rapid_override, jerk, grid, holds)
+    corners = _corners(contour)
+
+    def blended(stops):
+        return blend_path(contour, st.tolerances, stops, jerk=min(jerk), speeds=st.speeds)
+
+    path = blended(stops)
+    profile, lim, keep = _profile_on(path, st, stops)
+    faster = _stops_faster(path, lim, corners)
+    if faster.size:  # the stops where they are faster, kept if the whole is faster
+        stopping = stops.copy()
+        stopping[faster] = True
+        other = blended(stopping)
+        planned = _profile_on(other, st, stopping)
+        if planned[0].duration < profile.duration:
+            path, stops, (profile, lim, keep) = other, stopping, planned
+    notices = _clamp_notices(path, keep, lim.binding[keep], lim.caps[keep], st.feeds)
     return Chain(
         contour=contour,
         path=path,
         keep=keep,
         profile=profile,
-        tolerances=tolerances,
-        corners=_corners(contour),
+        tolerances=st.tolerances,
+        corners=corners,
         holds=np.append(holds, 0.0),
         notices=notices,
     )

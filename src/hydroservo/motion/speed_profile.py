@@ -34,7 +34,14 @@ from numba import njit
 
 from hydroservo.errors import InputError
 
-__all__ = ["BINDING_NAMES", "SpeedProfile", "change_distance", "speed_profile"]
+__all__ = [
+    "BINDING_NAMES",
+    "SpeedProfile",
+    "change_distance",
+    "change_time",
+    "reach_from_rest",
+    "speed_profile",
+]
 
 # Bisection steps of the speed solves (2^-64 of the speed range: below float rounding).
 _BISECTIONS = 64
@@ -265,6 +272,32 @@ def _align_stops(durations: np.ndarray, kind: np.ndarray, grid: float) -> None:
         aligned = math.ceil(end / grid - 1e-9) * grid
         durations[k] += aligned - end
         shift += aligned - end
+
+
+def change_time(dv: float, acceleration: float, jerk: float) -> float:
+    """The time of the fastest jerk-limited change of speed by dv.
+
+    Parameters
+    ----------
+    dv : float
+        The change of speed, in/s.
+    acceleration : float
+        Largest path acceleration, in/s².
+    jerk : float
+        Largest path jerk, in/s³ (inf: no jerk limit).
+
+    Returns
+    -------
+    float
+        The time, s, of the change that starts and ends at zero acceleration.
+    """
+    return float(_change_time(abs(float(dv)), float(acceleration), float(jerk)))
+
+
+def reach_from_rest(length: float, cap: float, acceleration: float, jerk: float) -> float:
+    """The largest speed (in/s, up to ``cap``) a change from rest reaches within ``length``
+    (in), within ``acceleration`` (in/s²) and ``jerk`` (in/s³)."""
+    return float(_reach(0.0, float(length), float(cap), float(acceleration), float(jerk)))
 
 
 def change_distance(v0: float, v1: float, acceleration: float, jerk: float) -> float:
