@@ -346,11 +346,12 @@ def blend_path(
         curvature steps gets ``ell = max(1e-5, 2 |delta kappa| v^3 / jerk)``, v the smaller
         of the two speeds, limited the same way; with its shape (alpha 0.40, beta 0.45) the
         blend's peak curvature rate is 1.49 |delta kappa| / ell, so the curvature-rate term
-        v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
-        90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
-        between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
-        on symmetric line-line corners, each is the best at its corner by the worse of
-        kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes as
+        v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell):
+        alpha 0.40, beta 0.30 at a turn of 90 deg and below, alpha 0.30, beta 0.15 at 144 deg
+        and above, linear in the turn between. Of a grid (alpha, beta in 0.10 .. 0.60 by
+        0.05) sized to the same deviation on symmetric line-line corners, each is the best at
+        its corner by the worse of kappa_peak / best and sqrt(dkappa_peak / best) (the
+        centripetal speed goes as
         kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds x1.01
         of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
         at one of them (benchmarks/blend_shapes.py prints the grid).
