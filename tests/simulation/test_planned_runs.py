@@ -118,5 +118,7 @@ def test_evaluate_says_the_command_is_planned(cli):
     planned = cli("evaluate", "--design", "B", "--machine", LIMITED, "--json")
     assert planned.returncode == 0, planned.stderr
     data = json.loads(planned.stdout)
-    assert data["command"] == "planned" and data["t_f_s"] > 1.0
-    assert "command" not in json.loads(cli("evaluate", "--design", "B", "--json").stdout)
+    programmed = json.loads(cli("evaluate", "--design", "B", "--json").stdout)
+    assert "command" not in programmed
+    # from rest, within the limits: slower than the programmed velocity steps
+    assert data["command"] == "planned" and data["t_f_s"] > programmed["t_f_s"]

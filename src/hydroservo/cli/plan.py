@@ -96,13 +96,7 @@ def plan(
     from hydroservo.errors import InputError
     from hydroservo.model.machine import load_machine
     from hydroservo.motion.loaders import load_contour
-    from hydroservo.motion.planner import (
-        FEED_OVERRIDE_RANGE,
-        MOTION_LIMIT_BOUNDS,
-        RAPID_OVERRIDE_RANGE,
-        MotionLimits,
-        with_lead_out,
-    )
+    from hydroservo.motion.planner import MOTION_LIMIT_BOUNDS, MotionLimits, with_lead_out
     from hydroservo.motion.planner import plan as plan_motion
 
     chosen = units_option(units, machine, program)
@@ -120,13 +114,7 @@ def plan(
                 largest, unit = chosen.bound(largest), unit.replace("in", shown.length_label)
             options.positive(value, option, largest, unit)
             overrides[name] = chosen.inches(value, power)
-    for value, option, (low, high) in (
-        (feed_override, "--feed-override", FEED_OVERRIDE_RANGE),
-        (rapid_override, "--rapid-override", RAPID_OVERRIDE_RANGE),
-    ):
-        options.positive(value, option, 100.0 * high, "%")
-        if value < 100.0 * low:
-            raise InputError(f"{option}: must be at least {100.0 * low:g} %, got {value:g}")
+    _overrides_checked(feed_override, rapid_override)
     options.output_file(out, "--out", ("csv",))
     image_option(plot, "--plot")
     contour = contour_from_options(program, tool_radius, tool_table, chosen)
@@ -179,3 +167,17 @@ def plan(
     console.print(f"command table written to {out}", highlight=False)
     if plot is not None:
         console.print(f"speed plot written to {plot}", highlight=False)
+
+
+def _overrides_checked(feed_override: float, rapid_override: float) -> None:
+    """--feed-override and --rapid-override (%) within a CNC's ranges, or one line, exit 2."""
+    from hydroservo.errors import InputError
+    from hydroservo.motion.planner import FEED_OVERRIDE_RANGE, RAPID_OVERRIDE_RANGE
+
+    for value, option, (low, high) in (
+        (feed_override, "--feed-override", FEED_OVERRIDE_RANGE),
+        (rapid_override, "--rapid-override", RAPID_OVERRIDE_RANGE),
+    ):
+        options.positive(value, option, 100.0 * high, "%")
+        if value < 100.0 * low:
+            raise InputError(f"{option}: must be at least {100.0 * low:g} %, got {value:g}")

@@ -252,6 +252,9 @@ class PlannedCommand:
         The overrides planned with (shares of the feed and of the rapid velocity).
     jerk_limited : bool
         Whether the jerk was limited.
+    end_time : float
+        When the command reaches the program's end, s (the table goes on a step or two,
+        held there; NaN: the table's last time).
     """
 
     contour: Contour
@@ -356,9 +359,7 @@ class PlannedCommand:
         if self.binding.size == 0:
             return {}
         counts = np.bincount(self.binding, minlength=len(BINDING_NAMES))
-        return {
-            name: float(c / self.binding.size) for name, c in zip(BINDING_NAMES, counts) if c
-        }
+        return {name: float(c / self.binding.size) for name, c in zip(BINDING_NAMES, counts) if c}
 
     def plot(self, path=None, *, ax=None):
         """Plot the speed along the path coloured by the limit that binds, and the path.
@@ -583,5 +584,3 @@ def planned_command(
         return None
     path = with_lead_out(contour) if lead_out else contour
     return plan(path, limits).to_command_table(max_spacing_s)
-
-

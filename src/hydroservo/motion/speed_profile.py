@@ -471,9 +471,7 @@ def speed_profile(
     _, first, span_len, span_cap, span_acc, span_jerk = _spans(
         b, lengths, caps, accels, jerks_, rest_
     )
-    d, j, a, piece, kind = _phases(
-        b, first, span_len, span_cap, span_acc, span_jerk, holds_, rest_
-    )
+    d, j, a, piece, kind = _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds_, rest_)
     if grid is not None:
         _align_stops(d, kind, float(grid))
     keep = (d > 0) | (kind == 2)
