@@ -66,9 +66,9 @@ MOTION_LIMIT_BOUNDS = {
 # velocity), as a CNC's: feed 1 % to 200 %, rapid 1 % to 100 %.
 FEED_OVERRIDE_RANGE = (0.01, 2.0)
 RAPID_OVERRIDE_RANGE = (0.01, 1.0)
-# Peak memory of a plan per sample of its time grid, bytes (tracemalloc: 311 on a 50 s
-# program, its 1e5 path samples included).
-BYTES_PER_PLAN_SAMPLE = 400.0
+# Peak memory of a plan per sample of its time grid, bytes (tracemalloc: 179 on a 44 s and
+# on a 176 s zig-zag of 100 and 400 lines, its blends included; a margin above).
+BYTES_PER_PLAN_SAMPLE = 250.0
 
 
 @dataclass(frozen=True)
