@@ -19,6 +19,7 @@ comparison functions on tiny cases.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -31,6 +32,15 @@ from hydroservo.motion.planner import MotionLimits, PlannedCommand, table_extrem
 PROGRAM_SPACING = 2e-5
 # TOPP-RA's path and grid: the table's points at least the path length / GRID_POINTS apart.
 GRID_POINTS = 10_000
+# A sharp corner of the table's path where the plan stops: at a join, the plan slower than
+# REST_SPEED (in/s) next to it, its direction over CORNER_SPAN (in) before and after
+# turning by more than CORNER_TURN (rad). TOPP-RA runs rest to rest between them (a spline
+# through a sharp corner rings: its time then changes by 0.3 % as GRID_POINTS doubles).
+# Such a turn (curvature > 400 1/in) allows at most sqrt(20 in/s^2 / 400 1/in) = 0.2 in/s,
+# so a cut there costs TOPP-RA next to nothing even where the plan does not quite stop.
+REST_SPEED = 0.1
+CORNER_SPAN = 1e-4
+CORNER_TURN = math.radians(5.0)
 
 
 def line_limits(
@@ -99,11 +109,33 @@ def jerk_limited_time(length: float, v: float, a: float, j: float) -> float:
 
 
 def segment_feeds(planned: PlannedCommand) -> np.ndarray:
-    """The programmed feed (in/s) at each row of the plan's grid: the segment the command
-    is on by the plan's segment start times (a rapid: unlimited, the axes limit it)."""
-    feeds = np.array([math.inf if seg.rapid else seg.speed for seg in planned.contour.segments])
+    """The path speed limit the program sets (in/s) at each row of the plan's grid: the
+    feed of the segment the command is on by the plan's segment start times, times the
+    plan's feed override (a rapid: unlimited, the axes limit it)."""
+    feeds = np.array(
+        [
+            math.inf if seg.rapid else seg.speed * planned.feed_override
+            for seg in planned.contour.segments
+        ]
+    )
+    return feeds[_segment_at(planned)]
+
+
+def _segment_at(planned: PlannedCommand) -> np.ndarray:
+    """The segment the command is on at each row of the plan's grid (by segment_starts)."""
     k = np.searchsorted(planned.segment_starts, planned.t, side="right") - 1
-    return feeds[np.clip(k, 0, feeds.size - 1)]
+    return np.clip(k, 0, len(planned.contour.segments) - 1)
+
+
+def axis_velocity_bounds(planned: PlannedCommand) -> np.ndarray:
+    """The per-axis velocity limit at each row of the plan's grid, in/s (rows, 2): on a
+    feed move the smaller of the velocity and the cutting-feed limit, on a rapid the
+    velocity times the rapid override (the planner's own, ``plan_chain.build_chain``)."""
+    limits = planned.limits
+    feed_axes = np.minimum(limits.velocity, limits.feed)
+    rapid_axes = planned.rapid_override * np.asarray(limits.velocity)
+    rapid = np.array([seg.rapid for seg in planned.contour.segments])[_segment_at(planned)]
+    return np.where(rapid[:, None], rapid_axes, feed_axes)
 
 
 def speed_on_arcs(planned: PlannedCommand) -> float:
@@ -117,37 +149,89 @@ def speed_on_arcs(planned: PlannedCommand) -> float:
     return float(np.median(speed[on_arc])) if on_arc.any() else math.nan
 
 
-def _path_of(planned: PlannedCommand):
-    """The table's path by arc length: positions s (in), points and the feed at each, the
-    points thinned to at least the path length / GRID_POINTS apart (at rest the table's
-    points crowd, and a spline through them is ill-conditioned)."""
+def _turn_cosines(x, y, s_all, rows, span) -> np.ndarray:
+    """The cosine of the turn at each row between the directions over ``span`` (in) of
+    path before and after it (1: straight; NaN: at rest on one side)."""
+    before = np.clip(np.searchsorted(s_all, s_all[rows] - span) - 1, 0, x.size - 1)
+    after = np.clip(np.searchsorted(s_all, s_all[rows] + span), 0, x.size - 1)
+    u = np.column_stack([x[rows] - x[before], y[rows] - y[before]])
+    w = np.column_stack([x[after] - x[rows], y[after] - y[rows]])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sum(u * w, axis=1) / (np.hypot(*u.T) * np.hypot(*w.T))
+
+
+def _corner_stop_rows(planned: PlannedCommand, s_all: np.ndarray) -> np.ndarray:
+    """The table's rows where the plan stops at a sharp corner of its own path (as every
+    traversal must): at a join's start time (``segment_starts``), slower than REST_SPEED,
+    the directions over CORNER_SPAN (in) before and after turning by more than
+    CORNER_TURN; of the two rows either side of that time, the one nearer the corner."""
+    x, y = planned.xc, planned.yc
+    after = np.clip(np.searchsorted(planned.t, planned.segment_starts[1:]), 2, x.size - 3)
+    step_speed = np.diff(s_all) / np.diff(planned.t)
+    slow = np.min([step_speed[after + k] for k in (-2, -1, 0, 1)], axis=0) < REST_SPEED
+    pair = np.column_stack([after - 1, after])
+    sharp = np.fmin(*(_turn_cosines(x, y, s_all, pair[:, k], CORNER_SPAN) for k in (0, 1)))
+    near = np.column_stack(
+        [_turn_cosines(x, y, s_all, pair[:, k], 0.1 * CORNER_SPAN) for k in (0, 1)]
+    )
+    rows = pair[np.arange(after.size), np.argmin(np.nan_to_num(near, nan=2.0), axis=1)]
+    return np.unique(rows[slow & (sharp < math.cos(CORNER_TURN))])
+
+
+def _path_of(planned: PlannedCommand, grid_points: int):
+    """The table's path by arc length: positions s (in), points, at each the per-axis
+    velocity limits and the feed (in/s; columns x, y, feed), the points thinned to at
+    least the path length / ``grid_points`` apart (at rest the table's points crowd, and
+    a spline through them is ill-conditioned), and the indices of the kept points that
+    cut it into smooth pieces (its ends and the sharp corners where the plan stops)."""
     x, y = planned.xc, planned.yc
     s_all = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
-    gap = s_all[-1] / GRID_POINTS
+    corners = _corner_stop_rows(planned, s_all)
+    gap = s_all[-1] / grid_points
     keep = [0]
+    next_corner = iter([*corners.tolist(), -1])
+    corner = next(next_corner)
+    cuts = [0]
     for k in range(1, s_all.size):
-        if s_all[k] - s_all[keep[-1]] >= gap:
+        if k == corner:
+            if s_all[k] - s_all[keep[-1]] < 0.5 * gap and len(keep) > 1:
+                keep[-1] = k  # the corner itself, the last kept point moved onto it
+            else:
+                keep.append(k)
+            cuts.append(len(keep) - 1)
+            corner = next(next_corner)
+        elif s_all[k] - s_all[keep[-1]] >= gap:
             keep.append(k)
-    if s_all[-1] - s_all[keep[-1]] < gap:
+    if s_all[-1] - s_all[keep[-1]] < gap and keep[-1] != s_all.size - 1:
         keep[-1] = s_all.size - 1  # the end itself, the last kept point moved onto it
+    if cuts[-1] != len(keep) - 1:
+        cuts.append(len(keep) - 1)
     idx = np.array(keep)
-    feed = segment_feeds(planned)
-    # the smallest feed over the steps since the last kept point
-    low = np.minimum.reduceat(feed, idx)
-    return s_all[idx], np.column_stack([x[idx], y[idx]]), np.concatenate([[low[0]], low[:-1]])
+    # the smallest speed limits over the steps since the last kept point
+    bounds = np.column_stack([axis_velocity_bounds(planned), segment_feeds(planned)])
+    low = np.minimum.reduceat(bounds, idx, axis=0)
+    low = np.vstack([low[:1], low[:-1]])
+    return s_all[idx], np.column_stack([x[idx], y[idx]]), low, np.unique(cuts)
 
 
-def toppra_time(planned: PlannedCommand, centripetal: bool = True) -> float:
+def toppra_time(planned: PlannedCommand, grid_points: int | None = None) -> float:
     """TOPP-RA's time along the planned table's own path, s (rest to rest).
+
+    The constraints are the planner's own: each axis's velocity (on a feed move the
+    smaller of the velocity and the cutting-feed limit; on a rapid the velocity times the
+    rapid override) and acceleration (its centripetal part included, as TOPP-RA's
+    JointAccelerationConstraint holds the whole of it), and the path speed held to the
+    feed times the feed override. No jerk limit: a lower bound of every jerk-limited
+    traversal of that path.
 
     Parameters
     ----------
     planned : PlannedCommand
         The plan: its points (the blended path, a cubic spline through them by arc length),
-        its limits (per-axis velocity and acceleration) and its program (the feed).
-    centripetal : bool
-        Also hold the centripetal acceleration kappa v² to the smaller axis acceleration,
-        the planner's arc limit sqrt(a R).
+        its limits and overrides, and its program (the feed).
+    grid_points : int, optional
+        TOPP-RA's grid (and the spline's points): the table's points at least the path
+        length / ``grid_points`` apart (default ``GRID_POINTS``).
 
     Returns
     -------
@@ -155,38 +239,42 @@ def toppra_time(planned: PlannedCommand, centripetal: bool = True) -> float:
         The time-optimal traversal's time without a jerk limit, s.
     """
     import toppra
+
+    toppra.setup_logging("WARNING")
+    s_all, points_all, bounds_all, cuts = _path_of(planned, grid_points or GRID_POINTS)
+    total = 0.0
+    for lo, hi in itertools.pairwise(cuts):
+        s, points = s_all[lo : hi + 1] - s_all[lo], points_all[lo : hi + 1]
+        bounds = np.vstack([bounds_all[lo + 1 : lo + 2], bounds_all[lo + 1 : hi + 1]])
+        total += _toppra_piece(s, points, bounds, planned.limits.acceleration)
+    return total
+
+
+def _toppra_piece(s, points, bounds, acceleration) -> float:
+    """TOPP-RA's rest-to-rest time along one smooth piece (positions s, in; points; the
+    per-axis velocity limits and the feed at each, in/s), s."""
+    import toppra
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    toppra.setup_logging("WARNING")
-    s, points, feed = _path_of(planned)
     # a third coordinate, the arc length itself: its velocity is the path speed
     path = toppra.SplineInterpolator(s, np.column_stack([points, s]))
-    grid = s
-    a_min = min(planned.limits.acceleration)
-    speed_grid = feed
-    if centripetal:
-        d1, d2 = path(grid, 1), path(grid, 2)
-        kappa = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-        with np.errstate(divide="ignore", over="ignore"):
-            speed_grid = np.minimum(feed, np.sqrt(a_min / kappa))
-    vx, vy = (min(v, 1e6) for v in planned.limits.velocity)
-    ax, ay = planned.limits.acceleration
+    bounds = np.minimum(bounds, 1e6)  # no limit: a bound TOPP-RA's solver can hold
+    ax, ay = acceleration
 
     def velocity_bounds(at: float) -> np.ndarray:
-        k = min(np.searchsorted(grid, at), grid.size - 1)
-        top = min(float(speed_grid[k]), 1e6)
-        return np.array([[-vx, vx], [-vy, vy], [-top, top]])
+        top = bounds[min(np.searchsorted(s, at), s.size - 1)]
+        return np.column_stack([-top, top])
 
     constraints = [
         constraint.JointVelocityConstraintVarying(velocity_bounds),
         constraint.JointAccelerationConstraint(np.array([[-ax, ax], [-ay, ay], [-1e9, 1e9]])),
     ]
-    solver = algo.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+    solver = algo.TOPPRA(constraints, path, gridpoints=s, parametrizer="ParametrizeConstAccel")
     _, sd, _ = solver.compute_parameterization(0.0, 0.0)
     if sd is None or not np.all(np.isfinite(sd)):
-        raise RuntimeError(f"TOPP-RA: no parametrization of {planned.contour.name}")
-    return float(np.sum(2.0 * np.diff(grid) / np.maximum(sd[1:] + sd[:-1], 1e-300)))
+        raise RuntimeError(f"TOPP-RA: no parametrization of a piece of {s[-1]:.4g} in")
+    return float(np.sum(2.0 * np.diff(s) / np.maximum(sd[1:] + sd[:-1], 1e-300)))
 
 
 def distance_from_program(planned: PlannedCommand, spacing: float = PROGRAM_SPACING) -> float:

@@ -59,8 +59,9 @@ def test_toppra_on_a_straight_move_is_the_trapezoid(ref, one_inch):
 
 def test_the_checks_see_a_table_that_leaves_its_limits_and_its_path(ref, one_inch):
     fine = ref.checks(one_inch)
-    assert abs(fine["velocity_pct"]) < 1e-6  # the 1 in move cruises at the limit
-    assert fine["acceleration_pct"] < 0 and fine["jerk_pct"] < 0
+    # the 1 in move is ruckig's: it cruises at v and reaches a and j, none of them exceeded
+    for name in ("velocity_pct", "acceleration_pct", "jerk_pct"):
+        assert abs(fine[name]) < 1e-6
     assert fine["distance_in"] < 1e-9
     stretched = replace(one_inch, xc=1.1 * one_inch.xc)  # 10 % faster, 0.1 in past the end
     bad = ref.checks(stretched)
