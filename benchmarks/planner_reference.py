@@ -27,9 +27,9 @@ from scipy.spatial import cKDTree
 
 from hydroservo.motion.planner import MotionLimits, PlannedCommand, table_extremes
 
-# Spacing of the program's points that the distance check measures against, in (a
-# polyline through them: its chord error on an R 0.05 in arc is 1e-9 in).
-PROGRAM_SPACING = 2e-5
+# Spacing of the program's points that find the candidate segments of the distance check,
+# in (the distance to each candidate is exact).
+PROGRAM_SPACING = 2e-4
 # TOPP-RA's path and grid: the table's points at least the path length / GRID_POINTS apart.
 GRID_POINTS = 10_000
 # A sharp corner of the table's path where the plan stops: at a join, the plan slower than
@@ -277,24 +277,59 @@ def _toppra_piece(s, points, bounds, acceleration) -> float:
     return float(np.sum(2.0 * np.diff(s) / np.maximum(sd[1:] + sd[:-1], 1e-300)))
 
 
+def _distance_to_segment(seg, points: np.ndarray) -> np.ndarray:
+    """Exact distance of points (rows x, y) from a line or an arc, in."""
+    from hydroservo.motion.segments import Arc
+
+    start, end = np.asarray(seg.start, dtype=float), np.asarray(seg.end, dtype=float)
+    to_ends = np.minimum(np.hypot(*(points - start).T), np.hypot(*(points - end).T))
+    if isinstance(seg, Arc):
+        rel = points - np.asarray(seg.center, dtype=float)
+        angle = np.arctan2(rel[:, 1], rel[:, 0])
+        along = ((angle - seg.start_angle) * seg.orient) % (2.0 * math.pi)
+        on_arc = along <= seg.sweep
+        return np.where(on_arc, np.abs(np.hypot(*rel.T) - seg.radius), to_ends)
+    ab = end - start
+    length2 = float(ab @ ab)
+    if length2 == 0.0:
+        return to_ends
+    lam = np.clip((points - start) @ ab / length2, 0.0, 1.0)
+    return np.hypot(*(points - start - lam[:, None] * ab).T)
+
+
 def distance_from_program(planned: PlannedCommand, spacing: float = PROGRAM_SPACING) -> float:
-    """Largest distance of the plan's points from the program's path, in: to the polyline
-    through the program's points every ``spacing`` in (its chord error spacing² / 8R)."""
-    parts = []
-    for seg in planned.contour.segments:
+    """Largest distance of the plan's points from the program's lines and arcs, in (exact).
+
+    The program's points every ``spacing`` in (at most, along each segment) find the
+    candidates: a segment whose nearest point to a plan's point is at distance d has a
+    sampled point within d + spacing / 2, so every sample within the nearest sample's
+    distance + spacing / 2 names all the segments that can be nearest; the distance to
+    each candidate is then exact (a line's projection, an arc's radius within its sweep).
+    """
+    parts, owner = [], []
+    for i, seg in enumerate(planned.contour.segments):
         n = max(2, math.ceil(seg.length / spacing) + 1)
         parts.append(np.column_stack(seg.point_at(np.linspace(0.0, seg.length, n))))
-    program = np.concatenate(parts)
+        owner.append(np.full(n, i))
+    program, owner_of = np.concatenate(parts), np.concatenate(owner)
     points = np.column_stack([planned.xc, planned.yc])
-    _, k = cKDTree(program).query(points)
+    tree = cKDTree(program)
+    nearest, _ = tree.query(points)
+    balls = tree.query_ball_point(points, nearest + 0.5 * spacing * (1 + 1e-9) + 1e-12)
+    sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
+    which = np.repeat(np.arange(points.shape[0]), sizes)
+    pairs = np.unique(
+        np.column_stack(
+            [owner_of[np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])], which]
+        ),
+        axis=0,
+    )
     best = np.full(points.shape[0], np.inf)
-    for lo in (np.maximum(k - 1, 0), k):  # the two pieces of the polyline at the nearest
-        hi = np.minimum(lo + 1, program.shape[0] - 1)
-        a, b = program[lo], program[hi]
-        ab = b - a
-        length2 = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
-        lam = np.clip(np.sum((points - a) * ab, axis=1) / length2, 0.0, 1.0)
-        best = np.minimum(best, np.hypot(*(points - a - lam[:, None] * ab).T))
+    starts = np.searchsorted(pairs[:, 0], np.arange(len(planned.contour.segments) + 1))
+    for i, seg in enumerate(planned.contour.segments):
+        rows = pairs[starts[i] : starts[i + 1], 1]
+        if rows.size:
+            best[rows] = np.minimum(best[rows], _distance_to_segment(seg, points[rows]))
     return float(best.max())
 
 
