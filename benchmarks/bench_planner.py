@@ -27,12 +27,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 
 import hydroservo as hs
-from hydroservo.errors import Notice
+from hydroservo.errors import InputError, Notice
 from hydroservo.model.machine import load_machine
 from hydroservo.motion.contour import build_contour
 from hydroservo.motion.loaders import load_contour
@@ -40,6 +42,7 @@ from hydroservo.motion.planner import MotionLimits, plan
 from hydroservo.motion.segments import Line
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import long_programs
 import planner_reference as ref
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -49,8 +52,20 @@ ISSUE_PROGRAMS = (
     EXAMPLES / "circle.nc",
     Path(__file__).resolve().parent / "programs" / "lines-and-arcs.nc",
 )
-# the other shipped programs (paper-mm.nc is paper.nc in mm, paper-incremental.nc in G91)
+# the other shipped programs (paper-mm.nc is paper.nc in mm, paper-incremental.nc in G91);
+# every other examples/*.nc, *.ngc is planned too (:func:`example_programs`)
 MORE_EXAMPLES = ("paper.nc", "slot.nc", "part.ngc")
+# issue 25's acceptance bounds: planner / ruckig on single moves, planner / TOPP-RA on
+# the programs with and without the jerk limit, the largest exceedance of a limit (%), the
+# peak memory of the long program's plan (bytes) and the spread of its time per arc
+MOVE_BOUND = 1.02
+PROGRAM_BOUND = 1.15
+UNLIMITED_BOUND = 1.03
+EXCEED_BOUND_PCT = 0.5
+MEMORY_BOUND_BYTES = 1e9
+LINEAR_BOUND = 1.3
+# the long programs' sizes (arcs)
+LONG_SIZES = (5_000, 10_000, 20_000)
 # single moves: a name, the end point from the origin (in), the feed (in/s: F120)
 MOVES = (
     ("x 0.05 in", (0.05, 0.0)),
@@ -107,10 +122,10 @@ def machine_limits() -> MotionLimits:
     return limits
 
 
-def _planned(contour, limits):
+def _planned(contour, limits, jerk_limited: bool = True):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", Notice)
-        return plan(contour, limits)
+        return plan(contour, limits, jerk_limited=jerk_limited)
 
 
 def move_rows(limits: MotionLimits) -> list[dict]:
@@ -145,28 +160,60 @@ def exact_stops_time(contour, limits: MotionLimits) -> float:
     return total
 
 
-def program_rows(limits: MotionLimits) -> list[dict]:
-    """The programs: the planner's time, TOPP-RA's on its path, their ratio, the checks."""
+def example_programs() -> tuple[list[Path], dict[str, str]]:
+    """The issue's programs, MORE_EXAMPLES and every other examples/*.nc, *.ngc that loads
+    and plans on the limits; and those left out, each with the reason (its one-line
+    error)."""
+    named = [*ISSUE_PROGRAMS, *(EXAMPLES / name for name in MORE_EXAMPLES)]
+    others = sorted(p for p in EXAMPLES.iterdir() if p.suffix in (".nc", ".ngc"))
+    limits = machine_limits()
+    kept, left_out = list(named), {}
+    for path in others:
+        if path in named:
+            continue
+        try:
+            _planned(_loaded(path), limits)
+        except InputError as err:
+            left_out[path.name] = str(err)
+            continue
+        kept.append(path)
+    return kept, left_out
+
+
+def _loaded(path: Path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Notice)
+        return load_contour(str(path))
+
+
+def program_rows(limits: MotionLimits, paths: list[Path] | None = None) -> list[dict]:
+    """The programs: the planner's time, TOPP-RA's on its path, their ratio, the checks;
+    the same of a jerk-unlimited plan (``unlimited_*``: its ratio to TOPP-RA on its own
+    path, and its checks)."""
     out = []
-    for path in (*ISSUE_PROGRAMS, *(EXAMPLES / name for name in MORE_EXAMPLES)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", Notice)
-            contour = load_contour(str(path))
+    for path in paths if paths is not None else example_programs()[0]:
+        contour = _loaded(path)
         planned = _planned(contour, limits)
         t_ref = ref.toppra_time(planned)
+        free = _planned(contour, limits, jerk_limited=False)
+        t_free = ref.toppra_time(free)
         row = {
             "program": path.name,
             "planner_s": planned.cycle_time,
             "toppra_s": t_ref,
             "ratio": planned.cycle_time / t_ref,
-            "toppra_no_centripetal_s": ref.toppra_time(planned, centripetal=False),
+            "unlimited_planner_s": free.cycle_time,
+            "unlimited_toppra_s": t_free,
+            "unlimited_ratio": free.cycle_time / t_free,
             "arc_speed_in_per_s": ref.speed_on_arcs(planned),
         }
         if all(not seg.rapid and seg.speed > 0 for seg in contour.segments) and all(
             type(seg) is Line for seg in contour.segments
         ):
             row["ruckig_exact_stops_s"] = exact_stops_time(contour, limits)
-        out.append({**row, **ref.checks(planned)})
+        row.update(ref.checks(planned))
+        row.update({f"unlimited_{k}": v for k, v in ref.checks(free).items()})
+        out.append(row)
     return out
 
 
@@ -195,16 +242,29 @@ def print_tables(moves: list[dict], programs: list[dict], limits: MotionLimits) 
             f"| {r['toppra_s']:.4f} | {_check_cells(r)} |"
         )
     print(
-        f"\n| program | planner (s) | TOPP-RA (s) | ratio | TOPP-RA no centripetal (s) "
-        f"| ruckig exact stops (s) | speed on arcs (in/s) | {checks} |"
+        "\n| program | planner (s) | TOPP-RA (s) | ratio | jerk-unlimited planner (s) "
+        "| its TOPP-RA (s) | its ratio | ruckig exact stops (s) | speed on arcs (in/s) "
+        f"| {checks} |"
     )
-    print("|---" * 12 + "|")
+    print("|---" * 14 + "|")
     for r in programs:
         stops = r.get("ruckig_exact_stops_s")
         print(
             f"| {r['program']} | {r['planner_s']:.3f} | {r['toppra_s']:.3f} | {r['ratio']:.3f} "
-            f"| {r['toppra_no_centripetal_s']:.3f} | {'' if stops is None else f'{stops:.3f}'} "
+            f"| {r['unlimited_planner_s']:.3f} | {r['unlimited_toppra_s']:.3f} "
+            f"| {r['unlimited_ratio']:.3f} | {'' if stops is None else f'{stops:.3f}'} "
             f"| {r['arc_speed_in_per_s']:.3f} | {_check_cells(r)} |"
+        )
+    print(
+        "\njerk-unlimited plans: | program | v over limit (%) | a over limit (%) "
+        "| feed over (%) | distance (0.001 in) |"
+    )
+    print("|---" * 5 + "|")
+    for r in programs:
+        print(
+            f"| {r['program']} | {r['unlimited_velocity_pct']:+.2f} "
+            f"| {r['unlimited_acceleration_pct']:+.2f} | {r['unlimited_feed_pct']:+.2f} "
+            f"| {r['unlimited_distance_in'] * 1e3:.4f} |"
         )
 
 
@@ -239,6 +299,148 @@ def limit_figures() -> dict[str, float]:
     return out
 
 
+def long_rows(sizes=LONG_SIZES) -> list[dict]:
+    """The long serpentine programs (benchmarks/long_programs.py), each written as G-code
+    into a temporary folder and planned in a fresh process: the plan's wall time (s), per
+    1,000 arcs, its peak memory (tracemalloc, and the process's peak RSS growth; bytes)."""
+    out = []
+    with tempfile.TemporaryDirectory() as folder:
+        for arcs in sizes:
+            program = long_programs.write_serpentine(Path(folder), arcs)
+            got = long_programs.measure_apart(program.path)
+            out.append(
+                {
+                    "arcs": arcs,
+                    "lines": program.lines,
+                    "s_per_1000_arcs": 1e3 * got["plan_s"] / arcs,
+                    **got,
+                }
+            )
+    return out
+
+
+def _item(name: str, measured: float, bound: float, where: str = "") -> dict:
+    """One acceptance item: passed when measured <= bound (None: nothing measured)."""
+    passed = None if math.isnan(measured) else bool(measured <= bound)
+    return {"item": name, "measured": measured, "bound": bound, "where": where, "pass": passed}
+
+
+def _worst(rows: list[dict], key: str, name_key: str) -> tuple[float, str]:
+    """The largest value of ``key`` over the rows and the row's name (NaN: no rows)."""
+    if not rows:
+        return math.nan, ""
+    top = max(rows, key=lambda r: r[key])
+    return float(top[key]), str(top[name_key])
+
+
+def _worst_exceedance(named: list[tuple[str, dict]], keys: tuple[str, ...]) -> tuple[float, str]:
+    """The largest of ``keys`` (% over a limit) over (name, row) pairs, and where."""
+    best, where = math.nan, ""
+    for name, row in named:
+        for key in keys:
+            if not (row[key] <= best):  # NaN at the start
+                best, where = float(row[key]), f"{name}: {key}"
+    return best, where
+
+
+def acceptance(moves: list[dict], programs: list[dict], long: list[dict]) -> list[dict]:
+    """Issue 25's acceptance list, one item each: the measured value, the bound, where
+    the worst is, and whether it passes (None: not measured in this run).
+
+    Parameters
+    ----------
+    moves, programs, long : list of dict
+        :func:`move_rows`, :func:`program_rows` and :func:`long_rows` of one run.
+
+    Returns
+    -------
+    list of dict
+        ``item``, ``measured``, ``bound``, ``where``, ``pass``.
+    """
+    limited = ("velocity_pct", "acceleration_pct", "jerk_pct", "feed_pct")
+    free = ("unlimited_velocity_pct", "unlimited_acceleration_pct", "unlimited_feed_pct")
+    jerk_rows = [(r["move"], r) for r in moves] + [(r["program"], r) for r in programs]
+    items = [
+        _item("single moves: planner / ruckig", *_worst(moves, "ratio", "move")[:1], MOVE_BOUND),
+        _item(
+            "programs, jerk limited: planner / TOPP-RA",
+            *_worst(programs, "ratio", "program")[:1],
+            PROGRAM_BOUND,
+        ),
+        _item(
+            "programs, jerk unlimited: planner / TOPP-RA",
+            *_worst(programs, "unlimited_ratio", "program")[:1],
+            UNLIMITED_BOUND,
+        ),
+        _item(
+            "jerk-limited plans: v, a, j, feed over the limit (%)",
+            *_worst_exceedance(jerk_rows, limited)[:1],
+            EXCEED_BOUND_PCT,
+        ),
+        _item(
+            "jerk-unlimited plans: v, a, feed over the limit (%)",
+            *_worst_exceedance([(r["program"], r) for r in programs], free)[:1],
+            EXCEED_BOUND_PCT,
+        ),
+    ]
+    items[0]["where"] = _worst(moves, "ratio", "move")[1]
+    items[1]["where"] = _worst(programs, "ratio", "program")[1]
+    items[2]["where"] = _worst(programs, "unlimited_ratio", "program")[1]
+    items[3]["where"] = _worst_exceedance(jerk_rows, limited)[1]
+    items[4]["where"] = _worst_exceedance([(r["program"], r) for r in programs], free)[1]
+    distances = [(name, r["distance_in"] / r["tolerance_in"]) for name, r in jerk_rows]
+    distances += [
+        (f"{r['program']} (jerk unlimited)", r["unlimited_distance_in"] / r["tolerance_in"])
+        for r in programs
+    ]
+    far = max(distances, key=lambda d: d[1]) if distances else ("", math.nan)
+    items.append(_item("distance from the program / tolerance", far[1], 1.0, far[0]))
+    largest = max(long, key=lambda r: r["arcs"]) if long else None
+    memory = max(largest["traced_peak_bytes"], largest["rss_growth_bytes"]) if largest else math.nan
+    items.append(
+        _item(
+            "long program: peak memory of its plan (bytes; tracemalloc, RSS growth)",
+            memory,
+            MEMORY_BOUND_BYTES,
+            f"{largest['arcs']} arcs" if largest else "",
+        )
+    )
+    per_arc = [r["s_per_1000_arcs"] for r in long]
+    spread = max(per_arc) / min(per_arc) if len(per_arc) > 1 else math.nan
+    sizes = "/".join(str(r["arcs"]) for r in long)
+    items.append(
+        _item("long programs: time per arc, largest / smallest", spread, LINEAR_BOUND, sizes)
+    )
+    return items
+
+
+def print_acceptance(items: list[dict]) -> None:
+    """The acceptance report: one line per item, then the verdict."""
+    print("\nacceptance (issue 25), measured in this run:")
+    for it in items:
+        verdict = {True: "PASS", False: "FAIL", None: "NOT MEASURED"}[it["pass"]]
+        where = f" ({it['where']})" if it["where"] else ""
+        print(f"- {it['item']}: {it['measured']:.4g} <= {it['bound']:.4g}{where}: {verdict}")
+    failed = [it["item"] for it in items if it["pass"] is not True]
+    print("ACCEPTANCE: all PASS" if not failed else "ACCEPTANCE: FAIL: " + "; ".join(failed))
+
+
+def print_long(long: list[dict]) -> None:
+    """The long programs' table."""
+    print(
+        "\n| arcs (lines) | plan (s) | s per 1,000 arcs | tracemalloc peak (MB) "
+        "| RSS growth (MB) | cycle time (s) | samples | bytes per sample |"
+    )
+    print("|---" * 8 + "|")
+    for r in long:
+        print(
+            f"| {r['arcs']} ({r['lines']}) | {r['plan_s']:.2f} | {r['s_per_1000_arcs']:.3f} "
+            f"| {r['traced_peak_bytes'] / 1e6:.1f} | {r['rss_growth_bytes'] / 1e6:.1f} "
+            f"| {r['cycle_time_s']:.1f} | {r['samples']:.0f} "
+            f"| {r['traced_peak_bytes'] / r['samples']:.0f} |"
+        )
+
+
 def print_servo_table() -> None:
     """The servo table of docs/guides/part-programs.md (``--servo``)."""
     print(
@@ -259,16 +461,45 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the numbers as JSON")
     parser.add_argument("--servo", action="store_true", help="the servo table instead")
+    parser.add_argument(
+        "--acceptance", action="store_true", help="the acceptance report only (no tables)"
+    )
+    parser.add_argument(
+        "--long-sizes",
+        type=int,
+        nargs="*",
+        default=list(LONG_SIZES),
+        help="the long programs' sizes, arcs (default: %(default)s; none: not measured)",
+    )
     args = parser.parse_args(argv)
     if args.servo:
         print_servo_table()
         return
     limits = machine_limits()
-    moves, programs = move_rows(limits), program_rows(limits)
+    paths, left_out = example_programs()
+    moves, programs = move_rows(limits), program_rows(limits, paths)
+    long = long_rows(args.long_sizes)
+    items = acceptance(moves, programs, long)
     if args.json:
-        print(json.dumps({"limits": limits.to_dict(), "moves": moves, "programs": programs}))
-    else:
+        print(
+            json.dumps(
+                {
+                    "limits": limits.to_dict(),
+                    "moves": moves,
+                    "programs": programs,
+                    "left_out": left_out,
+                    "long": long,
+                    "acceptance": items,
+                }
+            )
+        )
+        return
+    if not args.acceptance:
         print_tables(moves, programs, limits)
+        print_long(long)
+    for name, why in left_out.items():
+        print(f"\nleft out: {name}: {why}")
+    print_acceptance(items)
 
 
 if __name__ == "__main__":
