@@ -128,26 +128,27 @@ def _planned(contour, limits, jerk_limited: bool = True):
         return plan(contour, limits, jerk_limited=jerk_limited)
 
 
+def move_row(name: str, end: tuple[float, float], limits: MotionLimits) -> dict:
+    """One single move ``G1 ... F120`` from the origin to ``end`` (in), rest to rest: the
+    planner's time, ruckig's, their ratio, TOPP-RA's and the checks."""
+    contour = build_contour(name, [Line((0.0, 0.0), end, MOVE_FEED)], name=name)
+    planned = _planned(contour, limits)
+    length = contour.segments[0].length
+    t_ref = ref.ruckig_time(length, *ref.line_limits(end, limits, MOVE_FEED))
+    return {
+        "move": name,
+        "length_in": length,
+        "planner_s": planned.cycle_time,
+        "ruckig_s": t_ref,
+        "ratio": planned.cycle_time / t_ref,
+        "toppra_s": ref.toppra_time(planned),
+        **ref.checks(planned),
+    }
+
+
 def move_rows(limits: MotionLimits) -> list[dict]:
     """The single moves: the planner's time, ruckig's, their ratio and the checks."""
-    out = []
-    for name, end in MOVES:
-        contour = build_contour(name, [Line((0.0, 0.0), end, MOVE_FEED)], name=name)
-        planned = _planned(contour, limits)
-        length = contour.segments[0].length
-        t_ref = ref.ruckig_time(length, *ref.line_limits(end, limits, MOVE_FEED))
-        out.append(
-            {
-                "move": name,
-                "length_in": length,
-                "planner_s": planned.cycle_time,
-                "ruckig_s": t_ref,
-                "ratio": planned.cycle_time / t_ref,
-                "toppra_s": ref.toppra_time(planned),
-                **ref.checks(planned),
-            }
-        )
-    return out
+    return [move_row(name, end, limits) for name, end in MOVES]
 
 
 def exact_stops_time(contour, limits: MotionLimits) -> float:

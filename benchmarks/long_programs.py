@@ -23,8 +23,8 @@ import sys
 import time
 import tracemalloc
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -44,9 +44,9 @@ FEED_IN_PER_MIN = (60.0, 240.0)
 DECIMALS = 7
 
 
-@dataclass(frozen=True)
-class Serpentine:
-    """What :func:`write_serpentine` wrote.
+class Serpentine(NamedTuple):
+    """What :func:`write_serpentine` wrote (a named tuple: the module loads by its path,
+    outside ``sys.modules``, where a dataclass cannot).
 
     Attributes
     ----------
@@ -114,9 +114,7 @@ def write_serpentine(folder: Path, arcs: int, seed: int = 25) -> Serpentine:
         ey = cy - turn * radius * math.cos(heading)
         ex, ey = round(ex, DECIMALS), round(ey, DECIMALS)
         code = "G3" if turn > 0 else "G2"
-        lines_out.append(
-            f"{code} X{_fmt(ex)} Y{_fmt(ey)} I{_fmt(cx - x)} J{_fmt(cy - y)}{word}"
-        )
+        lines_out.append(f"{code} X{_fmt(ex)} Y{_fmt(ey)} I{_fmt(cx - x)} J{_fmt(cy - y)}{word}")
         x, y = ex, ey
         blocks += 1
         turn = -turn
@@ -157,7 +155,6 @@ def measure(path: Path) -> dict[str, float]:
         and NumPy allocations); ``cycle_time_s``, ``samples``, ``segments``.
     """
     from bench_planner import machine_limits
-
     from hydroservo.motion.loaders import load_contour
     from hydroservo.motion.planner import plan
 
