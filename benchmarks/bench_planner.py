@@ -1,6 +1,6 @@
 """The planner against what its limits allow (issue 25), and against the velocity steps.
 
-Run: python benchmarks/bench_planner.py [--json] [--servo]
+Run: python benchmarks/bench_planner.py [--json] [--acceptance] [--long-sizes N ...] [--servo]
 
 The limits of examples/machine-limits.toml (2 in/s, 20 in/s^2, 500 in/s^3 per axis, a
 0.001 in blending tolerance), in one run:
@@ -10,17 +10,26 @@ The limits of examples/machine-limits.toml (2 in/s, 20 in/s^2, 500 in/s^3 per ax
   along the same line (the per-axis limits projected on it, the path speed held to the
   feed), and the ratio;
 - issue 25's programs (star F24, rounded rectangle, circle, lines and R 0.5 in arcs F120)
-  and the shipped examples: the planner's time against TOPP-RA's on the planner's own
-  blended path within its velocity and acceleration limits, the feed and the centripetal
-  limit (no jerk limit: a lower bound), and the ratio; the star's exact stops by ruckig;
+  and every shipped example program that plans on the limits: the planner's time against
+  TOPP-RA's on the planner's own path within the planner's own velocity and acceleration
+  limits and the feed (no jerk limit: a lower bound), and the ratio; the same of a
+  jerk-unlimited plan (``plan(..., jerk_limited=False)``) on its own path; the star's exact
+  stops by ruckig;
 - the checks of each plan's written table: each limit's largest exceedance by divided
-  differences at its own spacing (%, negative: not reached) and the largest distance from
-  the program (in).
+  differences at its own spacing (%, negative: not reached; a jerk-unlimited plan: v, a
+  and the feed) and the largest distance from the program's lines and arcs (in, exact);
+- long serpentine programs of small arcs and lines (benchmarks/long_programs.py; 5,000,
+  10,000 and 20,000 arcs, each written as G-code and planned in a fresh process): the
+  plan's seconds per 1,000 arcs and its peak memory (tracemalloc, peak RSS growth);
+- the acceptance report: one line per item of the issue's acceptance list, the measured
+  value, the bound and PASS/FAIL, then ``ACCEPTANCE: all PASS`` or the failures (the exit
+  status is 0 either way: it is a measurement).
 
-Prints Markdown tables (``--json``: the numbers as JSON). ``--servo`` prints instead the
-servo table of docs/guides/part-programs.md: designs A and B on the example programs, on
-the paper machine (velocity steps at the corners) and on examples/machine-limits.toml (the
-planner): index I, largest |e_p| (mils) and cycle time t_f (s) of each.
+Prints Markdown tables and the report (``--acceptance``: the report only; ``--json``: the
+numbers as JSON). ``--servo`` prints instead the servo table of docs/guides/part-programs.md:
+designs A and B on the example programs, on the paper machine (velocity steps at the
+corners) and on examples/machine-limits.toml (the planner): index I, largest |e_p| (mils)
+and cycle time t_f (s) of each.
 """
 
 from __future__ import annotations

@@ -30,8 +30,16 @@ from hydroservo.motion.planner import MotionLimits, PlannedCommand, table_extrem
 # Spacing of the program's points that find the candidate segments of the distance check,
 # in (the distance to each candidate is exact).
 PROGRAM_SPACING = 2e-4
-# TOPP-RA's path and grid: the table's points at least the path length / GRID_POINTS apart.
+# TOPP-RA's path and grid: the table's points at least the path length / GRID_POINTS apart,
+# and at least every KEEP_TURN (rad) of turn where they are KEEP_GAP (in) apart (a blend
+# shorter than the grid's spacing keeps its curvature). TOPP-RA's time as the grid doubles
+# from 2,500 to 40,000 (with the sharp-path stub of blended_path, 2026-12-22; jerk-limited
+# plan, then jerk-unlimited): star 2.86629 2.86617 2.86617 2.86617 2.86617 s, lines and
+# arcs 3.77051 then 3.77049 s, part.ngc 9.85626 9.85446 9.85433 9.85422 9.85422 s and
+# 9.85556 9.85464 9.85449 9.85432 9.85431 s: at 10,000 within 2e-5 of 40,000.
 GRID_POINTS = 10_000
+KEEP_TURN = math.radians(1.0)
+KEEP_GAP = 1e-5
 # A sharp corner of the table's path where the plan stops: at a join, the plan slower than
 # REST_SPEED (in/s) next to it, its direction over CORNER_SPAN (in) before and after
 # turning by more than CORNER_TURN (rad). TOPP-RA runs rest to rest between them (a spline
@@ -178,29 +186,45 @@ def _corner_stop_rows(planned: PlannedCommand, s_all: np.ndarray) -> np.ndarray:
     return np.unique(rows[slow & (sharp < math.cos(CORNER_TURN))])
 
 
+def _headings(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The direction of each step of the table, unwrapped (rad); a step shorter than
+    1e-9 in (at rest) keeps the direction before it."""
+    dx, dy = np.diff(x), np.diff(y)
+    moving = np.hypot(dx, dy) > 1e-9
+    angle = np.arctan2(dy, dx)
+    last = np.maximum.accumulate(np.where(moving, np.arange(angle.size), 0))
+    angle = angle[last]
+    return np.unwrap(angle) if angle.size else angle
+
+
 def _path_of(planned: PlannedCommand, grid_points: int):
     """The table's path by arc length: positions s (in), points, at each the per-axis
     velocity limits and the feed (in/s; columns x, y, feed), the points thinned to at
     least the path length / ``grid_points`` apart (at rest the table's points crowd, and
-    a spline through them is ill-conditioned), and the indices of the kept points that
+    a spline through them is ill-conditioned) but at least every KEEP_TURN of turn (the
+    spline's curvature at a short blend), and the indices of the kept points that
     cut it into smooth pieces (its ends and the sharp corners where the plan stops)."""
     x, y = planned.xc, planned.yc
     s_all = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     corners = _corner_stop_rows(planned, s_all)
     gap = s_all[-1] / grid_points
+    heading = _headings(x, y)
     keep = [0]
     next_corner = iter([*corners.tolist(), -1])
     corner = next(next_corner)
     cuts = [0]
     for k in range(1, s_all.size):
+        step = s_all[k] - s_all[keep[-1]]
         if k == corner:
-            if s_all[k] - s_all[keep[-1]] < 0.5 * gap and len(keep) > 1:
+            if step < 0.5 * gap and cuts[-1] != len(keep) - 1:
                 keep[-1] = k  # the corner itself, the last kept point moved onto it
             else:
                 keep.append(k)
             cuts.append(len(keep) - 1)
             corner = next(next_corner)
-        elif s_all[k] - s_all[keep[-1]] >= gap:
+        elif step >= gap or (
+            step >= KEEP_GAP and abs(heading[k - 1] - heading[max(keep[-1] - 1, 0)]) > KEEP_TURN
+        ):
             keep.append(k)
     if s_all[-1] - s_all[keep[-1]] < gap and keep[-1] != s_all.size - 1:
         keep[-1] = s_all.size - 1  # the end itself, the last kept point moved onto it
