@@ -424,13 +424,19 @@ def acceptance(moves: list[dict], programs: list[dict], long: list[dict]) -> lis
     return items
 
 
+def _shown(value: float) -> str:
+    return f"{value:.4f}" if abs(value) < 1e4 else f"{value:.4g}"
+
+
 def print_acceptance(items: list[dict]) -> None:
     """The acceptance report: one line per item, then the verdict."""
     print("\nacceptance (issue 25), measured in this run:")
     for it in items:
         verdict = {True: "PASS", False: "FAIL", None: "NOT MEASURED"}[it["pass"]]
         where = f" ({it['where']})" if it["where"] else ""
-        print(f"- {it['item']}: {it['measured']:.4g} <= {it['bound']:.4g}{where}: {verdict}")
+        print(
+            f"- {it['item']}: {_shown(it['measured'])} <= {_shown(it['bound'])}{where}: {verdict}"
+        )
     failed = [it["item"] for it in items if it["pass"] is not True]
     print("ACCEPTANCE: all PASS" if not failed else "ACCEPTANCE: FAIL: " + "; ".join(failed))
 
@@ -507,8 +513,10 @@ def main(argv: list[str] | None = None) -> None:
     if not args.acceptance:
         print_tables(moves, programs, limits)
         print_long(long)
+    planned = ", ".join(path.name for path in paths)
+    print(f"\nprograms: {planned}; left out: {'none' if not left_out else ''}")
     for name, why in left_out.items():
-        print(f"\nleft out: {name}: {why}")
+        print(f"- {name}: {why}")
     print_acceptance(items)
 
 
