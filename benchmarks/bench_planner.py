@@ -291,14 +291,25 @@ def limit_figures() -> dict[str, float]:
     ``planner_s``, ``ruckig_s``, ``ratio``, ``toppra_s``, ``a_pct`` (the largest axis
     acceleration, % of the limit), ``j_pct``; ``PROGRAM.WHAT`` with PROGRAM the file's stem,
     WHAT ``planner_s``, ``toppra_s``, ``ratio``, ``a_pct``, ``distance_mils`` (the largest
-    distance from the program, 0.001 in), ``arc_speed`` (in/s); ``star.ruckig_stops_s``."""
+    distance from the program, 0.001 in), ``arc_speed`` (in/s), ``unlimited_planner_s``,
+    ``unlimited_toppra_s``, ``unlimited_ratio`` (the jerk-unlimited plan);
+    ``star.ruckig_stops_s``."""
     limits = machine_limits()
     out: dict[str, float] = {}
     rows_ = [(r["move"], r) for r in move_rows(limits)]
     rows_ += [(r["program"], r) for r in program_rows(limits)]
     for name, r in rows_:
         key = _key(name)
-        for what in ("planner_s", "ratio", "toppra_s", "ruckig_s", "arc_speed_in_per_s"):
+        for what in (
+            "planner_s",
+            "ratio",
+            "toppra_s",
+            "ruckig_s",
+            "arc_speed_in_per_s",
+            "unlimited_planner_s",
+            "unlimited_toppra_s",
+            "unlimited_ratio",
+        ):
             if what in r and r[what] == r[what]:  # NaN: a program without arcs
                 out[f"{key}.{what.replace('_in_per_s', '')}"] = r[what]
         out[f"{key}.a_pct"] = 100.0 + r["acceleration_pct"]
