@@ -2,7 +2,7 @@
 
 Run: python benchmarks/bench_planner.py [--json] [--acceptance] [--long-sizes N ...] [--servo]
 
-The limits of examples/machine-limits.toml (2 in/s, 20 in/s^2, 500 in/s^3 per axis, a
+The issue's limits (2 in/s, 20 in/s^2, 500 in/s^3 per axis, a
 0.001 in blending tolerance), in one run:
 
 - single moves ``G1 ... F120`` rest to rest of 0.05, 0.2, 1 and 4 in along x and of (1, 1):
@@ -125,8 +125,12 @@ def figures() -> dict[str, float]:
 
 
 def machine_limits() -> MotionLimits:
-    """The limits of examples/machine-limits.toml."""
-    limits = MotionLimits.from_machine(load_machine(str(EXAMPLES / "machine-limits.toml")))
+    """The issue's limits: 2 in/s, 20 in/s^2, 500 in/s^3 per axis, a 0.001 in tolerance
+    (examples/machine-limits.toml's but for its acceleration, 15 in/s^2: what the paper's
+    servo follows)."""
+    limits = MotionLimits.from_machine(
+        load_machine(str(EXAMPLES / "machine-limits.toml")), acceleration=20.0
+    )
     assert limits is not None
     return limits
 

@@ -260,13 +260,15 @@ def toppra_time(planned: PlannedCommand, grid_points: int | None = None) -> floa
     Returns
     -------
     float
-        The time-optimal traversal's time without a jerk limit, s.
+        The time-optimal traversal's time without a jerk limit, s, and the program's
+        dwells held.
     """
     import toppra
 
     toppra.setup_logging("WARNING")
     s_all, points_all, bounds_all, cuts = _path_of(planned, grid_points or GRID_POINTS)
-    total = 0.0
+    # the program's dwells (G4, a rapid's settle), held as the planner holds them
+    total = sum(seg.dwell for seg in planned.contour.segments)
     for lo, hi in itertools.pairwise(cuts):
         s, points = s_all[lo : hi + 1] - s_all[lo], points_all[lo : hi + 1]
         bounds = np.vstack([bounds_all[lo + 1 : lo + 2], bounds_all[lo + 1 : hi + 1]])
