@@ -41,8 +41,9 @@ MARGIN = 0.998
 # Sampled points per piece: lines 2, blends BLEND_SAMPLES, arcs one per ARC_STEP of sweep.
 BLEND_SAMPLES = 65
 ARC_STEP = math.radians(2.0)
-# Pieces whose points are sampled at once (bounds the memory on long programs).
-CHUNK_PIECES = 4096
+# Pieces whose points are sampled at once (bounds the memory on long programs: about
+# 16 MB of temporaries at 512 blends of 65 points).
+CHUNK_PIECES = 512
 # codes of BINDING_NAMES (hydroservo.motion.speed_profile)
 FEED, AXIS_VELOCITY, CENTRIPETAL, CURVATURE_RATE, RAPID = 0, 1, 2, 3, 4
 

@@ -43,6 +43,8 @@ CORNER_TURN = 1e-9
 SHORTEST_PIECE = 1e-12
 # Path positions this close (in) are one (the phases' sums round).
 POSITION_EPS = 1e-12
+# Points of the path evaluated at once.
+EVALUATE_CHUNK = 1 << 16
 # Bisection steps of a time along a phase.
 _BISECTIONS = 60
 
@@ -152,6 +154,15 @@ class Chain:
     holds: np.ndarray
     notices: tuple[str, ...]
 
+    def positions(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The path's points at sorted arc lengths s (in), evaluated EVALUATE_CHUNK at a
+        time (the arc-length map's temporaries bounded on long programs)."""
+        x, y = np.empty_like(s), np.empty_like(s)
+        for lo in range(0, s.size, EVALUATE_CHUNK):
+            hi = min(lo + EVALUATE_CHUNK, s.size)
+            x[lo:hi], y[lo:hi] = self.path.evaluate(s[lo:hi])[:2]
+        return x, y
+
     def _segments_of(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The program segments a point at path position s lies near: (first, last)."""
         path = self.path
@@ -162,13 +173,22 @@ class Chain:
 
     def deviations(self, x: np.ndarray, y: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Each point's distance from the program (in): from the segments it lies near."""
-        lo, hi = self._segments_of(s)
-        return _distances(x, y, lo, hi, _geometry(self.contour))
+        geo = _geometry(self.contour)
+        out = np.empty_like(s)
+        for a in range(0, s.size, EVALUATE_CHUNK):
+            b = min(a + EVALUATE_CHUNK, s.size)
+            lo, hi = self._segments_of(s[a:b])
+            out[a:b] = _distances(x[a:b], y[a:b], lo, hi, geo)
+        return out
 
-    def allowed(self, s: np.ndarray) -> np.ndarray:
-        """The tolerance at each path position s, in."""
-        lo, _ = self._segments_of(s)
-        return self.tolerances[lo]
+    def beyond_tolerance(self, deviation: np.ndarray, s: np.ndarray) -> bool:
+        """Whether a point is farther from the program than its tolerance."""
+        for a in range(0, s.size, EVALUATE_CHUNK):
+            b = min(a + EVALUATE_CHUNK, s.size)
+            lo, _ = self._segments_of(s[a:b])
+            if np.any(deviation[a:b] > self.tolerances[lo] * (1 + 1e-6) + 1e-12):
+                return True
+        return False
 
     def corner_times(self) -> np.ndarray:
         """When the command passes each corner (turning or at a rapid), s: at a stop, half

@@ -269,7 +269,7 @@ class PlannedCommand:
     notices: tuple[str, ...] = ()
     segment_starts: np.ndarray = field(default_factory=lambda: np.zeros(1))
     path_position: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    binding: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    binding: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
     feed_override: float = 1.0
     rapid_override: float = 1.0
     jerk_limited: bool = True
@@ -506,10 +506,11 @@ def plan(
         profile.duration, what, advice="check the program's feeds and the limits"
     )
     run_limits.check_samples(math.ceil(profile.duration / h) + 2, BYTES_PER_PLAN_SAMPLE, what)
-    t, s, _, _, phase = profile.sample(h)
-    xc, yc = chain.path.evaluate(s)[:2]
+    t, s, speed, acceleration, phase = profile.sample(h)
+    del speed, acceleration  # the table is the positions
+    xc, yc = chain.positions(s)
     deviation = chain.deviations(xc, yc, s)
-    if np.any(deviation > chain.allowed(s) * (1 + 1e-6) + 1e-12):
+    if chain.beyond_tolerance(deviation, s):
         warnings.warn(
             f"planner: {contour.name}: the command leaves the blending tolerance "
             f"(deviation {deviation.max():.3g} in)",
@@ -532,7 +533,7 @@ def plan(
         notices=tuple(notices),
         segment_starts=chain.segment_starts(),
         path_position=s,
-        binding=profile.binding[phase],
+        binding=profile.binding[phase].astype(np.int8),
         feed_override=feed_override,
         rapid_override=rapid_override,
         jerk_limited=jerk_limited,

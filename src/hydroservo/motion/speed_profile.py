@@ -369,37 +369,45 @@ class SpeedProfile:
         s[1:] = np.cumsum(v[:-1] * d + 0.5 * a * d**2 + j * d**3 / 6.0)
         return t, s, v
 
-    def sample(self, spacing: float) -> tuple[np.ndarray, ...]:
-        """The profile on a uniform clock.
+    def sample(self, spacing: float, chunk: int = 1 << 16) -> tuple[np.ndarray, ...]:
+        """The profile on a uniform clock, ``chunk`` points at a time.
 
         Parameters
         ----------
         spacing : float
             Time step, s.
+        chunk : int
+            Points computed at once (bounds the temporaries on long profiles).
 
         Returns
         -------
         t, s, v, a : numpy.ndarray
-            Time (s), arc length (in), speed (in/s) and acceleration (in/s²); the last
-            sample at or just past the end, held at the path's end.
+            Time (s), arc length (in), speed (in/s) and acceleration (in/s²); the last two
+            samples at or past the end, held at the path's end (at rest).
         phase : numpy.ndarray of int
             The phase each sample is in.
         """
         t0, s0, v0 = self.phase_starts()
         count = math.ceil(self.duration / spacing - 1e-9) + 1  # and one held at the end
         t = np.arange(count + 1) * spacing
-        last = max(self.durations.size - 1, 0)
+        s, v, a = np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
+        k = np.zeros(t.size, dtype=np.int64)
         if self.durations.size == 0:
-            zero = np.zeros_like(t)
-            return t, zero, zero, zero, np.zeros(t.size, dtype=np.int64)
-        k = np.clip(np.searchsorted(t0, t, side="right") - 1, 0, last)
-        tau = np.clip(t - t0[k], 0.0, self.durations[k])
-        j, a0 = self.jerks[k], self.accelerations[k]
-        s = s0[k] + v0[k] * tau + 0.5 * a0 * tau**2 + j * tau**3 / 6.0
-        v = v0[k] + a0 * tau + 0.5 * j * tau**2
-        a = np.where(t < t0[-1], a0 + j * tau, 0.0)
+            return t, s, v, a, k
+        last = self.durations.size - 1
+        for lo in range(0, t.size, chunk):
+            hi = min(lo + chunk, t.size)
+            here = t[lo:hi]
+            kk = np.clip(np.searchsorted(t0, here, side="right") - 1, 0, last)
+            tau = np.clip(here - t0[kk], 0.0, self.durations[kk])
+            j, a0 = self.jerks[kk], self.accelerations[kk]
+            s[lo:hi] = s0[kk] + v0[kk] * tau + 0.5 * a0 * tau**2 + j * tau**3 / 6.0
+            v[lo:hi] = v0[kk] + a0 * tau + 0.5 * j * tau**2
+            a[lo:hi] = np.where(here < t0[-1], a0 + j * tau, 0.0)
+            k[lo:hi] = kk
         end = self.piece_starts[-1]
-        s = np.minimum(np.maximum.accumulate(s), end)
+        np.maximum.accumulate(s, out=s)
+        np.minimum(s, end, out=s)
         s[-1] = end
         return t, s, v, a, k
 
