@@ -27,6 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroservo.motion.contour import Contour
+from hydroservo.motion.polyline_smoothing import (
+    Spans,
+    hermite_control,
+    run_joins,
+    runs_of,
+    smooth_runs,
+)
 from hydroservo.motion.segments import ARC, GEO, GEO_COLUMNS
 
 __all__ = [
@@ -172,19 +179,9 @@ def _shape(turn: np.ndarray, corner: np.ndarray) -> np.ndarray:
 def _control_points(segs: _Segments, joins: np.ndarray, ell: np.ndarray, shape) -> np.ndarray:
     """Control points (J, 6, 2) of the G2 blends at ``joins`` with half-lengths ``ell`` and
     shape ratios ``shape`` (J, 2)."""
-    x0, y0, tx0, ty0, k0 = segs.frame(joins, segs.length[joins] - ell)
-    x5, y5, tx5, ty5, k5 = segs.frame(joins + 1, ell)
-    a, b = (shape[:, 0] * ell)[:, None], (shape[:, 1] * ell)[:, None]
-    t0, n0 = np.stack([tx0, ty0], -1), np.stack([-ty0, tx0], -1)
-    t5, n5 = np.stack([tx5, ty5], -1), np.stack([-ty5, tx5], -1)
-    p = np.empty((len(joins), 6, 2))
-    p[:, 0] = np.stack([x0, y0], -1)
-    p[:, 1] = p[:, 0] + a * t0
-    p[:, 2] = p[:, 1] + b * t0 + 1.25 * k0[:, None] * a**2 * n0
-    p[:, 5] = np.stack([x5, y5], -1)
-    p[:, 4] = p[:, 5] - a * t5
-    p[:, 3] = p[:, 4] - b * t5 + 1.25 * k5[:, None] * a**2 * n5
-    return p
+    start = segs.frame(joins, segs.length[joins] - ell)
+    end = segs.frame(joins + 1, ell)
+    return hermite_control(start, end, shape[:, 0] * ell, shape[:, 1] * ell)
 
 
 def _coefficients(control: np.ndarray) -> np.ndarray:
@@ -359,7 +356,6 @@ def blend_path(
         --------
         >>> import numpy as np
         >>> from hydroservo.motion.contour import Contour
-    from hydroservo.motion.segments import ARC, GEO, GEO_COLUMNS
         >>> from hydroservo.motion.segments import Line
         >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
         >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
@@ -395,20 +391,49 @@ def blend_path(
         ell[joins] = _size(segs, joins, start, tol[joins], grow, shape[joins])
     forced |= want & (ell < ELL_MIN)
     blended = want & ~forced
+    capped = blended & corner & (ell >= cap * (1.0 - 1e-12))
+    spans = _smoothed(segs, stops | forced, tolerances, turn, corner, capped)
+    blended &= ~_marked(n - 1, spans.first - 1, spans.last)  # the joins the curves pass
     ell = np.where(blended, ell, 0.0)
-    return _assemble(segs, ell, blended, np.flatnonzero(forced), shape)
+    return _assemble(segs, ell, blended, np.flatnonzero(forced), shape, spans)
 
 
-def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
-    """The pieces of the path: each segment's part between its blends, then its blend."""
+def _marked(size: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """A mask of ``size`` True on each range lo .. hi - 1 (clipped to it)."""
+    count = np.zeros(size + 1, dtype=np.int64)
+    np.add.at(count, np.clip(lo, 0, size), 1)
+    np.add.at(count, np.clip(hi, 0, size), -1)
+    return np.cumsum(count)[:size] > 0
+
+
+def _smoothed(segs: _Segments, stopped, tolerances, turn, corner, capped) -> Spans:
+    """The runs of short lines smoothed into G2 curves (:mod:`polyline_smoothing`), those
+    farther than their tolerance from their lines left to the per-join blends."""
+    candidate = run_joins(segs, stopped, tolerances, turn, corner, capped)
+    first, last = runs_of(candidate)
+    spans = smooth_runs(segs, turn, first, last, stopped)
+    dev = _deviation(segs, spans.label, spans.control, DEVIATION_SAMPLES)
+    bad = np.zeros(first.size, dtype=bool)
+    np.logical_or.at(bad, spans.run, dev > tolerances[spans.label])
+    return spans.keep(~bad)
+
+
+def _assemble(segs: _Segments, ell, blended, forced, shape, spans: Spans) -> BlendedPath:
+    """The pieces of the path: each segment's part between its blends, then its blend (or
+    the span of a smoothed run along it, the segment's part then empty)."""
     n = len(segs.kind)
     joins = np.flatnonzero(blended)
-    control = _control_points(segs, joins, ell[joins], shape[joins])
+    slots = np.concatenate([joins, spans.slot])
+    order = np.argsort(slots, kind="stable")  # the rows in order along the path
+    control = np.concatenate([_control_points(segs, joins, ell[joins], shape[joins]),
+                              spans.control])[order]  # fmt: skip
+    slots = slots[order]
     coef = _coefficients(control)
     panels = _panel_lengths(coef)
     head = np.concatenate([[0.0], ell])  # taken off each segment's start by a blend
     tail = np.concatenate([ell, [0.0]])
     part = np.maximum(segs.length - head - tail, 0.0)
+    part[spans.slot] = 0.0
     i = np.arange(n)
     x, y, tx, ty, _ = segs.frame(i, head)
     arc = segs.kind == 1
@@ -419,11 +444,13 @@ def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
          np.where(arc, angle, ty)], -1,
     )  # fmt: skip
     blend_len = np.zeros(n)
-    blend_len[joins] = panels[:, -1]
+    blend_len[slots] = panels[:, -1]
     blend_id = np.full(n, -1)
-    blend_id[joins] = np.arange(joins.size)
+    blend_id[slots] = np.arange(slots.size)
     blend_params = np.zeros((n, 4))
-    blend_params[joins, :2] = control[:, 0]
+    blend_params[slots, :2] = control[:, 0]
+    blend_segment = i.copy()
+    blend_segment[spans.slot] = spans.label
     # candidates interleaved: segment 0's part, its blend, segment 1's part, ...
     lengths = np.stack([part, blend_len], -1).ravel()
     keep = np.stack([part > 0, blend_id >= 0], -1).ravel()
@@ -434,7 +461,7 @@ def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
     return BlendedPath(
         starts=np.concatenate([[0.0], np.cumsum(lengths[keep])]),
         kind=kinds[keep].astype(np.int8),
-        segment=np.repeat(i, 2)[keep],
+        segment=np.stack([i, blend_segment], -1).ravel()[keep],
         params=np.stack([seg_params, blend_params], 1).reshape(-1, 4)[keep],
         blend_index=np.stack([np.full(n, -1), blend_id], -1).ravel()[keep],
         control=control,
