@@ -393,7 +393,7 @@ def blend_path(
     blended = want & ~forced
     capped = blended & corner & (ell >= cap * (1.0 - 1e-12))
     spans = _smoothed(segs, stops | forced, tolerances, turn, corner, capped)
-    blended &= ~_marked(n - 1, spans.first - 1, spans.last)  # the joins the curves pass
+    blended &= ~_marked(n - 1, spans.first - 1, spans.last + 1)  # the joins the curves pass
     ell = np.where(blended, ell, 0.0)
     return _assemble(segs, ell, blended, np.flatnonzero(forced), shape, spans)
 
