@@ -1,0 +1,178 @@
+"""Runs of short lines smoothed into one G2 curve (issue 25's blended path).
+
+Distances from the program are measured here from first principles (a point to a finite
+line), and curvatures against the analytic ones of the curves the polylines approximate.
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydroservo.motion.blended_path import blend_path
+from hydroservo.motion.contour import Contour
+from hydroservo.motion.loaders import load_contour
+from hydroservo.motion.segments import Line
+
+ROOT = Path(__file__).parents[2]
+TOL, JERK, FEED = 0.001, 500.0, 1.0  # in, in/s^3, in/s
+
+
+def polyline(points, feed=FEED):
+    return Contour([Line(tuple(a), tuple(b), feed) for a, b in zip(points[:-1], points[1:])])
+
+
+def build(contour, tol=TOL):
+    n = len(contour.segments)
+    speeds = np.array([seg.speed for seg in contour.segments])
+    return blend_path(contour, np.full(n, tol), np.zeros(n - 1, bool), JERK, speeds)
+
+
+def circle_points(n, radius=1.0, turns=1.0, centre=(0.0, 0.0), start=0.0):
+    angle = start + 2 * math.pi * turns * np.arange(n + 1) / n
+    return np.stack([centre[0] + radius * np.cos(angle), centre[1] + radius * np.sin(angle)], -1)
+
+
+def line_distance(points, x, y):
+    """Distance (in) of each point (x, y) from the polyline through ``points``: the nearest
+    of its lines, from first principles (every line, in chunks)."""
+    a, b = points[:-1], points[1:]
+    d = b - a
+    best = np.full(x.shape, np.inf)
+    for lo in range(0, len(a), 256):
+        ax, ay = a[lo : lo + 256, 0, None], a[lo : lo + 256, 1, None]
+        dx, dy = d[lo : lo + 256, 0, None], d[lo : lo + 256, 1, None]
+        t = np.clip(((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+        best = np.minimum(best, np.hypot(x - ax - t * dx, y - ay - t * dy).min(axis=0))
+    return best
+
+
+def g2_jumps(path):
+    """The largest jump of position, unit tangent (no unit) and curvature (1/in) across the
+    path's inner piece boundaries."""
+    inner = path.starts[1:-1]
+    left = np.array(path.evaluate(inner, side="left"))
+    right = np.array(path.evaluate(inner))
+    jump = np.abs(left[:5] - right[:5])
+    return jump[:4].max(initial=0.0), jump[4].max(initial=0.0)
+
+
+def test_dense_circle_follows_the_circles_curvature():
+    points = circle_points(1000)  # 6.3 mil lines turning by 0.36 deg
+    contour = polyline(points)
+    path = build(contour)
+    assert np.count_nonzero(path.kind == 2) == 1000 and np.all(path.kind == 2)  # one span a line
+    assert path.half_lengths.max() == 0.0  # no per-join blend left
+    s = np.linspace(0.0, path.length, 20001)
+    x, y, tx, ty, k, dk = path.evaluate(s)
+    assert np.abs(k - 1.0).max() <= 1e-4  # 1/in: R 1 in, not 0 -> 1.1 -> 0 at every line
+    assert np.abs(dk).max() <= 0.1  # 1/in^2 (the per-join blends: ~400)
+    assert line_distance(points, x, y).max() <= TOL
+    assert np.abs(np.hypot(x, y) - 1.0).max() <= 1e-9  # on the circle the lines are chords of
+    position, curvature = g2_jumps(path)
+    assert position <= 1e-9 and curvature <= 1e-9
+    # the vertices are passed at their positions, in order
+    cx, cy, *_ = path.evaluate(path.corner_positions)
+    np.testing.assert_allclose(np.stack([cx, cy], -1), points[1:-1], atol=1e-12)
+    np.testing.assert_array_equal(path.segment_positions[1:], path.corner_positions)
+    assert path.segment_positions[0] == 0.0 and np.all(np.diff(path.segment_positions) > 0)
+    assert np.all(path.max_deviation(contour) <= TOL)
+
+
+def test_sine_polyline_follows_the_sines_curvature():
+    """y = A sin(x / L) in 2000 lines: the curvature changes sign at each inflection."""
+    amp, scale = 0.5, 0.5  # in
+    x0 = np.linspace(0.0, 4 * math.pi * scale, 2001)
+    points = np.stack([x0, amp * np.sin(x0 / scale)], -1)
+    path = build(polyline(points))
+    assert np.all(path.kind == 2)
+    s = np.linspace(0.0, path.length, 20001)
+    x, y, _, _, k, _ = path.evaluate(s)
+    d1, d2 = amp / scale * np.cos(x / scale), -amp / scale**2 * np.sin(x / scale)
+    exact = d2 / (1 + d1**2) ** 1.5  # 1/in
+    assert np.abs(k - exact).max() <= 0.01 * np.abs(exact).max()
+    assert line_distance(points, x, y).max() <= TOL
+    position, curvature = g2_jumps(path)
+    assert position <= 1e-9 and curvature <= 1e-9
+
+
+def test_ellipse_polyline_follows_the_ellipses_curvature():
+    a, b = 3.0, 2.0  # in
+    t = 2 * math.pi * np.arange(2001) / 2000
+    points = np.stack([a * np.cos(t), b * np.sin(t)], -1)
+    path = build(polyline(points))
+    s = np.linspace(0.0, path.length, 20001)
+    x, y, _, _, k, _ = path.evaluate(s)
+    u = np.arctan2(y / b, x / a)
+    exact = a * b / (a**2 * np.sin(u) ** 2 + b**2 * np.cos(u) ** 2) ** 1.5
+    assert np.abs(k / exact - 1).max() <= 0.01
+    assert line_distance(points, x, y).max() <= TOL
+
+
+def test_lines_tangent_to_a_dense_arc_meet_it_g2():
+    """A lead-in and a lead-out line tangent to a polyline half circle: the curve starts
+    and ends with their frames (no blend), and follows the circle between."""
+    arc = circle_points(200, turns=0.5, centre=(1.0, 1.0), start=-math.pi / 2)
+    points = np.concatenate([[[0.0, 0.0]], arc, [[0.0, 2.0]]])
+    contour = polyline(points)
+    path = build(contour)
+    assert path.kind.tolist() == [0] + [2] * 200 + [0]
+    assert path.half_lengths.max() == 0.0
+    position, curvature = g2_jumps(path)
+    assert position <= 1e-9 and curvature <= 1e-9
+    s = np.linspace(0.0, path.length, 20001)
+    x, y, _, _, k, _ = path.evaluate(s)
+    assert line_distance(points, x, y).max() <= TOL
+    middle = (s > path.starts[11]) & (s < path.starts[-12])  # ten lines in from each end
+    assert np.abs(k[middle] - 1.0).max() <= 0.01
+    assert k.max() <= 1.5  # the transitions in the end spans overshoot by less than half
+
+
+def test_a_sharp_join_breaks_the_run_into_two_and_a_corner_blend():
+    first = circle_points(100, turns=0.25)  # ends at (0, 1) going -x
+    turn = math.radians(30.0)  # then a second quarter circle, its tangent turned 30 deg more
+    start = math.pi / 2 + turn
+    second = circle_points(100, turns=0.25, start=start)
+    second += first[-1] - second[0]
+    points = np.concatenate([first, second[1:]])
+    contour = polyline(points)
+    path = build(contour)
+    # 99 spans, the corner's two lines, their blend, 99 spans
+    assert path.kind.tolist() == [2] * 99 + [0, 2, 0] + [2] * 99
+    assert np.count_nonzero(path.half_lengths) == 1 and path.half_lengths[99] > 0
+    position, curvature = g2_jumps(path)
+    assert position <= 1e-9 and curvature <= 1e-9
+    s = np.linspace(0.0, path.length, 20001)
+    x, y, *_ = path.evaluate(s)
+    assert line_distance(points, x, y).max() <= TOL
+    assert np.all(path.max_deviation(contour) <= TOL)
+
+
+def test_two_short_lines_keep_their_corner_blend():
+    contour = polyline(circle_points(1000)[:3])
+    path = build(contour)
+    assert path.kind.tolist() == [0, 2, 0] and path.half_lengths[0] > 0
+
+
+def test_a_curve_out_of_tolerance_falls_back_to_the_corner_blends():
+    """Lines of 0.03 and 0.12 in turning by 9 deg: each corner blend is within the tolerance
+    at 0.45 of the shorter line, but a curve through the vertices bows out of it over the
+    long lines: the run keeps its per-join blends."""
+    lengths = np.tile([0.03, 0.12], 10)
+    angle = np.radians(9.0) * np.arange(lengths.size)
+    steps = np.stack([lengths * np.cos(angle), lengths * np.sin(angle)], -1)
+    points = np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)])
+    contour = polyline(points)
+    path = build(contour)
+    assert np.all(path.half_lengths > 0)  # every join blended
+    assert path.kind.tolist() == [0, 2] * (lengths.size - 1) + [0]
+    assert np.all(path.max_deviation(contour) <= TOL)
+
+
+@pytest.mark.parametrize("name", ["star.nc", "rounded-rectangle.nc", "circle.nc", "paper.nc"])
+def test_the_examples_have_no_runs(name):
+    """Their lines are long or meet at sharp corners: only per-join blends, as before."""
+    contour = load_contour(ROOT / "examples" / name)
+    path = build(contour)
+    assert np.count_nonzero(path.kind == 2) == np.count_nonzero(path.half_lengths)
