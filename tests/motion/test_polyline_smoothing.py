@@ -5,6 +5,7 @@ line), and curvatures against the analytic ones of the curves the polylines appr
 """
 
 import math
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ TOL, JERK, FEED = 0.001, 500.0, 1.0  # in, in/s^3, in/s
 
 
 def polyline(points, feed=FEED):
-    return Contour([Line(tuple(a), tuple(b), feed) for a, b in zip(points[:-1], points[1:])])
+    return Contour([Line(tuple(a), tuple(b), feed) for a, b in pairwise(points)])
 
 
 def build(contour, tol=TOL):
@@ -65,7 +66,7 @@ def test_dense_circle_follows_the_circles_curvature():
     assert np.count_nonzero(path.kind == 2) == 1000 and np.all(path.kind == 2)  # one span a line
     assert path.half_lengths.max() == 0.0  # no per-join blend left
     s = np.linspace(0.0, path.length, 20001)
-    x, y, tx, ty, k, dk = path.evaluate(s)
+    x, y, _, _, k, dk = path.evaluate(s)
     assert np.abs(k - 1.0).max() <= 1e-4  # 1/in: R 1 in, not 0 -> 1.1 -> 0 at every line
     assert np.abs(dk).max() <= 0.1  # 1/in^2 (the per-join blends: ~400)
     assert line_distance(points, x, y).max() <= TOL

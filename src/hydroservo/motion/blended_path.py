@@ -7,7 +7,10 @@ and joins the next one ``ell`` after it, matching position, unit tangent and sig
 curvature at both ends. Corners take the largest ``ell`` their tolerance (G64 P) allows,
 measured on the blend; curvature transitions take the length that keeps the jerk's
 curvature-rate term ``v^3 dkappa/ds`` near 2/3 of the budget. Joins where the motion stops
-keep their corner.
+keep their corner. Runs of short lines that approximate a curve (CAM output) are replaced
+by one G2 curve through their vertices, quintic spans of the same kind as the blends
+(:mod:`hydroservo.motion.polyline_smoothing`), so that the curvature along them follows the
+curve's instead of stepping 0 -> peak -> 0 at every line.
 
 :class:`BlendedPath` holds the pieces (lines, arcs, blends) in numpy arrays and evaluates
 them exactly by arc length, vectorized: position, unit tangent, signed curvature and its
@@ -312,55 +315,63 @@ def blend_path(
 ) -> BlendedPath:
     """Blend a contour's corners and curvature steps into a G2 path.
 
-        Parameters
-        ----------
-        contour : Contour
-            The program: its lines and arcs (``contour.segments``), in.
-        tolerances : ndarray
-            Per segment, the largest distance from the program (in) a blend at the segment's
-            END may take (G64 P).
-        stops : ndarray of bool
-            Per join (``len(segments) - 1``): True where the motion stops (exact stop, a rapid
-            on either side, a dwell). No blend there: the corner is kept sharp.
-        jerk : float
-            The path jerk budget, in/s^3 (the smaller axis jerk limit).
-        speeds : ndarray
-            Per segment, the speed it may be run at (its feed, at most the centripetal limit),
-            in/s.
+    Parameters
+    ----------
+    contour : Contour
+        The program: its lines and arcs (``contour.segments``), in.
+    tolerances : ndarray
+        Per segment, the largest distance from the program (in) a blend at the segment's
+        END may take (G64 P).
+    stops : ndarray of bool
+        Per join (``len(segments) - 1``): True where the motion stops (exact stop, a rapid
+        on either side, a dwell). No blend there: the corner is kept sharp.
+    jerk : float
+        The path jerk budget, in/s^3 (the smaller axis jerk limit).
+    speeds : ndarray
+        Per segment, the speed it may be run at (its feed, at most the centripetal limit),
+        in/s.
 
-        Returns
-        -------
-        BlendedPath
-            The path, with ``forced_stops``: the joins it kept sharp though no stop was asked
-            (a reversal, a tolerance of 0, a segment too short for a blend).
+    Returns
+    -------
+    BlendedPath
+        The path, with ``forced_stops``: the joins it kept sharp though no stop was asked
+        (a reversal, a tolerance of 0, a segment too short for a blend).
 
-        Notes
-        -----
-        A corner (unit tangents differing by more than 1e-9) gets the largest half-length
-        ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
-        a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
-        neighbouring segment's length, so that two blends never meet. A tangent join where the
-        curvature steps gets ``ell = max(1e-5, 2 |delta kappa| v^3 / jerk)``, v the smaller
-        of the two speeds, limited the same way; with its shape (alpha 0.40, beta 0.45) the
-        blend's peak curvature rate is 1.49 |delta kappa| / ell, so the curvature-rate term
-        v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell): alpha 0.40, beta 0.30 at a turn of
-        90 deg and below, alpha 0.30, beta 0.15 at 144 deg and above, linear in the turn
-        between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized to the same deviation
-        on symmetric line-line corners, each is the best at its corner by the worse of
-        kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes as
-        kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds x1.01
-        of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
-        at one of them (benchmarks/blend_shapes.py prints the grid).
+    Notes
+    -----
+    A corner (unit tangents differing by more than 1e-9) gets the largest half-length
+    ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
+    a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
+    neighbouring segment's length, so that two blends never meet. A tangent join where the
+    curvature steps gets ``ell = max(1e-5, 2 |delta kappa| v^3 / jerk)``, v the smaller
+    of the two speeds, limited the same way; with its shape (alpha 0.40, beta 0.45) the
+    blend's peak curvature rate is 1.49 |delta kappa| / ell, so the curvature-rate term
+    v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell): alpha
+    0.40, beta 0.30 at a turn of 90 deg and below, alpha 0.30, beta 0.15 at 144 deg and
+    above, linear in the turn between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized
+    to the same deviation on symmetric line-line corners, each is the best at its corner by
+    the worse of kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes
+    as kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds
+    x1.01 of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
+    at one of them (benchmarks/blend_shapes.py prints the grid).
 
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from hydroservo.motion.contour import Contour
-        >>> from hydroservo.motion.segments import Line
-        >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
-        >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
-        >>> path.kind.tolist(), bool(path.length < 2.0)
-        ([0, 2, 0], True)
+    Runs of at least 3 lines whose joins turn by less than 10 deg, with no stop, the
+    same tolerance and blends limited by the 0.45 rule (and lengths at most 4x apart)
+    become G2 curves of one quintic span per line through the vertices
+    (:func:`~hydroservo.motion.polyline_smoothing.smooth_runs`): the joins they pass get
+    no blend (``half_lengths`` 0) and their positions are the vertices'. A run whose
+    curve leaves the tolerance of its lines (the same measure as a blend's) keeps its
+    per-join blends.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from hydroservo.motion.contour import Contour
+    >>> from hydroservo.motion.segments import Line
+    >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
+    >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
+    >>> path.kind.tolist(), bool(path.length < 2.0)
+    ([0, 2, 0], True)
     """
     segs = _Segments.of(contour)
     n = len(segs.kind)
@@ -485,9 +496,12 @@ class BlendedPath:
     starts : ndarray
         Arc length of each piece's start, and the path's end (m + 1), in.
     kind : ndarray of int8
-        Per piece: 0 line, 1 arc, 2 blend.
+        Per piece: 0 line, 1 arc, 2 blend (a corner blend, a curvature transition or a span
+        of a smoothed run of lines: the same quintic Bezier).
     segment : ndarray of int
-        Per piece: the program segment it lies on (a blend: the one ending at its corner).
+        Per piece: the program segment it lies on (a blend: the one ending at its corner; a
+        span: its line, the one before for a run's last line, so that the span lies on this
+        segment or the next, as a blend does).
     params : ndarray, shape (m, 4)
         A line: its start x, y (in) and unit direction; an arc: its centre x, y (in), its
         signed radius orient * R (in) and the angle of its start (rad); a blend: its
@@ -501,13 +515,14 @@ class BlendedPath:
     panel_lengths : ndarray, shape (B, PANELS + 1)
         Arc length at u = k / PANELS along each blend (Gauss-Legendre), in.
     corner_positions : ndarray
-        Per join: its arc length on this path (a blend: its middle), in.
+        Per join: its arc length on this path (a blend: its middle; on a smoothed run: the
+        vertex, which the curve passes through), in.
     segment_positions : ndarray
         Per program segment: the arc length where the path starts along it (a blend at its
         start: the blend's middle), in.
     half_lengths : ndarray
         Per join: how far before and after it (along the two segments, in) its blend
-        leaves and joins the program; 0 where it is kept sharp.
+        leaves and joins the program; 0 where it is kept sharp or on a smoothed run.
     forced_stops : ndarray of int
         Joins the path kept sharp though no stop was asked (the motion must stop there).
     """
@@ -620,7 +635,7 @@ class BlendedPath:
         return u
 
     def max_deviation(self, contour: Contour, samples_per_piece: int = 64) -> np.ndarray:
-        """Each blend's largest distance from its two program segments, in.
+        """Each blend's (and span's) largest distance from its two program segments, in.
 
         Parameters
         ----------

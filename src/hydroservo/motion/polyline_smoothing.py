@@ -172,7 +172,7 @@ class Spans:
 def _end_frames(segs, turn, frames, first, last, stopped, in_run):
     """Per run: the first and last segment the curve runs along, and its frames there."""
     n = len(segs.kind)
-    x, y, tx, ty, kappa = frames
+    x, y, _, _, kappa = frames
     ln = segs.length
     ang = np.arctan2(segs.uy, segs.ux)
     # at the start: a stop, a tangent neighbour, or a corner (the first line stays a line)
