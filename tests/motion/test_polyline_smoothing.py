@@ -70,15 +70,38 @@ def test_dense_circle_follows_the_circles_curvature():
     assert np.abs(k - 1.0).max() <= 1e-4  # 1/in: R 1 in, not 0 -> 1.1 -> 0 at every line
     assert np.abs(dk).max() <= 0.1  # 1/in^2 (the per-join blends: ~400)
     assert line_distance(points, x, y).max() <= TOL
-    assert np.abs(np.hypot(x, y) - 1.0).max() <= 1e-9  # on the circle the lines are chords of
+    # on the circle the lines are chords of (the low-pass filter takes 2 (2 pi / N)^4 of R)
+    assert np.abs(np.hypot(x, y) - 1.0).max() <= 1e-8
     position, curvature = g2_jumps(path)
     assert position <= 1e-9 and curvature <= 1e-9
     # the vertices are passed at their positions, in order
     cx, cy, *_ = path.evaluate(path.corner_positions)
-    np.testing.assert_allclose(np.stack([cx, cy], -1), points[1:-1], atol=1e-12)
+    np.testing.assert_allclose(np.stack([cx, cy], -1), points[1:-1], atol=1e-8)
     np.testing.assert_array_equal(path.segment_positions[1:], path.corner_positions)
     assert path.segment_positions[0] == 0.0 and np.all(np.diff(path.segment_positions) > 0)
     assert np.all(path.max_deviation(contour) <= TOL)
+
+
+def test_rounded_coordinates_are_low_passed_within_the_tolerance():
+    """The 1000-line circle as CAM writes it, to 4 decimals (rounding noise 5e-5 in): the
+    curve through the vertices would swing its curvature from -8 to 11 1/in; through the
+    low-passed vertices it stays within 0.35 of 1/R (but at the held vertices at the ends)
+    and within the tolerance of the lines."""
+    points = np.round(circle_points(1000), 4)
+    contour = polyline(points)
+    path = build(contour)
+    assert np.all(path.kind == 2)
+    s = np.linspace(0.0, path.length, 20001)
+    x, y, _, _, k, dk = path.evaluate(s)
+    middle = (s > path.starts[3]) & (s < path.starts[-4])  # held: two vertices at each end
+    assert np.abs(k[middle] - 1.0).max() <= 0.35  # 1/in (through the vertices: 10)
+    assert np.abs(k - 1.0).max() <= 0.7
+    assert np.abs(dk).max() <= 400.0  # 1/in^2: v^3 dk/ds within 0.8 of 500 in/s^3 at 1 in/s
+    assert line_distance(points, x, y).max() <= TOL
+    position, curvature = g2_jumps(path)
+    assert position <= 1e-9 and curvature <= 1e-9
+    nearest = np.hypot(x[:, None] - points[None, 1:-1:50, 0], y[:, None] - points[None, 1:-1:50, 1])
+    assert np.abs(s[nearest.argmin(axis=0)] - path.corner_positions[::50]).max() <= 1e-3
 
 
 def test_sine_polyline_follows_the_sines_curvature():

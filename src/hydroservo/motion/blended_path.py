@@ -31,6 +31,7 @@ import numpy as np
 
 from hydroservo.motion.contour import Contour
 from hydroservo.motion.polyline_smoothing import (
+    SMOOTHING_PASSES,
     Spans,
     hermite_control,
     run_joins,
@@ -418,15 +419,21 @@ def _marked(size: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def _smoothed(segs: _Segments, stopped, tolerances, turn, corner, capped) -> Spans:
-    """The runs of short lines smoothed into G2 curves (:mod:`polyline_smoothing`), those
-    farther than their tolerance from their lines left to the per-join blends."""
+    """The runs of short lines smoothed into G2 curves (:mod:`polyline_smoothing`): through
+    their low-passed vertices, or where that leaves the tolerance of the lines, through the
+    vertices themselves, or where that does too, left to the per-join blends."""
     candidate = run_joins(segs, stopped, tolerances, turn, corner, capped)
     first, last = runs_of(candidate)
-    spans = smooth_runs(segs, turn, first, last, stopped)
-    dev = _deviation(segs, spans.label, spans.control, DEVIATION_SAMPLES)
-    bad = np.zeros(first.size, dtype=bool)
-    np.logical_or.at(bad, spans.run, dev > tolerances[spans.label])
-    return spans.keep(~bad)
+    curves = [
+        smooth_runs(segs, turn, first, last, stopped, passes) for passes in (SMOOTHING_PASSES, 0)
+    ]
+    within = []
+    for spans in curves:
+        dev = _deviation(segs, spans.label, spans.control, DEVIATION_SAMPLES)
+        bad = np.zeros(first.size, dtype=bool)
+        np.logical_or.at(bad, spans.run, dev > tolerances[spans.label])
+        within.append(~bad)
+    return Spans.merge(curves[0].keep(within[0]), curves[1].keep(within[1] & ~within[0]))
 
 
 def _assemble(segs: _Segments, ell, blended, forced, shape, spans: Spans) -> BlendedPath:

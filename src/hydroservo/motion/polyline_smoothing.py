@@ -42,6 +42,7 @@ __all__ = [
     "RUN_LINES",
     "RUN_RATIO",
     "RUN_TURN",
+    "SMOOTHING_PASSES",
     "SPAN_SHAPE",
     "Spans",
     "hermite_control",
@@ -59,6 +60,11 @@ RUN_RATIO = 4.0
 # (alpha, beta) of a span, fractions of its half-chord: P1 - P0 and the tangential part of
 # P2 - P1 a fifth of the chord each, the Bezier's speed nearly constant.
 SPAN_SHAPE = (0.40, 0.40)
+# Passes of the filter (-1, 4, 10, 4, -1) / 16 on a run's inner vertices: a circle of N
+# vertices loses 2 (2 pi / N)^4 of its radius (3e-9 at N 1000); on a 1000-line circle of R 1
+# in with 4-decimal coordinates the curvature's noise falls from -8 .. 11 to 0.7 .. 1.7 1/in
+# (8 passes: 0.1 .. 2.5; 16: 0.4 .. 2.0).
+SMOOTHING_PASSES = 32
 
 
 def hermite_control(start, end, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -132,16 +138,39 @@ def runs_of(candidate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return first[keep], stop[keep]  # joins first .. stop - 1: segments first .. stop
 
 
-def _vertex_frames(segs, turn):
-    """Per join j (vertex V_j+1): its point, the unit tangent and signed curvature of the
-    circle through it and its neighbours V_j, V_j+2, and the direction angle of line j."""
-    ln, ux, uy = segs.length, segs.ux, segs.uy
-    x, y = segs.sx[:-1] + ux[:-1] * ln[:-1], segs.sy[:-1] + uy[:-1] * ln[:-1]
-    span = np.hypot(ln[:-1] * ux[:-1] + ln[1:] * ux[1:], ln[:-1] * uy[:-1] + ln[1:] * uy[1:])
+def _vertices(segs) -> np.ndarray:
+    """The program's vertices (n + 1, 2), in: each segment's start, then the last's end."""
+    ends = np.stack([segs.sx[-1:] + segs.ux[-1:] * segs.length[-1:],
+                     segs.sy[-1:] + segs.uy[-1:] * segs.length[-1:]], -1)  # fmt: skip
+    return np.concatenate([np.stack([segs.sx, segs.sy], -1), ends])
+
+
+def _smoothed(points: np.ndarray, movable: np.ndarray, passes: int) -> np.ndarray:
+    """``points`` (V, 2) with the ``movable`` ones low-passed, the others held:
+    ``passes`` of the filter (-1, 4, 10, 4, -1) / 16 (the binomial (1, 2, 1) / 4
+    twiced). It keeps cubics exactly, so a finely sampled curve keeps its shape and the held
+    vertices stay consistent with the moved ones, while it takes out the noise of rounded
+    coordinates, whose curvature is at a few vertices' period."""
+    m = np.flatnonzero(movable)
+    p = points.copy()
+    for _ in range(passes):
+        p[m] = (10.0 * p[m] + 4.0 * (p[m - 1] + p[m + 1]) - (p[m - 2] + p[m + 2])) / 16.0
+    return p
+
+
+def _vertex_frames(points: np.ndarray):
+    """Per join j (vertex V_j+1 of ``points``): its point, the unit tangent and signed
+    curvature of the circle through it and its neighbours V_j, V_j+2; per segment: its
+    chord length and direction angle."""
+    d = np.diff(points, axis=0)
+    ln, ang = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
+    turn = np.arctan2(d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0],
+                      d[:-1, 0] * d[1:, 0] + d[:-1, 1] * d[1:, 1])  # fmt: skip
+    span = np.hypot(*(points[2:] - points[:-2]).T)
     kappa = 2.0 * np.sin(turn) / np.maximum(span, 1e-300)
-    angle = np.arctan2(uy[:-1], ux[:-1])
-    tangent = angle + np.arcsin(np.clip(0.5 * kappa * ln[:-1], -1.0, 1.0))
-    return x, y, np.cos(tangent), np.sin(tangent), kappa
+    tangent = ang[:-1] + np.arcsin(np.clip(0.5 * kappa * ln[:-1], -1.0, 1.0))
+    frames = (points[1:-1, 0], points[1:-1, 1], np.cos(tangent), np.sin(tangent), kappa)
+    return frames, ln, ang
 
 
 @dataclass(frozen=True)
@@ -168,44 +197,55 @@ class Spans:
         return Spans(self.slot[mine], self.label[mine], new[self.run[mine]],
                      self.control[mine], self.first[runs], self.last[runs])  # fmt: skip
 
+    @staticmethod
+    def merge(a: Spans, b: Spans) -> Spans:
+        """The spans of both (of different runs), in order along the path."""
+        order = np.argsort(np.concatenate([a.slot, b.slot]), kind="stable")
+        run = np.concatenate([a.run, b.run + a.first.size])
+        slot, label = (np.concatenate([x, y])[order] for x, y in
+                       ((a.slot, b.slot), (a.label, b.label)))  # fmt: skip
+        control = np.concatenate([a.control, b.control])[order]
+        return Spans(slot, label, run[order], control, np.concatenate([a.first, b.first]),
+                     np.concatenate([a.last, b.last]))  # fmt: skip
 
-def _end_frames(segs, turn, frames, first, last, stopped, in_run):
-    """Per run: the first and last segment the curve runs along, and its frames there."""
+
+def _ends(segs, turn, first, last, stopped, in_run):
+    """Per run: how each end meets the program (a stop, a tangent neighbour, a corner: the
+    end line stays a line), and the first and last segment the curve runs along."""
     n = len(segs.kind)
-    x, y, _, _, kappa = frames
-    ln = segs.length
-    ang = np.arctan2(segs.uy, segs.ux)
-    # at the start: a stop, a tangent neighbour, or a corner (the first line stays a line)
     before = np.maximum(first - 1, 0)
     stop0 = (first == 0) | stopped[before]
     tangent0 = ~stop0 & (np.abs(turn[before]) <= np.abs(turn[first])) & ~in_run[before]
-    corner0 = ~stop0 & ~tangent0
-    t_one = ang[first] - np.arcsin(np.clip(0.5 * kappa[first] * ln[first], -1.0, 1.0))
-    nb = segs.frame(before, ln[before])
-    start = [np.where(tangent0, nb[0], segs.sx[first]), np.where(tangent0, nb[1], segs.sy[first]),
-             np.where(tangent0, nb[2], np.where(stop0, np.cos(t_one), segs.ux[first])),
-             np.where(tangent0, nb[3], np.where(stop0, np.sin(t_one), segs.uy[first])),
-             np.where(tangent0, nb[4], np.where(stop0, kappa[first], 0.0))]  # fmt: skip
-    start[0] = np.where(corner0, x[first], start[0])
-    start[1] = np.where(corner0, y[first], start[1])
-    # at the end, the mirror
-    after = np.minimum(last + 1, n - 1)
-    stop1 = (last == n - 1) | stopped[np.minimum(last, n - 2)]
-    tangent1 = ~stop1 & (np.abs(turn[np.minimum(last, n - 2)]) <= np.abs(turn[last - 1]))
-    tangent1 &= ~in_run[after]
-    corner1 = ~stop1 & ~tangent1
-    t_one = ang[last] + np.arcsin(np.clip(0.5 * kappa[last - 1] * ln[last], -1.0, 1.0))
-    na = segs.frame(after, np.zeros(after.size))
-    ex, ey = segs.sx[last] + segs.ux[last] * ln[last], segs.sy[last] + segs.uy[last] * ln[last]
-    end = [np.where(tangent1, na[0], np.where(corner1, x[last - 1], ex)),
-           np.where(tangent1, na[1], np.where(corner1, y[last - 1], ey)),
-           np.where(tangent1, na[2], np.where(stop1, np.cos(t_one), segs.ux[last])),
-           np.where(tangent1, na[3], np.where(stop1, np.sin(t_one), segs.uy[last])),
-           np.where(tangent1, na[4], np.where(stop1, kappa[last - 1], 0.0))]  # fmt: skip
-    return first + corner0, last - corner1, start, end
+    at_end = np.minimum(last, n - 2)
+    stop1 = (last == n - 1) | stopped[at_end]
+    tangent1 = ~stop1 & (np.abs(turn[at_end]) <= np.abs(turn[last - 1]))
+    tangent1 &= ~in_run[np.minimum(last + 1, n - 1)]
+    corner0, corner1 = ~stop0 & ~tangent0, ~stop1 & ~tangent1
+    return (stop0, tangent0, stop1, tangent1), first + corner0, last - corner1
 
 
-def smooth_runs(segs, turn, first, last, stopped) -> Spans:
+def _end_frames(segs, points, kinds, lo, hi):
+    """Per run: the curve's frames at its first and last vertex (V_lo, V_hi+1): at a stop,
+    the one-sided circle's; at a tangent neighbour, its frame; at a corner, the line's."""
+    stop0, tangent0, stop1, tangent1 = kinds
+    (_, _, _, _, kappa), ln, ang = _vertex_frames(points)
+    nb = segs.frame(np.maximum(lo - 1, 0), segs.length[np.maximum(lo - 1, 0)])
+    t_one = ang[lo] - np.arcsin(np.clip(0.5 * kappa[lo] * ln[lo], -1.0, 1.0))
+    start = [points[lo, 0], points[lo, 1],
+             np.where(tangent0, nb[2], np.where(stop0, np.cos(t_one), segs.ux[lo - 1])),
+             np.where(tangent0, nb[3], np.where(stop0, np.sin(t_one), segs.uy[lo - 1])),
+             np.where(tangent0, nb[4], np.where(stop0, kappa[lo], 0.0))]  # fmt: skip
+    after = np.minimum(hi + 1, len(segs.kind) - 1)
+    na = segs.frame(after, np.zeros(hi.size))
+    t_one = ang[hi] + np.arcsin(np.clip(0.5 * kappa[hi - 1] * ln[hi], -1.0, 1.0))
+    end = [points[hi + 1, 0], points[hi + 1, 1],
+           np.where(tangent1, na[2], np.where(stop1, np.cos(t_one), segs.ux[after])),
+           np.where(tangent1, na[3], np.where(stop1, np.sin(t_one), segs.uy[after])),
+           np.where(tangent1, na[4], np.where(stop1, kappa[hi - 1], 0.0))]  # fmt: skip
+    return start, end
+
+
+def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES) -> Spans:
     """The G2 curves of the runs ``first .. last`` (segments), one span per line.
 
     Parameters
@@ -218,6 +258,9 @@ def smooth_runs(segs, turn, first, last, stopped) -> Spans:
         Per run: its first and last segment (lines).
     stopped : ndarray of bool
         Per join: the motion stops there (asked or forced).
+    passes : int
+        Passes of the low-pass filter on the inner vertices (0: the curve through the
+        program's vertices).
 
     Returns
     -------
@@ -229,16 +272,19 @@ def smooth_runs(segs, turn, first, last, stopped) -> Spans:
     np.add.at(in_run, first, 1)
     np.add.at(in_run, last + 1, -1)
     in_run = np.cumsum(in_run)[:n] > 0
-    frames = _vertex_frames(segs, turn)
-    lo, hi, start, end = _end_frames(segs, turn, frames, first, last, stopped, in_run)
+    kinds, lo, hi = _ends(segs, turn, first, last, stopped, in_run)
     counts = hi - lo + 1
     run = np.repeat(np.arange(first.size), counts)
     offset = np.concatenate([[0], np.cumsum(counts)[:-1]])
     slot = lo[run] + np.arange(run.size) - offset[run]
     head, tail = slot == lo[run], slot == hi[run]
+    inner = slot[(slot > lo[run] + 1) & ~tail]  # two vertices from the curve's ends
+    points = _smoothed(_vertices(segs), np.isin(np.arange(n + 1), inner), passes)
+    frames, ln, _ = _vertex_frames(points)
+    start, end = _end_frames(segs, points, kinds, lo, hi)
     before, here = np.maximum(slot - 1, 0), np.minimum(slot, n - 2)
     f0 = [np.where(head, s[run], f[before]) for s, f in zip(start, frames)]
     f1 = [np.where(tail, e[run], f[here]) for e, f in zip(end, frames)]
-    half = 0.5 * segs.length[slot]
+    half = 0.5 * ln[slot]
     control = hermite_control(f0, f1, SPAN_SHAPE[0] * half, SPAN_SHAPE[1] * half)
     return Spans(slot, np.minimum(slot, last[run] - 1), run, control, lo, hi)
