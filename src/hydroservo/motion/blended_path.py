@@ -358,11 +358,13 @@ def blend_path(
 
     Runs of at least 3 lines whose joins turn by less than 10 deg, with no stop, the
     same tolerance and blends limited by the 0.45 rule (and lengths at most 4x apart)
-    become G2 curves of one quintic span per line through the vertices
+    become G2 curves of one quintic span per line through the low-passed vertices
     (:func:`~hydroservo.motion.polyline_smoothing.smooth_runs`): the joins they pass get
-    no blend (``half_lengths`` 0) and their positions are the vertices'. A run whose
-    curve leaves the tolerance of its lines (the same measure as a blend's) keeps its
-    per-join blends.
+    no blend (``half_lengths`` 0) and their positions are those of the curve's vertices,
+    within the filter's change (~1e-8 in on exact coordinates, the rounding's on rounded
+    ones). A run whose curve leaves the tolerance of its lines (the same measure as a
+    blend's) takes the curve through the vertices themselves, and if that leaves it too,
+    keeps its per-join blends.
 
     Examples
     --------
@@ -523,7 +525,7 @@ class BlendedPath:
         Arc length at u = k / PANELS along each blend (Gauss-Legendre), in.
     corner_positions : ndarray
         Per join: its arc length on this path (a blend: its middle; on a smoothed run: the
-        vertex, which the curve passes through), in.
+        curve's vertex, the join's low-passed), in.
     segment_positions : ndarray
         Per program segment: the arc length where the path starts along it (a blend at its
         start: the blend's middle), in.

@@ -14,12 +14,18 @@ joins, each join turning by less than RUN_TURN and its corner blend limited by t
 segments let it be, which is where per-join blends cannot follow the curve; so the lines are
 short against the tolerance), neighbours at most RUN_RATIO apart in length.
 
-The curve: at each inner vertex the tangent and the signed curvature of the circle through
-it and its two neighbours (exact for a polyline inscribed in a circle, second order on any
-smooth curve); each span is the quintic G2 Hermite between its two vertex frames, with its
-inner control points at a fifth of the chord (the speed of the Bezier nearly constant: the
-span is close to the circle arc it stands for). A cubic spline was not taken: it is C2 but
-cannot meet a line's zero curvature and tangent at once where the run meets the program.
+The curve: the run's inner vertices are low-passed first (SMOOTHING_PASSES of a filter
+that keeps cubics, so a finely sampled curve keeps its shape: CAM writes its coordinates to
+4 decimals, and that rounding alone, 5e-5 in, swings the curvature through the vertices of
+a 1000-line circle of R 1 in from -8 to 11 1/in). Then at each vertex the tangent and the
+signed curvature of the circle through it and its two neighbours (exact for a polyline
+inscribed in a circle, first order in the change of the lines' lengths on any smooth
+curve); each span is the quintic G2 Hermite between its two vertex frames, with its inner
+control points at a fifth of the chord (the speed of the Bezier nearly constant: the span is
+close to the circle arc it stands for). A cubic spline was not taken: it is C2 but cannot
+meet a line's zero curvature and tangent at once where the run meets the program. The
+caller measures the curve against the run's lines: out of the tolerance, it takes the curve
+through the vertices themselves (``passes`` 0), and out of it too, the per-join blends.
 
 The run's ends. At a stop (or the program's start or end) the curve starts at the vertex,
 with the one-sided circle's frame. Where it meets a neighbour (a line not in a run, an arc)
