@@ -200,3 +200,18 @@ def test_the_examples_have_no_runs(name):
     contour = load_contour(ROOT / "examples" / name)
     path = build(contour)
     assert np.count_nonzero(path.kind == 2) == np.count_nonzero(path.half_lengths)
+
+
+def test_a_low_pass_out_of_tolerance_falls_back_to_the_vertices():
+    """At a tolerance of 3e-5 in the low-passed curve of the rounded circle leaves its lines
+    (the rounding is 5e-5): the curve goes through the program's vertices instead."""
+    points = np.round(circle_points(1000), 4)
+    contour = polyline(points)
+    tight = build(contour, tol=3e-5)
+    assert np.all(tight.kind == 2)
+    cx, cy, *_ = tight.evaluate(tight.corner_positions)
+    np.testing.assert_allclose(np.stack([cx, cy], -1), points[1:-1], atol=1e-12)
+    assert np.all(tight.max_deviation(contour) <= 3e-5)
+    loose = build(contour)  # low-passed: its vertices moved by up to the rounding
+    lx, ly, *_ = loose.evaluate(loose.corner_positions)
+    assert np.abs(np.stack([lx, ly], -1) - points[1:-1]).max() > 1e-5
