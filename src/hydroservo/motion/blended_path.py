@@ -7,7 +7,10 @@ and joins the next one ``ell`` after it, matching position, unit tangent and sig
 curvature at both ends. Corners take the largest ``ell`` their tolerance (G64 P) allows,
 measured on the blend; curvature transitions take the length that keeps the jerk's
 curvature-rate term ``v^3 dkappa/ds`` near 2/3 of the budget. Joins where the motion stops
-keep their corner.
+keep their corner. Runs of short lines that approximate a curve (CAM output) are replaced
+by one G2 curve through their vertices, quintic spans of the same kind as the blends
+(:mod:`hydroservo.motion.polyline_smoothing`), so that the curvature along them follows the
+curve's instead of stepping 0 -> peak -> 0 at every line.
 
 :class:`BlendedPath` holds the pieces (lines, arcs, blends) in numpy arrays and evaluates
 them exactly by arc length, vectorized: position, unit tangent, signed curvature and its
@@ -27,6 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydroservo.motion.contour import Contour
+from hydroservo.motion.polyline_smoothing import (
+    SMOOTHING_PASSES,
+    Spans,
+    hermite_control,
+    run_joins,
+    runs_of,
+    smooth_runs,
+)
 from hydroservo.motion.segments import ARC, GEO, GEO_COLUMNS
 
 __all__ = [
@@ -172,19 +183,9 @@ def _shape(turn: np.ndarray, corner: np.ndarray) -> np.ndarray:
 def _control_points(segs: _Segments, joins: np.ndarray, ell: np.ndarray, shape) -> np.ndarray:
     """Control points (J, 6, 2) of the G2 blends at ``joins`` with half-lengths ``ell`` and
     shape ratios ``shape`` (J, 2)."""
-    x0, y0, tx0, ty0, k0 = segs.frame(joins, segs.length[joins] - ell)
-    x5, y5, tx5, ty5, k5 = segs.frame(joins + 1, ell)
-    a, b = (shape[:, 0] * ell)[:, None], (shape[:, 1] * ell)[:, None]
-    t0, n0 = np.stack([tx0, ty0], -1), np.stack([-ty0, tx0], -1)
-    t5, n5 = np.stack([tx5, ty5], -1), np.stack([-ty5, tx5], -1)
-    p = np.empty((len(joins), 6, 2))
-    p[:, 0] = np.stack([x0, y0], -1)
-    p[:, 1] = p[:, 0] + a * t0
-    p[:, 2] = p[:, 1] + b * t0 + 1.25 * k0[:, None] * a**2 * n0
-    p[:, 5] = np.stack([x5, y5], -1)
-    p[:, 4] = p[:, 5] - a * t5
-    p[:, 3] = p[:, 4] - b * t5 + 1.25 * k5[:, None] * a**2 * n5
-    return p
+    start = segs.frame(joins, segs.length[joins] - ell)
+    end = segs.frame(joins + 1, ell)
+    return hermite_control(start, end, shape[:, 0] * ell, shape[:, 1] * ell)
 
 
 def _coefficients(control: np.ndarray) -> np.ndarray:
@@ -315,57 +316,65 @@ def blend_path(
 ) -> BlendedPath:
     """Blend a contour's corners and curvature steps into a G2 path.
 
-        Parameters
-        ----------
-        contour : Contour
-            The program: its lines and arcs (``contour.segments``), in.
-        tolerances : ndarray
-            Per segment, the largest distance from the program (in) a blend at the segment's
-            END may take (G64 P).
-        stops : ndarray of bool
-            Per join (``len(segments) - 1``): True where the motion stops (exact stop, a rapid
-            on either side, a dwell). No blend there: the corner is kept sharp.
-        jerk : float
-            The path jerk budget, in/s^3 (the smaller axis jerk limit).
-        speeds : ndarray
-            Per segment, the speed it may be run at (its feed, at most the centripetal limit),
-            in/s.
+    Parameters
+    ----------
+    contour : Contour
+        The program: its lines and arcs (``contour.segments``), in.
+    tolerances : ndarray
+        Per segment, the largest distance from the program (in) a blend at the segment's
+        END may take (G64 P).
+    stops : ndarray of bool
+        Per join (``len(segments) - 1``): True where the motion stops (exact stop, a rapid
+        on either side, a dwell). No blend there: the corner is kept sharp.
+    jerk : float
+        The path jerk budget, in/s^3 (the smaller axis jerk limit).
+    speeds : ndarray
+        Per segment, the speed it may be run at (its feed, at most the centripetal limit),
+        in/s.
 
-        Returns
-        -------
-        BlendedPath
-            The path, with ``forced_stops``: the joins it kept sharp though no stop was asked
-            (a reversal, a tolerance of 0, a segment too short for a blend).
+    Returns
+    -------
+    BlendedPath
+        The path, with ``forced_stops``: the joins it kept sharp though no stop was asked
+        (a reversal, a tolerance of 0, a segment too short for a blend).
 
-        Notes
-        -----
-        A corner (unit tangents differing by more than 1e-9) gets the largest half-length
-        ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
-        a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
-        neighbouring segment's length, so that two blends never meet. A tangent join where the
-        curvature steps gets ``ell = max(1e-5, 2 |delta kappa| v^3 / jerk)``, v the smaller
-        of the two speeds, limited the same way; with its shape (alpha 0.40, beta 0.45) the
-        blend's peak curvature rate is 1.49 |delta kappa| / ell, so the curvature-rate term
-        v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell):
-        alpha 0.40, beta 0.30 at a turn of 90 deg and below, alpha 0.30, beta 0.15 at 144 deg
-        and above, linear in the turn between. Of a grid (alpha, beta in 0.10 .. 0.60 by
-        0.05) sized to the same deviation on symmetric line-line corners, each is the best at
-        its corner by the worse of kappa_peak / best and sqrt(dkappa_peak / best) (the
-        centripetal speed goes as
-        kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds x1.01
-        of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
-        at one of them (benchmarks/blend_shapes.py prints the grid).
+    Notes
+    -----
+    A corner (unit tangents differing by more than 1e-9) gets the largest half-length
+    ``ell`` whose blend stays within the tolerance, measured on the blend (96 samples and
+    a refinement at the peak, aiming at 99.5 % of it), and at most 0.45 of each
+    neighbouring segment's length, so that two blends never meet. A tangent join where the
+    curvature steps gets ``ell = max(1e-5, 2 |delta kappa| v^3 / jerk)``, v the smaller
+    of the two speeds, limited the same way; with its shape (alpha 0.40, beta 0.45) the
+    blend's peak curvature rate is 1.49 |delta kappa| / ell, so the curvature-rate term
+    v^3 dkappa/ds peaks at 0.75 of the jerk budget. Shape ratios (fractions of ell): alpha
+    0.40, beta 0.30 at a turn of 90 deg and below, alpha 0.30, beta 0.15 at 144 deg and
+    above, linear in the turn between. Of a grid (alpha, beta in 0.10 .. 0.60 by 0.05) sized
+    to the same deviation on symmetric line-line corners, each is the best at its corner by
+    the worse of kappa_peak / best and sqrt(dkappa_peak / best) (the centripetal speed goes
+    as kappa^-1/2, the jerk's as (dkappa/ds)^-1/3): at 90 deg kappa x1.13 and dkappa/ds
+    x1.01 of the grid's best, at 144 deg x1.11 and x1.17. One pair for both would cost x1.58
+    at one of them (benchmarks/blend_shapes.py prints the grid).
 
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from hydroservo.motion.contour import Contour
-    from hydroservo.motion.segments import ARC, GEO, GEO_COLUMNS
-        >>> from hydroservo.motion.segments import Line
-        >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
-        >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
-        >>> path.kind.tolist(), bool(path.length < 2.0)
-        ([0, 2, 0], True)
+    Runs of at least 3 lines whose joins turn by less than 10 deg, with no stop, the
+    same tolerance and blends limited by the 0.45 rule (and lengths at most 4x apart)
+    become G2 curves of one quintic span per line through the low-passed vertices
+    (:func:`~hydroservo.motion.polyline_smoothing.smooth_runs`): the joins they pass get
+    no blend (``half_lengths`` 0) and their positions are those of the curve's vertices,
+    within the filter's change (~1e-8 in on exact coordinates, the rounding's on rounded
+    ones). A run whose curve leaves the tolerance of its lines (the same measure as a
+    blend's) takes the curve through the vertices themselves, and if that leaves it too,
+    keeps its per-join blends.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from hydroservo.motion.contour import Contour
+    >>> from hydroservo.motion.segments import Line
+    >>> square = Contour([Line((0.0, 0.0), (1.0, 0.0), 2.0), Line((1.0, 0.0), (1.0, 1.0), 2.0)])
+    >>> path = blend_path(square, np.full(2, 0.001), np.zeros(1, bool), 500.0, np.full(2, 2.0))
+    >>> path.kind.tolist(), bool(path.length < 2.0)
+    ([0, 2, 0], True)
     """
     segs = _Segments.of(contour)
     n = len(segs.kind)
@@ -396,20 +405,55 @@ def blend_path(
         ell[joins] = _size(segs, joins, start, tol[joins], grow, shape[joins])
     forced |= want & (ell < ELL_MIN)
     blended = want & ~forced
+    capped = blended & corner & (ell >= cap * (1.0 - 1e-12))
+    spans = _smoothed(segs, stops | forced, tolerances, turn, corner, capped)
+    blended &= ~_marked(n - 1, spans.first - 1, spans.last + 1)  # the joins the curves pass
     ell = np.where(blended, ell, 0.0)
-    return _assemble(segs, ell, blended, np.flatnonzero(forced), shape)
+    return _assemble(segs, ell, blended, np.flatnonzero(forced), shape, spans)
 
 
-def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
-    """The pieces of the path: each segment's part between its blends, then its blend."""
+def _marked(size: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """A mask of ``size`` True on each range lo .. hi - 1 (clipped to it)."""
+    count = np.zeros(size + 1, dtype=np.int64)
+    np.add.at(count, np.clip(lo, 0, size), 1)
+    np.add.at(count, np.clip(hi, 0, size), -1)
+    return np.cumsum(count)[:size] > 0
+
+
+def _smoothed(segs: _Segments, stopped, tolerances, turn, corner, capped) -> Spans:
+    """The runs of short lines smoothed into G2 curves (:mod:`polyline_smoothing`): through
+    their low-passed vertices, or where that leaves the tolerance of the lines, through the
+    vertices themselves, or where that does too, left to the per-join blends."""
+    candidate = run_joins(segs, stopped, tolerances, turn, corner, capped)
+    first, last = runs_of(candidate)
+    curves = [
+        smooth_runs(segs, turn, first, last, stopped, passes) for passes in (SMOOTHING_PASSES, 0)
+    ]
+    within = []
+    for spans in curves:
+        dev = _deviation(segs, spans.label, spans.control, DEVIATION_SAMPLES)
+        bad = np.zeros(first.size, dtype=bool)
+        np.logical_or.at(bad, spans.run, dev > tolerances[spans.label])
+        within.append(~bad)
+    return Spans.merge(curves[0].keep(within[0]), curves[1].keep(within[1] & ~within[0]))
+
+
+def _assemble(segs: _Segments, ell, blended, forced, shape, spans: Spans) -> BlendedPath:
+    """The pieces of the path: each segment's part between its blends, then its blend (or
+    the span of a smoothed run along it, the segment's part then empty)."""
     n = len(segs.kind)
     joins = np.flatnonzero(blended)
-    control = _control_points(segs, joins, ell[joins], shape[joins])
+    slots = np.concatenate([joins, spans.slot])
+    order = np.argsort(slots, kind="stable")  # the rows in order along the path
+    control = np.concatenate([_control_points(segs, joins, ell[joins], shape[joins]),
+                              spans.control])[order]  # fmt: skip
+    slots = slots[order]
     coef = _coefficients(control)
     panels = _panel_lengths(coef)
     head = np.concatenate([[0.0], ell])  # taken off each segment's start by a blend
     tail = np.concatenate([ell, [0.0]])
     part = np.maximum(segs.length - head - tail, 0.0)
+    part[spans.slot] = 0.0
     i = np.arange(n)
     x, y, tx, ty, _ = segs.frame(i, head)
     arc = segs.kind == 1
@@ -420,11 +464,13 @@ def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
          np.where(arc, angle, ty)], -1,
     )  # fmt: skip
     blend_len = np.zeros(n)
-    blend_len[joins] = panels[:, -1]
+    blend_len[slots] = panels[:, -1]
     blend_id = np.full(n, -1)
-    blend_id[joins] = np.arange(joins.size)
+    blend_id[slots] = np.arange(slots.size)
     blend_params = np.zeros((n, 4))
-    blend_params[joins, :2] = control[:, 0]
+    blend_params[slots, :2] = control[:, 0]
+    blend_segment = i.copy()
+    blend_segment[spans.slot] = spans.label
     # candidates interleaved: segment 0's part, its blend, segment 1's part, ...
     lengths = np.stack([part, blend_len], -1).ravel()
     keep = np.stack([part > 0, blend_id >= 0], -1).ravel()
@@ -435,7 +481,7 @@ def _assemble(segs: _Segments, ell, blended, forced, shape) -> BlendedPath:
     return BlendedPath(
         starts=np.concatenate([[0.0], np.cumsum(lengths[keep])]),
         kind=kinds[keep].astype(np.int8),
-        segment=np.repeat(i, 2)[keep],
+        segment=np.stack([i, blend_segment], -1).ravel()[keep],
         params=np.stack([seg_params, blend_params], 1).reshape(-1, 4)[keep],
         blend_index=np.stack([np.full(n, -1), blend_id], -1).ravel()[keep],
         control=control,
@@ -459,9 +505,12 @@ class BlendedPath:
     starts : ndarray
         Arc length of each piece's start, and the path's end (m + 1), in.
     kind : ndarray of int8
-        Per piece: 0 line, 1 arc, 2 blend.
+        Per piece: 0 line, 1 arc, 2 blend (a corner blend, a curvature transition or a span
+        of a smoothed run of lines: the same quintic Bezier).
     segment : ndarray of int
-        Per piece: the program segment it lies on (a blend: the one ending at its corner).
+        Per piece: the program segment it lies on (a blend: the one ending at its corner; a
+        span: its line, the one before for a run's last line, so that the span lies on this
+        segment or the next, as a blend does).
     params : ndarray, shape (m, 4)
         A line: its start x, y (in) and unit direction; an arc: its centre x, y (in), its
         signed radius orient * R (in) and the angle of its start (rad); a blend: its
@@ -475,13 +524,14 @@ class BlendedPath:
     panel_lengths : ndarray, shape (B, PANELS + 1)
         Arc length at u = k / PANELS along each blend (Gauss-Legendre), in.
     corner_positions : ndarray
-        Per join: its arc length on this path (a blend: its middle), in.
+        Per join: its arc length on this path (a blend: its middle; on a smoothed run: the
+        curve's vertex, the join's low-passed), in.
     segment_positions : ndarray
         Per program segment: the arc length where the path starts along it (a blend at its
         start: the blend's middle), in.
     half_lengths : ndarray
         Per join: how far before and after it (along the two segments, in) its blend
-        leaves and joins the program; 0 where it is kept sharp.
+        leaves and joins the program; 0 where it is kept sharp or on a smoothed run.
     forced_stops : ndarray of int
         Joins the path kept sharp though no stop was asked (the motion must stop there).
     """
@@ -594,7 +644,7 @@ class BlendedPath:
         return u
 
     def max_deviation(self, contour: Contour, samples_per_piece: int = 64) -> np.ndarray:
-        """Each blend's largest distance from its two program segments, in.
+        """Each blend's (and span's) largest distance from its two program segments, in.
 
         Parameters
         ----------
