@@ -324,6 +324,20 @@ def limit_figures() -> dict[str, float]:
     return out
 
 
+def long_figures() -> dict[str, float]:
+    """The guide's long-program figures (docs/figures.toml, ``planner_long``): per size N
+    of LONG_SIZES, ``N.s_per_1000`` (s per 1,000 arcs: a timing), ``N.rss_mb`` (the plan's
+    peak RSS growth, MB), ``N.samples_m`` (the table's rows, millions) and ``N.cycle_s``."""
+    out: dict[str, float] = {}
+    for row in long_rows():
+        key = str(row["arcs"])
+        out[f"{key}.s_per_1000"] = row["s_per_1000_arcs"]
+        out[f"{key}.rss_mb"] = row["rss_growth_bytes"] / 1e6
+        out[f"{key}.samples_m"] = row["samples"] / 1e6
+        out[f"{key}.cycle_s"] = row["cycle_time_s"]
+    return out
+
+
 def long_rows(sizes=LONG_SIZES) -> list[dict]:
     """The long serpentine programs (benchmarks/long_programs.py), each written as G-code
     into a temporary folder and planned in a fresh process: the plan's wall time (s), per
