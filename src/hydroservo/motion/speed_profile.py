@@ -86,16 +86,19 @@ def _distance(v0, v1, a, j):
 
 
 @njit(cache=True)
-def _reach(v_from, length, cap, a, j):
-    """The largest speed up to ``cap`` (in/s) that a change from ``v_from`` reaches within
-    ``length`` (in); a cap below ``v_from`` is returned as it is (the change's distance is
-    the same both ways: the other pass checks it)."""
-    if cap <= v_from or _distance(v_from, cap, a, j) <= length:
-        return cap
-    low, high = v_from, cap
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (low + high)
-        if _distance(v_from, mid, a, j) <= length:
+def _largest(v0, v1, length, cap, a, j, back):
+    """The largest speed p up to ``cap`` (in/s) for which the change from v0 to p, and
+    (``back``) on from p to v1, fit within ``length`` (in); at least v0 (and v1)."""
+    low = max(v0, v1) if back else v0
+    if cap <= low:
+        return cap if not back else low
+    high = cap
+    for k in range(_BISECTIONS + 1):
+        mid = cap if k == 0 else 0.5 * (low + high)
+        used = _distance(v0, mid, a, j) + (_distance(mid, v1, a, j) if back else 0.0)
+        if used <= length:
+            if k == 0:
+                return cap
             low = mid
         else:
             high = mid
@@ -103,22 +106,18 @@ def _reach(v_from, length, cap, a, j):
 
 
 @njit(cache=True)
+def _reach(v_from, length, cap, a, j):
+    """The largest speed up to ``cap`` (in/s) that a change from ``v_from`` reaches within
+    ``length`` (in); a cap below ``v_from`` is returned as it is (the change's distance is
+    the same both ways: the other pass checks it)."""
+    return _largest(v_from, 0.0, length, cap, a, j, False)
+
+
+@njit(cache=True)
 def _peak(v0, v1, length, cap, a, j):
     """The highest speed (in/s, up to ``cap``) a piece of ``length`` (in) reaches between
     entry v0 and exit v1."""
-    low = max(v0, v1)
-    if cap <= low:
-        return low
-    if _distance(v0, cap, a, j) + _distance(cap, v1, a, j) <= length:
-        return cap
-    high = cap
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (low + high)
-        if _distance(v0, mid, a, j) + _distance(mid, v1, a, j) <= length:
-            low = mid
-        else:
-            high = mid
-    return low
+    return _largest(v0, v1, length, cap, a, j, True)
 
 
 @njit(cache=True)
