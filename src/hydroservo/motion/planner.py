@@ -62,6 +62,8 @@ MOTION_LIMIT_BOUNDS = {
     "jerk": (1e10, "in/s^3"),
     "tolerance": (1.0, "in"),
 }
+# Points of a plan's plot at most (a longer plan is drawn from every n-th point).
+PLOT_POINTS = 50_000
 # The operator's overrides a plan takes (shares of the programmed feed, of the rapid
 # velocity), as a CNC's: feed 1 % to 200 %, rapid 1 % to 100 %.
 FEED_OVERRIDE_RANGE = (0.01, 2.0)
@@ -387,6 +389,9 @@ class PlannedCommand:
         speed = np.hypot(np.diff(self.xc), np.diff(self.yc)) / self.spacing * size * 60.0
         along = 0.5 * (self.path_position[1:] + self.path_position[:-1]) * size
         binding = self.binding[:-1] if self.binding.size else np.zeros(speed.size, dtype=int)
+        x, y = self.xc[:-1], self.yc[:-1]
+        every = max(1, speed.size // PLOT_POINTS)  # a long plan drawn from every n-th point
+        speed, along, binding, x, y = (q[::every] for q in (speed, along, binding, x, y))
         colours = {
             "feed": "tab:blue",
             "axis velocity": "tab:cyan",
@@ -404,14 +409,8 @@ class PlannedCommand:
                 continue
             shown_speed = np.where(mask, speed, np.nan)  # gaps where another binds
             artists += speed_ax.plot(along, shown_speed, lw=1.6, color=colours[name], label=name)
-            artists.append(
-                plane.scatter(
-                    self.xc[:-1][mask] * size,
-                    self.yc[:-1][mask] * size,
-                    s=1.0,
-                    color=colours[name],
-                )
-            )
+            colour = colours[name]
+            artists.append(plane.scatter(x[mask] * size, y[mask] * size, s=1.0, color=colour))
         speed_ax.set_xlabel(f"along the path, {shown.length_label}")
         speed_ax.set_ylabel(f"path speed, {shown.speed_label('min')}")
         speed_ax.set_title(
