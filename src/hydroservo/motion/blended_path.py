@@ -313,6 +313,7 @@ def blend_path(
     stops: np.ndarray,
     jerk: float,
     speeds: np.ndarray,
+    corner_shapes: np.ndarray | None = None,
 ) -> BlendedPath:
     """Blend a contour's corners and curvature steps into a G2 path.
 
@@ -331,6 +332,9 @@ def blend_path(
     speeds : ndarray
         Per segment, the speed it may be run at (its feed, at most the centripetal limit),
         in/s.
+    corner_shapes : ndarray, optional
+        Per join (len(segments) - 1, 2): a corner blend's shape ratios (alpha, beta) to use
+        instead of the turn's (NaN: the turn's); the planner picks them per corner.
 
     Returns
     -------
@@ -388,6 +392,9 @@ def blend_path(
     corner, dk, turn = _joins(segs)
     reversal = corner & (np.abs(turn) > math.pi - REVERSAL_MARGIN)
     shape = _shape(turn, corner)
+    if corner_shapes is not None:  # a corner's own shape ratios where given (not NaN)
+        given = corner & ~np.isnan(np.asarray(corner_shapes, dtype=float)[:, 0])
+        shape[given] = np.asarray(corner_shapes, dtype=float)[given]
     want = (corner | (dk > 0)) & ~stops
     cap = SEGMENT_SHARE * np.minimum(segs.length[:-1], segs.length[1:])
     tol = tolerances[:-1]

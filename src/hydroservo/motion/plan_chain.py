@@ -39,6 +39,11 @@ __all__ = ["Chain", "build_chain", "segment_tolerances"]
 
 # A join turns (is a corner) when its tangents differ by more than this.
 CORNER_TURN = 1e-9
+# The corner blend shapes (alpha, beta; None: the turn's own) a corner may take: each
+# corner takes the fastest of them (or a stop). With a jerk limit the fastest shape is not
+# the one of the smallest peak curvature (blended_path's): the jerk's kappa^2 v^3 and
+# kappa' v^3 terms set the blend's speed (measured on the star and paper.nc).
+CORNER_SHAPES = (None, (0.40, 0.35), (0.40, 0.40), (0.45, 0.35), (0.50, 0.30))
 # Pieces shorter than this (in) are left out of the speed profile.
 SHORTEST_PIECE = 1e-12
 # Path positions this close (in) are one (the phases' sums round).
@@ -376,19 +381,18 @@ def _lost(v: float, v_to: float, a: float, j: float) -> float:
     return change_time(v - v_to, a, j) - change_distance(v, v_to, a, j) / v
 
 
-def _stops_faster(path: BlendedPath, lim, corners: np.ndarray) -> np.ndarray:
-    """The corners where stopping is faster than the blend: with a jerk limit a sharp
-    corner's blend is so tight that its speed (the jerk's kappa^2 v^3 term) is near zero,
-    and crossing it costs more than a stop. Each side's speed is what its piece allows
-    (and reaches from rest over its length); each option's time against cruising at it."""
+def _corner_costs(path: BlendedPath, lim, corners: np.ndarray, joins: int):
+    """Per join (``joins`` of them): the time a corner's blend costs, and the time a stop
+    there costs, each over the blend's half-length ``ell`` on both sides and against
+    cruising at each side's speed (what its piece allows and reaches from rest over its
+    length); the blend's half-length; NaN where the join is no blended corner."""
     lengths = np.diff(path.starts)
-    faster = []
-    blends = np.flatnonzero(path.kind == 2)
-    corner = np.zeros(path.segment.max() + 2, dtype=bool)
+    blend_cost, stop_cost, half = (np.full(joins, np.nan) for _ in range(3))
+    corner = np.zeros(joins + 1, dtype=bool)
     corner[corners] = True
-    for p in blends:
+    for p in np.flatnonzero(path.kind == 2):
         join = int(path.segment[p])
-        if not corner[join] or p == 0 or p == lengths.size - 1:
+        if join >= joins or not corner[join] or p == 0 or p == lengths.size - 1:
             continue
         a = min(lim.accelerations[p - 1], lim.accelerations[p + 1])
         j = min(lim.jerks[p - 1], lim.jerks[p + 1])
@@ -398,9 +402,42 @@ def _stops_faster(path: BlendedPath, lim, corners: np.ndarray) -> np.ndarray:
             v = min(lim.caps[side], reach_from_rest(lengths[side], lim.caps[side], a, j))
             stop += _lost(v, 0.0, a, j) + ell / v
             blend += _lost(v, v_b, a, j)
-        if stop < blend:
-            faster.append(join)
-    return np.array(faster, dtype=np.int64)
+        blend_cost[join], stop_cost[join], half[join] = blend, stop, ell
+    return blend_cost, stop_cost, half
+
+
+def _corner_choices(contour, st: _Setting, stops, corners, blended):
+    """Per corner, the fastest of the blend shapes ``CORNER_SHAPES`` and a stop: the stops
+    to add and the shape ratios per join (NaN: the turn's own)."""
+    joins = max(len(contour.segments) - 1, 0)
+    costs, halves = [], []
+    stop_cost = None
+    for shape in CORNER_SHAPES:
+        shapes = np.full((joins, 2), np.nan) if shape is None else np.tile(shape, (joins, 1))
+        path = blended(stops, shapes)
+        blend, stop, half = _corner_costs(path, _limits_on(path, st), corners, joins)
+        costs.append(blend)
+        halves.append(half)
+        stop_cost = stop if stop_cost is None else stop_cost
+    costs, halves = np.array(costs), np.array(halves)
+    # each option over the same stretch: the longest blend's half-length on both sides
+    window = np.nanmax(np.where(np.isnan(halves), -np.inf, halves), axis=0)
+    shapes = np.full((joins, 2), np.nan)
+    add_stops = np.zeros(joins, dtype=bool)
+    known = np.isfinite(window)
+    if not known.any():
+        return add_stops, shapes
+    with np.errstate(invalid="ignore"):
+        total = np.where(np.isnan(costs), np.inf, costs)
+        best = np.argmin(total, axis=0)
+        best_cost = total[best, np.arange(joins)]
+    for join in np.flatnonzero(known & np.isfinite(best_cost)):
+        chosen = CORNER_SHAPES[best[join]]
+        if chosen is not None:
+            shapes[join] = chosen
+        if stop_cost[join] < best_cost[join]:
+            add_stops[join] = True
+    return add_stops, shapes
 
 
 def build_chain(
@@ -438,19 +475,26 @@ def build_chain(
     st = _setting(contour, limits, feed_override, rapid_override, jerk, grid, holds)
     corners = _corners(contour)
 
-    def blended(stops):
-        return blend_path(contour, st.tolerances, stops, jerk=min(jerk), speeds=st.speeds)
+    def blended(stops, shapes=None):
+        return blend_path(
+            contour,
+            st.tolerances,
+            stops,
+            jerk=min(jerk),
+            speeds=st.speeds,
+            corner_shapes=shapes,
+        )
 
     path = blended(stops)
     profile, lim, keep = _profile_on(path, st, stops)
-    faster = _stops_faster(path, lim, corners)
-    if faster.size:  # the stops where they are faster, kept if the whole is faster
-        stopping = stops.copy()
-        stopping[faster] = True
-        other = blended(stopping)
-        planned = _profile_on(other, st, stopping)
+    add_stops, shapes = _corner_choices(contour, st, stops, corners, blended)
+    if add_stops.any() or not np.all(np.isnan(shapes)):
+        # each corner's fastest choice, kept if the whole plan is faster
+        chosen = stops | add_stops
+        other = blended(chosen, shapes)
+        planned = _profile_on(other, st, chosen)
         if planned[0].duration < profile.duration:
-            path, stops, (profile, lim, keep) = other, stopping, planned
+            path, stops, (profile, lim, keep) = other, chosen, planned
     notices = _clamp_notices(path, keep, lim.binding[keep], lim.caps[keep], st.feeds)
     return Chain(
         contour=contour,
