@@ -22,8 +22,8 @@ The issue's limits (2 in/s, 20 in/s^2, 500 in/s^3 per axis, a
   10,000 and 20,000 arcs, each written as G-code and planned in a fresh process): the
   plan's seconds per 1,000 arcs and its peak memory (tracemalloc, peak RSS growth);
 - the acceptance report: one line per item of the issue's acceptance list, the measured
-  value, the bound and PASS/FAIL, then ``ACCEPTANCE: all PASS`` or the failures (the exit
-  status is 0 either way: it is a measurement).
+  value, the bound and PASS/FAIL, then ``ACCEPTANCE: all PASS`` or the failures (with
+  ``--acceptance`` the exit status is 1 unless all pass; else 0: a measurement).
 
 Prints Markdown tables and the report (``--acceptance``: the report only; ``--json``: the
 numbers as JSON). ``--servo`` prints instead the servo table of docs/guides/part-programs.md:
@@ -547,6 +547,8 @@ def main(argv: list[str] | None = None) -> None:
     for name, why in left_out.items():
         print(f"- {name}: {why}")
     print_acceptance(items)
+    if args.acceptance and not all(item["pass"] for item in items):
+        raise SystemExit(1)  # --acceptance: its exit status says whether all pass
 
 
 if __name__ == "__main__":

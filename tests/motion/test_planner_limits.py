@@ -119,3 +119,33 @@ def test_without_the_jerk_limit_a_move_is_the_trapezoid(ref):
     assert not planned.jerk_limited
     jerky = plan(_line((1.0, 0.0)), LIMITS)
     assert jerky.cycle_time - planned.cycle_time == pytest.approx(A / J, rel=1e-6)
+
+
+def test_any_dwell_stops_the_motion():
+    # G4 P0 too: a CNC stops the motion for a dwell (the corner is not blended through)
+    program = "G20 G90\nG0 X0 Y0\nG1 X1 Y0 F120\nG4 P0\nG1 X2 Y0.1\nM2\n"
+    contour = parse_gcode(program, "p0.nc")
+    assert contour.segments[0].exact_stop
+    table = plan(contour, LIMITS).to_command_table()
+    assert np.hypot(table.xc - 1.0, table.yc).min() < 1e-12  # at the corner, at rest
+
+
+CUSP = (
+    "G20 G17 G90\nG0 X1.369991 Y1.787079\nG3 X1.368476 Y1.788240 I0.003484 J0.006116 F24\n"
+    "G1 X1.282169 Y1.942972 F12\nM2\n"
+)
+
+
+@pytest.mark.parametrize("arc_turn", [math.pi / 4, 100.0], ids=["capped", "uncapped"])
+def test_a_blend_that_folds_is_caught(monkeypatch, arc_turn):
+    # A 344 degree arc of R 0.007 in into a 164 degree turn (a reviewer's fuzzer): a blend
+    # reaching round the tight arc folds into a cusp the pieces' samples miss. Capped at
+    # 45 degrees of the arc it does not; uncapped, the planner's check of its own table
+    # stops at the corner instead.
+    import hydroservo.motion.blended_path as blended_path
+
+    monkeypatch.setattr(blended_path, "ARC_TURN", arc_turn)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Notice)  # no limit left, so nothing said
+        planned = plan(parse_gcode(CUSP, "cusp.nc"), LIMITS)
+    assert np.all(_axis_extremes(planned) <= SLACK * np.array([V, A, J]))

@@ -157,9 +157,12 @@ def plan(
             f"(limits {_fmt(limit[0], '.5g')}, {_fmt(limit[1], '.5g')})",
             highlight=False,
         )
+    tolerance = f"tolerance {limits.tolerance * size:g} {report.length_label}"
+    if data["max_tolerance_in"] > limits.tolerance:
+        tolerance += f"; the program's G64 P up to {data['max_tolerance_in'] * size:g}"
     console.print(
         f"largest deviation from the programmed path: {data['max_deviation_in'] * size:.3g} "
-        f"{report.length_label} (tolerance {limits.tolerance * size:g} {report.length_label})",
+        f"{report.length_label} ({tolerance})",
         highlight=False,
     )
     shares = ", ".join(f"{name} {share:.0%}" for name, share in data["binding_shares"].items())

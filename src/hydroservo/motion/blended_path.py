@@ -76,6 +76,8 @@ ELL_MIN = 1e-9
 TRANSITION_MIN = 1e-5
 # A blend's half-length is at most this fraction of each neighbouring segment.
 SEGMENT_SHARE = 0.45
+# A blend's half-length on an arc is at most this much of the arc's turning, rad (times R).
+ARC_TURN = math.pi / 4
 # The fraction of the tolerance a corner's blend aims at (the rest: the measure's margin).
 TOLERANCE_TARGET = 0.995
 # Gauss-Legendre panels per blend (equal in the Bezier parameter) and nodes per panel.
@@ -396,7 +398,11 @@ def blend_path(
         given = corner & ~np.isnan(np.asarray(corner_shapes, dtype=float)[:, 0])
         shape[given] = np.asarray(corner_shapes, dtype=float)[given]
     want = (corner | (dk > 0)) & ~stops
-    cap = SEGMENT_SHARE * np.minimum(segs.length[:-1], segs.length[1:])
+    # at most 0.45 of each neighbour, and of an arc at most ARC_TURN of its turning (a
+    # blend reaching further round a tight arc can fold into a cusp)
+    reach = np.where(segs.kind == 1, ARC_TURN * segs.radius, np.inf)
+    reach = np.minimum(SEGMENT_SHARE * segs.length, reach)
+    cap = np.minimum(reach[:-1], reach[1:])
     tol = tolerances[:-1]
     forced = want & (reversal | ~(tol > 0) | (cap < ELL_MIN))
     ell = np.zeros(n - 1)

@@ -173,7 +173,7 @@ def _chunk_limits(path, lo, hi, speeds, rapid, axes, ridden):
     binding = codes[candidates.argmin(axis=0)]
     binding = np.where(rapid & (binding == FEED), RAPID, binding)
     # a line's budgets are exact; a curved piece's are sampled: a margin for between them
-    margin = np.where(least(k_abs + dk_abs) > 0, MARGIN, 1.0)
+    margin = np.where(np.maximum.reduceat(k_abs + dk_abs, first) > 0, MARGIN, 1.0)
     accels = np.zeros(count)
     jerks = np.zeros(count)
     todo = np.arange(count)
@@ -197,6 +197,10 @@ def _chunk_limits(path, lo, hi, speeds, rapid, axes, ridden):
             j_left = np.where(ta > 0, (left - coupling * a_here) / ta, np.inf)
             j_t = np.minimum.reduceat(np.min(j_left, axis=1), starts) * margin[todo]
         ok = (a_t >= least_a[todo]) & (j_t >= least_j[todo])
+        # a speed lowered for too little acceleration left: the centripetal part binds;
+        # for too little jerk: the curvature terms
+        binding[todo[~ok & (a_t < least_a[todo])]] = CENTRIPETAL
+        binding[todo[~ok & (a_t >= least_a[todo])]] = CURVATURE_RATE
         accels[todo[ok]], jerks[todo[ok]] = a_t[ok], j_t[ok]
         todo = todo[~ok]
         if todo.size == 0:

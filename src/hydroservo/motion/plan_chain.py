@@ -168,6 +168,17 @@ class Chain:
             x[lo:hi], y[lo:hi] = self.path.evaluate(s[lo:hi])[:2]
         return x, y
 
+    def joins_near(self, s: np.ndarray) -> np.ndarray:
+        """The joins (index of the earlier segment) of the pieces at path positions s: a
+        blend's own join, and a line's or an arc's two ends."""
+        path = self.path
+        piece = np.clip(np.searchsorted(path.starts, s, side="right") - 1, 0, path.kind.size - 1)
+        seg = path.segment[piece].astype(np.int64)
+        last = len(self.contour.segments) - 2
+        blend = path.kind[piece] == 2
+        joins = np.concatenate([seg[blend], seg[~blend] - 1, seg[~blend]])
+        return np.unique(joins[(joins >= 0) & (joins <= last)])
+
     def _segments_of(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The program segments a point at path position s lies near: (first, last)."""
         path = self.path
@@ -263,10 +274,15 @@ def _clamp_notices(path: BlendedPath, keep, binding, caps, feeds) -> tuple[str, 
             clamped[seg] = (feeds[seg], min(old[1], float(cap)))
     if not clamped:
         return ()
+    from hydroservo.io.units import current_report_units
+
+    shown = current_report_units()  # in/min, or mm/min
+    per_min = 60.0 * shown.length
     i, (feed, allowed) = min(clamped.items(), key=lambda c: c[1][1] / c[1][0])
+    unit = shown.speed_label("min")
     return (
         f"planner: feed clamped to the axis velocity limits on {len(clamped)} segment(s) "
-        f"(segment {i + 1}: {feed * 60:g} in/min to {allowed * 60:.4g} in/min)",
+        f"(segment {i + 1}: {feed * per_min:g} {unit} to {allowed * per_min:.4g} {unit})",
     )
 
 
@@ -449,6 +465,7 @@ def build_chain(
     rapid_override: float,
     jerk: tuple[float, float],
     grid: float | None = None,
+    stops_at: np.ndarray | None = None,
 ) -> Chain:
     """Blend the path, find what each piece allows, and plan the speed along it.
 
@@ -466,12 +483,16 @@ def build_chain(
         The per-axis jerk limits to plan within, in/s³ (inf: none).
     grid : float, optional
         The table's time step, s: stops end on it (``speed_profile``'s ``grid``).
+    stops_at : numpy.ndarray of bool, optional
+        Per join: stop there too (the planner's own check found a limit left near it).
 
     Returns
     -------
     Chain
     """
     stops, holds = _stops_and_holds(contour, exact_stop)
+    if stops_at is not None:
+        stops = stops | stops_at
     st = _setting(contour, limits, feed_override, rapid_override, jerk, grid, holds)
     corners = _corners(contour)
 

@@ -62,6 +62,11 @@ MOTION_LIMIT_BOUNDS = {
     "jerk": (1e10, "in/s^3"),
     "tolerance": (1.0, "in"),
 }
+# The planner checks its own table: a limit exceeded by more than this share (the issue's
+# 0.5 %; the table keeps them to rounding) stops the plan at the joins near it, up to
+# RECHECKS times.
+LIMIT_SLACK = 0.002
+RECHECKS = 3
 # Points of a plan's plot at most (a longer plan is drawn from every n-th point).
 PLOT_POINTS = 50_000
 # The operator's overrides a plan takes (shares of the programmed feed, of the rapid
@@ -334,7 +339,8 @@ class PlannedCommand:
         -------
         dict
             Cycle time (s), the largest velocity, acceleration and jerk per axis, the
-            largest deviation from the path (in), corners, the limits and the notices.
+            largest deviation from the path (in) and the largest tolerance in effect (in:
+            the limits' or a program's G64 P), corners, the limits and the notices.
         """
         ext = self.extremes
         return {
@@ -344,6 +350,7 @@ class PlannedCommand:
             "max_acceleration_in_per_s2": ext["acceleration"],
             "max_jerk_in_per_s3": ext["jerk"],
             "max_deviation_in": self.max_deviation,
+            "max_tolerance_in": float(np.max(segment_tolerances(self.contour, self.limits))),
             "corners": int(self.corner_times.size),
             "exact_stop": self.exact_stop,
             "limits": self.limits.to_dict(),
@@ -452,7 +459,8 @@ def plan(
         Stop at every corner (G61) instead of blending it; a segment's ``exact_stop``
         (the program's G61/G61.1) stops at its end.
     h : float
-        Largest time step of the plan's grid, s.
+        The time step of the plan's grid, s (at most 1 ms; a coarser table:
+        ``to_command_table(max_spacing_s)``).
     feed_override : float
         The operator's feed override, a share of the programmed feeds (1: 100 %), from
         ``FEED_OVERRIDE_RANGE``; the axes' feed limits still hold.
@@ -479,8 +487,10 @@ def plan(
     """
     if tolerance is not None:
         limits = replace(limits, tolerance=tolerance)
-    if not (math.isfinite(h) and h > 0):
-        raise InputError(f"planner: time step must be a positive number, got {h}")
+    if not (math.isfinite(h) and 0 < h <= DEFAULT_SPACING * (1 + 1e-9)):
+        raise InputError(
+            f"planner: time step must be a positive number up to {DEFAULT_SPACING:g} s, got {h}"
+        )
     for name, value, (low, high) in (
         ("feed override", feed_override, FEED_OVERRIDE_RANGE),
         ("rapid override", rapid_override, RAPID_OVERRIDE_RANGE),
@@ -491,23 +501,43 @@ def plan(
             )
     what = _planned_what(contour, limits)
     jerk = limits.jerk if jerk_limited else (math.inf, math.inf)
-    chain = build_chain(
-        contour,
-        limits,
-        exact_stop=exact_stop,
-        feed_override=feed_override,
-        rapid_override=rapid_override,
-        jerk=jerk,
-        grid=h,
-    )
-    profile = chain.profile
-    run_limits.check_motion_time(
-        profile.duration, what, advice="check the program's feeds and the limits"
-    )
-    run_limits.check_samples(math.ceil(profile.duration / h) + 2, BYTES_PER_PLAN_SAMPLE, what)
-    t, s, speed, acceleration, phase = profile.sample(h)
-    del speed, acceleration  # the table is the positions
-    xc, yc = chain.positions(s)
+    stops_at = np.zeros(max(len(contour.segments) - 1, 0), dtype=bool)
+    for attempt in range(RECHECKS + 1):
+        chain = build_chain(
+            contour,
+            limits,
+            exact_stop=exact_stop,
+            feed_override=feed_override,
+            rapid_override=rapid_override,
+            jerk=jerk,
+            grid=h,
+            stops_at=stops_at,
+        )
+        profile = chain.profile
+        run_limits.check_motion_time(
+            profile.duration, what, advice="check the program's feeds and the limits"
+        )
+        run_limits.check_samples(math.ceil(profile.duration / h) + 2, BYTES_PER_PLAN_SAMPLE, what)
+        t, s, speed, acceleration, phase = profile.sample(h)
+        del speed, acceleration  # the table is the positions
+        xc, yc = chain.positions(s)
+        # the written table's own divided differences, the planner's check of itself: a
+        # join near a point that leaves a limit is stopped at, and the plan made again
+        over = _beyond_limits(xc, yc, h, limits, jerk_limited)
+        joins = chain.joins_near(s[over]) if over.any() else np.zeros(0, dtype=np.int64)
+        joins = joins[~stops_at[joins]] if joins.size else joins
+        if not over.any() or attempt == RECHECKS or joins.size == 0:
+            break
+        stops_at = stops_at.copy()
+        stops_at[joins] = True
+    if over.any():
+        warnings.warn(
+            f"planner: {contour.name}: the command leaves its limits by up to "
+            f"{_worst_excess(xc, yc, h, limits, jerk_limited):.3g} % near "
+            f"{s[over][0]:.4g} in along the path",
+            Notice,
+            stacklevel=2,
+        )
     deviation = chain.deviations(xc, yc, s)
     if chain.beyond_tolerance(deviation, s):
         warnings.warn(
@@ -538,6 +568,29 @@ def plan(
         jerk_limited=jerk_limited,
         end_time=profile.duration,
     )
+
+
+def _ratios(xc, yc, h: float, limits: MotionLimits, jerk_limited: bool) -> np.ndarray:
+    """Per point of the table, the largest per-axis |v|, |a| (and |j|) by divided
+    differences over its limit (a difference counted at each point it spans)."""
+    out = np.zeros(xc.size)
+    orders = (1, 2, 3) if jerk_limited else (1, 2)
+    for values, axis in ((xc, 0), (yc, 1)):
+        for order, name in zip(orders, ("velocity", "acceleration", "jerk")):
+            ratio = np.abs(np.diff(values, order)) / h**order / getattr(limits, name)[axis]
+            for shift in range(order + 1):
+                out[shift : shift + ratio.size] = np.maximum(out[shift : shift + ratio.size], ratio)
+    return out
+
+
+def _beyond_limits(xc, yc, h, limits, jerk_limited) -> np.ndarray:
+    """The table's points where a limit is exceeded by more than LIMIT_SLACK."""
+    return _ratios(xc, yc, h, limits, jerk_limited) > 1.0 + LIMIT_SLACK
+
+
+def _worst_excess(xc, yc, h, limits, jerk_limited) -> float:
+    """The table's largest excess over a limit, %."""
+    return 100.0 * (float(_ratios(xc, yc, h, limits, jerk_limited).max()) - 1.0)
 
 
 def with_lead_out(contour: Contour, seconds: float = LEAD_OUT_S) -> Contour:

@@ -165,6 +165,7 @@ def _spans(b, lengths, caps, accels, jerks, rest):
         limit = min(caps[k - 1], caps[k])
         touch[k] = rest[k] or b[k] >= (1.0 - _TOUCH) * limit or b[k] <= 0.0
     first = np.arange(n)
+    low = np.arange(n)  # per piece: the piece whose limit its span cruises at
     span_len = lengths.copy()
     span_cap = caps.copy()
     span_acc = accels.copy()
@@ -175,10 +176,11 @@ def _spans(b, lengths, caps, accels, jerks, rest):
             continue
         if q - p >= 2:
             length = 0.0
-            cap, acc, jerk, apart = np.inf, np.inf, np.inf, 0.0
+            cap, acc, jerk, apart, lowest = np.inf, np.inf, np.inf, 0.0, p
             for k in range(p, q):
                 length += lengths[k]
-                cap = min(cap, caps[k])
+                if caps[k] < cap:
+                    cap, lowest = caps[k], k
                 acc = min(acc, accels[k])
                 jerk = min(jerk, jerks[k])
                 apart += _piece_time(b[k], b[k + 1], lengths[k], caps[k], accels[k], jerks[k])
@@ -187,12 +189,13 @@ def _spans(b, lengths, caps, accels, jerks, rest):
                 if together < apart:
                     for k in range(p, q):
                         first[k] = p
+                        low[k] = lowest
                         span_len[k] = length
                         span_cap[k] = cap
                         span_acc[k] = acc
                         span_jerk[k] = jerk
         p = q
-    return touch, first, span_len, span_cap, span_acc, span_jerk
+    return touch, first, low, span_len, span_cap, span_acc, span_jerk
 
 
 @njit(cache=True)
@@ -221,7 +224,7 @@ def _add_change(out_d, out_j, out_a, m, v0, v1, a, j):
 
 
 @njit(cache=True)
-def _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds, rest):
+def _phases(b, first, low, span_len, span_cap, span_acc, span_jerk, holds, rest):
     """The profile's phases: duration (s), jerk (in/s³), acceleration at the start (in/s²),
     the piece each belongs to and whether it cruises (-1: a change, 1: a cruise, 2: a
     hold)."""
@@ -249,7 +252,8 @@ def _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds, rest):
             piece[i], kind[i] = p, -1
         cruise = length - _distance(v0, peak, a, j) - _distance(peak, v1, a, j)
         if cruise > 0.0 and peak > 0.0:
-            out_d[m], out_j[m], out_a[m], piece[m], kind[m] = cruise / peak, 0.0, 0.0, p, 1
+            out_d[m], out_j[m], out_a[m], kind[m] = cruise / peak, 0.0, 0.0, 1
+            piece[m] = low[p]  # the piece whose limit it cruises at
             m += 1
         start = m
         m = _add_change(out_d, out_j, out_a, m, peak, v1, a, j)
@@ -475,10 +479,12 @@ def speed_profile(
         raise InputError("speed profile: rest and holds need one value per boundary (n + 1)")
     rest_ = rest_ | (holds_ > 0)
     b = _boundary_speeds(lengths, caps, accels, jerks_, rest_)
-    _, first, span_len, span_cap, span_acc, span_jerk = _spans(
+    _, first, low, span_len, span_cap, span_acc, span_jerk = _spans(
         b, lengths, caps, accels, jerks_, rest_
     )
-    d, j, a, piece, kind = _phases(b, first, span_len, span_cap, span_acc, span_jerk, holds_, rest_)
+    d, j, a, piece, kind = _phases(
+        b, first, low, span_len, span_cap, span_acc, span_jerk, holds_, rest_
+    )
     if grid is not None:
         _align_stops(d, kind, float(grid))
     keep = (d > 0) | (kind == 2)

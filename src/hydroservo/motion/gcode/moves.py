@@ -206,12 +206,14 @@ def trace(reader: ReaderState, block: Block, points: np.ndarray, seconds: float)
 
 
 def hold(reader: ReaderState, seconds: float) -> None:
-    """The command holds still ``seconds`` where it is (a dwell on the last move;
+    """The command holds still ``seconds`` where it is (a dwell on the last move, which
+    then ends in an exact stop, as a CNC stops the motion for any dwell, G4 P0 too;
     before the first move the tool is only being positioned)."""
     reader.held_seconds += seconds
-    if reader.moves and seconds > 0:
+    if reader.moves:
         line, seg = reader.moves[-1]
-        reader.moves[-1] = (line, dataclasses.replace(seg, dwell=seg.dwell + seconds))
+        held = dataclasses.replace(seg, dwell=seg.dwell + seconds, exact_stop=True)
+        reader.moves[-1] = (line, held)
 
 
 def mark_path_mode(reader: ReaderState, first: int) -> None:
