@@ -362,7 +362,14 @@ class PlannedCommand:
         }
 
     def binding_shares(self) -> dict[str, float]:
-        """The share of the cycle time each limit binds, by name (summing to 1)."""
+        """The share of the cycle time each limit binds.
+
+        Returns
+        -------
+        dict
+            Per limit that binds somewhere (``speed_profile.BINDING_NAMES``): the share of
+            the table's points at which it binds (the shares sum to 1).
+        """
         from hydroservo.motion.speed_profile import BINDING_NAMES
 
         if self.binding.size == 0:
