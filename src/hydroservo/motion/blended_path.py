@@ -429,20 +429,22 @@ def _marked(size: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 def _smoothed(segs: _Segments, stopped, tolerances, turn, corner, capped) -> Spans:
     """The runs of short lines smoothed into G2 curves (:mod:`polyline_smoothing`): through
-    their low-passed vertices, or where that leaves the tolerance of the lines, through the
-    vertices themselves, or where that does too, left to the per-join blends."""
+    their low-passed vertices (further at coarse strides where the coordinates' rounding is
+    large against the chords' sagitta, else or where that leaves the tolerance of the lines
+    as before), or where that leaves the tolerance too, through the vertices themselves, or where that does too, left to the per-join blends."""
     candidate = run_joins(segs, stopped, tolerances, turn, corner, capped)
     first, last = runs_of(candidate)
-    curves = [
-        smooth_runs(segs, turn, first, last, stopped, passes) for passes in (SMOOTHING_PASSES, 0)
-    ]
-    within = []
-    for spans in curves:
+    taken = np.zeros(first.size, dtype=bool)
+    kept = None
+    for passes, adaptive in ((SMOOTHING_PASSES, True), (SMOOTHING_PASSES, False), (0, False)):
+        spans = smooth_runs(segs, turn, first, last, stopped, passes, adaptive)
         dev = _deviation(segs, spans.label, spans.control, DEVIATION_SAMPLES)
         bad = np.zeros(first.size, dtype=bool)
         np.logical_or.at(bad, spans.run, dev > tolerances[spans.label])
-        within.append(~bad)
-    return Spans.merge(curves[0].keep(within[0]), curves[1].keep(within[1] & ~within[0]))
+        mine = ~bad & ~taken
+        taken |= mine
+        kept = spans.keep(mine) if kept is None else Spans.merge(kept, spans.keep(mine))
+    return kept
 
 
 def _assemble(segs: _Segments, ell, blended, forced, shape, spans: Spans) -> BlendedPath:

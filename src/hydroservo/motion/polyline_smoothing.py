@@ -50,6 +50,7 @@ __all__ = [
     "RUN_TURN",
     "SMOOTHING_PASSES",
     "SPAN_SHAPE",
+    "STRIDE_PASSES",
     "Spans",
     "hermite_control",
     "run_joins",
@@ -71,6 +72,15 @@ SPAN_SHAPE = (0.40, 0.40)
 # in with 4-decimal coordinates the curvature's noise falls from -8 .. 11 to 0.7 .. 1.7 1/in
 # (8 passes: 0.1 .. 2.5; 16: 0.4 .. 2.0).
 SMOOTHING_PASSES = 32
+# Passes of that filter at each coarser stride 2, 4, .. (vertices apart) of a run whose
+# coordinates' rounding is large against its chords' sagitta (see _reach; no unit).
+STRIDE_PASSES = 8
+# The coarsest stride (vertices): the filter then reaches 2 x 64 vertices either side.
+REACH_MAX = 64
+# The stride S of a run: the least power of 2 with S^2.5 >= REACH_GAIN q / sagitta, q its
+# coordinates' rounding step (in): the curvature noise the rounding leaves after a low-pass
+# of S vertices falls as q / (L^2 S^2.5) against the curve's 8 sagitta / L^2 (no unit).
+REACH_GAIN = 4.0
 
 
 def hermite_control(start, end, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -151,17 +161,62 @@ def _vertices(segs) -> np.ndarray:
     return np.concatenate([np.stack([segs.sx, segs.sy], -1), ends])
 
 
-def _smoothed(points: np.ndarray, movable: np.ndarray, passes: int) -> np.ndarray:
+def _smoothed(points: np.ndarray, movable: np.ndarray, passes: int, reach=None) -> np.ndarray:
     """``points`` (V, 2) with the ``movable`` ones low-passed, the others held:
     ``passes`` of the filter (-1, 4, 10, 4, -1) / 16 (the binomial (1, 2, 1) / 4
     twiced). It keeps cubics exactly, so a finely sampled curve keeps its shape and the held
     vertices stay consistent with the moved ones, while it takes out the noise of rounded
-    coordinates, whose curvature is at a few vertices' period."""
+    coordinates, whose curvature is at a few vertices' period.
+
+    ``reach`` (per movable vertex, int >= 1, optional): after those passes, STRIDE_PASSES
+    more of the same filter on vertices 2, 4, .. reach apart (each stride kept within the
+    vertex's run: the caller's bound): the noise of a coarser rounding against the chords'
+    sagitta, at tens of vertices' period, goes too (the filter's stopband only starts at a
+    period of about 4 of its strides)."""
     m = np.flatnonzero(movable)
     p = points.copy()
     for _ in range(passes):
         p[m] = (10.0 * p[m] + 4.0 * (p[m - 1] + p[m + 1]) - (p[m - 2] + p[m + 2])) / 16.0
+    if reach is None or m.size == 0:
+        return p
+    stride = 2
+    while stride <= reach.max():
+        h = np.minimum(stride, reach)
+        for _ in range(STRIDE_PASSES):
+            p[m] = (10.0 * p[m] + 4.0 * (p[m - h] + p[m + h])
+                    - (p[m - 2 * h] + p[m + 2 * h])) / 16.0  # fmt: skip
+        stride *= 2
     return p
+
+
+def _rounding(points: np.ndarray) -> np.ndarray:
+    """Per vertex (V, 2 in): the coarsest decimal step 1, 0.1, .. 1e-6 in that both its
+    coordinates are multiples of (0: none, exact coordinates)."""
+    step = np.zeros(len(points))
+    for digits in range(6, -1, -1):
+        scaled = points * 10.0**digits
+        on = np.all(np.abs(scaled - np.round(scaled)) <= 1e-6 * np.maximum(1.0, np.abs(scaled)),
+                    axis=1)  # fmt: skip
+        step[on] = 10.0**-digits
+    return step
+
+
+def _reach(points, turn, lo, hi, run, slot) -> np.ndarray:
+    """Per run ``lo .. hi`` (segments): its low-pass stride S (vertices, 1 .. REACH_MAX), from
+    the ratio of its coordinates' rounding q (the finest step its vertices show) to its
+    chords' mean sagitta L |turn| / 8."""
+    d = np.diff(points, axis=0)
+    ln = np.hypot(d[:, 0], d[:, 1])
+    inner = np.minimum(slot, len(turn) - 1)
+    sagitta = np.zeros(lo.size)
+    np.add.at(sagitta, run, ln[slot] * np.abs(turn[inner]) / 8.0)
+    sagitta /= hi - lo + 1
+    step = _rounding(points)
+    q = np.full(lo.size, np.inf)
+    np.minimum.at(q, run, step[slot])  # one vertex off every decimal grid: q 0
+    ratio = REACH_GAIN * q / np.maximum(sagitta, 1e-300)
+    reach = 2.0 ** np.ceil(np.log2(np.maximum(ratio, 1.0)) / 2.5)
+    return np.where(q > 0, np.minimum(reach, REACH_MAX), 1).astype(np.int64)
 
 
 def _vertex_frames(points: np.ndarray):
@@ -251,7 +306,9 @@ def _end_frames(segs, points, kinds, lo, hi):
     return start, end
 
 
-def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES) -> Spans:
+def smooth_runs(
+    segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES, adaptive: bool = True
+) -> Spans:
     """The G2 curves of the runs ``first .. last`` (segments), one span per line.
 
     Parameters
@@ -267,6 +324,9 @@ def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES
     passes : int
         Passes of the low-pass filter on the inner vertices (0: the curve through the
         program's vertices).
+    adaptive : bool
+        Low-pass further, at coarser strides, the runs whose coordinates' rounding is large
+        against their chords' sagitta (:data:`STRIDE_PASSES`, ``_reach``).
 
     Returns
     -------
@@ -284,8 +344,15 @@ def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES
     offset = np.concatenate([[0], np.cumsum(counts)[:-1]])
     slot = lo[run] + np.arange(run.size) - offset[run]
     head, tail = slot == lo[run], slot == hi[run]
-    inner = slot[(slot > lo[run] + 1) & ~tail]  # two vertices from the curve's ends
-    points = _smoothed(_vertices(segs), np.isin(np.arange(n + 1), inner), passes)
+    moved = (slot > lo[run] + 1) & ~tail
+    inner = slot[moved]  # two vertices from the curve's ends
+    vertices = _vertices(segs)
+    reach = None
+    if adaptive and passes > 0:
+        # each stride within the curve's vertices lo .. hi + 1
+        reach = np.minimum(_reach(vertices, turn, lo, hi, run, slot)[run[moved]],
+                           np.minimum(inner - lo[run[moved]], hi[run[moved]] + 1 - inner) // 2)
+    points = _smoothed(vertices, np.isin(np.arange(n + 1), inner), passes, reach)
     frames, ln, _ = _vertex_frames(points)
     start, end = _end_frames(segs, points, kinds, lo, hi)
     before, here = np.maximum(slot - 1, 0), np.minimum(slot, n - 2)
