@@ -43,6 +43,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solveh_banded
 
 __all__ = [
     "RUN_LINES",
@@ -50,7 +51,8 @@ __all__ = [
     "RUN_TURN",
     "SMOOTHING_PASSES",
     "SPAN_SHAPE",
-    "STRIDE_PASSES",
+    "WEIGHT_MAX",
+    "NOISE_SHARE",
     "Spans",
     "hermite_control",
     "run_joins",
@@ -72,15 +74,13 @@ SPAN_SHAPE = (0.40, 0.40)
 # in with 4-decimal coordinates the curvature's noise falls from -8 .. 11 to 0.7 .. 1.7 1/in
 # (8 passes: 0.1 .. 2.5; 16: 0.4 .. 2.0).
 SMOOTHING_PASSES = 32
-# Passes of that filter at each coarser stride 2, 4, .. (vertices apart) of a run whose
-# coordinates' rounding is large against its chords' sagitta (see _reach; no unit).
-STRIDE_PASSES = 8
-# The coarsest stride (vertices): the filter then reaches 2 x 64 vertices either side.
-REACH_MAX = 64
-# The stride S of a run: the least power of 2 with S^2.5 >= REACH_GAIN q / sagitta, q its
-# coordinates' rounding step (in): the curvature noise the rounding leaves after a low-pass
-# of S vertices falls as q / (L^2 S^2.5) against the curve's 8 sagitta / L^2 (no unit).
-REACH_GAIN = 4.0
+# The smoothness fit after the filter (runs whose coordinates' rounding is large against
+# their chords' sagitta, see _weights): the rounding's curvature noise held to this share of
+# the curve's curvature (no unit) ...
+NOISE_SHARE = 0.005
+# ... with a weight of at most this (no unit: a low-pass over 2 pi 1e8^(1/8) ~ 63 vertices;
+# the banded solve stays well conditioned).
+WEIGHT_MAX = 1e8
 
 
 def hermite_control(start, end, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -161,32 +161,49 @@ def _vertices(segs) -> np.ndarray:
     return np.concatenate([np.stack([segs.sx, segs.sy], -1), ends])
 
 
-def _smoothed(points: np.ndarray, movable: np.ndarray, passes: int, reach=None) -> np.ndarray:
+def _smoothed(points: np.ndarray, movable: np.ndarray, passes: int) -> np.ndarray:
     """``points`` (V, 2) with the ``movable`` ones low-passed, the others held:
     ``passes`` of the filter (-1, 4, 10, 4, -1) / 16 (the binomial (1, 2, 1) / 4
     twiced). It keeps cubics exactly, so a finely sampled curve keeps its shape and the held
     vertices stay consistent with the moved ones, while it takes out the noise of rounded
-    coordinates, whose curvature is at a few vertices' period.
-
-    ``reach`` (per movable vertex, int >= 1, optional): after those passes, STRIDE_PASSES
-    more of the same filter on vertices 2, 4, .. reach apart (each stride kept within the
-    vertex's run: the caller's bound): the noise of a coarser rounding against the chords'
-    sagitta, at tens of vertices' period, goes too (the filter's stopband only starts at a
-    period of about 4 of its strides)."""
+    coordinates, whose curvature is at a few vertices' period."""
     m = np.flatnonzero(movable)
     p = points.copy()
     for _ in range(passes):
         p[m] = (10.0 * p[m] + 4.0 * (p[m - 1] + p[m + 1]) - (p[m - 2] + p[m + 2])) / 16.0
-    if reach is None or m.size == 0:
-        return p
-    stride = 2
-    while stride <= reach.max():
-        h = np.minimum(stride, reach)
-        for _ in range(STRIDE_PASSES):
-            p[m] = (10.0 * p[m] + 4.0 * (p[m - h] + p[m + h])
-                    - (p[m - 2 * h] + p[m + 2 * h])) / 16.0  # fmt: skip
-        stride *= 2
     return p
+
+
+_D4 = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # the fourth difference
+
+
+def _penalized(points: np.ndarray, movable: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``points`` (V, 2) with the ``movable`` ones moved to the least squares fit of the
+    points with a smoothness penalty: minimise sum |p - v|^2 + sum weight_i |D4 p_i..i+4|^2
+    (``weight`` per window i of five vertices, shape V - 4, no unit; 0 where the window
+    crosses a run's end), the others held. The fourth difference is 0 on cubics, so those
+    stay exact; the fit low-passes at a period of about 2 pi weight^(1/8) vertices, and near a
+    run's ends too (a filter's stencil cannot reach there). One banded solve: linear time."""
+    size = len(points)
+    band = np.zeros((5, size))  # band[k, i]: the penalty's matrix at (i, i + k)
+    for a in range(5):
+        for b in range(a, 5):
+            np.add.at(band[b - a], np.arange(size - 4) + a, weight * _D4[a] * _D4[b])
+    m = np.flatnonzero(movable)
+    held = points.copy()
+    held[m] = 0.0
+    pull = band[0][:, None] * held  # the held vertices' pull on the movable ones
+    for k in range(1, 5):
+        pull[:-k] += band[k][:-k, None] * held[k:]
+        pull[k:] += band[k][:-k, None] * held[:-k]
+    upper = np.zeros((5, m.size))  # solveh_banded's upper form: upper[4 + i - j, j] = A[i, j]
+    for k in range(5):
+        upper[4 - k, k:] = np.where(m[k:] - m[: m.size - k] == k, band[k][m[: m.size - k]], 0.0)
+    upper[4] += 1.0
+    out = points.copy()
+    if m.size:
+        out[m] = solveh_banded(upper, points[m] - pull[m])
+    return out
 
 
 def _rounding(points: np.ndarray) -> np.ndarray:
@@ -201,22 +218,21 @@ def _rounding(points: np.ndarray) -> np.ndarray:
     return step
 
 
-def _reach(points, turn, lo, hi, run, slot) -> np.ndarray:
-    """Per run ``lo .. hi`` (segments): its low-pass stride S (vertices, 1 .. REACH_MAX), from
-    the ratio of its coordinates' rounding q (the finest step its vertices show) to its
-    chords' mean sagitta L |turn| / 8."""
+def _weights(points, turn, lo, hi, run, slot) -> np.ndarray:
+    """Per run ``lo .. hi`` (segments): its smoothness weight (no unit, 0 .. WEIGHT_MAX),
+    from the ratio of its coordinates' rounding q (the finest decimal step its vertices
+    show; 0 if one is on none) to its chords' mean sagitta L |turn| / 8: the rounding's
+    curvature noise after a low-pass of cutoff w (rad per vertex) is about q w^2.5 / L^2
+    against the curve's 8 sagitta / L^2, held to NOISE_SHARE of it (w = weight^(-1/8))."""
     d = np.diff(points, axis=0)
     ln = np.hypot(d[:, 0], d[:, 1])
-    inner = np.minimum(slot, len(turn) - 1)
     sagitta = np.zeros(lo.size)
-    np.add.at(sagitta, run, ln[slot] * np.abs(turn[inner]) / 8.0)
+    np.add.at(sagitta, run, ln[slot] * np.abs(turn[np.minimum(slot, len(turn) - 1)]) / 8.0)
     sagitta /= hi - lo + 1
-    step = _rounding(points)
     q = np.full(lo.size, np.inf)
-    np.minimum.at(q, run, step[slot])  # one vertex off every decimal grid: q 0
-    ratio = REACH_GAIN * q / np.maximum(sagitta, 1e-300)
-    reach = 2.0 ** np.ceil(np.log2(np.maximum(ratio, 1.0)) / 2.5)
-    return np.where(q > 0, np.minimum(reach, REACH_MAX), 1).astype(np.int64)
+    np.minimum.at(q, run, _rounding(points)[slot])  # one vertex off every decimal grid: q 0
+    ratio = q / (8.0 * NOISE_SHARE * np.maximum(sagitta, 1e-300))
+    return np.where(ratio > 1.0, np.minimum(ratio**3.2, WEIGHT_MAX), 0.0)
 
 
 def _vertex_frames(points: np.ndarray):
@@ -346,13 +362,15 @@ def smooth_runs(
     head, tail = slot == lo[run], slot == hi[run]
     moved = (slot > lo[run] + 1) & ~tail
     inner = slot[moved]  # two vertices from the curve's ends
+    movable = np.isin(np.arange(n + 1), inner)
     vertices = _vertices(segs)
-    reach = None
+    points = _smoothed(vertices, movable, passes)
     if adaptive and passes > 0:
-        # each stride within the curve's vertices lo .. hi + 1
-        reach = np.minimum(_reach(vertices, turn, lo, hi, run, slot)[run[moved]],
-                           np.minimum(inner - lo[run[moved]], hi[run[moved]] + 1 - inner) // 2)
-    points = _smoothed(vertices, np.isin(np.arange(n + 1), inner), passes, reach)
+        weight = _weights(vertices, turn, lo, hi, run, slot)
+        window = np.zeros(n + 1)  # per window of vertices i .. i + 4 inside a curve
+        window[slot[slot + 4 <= hi[run] + 1]] = weight[run[slot + 4 <= hi[run] + 1]]
+        if window.any():
+            points = _penalized(points, movable, window[: n - 3])
     frames, ln, _ = _vertex_frames(points)
     start, end = _end_frames(segs, points, kinds, lo, hi)
     before, here = np.maximum(slot - 1, 0), np.minimum(slot, n - 2)
