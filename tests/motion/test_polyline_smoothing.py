@@ -5,6 +5,7 @@ line), and curvatures against the analytic ones of the curves the polylines appr
 """
 
 import math
+import warnings
 from itertools import pairwise
 from pathlib import Path
 
@@ -14,6 +15,8 @@ import pytest
 from hydroservo.motion.blended_path import blend_path
 from hydroservo.motion.contour import Contour
 from hydroservo.motion.loaders import load_contour
+from hydroservo.motion.planner import MotionLimits, plan
+from hydroservo.motion.polyline_smoothing import _penalized, _rounding
 from hydroservo.motion.segments import Line
 
 ROOT = Path(__file__).parents[2]
@@ -215,3 +218,83 @@ def test_a_low_pass_out_of_tolerance_falls_back_to_the_vertices():
     loose = build(contour)  # low-passed: its vertices moved by up to the rounding
     lx, ly, *_ = loose.evaluate(loose.corner_positions)
     assert np.abs(np.stack([lx, ly], -1) - points[1:-1]).max() > 1e-5
+
+
+CAM_LIMITS = MotionLimits(velocity=(2.0, 2.0), acceleration=(20.0, 20.0), jerk=(500.0, 500.0),
+                          tolerance=0.001)  # in/s, in/s^2, in/s^3, in  # fmt: skip
+
+
+def cam_circle(path, step_deg, decimals, radius=0.5):
+    """A circle of R ``radius`` in at F120 (in/min) as CAM writes it: G1 lines between
+    points ``step_deg`` apart, coordinates to ``decimals`` decimals; or, ``step_deg`` None,
+    the exact G3 circle."""
+    lines = ["G20 G17 G90", f"G0 X{radius} Y0", "F120"]
+    if step_deg is None:
+        lines.append(f"G3 X{radius} Y0 I{-radius} J0")
+    else:
+        angle = np.radians(np.arange(1, round(360 / step_deg) + 1) * step_deg)
+        lines += [f"G1 X{x:.{decimals}f} Y{y:.{decimals}f}"
+                  for x, y in zip(radius * np.cos(angle), radius * np.sin(angle))]  # fmt: skip
+    path.write_text("\n".join([*lines, "M2", ""]))
+    return load_contour(path)
+
+
+def plan_time(contour):
+    """The plan's cycle time, s (its warnings, of the lines' binding limits, not asked)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return plan(contour, CAM_LIMITS).cycle_time
+
+
+@pytest.mark.parametrize(
+    ("step_deg", "decimals"),
+    [(1.0, 4), (0.5, 4), (0.25, 4), (0.5, 9), (2.0, 9)],
+)
+def test_a_rounded_cam_circle_plans_as_fast_as_the_circle(tmp_path, step_deg, decimals):
+    """Rounded to 4 decimals (5e-5 in, up to 40x the chords' sagitta at 0.25 deg) the
+    polyline circle's smoothing fits its vertices with a weight from that ratio: it plans
+    within 1.05x of the G2 circle's time (the 32-pass filter alone: 1.56x at 1 deg, 2.55x at
+    0.5 deg, 4.0x at 0.25 deg); exact (9-decimal) coordinates as before, within 1.005x."""
+    exact = plan_time(cam_circle(tmp_path / "g2.nc", None, 0))
+    ratio = plan_time(cam_circle(tmp_path / "pc.nc", step_deg, decimals)) / exact
+    assert ratio <= (1.05 if decimals == 4 else 1.005)
+
+
+def test_a_rounded_cam_circles_curvature_follows_the_circle(tmp_path):
+    """The 0.5 deg circle of R 0.5 in to 4 decimals: its curvature within 0.15 of 1/R = 2
+    1/in everywhere (the filter alone: 1.28 .. 3.83), its rate |dkappa/ds| within 40 1/in^2
+    (1572), the curve within the tolerance of the lines."""
+    contour = cam_circle(tmp_path / "pc.nc", 0.5, 4)
+    lines = [seg for seg in contour.segments if isinstance(seg, Line) and seg.speed > 0]
+    cut = Contour(lines)
+    path = build(cut)
+    assert np.all(path.kind == 2)
+    s = np.linspace(0.0, path.length, 40001)
+    x, y, _, _, k, dk = path.evaluate(s)
+    assert np.abs(k - 2.0).max() <= 0.15
+    assert np.abs(dk).max() <= 40.0
+    points = np.array([lines[0].start, *(seg.end for seg in lines)])
+    assert line_distance(points, x, y).max() <= TOL
+
+
+def test_the_rounding_is_the_finest_decimal_step_of_the_vertices():
+    """4-decimal coordinates: q 1e-4 in; one vertex off every decimal grid: q 0 (no fit)."""
+    points = np.round(circle_points(360, radius=0.5), 4)
+    assert _rounding(points).min() == 1e-4  # X0.5000 Y0.0000: 1 in
+    exact = _rounding(circle_points(360, radius=0.5))
+    assert exact.min() == 0.0 and np.mean(exact == 0.0) > 0.95  # (0, 0.5) on the grids
+
+
+def test_the_smoothness_fit_keeps_cubics_and_the_held_vertices():
+    """Vertices on a cubic (uniform parameter) stay on it under any weight; held ones stay."""
+    t = np.linspace(-1.0, 2.0, 200)
+    points = np.stack([t + 0.3 * t**3, 1.0 - t**2 + 0.1 * t**3], -1)
+    movable = np.zeros(200, dtype=bool)
+    movable[2:-2] = True
+    fitted = _penalized(points, movable, np.full(196, 1e6))
+    np.testing.assert_allclose(fitted, points, atol=1e-8)
+    noisy = points + np.random.default_rng(3).normal(0.0, 1e-3, points.shape)
+    smooth = _penalized(noisy, movable, np.full(196, 1e4))  # a low-pass at ~0.3 rad/vertex
+    np.testing.assert_array_equal(smooth[~movable], noisy[~movable])
+    rms = [np.sqrt(np.mean((p - points)[20:-20] ** 2)) for p in (smooth, noisy)]
+    assert rms[0] < 0.5 * rms[1]  # the noise low-passed (away from the held ends)

@@ -429,9 +429,10 @@ def _marked(size: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 def _smoothed(segs: _Segments, stopped, tolerances, turn, corner, capped) -> Spans:
     """The runs of short lines smoothed into G2 curves (:mod:`polyline_smoothing`): through
-    their low-passed vertices (further at coarse strides where the coordinates' rounding is
-    large against the chords' sagitta, else or where that leaves the tolerance of the lines
-    as before), or where that leaves the tolerance too, through the vertices themselves, or where that does too, left to the per-join blends."""
+    their low-passed vertices (fitted further where their coordinates' rounding is large
+    against the chords' sagitta), or where that leaves the tolerance of the lines, low-passed
+    only, or where that does too, through the vertices themselves, or where that does too,
+    left to the per-join blends."""
     candidate = run_joins(segs, stopped, tolerances, turn, corner, capped)
     first, last = runs_of(candidate)
     taken = np.zeros(first.size, dtype=bool)

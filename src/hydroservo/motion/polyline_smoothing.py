@@ -212,8 +212,7 @@ def _rounding(points: np.ndarray) -> np.ndarray:
     step = np.zeros(len(points))
     for digits in range(6, -1, -1):
         scaled = points * 10.0**digits
-        on = np.all(np.abs(scaled - np.round(scaled)) <= 1e-6 * np.maximum(1.0, np.abs(scaled)),
-                    axis=1)  # fmt: skip
+        on = np.all(np.abs(scaled - np.round(scaled)) <= 1e-3, axis=1)  # a thousandth step
         step[on] = 10.0**-digits
     return step
 
