@@ -224,11 +224,13 @@ CAM_LIMITS = MotionLimits(velocity=(2.0, 2.0), acceleration=(20.0, 20.0), jerk=(
                           tolerance=0.001)  # in/s, in/s^2, in/s^3, in  # fmt: skip
 
 
-def cam_circle(path, step_deg, decimals, radius=0.5):
+def cam_circle(path, step_deg, decimals, radius=0.5, mm=False):
     """A circle of R ``radius`` in at F120 (in/min) as CAM writes it: G1 lines between
-    points ``step_deg`` apart, coordinates to ``decimals`` decimals; or, ``step_deg`` None,
-    the exact G3 circle."""
-    lines = ["G20 G17 G90", f"G0 X{radius} Y0", "F120"]
+    points ``step_deg`` apart, coordinates to ``decimals`` decimals (of mm if ``mm``); or,
+    ``step_deg`` None, the exact G3 circle."""
+    unit = 25.4 if mm else 1.0  # program units per in
+    radius *= unit
+    lines = ["G21 G17 G90" if mm else "G20 G17 G90", f"G0 X{radius} Y0", f"F{120 * unit:g}"]
     if step_deg is None:
         lines.append(f"G3 X{radius} Y0 I{-radius} J0")
     else:
@@ -247,17 +249,25 @@ def plan_time(contour):
 
 
 @pytest.mark.parametrize(
-    ("step_deg", "decimals"),
-    [(1.0, 4), (0.5, 4), (0.25, 4), (0.5, 9), (2.0, 9)],
+    ("step_deg", "decimals", "mm"),
+    [
+        (1.0, 4, False),
+        (0.5, 4, False),
+        (0.25, 4, False),
+        (0.5, 3, True),
+        (0.5, 9, False),
+        (2.0, 9, False),
+    ],
 )
-def test_a_rounded_cam_circle_plans_as_fast_as_the_circle(tmp_path, step_deg, decimals):
+def test_a_rounded_cam_circle_plans_as_fast_as_the_circle(tmp_path, step_deg, decimals, mm):
     """Rounded to 4 decimals (5e-5 in, up to 40x the chords' sagitta at 0.25 deg) the
     polyline circle's smoothing fits its vertices with a weight from that ratio: it plans
     within 1.05x of the G2 circle's time (the 32-pass filter alone: 1.56x at 1 deg, 2.55x at
-    0.5 deg, 4.0x at 0.25 deg); exact (9-decimal) coordinates as before, within 1.005x."""
+    0.5 deg, 4.0x at 0.25 deg), and to 3 decimals of mm (4e-5 in); exact (9-decimal)
+    coordinates as before, within 1.005x."""
     exact = plan_time(cam_circle(tmp_path / "g2.nc", None, 0))
-    ratio = plan_time(cam_circle(tmp_path / "pc.nc", step_deg, decimals)) / exact
-    assert ratio <= (1.05 if decimals == 4 else 1.005)
+    ratio = plan_time(cam_circle(tmp_path / "pc.nc", step_deg, decimals, mm=mm)) / exact
+    assert ratio <= (1.005 if decimals == 9 else 1.05)
 
 
 def test_a_rounded_cam_circles_curvature_follows_the_circle(tmp_path):

@@ -207,13 +207,15 @@ def _penalized(points: np.ndarray, movable: np.ndarray, weight: np.ndarray) -> n
 
 
 def _rounding(points: np.ndarray) -> np.ndarray:
-    """Per vertex (V, 2 in): the coarsest decimal step 1, 0.1, .. 1e-6 in that both its
-    coordinates are multiples of (0: none, exact coordinates)."""
+    """Per vertex (V, 2 in): the coarsest decimal step, in, of inches (1, 0.1, .. 1e-6 in) or
+    of millimetres (1, 0.1, .. 1e-5 mm, 25.4 mm an inch) that both its coordinates are
+    multiples of, to a thousandth of the step (0: none, exact coordinates)."""
     step = np.zeros(len(points))
-    for digits in range(6, -1, -1):
-        scaled = points * 10.0**digits
-        on = np.all(np.abs(scaled - np.round(scaled)) <= 1e-3, axis=1)  # a thousandth step
-        step[on] = 10.0**-digits
+    for unit, finest in ((1.0, 6), (1.0 / 25.4, 5)):  # in per program unit
+        for digits in range(finest, -1, -1):
+            scaled = points * (10.0**digits / unit)
+            on = np.all(np.abs(scaled - np.round(scaled)) <= 1e-3, axis=1)
+            step[on] = np.maximum(step[on], unit * 10.0**-digits)
     return step
 
 
