@@ -17,15 +17,22 @@ short against the tolerance), neighbours at most RUN_RATIO apart in length.
 The curve: the run's inner vertices are low-passed first (SMOOTHING_PASSES of a filter
 that keeps cubics, so a finely sampled curve keeps its shape: CAM writes its coordinates to
 4 decimals, and that rounding alone, 5e-5 in, swings the curvature through the vertices of
-a 1000-line circle of R 1 in from -8 to 11 1/in). Then at each vertex the tangent and the
-signed curvature of the circle through it and its two neighbours (exact for a polyline
-inscribed in a circle, first order in the change of the lines' lengths on any smooth
+a 1000-line circle of R 1 in from -8 to 11 1/in). Where the rounding is large against the
+chords' sagitta (a circle of R 0.5 in in 0.5 deg lines to 4 decimals: 5e-5 against 5e-6
+in) the filter leaves the curvature swinging 1.3 .. 3.8 1/in about 2 and the planner slows
+2.5x; such a run's vertices are then fitted by least squares with a penalty on their fourth
+differences (zero on cubics, so those stay exact; one banded solve, linear time), its weight
+from the ratio of the rounding, the finest decimal step of inches or millimetres its
+vertices show, to the sagitta (``_weights``): 1.97 .. 2.11 1/in. Then at each vertex the
+tangent and the signed curvature of the circle through it and its two neighbours (exact
+for a polyline inscribed in a circle, first order in the change of the lines' lengths on any smooth
 curve); each span is the quintic G2 Hermite between its two vertex frames, with its inner
 control points at a fifth of the chord (the speed of the Bezier nearly constant: the span is
 close to the circle arc it stands for). A cubic spline was not taken: it is C2 but cannot
 meet a line's zero curvature and tangent at once where the run meets the program. The
 caller measures the curve against the run's lines: out of the tolerance, it takes the curve
-through the vertices themselves (``passes`` 0), and out of it too, the per-join blends.
+with the filter alone, then through the vertices themselves (``passes`` 0), and out of it
+too, the per-join blends.
 
 The run's ends. At a stop (or the program's start or end) the curve starts at the vertex,
 with the one-sided circle's frame. Where it meets a neighbour (a line not in a run, an arc)
