@@ -17,15 +17,22 @@ short against the tolerance), neighbours at most RUN_RATIO apart in length.
 The curve: the run's inner vertices are low-passed first (SMOOTHING_PASSES of a filter
 that keeps cubics, so a finely sampled curve keeps its shape: CAM writes its coordinates to
 4 decimals, and that rounding alone, 5e-5 in, swings the curvature through the vertices of
-a 1000-line circle of R 1 in from -8 to 11 1/in). Then at each vertex the tangent and the
-signed curvature of the circle through it and its two neighbours (exact for a polyline
-inscribed in a circle, first order in the change of the lines' lengths on any smooth
+a 1000-line circle of R 1 in from -8 to 11 1/in). Where the rounding is large against the
+chords' sagitta (a circle of R 0.5 in in 0.5 deg lines to 4 decimals: 5e-5 against 5e-6
+in) the filter leaves the curvature swinging 1.3 .. 3.8 1/in about 2 and the planner slows
+2.5x; such a run's vertices are then fitted by least squares with a penalty on their fourth
+differences (zero on cubics, so those stay exact; one banded solve, linear time), its weight
+from the ratio of the rounding, the finest decimal step of inches or millimetres its
+vertices show, to the sagitta (``_weights``): 1.97 .. 2.11 1/in. Then at each vertex the
+tangent and the signed curvature of the circle through it and its two neighbours (exact
+for a polyline inscribed in a circle, first order in the change of the lines' lengths on any smooth
 curve); each span is the quintic G2 Hermite between its two vertex frames, with its inner
 control points at a fifth of the chord (the speed of the Bezier nearly constant: the span is
 close to the circle arc it stands for). A cubic spline was not taken: it is C2 but cannot
 meet a line's zero curvature and tangent at once where the run meets the program. The
 caller measures the curve against the run's lines: out of the tolerance, it takes the curve
-through the vertices themselves (``passes`` 0), and out of it too, the per-join blends.
+with the filter alone, then through the vertices themselves (``passes`` 0), and out of it
+too, the per-join blends.
 
 The run's ends. At a stop (or the program's start or end) the curve starts at the vertex,
 with the one-sided circle's frame. Where it meets a neighbour (a line not in a run, an arc)
@@ -43,6 +50,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solveh_banded
 
 __all__ = [
     "RUN_LINES",
@@ -50,6 +58,8 @@ __all__ = [
     "RUN_TURN",
     "SMOOTHING_PASSES",
     "SPAN_SHAPE",
+    "WEIGHT_MAX",
+    "NOISE_SHARE",
     "Spans",
     "hermite_control",
     "run_joins",
@@ -71,6 +81,13 @@ SPAN_SHAPE = (0.40, 0.40)
 # in with 4-decimal coordinates the curvature's noise falls from -8 .. 11 to 0.7 .. 1.7 1/in
 # (8 passes: 0.1 .. 2.5; 16: 0.4 .. 2.0).
 SMOOTHING_PASSES = 32
+# The smoothness fit after the filter (runs whose coordinates' rounding is large against
+# their chords' sagitta, see _weights): the rounding's curvature noise held to this share of
+# the curve's curvature (no unit) ...
+NOISE_SHARE = 0.005
+# ... with a weight of at most this (no unit: a low-pass over 2 pi 1e8^(1/8) ~ 63 vertices;
+# the banded solve stays well conditioned).
+WEIGHT_MAX = 1e8
 
 
 def hermite_control(start, end, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -164,6 +181,68 @@ def _smoothed(points: np.ndarray, movable: np.ndarray, passes: int) -> np.ndarra
     return p
 
 
+_D4 = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # the fourth difference
+
+
+def _penalized(points: np.ndarray, movable: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``points`` (V, 2) with the ``movable`` ones moved to the least squares fit of the
+    points with a smoothness penalty: minimise sum |p - v|^2 + sum weight_i |D4 p_i..i+4|^2
+    (``weight`` per window i of five vertices, shape V - 4, no unit; 0 where the window
+    crosses a run's end), the others held. The fourth difference is 0 on cubics, so those
+    stay exact; the fit low-passes at a period of about 2 pi weight^(1/8) vertices, and near a
+    run's ends too (a filter's stencil cannot reach there). One banded solve: linear time."""
+    size = len(points)
+    band = np.zeros((5, size))  # band[k, i]: the penalty's matrix at (i, i + k)
+    for a in range(5):
+        for b in range(a, 5):
+            np.add.at(band[b - a], np.arange(size - 4) + a, weight * _D4[a] * _D4[b])
+    m = np.flatnonzero(movable)
+    held = points.copy()
+    held[m] = 0.0
+    pull = band[0][:, None] * held  # the held vertices' pull on the movable ones
+    for k in range(1, 5):
+        pull[:-k] += band[k][:-k, None] * held[k:]
+        pull[k:] += band[k][:-k, None] * held[:-k]
+    upper = np.zeros((5, m.size))  # solveh_banded's upper form: upper[4 + i - j, j] = A[i, j]
+    for k in range(5):
+        upper[4 - k, k:] = np.where(m[k:] - m[: m.size - k] == k, band[k][m[: m.size - k]], 0.0)
+    upper[4] += 1.0
+    out = points.copy()
+    if m.size:
+        out[m] = solveh_banded(upper, points[m] - pull[m])
+    return out
+
+
+def _rounding(points: np.ndarray) -> np.ndarray:
+    """Per vertex (V, 2 in): the coarsest decimal step, in, of inches (1, 0.1, .. 1e-6 in) or
+    of millimetres (1, 0.1, .. 1e-5 mm, 25.4 mm an inch) that both its coordinates are
+    multiples of, to a thousandth of the step (0: none, exact coordinates)."""
+    step = np.zeros(len(points))
+    for unit, finest in ((1.0, 6), (1.0 / 25.4, 5)):  # in per program unit
+        for digits in range(finest, -1, -1):
+            scaled = points * (10.0**digits / unit)
+            on = np.all(np.abs(scaled - np.round(scaled)) <= 1e-3, axis=1)
+            step[on] = np.maximum(step[on], unit * 10.0**-digits)
+    return step
+
+
+def _weights(points, turn, lo, hi, run, slot) -> np.ndarray:
+    """Per run ``lo .. hi`` (segments): its smoothness weight (no unit, 0 .. WEIGHT_MAX),
+    from the ratio of its coordinates' rounding q (the finest decimal step its vertices
+    show; 0 if one is on none) to its chords' mean sagitta L |turn| / 8: the rounding's
+    curvature noise after a low-pass of cutoff w (rad per vertex) is about q w^2.5 / L^2
+    against the curve's 8 sagitta / L^2, held to NOISE_SHARE of it (w = weight^(-1/8))."""
+    d = np.diff(points, axis=0)
+    ln = np.hypot(d[:, 0], d[:, 1])
+    sagitta = np.zeros(lo.size)
+    np.add.at(sagitta, run, ln[slot] * np.abs(turn[np.minimum(slot, len(turn) - 1)]) / 8.0)
+    sagitta /= hi - lo + 1
+    q = np.full(lo.size, np.inf)
+    np.minimum.at(q, run, _rounding(points)[slot])  # one vertex off every decimal grid: q 0
+    ratio = q / (8.0 * NOISE_SHARE * np.maximum(sagitta, 1e-300))
+    return np.where(ratio > 1.0, np.minimum(ratio**3.2, WEIGHT_MAX), 0.0)
+
+
 def _vertex_frames(points: np.ndarray):
     """Per join j (vertex V_j+1 of ``points``): its point, the unit tangent and signed
     curvature of the circle through it and its neighbours V_j, V_j+2; per segment: its
@@ -251,7 +330,9 @@ def _end_frames(segs, points, kinds, lo, hi):
     return start, end
 
 
-def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES) -> Spans:
+def smooth_runs(
+    segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES, adaptive: bool = True
+) -> Spans:
     """The G2 curves of the runs ``first .. last`` (segments), one span per line.
 
     Parameters
@@ -267,6 +348,9 @@ def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES
     passes : int
         Passes of the low-pass filter on the inner vertices (0: the curve through the
         program's vertices).
+    adaptive : bool
+        Low-pass further, at coarser strides, the runs whose coordinates' rounding is large
+        against their chords' sagitta (:data:`STRIDE_PASSES`, ``_reach``).
 
     Returns
     -------
@@ -284,8 +368,17 @@ def smooth_runs(segs, turn, first, last, stopped, passes: int = SMOOTHING_PASSES
     offset = np.concatenate([[0], np.cumsum(counts)[:-1]])
     slot = lo[run] + np.arange(run.size) - offset[run]
     head, tail = slot == lo[run], slot == hi[run]
-    inner = slot[(slot > lo[run] + 1) & ~tail]  # two vertices from the curve's ends
-    points = _smoothed(_vertices(segs), np.isin(np.arange(n + 1), inner), passes)
+    moved = (slot > lo[run] + 1) & ~tail
+    inner = slot[moved]  # two vertices from the curve's ends
+    movable = np.isin(np.arange(n + 1), inner)
+    vertices = _vertices(segs)
+    points = _smoothed(vertices, movable, passes)
+    if adaptive and passes > 0:
+        weight = _weights(vertices, turn, lo, hi, run, slot)
+        window = np.zeros(n + 1)  # per window of vertices i .. i + 4 inside a curve
+        window[slot[slot + 4 <= hi[run] + 1]] = weight[run[slot + 4 <= hi[run] + 1]]
+        if window.any():
+            points = _penalized(points, movable, window[: n - 3])
     frames, ln, _ = _vertex_frames(points)
     start, end = _end_frames(segs, points, kinds, lo, hi)
     before, here = np.maximum(slot - 1, 0), np.minimum(slot, n - 2)
