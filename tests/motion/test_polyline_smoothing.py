@@ -107,6 +107,7 @@ def test_rounded_coordinates_are_low_passed_within_the_tolerance():
     assert np.abs(s[nearest.argmin(axis=0)] - path.corner_positions[::50]).max() <= 1e-3
 
 
+@pytest.mark.slow  # 1.4 s: the ellipse's and the circle's tests are the fast ones
 def test_sine_polyline_follows_the_sines_curvature():
     """y = A sin(x / L) in 2000 lines: the curvature changes sign at each inflection."""
     amp, scale = 0.5, 0.5  # in
@@ -253,9 +254,9 @@ def plan_time(contour):
     [
         (1.0, 4, False),
         (0.5, 4, False),
-        (0.25, 4, False),
-        (0.5, 3, True),
-        (0.5, 9, False),
+        pytest.param(0.25, 4, False, marks=pytest.mark.slow),  # 2.8 s: the suite's time
+        pytest.param(0.5, 3, True, marks=pytest.mark.slow),
+        pytest.param(0.5, 9, False, marks=pytest.mark.slow),
         (2.0, 9, False),
     ],
 )

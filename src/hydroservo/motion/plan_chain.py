@@ -43,7 +43,8 @@ CORNER_TURN = 1e-9
 # corner takes the fastest of them (or a stop). With a jerk limit the fastest shape is not
 # the one of the smallest peak curvature (blended_path's): the jerk's kappa^2 v^3 and
 # kappa' v^3 terms set the blend's speed (measured on the star and paper.nc).
-CORNER_SHAPES = (None, (0.40, 0.35), (0.40, 0.40), (0.45, 0.35), (0.50, 0.30))
+# The plan with the turn's own shapes everywhere is made first and kept if faster.
+CORNER_SHAPES = ((0.40, 0.35), (0.45, 0.35), (0.50, 0.30))
 # Pieces shorter than this (in) are left out of the speed profile.
 SHORTEST_PIECE = 1e-12
 # Path positions this close (in) are one (the phases' sums round).
@@ -508,7 +509,12 @@ def build_chain(
 
     path = blended(stops)
     profile, lim, keep = _profile_on(path, st, stops)
-    add_stops, shapes = _corner_choices(contour, st, stops, corners, blended)
+    corner_blends = np.isin(path.segment[path.kind == 2], corners).any()
+    add_stops, shapes = (
+        _corner_choices(contour, st, stops, corners, blended)
+        if corner_blends
+        else (np.zeros(0, dtype=bool), np.zeros((0, 2)))
+    )
     if add_stops.any() or not np.all(np.isnan(shapes)):
         # each corner's fastest choice, kept if the whole plan is faster
         chosen = stops | add_stops
