@@ -20,6 +20,7 @@ import math
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 import warnings
@@ -63,6 +64,10 @@ class Serpentine(NamedTuple):
     arcs: int
     lines: int
     tangent: np.ndarray
+
+
+# Arcs of the warm-up program planned before the clock starts.
+WARM_UP_ARCS = 200
 
 
 def _fmt(value: float) -> str:
@@ -162,7 +167,10 @@ def measure(path: Path) -> dict[str, float]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         contour = load_contour(str(path))
-        plan(load_contour(str(Path(__file__).parent / "programs" / "lines-and-arcs.nc")), limits)
+        # warm up on a short program of the same kind: every import, every compiled kernel
+        # loaded from numba's cache, before the clock starts (a fixed cost, not the plan's)
+        with tempfile.TemporaryDirectory() as folder:
+            plan(load_contour(str(write_serpentine(Path(folder), WARM_UP_ARCS).path)), limits)
         rss0 = _rss_bytes()  # everything imported and compiled (numba) before
         start = time.perf_counter()
         planned = plan(contour, limits)
