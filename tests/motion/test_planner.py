@@ -99,6 +99,7 @@ def test_an_arc_is_slowed_to_the_centripetal_limit():
     assert speed.max() > 4.0  # the lines run faster
 
 
+@pytest.mark.slow  # 2 s (2.8 loaded); test_polyline_smoothing plans dense lines fast
 def test_look_ahead_keeps_the_feed_on_dense_segments():
     n, radius, feed = 1000, 1.0, 1.0
     points = [

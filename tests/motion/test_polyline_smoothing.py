@@ -107,7 +107,7 @@ def test_rounded_coordinates_are_low_passed_within_the_tolerance():
     assert np.abs(s[nearest.argmin(axis=0)] - path.corner_positions[::50]).max() <= 1e-3
 
 
-@pytest.mark.slow  # 1.4 s: the ellipse's and the circle's tests are the fast ones
+@pytest.mark.slow  # 1.4 s: the dense circle's test is the fast one
 def test_sine_polyline_follows_the_sines_curvature():
     """y = A sin(x / L) in 2000 lines: the curvature changes sign at each inflection."""
     amp, scale = 0.5, 0.5  # in
@@ -125,6 +125,7 @@ def test_sine_polyline_follows_the_sines_curvature():
     assert position <= 1e-9 and curvature <= 1e-9
 
 
+@pytest.mark.slow  # 1.4 s (2.9 loaded); the dense circle's test is the fast one
 def test_ellipse_polyline_follows_the_ellipses_curvature():
     a, b = 3.0, 2.0  # in
     t = 2 * math.pi * np.arange(2001) / 2000
@@ -252,9 +253,9 @@ def plan_time(contour):
 @pytest.mark.parametrize(
     ("step_deg", "decimals", "mm"),
     [
-        (1.0, 4, False),
+        pytest.param(1.0, 4, False, marks=pytest.mark.slow),  # 1-3 s each: the suite's time
         (0.5, 4, False),
-        pytest.param(0.25, 4, False, marks=pytest.mark.slow),  # 2.8 s: the suite's time
+        pytest.param(0.25, 4, False, marks=pytest.mark.slow),
         pytest.param(0.5, 3, True, marks=pytest.mark.slow),
         pytest.param(0.5, 9, False, marks=pytest.mark.slow),
         (2.0, 9, False),
@@ -271,6 +272,7 @@ def test_a_rounded_cam_circle_plans_as_fast_as_the_circle(tmp_path, step_deg, de
     assert ratio <= (1.005 if decimals == 9 else 1.05)
 
 
+@pytest.mark.slow  # 1.8 s (3.8 loaded); the plan's time of the same circle is the fast one
 def test_a_rounded_cam_circles_curvature_follows_the_circle(tmp_path):
     """The 0.5 deg circle of R 0.5 in to 4 decimals: its curvature within 0.15 of 1/R = 2
     1/in everywhere (the filter alone: 1.28 .. 3.83), its rate |dkappa/ds| within 40 1/in^2
