@@ -62,6 +62,7 @@ def g2_jumps(path):
     return jump[:4].max(initial=0.0), jump[4].max(initial=0.0)
 
 
+@pytest.mark.slow  # 0.9 s (1.8 loaded): the suite's time; the rounding tests stay fast
 def test_dense_circle_follows_the_circles_curvature():
     points = circle_points(1000)  # 6.3 mil lines turning by 0.36 deg
     contour = polyline(points)
@@ -254,7 +255,7 @@ def plan_time(contour):
     ("step_deg", "decimals", "mm"),
     [
         pytest.param(1.0, 4, False, marks=pytest.mark.slow),  # 1-3 s each: the suite's time
-        (0.5, 4, False),
+        pytest.param(0.5, 4, False, marks=pytest.mark.slow),
         pytest.param(0.25, 4, False, marks=pytest.mark.slow),
         pytest.param(0.5, 3, True, marks=pytest.mark.slow),
         pytest.param(0.5, 9, False, marks=pytest.mark.slow),
