@@ -23,7 +23,8 @@ The issue's limits (2 in/s, 20 in/s^2, 500 in/s^3 per axis, a
   plan's seconds per 1,000 arcs and its peak memory (tracemalloc, peak RSS growth);
 - the acceptance report: one line per item of the issue's acceptance list, the measured
   value, the bound and PASS/FAIL, then ``ACCEPTANCE: all PASS`` or the failures (with
-  ``--acceptance`` the exit status is 1 unless all pass; else 0: a measurement).
+  ``--acceptance`` the exit status is 1 if an item fails; an item not measured, such as
+  the long programs with ``--long-sizes`` and no sizes, is said and fails nothing).
 
 Prints Markdown tables and the report (``--acceptance``: the report only; ``--json``: the
 numbers as JSON). ``--servo`` prints instead the servo table of docs/guides/part-programs.md:
@@ -466,8 +467,14 @@ def print_acceptance(items: list[dict]) -> None:
         print(
             f"- {it['item']}: {_shown(it['measured'])} <= {_shown(it['bound'])}{where}: {verdict}"
         )
-    failed = [it["item"] for it in items if it["pass"] is not True]
-    print("ACCEPTANCE: all PASS" if not failed else "ACCEPTANCE: FAIL: " + "; ".join(failed))
+    failed = [it["item"] for it in items if it["pass"] is False]
+    unmeasured = [it["item"] for it in items if it["pass"] is None]
+    if failed:
+        print("ACCEPTANCE: FAIL: " + "; ".join(failed))
+    elif unmeasured:
+        print("ACCEPTANCE: all measured PASS; not measured: " + "; ".join(unmeasured))
+    else:
+        print("ACCEPTANCE: all PASS")
 
 
 def print_long(long: list[dict]) -> None:
@@ -547,8 +554,8 @@ def main(argv: list[str] | None = None) -> None:
     for name, why in left_out.items():
         print(f"- {name}: {why}")
     print_acceptance(items)
-    if args.acceptance and not all(item["pass"] for item in items):
-        raise SystemExit(1)  # --acceptance: its exit status says whether all pass
+    if args.acceptance and any(item["pass"] is False for item in items):
+        raise SystemExit(1)  # --acceptance: its exit status says whether any item fails
 
 
 if __name__ == "__main__":

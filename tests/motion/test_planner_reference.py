@@ -125,7 +125,8 @@ def test_the_acceptance_report_passes_and_fails_by_its_bounds(bench, capsys):
     # what this run did not measure is neither a pass nor a failure
     assert items["programs, jerk limited: planner / TOPP-RA"]["pass"] is None
     bench.print_acceptance(list(items.values()))
-    assert "ACCEPTANCE: FAIL" in capsys.readouterr().out  # not all measured: no "all PASS"
+    said = capsys.readouterr().out  # not all measured: said, and no "all PASS"
+    assert "ACCEPTANCE: all measured PASS; not measured: programs, jerk limited" in said
 
     slow = {**row, "ratio": 1.05, "jerk_pct": 0.6}
     long = [
