@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -181,6 +182,7 @@ def _overrides_checked(feed_override: float, rapid_override: float) -> None:
         (feed_override, "--feed-override", FEED_OVERRIDE_RANGE),
         (rapid_override, "--rapid-override", RAPID_OVERRIDE_RANGE),
     ):
-        options.positive(value, option, 100.0 * high, "%")
-        if value < 100.0 * low:
-            raise InputError(f"{option}: must be at least {100.0 * low:g} %, got {value:g}")
+        if not (math.isfinite(value) and 100.0 * low <= value <= 100.0 * high):
+            raise InputError(
+                f"{option}: must be from {100.0 * low:g} to {100.0 * high:g} %, got {value:g}"
+            )
