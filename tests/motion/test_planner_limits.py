@@ -110,6 +110,9 @@ def test_a_dwell_holds_the_command_still():
     table = held.to_command_table()
     at_join = np.abs(table.xc - 1.0) < 1e-12
     assert at_join.sum() * 1e-3 >= 0.5  # the command is at the join for the dwell
+    assert held.stop_positions == pytest.approx([1.0])  # and the plot marks it
+    labels = {artist.get_label() for artist in held.plot().artists}
+    assert "stop" in labels
 
 
 def test_without_the_jerk_limit_a_move_is_the_trapezoid(ref):

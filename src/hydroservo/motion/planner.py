@@ -262,6 +262,9 @@ class PlannedCommand:
     end_time : float
         When the command reaches the program's end, s (the table goes on a step or two,
         held there; NaN: the table's last time).
+    stop_positions : ndarray
+        Arc length along the blended path of each stop inside it (an exact stop, a corner
+        stopped at, a rapid's end, a dwell), in.
     """
 
     contour: Contour
@@ -281,6 +284,7 @@ class PlannedCommand:
     rapid_override: float = 1.0
     jerk_limited: bool = True
     end_time: float = math.nan
+    stop_positions: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def cycle_time(self) -> float:
@@ -425,6 +429,24 @@ class PlannedCommand:
             artists += speed_ax.plot(along, shown_speed, lw=1.6, color=colours[name], label=name)
             colour = colours[name]
             artists.append(plane.scatter(x[mask] * size, y[mask] * size, s=1.0, color=colour))
+        # where it comes to rest inside the path (a stop at a corner, a rapid, a dwell)
+        rest = _stops_along(self)
+        if rest.size:
+            artists.append(
+                speed_ax.scatter(
+                    self.path_position[rest] * size,
+                    np.zeros(rest.size),
+                    marker="v",
+                    s=28,
+                    color="black",
+                    zorder=3,
+                    label="stop" if "stop" not in binding_names(binding) else None,
+                )
+            )
+            artists.append(
+                plane.scatter(self.xc[rest] * size, self.yc[rest] * size, marker="v", s=28,
+                              color="black", zorder=3)
+            )  # fmt: skip
         speed_ax.set_xlabel(f"along the path, {shown.length_label}")
         speed_ax.set_ylabel(f"path speed, {shown.speed_label('min')}")
         speed_ax.set_title(
@@ -574,7 +596,34 @@ def plan(
         rapid_override=rapid_override,
         jerk_limited=jerk_limited,
         end_time=profile.duration,
+        stop_positions=_stop_positions(profile),
     )
+
+
+def _stop_positions(profile) -> np.ndarray:
+    """The path positions of the profile's stops inside the path (its holds at rest), in."""
+    from hydroservo.motion.speed_profile import BINDING_NAMES
+
+    _, s0, _ = profile.phase_starts()
+    held = profile.binding == BINDING_NAMES.index("stop")
+    return np.unique(s0[:-1][held])
+
+
+def binding_names(binding: np.ndarray) -> set[str]:
+    """The names of the limits that bind somewhere in ``binding`` (codes)."""
+    from hydroservo.motion.speed_profile import BINDING_NAMES
+
+    return {BINDING_NAMES[int(c)] for c in np.unique(binding)}
+
+
+def _stops_along(planned: PlannedCommand) -> np.ndarray:
+    """The table's points where the command is at rest inside the path (a stop at a
+    corner, at a rapid's end, a dwell): the first point at or past each stop's position."""
+    stops = np.asarray(planned.stop_positions, dtype=float)
+    if stops.size == 0 or planned.path_position.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    k = np.searchsorted(planned.path_position, stops - 1e-12)
+    return np.unique(np.clip(k, 0, planned.path_position.size - 1))
 
 
 def _ratios(xc, yc, h: float, limits: MotionLimits, jerk_limited: bool) -> np.ndarray:
