@@ -39,7 +39,7 @@ __all__ = ["Chain", "build_chain", "segment_tolerances"]
 
 # A join turns (is a corner) when its tangents differ by more than this.
 CORNER_TURN = 1e-9
-# The corner blend shapes (alpha, beta; None: the turn's own) a corner may take: each
+# The corner blend shapes (alpha, beta) a corner may take: each
 # corner takes the fastest of them (or a stop). With a jerk limit the fastest shape is not
 # the one of the smallest peak curvature (blended_path's): the jerk's kappa^2 v^3 and
 # kappa' v^3 terms set the blend's speed (measured on the star and paper.nc).
@@ -402,9 +402,9 @@ def _corner_costs(path: BlendedPath, lim, corners: np.ndarray, joins: int):
     """Per join (``joins`` of them): the time a corner's blend costs, and the time a stop
     there costs, each over the blend's half-length ``ell`` on both sides and against
     cruising at each side's speed (what its piece allows and reaches from rest over its
-    length); the blend's half-length; NaN where the join is no blended corner."""
+    length); NaN where the join is no blended corner."""
     lengths = np.diff(path.starts)
-    blend_cost, stop_cost, half = (np.full(joins, np.nan) for _ in range(3))
+    blend_cost, stop_cost = np.full(joins, np.nan), np.full(joins, np.nan)
     corner = np.zeros(joins + 1, dtype=bool)
     corner[corners] = True
     for p in np.flatnonzero(path.kind == 2):
@@ -419,41 +419,28 @@ def _corner_costs(path: BlendedPath, lim, corners: np.ndarray, joins: int):
             v = min(lim.caps[side], reach_from_rest(lengths[side], lim.caps[side], a, j))
             stop += _lost(v, 0.0, a, j) + ell / v
             blend += _lost(v, v_b, a, j)
-        blend_cost[join], stop_cost[join], half[join] = blend, stop, ell
-    return blend_cost, stop_cost, half
+        blend_cost[join], stop_cost[join] = blend, stop
+    return blend_cost, stop_cost
 
 
 def _corner_choices(contour, st: _Setting, stops, corners, blended):
     """Per corner, the fastest of the blend shapes ``CORNER_SHAPES`` and a stop: the stops
     to add and the shape ratios per join (NaN: the turn's own)."""
     joins = max(len(contour.segments) - 1, 0)
-    costs, halves = [], []
-    stop_cost = None
+    costs, stop_costs = [], []
     for shape in CORNER_SHAPES:
-        shapes = np.full((joins, 2), np.nan) if shape is None else np.tile(shape, (joins, 1))
-        path = blended(stops, shapes)
-        blend, stop, half = _corner_costs(path, _limits_on(path, st), corners, joins)
+        path = blended(stops, np.tile(shape, (joins, 1)))
+        blend, stop = _corner_costs(path, _limits_on(path, st), corners, joins)
         costs.append(blend)
-        halves.append(half)
-        stop_cost = stop if stop_cost is None else stop_cost
-    costs, halves = np.array(costs), np.array(halves)
-    # each option over the same stretch: the longest blend's half-length on both sides
-    window = np.nanmax(np.where(np.isnan(halves), -np.inf, halves), axis=0)
+        stop_costs.append(stop)
+    stop_cost = stop_costs[0]  # a stop's, on the first shape's path
+    total = np.where(np.isnan(costs), np.inf, costs)
+    best = np.argmin(total, axis=0)
+    best_cost = total[best, np.arange(joins)]
     shapes = np.full((joins, 2), np.nan)
-    add_stops = np.zeros(joins, dtype=bool)
-    known = np.isfinite(window)
-    if not known.any():
-        return add_stops, shapes
-    with np.errstate(invalid="ignore"):
-        total = np.where(np.isnan(costs), np.inf, costs)
-        best = np.argmin(total, axis=0)
-        best_cost = total[best, np.arange(joins)]
-    for join in np.flatnonzero(known & np.isfinite(best_cost)):
-        chosen = CORNER_SHAPES[best[join]]
-        if chosen is not None:
-            shapes[join] = chosen
-        if stop_cost[join] < best_cost[join]:
-            add_stops[join] = True
+    blended_corner = np.isfinite(best_cost)
+    shapes[blended_corner] = np.asarray(CORNER_SHAPES)[best[blended_corner]]
+    add_stops = blended_corner & (stop_cost < best_cost)
     return add_stops, shapes
 
 

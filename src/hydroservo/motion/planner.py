@@ -552,7 +552,8 @@ def plan(
         xc, yc = chain.positions(s)
         # the written table's own divided differences, the planner's check of itself: a
         # join near a point that leaves a limit is stopped at, and the plan made again
-        over = _beyond_limits(xc, yc, h, limits, jerk_limited)
+        ratios = _ratios(xc, yc, h, limits, jerk_limited)
+        over = ratios > 1.0 + LIMIT_SLACK
         joins = chain.joins_near(s[over]) if over.any() else np.zeros(0, dtype=np.int64)
         joins = joins[~stops_at[joins]] if joins.size else joins
         if not over.any() or attempt == RECHECKS or joins.size == 0:
@@ -562,7 +563,7 @@ def plan(
     if over.any():
         warnings.warn(
             f"planner: {contour.name}: the command leaves its limits by up to "
-            f"{_worst_excess(xc, yc, h, limits, jerk_limited):.3g} % near "
+            f"{100.0 * (float(ratios.max()) - 1.0):.3g} % near "
             f"{s[over][0]:.4g} in along the path",
             Notice,
             stacklevel=2,
@@ -637,16 +638,6 @@ def _ratios(xc, yc, h: float, limits: MotionLimits, jerk_limited: bool) -> np.nd
             for shift in range(order + 1):
                 out[shift : shift + ratio.size] = np.maximum(out[shift : shift + ratio.size], ratio)
     return out
-
-
-def _beyond_limits(xc, yc, h, limits, jerk_limited) -> np.ndarray:
-    """The table's points where a limit is exceeded by more than LIMIT_SLACK."""
-    return _ratios(xc, yc, h, limits, jerk_limited) > 1.0 + LIMIT_SLACK
-
-
-def _worst_excess(xc, yc, h, limits, jerk_limited) -> float:
-    """The table's largest excess over a limit, %."""
-    return 100.0 * (float(_ratios(xc, yc, h, limits, jerk_limited).max()) - 1.0)
 
 
 def with_lead_out(contour: Contour, seconds: float = LEAD_OUT_S) -> Contour:
